@@ -1,0 +1,34 @@
+"""redkin: kinematic performance evaluation, optimum design and control-mode planning
+of redundantly actuated parallel manipulators.
+
+Layers (each imports only those above it in this list):
+``core`` (array kernels) -> ``pose``, ``model`` (immutable data) -> ``kinematics`` ->
+``indices`` -> ``mobility`` / ``workspace`` -> ``design`` / ``simulation`` / ``control``
+-> outer shells ``io``, ``plot``, ``report``, ``cli``.
+"""
+
+__version__ = "0.1.0"
+
+from .model import JointAxis, Leg, Manipulator, WorkspaceSettings, from_design_vector  # noqa: E402
+from .pose import XYZFixedAngles, ZBetaGamma  # noqa: E402
+from .kinematics import (  # noqa: E402
+    FKSolution,
+    forward_kinematics,
+    inverse_jacobian,
+    inverse_kinematics,
+    kinematic_state,
+    tcp_jacobian,
+    tcp_position,
+)
+from .indices import classical_indices, counterpart_subsets, lfni, local_indices  # noqa: E402
+from .mobility import mobility  # noqa: E402
+from .io import load_model, model_from_toml, save_model  # noqa: E402
+
+__all__ = [
+    "JointAxis", "Leg", "Manipulator", "WorkspaceSettings", "from_design_vector",
+    "XYZFixedAngles", "ZBetaGamma",
+    "FKSolution", "forward_kinematics", "inverse_jacobian", "inverse_kinematics", "kinematic_state",
+    "tcp_jacobian", "tcp_position",
+    "classical_indices", "counterpart_subsets", "lfni", "local_indices",
+    "mobility", "load_model", "model_from_toml", "save_model",
+]

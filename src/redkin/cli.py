@@ -1,0 +1,284 @@
+"""The ``redkin`` command line (an outer shell: nothing in the package imports it)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+import numpy as np
+
+from . import __version__
+
+
+class CLIError(Exception):
+    """Bad command-line input: printed as one line, exit status 2."""
+
+
+# ----------------------------------------------------------------- helpers
+
+
+def _floats(text: str, field: str, count: int | None = None, hint: str = "") -> np.ndarray:
+    try:
+        values = np.array([float(x) for x in text.replace(" ", "").split(",") if x != ""])
+    except ValueError:
+        raise CLIError(f"{field}: expected comma-separated numbers{hint}, got {text!r}") from None
+    if count is not None and values.size != count:
+        raise CLIError(f"{field}: expected {count} comma-separated numbers{hint}, got {values.size}")
+    if not np.isfinite(values).all():
+        raise CLIError(f"{field}: every value must be finite, got {text!r}")
+    return values
+
+
+def _legs(text: str | None, m: int) -> tuple[int, ...] | None:
+    if text is None:
+        return None
+    legs = _floats(text, "--legs", hint=" (1-based leg numbers)")
+    if (legs != np.round(legs)).any() or (legs < 1).any() or (legs > m).any():
+        raise CLIError(f"--legs: expected leg numbers in 1..{m}, got {text!r}")
+    return tuple(int(i) - 1 for i in legs)
+
+
+def _model(name: str):
+    from .io import load_model
+
+    return load_model(name)
+
+
+def _pose(model, text: str) -> np.ndarray:
+    p = model.parameterisation
+    return _floats(text, "--pose", p.n, f" ({p.describe()})")
+
+
+def _json_default(o):
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, np.generic):
+        return o.item()
+    raise TypeError(type(o).__name__)
+
+
+def _finite_or_none(x):
+    """JSON has no +inf: unreachable / singular values are written as null."""
+    if np.ndim(x) > 0:
+        return [_finite_or_none(v) for v in x]
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def _emit(args, payload: dict, text: str) -> None:
+    if getattr(args, "json", False):
+        print(json.dumps(payload, indent=2, default=_json_default))
+    else:
+        print(text)
+
+
+def _fmt(x: float, digits: int = 6) -> str:
+    return "inf" if not math.isfinite(x) else f"{x:.{digits}f}"
+
+
+# ----------------------------------------------------------------- commands
+
+
+def cmd_info(args) -> int:
+    from .mobility import describe_twist, mobility
+
+    model = _model(args.model)
+    pose = model.nominal_pose() if args.pose is None else _pose(model, args.pose)
+    lines = [
+        f"model      {model.name}: {model.topology}",
+        f"           {model.description}" if model.description else "",
+        f"source     {model.source}" if model.source else "",
+        f"pose       {model.parameterisation.name}: {model.parameterisation.describe()}",
+        f"tool       {np.round(model.tool * 1e3, 3).tolist()} mm (platform frame)",
+        "legs       #  joints  base B_i [mm]                platform A_i [mm]            stroke [mm]",
+    ]
+    for i, leg in enumerate(model.legs):
+        lines.append(
+            f"           {i + 1}  {leg.label or leg.joints:6s}  "
+            f"{str(np.round(leg.base_point * 1e3, 2).tolist()):28s} "
+            f"{str(np.round(leg.platform_point * 1e3, 2).tolist()):28s} "
+            f"{leg.stroke[0] * 1e3:.1f} .. {leg.stroke[1] * 1e3:.1f}"
+        )
+    payload = {
+        "name": model.name,
+        "topology": model.topology,
+        "m": model.m,
+        "n": model.n,
+        "parameterisation": model.parameterisation.name,
+        "coordinates": list(model.parameterisation.coordinates),
+        "stroke_m": model.strokes.tolist(),
+        "source": model.source,
+    }
+    if all(leg.has_axes for leg in model.legs):
+        res = mobility(model, pose)
+        rate_twists = res.pose_velocity_twists(model)
+        lines.append(f"mobility   {res.dof} DOF at pose {pose.tolist()} (screw check, Eqs. 1-4)")
+        if res.dof != model.n:
+            lines.append(
+                f"           {res.dof} != {model.n} pose coordinates: a constraint singularity at this pose"
+            )
+        for name, tw in zip(model.parameterisation.coordinates, rate_twists):
+            lines.append(f"           {name}': {describe_twist(tw)}")
+        spans = res.spans(rate_twists)
+        lines.append(f"           twist system spanned by the pose rates: {'yes' if spans else 'NO'}")
+        payload["mobility"] = {
+            "pose": pose.tolist(),
+            "dof": res.dof,
+            "twist_basis": res.twists.tolist(),
+            "pose_rate_twists": rate_twists.tolist(),
+            "spanned_by_pose_rates": bool(spans),
+        }
+    else:
+        lines.append("mobility   not checked: some legs have no joint axes in the model file")
+    _emit(args, payload, "\n".join(line for line in lines if line))
+    return 0
+
+
+def cmd_ik(args) -> int:
+    from .kinematics import kinematic_state
+
+    model = _model(args.model)
+    st = kinematic_state(model, _pose(model, args.pose))
+    within = (st.q >= model.strokes[:, 0]) & (st.q <= model.strokes[:, 1])
+    lines = [f"pose {st.p.tolist()}  TCP {np.round(st.tcp * 1e3, 6).tolist()} mm", "leg  q [mm]        stroke"]
+    for i in range(model.m):
+        lines.append(f"{i + 1:3d}  {st.q[i] * 1e3:12.6f}  {'ok' if within[i] else 'VIOLATED'}")
+    payload = {"pose": st.p, "q_m": st.q, "w": st.w, "within_stroke": within, "tcp_m": st.tcp, "J_b": st.J_b, "J_t": st.J_t}
+    _emit(args, payload, "\n".join(lines))
+    return 0
+
+
+def cmd_fk(args) -> int:
+    from .kinematics import forward_kinematics
+
+    model = _model(args.model)
+    legs = _legs(args.legs, model.m)
+    k = model.m if legs is None else len(legs)
+    q = _floats(args.lengths, "--lengths", k, " [m], one per leg used")
+    start = None if args.start is None else _floats(args.start, "--start", model.n)
+    sol = forward_kinematics(model, q, legs=legs, start=start)
+    used = [i + 1 for i in sol.legs]
+    text = (
+        f"legs {used}  pose {np.round(sol.p, 12).tolist()}  ({model.parameterisation.describe()})\n"
+        f"{str(sol.reason)} after {int(sol.iterations)} iteration(s), residual {float(sol.residual):.3e} m"
+    )
+    payload = {
+        "legs": used,
+        "pose": sol.p,
+        "success": bool(sol.success),
+        "iterations": int(sol.iterations),
+        "residual_m": float(sol.residual),
+        "reason": str(sol.reason),
+    }
+    _emit(args, payload, text)
+    return 0 if sol.success else 1
+
+
+def cmd_lfni(args) -> int:
+    from .indices import classical_indices, force_legs, local_indices
+
+    model = _model(args.model)
+    pose = _pose(model, args.pose)
+    li = local_indices(model, pose)
+    ci = classical_indices(model, pose)
+    forced = force_legs(li.subsets, model.m)
+    rows = []
+    lines = ["counterpart legs   force legs   E(S)        EX          EY          EZ"]
+    for j, legs in enumerate(li.subsets):
+        value = float(li.E[j])
+        rows.append(
+            {
+                "legs": [i + 1 for i in legs],
+                "force_legs": [i + 1 for i in forced[j]],
+                "value": _finite_or_none(value),
+                "EX": _finite_or_none(li.E_dir[j, 0]),
+                "EY": _finite_or_none(li.E_dir[j, 1]),
+                "EZ": _finite_or_none(li.E_dir[j, 2]),
+            }
+        )
+        lines.append(
+            f"{str([i + 1 for i in legs]):18s} {str([i + 1 for i in forced[j]]):12s} "
+            + "  ".join(f"{_fmt(v):10s}" for v in (value, *li.E_dir[j]))
+        )
+    argmin = li.argmin_legs()
+    lines += [
+        f"LFNI = {_fmt(float(li.lfni))}  (Eq. 26), best counterpart legs {argmin}",
+        f"classical: cond(J_b) = {_fmt(float(ci.condition), 4)}, manipulability = {_fmt(float(ci.manipulability), 6)}, "
+        f"sigma_min = {_fmt(float(ci.sigma_min), 6)}; all legs in position control ||J_t J_b^+||_F = {_fmt(float(ci.all_position))}",
+    ]
+    payload = {
+        "model": model.name,
+        "pose": pose,
+        "lfni": _finite_or_none(li.lfni),
+        "argmin": argmin,
+        "E": rows,
+        "classical": {
+            "condition": _finite_or_none(ci.condition),
+            "manipulability": float(ci.manipulability),
+            "sigma_min": float(ci.sigma_min),
+            "all_position": _finite_or_none(ci.all_position),
+        },
+    }
+    _emit(args, payload, "\n".join(lines))
+    return 0
+
+
+# ----------------------------------------------------------------- parser
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="redkin",
+        description="Kinematic performance evaluation of redundantly actuated parallel manipulators. "
+        "MODEL is a shipped name (A, B, hexa8) or a TOML model file. Poses are comma-separated "
+        "in SI units and radians; write --pose=-0.1,... when the first value is negative.",
+    )
+    parser.add_argument("--version", action="version", version=f"redkin {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    def add(name, func, help_text):
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        p.set_defaults(func=func)
+        return p
+
+    p = add("info", cmd_info, "legs, stroke and the screw-theory DOF of a model")
+    p.add_argument("model")
+    p.add_argument("--pose", help="pose for the screw check (default: the model's nominal pose)")
+    p.add_argument("--json", action="store_true")
+
+    p = add("ik", cmd_ik, "inverse kinematics: leg lengths at a pose (Eqs. 7-9)")
+    p.add_argument("model")
+    p.add_argument("--pose", required=True, help="e.g. 0.6,0.05,-0.1 for (z [m], beta [rad], gamma [rad])")
+    p.add_argument("--json", action="store_true")
+
+    p = add("fk", cmd_fk, "forward kinematics by Newton from leg lengths [m]")
+    p.add_argument("model")
+    p.add_argument("--lengths", required=True, help="lengths [m] of the legs used, comma-separated")
+    p.add_argument("--legs", help="1-based legs the lengths belong to (default: all, least squares)")
+    p.add_argument("--start", help="start pose (default: the model's nominal pose)")
+    p.add_argument("--json", action="store_true")
+
+    p = add("lfni", cmd_lfni, "E(S) of every non-redundant counterpart, LFNI and classical indices at a pose")
+    p.add_argument("model")
+    p.add_argument("--pose", required=True)
+    p.add_argument("--json", action="store_true")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except CLIError as exc:
+        print(f"redkin {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except ValueError as exc:  # model-file and input errors name their field
+        print(f"redkin {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
