@@ -21,8 +21,9 @@ from itertools import combinations
 import numpy as np
 
 from . import checks
-from .core.linalg import frobenius, inverse_or_singular
-from .kinematics import KinematicState, kinematic_state
+from .core.linalg import SINGULAR_RTOL, frobenius, inverse_or_singular_T
+from .core.rotations import cross
+from .kinematics import kinematic_state, kinematic_state_T
 from .model import Manipulator
 
 #: Chunk of poses processed at once: keeps the (chunk, subsets, n, n) temporaries in cache.
@@ -40,17 +41,34 @@ def force_legs(subsets, m: int) -> tuple[tuple[int, ...], ...]:
     return tuple(tuple(sorted(set(range(m)) - set(s))) for s in subsets)
 
 
-def tcp_error_gains(J_b, J_t, theta, subsets) -> tuple[np.ndarray, np.ndarray]:
-    """G(S) = J_t J_be(S)^-1 Theta_S for every subset (Eq. 25).
+def tcp_error_gains_T(J_b, J_t, theta, subsets) -> tuple[np.ndarray, np.ndarray]:
+    """G(S) = J_t J_be(S)^-1 Theta_S for every subset (Eq. 25), pose-last.
 
-    J_b : (..., m, n); J_t : (..., 3, n); theta : (m,); subsets : s tuples of n legs.
-    Returns G (..., s, 3, n) (NaN where singular) and singular (..., s) bool.
+    J_b (m, n, N); J_t (3, n, N); theta (m,); subsets: s tuples of n legs.
+    Returns G (s, 3, n, N) (NaN where singular) and singular (s, N) bool.
     """
-    idx = np.asarray(subsets)
-    J_be = J_b[..., idx, :]  # (..., s, n, n)
-    J_be_inv, singular = inverse_or_singular(J_be)
-    G = np.matmul(J_t[..., None, :, :], J_be_inv) * np.asarray(theta)[idx][:, None, :]
-    return G, singular
+    idx = np.asarray(subsets)  # (s, n)
+    J_be = np.moveaxis(J_b[idx], 0, 2)  # (n, n, s, N): matrix axes first
+    J_be_inv, singular = inverse_or_singular_T(J_be)  # (n, n, s, N), (s, N)
+    # G[a, c, s] = sum_b J_t[a, b] J_be^-1[b, c, s] theta[S_c], accumulated over b
+    G = J_t[:, 0, None, None] * J_be_inv[0]  # (3, n, s, N)
+    for b in range(1, J_t.shape[1]):
+        G += J_t[:, b, None, None] * J_be_inv[b]
+    G = G * np.asarray(theta, float)[idx].T[None, :, :, None]
+    return np.moveaxis(G, 2, 0), singular
+
+
+def tcp_error_gains(J_b, J_t, theta, subsets) -> tuple[np.ndarray, np.ndarray]:
+    """Pose-first :func:`tcp_error_gains_T`: J_b (..., m, n), J_t (..., 3, n) ->
+    G (..., s, 3, n), singular (..., s)."""
+    J_b, J_t = np.asarray(J_b, float), np.asarray(J_t, float)
+    batch = J_b.shape[:-2]
+    m, n = J_b.shape[-2:]
+    G, singular = tcp_error_gains_T(
+        np.moveaxis(J_b.reshape(-1, m, n), 0, -1), np.moveaxis(J_t.reshape(-1, 3, n), 0, -1), theta, subsets
+    )
+    s = len(subsets)
+    return np.moveaxis(G, -1, 0).reshape(batch + (s, 3, n)), np.moveaxis(singular, -1, 0).reshape(batch + (s,))
 
 
 @dataclass(frozen=True, eq=False)
@@ -84,44 +102,105 @@ class LocalIndices:
         return np.argmin(self.E_dir, axis=-2)
 
 
-def _indices_from_state(state: KinematicState, theta, subsets):
-    G, singular = tcp_error_gains(state.J_b, state.J_t, theta, subsets)
-    E_dir = np.sqrt(np.einsum("...ij,...ij->...i", G, G))  # row norms: Lambda_k G
-    E_dir[singular] = np.inf
-    E = np.sqrt(np.sum(E_dir**2, axis=-1))
+def counterpart_errors_T(state: dict, theta, subsets) -> tuple[np.ndarray, np.ndarray]:
+    """E(S) (s, N) and EX, EY, EZ (s, 3, N) of every subset, pose-last; +inf where singular.
+
+    EX, EY, EZ are the row norms ||Lambda_k G(S)||_F of the gains of Eq. (25) (Sec. 4.1)
+    and E(S)^2 = EX^2 + EY^2 + EZ^2. For n = 3 the cross-product form of the inverse is
+    used (:func:`_counterpart_errors_n3_T`).
+    """
+    if state["J_b"].shape[1] == 3:
+        return _counterpart_errors_n3_T(state["J_b"], state["J_t"], theta, subsets)
+    G, singular = tcp_error_gains_T(state["J_b"], state["J_t"], theta, subsets)
+    E2 = np.sum(G * G, axis=2)  # (s, 3, N)
+    return _finish(E2, np.where(singular, 0.0, 1.0))
+
+
+def _finish(E2: np.ndarray, scale: np.ndarray):
+    """E, E_dir from squared row norms E2 (s, 3, N) over scale^2 (s, N); scale 0 -> +inf."""
+    singular = scale == 0.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / np.abs(scale)
+        E_dir = np.where(singular[:, None], np.inf, np.sqrt(E2) * inv[:, None])
+        E = np.where(singular, np.inf, np.sqrt(E2[:, 0] + E2[:, 1] + E2[:, 2]) * inv)
     return E, E_dir
+
+
+@lru_cache(maxsize=None)
+def _pair_tables(subsets: tuple[tuple[int, ...], ...]):
+    """For n = 3: the leg pairs used by the subsets and, per subset (i, j, k), the pair that
+    forms each adjugate column (jk, ik, ij), the leg weighting that column (i, j, k), and
+    the pair jk of the determinant r_i . (r_j x r_k)."""
+    pairs = sorted({p for i, j, k in subsets for p in ((j, k), (i, k), (i, j))})
+    where = {p: c for c, p in enumerate(pairs)}
+    columns = np.array([[where[(j, k)], where[(i, k)], where[(i, j)]] for i, j, k in subsets])
+    return np.array(pairs), columns, np.array(subsets)
+
+
+def _counterpart_errors_n3_T(J_b, J_t, theta, subsets, rtol: float = SINGULAR_RTOL):
+    """E and EX, EY, EZ for n = 3 from the adjugate: J_be^-1 = [r_j x r_k, r_k x r_i, r_i x r_j] / det.
+
+    Each leg pair's cross product serves every subset holding that pair (for m = 4: 6 cross
+    products instead of 12), and ||Lambda_a J_t J_be^-1 Theta||^2 =
+    sum_c theta_c^2 (J_t col_c)_a^2 / det^2. J_b (m, 3, N), J_t (3, 3, N).
+    """
+    pairs, columns, legs = _pair_tables(tuple(subsets))
+    N = J_b.shape[2]
+    X = np.empty((len(pairs), 3, N))
+    Y = np.empty((len(pairs), 3, N))
+    for c, (i, j) in enumerate(pairs):  # views, no gathered copies of J_b
+        X[c] = cross(J_b[i], J_b[j], axis=0)
+        np.multiply(J_t[:, 0], X[c, 0], out=Y[c])  # Y = J_t X
+        Y[c] += J_t[:, 1] * X[c, 1]
+        Y[c] += J_t[:, 2] * X[c, 2]
+    Y *= Y
+    w2 = np.asarray(theta, float)[legs] ** 2  # (s, 3): weight of each adjugate column
+    E2 = np.empty((len(legs), 3, N))
+    det = np.empty((len(legs), N))
+    for s_, cols in enumerate(columns):
+        E2[s_] = w2[s_, 0] * Y[cols[0]]
+        E2[s_] += w2[s_, 1] * Y[cols[1]]
+        E2[s_] += w2[s_, 2] * Y[cols[2]]
+        det[s_] = np.einsum("bn,bn->n", J_b[legs[s_, 0]], X[cols[0]])  # r_i . (r_j x r_k)
+    norms = np.sqrt(np.sum(J_b * J_b, axis=1))  # (m, N)
+    hadamard = norms[legs[:, 0]] * norms[legs[:, 1]] * norms[legs[:, 2]]
+    singular = ~(np.abs(det) > rtol * hadamard)  # also catches NaN
+    return _finish(E2, np.where(singular, 0.0, det))
 
 
 def local_indices(model: Manipulator, p, subsets=None) -> LocalIndices:
     """E(S), EX/EY/EZ(S), LFNI and its arg-min subset at poses p (..., n).
 
     ``subsets`` defaults to every n-subset of the m legs. Poses are processed in
-    chunks of :data:`CHUNK` so that temporaries stay small.
+    chunks of :data:`CHUNK` so that temporaries stay in cache.
     """
     p = checks.poses(p, model.parameterisation)
     subsets = counterpart_subsets(model.m, model.n) if subsets is None else tuple(map(tuple, subsets))
     batch = p.shape[:-1]
-    flat = p.reshape(-1, model.n)
-    N, s = flat.shape[0], len(subsets)
-    E = np.empty((N, s))
-    E_dir = np.empty((N, s, 3))
+    pT = p.reshape(-1, model.n).T
+    N, s = pT.shape[1], len(subsets)
+    E, E_dir = np.empty((s, N)), np.empty((s, 3, N))
     for lo in range(0, N, CHUNK):
-        state = kinematic_state(model, flat[lo : lo + CHUNK], validate=False)
-        E[lo : lo + CHUNK], E_dir[lo : lo + CHUNK] = _indices_from_state(state, model.theta, subsets)
-    lfni, argmin = min_and_argmin(E)
+        state = kinematic_state_T(model, pT[:, lo : lo + CHUNK])
+        E[:, lo : lo + CHUNK], E_dir[..., lo : lo + CHUNK] = counterpart_errors_T(state, model.theta, subsets)
+    lfni, argmin = min_and_argmin(E, axis=0)
     return LocalIndices(
         subsets=subsets,
-        E=E.reshape(batch + (s,)),
-        E_dir=E_dir.reshape(batch + (s, 3)),
+        E=E.T.reshape(batch + (s,)),
+        E_dir=np.moveaxis(E_dir, -1, 0).reshape(batch + (s, 3)),
         lfni=lfni.reshape(batch),
         argmin=argmin.reshape(batch),
     )
 
 
-def min_and_argmin(E: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Minimum over the last axis and its index, -1 where every entry is +inf."""
-    argmin = np.argmin(E, axis=-1)
-    best = np.take_along_axis(E, argmin[..., None], axis=-1)[..., 0]
+def min_and_argmin(E: np.ndarray, axis: int = -1) -> tuple[np.ndarray, np.ndarray]:
+    """Minimum over ``axis`` and its (first) index, -1 where every entry is +inf."""
+    E = np.moveaxis(E, axis, 0)
+    best, argmin = E[0].copy(), np.zeros(E.shape[1:], dtype=np.intp)
+    for k in range(1, E.shape[0]):  # a few subsets: running minimum on contiguous rows
+        better = E[k] < best
+        best[better] = E[k][better]
+        argmin[better] = k
     return best, np.where(np.isfinite(best), argmin, -1)
 
 

@@ -17,30 +17,47 @@ from typing import ClassVar
 
 import numpy as np
 
-from .core.rotations import rot_x, rot_y, rot_z
+from .core.rotations import matrix_T
 
 
 @dataclass(frozen=True)
 class PoseParameterisation:
-    """Interface; subclasses implement :meth:`frames` (and name their coordinates)."""
+    """Interface; subclasses name their coordinates and implement :meth:`frames_T`."""
 
     name: ClassVar[str]
     coordinates: ClassVar[tuple[str, ...]]
     units: ClassVar[tuple[str, ...]]  # "m" or "rad" per coordinate
+    #: Entries of J_r and J_w that are zero at every pose, (3, n) bool each, or None.
+    #: Kernels skip them: a structural fact of the parameterisation, not a tolerance.
+    structural_zeros: ClassVar[tuple[np.ndarray, np.ndarray] | None] = None
 
     @property
     def n(self) -> int:
         """Number of generalised coordinates."""
         return len(self.coordinates)
 
-    def frames(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Return ``(r (..., 3), R (..., 3, 3), J_r (..., 3, n), J_w (..., 3, n))`` at p (..., n)."""
+    def frames_T(self, p: np.ndarray):
+        """Pose-last kernel: p (n, N) -> r (3, N), R (3, 3, N), J_r (3, n, N), J_w (3, n, N)."""
         raise NotImplementedError
 
+    def frames(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(r (..., 3), R (..., 3, 3), J_r (..., 3, n), J_w (..., 3, n))`` at p (..., n)."""
+        p = np.asarray(p, dtype=float)
+        batch = p.shape[:-1]
+        r, R, J_r, J_w = self.frames_T(p.reshape(-1, self.n).T)
+        return (
+            r.T.reshape(batch + (3,)),
+            np.moveaxis(R, -1, 0).reshape(batch + (3, 3)),
+            np.moveaxis(J_r, -1, 0).reshape(batch + (3, self.n)),
+            np.moveaxis(J_w, -1, 0).reshape(batch + (3, self.n)),
+        )
+
     def position(self, p: np.ndarray) -> np.ndarray:
+        """r (..., 3) [m]."""
         return self.frames(p)[0]
 
     def rotation(self, p: np.ndarray) -> np.ndarray:
+        """R (..., 3, 3)."""
         return self.frames(p)[1]
 
     def describe(self) -> str:
@@ -59,30 +76,20 @@ class ZBetaGamma(PoseParameterisation):
     name: ClassVar[str] = "z-beta-gamma"
     coordinates: ClassVar[tuple[str, ...]] = ("z", "beta", "gamma")
     units: ClassVar[tuple[str, ...]] = ("m", "rad", "rad")
+    structural_zeros: ClassVar = (
+        np.array([[1, 1, 1], [0, 0, 1], [0, 0, 1]], bool),  # J_r, Eq. (10)
+        np.array([[1, 0, 1], [1, 1, 0], [1, 1, 0]], bool),  # J_w, Eq. (12)
+    )
 
-    def frames(self, p):
-        z, beta, gamma = p[..., 0], p[..., 1], p[..., 2]
-        cb, sb = np.cos(beta), np.sin(beta)
-        zero = np.zeros_like(z)
-        one = np.ones_like(z)
-        r = np.stack((zero, -z * sb, z * cb), axis=-1)  # Eq. (5)
-        R = rot_x(beta) @ rot_y(gamma)  # Eq. (6)
-        J_r = np.stack(  # Eq. (10)
-            (
-                np.stack((zero, zero, zero), -1),
-                np.stack((-sb, -z * cb, zero), -1),
-                np.stack((cb, -z * sb, zero), -1),
-            ),
-            axis=-2,
-        )
-        J_w = np.stack(  # Eq. (12): omega = beta' X + gamma' v, v = Rx(beta) e_y
-            (
-                np.stack((zero, one, zero), -1),
-                np.stack((zero, zero, cb), -1),
-                np.stack((zero, zero, sb), -1),
-            ),
-            axis=-2,
-        )
+    def frames_T(self, p):
+        z, beta, gamma = p
+        N = z.shape[0]
+        cb, sb, cg, sg = np.cos(beta), np.sin(beta), np.cos(gamma), np.sin(gamma)
+        r = matrix_T([[0.0], [-z * sb], [z * cb]], N)[:, 0]  # Eq. (5)
+        R = matrix_T([[cg, 0.0, sg], [sb * sg, cb, -sb * cg], [-cb * sg, sb, cb * cg]], N)  # Eq. (6)
+        J_r = matrix_T([[0.0, 0.0, 0.0], [-sb, -z * cb, 0.0], [cb, -z * sb, 0.0]], N)  # Eq. (10)
+        # Eq. (12): omega = beta' X + gamma' v with v = Rx(beta) e_y = (0, cos beta, sin beta)
+        J_w = matrix_T([[0.0, 1.0, 0.0], [0.0, 0.0, cb], [0.0, 0.0, sb]], N)
         return r, R, J_r, J_w
 
 
@@ -99,18 +106,26 @@ class XYZFixedAngles(PoseParameterisation):
     coordinates: ClassVar[tuple[str, ...]] = ("x", "y", "z", "phi", "theta", "psi")
     units: ClassVar[tuple[str, ...]] = ("m", "m", "m", "rad", "rad", "rad")
 
-    def frames(self, p):
-        phi, theta, psi = p[..., 3], p[..., 4], p[..., 5]
-        r = p[..., :3].copy()
-        R = rot_z(psi) @ rot_y(theta) @ rot_x(phi)
-        ct, st, cp, sp = np.cos(theta), np.sin(theta), np.cos(psi), np.sin(psi)
-        zero = np.zeros_like(phi)
-        J_r = np.zeros(p.shape[:-1] + (3, 6))
-        J_r[..., 0, 0] = J_r[..., 1, 1] = J_r[..., 2, 2] = 1.0
-        J_w = np.zeros(p.shape[:-1] + (3, 6))
-        J_w[..., :, 3] = np.stack((cp * ct, sp * ct, -st), -1)  # Rz Ry X
-        J_w[..., :, 4] = np.stack((-sp, cp, zero), -1)  # Rz Y
-        J_w[..., 2, 5] = 1.0  # Z
+    def frames_T(self, p):
+        N = p.shape[1]
+        cf, sf = np.cos(p[3]), np.sin(p[3])
+        ct, st = np.cos(p[4]), np.sin(p[4])
+        cp, sp = np.cos(p[5]), np.sin(p[5])
+        r = np.array(p[:3], dtype=float)
+        R = matrix_T(
+            [
+                [cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf],
+                [sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf],
+                [-st, ct * sf, ct * cf],
+            ],
+            N,
+        )
+        J_r = np.zeros((3, 6, N))
+        J_r[0, 0] = J_r[1, 1] = J_r[2, 2] = 1.0
+        J_w = np.zeros((3, 6, N))
+        J_w[:, 3] = (cp * ct, sp * ct, -st)  # Rz(psi) Ry(theta) X
+        J_w[0, 4], J_w[1, 4] = -sp, cp  # Rz(psi) Y
+        J_w[2, 5] = 1.0  # Z
         return r, R, J_r, J_w
 
 

@@ -4,69 +4,65 @@ from __future__ import annotations
 
 import numpy as np
 
-from .rotations import cross
-
 #: A square matrix counts as singular when |det A| <= SINGULAR_RTOL * prod_i ||row_i(A)||
 #: (Hadamard's bound makes the ratio a scale-free "volume sine" in [0, 1]).
 SINGULAR_RTOL = 1e-10
 
 
-def inverse_or_singular(
-    A: np.ndarray, rtol: float = SINGULAR_RTOL
-) -> tuple[np.ndarray, np.ndarray]:
-    """Inverse of each square matrix, with a singularity mask instead of an exception.
+def inverse_or_singular_T(A: np.ndarray, rtol: float = SINGULAR_RTOL) -> tuple[np.ndarray, np.ndarray]:
+    """Inverse of each square matrix, pose-last, with a singularity mask instead of an exception.
 
     Parameters
     ----------
-    A : (..., n, n) array
+    A : (n, n, ...) array (matrix axes first).
     rtol : relative determinant threshold, see :data:`SINGULAR_RTOL`.
 
     Returns
     -------
-    A_inv : (..., n, n) array; NaN where singular.
-    singular : (...,) bool array.
+    A_inv : (n, n, ...) array; NaN where singular.
+    singular : (...) bool array.
 
-    For n = 3 the inverse is the adjugate over the determinant, whose columns
-    are cross products of the rows (A^-1 = [a2 x a3, a3 x a1, a1 x a2] / det):
-    branch-free, vectorised and far faster than a batched LAPACK call.
+    For n <= 3 the inverse is the adjugate over the determinant written out
+    entry by entry (for n = 3 its columns are the cross products of the rows):
+    branch-free and far faster than a batched LAPACK call on tiny matrices.
     """
     A = np.asarray(A, dtype=float)
-    n = A.shape[-1]
-    hadamard = np.prod(np.sqrt(np.einsum("...ij,...ij->...i", A, A)), axis=-1)
+    n = A.shape[0]
+    hadamard = np.prod(np.sqrt(np.sum(A * A, axis=1)), axis=0)
     if n == 3:
-        a0, a1, a2 = A[..., 0, :], A[..., 1, :], A[..., 2, :]
-        c0, c1, c2 = cross(a1, a2), cross(a2, a0), cross(a0, a1)
-        det = np.einsum("...i,...i->...", a0, c0)
-        singular = ~(np.abs(det) > rtol * hadamard)  # also catches NaN
-        with np.errstate(divide="ignore", invalid="ignore"):
-            inv = np.stack((c0, c1, c2), axis=-1) / np.where(singular, np.nan, det)[..., None, None]
-        return inv, singular
-    if n == 2:
-        det = A[..., 0, 0] * A[..., 1, 1] - A[..., 0, 1] * A[..., 1, 0]
+        (a, b, c), (d, e, f), (g, h, i) = A
+        adj = np.empty(A.shape)
+        adj[0, 0], adj[0, 1], adj[0, 2] = e * i - f * h, c * h - b * i, b * f - c * e
+        adj[1, 0], adj[1, 1], adj[1, 2] = f * g - d * i, a * i - c * g, c * d - a * f
+        adj[2, 0], adj[2, 1], adj[2, 2] = d * h - e * g, b * g - a * h, a * e - b * d
+        det = a * adj[0, 0] + b * adj[1, 0] + c * adj[2, 0]
+    elif n == 2:
+        (a, b), (c, d) = A
+        adj = np.empty(A.shape)
+        adj[0, 0], adj[0, 1], adj[1, 0], adj[1, 1] = d, -b, -c, a
+        det = a * d - b * c
+    elif n == 1:
+        adj, det = np.ones(A.shape), A[0, 0]
+    else:
+        M = np.moveaxis(A, (0, 1), (-2, -1))
+        finite = np.isfinite(M).all(axis=(-2, -1))
+        sign, logdet = np.linalg.slogdet(np.where(finite[..., None, None], M, 0.0))
+        det = sign * np.exp(logdet)
         singular = ~(np.abs(det) > rtol * hadamard)
-        adj = np.stack(
-            (np.stack((A[..., 1, 1], -A[..., 0, 1]), -1), np.stack((-A[..., 1, 0], A[..., 0, 0]), -1)),
-            axis=-2,
-        )
-        with np.errstate(divide="ignore", invalid="ignore"):
-            inv = adj / np.where(singular, np.nan, det)[..., None, None]
-        return inv, singular
-    sign, logdet = np.linalg.slogdet(np.nan_to_num(A, nan=0.0, posinf=0.0, neginf=0.0))
+        inv = np.linalg.inv(np.where(singular[..., None, None], np.eye(n), M))
+        inv[singular] = np.nan
+        return np.moveaxis(inv, (-2, -1), (0, 1)), singular
+    singular = ~(np.abs(det) > rtol * hadamard)  # also catches NaN
     with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = sign * np.exp(logdet) / hadamard
-    singular = ~(np.abs(ratio) > rtol) | ~np.isfinite(A).all(axis=(-2, -1))
-    safe = np.where(singular[..., None, None], np.eye(n), A)
-    inv = np.linalg.inv(safe)
-    inv[singular] = np.nan
+        inv = adj / np.where(singular, np.nan, det)
     return inv, singular
 
 
-def solve_or_singular(
-    A: np.ndarray, b: np.ndarray, rtol: float = SINGULAR_RTOL
-) -> tuple[np.ndarray, np.ndarray]:
-    """Solve ``A x = b`` for (..., n, n) A and (..., n) b; NaN and a mask where singular."""
-    inv, singular = inverse_or_singular(A, rtol)
-    return np.einsum("...ij,...j->...i", inv, b), singular
+def inverse_or_singular(A: np.ndarray, rtol: float = SINGULAR_RTOL) -> tuple[np.ndarray, np.ndarray]:
+    """Pose-first wrapper of :func:`inverse_or_singular_T`: A (..., n, n) -> (inv (..., n, n), singular (...))."""
+    A = np.asarray(A, dtype=float)
+    inv, singular = inverse_or_singular_T(np.moveaxis(A, (-2, -1), (0, 1)), rtol)
+    return np.moveaxis(inv, (0, 1), (-2, -1)), singular
 
 
 def frobenius(M: np.ndarray) -> np.ndarray:

@@ -1,19 +1,31 @@
-"""Elementary rotations and the skew (cross-product) matrix, batched."""
+"""Cross products, skew matrices and elementary rotations."""
 
 from __future__ import annotations
 
 import numpy as np
 
 
-def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cross product ``a x b`` of (..., 3) arrays (broadcasting).
+def cross(a: np.ndarray, b: np.ndarray, axis: int = -1) -> np.ndarray:
+    """Cross product ``a x b`` along ``axis`` (length 3), broadcasting the other axes.
 
-    Written out component-wise: for the small last axis this is several
-    times faster than ``np.cross``, which matters in the LFNI hot path.
+    Written out component by component into one output array: for the short
+    axis this is several times faster than ``np.cross`` (LFNI hot path).
     """
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=-1)
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    shape = np.broadcast_shapes(a.shape, b.shape)
+    axis = axis % len(shape)
+    pre = (slice(None),) * axis
+
+    def comp(x, i):
+        return x[pre + (i,)]
+
+    out = np.empty(shape)
+    a0, a1, a2 = comp(a, 0), comp(a, 1), comp(a, 2)
+    b0, b1, b2 = comp(b, 0), comp(b, 1), comp(b, 2)
+    out[pre + (0,)] = a1 * b2 - a2 * b1
+    out[pre + (1,)] = a2 * b0 - a0 * b2
+    out[pre + (2,)] = a0 * b1 - a1 * b0
+    return out
 
 
 def skew(v: np.ndarray) -> np.ndarray:
@@ -52,3 +64,12 @@ def rot_y(angle: np.ndarray) -> np.ndarray:
 def rot_z(angle: np.ndarray) -> np.ndarray:
     """Rotation (..., 3, 3) about the z axis by ``angle`` (...) [rad]."""
     return _rotation(angle, 2)
+
+
+def matrix_T(entries, N: int) -> np.ndarray:
+    """Pose-last matrix (r, c, N) from nested lists of scalars or (N,) arrays."""
+    out = np.empty((len(entries), len(entries[0]), N))
+    for i, row in enumerate(entries):
+        for j, value in enumerate(row):
+            out[i, j] = value
+    return out

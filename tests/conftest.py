@@ -1,0 +1,30 @@
+import numpy as np
+import pytest
+
+from redkin.io import load_model
+
+
+@pytest.fixture(scope="session")
+def A():
+    return load_model("A")
+
+
+@pytest.fixture(scope="session")
+def B():
+    return load_model("B")
+
+
+@pytest.fixture(scope="session")
+def hexa8():
+    return load_model("hexa8")
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(20261212)
+
+
+def random_poses(model, rng, count):
+    """Uniform poses in the model's workspace box."""
+    ws = model.workspace
+    return rng.uniform(ws.lower, ws.upper, size=(count, model.n))
