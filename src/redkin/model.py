@@ -258,6 +258,29 @@ PAPER_SOURCE = (
 )
 
 
+def family_points(lam, l0: float = PAPER_L0) -> tuple[np.ndarray, np.ndarray]:
+    """Joint centres of the symmetric RPU-UPR-2UPU family for design vectors lam (..., 4).
+
+    Returns A (..., 4, 3) platform points (platform frame) and B (..., 4, 3) base points [m]:
+    A = (0, a1, 0), (-a2, 0, 0), (0, -a1, 0), (a2, 0, 0); B likewise with b1, b2;
+    [a1, a2, b1, b2] = lambda l0 (Eq. 30, conventions.md).
+    """
+    lam = np.asarray(lam, dtype=float)
+    if lam.shape[-1:] != (4,) or not np.isfinite(lam).all() or (lam <= 0).any():
+        raise ValueError(f"lambda: expected positive ratios [|a1|, |a2|, |b1|, |b2|] / l0 of shape (..., 4), got {lam.tolist()}")
+    if not (np.isfinite(l0) and l0 > 0):
+        raise ValueError(f"l0: expected a positive length [m], got {l0!r}")
+    a1, a2, b1, b2 = np.moveaxis(np.round(lam * l0, 12), -1, 0)  # 0.6 * 0.5 -> 0.3, not 0.30000000000000004
+    zero = np.zeros_like(a1)
+
+    def points(u, v):
+        return np.stack(
+            [np.stack(c, -1) for c in ((zero, u, zero), (-v, zero, zero), (zero, -u, zero), (v, zero, zero))], -2
+        )
+
+    return points(a1, a2), points(b1, b2)
+
+
 def from_design_vector(
     lam,
     l0: float = PAPER_L0,
@@ -279,22 +302,20 @@ def from_design_vector(
     B_i, U (v, then u) at A_i (conventions.md, joint axes).
     """
     lam = checks.finite_array(lam, "lambda", 4, "(4,) [|a1|, |a2|, |b1|, |b2|] / l0")
-    if lam.shape != (4,) or (lam <= 0).any():
-        raise ValueError(f"lambda: expected 4 positive ratios [|a1|, |a2|, |b1|, |b2|] / l0, got {lam.tolist()}")
-    if not (np.isfinite(l0) and l0 > 0):
-        raise ValueError(f"l0: expected a positive length [m], got {l0!r}")
-    a1, a2, b1, b2 = (round(x, 12) for x in lam * l0)  # 0.6 * 0.5 -> 0.3, not 0.30000000000000004
+    if lam.shape != (4,):
+        raise ValueError(f"lambda: expected shape (4,), got {lam.shape}")
+    A, B = family_points(lam, l0)
     X = JointAxis("base", [1, 0, 0])
     v = JointAxis("platform", [0, 1, 0])
     u = JointAxis("platform", [1, 0, 0])
     rpu = dict(joints="RPU", base_axes=(X,), platform_axes=(X, v), stroke=stroke)
     upu = dict(joints="UPU", base_axes=(X, v), platform_axes=(v, u), stroke=stroke)
     legs = (
-        Leg("chain 1", base_point=[0, b1, 0], platform_point=[0, a1, 0], label="RPU", **rpu),
-        Leg("chain 2", base_point=[-b2, 0, 0], platform_point=[-a2, 0, 0], label="UPU", **upu),
+        Leg("chain 1", base_point=B[0], platform_point=A[0], label="RPU", **rpu),
+        Leg("chain 2", base_point=B[1], platform_point=A[1], label="UPU", **upu),
         # The paper names chain 3 U-P-R: the same chain read from the platform side.
-        Leg("chain 3", base_point=[0, -b1, 0], platform_point=[0, -a1, 0], label="UPR", **rpu),
-        Leg("chain 4", base_point=[b2, 0, 0], platform_point=[a2, 0, 0], label="UPU", **upu),
+        Leg("chain 3", base_point=B[2], platform_point=A[2], label="UPR", **rpu),
+        Leg("chain 4", base_point=B[3], platform_point=A[3], label="UPU", **upu),
     )
     return Manipulator(
         name=name,

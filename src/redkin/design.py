@@ -1,0 +1,233 @@
+"""GFNI-based optimum design (paper Sec. 3.1, Eqs. 30-32).
+
+    min_lambda GFNI(lambda)   s.t.  lower <= lambda <= upper          Eq. (30)
+
+lambda = [|a1|, |a2|, |b1|, |b2|] / l0 of the symmetric RPU-UPR-2UPU family
+(:func:`redkin.model.family_points`); l0, l, Theta, stroke, grid and window
+are settings of the :class:`DesignProblem` (Eq. 31). GFNI is piecewise smooth
+(a max over window samples, a min over windows), so the local method is
+derivative-free (Nelder-Mead within the bounds, started at lambda0 as the paper
+started fmincon), and the global one is SciPy's differential evolution, whose
+whole population is evaluated in one batched call.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import differential_evolution, minimize
+
+from . import checks
+from .indices import counterpart_subsets
+from .model import PAPER_L0, PAPER_STROKE, PAPER_TOOL_LENGTH, PAPER_WORKSPACE, Manipulator, family_points, from_design_vector
+from .workspace import PoseGrid, _assemble, evaluate_poses_T, sliding_worst, worst_best
+
+LAMBDA0 = np.array([0.6, 0.4, 1.2, 0.7])  # initial design, the paper's Ref. [16]
+LAMBDA_PAPER = np.array([0.90, 0.60, 1.54, 0.40])  # the optimum the paper reports, Eq. (32)
+
+#: What the local optimiser sees for GFNI = +inf (every window holds an unreachable sample):
+#: a finite plateau above any reachable design's GFNI keeps Nelder-Mead's arithmetic finite.
+INFEASIBLE = 1e3
+
+
+@dataclass(frozen=True, eq=False)
+class DesignProblem:
+    """Settings of Eq. (30)-(31). Bounds default to [0.5, 1.5] x lambda0 (conventions.md)."""
+
+    lambda0: np.ndarray = field(default_factory=lambda: LAMBDA0.copy())
+    lower: np.ndarray | None = None
+    upper: np.ndarray | None = None
+    l0: float = PAPER_L0
+    tool_length: float = PAPER_TOOL_LENGTH
+    stroke: tuple = PAPER_STROKE
+    theta: np.ndarray | None = None
+    grid: PoseGrid = field(default_factory=lambda: PoseGrid.from_settings(PAPER_WORKSPACE))
+    window: np.ndarray = field(default_factory=lambda: PAPER_WORKSPACE.window.copy())
+
+    def __post_init__(self):
+        lam0 = checks.finite_array(self.lambda0, "start", 4, "(4,) lambda")
+        lo = 0.5 * lam0 if self.lower is None else checks.finite_array(self.lower, "bounds lower", 4, "(4,)")
+        hi = 1.5 * lam0 if self.upper is None else checks.finite_array(self.upper, "bounds upper", 4, "(4,)")
+        if lo.shape != (4,) or hi.shape != (4,):
+            raise ValueError("bounds: expected 4 lower and 4 upper values")
+        if (lo > hi).any():
+            k = int(np.argmax(lo > hi))
+            raise ValueError(f"bounds: lower > upper for lambda_{k + 1} ({lo[k]} > {hi[k]})")
+        if (lo <= 0).any():
+            raise ValueError(f"bounds: lambda must stay > 0, got lower {lo.tolist()}")
+        if ((lam0 < lo) | (lam0 > hi)).any():
+            raise ValueError(f"start: lambda0 {lam0.tolist()} lies outside the bounds [{lo.tolist()}, {hi.tolist()}]")
+        object.__setattr__(self, "lambda0", lam0)
+        object.__setattr__(self, "lower", lo)
+        object.__setattr__(self, "upper", hi)
+        object.__setattr__(self, "window_samples", self.grid.window_samples(self.window))
+        template = self.model(lam0)
+        object.__setattr__(self, "_template", template)
+        object.__setattr__(self, "_points", self.grid.points().reshape(-1, self.grid.n))
+
+    window_samples: np.ndarray = field(init=False, repr=False)
+
+    def model(self, lam, name: str = "design") -> Manipulator:
+        """The manipulator of design vector lam (4,)."""
+        ws = PAPER_WORKSPACE.__class__(self.grid.lower, self.grid.upper, self.grid.step, self.window)
+        return from_design_vector(
+            lam, self.l0, name=name, tool_length=self.tool_length, stroke=self.stroke, theta=self.theta, workspace=ws
+        )
+
+    def lfni_maps(self, lams) -> np.ndarray:
+        """LFNI on the grid for designs lams (D, 4): (D, *grid.shape), +inf where unreachable.
+
+        All D x G samples go through the kernels in one pose-last batch, each sample carrying
+        its design's joint centres.
+        """
+        lams = np.atleast_2d(np.asarray(lams, float))
+        D, G = lams.shape[0], self._points.shape[0]
+        A, B = family_points(lams, self.l0)  # (D, 4, 3)
+        per_sample = lambda X: np.repeat(np.moveaxis(X, 0, -1), G, axis=-1)  # (4, 3, D*G)
+        pT = np.tile(self._points.T, (1, D))
+        model = self._template
+        subsets = counterpart_subsets(model.m, model.n)
+        out = evaluate_poses_T(model, pT, subsets, A=per_sample(A), B=per_sample(B))
+        return _assemble(subsets, *out, (D,) + self.grid.shape).lfni
+
+    def gfni_values(self, lams) -> np.ndarray:
+        """GFNI (D,) of designs lams (D, 4); +inf where no window is reachable."""
+        maps = self.lfni_maps(lams)
+        worst = sliding_worst(maps, self.window_samples, axes=range(1, maps.ndim))
+        return worst.reshape(worst.shape[0], -1).min(axis=1)
+
+    def gfni(self, lam):
+        """GFNIResult (value, window, ties) of one design."""
+        return worst_best(self.lfni_maps(lam)[0], self.grid, self.window_samples)
+
+
+@dataclass(frozen=True, eq=False)
+class DesignResult:
+    """Outcome of :func:`optimize_design`.
+
+    lam (4,), gfni (float), window lower/upper (n,), ties, evaluations (GFNI evaluations),
+    seconds (wall time), history ((k, 2): evaluation count, best GFNI so far), method, seed,
+    message, start_gfni.
+    """
+
+    lam: np.ndarray
+    gfni: float
+    lower: np.ndarray
+    upper: np.ndarray
+    ties: np.ndarray
+    evaluations: int
+    seconds: float
+    history: np.ndarray
+    method: str
+    seed: int | None
+    message: str
+    start: np.ndarray
+    start_gfni: float
+
+
+class _Recorder:
+    """Counts evaluations and keeps the best-so-far history; optional progress callback."""
+
+    def __init__(self, problem: DesignProblem, progress=None):
+        self.problem, self.progress = problem, progress
+        self.evaluations, self.best, self.best_lam = 0, np.inf, None
+        self.history: list[tuple[int, float]] = []
+
+    def batch(self, lams: np.ndarray) -> np.ndarray:
+        values = self.problem.gfni_values(lams)
+        for lam, v in zip(lams, values):
+            self.evaluations += 1
+            if v < self.best:
+                self.best, self.best_lam = float(v), np.array(lam)
+        self.history.append((self.evaluations, self.best))
+        if self.progress is not None:
+            self.progress(len(lams), self.best)
+        return values
+
+
+def optimize_design(
+    problem: DesignProblem | None = None,
+    method: str = "local",
+    seed: int | None = 0,
+    maxiter: int | None = None,
+    progress=None,
+) -> DesignResult:
+    """Minimise GFNI over lambda within the bounds (Eq. 30).
+
+    method : "local" (Nelder-Mead from lambda0 within the bounds) or "global"
+        (differential evolution, population evaluated in one batched call per
+        generation, then a Nelder-Mead polish of the best member).
+    seed : seeds the global method (numpy Generator); recorded in the result.
+    progress : optional callable(evaluations_done_now, best_so_far).
+    """
+    problem = DesignProblem() if problem is None else problem
+    if method not in ("local", "global"):
+        raise ValueError(f"method: expected 'local' or 'global', got {method!r}")
+    rec = _Recorder(problem, progress)
+    bounds = list(zip(problem.lower, problem.upper))
+    t0 = time.perf_counter()
+    start_gfni = float(rec.batch(problem.lambda0[None])[0])
+
+    def scalar(lam):
+        v = float(rec.batch(np.clip(lam, problem.lower, problem.upper)[None])[0])
+        return v if np.isfinite(v) else INFEASIBLE
+
+    def nelder_mead(x0, iters, restarts=6):
+        """Nelder-Mead within the bounds, restarted from its best point with a fresh, smaller
+        simplex while that still improves (GFNI's kinks stall a single run)."""
+        span, best, res = problem.upper - problem.lower, None, None
+        for size in np.geomspace(0.1, 0.005, restarts):
+            step = size * span
+            vertices = [x0] + [
+                x0 + np.where(x0 + step * e <= problem.upper, 1, -1) * step * e for e in np.eye(4)
+            ]
+            res = minimize(
+                scalar, x0, method="Nelder-Mead", bounds=bounds,
+                options=dict(maxiter=iters, initial_simplex=np.array(vertices), xatol=1e-5, fatol=1e-9),
+            )
+            if best is not None and res.fun >= best - 1e-12:
+                break
+            best, x0 = res.fun, np.clip(res.x, problem.lower, problem.upper)
+        return res
+
+    if method == "local":
+        res = nelder_mead(problem.lambda0, maxiter or 2000)
+        message = str(res.message)
+    else:
+        def population(x):  # x (4, S) -> (S,)
+            v = rec.batch(np.asarray(x).T)
+            return np.where(np.isfinite(v), v, INFEASIBLE)
+
+        res = differential_evolution(
+            population, bounds, vectorized=True, updating="deferred", seed=np.random.default_rng(seed),
+            maxiter=maxiter or 200, popsize=15, tol=1e-8, atol=0, polish=False, x0=problem.lambda0,
+        )
+        polish = nelder_mead(np.clip(rec.best_lam, problem.lower, problem.upper), 600)
+        message = f"differential evolution: {res.message}; Nelder-Mead polish: {polish.message}"
+    seconds = time.perf_counter() - t0
+    lam = rec.best_lam if rec.best_lam is not None else problem.lambda0
+    best = problem.gfni(lam)
+    return DesignResult(
+        lam=lam, gfni=best.value, lower=best.lower, upper=best.upper, ties=best.ties,
+        evaluations=rec.evaluations, seconds=seconds, history=np.array(rec.history), method=method,
+        seed=seed if method == "global" else None, message=message, start=problem.lambda0, start_gfni=start_gfni,
+    )
+
+
+def flatness(problem: DesignProblem, lam, radius: float = 0.01, samples: int = 200, seed: int = 0) -> dict:
+    """How flat GFNI is around lam: GFNI of random designs within +-radius (relative) of lam."""
+    rng = np.random.default_rng(seed)
+    lam = np.asarray(lam, float)
+    pert = lam * (1 + rng.uniform(-radius, radius, size=(samples, 4)))
+    pert = np.clip(pert, problem.lower, problem.upper)
+    v = problem.gfni_values(pert)
+    base = float(problem.gfni_values(lam[None])[0])
+    finite = v[np.isfinite(v)]
+    return {
+        "radius": radius, "samples": samples, "seed": seed, "gfni": base,
+        "min": float(finite.min()) if finite.size else float("inf"),
+        "max": float(finite.max()) if finite.size else float("inf"),
+        "infeasible": int(np.sum(~np.isfinite(v))),
+    }

@@ -1,0 +1,295 @@
+"""Reachable space on a pose grid and the global indices (paper Sec. 2.3, Eqs. 27-29).
+
+The grid is a regular lattice over a pose box; every sample gets its local
+indices and a reachability verdict. Global indices:
+
+    mean LFNI over the reachable samples                      Eq. (27)
+    GFNI = best(worst(LFNI in V)), V a sliding window          Eqs. (28)-(29)
+
+The worst-best subsampling is a separable sliding maximum along each grid axis
+followed by a minimum over window positions; an unreachable sample (+inf) makes
+every window holding it +inf.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+
+from . import checks
+from .indices import counterpart_errors_T, counterpart_subsets, min_and_argmin
+from .kinematics import kinematic_state_T
+from .model import Manipulator, WorkspaceSettings
+
+#: Reachability flags (bits of :attr:`WorkspaceMap.reason`).
+STROKE, SINGULAR, JOINT_LIMIT = 1, 2, 4
+REASONS = {STROKE: "stroke limit violated", SINGULAR: "every counterpart singular", JOINT_LIMIT: "passive-joint limit violated"}
+
+#: Windows whose value is within this of the best count as tied (conventions.md).
+TIE_ATOL = 1e-9
+_ALIGN_RTOL = 1e-9
+CHUNK = 8192
+
+
+def _steps(span: np.ndarray, step: np.ndarray, field: str) -> np.ndarray:
+    """Number of steps span / step, required to be a whole number."""
+    k = span / step
+    if not np.allclose(k, np.round(k), rtol=0, atol=_ALIGN_RTOL * np.maximum(1, np.abs(k))):
+        bad = int(np.argmax(np.abs(k - np.round(k))))
+        raise ValueError(f"{field}: step {step[bad]} does not divide {span[bad]} (coordinate {bad}); choose a step that does")
+    return np.round(k).astype(int)
+
+
+@dataclass(frozen=True, eq=False)
+class PoseGrid:
+    """Regular grid over the pose box [lower, upper] with the given step (pose units).
+
+    The box ends are samples, and so is 0 where the box contains it (the grid is
+    aligned to the origin). ``axes[k]`` (shape[k],) are the sample coordinates.
+    """
+
+    lower: np.ndarray
+    upper: np.ndarray
+    step: np.ndarray
+
+    def __post_init__(self):
+        lo = checks.finite_array(self.lower, "grid lower", None, "(n,)")
+        hi = checks.finite_array(self.upper, "grid upper", None, "(n,)")
+        st = checks.finite_array(self.step, "grid step", None, "(n,)")
+        if not (lo.ndim == hi.ndim == st.ndim == 1 and lo.shape == hi.shape == st.shape):
+            raise ValueError("grid: lower, upper and step must be lists of the same length n")
+        if (st <= 0).any():
+            raise ValueError(f"grid step: every step must be > 0, got {st.tolist()}")
+        if (hi < lo).any():
+            k = int(np.argmax(hi < lo))
+            raise ValueError(f"grid: lower > upper for coordinate {k} ({lo[k]} > {hi[k]})")
+        _steps(hi - lo, st, "grid step")
+        straddles = (lo < 0) & (hi > 0)
+        if straddles.any():  # 0 must be a sample
+            _steps(np.where(straddles, -lo, st), st, "grid alignment (0 must be a sample)")
+        for name, value in (("lower", lo), ("upper", hi), ("step", st)):
+            object.__setattr__(self, name, value)
+
+    @classmethod
+    def from_settings(cls, ws: WorkspaceSettings, step=None) -> "PoseGrid":
+        return cls(ws.lower, ws.upper, ws.step if step is None else step)
+
+    @property
+    def n(self) -> int:
+        return len(self.lower)
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return tuple(int(k) + 1 for k in _steps(self.upper - self.lower, self.step, "grid step"))
+
+    @property
+    def axes(self) -> tuple[np.ndarray, ...]:
+        return tuple(np.linspace(lo, hi, k) for lo, hi, k in zip(self.lower, self.upper, self.shape))
+
+    def points(self) -> np.ndarray:
+        """All samples, (*shape, n)."""
+        return np.stack(np.meshgrid(*self.axes, indexing="ij"), axis=-1)
+
+    def window_samples(self, size) -> np.ndarray:
+        """Samples per axis of a window of ``size`` (n,) pose units: size / step + 1."""
+        size = checks.finite_array(size, "window", self.n, f"({self.n},) pose units")
+        if (size < 0).any():
+            raise ValueError(f"window: sizes must be >= 0, got {size.tolist()}")
+        w = _steps(size, self.step, "window") + 1
+        too_big = w > np.array(self.shape)
+        if too_big.any():
+            k = int(np.argmax(too_big))
+            raise ValueError(
+                f"window: size {size[k]} of coordinate {k} is larger than the box "
+                f"[{self.lower[k]}, {self.upper[k]}]"
+            )
+        return w
+
+
+@dataclass(frozen=True, eq=False)
+class PoseEvaluation:
+    """Local indices and reachability at a batch of poses (..., n).
+
+    E (..., s), E_dir (..., s, 3): counterpart errors (+inf where singular or unreachable).
+    lfni (...,): +inf where unreachable. argmin (...,): best subset, -1 if none.
+    reachable (...,) bool; reason (...,) int bit flags STROKE | SINGULAR | JOINT_LIMIT;
+    stroke_violated (..., m) bool; q (..., m) [m].
+    """
+
+    subsets: tuple[tuple[int, ...], ...]
+    E: np.ndarray
+    E_dir: np.ndarray
+    lfni: np.ndarray
+    argmin: np.ndarray
+    reachable: np.ndarray
+    reason: np.ndarray
+    stroke_violated: np.ndarray
+    q: np.ndarray
+
+
+def _reachability_T(model: Manipulator, state: dict, strokes) -> tuple[np.ndarray, np.ndarray]:
+    """Stroke violations (m, N) and passive-joint limit violations (N,)."""
+    q = state["q"]
+    lo, hi = strokes[:, 0, None], strokes[:, 1, None]
+    stroke = ~((q >= lo) & (q <= hi))
+    joint = np.zeros(q.shape[1], bool)
+    for i, leg in enumerate(model.legs):
+        w = state["w"][i]  # (3, N)
+        if leg.base_cone_max is not None:  # angle between w_i and the base z axis
+            joint |= ~(w[2] >= np.cos(leg.base_cone_max))
+        if leg.platform_cone_max is not None:  # angle between w_i and the platform w axis R e_z
+            joint |= ~(np.sum(w * state["R"][:, 2], axis=0) >= np.cos(leg.platform_cone_max))
+    return stroke, joint
+
+
+def evaluate_poses_T(model: Manipulator, pT: np.ndarray, subsets, A=None, B=None, strokes=None):
+    """Pose-last evaluation of pT (n, N): E (s, N), E_dir (s, 3, N), q (m, N), stroke (m, N), joint (N,).
+
+    A, B, strokes override the model's geometry (per-sample (m, 3, N) / (m, 2, N) allowed).
+    """
+    strokes = model.strokes if strokes is None else strokes
+    N, s = pT.shape[1], len(subsets)
+    E, E_dir = np.empty((s, N)), np.empty((s, 3, N))
+    q, stroke, joint = np.empty((model.m, N)), np.empty((model.m, N), bool), np.empty(N, bool)
+    for lo in range(0, N, CHUNK):
+        sl = slice(lo, lo + CHUNK)
+        cut = (lambda G: G if G is None or G.ndim == 2 else G[..., sl])
+        state = kinematic_state_T(model, pT[:, sl], A=cut(A), B=cut(B))
+        E[:, sl], E_dir[..., sl] = counterpart_errors_T(state, model.theta, subsets)
+        q[:, sl] = state["q"]
+        stroke[:, sl], joint[sl] = _reachability_T(model, state, strokes if strokes.ndim == 2 else strokes[..., sl])
+    return E, E_dir, q, stroke, joint
+
+
+def _assemble(subsets, E, E_dir, q, stroke, joint, batch) -> PoseEvaluation:
+    reason = np.where(stroke.any(axis=0), STROKE, 0) | np.where(joint, JOINT_LIMIT, 0)
+    reason |= np.where(np.isinf(E).all(axis=0), SINGULAR, 0)
+    reachable = reason == 0
+    E = np.where(reachable, E, np.inf)
+    E_dir = np.where(reachable[None, None], E_dir, np.inf)
+    lfni, argmin = min_and_argmin(E, axis=0)
+    s, m = len(subsets), q.shape[0]
+    return PoseEvaluation(
+        subsets=subsets,
+        E=E.T.reshape(batch + (s,)),
+        E_dir=np.moveaxis(E_dir, -1, 0).reshape(batch + (s, 3)),
+        lfni=lfni.reshape(batch),
+        argmin=argmin.reshape(batch),
+        reachable=reachable.reshape(batch),
+        reason=reason.reshape(batch).astype(np.int8),
+        stroke_violated=stroke.T.reshape(batch + (m,)),
+        q=q.T.reshape(batch + (m,)),
+    )
+
+
+def evaluate_poses(model: Manipulator, p, subsets=None) -> PoseEvaluation:
+    """Local indices and reachability at poses p (..., n) (one batched call)."""
+    p = checks.poses(p, model.parameterisation)
+    subsets = counterpart_subsets(model.m, model.n) if subsets is None else tuple(map(tuple, subsets))
+    batch = p.shape[:-1]
+    out = evaluate_poses_T(model, p.reshape(-1, model.n).T, subsets)
+    return _assemble(subsets, *out, batch)
+
+
+@dataclass(frozen=True, eq=False)
+class WorkspaceMap:
+    """A model evaluated on a grid: :class:`PoseEvaluation` fields shaped like ``grid.shape``."""
+
+    grid: PoseGrid
+    evaluation: PoseEvaluation
+
+    def __getattr__(self, name):  # lfni, E, reachable, ... straight from the evaluation
+        if name in ("grid", "evaluation"):
+            raise AttributeError(name)
+        return getattr(self.evaluation, name)
+
+    @property
+    def reachable_fraction(self) -> float:
+        return float(np.mean(self.evaluation.reachable))
+
+    def mean_lfni(self) -> float:
+        """Eq. (27): the mean of LFNI over the reachable samples (uniform grid cells); inf if none."""
+        L = self.evaluation.lfni[self.evaluation.reachable]
+        return float(L.mean()) if L.size else float("inf")
+
+    def reason_counts(self) -> dict[str, int]:
+        r = self.evaluation.reason
+        return {text: int(np.count_nonzero(r & bit)) for bit, text in REASONS.items()}
+
+
+def evaluate_workspace(model: Manipulator, grid: PoseGrid | None = None) -> WorkspaceMap:
+    """Evaluate every sample of ``grid`` (default: the model's workspace settings)."""
+    if grid is None:
+        if model.workspace is None:
+            raise ValueError(f"model {model.name!r}: no [workspace] settings; pass a PoseGrid")
+        grid = PoseGrid.from_settings(model.workspace)
+    if grid.n != model.n:
+        raise ValueError(f"grid: {grid.n} coordinates for a model with n = {model.n}")
+    return WorkspaceMap(grid, evaluate_poses(model, grid.points()))
+
+
+# ---------------------------------------------------------------- worst-best subsampling
+
+
+@dataclass(frozen=True, eq=False)
+class GFNIResult:
+    """GFNI (Eq. 29) and its optimal window.
+
+    value : float, +inf when no window is fully reachable.
+    lower, upper : (n,) bounds of the chosen window (pose units); NaN if value is +inf.
+    ties : (k, 2, n) every window within TIE_ATOL of the best, as [lower, upper], in
+        lexicographic order of the lower corner (the first is the chosen one).
+    window_values : (*positions) the worst value of every window position.
+    """
+
+    value: float
+    lower: np.ndarray
+    upper: np.ndarray
+    ties: np.ndarray
+    window_values: np.ndarray
+    window_samples: np.ndarray
+
+    @property
+    def finite(self) -> bool:
+        return bool(np.isfinite(self.value))
+
+
+def sliding_worst(values: np.ndarray, window_samples, axes=None) -> np.ndarray:
+    """Max over every window of ``window_samples`` samples along ``axes`` (default: all).
+
+    Separable: the max over a box is the max along each axis in turn. Result shape
+    shape[k] - w[k] + 1 along each windowed axis.
+    """
+    out = np.asarray(values, float)
+    axes = range(out.ndim) if axes is None else axes
+    for ax, w in zip(axes, window_samples):
+        out = sliding_window_view(out, int(w), axis=ax).max(axis=-1)
+    return out
+
+
+def worst_best(values: np.ndarray, grid: PoseGrid, window_samples) -> GFNIResult:
+    """GFNI = best(worst(values in V)) over all window positions V (Eqs. 28-29)."""
+    w = np.asarray(window_samples, int)
+    W = sliding_worst(values, w)
+    best = float(W.min())
+    axes = grid.axes
+    if not np.isfinite(best):
+        nan = np.full(grid.n, np.nan)
+        return GFNIResult(float("inf"), nan, nan, np.zeros((0, 2, grid.n)), W, w)
+    idx = np.argwhere(W <= best + TIE_ATOL)  # lexicographic: lowest (z, beta, gamma) corner first
+    lower = np.array([[axes[k][i[k]] for k in range(grid.n)] for i in idx])
+    upper = np.array([[axes[k][i[k] + w[k] - 1] for k in range(grid.n)] for i in idx])
+    ties = np.stack((lower, upper), axis=1)
+    return GFNIResult(best, ties[0, 0], ties[0, 1], ties, W, w)
+
+
+def gfni(model: Manipulator, grid: PoseGrid | None = None, window=None) -> tuple[GFNIResult, WorkspaceMap]:
+    """GFNI of a model on its grid with a window of ``window`` pose units (default: the model's)."""
+    wmap = evaluate_workspace(model, grid)
+    if window is None:
+        if model.workspace is None:
+            raise ValueError(f"model {model.name!r}: no window size; pass window=")
+        window = model.workspace.window
+    return worst_best(wmap.lfni, wmap.grid, wmap.grid.window_samples(window)), wmap
