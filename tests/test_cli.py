@@ -58,3 +58,67 @@ def test_bad_input_is_one_clear_line(capsys, argv, match):
     code, out, err = run(capsys, *argv)
     assert code == 2
     assert match in err and "Traceback" not in err
+
+
+def test_gfni_json(capsys):
+    code, out, _ = run(capsys, "gfni", "B", "--json")
+    doc = json.loads(out)
+    assert code == 0 and abs(doc["gfni"] / 1.4103 - 1) < 0.01
+    assert doc["window"] == {"lower": [0.55, -0.05, -0.2], "upper": [0.65, 0.05, -0.1]}
+    assert doc["ties"][0] == doc["window"] and len(doc["ties"]) == 2
+
+
+def test_gfni_unreachable_is_null(capsys, tmp_path, A):
+    from redkin.io import save_model
+    from redkin.model import Leg
+
+    legs = tuple(Leg(l.name, l.joints, l.base_point, l.platform_point, [0.01, 0.02], l.base_axes, l.platform_axes, l.label) for l in A.legs)
+    path = save_model(A.replace(legs=legs, name="short"), tmp_path / "short.toml")
+    code, out, _ = run(capsys, "gfni", str(path), "--json")
+    assert code == 0 and json.loads(out)["gfni"] is None and json.loads(out)["window"] is None
+    code, out, _ = run(capsys, "gfni", str(path))
+    assert "inf" in out
+
+
+def test_workspace_writes_grid(capsys, tmp_path):
+    code, out, _ = run(capsys, "workspace", "A", "--out", str(tmp_path / "a.npz"), "--json")
+    doc = json.loads(out)
+    data = np.load(tmp_path / "a.npz")
+    assert data["lfni"].shape == (15, 9, 9)
+    assert doc["reachable_fraction"] == pytest.approx(data["reachable"].mean())
+    code, out, _ = run(capsys, "workspace", "A", "--out", str(tmp_path / "a.csv"))
+    assert (tmp_path / "a.csv").read_text().count("\n") == 15 * 9 * 9 + 1
+
+
+def test_optimize_json_and_model_file(capsys, tmp_path):
+    code, out, _ = run(capsys, "optimize", "--out", str(tmp_path), "--json")
+    doc = json.loads(out)
+    assert code == 0
+    assert {"lambda", "gfni", "window", "evaluations", "seconds"} <= set(doc)
+    assert doc["gfni"] <= doc["paper_lambda_gfni"] + 1e-12
+    from redkin.io import load_model
+
+    model = load_model(tmp_path / "optimum.toml")
+    from redkin.workspace import gfni
+
+    assert gfni(model)[0].value == pytest.approx(doc["gfni"], rel=1e-12)
+    assert (tmp_path / "convergence.png").stat().st_size > 1000
+
+
+def test_plot_lfni(capsys, tmp_path):
+    code, out, _ = run(capsys, "plot-lfni", "A", "B", "--out", str(tmp_path / "f.png"))
+    assert code == 0 and (tmp_path / "f.png").read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.parametrize(
+    "argv, match",
+    [
+        (["gfni", "A", "--window", "0.1,0.1,0.9"], "larger than the box"),
+        (["gfni", "A", "--step", "0.03"], "does not divide"),
+        (["optimize", "--bounds", "1:0.5,0.2:0.6,0.6:1.8,0.35:1.05"], "lower > upper"),
+        (["optimize", "--bounds", "1,2"], "--bounds: expected lo:hi"),
+    ],
+)
+def test_bad_design_input(capsys, argv, match):
+    code, _, err = run(capsys, *argv)
+    assert code == 2 and match in err and "Traceback" not in err

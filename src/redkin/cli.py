@@ -225,6 +225,177 @@ def cmd_lfni(args) -> int:
     return 0
 
 
+def _grid_and_window(model, args):
+    from .workspace import PoseGrid
+
+    if model.workspace is None:
+        raise CLIError(f"model {model.name!r} has no [workspace] settings (pose box, step, window)")
+    ws = model.workspace
+    step = ws.step
+    if getattr(args, "step", None):
+        step = _floats(args.step, "--step")
+        step = np.full(model.n, step[0]) if step.size == 1 else step
+        if step.size != model.n:
+            raise CLIError(f"--step: expected 1 or {model.n} values")
+    window = ws.window if not getattr(args, "window", None) else _floats(args.window, "--window", model.n, " (pose units)")
+    return PoseGrid(ws.lower, ws.upper, step), window
+
+
+def _window_json(lower, upper):
+    return {"lower": _finite_or_none(lower), "upper": _finite_or_none(upper)}
+
+
+def _gfni_payload(res):
+    return {
+        "gfni": _finite_or_none(res.value),
+        "window": _window_json(res.lower, res.upper) if res.finite else None,
+        "ties": [_window_json(lo, hi) for lo, hi in res.ties],
+        "window_samples": res.window_samples,
+    }
+
+
+def _window_text(model, lower, upper):
+    units = model.parameterisation.units
+    return ", ".join(
+        f"{c} in [{lo:.4g}, {hi:.4g}] {u}" for c, lo, hi, u in zip(model.parameterisation.coordinates, lower, upper, units)
+    )
+
+
+def cmd_workspace(args) -> int:
+    from .io import save_workspace
+    from .workspace import evaluate_workspace, worst_best
+
+    model = _model(args.model)
+    grid, window = _grid_and_window(model, args)
+    wmap = evaluate_workspace(model, grid)
+    res = worst_best(wmap.lfni, grid, grid.window_samples(window))
+    L = wmap.lfni[wmap.reachable]
+    stats = {"min": float(L.min()), "mean": float(L.mean()), "max": float(L.max())} if L.size else None
+    payload = {
+        "model": model.name,
+        "grid": {"lower": grid.lower, "upper": grid.upper, "step": grid.step, "shape": list(grid.shape)},
+        "samples": int(np.prod(grid.shape)),
+        "reachable_fraction": wmap.reachable_fraction,
+        "unreachable_reasons": wmap.reason_counts(),
+        "lfni": stats,
+        "mean_lfni_eq27": _finite_or_none(wmap.mean_lfni()),
+        **_gfni_payload(res),
+    }
+    lines = [
+        f"{model.name}: {np.prod(grid.shape)} samples on a {' x '.join(map(str, grid.shape))} grid, step {grid.step.tolist()}",
+        f"reachable  {100 * wmap.reachable_fraction:.1f} %   unreachable: "
+        + ", ".join(f"{v} {k}" for k, v in wmap.reason_counts().items()),
+    ]
+    if stats:
+        lines.append(f"LFNI       min {stats['min']:.4f}  mean {stats['mean']:.4f} (Eq. 27)  max {stats['max']:.4f}")
+    lines.append(
+        f"GFNI       {_fmt(res.value, 4)}"
+        + (f"  window {_window_text(model, res.lower, res.upper)}  ({len(res.ties)} tied)" if res.finite else "  (no window is fully reachable)")
+    )
+    if args.out:
+        lines.append(f"wrote      {save_workspace(wmap, args.out)}")
+    _emit(args, payload, "\n".join(lines))
+    return 0
+
+
+def cmd_gfni(args) -> int:
+    from .workspace import gfni
+
+    model = _model(args.model)
+    grid, window = _grid_and_window(model, args)
+    res, _ = gfni(model, grid, window)
+    payload = {"model": model.name, **_gfni_payload(res)}
+    if res.finite:
+        text = f"GFNI({model.name}) = {res.value:.4f}  window {_window_text(model, res.lower, res.upper)}"
+        text += "".join(f"\n  tied: {_window_text(model, lo, hi)}" for lo, hi in res.ties[1:])
+    else:
+        text = f"GFNI({model.name}) = inf: every window holds an unreachable sample"
+    _emit(args, payload, text)
+    return 0
+
+
+def _bounds(args, lam0):
+    if not args.bounds:
+        return None, None
+    parts = args.bounds.split(",")
+    if len(parts) != 4 or any(p.count(":") != 1 for p in parts):
+        raise CLIError("--bounds: expected lo:hi for each of the 4 lambda entries, e.g. 0.3:0.9,0.2:0.6,0.6:1.8,0.35:1.05")
+    lo = _floats(",".join(p.split(":")[0] for p in parts), "--bounds (lower)", 4)
+    hi = _floats(",".join(p.split(":")[1] for p in parts), "--bounds (upper)", 4)
+    return lo, hi
+
+
+def cmd_optimize(args) -> int:
+    from pathlib import Path
+
+    from tqdm import tqdm
+
+    from .design import LAMBDA0, LAMBDA_PAPER, DesignProblem, flatness, optimize_design
+    from .io import save_model
+
+    lam0 = LAMBDA0 if args.start is None else _floats(args.start, "--start", 4, " (lambda)")
+    lo, hi = _bounds(args, lam0)
+    problem = DesignProblem(lambda0=lam0, lower=lo, upper=hi)
+    with tqdm(desc=f"optimize ({args.method})", unit="eval", disable=None, file=sys.stderr) as bar:
+        res = optimize_design(problem, args.method, seed=args.seed, progress=lambda k, best: (bar.update(k), bar.set_postfix(gfni=f"{best:.5f}")))
+    paper = problem.gfni(LAMBDA_PAPER)
+    flat = flatness(problem, res.lam, seed=args.seed)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    model = problem.model(res.lam, name="optimum")
+    toml_path = save_model(model, out / "optimum.toml", header=f"GFNI-optimal design found by redkin optimize --method {args.method} (seed {args.seed})\nGFNI = {res.gfni:.6f}")
+    payload = {
+        "lambda": res.lam,
+        "gfni": _finite_or_none(res.gfni),
+        "window": _window_json(res.lower, res.upper),
+        "ties": [_window_json(a, b) for a, b in res.ties],
+        "evaluations": res.evaluations,
+        "seconds": res.seconds,
+        "method": res.method,
+        "seed": args.seed,
+        "message": res.message,
+        "start": res.start,
+        "start_gfni": _finite_or_none(res.start_gfni),
+        "bounds": {"lower": problem.lower, "upper": problem.upper},
+        "paper_lambda": LAMBDA_PAPER,
+        "paper_lambda_gfni": _finite_or_none(paper.value),
+        "flatness": flat,
+        "history": res.history,
+        "model_file": str(toml_path),
+    }
+    (out / "optimize.json").write_text(json.dumps(payload, indent=2, default=_json_default), encoding="utf-8")
+    from . import plot
+
+    plot.convergence({args.method: res}, out / "convergence.png", reference=paper.value)
+    text = "\n".join([
+        f"method     {res.method} (seed {args.seed}), {res.evaluations} GFNI evaluations in {res.seconds:.2f} s",
+        f"start      lambda0 = {np.round(res.start, 4).tolist()}  GFNI {_fmt(res.start_gfni, 5)}",
+        f"optimum    lambda* = {np.round(res.lam, 4).tolist()}  GFNI {_fmt(res.gfni, 5)}",
+        f"window     " + (_window_text(problem.model(res.lam), res.lower, res.upper) if np.isfinite(res.gfni) else "none"),
+        f"paper      lambda* = {LAMBDA_PAPER.tolist()}  GFNI (this code) {_fmt(paper.value, 5)}",
+        f"flatness   GFNI within +-{100 * flat['radius']:.0f} % of lambda*: {flat['min']:.5f} .. {flat['max']:.5f}",
+        f"wrote      {out / 'optimize.json'}, {toml_path}, {out / 'convergence.png'}",
+    ])
+    _emit(args, payload, text)
+    return 0
+
+
+def cmd_plot_lfni(args) -> int:
+    from . import plot
+    from .workspace import gfni
+
+    maps = {}
+    for name in args.models:
+        model = _model(name)
+        if model.n != 3:
+            raise CLIError(f"plot-lfni: model {name!r} has {model.n} pose coordinates; the slices need (z, beta, gamma)")
+        grid, window = _grid_and_window(model, args)
+        res, wmap = gfni(model, grid, window)
+        maps[model.name] = (wmap, res)
+    print(f"wrote {plot.lfni_slices(maps, args.out)}")
+    return 0
+
+
 # ----------------------------------------------------------------- parser
 
 
@@ -263,6 +434,32 @@ def build_parser() -> argparse.ArgumentParser:
     p = add("lfni", cmd_lfni, "E(S) of every non-redundant counterpart, LFNI and classical indices at a pose")
     p.add_argument("model")
     p.add_argument("--pose", required=True)
+    p.add_argument("--json", action="store_true")
+    p = add("workspace", cmd_workspace, "grid summary: reachability, LFNI statistics, GFNI and its window")
+    p.add_argument("model")
+    p.add_argument("--step", help="grid step(s) in pose units (default: the model's)")
+    p.add_argument("--window", help="window size per coordinate (default: the model's)")
+    p.add_argument("--out", help="write the grid to FILE.npz or FILE.csv")
+    p.add_argument("--json", action="store_true")
+
+    p = add("gfni", cmd_gfni, "GFNI by worst-best subsampling (Eq. 29) and the optimal window")
+    p.add_argument("model")
+    p.add_argument("--step", help="grid step(s) in pose units (default: the model's)")
+    p.add_argument("--window", help="window size per coordinate (default: the model's)")
+    p.add_argument("--json", action="store_true")
+
+    p = add("plot-lfni", cmd_plot_lfni, "LFNI slices of one or more models side by side with their GFNI windows (Fig. 5)")
+    p.add_argument("models", nargs="+", metavar="MODEL")
+    p.add_argument("--step", help="grid step(s) in pose units (default: the model's)")
+    p.add_argument("--window", help="window size per coordinate (default: the model's)")
+    p.add_argument("--out", default="lfni.png", help="PNG file (default lfni.png)")
+
+    p = add("optimize", cmd_optimize, "GFNI-optimal design vector lambda of the RPU-UPR-2UPU family (Eq. 30)")
+    p.add_argument("--start", help="lambda0 (default 0.6,0.4,1.2,0.7)")
+    p.add_argument("--bounds", help="lo:hi per lambda entry (default 0.5 and 1.5 x lambda0)")
+    p.add_argument("--method", choices=["local", "global"], default="local")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default="redkin-optimize", help="directory for optimize.json and optimum.toml")
     p.add_argument("--json", action="store_true")
     return parser
 

@@ -227,3 +227,38 @@ def save_model(model: Manipulator, path: str | Path, header: str = "") -> Path:
     path = Path(path)
     path.write_text(model_to_toml(model, header), encoding="utf-8")
     return path
+
+
+# ---------------------------------------------------------------- result files
+
+
+def save_workspace(wmap, path: str | Path) -> Path:
+    """Write a WorkspaceMap: ``.npz`` (arrays on the grid) or ``.csv`` (one row per sample)."""
+    path = Path(path)
+    pts = wmap.grid.points().reshape(-1, wmap.grid.n)
+    ev = wmap.evaluation
+    s = len(ev.subsets)
+    if path.suffix == ".npz":
+        np.savez_compressed(
+            path, points=wmap.grid.points(), lfni=ev.lfni, E=ev.E, E_dir=ev.E_dir, argmin=ev.argmin,
+            reachable=ev.reachable, reason=ev.reason, stroke_violated=ev.stroke_violated, q=ev.q,
+            subsets=np.array(ev.subsets) + 1, lower=wmap.grid.lower, upper=wmap.grid.upper, step=wmap.grid.step,
+        )
+    elif path.suffix == ".csv":
+        names = [f"p{k}" for k in range(wmap.grid.n)]
+        E = ev.E.reshape(-1, s)
+        header = names + ["lfni", "reachable", "reason", "best_legs"] + [
+            "E_" + "".join(str(i + 1) for i in legs) for legs in ev.subsets
+        ]
+        legs = np.array(["".join(str(i + 1) for i in sub) for sub in ev.subsets] + [""])
+        rows = [header]
+        for k in range(pts.shape[0]):
+            rows.append(
+                [f"{x:.10g}" for x in pts[k]]
+                + [f"{ev.lfni.flat[k]:.10g}", str(int(ev.reachable.flat[k])), str(int(ev.reason.flat[k])), legs[ev.argmin.flat[k]]]
+                + [f"{x:.10g}" for x in E[k]]
+            )
+        path.write_text("\n".join(",".join(r) for r in rows) + "\n", encoding="utf-8")
+    else:
+        raise ValueError(f"--out: expected a .npz or .csv file name, got {str(path)!r}")
+    return path

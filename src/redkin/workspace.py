@@ -86,7 +86,8 @@ class PoseGrid:
 
     @property
     def axes(self) -> tuple[np.ndarray, ...]:
-        return tuple(np.linspace(lo, hi, k) for lo, hi, k in zip(self.lower, self.upper, self.shape))
+        # rounded so that printed window bounds read 0.55, not 0.5499999999999999
+        return tuple(np.round(np.linspace(lo, hi, k), 12) for lo, hi, k in zip(self.lower, self.upper, self.shape))
 
     def points(self) -> np.ndarray:
         """All samples, (*shape, n)."""
