@@ -122,3 +122,46 @@ def test_plot_lfni(capsys, tmp_path):
 def test_bad_design_input(capsys, argv, match):
     code, _, err = run(capsys, *argv)
     assert code == 2 and match in err and "Traceback" not in err
+
+
+def test_simulate_workspace_json(capsys, tmp_path):
+    code, out, _ = run(capsys, "simulate", "workspace", "B", "--poses", "200", "--draws", "20", "--seed", "3",
+                       "--json", "--out", str(tmp_path))
+    doc = json.loads(out)
+    assert code == 0 and doc["failed_solves"] == 0 and doc["seed"] == 3
+    for key in ("summary", "samples"):
+        assert set(doc[key]) == {"min", "mean", "max"}
+        assert set(doc[key]["mean"]) == {"x_um", "y_um", "z_um", "length_um"}
+    assert doc["window"]["lower"] == [0.55, -0.05, -0.2]  # default: the GFNI-optimal window
+    assert (tmp_path / "error_histograms.png").exists() and (tmp_path / "workspace_errors_1.md").exists()
+
+
+def test_simulate_trajectory_json(capsys):
+    code, out, _ = run(capsys, "simulate", "trajectory", "A", "--runs", "3", "--window", "paper", "--json")
+    doc = json.loads(out)
+    assert code == 0
+    assert [r["strategy"] for r in doc["rows"]] == ["chain 1", "chain 2", "chain 3", "chain 4",
+                                                   "argmin E", "argmin EX", "argmin EY", "argmin EZ"]
+    assert {"rms_x_um", "rms_y_um", "rms_z_um", "mean_length_um", "rms_length_um"} <= set(doc["rows"][0])
+    assert doc["window"]["lower"] == [0.5, -0.1, -0.15]
+
+
+def test_control_mode_json(capsys):
+    code, out, _ = run(capsys, "control-mode", "A", "--json")
+    doc = json.loads(out)
+    assert code == 0 and set(doc["criteria"]) == {"E", "EX", "EY", "EZ"}
+    assert doc["criteria"]["E"]["recommended"]
+
+
+@pytest.mark.parametrize(
+    "argv, match",
+    [
+        (["simulate", "workspace", "A", "--window", "0.5:0.6,0:0.1"], "--window: expected"),
+        (["simulate", "workspace", "A", "--window", "0.6:0.5,0:0.1,0:0.1"], "lower > upper"),
+        (["simulate", "workspace", "A", "--errors", "cauchy:1e-4"], "--errors"),
+        (["simulate", "trajectory", "hexa8"], "Eq. (33)"),
+    ],
+)
+def test_bad_simulation_cli_input(capsys, argv, match):
+    code, _, err = run(capsys, *argv)
+    assert code == 2 and match in err and "Traceback" not in err

@@ -396,6 +396,214 @@ def cmd_plot_lfni(args) -> int:
     return 0
 
 
+def _window(model, text):
+    """--window: None -> the model's GFNI-optimal window; a name -> model.windows[name];
+    'zmin:zmax,bmin:bmax,...' -> explicit ranges."""
+    if text is None:
+        from .workspace import gfni
+
+        res, _ = gfni(model)
+        if not res.finite:
+            raise CLIError(f"--window: model {model.name!r} has no reachable GFNI window; give --window explicitly")
+        return res.lower, res.upper, "GFNI-optimal window"
+    if text in model.windows:
+        lo, hi = model.windows[text]
+        return lo, hi, f"window {text!r} of the model file"
+    parts = text.split(",")
+    if len(parts) != model.n or any(p.count(":") != 1 for p in parts):
+        names = ",".join(f"{c}min:{c}max" for c in model.parameterisation.coordinates)
+        raise CLIError(f"--window: expected {names} or one of {sorted(model.windows) or 'no named windows'}, got {text!r}")
+    lo = _floats(",".join(p.split(":")[0] for p in parts), "--window (lower)", model.n)
+    hi = _floats(",".join(p.split(":")[1] for p in parts), "--window (upper)", model.n)
+    if (lo > hi).any():
+        raise CLIError(f"--window: lower > upper in {text!r}")
+    return lo, hi, "window from --window"
+
+
+def _errors(text):
+    from .simulation import JointErrorModel
+
+    kind, _, scale = (text or "uniform:1e-4").partition(":")
+    try:
+        return JointErrorModel(kind, float(scale or 1e-4))
+    except ValueError as exc:
+        raise CLIError(f"--errors: {exc} (expected uniform:E or normal:SIGMA in m, e.g. uniform:1e-4)") from None
+
+
+def _um(d: dict) -> dict:
+    return {f"{k}_um": v * 1e6 for k, v in d.items()}
+
+
+def _write_tables(out, stem, tables) -> list[str]:
+    from pathlib import Path
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    for k, table in enumerate(tables):
+        name = stem if len(tables) == 1 else f"{stem}_{k + 1}"
+        (out / f"{name}.csv").write_text(table.csv(), encoding="utf-8")
+        (out / f"{name}.md").write_text(table.markdown(), encoding="utf-8")
+        written += [str(out / f"{name}.csv"), str(out / f"{name}.md")]
+    return written
+
+
+def cmd_simulate_workspace(args) -> int:
+    from tqdm import tqdm
+
+    from . import tables
+    from .simulation import simulate_workspace
+
+    errors = _errors(args.errors)
+    results, summaries = {}, {}
+    for name in args.models:
+        model = _model(name)
+        force = _legs(args.force, model.m) or (0,)
+        lo, hi, origin = _window(model, args.window)
+        with tqdm(total=args.poses, desc=f"simulate workspace {model.name}", unit="pose", disable=None, file=sys.stderr) as bar:
+            sim = simulate_workspace(model, (lo, hi), args.poses, args.draws, force, errors, args.seed,
+                                     progress=lambda done: bar.update(done - bar.n))
+        s = sim.summary()
+        summaries[model.name] = s
+        results[model.name] = {
+            "model": model.name,
+            "window": {"lower": lo, "upper": hi, "origin": origin},
+            "position_legs": [i + 1 for i in sim.position_legs],
+            "poses": args.poses, "draws": args.draws, "errors": errors.describe(), "seed": args.seed,
+            "summary": {k: _um(v) for k, v in s["per_pose_rms"].items()},
+            "samples": {k: _um(v) for k, v in s["raw_samples"].items()},
+            "predicted": {k: _um(v) for k, v in s["predicted_rms"].items()},
+            "failed_solves": sim.failed_solves,
+            "fk_residual_max_m": sim.fk_residual_max,
+            "_sim": sim,
+        }
+    tabs = [tables.workspace_table(summaries, k) for k in ("per_pose_rms", "raw_samples", "predicted_rms")]
+    lines = [t.text() + "\n" for t in tabs]
+    for name, r in results.items():
+        lines.append(f"{name}: {r['window']['origin']} {np.round(r['window']['lower'], 4).tolist()} .. "
+                     f"{np.round(r['window']['upper'], 4).tolist()}; legs {r['position_legs']} in position control; "
+                     f"{r['failed_solves']} failed FK solves; max |IK(p_r) - q_r| {r['fk_residual_max_m']:.1e} m; seed {args.seed}")
+    if args.out:
+        from . import plot
+
+        written = _write_tables(args.out, "workspace_errors", tabs)
+        written.append(str(plot.error_histograms({n: r["_sim"] for n, r in results.items()}, f"{args.out}/error_histograms.png")))
+        for n, r in results.items():
+            sim = r["_sim"]
+            np.savez_compressed(f"{args.out}/workspace_sim_{n}.npz", poses=sim.poses, rms=sim.rms, predicted=sim.predicted, seed=args.seed)
+        lines.append("wrote " + ", ".join(written))
+    for r in results.values():
+        r.pop("_sim")
+    if len(results) == 1:
+        payload = next(iter(results.values()))
+    else:
+        names = list(results)
+        payload = {"models": results}
+        if len(names) == 2:
+            a, b = (summaries[n]["per_pose_rms"]["mean"] for n in names)
+            payload["reduction_pct"] = {k: tables.reduction(a[k], b[k]) for k in tables.AXES}
+    _emit(args, payload, "\n".join(lines))
+    return 0 if all(r["failed_solves"] == 0 for r in results.values()) else 1
+
+
+def _row_json(r):
+    return {"strategy": r["strategy"], "rms_x_um": r["rms_x"] * 1e6, "rms_y_um": r["rms_y"] * 1e6,
+            "rms_z_um": r["rms_z"] * 1e6, "mean_length_um": r["mean_length"] * 1e6,
+            "rms_length_um": r["rms_length"] * 1e6, "se_rms_length_um": r["se_rms_length"] * 1e6}
+
+
+def cmd_simulate_trajectory(args) -> int:
+    from tqdm import tqdm
+
+    from . import tables
+    from .simulation import paper_strategies, paper_trajectory, simulate_trajectory
+
+    errors = _errors(args.errors)
+    results, chain1 = {}, {}
+    lines = []
+    for name in args.models:
+        model = _model(name)
+        if model.parameterisation.name != "z-beta-gamma":
+            raise CLIError(f"simulate trajectory: Eq. (33) is a (z, beta, gamma) trajectory; model {name!r} uses {model.parameterisation.name}")
+        lo, hi, origin = _window(model, args.window)
+        t, poses = paper_trajectory((lo, hi), args.samples)
+        strategies = paper_strategies(model)
+        with tqdm(total=len(strategies), desc=f"simulate trajectory {model.name}", unit="strategy", disable=None, file=sys.stderr) as bar:
+            sim = simulate_trajectory(model, poses, t, strategies, args.runs, errors, args.seed,
+                                      progress=lambda k: bar.update(k - bar.n))
+        rows = sim.table()
+        chain1[model.name] = next((r for r in rows if r["strategy"] == "chain 1"), rows[0])
+        tab = tables.trajectory_table(rows, f"{model.name}: average rms TCP error along the trajectory (Table 5 form), "
+                                            f"{args.runs} runs, seed {args.seed}")
+        lines.append(tab.text() + "\n")
+        lines.append(f"{model.name}: {origin} {np.round(lo, 4).tolist()} .. {np.round(hi, 4).tolist()}; "
+                     f"{args.samples} time samples; {sim.failed_solves} failed FK solves\n")
+        results[model.name] = {
+            "model": model.name, "window": {"lower": lo, "upper": hi, "origin": origin},
+            "samples": args.samples, "runs": args.runs, "errors": errors.describe(), "seed": args.seed,
+            "rows": [_row_json(r) for r in rows], "failed_solves": sim.failed_solves,
+            "_table": tab, "_sim": sim,
+        }
+    comparison = None
+    if len(results) >= 2:
+        comparison = tables.comparison_table(chain1, "TCP tracking error with chain 1 in force control (Table 4 form)")
+        lines.append(comparison.text())
+    if args.out:
+        from . import plot
+
+        written = []
+        for n, r in results.items():
+            written += _write_tables(args.out, f"trajectory_{n}", [r["_table"]])
+            written.append(str(plot.chain_choice(r["_sim"], f"{args.out}/chain_choice_{n}.png")))
+        if comparison is not None:
+            written += _write_tables(args.out, "trajectory_comparison", [comparison])
+        lines.append("wrote " + ", ".join(written))
+    for r in results.values():
+        r.pop("_table"), r.pop("_sim")
+    payload = next(iter(results.values())) if len(results) == 1 else {"models": results}
+    _emit(args, payload, "\n".join(lines))
+    return 0 if all(r["failed_solves"] == 0 for r in results.values()) else 1
+
+
+def cmd_control_mode(args) -> int:
+    from . import tables
+    from .control import CRITERIA, control_modes
+
+    model = _model(args.model)
+    window = None
+    if args.window:
+        lo, hi, _ = _window(model, args.window)
+        window = (lo, hi)
+    grid, _ = _grid_and_window(model, args)
+    cm = control_modes(model, grid, window=window)
+    tab = tables.control_table(cm, model.name)
+    label = lambda f: [i + 1 for i in f]
+    payload = {
+        "model": model.name,
+        "samples": int(cm.region.sum()),
+        "window": None if window is None else {"lower": window[0], "upper": window[1]},
+        "criteria": {
+            c: {
+                "frequency": {",".join(map(str, label(f))): int(x) for f, x in zip(cm.force, cm.frequency[c])},
+                "choice_set": [label(f) for f in cm.choice_set(c)],
+                "recommended": [label(f) for f in cm.recommended(c)],
+                "tied_samples": cm.ties(c),
+            }
+            for c in CRITERIA
+        },
+    }
+    lines = [tab.text()]
+    if args.out:
+        from . import plot
+
+        written = _write_tables(args.out, f"control_mode_{model.name}", [tab])
+        z = 0.5 * (window[0][0] + window[1][0]) if window is not None else float(np.median(cm.grid.points()[cm.region][:, 0]))
+        written.append(str(plot.control_mode_maps({model.name: (cm, z)}, f"{args.out}/control_mode_{model.name}.png")))
+        lines.append("wrote " + ", ".join(written))
+    _emit(args, payload, "\n".join(lines))
+    return 0
+
+
 # ----------------------------------------------------------------- parser
 
 
@@ -461,7 +669,44 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="redkin-optimize", help="directory for optimize.json and optimum.toml")
     p.add_argument("--json", action="store_true")
+    sim = sub.add_parser("simulate", help="Monte Carlo TCP-error simulation (Algorithms 1-3)")
+    simsub = sim.add_subparsers(dest="what", required=True, metavar="WHAT")
+    window_help = ("pose ranges zmin:zmax,bmin:bmax,gmin:gmax, or a named window of the model file "
+                   "(e.g. 'paper'); default: the model's GFNI-optimal window")
+    p = simsub.add_parser("workspace", help="Algorithm 1: errors at random poses of a window (Table 3 form)")
+    p.set_defaults(func=cmd_simulate_workspace)
+    p.add_argument("models", nargs="+", metavar="MODEL")
+    p.add_argument("--window", help=window_help)
+    p.add_argument("--poses", type=int, default=10_000, help="N_c, poses drawn in the window (default 10000)")
+    p.add_argument("--draws", type=int, default=100, help="N_t, error draws per pose (default 100)")
+    p.add_argument("--force", help="1-based chain(s) in force control (default 1)")
+    p.add_argument("--errors", help="joint errors: uniform:E or normal:SIGMA [m] (default uniform:1e-4)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", help="directory for tables (CSV, Markdown), histograms and arrays")
+    p.add_argument("--json", action="store_true")
+
+    p = simsub.add_parser("trajectory", help="Algorithms 2-3: tracking errors along Eq. (33) for every strategy (Table 5 form)")
+    p.set_defaults(func=cmd_simulate_trajectory)
+    p.add_argument("models", nargs="+", metavar="MODEL")
+    p.add_argument("--window", help=window_help)
+    p.add_argument("--runs", type=int, default=100)
+    p.add_argument("--samples", type=int, default=401, help="time samples on t in [0, 4] s (default 401)")
+    p.add_argument("--errors", help="joint errors: uniform:E or normal:SIGMA [m] (default uniform:1e-4)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", help="directory for tables and figures")
+    p.add_argument("--json", action="store_true")
+
+    p = add("control-mode", cmd_control_mode, "which chain to run in force control: Eq. (35) over the workspace grid")
+    p.add_argument("model")
+    p.add_argument("--window", help="restrict to a window (ranges or a named window); default: every reachable sample")
+    p.add_argument("--step", help="grid step(s) in pose units (default: the model's)")
+    p.add_argument("--out", help="directory for the table and the map")
+    p.add_argument("--json", action="store_true")
     return parser
+
+
+def _command(args) -> str:
+    return " ".join(x for x in (args.command, getattr(args, "what", None)) if x)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -470,10 +715,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except CLIError as exc:
-        print(f"redkin {args.command}: error: {exc}", file=sys.stderr)
+        print(f"redkin {_command(args)}: error: {exc}", file=sys.stderr)
         return 2
     except ValueError as exc:  # model-file and input errors name their field
-        print(f"redkin {args.command}: error: {exc}", file=sys.stderr)
+        print(f"redkin {_command(args)}: error: {exc}", file=sys.stderr)
         return 2
 
 

@@ -204,6 +204,25 @@ def min_and_argmin(E: np.ndarray, axis: int = -1) -> tuple[np.ndarray, np.ndarra
     return best, np.where(np.isfinite(best), argmin, -1)
 
 
+#: Relative tolerance within which counterparts attain a minimum together (a tie).
+TIE_RTOL = 1e-12
+
+
+def attains_minimum(V: np.ndarray) -> np.ndarray:
+    """(..., s) bool: entries within TIE_RTOL of the minimum over the last axis (finite only)."""
+    best = np.min(V, axis=-1, keepdims=True)
+    return (V <= best * (1 + TIE_RTOL)) & np.isfinite(V)
+
+
+def first_minimiser(V: np.ndarray, order) -> np.ndarray:
+    """Index (...,) of the minimiser over the last axis, ties broken by ``order`` (a permutation of
+    the subsets, e.g. by force chain), so exact symmetric ties never flicker with rounding noise."""
+    order = np.asarray(order)
+    ranked = attains_minimum(V)[..., order]
+    pick = order[np.argmax(ranked, axis=-1)]
+    return np.where(ranked.any(axis=-1), pick, -1)
+
+
 def lfni(model: Manipulator, p) -> np.ndarray:
     """LFNI (...,) at poses p (..., n), Eq. (26)."""
     return local_indices(model, p).lfni

@@ -10,6 +10,7 @@ Layout (see ``redkin/models/A.toml``)::
     [design]    family / lambda / l0 (optional provenance)
     [workspace] lower / upper / step / window   (optional, pose units)
     [poses]     home = [...]         # named nominal poses
+    [windows]   paper = { lower = [...], upper = [...] }   # named pose windows
     [[legs]]    name, joints ("RPU"), base [m], platform [m], stroke [m],
                 label, base_axes / platform_axes = [{frame, vector}],
                 base_cone_max / platform_cone_max [rad]
@@ -28,7 +29,7 @@ import numpy as np
 from .model import JointAxis, Leg, Manipulator, WorkspaceSettings
 from .pose import parameterisation_by_name
 
-TOP_KEYS = {"name", "description", "source", "parameterisation", "tool", "theta", "design", "workspace", "poses", "legs"}
+TOP_KEYS = {"name", "description", "source", "parameterisation", "tool", "theta", "design", "workspace", "poses", "windows", "legs"}
 LEG_KEYS = {"name", "label", "joints", "base", "platform", "stroke", "base_axes", "platform_axes", "base_cone_max", "platform_cone_max"}
 WORKSPACE_KEYS = {"lower", "upper", "step", "window"}
 
@@ -134,6 +135,11 @@ def model_from_dict(doc: dict, origin: str = "<dict>") -> Manipulator:
         poses = doc.get("poses", {})
         if not isinstance(poses, dict):
             raise ValueError("poses: expected a table of name = [pose coordinates]")
+        windows = {}
+        for key, w in doc.get("windows", {}).items():
+            if not isinstance(w, dict) or set(w) != {"lower", "upper"}:
+                raise ValueError(f"windows.{key}: expected {{ lower = [...], upper = [...] }}")
+            windows[key] = (w["lower"], w["upper"])
         return Manipulator(
             name=name,
             legs=tuple(legs),
@@ -142,6 +148,7 @@ def model_from_dict(doc: dict, origin: str = "<dict>") -> Manipulator:
             theta=doc.get("theta"),
             workspace=workspace,
             poses=poses,
+            windows=windows,
             description=str(doc.get("description", "")),
             source=str(doc.get("source", "")),
             design=doc.get("design", {}),
@@ -173,6 +180,8 @@ def model_to_dict(model: Manipulator) -> dict:
         doc["workspace"] = {k: _list(getattr(ws, k)) for k in ("lower", "upper", "step", "window")}
     if model.poses:
         doc["poses"] = {k: _list(v) for k, v in model.poses.items()}
+    if model.windows:
+        doc["windows"] = {k: {"lower": _list(lo), "upper": _list(hi)} for k, (lo, hi) in model.windows.items()}
     legs = []
     for leg in model.legs:
         entry = {"name": leg.name}

@@ -164,6 +164,8 @@ class Manipulator:
     theta : (m,) diagonal of the joint-error weighting Theta (Eq. 23), 1 = iid errors.
     workspace : WorkspaceSettings or None, the default grid of global studies.
     poses : mapping name -> (n,) named nominal poses.
+    windows : mapping name -> (lower (n,), upper (n,)) named pose windows, e.g. the V_work a
+        publication reports ("paper").
     description, source : free text; source cites the publication.
     design : mapping, optional provenance (family, lambda, l0).
     """
@@ -175,6 +177,7 @@ class Manipulator:
     theta: np.ndarray | None = None
     workspace: WorkspaceSettings | None = None
     poses: Mapping[str, np.ndarray] = field(default_factory=dict)
+    windows: Mapping[str, tuple] = field(default_factory=dict)
     description: str = ""
     source: str = ""
     design: Mapping[str, object] = field(default_factory=dict)
@@ -198,6 +201,18 @@ class Manipulator:
         for key, value in dict(self.poses).items():
             poses[key] = _frozen(checks.poses(value, self.parameterisation, f"poses.{key}"))
         object.__setattr__(self, "poses", MappingProxyType(poses))
+        windows = {}
+        for key, value in dict(self.windows).items():
+            try:
+                lo, hi = value
+            except (TypeError, ValueError):
+                raise ValueError(f"windows.{key}: expected [lower, upper] pose lists") from None
+            lo = _frozen(checks.poses(lo, self.parameterisation, f"windows.{key}.lower"))
+            hi = _frozen(checks.poses(hi, self.parameterisation, f"windows.{key}.upper"))
+            if lo.shape != (n,) or hi.shape != (n,) or (lo > hi).any():
+                raise ValueError(f"windows.{key}: expected lower <= upper, each of shape ({n},)")
+            windows[key] = (lo, hi)
+        object.__setattr__(self, "windows", MappingProxyType(windows))
         object.__setattr__(self, "design", MappingProxyType(dict(self.design)))
         # Stacked leg data used by every kernel (read-only).
         object.__setattr__(self, "base_points", _frozen([leg.base_point for leg in legs]))

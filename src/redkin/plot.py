@@ -83,3 +83,113 @@ def convergence(results: dict, path, reference: float | None = None) -> Path:
     ax.legend(fontsize=8)
     ax.set_title("GFNI optimisation from lambda0")
     return _save(fig, path)
+
+
+def _chain_label(force) -> str:
+    return "chain " + ",".join(str(i + 1) for i in force)
+
+
+def _chain_colour(force) -> str:
+    """Chain h keeps colour CHAIN_COLOURS[h - 1] in every figure (first force leg for several)."""
+    return CHAIN_COLOURS[force[0] % len(CHAIN_COLOURS)]
+
+
+def error_histograms(sims: dict, path) -> Path:
+    """Per-pose rms TCP error along x, y, z and of the length, one colour per model (Fig. 6)."""
+    fig, axes = plt.subplots(1, 4, figsize=(14, 3.2), constrained_layout=True)
+    for name, sim in sims.items():
+        colour = MODEL_COLOURS.get(name)
+        for k, (ax, label) in enumerate(zip(axes, ("x", "y", "z", "length"))):
+            v = sim.rms[:, k] * 1e6
+            ax.hist(v[np.isfinite(v)], bins=50, alpha=0.6, color=colour, label=f"{name} (mean {np.nanmean(v):.1f} um)")
+            ax.set_xlabel(f"rms TCP error {'|e|' if label == 'length' else 'e_' + label} [um]")
+    axes[0].set_ylabel("poses")
+    for ax in axes:
+        ax.legend(fontsize=7)
+    fig.suptitle("TCP error distribution in the workspace (per-pose rms over the error draws)", fontsize=10)
+    return _save(fig, path)
+
+
+def trajectories(trajs: dict, path) -> Path:
+    """TCP paths of Eq. (33), each shifted so that its centre is at the origin [mm] (Fig. 7)."""
+    fig = plt.figure(figsize=(5.5, 4.5))
+    ax = fig.add_subplot(projection="3d")
+    for name, (tcp, _) in trajs.items():
+        c = (tcp - tcp.mean(axis=0)) * 1e3
+        ax.plot(c[:, 0], c[:, 1], c[:, 2], color=MODEL_COLOURS.get(name), label=name)
+    ax.set_xlabel("x [mm]")
+    ax.set_ylabel("y [mm]")
+    ax.set_zlabel("z [mm]")
+    ax.legend()
+    ax.set_title("TCP trajectories (centres shifted to the origin)", fontsize=10)
+    return _save(fig, path)
+
+
+def tracking_errors(trajs: dict, path) -> Path:
+    """TCP error along x, y, z over time for one run, chain 1 in force control (Fig. 8).
+
+    trajs : name -> (t (T,), e (T, 3) [m]).
+    """
+    fig, axes = plt.subplots(3, 1, figsize=(7, 6), sharex=True, constrained_layout=True)
+    for name, (t, e) in trajs.items():
+        for k, ax in enumerate(axes):
+            ax.plot(t, e[:, k] * 1e6, color=MODEL_COLOURS.get(name), lw=0.8, label=name)
+            ax.set_ylabel(f"e_{'xyz'[k]} [um]")
+    axes[0].legend(fontsize=8)
+    axes[-1].set_xlabel("t [s]")
+    fig.suptitle("TCP tracking error along the trajectory (one run, chain 1 in force control)", fontsize=10)
+    return _save(fig, path)
+
+
+def control_mode_maps(maps: dict, path, criteria=("E", "EX", "EY", "EZ")) -> Path:
+    """Force-controlled chain choice over (beta, gamma) at the z of the model's window centre (Fig. 9).
+
+    maps : name -> (ControlModeMap, z [m]). Colours: one per chain (CHAIN_COLOURS); grey: tie.
+    """
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch
+
+    names = list(maps)
+    fig, axes = plt.subplots(len(names), len(criteria), figsize=(3 * len(criteria), 2.9 * len(names)),
+                             squeeze=False, constrained_layout=True)
+    any_map = maps[names[0]][0]
+    s = len(any_map.force)
+    cmap = ListedColormap([_chain_colour(f) for f in any_map.force] + ["#bbbbbb"])
+    for r, name in enumerate(names):
+        cm, z = maps[name]
+        k = int(np.argmin(np.abs(cm.grid.axes[0] - z)))
+        b, g = cm.grid.axes[1], cm.grid.axes[2]
+        for c, crit in enumerate(criteria):
+            ax = axes[r, c]
+            att = cm.attains[crit][k]
+            choice = np.where(att.sum(-1) > 1, s, cm.choice[crit][k]).astype(float)
+            choice[~cm.region[k]] = np.nan
+            ax.pcolormesh(g, b, np.ma.masked_invalid(choice), cmap=cmap, vmin=-0.5, vmax=s + 0.5, shading="nearest")
+            ax.set_title(f"{name}, z = {cm.grid.axes[0][k]:.2f} m: argmin {crit}(h)", fontsize=9)
+            ax.set_xlabel("gamma [rad]", fontsize=8)
+            ax.set_ylabel("beta [rad]", fontsize=8)
+            ax.set_aspect("equal")
+    handles = [Patch(color=_chain_colour(f), label=_chain_label(f)) for f in sorted(any_map.force)]
+    handles.append(Patch(color="#bbbbbb", label="tie"))
+    fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=8)
+    fig.suptitle("Chain in force control that attains the minimum (white: unreachable)", fontsize=10)
+    return _save(fig, path)
+
+
+def chain_choice(sim, path) -> Path:
+    """The force-controlled chain chosen along the trajectory by each switching strategy (Fig. 10)."""
+    rows = [k for k, st in enumerate(sim.strategies) if st.subset is None]
+    fig, axes = plt.subplots(len(rows), 1, figsize=(7, 1.3 * len(rows) + 0.6), sharex=True, squeeze=False,
+                             constrained_layout=True)
+    force = [tuple(i for i in range(1 + max(max(x) for x in sim.subsets)) if i not in s_) for s_ in sim.subsets]
+    for ax, k in zip(axes[:, 0], rows):
+        ch = sim.choice[k]
+        for j in np.unique(ch):
+            at = ch == j
+            ax.scatter(sim.t[at], np.full(at.sum(), force[j][0] + 1), s=6, color=_chain_colour(force[j]))
+        ax.set_yticks([f[0] + 1 for f in force], [_chain_label(f) for f in force], fontsize=7)
+        ax.set_ylim(0.5, len(force) + 0.5)
+        ax.set_title(sim.strategies[k].name, fontsize=8, loc="left")
+    axes[-1, 0].set_xlabel("t [s]")
+    fig.suptitle(f"{sim.model}: chain in force control along the trajectory", fontsize=10)
+    return _save(fig, path)

@@ -1,0 +1,76 @@
+"""Control-mode determination (paper Sec. 4.1, Eqs. 34-35).
+
+At every reachable sample the force-controlled chain should be one whose E(h)
+attains LFNI (Eq. 34); the choice set S_c collects the chains that do so
+somewhere in the region (Eq. 35), and the most frequent one is recommended.
+The same is done per direction with EX, EY, EZ. Chains whose value lies
+within TIE_RTOL (1e-12, relative) of the minimum are tied, and each tied chain is counted.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .indices import TIE_RTOL, attains_minimum, first_minimiser, force_legs  # noqa: F401 (TIE_RTOL documented here)
+from .workspace import PoseGrid, evaluate_workspace
+
+CRITERIA = ("E", "EX", "EY", "EZ")
+
+
+@dataclass(frozen=True, eq=False)
+class ControlModeMap:
+    """Force-chain choice on a grid.
+
+    attains : criterion -> (*grid.shape, s) bool, subset s attains the minimum (ties kept).
+    choice : criterion -> (*grid.shape) int, the minimising subset, ties to the lowest force
+        chain (-1 unreachable).
+    frequency : criterion -> (s,) int, samples at which each subset attains the minimum.
+    force : s tuples of the force-controlled legs (0-based) of each subset.
+    region : (*grid.shape) bool, the samples counted (reachable, and inside the window if given).
+    """
+
+    grid: PoseGrid
+    force: tuple[tuple[int, ...], ...]
+    subsets: tuple[tuple[int, ...], ...]
+    attains: dict
+    choice: dict
+    frequency: dict
+    region: np.ndarray
+
+    def choice_set(self, criterion: str = "E") -> list[tuple[int, ...]]:
+        """S_c of Eq. (35): force-leg tuples (0-based) that attain the minimum somewhere."""
+        return sorted(self.force[k] for k in np.flatnonzero(self.frequency[criterion] > 0))
+
+    def recommended(self, criterion: str = "E") -> list[tuple[int, ...]]:
+        """The force legs attaining the minimum most often; several when equally frequent
+        (the mirror-symmetric paper designs tie chains 2 and 4, and 1 and 3). Empty if no
+        sample counts."""
+        f = self.frequency[criterion]
+        return sorted(self.force[k] for k in np.flatnonzero(f == f.max())) if f.max() > 0 else []
+
+    def ties(self, criterion: str = "E") -> int:
+        """Number of samples where more than one chain attains the minimum."""
+        return int(np.count_nonzero(self.attains[criterion][self.region].sum(axis=-1) > 1))
+
+
+def control_modes(model, grid: PoseGrid | None = None, window=None) -> ControlModeMap:
+    """Eq. (35) over the reachable grid samples (restricted to ``window`` = (lower, upper) if given)."""
+    wmap = evaluate_workspace(model, grid)
+    ev = wmap.evaluation
+    region = ev.reachable.copy()
+    if window is not None:
+        lo, hi = (np.asarray(w, float) for w in window)
+        p = wmap.grid.points()
+        region &= np.all((p >= lo - 1e-9) & (p <= hi + 1e-9), axis=-1)
+    values = {"E": ev.E, "EX": ev.E_dir[..., 0], "EY": ev.E_dir[..., 1], "EZ": ev.E_dir[..., 2]}
+    force = force_legs(ev.subsets, model.m)
+    order = sorted(range(len(force)), key=lambda k: force[k])
+    attains, choice, frequency = {}, {}, {}
+    for name, V in values.items():
+        a = attains_minimum(V) & region[..., None]
+        attains[name] = a
+        choice[name] = np.where(region, first_minimiser(V, order), -1)
+        frequency[name] = a.reshape(-1, a.shape[-1]).sum(axis=0)
+    return ControlModeMap(wmap.grid, force, ev.subsets, attains, choice, frequency, region)

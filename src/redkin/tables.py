@@ -1,0 +1,112 @@
+"""Result tables in the paper's forms (Tables 3, 4, 5), rendered as aligned text, CSV or
+Markdown. Outer shell: numbers arrive in SI and are shown in micrometres here."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+UM = 1e6
+AXES = ("x", "y", "z", "length")
+
+
+@dataclass
+class Table:
+    title: str
+    headers: list[str]
+    rows: list[list]
+    note: str = ""
+
+    def _cells(self):
+        def fmt(v):
+            if isinstance(v, float):
+                return "inf" if math.isinf(v) else ("" if math.isnan(v) else f"{v:.2f}")
+            return str(v)
+
+        return [[fmt(v) for v in row] for row in self.rows]
+
+    def text(self) -> str:
+        cells = self._cells()
+        widths = [max(len(h), *(len(r[i]) for r in cells)) if cells else len(h) for i, h in enumerate(self.headers)]
+        line = lambda r: "  ".join(c.rjust(w) if i else c.ljust(w) for i, (c, w) in enumerate(zip(r, widths)))
+        out = [self.title, line(self.headers), "  ".join("-" * w for w in widths)] + [line(r) for r in cells]
+        return "\n".join(out + ([self.note] if self.note else []))
+
+    def csv(self) -> str:
+        esc = lambda c: f'"{c}"' if "," in c else c
+        return "\n".join(",".join(esc(c) for c in r) for r in [self.headers] + self._cells()) + "\n"
+
+    def markdown(self) -> str:
+        rows = [self.headers, ["---"] * len(self.headers)] + self._cells()
+        md = "\n".join("| " + " | ".join(r) + " |" for r in rows)
+        return f"**{self.title}**\n\n{md}\n" + (f"\n{self.note}\n" if self.note else "")
+
+    def html(self) -> str:
+        head = "".join(f"<th>{h}</th>" for h in self.headers)
+        body = "".join("<tr>" + "".join(f"<td>{c}</td>" for c in r) + "</tr>" for r in self._cells())
+        note = f"<p class='note'>{self.note}</p>" if self.note else ""
+        return f"<table><caption>{self.title}</caption><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>{note}"
+
+
+def reduction(a: float, b: float) -> float:
+    """Reduction of b relative to a [%]."""
+    return 100.0 * (a - b) / a if a else float("nan")
+
+
+def workspace_table(summaries: dict, kind: str = "per_pose_rms") -> Table:
+    """Table 3 form: min / mean / max of e_x, e_y, e_z, |e| [um] per model; with two models the
+    reduction of the second against the first in %.
+
+    kind : "per_pose_rms" (statistics over poses of the per-pose rms) or "raw_samples"
+    (statistics over every raw sample |e_k|, |e|).
+    """
+    names = list(summaries)
+    label = {"per_pose_rms": "per-pose rms over the draws", "raw_samples": "raw samples |e_k|, |e|",
+             "predicted_rms": "linear prediction (Eq. 25) of the per-pose rms"}[kind]
+    headers = ["statistic", "model"] + [f"{'|e|' if a == 'length' else 'e_' + a} [um]" for a in AXES]
+    rows = []
+    for stat in ("min", "mean", "max"):
+        for name in names:
+            s = summaries[name][kind][stat]
+            rows.append([stat, name] + [s[a] * UM for a in AXES])
+        if len(names) == 2:
+            a, b = (summaries[n][kind][stat] for n in names)
+            rows.append([stat, f"reduction {names[1]} vs {names[0]} [%]"] + [reduction(a[k], b[k]) for k in AXES])
+    return Table(f"TCP error in the workspace (Table 3 form): {label}", headers, rows)
+
+
+TRAJECTORY_COLUMNS = [("rms_x", "E(rms e_x) [um]"), ("rms_y", "E(rms e_y) [um]"), ("rms_z", "E(rms e_z) [um]"),
+                      ("mean_length", "mean |e| [um]"), ("rms_length", "E(rms |e|) [um]")]
+
+
+def trajectory_table(rows: list[dict], title: str) -> Table:
+    """Table 5 form: one row per strategy."""
+    return Table(title, ["strategy"] + [h for _, h in TRAJECTORY_COLUMNS],
+                 [[r["strategy"]] + [r[k] * UM for k, _ in TRAJECTORY_COLUMNS] for r in rows],
+                 note="mean |e|: the mean error length over all samples (the paper's fourth column); "
+                      "E(rms |e|): the mean over runs of the rms length over time.")
+
+
+def comparison_table(rows: dict, title: str) -> Table:
+    """Table 4 form: model -> the chain-1 row of its trajectory table; reductions in %."""
+    names = list(rows)
+    out = [[n] + [rows[n][k] * UM for k, _ in TRAJECTORY_COLUMNS] for n in names]
+    if len(names) == 2:
+        a, b = (rows[n] for n in names)
+        out.append([f"reduction {names[1]} vs {names[0]} [%]"] + [reduction(a[k], b[k]) for k, _ in TRAJECTORY_COLUMNS])
+    return Table(title, ["manipulator"] + [h for _, h in TRAJECTORY_COLUMNS], out)
+
+
+def control_table(cm, name: str) -> Table:
+    """Frequency of each chain attaining the minimum of E, EX, EY, EZ (Eq. 35)."""
+    from .control import CRITERIA
+
+    label = lambda f: "chain " + ",".join(str(i + 1) for i in f)
+    order = sorted(range(len(cm.force)), key=lambda k: cm.force[k])  # chain 1 first
+    headers = ["criterion"] + [label(cm.force[k]) for k in order] + ["S_c", "recommended", "tied samples"]
+    rows = []
+    for c in CRITERIA:
+        rows.append([c] + [int(cm.frequency[c][k]) for k in order]
+                    + [" ".join(label(f) for f in cm.choice_set(c)), " / ".join(label(f) for f in cm.recommended(c)), cm.ties(c)])
+    return Table(f"{name}: samples at which each chain in force control attains the minimum (Eq. 35), "
+                 f"{int(cm.region.sum())} reachable samples", headers, rows)
