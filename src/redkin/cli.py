@@ -604,6 +604,16 @@ def cmd_control_mode(args) -> int:
     return 0
 
 
+def cmd_reproduce(args) -> int:
+    from .report import run_study
+
+    study, results, code = run_study(args.out, seed=args.seed, quick=args.quick)
+    for s in study.steps:
+        print(f"{s.status:8s} {s.seconds:7.2f} s  {s.title}" + (f"  ({s.error})" if s.error else ""))
+    print(f"total {results['total_seconds']:.1f} s; wrote {args.out}/report.html, results.json, figures (PNG), tables (CSV, Markdown)")
+    return code
+
+
 # ----------------------------------------------------------------- parser
 
 
@@ -669,6 +679,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="redkin-optimize", help="directory for optimize.json and optimum.toml")
     p.add_argument("--json", action="store_true")
+    p = add("reproduce", cmd_reproduce, "the paper's whole study for A and B, written as a self-contained report")
+    p.add_argument("--out", default="redkin-report", help="output directory (default redkin-report)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--quick", action="store_true", help="smaller Monte Carlo (the test suite's end-to-end run)")
+
     sim = sub.add_parser("simulate", help="Monte Carlo TCP-error simulation (Algorithms 1-3)")
     simsub = sim.add_subparsers(dest="what", required=True, metavar="WHAT")
     window_help = ("pose ranges zmin:zmax,bmin:bmax,gmin:gmax, or a named window of the model file "

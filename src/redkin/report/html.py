@@ -1,0 +1,70 @@
+"""The self-contained HTML report: figures embedded as base64 PNG, no external resources."""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+from pathlib import Path
+
+CSS = """
+body { font-family: system-ui, -apple-system, 'Segoe UI', sans-serif; margin: 2em auto; max-width: 1180px;
+       color: #222; line-height: 1.45; padding: 0 1em; }
+h1 { font-size: 1.6em; margin-bottom: 0.2em; } h2 { margin-top: 2em; border-bottom: 2px solid #ddd; }
+table { border-collapse: collapse; margin: 1em 0; font-size: 0.86em; }
+caption { text-align: left; font-weight: 600; padding: 0.3em 0; }
+th, td { border: 1px solid #ccc; padding: 0.25em 0.6em; text-align: right; }
+th { background: #f2f2f2; } td:first-child, th:first-child { text-align: left; }
+.note { color: #555; font-size: 0.85em; margin-top: -0.5em; }
+.status { display: inline-block; padding: 0.1em 0.6em; border-radius: 0.8em; font-size: 0.8em; color: white; }
+.ok { background: #1b9e77; } .failed { background: #c0392b; } .skipped { background: #888; }
+figure { margin: 1em 0; } figure img { max-width: 100%; border: 1px solid #eee; }
+figcaption { font-size: 0.85em; color: #444; }
+pre { background: #f7f7f7; padding: 0.6em; overflow-x: auto; font-size: 0.8em; }
+.meta td { text-align: left; }
+"""
+
+
+def _img(path: Path) -> str:
+    data = base64.b64encode(path.read_bytes()).decode("ascii")
+    return f"<img alt='{html.escape(path.stem)}' src='data:image/png;base64,{data}'>"
+
+
+def write_report(study, results: dict, path) -> Path:
+    path = Path(path)
+    out = path.parent
+    esc = html.escape
+    parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>redkin reproduce</title>"
+             f"<style>{CSS}</style></head><body>"]
+    parts.append("<h1>redkin reproduce: kinematic performance of the RPU-UPR-2UPU manipulator</h1>")
+    parts.append("<p>The study of the seed paper (LFNI, GFNI, GFNI-based design, Monte Carlo TCP errors and "
+                 "control-mode determination), recomputed by redkin for manipulators A (lambda0) and B (lambda*). "
+                 "Where the paper states a number (Eq. 32 and Sec. 3.2) it is shown beside redkin's; every other "
+                 "value is redkin's own. Lengths in the tables are micrometres unless stated.</p>")
+    # summary
+    rows = "".join(
+        f"<tr><td>{esc(s.title)}</td><td><span class='status {s.status}'>{s.status}</span></td>"
+        f"<td>{s.seconds:.2f} s</td><td>{esc(s.error)}</td></tr>" for s in study.steps)
+    parts.append(f"<h2>Run</h2><table><thead><tr><th>step</th><th>status</th><th>wall time</th><th>note</th></tr></thead>"
+                 f"<tbody>{rows}</tbody></table>")
+    parts.append(f"<p>Total wall time {results['total_seconds']:.1f} s. Seed {results['seed']}"
+                 f"{' (quick mode: smaller Monte Carlo)' if results['quick'] else ''}.</p>")
+    meta = "".join(f"<tr><td>{esc(str(k))}</td><td>{esc(json.dumps(v) if not isinstance(v, str) else v)}</td></tr>"
+                   for k, v in results["settings"].items())
+    vers = "".join(f"<tr><td>{esc(k)}</td><td>{esc(str(v))}</td></tr>" for k, v in results["versions"].items())
+    parts.append(f"<h2>Settings</h2><table class='meta'><tbody>{meta}</tbody></table>"
+                 f"<h2>Versions</h2><table class='meta'><tbody>{vers}</tbody></table>")
+    for s in study.steps:
+        parts.append(f"<h2 id='{s.name}'>{esc(s.title)} <span class='status {s.status}'>{s.status}</span></h2>")
+        if s.error:
+            parts.append(f"<p><b>{'Skipped' if s.status == 'skipped' else 'Failed'}:</b> {esc(s.error)}</p>")
+        for t in s.text:
+            parts.append(f"<pre>{esc(t)}</pre>" if "\n" in t else f"<p>{esc(t)}</p>")
+        for table in s.tables:
+            parts.append(table.html())
+        for caption, name in s.figures.items():
+            parts.append(f"<figure>{_img(out / name)}<figcaption>{esc(caption)} ({esc(name)})</figcaption></figure>")
+    parts.append("<p class='note'>Every number above is in results.json beside this file; the tables are also "
+                 "written as CSV and Markdown, the figures as PNG.</p></body></html>")
+    path.write_text("\n".join(parts), encoding="utf-8")
+    return path
