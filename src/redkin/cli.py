@@ -614,6 +614,27 @@ def cmd_reproduce(args) -> int:
     return code
 
 
+def cmd_physics(args) -> int:
+    try:
+        from .physics import physics_check_model, summary_rows
+    except ImportError as exc:
+        raise CLIError(f"the physics check needs MuJoCo: pip install 'redkin[sim]' ({exc})") from None
+    from . import tables
+
+    model = _model(args.model)
+    rep = physics_check_model(model, seed=args.seed, kin_poses=args.poses, hybrid_poses=args.hybrid_poses, draws=args.draws)
+    payload = {"model": model.name, "seed": args.seed, "mobility": rep.mobility, "kinematics": rep.kinematics,
+               "hybrid": rep.hybrid, "seconds": rep.seconds}
+    table = tables.Table(f"{model.name}: MuJoCo against redkin (seed {args.seed}, {rep.seconds:.1f} s)",
+                         ["check", "value", "bound"], summary_rows(rep))
+    _emit(args, payload, table.text())
+    ok = (rep.mobility["engine_dof"] == rep.mobility["redkin_dof"] and rep.mobility["same_twist_system"]
+          and rep.kinematics["gravity_off"]["max_position_error_m"] <= 1e-9
+          and rep.kinematics["gravity_on"]["max_ik_length_error_m"] <= 1e-6
+          and all(c["max_rel_error_vs_exact_fk"] <= 1e-6 for c in rep.hybrid["chains"].values()))
+    return 0 if ok else 1
+
+
 # ----------------------------------------------------------------- parser
 
 
@@ -683,6 +704,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="redkin-report", help="output directory (default redkin-report)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--quick", action="store_true", help="smaller Monte Carlo (the test suite's end-to-end run)")
+
+    p = add("physics", cmd_physics, "independent check in MuJoCo (extra redkin[sim]): mobility, kinematics, hybrid control")
+    p.add_argument("model")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--poses", type=int, default=20, help="poses of the kinematic agreement check (default 20)")
+    p.add_argument("--hybrid-poses", type=int, default=8, help="poses of the hybrid-control experiment (default 8)")
+    p.add_argument("--draws", type=int, default=8, help="joint-error draws per pose and mode (default 8)")
+    p.add_argument("--json", action="store_true")
 
     sim = sub.add_parser("simulate", help="Monte Carlo TCP-error simulation (Algorithms 1-3)")
     simsub = sim.add_subparsers(dest="what", required=True, metavar="WHAT")

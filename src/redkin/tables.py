@@ -69,7 +69,7 @@ def workspace_table(summaries: dict, kind: str = "per_pose_rms") -> Table:
         for name in names:
             s = summaries[name][kind][stat]
             rows.append([stat, name] + [s[a] * UM for a in AXES])
-        if len(names) == 2:
+        if len(names) == 2 and not (kind == "raw_samples" and stat == "min"):  # raw minima are ~0: no ratio
             a, b = (summaries[n][kind][stat] for n in names)
             rows.append([stat, f"reduction {names[1]} vs {names[0]} [%]"] + [reduction(a[k], b[k]) for k in AXES])
     return Table(f"TCP error in the workspace (Table 3 form): {label}", headers, rows)

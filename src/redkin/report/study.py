@@ -318,7 +318,7 @@ def step_control(study: Study, step: Step):
 
 def step_physics(study: Study, step: Step):
     try:
-        from ..physics import physics_check  # optional extra redkin[sim]
+        from ..physics import physics_check  # optional extra redkin[sim]; needs mujoco
     except ImportError as exc:
         step.status_override = "skipped"
         step.error = "not run: the optional extra redkin[sim] (MuJoCo) is not installed"

@@ -1,0 +1,93 @@
+"""The independent physics check in MuJoCo (optional extra redkin[sim]; CI installs it)."""
+
+import numpy as np
+import pytest
+
+mujoco = pytest.importorskip("mujoco")
+
+from redkin.kinematics import kinematic_state  # noqa: E402
+from redkin.model import Leg  # noqa: E402
+from redkin.physics import PhysicsModel  # noqa: E402
+from redkin.physics.experiments import (  # noqa: E402
+    check_kinematics,
+    check_mobility,
+    go_to,
+    hybrid_experiment,
+    rotation_error,
+    sample_poses,
+)
+
+
+@pytest.fixture(scope="module", params=["A", "B"])
+def engine(request):
+    from redkin.io import load_model
+
+    model = load_model(request.param)
+    return model, PhysicsModel(model)
+
+
+def test_engine_mobility_matches_screw_check(engine):
+    model, pm = engine
+    res = check_mobility(model, pm)
+    assert res["engine_dof"] == res["redkin_dof"] == 3
+    assert res["same_twist_system"]
+
+
+def test_loops_are_closed_at_the_reference_pose(engine):
+    model, pm = engine
+    pm.reset()
+    assert pm.closure_violation() < 1e-12
+    np.testing.assert_allclose(pm.lengths(), kinematic_state(model, model.nominal_pose()).q, atol=1e-15)
+
+
+def test_kinematic_agreement(engine):
+    model, pm = engine
+    res = check_kinematics(model, sample_poses(model, 20, seed=3), pm)
+    off, on = res["gravity_off"], res["gravity_on"]
+    assert off["poses"] == 20 and off["all_at_rest"] and on["all_at_rest"]
+    assert off["max_position_error_m"] <= 1e-9 and off["max_rotation_error_rad"] <= 1e-9
+    assert on["max_ik_length_error_m"] <= 1e-6
+    assert on["max_position_error_m"] > 1e-7  # gravity really acts (the servos sag a little)
+
+
+def test_hybrid_experiment_matches_exact_fk(engine):
+    model, pm = engine
+    res = hybrid_experiment(model, sample_poses(model, 2, seed=5), draws=2, seed=1, pm=pm)
+    for chain in res["chains"].values():
+        assert chain["samples"] == 4
+        assert chain["max_rel_error_vs_exact_fk"] <= 1e-6
+        assert chain["max_rel_error_vs_linear"] <= 1e-2  # the linear map of Eq. (25), errors of 0.1 mm
+    assert res["all_position"]["internal_force_max_N"] > 0.1  # the legs fight
+    assert res["all_position"]["max_rel_error_vs_least_squares"] < 0.05
+
+
+def test_wrong_geometry_is_detected(B):
+    """redkin's lengths for a geometry whose platform joint of chain 2 sits 1 mm off: the engine
+    (built from the true geometry) cannot follow; the loops fight and the pose is far off."""
+    pm = PhysicsModel(B)
+    pm.gravity(False)
+    legs = list(B.legs)
+    moved = legs[1]
+    legs[1] = Leg(moved.name, moved.joints, moved.base_point, moved.platform_point + [0.001, 0, 0], moved.stroke,
+                  moved.base_axes, moved.platform_axes, moved.label)
+    wrong = B.replace(legs=tuple(legs))
+    p = np.array([0.6, 0.01, -0.12])
+    go_to(pm, B, B.nominal_pose(), p)
+    pm.command(kinematic_state(wrong, p).q)
+    pm.settle()
+    r, R = pm.platform_frame()
+    st = kinematic_state(B, p)
+    pose_error = max(np.max(np.abs(r - st.r)), rotation_error(R, st.R))
+    assert pose_error > 1e-5 or np.max(np.abs(pm.actuator_forces())) > 10.0
+    assert pose_error > 1e3 * 1e-9  # far beyond the agreement tolerance
+
+
+def test_force_mode_applies_the_commanded_force(B):
+    pm = PhysicsModel(B)
+    pm.gravity(False)
+    pm.set_modes(["force", "position", "position", "position"], forces=[25.0, 0, 0, 0])
+    pm.settle()
+    f = pm.actuator_forces()
+    assert f[0] == pytest.approx(25.0)
+    with pytest.raises(ValueError, match="modes"):
+        pm.set_modes(["torque"] * 4)
