@@ -552,9 +552,16 @@ def cmd_simulate_trajectory(args) -> int:
         from . import plot
 
         written = []
+        from .kinematics import kinematic_state
+
         for n, r in results.items():
             written += _write_tables(args.out, f"trajectory_{n}", [r["_table"]])
             written.append(str(plot.chain_choice(r["_sim"], f"{args.out}/chain_choice_{n}.png")))
+        sims = {n: r["_sim"] for n, r in results.items()}
+        paths = {n: (kinematic_state(_model(n), s.poses).tcp, None) for n, s in sims.items()}
+        written.append(str(plot.trajectories(paths, f"{args.out}/trajectories.png")))
+        one_run = {n: (s.t, s.errors[0, 0]) for n, s in sims.items()}  # strategy "chain 1", run 0
+        written.append(str(plot.tracking_errors(one_run, f"{args.out}/tracking_errors.png")))
         if comparison is not None:
             written += _write_tables(args.out, "trajectory_comparison", [comparison])
         lines.append("wrote " + ", ".join(written))
@@ -621,8 +628,12 @@ def cmd_physics(args) -> int:
         raise CLIError(f"the physics check needs MuJoCo: pip install 'redkin[sim]' ({exc})") from None
     from . import tables
 
+    from tqdm import tqdm
+
     model = _model(args.model)
-    rep = physics_check_model(model, seed=args.seed, kin_poses=args.poses, hybrid_poses=args.hybrid_poses, draws=args.draws)
+    with tqdm(total=1, desc=f"physics {model.name}", disable=None, file=sys.stderr, bar_format="{desc}: {elapsed}") as bar:
+        rep = physics_check_model(model, seed=args.seed, kin_poses=args.poses, hybrid_poses=args.hybrid_poses, draws=args.draws)
+        bar.update(1)
     payload = {"model": model.name, "seed": args.seed, "mobility": rep.mobility, "kinematics": rep.kinematics,
                "hybrid": rep.hybrid, "seconds": rep.seconds}
     table = tables.Table(f"{model.name}: MuJoCo against redkin (seed {args.seed}, {rep.seconds:.1f} s)",
@@ -653,6 +664,10 @@ def build_parser() -> argparse.ArgumentParser:
         p.set_defaults(func=func)
         return p
 
+    def grid_options(p):
+        p.add_argument("--step", help="grid step(s) in pose units (default: the model's)")
+        p.add_argument("--window", help="window size per coordinate (default: the model's)")
+
     p = add("info", cmd_info, "legs, stroke and the screw-theory DOF of a model")
     p.add_argument("model")
     p.add_argument("--pose", help="pose for the screw check (default: the model's nominal pose)")
@@ -676,21 +691,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
     p = add("workspace", cmd_workspace, "grid summary: reachability, LFNI statistics, GFNI and its window")
     p.add_argument("model")
-    p.add_argument("--step", help="grid step(s) in pose units (default: the model's)")
-    p.add_argument("--window", help="window size per coordinate (default: the model's)")
+    grid_options(p)
     p.add_argument("--out", help="write the grid to FILE.npz or FILE.csv")
     p.add_argument("--json", action="store_true")
 
     p = add("gfni", cmd_gfni, "GFNI by worst-best subsampling (Eq. 29) and the optimal window")
     p.add_argument("model")
-    p.add_argument("--step", help="grid step(s) in pose units (default: the model's)")
-    p.add_argument("--window", help="window size per coordinate (default: the model's)")
+    grid_options(p)
     p.add_argument("--json", action="store_true")
 
     p = add("plot-lfni", cmd_plot_lfni, "LFNI slices of one or more models side by side with their GFNI windows (Fig. 5)")
     p.add_argument("models", nargs="+", metavar="MODEL")
-    p.add_argument("--step", help="grid step(s) in pose units (default: the model's)")
-    p.add_argument("--window", help="window size per coordinate (default: the model's)")
+    grid_options(p)
     p.add_argument("--out", default="lfni.png", help="PNG file (default lfni.png)")
 
     p = add("optimize", cmd_optimize, "GFNI-optimal design vector lambda of the RPU-UPR-2UPU family (Eq. 30)")

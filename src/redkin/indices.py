@@ -183,6 +183,12 @@ def local_indices(model: Manipulator, p, subsets=None) -> LocalIndices:
     for lo in range(0, N, CHUNK):
         state = kinematic_state_T(model, pT[:, lo : lo + CHUNK])
         E[:, lo : lo + CHUNK], E_dir[..., lo : lo + CHUNK] = counterpart_errors_T(state, model.theta, subsets)
+    return indices_from_T(subsets, E, E_dir, batch)
+
+
+def indices_from_T(subsets, E: np.ndarray, E_dir: np.ndarray, batch: tuple) -> LocalIndices:
+    """LocalIndices, pose-first with leading shape ``batch``, from pose-last E (s, N), E_dir (s, 3, N)."""
+    s = len(subsets)
     lfni, argmin = min_and_argmin(E, axis=0)
     return LocalIndices(
         subsets=subsets,

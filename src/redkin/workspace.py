@@ -19,7 +19,7 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
 from . import checks
-from .indices import counterpart_errors_T, counterpart_subsets, min_and_argmin
+from .indices import LocalIndices, counterpart_errors_T, counterpart_subsets, indices_from_T
 from .kinematics import kinematic_state_T
 from .model import Manipulator, WorkspaceSettings
 
@@ -113,21 +113,22 @@ class PoseGrid:
 class PoseEvaluation:
     """Local indices and reachability at a batch of poses (..., n).
 
-    E (..., s), E_dir (..., s, 3): counterpart errors (+inf where singular or unreachable).
-    lfni (...,): +inf where unreachable. argmin (...,): best subset, -1 if none.
+    indices : LocalIndices, with +inf (and argmin -1) wherever the pose is unreachable;
+        its fields are also readable here (``ev.lfni``, ``ev.E``, ``ev.E_dir``, ...).
     reachable (...,) bool; reason (...,) int bit flags STROKE | SINGULAR | JOINT_LIMIT;
     stroke_violated (..., m) bool; q (..., m) [m].
     """
 
-    subsets: tuple[tuple[int, ...], ...]
-    E: np.ndarray
-    E_dir: np.ndarray
-    lfni: np.ndarray
-    argmin: np.ndarray
+    indices: LocalIndices
     reachable: np.ndarray
     reason: np.ndarray
     stroke_violated: np.ndarray
     q: np.ndarray
+
+    def __getattr__(self, name):  # subsets, E, E_dir, lfni, argmin from the local indices
+        if name == "indices":
+            raise AttributeError(name)
+        return getattr(self.indices, name)
 
 
 def _reachability_T(model: Manipulator, state: dict, strokes) -> tuple[np.ndarray, np.ndarray]:
@@ -170,14 +171,9 @@ def _assemble(subsets, E, E_dir, q, stroke, joint, batch) -> PoseEvaluation:
     reachable = reason == 0
     E = np.where(reachable, E, np.inf)
     E_dir = np.where(reachable[None, None], E_dir, np.inf)
-    lfni, argmin = min_and_argmin(E, axis=0)
-    s, m = len(subsets), q.shape[0]
+    m = q.shape[0]
     return PoseEvaluation(
-        subsets=subsets,
-        E=E.T.reshape(batch + (s,)),
-        E_dir=np.moveaxis(E_dir, -1, 0).reshape(batch + (s, 3)),
-        lfni=lfni.reshape(batch),
-        argmin=argmin.reshape(batch),
+        indices=indices_from_T(subsets, E, E_dir, batch),
         reachable=reachable.reshape(batch),
         reason=reason.reshape(batch).astype(np.int8),
         stroke_violated=stroke.T.reshape(batch + (m,)),

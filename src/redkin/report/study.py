@@ -223,14 +223,17 @@ def step_optimize(study: Study, step: Step):
             "seconds": res.seconds, "seed": res.seed, "message": res.message, "flatness_1pct": flat,
             "lambda_minus_paper": res.lam - paper,
         }
-        rows.append([label, " ".join(f"{x:.4f}" for x in res.lam), f"{res.gfni:.5f}", _fmt_window(res.lower, res.upper),
+        rows.append([label, " ".join(f"{x:.4f}" for x in res.lam), " ".join(f"{x:+.4f}" for x in res.lam - paper),
+                     f"{res.gfni:.5f}", f"{res.gfni - paper_gfni:+.2e}", _fmt_window(res.lower, res.upper),
                      res.evaluations, res.seconds, f"{flat['min']:.5f} .. {flat['max']:.5f}"])
-    rows.append(["paper's lambda* (Eq. 32), GFNI by redkin", " ".join(f"{x:.4f}" for x in paper), f"{paper_gfni:.5f}", "", "", "", ""])
+    rows.append(["paper's lambda* (Eq. 32), GFNI by redkin", " ".join(f"{x:.4f}" for x in paper), "", f"{paper_gfni:.5f}",
+                 "", "", "", "", ""])
     step.results["paper"] = {"lambda": paper, "gfni_by_redkin": paper_gfni, "start": LAMBDA0,
                              "start_gfni": runs[next(iter(runs))].start_gfni}
     step.tables.append(tables.Table(
         "GFNI-based optimum design from lambda0 = [0.6, 0.4, 1.2, 0.7] (Eq. 30)",
-        ["method", "lambda", "GFNI", "window", "evaluations", "seconds", "GFNI within +-1 % of lambda"], rows,
+        ["method", "lambda", "lambda - paper's lambda*", "GFNI", "GFNI - GFNI(paper's lambda*)", "window", "evaluations",
+         "seconds", "GFNI within +-1 % of lambda"], rows,
         note="Bounds 0.5 to 1.5 x lambda0; lambda1 and lambda2 end on their upper bounds, as in the paper."))
     study.figure(step, "GFNI optimisation: best value against evaluations",
                  plot.convergence({labels[k]: r for k, r in runs.items()}, study.out / "optimisation_convergence.png",
