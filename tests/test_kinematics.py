@@ -60,14 +60,10 @@ def test_fk_of_ik_returns_pose_for_every_counterpart(name, request):
     axes = [np.arange(lo, hi + 1e-9, 0.05) for lo, hi in zip(ws.lower, ws.upper)]
     p = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
     q = inverse_kinematics(model, p)[0]
-    from redkin.indices import local_indices
-
-    E = local_indices(model, p).E
-    for j, legs in enumerate(counterpart_subsets(model.m, model.n)):
-        regular = np.isfinite(E[:, j]) & (E[:, j] < 1e3)  # away from singular counterparts
-        sol = forward_kinematics(model, q[regular][:, legs], legs=legs, start=p[regular] + 0.01)
+    for legs in counterpart_subsets(model.m, model.n):  # every sample of the box, every counterpart
+        sol = forward_kinematics(model, q[:, legs], legs=legs, start=p + 0.01)
         assert sol.success.all(), (legs, sol.failures)
-        assert np.max(np.abs(sol.p - p[regular])) < 1e-10
+        assert np.max(np.abs(sol.p - p)) < 1e-10
         assert np.max(sol.residual) <= 1e-12
     # all legs, least squares, from the nominal pose
     sol = forward_kinematics(model, q)

@@ -151,3 +151,11 @@ def test_bad_simulation_input(A):
         simulate_workspace(A, WINDOWS["A"], n_poses=10, force_legs=(0, 1))
     with pytest.raises(ValueError, match="trajectory"):
         simulate_trajectory(A, np.zeros((5, 2)))
+
+
+def test_unreachable_trajectory_samples_are_data(B):
+    """A trajectory leaving the stroke limits: those samples are counted and left out, no exception."""
+    t, p = paper_trajectory(([0.30, -0.05, -0.2], [0.40, 0.05, -0.1]), samples=41)  # z = 0.3 m: legs too short
+    sim = simulate_trajectory(B, p, t, runs=2)
+    assert sim.unreachable_samples == 41
+    assert np.isnan(sim.errors).all() and (sim.choice == -1).all()

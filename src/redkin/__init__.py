@@ -1,10 +1,10 @@
 """redkin: kinematic performance evaluation, optimum design and control-mode planning
 of redundantly actuated parallel manipulators.
 
-Layers (each imports only those above it in this list):
+Layers (each imports only those before it in this list):
 ``core`` (array kernels) -> ``pose``, ``model`` (immutable data) -> ``kinematics`` ->
 ``indices`` -> ``mobility`` / ``workspace`` -> ``design`` / ``simulation`` / ``control``
--> outer shells ``io``, ``plot``, ``report``, ``cli``.
+-> ``physics`` (optional, MuJoCo) -> outer shells ``io``, ``tables``, ``plot``, ``report``, ``cli``.
 """
 
 __version__ = "0.1.0"

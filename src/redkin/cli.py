@@ -537,11 +537,12 @@ def cmd_simulate_trajectory(args) -> int:
                                             f"{args.runs} runs, seed {args.seed}")
         lines.append(tab.text() + "\n")
         lines.append(f"{model.name}: {origin} {np.round(lo, 4).tolist()} .. {np.round(hi, 4).tolist()}; "
-                     f"{args.samples} time samples; {sim.failed_solves} failed FK solves\n")
+                     f"{args.samples} time samples ({sim.unreachable_samples} unreachable); {sim.failed_solves} failed FK solves\n")
         results[model.name] = {
             "model": model.name, "window": {"lower": lo, "upper": hi, "origin": origin},
             "samples": args.samples, "runs": args.runs, "errors": errors.describe(), "seed": args.seed,
             "rows": [_row_json(r) for r in rows], "failed_solves": sim.failed_solves,
+            "unreachable_samples": sim.unreachable_samples,
             "_table": tab, "_sim": sim,
         }
     comparison = None

@@ -19,9 +19,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import checks
-from .indices import counterpart_subsets, first_minimiser, force_legs, local_indices, tcp_error_gains
+from .indices import counterpart_subsets, first_minimiser, force_legs, tcp_error_gains
 from .kinematics import forward_kinematics, inverse_kinematics, kinematic_state
 from .model import Manipulator
+from .workspace import evaluate_poses
 
 # ---------------------------------------------------------------- joint errors
 
@@ -243,22 +244,24 @@ class Strategy:
 def paper_strategies(model: Manipulator) -> list[Strategy]:
     """Table 5 rows: every fixed force chain (m - n = 1) or fixed counterpart, then the
     switching strategies argmin E, EX, EY, EZ."""
+    subsets = counterpart_subsets(model.m, model.n)
+    force = force_legs(subsets, model.m)
     rows = []
-    for subset in counterpart_subsets(model.m, model.n):
-        force = [i + 1 for i in range(model.m) if i not in subset]
-        name = f"chain {force[0]}" if len(force) == 1 else "legs " + ",".join(str(i + 1) for i in subset)
-        rows.append(Strategy(name, subset))
+    for k in sorted(range(len(subsets)), key=lambda k: force[k]):  # chain 1 first
+        name = f"chain {force[k][0] + 1}" if len(force[k]) == 1 else "legs " + ",".join(str(i + 1) for i in subsets[k])
+        rows.append(Strategy(name, subsets[k]))
     rows.append(Strategy("argmin E"))
-    rows += [Strategy(f"argmin E{axis}", direction=k) for k, axis in enumerate("XYZ")]
-    return sorted(rows[: -4], key=lambda s: s.name) + rows[-4:]
+    return rows + [Strategy(f"argmin E{axis}", direction=k) for k, axis in enumerate("XYZ")]
 
 
 @dataclass(frozen=True, eq=False)
 class TrajectorySimulation:
     """Algorithms 2-3 output.
 
-    t (T,) [s]; poses (T, n); strategies; choice (S, T) subset index per strategy and time;
-    errors (S, R, T, 3) [m] TCP errors of every run; rows: the Table 5 statistics [m].
+    t (T,) [s]; poses (T, n); strategies; choice (S, T) subset index per strategy and time
+    (-1 at unreachable samples); errors (S, R, T, 3) [m] TCP errors of every run (NaN where a
+    sample is unreachable or its solve failed); unreachable_samples: how many samples violate
+    a stroke or joint limit or have no regular counterpart (left out of the statistics).
     """
 
     model: str
@@ -273,6 +276,7 @@ class TrajectorySimulation:
     error_model: JointErrorModel
     seed: int
     runs: int
+    unreachable_samples: int = 0
 
     def table(self) -> list[dict]:
         """Per strategy [m]: E(rms e_x), E(rms e_y), E(rms e_z) (mean over runs of the rms over time),
@@ -319,16 +323,16 @@ def simulate_trajectory(
     strategies = tuple(paper_strategies(model) if strategies is None else strategies)
     T = poses.shape[0]
     t = np.arange(T, dtype=float) if t is None else np.asarray(t, float)
-    li = local_indices(model, poses)
-    if not np.isfinite(li.lfni).all():
-        raise ValueError("trajectory: some poses have no regular counterpart (LFNI = inf)")
+    ev = evaluate_poses(model, poses)  # an unreachable sample is data: NaN errors, counted
+    li = ev.indices
     rng = np.random.default_rng(seed)
     dq = errors.sample(rng, (runs, T), model.theta)  # (R, T, m)
     choice = np.stack([s.choose(li) for s in strategies])  # (S, T)
+    choice[:, ~ev.reachable] = -1
     out = np.full((len(strategies), runs, T, 3), np.nan)
     failures, worst = 0, 0.0
     for k in range(len(strategies)):
-        for j in np.unique(choice[k]):  # one batched exact-FK call per counterpart used
+        for j in np.unique(choice[k][choice[k] >= 0]):  # one batched exact-FK call per counterpart used
             legs = li.subsets[j]
             at = np.flatnonzero(choice[k] == j)
             e, f, w = perturbed_tcp_errors(model, poses[at], legs, np.swapaxes(dq[:, at][..., list(legs)], 0, 1))
@@ -336,4 +340,5 @@ def simulate_trajectory(
             failures, worst = failures + f, max(worst, w)
         if progress is not None:
             progress(k + 1)
-    return TrajectorySimulation(model.name, t, poses, strategies, li.subsets, choice, out, failures, worst, errors, seed, runs)
+    return TrajectorySimulation(model.name, t, poses, strategies, li.subsets, choice, out, failures, worst, errors, seed,
+                                runs, int(np.count_nonzero(~ev.reachable)))

@@ -1,0 +1,74 @@
+"""Regenerate the shipped model files (run from the repository root: python tools/make_model_files.py).
+
+A and B come from the design vectors of the paper through redkin.model.from_design_vector;
+hexa8 is an illustrative user-defined 6-DOF design. tests/test_model_io.py checks that the
+files and the constructor agree, so a stale file fails the tests.
+"""
+
+import sys
+
+import numpy as np
+
+sys.path.insert(0, "src")
+
+from redkin.io import load_model, save_model  # noqa: E402
+from redkin.model import JointAxis, Leg, Manipulator, WorkspaceSettings, from_design_vector  # noqa: E402
+from redkin.pose import XYZFixedAngles  # noqa: E402
+
+HEADER = """redkin model file: SI units (m), angles in rad.
+{what}
+Generated from the design vector with redkin.model.from_design_vector(lambda, l0=0.5);
+tests/test_model_io.py checks that this file and the constructor agree.
+[windows] paper: the V_work window the paper reports for this manipulator (Sec. 3.1-3.2),
+used for the simulations compared with the paper (conventions.md)."""
+
+
+def paper_models():
+    A = from_design_vector(
+        [0.6, 0.4, 1.2, 0.7], name="A",
+        description="Manipulator A: the RPU-UPR-2UPU before optimisation, lambda0 = [0.6, 0.4, 1.2, 0.7] "
+                    "(Sec. 3.1, initial design from the paper's Ref. [16])",
+    ).replace(windows={"paper": ([0.5, -0.1, -0.15], [0.6, 0.0, -0.05])})
+    B = from_design_vector(
+        [0.90, 0.60, 1.54, 0.40], name="B",
+        description="Manipulator B: the RPU-UPR-2UPU after GFNI optimisation as the paper reports it, "
+                    "lambda* = [0.90, 0.60, 1.54, 0.40] (Eq. 32)",
+    ).replace(windows={"paper": ([0.55, -0.05, -0.2], [0.65, 0.05, -0.1])})
+    return A, B
+
+
+def hexa8():
+    """8 UPS legs: base points on a 0.5 m circle every 45 deg, platform points on a 0.25 m circle
+    shifted by +-22.5 deg (pairs of legs share a platform point)."""
+    legs = []
+    for k in range(8):
+        tb = np.deg2rad(45 * k)
+        tp = np.deg2rad(45 * k + (22.5 if k % 2 == 0 else -22.5))
+        radial, tangential = [np.cos(tb), np.sin(tb), 0.0], [-np.sin(tb), np.cos(tb), 0.0]
+        legs.append(Leg(
+            f"leg {k + 1}", joints="UPS", base_point=[0.5 * np.cos(tb), 0.5 * np.sin(tb), 0.0],
+            platform_point=[0.25 * np.cos(tp), 0.25 * np.sin(tp), 0.0], stroke=[0.3, 0.9],
+            base_axes=(JointAxis("base", tangential), JointAxis("base", radial)),
+        ))
+    return Manipulator(
+        name="hexa8", legs=tuple(legs), parameterisation=XYZFixedAngles(), tool=[0, 0, 0.1],
+        workspace=WorkspaceSettings(lower=[-0.1, -0.1, 0.4, -0.2, -0.2, -0.2], upper=[0.1, 0.1, 0.6, 0.2, 0.2, 0.2],
+                                    step=[0.05, 0.05, 0.05, 0.1, 0.1, 0.1], window=[0.1, 0.1, 0.1, 0.2, 0.2, 0.2]),
+        poses={"home": [0, 0, 0.5, 0, 0, 0]},
+        description="Illustrative redundantly actuated 6-DOF hexapod: 8 UPS legs on circles of radius 0.5 m (base) "
+                    "and 0.25 m (platform); not a published design, a test and example geometry for the general "
+                    "m-leg, n-DOF code.",
+        source="redkin example (user-defined design)",
+    )
+
+
+if __name__ == "__main__":
+    A, B = paper_models()
+    save_model(A, "src/redkin/models/A.toml", HEADER.format(what="Manipulator A of the paper (before optimisation)."))
+    save_model(B, "src/redkin/models/B.toml", HEADER.format(what="Manipulator B of the paper (after optimisation, lambda* of Eq. 32)."))
+    save_model(hexa8(), "src/redkin/models/hexa8.toml",
+               "redkin model file: SI units (m), angles in rad.\n"
+               "Example of a user-defined 6-DOF design with actuation redundancy (m = 8, n = 6).")
+    for name in ("A", "B", "hexa8"):
+        m = load_model(f"src/redkin/models/{name}.toml")
+        print(f"{m.name}: m = {m.m}, n = {m.n}, {m.topology}")
