@@ -165,3 +165,11 @@ def test_control_mode_json(capsys):
 def test_bad_simulation_cli_input(capsys, argv, match):
     code, _, err = run(capsys, *argv)
     assert code == 2 and match in err and "Traceback" not in err
+
+
+def test_control_mode_named_window_and_lfni_with_no_counterpart(capsys):
+    code, out, _ = run(capsys, "control-mode", "A", "--window", "paper", "--json")
+    assert code == 0 and json.loads(out)["window"]["lower"] == [0.5, -0.1, -0.15]
+    code, out, _ = run(capsys, "lfni", "A", "--pose", "0,0,0", "--json")
+    doc = json.loads(out)
+    assert code == 0 and doc["lfni"] is None and doc["argmin"] is None

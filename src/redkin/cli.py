@@ -202,9 +202,10 @@ def cmd_lfni(args) -> int:
             f"{str([i + 1 for i in legs]):18s} {str([i + 1 for i in forced[j]]):12s} "
             + "  ".join(f"{_fmt(v):10s}" for v in (value, *li.E_dir[j]))
         )
-    argmin = li.argmin_legs()
+    argmin = li.argmin_legs() if li.argmin >= 0 else None
     lines += [
-        f"LFNI = {_fmt(float(li.lfni))}  (Eq. 26), best counterpart legs {argmin}",
+        f"LFNI = {_fmt(float(li.lfni))}  (Eq. 26), best counterpart legs "
+        + (str(argmin) if argmin else "none (every counterpart is singular)"),
         f"classical: cond(J_b) = {_fmt(float(ci.condition), 4)}, manipulability = {_fmt(float(ci.manipulability), 6)}, "
         f"sigma_min = {_fmt(float(ci.sigma_min), 6)}; all legs in position control ||J_t J_b^+||_F = {_fmt(float(ci.all_position))}",
     ]
@@ -225,20 +226,26 @@ def cmd_lfni(args) -> int:
     return 0
 
 
-def _grid_and_window(model, args):
+def _grid(model, step_text):
     from .workspace import PoseGrid
 
     if model.workspace is None:
         raise CLIError(f"model {model.name!r} has no [workspace] settings (pose box, step, window)")
     ws = model.workspace
     step = ws.step
-    if getattr(args, "step", None):
-        step = _floats(args.step, "--step")
+    if step_text:
+        step = _floats(step_text, "--step")
         step = np.full(model.n, step[0]) if step.size == 1 else step
         if step.size != model.n:
             raise CLIError(f"--step: expected 1 or {model.n} values")
-    window = ws.window if not getattr(args, "window", None) else _floats(args.window, "--window", model.n, " (pose units)")
-    return PoseGrid(ws.lower, ws.upper, step), window
+    return PoseGrid(ws.lower, ws.upper, step)
+
+
+def _grid_and_window(model, args):
+    """The grid (--step) and the GFNI window size (--window) of workspace / gfni / plot-lfni."""
+    grid = _grid(model, args.step)
+    window = model.workspace.window if not args.window else _floats(args.window, "--window", model.n, " (pose units)")
+    return grid, window
 
 
 def _window_json(lower, upper):
@@ -582,8 +589,7 @@ def cmd_control_mode(args) -> int:
     if args.window:
         lo, hi, _ = _window(model, args.window)
         window = (lo, hi)
-    grid, _ = _grid_and_window(model, args)
-    cm = control_modes(model, grid, window=window)
+    cm = control_modes(model, _grid(model, args.step), window=window)
     tab = tables.control_table(cm, model.name)
     label = lambda f: [i + 1 for i in f]
     payload = {

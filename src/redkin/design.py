@@ -48,6 +48,8 @@ class DesignProblem:
 
     def __post_init__(self):
         lam0 = checks.finite_array(self.lambda0, "start", 4, "(4,) lambda")
+        if lam0.shape != (4,) or (lam0 <= 0).any():
+            raise ValueError(f"start: lambda0 must be 4 positive ratios, got {lam0.tolist()}")
         lo = 0.5 * lam0 if self.lower is None else checks.finite_array(self.lower, "bounds lower", 4, "(4,)")
         hi = 1.5 * lam0 if self.upper is None else checks.finite_array(self.upper, "bounds upper", 4, "(4,)")
         if lo.shape != (4,) or hi.shape != (4,):

@@ -248,7 +248,7 @@ def _newton_T(model, target, legs, p, tol, max_iter):
     iterations = np.zeros(N, dtype=np.int32)
     residual = np.full(N, np.inf)
     active = np.arange(N)
-    for it in range(max_iter + 1):
+    for it in range(max_iter + 1 if N else 0):
         pa = p[:, active]
         r, R, J_r, J_w = frames(pa)
         a = platform_points_in_base_T(R, A)
@@ -287,7 +287,7 @@ def _newton_T(model, target, legs, p, tol, max_iter):
             active = active[~small]
             if active.size == 0:
                 break
-    if not square:  # report the residual at the final iterate
+    if not square and N:  # report the residual at the final iterate
         r, R, _, _ = frames(p)
         qa, _ = legs_T(r, platform_points_in_base_T(R, A), B)
         residual = np.max(np.abs(qa - target), axis=0)

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..indices import local_indices
+from ..indices import force_legs, local_indices
 from ..kinematics import forward_kinematics, kinematic_state, legs_T, platform_points_in_base_T
 from ..mobility import mobility
 from ..model import Manipulator
@@ -119,9 +119,10 @@ def check_kinematics(model: Manipulator, poses: np.ndarray, pm: PhysicsModel | N
 
 
 def hybrid_experiment(model: Manipulator, poses: np.ndarray, draws: int, seed: int,
-                      errors: JointErrorModel = JointErrorModel(), force: float = 0.0,
+                      errors: JointErrorModel = JointErrorModel(), force_N: float = 0.0,
                       pm: PhysicsModel | None = None) -> dict:
-    """Chain h in force mode (constant ``force`` [N]), the others servoed to q + dq; and all servoed.
+    """Every non-redundant counterpart S servoed to q + dq with the chains outside S in force mode
+    (constant ``force`` [N]; for m - n = 1 this is "chain h in force control"); and all servoed.
 
     Gravity off, so the exact FK of the counterpart is the reference the simulated error must meet.
     """
@@ -132,7 +133,8 @@ def hybrid_experiment(model: Manipulator, poses: np.ndarray, draws: int, seed: i
     m = model.m
     li = local_indices(model, poses)
     current = model.nominal_pose()
-    by_h = {h: {"sim": [], "fk": [], "lin": [], "E": []} for h in range(m)}
+    force = force_legs(li.subsets, m)
+    by_h = {j: {"sim": [], "fk": [], "lin": [], "E": []} for j in range(len(li.subsets))}
     allpos = {"sim": [], "lsq": [], "force_rms": [], "force_max": []}
     for k, p in enumerate(poses):
         st = kinematic_state(model, p)
@@ -140,25 +142,23 @@ def hybrid_experiment(model: Manipulator, poses: np.ndarray, draws: int, seed: i
         go_to(pm, model, current, p)
         current = p
         dq_all = errors.sample(rng, (draws,), model.theta)  # (draws, m)
-        for h in range(m):
-            legs = tuple(i for i in range(m) if i != h)
-            j = li.subsets.index(legs)
+        for j, legs in enumerate(li.subsets):
+            in_force = np.isin(np.arange(m), force[j])
             G = st.J_t @ np.linalg.inv(st.J_b[list(legs)])
-            modes = ["force" if i == h else "position" for i in range(m)]
+            modes = ["force" if f else "position" for f in in_force]
             for dq in dq_all:
                 pm.set_modes(["position"] * m)
                 pm.command(st.q)
                 pm.settle()
-                cmd = st.q + np.where(np.arange(m) == h, 0.0, dq)
-                pm.set_modes(modes, forces=np.where(np.arange(m) == h, force, 0.0))
+                cmd = st.q + np.where(in_force, 0.0, dq)
+                pm.set_modes(modes, forces=np.where(in_force, force_N, 0.0))
                 pm.command(cmd)
                 pm.settle()
-                sim = pm.tcp() - st.tcp
                 fk = forward_kinematics(model, cmd[list(legs)], legs=legs, start=p)
-                by_h[h]["sim"].append(sim)
-                by_h[h]["fk"].append(kinematic_state(model, fk.p).tcp - st.tcp)
-                by_h[h]["lin"].append(G @ dq[list(legs)])
-                by_h[h]["E"].append(li.E[k, j])
+                by_h[j]["sim"].append(pm.tcp() - st.tcp)
+                by_h[j]["fk"].append(kinematic_state(model, fk.p).tcp - st.tcp)
+                by_h[j]["lin"].append(G @ dq[list(legs)])
+                by_h[j]["E"].append(li.E[k, j])
         pinv = st.J_t @ np.linalg.pinv(st.J_b)
         for dq in dq_all:  # every chain servoed, errors on all: the legs fight
             pm.set_modes(["position"] * m)
@@ -172,7 +172,7 @@ def hybrid_experiment(model: Manipulator, poses: np.ndarray, draws: int, seed: i
         pm.set_modes(["position"] * m)
     std = errors.unit_std
     chains = {}
-    for h, d in by_h.items():
+    for j, d in by_h.items():
         sim, fk, lin = (np.array(d[x]) for x in ("sim", "fk", "lin"))
         rel_fk = np.linalg.norm(sim - fk, axis=1) / np.linalg.norm(fk, axis=1)
         rel_lin = np.linalg.norm(sim - lin, axis=1) / np.linalg.norm(lin, axis=1)
@@ -180,8 +180,8 @@ def hybrid_experiment(model: Manipulator, poses: np.ndarray, draws: int, seed: i
         rms = float(np.sqrt(np.mean(sq)))
         predicted = float(np.sqrt(np.mean(np.array(d["E"]) ** 2)) * std)
         # standard error of rms / rms: sd(|e|^2) / (2 mean(|e|^2) sqrt(N)) (delta method)
-        rel_se = float(np.std(sq, ddof=1) / (2 * np.mean(sq) * np.sqrt(len(sq))))
-        chains[f"chain {h + 1}"] = {
+        rel_se = float(np.std(sq, ddof=1) / (2 * np.mean(sq) * np.sqrt(len(sq)))) if len(sq) > 1 else float("nan")
+        chains["chain " + ",".join(str(i + 1) for i in force[j])] = {
             "samples": len(sim), "max_rel_error_vs_exact_fk": float(rel_fk.max()),
             "max_rel_error_vs_linear": float(rel_lin.max()), "rms_length_m": rms,
             "lfni_predicted_rms_length_m": predicted, "simulated_over_predicted": rms / predicted,
@@ -192,7 +192,7 @@ def hybrid_experiment(model: Manipulator, poses: np.ndarray, draws: int, seed: i
     best = min(chains, key=lambda c: chains[c]["rms_length_m"])
     lfni_choice = min(chains, key=lambda c: chains[c]["lfni_predicted_rms_length_m"])
     return {
-        "poses": len(poses), "draws": draws, "seed": seed, "force_N": force, "errors": errors.describe(),
+        "poses": len(poses), "draws": draws, "seed": seed, "force_N": force_N, "errors": errors.describe(),
         "chains": chains,
         "all_position": {
             "samples": len(sim), "rms_length_m": all_rms,
