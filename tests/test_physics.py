@@ -91,3 +91,12 @@ def test_force_mode_applies_the_commanded_force(B):
     assert f[0] == pytest.approx(25.0)
     with pytest.raises(ValueError, match="modes"):
         pm.set_modes(["torque"] * 4)
+
+
+def test_spherical_joints_and_six_dof(hexa8):
+    """UPS legs (ball joints, one connect per closure): 6 free DOF and exact kinematics."""
+    pm = PhysicsModel(hexa8)
+    res = check_mobility(hexa8, pm)
+    assert res["engine_dof"] == res["redkin_dof"] == 6 and res["same_twist_system"]
+    kin = check_kinematics(hexa8, sample_poses(hexa8, 5, seed=2), pm)
+    assert kin["gravity_off"]["max_position_error_m"] <= 1e-9

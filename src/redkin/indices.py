@@ -121,8 +121,11 @@ def _finish(E2: np.ndarray, scale: np.ndarray):
     singular = scale == 0.0
     with np.errstate(divide="ignore", invalid="ignore"):
         inv = 1.0 / np.abs(scale)
-        E_dir = np.where(singular[:, None], np.inf, np.sqrt(E2) * inv[:, None])
-        E = np.where(singular, np.inf, np.sqrt(E2[:, 0] + E2[:, 1] + E2[:, 2]) * inv)
+        E = np.sqrt(E2[:, 0] + E2[:, 1] + E2[:, 2]) * inv
+        E_dir = np.sqrt(E2, out=E2) * inv[:, None]
+    if singular.any():  # rare: set +inf explicitly (E2 may be NaN there)
+        E[singular] = np.inf
+        E_dir[np.broadcast_to(singular[:, None], E_dir.shape)] = np.inf
     return E, E_dir
 
 
@@ -155,12 +158,17 @@ def _counterpart_errors_n3_T(J_b, J_t, theta, subsets, rtol: float = SINGULAR_RT
         Y[c] += J_t[:, 2] * X[c, 2]
     Y *= Y
     w2 = np.asarray(theta, float)[legs] ** 2  # (s, 3): weight of each adjugate column
+    unweighted = bool(np.all(w2 == 1.0))  # Theta = I, the usual case: skip the products
     E2 = np.empty((len(legs), 3, N))
     det = np.empty((len(legs), N))
     for s_, cols in enumerate(columns):
-        E2[s_] = w2[s_, 0] * Y[cols[0]]
-        E2[s_] += w2[s_, 1] * Y[cols[1]]
-        E2[s_] += w2[s_, 2] * Y[cols[2]]
+        if unweighted:
+            np.add(Y[cols[0]], Y[cols[1]], out=E2[s_])
+            E2[s_] += Y[cols[2]]
+        else:
+            np.multiply(Y[cols[0]], w2[s_, 0], out=E2[s_])
+            E2[s_] += w2[s_, 1] * Y[cols[1]]
+            E2[s_] += w2[s_, 2] * Y[cols[2]]
         det[s_] = np.einsum("bn,bn->n", J_b[legs[s_, 0]], X[cols[0]])  # r_i . (r_j x r_k)
     norms = np.sqrt(np.sum(J_b * J_b, axis=1))  # (m, N)
     hadamard = norms[legs[:, 0]] * norms[legs[:, 1]] * norms[legs[:, 2]]

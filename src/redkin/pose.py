@@ -85,11 +85,15 @@ class ZBetaGamma(PoseParameterisation):
         z, beta, gamma = p
         N = z.shape[0]
         cb, sb, cg, sg = np.cos(beta), np.sin(beta), np.cos(gamma), np.sin(gamma)
-        r = matrix_T([[0.0], [-z * sb], [z * cb]], N)[:, 0]  # Eq. (5)
+        zc, zs = z * cb, z * sb
+        r = np.empty((3, N))
+        r[0], r[1], r[2] = 0.0, -zs, zc  # Eq. (5)
         R = matrix_T([[cg, 0.0, sg], [sb * sg, cb, -sb * cg], [-cb * sg, sb, cb * cg]], N)  # Eq. (6)
-        J_r = matrix_T([[0.0, 0.0, 0.0], [-sb, -z * cb, 0.0], [cb, -z * sb, 0.0]], N)  # Eq. (10)
+        J_r = np.zeros((3, 3, N))  # Eq. (10)
+        J_r[1, 0], J_r[1, 1], J_r[2, 0], J_r[2, 1] = -sb, -zc, cb, -zs
         # Eq. (12): omega = beta' X + gamma' v with v = Rx(beta) e_y = (0, cos beta, sin beta)
-        J_w = matrix_T([[0.0, 1.0, 0.0], [0.0, 0.0, cb], [0.0, 0.0, sb]], N)
+        J_w = np.zeros((3, 3, N))
+        J_w[0, 1], J_w[1, 2], J_w[2, 2] = 1.0, cb, sb
         return r, R, J_r, J_w
 
 
