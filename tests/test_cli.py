@@ -116,7 +116,7 @@ def test_plot_lfni(capsys, tmp_path):
         (["gfni", "A", "--window", "0.1,0.1,0.9"], "larger than the box"),
         (["gfni", "A", "--step", "0.03"], "does not divide"),
         (["optimize", "--bounds", "1:0.5,0.2:0.6,0.6:1.8,0.35:1.05"], "lower > upper"),
-        (["optimize", "--bounds", "1,2"], "--bounds: expected lo:hi"),
+        (["optimize", "--bounds", "1,2"], "--bounds: expected 4 lo:hi ranges"),
     ],
 )
 def test_bad_design_input(capsys, argv, match):

@@ -321,14 +321,13 @@ def cmd_gfni(args) -> int:
     return 0
 
 
-def _bounds(args, lam0):
-    if not args.bounds:
-        return None, None
-    parts = args.bounds.split(",")
-    if len(parts) != 4 or any(p.count(":") != 1 for p in parts):
-        raise CLIError("--bounds: expected lo:hi for each of the 4 lambda entries, e.g. 0.3:0.9,0.2:0.6,0.6:1.8,0.35:1.05")
-    lo = _floats(",".join(p.split(":")[0] for p in parts), "--bounds (lower)", 4)
-    hi = _floats(",".join(p.split(":")[1] for p in parts), "--bounds (upper)", 4)
+def _ranges(text: str, field: str, count: int, example: str) -> tuple[np.ndarray, np.ndarray]:
+    """'lo:hi,lo:hi,...' with ``count`` pairs -> (lo (count,), hi (count,))."""
+    parts = text.split(",")
+    if len(parts) != count or any(p.count(":") != 1 for p in parts):
+        raise CLIError(f"{field}: expected {count} lo:hi ranges, e.g. {example}, got {text!r}")
+    lo = _floats(",".join(p.split(":")[0] for p in parts), f"{field} (lower)", count)
+    hi = _floats(",".join(p.split(":")[1] for p in parts), f"{field} (upper)", count)
     return lo, hi
 
 
@@ -341,7 +340,7 @@ def cmd_optimize(args) -> int:
     from .io import save_model
 
     lam0 = LAMBDA0 if args.start is None else _floats(args.start, "--start", 4, " (lambda)")
-    lo, hi = _bounds(args, lam0)
+    lo, hi = _ranges(args.bounds, "--bounds", 4, "0.3:0.9,0.2:0.6,0.6:1.8,0.35:1.05") if args.bounds else (None, None)
     problem = DesignProblem(lambda0=lam0, lower=lo, upper=hi)
     with tqdm(desc=f"optimize ({args.method})", unit="eval", disable=None, file=sys.stderr) as bar:
         res = optimize_design(problem, args.method, seed=args.seed, progress=lambda k, best: (bar.update(k), bar.set_postfix(gfni=f"{best:.5f}")))
@@ -416,12 +415,9 @@ def _window(model, text):
     if text in model.windows:
         lo, hi = model.windows[text]
         return lo, hi, f"window {text!r} of the model file"
-    parts = text.split(",")
-    if len(parts) != model.n or any(p.count(":") != 1 for p in parts):
-        names = ",".join(f"{c}min:{c}max" for c in model.parameterisation.coordinates)
-        raise CLIError(f"--window: expected {names} or one of {sorted(model.windows) or 'no named windows'}, got {text!r}")
-    lo = _floats(",".join(p.split(":")[0] for p in parts), "--window (lower)", model.n)
-    hi = _floats(",".join(p.split(":")[1] for p in parts), "--window (upper)", model.n)
+    names = ",".join(f"{c}min:{c}max" for c in model.parameterisation.coordinates)
+    named = f" or one of the model's windows {sorted(model.windows)}" if model.windows else ""
+    lo, hi = _ranges(text, "--window", model.n, names + named)
     if (lo > hi).any():
         raise CLIError(f"--window: lower > upper in {text!r}")
     return lo, hi, "window from --window"
@@ -441,18 +437,10 @@ def _um(d: dict) -> dict:
     return {f"{k}_um": v * 1e6 for k, v in d.items()}
 
 
-def _write_tables(out, stem, tables) -> list[str]:
-    from pathlib import Path
+def _write_tables(out, stem, tabs) -> list[str]:
+    from .tables import write_tables
 
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    written = []
-    for k, table in enumerate(tables):
-        name = stem if len(tables) == 1 else f"{stem}_{k + 1}"
-        (out / f"{name}.csv").write_text(table.csv(), encoding="utf-8")
-        (out / f"{name}.md").write_text(table.markdown(), encoding="utf-8")
-        written += [str(out / f"{name}.csv"), str(out / f"{name}.md")]
-    return written
+    return [str(p) for p in write_tables(tabs, out, stem)]
 
 
 def cmd_simulate_workspace(args) -> int:
@@ -560,14 +548,11 @@ def cmd_simulate_trajectory(args) -> int:
         from . import plot
 
         written = []
-        from .kinematics import kinematic_state
-
         for n, r in results.items():
             written += _write_tables(args.out, f"trajectory_{n}", [r["_table"]])
             written.append(str(plot.chain_choice(r["_sim"], f"{args.out}/chain_choice_{n}.png")))
         sims = {n: r["_sim"] for n, r in results.items()}
-        paths = {n: (kinematic_state(_model(n), s.poses).tcp, None) for n, s in sims.items()}
-        written.append(str(plot.trajectories(paths, f"{args.out}/trajectories.png")))
+        written.append(str(plot.trajectories({n: s.tcp for n, s in sims.items()}, f"{args.out}/trajectories.png")))
         one_run = {n: (s.t, s.errors[0, 0]) for n, s in sims.items()}  # strategy "chain 1", run 0
         written.append(str(plot.tracking_errors(one_run, f"{args.out}/tracking_errors.png")))
         if comparison is not None:
@@ -582,7 +567,7 @@ def cmd_simulate_trajectory(args) -> int:
 
 def cmd_control_mode(args) -> int:
     from . import tables
-    from .control import CRITERIA, control_modes
+    from .control import control_modes
 
     model = _model(args.model)
     window = None
@@ -591,20 +576,12 @@ def cmd_control_mode(args) -> int:
         window = (lo, hi)
     cm = control_modes(model, _grid(model, args.step), window=window)
     tab = tables.control_table(cm, model.name)
-    label = lambda f: [i + 1 for i in f]
+    summary = cm.summary()
     payload = {
         "model": model.name,
-        "samples": int(cm.region.sum()),
+        "samples": summary.pop("samples"),
         "window": None if window is None else {"lower": window[0], "upper": window[1]},
-        "criteria": {
-            c: {
-                "frequency": {",".join(map(str, label(f))): int(x) for f, x in zip(cm.force, cm.frequency[c])},
-                "choice_set": [label(f) for f in cm.choice_set(c)],
-                "recommended": [label(f) for f in cm.recommended(c)],
-                "tied_samples": cm.ties(c),
-            }
-            for c in CRITERIA
-        },
+        "criteria": summary,
     }
     lines = [tab.text()]
     if args.out:

@@ -50,6 +50,21 @@ class ControlModeMap:
         f = self.frequency[criterion]
         return sorted(self.force[k] for k in np.flatnonzero(f == f.max())) if f.max() > 0 else []
 
+    def summary(self) -> dict:
+        """Per criterion: samples per force chain (1-based, "1" or "1,2"), S_c, the recommended
+        chain(s) and the number of tied samples; plus the number of samples counted."""
+        label = lambda f: [i + 1 for i in f]  # noqa: E731
+        order = sorted(range(len(self.force)), key=lambda k: self.force[k])
+        out = {"samples": int(self.region.sum())}
+        for c in CRITERIA:
+            out[c] = {
+                "frequency": {",".join(map(str, label(self.force[k]))): int(self.frequency[c][k]) for k in order},
+                "choice_set": [label(f) for f in self.choice_set(c)],
+                "recommended": [label(f) for f in self.recommended(c)],
+                "tied_samples": self.ties(c),
+            }
+        return out
+
     def ties(self, criterion: str = "E") -> int:
         """Number of samples where more than one chain attains the minimum."""
         return int(np.count_nonzero(self.attains[criterion][self.region].sum(axis=-1) > 1))

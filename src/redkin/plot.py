@@ -111,10 +111,10 @@ def error_histograms(sims: dict, path) -> Path:
 
 
 def trajectories(trajs: dict, path) -> Path:
-    """TCP paths of Eq. (33), each shifted so that its centre is at the origin [mm] (Fig. 7)."""
+    """TCP paths of Eq. (33) (name -> (T, 3) [m]), each shifted so that its centre is at the origin [mm] (Fig. 7)."""
     fig = plt.figure(figsize=(5.5, 4.5))
     ax = fig.add_subplot(projection="3d")
-    for name, (tcp, _) in trajs.items():
+    for name, tcp in trajs.items():
         c = (tcp - tcp.mean(axis=0)) * 1e3
         ax.plot(c[:, 0], c[:, 1], c[:, 2], color=MODEL_COLOURS.get(name), label=name)
     ax.set_xlabel("x [mm]")

@@ -277,6 +277,7 @@ class TrajectorySimulation:
     seed: int
     runs: int
     unreachable_samples: int = 0
+    tcp: np.ndarray | None = None  # (T, 3) [m] the nominal TCP path
 
     def table(self) -> list[dict]:
         """Per strategy [m]: E(rms e_x), E(rms e_y), E(rms e_z) (mean over runs of the rms over time),
@@ -341,4 +342,4 @@ def simulate_trajectory(
         if progress is not None:
             progress(k + 1)
     return TrajectorySimulation(model.name, t, poses, strategies, li.subsets, choice, out, failures, worst, errors, seed,
-                                runs, int(np.count_nonzero(~ev.reachable)))
+                                runs, int(np.count_nonzero(~ev.reachable)), kinematic_state(model, poses).tcp)

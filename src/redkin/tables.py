@@ -48,6 +48,21 @@ class Table:
         return f"<table><caption>{self.title}</caption><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>{note}"
 
 
+def write_tables(tables: list[Table], out, stem: str) -> list:
+    """Write each table as STEM[_k].csv and STEM[_k].md into directory ``out``; returns the paths."""
+    from pathlib import Path
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    for k, table in enumerate(tables):
+        name = stem if len(tables) == 1 else f"{stem}_{k + 1}"
+        for suffix, text in ((".csv", table.csv()), (".md", table.markdown())):
+            (out / f"{name}{suffix}").write_text(text, encoding="utf-8")
+            written.append(out / f"{name}{suffix}")
+    return written
+
+
 def reduction(a: float, b: float) -> float:
     """Reduction of b relative to a [%]."""
     return 100.0 * (a - b) / a if a else float("nan")

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__, tables
-from ..control import CRITERIA, control_modes
+from ..control import control_modes
 from ..design import LAMBDA0, DesignProblem, flatness, optimize_design
 from ..io import load_model
 from ..mobility import describe_twist, mobility
@@ -271,7 +271,6 @@ def step_workspace_mc(study: Study, step: Step):
 
 def step_trajectory(study: Study, step: Step):
     from .. import plot
-    from ..kinematics import kinematic_state
 
     s = study.settings
     chain1, sims = {}, {}
@@ -288,8 +287,8 @@ def step_trajectory(study: Study, step: Step):
                   f"{s['trajectory_runs']} runs"))
     step.tables.insert(0, tables.comparison_table(chain1, "A vs B with chain 1 in force control (Table 4 form)"))
     step.results["reduction_B_vs_A_pct"] = {k: tables.reduction(chain1["A"][k], chain1["B"][k]) for k, _ in tables.TRAJECTORY_COLUMNS}
-    paths = {n: (kinematic_state(study.models[n], sims[n].poses).tcp, None) for n in sims}
-    study.figure(step, "Fig. 7: TCP trajectories of A and B", plot.trajectories(paths, study.out / "fig7_trajectories.png"))
+    study.figure(step, "Fig. 7: TCP trajectories of A and B",
+                 plot.trajectories({n: s.tcp for n, s in sims.items()}, study.out / "fig7_trajectories.png"))
     one_run = {n: (sims[n].t, sims[n].errors[0, 0]) for n in sims}  # strategy 0 = chain 1, run 0
     study.figure(step, "Fig. 8: TCP error along the trajectory", plot.tracking_errors(one_run, study.out / "fig8_tracking_errors.png"))
     for n in sims:
@@ -307,12 +306,7 @@ def step_control(study: Study, step: Step):
         cm = control_modes(model, PoseGrid(ws.lower, ws.upper, [study.settings["control_map_step"]] * 3))
         lo, hi = model.windows["paper"]
         maps[name] = (cm, 0.5 * (lo[0] + hi[0]))
-        label = lambda f: [i + 1 for i in f]
-        step.results[name] = {c: {"frequency": {str(label(f)): int(x) for f, x in zip(cm.force, cm.frequency[c])},
-                                  "choice_set": [label(f) for f in cm.choice_set(c)],
-                                  "recommended": [label(f) for f in cm.recommended(c)], "tied_samples": cm.ties(c)}
-                              for c in CRITERIA}
-        step.results[name]["samples"] = int(cm.region.sum())
+        step.results[name] = cm.summary()
         step.tables.append(tables.control_table(cm, name))
     study.figure(step, "Fig. 9: chain in force control over the workspace",
                  plot.control_mode_maps(maps, study.out / "fig9_control_modes.png"))
@@ -376,10 +370,7 @@ def run_study(out, seed: int = 0, quick: bool = False, progress: bool = True, st
             study.run(name, title, lambda step, fn=fn: fn(study, step), needs)
     total = time.perf_counter() - t0
     for step in study.steps:
-        for k, table in enumerate(step.tables):
-            stem = f"{step.name}_{k + 1}"
-            (out / f"{stem}.csv").write_text(table.csv(), encoding="utf-8")
-            (out / f"{stem}.md").write_text(table.markdown(), encoding="utf-8")
+        tables.write_tables(step.tables, out, step.name)
     results = _finite({
         "redkin": __version__, "seed": seed, "quick": quick, "settings": study.settings, "versions": versions(),
         "total_seconds": total,
