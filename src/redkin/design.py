@@ -21,8 +21,11 @@ from scipy.optimize import differential_evolution, minimize
 
 from . import checks
 from .indices import counterpart_subsets
-from .model import PAPER_L0, PAPER_STROKE, PAPER_TOOL_LENGTH, PAPER_WORKSPACE, Manipulator, family_points, from_design_vector
-from .workspace import PoseGrid, _assemble, evaluate_poses_T, sliding_worst, worst_best
+from .model import (
+    PAPER_L0, PAPER_STROKE, PAPER_TOOL_LENGTH, PAPER_WORKSPACE, Manipulator, WorkspaceSettings, family_points,
+    from_design_vector,
+)
+from .workspace import PoseGrid, evaluate_poses_T, pose_evaluation_from_T, sliding_worst, worst_best
 
 LAMBDA0 = np.array([0.6, 0.4, 1.2, 0.7])  # initial design, the paper's Ref. [16]
 LAMBDA_PAPER = np.array([0.90, 0.60, 1.54, 0.40])  # the optimum the paper reports, Eq. (32)
@@ -65,15 +68,16 @@ class DesignProblem:
         object.__setattr__(self, "lower", lo)
         object.__setattr__(self, "upper", hi)
         object.__setattr__(self, "window_samples", self.grid.window_samples(self.window))
-        template = self.model(lam0)
-        object.__setattr__(self, "_template", template)
+        object.__setattr__(self, "_template", self.model(lam0))  # legs, joints, stroke shared by every design
         object.__setattr__(self, "_points", self.grid.points().reshape(-1, self.grid.n))
 
     window_samples: np.ndarray = field(init=False, repr=False)
+    _template: Manipulator = field(init=False, repr=False)
+    _points: np.ndarray = field(init=False, repr=False)
 
     def model(self, lam, name: str = "design") -> Manipulator:
         """The manipulator of design vector lam (4,)."""
-        ws = PAPER_WORKSPACE.__class__(self.grid.lower, self.grid.upper, self.grid.step, self.window)
+        ws = WorkspaceSettings(self.grid.lower, self.grid.upper, self.grid.step, self.window)
         return from_design_vector(
             lam, self.l0, name=name, tool_length=self.tool_length, stroke=self.stroke, theta=self.theta, workspace=ws
         )
@@ -92,7 +96,7 @@ class DesignProblem:
         model = self._template
         subsets = counterpart_subsets(model.m, model.n)
         out = evaluate_poses_T(model, pT, subsets, A=per_sample(A), B=per_sample(B))
-        return _assemble(subsets, *out, (D,) + self.grid.shape).lfni
+        return pose_evaluation_from_T(subsets, *out, (D,) + self.grid.shape).lfni
 
     def gfni_values(self, lams) -> np.ndarray:
         """GFNI (D,) of designs lams (D, 4); +inf where no window is reachable."""

@@ -165,7 +165,8 @@ def evaluate_poses_T(model: Manipulator, pT: np.ndarray, subsets, A=None, B=None
     return E, E_dir, q, stroke, joint
 
 
-def _assemble(subsets, E, E_dir, q, stroke, joint, batch) -> PoseEvaluation:
+def pose_evaluation_from_T(subsets, E, E_dir, q, stroke, joint, batch) -> PoseEvaluation:
+    """PoseEvaluation (leading shape ``batch``) from the pose-last outputs of :func:`evaluate_poses_T`."""
     reason = np.where(stroke.any(axis=0), STROKE, 0) | np.where(joint, JOINT_LIMIT, 0)
     reason |= np.where(np.isinf(E).all(axis=0), SINGULAR, 0)
     reachable = reason == 0
@@ -187,7 +188,7 @@ def evaluate_poses(model: Manipulator, p, subsets=None) -> PoseEvaluation:
     subsets = counterpart_subsets(model.m, model.n) if subsets is None else tuple(map(tuple, subsets))
     batch = p.shape[:-1]
     out = evaluate_poses_T(model, p.reshape(-1, model.n).T, subsets)
-    return _assemble(subsets, *out, batch)
+    return pose_evaluation_from_T(subsets, *out, batch)
 
 
 @dataclass(frozen=True, eq=False)
