@@ -159,3 +159,21 @@ def test_unreachable_trajectory_samples_are_data(B):
     sim = simulate_trajectory(B, p, t, runs=2)
     assert sim.unreachable_samples == 41
     assert np.isnan(sim.errors).all() and (sim.choice == -1).all()
+
+
+def test_non_finite_solve_does_not_stop_the_simulation(A, monkeypatch):
+    """A solver returning NaN for one draw (status non_finite): counted, NaN, the rest goes on."""
+    import redkin.simulation as sim_mod
+    from redkin.kinematics import forward_kinematics as real_fk
+
+    def fk_with_a_nan(*args, **kwargs):
+        sol = real_fk(*args, **kwargs)
+        p, success = sol.p.copy(), sol.success.copy()
+        p.reshape(-1, p.shape[-1])[0] = np.nan
+        success.reshape(-1)[0] = False
+        return type(sol)(p, success, sol.iterations, sol.residual, sol.status, sol.legs)
+
+    monkeypatch.setattr(sim_mod, "forward_kinematics", fk_with_a_nan)
+    p = np.array([[0.55, -0.05, -0.1], [0.56, -0.04, -0.1]])
+    e, failures, worst = perturbed_tcp_errors(A, p, (1, 2, 3), np.full((2, 3, 3), 1e-5))
+    assert failures == 1 and np.isnan(e[0, 0]).all() and np.isfinite(e.reshape(-1, 3)[1:]).all()

@@ -20,7 +20,7 @@ import numpy as np
 
 from . import checks
 from .indices import counterpart_subsets, first_minimiser, force_legs, tcp_error_gains
-from .kinematics import forward_kinematics, inverse_kinematics, kinematic_state
+from .kinematics import forward_kinematics, inverse_kinematics, kinematic_state, tcp_position
 from .model import Manipulator
 from .workspace import evaluate_poses
 
@@ -144,11 +144,13 @@ def perturbed_tcp_errors(model, poses, legs, dq, chunk: int = 100_000, progress=
         sol = forward_kinematics(model, q_r, legs=legs, start=start)
         ok = sol.success
         failures += int(ok.size - np.count_nonzero(ok))
-        if ok.any():  # independent check of every converged solve: IK of the result
-            back = inverse_kinematics(model, sol.p[ok])[0][:, list(legs)]
+        if ok.any():  # a failed solve may hold NaN: only converged poses go further
+            p_r = sol.p[ok]
+            back = inverse_kinematics(model, p_r)[0][:, list(legs)]  # independent check of every solve
             worst = max(worst, float(np.max(np.abs(back - q_r[ok]))))
-        tcp_r = kinematic_state(model, sol.p).tcp
-        e[sl] = np.where(ok[..., None], tcp[sl, None, :] - tcp_r, np.nan)
+            block = np.full(q_r.shape[:2] + (3,), np.nan)
+            block[ok] = np.broadcast_to(tcp[sl, None, :], block.shape)[ok] - tcp_position(model, p_r)
+            e[sl] = block
         if progress is not None:
             progress(min(lo + per, N))
     return e, failures, worst

@@ -134,6 +134,7 @@ def hybrid_experiment(model: Manipulator, poses: np.ndarray, draws: int, seed: i
     li = local_indices(model, poses)
     current = model.nominal_pose()
     force = force_legs(li.subsets, m)
+    fk_failures = 0
     by_h = {j: {"sim": [], "fk": [], "lin": [], "E": []} for j in range(len(li.subsets))}
     allpos = {"sim": [], "lsq": [], "force_rms": [], "force_max": []}
     for k, p in enumerate(poses):
@@ -155,6 +156,9 @@ def hybrid_experiment(model: Manipulator, poses: np.ndarray, draws: int, seed: i
                 pm.command(cmd)
                 pm.settle()
                 fk = forward_kinematics(model, cmd[list(legs)], legs=legs, start=p)
+                if not fk.success:  # no reference to compare with: count it, never average it in
+                    fk_failures += 1
+                    continue
                 by_h[j]["sim"].append(pm.tcp() - st.tcp)
                 by_h[j]["fk"].append(kinematic_state(model, fk.p).tcp - st.tcp)
                 by_h[j]["lin"].append(G @ dq[list(legs)])
@@ -193,6 +197,7 @@ def hybrid_experiment(model: Manipulator, poses: np.ndarray, draws: int, seed: i
     lfni_choice = min(chains, key=lambda c: chains[c]["lfni_predicted_rms_length_m"])
     return {
         "poses": len(poses), "draws": draws, "seed": seed, "force_N": force_N, "errors": errors.describe(),
+        "fk_failures": fk_failures,
         "chains": chains,
         "all_position": {
             "samples": len(sim), "rms_length_m": all_rms,
