@@ -134,8 +134,9 @@ def hybrid_experiment(model: Manipulator, poses: np.ndarray, draws: int, seed: i
     li = local_indices(model, poses)
     current = model.nominal_pose()
     force = force_legs(li.subsets, m)
+    order = sorted(range(len(li.subsets)), key=lambda j: force[j])  # chain 1 in force control first
     fk_failures = 0
-    by_h = {j: {"sim": [], "fk": [], "lin": [], "E": []} for j in range(len(li.subsets))}
+    by_h = {j: {"sim": [], "fk": [], "lin": [], "E": []} for j in order}
     allpos = {"sim": [], "lsq": [], "force_rms": [], "force_max": []}
     for k, p in enumerate(poses):
         st = kinematic_state(model, p)
@@ -143,7 +144,8 @@ def hybrid_experiment(model: Manipulator, poses: np.ndarray, draws: int, seed: i
         go_to(pm, model, current, p)
         current = p
         dq_all = errors.sample(rng, (draws,), model.theta)  # (draws, m)
-        for j, legs in enumerate(li.subsets):
+        for j in order:
+            legs = li.subsets[j]
             in_force = np.isin(np.arange(m), force[j])
             G = st.J_t @ np.linalg.inv(st.J_b[list(legs)])
             modes = ["force" if f else "position" for f in in_force]
