@@ -142,3 +142,16 @@ def test_pose_bad_input(A):
         kinematic_state(A, [[0.6, 0.0, 0.0], [np.inf, 0, 0]])
     with pytest.raises(ValueError, match="pose"):
         kinematic_state(A, "zero")
+
+
+def test_rotations_equal_the_elementary_products(A, hexa8, rng):
+    """Eq. (6) R = Rx(beta) Ry(gamma); the 6-DOF pose R = Rz(psi) Ry(theta) Rx(phi)."""
+    from redkin.core.rotations import rot_x, rot_y, rot_z
+
+    p = random_poses(A, rng, 50)
+    np.testing.assert_allclose(A.parameterisation.rotation(p), rot_x(p[:, 1]) @ rot_y(p[:, 2]), atol=1e-15)
+    np.testing.assert_allclose(A.parameterisation.position(p)[:, 1:],
+                               p[:, :1] * np.stack((-np.sin(p[:, 1]), np.cos(p[:, 1])), -1), atol=1e-15)  # Eq. (5)
+    p = random_poses(hexa8, rng, 50)
+    np.testing.assert_allclose(hexa8.parameterisation.rotation(p),
+                               rot_z(p[:, 5]) @ rot_y(p[:, 4]) @ rot_x(p[:, 3]), atol=1e-15)

@@ -90,16 +90,13 @@ class LocalIndices:
 
     @property
     def m(self) -> int:
+        """Number of legs (the subsets name legs 0..m-1)."""
         return 1 + max(max(s) for s in self.subsets)
 
     def argmin_legs(self) -> list:
         """The best counterpart's legs, 1-based, per pose (nested like the batch)."""
         legs = np.array([[i + 1 for i in s] for s in self.subsets] + [[0] * len(self.subsets[0])])
         return legs[self.argmin].tolist()
-
-    def direction_argmin(self) -> np.ndarray:
-        """(..., 3) subset index minimising EX, EY, EZ (Sec. 4.1)."""
-        return np.argmin(self.E_dir, axis=-2)
 
 
 def counterpart_errors_T(state: dict, theta, subsets) -> tuple[np.ndarray, np.ndarray]:

@@ -181,7 +181,8 @@ def chain_choice(sim, path) -> Path:
     rows = [k for k, st in enumerate(sim.strategies) if st.subset is None]
     fig, axes = plt.subplots(len(rows), 1, figsize=(7, 1.3 * len(rows) + 0.6), sharex=True, squeeze=False,
                              constrained_layout=True)
-    force = [tuple(i for i in range(1 + max(max(x) for x in sim.subsets)) if i not in s_) for s_ in sim.subsets]
+    m = 1 + max(max(x) for x in sim.subsets)
+    force = [tuple(i for i in range(m) if i not in s_) for s_ in sim.subsets]
     for ax, k in zip(axes[:, 0], rows):
         ch = sim.choice[k]
         for j in np.unique(ch):

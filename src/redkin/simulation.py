@@ -238,8 +238,7 @@ class Strategy:
         if self.subset is not None:
             return np.full(indices.E.shape[0], indices.subsets.index(tuple(self.subset)))
         V = indices.E if self.direction is None else indices.E_dir[..., self.direction]
-        m = 1 + max(max(s) for s in indices.subsets)
-        force = force_legs(indices.subsets, m)
+        force = force_legs(indices.subsets, indices.m)
         return first_minimiser(V, sorted(range(len(force)), key=lambda k: force[k]))
 
 

@@ -58,13 +58,6 @@ def inverse_or_singular_T(A: np.ndarray, rtol: float = SINGULAR_RTOL) -> tuple[n
     return inv, singular
 
 
-def inverse_or_singular(A: np.ndarray, rtol: float = SINGULAR_RTOL) -> tuple[np.ndarray, np.ndarray]:
-    """Pose-first wrapper of :func:`inverse_or_singular_T`: A (..., n, n) -> (inv (..., n, n), singular (...))."""
-    A = np.asarray(A, dtype=float)
-    inv, singular = inverse_or_singular_T(np.moveaxis(A, (-2, -1), (0, 1)), rtol)
-    return np.moveaxis(inv, (0, 1), (-2, -1)), singular
-
-
 def frobenius(M: np.ndarray) -> np.ndarray:
     """Frobenius norm over the last two axes: (..., a, b) -> (...)."""
     return np.sqrt(np.einsum("...ij,...ij->...", M, M))
