@@ -131,10 +131,10 @@ class PoseEvaluation:
         return getattr(self.indices, name)
 
 
-def _reachability_T(model: Manipulator, state: dict, strokes) -> tuple[np.ndarray, np.ndarray]:
+def _reachability_T(model: Manipulator, state: dict) -> tuple[np.ndarray, np.ndarray]:
     """Stroke violations (m, N) and passive-joint limit violations (N,)."""
     q = state["q"]
-    lo, hi = strokes[:, 0, None], strokes[:, 1, None]
+    lo, hi = model.strokes[:, 0, None], model.strokes[:, 1, None]
     stroke = ~((q >= lo) & (q <= hi))
     joint = np.zeros(q.shape[1], bool)
     for i, leg in enumerate(model.legs):
@@ -146,12 +146,11 @@ def _reachability_T(model: Manipulator, state: dict, strokes) -> tuple[np.ndarra
     return stroke, joint
 
 
-def evaluate_poses_T(model: Manipulator, pT: np.ndarray, subsets, A=None, B=None, strokes=None):
+def evaluate_poses_T(model: Manipulator, pT: np.ndarray, subsets, A=None, B=None):
     """Pose-last evaluation of pT (n, N): E (s, N), E_dir (s, 3, N), q (m, N), stroke (m, N), joint (N,).
 
-    A, B, strokes override the model's geometry (per-sample (m, 3, N) / (m, 2, N) allowed).
+    A, B override the model's joint centres, (m, 3) or per sample (m, 3, N) (design studies).
     """
-    strokes = model.strokes if strokes is None else strokes
     N, s = pT.shape[1], len(subsets)
     E, E_dir = np.empty((s, N)), np.empty((s, 3, N))
     q, stroke, joint = np.empty((model.m, N)), np.empty((model.m, N), bool), np.empty(N, bool)
@@ -161,7 +160,7 @@ def evaluate_poses_T(model: Manipulator, pT: np.ndarray, subsets, A=None, B=None
         state = kinematic_state_T(model, pT[:, sl], A=cut(A), B=cut(B))
         E[:, sl], E_dir[..., sl] = counterpart_errors_T(state, model.theta, subsets)
         q[:, sl] = state["q"]
-        stroke[:, sl], joint[sl] = _reachability_T(model, state, strokes if strokes.ndim == 2 else strokes[..., sl])
+        stroke[:, sl], joint[sl] = _reachability_T(model, state)
     return E, E_dir, q, stroke, joint
 
 

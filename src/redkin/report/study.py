@@ -24,7 +24,7 @@ from ..control import control_modes
 from ..design import LAMBDA0, DesignProblem, flatness, optimize_design
 from ..io import load_model
 from ..mobility import describe_twist, mobility
-from ..simulation import paper_strategies, paper_trajectory, simulate_trajectory, simulate_workspace
+from ..simulation import JointErrorModel, paper_strategies, paper_trajectory, simulate_trajectory, simulate_workspace
 from ..workspace import PoseGrid, gfni
 
 MODELS = ("A", "B")
@@ -50,18 +50,23 @@ class Step:
 
 
 def settings(seed: int, quick: bool) -> dict:
-    """Every setting of the run (conventions.md), recorded in the report and results.json."""
+    """Every setting of the run (conventions.md), recorded in the report and results.json;
+    the geometry settings are read from the shipped model files, not restated."""
+    A = load_model("A")
+    ws = A.workspace
     return {
         "seed": seed,
         "quick": quick,
-        "grid": "the model files' [workspace]: z in [0.30, 1.00] m, beta and gamma in [-0.2, 0.2] rad, step 0.05",
-        "window_size": [0.1, 0.1, 0.1],
-        "stroke_m": [0.48, 0.80],
-        "tool_length_m": 0.2,
-        "l0_m": 0.5,
+        "grid_lower": ws.lower.tolist(),
+        "grid_upper": ws.upper.tolist(),
+        "grid_step": ws.step.tolist(),
+        "window_size": ws.window.tolist(),
+        "stroke_m": A.strokes[0].tolist(),
+        "tool_m": A.tool.tolist(),
+        "l0_m": A.design["l0"],
         "design_bounds": "0.5 to 1.5 x lambda0",
         "lambda0": LAMBDA0.tolist(),
-        "joint_errors": "uniform on [-0.1, 0.1] mm, position-controlled chains only",
+        "joint_errors": JointErrorModel().describe() + ", position-controlled chains only",
         "simulation_windows": "the paper's V_work windows (model files' [windows] paper)",
         "workspace_poses": 1000 if quick else 10_000,
         "workspace_draws": 20 if quick else 100,
