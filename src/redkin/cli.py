@@ -51,27 +51,21 @@ def _pose(model, text: str) -> np.ndarray:
     return _floats(text, "--pose", p.n, f" ({p.describe()})")
 
 
-def _json_default(o):
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, np.generic):
-        return o.item()
-    raise TypeError(type(o).__name__)
-
-
 def _finite_or_none(x):
-    """JSON has no +inf: unreachable / singular values are written as null."""
-    if np.ndim(x) > 0:
-        return [_finite_or_none(v) for v in x]
-    x = float(x)
-    return x if math.isfinite(x) else None
+    """A float or float list for JSON, +inf (unreachable, singular) as null."""
+    from .io import jsonable
+
+    return jsonable(np.asarray(x, dtype=float))
+
+
+def _json(payload: dict) -> str:
+    from .io import jsonable
+
+    return json.dumps(jsonable(payload), indent=2)
 
 
 def _emit(args, payload: dict, text: str) -> None:
-    if getattr(args, "json", False):
-        print(json.dumps(payload, indent=2, default=_json_default))
-    else:
-        print(text)
+    print(_json(payload) if getattr(args, "json", False) else text)
 
 
 def _fmt(x: float, digits: int = 6) -> str:
@@ -369,7 +363,7 @@ def cmd_optimize(args) -> int:
         "history": res.history,
         "model_file": str(toml_path),
     }
-    (out / "optimize.json").write_text(json.dumps(payload, indent=2, default=_json_default), encoding="utf-8")
+    (out / "optimize.json").write_text(_json(payload), encoding="utf-8")
     from . import plot
 
     plot.convergence({args.method: res}, out / "convergence.png", reference=paper.value)
@@ -711,30 +705,28 @@ def build_parser() -> argparse.ArgumentParser:
 
     sim = sub.add_parser("simulate", help="Monte Carlo TCP-error simulation (Algorithms 1-3)")
     simsub = sim.add_subparsers(dest="what", required=True, metavar="WHAT")
-    window_help = ("pose ranges zmin:zmax,bmin:bmax,gmin:gmax, or a named window of the model file "
-                   "(e.g. 'paper'); default: the model's GFNI-optimal window")
+
+    def simulation_options(p, out_help):
+        p.add_argument("models", nargs="+", metavar="MODEL")
+        p.add_argument("--window", help="pose ranges zmin:zmax,bmin:bmax,gmin:gmax, or a named window of the model "
+                                        "file (e.g. 'paper'); default: the model's GFNI-optimal window")
+        p.add_argument("--errors", help="joint errors: uniform:E or normal:SIGMA [m] (default uniform:1e-4)")
+        p.add_argument("--seed", type=int, default=0)
+        p.add_argument("--out", help=out_help)
+        p.add_argument("--json", action="store_true")
+
     p = simsub.add_parser("workspace", help="Algorithm 1: errors at random poses of a window (Table 3 form)")
     p.set_defaults(func=cmd_simulate_workspace)
-    p.add_argument("models", nargs="+", metavar="MODEL")
-    p.add_argument("--window", help=window_help)
+    simulation_options(p, "directory for tables (CSV, Markdown), histograms and arrays")
     p.add_argument("--poses", type=int, default=10_000, help="N_c, poses drawn in the window (default 10000)")
     p.add_argument("--draws", type=int, default=100, help="N_t, error draws per pose (default 100)")
     p.add_argument("--force", help="1-based chain(s) in force control (default 1)")
-    p.add_argument("--errors", help="joint errors: uniform:E or normal:SIGMA [m] (default uniform:1e-4)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", help="directory for tables (CSV, Markdown), histograms and arrays")
-    p.add_argument("--json", action="store_true")
 
     p = simsub.add_parser("trajectory", help="Algorithms 2-3: tracking errors along Eq. (33) for every strategy (Table 5 form)")
     p.set_defaults(func=cmd_simulate_trajectory)
-    p.add_argument("models", nargs="+", metavar="MODEL")
-    p.add_argument("--window", help=window_help)
+    simulation_options(p, "directory for tables and figures")
     p.add_argument("--runs", type=int, default=100)
     p.add_argument("--samples", type=int, default=401, help="time samples on t in [0, 4] s (default 401)")
-    p.add_argument("--errors", help="joint errors: uniform:E or normal:SIGMA [m] (default uniform:1e-4)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", help="directory for tables and figures")
-    p.add_argument("--json", action="store_true")
 
     p = add("control-mode", cmd_control_mode, "which chain to run in force control: Eq. (35) over the workspace grid")
     p.add_argument("model")

@@ -241,6 +241,24 @@ def save_model(model: Manipulator, path: str | Path, header: str = "") -> Path:
 # ---------------------------------------------------------------- result files
 
 
+def jsonable(x):
+    """Plain JSON types from numpy results: arrays -> lists, numpy scalars -> Python, and +-inf /
+    NaN (unreachable, singular) -> None, since JSON has no infinity."""
+    if isinstance(x, dict):
+        return {k: jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return jsonable(x.tolist())
+    if isinstance(x, (bool, np.bool_)):
+        return bool(x)
+    if isinstance(x, (np.integer, int)):
+        return int(x)
+    if isinstance(x, (np.floating, float)):
+        return float(x) if np.isfinite(x) else None
+    return x
+
+
 def save_workspace(wmap, path: str | Path) -> Path:
     """Write a WorkspaceMap: ``.npz`` (arrays on the grid) or ``.csv`` (one row per sample)."""
     path = Path(path)

@@ -77,7 +77,7 @@ def chain_twists(model: Manipulator, pose) -> tuple[np.ndarray, ...]:
 
 def mobility(model: Manipulator, pose=None, rtol: float = 1e-9) -> MobilityResult:
     """Platform DOF and twist basis at ``pose`` (default: the model's nominal pose)."""
-    pose = model.nominal_pose() if pose is None else pose
+    pose = checks.poses(model.nominal_pose() if pose is None else pose, model.parameterisation)
     twists = chain_twists(model, pose)
     wrenches = tuple(reciprocal_system(t, rtol) for t in twists)
     all_wrenches = np.vstack(wrenches) if any(len(w) for w in wrenches) else np.zeros((0, 6))
@@ -85,7 +85,7 @@ def mobility(model: Manipulator, pose=None, rtol: float = 1e-9) -> MobilityResul
     wrench_basis = null_space(null_space(all_wrenches, rtol), rtol) if len(all_wrenches) else all_wrenches
     platform = reciprocal_system(all_wrenches, rtol) if len(all_wrenches) else np.eye(6)
     return MobilityResult(
-        pose=np.asarray(checks.poses(pose, model.parameterisation)),
+        pose=pose,
         dof=int(platform.shape[0]),
         twists=platform,
         wrenches=wrench_basis,
@@ -101,7 +101,7 @@ def describe_twist(twist: np.ndarray, tol: float = 1e-9) -> str:
         d = v / np.linalg.norm(v)
         return f"translation along ({d[0]:+.3f}, {d[1]:+.3f}, {d[2]:+.3f})"
     s = omega / np.linalg.norm(omega)
-    point = np.cross(s, v) / np.dot(omega, omega) * np.linalg.norm(omega)  # closest point to O
+    point = np.cross(omega, v) / np.dot(omega, omega)  # point of the axis closest to O
     pitch = np.dot(s, v) / np.linalg.norm(omega)
     kind = "rotation" if abs(pitch) < tol else f"screw (pitch {pitch:.3g} m)"
     return (

@@ -131,9 +131,9 @@ def perturbed_tcp_errors(model, poses, legs, dq, chunk: int = 100_000, progress=
     the number of failed solves, and the largest |IK(p_r)[legs] - q_r| over the converged
     ones (an independent check of every solve). Solves ``chunk`` at a time from p itself.
     """
-    tcp = kinematic_state(model, poses).tcp
+    nominal = kinematic_state(model, poses)
+    tcp, q = nominal.tcp, nominal.q[:, list(legs)]
     N, D = dq.shape[:2]
-    q = inverse_kinematics(model, poses)[0][:, legs]
     e = np.full((N, D, 3), np.nan)
     failures, worst = 0, 0.0
     per = max(1, chunk // D)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import mujoco
@@ -73,8 +74,6 @@ class PhysicsModel:
 
     def settle(self, max_steps: int = 20_000, vel_tol: float = 1e-13, min_steps: int = 20) -> Settle:
         """Step until every joint speed is below vel_tol (rest) or max_steps."""
-        import time
-
         t0 = time.perf_counter()
         for k in range(1, max_steps + 1):
             mujoco.mj_step(self.mj, self.data)

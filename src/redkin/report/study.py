@@ -7,7 +7,6 @@ later steps that need its results are marked skipped; the others still run.
 from __future__ import annotations
 
 import json
-import math
 import platform
 import sys
 import time
@@ -22,7 +21,7 @@ import numpy as np
 from .. import __version__, tables
 from ..control import control_modes
 from ..design import LAMBDA0, DesignProblem, flatness, optimize_design
-from ..io import load_model
+from ..io import jsonable, load_model
 from ..mobility import describe_twist, mobility
 from ..simulation import JointErrorModel, paper_strategies, paper_trajectory, simulate_trajectory, simulate_workspace
 from ..workspace import PoseGrid, gfni
@@ -75,22 +74,6 @@ def settings(seed: int, quick: bool) -> dict:
         "de_maxiter": 25 if quick else 200,
         "control_map_step": 0.01,
     }
-
-
-def _finite(x):
-    if isinstance(x, dict):
-        return {k: _finite(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_finite(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _finite(x.tolist())
-    if isinstance(x, (np.floating, float)):
-        return float(x) if math.isfinite(x) else None
-    if isinstance(x, np.integer):
-        return int(x)
-    if isinstance(x, np.bool_):
-        return bool(x)
-    return x
 
 
 def _window(lo, hi):
@@ -376,7 +359,7 @@ def run_study(out, seed: int = 0, quick: bool = False, progress: bool = True, st
     total = time.perf_counter() - t0
     for step in study.steps:
         tables.write_tables(step.tables, out, step.name)
-    results = _finite({
+    results = jsonable({
         "redkin": __version__, "seed": seed, "quick": quick, "settings": study.settings, "versions": versions(),
         "total_seconds": total,
         "steps": {s.name: {"title": s.title, "status": s.status, "seconds": s.seconds, "error": s.error,
