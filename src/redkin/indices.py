@@ -41,6 +41,11 @@ def force_legs(subsets, m: int) -> tuple[tuple[int, ...], ...]:
     return tuple(tuple(sorted(set(range(m)) - set(s))) for s in subsets)
 
 
+def force_label(force) -> str:
+    """Row label of the chain(s) in force control, 1-based: "chain 1", "chain 2,5"."""
+    return "chain " + ",".join(str(i + 1) for i in force)
+
+
 def tcp_error_gains_T(J_b, J_t, theta, subsets) -> tuple[np.ndarray, np.ndarray]:
     """G(S) = J_t J_be(S)^-1 Theta_S for every subset (Eq. 25), pose-last.
 

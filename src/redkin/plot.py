@@ -15,6 +15,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.patches import Rectangle  # noqa: E402
 
+from .indices import force_label  # noqa: E402
+
 #: One colour per chain / strategy across every figure.
 CHAIN_COLOURS = ["#1b9e77", "#d95f02", "#7570b3", "#e7298a", "#66a61e", "#e6ab02", "#a6761d", "#666666"]
 MODEL_COLOURS = {"A": "#d95f02", "B": "#1b9e77"}
@@ -83,10 +85,6 @@ def convergence(results: dict, path, reference: float | None = None) -> Path:
     ax.legend(fontsize=8)
     ax.set_title("GFNI optimisation from lambda0")
     return _save(fig, path)
-
-
-def _chain_label(force) -> str:
-    return "chain " + ",".join(str(i + 1) for i in force)
 
 
 def _chain_colour(force) -> str:
@@ -169,7 +167,7 @@ def control_mode_maps(maps: dict, path, criteria=("E", "EX", "EY", "EZ")) -> Pat
             ax.set_xlabel("gamma [rad]", fontsize=8)
             ax.set_ylabel("beta [rad]", fontsize=8)
             ax.set_aspect("equal")
-    handles = [Patch(color=_chain_colour(f), label=_chain_label(f)) for f in sorted(any_map.force)]
+    handles = [Patch(color=_chain_colour(f), label=force_label(f)) for f in sorted(any_map.force)]
     handles.append(Patch(color="#bbbbbb", label="tie"))
     fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=8)
     fig.suptitle("Chain in force control that attains the minimum (white: unreachable)", fontsize=10)
@@ -188,7 +186,7 @@ def chain_choice(sim, path) -> Path:
         for j in np.unique(ch):
             at = ch == j
             ax.scatter(sim.t[at], np.full(at.sum(), force[j][0] + 1), s=6, color=_chain_colour(force[j]))
-        ax.set_yticks([f[0] + 1 for f in force], [_chain_label(f) for f in force], fontsize=7)
+        ax.set_yticks([f[0] + 1 for f in force], [force_label(f) for f in force], fontsize=7)
         ax.set_ylim(0.5, len(force) + 0.5)
         ax.set_title(sim.strategies[k].name, fontsize=8, loc="left")
     axes[-1, 0].set_xlabel("t [s]")

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import checks
-from .indices import counterpart_subsets, first_minimiser, force_legs, tcp_error_gains
+from .indices import counterpart_subsets, first_minimiser, force_label, force_legs, tcp_error_gains
 from .kinematics import forward_kinematics, inverse_kinematics, kinematic_state, tcp_position
 from .model import Manipulator
 from .workspace import evaluate_poses
@@ -249,7 +249,7 @@ def paper_strategies(model: Manipulator) -> list[Strategy]:
     force = force_legs(subsets, model.m)
     rows = []
     for k in sorted(range(len(subsets)), key=lambda k: force[k]):  # chain 1 first
-        name = f"chain {force[k][0] + 1}" if len(force[k]) == 1 else "legs " + ",".join(str(i + 1) for i in subsets[k])
+        name = force_label(force[k]) if len(force[k]) == 1 else "legs " + ",".join(str(i + 1) for i in subsets[k])
         rows.append(Strategy(name, subsets[k]))
     rows.append(Strategy("argmin E"))
     return rows + [Strategy(f"argmin E{axis}", direction=k) for k, axis in enumerate("XYZ")]

@@ -115,13 +115,13 @@ def comparison_table(rows: dict, title: str) -> Table:
 def control_table(cm, name: str) -> Table:
     """Frequency of each chain attaining the minimum of E, EX, EY, EZ (Eq. 35)."""
     from .control import CRITERIA
+    from .indices import force_label
 
-    label = lambda f: "chain " + ",".join(str(i + 1) for i in f)
     order = sorted(range(len(cm.force)), key=lambda k: cm.force[k])  # chain 1 first
-    headers = ["criterion"] + [label(cm.force[k]) for k in order] + ["S_c", "recommended", "tied samples"]
+    headers = ["criterion"] + [force_label(cm.force[k]) for k in order] + ["S_c", "recommended", "tied samples"]
     rows = []
     for c in CRITERIA:
         rows.append([c] + [int(cm.frequency[c][k]) for k in order]
-                    + [" ".join(label(f) for f in cm.choice_set(c)), " / ".join(label(f) for f in cm.recommended(c)), cm.ties(c)])
+                    + [" ".join(force_label(f) for f in cm.choice_set(c)), " / ".join(force_label(f) for f in cm.recommended(c)), cm.ties(c)])
     return Table(f"{name}: samples at which each chain in force control attains the minimum (Eq. 35), "
                  f"{int(cm.region.sum())} reachable samples", headers, rows)

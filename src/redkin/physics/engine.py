@@ -37,7 +37,6 @@ class PhysicsModel:
         self.data = mujoco.MjData(self.mj)
         m = model.m
         self.slide_qpos = np.array([self.mj.jnt_qposadr[self.mj.joint(f"leg{i}_slide").id] for i in range(m)])
-        self.slide_dof = np.array([self.mj.jnt_dofadr[self.mj.joint(f"leg{i}_slide").id] for i in range(m)])
         self.servo = np.array([self.mj.actuator(f"servo{i}").id for i in range(m)])
         self.motor = np.array([self.mj.actuator(f"force{i}").id for i in range(m)])
         self.platform = self.mj.body("platform").id
@@ -109,10 +108,14 @@ class PhysicsModel:
         f = self.data.actuator_force
         return f[self.servo] + f[self.motor]
 
+    def _equality_rows(self) -> np.ndarray:
+        """Forward at the current state; mask (nefc,) of the closure (equality) constraint rows."""
+        mujoco.mj_forward(self.mj, self.data)
+        return self.data.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY
+
     def closure_violation(self) -> float:
         """Largest equality-constraint residual [m] at the current state."""
-        mujoco.mj_forward(self.mj, self.data)
-        eq = self.data.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY
+        eq = self._equality_rows()
         return float(np.max(np.abs(self.data.efc_pos[eq]))) if eq.any() else 0.0
 
     # ------------------------------------------------------------ mobility
@@ -120,9 +123,8 @@ class PhysicsModel:
     def mobility(self, rtol: float = 1e-9) -> tuple[int, np.ndarray]:
         """Free DOF = nv - rank(equality Jacobian), and the platform twists (omega, v_O) of a basis
         of the free motions, (dof, 6)."""
-        mujoco.mj_forward(self.mj, self.data)
+        eq = self._equality_rows()
         nv = self.mj.nv
-        eq = self.data.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY
         if mujoco.mj_isSparse(self.mj):
             J = np.zeros((self.data.nefc, nv))
             mujoco.mju_sparse2dense(J, self.data.efc_J, self.data.efc_J_rownnz, self.data.efc_J_rowadr, self.data.efc_J_colind)

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..indices import force_legs, local_indices
+from ..indices import force_label, force_legs, local_indices
 from ..kinematics import forward_kinematics, kinematic_state, legs_T, platform_points_in_base_T
 from ..mobility import mobility
 from ..model import Manipulator
@@ -187,7 +187,7 @@ def hybrid_experiment(model: Manipulator, poses: np.ndarray, draws: int, seed: i
         predicted = float(np.sqrt(np.mean(np.array(d["E"]) ** 2)) * std)
         # standard error of rms / rms: sd(|e|^2) / (2 mean(|e|^2) sqrt(N)) (delta method)
         rel_se = float(np.std(sq, ddof=1) / (2 * np.mean(sq) * np.sqrt(len(sq)))) if len(sq) > 1 else float("nan")
-        chains["chain " + ",".join(str(i + 1) for i in force[j])] = {
+        chains[force_label(force[j])] = {
             "samples": len(sim), "max_rel_error_vs_exact_fk": float(rel_fk.max()),
             "max_rel_error_vs_linear": float(rel_lin.max()), "rms_length_m": rms,
             "lfni_predicted_rms_length_m": predicted, "simulated_over_predicted": rms / predicted,
