@@ -1,0 +1,10 @@
+"""Array kernels of the hot paths, compiled with numba, and the switch that selects them.
+
+The kernels know no model: they take arrays (geometry, poses, Jacobians) and return arrays. The
+NumPy implementations in ``kinematics``, ``indices``, ``workspace`` and ``simulation`` stay the
+reference; tests hold the two equal. ``backend.py`` decides which one runs.
+"""
+
+from .backend import compiled, set_backend, set_threads, threads
+
+__all__ = ["compiled", "set_backend", "set_threads", "threads"]

@@ -1,0 +1,82 @@
+"""Backend selection: the compiled kernels (numba) or the NumPy reference path.
+
+``REDKIN_BACKEND=numpy`` (or ``set_backend("numpy")``, or the CLI's ``--backend numpy``) selects the
+NumPy reference for every hot path; the default ``numba`` uses the compiled kernels when numba
+imports, and falls back to NumPy with one warning when it does not. ``REDKIN_THREADS`` /
+``set_threads`` / ``--threads`` set the number of worker threads of the compiled kernels (default:
+the cores this process may run on).
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+
+from ..errors import InputError
+
+BACKENDS = ("numba", "numpy")
+_state = {"backend": None, "threads": None, "warned": False}
+
+
+def _numba_available() -> bool:
+    try:
+        import numba  # noqa: F401
+    except Exception:  # an absent or broken numba: the reference path still works
+        return False
+    return True
+
+
+def set_backend(name: str | None) -> None:
+    """Select the backend for the rest of the process: 'numba', 'numpy', or None (environment)."""
+    if name is not None and name not in BACKENDS:
+        raise InputError(f"backend: expected one of {', '.join(BACKENDS)}, got {name!r}")
+    _state["backend"] = name
+
+
+def backend() -> str:
+    """The backend in effect: the one set, else $REDKIN_BACKEND, else 'numba'."""
+    name = _state["backend"] or os.environ.get("REDKIN_BACKEND", "").strip().lower() or "numba"
+    if name not in BACKENDS:
+        raise InputError(f"REDKIN_BACKEND: expected one of {', '.join(BACKENDS)}, got {name!r}")
+    return name
+
+
+def compiled() -> bool:
+    """True when the hot paths should run the compiled kernels."""
+    if backend() != "numba":
+        return False
+    if _numba_available():
+        return True
+    if not _state["warned"]:
+        warnings.warn("numba is not importable: redkin runs its NumPy reference path", RuntimeWarning, stacklevel=2)
+        _state["warned"] = True
+    return False
+
+
+def available_cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+def set_threads(count: int | None) -> None:
+    """Worker threads of the compiled kernels (None: $REDKIN_THREADS, else every available core)."""
+    if count is not None and (isinstance(count, bool) or not isinstance(count, int) or count < 1):
+        raise InputError(f"threads: expected a positive integer, got {count!r}")
+    _state["threads"] = count
+
+
+def threads() -> int:
+    """The thread count in effect, at most the cores available."""
+    count = _state["threads"]
+    if count is None:
+        text = os.environ.get("REDKIN_THREADS", "").strip()
+        if text:
+            try:
+                count = int(text)
+            except ValueError:
+                raise InputError(f"REDKIN_THREADS: expected a positive integer, got {text!r}") from None
+            if count < 1:
+                raise InputError(f"REDKIN_THREADS: expected a positive integer, got {text!r}")
+    return min(count or available_cores(), available_cores())
