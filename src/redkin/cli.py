@@ -1241,6 +1241,10 @@ def cmd_control_mode(args) -> int:
 
     out = _out_dir(args)
     model = _model(args.model)
+    if args.trajectory is not None:  # the schedule along a trajectory (issue #11)
+        return _control_schedule(args, model, out)
+    if args.samples is not None:
+        raise CLIError("--samples: only with --trajectory (time samples along the path)")
     if model.m == model.n:  # one counterpart, the machine itself: no chain to put in force control
         from .indices import nothing_to_choose
 
@@ -1277,6 +1281,72 @@ def cmd_control_mode(args) -> int:
             _write_tables(tmp, f"control_mode_{name}", [tab])
             plot.control_mode_maps({model.name: (cm, z, model)}, tmp / f"control_mode_{name}.png")
         lines.append(f"wrote {out}: control_mode_{name}.csv, .md, .png")
+    _emit(args, payload, "\n".join(lines))
+    return 0
+
+
+def _control_schedule(args, model, out) -> int:
+    """control-mode MODEL --trajectory NAME|FILE.csv: the force chain at each time sample (Eq. 34), the
+    switching instants and the best fixed chain against the switching schedule, in the model's coordinates."""
+    import csv
+    import io
+    from types import SimpleNamespace
+
+    from . import tables
+    from .control import trajectory_schedule
+    from .indices import force_label, nothing_to_choose
+    from .simulation import Strategy
+
+    t, poses, window, info = _trajectory(model, args)  # bad name / CSV: one line, exit 2, before any work
+    if model.m == model.n:
+        print(nothing_to_choose(model))
+        return 0
+    sched = trajectory_schedule(model, t, poses)
+    unit = tables.gain_units([model.actuator_units])[0]
+    summary = sched.summary()
+    order = sched._order()
+    cols = [f"{c} [{u}]" for c, u in zip(sched.coordinates, sched.units)]
+    headers = ["t [s]", *cols, "reachable", "force chain", f"LFNI [{unit}]",
+               *(f"E({force_label(sched.force[k])}) [{unit}]" for k in order), "reason"]
+    num = lambda v: repr(float(v)) if np.isfinite(v) else "inf"  # noqa: E731 (exact floats; inf: singular/unreachable)
+    legs = sched.chosen_legs()
+    table = io.StringIO()  # the reasons hold commas: csv quotes them
+    csv.writer(table, lineterminator="\n").writerows(
+        [headers] + [[num(sched.t[i]), *map(num, sched.poses[i]), str(bool(sched.reachable[i])).lower(),
+                      " ".join(map(str, legs[i])), num(sched.lfni[i]), *(num(sched.E[i, k]) for k in order),
+                      str(sched.reason[i])] for i in range(sched.t.size)])
+    per_chain = tables.Table(
+        f"{model.name}: force chain along trajectory {info['name']!r} ({sched.t.size} samples, "
+        f"{summary['reachable_samples']} reachable), chosen by LFNI (Eq. 34) at each sample",
+        ["force chain", "samples chosen", f"worst E along the path [{unit}]"],
+        [[force_label(sched.force[k]), summary["samples_per_chain"][",".join(str(i + 1) for i in sched.force[k])],
+          float(sched.fixed_worst()[k])] for k in order],
+        note=tables.unit_error_note(model.actuator_units, model.name))
+    fixed = summary["fixed_chain"]
+    sw = summary["switches"]
+    lines = [per_chain.text(), "",
+             f"{model.name}: trajectory {info['name']!r} ({info['kind']}; {info['source']}); "
+             f"coordinates {', '.join(cols)}; t {t[0]:g} .. {t[-1]:g} s",
+             f"switches   {len(sw)}" + (": " + "; ".join(f"t = {s['time']:.4g} s chain {','.join(map(str, s['from']))} -> "
+                                                      f"{','.join(map(str, s['to']))}" for s in sw[:8])
+                                       + (f"; ... ({len(sw) - 8} more)" if len(sw) > 8 else "") if sw else " (one chain all along)"),
+             f"fixed      best fixed chain: {'chain ' + ','.join(map(str, fixed)) if fixed else 'none (each is singular somewhere)'}, "
+             f"worst LFNI {_fmt(summary['fixed_chain_worst'], 5)} {unit}; switching schedule worst {_fmt(summary['schedule_worst'], 5)} {unit}",
+             f"unreachable {summary['unreachable_samples']} of {sched.t.size} samples (flagged, no chain chosen)"]
+    payload = {**summary, "trajectory": info, "coordinates": list(sched.coordinates), "units": list(sched.units),
+               "index_unit": unit, "t": sched.t, "chain": legs, "lfni": sched.lfni, "reachable": sched.reachable}
+    if out:
+        from . import plot
+
+        name = safe_component(model.name)
+        view = SimpleNamespace(model=model.name, t=sched.t, subsets=sched.subsets, choice=[sched.choice],
+                               strategies=[Strategy("argmin E (LFNI, Eq. 34)")])
+        with atomic_directory(out, "--out", args.overwrite, _command(args)) as tmp:
+            write_text(tmp / f"control_schedule_{name}.csv", table.getvalue())
+            _write_tables(tmp, f"control_schedule_{name}_chains", [per_chain])
+            write_text(tmp / f"control_schedule_{name}.json", _json(payload))
+            plot.chain_choice(view, tmp / f"control_schedule_{name}.png")
+        lines.append(f"wrote {out}: control_schedule_{name}.csv (per sample), _chains.csv/.md, .json, .png")
     _emit(args, payload, "\n".join(lines))
     return 0
 
@@ -1544,9 +1614,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--trajectory", help="NAME of the model's [trajectories] or FILE.csv (header t and the model's "
                    "coordinate names); default Eq. (33) in --window (z-beta-gamma models)")
 
-    p = add("control-mode", cmd_control_mode, "which chain to run in force control: Eq. (35) over the workspace grid")
+    p = add("control-mode", cmd_control_mode, "which chain to run in force control: Eq. (35) over the workspace grid, "
+            "or along a trajectory (--trajectory)")
     p.add_argument("model")
-    p.add_argument("--window", help="restrict to a window (ranges or a named window); default: every reachable sample")
+    p.add_argument("--window", help="restrict to a window (ranges or a named window); default: every reachable sample; "
+                   "with --trajectory: the window of a generator trajectory")
+    p.add_argument("--trajectory", help="NAME of the model's [trajectories] or FILE.csv (header t and the model's coordinate "
+                   "names): the force chain at each time sample, its switching instants, the best fixed chain")
+    p.add_argument("--samples", type=_count("--samples", MAX_SAMPLES), default=None,
+                   help="uniform time samples along --trajectory (default: the trajectory's own)")
     p.add_argument("--step", help="grid step(s) in pose units (default: the model's)")
     p.add_argument("--out", help="directory for the table and the map")
     overwrite_option(p)

@@ -151,3 +151,151 @@ def control_modes(model, grid: PoseGrid | None = None, window=None, max_memory=N
         choice[name] = np.where(region, first_minimiser(V, order), -1)
         frequency[name] = a.reshape(-1, a.shape[-1]).sum(axis=0)
     return ControlModeMap(wmap.grid, force, ev.subsets, attains, choice, frequency, region)
+
+
+# ---------------------------------------------------------------- along a trajectory (issue #11)
+
+
+@dataclass(frozen=True, eq=False)
+class TrajectorySchedule:
+    """The chain to run in force control at each time sample of a trajectory (Sec. 4.1): Eq. (34)
+    per sample (the counterpart attaining LFNI, Eq. 26), its switching instants, and the best fixed
+    chain for the whole path (Eq. 35 restricted to the path) against the switching schedule.
+
+    model : the model's name; coordinates, units : its pose coordinate names and units (n each).
+    t : (T,) [s]; poses : (T, n) in the model's own coordinates.
+    subsets : s tuples of the position-controlled legs (0-based); force : s tuples of the legs left
+        in force control (0-based).
+    criterion : "E" (LFNI, Eq. 26) or "EX" / "EY" / "EZ" (direction-selective, Eqs. 28-29).
+    E : (T, s) E(S) per unit actuator error, +inf where S is singular; E_dir : (T, s, 3) EX, EY, EZ.
+    lfni : (T,) min_S E(S) where reachable, +inf where not.
+    reachable : (T,) bool; reason : (T,) str ("" where reachable, else why not).
+    choice : (T,) int index into ``subsets`` of the chosen counterpart: a minimiser of the criterion,
+        exact ties (TIE_RTOL) to the lowest force chain; -1 where unreachable (never a chosen chain).
+    """
+
+    model: str
+    coordinates: tuple[str, ...]
+    units: tuple[str, ...]
+    t: np.ndarray
+    poses: np.ndarray
+    subsets: tuple[tuple[int, ...], ...]
+    force: tuple[tuple[int, ...], ...]
+    criterion: str
+    E: np.ndarray
+    E_dir: np.ndarray
+    lfni: np.ndarray
+    reachable: np.ndarray
+    reason: np.ndarray
+    choice: np.ndarray
+
+    @property
+    def redundant(self) -> bool:
+        """False for m = n (one counterpart, the machine itself: nothing to choose)."""
+        return len(self.subsets) > 1
+
+    @property
+    def values(self) -> np.ndarray:
+        """(T, s) the criterion's value of every counterpart (E or one column of E_dir)."""
+        return self.E if self.criterion == "E" else self.E_dir[..., "XYZ".index(self.criterion[1])]
+
+    def _order(self) -> list[int]:
+        return sorted(range(len(self.force)), key=lambda k: self.force[k])  # chain 1 first
+
+    def switches(self) -> list[dict]:
+        """The switching instants: one entry per reachable sample k whose chosen chain differs from
+        that of the previous reachable sample (unreachable samples in between are skipped):
+        {"sample": k (0-based), "time": t[k] [s], "from": force legs, "to": force legs (1-based)}."""
+        ok = np.flatnonzero(self.choice >= 0)
+        change = ok[1:][self.choice[ok[1:]] != self.choice[ok[:-1]]]
+        prev = ok[:-1][self.choice[ok[1:]] != self.choice[ok[:-1]]]
+        return [{"sample": int(k), "time": float(self.t[k]), "from": [i + 1 for i in self.force[self.choice[j]]],
+                 "to": [i + 1 for i in self.force[self.choice[k]]]} for j, k in zip(prev, change)]
+
+    def fixed_worst(self) -> np.ndarray:
+        """(s,) the worst (largest) criterion value of each fixed counterpart over the reachable
+        samples (+inf when it is singular at one of them; +inf for all when none is reachable)."""
+        V = self.values[self.reachable]
+        return V.max(axis=0) if V.shape[0] else np.full(len(self.subsets), np.inf)
+
+    def fixed(self) -> int:
+        """Index into ``subsets`` of the best fixed chain for the whole path: the smallest worst
+        criterion value over the reachable samples (ties to the lowest force chain; -1 if none is finite)."""
+        return int(first_minimiser(self.fixed_worst(), self._order()))
+
+    def schedule_worst(self) -> float:
+        """The worst criterion value of the switching schedule over the reachable samples
+        (LFNI's maximum along the path for criterion E; +inf when no sample is reachable)."""
+        ok = self.choice >= 0
+        if not ok.any():
+            return float("inf")
+        return float(self.values[np.flatnonzero(ok), self.choice[ok]].max())
+
+    def chosen_legs(self) -> list[list[int]]:
+        """Per sample the force-controlled legs (1-based) of the chosen counterpart; [] where unreachable."""
+        return [[i + 1 for i in self.force[c]] if c >= 0 else [] for c in self.choice.tolist()]
+
+    def summary(self) -> dict:
+        """JSON-ready: samples, reachable samples, the switching instants, the best fixed chain with its
+        worst value and the schedule's worst value (1-based legs; +inf as None is the caller's choice)."""
+        k = self.fixed()
+        worst = self.fixed_worst()
+        order = self._order()
+        return {
+            "model": self.model, "criterion": self.criterion, "samples": int(self.t.size),
+            "reachable_samples": int(self.reachable.sum()),
+            "unreachable_samples": int((~self.reachable).sum()),
+            "switches": self.switches(),
+            "fixed_chain": [i + 1 for i in self.force[k]] if k >= 0 else [],
+            "fixed_chain_worst": float(worst[k]) if k >= 0 else float("inf"),
+            "schedule_worst": self.schedule_worst(),
+            "fixed_worst": {",".join(str(i + 1) for i in self.force[j]): float(worst[j]) for j in order},
+            "samples_per_chain": {",".join(str(i + 1) for i in self.force[j]): int(np.count_nonzero(self.choice == j))
+                                  for j in order},
+        }
+
+
+def trajectory_schedule(model, t, poses, criterion: str = "E") -> TrajectorySchedule:
+    """The force-chain schedule along a trajectory: at each time sample the counterpart minimising
+    ``criterion`` (E: LFNI, Eq. 26 / Eq. 34; EX, EY, EZ: Eqs. 28-29) among the model's counterparts.
+
+    model : Manipulator. t : (T,) [s], strictly increasing. poses : (T, n) in the model's own
+    coordinates (model.parameterisation.coordinates, units). Unreachable samples are flagged
+    (``reachable`` False, ``choice`` -1, ``lfni`` +inf) and never chosen, averaged or compared.
+    m = n gives one counterpart (``redundant`` False: nothing to choose).
+    Raises InputError for a bad t / poses / criterion, NoUsableDataError when no sample is reachable.
+    """
+    from .indices import local_indices
+    from .kinematics import require_model
+
+    model = require_model(model)
+    if criterion not in CRITERIA:
+        raise InputError(f"criterion: expected one of {', '.join(CRITERIA)}, got {criterion!r}")
+    par = model.parameterisation
+    p = checks.poses(poses, par, "poses")
+    t = checks.finite_array(t, "t", None, "(T,) [s]")
+    if t.ndim != 1 or p.ndim != 2 or p.shape[0] != t.size:
+        raise InputError(f"t, poses: expected t (T,) [s] and poses (T, {model.n}), got shapes {t.shape}, {p.shape}")
+    if t.size < 1:
+        raise InputError("t: expected at least one time sample")
+    if (np.diff(t) <= 0).any():
+        k = int(np.argmax(np.diff(t) <= 0))
+        raise InputError(f"t: expected strictly increasing times [s], got t[{k + 1}] = {t[k + 1]} after {t[k]} (counted from 1)")
+    li = local_indices(model, p)
+    subsets = li.subsets
+    force = force_legs(subsets, model.m)
+    order = sorted(range(len(force)), key=lambda k: force[k])
+    reachable = np.asarray(li.reachable, bool)
+    if not reachable.any():
+        reasons = np.asarray(li.reason_code)
+        counts = ", ".join(f"{n} {text}" for bit, text in REASONS.items() if (n := int(np.count_nonzero(reasons & bit))))
+        raise NoUsableDataError(f"control-mode schedule ({model.name}): no reachable sample of the trajectory's "
+                                f"{t.size} ({counts or 'none reachable'})")
+    V = li.E if criterion == "E" else li.E_dir[..., "XYZ".index(criterion[1])]
+    choice = np.where(reachable, first_minimiser(V, order), -1)
+    reason = np.asarray(li.reason, dtype=object).reshape(t.shape)
+    return TrajectorySchedule(
+        model=model.name, coordinates=tuple(par.coordinates), units=tuple(par.units), t=t, poses=p,
+        subsets=subsets, force=force, criterion=criterion, E=li.E, E_dir=li.E_dir, lfni=li.lfni,
+        reachable=reachable, reason=reason, choice=choice,
+    )
