@@ -63,6 +63,31 @@ def test_chain_models_local_and_global_no_worse_than_start(name):
     assert local.gfni < local.start_gfni  # the start is not optimal for either machine
 
 
+#: Coarser grid steps for the optimiser tests of the tables below (the window keeps >= 2 samples a side).
+COARSE = {"4-RPR": [0.1, 0.1, 0.1], "tricept-4UPS": [0.1, 0.1, 0.1], "6-UPS+1": [0.02, 0.02, 0.02, 0.1, 0.1, 0.1]}
+
+
+@pytest.mark.parametrize("name", sorted(COARSE))
+def test_more_design_tables_local_and_global_no_worse_than_start(name):
+    """The [design] tables of 4-RPR, tricept-4UPS and 6-UPS+1 (scale and rotate variables), on a coarser
+    grid to stay fast: both methods (6-UPS+1: the local one) end inside the bounds no worse than the
+    start, and the reported GFNI is the written optimum's own."""
+    from redkin.model import WorkspaceSettings
+    from redkin.workspace import gfni
+
+    m = load_model(name)
+    ws = m.workspace
+    P = design_problem(m.replace(workspace=WorkspaceSettings(lower=ws.lower, upper=ws.upper, step=COARSE[name], window=ws.window)))
+    assert np.isfinite(P.gfni_values(P.lambda0[None])[0])
+    runs = [optimize_design(P, "local", maxiter=2)]
+    if m.n <= 3:  # one DE generation of 6-UPS+1 (45 designs of 6-D grids) is too slow for a unit test
+        runs.append(optimize_design(P, "global", maxiter=1, seed=1, polish=1))
+    for res in runs:
+        assert res.gfni <= res.start_gfni + 1e-12
+        assert ((res.lam >= P.lower) & (res.lam <= P.upper)).all()
+        assert gfni(P.model(res.lam))[0].value == pytest.approx(res.gfni, rel=1e-12)
+
+
 def test_scale_variable_moves_exactly_the_named_numbers():
     m = load_model("4-RRR")
     P = design_problem(m)

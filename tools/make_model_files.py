@@ -134,6 +134,60 @@ PRS_UPS_DESIGN = {"variables": {
 }, "constraints": {"min_reachable": 0.9}}
 
 
+def _points(legs, joint=None):
+    """Paths of whole joint points (3-vectors) of legs (from 1), or of the platform points (joint None)."""
+    return [f"legs[{i}].{'platform' if joint is None else f'joints[{joint}].point'}" for i in legs]
+
+
+def _rotate(default, lower, upper, turns, description):
+    """A rotate design variable: turns = [(axis, paths), ...], each rotated about its axis by (x - default) rad."""
+    return {"default": default, "lower": lower, "upper": upper,
+            "rotate": [{"axis": list(axis), "paths": paths} for axis, paths in turns], "description": description}
+
+
+#: [design] of 4-RPR: base and platform radii and the twist of the platform joints on their circle
+#: (the P actuators stay along the line of their revolutes), >= 90 % of the box reachable.
+RPR4_DESIGN = {"variables": {
+    "base_radius": _variable(1.0, 0.7, 1.3, _xy(range(1, 5), 1), "scale of the base revolutes' distance from the centre"),
+    "platform_radius": _variable(1.0, 0.5, 1.5, _xy(range(1, 5)) + _xy(range(1, 5), 3),
+                                 "scale of the platform revolutes' distance from the centre"),
+    "platform_twist": _rotate(0.0, -0.6, 0.6, [((0, 0, 1), _points(range(1, 5)) + _points(range(1, 5), 3))],
+                              "angle [rad] the platform revolutes turn on their circle (about Z)"),
+}, "constraints": {"min_reachable": 0.9}}
+
+#: [design] of tricept-4UPS: radii of the UPS legs' base U and platform S joints and the twist of the S
+#: joints on their circle (legs 1-4; the passive central leg is leg 5), >= 90 % of the box reachable.
+TRICEPT_DESIGN = {"variables": {
+    "base_radius": _variable(1.0, 0.7, 1.3, _xy(range(1, 5), 1), "scale of the base U joints' distance from the axis"),
+    "platform_radius": _variable(1.0, 0.6, 1.5, _xy(range(1, 5)) + _xy(range(1, 5), 3),
+                                 "scale of the platform S joints' distance from the axis"),
+    "platform_twist": _rotate(0.0, -0.6, 0.6, [((0, 0, 1), _points(range(1, 5)) + _points(range(1, 5), 3))],
+                              "angle [rad] the S joints turn on their circle (about Z)"),
+}, "constraints": {"min_reachable": 0.9}}
+
+#: [design] of 6-UPS+1: the platform radius and the half angles of the leg pairs on the base and the
+#: platform circles (legs 1, 3, 5 at pair centre - half, 2, 4, 6 at + half; leg 7 stays), base U axes
+#: turning with their joints, >= 90 % of the box reachable.
+_ODD, _EVEN = (1, 3, 5), (2, 4, 6)
+STEWART1_DESIGN = {"variables": {
+    "platform_radius": _variable(1.0, 0.7, 1.3, _xy(range(1, 8)) + _xy(range(1, 8), 3),
+                                 "scale of the platform S joints' distance from the centre"),
+    "base_half_angle": _rotate(round(float(np.radians(45.0)), 15), round(float(np.radians(30.0)), 15),
+                               round(float(np.radians(55.0)), 15),
+                               [((0, 0, -1), _points(_ODD, 1) + [f"legs[{i}].joints[1].axes[*]" for i in _ODD]),
+                                ((0, 0, 1), _points(_EVEN, 1) + [f"legs[{i}].joints[1].axes[*]" for i in _EVEN])],
+                               "half the angle [rad] between the base U joints of a leg pair (45 deg in the source)"),
+    "platform_half_angle": _rotate(round(float(np.radians(15.0)), 15), round(float(np.radians(5.0)), 15),
+                                   round(float(np.radians(40.0)), 15),
+                                   [((0, 0, -1), _points(_ODD) + _points(_ODD, 3)),
+                                    ((0, 0, 1), _points(_EVEN) + _points(_EVEN, 3))],
+                                   "half the angle [rad] between the platform S joints of a leg pair (15 deg in the source)"),
+}, "constraints": {"min_reachable": 0.9}}
+
+#: [design] tables of the gallery machines that have one.
+GALLERY_DESIGNS = {"4-RPR": RPR4_DESIGN, "6-UPS+1": STEWART1_DESIGN}
+
+
 def rrr4():
     """4-RRR (library.md): planar, revolute actuators at the base, p = (x, y, phi) by the explicit x-y-phi pattern."""
     _, chains = examples.rrr4()
@@ -168,7 +222,7 @@ def tricept():
         poses={"home": [0.7, 0.0, 0.0]},
         description="Tricept with four actuated UPS legs and a passive central U-P leg: R = Rx(alpha) Ry(beta), "
                     "r = R (0, 0, s) (library.md). " + LIBRARY_NOTE,
-        source="shared/spec/library.md (tricept-4UPS); illustrative ranges",
+        source="shared/spec/library.md (tricept-4UPS); illustrative ranges", design=TRICEPT_DESIGN,
     )
 
 
@@ -194,6 +248,7 @@ def from_gallery(build):
             modes=[GALLERY_MODES.get(g.name)] * len(g.legs), labels=[leg.letters for leg in g.legs],
             workspace=_box(list(g.lower), list(g.upper), list(g.step), list(g.window)),
             poses={"home": list(g.nominal)}, description=g.description + extends, source=g.source,
+            **({"design": GALLERY_DESIGNS[g.name]} if g.name in GALLERY_DESIGNS else {}),
         )
 
     model.__doc__ = build.__doc__

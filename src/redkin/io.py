@@ -883,6 +883,64 @@ def _path_targets(doc, path: str, where: str) -> list[tuple[list, int | None]]:
     return out
 
 
+def _rotate_targets(doc, path: str, where: str) -> list[list]:
+    """The 3-vectors a ``rotate`` path names (each a list of 3 numbers, edited in place): a point or a
+    direction (``legs[1].joints[1].point``, ``legs[*].platform``), or every direction of a list
+    (``legs[1].joints[1].axes[*]``); a single component is refused (a rotation moves whole vectors)."""
+    try:
+        pairs = _path_targets(doc, path, where)
+    except ModelFileError as exc:
+        raise ModelFileError(f"{exc} (rotate names whole 3-vectors; for a list of directions such as axes write axes[*])") from None
+    vectors: dict = {}
+    for c, i in pairs:
+        vectors.setdefault(id(c), (c, set()))[1].add(i)
+    for c, idx in vectors.values():
+        if len(c) != 3 or idx != {0, 1, 2}:
+            raise ModelFileError(f"{where}: {path!r}: rotate needs whole 3-vectors (a point [m] or a direction), "
+                                 f"not {'a component' if len(idx) == 1 else f'a vector of {len(c)} numbers'}")
+    return [c for c, _ in vectors.values()]
+
+
+def rotation_about(axis, angle: float) -> np.ndarray:
+    """(3, 3) rotation by ``angle`` [rad] about the unit ``axis`` (3,) through the origin, right-handed
+    (Rodrigues: R = I + sin(a) [k]x + (1 - cos(a)) [k]x^2)."""
+    k = np.asarray(axis, float)
+    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return np.eye(3) + np.sin(angle) * K + (1.0 - np.cos(angle)) * (K @ K)
+
+
+#: A P joint runs along the line of its neighbours' centres when |sin| of the angle is below this.
+ALONG_LINE_TOL = 1e-9
+
+
+def _reaim_prismatic(doc: dict, before: dict) -> None:
+    """After a design edit, a P joint of a joint chain that ran along the line of its neighbouring joints'
+    centres (a UPS, RPR, UPU leg: the actuator is the joint-centre distance) still does: its axis turns to
+    the new line (same sense) and its reference value changes by the change of the distance. A P joint
+    whose neighbours did not move, or that was off that line (an offset slider), is left as written."""
+    for leg, old in zip(doc.get("legs") or [], before.get("legs") or []):
+        joints, was = leg.get("joints"), old.get("joints")
+        if not isinstance(joints, list):
+            continue
+        for k in range(1, len(joints) - 1):
+            j, prev, nxt = joints[k], joints[k - 1], joints[k + 1]
+            if j.get("type") != "P" or "point" not in prev or "point" not in nxt:
+                continue
+            d0 = np.subtract(was[k + 1]["point"], was[k - 1]["point"])
+            d1 = np.subtract(nxt["point"], prev["point"])
+            if np.array_equal(d0, d1) or not np.linalg.norm(d0) > 0 or not np.linalg.norm(d1) > 0:
+                continue
+            a = np.asarray(was[k]["axis"], float)
+            a = a / np.linalg.norm(a)
+            u0 = d0 / np.linalg.norm(d0)
+            if np.linalg.norm(np.cross(a, u0)) > ALONG_LINE_TOL:
+                continue  # an offset slider: its axis is a design choice of its own
+            sense = 1.0 if a @ u0 > 0 else -1.0
+            j["axis"] = (sense * d1 / np.linalg.norm(d1)).tolist()
+            if "value" in j:
+                j["value"] = float(was[k]["value"]) + sense * float(np.linalg.norm(d1) - np.linalg.norm(d0))
+
+
 def design_form(model: Manipulator) -> str:
     """How design paths address the model: 'distance' (legs[i].base / .platform, three-letter legs)
     for a model of distance legs with an explicit pattern, else 'auto' (the file's joint chains)."""
@@ -897,7 +955,10 @@ def design_builder(model: Manipulator):
     """x (k,) -> the model with its [design.variables] applied (issue #11).
 
     Each variable scales (value * x / default) or moves (value + x - default) the numbers its paths
-    name in the model's TOML structure (:func:`design_form`); x = the defaults gives the model back.
+    name in the model's TOML structure (:func:`design_form`), or rotates the 3-vectors its ``rotate``
+    paths name about the axis through the origin by (x - default) [rad] (:func:`rotation_about`;
+    rotations apply after the scales and offsets). A P joint between two joint centres that ran along
+    their line keeps doing so (:func:`_reaim_prismatic`). x = the defaults gives the model back.
     The result's [design] table carries x as the new defaults (and, for the RPU-UPR-2UPU family,
     the lambda read back from the geometry), so a written optimum is a model file to start from.
     """
@@ -909,19 +970,29 @@ def design_builder(model: Manipulator):
         for kind in ("scale", "offset"):
             for path in variables[name].get(kind, ()):
                 _path_targets(copy.deepcopy(base), path, f"design.variables.{name}.{kind}")
+        for k, rot in enumerate(variables[name].get("rotate", ()), start=1):
+            for path in rot["paths"]:
+                _rotate_targets(copy.deepcopy(base), path, f"design.variables.{name}.rotate[{k}].paths")
 
     def build(x) -> Manipulator:
         doc = copy.deepcopy(base)
-        targets = []
+        targets, turns = [], []
         for name, value in zip(names, np.asarray(x, float)):
             var = variables[name]
             for path in var.get("scale", ()):
                 targets += [(c, i, "scale", value / var["default"]) for c, i in _path_targets(doc, path, name)]
             for path in var.get("offset", ()):
                 targets += [(c, i, "offset", value - var["default"]) for c, i in _path_targets(doc, path, name)]
-        originals = [c[i] for c, i, _, _ in targets]  # every change applies to the file's numbers
-        for (c, i, kind, f), v in zip(targets, originals):
+            for rot in var.get("rotate", ()):
+                if value != var["default"]:
+                    R = rotation_about(rot["axis"], value - var["default"])
+                    turns += [(v, R) for path in rot["paths"] for v in _rotate_targets(doc, path, name)]
+        for c, i, kind, f in targets:  # every target is found before any change
             c[i] = c[i] * f if kind == "scale" else c[i] + f
+        for v, R in turns:
+            v[:] = (R @ np.asarray(v, float)).tolist()
+        if targets or turns:
+            _reaim_prismatic(doc, base)
         doc["design"]["variables"] = {
             n: {**variables[n], "default": float(v)} for n, v in zip(names, np.asarray(x, float))}
         built = model_from_dict(doc, f"model {model.name!r} at design {np.round(np.asarray(x, float), 6).tolist()}")

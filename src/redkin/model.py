@@ -49,7 +49,9 @@ MAX_GRID_STEPS = 1e9
 #: Provenance fields of ``Manipulator.design``.
 DESIGN_FIELDS = ("family", "lambda", "l0", "variables", "constraints")
 #: Fields of one design variable of ``[design.variables]`` and of ``[design.constraints]``.
-DESIGN_VARIABLE_FIELDS = ("default", "lower", "upper", "scale", "offset", "description")
+DESIGN_VARIABLE_FIELDS = ("default", "lower", "upper", "scale", "offset", "rotate", "description")
+#: Fields of one rotation of a ``rotate`` design variable.
+DESIGN_ROTATE_FIELDS = ("axis", "paths")
 DESIGN_CONSTRAINTS = ("min_reachable", "max_travel", "max_lfni")
 #: Two axes of one joint closer to parallel than this (|sin| of their angle) are one axis.
 PARALLEL_TOL = 1e-6
@@ -642,10 +644,13 @@ def _design(value) -> dict:
 
 
 def _design_variables(value) -> dict:
-    """[design.variables]: name -> {default, lower, upper, scale = [paths], offset = [paths]} (issue #11).
+    """[design.variables]: name -> {default, lower, upper, scale = [paths], offset = [paths],
+    rotate = {axis, paths}} (issue #11).
 
     A variable x scales (value * x / default) or moves (value + x - default) the model-file numbers
-    its paths name (``legs[1].joints[2].point[1]``, ``legs[*].platform``; legs and components from 1).
+    its paths name (``legs[1].joints[2].point[1]``, ``legs[*].platform``; legs and components from 1),
+    or rotates the 3-vectors they name about an axis through the origin by (x - default) [rad]
+    (:func:`_design_rotations`).
     """
     table = _mapping(value, "design.variables")
     if not table:
@@ -671,14 +676,46 @@ def _design_variables(value) -> dict:
                 raise ModelError(f"{where}.{kind}", f"expected a list of paths such as \"legs[1].platform[2]\", got {show(paths)}")
             if paths:
                 entry[kind] = tuple(paths)
-        if not entry.get("scale") and not entry.get("offset"):
-            raise ModelError(where, "expected scale = [paths] or offset = [paths]: the numbers the variable changes")
+        if "rotate" in var:
+            entry["rotate"] = _design_rotations(var["rotate"], f"{where}.rotate")
+        if not entry.get("scale") and not entry.get("offset") and not entry.get("rotate"):
+            raise ModelError(where, "expected scale = [paths] or offset = [paths], or rotate = {axis = [x, y, z], paths = [...]}: "
+                             "the numbers the variable changes")
         if entry.get("scale") and d == 0:
             raise ModelError(f"{where}.default", "a variable that scales needs a non-zero default")
         if "description" in var:
             entry["description"] = text(var["description"], f"{where}.description", one_line=True)
         out[name] = entry
     return out
+
+
+def _design_rotations(value, where: str) -> tuple:
+    """``rotate`` of a design variable: one table {axis = [x, y, z], paths = [...]} or a list of them ->
+    a tuple of {"axis": (3,) unit direction, "paths": (...)}; each rotates the 3-vectors its paths name
+    (points [m], directions) about ``axis`` through the origin by (x - default) [rad], right-handed."""
+    tables = [value] if isinstance(value, Mapping) else value
+    hint = "a table {axis = [x, y, z], paths = [\"legs[1].joints[1].point\", ...]} or a list of such tables"
+    if not isinstance(tables, (list, tuple)) or not tables or not all(isinstance(t, Mapping) for t in tables):
+        raise ModelError(where, f"expected {hint}, got {show(value)}")
+    out = []
+    for k, table in enumerate(tables, start=1):
+        at = where if isinstance(value, Mapping) else f"{where}[{k}]"
+        extra = sorted(set(table) - set(DESIGN_ROTATE_FIELDS), key=str)
+        if extra:
+            raise ModelError(at, f"unknown field(s) {extra}; allowed: {list(DESIGN_ROTATE_FIELDS)}")
+        missing = [f for f in DESIGN_ROTATE_FIELDS if f not in table]
+        if missing:
+            raise ModelError(at, f"missing field(s) {missing}; expected {hint}")
+        axis = numbers(table["axis"], f"{at}.axis", (3,), "3 numbers (a direction)")
+        norm = float(np.linalg.norm(axis))
+        if not norm > 0:
+            raise ModelError(f"{at}.axis", f"expected a non-zero direction, got {show(table['axis'])}")
+        paths = table["paths"]
+        if not isinstance(paths, (list, tuple)) or not paths or not all(isinstance(x, str) and x for x in paths):
+            raise ModelError(f"{at}.paths", f"expected a non-empty list of paths to 3-vectors such as "
+                             f"\"legs[1].joints[1].point\", got {show(paths)}")
+        out.append({"axis": tuple((axis / norm).tolist()), "paths": tuple(paths)})
+    return tuple(out)
 
 
 def _design_constraints(value) -> dict:
