@@ -196,3 +196,17 @@ def test_cli_optimize_model(tmp_path):
         r = subprocess.run([*REDKIN, "optimize", "4-RRR", *bad, "--out", str(tmp_path / "b")],
                            capture_output=True, text=True, timeout=60)
         assert r.returncode == 2 and "Traceback" not in r.stderr and not (tmp_path / "b").exists(), r.stderr
+
+
+def test_active_constraint_is_the_one_a_small_step_breaks():
+    """4-RRR's optimum (base 0.7, platform 1.5 at their bounds) stops at elbow 1.1197 because a
+    larger elbow radius leaves less than 90 % of the box reachable (evaluated independently here)."""
+    m = load_model("4-RRR")
+    P = design_problem(m)
+    x = np.array([0.7, 1.119657097093389, 1.5])
+    y = x + [0, 0.01 * (P.upper[1] - P.lower[1]), 0]
+    assert evaluate_workspace(P.model(x)).reachable_fraction >= 0.9 > evaluate_workspace(P.model(y)).reachable_fraction
+    active = P.active_constraints(x)
+    assert len(active) == 1 and active[0].startswith("min_reachable") and "elbow_radius +" in active[0]
+    assert P.active_constraints(P.lambda0) == []  # the start is well inside
+    assert design_problem(m.replace(design={**m.design, "constraints": {}})).active_constraints(x) == []

@@ -748,11 +748,12 @@ def _optimize_model(args, out) -> int:
     optimum = problem.model(res.lam, name=f"{model.name}-optimum")
     _, report = problem.evaluate(res.lam)
     active = problem.active_bounds(res.lam)
+    binding = problem.active_constraints(res.lam)  # constraints a small step would break
     named = lambda x: {n: float(v) for n, v in zip(problem.names, x)}  # noqa: E731
     payload = {
         "model": model.name, "variables": named(res.lam), "gfni": _finite_or_none(res.gfni),
         "window": _window_json(res.lower, res.upper), "start": named(res.start),
-        "start_gfni": _finite_or_none(res.start_gfni), "active_bounds": active,
+        "start_gfni": _finite_or_none(res.start_gfni), "active_bounds": active, "active_constraints": binding,
         "bounds": {"lower": named(problem.lower), "upper": named(problem.upper)},
         "constraints": problem.constraints, "constraint_values": report,
         "evaluations": res.evaluations, "seconds": res.seconds, "method": res.method,
@@ -776,7 +777,7 @@ def _optimize_model(args, out) -> int:
         f"start      {fmt(res.start)}  GFNI {_fmt(res.start_gfni, 5)}",
         f"optimum    {fmt(res.lam)}  GFNI {_fmt(res.gfni, 5)}",
         "window     " + _window_text(optimum, res.lower, res.upper),
-        "active     " + ("; ".join(active) if active else "no bound active"),
+        "active     " + ("; ".join(active + binding) if active or binding else "no bound or constraint active"),
         "constraints " + (f"{limits}: reachable fraction {report.get('reachable', float('nan')):.3f}"
                           + (f", travel {report['travel']:.4g}" if "travel" in report else "")
                           + (f", max LFNI {report['max_lfni']:.4g}" if "max_lfni" in report else "") if limits else "none"),

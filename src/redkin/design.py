@@ -416,6 +416,32 @@ class ModelDesignProblem:
             lfni = np.full(self.grid.shape, np.inf)
         return worst_best(lfni, self.grid, self.window_samples)
 
+    def active_constraints(self, x, step: float = 1e-2) -> list[str]:
+        """The [design.constraints] that hold at x but fail a step of ``step`` x (upper - lower) away
+        along one variable (inside the bounds): 'min_reachable (0.905 at x; elbow_radius + 1 % gives
+        0.897)'. Two designs per variable are evaluated (none without constraints)."""
+        x = np.asarray(x, float)
+        if not self.constraints:
+            return []
+        _, here = self.evaluate(x)
+        if not here.get("feasible", False):
+            return []
+        keys = {"min_reachable": "reachable", "max_travel": "travel", "max_lfni": "max_lfni"}
+        ok = lambda c, rep: (rep[keys[c]] >= self.constraints[c]) if c == "min_reachable" else (rep[keys[c]] <= self.constraints[c])  # noqa: E731
+        out = {}
+        for k, name in enumerate(self.names):
+            for sign in (1.0, -1.0):
+                y = x.copy()
+                y[k] = np.clip(x[k] + sign * step * (self.upper[k] - self.lower[k]), self.lower[k], self.upper[k])
+                if y[k] == x[k]:
+                    continue
+                _, rep = self.evaluate(y)
+                for c in self.constraints:
+                    if c not in out and keys[c] in rep and not ok(c, rep):
+                        out[c] = (f"{c} ({here[keys[c]]:.4g} at the optimum; {name} {'+' if sign > 0 else '-'} "
+                                  f"{100 * step:g} % of its range gives {rep[keys[c]]:.4g}, limit {self.constraints[c]:g})")
+        return list(out.values())
+
     def active_bounds(self, x, rtol: float = 1e-3) -> list[str]:
         """'name = lower' / 'name = upper' for each variable within rtol x (upper - lower) of a bound."""
         x = np.asarray(x, float)
