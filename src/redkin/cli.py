@@ -1305,7 +1305,7 @@ def _control_schedule(args, model, out) -> int:
     sched = trajectory_schedule(model, t, poses)
     unit = tables.gain_units([model.actuator_units])[0]
     summary = sched.summary()
-    order = sched._order()
+    order = sched.chain_order()
     cols = [f"{c} [{u}]" for c, u in zip(sched.coordinates, sched.units)]
     headers = ["t [s]", *cols, "reachable", "force chain", f"LFNI [{unit}]",
                *(f"E({force_label(sched.force[k])}) [{unit}]" for k in order), "reason"]

@@ -199,7 +199,8 @@ class TrajectorySchedule:
         """(T, s) the criterion's value of every counterpart (E or one column of E_dir)."""
         return self.E if self.criterion == "E" else self.E_dir[..., "XYZ".index(self.criterion[1])]
 
-    def _order(self) -> list[int]:
+    def chain_order(self) -> list[int]:
+        """Indices into ``subsets`` sorted by force chain (chain 1 first)."""
         return sorted(range(len(self.force)), key=lambda k: self.force[k])  # chain 1 first
 
     def switches(self) -> list[dict]:
@@ -221,7 +222,7 @@ class TrajectorySchedule:
     def fixed(self) -> int:
         """Index into ``subsets`` of the best fixed chain for the whole path: the smallest worst
         criterion value over the reachable samples (ties to the lowest force chain; -1 if none is finite)."""
-        return int(first_minimiser(self.fixed_worst(), self._order()))
+        return int(first_minimiser(self.fixed_worst(), self.chain_order()))
 
     def schedule_worst(self) -> float:
         """The worst criterion value of the switching schedule over the reachable samples
@@ -240,7 +241,7 @@ class TrajectorySchedule:
         worst value and the schedule's worst value (1-based legs; +inf as None is the caller's choice)."""
         k = self.fixed()
         worst = self.fixed_worst()
-        order = self._order()
+        order = self.chain_order()
         return {
             "model": self.model, "criterion": self.criterion, "samples": int(self.t.size),
             "reachable_samples": int(self.reachable.sum()),
