@@ -1332,7 +1332,7 @@ def _control_schedule(args, model, out) -> int:
                                                       f"{','.join(map(str, s['to']))}" for s in sw[:8])
                                        + (f"; ... ({len(sw) - 8} more)" if len(sw) > 8 else "") if sw else " (one chain all along)"),
              f"fixed      best fixed chain: {'chain ' + ','.join(map(str, fixed)) if fixed else 'none (each is singular somewhere)'}, "
-             f"worst LFNI {_fmt(summary['fixed_chain_worst'], 5)} {unit}; switching schedule worst {_fmt(summary['schedule_worst'], 5)} {unit}",
+             f"worst LFNI {_fmt(summary['fixed_chain_worst'], 5)} [{unit}]; switching schedule worst {_fmt(summary['schedule_worst'], 5)} [{unit}]",
              f"unreachable {summary['unreachable_samples']} of {sched.t.size} samples (flagged, no chain chosen)"]
     payload = {**summary, "trajectory": info, "coordinates": list(sched.coordinates), "units": list(sched.units),
                "index_unit": unit, "t": sched.t, "chain": legs, "lfni": sched.lfni, "reachable": sched.reachable}
