@@ -147,6 +147,7 @@ def test_cli_csv_trajectory_in_model_coordinates(capsys, tmp_path, path, sched):
     (["--trajectory", "BAD_CSV_HEADER"], "header: expected the columns t,x,y,phi"),
     (["--trajectory", "BAD_CSV_VALUE"], "row 3, column y: expected a finite number"),
     (["--samples", "5"], "--samples: only with --trajectory"),
+    (["--trajectory", "nosuchpath", "--step", "0.1"], "--step: a grid step"),
 ])
 def test_cli_bad_trajectory_one_line_exit_2(capsys, tmp_path, argv, words):
     files = {"BAD_CSV_HEADER": [["t", "x", "z", "phi"], [0, 0, 0, 0], [1, 0, 0, 0]],

@@ -1243,6 +1243,8 @@ def cmd_control_mode(args) -> int:
     out = _out_dir(args)
     model = _model(args.model)
     if args.trajectory is not None:  # the schedule along a trajectory (issue #11)
+        if args.step is not None:
+            raise CLIError("--step: a grid step; with --trajectory the samples are time samples (--samples)")
         return _control_schedule(args, model, out)
     if args.samples is not None:
         raise CLIError("--samples: only with --trajectory (time samples along the path)")
