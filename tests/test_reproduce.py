@@ -11,7 +11,8 @@ from redkin.cli import main
 
 EXPECTED_STEPS = ["models", "mobility", "gfni", "optimize", "workspace_mc", "trajectory", "control", "physics"]
 FIGURES = ["fig5_lfni.png", "fig6_error_histograms.png", "fig7_trajectories.png", "fig8_tracking_errors.png",
-           "fig9_control_modes.png", "fig10_chain_choice_A.png", "fig10_chain_choice_B.png", "optimisation_convergence.png"]
+           "fig9_control_modes.png", "fig10_chain_choice_A.png", "fig10_chain_choice_B.png", "optimisation_convergence.png",
+           "machine_A.png", "machine_B.png"]
 
 
 def _all_numbers(x, path="results"):
@@ -55,7 +56,7 @@ def test_report_directory_is_marked_and_no_temporary_is_left(report):
 
 def test_a_foreign_directory_is_refused_before_any_work(tmp_path, capsys, monkeypatch):
     from redkin.outputs import OutputPathError
-    from redkin.report import study
+    from redkin.report import paper as study
 
     def must_not_run(*a, **k):
         raise AssertionError("the study ran before its output directory was checked")
@@ -92,7 +93,7 @@ def test_results_json_structure_and_finite_values(report):
 
 
 def test_a_failing_step_is_reported_and_the_others_run(tmp_path, monkeypatch):
-    from redkin.report import study
+    from redkin.report import paper as study
 
     def broken(study_, step):
         raise RuntimeError("deliberately broken")

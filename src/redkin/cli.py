@@ -1281,14 +1281,45 @@ def cmd_control_mode(args) -> int:
     return 0
 
 
+def _print_study(study, results, out) -> None:
+    """One line per step, and under it the one-line reason of each section that does not apply."""
+    for s in study.steps:
+        print(f"{s.status:8s} {s.seconds:7.2f} s  {s.title}" + (f"  ({s.error})" if s.error else ""))
+        for reason in s.reasons.values():
+            print(f"{'':19s}{reason}")
+    print(f"total {results['total_seconds']:.1f} s; wrote {out}/report.html, results.json, figures (PNG), tables (CSV, Markdown)")
+
+
 def cmd_reproduce(args) -> int:
     from .report import run_study
 
     _out_dir(args)
     study, results, code = run_study(args.out, seed=args.seed, quick=args.quick, overwrite=args.overwrite)
-    for s in study.steps:
-        print(f"{s.status:8s} {s.seconds:7.2f} s  {s.title}" + (f"  ({s.error})" if s.error else ""))
-    print(f"total {results['total_seconds']:.1f} s; wrote {args.out}/report.html, results.json, figures (PNG), tables (CSV, Markdown)")
+    _print_study(study, results, args.out)
+    return code
+
+
+def cmd_study(args) -> int:
+    from .outputs import check_directory
+    from .report import STEP_NAMES, run_models_study
+
+    _out_dir(args)
+    steps = None
+    if args.steps is not None:
+        steps = [x.strip() for x in args.steps.split(",") if x.strip()]
+        unknown = [x for x in steps if x not in STEP_NAMES]
+        if unknown or not steps:
+            raise CLIError(f"--steps: expected a comma-separated list of {', '.join(STEP_NAMES)}; got {args.steps!r}")
+    models = _models(args.models)  # an unknown model or a file with an error: one line, exit 2, before any work
+    if args.errors is None:
+        from .report.study import ERRORS_TEXT
+
+        args.errors = ERRORS_TEXT
+    check_directory(args.out, "--out", args.overwrite, _command(args))
+    errors = _errors(args.errors, models)
+    study, results, code = run_models_study(models, args.out, seed=args.seed, quick=args.quick, steps=steps,
+                                            overwrite=args.overwrite, kind=_command(args), errors=errors)
+    _print_study(study, results, args.out)
     return code
 
 
@@ -1486,12 +1517,27 @@ def build_parser() -> argparse.ArgumentParser:
     overwrite_option(p)
     memory_option(p)
     p.add_argument("--json", action="store_true")
-    p = add("reproduce", cmd_reproduce, "the paper's whole study for A and B, written as a self-contained report")
+    p = add("reproduce", cmd_reproduce, "the paper's whole study for A and B (redkin study A B plus the paper's "
+            "comparison columns), written as a self-contained report")
     p.add_argument("--out", default="redkin-report", help="output directory (default redkin-report)")
-    p.add_argument("--seed", type=_seed, default=0)
+    p.add_argument("--seed", type=_seed, default=0, help="random seed, a whole number >= 0 (default 0)")
     overwrite_option(p)
     memory_option(p)
     p.add_argument("--quick", action="store_true", help="smaller Monte Carlo (the test suite's end-to-end run)")
+
+    p = add("study", cmd_study, "the whole study of any models (drawing, screw check, LFNI maps, GFNI, optimisation, "
+            "Monte Carlo hybrid and all-position, trajectories, control modes, physics) as a self-contained report")
+    p.add_argument("models", nargs="+", metavar="MODEL", help="shipped model names or TOML model files")
+    p.add_argument("--out", default="redkin-study", help="output directory (default redkin-study)")
+    p.add_argument("--seed", type=_seed, default=0, help="random seed, a whole number >= 0 (default 0)")
+    p.add_argument("--quick", action="store_true",
+                   help="small Monte Carlo, optimiser and physics runs (settings recorded in the report)")
+    p.add_argument("--steps", help="comma-separated steps to run (default all): models, mobility, gfni, optimize, "
+                                   "workspace_mc, trajectory, control, physics")
+    p.add_argument("--errors", help="actuator errors, e.g. uniform:1e-4m,2e-4rad (the default: 0.1 mm per P actuator, "
+                                    "0.2 mrad per R actuator) or normal:SIGMA with units")
+    overwrite_option(p)
+    memory_option(p)
 
     p = add("physics", cmd_physics, "independent check in MuJoCo (extra redkin[sim]): mobility, kinematics, hybrid control")
     p.add_argument("model")

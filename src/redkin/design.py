@@ -201,6 +201,7 @@ def optimize_design(
     maxiter: int | None = None,
     progress=None,
     polish: int = 600,
+    popsize: int = 15,
 ) -> DesignResult:
     """Minimise GFNI over lambda within the bounds (Eq. 30).
 
@@ -210,6 +211,7 @@ def optimize_design(
     seed : seeds the global method (numpy Generator); recorded in the result.
     progress : optional callable(evaluations_done_now, best_so_far).
     polish : Nelder-Mead iterations of the global method's polish (per restart).
+    popsize : the global method's population per design variable (scipy's popsize).
     problem : a :class:`DesignProblem` (lambda) or a :class:`ModelDesignProblem` (a model's [design]).
     """
     problem = DesignProblem() if problem is None else problem
@@ -266,7 +268,7 @@ def optimize_design(
 
         res = differential_evolution(
             population, bounds, vectorized=True, updating="deferred", seed=np.random.default_rng(seed),
-            maxiter=maxiter or 200, popsize=15, tol=1e-8, atol=0, polish=False, x0=problem.lambda0,
+            maxiter=maxiter or 200, popsize=count(popsize, "popsize", 1, 1000), tol=1e-8, atol=0, polish=False, x0=problem.lambda0,
         )
         if rec.best_lam is None:
             raise NoUsableDataError(

@@ -24,6 +24,7 @@ figure { margin: 1em 0; } figure img { max-width: 100%; border: 1px solid #eee; 
 figcaption { font-size: 0.85em; color: #444; }
 pre { background: #f7f7f7; padding: 0.6em; overflow-x: auto; font-size: 0.8em; }
 .meta td { text-align: left; }
+.na { color: #555; }
 """
 
 
@@ -32,17 +33,23 @@ def _img(path: Path) -> str:
     return f"<img alt='{html.escape(path.stem)}' src='data:image/png;base64,{data}'>"
 
 
-def write_report(study, results: dict, path) -> Path:
+def write_report(study, results: dict, path, heading=None) -> Path:
+    """report.html of a study; heading : (title, introduction), default the generic study's."""
     path = Path(path)
     out = path.parent
     esc = html.escape
-    parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>redkin reproduce</title>"
+    if heading is None:
+        names = ", ".join(study.models)
+        heading = (f"redkin study: {names}",
+                   "The whole kinematic study for each model (screw check, LFNI maps and GFNI, optimisation over its "
+                   "[design] variables, workspace Monte Carlo with and without the redundancy used, orientation error, "
+                   "trajectories, control modes, physics check), in each model's own coordinates and units. A section "
+                   "that does not apply to a model says why in one line. Lengths in the tables are micrometres unless stated.")
+    title, intro = heading
+    parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>{esc(title.split(':')[0])}</title>"
              f"<style>{CSS}</style></head><body>"]
-    parts.append("<h1>redkin reproduce: kinematic performance of the RPU-UPR-2UPU manipulator</h1>")
-    parts.append("<p>The study of the seed paper (LFNI, GFNI, GFNI-based design, Monte Carlo TCP errors and "
-                 "control-mode determination), recomputed by redkin for manipulators A (lambda0) and B (lambda*). "
-                 "Where the paper states a number (Eq. 32 and Sec. 3.2) it is shown beside redkin's; every other "
-                 "value is redkin's own. Lengths in the tables are micrometres unless stated.</p>")
+    parts.append(f"<h1>{esc(title)}</h1>")
+    parts.append(f"<p>{esc(intro)}</p>")
     # summary
     rows = "".join(
         f"<tr><td>{esc(s.title)}</td><td><span class='status {s.status}'>{s.status}</span></td>"
@@ -60,6 +67,9 @@ def write_report(study, results: dict, path) -> Path:
         parts.append(f"<h2 id='{s.name}'>{esc(s.title)} <span class='status {s.status}'>{s.status}</span></h2>")
         if s.error:
             parts.append(f"<p><b>{'Skipped' if s.status == 'skipped' else 'Failed'}:</b> {esc(s.error)}</p>")
+        for name, reason in getattr(s, "reasons", {}).items():
+            if reason not in s.text:
+                parts.append(f"<p class='na'><b>Not applicable</b> ({esc(name)}): {esc(reason)}</p>")
         for t in s.text:
             parts.append(f"<pre>{esc(t)}</pre>" if "\n" in t else f"<p>{esc(t)}</p>")
         for table in s.tables:

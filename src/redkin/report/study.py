@@ -1,7 +1,11 @@
-"""The paper's whole study, step by step, with failures as data.
+"""The whole study for any models (issue #11), step by step, with failures as data.
 
-Each step runs in isolation: an exception is recorded (with its message) and the
-later steps that need its results are marked skipped; the others still run.
+``redkin study MODEL [MODEL ...]`` runs the steps of :data:`STEPS` on each model; ``redkin
+reproduce`` runs :data:`redkin.report.paper.STEPS` (the same analyses for A and B plus the
+paper's comparison columns). Each step runs in isolation: an exception is recorded (with its
+message) and the later steps that need its results are marked skipped; inside a step a model
+that fails is recorded as failed and the other models still run. A section that does not apply
+to a model says why in one line (:meth:`Step.not_applicable`).
 """
 
 from __future__ import annotations
@@ -10,28 +14,39 @@ import json
 import platform
 import sys
 import time
-import tomllib
 import traceback
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
 from .. import __version__, tables
-from ..control import control_modes
-from ..design import LAMBDA0, DesignProblem, flatness, optimize_design
-from ..io import jsonable, load_model
-from ..mobility import describe_twist, mobility
-from ..simulation import JointErrorModel, paper_strategies, paper_trajectory, simulate_trajectory, simulate_workspace
-from ..workspace import PoseGrid, gfni
+from ..io import jsonable
+from ..outputs import safe_component
 
-MODELS = ("A", "B")
+#: Monte Carlo, optimiser and physics sizes of a full and of a quick (--quick) study.
+SIZES = {
+    False: {"workspace_poses": 10_000, "workspace_draws": 100, "compare_poses": 1000, "compare_draws": 50,
+            "trajectory_samples": None, "trajectory_runs": 100, "local_maxiter": None, "de_maxiter": 30,
+            "de_popsize": 15, "de_polish": 600, "physics_kin_poses": 20, "physics_hybrid_poses": 10, "physics_draws": 12},
+    True: {"workspace_poses": 200, "workspace_draws": 10, "compare_poses": 200, "compare_draws": 10,
+           "trajectory_samples": 101, "trajectory_runs": 10, "local_maxiter": 10, "de_maxiter": 2,
+           "de_popsize": 5, "de_polish": 5, "physics_kin_poses": 4, "physics_hybrid_poses": 2, "physics_draws": 2},
+}
 
 
-def paper_values() -> dict:
-    """The numbers the paper states (Eq. 32, Sec. 3.2), for the comparison columns only."""
-    return tomllib.loads((resources.files("redkin.report") / "paper_values.toml").read_text(encoding="utf-8"))
+#: The actuator errors of the study (the --errors form): the paper's 0.1 mm for a P actuator, and
+#: 0.2 mrad for an R actuator (stated, not from a publication: the paper has no R actuator).
+ERRORS_TEXT = "uniform:1e-4m,2e-4rad"
+
+
+def _default_errors():
+    from ..simulation import JointErrorModel
+
+    return JointErrorModel.parse(ERRORS_TEXT)
+
+
+DEFAULT_ERRORS = _default_errors()
 
 
 @dataclass
@@ -46,49 +61,31 @@ class Step:
     figures: dict = field(default_factory=dict)
     text: list = field(default_factory=list)
     status_override: str = ""  # a step may report itself skipped (an optional extra is missing)
+    reasons: dict = field(default_factory=dict)  # model -> the one line saying why the section does not apply
+    failures: dict = field(default_factory=dict)  # model -> the error of that model (the others ran)
 
-
-def settings(seed: int, quick: bool) -> dict:
-    """Every setting of the run (conventions.md), recorded in the report and results.json;
-    the geometry settings are read from the shipped model files, not restated."""
-    A = load_model("A")
-    ws = A.workspace
-    return {
-        "seed": seed,
-        "quick": quick,
-        "grid_lower": ws.lower.tolist(),
-        "grid_upper": ws.upper.tolist(),
-        "grid_step": ws.step.tolist(),
-        "window_size": ws.window.tolist(),
-        "stroke_m": A.strokes[0].tolist(),
-        "tool_m": A.tool.tolist(),
-        "l0_m": A.design["l0"],
-        "design_bounds": "0.5 to 1.5 x lambda0",
-        "lambda0": LAMBDA0.tolist(),
-        "joint_errors": JointErrorModel().describe(A) + ", a length error per P actuator (theta weights dimensionless), "
-                        "position-controlled chains only",
-        "simulation_windows": "the paper's V_work windows (model files' [windows] paper)",
-        "workspace_poses": 1000 if quick else 10_000,
-        "workspace_draws": 20 if quick else 100,
-        "trajectory_samples": 401,
-        "trajectory_runs": 10 if quick else 100,
-        "de_maxiter": 25 if quick else 200,
-        "control_map_step": 0.01,
-    }
-
-
-def _window(lo, hi):
-    return {"lower": np.asarray(lo, float).tolist(), "upper": np.asarray(hi, float).tolist()}
+    def not_applicable(self, name: str, reason: str) -> None:
+        """Record (and show) the one line saying why this section does not apply to model ``name``."""
+        self.reasons[name] = reason
+        self.results[name] = {"not_applicable": reason}
 
 
 class Study:
-    """Runs the steps in order; a failed step does not stop the others."""
+    """Runs the steps in order; a failed step does not stop the others.
 
-    def __init__(self, out: Path, seed: int, quick: bool, progress: bool = True):
+    models : name -> Manipulator (immutable; every step reads them, none changes them).
+    """
+
+    def __init__(self, out: Path, seed: int, quick: bool, progress: bool = True, models=None, settings=None, errors=None):
+        from ..simulation import JointErrorModel
+
         self.out, self.seed, self.quick, self.progress = out, seed, quick, progress
-        self.settings = settings(seed, quick)
+        self.models = dict(models or {})
+        self.errors = DEFAULT_ERRORS if errors is None else errors
+        if not isinstance(self.errors, JointErrorModel):
+            raise TypeError(f"errors: expected a JointErrorModel, got {type(self.errors).__name__}")
+        self.settings = settings if settings is not None else study_settings(seed, quick, self.models, self.errors)
         self.steps: list[Step] = []
-        self.models = {}
         self.data: dict = {}
 
     def figure(self, step: Step, name: str, path) -> None:
@@ -113,142 +110,57 @@ class Study:
         return step
 
 
-# ---------------------------------------------------------------- the steps
-
-
-def step_models(study: Study, step: Step):
-    for name in MODELS:
-        study.models[name] = load_model(name)
-    step.results = {n: {"topology": m.topology, "lambda": list(m.design.get("lambda", [])), "source": m.source}
-                    for n, m in study.models.items()}
-    rows = []
-    for n, m in study.models.items():
-        a = np.abs(m.platform_points).max(axis=1) * 1e3
-        b = np.abs(m.base_points).max(axis=1) * 1e3
-        rows.append([n, m.topology, " ".join(f"{x:.2f}" for x in m.design["lambda"]), f"{a[0]:.0f} / {a[1]:.0f}",
-                     f"{b[0]:.0f} / {b[1]:.0f}", f"{m.strokes[0, 0] * 1e3:.0f} .. {m.strokes[0, 1] * 1e3:.0f}",
-                     f"{m.tool[2] * 1e3:.0f}"])
-    step.tables.append(tables.Table("Geometry (lambda = [|a1|, |a2|, |b1|, |b2|] / l0, l0 = 0.5 m)",
-                                    ["model", "chains", "lambda", "|a1| / |a2| [mm]", "|b1| / |b2| [mm]", "stroke [mm]",
-                                     "tool l [mm]"], rows))
-    return True
-
-
-def step_mobility(study: Study, step: Step):
+def each_model(study: Study, step: Step, fn) -> dict:
+    """fn(name, model) for every model; a model that raises is recorded (step.failures, its
+    results {"failed": message}) and the others still run; the step fails when any model did."""
+    out = {}
     for name, model in study.models.items():
-        res = mobility(model)
-        rate = res.pose_velocity_twists(model)
-        degenerate = mobility(model, (0.6, 0.0, 0.0)).dof
-        step.results[name] = {
-            "pose": res.pose, "dof": res.dof, "spanned_by_pose_rates": res.spans(rate),
-            "twists": {c: describe_twist(t) for c, t in zip(model.parameterisation.coordinates, rate)},
-            "chain_wrenches": [len(w) for w in res.chain_wrenches],
-            "dof_at_gamma_0": degenerate,
+        try:
+            value = fn(name, model)
+        except Exception as exc:  # failures are data, per model
+            msg = f"{type(exc).__name__}: {exc}"
+            step.failures[name] = msg
+            step.results[name] = {"failed": msg}
+            continue
+        if value is not None:
+            out[name] = value
+    if step.failures:
+        step.status_override = "failed"
+        step.error = "; ".join(f"{n}: {m}" for n, m in step.failures.items())
+    return out
+
+
+def study_settings(seed: int, quick: bool, models: dict, errors) -> dict:
+    """Every setting of a generic study, recorded in the report and results.json: the sizes of
+    :data:`SIZES` and, per model, its grid, window and error model (read from the model files)."""
+    per_model = {}
+    for name, model in models.items():
+        ws = model.workspace
+        per_model[name] = {
+            "grid_lower": None if ws is None else ws.lower.tolist(), "grid_upper": None if ws is None else ws.upper.tolist(),
+            "grid_step": None if ws is None else ws.step.tolist(), "window_size": None if ws is None else ws.window.tolist(),
+            "joint_errors": errors.describe(model) + ", position-controlled actuators only",
         }
-    rows = [[n, r["dof"], "yes" if r["spanned_by_pose_rates"] else "NO", " / ".join(r["twists"].values()),
-             " ".join(map(str, r["chain_wrenches"])), r["dof_at_gamma_0"]] for n, r in step.results.items()]
-    step.tables.append(tables.Table(
-        "Screw-theory mobility at the nominal pose (Eqs. 1-4)",
-        ["model", "DOF", "= span of z', beta', gamma'", "pose-rate twists", "wrenches per chain", "DOF at gamma = 0"], rows,
-        note="At gamma = 0 the constraint wrench of chains 2 and 4 degenerates into the common couple of chains "
-             "1 and 3 (a constraint singularity of the joint assignment of conventions.md)."))
-    return step.results
+    return {"seed": seed, "quick": quick, **SIZES[quick], "errors": ERRORS_TEXT if errors == DEFAULT_ERRORS else errors.describe(),
+            "hybrid_force_legs": "legs 1 .. m - n in force control (the paper: chain 1)",
+            "simulation_window": "the model's window 'paper' if it names one, else its GFNI-optimal window",
+            "control_map_grid": "the model's workspace grid", "models": per_model}
 
 
-def step_gfni(study: Study, step: Step):
-    from .. import plot
-
-    paper = paper_values()["gfni"]
-    maps, rows = {}, []
-    for name, model in study.models.items():
-        res, wmap = gfni(model)
-        maps[name] = (wmap, res, model)  # the model names the axes
-        dense, _ = gfni(model, PoseGrid(model.workspace.lower, model.workspace.upper, [0.01] * 3))
-        p = paper[name]
-        step.results[name] = {
-            "gfni": res.value, "window": _window(res.lower, res.upper),
-            "ties": [_window(a, b) for a, b in res.ties],
-            "reachable_fraction": wmap.reachable_fraction, "mean_lfni_eq27": wmap.mean_lfni(),
-            "lfni_min": float(np.min(wmap.lfni[wmap.reachable])), "lfni_max": float(np.max(wmap.lfni[wmap.reachable])),
-            "gfni_dense_grid_step_0.01": dense.value, "window_dense_grid": _window(dense.lower, dense.upper),
-            "paper": {"gfni": p["value"], "window": _window(p["window_lower"], p["window_upper"]), "where": p["where"]},
-            "difference_pct": 100 * (res.value / p["value"] - 1),
-        }
-        rows.append([name, f"{res.value:.4f}", f"{p['value']:.4f}", 100 * (res.value / p["value"] - 1),
-                     _fmt_window(res.lower, res.upper), _fmt_window(p["window_lower"], p["window_upper"]),
-                     len(res.ties), 100 * wmap.reachable_fraction, f"{wmap.mean_lfni():.4f}"])
-    step.tables.append(tables.Table(
-        "GFNI (Eq. 29) and the optimal window V_work: redkin beside the paper",
-        ["model", "GFNI redkin", "GFNI paper", "difference [%]", "window redkin", "window paper", "tied windows",
-         "reachable [%]", "mean LFNI (Eq. 27)"], rows,
-        note="Windows as z [m] x beta [rad] x gamma [rad]. Tied windows are mirror images (conventions.md); the one "
-             "with the lowest (z, beta, gamma) corner is shown. A's beta range differs from the paper's: the paper's "
-             "exact workspace limits are unknown (conventions.md)."))
-    study.figure(step, "Fig. 5: LFNI distribution of A and B", plot.lfni_slices(maps, study.out / "fig5_lfni.png"))
-    from ..indices import redundancy_summary  # issue #11: what redundancy buys, over the reachable grid samples
-
-    redundancy = {name: redundancy_summary(model, maps[name][0].grid.points()) for name, model in study.models.items()}
-    for name, r in redundancy.items():
-        step.results[name]["redundancy"] = r
-    step.tables.append(tables.redundancy_table(redundancy, {name: model.actuator_units for name, model in study.models.items()}))
-    from ..indices import classical_indices, homogenised_indices, workspace_statistics
-
-    classical = {}
-    for name, model in study.models.items():
-        wmap = maps[name][0]
-        pts, ok = wmap.grid.points()[wmap.reachable], wmap.lfni[wmap.reachable]
-        h = homogenised_indices(model, pts)
-        mean = lambda v: workspace_statistics(v, np.isfinite(ok))["mean"]  # noqa: E731
-        classical[name] = {"lfni": mean(ok), "condition_raw": mean(classical_indices(model, pts).condition),
-                           "condition": mean(h.condition), "manipulability": mean(h.manipulability),
-                           "sigma_min": mean(h.sigma_min), "length": h.length}
-        step.results[name]["classical_unit_consistent_mean"] = classical[name]
-    step.tables.append(tables.homogenised_table(
-        classical, "Means over the reachable grid samples. Angles are turned into arcs at L (the platform radius "
-                   "max |A_i|), so every entry of J_h is dimensionless; the raw cond(J_b) mixes m and m/rad columns."))
-    return step.results
+def _window(lo, hi):
+    return {"lower": np.asarray(lo, float).tolist(), "upper": np.asarray(hi, float).tolist()}
 
 
-def _fmt_window(lo, hi):
-    return " x ".join(f"[{a:.2f}, {b:.2f}]" for a, b in zip(lo, hi))
+def fmt_window(lo, hi, model=None):
+    """'[0.50, 0.60] x ...' or, with a model, 'z [0.50, 0.60] m x beta [...] rad'."""
+    if model is None:
+        return " x ".join(f"[{a:.2f}, {b:.2f}]" for a, b in zip(lo, hi))
+    par = model.parameterisation
+    return " x ".join(f"{c} [{a:.3g}, {b:.3g}] {u}" for c, u, a, b in zip(par.coordinates, par.units, lo, hi))
 
 
-def step_optimize(study: Study, step: Step):
-    from .. import plot
-
-    paper = np.array(paper_values()["lambda_star"]["value"])
-    problem = DesignProblem()
-    paper_gfni = problem.gfni(paper).value
-    labels = {"local": "local (Nelder-Mead from lambda0)", "global": f"global (differential evolution, seed {study.seed})"}
-    runs = {
-        "local": optimize_design(problem, "local"),
-        "global": optimize_design(problem, "global", seed=study.seed, maxiter=study.settings["de_maxiter"]),
-    }
-    rows = []
-    for key, res in runs.items():
-        label = labels[key]
-        flat = flatness(problem, res.lam, seed=study.seed)
-        step.results[key] = {"method": label,
-            "lambda": res.lam, "gfni": res.gfni, "window": _window(res.lower, res.upper), "evaluations": res.evaluations,
-            "seconds": res.seconds, "seed": res.seed, "message": res.message, "flatness_1pct": flat,
-            "lambda_minus_paper": res.lam - paper,
-        }
-        rows.append([label, " ".join(f"{x:.4f}" for x in res.lam), " ".join(f"{x:+.4f}" for x in res.lam - paper),
-                     f"{res.gfni:.5f}", f"{res.gfni - paper_gfni:+.2e}", _fmt_window(res.lower, res.upper),
-                     res.evaluations, res.seconds, f"{flat['min']:.5f} .. {flat['max']:.5f}"])
-    rows.append(["paper's lambda* (Eq. 32), GFNI by redkin", " ".join(f"{x:.4f}" for x in paper), "", f"{paper_gfni:.5f}",
-                 "", "", "", "", ""])
-    step.results["paper"] = {"lambda": paper, "gfni_by_redkin": paper_gfni, "start": LAMBDA0,
-                             "start_gfni": runs[next(iter(runs))].start_gfni}
-    step.tables.append(tables.Table(
-        "GFNI-based optimum design from lambda0 = [0.6, 0.4, 1.2, 0.7] (Eq. 30)",
-        ["method", "lambda", "lambda - paper's lambda*", "GFNI", "GFNI - GFNI(paper's lambda*)", "window", "evaluations",
-         "seconds", "GFNI within +-1 % of lambda"], rows,
-        note="Bounds 0.5 to 1.5 x lambda0; lambda1 and lambda2 end on their upper bounds, as in the paper."))
-    study.figure(step, "GFNI optimisation: best value against evaluations",
-                 plot.convergence({labels[k]: r for k, r in runs.items()}, study.out / "optimisation_convergence.png",
-                                  reference=paper_gfni))
-    return step.results
+def _fig(study: Study, stem: str, name: str, suffix: str = "") -> Path:
+    return study.out / f"{stem}_{safe_component(name)}{suffix}.png"
 
 
 def _bar(study, total, desc):
@@ -257,103 +169,459 @@ def _bar(study, total, desc):
     return tqdm(total=total, desc=desc, unit="pose", leave=False, disable=None if study.progress else True, file=sys.stderr)
 
 
-def step_workspace_mc(study: Study, step: Step):
+# ---------------------------------------------------------------- per-model computations (shared with paper.py)
+
+
+def model_summary(model) -> dict:
+    par = model.parameterisation
+    return {"topology": model.topology, "n": model.n, "m": model.m, "motion": par.name,
+            "coordinates": list(par.coordinates), "units": list(par.units), "actuators": list(model.actuator_kinds),
+            "actuator_units": list(model.actuator_units), "nominal_pose": model.nominal_pose().tolist(),
+            "source": model.source, "description": model.description,
+            "design_variables": list(model.design.get("variables") or {}), "trajectories": list(model.trajectories),
+            "windows": list(model.windows)}
+
+
+def mobility_result(model) -> dict:
+    """The screw check at the nominal pose (Eqs. 1-4): DOF, whether the pose rates span the
+    platform's twist system, the pose-rate twists named, the constraint wrenches per chain."""
+    from ..mobility import describe_twist, mobility
+
+    res = mobility(model)
+    rate = res.pose_velocity_twists(model)
+    return {"pose": res.pose, "dof": res.dof, "spanned_by_pose_rates": res.spans(rate),
+            "twists": {c: describe_twist(t) for c, t in zip(model.parameterisation.coordinates, rate)},
+            "chain_wrenches": [len(w) for w in res.chain_wrenches]}
+
+
+def gfni_result(model):
+    """(results, WorkspaceMap, GFNIResult) on the model's own grid: GFNI (Eq. 29), its window,
+    the reachable fraction and the LFNI statistics (Eq. 27)."""
+    from ..workspace import gfni
+
+    res, wmap = gfni(model)
+    reach = np.asarray(wmap.lfni)[np.asarray(wmap.reachable)]
+    out = {"gfni": res.value, "window": _window(res.lower, res.upper), "ties": [_window(a, b) for a, b in res.ties],
+           "reachable_fraction": wmap.reachable_fraction, "mean_lfni_eq27": wmap.mean_lfni(),
+           "lfni_min": float(np.min(reach)) if reach.size else float("nan"),
+           "lfni_max": float(np.max(reach)) if reach.size else float("nan")}
+    return out, wmap, res
+
+
+def redundancy_and_classical(model, wmap) -> tuple[dict, dict]:
+    """What redundancy buys over the grid (LFNI beside the all-position estimate) and the
+    classical indices made unit-consistent (characteristic length stated), over the reachable samples."""
+    from ..indices import classical_indices, homogenised_indices, redundancy_summary, workspace_statistics
+
+    redundancy = redundancy_summary(model, wmap.grid.points())
+    pts, ok = wmap.grid.points()[wmap.reachable], wmap.lfni[wmap.reachable]
+    h = homogenised_indices(model, pts)
+    mean = lambda v: workspace_statistics(v, np.isfinite(ok))["mean"]  # noqa: E731
+    classical = {"lfni": mean(ok), "condition_raw": mean(classical_indices(model, pts).condition),
+                 "condition": mean(h.condition), "manipulability": mean(h.manipulability),
+                 "sigma_min": mean(h.sigma_min), "length": h.length}
+    return redundancy, classical
+
+
+def orientation_result(model, wmap) -> dict | None:
+    """E_R = min over the counterparts of ||J_w J_be^-1 Theta||_F [rad per unit actuator error] and
+    the combined index over the reachable samples; None when the platform does not rotate."""
+    from ..indices import error_directions, orientation_indices, workspace_statistics
+
+    if not any(error_directions(model).rotational):
+        return None
+    pts = wmap.grid.points()[wmap.reachable]
+    o = orientation_indices(model, pts)
+    return {"E_R": workspace_statistics(o.min_E_R, o.reachable), "combined": workspace_statistics(o.min_combined, o.reachable),
+            "length": o.length, "length_source": o.length_source}
+
+
+def simulation_window(study: Study, name: str, model):
+    """(lower, upper, origin) of the workspace Monte Carlo: the window 'paper' of the model file,
+    else the GFNI-optimal window of the gfni step."""
+    if "paper" in model.windows:
+        lo, hi = model.windows["paper"]
+        return np.asarray(lo, float), np.asarray(hi, float), "window 'paper' of the model file"
+    res = study.data.get("gfni_objects", {}).get(name)
+    if res is not None and res.finite:
+        return res.lower, res.upper, "GFNI-optimal window"
+    raise ValueError(f"{name}: no window 'paper' in the model file and no finite GFNI window: nowhere to draw poses")
+
+
+def hybrid_force_legs(model) -> tuple[int, ...]:
+    """0-based legs in force control of the fixed hybrid mode: the first m - n (the paper: chain 1)."""
+    return tuple(range(model.m - model.n))
+
+
+# ---------------------------------------------------------------- the generic steps
+
+
+def step_models(study: Study, step: Step):
+    from ..drawing import save_drawing
+
+    rows = []
+    for name, model in study.models.items():
+        s = model_summary(model)
+        step.results[name] = s
+        rows.append([name, s["topology"], s["n"], s["m"], " ".join(s["actuators"]), s["motion"],
+                     ", ".join(f"{c} [{u}]" for c, u in zip(s["coordinates"], s["units"])),
+                     ", ".join(s["design_variables"]) or "-", ", ".join(s["trajectories"]) or "-"])
+    step.tables.append(tables.Table("Models", ["model", "legs", "n", "m", "actuators", "motion", "coordinates",
+                                               "design variables", "trajectories"], rows,
+                                    note=" ".join(f"{n}: {m.source}." for n, m in study.models.items() if m.source)))
+
+    def draw(name, model):
+        path = save_drawing(model, None, _fig(study, "machine", name))
+        study.figure(step, f"{name} at its nominal pose {np.round(model.nominal_pose(), 4).tolist()}", path)
+
+    each_model(study, step, draw)
+    return {n: True for n in study.models}
+
+
+def step_mobility(study: Study, step: Step):
+    each_model(study, step, lambda name, model: step.results.__setitem__(name, mobility_result(model)))
+    rows = [[n, r["dof"], "yes" if r["spanned_by_pose_rates"] else "NO", " / ".join(r["twists"].values()),
+             " ".join(map(str, r["chain_wrenches"]))] for n, r in step.results.items() if "dof" in r]
+    step.tables.append(tables.Table(
+        "Screw-theory mobility at the nominal pose (Eqs. 1-4)",
+        ["model", "DOF", "= span of the pose rates", "pose-rate twists", "wrenches per chain"], rows,
+        note="DOF from the chains' twist systems; the pose-rate twists are those of the model's own coordinates."))
+    return step.results
+
+
+def step_gfni(study: Study, step: Step):
     from .. import plot
 
-    s = study.settings
-    sims, summaries = {}, {}
-    for name, model in study.models.items():
-        with _bar(study, s["workspace_poses"], f"workspace Monte Carlo {name}") as bar:
-            sim = simulate_workspace(model, model.windows["paper"], s["workspace_poses"], s["workspace_draws"],
-                                     seed=study.seed, progress=lambda d: bar.update(d - bar.n))
-        sims[name], summaries[name] = sim, sim.summary()
-        step.results[name] = {**summaries[name], "failed_solves": sim.failed_solves, "fk_residual_max_m": sim.fk_residual_max,
-                              "window": _window(*model.windows["paper"]),
-                              "mc_over_linear_mean_ratio": np.nanmean(sim.rms / sim.predicted, axis=0)}
-    for kind in ("per_pose_rms", "raw_samples", "predicted_rms"):
-        step.tables.append(tables.workspace_table(summaries, kind))
-    from ..simulation import compare_modes  # issue #11: the best hybrid mode against all-position control
+    objects = study.data.setdefault("gfni_objects", {})
+    redundancy, classical, orient = {}, {}, {}
 
-    comparisons = {name: compare_modes(model, model.windows["paper"], min(s["workspace_poses"], 1000),
-                                       min(s["workspace_draws"], 50), seed=study.seed) for name, model in study.models.items()}
-    for name, c in comparisons.items():
-        step.results[name]["mode_comparison"] = {"rows": c.rows, "reduction_pct": c.reduction_pct,
-                                                 "poses": int(c.poses.shape[0]), "note": c.note}
-    step.tables.append(tables.mode_comparison_table(comparisons))
-    failed = sum(r["failed_solves"] for r in step.results.values() if isinstance(r, dict))
-    step.text.append(f"{s['workspace_poses']} poses x {s['workspace_draws']} draws per model, chain 1 in force control, "
-                     f"exact forward kinematics of the perturbed lengths; {failed} failed solves; seed {study.seed}.")
-    study.figure(step, "Fig. 6: TCP error distribution in the workspace", plot.error_histograms(sims, study.out / "fig6_error_histograms.png"))
+    def one(name, model):
+        r, wmap, res = gfni_result(model)
+        objects[name] = res
+        study.figure(step, f"{name}: LFNI over its coordinates, GFNI window in red",
+                     plot.lfni_slices({name: (wmap, res, model)}, _fig(study, "lfni", name)))
+        redundancy[name], classical[name] = redundancy_and_classical(model, wmap)
+        r["redundancy"], r["classical_unit_consistent_mean"] = redundancy[name], classical[name]
+        o = orientation_result(model, wmap)
+        if o is None:
+            r["orientation"] = None
+            step.text.append(f"{name}: orientation error E_R: not applicable, the platform does not rotate.")
+        else:
+            r["orientation"] = orient[name] = o
+        if redundancy[name]["note"]:
+            step.text.append(redundancy[name]["note"])
+        step.results[name] = r
+
+    each_model(study, step, one)
+    rows = [[n, f"{r['gfni']:.4f}", fmt_window(r["window"]["lower"], r["window"]["upper"], study.models[n]), len(r["ties"]),
+             100 * r["reachable_fraction"], f"{r['mean_lfni_eq27']:.4f}", f"{r['lfni_min']:.4f} .. {r['lfni_max']:.4f}"]
+            for n, r in step.results.items() if "gfni" in r]
+    step.tables.append(tables.Table("GFNI (Eq. 29) and the optimal window V_work on each model's grid",
+                                    ["model", "GFNI", "window", "tied windows", "reachable [%]", "mean LFNI (Eq. 27)",
+                                     "LFNI range"], rows,
+                                    note="Windows in the model's own coordinates and units; LFNI per unit actuator "
+                                         "error (m per m, or m per rad for an R actuator)."))
+    if redundancy:
+        step.tables.append(tables.redundancy_table(redundancy, {n: study.models[n].actuator_units for n in redundancy}))
+    if orient:
+        step.tables.append(tables.Table(
+            "Orientation error E_R(S) = ||J_w J_be(S)^-1 Theta||_F (best counterpart) and the combined index",
+            ["model", "E_R mean [rad/unit]", "E_R min .. max", "combined mean [m/unit]", "L [m]"],
+            [[n, o["E_R"]["mean"], f"{o['E_R']['min']:.4g} .. {o['E_R']['max']:.4g}", o["combined"]["mean"], o["length"]]
+             for n, o in orient.items()],
+            note="Combined = sqrt(E^2 + (L E_R)^2) with L the platform radius max |A_i|; over the reachable samples."))
+    if classical:
+        step.tables.append(tables.homogenised_table(
+            classical, "Means over the reachable grid samples. Angles are turned into arcs at L (the platform radius "
+                       "max |A_i|), so every entry of J_h is dimensionless; the raw cond(J_b) mixes units."))
     return step.results
+
+
+def step_optimize(study: Study, step: Step):
+    from .. import plot
+    from ..design import optimize_design
+    from ..io import design_problem, save_model
+
+    s = study.settings
+
+    def one(name, model):
+        if not model.design.get("variables"):
+            step.not_applicable(name, f"{name}: no [design] table in the model file: nothing to optimise")
+            return
+        problem = design_problem(model)
+        runs = {"local": optimize_design(problem, "local", maxiter=s["local_maxiter"]),
+                "global": optimize_design(problem, "global", seed=study.seed, maxiter=s["de_maxiter"],
+                                             polish=s["de_polish"], popsize=s["de_popsize"])}
+        out = {"variables": list(problem.names), "start": problem.lambda0, "lower": problem.lower, "upper": problem.upper,
+               "constraints": problem.constraints, "start_gfni": runs["local"].start_gfni}
+        rows = []
+        for key, res in runs.items():
+            active = problem.active_bounds(res.lam) if np.isfinite(res.gfni) else []
+            out[key] = {"x": res.lam, "gfni": res.gfni, "window": _window(res.lower, res.upper), "active_bounds": active,
+                        "evaluations": res.evaluations, "seconds": res.seconds, "seed": res.seed, "message": res.message,
+                        "no_worse_than_start": bool(res.gfni <= res.start_gfni + 1e-12)}
+            rows.append([name, key + (f" (seed {study.seed})" if key == "global" else ""),
+                         ", ".join(f"{v} = {x:.4g}" for v, x in zip(problem.names, res.lam)), f"{res.start_gfni:.5f}",
+                         f"{res.gfni:.5f}", "; ".join(active) or "none", res.evaluations, res.seconds])
+        best = min(runs.values(), key=lambda r: r.gfni)
+        if np.isfinite(best.gfni):
+            path = save_model(problem.model(best.lam, name=f"{model.name}-optimum"), _fig(study, "optimum", name).with_suffix(".toml"),
+                              header=f"GFNI-optimal design of {model.name} found by redkin study (seed {study.seed})\n"
+                                     f"GFNI = {best.gfni:.6f}")
+            out["optimum_file"] = path.name
+        step.results[name] = out
+        step.tables.append(tables.Table(
+            f"{name}: GFNI-optimal design over its [design] variables", ["model", "method", "optimum", "start GFNI",
+                                                                         "GFNI", "active bounds", "evaluations", "seconds"],
+            rows, note=f"Bounds {', '.join(f'{v} in [{lo:g}, {hi:g}]' for v, lo, hi in zip(problem.names, problem.lower, problem.upper))}; "
+                       f"constraints {problem.constraints or 'none'}; local: Nelder-Mead from the defaults "
+                       f"(maxiter {s['local_maxiter'] or 'default'}), global: differential evolution "
+                       f"({s['de_maxiter']} generations of {s['de_popsize']} x {len(problem.names)}) + Nelder-Mead polish "
+                       f"({s['de_polish']} iterations per restart)."))
+        study.figure(step, f"{name}: GFNI optimisation, best value against evaluations",
+                     plot.convergence(runs, _fig(study, "optimisation", name), reference=runs["local"].start_gfni))
+
+    each_model(study, step, one)
+    for name, reason in step.reasons.items():
+        step.text.append(reason)
+    return step.results
+
+
+def _direction_table(title: str, rows_by_model: dict, directions: dict) -> tables.Table:
+    """min / mean / max of the per-pose rms e_a for the directions every listed model can err in, and |e| [um]."""
+    axes = [a for k, a in enumerate("xyz") if any(d.translational[k] for d in directions.values())]
+    headers = ["model", "mode", "statistic"] + [f"e_{a} [um]" for a in axes] + ["|e| [um]", "|dtheta| [urad]", "poses"]
+    rows = []
+    for (name, mode), sim in rows_by_model.items():
+        rot = np.asarray(sim.rotation_rms) if sim.rotation_rms is not None else np.full(sim.rms.shape[0], np.nan)
+        for stat, f in (("min", np.min), ("mean", np.mean), ("max", np.max)):
+            rows.append([name, mode, stat] + [float(f(sim.rms[:, "xyz".index(a)])) * 1e6 for a in axes]
+                        + [float(f(sim.rms[:, 3])) * 1e6, float(f(rot)) * 1e6 if any(directions[name].rotational) else "",
+                           sim.n_valid])
+    omitted = sorted({a for d in directions.values() for a in d.omitted} - set(axes))
+    return tables.Table(title, headers, rows, note=(f"e_{', e_'.join(omitted)}: omitted, no listed machine can err along it. "
+                                                    if omitted else "") + "Statistics over the valid poses of the per-pose rms over the draws.")
+
+
+def workspace_models(study: Study, step: Step) -> tuple[dict, dict]:
+    """Hybrid and all-position Monte Carlo of every model in its simulation window, and the best
+    hybrid mode against all-position control; (simulations (name, mode) -> sim, comparisons)."""
+    from ..indices import error_directions, nothing_to_choose
+    from ..simulation import compare_modes, simulate_workspace
+
+    s = study.settings
+    sims, comparisons, directions = {}, {}, {}
+
+    def one(name, model):
+        lo, hi, origin = simulation_window(study, name, model)
+        directions[name] = error_directions(model)
+        force = hybrid_force_legs(model)
+        modes = {"hybrid": force} if model.m == model.n else {"hybrid": force, "all-position": ()}
+        res = {"window": {**_window(lo, hi), "origin": origin}, "force_legs": [i + 1 for i in force]}
+        for mode, legs in modes.items():
+            with _bar(study, s["workspace_poses"], f"workspace Monte Carlo {name} ({mode})") as bar:
+                sim = simulate_workspace(model, (lo, hi), s["workspace_poses"], s["workspace_draws"], legs, study.errors,
+                                         seed=study.seed, progress=lambda d: bar.update(d - bar.n),
+                                         mode="all-position" if mode == "all-position" else "hybrid")
+            sims[(name, mode)] = sim
+            res[mode] = {**sim.summary(), "failed_solves": sim.failed_solves, "fk_residual_max_m": sim.fk_residual_max,
+                         "valid_poses": sim.n_valid, "excluded": sim.excluded,
+                         "rotation_rms_rad": float(np.sqrt(np.mean(sim.rotation_rms ** 2))),
+                         "predicted_rotation_rad": float(np.sqrt(np.mean(sim.predicted_rotation ** 2))),
+                         "mc_over_linear_mean_ratio": np.nanmean(sim.rms / sim.predicted, axis=0)}
+        if model.m == model.n:
+            res["mode_comparison"] = {"note": nothing_to_choose(model)}
+            step.reasons[name] = nothing_to_choose(model)
+            step.text.append(nothing_to_choose(model))
+        else:
+            c = compare_modes(model, (lo, hi), s["compare_poses"], s["compare_draws"], study.errors, seed=study.seed)
+            comparisons[name] = c
+            red = c.reduction_pct["rms_length"]
+            line = (f"{name}: what redundancy buys: all-position control rms |e| {abs(red):.1f} % "
+                    f"{'smaller' if red > 0 else 'larger'} than the best hybrid mode ({c.poses.shape[0]} poses x "
+                    f"{s['compare_draws']} draws, seed {study.seed})")
+            res["mode_comparison"] = {"rows": c.rows, "reduction_pct": c.reduction_pct, "poses": int(c.poses.shape[0]),
+                                      "line": line}
+            step.text.append(line)
+        step.results[name] = res
+
+    each_model(study, step, one)
+    study.data["error_directions"] = directions
+    return sims, comparisons
+
+
+def step_workspace_mc(study: Study, step: Step):
+    from .figures import mode_error_histograms
+
+    sims, comparisons = workspace_models(study, step)
+    directions = study.data["error_directions"]
+    if sims:
+        step.tables.append(_direction_table("TCP and rotation error in the workspace (Monte Carlo, Algorithm 1)", sims,
+                                            {n: directions[n] for n, _ in sims}))
+    if comparisons:
+        step.tables.append(tables.mode_comparison_table(comparisons))
+    s = study.settings
+    step.text.append(f"{s['workspace_poses']} poses x {s['workspace_draws']} draws per model and mode (hybrid: legs 1 .. "
+                     f"m - n in force control), exact forward kinematics of the perturbed actuators; seed {study.seed}.")
+    for name in study.models:
+        if (name, "hybrid") not in sims:
+            continue
+        legs = ",".join(str(i + 1) for i in hybrid_force_legs(study.models[name]))
+        hybrid = f"hybrid, leg {legs} in force control" if legs else "every actuator in position control (m = n)"
+        by_mode = {hybrid: sims.get((name, "hybrid")), "all-position": sims.get((name, "all-position"))}
+        study.figure(step, f"{name}: TCP and rotation error in the workspace, hybrid and all-position",
+                     mode_error_histograms(by_mode, directions[name], _fig(study, "workspace_errors", name),
+                                           f"{name}: per-pose rms error over the draws"))
+    return step.results
+
+
+def trajectory_runs(study: Study, name: str, model, spec):
+    """simulate_trajectory of one named trajectory of the model (samples of the settings, the
+    model's own coordinates); returns (t, poses, sim)."""
+    from ..simulation import paper_strategies, simulate_trajectory, trajectory_samples
+
+    s = study.settings
+    t, poses = trajectory_samples(model, spec, s["trajectory_samples"])
+    sim = simulate_trajectory(model, poses, t, paper_strategies(model), s["trajectory_runs"], study.errors, seed=study.seed)
+    return t, poses, sim
 
 
 def step_trajectory(study: Study, step: Step):
     from .. import plot
+    from ..indices import error_directions
+    from .figures import tracking_errors
 
-    s = study.settings
-    chain1, sims = {}, {}
-    for name, model in study.models.items():
-        t, poses = paper_trajectory(model.windows["paper"], s["trajectory_samples"])
-        strategies = paper_strategies(model)
-        sim = simulate_trajectory(model, poses, t, strategies, s["trajectory_runs"], seed=study.seed)
-        rows = sim.table()
-        sims[name] = sim
-        chain1[name] = next(r for r in rows if r["strategy"] == "chain 1")
-        step.results[name] = {"rows": rows, "failed_solves": sim.failed_solves, "window": _window(*model.windows["paper"])}
-        step.tables.append(tables.trajectory_table(
-            rows, f"{name}: average rms TCP error along the trajectory of Eq. (33) (Table 5 form), "
-                  f"{s['trajectory_runs']} runs"))
-    step.tables.insert(0, tables.comparison_table(chain1, "A vs B with chain 1 in force control (Table 4 form)"))
-    step.results["reduction_B_vs_A_pct"] = {k: tables.reduction(chain1["A"][k], chain1["B"][k]) for k, _ in tables.TRAJECTORY_COLUMNS}
-    study.figure(step, "Fig. 7: TCP trajectories of A and B",
-                 plot.trajectories({n: s.tcp for n, s in sims.items()}, study.out / "fig7_trajectories.png"))
-    one_run = {n: (sims[n].t, sims[n].errors[0, 0]) for n in sims}  # strategy 0 = chain 1, run 0
-    study.figure(step, "Fig. 8: TCP error along the trajectory", plot.tracking_errors(one_run, study.out / "fig8_tracking_errors.png"))
-    for n in sims:
-        study.figure(step, f"Fig. 10: chain in force control along the trajectory ({n})",
-                     plot.chain_choice(sims[n], study.out / f"fig10_chain_choice_{n}.png"))
+    def one(name, model):
+        if not model.trajectories:
+            step.not_applicable(name, f"{name}: no trajectory: the model file has no [trajectories] table "
+                                      "(simulate trajectory --trajectory FILE.csv takes one)")
+            return
+        dirs = error_directions(model)
+        step.results[name] = {}
+        for tname, spec in model.trajectories.items():
+            t, poses, sim = trajectory_runs(study, name, model, spec)
+            rows = sim.table()
+            step.results[name][tname] = {"rows": rows, "failed_solves": sim.failed_solves, "samples": len(t),
+                                         "unreachable_samples": sim.unreachable_samples}
+            step.tables.append(tables.trajectory_table(
+                rows, f"{name}, trajectory {tname!r}: average rms TCP error per strategy, {study.settings['trajectory_runs']} runs"))
+            key = f"{name}_{tname}"
+            study.figure(step, f"{name}, {tname}: commanded pose", plot.trajectory_coordinates(
+                t, poses, _fig(study, "trajectory_pose", key), model, f"{name}, trajectory {tname!r}: commanded pose"))
+            study.figure(step, f"{name}, {tname}: TCP tracking error",
+                         tracking_errors(sim, dirs, _fig(study, "tracking_errors", key), f"{name}, {tname}: TCP error"))
+            study.figure(step, f"{name}, {tname}: chain in force control",
+                         plot.chain_choice(sim, _fig(study, "chain_choice", key)))
+
+    each_model(study, step, one)
+    for reason in step.reasons.values():
+        step.text.append(reason)
     return step.results
+
+
+def control_slice(study: Study, name: str, model, cm) -> float:
+    """Value of coordinate 1 at which the control-mode map is cut: the centre of the simulation
+    window when there is one, else the median of the reachable samples."""
+    try:
+        lo, hi, _ = simulation_window(study, name, model)
+        return float(0.5 * (lo[0] + hi[0]))
+    except ValueError:
+        return float(np.median(cm.grid.points()[cm.region][:, 0]))
 
 
 def step_control(study: Study, step: Step):
     from .. import plot
+    from ..control import control_modes
+    from ..indices import error_directions, nothing_to_choose
+    from ..workspace import PoseGrid
 
-    maps = {}
-    for name, model in study.models.items():
-        ws = model.workspace
-        cm = control_modes(model, PoseGrid(ws.lower, ws.upper, [study.settings["control_map_step"]] * 3))
-        lo, hi = model.windows["paper"]
-        maps[name] = (cm, 0.5 * (lo[0] + hi[0]), model)  # the model names the axes
-        step.results[name] = cm.summary()
-        step.tables.append(tables.control_table(cm, name))
-    study.figure(step, "Fig. 9: chain in force control over the workspace",
-                 plot.control_mode_maps(maps, study.out / "fig9_control_modes.png"))
+    def one(name, model):
+        if model.m == model.n:
+            step.not_applicable(name, nothing_to_choose(model))
+            return
+        cm = control_modes(model, PoseGrid.from_settings(model.workspace))
+        omit = tuple("E" + a.upper() for a in error_directions(model).omitted)
+        summary = cm.summary()
+        for c in omit:
+            summary.pop(c, None)
+        step.results[name] = summary
+        step.tables.append(tables.control_table(cm, name, omit))
+        study.figure(step, f"{name}: chain in force control over its coordinates",
+                     plot.control_mode_maps({name: (cm, control_slice(study, name, model, cm), model)},
+                                            _fig(study, "control_modes", name)))
+
+    each_model(study, step, one)
+    for reason in step.reasons.values():
+        step.text.append(reason)
     return step.results
+
+
+#: the failures that mean the engine did not settle (the check cannot be judged), not a disagreement
+NOT_SETTLING = ("did not settle", "MuJoCo warnings", "engine warnings", "not at rest")
+#: the failures that follow from draws left out for not settling (no sample left to compare)
+NO_SAMPLE = ("no valid sample", "= nan exceeds", ": missing", "no pose simulated")
+
+
+def not_settling(failed) -> bool:
+    """Whether every failed physics check is the engine not settling, or a check left without a
+    sample by it (and at least one is the former): then the check cannot be judged."""
+    settle = [f for f in failed if any(k in f for k in NOT_SETTLING)]
+    return bool(settle) and all(f in settle or any(k in f for k in NO_SAMPLE) for f in failed)
 
 
 def step_physics(study: Study, step: Step):
     try:
-        from ..physics import physics_check  # optional extra redkin[sim]; needs mujoco
+        from ..physics import physics_check_model, summary_rows, verdict  # optional extra redkin[sim]; needs mujoco
     except ImportError as exc:
         step.status_override = "skipped"
         step.error = "not run: the optional extra redkin[sim] (MuJoCo) is not installed"
+        for name in study.models:
+            step.not_applicable(name, f"{name}: no sim extra: pip install 'redkin[sim]' ({exc})")
         step.text.append(f"The physics check needs MuJoCo: pip install 'redkin[sim]' ({exc}).")
-        step.results = {"installed": False}
         return step.results
-    step.results = physics_check(study, step)
+    s = study.settings
+    disagree = {}
+
+    def one(name, model):
+        rep = physics_check_model(model, seed=study.seed, kin_poses=s["physics_kin_poses"],
+                                  hybrid_poses=s["physics_hybrid_poses"], draws=s["physics_draws"])
+        ok, failed = verdict(rep)
+        step.results[name] = {"kind": getattr(rep, "kind", "distance"), "mobility": rep.mobility, "kinematics": rep.kinematics,
+                              "hybrid": rep.hybrid, "seconds": rep.seconds, "engine_warnings": rep.engine_warnings,
+                              "verdict": {"ok": ok, "failed": failed}}
+        step.tables.append(tables.Table(f"{name}: MuJoCo against redkin", ["check", "value", "bound"], summary_rows(rep)))
+        if ok:
+            step.text.append(f"{name}: the physics check passed: MuJoCo agrees with redkin's mobility, kinematics and "
+                             f"hybrid-control predictions within the stated bounds.")
+        elif not_settling(failed):
+            settle = [f for f in failed if any(k in f for k in NOT_SETTLING)]
+            step.reasons[name] = (f"{name}: physics not settling: the engine did not bring every draw to rest without "
+                                  f"warnings, so the check cannot be judged ({'; '.join(settle)}; "
+                                  f"{len(failed) - len(settle)} check(s) left without a sample)")
+            step.results[name]["not_applicable"] = step.reasons[name]
+            step.text.append(step.reasons[name])
+        else:
+            disagree[name] = failed
+            step.text.append(f"{name}: the physics check FAILED: " + "; ".join(failed) + ".")
+
+    each_model(study, step, one)
+    if disagree:
+        step.status_override = "failed"
+        step.error = "physics verdict failed: " + "; ".join(f"{n}: {', '.join(f)}" for n, f in disagree.items())
     return step.results
 
 
 STEPS = [
-    ("models", "Models A and B", step_models, ()),
+    ("models", "Models and their drawings", step_models, ()),
     ("mobility", "Screw mobility check", step_mobility, ("models",)),
-    ("gfni", "LFNI maps and GFNI of A and B", step_gfni, ("models",)),
-    ("optimize", "GFNI optimisation from lambda0", step_optimize, ()),
-    ("workspace_mc", "Workspace Monte Carlo (Algorithm 1, Table 3 form)", step_workspace_mc, ("models",)),
-    ("trajectory", "Trajectory tracking (Algorithms 2-3, Tables 4 and 5 forms)", step_trajectory, ("models",)),
-    ("control", "Control-mode determination (Eq. 35)", step_control, ("models",)),
+    ("gfni", "LFNI maps, GFNI and its window, what redundancy buys", step_gfni, ("models",)),
+    ("optimize", "GFNI optimisation over the [design] variables", step_optimize, ("models",)),
+    ("workspace_mc", "Workspace Monte Carlo: hybrid and all-position", step_workspace_mc, ("models", "gfni")),
+    ("trajectory", "Trajectory tracking (each trajectory of the model file)", step_trajectory, ("models",)),
+    ("control", "Control-mode determination (Eq. 35)", step_control, ("models", "gfni")),
     ("physics", "Physics check (MuJoCo)", step_physics, ("models",)),
 ]
+STEP_NAMES = tuple(s[0] for s in STEPS)
 
 
 def versions() -> dict:
@@ -371,46 +639,57 @@ def versions() -> dict:
     return out
 
 
-def run_study(out, seed: int = 0, quick: bool = False, progress: bool = True, steps=None, overwrite: bool = False):
-    """Run the study into directory ``out``; returns (study, results dict, exit code).
+def unique_names(models) -> dict:
+    """name -> model, a repeated name numbered ('A', 'A #2')."""
+    out = {}
+    for model in models:
+        name, k = model.name, 2
+        while name in out:
+            name, k = f"{model.name} #{k}", k + 1
+        out[name] = model
+    return out
 
-    The report is built in a temporary sibling directory and swapped in for ``out`` only when
-    complete (:func:`redkin.outputs.atomic_directory`): an interrupted or crashed run leaves the
-    old report or nothing. ``out`` must be new, empty or an earlier redkin output, unless
-    ``overwrite`` (checked before any work; OutputPathError otherwise).
-    """
+
+def run_models_study(models, out, seed: int = 0, quick: bool = False, progress: bool = True, steps=None,
+                     overwrite: bool = False, kind: str = "study", errors=None):
+    """``redkin study``: the study of any models (Manipulators) into directory ``out``; returns
+    (study, results dict, exit code). Written atomically as :func:`redkin.report.paper.run_study`."""
     from ..outputs import atomic_directory
 
-    with atomic_directory(out, "--out", overwrite, "reproduce") as tmp:
-        study, results, code = _run_study_into(tmp, seed, quick, progress, steps)
+    models = unique_names(models)
+    with atomic_directory(out, "--out", overwrite, kind) as tmp:
+        study = Study(Path(tmp), seed, quick, progress, models, errors=errors)
+        results, code = run_steps(study, STEPS, steps, title="redkin study")
     study.out = Path(out)
     return study, results, code
 
 
-def _run_study_into(out: Path, seed: int, quick: bool, progress: bool, steps):
+def run_steps(study: Study, all_steps, steps=None, title: str = "redkin study", heading=None):
+    """Run the chosen steps, write the tables, results.json and report.html into study.out;
+    returns (results, exit code: 1 when a step failed, else 0)."""
     from tqdm import tqdm
 
     from ..outputs import write_text
     from .html import write_report
 
-    out = Path(out)
-    study = Study(out, seed, quick, progress)
+    out = Path(study.out)
     t0 = time.perf_counter()
-    chosen = [s for s in STEPS if steps is None or s[0] in steps]
-    with tqdm(chosen, desc="redkin reproduce", unit="step", disable=None if progress else True, file=sys.stderr) as bar:
-        for name, title, fn, needs in bar:
+    chosen = [s for s in all_steps if steps is None or s[0] in steps]
+    with tqdm(chosen, desc=title, unit="step", disable=None if study.progress else True, file=sys.stderr) as bar:
+        for name, stitle, fn, needs in bar:
             bar.set_postfix_str(name)
-            study.run(name, title, lambda step, fn=fn: fn(study, step), needs)
+            study.run(name, stitle, lambda step, fn=fn: fn(study, step), needs)
     total = time.perf_counter() - t0
     for step in study.steps:
         tables.write_tables(step.tables, out, step.name)
     results = jsonable({
-        "redkin": __version__, "seed": seed, "quick": quick, "settings": study.settings, "versions": versions(),
-        "total_seconds": total,
+        "redkin": __version__, "seed": study.seed, "quick": study.quick, "models": list(study.models),
+        "settings": study.settings, "versions": versions(), "total_seconds": total,
         "steps": {s.name: {"title": s.title, "status": s.status, "seconds": s.seconds, "error": s.error,
-                           "results": s.results, "figures": list(s.figures.values())} for s in study.steps},
+                           "results": s.results, "figures": list(s.figures.values()), "not_applicable": s.reasons}
+                  for s in study.steps},
     })
     write_text(out / "results.json", json.dumps(results, indent=2), option="results.json")
-    write_report(study, results, out / "report.html")
+    write_report(study, results, out / "report.html", heading=heading)
     code = 1 if any(s.status == "failed" for s in study.steps) else 0
-    return study, results, code
+    return results, code

@@ -1,0 +1,73 @@
+"""Figures of the generic study that the shared plot module does not draw: the TCP and rotation
+error of the workspace Monte Carlo and the tracking error along a trajectory, one panel per
+direction the machine can err in (a planar machine gets no e_z panel). Outer shell (matplotlib).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..plot import CHAIN_COLOURS, _empty, _save, plt
+
+UM = 1e6  # m -> um, rad -> urad, for the reader
+
+
+def _panels(directions) -> list[tuple[str, int | None]]:
+    """(label, column of e) per panel: e_a for each translational direction that applies, then |e|."""
+    axes = [(f"e_{a}", k) for k, (a, on) in enumerate(zip("xyz", directions.translational)) if on]
+    return axes + [("|e|", None)]
+
+
+def mode_error_histograms(sims: dict, directions, path, title: str) -> "object":
+    """Per-pose rms TCP error per direction that applies, |e|, and (where the platform rotates) the
+    rotation angle |dtheta|, one colour per control mode.
+
+    sims : mode label -> WorkspaceSimulation (rms (N, 4) [m]: e_x, e_y, e_z, |e|; rotation_rms (N,) [rad]).
+    directions : :class:`redkin.indices.ErrorDirections` of the model.
+    """
+    sims = {k: s for k, s in sims.items() if s is not None}
+    if not sims:
+        return _empty(path, title, "no Monte Carlo result: nothing to plot")
+    panels = _panels(directions)
+    rotates = any(directions.rotational)
+    cols = len(panels) + (1 if rotates else 0)
+    fig, axes = plt.subplots(1, cols, figsize=(3.4 * cols, 3.1), squeeze=False)
+    fig.subplots_adjust(wspace=0.3, top=0.8, bottom=0.17)
+    means = {}
+    for c, (mode, sim) in enumerate(sims.items()):
+        colour = CHAIN_COLOURS[c % len(CHAIN_COLOURS)]
+        columns = [(ax, label, sim.rms[:, 3 if k is None else k] * UM, "um") for ax, (label, k) in zip(axes[0], panels)]
+        if rotates and sim.rotation_rms is not None:
+            columns.append((axes[0, -1], "|dtheta|", np.asarray(sim.rotation_rms) * UM, "urad"))
+        for ax, label, v, unit in columns:
+            v = v[np.isfinite(v)]
+            ax.hist(v, bins=40, alpha=0.55, color=colour, histtype="stepfilled", label=mode if ax is axes[0, 0] else None)
+            kind = "rotation error" if unit == "urad" else "TCP error"
+            ax.set_xlabel(f"rms {kind} {label} [{unit}]", fontsize=8)
+            means.setdefault(ax, []).append(f"{v.mean():.3g}" if v.size else "-")
+    for ax, values in means.items():
+        unit = "urad" if "rotation" in ax.get_xlabel() else "um"
+        ax.text(0.98, 0.97, "means " + " / ".join(values) + f" {unit}", transform=ax.transAxes, ha="right", va="top", fontsize=6)
+    axes[0, 0].set_ylabel("poses", fontsize=8)
+    for ax in axes[0]:
+        ax.tick_params(labelsize=7)
+    fig.legend(loc="lower center", ncol=len(sims), fontsize=7, bbox_to_anchor=(0.5, 0.88))
+    fig.suptitle(title + " (means in the order of the legend)", fontsize=10, y=1.0)
+    return _save(fig, path)
+
+
+def tracking_errors(sim, directions, path, title: str, strategy: int = 0, run: int = 0) -> "object":
+    """TCP error along each direction that applies over time, one run of one strategy.
+
+    sim : TrajectorySimulation (t (T,) [s], errors (S, R, T, 3) [m])."""
+    panels = [p for p in _panels(directions) if p[1] is not None]
+    e = np.asarray(sim.errors)[strategy, run]
+    if not panels or not np.isfinite(e).any():
+        return _empty(path, title, "no valid sample: nothing to plot")
+    fig, axes = plt.subplots(len(panels), 1, figsize=(7, 1.7 * len(panels) + 0.8), sharex=True, squeeze=False)
+    for ax, (label, k) in zip(axes[:, 0], panels):
+        ax.plot(sim.t, e[:, k] * UM, lw=0.8, color=CHAIN_COLOURS[0])
+        ax.set_ylabel(f"{label} [um]", fontsize=8)
+    axes[-1, 0].set_xlabel("t [s]")
+    fig.suptitle(f"{title} (run {run + 1}, {sim.strategies[strategy].name})", fontsize=10)
+    return _save(fig, path)

@@ -1,0 +1,260 @@
+"""`redkin study MODEL [MODEL ...]` (issue #11): the whole study for any model.
+
+One small study of a planar machine (4-RRR), a 6-DOF one (6-UPS+1) and one without redundancy
+(3-RPR) serves most tests; the sizes are shrunk further than --quick so that it takes seconds.
+Every figure's axis labels are read back from the matplotlib figure objects as they are saved.
+"""
+
+import base64
+import contextlib
+import io
+import json
+import re
+import shutil
+import subprocess
+import sys
+
+import matplotlib.image
+import matplotlib.figure
+import numpy as np
+import pytest
+
+from redkin.cli import main
+
+STEPS = "models,mobility,gfni,optimize,workspace_mc,trajectory,control"
+TINY = {"workspace_poses": 40, "workspace_draws": 4, "compare_poses": 40, "compare_draws": 4, "trajectory_samples": 21,
+        "trajectory_runs": 2, "local_maxiter": 2, "de_maxiter": 1, "de_popsize": 2, "de_polish": 1}
+
+
+def _labels(fig) -> list[str]:
+    out = []
+    for ax in fig.axes:
+        out += [ax.get_xlabel(), ax.get_ylabel()]
+        if hasattr(ax, "get_zlabel"):
+            out.append(ax.get_zlabel())
+    return [x for x in out if x]
+
+
+def _coordinates(labels) -> set[str]:
+    """The axis labels that name one pose coordinate ('phi [rad]'); not a colour bar's 'LFNI of ... [-]'."""
+    return {x for x in labels if re.fullmatch(r"\w+ \[[^\]]+\]", x)}
+
+
+def _stem(saved_name: str) -> str:
+    """The figure's file stem from the name matplotlib wrote (an atomic temporary '.stem.XXXX.tmp.png')."""
+    return saved_name.lstrip(".").split(".")[0] if saved_name.startswith(".") else saved_name.rsplit(".", 1)[0]
+
+
+@pytest.fixture(scope="module")
+def study_run(tmp_path_factory):
+    from redkin.report import study as study_module
+
+    out = tmp_path_factory.mktemp("study") / "report"
+    figures = {}
+    original = matplotlib.figure.Figure.savefig
+
+    def recording_savefig(self, fname, *args, **kwargs):
+        figures[_stem(getattr(fname, "name", str(fname)).split("/")[-1])] = _labels(self)
+        return original(self, fname, *args, **kwargs)
+
+    captured = io.StringIO()
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(matplotlib.figure.Figure, "savefig", recording_savefig)
+        mp.setitem(study_module.SIZES, True, {**study_module.SIZES[True], **TINY})
+        with contextlib.redirect_stdout(captured):
+            code = main(["study", "4-RRR", "6-UPS+1", "3-RPR", "--quick", "--seed", "3", "--steps", STEPS, "--out", str(out)])
+    return out, code, figures, captured.getvalue()
+
+
+def test_the_study_completes_and_writes_every_file(study_run):
+    out, code, figures, _ = study_run
+    assert code == 0
+    doc = json.loads((out / "results.json").read_text())
+    assert doc["seed"] == 3 and doc["models"] == ["4-RRR", "6-UPS+1", "3-RPR"]
+    assert [s["status"] for s in doc["steps"].values()] == ["ok"] * 7
+    html = (out / "report.html").read_text()
+    pngs = sorted(p.name for p in out.glob("*.png"))
+    assert html.count("data:image/png;base64,") == len(pngs) > 10
+    for name in ("machine", "lfni", "workspace_errors"):
+        for model in ("4-RRR", "6-UPS+1", "3-RPR"):
+            assert f"{name}_{model}.png" in pngs
+    assert "control_modes_3-RPR.png" not in pngs  # m = n: nothing to map
+    assert (out / "optimum_4-RRR.toml").is_file()
+    assert doc["steps"]["optimize"]["results"]["4-RRR"]["local"]["gfni"] <= doc["steps"]["optimize"]["results"]["4-RRR"]["start_gfni"]
+
+
+def test_every_figure_carries_the_models_coordinate_names_and_units(study_run):
+    """Read from the figure objects: a planar machine's maps are y [m] over phi [rad] (never z, beta,
+    gamma), the 6-DOF machine's y [m] over z [m]; the error figures have no e_z panel for a planar machine."""
+    _, _, figures, _ = study_run
+    expected = {"4-RRR": {"y [m]", "phi [rad]"}, "6-UPS+1": {"y [m]", "z [m]"}}
+    for model, labels in expected.items():
+        for kind in ("lfni", "control_modes"):
+            assert _coordinates(figures[f"{kind}_{model}"]) == labels, (kind, model, figures[f"{kind}_{model}"])
+        assert set(figures[f"machine_{model}"]) == {"x [m]", "y [m]", "z [m]"}
+    assert _coordinates(figures["lfni_3-RPR"]) == {"y [m]", "gamma [rad]"}
+    planar = " ".join(figures["workspace_errors_4-RRR"])
+    assert "e_x [um]" in planar and "e_y [um]" in planar and "e_z" not in planar and "|dtheta|" in planar
+    assert "e_z [um]" in " ".join(figures["workspace_errors_6-UPS+1"])
+    for stem, labels in figures.items():
+        if "4-RRR" in stem and not stem.startswith("machine"):
+            assert not any(re.match(r"(z|beta|gamma) \[", x) for x in labels), (stem, labels)
+
+
+def test_sections_that_do_not_apply_say_why_in_one_line(study_run):
+    out, _, _, stdout = study_run
+    lines = stdout.splitlines()
+    want = ["6-UPS+1: no [design] table in the model file: nothing to optimise",
+            "3-RPR: no [design] table in the model file: nothing to optimise",
+            "4-RRR: no trajectory: the model file has no [trajectories] table",
+            "3-RPR: m = n = 3, no actuation redundancy"]
+    html = (out / "report.html").read_text()
+    for text in want:
+        hits = [line for line in lines if text in line]
+        assert hits, text
+        assert text.replace("[", "[") in html
+    nothing = [line for line in lines if "3-RPR: m = n = 3" in line]
+    assert len(nothing) == 2  # the Monte Carlo comparison and the control-mode maps
+    doc = json.loads((out / "results.json").read_text())
+    assert "what redundancy buys" in doc["steps"]["workspace_mc"]["results"]["6-UPS+1"]["mode_comparison"]["line"]
+    assert set(doc["steps"]["trajectory"]["not_applicable"]) == {"4-RRR", "6-UPS+1", "3-RPR"}
+
+
+def test_a_model_with_a_trajectory_gets_it_simulated(tmp_path, monkeypatch):
+    from redkin.io import load_model
+    from redkin.report import study as study_module
+
+    monkeypatch.setitem(study_module.SIZES, True, {**study_module.SIZES[True], **TINY})
+    st, results, code = study_module.run_models_study([load_model("A")], tmp_path / "r", quick=True, progress=False,
+                                                      steps={"models", "trajectory"})
+    assert code == 0
+    rows = results["steps"]["trajectory"]["results"]["A"]["paper"]["rows"]
+    assert rows[0]["strategy"] == "chain 1" and np.isfinite(rows[0]["rms_length"])
+    assert {"trajectory_pose_A_paper.png", "tracking_errors_A_paper.png", "chain_choice_A_paper.png"} <= {
+        p.name for p in (tmp_path / "r").glob("*.png")}
+
+
+def test_study_of_A_and_B_gives_reproduces_numbers(tmp_path):
+    """The per-model numbers the two share (models, screw check, GFNI, LFNI statistics, what
+    redundancy buys, classical indices) are the same in `study A B` and in `reproduce`."""
+    from redkin.io import load_model
+    from redkin.report import paper, study as study_module
+
+    steps = {"models", "mobility", "gfni"}
+    _, rep, _ = paper.run_study(tmp_path / "rep", quick=True, progress=False, steps=steps)
+    _, gen, _ = study_module.run_models_study([load_model("A"), load_model("B")], tmp_path / "gen", quick=True,
+                                              progress=False, steps=steps)
+
+    def leaves(x, path=""):
+        if isinstance(x, dict):
+            for k, v in x.items():
+                yield from leaves(v, f"{path}.{k}")
+        elif isinstance(x, list):
+            for i, v in enumerate(x):
+                yield from leaves(v, f"{path}[{i}]")
+        else:
+            yield path, x
+
+    compared = 0
+    for step in ("mobility", "gfni"):
+        a = dict(leaves(rep["steps"][step]["results"]))
+        b = dict(leaves(gen["steps"][step]["results"]))
+        common = set(a) & set(b)
+        assert len(common) > 20
+        for k in common:
+            assert a[k] == b[k], (step, k)
+            compared += 1
+    assert rep["steps"]["gfni"]["results"]["B"]["window"] == {"lower": [0.55, -0.05, -0.2], "upper": [0.65, 0.05, -0.1]}
+    assert compared > 100
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["study", "no-such-model"], "no-such-model"),
+    (["study", "4-RRR", "--steps", "gfni,nonsense"], "--steps"),
+])
+def test_bad_input_is_one_line_and_exit_2(argv, words, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(argv + ["--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and words in err
+    assert not out.exists()
+
+
+def test_a_model_file_with_an_error_is_one_line_and_exit_2(tmp_path, capsys):
+    from importlib import resources
+
+    text = (resources.files("redkin.models") / "4-RRR.toml").read_text()
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text.replace('pattern = "x-y-phi"', 'pattern = "x-y-psi"'))
+    assert main(["study", "4-RRR", str(bad), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "bad.toml" in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_physics_without_the_sim_extra_says_so(tmp_path, monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "redkin.physics", None)  # import redkin.physics -> ImportError
+    assert main(["study", "4-RRR", "--quick", "--steps", "models,physics", "--out", str(tmp_path / "o")]) == 0
+    out = capsys.readouterr().out
+    assert "4-RRR: no sim extra: pip install 'redkin[sim]'" in out
+    doc = json.loads((tmp_path / "o" / "results.json").read_text())
+    assert doc["steps"]["physics"]["status"] == "skipped"
+
+
+def test_physics_not_settling_is_told_apart_from_a_disagreement():
+    from redkin.report.study import not_settling
+
+    settle = ["hybrid, chain 1,3 in force control: no valid sample",
+              "hybrid, chain 1,3 in force control: max rel. |e_sim - e_exact FK| = nan exceeds 1e-06",
+              "hybrid: 42 draw(s) hit MuJoCo warnings or did not settle (not at rest)"]
+    assert not_settling(settle)
+    assert not not_settling(settle[:2])  # nothing says the engine did not settle
+    assert not not_settling(settle + ["hybrid, chain 2 in force control: max rel. |e_sim - e_exact FK| = 0.3 exceeds 1e-06"])
+
+
+def test_a_failing_model_is_data_and_the_others_run(tmp_path, monkeypatch):
+    from redkin.io import load_model
+    from redkin.report import study as study_module
+
+    real = study_module.gfni_result
+
+    def broken(model):
+        if model.name == "4-RPR":
+            raise RuntimeError("deliberately broken")
+        return real(model)
+
+    monkeypatch.setattr(study_module, "gfni_result", broken)
+    _, results, code = study_module.run_models_study([load_model("4-RPR"), load_model("4-RRR")], tmp_path / "r",
+                                                     quick=True, progress=False, steps={"models", "gfni"})
+    g = results["steps"]["gfni"]
+    assert code == 1 and g["status"] == "failed" and "4-RPR: RuntimeError: deliberately broken" in g["error"]
+    assert np.isfinite(g["results"]["4-RRR"]["gfni"]) and "failed" in g["results"]["4-RPR"]
+
+
+def _shows_something(png: bytes) -> bool:
+    img = matplotlib.image.imread(io.BytesIO(png), format="png")[..., :3]
+    coloured = np.abs(img - img.mean(axis=-1, keepdims=True)).max(axis=-1) > 0.1
+    return img.std() > 0.05 and coloured.mean() > 0.001
+
+
+def test_every_embedded_image_loads_and_is_not_blank(study_run):
+    out, *_ = study_run
+    html = (out / "report.html").read_text()
+    images = re.findall(r"data:image/png;base64,([A-Za-z0-9+/=]+)", html)
+    assert len(images) > 10
+    for data in images:
+        assert _shows_something(base64.b64decode(data))
+
+
+@pytest.mark.skipif(shutil.which("chromium") is None, reason="Chromium is not installed (.ci/run installs it)")
+def test_planar_and_6dof_report_renders_in_headless_chromium(study_run, tmp_path):
+    out, *_ = study_run
+    shot = tmp_path / "report.png"
+    cmd = ["chromium", "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+           "--disable-background-networking", "--disable-component-update", "--disable-sync",
+           f"--user-data-dir={tmp_path / 'profile'}", "--window-size=1280,6000", f"--screenshot={shot}",
+           (out / "report.html").as_uri()]
+    subprocess.run(cmd, check=True, timeout=120, capture_output=True)
+    data = shot.read_bytes()
+    assert data[:4] == b"\x89PNG" and len(data) > 50_000
+    assert _shows_something(data)  # figures drawn on the page, not only text on white
