@@ -134,38 +134,50 @@ def test_a_model_with_a_trajectory_gets_it_simulated(tmp_path, monkeypatch):
         p.name for p in (tmp_path / "r").glob("*.png")}
 
 
-def test_study_of_A_and_B_gives_reproduces_numbers(tmp_path):
-    """The per-model numbers the two share (models, screw check, GFNI, LFNI statistics, what
-    redundancy buys, classical indices) are the same in `study A B` and in `reproduce`."""
+def _leaves(x, path=""):
+    if isinstance(x, dict):
+        for k, v in x.items():
+            yield from _leaves(v, f"{path}.{k}")
+    elif isinstance(x, list):
+        for i, v in enumerate(x):
+            yield from _leaves(v, f"{path}[{i}]")
+    else:
+        yield path, x
+
+
+def test_study_of_A_and_B_gives_reproduces_numbers(tmp_path, monkeypatch):
+    """`study A B` with reproduce's quick sizes gives reproduce's numbers: models, screw check, GFNI,
+    LFNI statistics, what redundancy buys, classical indices, the Monte Carlo of chain 1 in force
+    control, the best-hybrid / all-position comparison and the trajectory of Eq. (33) per strategy."""
     from redkin.io import load_model
     from redkin.report import paper, study as study_module
 
-    steps = {"models", "mobility", "gfni"}
+    steps = {"models", "mobility", "gfni", "workspace_mc", "trajectory"}
+    monkeypatch.setitem(study_module.SIZES, True, {**study_module.SIZES[True], "workspace_poses": 1000, "workspace_draws": 20,
+                                                   "compare_poses": 1000, "compare_draws": 20, "trajectory_samples": 401,
+                                                   "trajectory_runs": 10})
     _, rep, _ = paper.run_study(tmp_path / "rep", quick=True, progress=False, steps=steps)
     _, gen, _ = study_module.run_models_study([load_model("A"), load_model("B")], tmp_path / "gen", quick=True,
                                               progress=False, steps=steps)
-
-    def leaves(x, path=""):
-        if isinstance(x, dict):
-            for k, v in x.items():
-                yield from leaves(v, f"{path}.{k}")
-        elif isinstance(x, list):
-            for i, v in enumerate(x):
-                yield from leaves(v, f"{path}[{i}]")
-        else:
-            yield path, x
-
+    R = {s: rep["steps"][s]["results"] for s in steps}
+    G = {s: gen["steps"][s]["results"] for s in steps}
+    pairs = [(R["mobility"], G["mobility"]), (R["gfni"], G["gfni"])]
+    for name in ("A", "B"):
+        mc = R["workspace_mc"][name]
+        pairs.append(({k: mc[k] for k in ("per_pose_rms", "raw_samples", "predicted_rms", "failed_solves")},
+                      G["workspace_mc"][name]["hybrid"]))
+        pairs.append((mc["mode_comparison"]["rows"], G["workspace_mc"][name]["mode_comparison"]["rows"]))
+        pairs.append((R["trajectory"][name]["rows"], G["trajectory"][name]["paper"]["rows"]))
     compared = 0
-    for step in ("mobility", "gfni"):
-        a = dict(leaves(rep["steps"][step]["results"]))
-        b = dict(leaves(gen["steps"][step]["results"]))
+    for a, b in pairs:
+        a, b = dict(_leaves(a)), dict(_leaves(b))
         common = set(a) & set(b)
-        assert len(common) > 20
+        assert common
         for k in common:
-            assert a[k] == b[k], (step, k)
-            compared += 1
-    assert rep["steps"]["gfni"]["results"]["B"]["window"] == {"lower": [0.55, -0.05, -0.2], "upper": [0.65, 0.05, -0.1]}
-    assert compared > 100
+            assert a[k] == b[k], k
+        compared += len(common)
+    assert compared > 300
+    assert R["gfni"]["B"]["window"] == {"lower": [0.55, -0.05, -0.2], "upper": [0.65, 0.05, -0.1]}
 
 
 @pytest.mark.parametrize("argv, words", [
@@ -238,6 +250,11 @@ def _shows_something(png: bytes) -> bool:
 
 
 def test_every_embedded_image_loads_and_is_not_blank(study_run):
+    import matplotlib.pyplot as plt
+
+    blank = io.BytesIO()
+    plt.imsave(blank, np.ones((50, 80, 3)), format="png")
+    assert not _shows_something(blank.getvalue())  # the check can fail
     out, *_ = study_run
     html = (out / "report.html").read_text()
     images = re.findall(r"data:image/png;base64,([A-Za-z0-9+/=]+)", html)

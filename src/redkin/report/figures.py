@@ -71,3 +71,24 @@ def tracking_errors(sim, directions, path, title: str, strategy: int = 0, run: i
     axes[-1, 0].set_xlabel("t [s]")
     fig.suptitle(f"{title} (run {run + 1}, {sim.strategies[strategy].name})", fontsize=10)
     return _save(fig, path)
+
+
+def design_convergence(runs: dict, path, title: str, start_gfni: float) -> "object":
+    """Best GFNI so far against GFNI evaluations, one line per optimiser run (label -> DesignResult,
+    history (k, 2): evaluations, best GFNI), the start design's GFNI dashed."""
+    histories = {label: np.asarray(res.history, dtype=float).reshape(-1, 2) for label, res in runs.items()}
+    if not any(np.isfinite(h[:, 1]).any() for h in histories.values()):
+        return _empty(path, title, "no design with a finite GFNI was found: nothing to plot")
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    for c, (label, res) in enumerate(runs.items()):
+        h = histories[label]
+        ok = np.isfinite(h).all(axis=1) & (h[:, 0] > 0)
+        ax.step(h[ok, 0], h[ok, 1], where="post", color=CHAIN_COLOURS[c % len(CHAIN_COLOURS)], label=f"{label}: {res.gfni:.5f}")
+    if np.isfinite(start_gfni):
+        ax.axhline(start_gfni, color="k", ls="--", lw=1, label=f"start (the [design] defaults): {start_gfni:.5f}")
+    ax.set_xscale("log")
+    ax.set_xlabel("GFNI evaluations")
+    ax.set_ylabel("best GFNI [-]")
+    ax.legend(fontsize=8)
+    ax.set_title(title, fontsize=10)
+    return _save(fig, path)

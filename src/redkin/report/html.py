@@ -33,6 +33,11 @@ def _img(path: Path) -> str:
     return f"<img alt='{html.escape(path.stem)}' src='data:image/png;base64,{data}'>"
 
 
+def _not_applicable(step) -> str:
+    names = list(getattr(step, "reasons", {}))
+    return f"does not apply to {', '.join(names)} (reason below)" if names else ""
+
+
 def write_report(study, results: dict, path, heading=None) -> Path:
     """report.html of a study; heading : (title, introduction), default the generic study's."""
     path = Path(path)
@@ -53,7 +58,7 @@ def write_report(study, results: dict, path, heading=None) -> Path:
     # summary
     rows = "".join(
         f"<tr><td>{esc(s.title)}</td><td><span class='status {s.status}'>{s.status}</span></td>"
-        f"<td>{s.seconds:.2f} s</td><td>{esc(s.error)}</td></tr>" for s in study.steps)
+        f"<td>{s.seconds:.2f} s</td><td>{esc(s.error or _not_applicable(s))}</td></tr>" for s in study.steps)
     parts.append(f"<h2>Run</h2><table><thead><tr><th>step</th><th>status</th><th>wall time</th><th>note</th></tr></thead>"
                  f"<tbody>{rows}</tbody></table>")
     parts.append(f"<p>Total wall time {results['total_seconds']:.1f} s. Seed {results['seed']}"

@@ -338,8 +338,8 @@ def step_gfni(study: Study, step: Step):
 
 
 def step_optimize(study: Study, step: Step):
-    from .. import plot
     from ..design import optimize_design
+    from .figures import design_convergence
     from ..io import design_problem, save_model
 
     s = study.settings
@@ -379,7 +379,8 @@ def step_optimize(study: Study, step: Step):
                        f"({s['de_maxiter']} generations of {s['de_popsize']} x {len(problem.names)}) + Nelder-Mead polish "
                        f"({s['de_polish']} iterations per restart)."))
         study.figure(step, f"{name}: GFNI optimisation, best value against evaluations",
-                     plot.convergence(runs, _fig(study, "optimisation", name), reference=runs["local"].start_gfni))
+                     design_convergence(runs, _fig(study, "optimisation", name),
+                                        f"{name}: GFNI optimisation from the [design] defaults", runs["local"].start_gfni))
 
     each_model(study, step, one)
     for name, reason in step.reasons.items():
