@@ -305,7 +305,7 @@ def step_gfni(study: Study, step: Step):
         o = orientation_result(model, wmap)
         if o is None:
             r["orientation"] = None
-            step.text.append(f"{name}: orientation error E_R: not applicable, the platform does not rotate.")
+            step.reasons[f"{name} (orientation)"] = f"{name}: orientation error E_R: not applicable, the platform does not rotate"
         else:
             r["orientation"] = orient[name] = o
         if redundancy[name]["note"]:
