@@ -27,11 +27,13 @@ from ..outputs import safe_component
 #: Monte Carlo, optimiser and physics sizes of a full and of a quick (--quick) study.
 SIZES = {
     False: {"workspace_poses": 10_000, "workspace_draws": 100, "compare_poses": 1000, "compare_draws": 50,
-            "trajectory_samples": None, "trajectory_runs": 100, "local_maxiter": None, "de_maxiter": 30,
+            "trajectory_samples": None, "trajectory_runs": 100, "design_methods": ["local", "global"],
+            "local_maxiter": None, "de_maxiter": 30,
             "de_popsize": 15, "de_polish": 600, "physics_kin_poses": 20, "physics_hybrid_poses": 10, "physics_draws": 12},
-    True: {"workspace_poses": 200, "workspace_draws": 10, "compare_poses": 200, "compare_draws": 10,
-           "trajectory_samples": 101, "trajectory_runs": 10, "local_maxiter": 10, "de_maxiter": 2,
-           "de_popsize": 5, "de_polish": 5, "physics_kin_poses": 4, "physics_hybrid_poses": 2, "physics_draws": 2},
+    True: {"workspace_poses": 150, "workspace_draws": 10, "compare_poses": 150, "compare_draws": 10,
+           "trajectory_samples": 101, "trajectory_runs": 10, "design_methods": ["local"],
+           "local_maxiter": 8, "de_maxiter": 1,
+           "de_popsize": 4, "de_polish": 4, "physics_kin_poses": 3, "physics_hybrid_poses": 2, "physics_draws": 2},
 }
 
 
@@ -55,6 +57,7 @@ class Step:
     title: str
     status: str = "pending"  # ok | failed | skipped
     seconds: float = 0.0
+    cpu_seconds: float = 0.0  # process CPU time of the step (the machine may be shared: wall > CPU)
     error: str = ""
     results: dict = field(default_factory=dict)
     tables: list = field(default_factory=list)
@@ -98,7 +101,7 @@ class Study:
         if missing:
             step.status, step.error = "skipped", f"needs the results of: {', '.join(missing)}"
             return step
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         try:
             self.data[name] = fn(step)
             step.status = step.status_override or "ok"
@@ -106,7 +109,7 @@ class Study:
             step.status = "failed"
             step.error = f"{type(exc).__name__}: {exc}"
             step.text.append("".join(traceback.format_exception(exc)[-3:]))
-        step.seconds = time.perf_counter() - t0
+        step.seconds, step.cpu_seconds = time.perf_counter() - t0, time.process_time() - c0
         return step
 
 
@@ -349,11 +352,14 @@ def step_optimize(study: Study, step: Step):
             step.not_applicable(name, f"{name}: no [design] table in the model file: nothing to optimise")
             return
         problem = design_problem(model)
-        runs = {"local": optimize_design(problem, "local", maxiter=s["local_maxiter"]),
-                "global": optimize_design(problem, "global", seed=study.seed, maxiter=s["de_maxiter"],
-                                             polish=s["de_polish"], popsize=s["de_popsize"])}
+        runs = {}
+        if "local" in s["design_methods"]:
+            runs["local"] = optimize_design(problem, "local", maxiter=s["local_maxiter"])
+        if "global" in s["design_methods"]:
+            runs["global"] = optimize_design(problem, "global", seed=study.seed, maxiter=s["de_maxiter"],
+                                             polish=s["de_polish"], popsize=s["de_popsize"])
         out = {"variables": list(problem.names), "start": problem.lambda0, "lower": problem.lower, "upper": problem.upper,
-               "constraints": problem.constraints, "start_gfni": runs["local"].start_gfni}
+               "constraints": problem.constraints, "start_gfni": next(iter(runs.values())).start_gfni}
         rows = []
         for key, res in runs.items():
             active = problem.active_bounds(res.lam) if np.isfinite(res.gfni) else []
@@ -375,16 +381,20 @@ def step_optimize(study: Study, step: Step):
                                                                          "GFNI", "active bounds", "evaluations", "seconds"],
             rows, note=f"Bounds {', '.join(f'{v} in [{lo:g}, {hi:g}]' for v, lo, hi in zip(problem.names, problem.lower, problem.upper))}; "
                        f"constraints {problem.constraints or 'none'}; local: Nelder-Mead from the defaults "
-                       f"(maxiter {s['local_maxiter'] or 'default'}), global: differential evolution "
-                       f"({s['de_maxiter']} generations of {s['de_popsize']} x {len(problem.names)}) + Nelder-Mead polish "
-                       f"({s['de_polish']} iterations per restart)."))
+                       f"(maxiter {s['local_maxiter'] or 'default'} per restart)"
+                       + (f", global: differential evolution ({s['de_maxiter']} generations of {s['de_popsize']} x "
+                          f"{len(problem.names)}) + Nelder-Mead polish ({s['de_polish']} iterations per restart)"
+                          if "global" in runs else "") + "."))
         study.figure(step, f"{name}: GFNI optimisation, best value against evaluations",
                      design_convergence(runs, _fig(study, "optimisation", name),
-                                        f"{name}: GFNI optimisation from the [design] defaults", runs["local"].start_gfni))
+                                        f"{name}: GFNI optimisation from the [design] defaults", out["start_gfni"]))
 
     each_model(study, step, one)
     for name, reason in step.reasons.items():
         step.text.append(reason)
+    if "global" not in s["design_methods"]:
+        step.text.append("Global method (differential evolution): not run with --quick; the full study runs it "
+                         f"({SIZES[False]['de_maxiter']} generations, seed {study.seed}).")
     return step.results
 
 
@@ -674,7 +684,7 @@ def run_steps(study: Study, all_steps, steps=None, title: str = "redkin study", 
     from .html import write_report
 
     out = Path(study.out)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     chosen = [s for s in all_steps if steps is None or s[0] in steps]
     with tqdm(chosen, desc=title, unit="step", disable=None if study.progress else True, file=sys.stderr) as bar:
         for name, stitle, fn, needs in bar:
@@ -686,7 +696,9 @@ def run_steps(study: Study, all_steps, steps=None, title: str = "redkin study", 
     results = jsonable({
         "redkin": __version__, "seed": study.seed, "quick": study.quick, "models": list(study.models),
         "settings": study.settings, "versions": versions(), "total_seconds": total,
-        "steps": {s.name: {"title": s.title, "status": s.status, "seconds": s.seconds, "error": s.error,
+        "total_cpu_seconds": time.process_time() - c0,
+        "steps": {s.name: {"title": s.title, "status": s.status, "seconds": s.seconds, "cpu_seconds": s.cpu_seconds,
+                           "error": s.error,
                            "results": s.results, "figures": list(s.figures.values()), "not_applicable": s.reasons}
                   for s in study.steps},
     })
