@@ -243,10 +243,11 @@ def test_a_failing_model_is_data_and_the_others_run(tmp_path, monkeypatch):
     assert np.isfinite(g["results"]["4-RRR"]["gfni"]) and "failed" in g["results"]["4-RPR"]
 
 
-def _shows_something(png: bytes) -> bool:
+def _shows_something(png: bytes, coloured_fraction: float = 0.001) -> bool:
+    """Not blank: the pixels vary, and more than ``coloured_fraction`` of them are coloured (not grey)."""
     img = matplotlib.image.imread(io.BytesIO(png), format="png")[..., :3]
     coloured = np.abs(img - img.mean(axis=-1, keepdims=True)).max(axis=-1) > 0.1
-    return img.std() > 0.05 and coloured.mean() > 0.001
+    return img.std() > 0.05 and coloured.mean() > coloured_fraction
 
 
 def test_every_embedded_image_loads_and_is_not_blank(study_run):
@@ -274,4 +275,6 @@ def test_planar_and_6dof_report_renders_in_headless_chromium(study_run, tmp_path
     subprocess.run(cmd, check=True, timeout=120, capture_output=True)
     data = shot.read_bytes()
     assert data[:4] == b"\x89PNG" and len(data) > 50_000
-    assert _shows_something(data)  # figures drawn on the page, not only text on white
+    # the figures drawn on the page: with every image broken, only the status badges are coloured
+    # (0.14 % of the pixels of such a page, against 3 % with the figures)
+    assert _shows_something(data, coloured_fraction=0.01)
