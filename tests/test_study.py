@@ -115,6 +115,11 @@ def test_sections_that_do_not_apply_say_why_in_one_line(study_run):
         assert text.replace("[", "[") in html
     nothing = [line for line in lines if "3-RPR: m = n = 3" in line]
     assert len(nothing) == 2  # the Monte Carlo comparison and the control-mode maps
+    import csv
+
+    rows = list(csv.DictReader(open(out / "workspace_mc_1.csv")))  # the Monte Carlo table: no e_z of a planar machine
+    assert {r["e_z [um]"] for r in rows if r["model"] == "4-RRR"} == {""}
+    assert all(float(r["e_z [um]"]) > 0 for r in rows if r["model"] == "6-UPS+1")
     doc = json.loads((out / "results.json").read_text())
     assert "what redundancy buys" in doc["steps"]["workspace_mc"]["results"]["6-UPS+1"]["mode_comparison"]["line"]
     assert set(doc["steps"]["trajectory"]["not_applicable"]) == {"4-RRR", "6-UPS+1", "3-RPR"}

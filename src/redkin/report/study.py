@@ -406,12 +406,14 @@ def _direction_table(title: str, rows_by_model: dict, directions: dict) -> table
     for (name, mode), sim in rows_by_model.items():
         rot = np.asarray(sim.rotation_rms) if sim.rotation_rms is not None else np.full(sim.rms.shape[0], np.nan)
         for stat, f in (("min", np.min), ("mean", np.mean), ("max", np.max)):
-            rows.append([name, mode, stat] + [float(f(sim.rms[:, "xyz".index(a)])) * 1e6 for a in axes]
+            rows.append([name, mode, stat] + [float(f(sim.rms[:, "xyz".index(a)])) * 1e6
+                                              if directions[name].translational["xyz".index(a)] else "" for a in axes]
                         + [float(f(sim.rms[:, 3])) * 1e6, float(f(rot)) * 1e6 if any(directions[name].rotational) else "",
                            sim.n_valid])
     omitted = sorted({a for d in directions.values() for a in d.omitted} - set(axes))
     return tables.Table(title, headers, rows, note=(f"e_{', e_'.join(omitted)}: omitted, no listed machine can err along it. "
-                                                    if omitted else "") + "Statistics over the valid poses of the per-pose rms over the draws.")
+                                                    if omitted else "") + "Statistics over the valid poses of the per-pose rms "
+                        "over the draws; a blank cell: the machine cannot err along that direction.")
 
 
 def workspace_models(study: Study, step: Step) -> tuple[dict, dict]:
