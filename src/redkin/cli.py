@@ -1552,6 +1552,11 @@ def build_parser() -> argparse.ArgumentParser:
     overwrite_option(p)
     memory_option(p)
     p.add_argument("--json", action="store_true")
+
+    # issue 13: design-space sweeps, Pareto fronts and atlases on Dask (the commands live in redkin.explore)
+    from .explore.commands import add_explore_commands
+
+    add_explore_commands(add, overwrite_option, memory_option, _seed, _count)
     return parser
 
 

@@ -1,0 +1,182 @@
+"""The objectives of one design of a model's [design] table (issue 13): pure functions, no engine.
+
+Every design x (k,) of :func:`redkin.io.design_problem` is evaluated on the model's whole workspace
+grid (one vectorised call) and yields
+
+    gfni               GFNI, Eq. (29), with its window (lower, upper (n,) pose units)   [m / unit error]
+    reach              reachable fraction of the grid samples                           [-]
+    mean_lfni          mean LFNI over the reachable samples, Eq. (27)                    [m / unit error]
+    all_position       mean over the reachable samples of ||J_t J_b^+ Theta||_F, the TCP error gain
+                       with every actuator in position control (indices.all_position_indices)
+    all_position_gain  mean over the reachable samples of LFNI / all_position            [-]
+    travel             largest actuator travel max q - min q over the reachable samples  [m or rad]
+    max_lfni           largest LFNI at a reachable sample (distance to singularity)      [m / unit error]
+
+and, for every constraint of the [design.constraints] table, its value and a ``feasible`` flag (the
+rules of :meth:`redkin.design.ModelDesignProblem.evaluate`). Failure is data: a design whose geometry
+the model refuses is FAILED with the reason; one that violates a constraint, or whose requested
+objective is not finite (no fully reachable window: GFNI = +inf), is INFEASIBLE with the reason; its
+values are kept as computed (+inf where nothing is reachable), never averaged or ranked as valid.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+
+#: Per-design status codes (the store's ``status`` array); PENDING = not evaluated yet.
+PENDING, OK, INFEASIBLE, FAILED = -1, 0, 1, 2
+STATUS_NAMES = {PENDING: "pending", OK: "ok", INFEASIBLE: "infeasible", FAILED: "failed"}
+
+
+@dataclass(frozen=True)
+class Objective:
+    """One scalar per design: its name, sense ('min' or 'max'), unit and meaning."""
+
+    name: str
+    sense: str
+    unit: str
+    description: str
+
+
+OBJECTIVES = {o.name: o for o in (
+    Objective("gfni", "min", "m per unit actuator error", "GFNI, Eq. (29), over the sliding window"),
+    Objective("reach", "max", "-", "reachable fraction of the workspace grid"),
+    Objective("mean_lfni", "min", "m per unit actuator error", "mean LFNI over the reachable samples, Eq. (27)"),
+    Objective("all_position", "min", "m per unit actuator error",
+              "mean over the reachable samples of ||J_t J_b^+ Theta||_F (every actuator in position control)"),
+    Objective("all_position_gain", "max", "-", "mean over the reachable samples of LFNI / all-position"),
+    Objective("travel", "min", "m or rad", "largest actuator travel over the reachable samples"),
+    Objective("max_lfni", "min", "m per unit actuator error", "largest LFNI at a reachable sample"),
+)}
+DEFAULT_OBJECTIVES = ("gfni", "reach")
+#: Constraint name of [design.constraints] -> the value it bounds.
+CONSTRAINT_VALUES = {"min_reachable": "reach", "max_travel": "travel", "max_lfni": "max_lfni"}
+
+
+def checked_objectives(objectives) -> tuple[str, ...]:
+    """Objective names (a tuple, a comma-separated string, or 'all'), known and distinct."""
+    if isinstance(objectives, str):
+        objectives = tuple(OBJECTIVES) if objectives.strip() == "all" else tuple(
+            s.strip() for s in objectives.split(",") if s.strip())
+    try:
+        names = tuple(objectives)
+    except TypeError:
+        raise InputError(f"objectives: expected names such as gfni,reach, got {objectives!r}") from None
+    unknown = [n for n in names if n not in OBJECTIVES]
+    if not names or unknown or len(set(names)) != len(names):
+        raise InputError(f"objectives: expected distinct names from {', '.join(OBJECTIVES)} (or 'all'), "
+                         f"got {', '.join(map(str, names)) or 'none'}")
+    return names
+
+
+def value_names(objectives, constraints) -> tuple[str, ...]:
+    """Every scalar a design carries: the objectives, then the constrained values not among them."""
+    extra = [CONSTRAINT_VALUES[c] for c in constraints if CONSTRAINT_VALUES[c] not in objectives]
+    return tuple(objectives) + tuple(dict.fromkeys(extra))
+
+
+def reachable_mean(values, reachable) -> float:
+    """Mean of ``values`` over the reachable samples (+inf when none is reachable or a value is not finite)."""
+    v = np.asarray(values, float)[np.asarray(reachable, bool)]
+    return float(v.mean()) if v.size and np.isfinite(v).all() else float("inf")
+
+
+def actuator_travel(q, reachable) -> float:
+    """Largest travel max q - min q [m or rad] over the reachable samples of q (..., m); 0 if none."""
+    q = np.asarray(q, float)[np.asarray(reachable, bool)]
+    return float((q.max(axis=0) - q.min(axis=0)).max()) if q.size else 0.0
+
+
+def largest_lfni(lfni) -> float:
+    """Largest finite LFNI (+inf when no sample has one)."""
+    finite = np.asarray(lfni, float)[np.isfinite(lfni)]
+    return float(finite.max()) if finite.size else float("inf")
+
+
+def violated(constraints: dict, values: dict) -> list[str]:
+    """The [design.constraints] that ``values`` break, as readable text (ModelDesignProblem's rules)."""
+    out = []
+    for name, bound in constraints.items():
+        v = values[CONSTRAINT_VALUES[name]]
+        ok = v >= bound if name.startswith("min_") else v <= bound
+        if not ok:
+            out.append(f"{CONSTRAINT_VALUES[name]} {v:.6g} {'<' if name.startswith('min_') else '>'} {bound:g} ({name})")
+    return out
+
+
+def design_values(problem, x, objectives, names) -> tuple[dict, np.ndarray, np.ndarray, int, str]:
+    """Evaluate design x (k,) of ``problem`` (:class:`redkin.design.ModelDesignProblem`).
+
+    Returns (values {name: float} for ``names``, window lower (n,), window upper (n,), status, reason).
+    GFNI and its window are those of :func:`redkin.workspace.gfni` on the model built from x.
+    """
+    from ..indices import all_position_indices
+    from ..workspace import gfni
+
+    n = problem.grid.n
+    nan = np.full(n, np.nan)
+    inf = {k: float("inf") for k in names}
+    try:
+        model = problem.model(x)
+    except InputError as exc:  # a geometry the model refuses is a failed design, never a stop
+        return inf, nan, nan, FAILED, f"geometry refused: {' '.join(str(exc).split())}"[:400]
+    try:
+        res, wmap = gfni(model, problem.grid, problem.base.workspace.window)
+        values = {"gfni": res.value, "reach": wmap.reachable_fraction, "mean_lfni": wmap.mean_lfni()}
+        if "travel" in names:
+            values["travel"] = actuator_travel(wmap.q, wmap.reachable)
+        if "max_lfni" in names:
+            values["max_lfni"] = largest_lfni(wmap.lfni)
+        if "all_position" in names or "all_position_gain" in names:
+            ap = all_position_indices(model, problem.grid.points())
+            values["all_position"] = reachable_mean(ap.all_position, wmap.reachable)
+            values["all_position_gain"] = reachable_mean(ap.gain, wmap.reachable & np.isfinite(ap.gain))
+    except Exception as exc:  # one design's failure is data for that design
+        return inf, nan, nan, FAILED, f"{type(exc).__name__}: {' '.join(str(exc).split())}"[:400]
+    values = {k: float(values[k]) for k in names}
+    broken = violated(problem.constraints, values)
+    unusable = [k for k in names if not np.isfinite(values[k])]
+    if broken or unusable:
+        reason = "; ".join(broken + [f"{k} = {values[k]}" + (" (no fully reachable window)" if k == "gfni" else "")
+                                     for k in unusable])
+        return values, res.lower, res.upper, INFEASIBLE, reason
+    return values, res.lower, res.upper, OK, ""
+
+
+_PROBLEMS: dict = {}
+
+
+def _problem(key: str, model):
+    """The design problem of ``model``, built once per process (a worker serves many batches)."""
+    if key not in _PROBLEMS:
+        from ..io import design_problem
+
+        _PROBLEMS.clear()
+        _PROBLEMS[key] = design_problem(model)
+    return _PROBLEMS[key]
+
+
+def evaluate_batch(key: str, model, X, objectives, names) -> dict:
+    """Evaluate designs X (B, k): the task one Dask worker runs for one batch.
+
+    Returns {"values": (B, len(names)), "lower"/"upper": (B, n), "status": (B,) int8, "reason": (B,) str,
+    "seconds": (B,) wall time of each design [s], "evaluations": designs evaluated here}.
+    """
+    problem = _problem(key, model)
+    X = np.atleast_2d(np.asarray(X, float))
+    B, n = X.shape[0], problem.grid.n
+    out = {"values": np.empty((B, len(names))), "lower": np.empty((B, n)), "upper": np.empty((B, n)),
+           "status": np.empty(B, np.int8), "reason": np.empty(B, object), "seconds": np.empty(B), "evaluations": 0}
+    for i, x in enumerate(X):
+        t0 = time.perf_counter()
+        values, lo, hi, status, reason = design_values(problem, x, objectives, names)
+        out["values"][i] = [values[k] for k in names]
+        out["lower"][i], out["upper"][i], out["status"][i], out["reason"][i] = lo, hi, status, reason
+        out["seconds"][i] = time.perf_counter() - t0
+        out["evaluations"] += 1
+    return out

@@ -1,0 +1,246 @@
+"""The sweep store: a zarr group, one chunk per batch of designs, written as each batch completes.
+
+Layout (D designs, k variables, n pose coordinates, B designs per batch):
+
+    x                 (D, k) float64   the design values (written when the store is created)
+    values/<name>     (D,)   float64   every objective and constrained value (+inf: none)
+    window_lower/upper (D, n) float64  the GFNI window of each design (NaN: none)
+    status            (D,)   int8      -1 pending, 0 ok, 1 infeasible, 2 failed (objectives.STATUS_NAMES)
+    reason            (D,)   str       why a design is infeasible or failed ('' when ok)
+    run               (D,)   int16     which run of the sweep evaluated the design (1, 2, ... on --resume)
+    seconds           (D,)   float64   evaluation wall time of the design on its worker [s]
+
+and the group attributes ``settings`` (model identity, grid, window, objectives, sampler, seed, ...),
+``fingerprint`` (SHA-256 of the settings) and ``runs``. A batch is finished when its ``status`` chunk
+holds no -1; ``status`` is written last, and every chunk is written atomically (zarr's LocalStore
+writes a temporary file and renames it), so an interrupted run leaves every finished batch readable.
+
+One writer at a time: :func:`store_lock` holds ``sweep.lock`` (created with O_EXCL, holding the pid,
+host and process start time); a lock whose process is gone on this host is stale and taken over.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import os
+import shutil
+import socket
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..outputs import MARKER, OVERWRITE_OPTION, check_directory, safe_component, show
+from .objectives import PENDING
+
+FORMAT = "redkin-sweep/1"
+LOCK = "sweep.lock"
+KIND = "sweep"
+
+
+class StoreError(InputError):
+    """A store that may not be used for this sweep (another model or settings, locked, not a sweep)."""
+
+
+def document_hash(model) -> str:
+    """SHA-256 of the model document (its TOML text as redkin writes it): the model's identity."""
+    from ..io import model_to_toml
+
+    return hashlib.sha256(model_to_toml(model).encode("utf-8")).hexdigest()
+
+
+def fingerprint(settings: dict) -> str:
+    """SHA-256 of the settings that decide every stored value."""
+    return hashlib.sha256(json.dumps(settings, sort_keys=True).encode("utf-8")).hexdigest()
+
+
+# ---------------------------------------------------------------- the lock
+
+
+def _start_time(pid: int) -> str | None:
+    """The start time of process ``pid`` (clock ticks since boot, /proc), None if unknown or gone."""
+    try:
+        text = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    return text.rsplit(")", 1)[1].split()[19]
+
+
+def _alive(pid: int, started: str | None) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    now = _start_time(pid)
+    return started is None or now is None or now == started  # the same pid, not a reused one
+
+
+def _lock_text() -> str:
+    pid = os.getpid()
+    return json.dumps({"pid": pid, "host": socket.gethostname(), "started": _start_time(pid)})
+
+
+def _write_lock(path: Path) -> None:
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+    with os.fdopen(fd, "w") as f:
+        f.write(_lock_text())
+
+
+def acquire_lock(store: Path) -> Path:
+    """Take ``store/sweep.lock`` (O_EXCL); a stale lock (its process gone, this host) is replaced."""
+    lock = Path(store) / LOCK
+    for _ in range(2):
+        try:
+            _write_lock(lock)
+            return lock
+        except FileExistsError:
+            try:
+                held = json.loads(lock.read_text() or "{}")
+            except (OSError, ValueError):
+                held = {}
+            pid, host = held.get("pid"), held.get("host")
+            if isinstance(pid, int) and host == socket.gethostname() and not _alive(pid, held.get("started")):
+                with contextlib.suppress(FileNotFoundError):
+                    lock.unlink()  # stale: that sweep is gone
+                continue
+            raise StoreError(f"STORE: {show(store)} is being written by another sweep (pid {pid} on {host}); "
+                             f"two sweeps never write one store (if that run is gone, remove {show(lock)})") from None
+    raise StoreError(f"STORE: could not take the lock {show(lock)}")
+
+
+def release_lock(lock: Path) -> None:
+    with contextlib.suppress(OSError, ValueError):
+        if json.loads(lock.read_text()).get("pid") == os.getpid():
+            lock.unlink()
+
+
+# ---------------------------------------------------------------- creating, opening, writing
+
+
+def is_store(path) -> bool:
+    p = Path(path)
+    try:
+        meta = json.loads((p / "zarr.json").read_text())
+    except (OSError, ValueError):
+        return False
+    return meta.get("attributes", {}).get("format") == FORMAT
+
+
+def _layout(group, D: int, k: int, n: int, batch: int, names) -> None:
+    chunk1, chunkk, chunkn = (batch,), (batch, k), (batch, n)
+    group.create_array("x", shape=(D, k), chunks=chunkk, dtype="float64")
+    values = group.create_group("values")
+    for name in names:
+        values.create_array(name, shape=(D,), chunks=chunk1, dtype="float64", fill_value=np.nan)
+    for name in ("window_lower", "window_upper"):
+        group.create_array(name, shape=(D, n), chunks=chunkn, dtype="float64", fill_value=np.nan)
+    group.create_array("status", shape=(D,), chunks=chunk1, dtype="int8", fill_value=PENDING)
+    group.create_array("reason", shape=(D,), chunks=chunk1, dtype=str, fill_value="")
+    group.create_array("run", shape=(D,), chunks=chunk1, dtype="int16", fill_value=0)
+    group.create_array("seconds", shape=(D,), chunks=chunk1, dtype="float64", fill_value=np.nan)
+
+
+def check_new_store(path, overwrite: bool = False) -> Path:
+    """Check, before any work, that a new store may be written at ``path``: a new or empty directory,
+    or (``overwrite``) any directory; an existing store needs --resume or --overwrite."""
+    p = check_directory(path, "--out", overwrite=True, kind=KIND)
+    if p.exists() and any(p.iterdir()) and not overwrite:
+        what = "a sweep store" if is_store(p) else "not empty"
+        raise StoreError(f"--out: {show(p)} is {what}; use --resume to continue it or {OVERWRITE_OPTION} to "
+                         "replace it (everything in it is deleted)")
+    return p
+
+
+def create_store(path, settings: dict, X: np.ndarray, batch: int, names, n: int, overwrite: bool = False) -> Path:
+    """A new store at ``path`` holding the designs X (D, k), locked by this process; returns the lock.
+
+    Built in a temporary sibling and renamed into place, so a store either exists whole or not at all;
+    an existing store is replaced only with ``overwrite`` (and only when no sweep holds it).
+    """
+    import zarr
+
+    p = check_new_store(path, overwrite)
+    parent = p.resolve().parent if p.exists() else (p.parent if str(p.parent) else Path("."))
+    old_lock = acquire_lock(p) if p.exists() and is_store(p) else None  # never replace a store in use
+    tmp = Path(tempfile.mkdtemp(prefix=f".{safe_component(p.name)}.", suffix=".redkin-tmp", dir=parent))
+    swapped = False
+    try:
+        group = zarr.open_group(str(tmp), mode="w")
+        D, k = X.shape
+        _layout(group, D, k, n, batch, names)
+        group["x"][:] = X
+        group.attrs.update({"format": FORMAT, "settings": settings, "fingerprint": fingerprint(settings),
+                            "batch": int(batch), "value_names": list(names), "runs": 0})
+        (tmp / MARKER).write_text(f"written by redkin {KIND}; a zarr store of design evaluations\n")
+        _write_lock(tmp / LOCK)
+        if p.exists():
+            aside = Path(tempfile.mkdtemp(prefix=f".{safe_component(p.name)}.", suffix=".redkin-old", dir=parent))
+            os.rmdir(aside)
+            os.rename(p, aside)
+            os.rename(tmp, p)
+            shutil.rmtree(aside, ignore_errors=True)
+        else:
+            os.rename(tmp, p)
+        swapped = True
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+        if old_lock is not None and not swapped:
+            release_lock(old_lock)
+    return p / LOCK
+
+
+def open_store(path, mode: str = "r"):
+    """The zarr group of a sweep store (StoreError when ``path`` is none)."""
+    import zarr
+
+    p = Path(path)
+    if not p.is_dir():
+        raise StoreError(f"STORE: {show(p)} does not exist or is not a directory")
+    if not is_store(p):
+        raise StoreError(f"STORE: {show(p)} is not a redkin sweep store (no {FORMAT} zarr group)")
+    return zarr.open_group(str(p), mode=mode)
+
+
+def check_settings(group, settings: dict, path) -> None:
+    """Refuse a store written for another model or other settings (one line naming what differs)."""
+    stored = dict(group.attrs.get("settings", {}))
+    if group.attrs.get("fingerprint") == fingerprint(settings):
+        return
+    differ = [k for k in sorted(set(stored) | set(settings)) if stored.get(k) != settings.get(k)]
+    first = differ[0] if differ else "settings"
+    detail = (f"model: stored {stored.get('model')!r} (document {str(stored.get('model_hash'))[:12]}), this run "
+              f"{settings.get('model')!r} (document {str(settings.get('model_hash'))[:12]})") if first in ("model", "model_hash") \
+        else f"{first}: stored {stored.get(first)!r}, this run {settings.get(first)!r}"
+    raise StoreError(f"STORE: {show(path)} belongs to another sweep ({detail}; differs in {', '.join(differ)}); "
+                     "give a new --out or the same settings")
+
+
+def finished_batches(group) -> np.ndarray:
+    """(batches,) bool: every design of the batch has a status (written last)."""
+    status = group["status"][:]
+    batch = int(group.attrs["batch"])
+    nb = -(-status.size // batch)
+    pad = np.full(nb * batch, 0, np.int8)
+    pad[:status.size] = status
+    return (pad.reshape(nb, batch) != PENDING).all(axis=1)
+
+
+def write_batch(group, b: int, result: dict, run: int) -> None:
+    """Store the result of batch ``b`` (objectives.evaluate_batch); ``status`` last."""
+    batch = int(group.attrs["batch"])
+    lo = b * batch
+    hi = lo + result["status"].size
+    for j, name in enumerate(group.attrs["value_names"]):
+        group["values"][name][lo:hi] = result["values"][:, j]
+    group["window_lower"][lo:hi] = result["lower"]
+    group["window_upper"][lo:hi] = result["upper"]
+    group["reason"][lo:hi] = np.asarray(result["reason"], dtype=str)
+    group["run"][lo:hi] = np.full(hi - lo, run, np.int16)
+    group["seconds"][lo:hi] = result["seconds"]
+    group["status"][lo:hi] = result["status"]

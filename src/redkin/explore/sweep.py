@@ -1,0 +1,270 @@
+"""Design-space sweeps on Dask (issue 13): every design of a model's [design] variables, evaluated on
+its workspace grid, stored batch by batch in a zarr store that a later run resumes.
+
+    result = run_sweep(load_model("B"), "B.zarr", designs=4096, seed=0)
+    again = open_sweep("B.zarr")            # the same SweepResult from the store
+
+Each batch is one Dask task (:func:`redkin.explore.objectives.evaluate_batch`); the client writes a
+batch's chunk as soon as it completes. ``resume=True`` evaluates only the batches the store does not
+hold finished, after checking that the store belongs to the same model and settings.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .. import __version__
+from ..errors import InputError, NoUsableDataError
+from ..model import Manipulator
+from ..workspace import count, seed_value
+from . import store as st
+from .engine import dask_client, total_threads
+from .objectives import DEFAULT_OBJECTIVES, FAILED, INFEASIBLE, OK, PENDING, STATUS_NAMES, checked_objectives, value_names
+from .samplers import MAX_DESIGNS, SAMPLERS, grid_counts, grid_designs, sample_designs
+
+#: Designs of a sweep when neither designs nor grid is given.
+DEFAULT_DESIGNS = 256
+#: Largest batch (designs per task and per chunk).
+MAX_BATCH = 100_000
+
+
+@dataclass(frozen=True, eq=False)
+class SweepResult:
+    """A sweep as stored.
+
+    designs : (D, k) design values, in the order of ``names`` (the model's [design.variables]);
+    objectives : {name: (D,)} every requested objective (+inf where none: see ``status``);
+    constraints : {name: (D,)} the constrained values of [design.constraints] not among the objectives;
+    window_lower, window_upper : (D, n) the GFNI window of each design (NaN where none);
+    status : (D,) int8, objectives.STATUS_NAMES (-1 pending: not evaluated yet); reasons : (D,) str;
+    run : (D,) which run evaluated each design; seconds : (D,) evaluation time per design [s];
+    settings : dict (model identity, grid, window, objectives, sampler, seed, ...); store : the path;
+    evaluations : designs evaluated by this run (0 for :func:`open_sweep`).
+    """
+
+    designs: np.ndarray
+    names: tuple
+    objectives: dict
+    constraints: dict
+    window_lower: np.ndarray
+    window_upper: np.ndarray
+    status: np.ndarray
+    reasons: np.ndarray
+    run: np.ndarray
+    seconds: np.ndarray
+    settings: dict
+    store: Path | None = None
+    evaluations: int = 0
+    batches: int = 0
+    wall_seconds: float = field(default=float("nan"))
+
+    @property
+    def feasible(self) -> np.ndarray:
+        return self.status == OK
+
+    @property
+    def complete(self) -> bool:
+        return bool((self.status != PENDING).all())
+
+    def counts(self) -> dict:
+        """{status name: number of designs}."""
+        return {name: int(np.count_nonzero(self.status == code)) for code, name in STATUS_NAMES.items()}
+
+
+def _designs(problem, designs, grid, sampler, seed):
+    """(X (D, k), sampler name, description of the design set for the settings)."""
+    if grid is not None:
+        if designs is not None:
+            raise InputError("designs/grid: give one of them (a count of sampled designs, or a grid SPEC)")
+        if sampler not in (None, "grid"):
+            raise InputError(f"sampler: a grid SPEC is the grid sampler, got sampler {sampler!r}")
+        counts = grid_counts(grid, problem.names)
+        X = grid_designs(problem.lower, problem.upper, problem.lambda0, counts)
+        return X, "grid", {"grid": list(counts)}
+    if sampler == "grid":
+        raise InputError("sampler: the grid sampler needs a grid SPEC (--grid 5 or --grid 5,5,3,3)")
+    if designs is not None and not isinstance(designs, (int, np.integer, float)):
+        X = np.atleast_2d(np.asarray(designs, float))
+        if X.ndim != 2 or X.shape[1] != problem.lambda0.size or not np.isfinite(X).all() or not 1 <= X.shape[0] <= MAX_DESIGNS:
+            raise InputError(f"designs: expected a count or a finite ({'D'}, {problem.lambda0.size}) array of "
+                             f"{', '.join(problem.names)}, got shape {np.shape(designs)}")
+        return X, "given", {"designs_sha256": st.hashlib.sha256(X.tobytes()).hexdigest()}
+    sampler = "sobol" if sampler is None else sampler
+    if sampler not in SAMPLERS:
+        raise InputError(f"sampler: expected one of {', '.join(SAMPLERS)}, got {sampler!r}")
+    D = count(DEFAULT_DESIGNS if designs is None else designs, "designs", 1, MAX_DESIGNS)
+    return sample_designs(sampler, D, problem.lower, problem.upper, seed), sampler, {"designs": D}
+
+
+def sweep_settings(model: Manipulator, problem, objectives, sampler: str, seed: int, design_set: dict, D: int) -> dict:
+    """Everything that decides the stored values (its hash is the store's fingerprint)."""
+    ws = model.workspace
+    return {
+        "model": model.name, "model_hash": st.document_hash(model),
+        "variables": {n: [float(lo), float(hi), float(d)] for n, lo, hi, d in
+                      zip(problem.names, problem.lower, problem.upper, problem.lambda0)},
+        "constraints": dict(problem.constraints),
+        "grid": {"lower": ws.lower.tolist(), "upper": ws.upper.tolist(), "step": ws.step.tolist()},
+        "window": ws.window.tolist(), "objectives": list(objectives), "sampler": sampler, "seed": int(seed),
+        "count": int(D), **design_set,
+    }
+
+
+def _bar(progress, total: int, done: int, desc: str):
+    if progress is True:
+        from tqdm import tqdm
+
+        return tqdm(total=total, initial=done, desc=desc, unit="design", disable=None, file=sys.stderr)
+    return None
+
+
+def run_sweep(model: Manipulator, store, designs=None, grid=None, sampler="sobol", seed: int = 0,
+              objectives=DEFAULT_OBJECTIVES, scheduler=None, batch: int | None = None, resume: bool = False,
+              progress=True, workers: int | None = None, overwrite: bool = False, max_memory=None,
+              connect_timeout: float | None = None) -> SweepResult:
+    """Evaluate designs of ``model``'s [design] variables on Dask and store them (see the module docstring).
+
+    designs : a count of sampled designs (default 256), or an explicit (D, k) array; grid : a grid SPEC
+        (:func:`redkin.explore.samplers.grid_counts`) instead; sampler : 'sobol' | 'random' | 'grid'; seed.
+    objectives : names of :data:`redkin.explore.objectives.OBJECTIVES` (a tuple or 'gfni,reach').
+    scheduler : None (a LocalCluster of ``workers`` processes, default the available cores), an address
+        tcp://host:port, or a distributed.Client. batch : designs per task and per chunk (default about
+        D / (4 x worker threads), at most 64). resume : continue ``store`` (a store of other settings is
+        refused), evaluating no finished batch. progress : True (a bar on a terminal), False, or a callable
+        (designs stored, total) called after each stored batch. overwrite : replace an existing store.
+    Returns the :class:`SweepResult` of the store; ``evaluations`` counts the designs this run evaluated.
+    """
+    from ..io import design_problem
+
+    t0 = time.perf_counter()
+    if not isinstance(model, Manipulator):
+        raise InputError(f"model: expected a Manipulator, got {type(model).__name__}")
+    if not model.design.get("variables"):
+        raise InputError(f"MODEL: {model.name!r} has no [design.variables] table: nothing to sweep "
+                         "(docs/model-files.md, section [design])")
+    problem = design_problem(model, max_memory=max_memory)
+    seed = seed_value(seed)
+    objectives = checked_objectives(objectives)
+    names = value_names(objectives, problem.constraints)
+    if batch is not None:
+        batch = count(batch, "batch", 1, MAX_BATCH)
+    if connect_timeout is None:
+        from .engine import CONNECT_TIMEOUT as connect_timeout
+    from ..workspace import GFNI_BYTES_PER_SAMPLE, workspace_bytes
+
+    problem.grid.require_memory(workspace_bytes(model, problem.grid, GFNI_BYTES_PER_SAMPLE) / problem.grid.size,
+                                "one design's workspace grid", max_memory)  # before any cluster starts
+    X, sampler, design_set = _designs(problem, designs, grid, sampler, seed)
+    D = X.shape[0]
+    settings = sweep_settings(model, problem, objectives, sampler, seed, design_set, D)
+    path = Path(store)
+    resuming = resume and st.is_store(path)
+    lock = None
+    if resuming:
+        group = st.open_store(path, "r+")
+        st.check_settings(group, settings, path)
+        if batch is not None and batch != int(group.attrs["batch"]):
+            raise InputError(f"batch: the store holds batches of {group.attrs['batch']} designs; resume with "
+                             f"--batch {group.attrs['batch']} or without --batch")
+        lock = st.acquire_lock(path)
+    else:
+        st.check_new_store(path, overwrite)
+    try:
+        with dask_client(scheduler, workers, connect_timeout) as client:
+            if not resuming:
+                if batch is None:
+                    batch = max(1, min(64, math.ceil(D / (4 * total_threads(client)))))
+                lock = st.create_store(path, settings, X, batch, names, problem.grid.n, overwrite)
+                group = st.open_store(path, "r+")
+            batch = int(group.attrs["batch"])
+            run = int(group.attrs.get("runs", 0)) + 1
+            group.attrs["runs"] = run
+            group.attrs["redkin"] = __version__
+            Xs = group["x"][:]
+            todo = [b for b, done in enumerate(st.finished_batches(group)) if not done]
+            evaluations = _evaluate(client, group, model, settings, objectives, names, Xs, todo, batch, run,
+                                    progress, D)
+    finally:
+        if lock is not None:
+            st.release_lock(lock)
+    result = open_sweep(path)
+    return _with(result, evaluations=evaluations, batches=len(todo), wall_seconds=time.perf_counter() - t0)
+
+
+def _with(result: SweepResult, **changes) -> SweepResult:
+    from dataclasses import replace
+
+    return replace(result, **changes)
+
+
+def _evaluate(client, group, model, settings, objectives, names, X, todo, batch, run, progress, D) -> int:
+    """Submit one task per unfinished batch; store each as it completes; return the designs evaluated."""
+    from distributed import as_completed
+
+    from .objectives import evaluate_batch
+
+    key = st.fingerprint(settings)
+    nb = -(-D // batch)
+    done_designs = D - sum(min(batch, D - b * batch) for b in todo)
+    bar = _bar(progress, D, done_designs, f"sweep {model.name}")
+    futures = {}
+    evaluations = 0
+    try:
+        for b in todo:
+            f = client.submit(evaluate_batch, key, model, X[b * batch:(b + 1) * batch], objectives, names,
+                              key=f"redkin-sweep-{key[:16]}-r{run}-b{b}of{nb}", pure=False)
+            futures[f] = b
+        for f, result in as_completed(list(futures), with_results=True):
+            b = futures.pop(f)
+            st.write_batch(group, b, result, run)
+            evaluations += int(result["evaluations"])
+            done_designs += result["status"].size
+            if bar is not None:
+                bar.update(result["status"].size)
+            elif callable(progress):
+                progress(done_designs, D)
+    finally:
+        if futures:
+            with contextlib.suppress(Exception):
+                client.cancel(list(futures))
+        if bar is not None:
+            bar.close()
+    return evaluations
+
+
+def open_sweep(store) -> SweepResult:
+    """The :class:`SweepResult` held by a sweep store (also one that an interrupted run left)."""
+    path = Path(store)
+    group = st.open_store(path, "r")
+    settings = dict(group.attrs["settings"])
+    names = list(group.attrs["value_names"])
+    values = {n: group["values"][n][:] for n in names}
+    objectives = {n: values[n] for n in settings["objectives"]}
+    constraints = {n: values[n] for n in names if n not in objectives}
+    return SweepResult(
+        designs=group["x"][:], names=tuple(settings["variables"]), objectives=objectives, constraints=constraints,
+        window_lower=group["window_lower"][:], window_upper=group["window_upper"][:], status=group["status"][:],
+        reasons=group["reason"][:], run=group["run"][:], seconds=group["seconds"][:], settings=settings, store=path,
+    )
+
+
+def require_feasible(result: SweepResult, what: str = "sweep") -> None:
+    """NoUsableDataError (exit 1, one line) when no design of ``result`` is ok."""
+    if result.feasible.any():
+        return
+    c = result.counts()
+    reasons = [r for r in result.reasons[result.status != OK] if r][:1]
+    raise NoUsableDataError(
+        f"{what}: no feasible design among {result.status.size} ({c['infeasible']} infeasible, {c['failed']} failed"
+        + (f", {c['pending']} not evaluated" if c["pending"] else "") + ")"
+        + (f"; e.g. {reasons[0]}" if reasons else "") + (f"; the store {result.store} keeps every value" if result.store else ""))
+
+
+__all__ = ["SweepResult", "run_sweep", "open_sweep", "require_feasible", "FAILED", "INFEASIBLE", "OK", "PENDING"]

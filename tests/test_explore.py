@@ -1,0 +1,243 @@
+"""Issue 13: design-space sweeps, Pareto fronts and atlases on Dask (redkin.explore).
+
+One LocalCluster of 2 worker processes serves the module; sweeps are a dozen designs of B.
+Golden values come from a serial loop of redkin.workspace.gfni over the stored designs (the
+analysis API, outside the engine), never from the sweep's own code.
+"""
+
+import json
+import logging
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("distributed")
+pytest.importorskip("zarr")
+
+from distributed import Client, LocalCluster  # noqa: E402
+
+from redkin.cli import main  # noqa: E402
+from redkin.errors import InputError, NoUsableDataError  # noqa: E402
+from redkin.explore import open_sweep, pareto_front, run_sweep, write_atlas  # noqa: E402
+from redkin.explore import store as st  # noqa: E402
+from redkin.explore.objectives import OK, PENDING  # noqa: E402
+from redkin.explore.pareto import non_dominated  # noqa: E402
+from redkin.explore.samplers import grid_counts, grid_designs  # noqa: E402
+from redkin.io import design_problem  # noqa: E402
+from redkin.workspace import gfni  # noqa: E402
+
+D, BATCH = 12, 2
+OBJ = ("gfni", "reach", "mean_lfni")
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    c = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                     scheduler_kwargs={"dashboard_address": ":0"}, silence_logs=logging.CRITICAL)
+    yield c
+    c.close()
+
+
+@pytest.fixture(scope="module")
+def address(cluster):
+    return cluster.scheduler_address
+
+
+def serial(B, X):
+    """A serial loop of workspace.gfni over the designs: (gfni, reach, mean LFNI, window lower, upper)."""
+    problem = design_problem(B)
+    rows = []
+    for x in X:
+        res, wmap = gfni(problem.model(x))
+        rows.append((res.value, wmap.reachable_fraction, wmap.mean_lfni(), res.lower, res.upper))
+    return rows
+
+
+def same(a, b):
+    """Bit for bit, with inf == inf and NaN == NaN."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return a.shape == b.shape and bool(np.all((a == b) | (np.isnan(a) & np.isnan(b))))
+
+
+def assert_serial(res, B):
+    rows = serial(B, res.designs)
+    assert same(res.objectives["gfni"], [r[0] for r in rows])
+    assert same(res.objectives["reach"], [r[1] for r in rows])
+    assert same(res.objectives["mean_lfni"], [r[2] for r in rows])
+    assert same(res.window_lower, [r[3] for r in rows]) and same(res.window_upper, [r[4] for r in rows])
+    assert ((res.status == OK) == np.isfinite([r[0] for r in rows])).all()  # B has no constraints
+
+
+@pytest.fixture(scope="module")
+def first(address, B, tmp_path_factory):
+    path = tmp_path_factory.mktemp("sweep") / "B.zarr"
+    res = run_sweep(B, path, designs=D, batch=BATCH, objectives=OBJ, scheduler=address, progress=False)
+    return res
+
+
+def test_sweep_equals_a_serial_loop_of_gfni(first, B):
+    assert first.complete and first.evaluations == D and first.designs.shape == (D, 4)
+    problem = design_problem(B)
+    assert ((first.designs >= problem.lower) & (first.designs <= problem.upper)).all()
+    assert_serial(first, B)
+    again = open_sweep(first.store)  # what the store holds is what the run returned
+    for k in OBJ:
+        assert same(again.objectives[k], first.objectives[k])
+    assert again.settings["seed"] == 0 and again.settings["model_hash"] == st.document_hash(B)
+
+
+def test_killing_a_worker_mid_sweep_gives_identical_results(first, address, B, tmp_path):
+    killed = []
+    with Client(address, timeout=10) as spy:
+        pids = spy.run(os.getpid)
+
+        def kill_one(done, total):
+            if not killed:
+                pid = sorted(pids.values())[0]
+                os.kill(pid, signal.SIGKILL)
+                killed.append(pid)
+
+        res = run_sweep(B, tmp_path / "k.zarr", designs=D, batch=BATCH, objectives=OBJ, scheduler=address,
+                        progress=kill_one)
+        assert killed and res.complete
+        for k in OBJ:
+            assert same(res.objectives[k], first.objectives[k])
+        assert same(res.window_lower, first.window_lower)
+        spy.wait_for_workers(2, timeout=60)  # the nanny restarts the killed worker for the next tests
+        assert killed[0] not in spy.run(os.getpid).values()
+
+
+def test_interrupt_then_resume_recomputes_no_finished_batch(first, address, B, tmp_path):
+    path = tmp_path / "r.zarr"
+
+    def stop(done, total):
+        if done >= 2 * BATCH:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(B, path, designs=D, batch=BATCH, objectives=OBJ, scheduler=address, progress=stop)
+    assert not (path / st.LOCK).exists()  # the lock goes with the run
+    part = open_sweep(path)
+    done = part.status != PENDING
+    assert 2 * BATCH <= done.sum() < D and not part.complete
+    for k in OBJ:  # every finished batch is readable, with its final values
+        assert same(part.objectives[k][done], first.objectives[k][done])
+    res = run_sweep(B, path, designs=D, batch=BATCH, objectives=OBJ, scheduler=address, progress=False, resume=True)
+    assert res.evaluations == int((~done).sum())  # designs evaluated on the workers by this run
+    assert (res.run[done] == 1).all() and (res.run[~done] == 2).all()  # finished batches kept, not redone
+    assert same(res.seconds[done], part.seconds[done])
+    for k in OBJ:
+        assert same(res.objectives[k], first.objectives[k])
+    res3 = run_sweep(B, path, designs=D, batch=BATCH, objectives=OBJ, scheduler=address, progress=False, resume=True)
+    assert res3.evaluations == 0 and res3.batches == 0
+
+
+def test_a_store_of_other_settings_is_refused(first, B, A, capsys):
+    with pytest.raises(st.StoreError, match="belongs to another sweep"):
+        run_sweep(B, first.store, designs=D, batch=BATCH, objectives=OBJ, seed=1, resume=True, progress=False)
+    with pytest.raises(st.StoreError, match="model: stored 'B'.*this run 'A'"):
+        run_sweep(A, first.store, designs=D, batch=BATCH, objectives=OBJ, resume=True, progress=False)
+    t0 = time.perf_counter()
+    rc = main(["sweep", "B", "--out", str(first.store), "--designs", str(D), "--objectives", "gfni", "--resume"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "belongs to another sweep" in err and len(err.strip().splitlines()) == 1
+    assert main(["sweep", "B", "--out", str(first.store), "--designs", str(D)]) == 2  # neither --resume nor --overwrite
+    assert "use --resume" in capsys.readouterr().err
+    assert time.perf_counter() - t0 < 30  # refused before any cluster starts
+
+
+def test_two_sweeps_never_write_one_store(first, B, tmp_path):
+    lock = st.acquire_lock(first.store)  # a live sweep (this process) holds the store
+    try:
+        with pytest.raises(st.StoreError, match="being written by another sweep"):
+            st.acquire_lock(first.store)
+    finally:
+        st.release_lock(lock)
+    assert not lock.exists()
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    lock.write_text(json.dumps({"pid": dead.pid, "host": __import__("socket").gethostname(), "started": "1"}))
+    taken = st.acquire_lock(first.store)  # a stale lock (its process gone) is taken over
+    assert json.loads(taken.read_text())["pid"] == os.getpid()
+    st.release_lock(taken)
+
+
+def test_unreachable_scheduler_is_one_line_within_seconds(tmp_path, capsys):
+    t0 = time.perf_counter()
+    rc = main(["sweep", "B", "--out", str(tmp_path / "u.zarr"), "--designs", "4", "--scheduler", "tcp://127.0.0.1:9"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "no Dask scheduler answers at tcp://127.0.0.1:9" in err and len(err.strip().splitlines()) == 1
+    assert time.perf_counter() - t0 < 20
+    assert not (tmp_path / "u.zarr").exists()
+    assert main(["sweep", "B", "--out", str(tmp_path / "v.zarr"), "--scheduler", "not an address"]) == 2
+    assert main(["sweep", "B", "--out", str(tmp_path / "w.zarr"), "--designs", "4", "--grid", "3"]) == 2
+
+
+def test_no_feasible_design_is_said_plainly(address, tmp_path, capsys):
+    from redkin.models import __file__ as models
+
+    text = Path(models).with_name("B.toml").read_text() + "\n[design.constraints]\nmin_reachable = 1.0\n"
+    path = tmp_path / "B-impossible.toml"
+    path.write_text(text)
+    rc = main(["sweep", str(path), "--out", str(tmp_path / "n.zarr"), "--designs", "4", "--batch", "2",
+               "--scheduler", address])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 1 and len(err) == 1 and "no feasible design among 4 (4 infeasible, 0 failed)" in err[0]
+    res = open_sweep(tmp_path / "n.zarr")  # the values are kept as data
+    assert (res.constraints == {}) and (res.status == 1).all() and (res.objectives["reach"] < 1).all()
+    assert all("min_reachable" in r for r in res.reasons)
+    with pytest.raises(NoUsableDataError):
+        write_atlas(res, tmp_path / "atlas")
+
+
+def test_grid_sampler_spec():
+    names = ("a", "b", "c")
+    assert grid_counts("3", names) == (3, 3, 3) and grid_counts("b=4", names) == (1, 4, 1)
+    assert grid_counts([2, 3, 1], names) == (2, 3, 1)
+    X = grid_designs([0, 0, 0], [1, 2, 3], [0.5, 1.0, 1.5], (1, 3, 1))
+    assert X.tolist() == [[0.5, 0.0, 1.5], [0.5, 1.0, 1.5], [0.5, 2.0, 1.5]]
+    for bad in ("x=3", "2,2", "0", "a=-1"):
+        with pytest.raises(InputError):
+            grid_counts(bad, names)
+
+
+def test_non_dominated_against_a_brute_force_loop():
+    F = np.random.default_rng(3).integers(0, 6, size=(60, 2)).astype(float)
+    expect = [not any((F[i] <= F[j]).all() and (F[i] < F[j]).any() for i in range(len(F))) for j in range(len(F))]
+    assert non_dominated(F).tolist() == expect
+
+
+def test_pareto_front_holds_the_paper_optimum_or_better(address, B):
+    """The paper's lambda* = B's [design.variables] defaults, injected into the first population (said so
+    in the result): the front (non-dominated over every evaluated design) must hold a design at least as
+    good in GFNI at no smaller reach. A small run; the full CLI run is in docs/sweeps.md."""
+    problem = design_problem(B)
+    ref, wmap = gfni(problem.model(np.array([0.90, 0.60, 1.54, 0.40])))  # Eq. (32)
+    res = pareto_front(B, ("gfni", "reach"), seed=0, scheduler=address, population=8, generations=3)
+    assert np.allclose(res.initial, [[0.90, 0.60, 1.54, 0.40]])
+    assert res.evaluations >= 8 and res.designs.shape[1] == 4
+    hit = (res.values[:, 0] <= ref.value) & (res.values[:, 1] >= wmap.reachable_fraction)
+    assert hit.any()
+    F = np.c_[res.evaluated_values[:, 0], -res.evaluated_values[:, 1]][res.evaluated_status == OK]
+    for g, r in res.values:  # no evaluated ok design dominates a front member
+        assert not ((F[:, 0] <= g) & (F[:, 1] <= -r) & ((F[:, 0] < g) | (F[:, 1] < -r))).any()
+
+
+def test_atlas_of_a_sweep(first, tmp_path):
+    files = write_atlas(first.store, tmp_path / "atlas")
+    names = {p.name for p in files}
+    assert {"index.html", "status.png", "gfni.png", "reach.png", "mean_lfni.png", "front.png", "front.csv"} <= names
+    page = (tmp_path / "atlas" / "index.html").read_text()
+    assert "data:image/png;base64," in page and "http" not in page.replace("http-equiv", "")
+    rows = (tmp_path / "atlas" / "front.csv").read_text().strip().splitlines()[1:]
+    ok = first.status == OK
+    for row in rows:  # every front row is an ok design that no ok design dominates
+        g, r = float(row.split(",")[4]), float(row.split(",")[5])
+        G, R = first.objectives["gfni"][ok], first.objectives["reach"][ok]
+        assert not ((G <= g) & (R >= r) & ((G < g) | (R > r))).any()
