@@ -93,19 +93,30 @@ def test_sweep_equals_a_serial_loop_of_gfni(first, B):
 
 
 def test_killing_a_worker_mid_sweep_gives_identical_results(first, address, B, tmp_path):
-    killed = []
+    import threading
+
+    killed, stop = [], threading.Event()
     with Client(address, timeout=10) as spy:
         pids = spy.run(os.getpid)
 
-        def kill_one(done, total):
-            if not killed:
-                pid = sorted(pids.values())[0]
-                os.kill(pid, signal.SIGKILL)
-                killed.append(pid)
+        def kill_a_busy_worker():  # SIGKILL the first worker seen running a batch of this sweep
+            while not stop.is_set() and not killed:
+                busy = [w for w, keys in spy.processing().items() if any("redkin-sweep" in str(k) for k in keys)]
+                if busy:
+                    os.kill(pids[busy[0]], signal.SIGKILL)
+                    killed.append(pids[busy[0]])
+                time.sleep(0.005)
 
-        res = run_sweep(B, tmp_path / "k.zarr", designs=D, batch=BATCH, objectives=OBJ, scheduler=address,
-                        progress=kill_one)
-        assert killed and res.complete
+        killer = threading.Thread(target=kill_a_busy_worker)
+        killer.start()
+        try:
+            res = run_sweep(B, tmp_path / "k.zarr", designs=D, batch=BATCH, objectives=OBJ, scheduler=address,
+                            progress=False)
+        finally:
+            stop.set()
+            killer.join()
+        assert killed and res.complete and res.evaluations >= D
+        assert_serial(res, B)
         for k in OBJ:
             assert same(res.objectives[k], first.objectives[k])
         assert same(res.window_lower, first.window_lower)

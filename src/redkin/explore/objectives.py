@@ -122,7 +122,10 @@ def design_values(problem, x, objectives, names) -> tuple[dict, np.ndarray, np.n
     nan = np.full(n, np.nan)
     inf = {k: float("inf") for k in names}
     try:
-        model = problem.model(x)
+        x = np.asarray(x, float)
+        if x.shape != problem.lambda0.shape or not np.isfinite(x).all():
+            raise InputError(f"design: expected {problem.lambda0.size} finite values, got {x.tolist()}")
+        model = problem.build(x)  # problem.model(x) without its renaming (one validation less per design)
     except InputError as exc:  # a geometry the model refuses is a failed design, never a stop
         return inf, nan, nan, FAILED, f"geometry refused: {' '.join(str(exc).split())}"[:400]
     try:

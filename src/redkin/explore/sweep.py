@@ -35,6 +35,10 @@ DEFAULT_DESIGNS = 256
 MAX_BATCH = 100_000
 
 
+class SweepStopped(NoUsableDataError):
+    """The cluster could not evaluate a batch; the finished batches stay in the store (exit 1)."""
+
+
 @dataclass(frozen=True, eq=False)
 class SweepResult:
     """A sweep as stored.
@@ -221,8 +225,15 @@ def _evaluate(client, group, model, settings, objectives, names, X, todo, batch,
             f = client.submit(evaluate_batch, key, model, X[b * batch:(b + 1) * batch], objectives, names,
                               key=f"redkin-sweep-{key[:16]}-r{run}-b{b}of{nb}", pure=False)
             futures[f] = b
-        for f, result in as_completed(list(futures), with_results=True):
+        for f in as_completed(list(futures)):
             b = futures.pop(f)
+            try:
+                result = f.result()
+            except Exception as exc:  # the cluster gave up on a batch (e.g. its workers kept dying)
+                raise SweepStopped(
+                    f"sweep stopped: batch {b + 1} of {nb} failed on the cluster ({type(exc).__name__}: "
+                    f"{' '.join(str(exc).split())[:200]}); the store keeps every finished batch: run again with "
+                    "--resume") from exc
             st.write_batch(group, b, result, run)
             evaluations += int(result["evaluations"])
             done_designs += result["status"].size

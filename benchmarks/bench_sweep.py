@@ -1,0 +1,121 @@
+"""Sweep speed (issue 13): designs per second for B on its paper grid (15 x 9 x 9 poses per design).
+
+Run:  python benchmarks/bench_sweep.py [--designs 512] [--large 100000] [--workers 2]
+1. serial: objectives.evaluate_batch in this process, no Dask (the baseline);
+2. a LocalCluster of --workers processes (1 thread each): run_sweep into a zarr store, ratio to serial;
+3. the scheduling overhead per batch, measured two ways: a no-op task round trip through the scheduler
+   (client.map / gather of 400 no-op tasks), and the client's store write of one batch (write_batch);
+   plus the sweep's own (wall x workers - sum of the per-design seconds the workers report) / batches;
+4. a --large sweep (default 10^5 designs; 0 skips it): its wall time;
+5. a projection for 64 and 1024 workers: rate(W) = min(W x r_worker, batch / (t_task + t_write)), r_worker
+   the measured per-worker rate, t_task the scheduler round trip, t_write the single writer's cost per batch.
+The machine is shared (2 cores, several agents): every figure is a ratio to a baseline of the same run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def noop(i):
+    return i
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--designs", type=int, default=512, help="designs of the serial and local-cluster runs")
+    ap.add_argument("--large", type=int, default=100_000, help="designs of the large sweep (0: skip it)")
+    ap.add_argument("--workers", type=int, default=2, help="worker processes of the local cluster")
+    ap.add_argument("--batch", type=int, default=64, help="designs per task / chunk")
+    args = ap.parse_args()
+
+    from distributed import Client, LocalCluster
+
+    from redkin.explore import run_sweep
+    from redkin.explore import store as st
+    from redkin.explore.objectives import evaluate_batch, value_names
+    from redkin.explore.samplers import sample_designs
+    from redkin.io import design_problem, load_model
+
+    B = load_model("B")
+    problem = design_problem(B)
+    objectives = ("gfni", "reach")
+    names = value_names(objectives, problem.constraints)
+    X = sample_designs("sobol", args.designs, problem.lower, problem.upper, 0)
+    print(f"B: {len(problem.names)} design variables, grid {problem.grid.shape} = {problem.grid.size} poses per design; "
+          f"{args.designs} Sobol designs, objectives {','.join(objectives)}; machine shared and loaded", flush=True)
+
+    evaluate_batch("bench", B, X[:4], objectives, names)  # warm-up (imports, caches)
+    t0 = time.perf_counter()
+    for lo in range(0, len(X), args.batch):
+        evaluate_batch("bench", B, X[lo:lo + args.batch], objectives, names)
+    t_serial = time.perf_counter() - t0
+    r_serial = len(X) / t_serial
+    print(f"serial (this process, no Dask)      {r_serial:10.1f} designs/s  ({t_serial:.2f} s)", flush=True)
+
+    tmp = Path(tempfile.mkdtemp(prefix="redkin-bench-sweep-"))
+    t0 = time.perf_counter()
+    cluster = LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                           scheduler_kwargs={"dashboard_address": ":0"}, silence_logs=logging.ERROR,
+                           env={"REDKIN_THREADS": "1"})
+    client = Client(cluster)
+    t_start = time.perf_counter() - t0
+    try:
+        client.run(lambda: evaluate_batch("bench", B, X[:2], objectives, names))  # warm the workers
+        res = run_sweep(B, tmp / "bench.zarr", designs=args.designs, objectives=objectives, scheduler=client,
+                        batch=args.batch, progress=False)
+        t_local = res.wall_seconds
+        r_local = args.designs / t_local
+        busy = float(np.nansum(res.seconds))
+        r_worker = args.designs / busy
+        print(f"local cluster, {args.workers} workers            {r_local:10.1f} designs/s  ({t_local:.2f} s; "
+              f"{r_local / r_serial:.2f}x serial; cluster start {t_start:.1f} s, not counted)", flush=True)
+        print(f"per-worker rate (sum of design times) {r_worker:10.1f} designs/s", flush=True)
+        overhead = (t_local * args.workers - busy) / res.batches
+        print(f"overhead per batch, from the sweep   {1e3 * overhead:10.1f} ms  ((wall x workers - busy) / "
+              f"{res.batches} batches; includes store creation and idle tails)", flush=True)
+
+        client.gather(client.map(noop, range(20), pure=False))
+        t0 = time.perf_counter()
+        client.gather(client.map(noop, range(400), pure=False))
+        t_task = (time.perf_counter() - t0) / 400
+        print(f"scheduler round trip per no-op task  {1e3 * t_task:10.2f} ms", flush=True)
+        group = st.open_store(tmp / "bench.zarr", "r+")
+        one = evaluate_batch("bench", B, X[:args.batch], objectives, names)
+        t0 = time.perf_counter()
+        for _ in range(5):
+            st.write_batch(group, 0, one, 1)
+        t_write = (time.perf_counter() - t0) / 5
+        print(f"store write per batch (client)       {1e3 * t_write:10.2f} ms  ({args.batch} designs)", flush=True)
+
+        if args.large:
+            t0 = time.perf_counter()
+            big = run_sweep(B, tmp / "large.zarr", designs=args.large, objectives=objectives, scheduler=client,
+                            batch=args.batch, progress=True)
+            t_big = time.perf_counter() - t0
+            c = big.counts()
+            print(f"large sweep: {args.large} designs in {t_big:.1f} s = {t_big / 60:.1f} min "
+                  f"({args.large / t_big:.1f} designs/s; target 10^5 in <= 10 min: "
+                  f"{'met' if args.large >= 100_000 and t_big <= 600 else 'not shown' if args.large < 100_000 else 'NOT met'}); "
+                  f"{c['ok']} ok, {c['infeasible']} infeasible, {c['failed']} failed", flush=True)
+    finally:
+        client.close()
+        cluster.close()
+    cap = args.batch / (t_task + t_write)
+    for W in (64, 1024):
+        rate = min(W * r_worker, cap)
+        print(f"projection {W:5d} workers: min({W} x {r_worker:.0f}, {args.batch} / ({1e3 * t_task:.2f} + "
+              f"{1e3 * t_write:.2f}) ms) = {rate:10.0f} designs/s; 10^6 designs in {1e6 / rate / 60:6.1f} min"
+              + ("  (limited by the single writer and the scheduler: raise --batch)" if rate == cap else ""), flush=True)
+    print(f"with batch 1024 the writer/scheduler cap would be about {1024 / (t_task + t_write * 1024 / args.batch):.0f} "
+          "designs/s (write cost grows with the batch; the scheduler's does not)")
+
+
+if __name__ == "__main__":
+    main()
