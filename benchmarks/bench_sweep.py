@@ -32,7 +32,7 @@ def main():
     ap.add_argument("--designs", type=int, default=512, help="designs of the serial and local-cluster runs")
     ap.add_argument("--large", type=int, default=100_000, help="designs of the large sweep (0: skip it)")
     ap.add_argument("--workers", type=int, default=2, help="worker processes of the local cluster")
-    ap.add_argument("--batch", type=int, default=64, help="designs per task / chunk")
+    ap.add_argument("--batch", type=int, default=16, help="designs per task / chunk of the serial and local runs")
     args = ap.parse_args()
 
     from distributed import Client, LocalCluster
@@ -86,18 +86,25 @@ def main():
         client.gather(client.map(noop, range(400), pure=False))
         t_task = (time.perf_counter() - t0) / 400
         print(f"scheduler round trip per no-op task  {1e3 * t_task:10.2f} ms", flush=True)
-        group = st.open_store(tmp / "bench.zarr", "r+")
-        one = evaluate_batch("bench", B, X[:args.batch], objectives, names)
-        t0 = time.perf_counter()
-        for _ in range(5):
-            st.write_batch(group, 0, one, 1)
-        t_write = (time.perf_counter() - t0) / 5
-        print(f"store write per batch (client)       {1e3 * t_write:10.2f} ms  ({args.batch} designs)", flush=True)
+        t_write = {}
+        for size in (64, 1024):  # the single writer's cost per batch, on synthetic results of that size
+            D = 8 * size
+            lock = st.create_store(tmp / f"write{size}.zarr", {"bench": size}, np.zeros((D, 4)), size, names, 3)
+            group = st.open_store(tmp / f"write{size}.zarr", "r+")
+            one = {"values": np.random.default_rng(0).random((size, len(names))), "lower": np.zeros((size, 3)),
+                   "upper": np.ones((size, 3)), "status": np.zeros(size, np.int8), "reason": np.full(size, "", object),
+                   "seconds": np.full(size, 0.01)}
+            t0 = time.perf_counter()
+            for b in range(8):
+                st.write_batch(group, b, one, 1)
+            t_write[size] = (time.perf_counter() - t0) / 8
+            st.release_lock(lock)
+            print(f"store write per batch of {size:5d}       {1e3 * t_write[size]:10.2f} ms  (client, 8 arrays)", flush=True)
 
         if args.large:
             t0 = time.perf_counter()
             big = run_sweep(B, tmp / "large.zarr", designs=args.large, objectives=objectives, scheduler=client,
-                            batch=args.batch, progress=True)
+                            progress=True)  # the default batch (64 designs for 10^5)
             t_big = time.perf_counter() - t0
             c = big.counts()
             print(f"large sweep: {args.large} designs in {t_big:.1f} s = {t_big / 60:.1f} min "
@@ -107,14 +114,13 @@ def main():
     finally:
         client.close()
         cluster.close()
-    cap = args.batch / (t_task + t_write)
-    for W in (64, 1024):
-        rate = min(W * r_worker, cap)
-        print(f"projection {W:5d} workers: min({W} x {r_worker:.0f}, {args.batch} / ({1e3 * t_task:.2f} + "
-              f"{1e3 * t_write:.2f}) ms) = {rate:10.0f} designs/s; 10^6 designs in {1e6 / rate / 60:6.1f} min"
-              + ("  (limited by the single writer and the scheduler: raise --batch)" if rate == cap else ""), flush=True)
-    print(f"with batch 1024 the writer/scheduler cap would be about {1024 / (t_task + t_write * 1024 / args.batch):.0f} "
-          "designs/s (write cost grows with the batch; the scheduler's does not)")
+    for size in (64, 1024):
+        cap = size / (t_task + t_write[size])
+        for W in (64, 1024):
+            rate = min(W * r_worker, cap)
+            print(f"projection {W:5d} workers, batch {size:5d}: min({W} x {r_worker:.1f}, {size} / ({1e3 * t_task:.2f} + "
+                  f"{1e3 * t_write[size]:.2f}) ms) = {rate:9.0f} designs/s; 10^6 designs in {1e6 / rate / 60:7.1f} min"
+                  + ("  <- the single writer + scheduler" if rate == cap else "  <- the workers"), flush=True)
 
 
 if __name__ == "__main__":

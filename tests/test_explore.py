@@ -179,6 +179,17 @@ def test_two_sweeps_never_write_one_store(first, B, tmp_path):
     st.release_lock(taken)
 
 
+def test_a_store_created_meanwhile_is_never_replaced(tmp_path, monkeypatch):
+    path = tmp_path / "race.zarr"
+    lock = st.create_store(path, {"a": 1}, np.zeros((4, 2)), 2, ["gfni"], 3)
+    st.release_lock(lock)
+    monkeypatch.setattr(st, "check_new_store", lambda p, overwrite=False: Path(p))  # as if it appeared after the check
+    with pytest.raises(st.StoreError, match="created by another sweep meanwhile"):
+        st.create_store(path, {"a": 2}, np.ones((4, 2)), 2, ["gfni"], 3)
+    assert st.open_store(path).attrs["settings"] == {"a": 1} and not (path / st.LOCK).exists()
+    assert not [q for q in tmp_path.iterdir() if q.name.startswith(".")]  # no temporary left behind
+
+
 def test_unreachable_scheduler_is_one_line_within_seconds(tmp_path, capsys):
     t0 = time.perf_counter()
     rc = main(["sweep", "B", "--out", str(tmp_path / "u.zarr"), "--designs", "4", "--scheduler", "tcp://127.0.0.1:9"])

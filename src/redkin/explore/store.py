@@ -22,6 +22,7 @@ host and process start time); a lock whose process is gone on this host is stale
 from __future__ import annotations
 
 import contextlib
+import errno
 import hashlib
 import json
 import os
@@ -166,7 +167,7 @@ def create_store(path, settings: dict, X: np.ndarray, batch: int, names, n: int,
 
     p = check_new_store(path, overwrite)
     parent = p.resolve().parent if p.exists() else (p.parent if str(p.parent) else Path("."))
-    old_lock = acquire_lock(p) if p.exists() and is_store(p) else None  # never replace a store in use
+    old_lock = acquire_lock(p) if overwrite and is_store(p) else None  # never replace a store in use
     tmp = Path(tempfile.mkdtemp(prefix=f".{safe_component(p.name)}.", suffix=".redkin-tmp", dir=parent))
     swapped = False
     try:
@@ -178,14 +179,20 @@ def create_store(path, settings: dict, X: np.ndarray, batch: int, names, n: int,
                             "batch": int(batch), "value_names": list(names), "runs": 0})
         (tmp / MARKER).write_text(f"written by redkin {KIND}; a zarr store of design evaluations\n")
         _write_lock(tmp / LOCK)
-        if p.exists():
+        if old_lock is not None or (overwrite and p.exists() and any(p.iterdir())):  # replace, as asked
             aside = Path(tempfile.mkdtemp(prefix=f".{safe_component(p.name)}.", suffix=".redkin-old", dir=parent))
             os.rmdir(aside)
             os.rename(p, aside)
             os.rename(tmp, p)
             shutil.rmtree(aside, ignore_errors=True)
         else:
-            os.rename(tmp, p)
+            try:  # a new (or empty) directory only: never over a store another sweep created meanwhile
+                os.rename(tmp, p)
+            except OSError as exc:
+                if exc.errno not in (errno.ENOTEMPTY, errno.EEXIST):
+                    raise
+                raise StoreError(f"--out: {show(p)} was created by another sweep meanwhile; two sweeps never "
+                                 "write one store") from None
         swapped = True
     finally:
         if tmp.exists():

@@ -12,6 +12,7 @@ hold finished, after checking that the store belongs to the same model and setti
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import math
 import sys
 import time
@@ -31,6 +32,9 @@ from .samplers import MAX_DESIGNS, SAMPLERS, grid_counts, grid_designs, sample_d
 
 #: Designs of a sweep when neither designs nor grid is given.
 DEFAULT_DESIGNS = 256
+#: Largest default batch: the client writes ~30-45 ms per batch (8 chunks) whatever its size, so a
+#: single writer keeps up with about DEFAULT_MAX_BATCH / 40 ms designs/s (benchmarks/bench_sweep.py).
+DEFAULT_MAX_BATCH = 256
 #: Largest batch (designs per task and per chunk).
 MAX_BATCH = 100_000
 
@@ -99,7 +103,7 @@ def _designs(problem, designs, grid, sampler, seed):
         if X.ndim != 2 or X.shape[1] != problem.lambda0.size or not np.isfinite(X).all() or not 1 <= X.shape[0] <= MAX_DESIGNS:
             raise InputError(f"designs: expected a count or a finite ({'D'}, {problem.lambda0.size}) array of "
                              f"{', '.join(problem.names)}, got shape {np.shape(designs)}")
-        return X, "given", {"designs_sha256": st.hashlib.sha256(X.tobytes()).hexdigest()}
+        return X, "given", {"designs_sha256": hashlib.sha256(X.tobytes()).hexdigest()}
     sampler = "sobol" if sampler is None else sampler
     if sampler not in SAMPLERS:
         raise InputError(f"sampler: expected one of {', '.join(SAMPLERS)}, got {sampler!r}")
@@ -140,7 +144,7 @@ def run_sweep(model: Manipulator, store, designs=None, grid=None, sampler="sobol
     objectives : names of :data:`redkin.explore.objectives.OBJECTIVES` (a tuple or 'gfni,reach').
     scheduler : None (a LocalCluster of ``workers`` processes, default the available cores), an address
         tcp://host:port, or a distributed.Client. batch : designs per task and per chunk (default about
-        D / (4 x worker threads), at most 64). resume : continue ``store`` (a store of other settings is
+        D / (4 x worker threads), at most DEFAULT_MAX_BATCH). resume : continue ``store`` (a store of other settings is
         refused), evaluating no finished batch. progress : True (a bar on a terminal), False, or a callable
         (designs stored, total) called after each stored batch. overwrite : replace an existing store.
     Returns the :class:`SweepResult` of the store; ``evaluations`` counts the designs this run evaluated.
@@ -184,7 +188,7 @@ def run_sweep(model: Manipulator, store, designs=None, grid=None, sampler="sobol
         with dask_client(scheduler, workers, connect_timeout) as client:
             if not resuming:
                 if batch is None:
-                    batch = max(1, min(64, math.ceil(D / (4 * total_threads(client)))))
+                    batch = max(1, min(DEFAULT_MAX_BATCH, math.ceil(D / (4 * total_threads(client)))))
                 lock = st.create_store(path, settings, X, batch, names, problem.grid.n, overwrite)
                 group = st.open_store(path, "r+")
             batch = int(group.attrs["batch"])
