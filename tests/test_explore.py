@@ -263,3 +263,32 @@ def test_atlas_of_a_sweep(first, tmp_path):
         g, r = float(row.split(",")[4]), float(row.split(",")[5])
         G, R = first.objectives["gfni"][ok], first.objectives["reach"][ok]
         assert not ((G <= g) & (R >= r) & ((G < g) | (R > r))).any()
+
+
+def test_all_position_and_constraints_of_one_design(B):
+    """design_values against the analysis API: the all-position mean from indices.all_position_indices,
+    the feasible verdict from ModelDesignProblem.evaluate (the optimiser's rules), on B with constraints."""
+    from redkin.explore.objectives import INFEASIBLE, design_values, value_names
+    from redkin.indices import all_position_indices
+
+    model = B.replace(design={**B.design, "constraints": {"min_reachable": 0.19, "max_travel": 0.3}})
+    problem = design_problem(model)
+    statuses = []
+    objectives = ("gfni", "all_position", "travel")
+    names = value_names(objectives, problem.constraints)
+    assert names == ("gfni", "all_position", "travel", "reach")
+    for x in ([0.9, 0.6, 1.54, 0.4], [0.5, 0.3, 1.0, 0.8]):
+        x = np.array(x)
+        values, lo, hi, status, reason = design_values(problem, x, objectives, names)
+        built = problem.model(x)
+        res, wmap = gfni(built)
+        ap = all_position_indices(built, wmap.grid.points())
+        assert values["all_position"] == pytest.approx(ap.all_position[wmap.reachable].mean(), rel=1e-12)
+        q = wmap.q[wmap.reachable]
+        assert values["travel"] == pytest.approx((q.max(axis=0) - q.min(axis=0)).max(), rel=1e-12)
+        _, report = problem.evaluate(x)
+        assert (status == OK) == report["feasible"]
+        if status == INFEASIBLE:
+            assert "max_travel" in reason
+        statuses.append(status)
+    assert statuses == [OK, INFEASIBLE]  # lambda* travels 0.298 m, the other design 0.307 m
