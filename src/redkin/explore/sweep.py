@@ -144,9 +144,10 @@ def run_sweep(model: Manipulator, store, designs=None, grid=None, sampler="sobol
     objectives : names of :data:`redkin.explore.objectives.OBJECTIVES` (a tuple or 'gfni,reach').
     scheduler : None (a LocalCluster of ``workers`` processes, default the available cores), an address
         tcp://host:port, or a distributed.Client. batch : designs per task and per chunk (default about
-        D / (4 x worker threads), at most DEFAULT_MAX_BATCH). resume : continue ``store`` (a store of other settings is
-        refused), evaluating no finished batch. progress : True (a bar on a terminal), False, or a callable
-        (designs stored, total) called after each stored batch. overwrite : replace an existing store.
+        D / (4 x worker threads), at most DEFAULT_MAX_BATCH). resume : continue ``store`` (a store of
+        other settings is refused), evaluating no finished batch (a missing store is started). progress :
+        True (a bar on a terminal), False, or a callable (designs stored, total) called after each stored
+        batch. overwrite : replace an existing store.
     Returns the :class:`SweepResult` of the store; ``evaluations`` counts the designs this run evaluated.
     """
     from ..io import design_problem
