@@ -1416,59 +1416,59 @@ def build_parser() -> argparse.ArgumentParser:
         memory_option(p)
 
     p = add("info", cmd_info, "legs, stroke and the screw-theory DOF of a model")
-    p.add_argument("model")
+    p.add_argument("model", help="a shipped model name (redkin models lists them) or a TOML model file")
     p.add_argument("--pose", help="pose for the screw check (default: the model's nominal pose)")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of text (+inf as null)")
 
     p = add("models", cmd_models, "the shipped models: name, n, m, actuator kinds, motion, source")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of text (+inf as null)")
 
     p = add("pose", cmd_pose, "the full pose (r, R) and every joint value of every leg at a pose (parasitic motion, passive joints)")
-    p.add_argument("model")
+    p.add_argument("model", help="a shipped model name (redkin models lists them) or a TOML model file")
     p.add_argument("--pose", required=True, help="the model's independent coordinates, comma-separated (SI units, rad)")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of text (+inf as null)")
 
     p = add("draw", cmd_draw, "a 3-D drawing of the machine at a pose: base, legs and joints, platform, tool, TCP")
-    p.add_argument("model")
+    p.add_argument("model", help="a shipped model name (redkin models lists them) or a TOML model file")
     p.add_argument("--pose", help="the model's independent coordinates, comma-separated (default: its nominal pose)")
     p.add_argument("--out", default="machine.png", help="PNG (or PDF, SVG) file (default machine.png)")
     overwrite_option(p)
 
     p = add("ik", cmd_ik, "inverse kinematics: leg lengths at a pose (Eqs. 7-9)")
-    p.add_argument("model")
+    p.add_argument("model", help="a shipped model name (redkin models lists them) or a TOML model file")
     p.add_argument("--pose", required=True, help="e.g. 0.6,0.05,-0.1 for (z [m], beta [rad], gamma [rad])")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of text (+inf as null)")
 
     p = add("fk", cmd_fk, "forward kinematics by Newton from actuator values (lengths [m], angles [rad])")
-    p.add_argument("model")
+    p.add_argument("model", help="a shipped model name (redkin models lists them) or a TOML model file")
     p.add_argument("--lengths", required=True, help="actuator values of the legs used, comma-separated, each in its "
                                                     "unit: a length [m] for a P actuator, an angle [rad] for an R one")
     p.add_argument("--legs", help="1-based legs the lengths belong to, in the same order (default: all, least squares)")
     p.add_argument("--start", help="start pose (default: the model's nominal pose)")
     p.add_argument("--tol", type=_tolerance, default=FK_CHECK_TOL,
                    help=f"converged when every actuator value is met within TOL, in its unit (default {FK_CHECK_TOL:g})")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of text (+inf as null)")
 
     p = add("lfni", cmd_lfni, "E(S) of every non-redundant counterpart, LFNI and classical indices at a pose")
-    p.add_argument("model")
-    p.add_argument("--pose", required=True)
+    p.add_argument("model", help="a shipped model name (redkin models lists them) or a TOML model file")
+    p.add_argument("--pose", required=True, help="the model's independent coordinates, comma-separated (SI units, rad)")
     p.add_argument("--length", help="characteristic length L [m] of the combined and unit-consistent indices "
                                     "(default: the platform radius max |A_i|)")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of text (+inf as null)")
     p = add("workspace", cmd_workspace, "grid summary: reachability, LFNI statistics, GFNI and its window")
-    p.add_argument("model")
+    p.add_argument("model", help="a shipped model name (redkin models lists them) or a TOML model file")
     grid_options(p)
     p.add_argument("--out", help="write the grid to FILE.npz or FILE.csv")
     overwrite_option(p)
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of text (+inf as null)")
 
     p = add("gfni", cmd_gfni, "GFNI by worst-best subsampling (Eq. 29) and the optimal window")
-    p.add_argument("model")
+    p.add_argument("model", help="a shipped model name (redkin models lists them) or a TOML model file")
     grid_options(p)
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of text (+inf as null)")
 
     p = add("plot-lfni", cmd_plot_lfni, "LFNI slices of one or more models side by side with their GFNI windows (Fig. 5)")
-    p.add_argument("models", nargs="+", metavar="MODEL")
+    p.add_argument("models", nargs="+", metavar="MODEL", help="one or more shipped model names or TOML model files")
     grid_options(p)
     p.add_argument("--out", default="lfni.png", help="PNG (or PDF, SVG) file (default lfni.png)")
     overwrite_option(p)
@@ -1480,34 +1480,35 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"iterations (local) or generations (global; with MODEL default {MODEL_GLOBAL_GENERATIONS})")
     p.add_argument("--start", help="lambda0 (default 0.6,0.4,1.2,0.7)")
     p.add_argument("--bounds", help="lo:hi per lambda entry (default 0.5 and 1.5 x lambda0)")
-    p.add_argument("--method", choices=["local", "global"], default="local")
-    p.add_argument("--seed", type=_seed, default=0)
+    p.add_argument("--method", choices=["local", "global"], default="local",
+                   help="local: Nelder-Mead from the start within the bounds; global: differential evolution with a Nelder-Mead polish (default local)")
+    p.add_argument("--seed", type=_seed, default=0, help="random seed of the global optimiser and the flatness check, a whole number >= 0 (default 0)")
     p.add_argument("--out", default="redkin-optimize", help="directory for optimize.json and optimum.toml")
     overwrite_option(p)
     memory_option(p)
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of text (+inf as null)")
     p = add("reproduce", cmd_reproduce, "the paper's whole study for A and B, written as a self-contained report")
     p.add_argument("--out", default="redkin-report", help="output directory (default redkin-report)")
-    p.add_argument("--seed", type=_seed, default=0)
+    p.add_argument("--seed", type=_seed, default=0, help="random seed of every Monte Carlo in the report (default 0)")
     overwrite_option(p)
     memory_option(p)
     p.add_argument("--quick", action="store_true", help="smaller Monte Carlo (the test suite's end-to-end run)")
 
     p = add("physics", cmd_physics, "independent check in MuJoCo (extra redkin[sim]): mobility, kinematics, hybrid control")
-    p.add_argument("model")
+    p.add_argument("model", help="a shipped model name (redkin models lists them) or a TOML model file")
     p.add_argument("--seed", default="0", help="random seed, a whole number >= 0 (default 0)")
     p.add_argument("--poses", default="20", help="poses of the kinematic agreement check, 1..10000 (default 20)")
     p.add_argument("--hybrid-poses", default="8", help="poses of the hybrid-control experiment, 1..10000 (default 8)")
     p.add_argument("--draws", default="8", help="joint-error draws per pose and mode, 1..10000 (default 8)")
     p.add_argument("--chains", action="store_true",
                    help="export the legs as joint chains even for distance legs (chain models always are)")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of text (+inf as null)")
 
     sim = sub.add_parser("simulate", help="Monte Carlo TCP-error simulation (Algorithms 1-3)")
     simsub = sim.add_subparsers(dest="what", required=True, metavar="WHAT", parser_class=_Parser)
 
     def simulation_options(p, out_help):
-        p.add_argument("models", nargs="+", metavar="MODEL")
+        p.add_argument("models", nargs="+", metavar="MODEL", help="one or more shipped model names or TOML model files")
         p.add_argument("--window", help="pose ranges zmin:zmax,bmin:bmax,gmin:gmax, or a named window of the model "
                                         "file (e.g. 'paper'); default: the model's GFNI-optimal window")
         p.add_argument("--errors", help="actuator errors KIND:SPEC, KIND uniform (bound) or normal (sigma), each "
@@ -1517,11 +1518,11 @@ def build_parser() -> argparse.ArgumentParser:
                                         "actuator, a bare number in m); units m, mm, um, rad, mrad, urad, deg. "
                                         "Default uniform:1e-4 (0.1 mm, the paper's); a model with R actuators needs an "
                                         "angle bound")
-        p.add_argument("--seed", type=_seed, default=0)
+        p.add_argument("--seed", type=_seed, default=0, help="random seed of the error draws, a whole number >= 0 (default 0)")
         p.add_argument("--out", help=out_help)
         overwrite_option(p)
         memory_option(p)
-        p.add_argument("--json", action="store_true")
+        p.add_argument("--json", action="store_true", help="print one JSON object instead of text (+inf as null)")
 
     p = simsub.add_parser("workspace", help="Algorithm 1: errors at random poses of a window (Table 3 form)")
     p.set_defaults(func=cmd_simulate_workspace)
@@ -1538,20 +1539,21 @@ def build_parser() -> argparse.ArgumentParser:
                           "for every strategy (Table 5 form)")
     p.set_defaults(func=cmd_simulate_trajectory)
     simulation_options(p, "directory for tables and figures")
-    p.add_argument("--runs", type=_count("--runs", MAX_RUNS), default=100)
+    p.add_argument("--runs", type=_count("--runs", MAX_RUNS), default=100,
+                   help=f"Monte Carlo runs along the trajectory, 1..{MAX_RUNS} (default 100)")
     p.add_argument("--samples", type=_count("--samples", MAX_SAMPLES), default=None,
                    help="uniform time samples (default: the trajectory's own; 401 on t in [0, 4] s for Eq. (33))")
     p.add_argument("--trajectory", help="NAME of the model's [trajectories] or FILE.csv (header t and the model's "
                    "coordinate names); default Eq. (33) in --window (z-beta-gamma models)")
 
     p = add("control-mode", cmd_control_mode, "which chain to run in force control: Eq. (35) over the workspace grid")
-    p.add_argument("model")
+    p.add_argument("model", help="a shipped model name (redkin models lists them) or a TOML model file")
     p.add_argument("--window", help="restrict to a window (ranges or a named window); default: every reachable sample")
     p.add_argument("--step", help="grid step(s) in pose units (default: the model's)")
     p.add_argument("--out", help="directory for the table and the map")
     overwrite_option(p)
     memory_option(p)
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of text (+inf as null)")
     return parser
 
 
