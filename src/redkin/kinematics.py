@@ -537,6 +537,8 @@ def forward_kinematics(
         ``tol`` has reached a stationary point that does not meet the lengths: ``unreachable``.
     max_iter : integer >= 0, iteration cap per pose (the loop is always bounded).
 
+    Notes
+    -----
     Status per pose (:data:`FK_STATUS`): converged; max_iterations (cap reached);
     singular (J_b of the legs rank-deficient at an iterate); non_finite (overflow);
     diverged (residual beyond :data:`DIVERGE_FACTOR` x the model's size); unreachable (see

@@ -1168,7 +1168,7 @@ def from_chains(
     chains : the legs as :class:`redkin.chains.Chain` at the reference configuration, in order.
     motion : a :class:`PoseParameterisation` (an explicit pattern; then ``reference`` (n,) is the pose of
         the reference configuration) or a :class:`redkin.chains.DerivedMotion` (its own reference).
-    ranges : one actuator range [lo, hi] [m or rad] per actuated chain, in order.
+    ranges : one actuator range ``[lo, hi]`` [m or rad] per actuated chain, in order.
     limits, modes, labels : optional per-chain lists (None entries allowed).
     fields : the other :class:`Manipulator` fields (tool, theta, workspace, poses, windows, ...).
     """

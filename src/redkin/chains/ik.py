@@ -97,6 +97,8 @@ def solve_leg_ik(chain: Chain, R, r, start=None, tol: float = 1e-13, max_iter: i
         Newton finds the branch (working mode) nearest to it.
     tol : on the frame error, max |e| (rotation vector [rad] and position [m]).
 
+    Notes
+    -----
     Status per pose: converged; unreachable where no coordinates close the chain on (R, r)
     (a pose off the leg's motion manifold, or out of reach); singular; max_iterations; ...
     """

@@ -73,6 +73,8 @@ def gauss_newton(residual_and_jacobian, x0, tol: float = 1e-13, max_iter: int = 
     x_max : an iterate with max |x| > x_max counts as diverged.
     classify : False skips the rank test that tells singular from unreachable (a polishing pass).
 
+    Notes
+    -----
     Step: dx = -(J^T J + mu max(diag J^T J) I)^{-1} J^T e; accepted when it lowers |e|^2
     (then mu /= 3), else mu *= 10. A pose whose damping exceeds its cap, whose residual is
     normal to the range of J (:data:`STATIONARY_COS`), or whose accepted step no longer moves
