@@ -39,6 +39,8 @@ plugins:
         python:
           paths: [src]
           options:
+            extensions:
+              - tools/docs_griffe.py:SphinxRoles   # :func:`x` in the docstrings shown as `x`
             docstring_style: numpy
             show_source: false
             show_root_heading: true

@@ -119,6 +119,14 @@ def test_a_failing_tutorial_stops_the_build_and_a_missing_module_is_named(tmp_pa
     assert hook.missing_modules(hook.requirements(source)) == ["no_such_module_for_redkin_docs"]
 
 
+def test_sphinx_roles_in_docstrings_become_code_in_the_api_reference():
+    spec = importlib.util.spec_from_file_location("redkin_docs_griffe", ROOT / "tools" / "docs_griffe.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    text = "see :func:`forward_kinematics` and :class:`~redkin.model.Manipulator`, :py:data:`redkin.FK_STATUS`; ``tol``"
+    assert module.sphinx_roles_to_code(text) == "see `forward_kinematics` and `Manipulator`, `redkin.FK_STATUS`; ``tol``"
+
+
 # ----------------------------------------------------------------------------- the site
 
 
@@ -173,6 +181,8 @@ def test_the_site_builds_strict_with_every_page(site):
     for page in ("index", "getting-started", "gallery", "cli", "model-files", "conventions", "method", "api/index",
                  "api/kinematics", *(f"tutorials/{t.stem}" for t in TUTORIALS)):
         assert (out / f"{page}.html").is_file(), page
+    api = (out / "api" / "kinematics.html").read_text()
+    assert "forward_kinematics" in api and ":func:" not in api  # docstrings rendered, roles rewritten
     m = re.search(r"tutorials: (\d+) scripts, ([\d.]+) s", log)
     assert m and int(m.group(1)) == len(TUTORIALS) == 4
     print(f"tutorials ran in {float(m.group(2)):.1f} s in total (budget 180 s)")

@@ -45,6 +45,7 @@ TUTORIAL_BUDGET = 180.0
 TUTORIAL_TIMEOUT = 170
 FIGURE_SUFFIXES = (".png", ".svg")
 CELL_MARK = re.compile(r"^# %%(.*)$")
+NOQA = re.compile(r"\s+# noqa(: [A-Z0-9, ]+)?$")  # linters' marks, not for the reader
 _SENTINEL = "\x1eredkin-docs-cell"
 
 
@@ -107,7 +108,7 @@ def split_cells(source: str) -> tuple[str, list[Cell]]:
         if k > 0:  # the chunk before the first marker is code only (imports)
             while chunk and (chunk[0].startswith("# ") or chunk[0].strip() == "#"):
                 text.append(chunk.pop(0)[2:])
-        code = "\n".join(line for line in chunk if not re.match(r"#\s*requires:", line)).strip("\n")
+        code = "\n".join(NOQA.sub("", line) for line in chunk if not re.match(r"#\s*requires:", line)).strip("\n")
         if text or code.strip():
             cells.append(Cell("\n".join(text).strip(), code))
     return doc, cells
