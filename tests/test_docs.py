@@ -95,7 +95,7 @@ def test_tutorial_cells_outputs_and_figures_are_told_apart(tmp_path):
     script = tmp_path / "01_demo.py"
     script.write_text('"""Demo title\n\nIntro text."""\nimport matplotlib.pyplot as plt\n\n'
                       "# %%\n# ## First\n# Some *text*.\nprint('one')\n\n"
-                      "# %%\n# Second\nplt.plot([0, 1], [1, 0]); plt.savefig('fig.png'); open('data.csv', 'w').write('a')\n"
+                      "# %%\n# Second\nplt.plot([0, 1], [1, 0]); plt.savefig('fig.png'); open('data.csv', 'w').write('a'); open('.marker', 'w')\n"
                       "print('two')\n")
     work = tmp_path / "work"
     work.mkdir()

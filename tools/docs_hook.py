@@ -154,7 +154,8 @@ def run_tutorial(script: Path, workdir: Path) -> tuple[str, list[Cell], float]:
         head, _, rest = part.partition("\n")
         k_text, _, listing = head.partition(" ")
         k = int(k_text)
-        present = [f for f in json.loads(listing) if not f.startswith(f"_{script.stem}_instrumented")]
+        present = [f for f in json.loads(listing) if not f.startswith(f"_{script.stem}_instrumented")
+                   and not any(part.startswith(".") or part == "__pycache__" for part in Path(f).parts)]  # bookkeeping
         if seen is not None and k > 0:
             new = [f for f in present if f not in seen]
             cells[k - 1].figures = [f for f in new if f.endswith(FIGURE_SUFFIXES)]
@@ -306,7 +307,7 @@ def cli_page() -> str:
     from redkin.cli import build_parser
 
     old = os.environ.get("COLUMNS")
-    os.environ["COLUMNS"] = "100"
+    os.environ["COLUMNS"] = "80"
     try:
         parser = build_parser()
         out = ["# Command-line reference\n",

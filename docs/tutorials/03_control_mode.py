@@ -85,10 +85,15 @@ run("simulate", "trajectory", "4-RRR", "--trajectory", "square.csv", "--errors",
     "--runs", "10", "--samples", "201", "--seed", "1", "--out", "square")
 
 # %%
+# On B the same chain attains LFNI along the whole path, so switching gains nothing over the best
+# fixed chain. On the square of the 4-RRR no single chain is best everywhere, and switching (argmin E)
+# gives a smaller error length than any fixed chain: compare the rows of the table above.
+#
 # ## 5. Which chain, pose by pose: `control_modes` on a grid
 #
 # `control.control_modes` returns the map behind Eq. (35): for every grid sample and criterion, the
-# chain in force control that attains the minimum (ties kept), and its frequency over the region.
+# chain in force control that attains the minimum (ties kept), and its frequency over the region. For
+# the 4-RRR every chain attains E somewhere, equally often: the machine's symmetry.
 cm = control_modes(model)
 summary = cm.summary()
 print("samples counted:", summary["samples"])
