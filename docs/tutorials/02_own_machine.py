@@ -15,13 +15,15 @@ import sys
 import redkin
 
 
-def run(*args):
-    """Run one redkin command as you would in a shell, and show what it printed."""
+def run(*args, expect=0):
+    """Run one redkin command as you would in a shell and show what it printed; stop the script
+    when its exit status is not ``expect`` (0: success; 2: bad input)."""
     print("$ redkin " + " ".join(args))
     proc = subprocess.run([sys.executable, "-m", "redkin.cli", *args], capture_output=True, text=True)
     print((proc.stdout + proc.stderr).rstrip())
     print(f"(exit status {proc.returncode})\n")
-    return proc.returncode
+    if proc.returncode != expect:
+        raise SystemExit(f"redkin {' '.join(args)}: exit status {proc.returncode}, expected {expect}")
 
 
 # %%
@@ -117,7 +119,7 @@ run("draw", "my-4rrr.toml", "--pose", "0.05,0.02,0.1", "--out", "my-4rrr.png")
 # platform point, so the chain no longer reaches the platform.
 with open("broken.toml", "w") as f:
     f.write(MODEL_FILE.replace('{ type = "R", point = [0.0, 0.1, 0.0]', '{ type = "R", point = [0.0, 0.2, 0.0]', 1))
-run("info", "broken.toml")
+run("info", "broken.toml", expect=2)
 
 # %%
 # ## 3. Evaluate it

@@ -21,13 +21,15 @@ from redkin.control import control_modes
 from redkin.simulation import Strategy, paper_trajectory, simulate_trajectory
 
 
-def run(*args):
-    """Run one redkin command as you would in a shell, and show what it printed."""
+def run(*args, expect=0):
+    """Run one redkin command as you would in a shell and show what it printed; stop the script
+    when its exit status is not ``expect`` (0: success; 2: bad input)."""
     print("$ redkin " + " ".join(args))
     proc = subprocess.run([sys.executable, "-m", "redkin.cli", *args], capture_output=True, text=True)
     print((proc.stdout + proc.stderr).rstrip())
     print(f"(exit status {proc.returncode})\n")
-    return proc.returncode
+    if proc.returncode != expect:
+        raise SystemExit(f"redkin {' '.join(args)}: exit status {proc.returncode}, expected {expect}")
 
 
 # %%

@@ -9,19 +9,21 @@ objectives (NSGA-II). With no scheduler address redkin starts a local cluster on
 cores; with `--scheduler tcp://host:port` it runs on an existing cluster, for example one that
 dask-jobqueue started on SLURM (section 4: shown, not run here).
 """
-# requires: redkin.explore, distributed, zarr
+# requires: redkin.explore, distributed, zarr, pymoo
 
 import subprocess
 import sys
 
 
-def run(*args):
-    """Run one redkin command as you would in a shell, and show what it printed."""
+def run(*args, expect=0):
+    """Run one redkin command as you would in a shell and show what it printed; stop the script
+    when its exit status is not ``expect`` (0: success; 2: bad input)."""
     print("$ redkin " + " ".join(args))
     proc = subprocess.run([sys.executable, "-m", "redkin.cli", *args], capture_output=True, text=True)
     print((proc.stdout + proc.stderr).rstrip())
     print(f"(exit status {proc.returncode})\n")
-    return proc.returncode
+    if proc.returncode != expect:
+        raise SystemExit(f"redkin {' '.join(args)}: exit status {proc.returncode}, expected {expect}")
 
 
 # %%
@@ -48,23 +50,32 @@ print("design variables", sweep.names)
 print("status counts", sweep.counts())
 gfni = np.where(sweep.feasible, sweep.objectives["gfni"], np.inf)
 best = int(np.argmin(gfni))
-print(f"best of the sweep: {dict(zip(sweep.names, np.round(sweep.designs[best], 4)))}, GFNI {gfni[best]:.4f}")
+print("best of the sweep:", ", ".join(f"{name} = {x:.4f}" for name, x in zip(sweep.names, sweep.designs[best])),
+      f"GFNI {gfni[best]:.4f}")
 run("atlas", "sweep.zarr", "--out", "atlas")
 
 # %%
 # ## 3. The trade-off between GFNI and reach
 #
 # A small GFNI in a small reachable space is not what a designer wants either. `redkin pareto` runs
-# NSGA-II (pymoo) through the same engine and writes the front as a table and a plot.
-run("pareto", "B", "--objectives", "gfni,reach", "--out", "pareto")
+# NSGA-II (pymoo) through the same engine and writes the front as a table and a plot. Here a small
+# search (20 designs x 10 generations) so that the page builds quickly; the defaults are 40 x 30.
+run("pareto", "B", "--objectives", "gfni,reach", "--population", "20", "--generations", "10", "--out", "pareto")
 
 # %%
 # The same sweep from Python, on a cluster you already have: `run_sweep(model, store, ...)` takes a
-# `scheduler` (an address or a `distributed.Client`) and returns the stored result.
+# `scheduler` (an address or a `distributed.Client`) and returns the stored result. Here the client
+# of a cluster of threads inside this process (`processes=False`). A script that lets redkin start
+# a cluster of processes (no `scheduler`) must call `run_sweep` under `if __name__ == "__main__":`,
+# because Dask's worker processes import the script that started them.
+from distributed import Client  # noqa: E402
+
 import redkin  # noqa: E402
 from redkin.explore import run_sweep  # noqa: E402
 
-result = run_sweep(redkin.load_model("B"), "sweep-python.zarr", designs=16, sampler="sobol", seed=2, progress=False)
+with Client(processes=False, n_workers=1, threads_per_worker=2, dashboard_address=None) as client:
+    result = run_sweep(redkin.load_model("B"), "sweep-python.zarr", designs=16, sampler="sobol", seed=2,
+                       scheduler=client, progress=False)
 print(f"{result.evaluations} designs evaluated, {result.counts()}")
 
 # %%
