@@ -125,6 +125,8 @@ def test_sphinx_roles_in_docstrings_become_code_in_the_api_reference():
     spec.loader.exec_module(module)
     text = "see :func:`forward_kinematics` and :class:`~redkin.model.Manipulator`, :py:data:`redkin.FK_STATUS`; ``tol``"
     assert module.sphinx_roles_to_code(text) == "see `forward_kinematics` and `Manipulator`, `redkin.FK_STATUS`; ``tol``"
+    # a unit in brackets after a bracket is not a reference link (an unresolved cross-reference breaks the build)
+    assert module.escape_unit_brackets("t[k] [s], [lo, hi][m], `q[k] [m]`") == "t[k] \\[s], [lo, hi]\\[m], `q[k] [m]`"
 
 
 # ----------------------------------------------------------------------------- the site
