@@ -61,6 +61,7 @@ nav:
   - Model gallery: gallery.md
   - Reference:
       - Model files: model-files.md
+      - Design sweeps on Dask: sweeps.md
       - Conventions: conventions.md
       - Method and equations: method.md
       - Command line: cli.md
@@ -73,5 +74,6 @@ nav:
           - Design: api/design.md
           - Simulation and control: api/simulation.md
           - Joint chains: api/chains.md
+          - Design-space exploration: api/explore.md
           - Kernels: api/kernels.md
           - Files, drawings, errors: api/io.md

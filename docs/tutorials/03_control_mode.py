@@ -17,8 +17,8 @@ import numpy as np
 
 import redkin
 from redkin import plot
-from redkin.control import control_modes
-from redkin.simulation import Strategy, paper_trajectory, simulate_trajectory
+from redkin.control import control_modes, trajectory_schedule
+from redkin.simulation import Strategy, interpolate_waypoints, paper_trajectory, simulate_trajectory
 
 
 def run(*args, expect=0):
@@ -103,3 +103,21 @@ for criterion in ("E", "EX", "EY"):
     c = summary[criterion]
     print(f"{criterion:2s}: per force chain {c['frequency']}; S_c {c['choice_set']}; recommended {c['recommended']}; "
           f"tied samples {c['tied_samples']}")
+
+# %%
+# ## 6. The schedule along your path: `control-mode --trajectory`
+#
+# `control-mode MODEL --trajectory NAME|FILE.csv` answers the planning question directly: at every
+# time sample the chain to run in force control (the LFNI arg-min, Eq. 34), the instants where the
+# choice switches, and the best fixed chain for the whole path against the switching schedule (their
+# worst LFNI along the path). Samples the machine cannot reach are flagged and get no chain.
+run("control-mode", "4-RRR", "--trajectory", "square.csv", "--samples", "201", "--out", "schedule")
+
+# %%
+# The same through the Python API: `control.trajectory_schedule` takes times and poses in the model's
+# coordinates and returns the per-sample choice and the summary the command prints.
+t = np.linspace(0.0, 4.0, 201)
+sched = trajectory_schedule(model, t, interpolate_waypoints(waypoints[:, 0], waypoints[:, 1:], t))
+summary = sched.summary()
+print(f"switches {len(summary['switches'])}; best fixed chain {summary['fixed_chain']} "
+      f"worst LFNI {summary['fixed_chain_worst']:.4g}; switching schedule worst {summary['schedule_worst']:.4g}")
