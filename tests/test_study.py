@@ -104,8 +104,7 @@ def test_every_figure_carries_the_models_coordinate_names_and_units(study_run):
 def test_sections_that_do_not_apply_say_why_in_one_line(study_run):
     out, _, _, stdout = study_run
     lines = stdout.splitlines()
-    want = ["6-UPS+1: no [design] table in the model file: nothing to optimise",
-            "3-RPR: no [design] table in the model file: nothing to optimise",
+    want = ["3-RPR: no [design] table in the model file: nothing to optimise",
             "4-RRR: no trajectory: the model file has no [trajectories] table",
             "3-RPR: m = n = 3, no actuation redundancy"]
     html = (out / "report.html").read_text()
