@@ -60,6 +60,18 @@ def main():
     for D in (1, 7, 60):
         lams = problem.lambda0 * np.random.default_rng(0).uniform(0.95, 1.05, (D, 4))
         row(f"design LFNI maps, {D} designs x {G} samples", design_bytes(D, G), peak(lambda: problem.lfni_maps(lams)))
+    from redkin.kernels import set_backend
+    from redkin.workspace import gfni_stream_bytes, gfni_streaming
+
+    for backend in ("numpy", "numba"):  # tracemalloc sees NumPy's buffers, not numba's own (bench_kernels: RSS)
+        set_backend(backend)
+        for step in (0.01, 0.005):
+            g = PoseGrid(B.workspace.lower, B.workspace.upper, [step] * 3)
+            w = g.window_samples(B.workspace.window)
+            gfni_streaming(B, PoseGrid(B.workspace.lower, B.workspace.upper, [0.05] * 3))  # kernels loaded first
+            row(f"streamed gfni B ({backend}), step {step} ({g.size} samples)", gfni_stream_bytes(B, g, w, True),
+                peak(lambda: gfni_streaming(B, g)))
+        set_backend(None)
     for step in (0.001, 1e-9):
         g = PoseGrid(A.workspace.lower, A.workspace.upper, [step] * 3)
         t0 = time.perf_counter()

@@ -334,6 +334,10 @@ def test_memory_estimates_bound_the_measured_peak(A, B):
     """Each estimate is an upper bound of the tracemalloc peak, and not a wild one (< 2x): an
     estimate that drops an array, or a change that allocates more, fails here."""
     grid = PoseGrid(A.workspace.lower, A.workspace.upper, [0.02] * 3)  # 36 x 21 x 21
+    # the first call of a compiled kernel loads it from numba's cache (~30 MB of Python objects, once
+    # per process, no per-sample cost): the estimates bound the calls after it
+    problem = DesignProblem()
+    gfni(A, PoseGrid(A.workspace.lower, A.workspace.upper, [0.05] * 3)), problem.lfni_maps(problem.lambda0)
     peak = _peak(lambda: gfni(A, grid))
     est = workspace_bytes(A, grid, GFNI_BYTES_PER_SAMPLE)
     assert peak <= est <= 2 * peak
@@ -343,7 +347,6 @@ def test_memory_estimates_bound_the_measured_peak(A, B):
     peak = _peak(lambda: simulate_workspace(A, WINDOW_A, 300, 400).summary())
     est = monte_carlo_bytes(A, 300, 400, 3)
     assert peak <= est <= 2 * peak
-    problem = DesignProblem()
     lams = problem.lambda0 * np.array([[1.0, 1, 1, 1], [1.05, 1, 1, 1], [1, 0.95, 1, 1]])
     peak = _peak(lambda: problem.lfni_maps(lams))
     est = design_bytes(3, problem._points.shape[0])

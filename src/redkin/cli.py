@@ -586,7 +586,7 @@ def cmd_lfni(args) -> int:
     return 0 if reachable else 1  # an unreachable pose has no usable LFNI (the flag above says why)
 
 
-def _grid(model, step_text, args=None):
+def _grid(model, step_text, args=None, streamed: bool = False):
     from .errors import require_memory
     from .workspace import PoseGrid
 
@@ -601,21 +601,24 @@ def _grid(model, step_text, args=None):
             raise CLIError(f"--step: expected 1 or {model.n} values")
         if (step <= 0).any():
             raise CLIError(f"--step: every step must be > 0, got {step_text!r}")
+    if step_text is not None:
         spans = np.asarray(ws.upper) - np.asarray(ws.lower)
         with np.errstate(over="ignore"):  # a count beyond float range is +inf: refused below
-            samples = float(np.prod(np.floor(spans / step + 0.5) + 1.0))
-        # a lower bound of what any grid analysis allocates: the sample coordinates alone
-        require_memory(samples * 8 * (model.n + 1), f"the grid of {samples:.3g} samples (--step)",
-                       getattr(args, "max_memory", None))
+            per_axis = np.floor(spans / step + 0.5) + 1.0
+            samples = float(np.prod(per_axis))
+        # a lower bound of what any grid analysis allocates: the sample coordinates alone (a streamed
+        # analysis holds one plane of them along the first axis, with its LFNI values)
+        need = samples * 8 * (model.n + 1) if not streamed else samples / per_axis[0] * 8 * (model.n + 2)
+        require_memory(need, f"the grid of {samples:.3g} samples (--step)", getattr(args, "max_memory", None))
     try:
         return PoseGrid(ws.lower, ws.upper, step)
     except ValueError as exc:
         raise CLIError(f"--step: {exc}") from None
 
 
-def _grid_and_window(model, args):
+def _grid_and_window(model, args, streamed: bool = False):
     """The grid (--step) and the GFNI window size (--window) of workspace / gfni / plot-lfni."""
-    grid = _grid(model, args.step, args)
+    grid = _grid(model, args.step, args, streamed)
     window = model.workspace.window if args.window is None else _floats(args.window, "--window", model.n, " (pose units)")
     try:
         grid.window_samples(window)
@@ -693,11 +696,16 @@ def _nothing_reachable(model, wmap) -> str:
 
 
 def cmd_gfni(args) -> int:
-    from .workspace import gfni
+    from tqdm import tqdm
+
+    from .workspace import gfni_streaming
 
     model = _model(args.model)
-    grid, window = _grid_and_window(model, args)
-    res, wmap = gfni(model, grid, window, **_with_memory(gfni, args))
+    grid, window = _grid_and_window(model, args, streamed=True)
+    with tqdm(total=grid.size, desc=f"gfni {model.name}", unit="pose", unit_scale=True, delay=2, disable=None,
+              file=sys.stderr) as bar:  # shown only when the run exceeds 2 s
+        stream = gfni_streaming(model, grid, window, progress=bar.update, **_with_memory(gfni_streaming, args))
+    res = stream.result
     payload = {"model": model.name, **_gfni_payload(res)}
     if res.finite:
         text = f"GFNI({model.name}) = {res.value:.4f}  window {_window_text(model, res.lower, res.upper)}"
@@ -705,8 +713,11 @@ def cmd_gfni(args) -> int:
     else:
         text = f"GFNI({model.name}) = inf: every window holds an unreachable sample"
     _emit(args, payload, text)
-    if not np.asarray(wmap.reachable).any():
-        raise NoUsableDataError(_nothing_reachable(model, wmap))
+    if not stream.reachable:
+        from .workspace import reason_counts_streaming
+
+        reasons = ", ".join(f"{v} {k}" for k, v in reason_counts_streaming(model, grid).items() if v)
+        raise NoUsableDataError(f"no sample of the grid of {model.name!r} is reachable ({reasons})")
     return 0
 
 
@@ -1384,6 +1395,17 @@ def _size(text: str) -> int:
         raise argparse.ArgumentTypeError(str(exc).removeprefix("--max-memory: ")) from None
 
 
+def _thread_count(text: str) -> int:
+    """--threads: a whole number >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number of threads >= 1, got {text!r}")
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="redkin",
@@ -1394,6 +1416,11 @@ def build_parser() -> argparse.ArgumentParser:
         f"unless {OVERWRITE_OPTION}.",
     )
     parser.add_argument("--version", action="version", version=f"redkin {__version__}")
+    # global options of the compiled hot paths (kernels.backend)
+    parser.add_argument("--threads", type=_thread_count, metavar="N",
+                        help="worker threads of the compiled kernels (default $REDKIN_THREADS, else every available core)")
+    parser.add_argument("--backend", choices=("numba", "numpy"),
+                        help="numba: the compiled kernels (default, or $REDKIN_BACKEND); numpy: the NumPy reference path")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
 
     def add(name, func, help_text):
@@ -1618,6 +1645,10 @@ def _run(args) -> int:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    from .kernels import set_backend, set_threads
+
+    set_backend(args.backend)  # None: $REDKIN_BACKEND, else numba
+    set_threads(args.threads)  # None: $REDKIN_THREADS, else every core
     name = _command(args)
     debug = os.environ.get("REDKIN_DEBUG", "") not in ("", "0")
 

@@ -21,7 +21,8 @@ from scipy.optimize import differential_evolution, minimize
 
 from . import checks
 from .errors import InputError, NoUsableDataError, require_memory
-from .indices import counterpart_subsets
+from .indices import _kernel_tables, counterpart_subsets
+from .kernels.backend import compiled
 from .model import (
     PAPER_L0, PAPER_STROKE, PAPER_TOOL_LENGTH, PAPER_WORKSPACE, Manipulator, WorkspaceSettings, family_points,
     from_design_vector,
@@ -46,17 +47,42 @@ MAX_ITERATIONS = 10**6
 DESIGN_BATCH_SAMPLES = 1 << 17
 
 
+#: Bytes per design x grid sample of the compiled :meth:`DesignProblem.lfni_maps`: the map only (the
+#: fused kernel keeps everything else in registers), and what it holds besides: the joint centres
+#: of the designs, the frames of the grid (cached once per problem, counted per grid sample).
+COMPILED_DESIGN_BYTES_PER_SAMPLE = 8
+COMPILED_DESIGN_OVERHEAD = 8192
+
+
 def design_bytes_per_sample(m: int = 4, n: int = 3) -> int:
     """Peak bytes per design x grid sample of :meth:`DesignProblem.lfni_maps`: the workspace
     evaluation plus the per-sample joint centres A, B (2 x 3 m floats) and the tiled poses
-    (n floats): 648 B for the paper family against a tracemalloc peak of 542 B."""
+    (n floats): 648 B for the paper family against a tracemalloc peak of 542 B. The compiled
+    path needs only the map (:data:`COMPILED_DESIGN_BYTES_PER_SAMPLE`)."""
+    if compiled():
+        return COMPILED_DESIGN_BYTES_PER_SAMPLE
     s = len(counterpart_subsets(m, n))
     return workspace_bytes_per_sample(m, n, s) + 8 * (2 * 3 * m + n)
 
 
 def design_bytes(designs: int, samples: int) -> float:
-    """Estimated peak memory [bytes] of the LFNI maps of ``designs`` designs on ``samples`` grid samples."""
+    """Estimated peak memory [bytes] of the LFNI maps of ``designs`` designs on ``samples`` grid samples
+    (the compiled path: the maps, the designs' joint centres and the grid's frames, 30 floats a sample)."""
+    if compiled():
+        return float(designs) * samples * COMPILED_DESIGN_BYTES_PER_SAMPLE + 8.0 * 2 * 12 * designs + COMPILED_DESIGN_OVERHEAD
     return float(designs) * samples * design_bytes_per_sample() + chunk_bytes(designs * samples)
+
+
+def _family_points_fast(lams: np.ndarray, l0: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`redkin.model.family_points` of lams (D, 4), the same numbers written in place (a hot path
+    of the design search); bad input goes to family_points for its error."""
+    if not (np.isfinite(lams).all() and (lams > 0).all()):
+        return family_points(lams, l0)
+    v = np.round(lams * l0, 12)  # as family_points: 0.6 * 0.5 -> 0.3
+    A, B = np.zeros((lams.shape[0], 4, 3)), np.zeros((lams.shape[0], 4, 3))
+    for X, (u, w) in ((A, (v[:, 0], v[:, 1])), (B, (v[:, 2], v[:, 3]))):
+        X[:, 0, 1], X[:, 1, 0], X[:, 2, 1], X[:, 3, 0] = u, -w, -u, w
+    return A, B
 
 
 @dataclass(frozen=True, eq=False)
@@ -121,6 +147,8 @@ class DesignProblem:
         D, G = lams.shape[0], self._points.shape[0]
         require_memory(design_bytes(D, G), f"the LFNI maps of {D} designs x {G} grid samples",
                        limit=self.max_memory)
+        if self._compiled_path():  # the fused value-only kernel (equal bit for bit, tested)
+            return self._maps_compiled(lams)
         A, B = family_points(lams, self.l0)  # (D, 4, 3)
         per_sample = lambda X: np.repeat(np.moveaxis(X, 0, -1), G, axis=-1)  # (4, 3, D*G)
         pT = np.tile(self._points.T, (1, D))
@@ -138,12 +166,50 @@ class DesignProblem:
         lams = np.atleast_2d(np.asarray(lams, float))
         per = max(1, DESIGN_BATCH_SAMPLES // self._points.shape[0])
         out = np.empty(lams.shape[0])
+        compiled_path = self._compiled_path()
         for lo in range(0, lams.shape[0], per):
+            if compiled_path:  # the compiled worst-best minimum of the maps (kernels.gfni_compiled; exact)
+                from .kernels.gfni_compiled import worst_best_min_3d
+
+                out[lo:lo + per] = worst_best_min_3d(self.lfni_maps(lams[lo:lo + per]), *map(int, self.window_samples))
+                continue
             maps = self.lfni_maps(lams[lo:lo + per])
             maps = np.where(np.isnan(maps), np.inf, maps)  # NaN is no value: never a minimum
             worst = sliding_worst(maps, self.window_samples, axes=range(1, maps.ndim))
             out[lo:lo + per] = worst.reshape(worst.shape[0], -1).min(axis=1)
         return out
+
+    def _compiled_path(self) -> bool:
+        model = self._template
+        return compiled() and model.is_explicit_distance and model.n == 3
+
+    def _maps_compiled(self, lams) -> np.ndarray:
+        """:meth:`lfni_maps` by the compiled kernels: the grid's frames once per problem and the fused
+        value-only LFNI of every design (kernels.lfni.distance_lfni_T, exact: the reference's
+        operations); equal to the NumPy path bit for bit (tested)."""
+        from .core.linalg import SINGULAR_RTOL
+        from .kernels.backend import apply_threads
+        from .kernels.lfni import distance_lfni_T
+
+        cache = self.__dict__.setdefault("_kernel_cache", {})
+        if not cache:  # per problem: the frames at the grid samples and the kernels' constant tables
+            model = self._template
+            legs = model.kernel_legs
+            cone = lambda x: -3.0 if x is None else float(np.cos(x))  # noqa: E731  (-3: no limit)
+            cache["frames"] = model.parameterisation.frames_T(np.ascontiguousarray(self._points.T))
+            cache["consts"] = (
+                np.asarray(model.tool, float), np.ascontiguousarray(model.strokes[:, 0], float),
+                np.ascontiguousarray(model.strokes[:, 1], float), np.array([cone(g.base_cone_max) for g in legs]),
+                np.array([cone(g.platform_cone_max) for g in legs]),
+                *_kernel_tables(model.theta, counterpart_subsets(model.m, model.n)), SINGULAR_RTOL, True)  # exact
+            cache["shape"] = self.grid.shape
+        D, G = lams.shape[0], self._points.shape[0]
+        require_memory(design_bytes(D, G) + (0.0 if cache.get("counted") else 8.0 * 30 * G),
+                       f"the LFNI maps of {D} designs x {G} grid samples", limit=self.max_memory)
+        cache["counted"] = True  # the frames: allocated once, below the first call's estimate
+        A, B = _family_points_fast(lams, self.l0)
+        apply_threads(D * G)
+        return distance_lfni_T(*cache["frames"], A, B, *cache["consts"]).reshape((D,) + cache["shape"])
 
     def gfni(self, lam):
         """GFNIResult (value, window, ties) of one design."""

@@ -29,6 +29,7 @@ from . import checks
 from .core.linalg import SINGULAR_RTOL, frobenius, inverse_or_singular_T
 from .core.rotations import cross
 from .errors import InputError
+from .kernels.backend import apply_threads, compiled, hot_path
 from .kinematics import (
     REACH_SINGULAR, closure_failed_T, kinematic_state, kinematic_state_T, reachability_T, reason_code_T, reason_text, require_model,
 )
@@ -143,11 +144,56 @@ def counterpart_errors_T(state: dict, theta, subsets) -> tuple[np.ndarray, np.nd
     and E(S)^2 = EX^2 + EY^2 + EZ^2. For n = 3 the cross-product form of the inverse is
     used (:func:`_counterpart_errors_n3_T`).
     """
+    if compiled():  # the same formulas compiled (kernels.lfni; equal, tested)
+        return _compiled_errors_T(state["J_b"], state["J_t"], theta, subsets)
     if state["J_b"].shape[1] == 3:
         return _counterpart_errors_n3_T(state["J_b"], state["J_t"], theta, subsets)
     G, singular = tcp_error_gains_T(state["J_b"], state["J_t"], theta, subsets)
     E2 = np.sum(G * G, axis=2)  # (s, 3, N)
     return _finish(E2, np.where(singular, 0.0, 1.0))
+
+
+def _kernel_tables(theta, subsets):
+    """The compiled kernels' integer tables: (w2, unweighted, pairs, columns, legs) for n = 3
+    (:func:`_pair_tables`), (theta, legs) otherwise."""
+    theta = np.ascontiguousarray(theta, float)
+    legs = np.ascontiguousarray(subsets, np.int64)
+    if legs.shape[1] != 3:
+        return theta, legs
+    pairs, columns, legs = _pair_tables(tuple(map(tuple, subsets)))
+    w2 = theta[legs] ** 2
+    return w2, bool(np.all(w2 == 1.0)), pairs.astype(np.int64), columns.astype(np.int64), legs.astype(np.int64)
+
+
+def _compiled_errors_T(J_b, J_t, theta, subsets):
+    """E (s, N), E_dir (s, 3, N) by :mod:`redkin.kernels.lfni` (n = 3: the adjugate kernel)."""
+    from .kernels import lfni as K
+
+    J_b, J_t = np.ascontiguousarray(J_b, float), np.ascontiguousarray(J_t, float)
+    tables = _kernel_tables(theta, subsets)
+    apply_threads(J_b.shape[2])
+    if J_b.shape[1] == 3:
+        return K.counterpart_errors_n3_T(J_b, J_t, *tables, SINGULAR_RTOL)
+    return K.counterpart_errors_T(J_b, J_t, *tables, SINGULAR_RTOL)
+
+
+def lfni_value_T(J_b, J_t, theta, subsets, lean: bool = False) -> np.ndarray:
+    """min_S E(S) (N,) from J_b (m, n, N), J_t (3, n, N), pose-last: the value only (no E_dir, no
+    argmin), +inf where every counterpart is singular; reachability is the caller's. The compiled
+    kernels repeat the reference's operations (bit for bit for n <= 3); ``lean`` (n = 3) takes the
+    lean form instead (min of E^2, one square root: 1e-14 relative, tested)."""
+    if compiled():
+        from .kernels import lfni as K
+
+        J_b, J_t = np.ascontiguousarray(J_b, float), np.ascontiguousarray(J_t, float)
+        tables = _kernel_tables(theta, subsets)
+        apply_threads(J_b.shape[2])
+        if J_b.shape[1] == 3:
+            return K.lfni_value_n3_T(J_b, J_t, *tables, SINGULAR_RTOL, not lean)
+        return K.lfni_value_T(J_b, J_t, *tables, SINGULAR_RTOL)
+    E, E_dir = counterpart_errors_T({"J_b": J_b, "J_t": J_t}, theta, subsets)
+    regular = np.isfinite(E) & np.isfinite(E_dir).all(axis=1)
+    return np.min(np.where(regular, E, np.inf), axis=0)
 
 
 def _finish(E2: np.ndarray, scale: np.ndarray):
@@ -223,6 +269,8 @@ def local_indices(model: Manipulator, p, subsets=None) -> LocalIndices:
     subsets = counterpart_subsets(model.m, model.n) if subsets is None else checked_subsets(subsets, model.m, model.n)
     batch = p.shape[:-1]
     pT = p.reshape(-1, model.n).T
+    if compiled() and model.is_explicit_distance and model.n == 3:  # one fused kernel (equal bit for bit, tested)
+        return _local_indices_fused(model, pT, subsets, batch)
     N, s = pT.shape[1], len(subsets)
     E, E_dir, code = np.empty((s, N)), np.empty((s, 3, N)), np.empty(N, np.int8)
     for lo in range(0, N, CHUNK):
@@ -231,6 +279,34 @@ def local_indices(model: Manipulator, p, subsets=None) -> LocalIndices:
         E[:, sl], E_dir[..., sl] = counterpart_errors_T(state, model.theta, subsets)
         code[sl] = reason_code_T(*reachability_T(model, state), np.isinf(E[:, sl]).all(axis=0), closure_failed_T(state))
     return indices_from_T(subsets, E, E_dir, batch, code, model.m)
+
+
+def _local_indices_fused(model: Manipulator, pT: np.ndarray, subsets, batch) -> LocalIndices:
+    """:func:`local_indices` of a distance-leg model with n = 3 by :func:`redkin.kernels.lfni.distance_indices_T`."""
+    from .kernels.lfni import distance_indices_T
+
+    zeros = model.parameterisation.structural_zeros
+    zr, zw = zeros if zeros is not None else (np.zeros((3, 3), bool),) * 2
+    cone = lambda x: -3.0 if x is None else float(np.cos(x))  # noqa: E731  (-3: no limit)
+    legs = model.kernel_legs
+    consts = (np.asarray(model.tool, float), np.asarray(zr, bool), np.asarray(zw, bool),
+              np.ascontiguousarray(model.strokes[:, 0], float), np.ascontiguousarray(model.strokes[:, 1], float),
+              np.array([cone(g.base_cone_max) for g in legs]), np.array([cone(g.platform_cone_max) for g in legs]))
+    s, N = len(subsets), pT.shape[1]
+    E, E_dir = np.empty((N, s)), np.empty((N, s, 3))
+    lfni, argmin, code = np.empty(N), np.empty(N, np.intp), np.empty(N, np.int8)
+    tables = _kernel_tables(model.theta, subsets)
+    with hot_path(N):
+        for lo in range(0, N, 1 << 18):  # output pose-first; one chunk's pose-last temporaries at a time
+            sl = slice(lo, lo + (1 << 18))
+            r, R, J_r, J_w = model.parameterisation.frames_T(pT[:, sl])
+            apply_threads(r.shape[1])
+            e, ed, lfni[sl], argmin[sl], code[sl] = distance_indices_T(
+                r, R, J_r, J_w, np.ascontiguousarray(model.platform_points, float),
+                np.ascontiguousarray(model.base_points, float), *consts, *tables, SINGULAR_RTOL)
+            E[sl], E_dir[sl] = e.T, np.moveaxis(ed, -1, 0)
+    return LocalIndices(subsets=subsets, E=E.reshape(batch + (s,)), E_dir=E_dir.reshape(batch + (s, 3)),
+                        lfni=lfni.reshape(batch), argmin=argmin.reshape(batch), reason_code=code.reshape(batch), leg_count=model.m)
 
 
 def checked_subsets(subsets, m: int, n: int, field: str = "subsets") -> tuple[tuple[int, ...], ...]:

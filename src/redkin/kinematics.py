@@ -27,6 +27,7 @@ from . import checks
 from .errors import InputError
 from .core.linalg import inverse_or_singular_T
 from .core.rotations import cross
+from .kernels.backend import compiled
 from .model import Manipulator
 
 # ---------------------------------------------------------------- pose-last kernels
@@ -125,6 +126,8 @@ def kinematic_state_T(model: Manipulator, pT: np.ndarray, A=None, B=None, joints
     A = model.platform_points if A is None else A
     B = model.base_points if B is None else B
     r, R, J_r, J_w = model.parameterisation.frames_T(pT)
+    if compiled():  # the same Eqs. (7)-(16) compiled (kernels.lfni.distance_state_T; equal, tested)
+        return distance_state_compiled_T(model, pT, r, R, J_r, J_w, A, B)
     a = platform_points_in_base_T(R, A)
     q, w = legs_T(r, a, B)
     t = np.tensordot(model.tool, R, axes=(0, 1))  # R tool, (3, N)
@@ -132,6 +135,22 @@ def kinematic_state_T(model: Manipulator, pT: np.ndarray, A=None, B=None, joints
         p=pT, r=r, R=R, J_r=J_r, J_w=J_w, a=a, q=q, w=w,
         J_b=inverse_jacobian_T(w, a, J_r, J_w, model.parameterisation.structural_zeros), t=t, tcp=r + t, J_t=tcp_jacobian_T(J_r, J_w, t),
     )
+
+
+def distance_state_compiled_T(model: Manipulator, pT, r, R, J_r, J_w, A, B) -> dict:
+    """:func:`kinematic_state_T` of distance legs by the compiled kernel, from the frames at pT (n, N)."""
+    from .kernels.backend import apply_threads
+    from .kernels.lfni import distance_state_T
+
+    apply_threads(pT.shape[1])
+    zeros = model.parameterisation.structural_zeros
+    n = pT.shape[0]
+    zr, zw = zeros if zeros is not None else (np.zeros((3, n), bool),) * 2
+    N = pT.shape[1]
+    geometry = lambda G: np.broadcast_to(_geometry_T(np.asarray(G, float)), (G.shape[0], 3, N))  # noqa: E731
+    a, w, q, J_b, t, J_t = distance_state_T(r, R, J_r, J_w, geometry(A), geometry(B), np.asarray(model.tool, float),
+                                            np.asarray(zr, bool), np.asarray(zw, bool))
+    return dict(p=pT, r=r, R=R, J_r=J_r, J_w=J_w, a=a, q=q, w=w, J_b=J_b, t=t, tcp=r + t, J_t=J_t)
 
 
 def rail_link_rows_T(cf, theta, r, R, J_r, J_w) -> np.ndarray:

@@ -24,6 +24,7 @@ from . import checks
 from .errors import InputError, ResourceLimitError, require_memory
 from .indices import LocalIndices, counterpart_errors_T, counterpart_subsets, indices_from_T
 from .kinematics import closure_failed_T, kinematic_state_T, reachability_T
+from .kernels.backend import compiled
 from .model import Manipulator, WorkspaceSettings
 
 #: Reachability flags (bits of :attr:`WorkspaceMap.reason`).
@@ -401,3 +402,168 @@ def gfni(model: Manipulator, grid: PoseGrid | None = None, window=None, max_memo
     w = grid.window_samples(window)  # checked before the grid is evaluated
     wmap = evaluate_workspace(model, grid, max_memory, GFNI_BYTES_PER_SAMPLE, "the GFNI grid")
     return worst_best(wmap.lfni, wmap.grid, w), wmap
+
+
+# ---------------------------------------------------------------- streamed GFNI (value-only kernels)
+
+#: Poses per evaluation chunk of a streamed grid, and the target size of one slab of planes.
+STREAM_CHUNK = 1 << 16
+#: A streamed GFNI keeps every window value (GFNIResult.window_values) up to this many windows.
+KEEP_WINDOWS_MAX = 1 << 22
+
+
+def lfni_values_T(model: Manipulator, pT: np.ndarray, subsets=None) -> np.ndarray:
+    """LFNI (N,) at pT (n, N), value only: min_S E(S) (Eq. 26), +inf where the pose is unreachable
+    (stroke, passive-joint limit, closure, every counterpart singular), as ``evaluate_workspace``'s map.
+
+    Compiled backend: a model of distance legs with n = 3 runs the fused kernel
+    (:func:`redkin.kernels.lfni.distance_lfni_T`: frames -> legs -> J_b, J_t -> LFNI); any
+    other model its kinematic state and the model-free value kernel. NumPy: the reference
+    (:func:`evaluate_poses_T`). Equal bit for bit for n <= 3 (1e-12 relative for n >= 4: the
+    elimination), +inf at the same poses (tested).
+    """
+    subsets = counterpart_subsets(model.m, model.n) if subsets is None else subsets
+    if not compiled():
+        out = evaluate_poses_T(model, pT, subsets)
+        return pose_evaluation_from_T(subsets, *out, (pT.shape[1],)).lfni
+    from .indices import _kernel_tables, lfni_value_T
+    N = pT.shape[1]
+    out = np.empty(N)
+    for lo in range(0, N, STREAM_CHUNK):
+        sl = slice(lo, lo + STREAM_CHUNK)
+        if model.is_explicit_distance and model.n == 3:
+            out[sl] = distance_lfni_values_T(model, pT[:, sl], model.platform_points[None], model.base_points[None],
+                                             _kernel_tables(model.theta, subsets))[0]
+            continue
+        state = kinematic_state_T(model, pT[:, sl])
+        v = lfni_value_T(state["J_b"], state["J_t"], model.theta, subsets)
+        stroke, joint = reachability_T(model, state)
+        out[sl] = np.where(stroke.any(axis=0) | joint | closure_failed_T(state), np.inf, v)
+    return out
+
+
+def distance_lfni_values_T(model: Manipulator, pT: np.ndarray, A: np.ndarray, B: np.ndarray, tables,
+                           lean: bool = False) -> np.ndarray:
+    """LFNI (D, N) of D designs of the model's legs with joint centres A, B (D, m, 3) at pT (3, N), by the
+    fused compiled kernel (the reference's operations; ``lean``: the lean form, 1e-14 relative);
+    ``tables`` from :func:`redkin.indices._kernel_tables` (n = 3)."""
+    from .core.linalg import SINGULAR_RTOL
+    from .kernels.lfni import distance_lfni_T
+
+    from .kernels.backend import apply_threads
+
+    r, R, J_r, J_w = model.parameterisation.frames_T(pT)
+    apply_threads(pT.shape[1] * A.shape[0])
+    legs = model.kernel_legs
+    cone = lambda x: -3.0 if x is None else float(np.cos(x))  # noqa: E731  (-3: no limit)
+    base = np.array([cone(leg.base_cone_max) for leg in legs])
+    plat = np.array([cone(leg.platform_cone_max) for leg in legs])
+    lo, hi = np.ascontiguousarray(model.strokes[:, 0], float), np.ascontiguousarray(model.strokes[:, 1], float)
+    return distance_lfni_T(r, R, J_r, J_w, np.ascontiguousarray(A, float), np.ascontiguousarray(B, float),
+                           np.asarray(model.tool, float), lo, hi, base, plat, *tables, SINGULAR_RTOL, not lean)
+
+
+@dataclass(frozen=True, eq=False)
+class GFNIStream:
+    """A streamed GFNI (:func:`gfni_streaming`): the result and what the map would have said.
+
+    result : GFNIResult (its ``window_values`` None when more than KEEP_WINDOWS_MAX windows);
+    samples, reachable : grid samples and reachable ones; lfni_min, lfni_mean (Eq. 27),
+    lfni_max : over the reachable samples (NaN when none); bytes : the memory estimate checked.
+    """
+
+    result: GFNIResult
+    samples: int
+    reachable: int
+    lfni_min: float
+    lfni_mean: float
+    lfni_max: float
+    bytes: float
+
+
+def _slab_rows(grid: PoseGrid) -> int:
+    plane = max(1, math.prod(grid.shape[1:]))
+    return max(1, STREAM_CHUNK * 4 // plane)
+
+
+def gfni_stream_bytes(model: Manipulator, grid: PoseGrid, window_samples, keep_windows: bool) -> float:
+    """Peak memory [bytes] of :func:`gfni_streaming`: the accumulator's reduced planes, one slab of
+    LFNI values and its poses (n + 1 floats per pose), and the temporaries of one evaluation chunk."""
+    from .kernels.gfni import StreamingWorstBest
+
+    plane = max(1, math.prod(grid.shape[1:]))
+    slab = min(grid.size, _slab_rows(grid) * plane)
+    return (StreamingWorstBest.bytes(grid.shape, window_samples, keep_windows) + 8.0 * slab * (grid.n + 2)
+            + chunk_bytes(min(slab, STREAM_CHUNK)) * STREAM_CHUNK / CHUNK)
+
+
+def gfni_streaming(model: Manipulator, grid: PoseGrid | None = None, window=None, max_memory=None,
+                   progress=None, keep_windows: bool | None = None) -> GFNIStream:
+    """GFNI (Eq. 29) of a model on a grid of any size: the grid is evaluated in slabs of planes along
+    its first axis by the value-only LFNI (:func:`lfni_values_T`), and the worst-best subsampling runs
+    as the slabs arrive (:class:`redkin.kernels.gfni.StreamingWorstBest`), so the memory holds one slab
+    and w0 + 1 reduced planes, never the map. Value, window and ties equal :func:`gfni`'s (tested; n >= 4
+    on the compiled backend: the value to 1e-12, see :func:`lfni_values_T`).
+
+    progress : optional callable(poses) called after each slab. keep_windows : keep every window
+    value (default: when at most KEEP_WINDOWS_MAX). max_memory : as :func:`evaluate_workspace`.
+    """
+    from .kernels.backend import hot_path
+    from .kernels.gfni import StreamingWorstBest
+
+    grid = workspace_grid(model, grid)
+    if window is None:
+        if model.workspace is None:
+            raise InputError(f"model {model.name!r}: no window size; pass window=")
+        window = model.workspace.window
+    w = grid.window_samples(window)
+    windows = math.prod(int(k) - int(v) + 1 for k, v in zip(grid.shape, w))
+    keep = windows <= KEEP_WINDOWS_MAX if keep_windows is None else bool(keep_windows)
+    need = gfni_stream_bytes(model, grid, w, keep)
+    require_memory(need, f"the streamed GFNI of {float(grid.size):.3g} samples ({' x '.join(map(str, grid.shape))})",
+                   limit=max_memory)
+    subsets = counterpart_subsets(model.m, model.n)
+    acc = StreamingWorstBest(grid.shape, w, TIE_ATOL, keep)
+    axes, rows = grid.axes, _slab_rows(grid)
+    reachable, total, low, high = 0, 0.0, np.inf, -np.inf
+    with hot_path(grid.size):
+        for i0 in range(0, grid.shape[0], rows):
+            pts = np.stack(np.meshgrid(axes[0][i0:i0 + rows], *axes[1:], indexing="ij"), axis=0)
+            shape = pts.shape[1:]
+            L = lfni_values_T(model, pts.reshape(grid.n, -1), subsets)
+            ok = np.isfinite(L)
+            if ok.any():
+                Lr = L[ok]
+                reachable, total = reachable + int(ok.sum()), total + float(Lr.sum())
+                low, high = min(low, float(Lr.min())), max(high, float(Lr.max()))
+            acc.push(L.reshape(shape))
+            if progress is not None:
+                progress(L.size)
+    best, idx, W = acc.result()
+    if not np.isfinite(best):
+        nan = np.full(grid.n, np.nan)
+        res = GFNIResult(float("inf"), nan, nan, np.zeros((0, 2, grid.n)), W, w)
+    else:
+        lower = np.stack([axes[k][idx[:, k]] for k in range(grid.n)], axis=-1)
+        upper = np.stack([axes[k][idx[:, k] + w[k] - 1] for k in range(grid.n)], axis=-1)
+        ties = np.stack((lower, upper), axis=1)
+        res = GFNIResult(best, ties[0, 0], ties[0, 1], ties, W, w)
+    nan = float("nan")
+    return GFNIStream(res, grid.size, reachable, low if reachable else nan, total / reachable if reachable else nan,
+                      high if reachable else nan, need)
+
+
+def reason_counts_streaming(model: Manipulator, grid: PoseGrid) -> dict[str, int]:
+    """:meth:`WorkspaceMap.reason_counts` of ``grid`` evaluated slab by slab (memory of one slab), for
+    the message of a streamed analysis that found nothing reachable."""
+    subsets = counterpart_subsets(model.m, model.n)
+    axes, rows = grid.axes, _slab_rows(grid)
+    counts = dict.fromkeys(REASONS.values(), 0)
+    for i0 in range(0, grid.shape[0], rows):
+        pts = np.stack(np.meshgrid(axes[0][i0:i0 + rows], *axes[1:], indexing="ij"), axis=0).reshape(grid.n, -1)
+        for lo in range(0, pts.shape[1], STREAM_CHUNK):
+            pT = pts[:, lo:lo + STREAM_CHUNK]
+            reason = pose_evaluation_from_T(subsets, *evaluate_poses_T(model, pT, subsets), (pT.shape[1],)).reason
+            for bit, text in REASONS.items():
+                counts[text] += int(np.count_nonzero(reason & bit))
+    return counts

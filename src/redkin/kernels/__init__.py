@@ -5,6 +5,6 @@ NumPy implementations in ``kinematics``, ``indices``, ``workspace`` and ``simula
 reference; tests hold the two equal. ``backend.py`` decides which one runs.
 """
 
-from .backend import compiled, set_backend, set_threads, threads
+from .backend import compiled, hot_path, set_backend, set_threads, threads
 
-__all__ = ["compiled", "set_backend", "set_threads", "threads"]
+__all__ = ["compiled", "hot_path", "set_backend", "set_threads", "threads"]

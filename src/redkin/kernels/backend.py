@@ -80,3 +80,53 @@ def threads() -> int:
             if count < 1:
                 raise InputError(f"REDKIN_THREADS: expected a positive integer, got {text!r}")
     return min(count or available_cores(), available_cores())
+
+
+_applied = {"threads": None}
+
+#: Poses below which a hot path does not bother limiting BLAS (threadpoolctl's own cost, ~0.1 ms).
+BLAS_LIMIT_POSES = 1 << 16
+
+
+#: Poses below which a compiled kernel runs on one thread: waking the workers costs more than the
+#: work (on a loaded machine a parallel call of 10^3 poses took 70x longer than a serial one).
+PARALLEL_MIN_POSES = 1 << 16
+
+
+def apply_threads(poses: int | None = None) -> int:
+    """Set numba's worker threads for a kernel call over ``poses`` poses: :func:`threads`, or 1 below
+    :data:`PARALLEL_MIN_POSES`; returns the count."""
+    count = threads()  # validated ($REDKIN_THREADS) even where one thread will do
+    count = count if poses is None or poses >= PARALLEL_MIN_POSES else 1
+    if _applied["threads"] != count:
+        import numba
+
+        numba.set_num_threads(min(count, numba.config.NUMBA_NUM_THREADS))
+        _applied["threads"] = count
+    return count
+
+
+class hot_path:
+    """Context of a compiled hot path over ``poses`` poses: numba's threads from :func:`threads`,
+    and BLAS limited to one thread (threadpoolctl) for large batches, so that no BLAS worker spins
+    beside numba's (a small batch skips the limit: its cost would exceed the work)."""
+
+    def __init__(self, poses: int = BLAS_LIMIT_POSES):
+        self.poses, self._limit = poses, None
+
+    def __enter__(self):
+        if compiled():
+            apply_threads(self.poses)
+        if self.poses >= BLAS_LIMIT_POSES:
+            try:
+                from threadpoolctl import threadpool_limits
+            except ImportError:  # optional: without it BLAS keeps its own setting
+                return self
+            self._limit = threadpool_limits(limits=1, user_api="blas")
+        return self
+
+    def __exit__(self, *exc):
+        if self._limit is not None:
+            self._limit.restore_original_limits()
+            self._limit = None
+        return False

@@ -1,0 +1,200 @@
+"""Compiled LFNI / GFNI kernels (issue 12) beside the plain batched NumPy path, measured in the same run.
+
+Run:  python benchmarks/bench_kernels.py [--quick] [--threads N]
+Every figure is printed beside the NumPy reference path of redkin (the batched implementation the
+kernels replace, REDKIN_BACKEND=numpy) measured in this run, with the ratio and the issue's goal:
+
+  LFNI full output (E, EX/EY/EZ, argmin)        >= 15 M poses/s
+  LFNI value only (GFNI, design search)         >= 50 M poses/s
+  GFNI paper grid / dense grid (step 0.01)      <= 0.3 ms / <= 10 ms
+  global optimisation (paper)                   <= 1 s
+  peak memory, gfni B --step 0.0025 (7.3 M)     <= 400 MB   (subprocess, ru_maxrss)
+  peak memory, GFNI of a 10^9-pose grid         <= 2 GB     (the largest grid run here, and the projection)
+  compile: cold (empty NUMBA_CACHE_DIR) and warm first call of `redkin gfni B`
+
+The machine is shared: best of a few repeats; only the ratios within one run mean much.
+--quick skips the global optimisation's NumPy baseline and the big-grid runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+from _common import best_time
+
+from redkin import load_model
+from redkin.indices import _kernel_tables, counterpart_subsets, local_indices
+from redkin.kernels import set_backend, set_threads
+from redkin.kernels.backend import threads
+from redkin.workspace import PoseGrid, distance_lfni_values_T, gfni, gfni_stream_bytes, gfni_streaming, lfni_values_T
+
+
+def line(label, value, unit, baseline, goal=None, higher_is_better=True):
+    ratio = value / baseline if higher_is_better else baseline / value
+    text = f"{label:44s} {value:12.4g} {unit:9s} numpy {baseline:12.4g} {unit:9s} ratio {ratio:7.1f}x"
+    if goal is not None:
+        met = value >= goal if higher_is_better else value <= goal
+        text += f"   goal {'>=' if higher_is_better else '<='} {goal:g}: {'met' if met else 'NOT met'}"
+    print(text, flush=True)
+
+
+def on(backend, fn):
+    set_backend(backend)
+    try:
+        return fn()
+    finally:
+        set_backend(None)
+
+
+def rates(model, N, rng):
+    P = rng.uniform(model.workspace.lower, model.workspace.upper, size=(N, model.n))
+    pT = np.ascontiguousarray(P.T)
+    tables = _kernel_tables(model.theta, counterpart_subsets(model.m, model.n))
+    on("numba", lambda: (local_indices(model, P[:1000]), lfni_values_T(model, pT[:, :1000])))  # compile / load
+    full = N / on("numba", lambda: best_time(lambda: local_indices(model, P), 3))
+    full_np = N / on("numpy", lambda: best_time(lambda: local_indices(model, P), 1))
+    line(f"{model.name}: LFNI full output, {N:.0e} poses", full / 1e6, "M/s", full_np / 1e6, 15)
+    value = N / on("numba", lambda: best_time(lambda: lfni_values_T(model, pT), 3))
+    value_np = N / on("numpy", lambda: best_time(lambda: lfni_values_T(model, pT), 1))
+    line(f"{model.name}: LFNI value only (exact)", value / 1e6, "M/s", value_np / 1e6, 50)
+    if model.is_explicit_distance and model.n == 3:
+        A, B = model.platform_points[None], model.base_points[None]
+        on("numba", lambda: distance_lfni_values_T(model, pT[:, :1000], A, B, tables, lean=True))
+        lean = N / on("numba", lambda: best_time(lambda: distance_lfni_values_T(model, pT, A, B, tables, lean=True), 3))
+        line(f"{model.name}: LFNI value only (lean)", lean / 1e6, "M/s", value_np / 1e6, 50)
+        frames = model.parameterisation.frames_T
+        t_frames = best_time(lambda: frames(pT), 3)
+        print(f"{'':44s} of which the NumPy frames (trig of p): {N / t_frames / 1e6:.3g} M/s", flush=True)
+
+
+def gfni_times(model, step, goal_ms):
+    grid = PoseGrid(model.workspace.lower, model.workspace.upper, [step] * model.n)
+    on("numba", lambda: gfni_streaming(model, grid))
+    fast = on("numba", lambda: best_time(lambda: gfni_streaming(model, grid), 7))
+    slow = on("numpy", lambda: best_time(lambda: gfni(model, grid), 3))
+    line(f"{model.name}: GFNI, step {step} ({grid.size} samples)", 1e3 * fast, "ms", 1e3 * slow, goal_ms, False)
+
+
+def optimisation(quick):
+    from redkin.design import DesignProblem, optimize_design
+
+    problem = DesignProblem()
+    run = lambda: optimize_design(problem, method="global", seed=0)  # noqa: E731
+    on("numba", lambda: problem.gfni_values(problem.lambda0[None]))
+    t0 = time.perf_counter()
+    res = on("numba", run)
+    fast = time.perf_counter() - t0
+    if quick:
+        print(f"{'global optimisation (paper), seed 0':44s} {fast:12.4g} s   (numpy baseline skipped: --quick)  "
+              f"lambda* {np.round(res.lam, 4).tolist()} GFNI {res.gfni:.6f}", flush=True)
+        return
+    t0 = time.perf_counter()
+    ref = on("numpy", run)
+    slow = time.perf_counter() - t0
+    line("global optimisation (paper), seed 0", fast, "s", slow, 1.0, False)
+    same = np.array_equal(res.lam, ref.lam) and res.gfni == ref.gfni
+    print(f"{'':44s} lambda* {np.round(res.lam, 4).tolist()} GFNI {res.gfni:.6f}; the same optimum on both: {same}",
+          flush=True)
+
+
+PEAK = r"""
+import json, resource, time
+from redkin.cli import main
+from redkin.workspace import gfni, PoseGrid
+from redkin import load_model
+mode, model, step, backend = {mode!r}, {model!r}, {step!r}, {backend!r}
+t0 = time.perf_counter()
+if mode == "cli":
+    import io, contextlib
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        code = main(["--backend", backend, "gfni", model, "--step", str(step), "--json", "--max-memory", "16G"])
+    value = json.loads(out.getvalue())["gfni"]
+else:
+    from redkin.kernels import set_backend
+    set_backend(backend)
+    m = load_model(model)
+    res, _ = gfni(m, PoseGrid(m.workspace.lower, m.workspace.upper, [step] * m.n), max_memory="16G")
+    value, code = res.value, 0
+print(json.dumps({{"code": code, "gfni": value, "seconds": time.perf_counter() - t0,
+                  "maxrss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}}))
+"""
+
+
+def peak_run(mode, model, step, backend, env=None):
+    code = PEAK.format(mode=mode, model=model, step=step, backend=backend)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env or os.environ.copy())
+    if out.returncode != 0:
+        raise RuntimeError(out.stderr[-2000:])
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def memory(quick):
+    base = peak_run("cli", "B", 0.05, "numba")  # the interpreter, numpy, numba and the kernels: the floor
+    print(f"{'floor: redkin gfni B (paper grid), RSS':44s} {base['maxrss_mb']:12.1f} MB", flush=True)
+    fast = peak_run("cli", "B", 0.0025, "numba")
+    ref = peak_run("map", "B", 0.0025, "numpy") if not quick else None
+    if ref:
+        line("peak RSS, gfni B --step 0.0025 (7.3 M)", fast["maxrss_mb"], "MB", ref["maxrss_mb"], 400, False)
+        print(f"{'':44s} streamed {fast['seconds']:.1f} s, in-memory NumPy map {ref['seconds']:.1f} s; "
+              f"GFNI {fast['gfni']!r} vs {ref['gfni']!r}", flush=True)
+    else:
+        print(f"{'peak RSS, gfni B --step 0.0025 (7.3 M)':44s} {fast['maxrss_mb']:12.1f} MB   {fast['seconds']:.1f} s", flush=True)
+    B = load_model("B")
+    for step in ((0.001,) if not quick else ()):
+        big = peak_run("cli", "B", step, "numba")
+        g = PoseGrid(B.workspace.lower, B.workspace.upper, [step] * 3)
+        print(f"{f'peak RSS, gfni B --step {step} ({g.size / 1e6:.0f} M)':44s} {big['maxrss_mb']:12.1f} MB   "
+              f"{big['seconds']:.1f} s ({g.size / big['seconds'] / 1e6:.2f} M poses/s)", flush=True)
+    g9 = PoseGrid(B.workspace.lower, B.workspace.upper, [0.0005] * 3)  # 1401 x 801 x 801 = 9.0e8 samples
+    est = gfni_stream_bytes(B, g9, g9.window_samples(B.workspace.window), False)
+    print(f"{f'projection, gfni B --step 0.0005 ({g9.size / 1e9:.2f} G)':44s} {base['maxrss_mb'] + est / 2**20:12.1f} MB"
+          f"   (floor + the streaming estimate {est / 2**20:.0f} MiB); goal <= 2048 MB", flush=True)
+    D = load_model("3-PRS-UPS")
+    d_step = 0.01 if not quick else 0.02
+    derived = peak_run("cli", "3-PRS-UPS", d_step, "numba")
+    gd = PoseGrid(D.workspace.lower, D.workspace.upper, [d_step] * 3)
+    print(f"{f'peak RSS, gfni 3-PRS-UPS --step {d_step} ({gd.size} samples)':44s} {derived['maxrss_mb']:12.1f} MB   "
+          f"{derived['seconds']:.1f} s ({gd.size / derived['seconds'] / 1e6:.2f} M poses/s)", flush=True)
+
+
+def compile_costs():
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        cold = peak_run("cli", "B", 0.05, "numba", env)
+        warm = peak_run("cli", "B", 0.05, "numba", env)
+        ref = peak_run("cli", "B", 0.05, "numpy", env)
+    print(f"{'redkin gfni B: first run, empty cache':44s} {cold['seconds']:12.2f} s  (compiles the kernels it uses)")
+    print(f"{'redkin gfni B: warm cache':44s} {warm['seconds']:12.2f} s  (loads them from the cache)")
+    print(f"{'redkin gfni B --backend numpy':44s} {ref['seconds']:12.2f} s  (no kernel)", flush=True)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="skip the slow NumPy baselines and the big grids")
+    ap.add_argument("--threads", type=int, help="worker threads of the compiled kernels (default: every core)")
+    args = ap.parse_args()
+    set_threads(args.threads)
+    print(f"threads {threads()}, cpus {os.cpu_count()}, load average {os.getloadavg()[0]:.1f} (a loaded machine: "
+          "compare the ratios)", flush=True)
+    rng = np.random.default_rng(0)
+    for name in ("B", "3-PRS-UPS"):
+        rates(load_model(name), 1 << 20 if name == "B" else 1 << 16, rng)
+    B = load_model("B")
+    gfni_times(B, 0.05, 0.3)
+    gfni_times(B, 0.01, 10)
+    optimisation(args.quick)
+    compile_costs()
+    memory(args.quick)
+
+
+if __name__ == "__main__":
+    main()
