@@ -234,8 +234,8 @@ def test_environment_selects_numpy(monkeypatch, A):
     def broken(*args):
         raise AssertionError("compiled kernel called")
 
-    monkeypatch.setattr(K, "counterpart_errors_n3_T", broken)
-    monkeypatch.setattr(K, "distance_state_T", broken)
+    for name in ("counterpart_errors_n3_T", "distance_state_T", "distance_indices_T"):
+        monkeypatch.setattr(K, name, broken)
     monkeypatch.setenv("REDKIN_BACKEND", "numpy")
     set_backend(None)
     assert not backend.compiled()
