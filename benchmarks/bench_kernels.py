@@ -8,7 +8,7 @@ kernels replace, REDKIN_BACKEND=numpy) measured in this run, with the ratio and 
   LFNI value only (GFNI, design search)         >= 50 M poses/s
   GFNI paper grid / dense grid (step 0.01)      <= 0.3 ms / <= 10 ms
   global optimisation (paper)                   <= 1 s
-  peak memory, gfni B --step 0.0025 (7.3 M)     <= 400 MB   (subprocess, ru_maxrss)
+  peak memory, gfni B --step 0.0025 (7.3 M)     <= 400 MB   (subprocess, VmHWM: its peak RSS)
   peak memory, GFNI of a 10^9-pose grid         <= 2 GB     (the largest grid run here, and the projection)
   compile: cold (empty NUMBA_CACHE_DIR) and warm first call of `redkin gfni B`
 
@@ -106,7 +106,7 @@ def optimisation(quick):
 
 
 PEAK = r"""
-import json, resource, time
+import json, time
 from redkin.cli import main
 from redkin.workspace import gfni, PoseGrid
 from redkin import load_model
@@ -124,8 +124,9 @@ else:
     m = load_model(model)
     res, _ = gfni(m, PoseGrid(m.workspace.lower, m.workspace.upper, [step] * m.n), max_memory="16G")
     value, code = res.value, 0
-print(json.dumps({{"code": code, "gfni": value, "seconds": time.perf_counter() - t0,
-                  "maxrss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}}))
+# VmHWM: this process's peak RSS (ru_maxrss would carry the parent's peak over fork and exec)
+hwm = [int(l.split()[1]) for l in open("/proc/self/status") if l.startswith("VmHWM:")][0]
+print(json.dumps({{"code": code, "gfni": value, "seconds": time.perf_counter() - t0, "maxrss_mb": hwm / 1024}}))
 """
 
 

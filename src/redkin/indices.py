@@ -297,14 +297,14 @@ def _local_indices_fused(model: Manipulator, pT: np.ndarray, subsets, batch) -> 
     lfni, argmin, code = np.empty(N), np.empty(N, np.intp), np.empty(N, np.int8)
     tables = _kernel_tables(model.theta, subsets)
     with hot_path(N):
-        for lo in range(0, N, 1 << 18):  # output pose-first; one chunk's pose-last temporaries at a time
+        for lo in range(0, N, 1 << 18):  # one chunk's frames (pose-last) at a time
             sl = slice(lo, lo + (1 << 18))
-            r, R, J_r, J_w = model.parameterisation.frames_T(pT[:, sl])
+            r, R, J_r, J_w = model.parameterisation.frames_T(np.ascontiguousarray(pT[:, sl]))  # contiguous: SIMD trig
             apply_threads(r.shape[1])
             e, ed, lfni[sl], argmin[sl], code[sl] = distance_indices_T(
                 r, R, J_r, J_w, np.ascontiguousarray(model.platform_points, float),
                 np.ascontiguousarray(model.base_points, float), *consts, *tables, SINGULAR_RTOL)
-            E[sl], E_dir[sl] = e.T, np.moveaxis(ed, -1, 0)
+            E[sl], E_dir[sl] = e, ed
     return LocalIndices(subsets=subsets, E=E.reshape(batch + (s,)), E_dir=E_dir.reshape(batch + (s, 3)),
                         lfni=lfni.reshape(batch), argmin=argmin.reshape(batch), reason_code=code.reshape(batch), leg_count=model.m)
 

@@ -449,7 +449,8 @@ def lfni_value_T(J_b, J_t, theta, legs, rtol):
 @njit(cache=True, parallel=True)
 def distance_indices_T(r, R, J_r, J_w, A, B, tool, zr, zw, lo, hi, base_cos, platform_cos,
                        w2, unweighted, pairs, columns, legs, rtol):
-    """E (s, N), EX/EY/EZ (s, 3, N), LFNI (N,), argmin (N,) and reason bits (N,) of a distance-leg model
+    """E (N, s), EX/EY/EZ (N, s, 3) (pose-first, as LocalIndices holds them), LFNI (N,), argmin (N,) and
+    reason bits (N,) of a distance-leg model
     with n = 3, fused from the frames: :func:`distance_state_T` and :func:`counterpart_errors_n3_T` per
     pose without storing the state, then the reachability of ``kinematics.reachability_T`` (bit 1 a
     stroke, 2 every subset singular, 4 a cone) and ``indices.indices_from_T``'s minimum (the first
@@ -459,8 +460,8 @@ def distance_indices_T(r, R, J_r, J_w, A, B, tool, zr, zw, lo, hi, base_cos, pla
     """
     m, N = A.shape[0], r.shape[1]
     P, s = pairs.shape[0], legs.shape[0]
-    E = np.empty((s, N))
-    E_dir = np.empty((s, 3, N))
+    E = np.empty((N, s))
+    E_dir = np.empty((N, s, 3))
     lfni = np.empty(N)
     argmin = np.empty(N, np.int64)
     code = np.empty(N, np.int8)
@@ -525,18 +526,18 @@ def distance_indices_T(r, R, J_r, J_w, A, B, tool, zr, zw, lo, hi, base_cos, pla
                 li = legs[u, 0]
                 det = J_b[li, 0] * X[c0, 0] + J_b[li, 1] * X[c0, 1] + J_b[li, 2] * X[c0, 2]
                 if not (abs(det) > rtol * (norms[legs[u, 0]] * norms[legs[u, 1]] * norms[legs[u, 2]])):
-                    E[u, p] = INF
-                    E_dir[u, 0, p], E_dir[u, 1, p], E_dir[u, 2, p] = INF, INF, INF
+                    E[p, u] = INF
+                    E_dir[p, u, 0], E_dir[p, u, 1], E_dir[p, u, 2] = INF, INF, INF
                     continue
                 inv = 1.0 / abs(det)
                 e0 = _column_sum(Y, c0, c1, c2, 0, w2, u, unweighted)
                 e1 = _column_sum(Y, c0, c1, c2, 1, w2, u, unweighted)
                 e2 = _column_sum(Y, c0, c1, c2, 2, w2, u, unweighted)
                 Eu = math.sqrt(e0 + e1 + e2) * inv
-                E[u, p] = Eu
-                E_dir[u, 0, p] = math.sqrt(e0) * inv
-                E_dir[u, 1, p] = math.sqrt(e1) * inv
-                E_dir[u, 2, p] = math.sqrt(e2) * inv
+                E[p, u] = Eu
+                E_dir[p, u, 0] = math.sqrt(e0) * inv
+                E_dir[p, u, 1] = math.sqrt(e1) * inv
+                E_dir[p, u, 2] = math.sqrt(e2) * inv
                 if Eu != INF:  # isinf(E).all() of the reference: a NaN is not +inf
                     all_inf = False
                 if Eu < best:  # the first minimiser; NaN never
