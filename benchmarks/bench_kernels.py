@@ -160,7 +160,7 @@ def memory(quick):
     print(f"{f'projection, gfni B --step 0.0005 ({g9.size / 1e9:.2f} G)':44s} {base['maxrss_mb'] + est / 2**20:12.1f} MB"
           f"   (floor + the streaming estimate {est / 2**20:.0f} MiB); goal <= 2048 MB", flush=True)
     D = load_model("3-PRS-UPS")
-    d_step = 0.01 if not quick else 0.02
+    d_step = 0.01
     derived = peak_run("cli", "3-PRS-UPS", d_step, "numba")
     gd = PoseGrid(D.workspace.lower, D.workspace.upper, [d_step] * 3)
     print(f"{f'peak RSS, gfni 3-PRS-UPS --step {d_step} ({gd.size} samples)':44s} {derived['maxrss_mb']:12.1f} MB   "
