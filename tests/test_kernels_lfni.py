@@ -209,9 +209,10 @@ def test_gfni_streaming_equals_map(name, monkeypatch):
     set_backend("numpy")
     ref, wmap = workspace.gfni(model)
     assert len(ref.ties) >= 2  # the models' symmetric ties
-    monkeypatch.setattr(workspace, "STREAM_CHUNK", 50)
-    for name_ in ("numpy", "numba"):
+    for name_, chunk in (("numpy", None), ("numba", None), ("numpy", 50), ("numba", 50)):  # one slab; slabs of a plane
         set_backend(name_)
+        if chunk:
+            monkeypatch.setattr(workspace, "STREAM_CHUNK", chunk)
         s = workspace.gfni_streaming(model)
         assert np.array_equal(s.result.ties, ref.ties) and np.array_equal(s.result.lower, ref.lower)
         assert s.reachable == int(np.count_nonzero(wmap.reachable))

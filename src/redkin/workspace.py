@@ -123,6 +123,8 @@ class PoseGrid:
             _steps(np.where(straddles, -lo, st), st, "grid alignment (0 must be a sample)")
         for name, value in (("lower", lo), ("upper", hi), ("step", st)):
             object.__setattr__(self, name, value)
+        # the shape, once (hot paths ask for it often; the grid is frozen)
+        object.__setattr__(self, "_shape", tuple(int(k) + 1 for k in _steps(hi - lo, st, "grid step")))
 
     @classmethod
     def from_settings(cls, ws: WorkspaceSettings, step=None) -> "PoseGrid":
@@ -134,7 +136,7 @@ class PoseGrid:
 
     @property
     def shape(self) -> tuple[int, ...]:
-        return tuple(int(k) + 1 for k in _steps(self.upper - self.lower, self.step, "grid step"))
+        return self._shape
 
     @property
     def size(self) -> int:
@@ -523,8 +525,19 @@ def gfni_streaming(model: Manipulator, grid: PoseGrid | None = None, window=None
     require_memory(need, f"the streamed GFNI of {float(grid.size):.3g} samples ({' x '.join(map(str, grid.shape))})",
                    limit=max_memory)
     subsets = counterpart_subsets(model.m, model.n)
-    acc = StreamingWorstBest(grid.shape, w, TIE_ATOL, keep)
     axes, rows = grid.axes, _slab_rows(grid)
+    if rows >= grid.shape[0] and keep:  # one slab holds the grid: the in-memory worst-best itself
+        pts = np.stack(np.meshgrid(*axes, indexing="ij"), axis=0).reshape(grid.n, -1)
+        with hot_path(grid.size):
+            L = lfni_values_T(model, pts, subsets)
+        if progress is not None:
+            progress(L.size)
+        ok = np.isfinite(L)
+        Lr = L[ok]
+        nan = float("nan")
+        stats = (float(Lr.min()), float(Lr.mean()), float(Lr.max())) if Lr.size else (nan, nan, nan)
+        return GFNIStream(worst_best(L.reshape(grid.shape), grid, w), grid.size, int(Lr.size), *stats, need)
+    acc = StreamingWorstBest(grid.shape, w, TIE_ATOL, keep)
     reachable, total, low, high = 0, 0.0, np.inf, -np.inf
     with hot_path(grid.size):
         for i0 in range(0, grid.shape[0], rows):
