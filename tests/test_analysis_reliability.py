@@ -176,6 +176,7 @@ def test_trajectory_sample_with_a_failed_solve_leaves_every_run(B, monkeypatch):
     t, p = paper_trajectory(([0.55, -0.05, -0.2], [0.65, 0.05, -0.1]), samples=6)
     full = simulate_trajectory(B, p, t, strategies=[Strategy("chain 1", (1, 2, 3))], runs=3, seed=2)
     monkeypatch.setattr(sim_mod, "forward_kinematics", fk_failing_once)
+    monkeypatch.setenv("REDKIN_BACKEND", "numpy")  # the injected solver replaces the reference path (the compiled one is fused)
     sim = simulate_trajectory(B, p, t, strategies=[Strategy("chain 1", (1, 2, 3))], runs=3, seed=2)
     assert sim.failed_solves == 1
     assert sim.valid[0].tolist() == [True, True, False, True, True, True]
@@ -218,6 +219,7 @@ def test_pose_with_a_failed_solve_is_excluded_not_averaged(A, monkeypatch):
 
     full = simulate_workspace(A, WINDOW_A, n_poses=20, n_draws=3, seed=4)
     monkeypatch.setattr(sim_mod, "forward_kinematics", fk_failing_once)
+    monkeypatch.setenv("REDKIN_BACKEND", "numpy")  # the injected solver replaces the reference path (the compiled one is fused)
     sim = simulate_workspace(A, WINDOW_A, n_poses=20, n_draws=3, seed=4)
     assert sim.failed_solves == 1 and sim.n_valid == 19
     assert sim.excluded == {"forward kinematics failed: max_iterations": 1}
@@ -500,6 +502,7 @@ def test_solve_claiming_success_with_a_nan_pose_is_refused(A, monkeypatch):
         return type(sol)(p, sol.success, sol.iterations, sol.residual, sol.status, sol.legs)
 
     monkeypatch.setattr(sim_mod, "forward_kinematics", fk_nan_success)
+    monkeypatch.setenv("REDKIN_BACKEND", "numpy")  # the injected solver replaces the reference path (the compiled one is fused)
     sim = simulate_workspace(A, WINDOW_A, n_poses=5, n_draws=2)
     assert sim.n_valid == 4 and sim.failed_solves == 1 and sim.excluded == {"forward kinematics failed": 1}
     assert np.isfinite(sim.rms).all()

@@ -43,6 +43,7 @@ def test_every_solve_failing_does_not_blame_the_window(A, monkeypatch):
         return type(sol)(sol.p, np.zeros_like(sol.success), sol.iterations, sol.residual, sol.status, sol.legs)
 
     monkeypatch.setattr(sim_mod, "forward_kinematics", fk_failing)
+    monkeypatch.setenv("REDKIN_BACKEND", "numpy")  # the injected solver replaces the reference path (the compiled one is fused)
     with pytest.raises(NoUsableDataError) as info:
         simulate_workspace(A, REACHABLE, n_poses=3, n_draws=2)
     assert "none of the 3 poses" in str(info.value) and "outside" not in str(info.value)

@@ -338,6 +338,7 @@ def test_trajectory_counts_failed_solves_and_two_runs_have_a_standard_error(B, m
         return type(sol)(sol.p, success, sol.iterations, sol.residual, sol.status, sol.legs)
 
     monkeypatch.setattr(sim_mod, "forward_kinematics", fk_failing_first)
+    monkeypatch.setenv("REDKIN_BACKEND", "numpy")  # the injected solver replaces the reference path (the compiled one is fused)
     t, p = paper_trajectory(([0.55, -0.05, -0.2], [0.65, 0.05, -0.1]), samples=12)
     sim = simulate_trajectory(B, p, t, runs=2, seed=0)
     assert len(calls) > 0 and sim.failed_solves == len(calls)

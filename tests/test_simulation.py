@@ -175,6 +175,7 @@ def test_non_finite_solve_does_not_stop_the_simulation(A, monkeypatch):
         return type(sol)(p, success, sol.iterations, sol.residual, sol.status, sol.legs)
 
     monkeypatch.setattr(sim_mod, "forward_kinematics", fk_with_a_nan)
+    monkeypatch.setenv("REDKIN_BACKEND", "numpy")  # the injected solver replaces the reference path (the compiled one is fused)
     p = np.array([[0.55, -0.05, -0.1], [0.56, -0.04, -0.1]])
     e, failures, worst = perturbed_tcp_errors(A, p, (1, 2, 3), np.full((2, 3, 3), 1e-5))
     assert failures == 1 and np.isnan(e[0, 0]).all() and np.isfinite(e.reshape(-1, 3)[1:]).all()

@@ -603,6 +603,53 @@ def _forward(model, q, legs, start, tol, max_iter, fit: bool) -> FKSolution:
     )
 
 
+def divergence_bound(model, legs, target) -> np.ndarray:
+    """(N,) [m] the residual beyond which a Newton iterate has diverged: :data:`DIVERGE_FACTOR` x (the
+    model's size + the largest target length), target (k, N) the lengths of ``legs``. The size is
+    max |A_i| + max |B_i| for an explicit pattern of distance legs, else the largest joint coordinate
+    (A_i, B_i, the chains' joint positions at the reference configuration, at least 1 m)."""
+    idx = list(legs)
+    A, B = model.platform_points[idx], model.base_points[idx]
+    if not model.is_explicit_distance:  # size from the joints' positions at the reference configuration
+        points = [np.abs(c.screw_axes[:, 3:]).max(initial=0.0) for c in (leg.chain for leg in model.kernel_legs if hasattr(leg, "chain"))]
+        size = np.nanmax(np.concatenate((np.abs(A).ravel(), np.abs(B).ravel(), points, [1.0])))
+        return DIVERGE_FACTOR * (size + np.max(np.abs(target), axis=0, initial=0.0))
+    size = np.max(np.linalg.norm(A, axis=1)) + np.max(np.linalg.norm(B, axis=1))
+    return DIVERGE_FACTOR * (size + np.max(target, axis=0, initial=0.0))  # (N,)
+
+
+def compiled_fk_plan(model, legs):
+    """(code, A (k, 3), B (k, 3), zeros of J_r (3, n), zeros of J_w (3, n)) for :func:`redkin.kernels.fk.newton_distance`
+    when the compiled backend is on (:func:`redkin.kernels.compiled`) and the model's legs ``legs`` are distance legs
+    on a pose the kernels know: an explicit pattern of :data:`redkin.kernels.fk.FRAMES`, or a derived motion without
+    constraining legs on the x-y-z-Rx-Ry-Rz description (x = p, the 6-UPS family); else None (the NumPy path)."""
+    from .kernels import compiled
+
+    if not compiled():
+        return None
+    from .chains.motion import XYZRxRyRz
+    from .model import Leg
+    from .pose import DerivedPose, PARAMETERISATIONS
+
+    par = model.parameterisation
+    if model.is_explicit_distance:
+        codes = {cls: i for i, cls in enumerate(PARAMETERISATIONS[name] for name in ("z-beta-gamma", "xyz-fixed-angles", "x-y-phi", "xyz", "xyz-phi"))}
+        code = codes.get(type(par))
+        if code is None:
+            return None
+    elif (type(par) is DerivedPose and not par.motion.chains and type(par.motion.description) is XYZRxRyRz
+          and list(par.motion.index_independent) == list(range(6)) and not model.passive_legs
+          and all(type(model.kernel_legs[i]) is Leg for i in range(model.m))):
+        code = 5
+    else:
+        return None
+    idx = list(legs)
+    zeros = par.structural_zeros if code != 5 else None
+    zr, zw = zeros if zeros is not None else (np.zeros((3, model.n), bool),) * 2
+    return (code, np.ascontiguousarray(model.platform_points[idx], float), np.ascontiguousarray(model.base_points[idx], float),
+            np.ascontiguousarray(zr, bool), np.ascontiguousarray(zw, bool))
+
+
 def _newton_T(model, target, legs, p, tol, max_iter, fit: bool = False):
     """Batched Newton / Gauss-Newton in place on p (n, N); returns status, iterations, residual.
 
@@ -617,19 +664,26 @@ def _newton_T(model, target, legs, p, tol, max_iter, fit: bool = False):
     A, B = model.platform_points[idx], model.base_points[idx]
     frames = model.parameterisation.frames_T
     square = k == n
-    if general:  # size from the joints' positions at the reference configuration
-        points = [np.abs(c.screw_axes[:, 3:]).max(initial=0.0) for c in (leg.chain for leg in model.kernel_legs if hasattr(leg, "chain"))]
-        size = np.nanmax(np.concatenate((np.abs(A).ravel(), np.abs(B).ravel(), points, [1.0])))
-        bound = DIVERGE_FACTOR * (size + np.max(np.abs(target), axis=0, initial=0.0))
-    else:
-        size = np.max(np.linalg.norm(A, axis=1)) + np.max(np.linalg.norm(B, axis=1))
-        bound = DIVERGE_FACTOR * (size + np.max(target, axis=0, initial=0.0))  # (N,)
+    bound = divergence_bound(model, legs, target)
+    distance = np.array([not hasattr(model.kernel_legs[i], "chain") for i in idx])
+    impossible = ~(target[distance] > 0).all(axis=0)  # a length <= 0 is never met
+    plan = compiled_fk_plan(model, legs)
+    if plan is not None:  # the compiled kernel of the same Newton (kernels.fk; tests hold the two equal)
+        from .core.linalg import SINGULAR_RTOL
+        from .kernels import fk
+
+        fk.use_threads()
+        P = np.ascontiguousarray(p.T)
+        code, A_k, B_k, zr, zw = plan
+        status, iterations, residual = fk.newton_distance(
+            code, A_k, B_k, zr, zw, np.ascontiguousarray(target.T), P, float(tol), int(max_iter), bool(fit),
+            np.ascontiguousarray(bound, dtype=float), np.ascontiguousarray(impossible), SINGULAR_RTOL)
+        p[...] = P.T
+        return status, iterations, residual
     status = np.full(N, MAX_ITERATIONS, dtype=np.int8)
     iterations = np.zeros(N, dtype=np.int32)
     residual = np.full(N, np.inf)
     stalled = np.zeros(N, bool)  # least squares: the last step was below tol
-    distance = np.array([not hasattr(model.kernel_legs[i], "chain") for i in idx])
-    impossible = ~(target[distance] > 0).all(axis=0)  # a length <= 0 is never met
     active = np.arange(N)
     last_step = np.zeros((n, N))
     halvings = np.zeros(N, np.int32)

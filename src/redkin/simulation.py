@@ -28,7 +28,7 @@ from . import checks
 from .core.linalg import inverse_or_singular_T
 from .errors import InputError, NoUsableDataError, require_memory
 from .indices import counterpart_subsets, first_minimiser, force_label, force_legs, tcp_error_gains
-from .kinematics import FK_STATUS, forward_kinematics, inverse_kinematics, kinematic_state, least_squares_pose, tcp_position
+from .kinematics import FK_STATUS, compiled_fk_plan, divergence_bound, forward_kinematics, inverse_kinematics, kinematic_state, least_squares_pose, tcp_position
 from .model import Manipulator
 from .workspace import CLOSURE, JOINT_LIMIT, SINGULAR, STROKE, count, evaluate_poses, seed_value
 
@@ -459,11 +459,19 @@ def rotation_error(model: Manipulator, p, p_r) -> np.ndarray:
     return rotation_vector(R_r @ np.swapaxes(R, -1, -2))
 
 
-def perturbed_tcp_solves(model, poses, legs, dq, chunk: int = 100_000, progress=None) -> PerturbedSolves:
+#: Solves per chunk of the exact-FK Monte Carlo: a working set that stays in cache (issue 12 measured a
+#: cliff past ~16 k solves at once).
+CHUNK = 8192
+
+
+def perturbed_tcp_solves(model, poses, legs, dq, chunk: int = CHUNK, progress=None) -> PerturbedSolves:
     """Exact FK of the lengths q(p)[legs] + dq for every draw (Algorithm 1, lines 6-9).
 
     poses (N, n), dq (N, D, k) [m]. Solves ``chunk`` at a time from p itself; every accepted
-    solve is checked independently (the IK of its pose against the lengths asked for).
+    solve is checked independently (the IK of its pose against the lengths asked for). With the
+    compiled backend and distance legs (:func:`redkin.kinematics.compiled_fk_plan`) each chunk is one
+    call of :func:`redkin.kernels.fk.perturbed_solves` (the same Newton, check, TCP and rotation
+    errors, fused); a test holds the two paths equal.
     """
     legs = list(legs)
     nominal = kinematic_state(model, poses)
@@ -474,9 +482,30 @@ def perturbed_tcp_solves(model, poses, legs, dq, chunk: int = 100_000, progress=
     code = np.zeros((N, D), np.int8)
     worst = 0.0
     per = max(1, chunk // max(D, 1))
+    plan = compiled_fk_plan(model, legs)
+    if plan is not None:
+        from .core.linalg import SINGULAR_RTOL
+        from .kernels import fk
+
+        fk.use_threads()
+        code_k, A_k, B_k, zr, zw = plan
+        poses_c, q_c, tcp_c = (np.ascontiguousarray(x, dtype=float) for x in (poses, q, tcp))
+        tool = np.ascontiguousarray(model.tool, dtype=float)
     for lo in range(0, N, per):
         sl = slice(lo, lo + per)
         q_r = q[sl, None, :] + dq[sl]
+        if plan is not None:
+            dq_c = np.ascontiguousarray(dq[sl], dtype=float)
+            bound = divergence_bound(model, legs, q_r.reshape(-1, len(legs)).T)
+            status, ok, e[sl], rot[sl], check = fk.perturbed_solves(
+                code_k, A_k, B_k, zr, zw, tool, poses_c[sl], q_c[sl], tcp_c[sl], dq_c, 1e-12, 30, len(legs) > model.n,
+                bound, SINGULAR_RTOL)
+            code[sl] = _fk_codes(status, ok)
+            if ok.any():
+                worst = max(worst, float(check.max()))
+            if progress is not None:
+                progress(min(lo + per, N))
+            continue
         start = np.broadcast_to(poses[sl, None, :], q_r.shape[:2] + (model.n,))
         # k = n: the exact pose of the counterpart; k > n legs all in position control: the
         # least-squares pose (perturbed lengths of more than n legs are never met exactly)
@@ -499,7 +528,7 @@ def perturbed_tcp_solves(model, poses, legs, dq, chunk: int = 100_000, progress=
     return PerturbedSolves(e, code, worst, rot)
 
 
-def perturbed_tcp_errors(model, poses, legs, dq, chunk: int = 100_000, progress=None):
+def perturbed_tcp_errors(model, poses, legs, dq, chunk: int = CHUNK, progress=None):
     """:func:`perturbed_tcp_solves` as (e (N, D, 3) [m], failed solves, largest |IK(p_r) - q_r|)."""
     out = perturbed_tcp_solves(model, poses, legs, dq, chunk, progress)
     return out.e, out.failures, out.fk_residual_max
@@ -519,7 +548,7 @@ def fk_chunk_bytes(n: int, k: int) -> int:
     return 8 * (20 * (n + k) + 4 * k * n)
 
 
-def monte_carlo_bytes(model: Manipulator, n_poses: int, n_draws: int, k: int, chunk: int = 100_000) -> float:
+def monte_carlo_bytes(model: Manipulator, n_poses: int, n_draws: int, k: int, chunk: int = CHUNK) -> float:
     """Estimated peak memory [bytes] of :func:`simulate_workspace`: per draw the joint errors
     (m floats drawn, m scaled, k kept), the TCP errors (3) and the exclusion code; per pose about
     60 floats of kinematic state and indices; one solver chunk (:func:`fk_chunk_bytes`).
@@ -538,7 +567,7 @@ def simulate_workspace(
     force_legs=(0,),
     errors: JointErrorModel = JointErrorModel(),
     seed: int = 0,
-    chunk: int = 100_000,
+    chunk: int = CHUNK,
     progress=None,
     max_memory=None,
     mode: str = "hybrid",
@@ -838,7 +867,7 @@ def _strategies(model: Manipulator, strategies) -> tuple[Strategy, ...]:
     return tuple(out)
 
 
-def trajectory_bytes(model: Manipulator, T: int, runs: int, S: int, chunk: int = 100_000) -> float:
+def trajectory_bytes(model: Manipulator, T: int, runs: int, S: int, chunk: int = CHUNK) -> float:
     """Estimated peak memory [bytes] of :func:`simulate_trajectory`: per (run, sample) the joint
     errors (R, T, m), the TCP errors of every strategy (S, R, T, 3), one strategy's copies of its
     errors and the table's temporaries (about m + 8 floats); one solver chunk

@@ -1,0 +1,420 @@
+"""Compiled batched Newton forward kinematics of distance-leg models, and the fused Monte Carlo solve.
+
+The NumPy reference is :func:`redkin.kinematics._newton_T` (Eqs. 7-14, the square Newton of Eq. 20 and
+Gauss-Newton on the normal equations for k > n legs) and :func:`redkin.simulation.perturbed_tcp_solves`
+(Algorithm 1, lines 6-9). These kernels run the same per-pose algorithm (same start, tolerances,
+iteration bound, decision order and FK_STATUS codes), one pose per iteration of a ``prange`` loop over
+blocks of poses with per-block scratch (no per-pose allocation, no BLAS call, no temporaries the size of
+the batch). They know no model: geometry and the parameterisation code come in as arrays and integers
+(:func:`distance_geometry` builds them from a model).
+
+Bit for bit with the reference where the formulas are the same: the parameterisation frames, the leg
+vectors and lengths (Eqs. 7-9), J_b (Eq. 14, structural zeros skipped as in the reference), and the
+n <= 3 adjugate inverse of :func:`redkin.core.linalg.inverse_or_singular_T` are written out in the
+reference's order of operations (numba keeps IEEE order: no fast-math, no FMA contraction). Two places
+can differ in the last bit: R A_i where the reference's ``tensordot`` goes through BLAS (exact when each
+A_i has at most one non-zero platform-frame coordinate, as in the paper family A/B), and n > 3 (the
+reference's LAPACK inverse; here Gaussian elimination with partial pivoting): there the iterates agree
+to rounding (~1e-15 relative) and the statuses agree unless a test sits on a threshold.
+
+Parameterisation codes (:data:`FRAMES`): 0 z-beta-gamma (Eqs. 5, 6, 10, 12), 1 xyz-fixed-angles,
+2 x-y-phi, 3 xyz, 4 xyz-phi, 5 the 6-D x-y-z-Rx-Ry-Rz description of a derived motion without
+constraining legs (6-UPS family: x = p).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+#: Status codes, as kinematics.FK_STATUS (converged, max_iterations, singular, non_finite, diverged, unreachable).
+CONVERGED, MAX_ITERATIONS, SINGULAR, NON_FINITE, DIVERGED, UNREACHABLE = 0, 1, 2, 3, 4, 5
+#: Parameterisation codes of the kernels.
+FRAMES = ("z-beta-gamma", "xyz-fixed-angles", "x-y-phi", "xyz", "xyz-phi", "xyz-RxRyRz")
+#: Solves per block of a prange loop (each block allocates its scratch once).
+BLOCK = 256
+
+
+@njit(cache=True, error_model="numpy")
+def _frames(code, p, r, R, Jr, Jw):
+    """r (3,), R (3, 3), J_r, J_w (3, n) at one pose p (n,), in the order of operations of pose.py."""
+    Jr[:, :] = 0.0
+    Jw[:, :] = 0.0
+    if code == 0:  # z-beta-gamma, Eqs. (5), (6), (10), (12)
+        z, beta, gamma = p[0], p[1], p[2]
+        cb, sb, cg, sg = math.cos(beta), math.sin(beta), math.cos(gamma), math.sin(gamma)
+        zc, zs = z * cb, z * sb
+        r[0], r[1], r[2] = 0.0, -zs, zc
+        R[0, 0], R[0, 1], R[0, 2] = cg, 0.0, sg
+        R[1, 0], R[1, 1], R[1, 2] = sb * sg, cb, -sb * cg
+        R[2, 0], R[2, 1], R[2, 2] = -cb * sg, sb, cb * cg
+        Jr[1, 0], Jr[1, 1], Jr[2, 0], Jr[2, 1] = -sb, -zc, cb, -zs
+        Jw[0, 1], Jw[1, 2], Jw[2, 2] = 1.0, cb, sb
+    elif code == 1:  # xyz-fixed-angles: R = Rz(psi) Ry(theta) Rx(phi)
+        cf, sf = math.cos(p[3]), math.sin(p[3])
+        ct, st = math.cos(p[4]), math.sin(p[4])
+        cp, sp = math.cos(p[5]), math.sin(p[5])
+        r[0], r[1], r[2] = p[0], p[1], p[2]
+        R[0, 0], R[0, 1], R[0, 2] = cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf
+        R[1, 0], R[1, 1], R[1, 2] = sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf
+        R[2, 0], R[2, 1], R[2, 2] = -st, ct * sf, ct * cf
+        Jr[0, 0] = Jr[1, 1] = Jr[2, 2] = 1.0
+        Jw[0, 3], Jw[1, 3], Jw[2, 3] = cp * ct, sp * ct, -st
+        Jw[0, 4], Jw[1, 4] = -sp, cp
+        Jw[2, 5] = 1.0
+    elif code == 2:  # x-y-phi
+        c, s = math.cos(p[2]), math.sin(p[2])
+        r[0], r[1], r[2] = p[0], p[1], 0.0
+        R[0, 0], R[0, 1], R[0, 2] = c, -s, 0.0
+        R[1, 0], R[1, 1], R[1, 2] = s, c, 0.0
+        R[2, 0], R[2, 1], R[2, 2] = 0.0, 0.0, 1.0
+        Jr[0, 0] = Jr[1, 1] = 1.0
+        Jw[2, 2] = 1.0
+    elif code == 3:  # xyz
+        r[0], r[1], r[2] = p[0], p[1], p[2]
+        for i in range(3):
+            for j in range(3):
+                R[i, j] = 1.0 if i == j else 0.0
+        Jr[0, 0] = Jr[1, 1] = Jr[2, 2] = 1.0
+    elif code == 4:  # xyz-phi
+        c, s = math.cos(p[3]), math.sin(p[3])
+        r[0], r[1], r[2] = p[0], p[1], p[2]
+        R[0, 0], R[0, 1], R[0, 2] = c, -s, 0.0
+        R[1, 0], R[1, 1], R[1, 2] = s, c, 0.0
+        R[2, 0], R[2, 1], R[2, 2] = 0.0, 0.0, 1.0
+        Jr[0, 0] = Jr[1, 1] = Jr[2, 2] = 1.0
+        Jw[2, 3] = 1.0
+    else:  # xyz-RxRyRz (chains.motion.XYZRxRyRz.frames_T): R = Rx(alpha) Ry(beta) Rz(gamma)
+        ca, sa = math.cos(p[3]), math.sin(p[3])
+        cb, sb = math.cos(p[4]), math.sin(p[4])
+        cg, sg = math.cos(p[5]), math.sin(p[5])
+        c00, c01, c02 = cb, sa * sb, -ca * sb
+        c10, c11, c12 = 0.0, ca, sa
+        c20, c21, c22 = sb, -sa * cb, ca * cb
+        R[0, 0], R[1, 0], R[2, 0] = cg * c00 + sg * c10, cg * c01 + sg * c11, cg * c02 + sg * c12
+        R[0, 1], R[1, 1], R[2, 1] = cg * c10 - sg * c00, cg * c11 - sg * c01, cg * c12 - sg * c02
+        R[0, 2], R[1, 2], R[2, 2] = c20, c21, c22
+        r[0], r[1], r[2] = p[0], p[1], p[2]
+        Jr[0, 0] = Jr[1, 1] = Jr[2, 2] = 1.0
+        Jw[0, 3] = 1.0
+        Jw[0, 4], Jw[1, 4], Jw[2, 4] = c10, c11, c12
+        Jw[0, 5], Jw[1, 5], Jw[2, 5] = c20, c21, c22
+
+
+@njit(cache=True, error_model="numpy")
+def _legs(r, R, A, B, target, a, w, q, res):
+    """a_i = R A_i, d = r + a_i - B_i, q_i = |d|, w_i = d / q_i (Eqs. 7-9) and res_i = q_i - target_i;
+    returns max_i |res_i| (NaN if any is NaN, as np.max)."""
+    k = A.shape[0]
+    worst = 0.0
+    for i in range(k):
+        d0 = 0.0
+        d1 = 0.0
+        d2 = 0.0
+        for j in range(3):
+            aj = A[i, 0] * R[j, 0] + A[i, 1] * R[j, 1] + A[i, 2] * R[j, 2]
+            a[i, j] = aj
+        d0 = r[0] + a[i, 0] - B[i, 0]
+        d1 = r[1] + a[i, 1] - B[i, 1]
+        d2 = r[2] + a[i, 2] - B[i, 2]
+        qi = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        q[i] = qi
+        w[i, 0], w[i, 1], w[i, 2] = d0 / qi, d1 / qi, d2 / qi
+        e = qi - target[i]
+        res[i] = e
+        ae = abs(e)
+        if not ae <= worst:  # NaN propagates
+            worst = ae
+    return worst
+
+
+@njit(cache=True, error_model="numpy")
+def _inverse_jacobian(w, a, Jr, Jw, zr, zw, J):
+    """J_b rows w_i^T J_r + (a_i x w_i)^T J_w (Eq. 14), accumulated as kinematics.inverse_jacobian_T."""
+    k, n = J.shape
+    for i in range(k):
+        c0 = a[i, 1] * w[i, 2] - a[i, 2] * w[i, 1]
+        c1 = a[i, 2] * w[i, 0] - a[i, 0] * w[i, 2]
+        c2 = a[i, 0] * w[i, 1] - a[i, 1] * w[i, 0]
+        for j in range(n):
+            J[i, j] = 0.0
+        for kk in range(3):
+            ck = c0 if kk == 0 else (c1 if kk == 1 else c2)
+            for j in range(n):
+                if not zr[kk, j]:
+                    J[i, j] += w[i, kk] * Jr[kk, j]
+                if not zw[kk, j]:
+                    J[i, j] += ck * Jw[kk, j]
+
+
+@njit(cache=True, error_model="numpy")
+def _solve(M, rhs, step, work, rtol):
+    """step = -M^{-1} rhs for square M (n, n); returns True where singular (core.linalg's test:
+    |det M| <= rtol prod_i ||row_i||, or a non-finite step). n <= 3: the adjugate of
+    inverse_or_singular_T in its order of operations; n > 3: elimination with partial pivoting."""
+    n = M.shape[0]
+    had = 1.0
+    for i in range(n):
+        s = 0.0
+        for j in range(n):
+            s += M[i, j] * M[i, j]
+        had = had * math.sqrt(s) if i else math.sqrt(s)
+    if n == 3:
+        a, b, c = M[0, 0], M[0, 1], M[0, 2]
+        d, e, f = M[1, 0], M[1, 1], M[1, 2]
+        g, h, i_ = M[2, 0], M[2, 1], M[2, 2]
+        a00, a01, a02 = e * i_ - f * h, c * h - b * i_, b * f - c * e
+        a10, a11, a12 = f * g - d * i_, a * i_ - c * g, c * d - a * f
+        a20, a21, a22 = d * h - e * g, b * g - a * h, a * e - b * d
+        det = a * a00 + b * a10 + c * a20
+        if not abs(det) > rtol * had:
+            return True
+        r0, r1, r2 = rhs[0], rhs[1], rhs[2]
+        step[0] = -((a00 / det) * r0 + (a01 / det) * r1 + (a02 / det) * r2)
+        step[1] = -((a10 / det) * r0 + (a11 / det) * r1 + (a12 / det) * r2)
+        step[2] = -((a20 / det) * r0 + (a21 / det) * r1 + (a22 / det) * r2)
+    elif n == 2:
+        a, b, c, d = M[0, 0], M[0, 1], M[1, 0], M[1, 1]
+        det = a * d - b * c
+        if not abs(det) > rtol * had:
+            return True
+        step[0] = -((d / det) * rhs[0] + (-b / det) * rhs[1])
+        step[1] = -((-c / det) * rhs[0] + (a / det) * rhs[1])
+    elif n == 1:
+        det = M[0, 0]
+        if not abs(det) > rtol * had:
+            return True
+        step[0] = -((1.0 / det) * rhs[0])
+    else:
+        for i in range(n):
+            for j in range(n):
+                work[i, j] = M[i, j]
+            work[i, n] = rhs[i]
+        det = 1.0
+        for col in range(n):
+            piv = col
+            big = abs(work[col, col])
+            for i in range(col + 1, n):
+                if abs(work[i, col]) > big:
+                    big, piv = abs(work[i, col]), i
+            if not big > 0.0:
+                return True
+            if piv != col:
+                for j in range(n + 1):
+                    work[col, j], work[piv, j] = work[piv, j], work[col, j]
+                det = -det
+            det *= work[col, col]
+            for i in range(col + 1, n):
+                f = work[i, col] / work[col, col]
+                for j in range(col, n + 1):
+                    work[i, j] -= f * work[col, j]
+        if not abs(det) > rtol * had:
+            return True
+        for i in range(n - 1, -1, -1):
+            s = work[i, n]
+            for j in range(i + 1, n):
+                s -= work[i, j] * step[j]
+            step[i] = s / work[i, i]
+        for i in range(n):
+            step[i] = -step[i]
+    for i in range(n):
+        if not math.isfinite(step[i]):
+            return True
+    return False
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _newton_one(code, A, B, zr, zw, target, p, tol, max_iter, fit, bound, impossible, rtol,
+                r, R, Jr, Jw, a, w, q, res, J, M, g, step, work):
+    """Newton / Gauss-Newton of kinematics._newton_T for one pose, in place on p (n,);
+    returns (status, iterations, residual at the returned p)."""
+    k, n = J.shape
+    square = k == n
+    stalled = False
+    status = MAX_ITERATIONS
+    iterations = 0
+    residual = np.inf
+    for it in range(max_iter + 1):
+        _frames(code, p, r, R, Jr, Jw)
+        res_max = _legs(r, R, A, B, target, a, w, q, res)
+        residual = res_max
+        iterations = it
+        decided = MAX_ITERATIONS
+        finite = math.isfinite(res_max)
+        if not finite:
+            decided = NON_FINITE
+        if finite and res_max > bound:
+            decided = DIVERGED
+        converged = res_max <= tol
+        if converged:
+            decided = CONVERGED
+        if stalled and finite and not converged and res_max <= bound:
+            decided = CONVERGED if fit else UNREACHABLE
+        if impossible:
+            decided = UNREACHABLE
+        status = decided
+        if decided != MAX_ITERATIONS or it == max_iter:
+            break
+        _inverse_jacobian(w, a, Jr, Jw, zr, zw, J)
+        if square:
+            for i in range(n):
+                g[i] = res[i]
+            for i in range(n):
+                for j in range(n):
+                    M[i, j] = J[i, j]
+        else:  # normal equations J^T J x = J^T res, sums over the legs in order
+            for i in range(n):
+                for j in range(n):
+                    s = 0.0
+                    for kk in range(k):
+                        s += J[kk, i] * J[kk, j]
+                    M[i, j] = s
+                s = 0.0
+                for kk in range(k):
+                    s += J[kk, i] * res[kk]
+                g[i] = s
+        if _solve(M, g, step, work, rtol):
+            status = SINGULAR
+            break
+        big = 0.0
+        for i in range(n):
+            p[i] += step[i]
+            if abs(step[i]) > big:
+                big = abs(step[i])
+        if not square:
+            stalled = big <= tol
+    return status, iterations, residual
+
+
+@njit(cache=True, error_model="numpy")
+def _newton_block(lo, hi, code, A, B, zr, zw, target, P, tol, max_iter, fit, bound, impossible, rtol, status, iterations, residual):
+    """Solves lo..hi-1 of :func:`newton_distance`, with one set of scratch arrays."""
+    n = P.shape[1]
+    k = A.shape[0]
+    r, R, Jr, Jw = np.empty(3), np.empty((3, 3)), np.empty((3, n)), np.empty((3, n))
+    a, w, q, res = np.empty((k, 3)), np.empty((k, 3)), np.empty(k), np.empty(k)
+    J, M, g, step, work = np.empty((k, n)), np.empty((n, n)), np.empty(n), np.empty(n), np.empty((n, n + 1))
+    for s in range(lo, hi):
+        st, it, rs = _newton_one(code, A, B, zr, zw, target[s], P[s], tol, max_iter, fit, bound[s], impossible[s], rtol,
+                                 r, R, Jr, Jw, a, w, q, res, J, M, g, step, work)
+        status[s], iterations[s], residual[s] = st, it, rs
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def newton_distance(code, A, B, zr, zw, target, P, tol, max_iter, fit, bound, impossible, rtol):
+    """Batched Newton FK of distance legs, pose-first.
+
+    code : parameterisation (:data:`FRAMES`); A, B (k, 3) [m] the legs' platform (platform frame) and base
+    points in the caller's order; zr, zw (3, n) bool structural zeros of J_r, J_w; target (N, k) [m];
+    P (N, n) start poses, overwritten with the solutions; tol [m]; max_iter; fit (least-squares
+    stationary point counts as converged); bound (N,) [m] divergence bound; impossible (N,) bool
+    (a length <= 0); rtol the singularity threshold. Returns status (N,) int8, iterations (N,) int32,
+    residual (N,) [m] max_i |q_i(p) - q_i| at the returned pose.
+    """
+    N = P.shape[0]
+    status = np.empty(N, np.int8)
+    iterations = np.empty(N, np.int32)
+    residual = np.empty(N)
+    blocks = (N + BLOCK - 1) // BLOCK
+    for b in prange(blocks):
+        _newton_block(b * BLOCK, min(N, (b + 1) * BLOCK), code, A, B, zr, zw, target, P, tol, max_iter, fit, bound,
+                      impossible, rtol, status, iterations, residual)
+    return status, iterations, residual
+
+
+@njit(cache=True, error_model="numpy")
+def _rotation_vector(M, out):
+    """simulation.rotation_vector of one rotation M (3, 3) into out (3,) [rad]."""
+    v0 = 0.5 * (M[2, 1] - M[1, 2])
+    v1 = 0.5 * (M[0, 2] - M[2, 0])
+    v2 = 0.5 * (M[1, 0] - M[0, 1])
+    s = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+    c = 0.5 * ((M[0, 0] + M[1, 1] + M[2, 2]) - 1.0)
+    angle = math.atan2(s, c)
+    factor = angle / s if s > 1e-300 else 1.0
+    out[0], out[1], out[2] = v0 * factor, v1 * factor, v2 * factor
+
+
+@njit(cache=True, error_model="numpy")
+def _perturbed_block(lo, hi, code, A, B, zr, zw, tool, poses, q_nom, tcp_nom, dq, tol, max_iter, fit, bound, rtol,
+                     status, accepted, e, rot, check):
+    """Poses lo..hi-1 of :func:`perturbed_solves`, with one set of scratch arrays."""
+    n = poses.shape[1]
+    D = dq.shape[1]
+    k = A.shape[0]
+    r, R, Jr, Jw = np.empty(3), np.empty((3, 3)), np.empty((3, n)), np.empty((3, n))
+    R0 = np.empty((3, 3))
+    a, w, q, res = np.empty((k, 3)), np.empty((k, 3)), np.empty(k), np.empty(k)
+    J, M, g, step, work = np.empty((k, n)), np.empty((n, n)), np.empty(n), np.empty(n), np.empty((n, n + 1))
+    target, p, rv, Rd = np.empty(k), np.empty(n), np.empty(3), np.empty((3, 3))
+    for i in range(lo, hi):
+        _frames(code, poses[i], r, R0, Jr, Jw)
+        worst = 0.0
+        for d in range(D):
+            impossible = False
+            for j in range(k):
+                target[j] = q_nom[i, j] + dq[i, d, j]
+                impossible = impossible or not target[j] > 0.0  # a length <= 0 is never met
+            for j in range(n):
+                p[j] = poses[i, j]
+            st, _, _ = _newton_one(code, A, B, zr, zw, target, p, tol, max_iter, fit, bound[i * D + d], impossible, rtol,
+                                   r, R, Jr, Jw, a, w, q, res, J, M, g, step, work)
+            status[i, d] = st
+            ok = st == CONVERGED
+            for j in range(n):
+                ok = ok and math.isfinite(p[j])
+            if not ok:
+                for j in range(3):
+                    e[i, d, j] = np.nan
+                    rot[i, d, j] = np.nan
+                continue
+            accepted[i, d] = True
+            _frames(code, p, r, R, Jr, Jw)  # the independent check: IK of the returned pose
+            chk = _legs(r, R, A, B, target, a, w, q, res)
+            if not chk <= worst:
+                worst = chk
+            for j in range(3):
+                e[i, d, j] = tcp_nom[i, j] - (r[j] + (R[j, 0] * tool[0] + R[j, 1] * tool[1] + R[j, 2] * tool[2]))
+            for x in range(3):  # R(p_r) R(p)^T
+                for y in range(3):
+                    Rd[x, y] = R[x, 0] * R0[y, 0] + R[x, 1] * R0[y, 1] + R[x, 2] * R0[y, 2]
+            _rotation_vector(Rd, rv)
+            rot[i, d, 0], rot[i, d, 1], rot[i, d, 2] = rv[0], rv[1], rv[2]
+        check[i] = worst
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def perturbed_solves(code, A, B, zr, zw, tool, poses, q_nom, tcp_nom, dq, tol, max_iter, fit, bound, rtol):
+    """Exact FK of perturbed lengths (simulation.perturbed_tcp_solves, Algorithm 1 lines 6-9), fused.
+
+    poses (N, n) nominal poses (each draw's start); q_nom (N, k) [m] their lengths of the legs (A, B);
+    tcp_nom (N, 3) [m]; dq (N, D, k) [m] the errors; tool (3,) [m]; bound (N D,) [m]. Per draw: Newton
+    from the pose to q_nom + dq, then for a converged finite solve the independent check
+    max_i |q_i(p_r) - q_r,i|, the TCP error tcp_nom - TCP(p_r) and the rotation vector of R(p_r) R(p)^T.
+    Returns status (N, D) int8, accepted (N, D) bool, e (N, D, 3) [m], rotation (N, D, 3) [rad] (NaN
+    where not accepted), and check (N,) [m] the largest check over the accepted draws of each pose.
+    """
+    N = poses.shape[0]
+    D = dq.shape[1]
+    status = np.empty((N, D), np.int8)
+    accepted = np.zeros((N, D), np.bool_)
+    e = np.empty((N, D, 3))
+    rot = np.empty((N, D, 3))
+    check = np.zeros(N)
+    per = max(1, BLOCK // max(D, 1))
+    blocks = (N + per - 1) // per
+    for b in prange(blocks):
+        _perturbed_block(b * per, min(N, (b + 1) * per), code, A, B, zr, zw, tool, poses, q_nom, tcp_nom, dq, tol, max_iter,
+                         fit, bound, rtol, status, accepted, e, rot, check)
+    return status, accepted, e, rot, check
+
+
+def use_threads() -> None:
+    """numba's worker threads from :func:`redkin.kernels.backend.threads` (at most numba's pool)."""
+    import numba
+
+    from .backend import threads
+
+    numba.set_num_threads(max(1, min(threads(), numba.config.NUMBA_NUM_THREADS)))

@@ -1,0 +1,144 @@
+"""The compiled FK / Monte Carlo kernels (kernels.fk, issue 12) against the NumPy reference path.
+
+Both backends run the same algorithm; on the paper family (A, B: each platform point has one non-zero
+coordinate, so the reference's BLAS products are exact) every iterate is the same double, so poses,
+iterations, residuals and statuses are compared bit for bit. Models with n = 6 (the reference inverts
+by LAPACK) agree to rounding: statuses exactly, poses within 1e-14 m or rad.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import redkin
+from redkin.kernels import set_backend
+from redkin.kinematics import FK_STATUS, forward_kinematics, inverse_kinematics, least_squares_pose
+from redkin.simulation import paper_strategies, paper_trajectory, simulate_trajectory, simulate_workspace
+
+
+@pytest.fixture(autouse=True)
+def _backend_from_environment():
+    set_backend(None)
+    yield
+    set_backend(None)
+
+
+def both(call):
+    """call() under the NumPy reference, then under the compiled backend."""
+    out = []
+    for name in ("numpy", "numba"):
+        set_backend(name)
+        out.append(call())
+    return out
+
+
+def assert_same_solution(a, b, exact=True):
+    assert a.status.tolist() == b.status.tolist()
+    assert a.iterations.tolist() == b.iterations.tolist()
+    if exact:
+        np.testing.assert_array_equal(a.p, b.p)
+        np.testing.assert_array_equal(a.residual, b.residual)
+    else:
+        np.testing.assert_allclose(a.p, b.p, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(a.residual, b.residual, rtol=1e-6, atol=1e-15)
+
+
+def test_fk_status_per_pose_equal_bit_for_bit_on_b():
+    """One batch with every kind of pose: converged, capped, singular start (z = 0), a start that
+    overflows (non_finite), a run-away iterate (diverged) and a length <= 0 (unreachable)."""
+    B = redkin.load_model("B")
+    legs = (1, 2, 3)
+    rng = np.random.default_rng(5)
+    P = rng.uniform([0.2, -1.5, -1.5], [1.5, 1.5, 1.5], (400, 3))
+    start = rng.uniform([0.2, -1.5, -1.5], [1.5, 1.5, 1.5], (400, 3))
+    q = inverse_kinematics(B, P)[0][:, legs] * rng.uniform(0.5, 2.0, (400, 3))
+    # index 10671 of this generator's 20000-pose batch diverges; its lengths and start, exactly
+    q[0], start[0] = [0.9255457260993702, 0.45280537356661815, 0.22179691975142019], [0.2534908119349052, -1.4703466064836501, -0.8561517499485001]
+    start[1] = [0.0, 0.0, 0.0]  # singular J_b at the start
+    start[2] = [1e300, 0.0, 0.0]  # the leg lengths overflow
+    q[3, 1] = -0.1  # never met
+    a, b = both(lambda: forward_kinematics(B, q, legs=legs, start=start, max_iter=15))
+    assert_same_solution(a, b)
+    assert [FK_STATUS[s] for s in a.status[:4]] == ["diverged", "singular", "non_finite", "unreachable"]
+    assert {"converged", "max_iterations"} <= set(a.reason.tolist())
+
+
+def test_least_squares_and_redundant_fk_equal_bit_for_bit_on_a():
+    A = redkin.load_model("A")
+    rng = np.random.default_rng(1)
+    P = rng.uniform(*A.windows["paper"], size=(300, 3))
+    q = inverse_kinematics(A, P)[0] + rng.uniform(-1e-4, 1e-4, (300, 4))  # inconsistent for 4 legs
+    a, b = both(lambda: least_squares_pose(A, q, start=P))
+    assert_same_solution(a, b)
+    assert a.success.all()
+    a, b = both(lambda: forward_kinematics(A, q, start=P))  # the same lengths are never met: unreachable
+    assert_same_solution(a, b)
+    assert set(a.reason.tolist()) == {"unreachable"}
+
+
+def test_six_dof_models_agree_to_rounding():
+    """6-UPS (a derived motion without constraining legs, x = p) and the redundant 6-UPS+1."""
+    for name in ("6-UPS", "6-UPS+1"):
+        m = redkin.load_model(name)
+        rng = np.random.default_rng(2)
+        P = m.nominal_pose() + rng.uniform(-0.01, 0.01, (200, 6))
+        q = inverse_kinematics(m, P)[0] + rng.uniform(-1e-4, 1e-4, (200, m.m))
+        solve = forward_kinematics if m.m == m.n else least_squares_pose
+        a, b = both(lambda: solve(m, q, start=m.nominal_pose()))
+        assert_same_solution(a, b, exact=False)
+        assert a.success.all()
+
+
+def _stats(sim):
+    return sim.summary(), sim.excluded, sim.failed_solves, sim.fk_residual_max
+
+
+@pytest.mark.parametrize("name", ["A", "B", "3-PRS-UPS", "6-UPS"])
+def test_monte_carlo_statistics_equal_for_a_seed(name):
+    m = redkin.load_model(name)
+    window = m.windows.get("paper") if m.windows else None
+    if window is None:
+        c = m.nominal_pose()
+        window = (c - 0.01, c + 0.01)
+    force = (0,) if m.m > m.n else ()
+    a, b = both(lambda: simulate_workspace(m, window, 60, 20, force_legs=force, seed=7))
+    if name in ("A", "B"):
+        assert _stats(a) == _stats(b)
+        np.testing.assert_array_equal(a.errors, b.errors)
+        # the rotation vector of R(p_r) R(p)^T ~ I cancels: an ulp of the reference's BLAS product is 1e-12 of it
+        np.testing.assert_allclose(a.rotation_rms, b.rotation_rms, rtol=1e-11)
+    else:
+        assert a.excluded == b.excluded and a.failed_solves == b.failed_solves and a.n_valid == b.n_valid
+        np.testing.assert_allclose(a.errors, b.errors, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(a.rms, b.rms, rtol=1e-12)
+        np.testing.assert_allclose(a.rotation_rms, b.rotation_rms, rtol=1e-11)
+    np.testing.assert_array_equal(a.drawn, b.drawn)  # the draws are the same: only the solves change
+
+
+def test_trajectory_table_equal_for_a_seed():
+    B = redkin.load_model("B")
+    t, p = paper_trajectory(B.windows["paper"], 21)
+    a, b = both(lambda: simulate_trajectory(B, p, t, paper_strategies(B), runs=5, seed=3))
+    assert a.table() == b.table()
+    np.testing.assert_array_equal(a.errors, b.errors)
+
+
+def test_backend_numpy_from_the_environment_is_honoured(monkeypatch):
+    from redkin.kernels import fk
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("compiled kernel called")
+
+    monkeypatch.setattr(fk, "newton_distance", refuse)
+    monkeypatch.setattr(fk, "perturbed_solves", refuse)
+    B = redkin.load_model("B")
+    q = inverse_kinematics(B, B.nominal_pose())[0][1:] + 1e-5
+    monkeypatch.setenv("REDKIN_BACKEND", "numpy")
+    assert forward_kinematics(B, q, legs=(1, 2, 3)).success
+    simulate_workspace(B, B.windows["paper"], 5, 2, seed=0)
+    monkeypatch.setenv("REDKIN_BACKEND", "numba")
+    with pytest.raises(AssertionError, match="compiled kernel called"):
+        forward_kinematics(B, q, legs=(1, 2, 3))
+    with pytest.raises(AssertionError, match="compiled kernel called"):
+        simulate_workspace(B, B.windows["paper"], 5, 2, seed=0)
