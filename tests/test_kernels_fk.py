@@ -103,7 +103,7 @@ def test_monte_carlo_statistics_equal_for_a_seed(name):
         window = (c - 0.01, c + 0.01)
     force = (0,) if m.m > m.n else ()
     a, b = both(lambda: simulate_workspace(m, window, 60, 20, force_legs=force, seed=7))
-    if name in ("A", "B"):
+    if name in ("A", "B", "3-PRS-UPS"):
         assert _stats(a) == _stats(b)
         np.testing.assert_array_equal(a.errors, b.errors)
         # the rotation vector of R(p_r) R(p)^T ~ I cancels: an ulp of the reference's BLAS product is 1e-12 of it
@@ -142,3 +142,33 @@ def test_backend_numpy_from_the_environment_is_honoured(monkeypatch):
         forward_kinematics(B, q, legs=(1, 2, 3))
     with pytest.raises(AssertionError, match="compiled kernel called"):
         simulate_workspace(B, B.windows["paper"], 5, 2, seed=0)
+
+
+def test_derived_motion_and_fast_state_equal_with_every_status():
+    """The hinge-plane Newton of 3-PRS-UPS (kernels.motion) and its closed-form slider rows: poses far
+    outside the workspace (unreachable, capped, handed to the damped Gauss-Newton) and a NaN pose too."""
+    m = redkin.load_model("3-PRS-UPS")
+    rng = np.random.default_rng(0)
+    P = rng.uniform([-1.0, -3.2, -3.2], [2.0, 3.2, 3.2], (3000, 3))
+    P[0], P[1] = [np.inf, 0.0, 0.0], [np.nan, 0.0, 0.0]
+    a, b = both(lambda: m.parameterisation.motion.solve_T(P.T))
+    assert {0, 1, 3, 5} <= set(a.status.tolist())
+    for f in ("x", "r", "R", "J_r", "J_w", "status", "iterations", "residual"):
+        np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
+    P = rng.uniform([0.0, -1.5, -1.5], [1.0, 1.5, 1.5], (3000, 3))
+    with np.errstate(invalid="ignore"):
+        a, b = both(lambda: redkin.kinematics.general_state_T(m, P.T, joints=False))
+    assert (a["leg_status"] != 0).any()
+    for k in a:
+        if k != "joints":
+            np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+
+
+def test_fk_of_a_derived_motion_model_equal():
+    m = redkin.load_model("3-PRS-UPS")
+    rng = np.random.default_rng(4)
+    P = rng.uniform(m.workspace.lower, m.workspace.upper, (300, 3))
+    q = inverse_kinematics(m, P)[0] + rng.uniform(-1e-4, 1e-4, (300, 4))
+    a, b = both(lambda: forward_kinematics(m, q[:, 1:], legs=(1, 2, 3), start=P))
+    assert_same_solution(a, b)
+    assert a.success.all()

@@ -672,7 +672,7 @@ def _newton_T(model, target, legs, p, tol, max_iter, fit: bool = False):
         from .core.linalg import SINGULAR_RTOL
         from .kernels import fk
 
-        fk.use_threads()
+        fk.use_threads(N)
         P = np.ascontiguousarray(p.T)
         code, A_k, B_k, zr, zw = plan
         status, iterations, residual = fk.newton_distance(

@@ -459,15 +459,18 @@ def rotation_error(model: Manipulator, p, p_r) -> np.ndarray:
     return rotation_vector(R_r @ np.swapaxes(R, -1, -2))
 
 
-#: Solves per chunk of the exact-FK Monte Carlo: a working set that stays in cache (issue 12 measured a
-#: cliff past ~16 k solves at once).
+#: Solves per chunk of the exact-FK Monte Carlo on the NumPy path: a working set that stays in cache (issue
+#: 12 measured a cliff past ~16 k solves at once). The compiled kernel keeps its own working set per block of
+#: 256 solves, so :func:`perturbed_tcp_solves` takes COMPILED_CHUNK per call there unless told otherwise.
 CHUNK = 8192
+COMPILED_CHUNK = 65536
 
 
-def perturbed_tcp_solves(model, poses, legs, dq, chunk: int = CHUNK, progress=None) -> PerturbedSolves:
+def perturbed_tcp_solves(model, poses, legs, dq, chunk: int | None = None, progress=None) -> PerturbedSolves:
     """Exact FK of the lengths q(p)[legs] + dq for every draw (Algorithm 1, lines 6-9).
 
-    poses (N, n), dq (N, D, k) [m]. Solves ``chunk`` at a time from p itself; every accepted
+    poses (N, n), dq (N, D, k) [m]. Solves ``chunk`` at a time (None: :data:`CHUNK`, or :data:`COMPILED_CHUNK`
+    on the compiled path) from p itself, ``chunk // D`` poses per call of ``progress``; every accepted
     solve is checked independently (the IK of its pose against the lengths asked for). With the
     compiled backend and distance legs (:func:`redkin.kinematics.compiled_fk_plan`) each chunk is one
     call of :func:`redkin.kernels.fk.perturbed_solves` (the same Newton, check, TCP and rotation
@@ -477,17 +480,19 @@ def perturbed_tcp_solves(model, poses, legs, dq, chunk: int = CHUNK, progress=No
     nominal = kinematic_state(model, poses)
     tcp, q = nominal.tcp, nominal.q[:, legs]
     N, D = dq.shape[:2]
-    e = np.full((N, D, 3), np.nan)
-    rot = np.full((N, D, 3), np.nan)
+    plan = compiled_fk_plan(model, legs)
+    e = np.full((N, D, 3), np.nan) if plan is None else np.empty((N, D, 3))  # the kernel writes every entry
+    rot = np.full((N, D, 3), np.nan) if plan is None else np.empty((N, D, 3))
     code = np.zeros((N, D), np.int8)
     worst = 0.0
+    if chunk is None:
+        chunk = CHUNK if plan is None else COMPILED_CHUNK
     per = max(1, chunk // max(D, 1))
-    plan = compiled_fk_plan(model, legs)
     if plan is not None:
         from .core.linalg import SINGULAR_RTOL
         from .kernels import fk
 
-        fk.use_threads()
+        fk.use_threads(min(N * D, chunk))
         code_k, A_k, B_k, zr, zw = plan
         poses_c, q_c, tcp_c = (np.ascontiguousarray(x, dtype=float) for x in (poses, q, tcp))
         tool = np.ascontiguousarray(model.tool, dtype=float)
@@ -497,9 +502,10 @@ def perturbed_tcp_solves(model, poses, legs, dq, chunk: int = CHUNK, progress=No
         if plan is not None:
             dq_c = np.ascontiguousarray(dq[sl], dtype=float)
             bound = divergence_bound(model, legs, q_r.reshape(-1, len(legs)).T)
-            status, ok, e[sl], rot[sl], check = fk.perturbed_solves(
-                code_k, A_k, B_k, zr, zw, tool, poses_c[sl], q_c[sl], tcp_c[sl], dq_c, 1e-12, 30, len(legs) > model.n,
-                bound, SINGULAR_RTOL)
+            rows = min(lo + per, N) - lo
+            status, ok, check = np.empty((rows, D), np.int8), np.empty((rows, D), bool), np.empty(rows)
+            fk.perturbed_solves(code_k, A_k, B_k, zr, zw, tool, poses_c[sl], q_c[sl], tcp_c[sl], dq_c, 1e-12, 30,
+                                len(legs) > model.n, bound, SINGULAR_RTOL, status, ok, e[sl], rot[sl], check)
             code[sl] = _fk_codes(status, ok)
             if ok.any():
                 worst = max(worst, float(check.max()))
@@ -528,14 +534,22 @@ def perturbed_tcp_solves(model, poses, legs, dq, chunk: int = CHUNK, progress=No
     return PerturbedSolves(e, code, worst, rot)
 
 
-def perturbed_tcp_errors(model, poses, legs, dq, chunk: int = CHUNK, progress=None):
+def perturbed_tcp_errors(model, poses, legs, dq, chunk: int | None = None, progress=None):
     """:func:`perturbed_tcp_solves` as (e (N, D, 3) [m], failed solves, largest |IK(p_r) - q_r|)."""
     out = perturbed_tcp_solves(model, poses, legs, dq, chunk, progress)
     return out.e, out.failures, out.fk_residual_max
 
 
 def _rms(e: np.ndarray, axis: int) -> np.ndarray:
-    """rms of e_x, e_y, e_z and |e| along ``axis`` over the finite draws -> (..., 4) (NaN if none)."""
+    """rms of e_x, e_y, e_z and |e| along ``axis`` over the finite draws -> (..., 4) (NaN if none).
+    (N, D, 3) along axis 1 with the compiled backend: :func:`redkin.kernels.fk.rms_over_draws`, equal."""
+    from .kernels import compiled
+
+    if e.ndim == 3 and axis == 1 and e.shape[0] * e.shape[1] >= 4096 and compiled():
+        from .kernels import fk
+
+        fk.use_threads(e.shape[0] * e.shape[1])
+        return fk.rms_over_draws(np.ascontiguousarray(e, dtype=float))
     sq = np.concatenate((e * e, np.sum(e * e, axis=-1, keepdims=True)), axis=-1)
     with np.errstate(invalid="ignore", divide="ignore"):
         n = np.sum(np.isfinite(sq), axis=axis)
@@ -548,7 +562,7 @@ def fk_chunk_bytes(n: int, k: int) -> int:
     return 8 * (20 * (n + k) + 4 * k * n)
 
 
-def monte_carlo_bytes(model: Manipulator, n_poses: int, n_draws: int, k: int, chunk: int = CHUNK) -> float:
+def monte_carlo_bytes(model: Manipulator, n_poses: int, n_draws: int, k: int, chunk: int | None = None) -> float:
     """Estimated peak memory [bytes] of :func:`simulate_workspace`: per draw the joint errors
     (m floats drawn, m scaled, k kept), the TCP errors (3) and the exclusion code; per pose about
     60 floats of kinematic state and indices; one solver chunk (:func:`fk_chunk_bytes`).
@@ -556,6 +570,7 @@ def monte_carlo_bytes(model: Manipulator, n_poses: int, n_draws: int, k: int, ch
     tracemalloc peak of 82 B + 1130 B (benchmarks/memory_estimates.py)."""
     draws = float(n_poses) * float(n_draws)
     per_draw = 8 * (2 * model.m + k + 3) + 1
+    chunk = CHUNK if chunk is None else chunk
     return draws * per_draw + float(n_poses) * 8 * 60 + min(draws, float(max(chunk, n_draws))) * fk_chunk_bytes(model.n, k)
 
 

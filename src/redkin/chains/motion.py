@@ -54,6 +54,13 @@ from .se3 import point_jacobian
 from .solve import CONVERGED, MAX_ITERATIONS, NON_FINITE, RANK_RTOL, SINGULAR, STATUS, UNREACHABLE, gauss_newton
 
 
+def _compiled() -> bool:
+    """Whether the compiled kernels run (:func:`redkin.kernels.compiled`; imported late: kernels sit beside core)."""
+    from ..kernels import compiled
+
+    return compiled()
+
+
 class PoseDescription:
     """A 6-D pose description x -> (r, R) with dr/dx (3, 6) and the angular-velocity map (3, 6)."""
 
@@ -354,6 +361,8 @@ class DerivedMotion:
         once for the whole block."""
         n, N = p_T.shape
         d = 6 - n
+        if d <= 3 and type(self.description) is XYZRxRyRz and _compiled():
+            return self._solve_fast_compiled_T(p_T, tol, max_iter, newton_steps, step_tol, y_max)
         x = np.empty((6, N))
         dy_dp = np.empty((d, n, N))
         residual = np.full(N, np.inf)
@@ -396,6 +405,38 @@ class DerivedMotion:
             x=x, r=r, R=R, J_r=_matmul_T(J_r6, dx_dp), J_w=_matmul_T(J_w6, dx_dp),
             status=status, iterations=iterations, residual=residual,
         )
+
+    def _solve_fast_compiled_T(self, p_T, tol, max_iter, newton_steps, step_tol, y_max) -> PoseLastMotion:
+        """:meth:`_solve_fast_T` by the compiled kernel :func:`redkin.kernels.motion.rail_link_motion` (the same
+        Newton and tail); the poses it leaves go to the damped Gauss-Newton here, as in the reference."""
+        from ..core.linalg import SINGULAR_RTOL
+        from ..kernels import fk as _fk
+        from ..kernels.motion import rail_link_motion
+
+        st = self._stack
+        n, N = p_T.shape
+        _fk.use_threads(N)
+        x, r, R, J_r, J_w, status, iterations, residual, rest = rail_link_motion(
+            np.ascontiguousarray(p_T, dtype=float), np.array(self.index_independent, np.int64), np.array(self.index_dependent, np.int64),
+            np.ascontiguousarray(self.reference[self.index_dependent]), st.base, st.hinge, st.platform, st.rail, st.length,
+            np.sum(st.hinge * st.base, axis=1), float(tol), int(min(newton_steps, max_iter)), float(step_tol), float(y_max), SINGULAR_RTOL)
+        rest = np.flatnonzero(rest)
+        if rest.size:  # the damped Gauss-Newton decides these (and names their status), then the reference's tail
+            d = 6 - n
+            xr, dy, res_r, st_r, it_r = np.empty((6, rest.size)), np.empty((d, n, rest.size)), np.full(rest.size, np.inf), np.full(rest.size, MAX_ITERATIONS, np.int8), np.zeros(rest.size, np.int32)
+            with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+                self._fallback_T(p_T[:, rest], np.arange(rest.size), tol, max_iter, xr, dy, res_r, st_r, it_r)
+                r_r, R_r, J_r6, J_w6 = self.description.frames_T(xr)
+            dx_dp = np.zeros((6, n, rest.size))
+            dx_dp[self.index_independent, np.arange(n)] = 1.0
+            dx_dp[self.index_dependent] = dy
+            with np.errstate(invalid="ignore"):
+                st_r[(st_r == CONVERGED) & ~self._stack.reaches_T(r_r, R_r)] = UNREACHABLE
+            dx_dp[..., st_r != CONVERGED] = np.nan
+            x[:, rest], r[:, rest], R[..., rest] = xr, r_r, R_r
+            J_r[..., rest], J_w[..., rest] = _matmul_T(J_r6, dx_dp), _matmul_T(J_w6, dx_dp)
+            status[rest], iterations[rest], residual[rest] = st_r, it_r, res_r
+        return PoseLastMotion(x=x, r=r, R=R, J_r=J_r, J_w=J_w, status=status, iterations=iterations, residual=residual)
 
     def _fallback_T(self, p_T, rest, tol, max_iter, x, dy_dp, residual, status, iterations) -> None:
         """The damped Gauss-Newton (leading batch, from the reference) on the poses ``rest``; writes
@@ -566,6 +607,15 @@ def actuation_T(chain: Chain, r, R, J_r, J_w, tol: float = 1e-12) -> tuple[np.nd
     if chain.actuated is None:
         raise InputError(f"chain {chain.name!r}: actuated: a passive leg has no actuator row")
     cf = chain.closed_form
+    if type(cf) is RailLinkIK and cf.actuates(chain) and _compiled():  # the compiled closed form (equal, tested)
+        from ..kernels import fk as _fk
+        from ..kernels.motion import rail_link_actuation
+
+        _fk.use_threads(r.shape[-1])
+        f = lambda v: np.ascontiguousarray(v, dtype=float)  # noqa: E731
+        return rail_link_actuation(f(r), f(R), f(J_r), f(J_w), f(cf.base_point), f(cf.rail), f(cf.hinge), f(cf.platform_point),
+                                   float(cf.length), float(cf.length**2), float(cf.mode), float(chain.home_values[0]),
+                                   float(cf.slider0), float(tol), RANK_RTOL)
     if cf is not None and hasattr(cf, "actuates") and cf.actuates(chain):
         return cf.actuation_T(chain, r, R, J_r, J_w, tol=tol)
     R_l, r_l = np.moveaxis(R, (0, 1), (-2, -1)), np.moveaxis(r, 0, -1)

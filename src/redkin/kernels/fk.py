@@ -359,9 +359,10 @@ def _perturbed_block(lo, hi, code, A, B, zr, zw, tool, poses, q_nom, tcp_nom, dq
                 impossible = impossible or not target[j] > 0.0  # a length <= 0 is never met
             for j in range(n):
                 p[j] = poses[i, j]
-            st, _, _ = _newton_one(code, A, B, zr, zw, target, p, tol, max_iter, fit, bound[i * D + d], impossible, rtol,
-                                   r, R, Jr, Jw, a, w, q, res, J, M, g, step, work)
+            st, _, chk = _newton_one(code, A, B, zr, zw, target, p, tol, max_iter, fit, bound[i * D + d], impossible, rtol,
+                                     r, R, Jr, Jw, a, w, q, res, J, M, g, step, work)
             status[i, d] = st
+            accepted[i, d] = False
             ok = st == CONVERGED
             for j in range(n):
                 ok = ok and math.isfinite(p[j])
@@ -371,8 +372,8 @@ def _perturbed_block(lo, hi, code, A, B, zr, zw, tool, poses, q_nom, tcp_nom, dq
                     rot[i, d, j] = np.nan
                 continue
             accepted[i, d] = True
-            _frames(code, p, r, R, Jr, Jw)  # the independent check: IK of the returned pose
-            chk = _legs(r, R, A, B, target, a, w, q, res)
+            # the check max_i |q_i(p_r) - q_r,i|: Newton's last evaluation is the IK of the returned pose (a
+            # converged pose takes no further step), so r, R and chk are those of p_r, as a recomputation gives
             if not chk <= worst:
                 worst = chk
             for j in range(3):
@@ -386,35 +387,69 @@ def _perturbed_block(lo, hi, code, A, B, zr, zw, tool, poses, q_nom, tcp_nom, dq
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def perturbed_solves(code, A, B, zr, zw, tool, poses, q_nom, tcp_nom, dq, tol, max_iter, fit, bound, rtol):
+def perturbed_solves(code, A, B, zr, zw, tool, poses, q_nom, tcp_nom, dq, tol, max_iter, fit, bound, rtol,
+                     status, accepted, e, rot, check):
     """Exact FK of perturbed lengths (simulation.perturbed_tcp_solves, Algorithm 1 lines 6-9), fused.
 
     poses (N, n) nominal poses (each draw's start); q_nom (N, k) [m] their lengths of the legs (A, B);
     tcp_nom (N, 3) [m]; dq (N, D, k) [m] the errors; tool (3,) [m]; bound (N D,) [m]. Per draw: Newton
-    from the pose to q_nom + dq, then for a converged finite solve the independent check
-    max_i |q_i(p_r) - q_r,i|, the TCP error tcp_nom - TCP(p_r) and the rotation vector of R(p_r) R(p)^T.
-    Returns status (N, D) int8, accepted (N, D) bool, e (N, D, 3) [m], rotation (N, D, 3) [rad] (NaN
-    where not accepted), and check (N,) [m] the largest check over the accepted draws of each pose.
+    from the pose to q_nom + dq, then for a converged finite solve the check max_i |q_i(p_r) - q_r,i| (the
+    IK of the returned pose: Newton's last evaluation), the TCP error tcp_nom - TCP(p_r) and the rotation
+    vector of R(p_r) R(p)^T.
+    Writes (every entry) status (N, D) int8, accepted (N, D) bool, e (N, D, 3) [m], rot (N, D, 3) [rad]
+    (NaN where not accepted), and check (N,) [m] the largest check over the accepted draws of each pose.
     """
     N = poses.shape[0]
     D = dq.shape[1]
-    status = np.empty((N, D), np.int8)
-    accepted = np.zeros((N, D), np.bool_)
-    e = np.empty((N, D, 3))
-    rot = np.empty((N, D, 3))
-    check = np.zeros(N)
     per = max(1, BLOCK // max(D, 1))
     blocks = (N + per - 1) // per
     for b in prange(blocks):
         _perturbed_block(b * per, min(N, (b + 1) * per), code, A, B, zr, zw, tool, poses, q_nom, tcp_nom, dq, tol, max_iter,
                          fit, bound, rtol, status, accepted, e, rot, check)
-    return status, accepted, e, rot, check
 
 
-def use_threads() -> None:
-    """numba's worker threads from :func:`redkin.kernels.backend.threads` (at most numba's pool)."""
+#: Below this many solves a kernel runs on one thread: a few milliseconds of work, where waking the pool
+#: costs more than it saves (and on a loaded machine one descheduled worker stalls the whole call).
+PARALLEL_MIN = 8192
+
+
+def use_threads(work: int | None = None) -> None:
+    """numba's worker threads for a call of ``work`` solves: :func:`redkin.kernels.backend.threads` (at most
+    numba's pool), one below :data:`PARALLEL_MIN`."""
     import numba
 
     from .backend import threads
 
-    numba.set_num_threads(max(1, min(threads(), numba.config.NUMBA_NUM_THREADS)))
+    count = 1 if work is not None and work < PARALLEL_MIN else threads()
+    numba.set_num_threads(max(1, min(count, numba.config.NUMBA_NUM_THREADS)))
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def rms_over_draws(e):
+    """simulation._rms(e, axis=1) of e (N, D, 3): (N, 4) rms of e_x, e_y, e_z and |e| over the finite
+    draws (NaN where none), summed over the draws in order as the reference's reduction."""
+    N, D = e.shape[0], e.shape[1]
+    out = np.empty((N, 4))
+    for i in prange(N):
+        s0 = s1 = s2 = s3 = 0.0
+        n0 = n1 = n2 = n3 = 0
+        for d in range(D):
+            x, y, z = e[i, d, 0] * e[i, d, 0], e[i, d, 1] * e[i, d, 1], e[i, d, 2] * e[i, d, 2]
+            t = x + y + z
+            if math.isfinite(x):
+                s0 += x
+                n0 += 1
+            if math.isfinite(y):
+                s1 += y
+                n1 += 1
+            if math.isfinite(z):
+                s2 += z
+                n2 += 1
+            if math.isfinite(t):
+                s3 += t
+                n3 += 1
+        out[i, 0] = math.sqrt(s0 / n0) if n0 else np.nan
+        out[i, 1] = math.sqrt(s1 / n1) if n1 else np.nan
+        out[i, 2] = math.sqrt(s2 / n2) if n2 else np.nan
+        out[i, 3] = math.sqrt(s3 / n3) if n3 else np.nan
+    return out

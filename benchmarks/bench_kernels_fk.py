@@ -1,0 +1,136 @@
+"""Compiled FK / Monte Carlo / derived-motion kernels against the NumPy reference (issue 12 goals).
+
+Run:  python benchmarks/bench_kernels_fk.py [--solves 200000] [--cold]
+
+Every figure is measured beside the plain batched NumPy implementation (today's code, REDKIN_BACKEND=numpy)
+in the same run, and printed with the ratio; both give the same results (tests/test_kernels_fk.py).
+1. FK solves/s of B (legs 2, 3, 4, lengths of random poses of the paper window + 0.1 mm) and of a chain
+   model (6-UPS, x-y-z-Rx-Ry-Rz, 6 UPS legs), one thread and every thread (goal >= 10 M/s on B);
+2. 10^6 exact FK Monte Carlo: simulate_workspace(B, paper window, 10^4 poses x 100 draws) (goal <= 0.3 s);
+3. derived-motion poses/s: DerivedMotion.solve_T of 3-PRS-UPS and 3-PRS (hinge-plane Newton) on the
+   library.md box, and the model-level state kinematics.general_state_T of 3-PRS-UPS;
+4. compile time: cold (``--cold``: a fresh NUMBA_CACHE_DIR in a subprocess) and warm (cache loaded).
+The machine is shared (2 cores, other jobs running): read the ratios, not the absolute rates.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+from _common import best_time
+from redkin import load_model
+from redkin.kernels import set_backend, set_threads, threads
+from redkin.kinematics import forward_kinematics, general_state_T, inverse_kinematics
+from redkin.simulation import simulate_workspace
+
+
+def line(label, unit, count, t_fast, t_ref, goal=""):
+    print(f"{label:44s} compiled {count / t_fast:14,.0f} {unit}   numpy {count / t_ref:12,.0f} {unit}   "
+          f"ratio {t_ref / t_fast:6.1f}x {goal}", flush=True)
+
+
+def timed(backend, fn, repeat=3, thread_count=None):
+    set_backend(backend)
+    set_threads(thread_count)
+    fn()  # warm (loads or compiles the kernels)
+    return best_time(fn, repeat)
+
+
+def fk_figures(N):
+    rng = np.random.default_rng(0)
+    for name, legs in (("B", (1, 2, 3)), ("6-UPS", tuple(range(6)))):
+        m = load_model(name)
+        if name == "B":
+            P = rng.uniform(*m.windows["paper"], size=(N, m.n))
+        else:
+            P = m.nominal_pose() + rng.uniform(-0.02, 0.02, (N, m.n))
+        q = inverse_kinematics(m, P)[0][:, list(legs)] + rng.uniform(-1e-4, 1e-4, (N, len(legs)))
+        solve = lambda: forward_kinematics(m, q, legs=legs, start=P)  # noqa: E731
+        t_ref = timed("numpy", solve, repeat=1 if name != "B" else 3)
+        for th in sorted({1, threads()}):
+            t_fast = timed("numba", solve, thread_count=th)
+            goal = "(goal >= 10 M/s)" if name == "B" else ""
+            line(f"FK {name}, legs {','.join(str(i + 1) for i in legs)}, {th} thread(s)", "solves/s", N, t_fast, t_ref, goal)
+
+
+def monte_carlo_figures():
+    B = load_model("B")
+    run = lambda: simulate_workspace(B, B.windows["paper"], 10_000, 100, seed=0)  # noqa: E731
+    t_ref = timed("numpy", run, repeat=1)
+    for th in sorted({1, threads()}):
+        t_fast = timed("numba", run, repeat=2, thread_count=th)
+        print(f"{'10^6 exact FK Monte Carlo (B), ' + str(th) + ' thread(s)':44s} compiled {t_fast:10.3f} s   numpy {t_ref:8.3f} s   "
+              f"ratio {t_ref / t_fast:6.1f}x (goal <= 0.3 s)", flush=True)
+
+
+def derived_motion_figures(k=41):
+    axes = [np.linspace(lo, hi, k) for lo, hi in ((0.35, 0.55), (-0.25, 0.25), (-0.25, 0.25))]
+    p_T = np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")])
+    for name in ("3-PRS-UPS", "3-PRS"):
+        m = load_model(name)
+        motion = m.parameterisation.motion
+        solve = lambda: motion.solve_T(p_T)  # noqa: E731
+        t_ref = timed("numpy", solve)
+        for th in sorted({1, threads()}):
+            line(f"derived motion {name}, {th} thread(s)", "poses/s", p_T.shape[1], timed("numba", solve, thread_count=th), t_ref)
+    m = load_model("3-PRS-UPS")
+    state = lambda: general_state_T(m, p_T, joints=False)  # noqa: E731
+    t_ref = timed("numpy", state)
+    line(f"state 3-PRS-UPS (motion + rows), {threads()} thr", "poses/s", p_T.shape[1], timed("numba", state), t_ref)
+
+
+COMPILE = """
+import time
+t = time.perf_counter()
+import numpy as np
+from redkin import load_model
+from redkin.kinematics import forward_kinematics, inverse_kinematics
+from redkin.simulation import simulate_workspace
+B = load_model("B"); q = inverse_kinematics(B, B.nominal_pose())[0][1:] + 1e-5
+forward_kinematics(B, q, legs=(1, 2, 3))
+simulate_workspace(B, B.windows["paper"], 5, 2, seed=0)
+M = load_model("3-PRS-UPS"); M.parameterisation.motion.solve_T(M.nominal_pose()[:, None])
+print(time.perf_counter() - t)
+"""
+
+
+def compile_figures(cold: bool):
+    def once(cache_dir):
+        env = dict(os.environ, REDKIN_BACKEND="numba")
+        if cache_dir is not None:
+            env["NUMBA_CACHE_DIR"] = cache_dir
+        out = subprocess.run([sys.executable, "-c", COMPILE], env=env, capture_output=True, text=True, check=True)
+        return float(out.stdout.split()[-1])
+
+    env = dict(os.environ, REDKIN_BACKEND="numpy")
+    ref = float(subprocess.run([sys.executable, "-c", COMPILE], env=env, capture_output=True, text=True, check=True).stdout.split()[-1])
+    if cold:
+        with tempfile.TemporaryDirectory() as tmp:
+            c = once(tmp)
+            w = once(tmp)
+        print(f"compile + first calls (FK, MC, motion): cold {c:6.1f} s   warm {w:5.1f} s   numpy path {ref:5.1f} s", flush=True)
+    else:
+        print(f"first calls (FK, MC, motion), warm cache: {once(None):5.1f} s   numpy path {ref:5.1f} s", flush=True)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--solves", type=int, default=200_000, help="FK solves per timing (default 200000)")
+    ap.add_argument("--cold", action="store_true", help="also measure the cold compile (a fresh numba cache, slow)")
+    args = ap.parse_args()
+    print(f"threads available: {threads()}; the machine is shared: ratios are within one run", flush=True)
+    fk_figures(args.solves)
+    monte_carlo_figures()
+    derived_motion_figures()
+    compile_figures(args.cold)
+
+
+if __name__ == "__main__":
+    main()

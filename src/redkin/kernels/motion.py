@@ -1,0 +1,266 @@
+"""Compiled derived-motion solve of rail-link (PRS) constrained platforms (the 3-PRS of 3-PRS-UPS).
+
+The NumPy reference is :meth:`redkin.chains.motion.DerivedMotion._solve_fast_T`: per pose, Newton on the
+c = 6 - n hinge-plane constraints g_l = t_l . (r + R A_l - B_l) = 0 in the dependent coordinates y of the
+x-y-z-Rx-Ry-Rz description, from the reference, at most ``steps`` steps, c x c adjugate solves; a pose is
+settled where max |g| <= tol and the Newton step <= step_tol; then dy/dp = -G_y^{-1} G_p, the frames,
+J_r = J_r6 dx/dp, J_w = J_w6 dx/dp, and status unreachable where a link cannot reach its rail. A pose
+that Newton does not settle (singular G_y, non-finite, |y| > y_max, not settled in ``steps``) is left
+to the caller (``rest``), which runs the reference's damped Gauss-Newton on it. The formulas and their
+order of operations are the reference's (c <= 3); tests hold the two equal within 1e-14.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+CONVERGED, MAX_ITERATIONS, UNREACHABLE = 0, 1, 5
+BLOCK = 256
+
+
+@njit(cache=True, error_model="numpy")
+def _description(x, R, Jw6, c0, c1, c2):
+    """R (3, 3) and J_w6 (3, 6) of x = (x, y, z, alpha, beta, gamma), R = Rx Ry Rz (XYZRxRyRz.frames_T)."""
+    ca, sa = math.cos(x[3]), math.sin(x[3])
+    cb, sb = math.cos(x[4]), math.sin(x[4])
+    cg, sg = math.cos(x[5]), math.sin(x[5])
+    c0[0], c0[1], c0[2] = cb, sa * sb, -ca * sb
+    c1[0], c1[1], c1[2] = 0.0, ca, sa
+    c2[0], c2[1], c2[2] = sb, -sa * cb, ca * cb
+    for i in range(3):
+        R[i, 0] = cg * c0[i] + sg * c1[i]
+        R[i, 1] = cg * c1[i] - sg * c0[i]
+        R[i, 2] = c2[i]
+        for j in range(3):
+            Jw6[i, j] = 0.0
+        Jw6[i, 3] = 1.0 if i == 0 else 0.0
+        Jw6[i, 4] = c1[i]
+        Jw6[i, 5] = c2[i]
+
+
+@njit(cache=True, error_model="numpy")
+def _constraints(x, base, hinge, platform, tb, R, Jw6, RA, G, dG, c0, c1, c2):
+    """G (L,) [m] = t_l . (R A_l + r) - t_l . B_l and dG/dx (L, 6) = t_l^T J_r6 + (R A_l x t_l)^T J_w6
+    (RailLinkStack.pose_constraints_T); returns max_l |G_l| (NaN if any is NaN)."""
+    _description(x, R, Jw6, c0, c1, c2)
+    L = base.shape[0]
+    worst = 0.0
+    for l in range(L):
+        for i in range(3):
+            RA[i] = platform[l, 0] * R[i, 0] + platform[l, 1] * R[i, 1] + platform[l, 2] * R[i, 2]
+        t0, t1, t2 = hinge[l, 0], hinge[l, 1], hinge[l, 2]
+        g = (t0 * (RA[0] + x[0]) + t1 * (RA[1] + x[1]) + t2 * (RA[2] + x[2])) - tb[l]
+        G[l] = g
+        if not abs(g) <= worst:
+            worst = abs(g)
+        W0 = RA[1] * t2 - RA[2] * t1
+        W1 = RA[2] * t0 - RA[0] * t2
+        W2 = RA[0] * t1 - RA[1] * t0
+        for c in range(6):
+            jr0 = 1.0 if c == 0 else 0.0
+            jr1 = 1.0 if c == 1 else 0.0
+            jr2 = 1.0 if c == 2 else 0.0
+            v = t0 * jr0 + t1 * jr1 + t2 * jr2 + W0 * Jw6[0, c]
+            v += W1 * Jw6[1, c]
+            v += W2 * Jw6[2, c]
+            dG[l, c] = v
+    return worst
+
+
+@njit(cache=True, error_model="numpy")
+def _inverse(M, inv, rtol):
+    """inv = M^{-1} (d x d, d <= 3) by the adjugate of core.linalg.inverse_or_singular_T; True where singular."""
+    d = M.shape[0]
+    had = 1.0
+    for i in range(d):
+        s = 0.0
+        for j in range(d):
+            s += M[i, j] * M[i, j]
+        had = had * math.sqrt(s) if i else math.sqrt(s)
+    if d == 3:
+        a, b, c = M[0, 0], M[0, 1], M[0, 2]
+        dd, e, f = M[1, 0], M[1, 1], M[1, 2]
+        g, h, i_ = M[2, 0], M[2, 1], M[2, 2]
+        inv[0, 0], inv[0, 1], inv[0, 2] = e * i_ - f * h, c * h - b * i_, b * f - c * e
+        inv[1, 0], inv[1, 1], inv[1, 2] = f * g - dd * i_, a * i_ - c * g, c * dd - a * f
+        inv[2, 0], inv[2, 1], inv[2, 2] = dd * h - e * g, b * g - a * h, a * e - b * dd
+        det = a * inv[0, 0] + b * inv[1, 0] + c * inv[2, 0]
+    elif d == 2:
+        a, b, c, dd = M[0, 0], M[0, 1], M[1, 0], M[1, 1]
+        inv[0, 0], inv[0, 1], inv[1, 0], inv[1, 1] = dd, -b, -c, a
+        det = a * dd - b * c
+    else:
+        inv[0, 0] = 1.0
+        det = M[0, 0]
+    if not abs(det) > rtol * had:
+        return True
+    for i in range(d):
+        for j in range(d):
+            inv[i, j] = inv[i, j] / det
+    return False
+
+
+@njit(cache=True, error_model="numpy")
+def _motion_block(lo, hi, pT, ind, dep, ref, base, hinge, platform, rail, length, tb, tol, steps, step_tol, y_max, rtol,
+                  x, r, R, J_r, J_w, status, iterations, residual, rest):
+    n = pT.shape[0]
+    d = dep.shape[0]
+    L = base.shape[0]
+    xs, y, step = np.empty(6), np.empty(d), np.empty(d)
+    Rs, Jw6, RA, G, dG = np.empty((3, 3)), np.empty((3, 6)), np.empty(3), np.empty(L), np.empty((L, 6))
+    Gy, inv, dxdp = np.empty((L, d)), np.empty((d, d)), np.empty((6, n))
+    c0, c1, c2 = np.empty(3), np.empty(3), np.empty(3)
+    for s in range(lo, hi):
+        for j in range(d):
+            y[j] = ref[j]
+        for j in range(n):
+            xs[ind[j]] = pT[j, s]
+        rest[s] = True
+        for it in range(steps + 1):
+            for j in range(d):
+                xs[dep[j]] = y[j]
+            res = _constraints(xs, base, hinge, platform, tb, Rs, Jw6, RA, G, dG, c0, c1, c2)
+            for l in range(L):
+                for j in range(d):
+                    Gy[l, j] = dG[l, dep[j]]
+            singular = _inverse(Gy, inv, rtol)
+            size = 0.0
+            for i in range(d):
+                v = inv[i, 0] * G[0]
+                for kk in range(1, d):
+                    v = v + inv[i, kk] * G[kk]
+                step[i] = -v
+                if not abs(step[i]) <= size:
+                    size = abs(step[i])
+            ybig = 0.0
+            for j in range(d):
+                if not abs(y[j]) <= ybig:
+                    ybig = abs(y[j])
+            ok = math.isfinite(res) and not singular and math.isfinite(size) and ybig <= y_max
+            if not ok:
+                break
+            if res <= tol and size <= step_tol:  # settled: x, dy/dp, frames, Jacobians, reach
+                rest[s] = False
+                status[s], iterations[s], residual[s] = CONVERGED, it, res
+                for c in range(6):
+                    for j in range(n):
+                        dxdp[c, j] = 0.0
+                for j in range(n):
+                    dxdp[ind[j], j] = 1.0
+                for i in range(d):
+                    for j in range(n):
+                        v = inv[i, 0] * dG[0, ind[j]]
+                        for kk in range(1, d):
+                            v = v + inv[i, kk] * dG[kk, ind[j]]
+                        dxdp[dep[i], j] = -v
+                for c in range(6):
+                    x[c, s] = xs[c]
+                reach = True
+                for i in range(3):
+                    r[i, s] = xs[i]
+                    for j in range(3):
+                        R[i, j, s] = Rs[i, j]
+                for l in range(L):  # RailLinkStack.reaches_T
+                    h = 0.0
+                    cc0 = (platform[l, 0] * Rs[0, 0] + platform[l, 1] * Rs[0, 1] + platform[l, 2] * Rs[0, 2]) + (xs[0] - base[l, 0])
+                    cc1 = (platform[l, 0] * Rs[1, 0] + platform[l, 1] * Rs[1, 1] + platform[l, 2] * Rs[1, 2]) + (xs[1] - base[l, 1])
+                    cc2 = (platform[l, 0] * Rs[2, 0] + platform[l, 1] * Rs[2, 1] + platform[l, 2] * Rs[2, 2]) + (xs[2] - base[l, 2])
+                    h = cc0 * rail[l, 0] + cc1 * rail[l, 1] + cc2 * rail[l, 2]
+                    u0, u1, u2 = cc0 - h * rail[l, 0], cc1 - h * rail[l, 1], cc2 - h * rail[l, 2]
+                    if not u0 * u0 + u1 * u1 + u2 * u2 <= length[l] * length[l]:
+                        reach = False
+                if not reach:
+                    status[s] = UNREACHABLE
+                for i in range(3):  # J_r = J_r6 dx/dp (J_r6 = [I 0]), J_w = J_w6 dx/dp, sums over k in order
+                    for j in range(n):
+                        if reach:
+                            vr = (1.0 if i == 0 else 0.0) * dxdp[0, j]
+                            vw = Jw6[i, 0] * dxdp[0, j]
+                            for kk in range(1, 6):
+                                vr = vr + (1.0 if i == kk else 0.0) * dxdp[kk, j]
+                                vw = vw + Jw6[i, kk] * dxdp[kk, j]
+                        else:
+                            vr = np.nan
+                            vw = np.nan
+                        J_r[i, j, s] = vr
+                        J_w[i, j, s] = vw
+                break
+            if it == steps:
+                break
+            for j in range(d):
+                y[j] = y[j] + step[j]
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def rail_link_motion(pT, ind, dep, ref, base, hinge, platform, rail, length, tb, tol, steps, step_tol, y_max, rtol):
+    """The derived motion of rail-link constrained platforms, pose-last.
+
+    pT (n, N) independent coordinates; ind (n,), dep (d,) their and the dependent coordinates' places
+    in x (6,); ref (d,) the dependent ones at the reference (Newton's start); base, hinge, platform,
+    rail (L, 3) and length (L,) the legs' B_l, t_l, A_l, e_l [m] and link lengths; tb (L,) t_l . B_l;
+    tol [m], steps, step_tol, y_max, rtol as the reference. Returns x (6, N), r (3, N), R (3, 3, N),
+    J_r, J_w (3, n, N), status (N,) int8, iterations (N,) int32, residual (N,) [m], rest (N,) bool:
+    the poses left to the damped Gauss-Newton (their other outputs are not set).
+    """
+    n, N = pT.shape
+    x = np.empty((6, N))
+    r = np.empty((3, N))
+    R = np.empty((3, 3, N))
+    J_r = np.empty((3, n, N))
+    J_w = np.empty((3, n, N))
+    status = np.full(N, MAX_ITERATIONS, np.int8)
+    iterations = np.zeros(N, np.int32)
+    residual = np.full(N, np.inf)
+    rest = np.empty(N, np.bool_)
+    blocks = (N + BLOCK - 1) // BLOCK
+    for b in prange(blocks):
+        _motion_block(b * BLOCK, min(N, (b + 1) * BLOCK), pT, ind, dep, ref, base, hinge, platform, rail, length, tb, tol,
+                      steps, step_tol, y_max, rtol, x, r, R, J_r, J_w, status, iterations, residual, rest)
+    return x, r, R, J_r, J_w, status, iterations, residual, rest
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def rail_link_actuation(r, R, J_r, J_w, base, rail, hinge, platform, length, length2, mode, home0, slider0, tol, rank_rtol):
+    """Slider value, J_b row and status of one rail-link (PRS) leg, pose-last: RailLinkIK.actuation_T.
+
+    r (3, N) [m], R (3, 3, N), J_r, J_w (3, n, N) of the platform motion; base B, rail e, hinge t,
+    platform A (3,) [m] of the leg; length L, length2 = L**2, mode (+-1), home0 the slider's home value,
+    slider0 its reference position [m]; tol [m] the hinge-plane tolerance; rank_rtol the singularity
+    threshold. With c = r + R A - B, h = c . e, u = c - h e: s = h + mode sqrt(L^2 - |u|^2), link l = c - s e,
+    row = l^T (J_r - [R A x] J_w) / (l . e). Returns value (N,) [m], row (n, N), status (N,) int8
+    (0 converged, 2 singular, 3 non_finite, 5 unreachable), in the reference's order of operations.
+    """
+    n, N = J_r.shape[1], J_r.shape[2]
+    value = np.empty(N)
+    row = np.empty((n, N))
+    status = np.empty(N, np.int8)
+    for s in prange(N):
+        RA0 = R[0, 0, s] * platform[0] + R[0, 1, s] * platform[1] + R[0, 2, s] * platform[2]
+        RA1 = R[1, 0, s] * platform[0] + R[1, 1, s] * platform[1] + R[1, 2, s] * platform[2]
+        RA2 = R[2, 0, s] * platform[0] + R[2, 1, s] * platform[1] + R[2, 2, s] * platform[2]
+        c0 = r[0, s] + RA0 - base[0]
+        c1 = r[1, s] + RA1 - base[1]
+        c2 = r[2, s] + RA2 - base[2]
+        h = rail[0] * c0 + rail[1] * c1 + rail[2] * c2
+        u0, u1, u2 = c0 - h * rail[0], c1 - h * rail[1], c2 - h * rail[2]
+        rho2 = length2 - (u0 * u0 + u1 * u1 + u2 * u2)
+        off_plane = abs(c0 * hinge[0] + c1 * hinge[1] + c2 * hinge[2])
+        finite = math.isfinite(rho2) and math.isfinite(off_plane)
+        closed = finite and rho2 >= 0 and off_plane <= tol
+        sl = h + mode * math.sqrt(rho2) if closed else np.nan
+        l0, l1, l2 = c0 - sl * rail[0], c1 - sl * rail[1], c2 - sl * rail[2]
+        power = l0 * rail[0] + l1 * rail[1] + l2 * rail[2]
+        singular = closed and not abs(power) > rank_rtol * length
+        x0 = l1 * RA2 - l2 * RA1  # l x R A
+        x1 = l2 * RA0 - l0 * RA2
+        x2 = l0 * RA1 - l1 * RA0
+        for j in range(n):
+            v = (l0 * J_r[0, j, s] - x0 * J_w[0, j, s]) + (l1 * J_r[1, j, s] - x1 * J_w[1, j, s])
+            v = v + (l2 * J_r[2, j, s] - x2 * J_w[2, j, s])
+            row[j, s] = np.nan if singular else v / power
+        value[s] = home0 + sl - slider0
+        status[s] = (2 if singular else 0) if closed else (5 if finite else 3)
+    return value, row, status
