@@ -172,3 +172,33 @@ def test_fk_of_a_derived_motion_model_equal():
     a, b = both(lambda: forward_kinematics(m, q[:, 1:], legs=(1, 2, 3), start=P))
     assert_same_solution(a, b)
     assert a.success.all()
+
+
+@pytest.mark.parametrize("kind", ["uniform", "normal"])
+def test_streamed_errors_are_the_one_shot_draw(kind):
+    from redkin.simulation import JointErrorModel, StreamedErrors
+
+    B = redkin.load_model("B")
+    errors = JointErrorModel(kind)
+    at, legs = np.array([1, 2, 5, 9, 10, 11, 17]), (1, 2, 3)
+    whole = errors.draw(B, np.random.default_rng(3), (20, 4))[at][..., list(legs)]
+    streamed = StreamedErrors(errors, B, np.random.default_rng(3), 20, 4, at, legs)
+    parts = [streamed.rows(lo, hi) for lo, hi in ((0, 1), (1, 4), (4, 4), (4, 7))]
+    np.testing.assert_array_equal(np.concatenate(parts), whole)
+
+
+def test_workspace_simulation_draws_as_one_shot():
+    """simulate_workspace draws its errors chunk by chunk; the errors are those of the one-shot draw of
+    Algorithm 1 (poses, then every pose's errors) solved directly."""
+    from redkin.simulation import JointErrorModel, perturbed_tcp_solves
+
+    A = redkin.load_model("A")
+    window = ([0.3, -0.2, -0.2], [0.6, 0.2, 0.2])  # partly unreachable: the excluded poses' draws are skipped over
+    sim = simulate_workspace(A, window, 40, 6, seed=11, chunk=18)
+    rng = np.random.default_rng(11)
+    drawn = rng.uniform(*window, size=(40, 3))
+    dq = JointErrorModel().draw(A, rng, (40, 6))[..., [1, 2, 3]]
+    at = np.flatnonzero(sim.exclusion == 0)
+    assert 0 < at.size < 40
+    np.testing.assert_array_equal(sim.drawn, drawn)
+    np.testing.assert_array_equal(sim.errors, perturbed_tcp_solves(A, drawn[at], (1, 2, 3), dq[at]).e)

@@ -466,10 +466,30 @@ CHUNK = 8192
 COMPILED_CHUNK = 65536
 
 
+class StreamedErrors:
+    """Joint errors of the poses ``at`` (sorted indices into n_poses drawn poses) drawn on demand, in pose
+    order, from ``rng``: ``errors.draw(model, rng, (n_poses, n_draws))[at][..., legs]`` number for number (a
+    Generator fills a request in C order, so consecutive requests continue one stream), without holding
+    the (n_poses, n_draws, m) array. shape (len(at), n_draws, len(legs)); :meth:`rows` in increasing order."""
+
+    def __init__(self, errors, model, rng, n_poses: int, n_draws: int, at, legs):
+        self.errors, self.model, self.rng, self.at, self.legs = errors, model, rng, np.asarray(at), list(legs)
+        self.shape = (self.at.size, int(n_draws), len(self.legs))
+        self.done = 0  # poses whose errors have been drawn
+
+    def rows(self, lo: int, hi: int) -> np.ndarray:
+        """(hi - lo, n_draws, k) errors of the poses at[lo:hi] (after those of at[:lo])."""
+        upto = int(self.at[hi - 1]) + 1 if hi > lo else self.done
+        block = self.errors.draw(self.model, self.rng, (upto - self.done, self.shape[1]))
+        out = block[self.at[lo:hi] - self.done][..., self.legs]
+        self.done = upto
+        return out
+
+
 def perturbed_tcp_solves(model, poses, legs, dq, chunk: int | None = None, progress=None) -> PerturbedSolves:
     """Exact FK of the lengths q(p)[legs] + dq for every draw (Algorithm 1, lines 6-9).
 
-    poses (N, n), dq (N, D, k) [m]. Solves ``chunk`` at a time (None: :data:`CHUNK`, or :data:`COMPILED_CHUNK`
+    poses (N, n), dq (N, D, k) [m] or a :class:`StreamedErrors` of that shape. Solves ``chunk`` at a time (None: :data:`CHUNK`, or :data:`COMPILED_CHUNK`
     on the compiled path) from p itself, ``chunk // D`` poses per call of ``progress``; every accepted
     solve is checked independently (the IK of its pose against the lengths asked for). With the
     compiled backend and distance legs (:func:`redkin.kinematics.compiled_fk_plan`) each chunk is one
@@ -498,9 +518,10 @@ def perturbed_tcp_solves(model, poses, legs, dq, chunk: int | None = None, progr
         tool = np.ascontiguousarray(model.tool, dtype=float)
     for lo in range(0, N, per):
         sl = slice(lo, lo + per)
-        q_r = q[sl, None, :] + dq[sl]
+        dq_sl = dq[sl] if isinstance(dq, np.ndarray) else dq.rows(lo, min(lo + per, N))
+        q_r = q[sl, None, :] + dq_sl
         if plan is not None:
-            dq_c = np.ascontiguousarray(dq[sl], dtype=float)
+            dq_c = np.ascontiguousarray(dq_sl, dtype=float)
             bound = divergence_bound(model, legs, q_r.reshape(-1, len(legs)).T)
             rows = min(lo + per, N) - lo
             status, ok, check = np.empty((rows, D), np.int8), np.empty((rows, D), bool), np.empty(rows)
@@ -563,13 +584,14 @@ def fk_chunk_bytes(n: int, k: int) -> int:
 
 
 def monte_carlo_bytes(model: Manipulator, n_poses: int, n_draws: int, k: int, chunk: int | None = None) -> float:
-    """Estimated peak memory [bytes] of :func:`simulate_workspace`: per draw the joint errors
-    (m floats drawn, m scaled, k kept), the TCP errors (3) and the exclusion code; per pose about
-    60 floats of kinematic state and indices; one solver chunk (:func:`fk_chunk_bytes`).
-    Model A, 3 legs in position control: 113 B per draw + 1248 B per chunk draw, against a
-    tracemalloc peak of 82 B + 1130 B (benchmarks/memory_estimates.py)."""
+    """Estimated peak memory [bytes] of :func:`simulate_workspace`: per draw the outputs (TCP and
+    rotation errors, 3 + 3 floats), the statistics' temporaries (about k + 3 floats) and the
+    exclusion code (the joint errors are drawn chunk by chunk, :class:`StreamedErrors`); per pose
+    about 60 floats of kinematic state and indices; one solver chunk (:func:`fk_chunk_bytes`).
+    Model A, 3 legs in position control, 300 x 400 draws, chunk 8192: 182 B per draw in all against a
+    tracemalloc peak of 130 B (NumPy path) and 98 B (compiled)."""
     draws = float(n_poses) * float(n_draws)
-    per_draw = 8 * (2 * model.m + k + 3) + 1
+    per_draw = 8 * (k + 9) + 1
     chunk = CHUNK if chunk is None else chunk
     return draws * per_draw + float(n_poses) * 8 * 60 + min(draws, float(max(chunk, n_draws))) * fk_chunk_bytes(model.n, k)
 
@@ -622,7 +644,7 @@ def simulate_workspace(
                    f"the Monte Carlo run of {n_poses} poses x {n_draws} draws", limit=max_memory)
     rng = np.random.default_rng(seed)
     drawn = rng.uniform(lower, upper, size=(n_poses, model.n))  # Algorithm 1, P
-    dq = errors.draw(model, rng, (n_poses, n_draws))[..., legs]  # line 7, each actuator in its unit
+    errors.actuator_scales(model)  # line 7's bounds, checked before anything is solved (InputError)
     # reachability first: an unreachable pose (or a singular position counterpart) is data, not a sample
     ev = evaluate_poses(model, drawn, max_memory=max_memory)
     code = _exclusion(np.asarray(ev.reason), counterpart_singular(model, drawn, legs) & ev.reachable)
@@ -631,7 +653,9 @@ def simulate_workspace(
     # of solves, the last one n_poses; a single call n_poses when nothing is left to solve
     skipped = n_poses - at.size
     step = None if progress is None else (lambda k: progress(skipped + k))
-    solves = perturbed_tcp_solves(model, drawn[at], legs, dq[at], chunk, step)
+    # line 7, each actuator in its unit: drawn chunk by chunk, the same numbers as one draw of every pose
+    dq = StreamedErrors(errors, model, rng, n_poses, n_draws, at, legs)
+    solves = perturbed_tcp_solves(model, drawn[at], legs, dq, chunk, step)
     failed = solves.code.any(axis=1)  # a pose with a failed draw would bias its rms low
     first = solves.code[np.arange(at.size), np.argmax(solves.code != 0, axis=1)] if at.size else solves.code[:, 0]
     code[at[failed]] = first[failed]
@@ -652,11 +676,12 @@ def simulate_workspace(
             f"simulate workspace ({model.name}): none of the {n_poses} poses drawn in the window {lo} .. {hi} "
             f"is usable ({_describe(excluded)}){why}"
         )
-    poses, e = drawn[keep], solves.e[~failed]
+    whole = not failed.any()  # then the outputs are the solves' own arrays (no (N, D, 3) copies)
+    poses, e = drawn[keep], (solves.e if whole else solves.e[~failed])
     rms = _rms(e, axis=1)
     lin = linear_rms(model, poses, legs, errors)
     predicted = np.concatenate((lin, np.linalg.norm(lin, axis=-1, keepdims=True)), axis=-1)
-    rot = solves.rotation[~failed]
+    rot = solves.rotation if whole else solves.rotation[~failed]
     rotation_rms = np.sqrt(np.mean(np.sum(rot * rot, axis=-1), axis=1))
     return WorkspaceSimulation(model.name, poses, e, rms, predicted, solves.failures, solves.fk_residual_max, legs,
                                (lower, upper), errors, seed, n_requested=n_poses, excluded=excluded, drawn=drawn,
