@@ -58,7 +58,8 @@ def test_fk_status_per_pose_equal_bit_for_bit_on_b():
     start[1] = [0.0, 0.0, 0.0]  # singular J_b at the start
     start[2] = [1e300, 0.0, 0.0]  # the leg lengths overflow
     q[3, 1] = -0.1  # never met
-    a, b = both(lambda: forward_kinematics(B, q, legs=legs, start=start, max_iter=15))
+    with np.errstate(over="ignore"):  # the reference squares the overflowing start's leg vectors
+        a, b = both(lambda: forward_kinematics(B, q, legs=legs, start=start, max_iter=15))
     assert_same_solution(a, b)
     assert [FK_STATUS[s] for s in a.status[:4]] == ["diverged", "singular", "non_finite", "unreachable"]
     assert {"converged", "max_iterations"} <= set(a.reason.tolist())
@@ -151,7 +152,8 @@ def test_derived_motion_and_fast_state_equal_with_every_status():
     rng = np.random.default_rng(0)
     P = rng.uniform([-1.0, -3.2, -3.2], [2.0, 3.2, 3.2], (3000, 3))
     P[0], P[1] = [np.inf, 0.0, 0.0], [np.nan, 0.0, 0.0]
-    a, b = both(lambda: m.parameterisation.motion.solve_T(P.T))
+    with np.errstate(invalid="ignore"):  # the reference's reach test of the non-finite poses
+        a, b = both(lambda: m.parameterisation.motion.solve_T(P.T))
     assert {0, 1, 3, 5} <= set(a.status.tolist())
     for f in ("x", "r", "R", "J_r", "J_w", "status", "iterations", "residual"):
         np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
