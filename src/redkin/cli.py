@@ -1030,7 +1030,7 @@ def cmd_simulate_workspace(args) -> int:
     results, summaries, redundancy = {}, {}, {}
     for model, force in plans:
         lo, hi, origin = _window(model, args.window)
-        with tqdm(total=args.poses, desc=f"simulate workspace {model.name}", unit="pose", disable=None, file=sys.stderr) as bar:
+        with tqdm(total=args.poses, desc=f"simulate workspace {model.name}", unit="pose", disable=None, delay=2, file=sys.stderr) as bar:
             sim = simulate_workspace(model, (lo, hi), args.poses, args.draws, force, errors, args.seed,
                                      progress=lambda done: bar.update(done - bar.n),
                                      **_with_memory(simulate_workspace, args), mode=mode)
@@ -1173,7 +1173,7 @@ def cmd_simulate_trajectory(args) -> int:
         t, poses, window, info = paths[model.name]
         lo, hi, origin = window["lower"], window["upper"], window["origin"]
         strategies = paper_strategies(model)
-        with tqdm(total=len(strategies), desc=f"simulate trajectory {model.name}", unit="strategy", disable=None, file=sys.stderr) as bar:
+        with tqdm(total=len(strategies), desc=f"simulate trajectory {model.name}", unit="strategy", disable=None, delay=2, file=sys.stderr) as bar:
             sim = simulate_trajectory(model, poses, t, strategies, args.runs, errors, args.seed,
                                       progress=lambda k: bar.update(k - bar.n),
                                       **_with_memory(simulate_trajectory, args))
