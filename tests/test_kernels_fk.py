@@ -204,3 +204,29 @@ def test_workspace_simulation_draws_as_one_shot():
     assert 0 < at.size < 40
     np.testing.assert_array_equal(sim.drawn, drawn)
     np.testing.assert_array_equal(sim.errors, perturbed_tcp_solves(A, drawn[at], (1, 2, 3), dq[at]).e)
+
+
+def test_a_nan_leg_length_is_non_finite_whichever_leg():
+    """One leg's NaN residual (a NaN target is refused, so a NaN base point of the model's geometry is
+    emulated by the kernel directly) is not hidden by the other legs' finite ones: non_finite."""
+    from redkin.kernels import fk
+    from redkin.kinematics import compiled_fk_plan
+
+    set_backend("numba")
+    B = redkin.load_model("B")
+    code, A_k, B_k, zr, zw = compiled_fk_plan(B, (1, 2, 3))
+    for leg in range(3):
+        Bn = B_k.copy()
+        Bn[leg, 0] = np.nan
+        q = inverse_kinematics(B, B.nominal_pose())[0][1:][None]
+        status, _, residual = fk.newton_distance(code, A_k, Bn, zr, zw, q, B.nominal_pose()[None].copy(), 1e-12, 30, False,
+                                                 np.array([1e3]), np.array([False]), 1e-10)
+        assert FK_STATUS[status[0]] == "non_finite" and np.isnan(residual[0])
+        code6, A6, B6, zr6, zw6 = compiled_fk_plan(redkin.load_model("6-UPS"), tuple(range(6)))
+        B6 = B6.copy()
+        B6[leg, 1] = np.nan
+        U = redkin.load_model("6-UPS")
+        q6 = inverse_kinematics(U, U.nominal_pose())[0][None]
+        status, _, residual = fk.newton_distance(code6, A6, B6, zr6, zw6, q6, U.nominal_pose()[None].copy(), 1e-12, 30, False,
+                                                 np.array([1e3]), np.array([False]), 1e-10)
+        assert FK_STATUS[status[0]] == "non_finite" and np.isnan(residual[0])

@@ -17,6 +17,10 @@ A_i has at most one non-zero platform-frame coordinate, as in the paper family A
 reference's LAPACK inverse; here Gaussian elimination with partial pivoting): there the iterates agree
 to rounding (~1e-15 relative) and the statuses agree unless a test sits on a threshold.
 
+The paper family's square case (z-beta-gamma, three legs) runs :func:`_newton_zbg3`, the same Newton written
+out in scalars (no scratch arrays: 5-10x faster per solve than the array-generic :func:`_newton_one`, which
+serves every other case); the tests hold both bit for bit with the reference.
+
 Parameterisation codes (:data:`FRAMES`): 0 z-beta-gamma (Eqs. 5, 6, 10, 12), 1 xyz-fixed-angles,
 2 x-y-phi, 3 xyz, 4 xyz-phi, 5 the 6-D x-y-z-Rx-Ry-Rz description of a derived motion without
 constraining legs (6-UPS family: x = p).
@@ -125,7 +129,9 @@ def _legs(r, R, A, B, target, a, w, q, res):
         e = qi - target[i]
         res[i] = e
         ae = abs(e)
-        if not ae <= worst:  # NaN propagates
+        if math.isnan(ae) or math.isnan(worst):  # NaN propagates, as np.max
+            worst = np.nan
+        elif ae > worst:
             worst = ae
     return worst
 
@@ -289,6 +295,87 @@ def _newton_one(code, A, B, zr, zw, target, p, tol, max_iter, fit, bound, imposs
 
 
 @njit(cache=True, error_model="numpy")
+def _newton_zbg3(A, B, t0, t1, t2, z, beta, gamma, tol, max_iter, bound, impossible, rtol):
+    """:func:`_newton_one` written out in scalars for the paper family's case: z-beta-gamma (code 0), three
+    legs (square, Eq. 20). The same operations in the same order (J_b with the structural zeros of
+    Eqs. 10, 12 skipped as the reference skips them, 0.0 + first term kept), so the same doubles; the
+    tests hold it bit for bit with the NumPy path. Returns (status, iterations, residual, z, beta, gamma)."""
+    A00, A01, A02, A10, A11, A12, A20, A21, A22 = A[0, 0], A[0, 1], A[0, 2], A[1, 0], A[1, 1], A[1, 2], A[2, 0], A[2, 1], A[2, 2]
+    B00, B01, B02, B10, B11, B12, B20, B21, B22 = B[0, 0], B[0, 1], B[0, 2], B[1, 0], B[1, 1], B[1, 2], B[2, 0], B[2, 1], B[2, 2]
+    status = MAX_ITERATIONS
+    iterations = 0
+    residual = np.inf
+    for it in range(max_iter + 1):
+        cb, sb, cg, sg = math.cos(beta), math.sin(beta), math.cos(gamma), math.sin(gamma)
+        zc, zs = z * cb, z * sb
+        r1, r2 = -zs, zc  # r = (0, -z sin beta, z cos beta), Eq. (5)
+        R00, R01, R02 = cg, 0.0, sg  # Eq. (6)
+        R10, R11, R12 = sb * sg, cb, -sb * cg
+        R20, R21, R22 = -cb * sg, sb, cb * cg
+        # leg 1..3: a = R A_i, d = r + a - B_i, q = |d|, w = d / q (Eqs. 7-9)
+        a0 = A00 * R00 + A01 * R01 + A02 * R02
+        a1 = A00 * R10 + A01 * R11 + A02 * R12
+        a2 = A00 * R20 + A01 * R21 + A02 * R22
+        d0, d1, d2 = 0.0 + a0 - B00, r1 + a1 - B01, r2 + a2 - B02
+        q = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        x0, x1, x2, xa0, xa1, xa2, e0 = d0 / q, d1 / q, d2 / q, a0, a1, a2, q - t0
+        a0 = A10 * R00 + A11 * R01 + A12 * R02
+        a1 = A10 * R10 + A11 * R11 + A12 * R12
+        a2 = A10 * R20 + A11 * R21 + A12 * R22
+        d0, d1, d2 = 0.0 + a0 - B10, r1 + a1 - B11, r2 + a2 - B12
+        q = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        y0, y1, y2, ya0, ya1, ya2, e1 = d0 / q, d1 / q, d2 / q, a0, a1, a2, q - t1
+        a0 = A20 * R00 + A21 * R01 + A22 * R02
+        a1 = A20 * R10 + A21 * R11 + A22 * R12
+        a2 = A20 * R20 + A21 * R21 + A22 * R22
+        d0, d1, d2 = 0.0 + a0 - B20, r1 + a1 - B21, r2 + a2 - B22
+        q = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        u0, u1, u2, ua0, ua1, ua2, e2 = d0 / q, d1 / q, d2 / q, a0, a1, a2, q - t2
+        res_max = max(abs(e0), abs(e1), abs(e2))
+        if math.isnan(e0) or math.isnan(e1) or math.isnan(e2):  # NaN propagates, as np.max
+            res_max = np.nan
+        residual = res_max
+        iterations = it
+        decided = MAX_ITERATIONS
+        finite = math.isfinite(res_max)
+        if not finite:
+            decided = NON_FINITE
+        if finite and res_max > bound:
+            decided = DIVERGED
+        if res_max <= tol:
+            decided = CONVERGED
+        if impossible:
+            decided = UNREACHABLE
+        status = decided
+        if decided != MAX_ITERATIONS or it == max_iter:
+            break
+        # J_b rows (Eq. 14): J_r non-zero at (1,0) -sb, (1,1) -zc, (2,0) cb, (2,1) -zs; J_w at (0,1) 1, (1,2) cb, (2,2) sb
+        c0, c1, c2 = xa1 * x2 - xa2 * x1, xa2 * x0 - xa0 * x2, xa0 * x1 - xa1 * x0
+        a, b, c = (0.0 + x1 * -sb) + x2 * cb, ((0.0 + c0 * 1.0) + x1 * -zc) + x2 * -zs, (0.0 + c1 * cb) + c2 * sb
+        c0, c1, c2 = ya1 * y2 - ya2 * y1, ya2 * y0 - ya0 * y2, ya0 * y1 - ya1 * y0
+        d, e, f = (0.0 + y1 * -sb) + y2 * cb, ((0.0 + c0 * 1.0) + y1 * -zc) + y2 * -zs, (0.0 + c1 * cb) + c2 * sb
+        c0, c1, c2 = ua1 * u2 - ua2 * u1, ua2 * u0 - ua0 * u2, ua0 * u1 - ua1 * u0
+        g, h, i_ = (0.0 + u1 * -sb) + u2 * cb, ((0.0 + c0 * 1.0) + u1 * -zc) + u2 * -zs, (0.0 + c1 * cb) + c2 * sb
+        had = math.sqrt(0.0 + a * a + b * b + c * c) * math.sqrt(0.0 + d * d + e * e + f * f)
+        had = had * math.sqrt(0.0 + g * g + h * h + i_ * i_)
+        a00, a01, a02 = e * i_ - f * h, c * h - b * i_, b * f - c * e
+        a10, a11, a12 = f * g - d * i_, a * i_ - c * g, c * d - a * f
+        a20, a21, a22 = d * h - e * g, b * g - a * h, a * e - b * d
+        det = a * a00 + b * a10 + c * a20
+        if not abs(det) > rtol * had:
+            status = SINGULAR
+            break
+        s0 = -((a00 / det) * e0 + (a01 / det) * e1 + (a02 / det) * e2)
+        s1 = -((a10 / det) * e0 + (a11 / det) * e1 + (a12 / det) * e2)
+        s2 = -((a20 / det) * e0 + (a21 / det) * e1 + (a22 / det) * e2)
+        if not (math.isfinite(s0) and math.isfinite(s1) and math.isfinite(s2)):
+            status = SINGULAR
+            break
+        z, beta, gamma = z + s0, beta + s1, gamma + s2
+    return status, iterations, residual, z, beta, gamma
+
+
+@njit(cache=True, error_model="numpy")
 def _newton_block(lo, hi, code, A, B, zr, zw, target, P, tol, max_iter, fit, bound, impossible, rtol, status, iterations, residual):
     """Solves lo..hi-1 of :func:`newton_distance`, with one set of scratch arrays."""
     n = P.shape[1]
@@ -296,9 +383,14 @@ def _newton_block(lo, hi, code, A, B, zr, zw, target, P, tol, max_iter, fit, bou
     r, R, Jr, Jw = np.empty(3), np.empty((3, 3)), np.empty((3, n)), np.empty((3, n))
     a, w, q, res = np.empty((k, 3)), np.empty((k, 3)), np.empty(k), np.empty(k)
     J, M, g, step, work = np.empty((k, n)), np.empty((n, n)), np.empty(n), np.empty(n), np.empty((n, n + 1))
+    zbg3 = code == 0 and k == 3 and n == 3
     for s in range(lo, hi):
-        st, it, rs = _newton_one(code, A, B, zr, zw, target[s], P[s], tol, max_iter, fit, bound[s], impossible[s], rtol,
-                                 r, R, Jr, Jw, a, w, q, res, J, M, g, step, work)
+        if zbg3:
+            st, it, rs, P[s, 0], P[s, 1], P[s, 2] = _newton_zbg3(A, B, target[s, 0], target[s, 1], target[s, 2], P[s, 0], P[s, 1], P[s, 2],
+                                                             tol, max_iter, bound[s], impossible[s], rtol)
+        else:
+            st, it, rs = _newton_one(code, A, B, zr, zw, target[s], P[s], tol, max_iter, fit, bound[s], impossible[s], rtol,
+                                     r, R, Jr, Jw, a, w, q, res, J, M, g, step, work)
         status[s], iterations[s], residual[s] = st, it, rs
 
 
@@ -349,6 +441,7 @@ def _perturbed_block(lo, hi, code, A, B, zr, zw, tool, poses, q_nom, tcp_nom, dq
     a, w, q, res = np.empty((k, 3)), np.empty((k, 3)), np.empty(k), np.empty(k)
     J, M, g, step, work = np.empty((k, n)), np.empty((n, n)), np.empty(n), np.empty(n), np.empty((n, n + 1))
     target, p, rv, Rd = np.empty(k), np.empty(n), np.empty(3), np.empty((3, 3))
+    zbg3 = code == 0 and k == 3 and n == 3 and not fit
     for i in range(lo, hi):
         _frames(code, poses[i], r, R0, Jr, Jw)
         worst = 0.0
@@ -359,8 +452,13 @@ def _perturbed_block(lo, hi, code, A, B, zr, zw, tool, poses, q_nom, tcp_nom, dq
                 impossible = impossible or not target[j] > 0.0  # a length <= 0 is never met
             for j in range(n):
                 p[j] = poses[i, j]
-            st, _, chk = _newton_one(code, A, B, zr, zw, target, p, tol, max_iter, fit, bound[i * D + d], impossible, rtol,
-                                     r, R, Jr, Jw, a, w, q, res, J, M, g, step, work)
+            if zbg3:
+                st, _, chk, p[0], p[1], p[2] = _newton_zbg3(A, B, target[0], target[1], target[2], p[0], p[1], p[2], tol, max_iter,
+                                                            bound[i * D + d], impossible, rtol)
+                _frames(code, p, r, R, Jr, Jw)  # the frames at p_r (Newton's last evaluation, recomputed: the same)
+            else:
+                st, _, chk = _newton_one(code, A, B, zr, zw, target, p, tol, max_iter, fit, bound[i * D + d], impossible, rtol,
+                                         r, R, Jr, Jw, a, w, q, res, J, M, g, step, work)
             status[i, d] = st
             accepted[i, d] = False
             ok = st == CONVERGED

@@ -54,7 +54,9 @@ def _constraints(x, base, hinge, platform, tb, R, Jw6, RA, G, dG, c0, c1, c2):
         t0, t1, t2 = hinge[l, 0], hinge[l, 1], hinge[l, 2]
         g = (t0 * (RA[0] + x[0]) + t1 * (RA[1] + x[1]) + t2 * (RA[2] + x[2])) - tb[l]
         G[l] = g
-        if not abs(g) <= worst:
+        if math.isnan(g) or math.isnan(worst):  # NaN propagates, as np.max
+            worst = np.nan
+        elif abs(g) > worst:
             worst = abs(g)
         W0 = RA[1] * t2 - RA[2] * t1
         W1 = RA[2] * t0 - RA[0] * t2
@@ -133,11 +135,15 @@ def _motion_block(lo, hi, pT, ind, dep, ref, base, hinge, platform, rail, length
                 for kk in range(1, d):
                     v = v + inv[i, kk] * G[kk]
                 step[i] = -v
-                if not abs(step[i]) <= size:
+                if math.isnan(step[i]) or math.isnan(size):  # NaN propagates, as np.max
+                    size = np.nan
+                elif abs(step[i]) > size:
                     size = abs(step[i])
             ybig = 0.0
             for j in range(d):
-                if not abs(y[j]) <= ybig:
+                if math.isnan(y[j]) or math.isnan(ybig):
+                    ybig = np.nan
+                elif abs(y[j]) > ybig:
                     ybig = abs(y[j])
             ok = math.isfinite(res) and not singular and math.isfinite(size) and ybig <= y_max
             if not ok:
