@@ -295,6 +295,37 @@ def _newton_one(code, A, B, zr, zw, target, p, tol, max_iter, fit, bound, imposs
 
 
 @njit(cache=True, error_model="numpy")
+def _zbg_frame(z, beta, gamma):
+    """r (0, r1, r2) [m] and R (row-major, 9) of z-beta-gamma (Eqs. 5, 6) as scalars, as pose.ZBetaGamma."""
+    cb, sb, cg, sg = math.cos(beta), math.sin(beta), math.cos(gamma), math.sin(gamma)
+    return -(z * sb), z * cb, cg, 0.0, sg, sb * sg, cb, -sb * cg, -cb * sg, sb, cb * cg
+
+
+@njit(cache=True, error_model="numpy")
+def _zbg_errors(z, beta, gamma, tool, tcp, Q):
+    """TCP error tcp - (r + R tool) [m] and the rotation vector of R Q^T [rad] (Q (9,) the nominal R,
+    row-major) at a z-beta-gamma pose, as scalars: (e0, e1, e2, v0, v1, v2)."""
+    r1, r2, R00, R01, R02, R10, R11, R12, R20, R21, R22 = _zbg_frame(z, beta, gamma)
+    e0 = tcp[0] - (0.0 + (R00 * tool[0] + R01 * tool[1] + R02 * tool[2]))
+    e1 = tcp[1] - (r1 + (R10 * tool[0] + R11 * tool[1] + R12 * tool[2]))
+    e2 = tcp[2] - (r2 + (R20 * tool[0] + R21 * tool[1] + R22 * tool[2]))
+    M00 = R00 * Q[0] + R01 * Q[1] + R02 * Q[2]
+    M11 = R10 * Q[3] + R11 * Q[4] + R12 * Q[5]
+    M22 = R20 * Q[6] + R21 * Q[7] + R22 * Q[8]
+    M01 = R00 * Q[3] + R01 * Q[4] + R02 * Q[5]
+    M10 = R10 * Q[0] + R11 * Q[1] + R12 * Q[2]
+    M02 = R00 * Q[6] + R01 * Q[7] + R02 * Q[8]
+    M20 = R20 * Q[0] + R21 * Q[1] + R22 * Q[2]
+    M12 = R10 * Q[6] + R11 * Q[7] + R12 * Q[8]
+    M21 = R20 * Q[3] + R21 * Q[4] + R22 * Q[5]
+    v0, v1, v2 = 0.5 * (M21 - M12), 0.5 * (M02 - M20), 0.5 * (M10 - M01)  # simulation.rotation_vector
+    sn = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+    angle = math.atan2(sn, 0.5 * ((M00 + M11 + M22) - 1.0))
+    factor = angle / sn if sn > 1e-300 else 1.0
+    return e0, e1, e2, v0 * factor, v1 * factor, v2 * factor
+
+
+@njit(cache=True, error_model="numpy")
 def _newton_zbg3(A, B, t0, t1, t2, z, beta, gamma, tol, max_iter, bound, impossible, rtol):
     """:func:`_newton_one` written out in scalars for the paper family's case: z-beta-gamma (code 0), three
     legs (square, Eq. 20). The same operations in the same order (J_b with the structural zeros of
@@ -442,8 +473,12 @@ def _perturbed_block(lo, hi, code, A, B, zr, zw, tool, poses, q_nom, tcp_nom, dq
     J, M, g, step, work = np.empty((k, n)), np.empty((n, n)), np.empty(n), np.empty(n), np.empty((n, n + 1))
     target, p, rv, Rd = np.empty(k), np.empty(n), np.empty(3), np.empty((3, 3))
     zbg3 = code == 0 and k == 3 and n == 3 and not fit
+    Q = np.empty(9)
     for i in range(lo, hi):
         _frames(code, poses[i], r, R0, Jr, Jw)
+        for x in range(3):
+            for y in range(3):
+                Q[3 * x + y] = R0[x, y]
         worst = 0.0
         for d in range(D):
             impossible = False
@@ -455,7 +490,19 @@ def _perturbed_block(lo, hi, code, A, B, zr, zw, tool, poses, q_nom, tcp_nom, dq
             if zbg3:
                 st, _, chk, p[0], p[1], p[2] = _newton_zbg3(A, B, target[0], target[1], target[2], p[0], p[1], p[2], tol, max_iter,
                                                             bound[i * D + d], impossible, rtol)
-                _frames(code, p, r, R, Jr, Jw)  # the frames at p_r (Newton's last evaluation, recomputed: the same)
+                status[i, d] = st
+                ok = st == CONVERGED and math.isfinite(p[0]) and math.isfinite(p[1]) and math.isfinite(p[2])
+                accepted[i, d] = ok
+                if not ok:
+                    for j in range(3):
+                        e[i, d, j] = np.nan
+                        rot[i, d, j] = np.nan
+                    continue
+                if not chk <= worst:
+                    worst = chk
+                e[i, d, 0], e[i, d, 1], e[i, d, 2], rot[i, d, 0], rot[i, d, 1], rot[i, d, 2] = _zbg_errors(
+                    p[0], p[1], p[2], tool, tcp_nom[i], Q)
+                continue
             else:
                 st, _, chk = _newton_one(code, A, B, zr, zw, target, p, tol, max_iter, fit, bound[i * D + d], impossible, rtol,
                                          r, R, Jr, Jw, a, w, q, res, J, M, g, step, work)
