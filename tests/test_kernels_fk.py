@@ -230,3 +230,19 @@ def test_a_nan_leg_length_is_non_finite_whichever_leg():
         status, _, residual = fk.newton_distance(code6, A6, B6, zr6, zw6, q6, U.nominal_pose()[None].copy(), 1e-12, 30, False,
                                                  np.array([1e3]), np.array([False]), 1e-10)
         assert FK_STATUS[status[0]] == "non_finite" and np.isnan(residual[0])
+
+
+def test_derived_motion_in_another_coordinate_order_equal():
+    """The array-generic motion kernel (any independent/dependent layout): the 3-PRS motion with its
+    independent coordinates named in another order."""
+    from redkin.chains.motion import DerivedMotion
+
+    mo = redkin.load_model("3-PRS").parameterisation.motion
+    other = DerivedMotion(mo.description, ("beta", "z", "alpha"), mo.chains, mo.reference)
+    rng = np.random.default_rng(8)
+    P = rng.uniform([-3.2, -1.0, -3.2], [3.2, 2.0, 3.2], (2000, 3))
+    with np.errstate(invalid="ignore"):
+        a, b = both(lambda: other.solve_T(P.T))
+    assert {0, 5} <= set(a.status.tolist())
+    for f in ("x", "r", "R", "J_r", "J_w", "status", "iterations", "residual"):
+        np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)

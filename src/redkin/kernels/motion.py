@@ -200,6 +200,138 @@ def _motion_block(lo, hi, pT, ind, dep, ref, base, hinge, platform, rail, length
                 y[j] = y[j] + step[j]
 
 
+@njit(cache=True, error_model="numpy")
+def _dG(t0, t1, t2, W0, W1, W2, jr0, jr1, jr2, jw0, jw1, jw2):
+    """One column of dG/dx: t^T J_r6[:, c] + W^T J_w6[:, c], summed as RailLinkStack.pose_constraints_T."""
+    v = t0 * jr0 + t1 * jr1 + t2 * jr2 + W0 * jw0
+    v += W1 * jw1
+    v += W2 * jw2
+    return v
+
+
+@njit(cache=True, error_model="numpy")
+def _leg_rows(l, base, hinge, platform, tb, x0, x1, x2, R00, R01, R02, R10, R11, R12, R20, R21, R22, c10, c11, c12, c20, c21, c22):
+    """g_l and its dG/dx entries (columns 0..5) for the x-y-z-Rx-Ry-Rz description, as scalars."""
+    A0, A1, A2 = platform[l, 0], platform[l, 1], platform[l, 2]
+    RA0 = A0 * R00 + A1 * R01 + A2 * R02
+    RA1 = A0 * R10 + A1 * R11 + A2 * R12
+    RA2 = A0 * R20 + A1 * R21 + A2 * R22
+    t0, t1, t2 = hinge[l, 0], hinge[l, 1], hinge[l, 2]
+    g = (t0 * (RA0 + x0) + t1 * (RA1 + x1) + t2 * (RA2 + x2)) - tb[l]
+    W0, W1, W2 = RA1 * t2 - RA2 * t1, RA2 * t0 - RA0 * t2, RA0 * t1 - RA1 * t0
+    return (g,
+            _dG(t0, t1, t2, W0, W1, W2, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+            _dG(t0, t1, t2, W0, W1, W2, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0),
+            _dG(t0, t1, t2, W0, W1, W2, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0),
+            _dG(t0, t1, t2, W0, W1, W2, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0),
+            _dG(t0, t1, t2, W0, W1, W2, 0.0, 0.0, 0.0, c10, c11, c12),
+            _dG(t0, t1, t2, W0, W1, W2, 0.0, 0.0, 0.0, c20, c21, c22))
+
+
+@njit(cache=True, error_model="numpy")
+def _nanmax3(a, b, c):
+    if math.isnan(a) or math.isnan(b) or math.isnan(c):
+        return np.nan
+    return max(a, b, c)
+
+
+@njit(cache=True, error_model="numpy")
+def _motion_prs3_block(lo, hi, pT, ref, base, hinge, platform, rail, length, tb, tol, steps, step_tol, y_max, rtol,
+                       x, r, R, J_r, J_w, status, iterations, residual, rest):
+    """:func:`_motion_block` in scalars for three rail-link legs with p = (z, alpha, beta), y = (x, y, gamma)
+    (the 3-PRS family): the same operations in the same order."""
+    X = np.empty((6, 3))
+    for s in range(lo, hi):
+        z, al, be = pT[0, s], pT[1, s], pT[2, s]
+        y0, y1, y2 = ref[0], ref[1], ref[2]
+        rest[s] = True
+        ca, sa = math.cos(al), math.sin(al)
+        cb, sb = math.cos(be), math.sin(be)
+        c00, c01, c02 = cb, sa * sb, -ca * sb
+        c10, c11, c12 = 0.0, ca, sa
+        c20, c21, c22 = sb, -sa * cb, ca * cb
+        for it in range(steps + 1):
+            cg, sg = math.cos(y2), math.sin(y2)
+            R00, R10, R20 = cg * c00 + sg * c10, cg * c01 + sg * c11, cg * c02 + sg * c12
+            R01, R11, R21 = cg * c10 - sg * c00, cg * c11 - sg * c01, cg * c12 - sg * c02
+            R02, R12, R22 = c20, c21, c22
+            g0, a00, a01, a02, a03, a04, a05 = _leg_rows(0, base, hinge, platform, tb, y0, y1, z, R00, R01, R02, R10, R11, R12, R20, R21, R22, c10, c11, c12, c20, c21, c22)
+            g1, a10, a11, a12, a13, a14, a15 = _leg_rows(1, base, hinge, platform, tb, y0, y1, z, R00, R01, R02, R10, R11, R12, R20, R21, R22, c10, c11, c12, c20, c21, c22)
+            g2, a20, a21, a22, a23, a24, a25 = _leg_rows(2, base, hinge, platform, tb, y0, y1, z, R00, R01, R02, R10, R11, R12, R20, R21, R22, c10, c11, c12, c20, c21, c22)
+            res = _nanmax3(abs(g0), abs(g1), abs(g2))
+            # G_y = dG[:, (0, 1, 5)], inverse by the adjugate (core.linalg.inverse_or_singular_T)
+            a, b, c, d, e, f, g, h, i_ = a00, a01, a05, a10, a11, a15, a20, a21, a25
+            had = math.sqrt(0.0 + a * a + b * b + c * c) * math.sqrt(0.0 + d * d + e * e + f * f)
+            had = had * math.sqrt(0.0 + g * g + h * h + i_ * i_)
+            i00, i01, i02 = e * i_ - f * h, c * h - b * i_, b * f - c * e
+            i10, i11, i12 = f * g - d * i_, a * i_ - c * g, c * d - a * f
+            i20, i21, i22 = d * h - e * g, b * g - a * h, a * e - b * d
+            det = a * i00 + b * i10 + c * i20
+            singular = not abs(det) > rtol * had
+            i00, i01, i02, i10, i11, i12, i20, i21, i22 = i00 / det, i01 / det, i02 / det, i10 / det, i11 / det, i12 / det, i20 / det, i21 / det, i22 / det
+            s0 = -(i00 * g0 + i01 * g1 + i02 * g2)
+            s1 = -(i10 * g0 + i11 * g1 + i12 * g2)
+            s2 = -(i20 * g0 + i21 * g1 + i22 * g2)
+            size = _nanmax3(abs(s0), abs(s1), abs(s2))
+            ybig = _nanmax3(abs(y0), abs(y1), abs(y2))
+            ok = math.isfinite(res) and not singular and math.isfinite(size) and ybig <= y_max
+            if not ok:
+                break
+            if res <= tol and size <= step_tol:
+                rest[s] = False
+                status[s], iterations[s], residual[s] = CONVERGED, it, res
+                # dx/dp: rows x, y, gamma = -G_y^{-1} G_p (G_p = dG[:, (2, 3, 4)]); rows z, alpha, beta the identity
+                for j in range(3):
+                    p0 = a02 if j == 0 else (a03 if j == 1 else a04)
+                    p1 = a12 if j == 0 else (a13 if j == 1 else a14)
+                    p2 = a22 if j == 0 else (a23 if j == 1 else a24)
+                    X[0, j] = -(i00 * p0 + i01 * p1 + i02 * p2)
+                    X[1, j] = -(i10 * p0 + i11 * p1 + i12 * p2)
+                    X[5, j] = -(i20 * p0 + i21 * p1 + i22 * p2)
+                    X[2, j], X[3, j], X[4, j] = (1.0 if j == 0 else 0.0), (1.0 if j == 1 else 0.0), (1.0 if j == 2 else 0.0)
+                x[0, s], x[1, s], x[2, s], x[3, s], x[4, s], x[5, s] = y0, y1, z, al, be, y2
+                r[0, s], r[1, s], r[2, s] = y0, y1, z
+                R[0, 0, s], R[0, 1, s], R[0, 2, s] = R00, R01, R02
+                R[1, 0, s], R[1, 1, s], R[1, 2, s] = R10, R11, R12
+                R[2, 0, s], R[2, 1, s], R[2, 2, s] = R20, R21, R22
+                reach = True
+                for l in range(3):  # RailLinkStack.reaches_T
+                    cc0 = (platform[l, 0] * R00 + platform[l, 1] * R01 + platform[l, 2] * R02) + (y0 - base[l, 0])
+                    cc1 = (platform[l, 0] * R10 + platform[l, 1] * R11 + platform[l, 2] * R12) + (y1 - base[l, 1])
+                    cc2 = (platform[l, 0] * R20 + platform[l, 1] * R21 + platform[l, 2] * R22) + (z - base[l, 2])
+                    hh = cc0 * rail[l, 0] + cc1 * rail[l, 1] + cc2 * rail[l, 2]
+                    u0, u1, u2 = cc0 - hh * rail[l, 0], cc1 - hh * rail[l, 1], cc2 - hh * rail[l, 2]
+                    if not u0 * u0 + u1 * u1 + u2 * u2 <= length[l] * length[l]:
+                        reach = False
+                if not reach:
+                    status[s] = UNREACHABLE
+                for ii in range(3):
+                    w3, w4, w5 = (1.0, c10, c20) if ii == 0 else ((0.0, c11, c21) if ii == 1 else (0.0, c12, c22))
+                    for j in range(3):
+                        if reach:  # J_r6 = [I 0], J_w6 = [0 | X, Rx(alpha) Y, Rx(alpha) Ry(beta) Z], sums over k in order
+                            vr = (1.0 if ii == 0 else 0.0) * X[0, j]
+                            vr = vr + (1.0 if ii == 1 else 0.0) * X[1, j]
+                            vr = vr + (1.0 if ii == 2 else 0.0) * X[2, j]
+                            vr = vr + 0.0 * X[3, j]
+                            vr = vr + 0.0 * X[4, j]
+                            vr = vr + 0.0 * X[5, j]
+                            vw = 0.0 * X[0, j]
+                            vw = vw + 0.0 * X[1, j]
+                            vw = vw + 0.0 * X[2, j]
+                            vw = vw + w3 * X[3, j]
+                            vw = vw + w4 * X[4, j]
+                            vw = vw + w5 * X[5, j]
+                        else:
+                            vr = np.nan
+                            vw = np.nan
+                        J_r[ii, j, s] = vr
+                        J_w[ii, j, s] = vw
+                break
+            if it == steps:
+                break
+            y0, y1, y2 = y0 + s0, y1 + s1, y2 + s2
+
+
 @njit(cache=True, parallel=True, error_model="numpy")
 def rail_link_motion(pT, ind, dep, ref, base, hinge, platform, rail, length, tb, tol, steps, step_tol, y_max, rtol):
     """The derived motion of rail-link constrained platforms, pose-last.
@@ -222,9 +354,15 @@ def rail_link_motion(pT, ind, dep, ref, base, hinge, platform, rail, length, tb,
     residual = np.full(N, np.inf)
     rest = np.empty(N, np.bool_)
     blocks = (N + BLOCK - 1) // BLOCK
+    prs3 = (n == 3 and base.shape[0] == 3 and ind[0] == 2 and ind[1] == 3 and ind[2] == 4
+            and dep[0] == 0 and dep[1] == 1 and dep[2] == 5)
     for b in prange(blocks):
-        _motion_block(b * BLOCK, min(N, (b + 1) * BLOCK), pT, ind, dep, ref, base, hinge, platform, rail, length, tb, tol,
-                      steps, step_tol, y_max, rtol, x, r, R, J_r, J_w, status, iterations, residual, rest)
+        if prs3:  # the 3-PRS family, p = (z, alpha, beta): the same Newton in scalars
+            _motion_prs3_block(b * BLOCK, min(N, (b + 1) * BLOCK), pT, ref, base, hinge, platform, rail, length, tb, tol,
+                               steps, step_tol, y_max, rtol, x, r, R, J_r, J_w, status, iterations, residual, rest)
+        else:
+            _motion_block(b * BLOCK, min(N, (b + 1) * BLOCK), pT, ind, dep, ref, base, hinge, platform, rail, length, tb, tol,
+                          steps, step_tol, y_max, rtol, x, r, R, J_r, J_w, status, iterations, residual, rest)
     return x, r, R, J_r, J_w, status, iterations, residual, rest
 
 
