@@ -1,0 +1,248 @@
+"""The compiled FK / Monte Carlo kernels (kernels.fk, issue 12) against the NumPy reference path.
+
+Both backends run the same algorithm; on the paper family (A, B: each platform point has one non-zero
+coordinate, so the reference's BLAS products are exact) every iterate is the same double, so poses,
+iterations, residuals and statuses are compared bit for bit. Models with n = 6 (the reference inverts
+by LAPACK) agree to rounding: statuses exactly, poses within 1e-14 m or rad.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import redkin
+from redkin.kernels import set_backend
+from redkin.kinematics import FK_STATUS, forward_kinematics, inverse_kinematics, least_squares_pose
+from redkin.simulation import paper_strategies, paper_trajectory, simulate_trajectory, simulate_workspace
+
+
+@pytest.fixture(autouse=True)
+def _backend_from_environment():
+    set_backend(None)
+    yield
+    set_backend(None)
+
+
+def both(call):
+    """call() under the NumPy reference, then under the compiled backend."""
+    out = []
+    for name in ("numpy", "numba"):
+        set_backend(name)
+        out.append(call())
+    return out
+
+
+def assert_same_solution(a, b, exact=True):
+    assert a.status.tolist() == b.status.tolist()
+    assert a.iterations.tolist() == b.iterations.tolist()
+    if exact:
+        np.testing.assert_array_equal(a.p, b.p)
+        np.testing.assert_array_equal(a.residual, b.residual)
+    else:
+        np.testing.assert_allclose(a.p, b.p, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(a.residual, b.residual, rtol=1e-6, atol=1e-15)
+
+
+def test_fk_status_per_pose_equal_bit_for_bit_on_b():
+    """One batch with every kind of pose: converged, capped, singular start (z = 0), a start that
+    overflows (non_finite), a run-away iterate (diverged) and a length <= 0 (unreachable)."""
+    B = redkin.load_model("B")
+    legs = (1, 2, 3)
+    rng = np.random.default_rng(5)
+    P = rng.uniform([0.2, -1.5, -1.5], [1.5, 1.5, 1.5], (400, 3))
+    start = rng.uniform([0.2, -1.5, -1.5], [1.5, 1.5, 1.5], (400, 3))
+    q = inverse_kinematics(B, P)[0][:, legs] * rng.uniform(0.5, 2.0, (400, 3))
+    # index 10671 of this generator's 20000-pose batch diverges; its lengths and start, exactly
+    q[0], start[0] = [0.9255457260993702, 0.45280537356661815, 0.22179691975142019], [0.2534908119349052, -1.4703466064836501, -0.8561517499485001]
+    start[1] = [0.0, 0.0, 0.0]  # singular J_b at the start
+    start[2] = [1e300, 0.0, 0.0]  # the leg lengths overflow
+    q[3, 1] = -0.1  # never met
+    with np.errstate(over="ignore"):  # the reference squares the overflowing start's leg vectors
+        a, b = both(lambda: forward_kinematics(B, q, legs=legs, start=start, max_iter=15))
+    assert_same_solution(a, b)
+    assert [FK_STATUS[s] for s in a.status[:4]] == ["diverged", "singular", "non_finite", "unreachable"]
+    assert {"converged", "max_iterations"} <= set(a.reason.tolist())
+
+
+def test_least_squares_and_redundant_fk_equal_bit_for_bit_on_a():
+    A = redkin.load_model("A")
+    rng = np.random.default_rng(1)
+    P = rng.uniform(*A.windows["paper"], size=(300, 3))
+    q = inverse_kinematics(A, P)[0] + rng.uniform(-1e-4, 1e-4, (300, 4))  # inconsistent for 4 legs
+    a, b = both(lambda: least_squares_pose(A, q, start=P))
+    assert_same_solution(a, b)
+    assert a.success.all()
+    a, b = both(lambda: forward_kinematics(A, q, start=P))  # the same lengths are never met: unreachable
+    assert_same_solution(a, b)
+    assert set(a.reason.tolist()) == {"unreachable"}
+
+
+def test_six_dof_models_agree_to_rounding():
+    """6-UPS (a derived motion without constraining legs, x = p) and the redundant 6-UPS+1."""
+    for name in ("6-UPS", "6-UPS+1"):
+        m = redkin.load_model(name)
+        rng = np.random.default_rng(2)
+        P = m.nominal_pose() + rng.uniform(-0.01, 0.01, (200, 6))
+        q = inverse_kinematics(m, P)[0] + rng.uniform(-1e-4, 1e-4, (200, m.m))
+        solve = forward_kinematics if m.m == m.n else least_squares_pose
+        a, b = both(lambda: solve(m, q, start=m.nominal_pose()))
+        assert_same_solution(a, b, exact=False)
+        assert a.success.all()
+
+
+def _stats(sim):
+    return sim.summary(), sim.excluded, sim.failed_solves, sim.fk_residual_max
+
+
+@pytest.mark.parametrize("name", ["A", "B", "3-PRS-UPS", "6-UPS"])
+def test_monte_carlo_statistics_equal_for_a_seed(name):
+    m = redkin.load_model(name)
+    window = m.windows.get("paper") if m.windows else None
+    if window is None:
+        c = m.nominal_pose()
+        window = (c - 0.01, c + 0.01)
+    force = (0,) if m.m > m.n else ()
+    a, b = both(lambda: simulate_workspace(m, window, 60, 20, force_legs=force, seed=7))
+    if name in ("A", "B", "3-PRS-UPS"):
+        assert _stats(a) == _stats(b)
+        np.testing.assert_array_equal(a.errors, b.errors)
+        # the rotation vector of R(p_r) R(p)^T ~ I cancels: an ulp of the reference's BLAS product is 1e-12 of it
+        np.testing.assert_allclose(a.rotation_rms, b.rotation_rms, rtol=1e-11)
+    else:
+        assert a.excluded == b.excluded and a.failed_solves == b.failed_solves and a.n_valid == b.n_valid
+        np.testing.assert_allclose(a.errors, b.errors, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(a.rms, b.rms, rtol=1e-12)
+        np.testing.assert_allclose(a.rotation_rms, b.rotation_rms, rtol=1e-11)
+    np.testing.assert_array_equal(a.drawn, b.drawn)  # the draws are the same: only the solves change
+
+
+def test_trajectory_table_equal_for_a_seed():
+    B = redkin.load_model("B")
+    t, p = paper_trajectory(B.windows["paper"], 21)
+    a, b = both(lambda: simulate_trajectory(B, p, t, paper_strategies(B), runs=5, seed=3))
+    assert a.table() == b.table()
+    np.testing.assert_array_equal(a.errors, b.errors)
+
+
+def test_backend_numpy_from_the_environment_is_honoured(monkeypatch):
+    from redkin.kernels import fk
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("compiled kernel called")
+
+    monkeypatch.setattr(fk, "newton_distance", refuse)
+    monkeypatch.setattr(fk, "perturbed_solves", refuse)
+    B = redkin.load_model("B")
+    q = inverse_kinematics(B, B.nominal_pose())[0][1:] + 1e-5
+    monkeypatch.setenv("REDKIN_BACKEND", "numpy")
+    assert forward_kinematics(B, q, legs=(1, 2, 3)).success
+    simulate_workspace(B, B.windows["paper"], 5, 2, seed=0)
+    monkeypatch.setenv("REDKIN_BACKEND", "numba")
+    with pytest.raises(AssertionError, match="compiled kernel called"):
+        forward_kinematics(B, q, legs=(1, 2, 3))
+    with pytest.raises(AssertionError, match="compiled kernel called"):
+        simulate_workspace(B, B.windows["paper"], 5, 2, seed=0)
+
+
+def test_derived_motion_and_fast_state_equal_with_every_status():
+    """The hinge-plane Newton of 3-PRS-UPS (kernels.motion) and its closed-form slider rows: poses far
+    outside the workspace (unreachable, capped, handed to the damped Gauss-Newton) and a NaN pose too."""
+    m = redkin.load_model("3-PRS-UPS")
+    rng = np.random.default_rng(0)
+    P = rng.uniform([-1.0, -3.2, -3.2], [2.0, 3.2, 3.2], (3000, 3))
+    P[0], P[1] = [np.inf, 0.0, 0.0], [np.nan, 0.0, 0.0]
+    with np.errstate(invalid="ignore"):  # the reference's reach test of the non-finite poses
+        a, b = both(lambda: m.parameterisation.motion.solve_T(P.T))
+    assert {0, 1, 3, 5} <= set(a.status.tolist())
+    for f in ("x", "r", "R", "J_r", "J_w", "status", "iterations", "residual"):
+        np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
+    P = rng.uniform([0.0, -1.5, -1.5], [1.0, 1.5, 1.5], (3000, 3))
+    with np.errstate(invalid="ignore"):
+        a, b = both(lambda: redkin.kinematics.general_state_T(m, P.T, joints=False))
+    assert (a["leg_status"] != 0).any()
+    for k in a:
+        if k != "joints":
+            np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+
+
+def test_fk_of_a_derived_motion_model_equal():
+    m = redkin.load_model("3-PRS-UPS")
+    rng = np.random.default_rng(4)
+    P = rng.uniform(m.workspace.lower, m.workspace.upper, (300, 3))
+    q = inverse_kinematics(m, P)[0] + rng.uniform(-1e-4, 1e-4, (300, 4))
+    a, b = both(lambda: forward_kinematics(m, q[:, 1:], legs=(1, 2, 3), start=P))
+    assert_same_solution(a, b)
+    assert a.success.all()
+
+
+@pytest.mark.parametrize("kind", ["uniform", "normal"])
+def test_streamed_errors_are_the_one_shot_draw(kind):
+    from redkin.simulation import JointErrorModel, StreamedErrors
+
+    B = redkin.load_model("B")
+    errors = JointErrorModel(kind)
+    at, legs = np.array([1, 2, 5, 9, 10, 11, 17]), (1, 2, 3)
+    whole = errors.draw(B, np.random.default_rng(3), (20, 4))[at][..., list(legs)]
+    streamed = StreamedErrors(errors, B, np.random.default_rng(3), 20, 4, at, legs)
+    parts = [streamed.rows(lo, hi) for lo, hi in ((0, 1), (1, 4), (4, 4), (4, 7))]
+    np.testing.assert_array_equal(np.concatenate(parts), whole)
+
+
+def test_workspace_simulation_draws_as_one_shot():
+    """simulate_workspace draws its errors chunk by chunk; the errors are those of the one-shot draw of
+    Algorithm 1 (poses, then every pose's errors) solved directly."""
+    from redkin.simulation import JointErrorModel, perturbed_tcp_solves
+
+    A = redkin.load_model("A")
+    window = ([0.3, -0.2, -0.2], [0.6, 0.2, 0.2])  # partly unreachable: the excluded poses' draws are skipped over
+    sim = simulate_workspace(A, window, 40, 6, seed=11, chunk=18)
+    rng = np.random.default_rng(11)
+    drawn = rng.uniform(*window, size=(40, 3))
+    dq = JointErrorModel().draw(A, rng, (40, 6))[..., [1, 2, 3]]
+    at = np.flatnonzero(sim.exclusion == 0)
+    assert 0 < at.size < 40
+    np.testing.assert_array_equal(sim.drawn, drawn)
+    np.testing.assert_array_equal(sim.errors, perturbed_tcp_solves(A, drawn[at], (1, 2, 3), dq[at]).e)
+
+
+def test_a_nan_leg_length_is_non_finite_whichever_leg():
+    """One leg's NaN residual (a NaN target is refused, so a NaN base point of the model's geometry is
+    emulated by the kernel directly) is not hidden by the other legs' finite ones: non_finite."""
+    from redkin.kernels import fk
+    from redkin.kinematics import compiled_fk_plan
+
+    set_backend("numba")
+    B = redkin.load_model("B")
+    code, A_k, B_k, zr, zw = compiled_fk_plan(B, (1, 2, 3))
+    for leg in range(3):
+        Bn = B_k.copy()
+        Bn[leg, 0] = np.nan
+        q = inverse_kinematics(B, B.nominal_pose())[0][1:][None]
+        status, _, residual = fk.newton_distance(code, A_k, Bn, zr, zw, q, B.nominal_pose()[None].copy(), 1e-12, 30, False,
+                                                 np.array([1e3]), np.array([False]), 1e-10)
+        assert FK_STATUS[status[0]] == "non_finite" and np.isnan(residual[0])
+        code6, A6, B6, zr6, zw6 = compiled_fk_plan(redkin.load_model("6-UPS"), tuple(range(6)))
+        B6 = B6.copy()
+        B6[leg, 1] = np.nan
+        U = redkin.load_model("6-UPS")
+        q6 = inverse_kinematics(U, U.nominal_pose())[0][None]
+        status, _, residual = fk.newton_distance(code6, A6, B6, zr6, zw6, q6, U.nominal_pose()[None].copy(), 1e-12, 30, False,
+                                                 np.array([1e3]), np.array([False]), 1e-10)
+        assert FK_STATUS[status[0]] == "non_finite" and np.isnan(residual[0])
+
+
+def test_derived_motion_in_another_coordinate_order_equal():
+    """The array-generic motion kernel (any independent/dependent layout): the 3-PRS motion with its
+    independent coordinates named in another order."""
+    from redkin.chains.motion import DerivedMotion
+
+    mo = redkin.load_model("3-PRS").parameterisation.motion
+    other = DerivedMotion(mo.description, ("beta", "z", "alpha"), mo.chains, mo.reference)
+    rng = np.random.default_rng(8)
+    P = rng.uniform([-3.2, -1.0, -3.2], [3.2, 2.0, 3.2], (2000, 3))
+    with np.errstate(invalid="ignore"):
+        a, b = both(lambda: other.solve_T(P.T))
+    assert {0, 5} <= set(a.status.tolist())
+    for f in ("x", "r", "R", "J_r", "J_w", "status", "iterations", "residual"):
+        np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
