@@ -1,7 +1,8 @@
 """Sweep speed (issue 13): designs per second for B on its paper grid (15 x 9 x 9 poses per design).
 
-Run:  python benchmarks/bench_sweep.py [--designs 512] [--large 100000] [--workers 2]
-1. serial: objectives.evaluate_batch in this process, no Dask (the baseline);
+Run:  python benchmarks/bench_sweep.py [--designs 4096] [--large 100000] [--workers 2]
+1. serial: objectives.evaluate_batch in this process, no Dask: design by design (batched=False, each
+   design built by io.design_builder: the baseline) and batched (explore.batched: one kernel call a batch);
 2. a LocalCluster of --workers processes (1 thread each): run_sweep into a zarr store, ratio to serial;
 3. the scheduling overhead per batch, measured two ways: a no-op task round trip through the scheduler
    (client.map / gather of 400 no-op tasks), and the client's store write of one batch (write_batch);
@@ -29,10 +30,10 @@ def noop(i):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--designs", type=int, default=512, help="designs of the serial and local-cluster runs")
+    ap.add_argument("--designs", type=int, default=4096, help="designs of the serial and local-cluster runs")
     ap.add_argument("--large", type=int, default=100_000, help="designs of the large sweep (0: skip it)")
     ap.add_argument("--workers", type=int, default=2, help="worker processes of the local cluster")
-    ap.add_argument("--batch", type=int, default=16, help="designs per task / chunk of the serial and local runs")
+    ap.add_argument("--batch", type=int, default=256, help="designs per task / chunk of the serial and local runs")
     args = ap.parse_args()
 
     from distributed import Client, LocalCluster
@@ -51,13 +52,22 @@ def main():
     print(f"B: {len(problem.names)} design variables, grid {problem.grid.shape} = {problem.grid.size} poses per design; "
           f"{args.designs} Sobol designs, objectives {','.join(objectives)}; machine shared and loaded", flush=True)
 
-    evaluate_batch("bench", B, X[:4], objectives, names)  # warm-up (imports, caches)
+    evaluate_batch("bench", B, X[:4], objectives, names)  # warm-up (imports, caches, compiled kernels)
+    evaluate_batch("bench", B, X[:4], objectives, names, batched=False)
+    t0 = time.perf_counter()
+    Xn = X[:512]  # the baseline: design by design, each built by io.design_builder (512 designs at most)
+    for lo in range(0, len(Xn), args.batch):
+        evaluate_batch("bench", B, Xn[lo:lo + args.batch], objectives, names, batched=False)
+    t_naive = time.perf_counter() - t0
+    r_naive = len(Xn) / t_naive
+    print(f"serial, design by design (baseline) {r_naive:10.1f} designs/s  ({t_naive:.2f} s, {len(Xn)} designs)", flush=True)
     t0 = time.perf_counter()
     for lo in range(0, len(X), args.batch):
         evaluate_batch("bench", B, X[lo:lo + args.batch], objectives, names)
     t_serial = time.perf_counter() - t0
     r_serial = len(X) / t_serial
-    print(f"serial (this process, no Dask)      {r_serial:10.1f} designs/s  ({t_serial:.2f} s)", flush=True)
+    print(f"serial, batched (this process)      {r_serial:10.1f} designs/s  ({t_serial:.2f} s; "
+          f"{r_serial / r_naive:.1f}x the baseline)", flush=True)
 
     tmp = Path(tempfile.mkdtemp(prefix="redkin-bench-sweep-"))
     t0 = time.perf_counter()
@@ -104,7 +114,7 @@ def main():
         if args.large:
             t0 = time.perf_counter()
             big = run_sweep(B, tmp / "large.zarr", designs=args.large, objectives=objectives, scheduler=client,
-                            progress=True)  # the default batch (64 designs for 10^5)
+                            progress=True)  # the default batch (256 designs for 10^5)
             t_big = time.perf_counter() - t0
             c = big.counts()
             print(f"large sweep: {args.large} designs in {t_big:.1f} s = {t_big / 60:.1f} min "

@@ -292,3 +292,58 @@ def test_all_position_and_constraints_of_one_design(B):
             assert "max_travel" in reason
         statuses.append(status)
     assert statuses == [OK, INFEASIBLE]  # lambda* travels 0.298 m, the other design 0.307 m
+
+
+def test_design_points_equal_the_design_builder():
+    """explore.batched.DesignPoints against io.design_builder on random designs of every shipped model
+    with a [design] table: the joint centres bit for bit where it applies (A, B), None where it does not."""
+    from redkin.explore.batched import DesignPoints
+    from redkin.io import load_model, shipped_models
+
+    applied = []
+    rng = np.random.default_rng(11)
+    for name in shipped_models():
+        model = load_model(name)
+        if not model.design.get("variables"):
+            continue
+        points = DesignPoints.of(model)
+        if points is None:
+            continue
+        applied.append(name)
+        problem = design_problem(model)
+        X = problem.lower + rng.random((16, problem.lower.size)) * (problem.upper - problem.lower)
+        X[0] = problem.lambda0
+        A, Bp = points(X)
+        for x, a, b in zip(X, A, Bp):
+            built = problem.build(x)
+            assert np.array_equal(a, built.platform_points) and np.array_equal(b, built.base_points), name
+    assert applied == ["A", "B"]  # the joint-chain models keep design_builder (rotations, joint points)
+
+
+def test_a_batched_batch_equals_gfni_design_by_design(B):
+    """evaluate_batch's batched path (one kernel call) against workspace.gfni of each built design and the
+    per-design path, bit for bit, with constraints, designs outside the bounds (FAILED by the builder)."""
+    from redkin.explore.objectives import FAILED, INFEASIBLE, _evaluator, evaluate_batch, value_names
+
+    model = B.replace(design={**B.design, "constraints": {"min_reachable": 0.2, "max_lfni": 40.0}})
+    problem = design_problem(model)
+    objectives = ("gfni", "reach", "mean_lfni", "max_lfni")
+    names = value_names(objectives, problem.constraints)
+    rng = np.random.default_rng(5)
+    X = problem.lower + rng.random((40, 4)) * (problem.upper - problem.lower)
+    X[:4] *= [[1.2], [0.7], [1.0], [1.0]]  # two outside the bounds
+    from redkin.kernels.backend import compiled
+
+    assert (_evaluator("t-batched", problem, names) is not None) == compiled()
+    fast = evaluate_batch("t-batched", model, X, objectives, names)
+    slow = evaluate_batch("t-batched", model, X, objectives, names, batched=False)
+    for k in ("values", "lower", "upper", "status", "reason"):
+        assert same(fast[k], slow[k]) if k not in ("status", "reason") else (fast[k] == slow[k]).all(), k
+    assert fast["evaluations"] == 40 and (fast["status"][:2] == FAILED).all()
+    assert {OK, INFEASIBLE} <= set(fast["status"][2:].tolist())
+    for i in range(2, 40):  # the analysis API, outside the engine
+        res, wmap = gfni(problem.model(X[i]))
+        L = wmap.lfni[np.isfinite(wmap.lfni)]
+        assert same(fast["values"][i], [res.value, wmap.reachable_fraction, wmap.mean_lfni(), L.max() if L.size else np.inf])
+        assert same(fast["lower"][i], res.lower) and same(fast["upper"][i], res.upper)
+    assert _evaluator("t-batched", problem, value_names(("gfni", "travel"), {})) is None  # travel needs q

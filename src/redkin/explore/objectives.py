@@ -164,8 +164,25 @@ def _problem(key: str, model):
     return _PROBLEMS[key]
 
 
-def evaluate_batch(key: str, model, X, objectives, names) -> dict:
+_EVALUATORS: dict = {}
+
+
+def _evaluator(key: str, problem, names):
+    """The batched evaluator of ``problem`` for these value names, or None (built once per process)."""
+    if (key, names) not in _EVALUATORS:
+        from .batched import BatchEvaluator
+
+        _EVALUATORS.clear()
+        _EVALUATORS[key, names] = BatchEvaluator.of(problem, names)
+    return _EVALUATORS[key, names]
+
+
+def evaluate_batch(key: str, model, X, objectives, names, batched: bool = True) -> dict:
     """Evaluate designs X (B, k): the task one Dask worker runs for one batch.
+
+    batched : evaluate the whole batch in one kernel call where the model allows
+    (:mod:`redkin.explore.batched`: the same values bit for bit; each design's ``seconds`` is then
+    the batch's time shared evenly); False: design by design (:func:`design_values`).
 
     Returns {"values": (B, len(names)), "lower"/"upper": (B, n), "status": (B,) int8, "reason": (B,) str,
     "seconds": (B,) wall time of each design [s], "evaluations": designs evaluated here}.
@@ -175,7 +192,23 @@ def evaluate_batch(key: str, model, X, objectives, names) -> dict:
     B, n = X.shape[0], problem.grid.n
     out = {"values": np.empty((B, len(names))), "lower": np.empty((B, n)), "upper": np.empty((B, n)),
            "status": np.empty(B, np.int8), "reason": np.empty(B, object), "seconds": np.empty(B), "evaluations": 0}
-    for i, x in enumerate(X):
+    fast = _evaluator(key, problem, tuple(names)) if batched else None
+    rows = np.arange(B)
+    if fast is not None and np.isfinite(X).all() and X.shape[1] == problem.lambda0.size:
+        from .batched import map_values
+
+        t0 = time.perf_counter()
+        ok = fast.usable_rows(X)  # a design the builder refuses goes the per-design way (FAILED, its reason)
+        L = fast.maps(X[ok]) if ok.any() else ()
+        for i, Li in zip(np.flatnonzero(ok), L):
+            values, lo, hi, status, reason = map_values(problem, Li, names)
+            out["values"][i] = [values[k] for k in names]
+            out["lower"][i], out["upper"][i], out["status"][i], out["reason"][i] = lo, hi, status, reason
+        out["seconds"][ok] = (time.perf_counter() - t0) / max(1, int(ok.sum()))  # the batch's time, shared evenly
+        out["evaluations"] += int(ok.sum())
+        rows = np.flatnonzero(~ok)
+    for i in rows:
+        x = X[i]
         t0 = time.perf_counter()
         values, lo, hi, status, reason = design_values(problem, x, objectives, names)
         out["values"][i] = [values[k] for k in names]
