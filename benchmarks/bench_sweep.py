@@ -114,7 +114,7 @@ def main():
         if args.large:
             t0 = time.perf_counter()
             big = run_sweep(B, tmp / "large.zarr", designs=args.large, objectives=objectives, scheduler=client,
-                            progress=True)  # the default batch (256 designs for 10^5)
+                            progress=True)  # the default batch (1024 designs for 10^5: sweep.DEFAULT_MAX_BATCH_BATCHED)
             t_big = time.perf_counter() - t0
             c = big.counts()
             print(f"large sweep: {args.large} designs in {t_big:.1f} s = {t_big / 60:.1f} min "

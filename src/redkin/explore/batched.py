@@ -5,18 +5,21 @@ paths, parse and validate it: ~2 ms a design of B, more than half of a design's 
 distance legs (explicit pattern, n = 3) whose [design.variables] only scale or offset numbers of
 ``legs[i].base`` / ``legs[i].platform``, the designs differ in their joint centres only, so
 
-    DesignPoints(model)(X)  ->  A, B (D, m, 3)      platform / base joint centres of designs X (D, k)
+    DesignPoints.of(model)(X)  ->  A, B (D, m, 3)     platform / base joint centres of designs X (D, k)
 
 resolves every path once (to a leg, a side and a component) and applies the same scales and offsets,
 in the same order and the same float operations, to arrays: the numbers equal those of the built
 models bit for bit (tests/test_explore.py compares with design_builder on random designs of every
-shipped model with a [design] table). :func:`evaluate_batch_points` then evaluates the batch in one
-call of the fused value-only LFNI kernel (:func:`redkin.workspace.distance_lfni_values_T`, equal bit
-for bit to the workspace evaluation) and takes GFNI (Eq. 29) with its window, the reachable fraction,
-the mean LFNI (Eq. 27) and the largest LFNI of each design from its map, exactly as
+shipped model with a [design] table). :class:`BatchEvaluator` (what
+:func:`redkin.explore.objectives.evaluate_batch` runs on a worker) then evaluates the batch in one call
+of the fused value-only LFNI kernel (:func:`redkin.workspace.distance_lfni_values_T`, equal bit for
+bit to the workspace evaluation) and takes GFNI (Eq. 29) with its window, the reachable fraction, the
+mean LFNI (Eq. 27) and the largest LFNI of each design from its map (:func:`map_values`), exactly as
 :func:`redkin.explore.objectives.design_values` does from :func:`redkin.workspace.gfni`.
-Anything else (rotations, other paths, joint chains, the NumPy backend, the objectives travel and
-all_position that need more than the map) keeps the per-design path.
+A design outside its bounds (which the built design table refuses) or of a non-finite geometry goes
+design by design, to be FAILED with the builder's reason. Anything else (rotations, other paths,
+joint chains, the NumPy backend, the objectives travel and all_position that need more than the map)
+keeps the per-design path.
 """
 
 from __future__ import annotations
@@ -124,9 +127,8 @@ class BatchEvaluator:
 
 def map_values(problem, L, names) -> tuple[dict, np.ndarray, np.ndarray, int, str]:
     """design_values of one design from its LFNI map L (G,): GFNI, window, reach, mean / largest LFNI."""
-    from .objectives import FAILED, INFEASIBLE, OK, largest_lfni, violated  # noqa: F401
-
     from ..workspace import worst_best
+    from .objectives import INFEASIBLE, OK, largest_lfni, violated
 
     grid = problem.grid
     res = worst_best(L.reshape(grid.shape), grid, problem.window_samples)

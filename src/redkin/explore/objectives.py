@@ -17,6 +17,10 @@ rules of :meth:`redkin.design.ModelDesignProblem.evaluate`). Failure is data: a 
 the model refuses is FAILED with the reason; one that violates a constraint, or whose requested
 objective is not finite (no fully reachable window: GFNI = +inf), is INFEASIBLE with the reason; its
 values are kept as computed (+inf where nothing is reachable), never averaged or ranked as valid.
+
+A worker evaluates a whole batch in one call of the fused LFNI kernel where the model allows it
+(:mod:`redkin.explore.batched`: distance legs whose variables scale or offset joint centres, values
+that come from the LFNI map alone): the same values bit for bit, without building a model per design.
 """
 
 from __future__ import annotations

@@ -32,9 +32,13 @@ from .samplers import MAX_DESIGNS, SAMPLERS, grid_counts, grid_designs, sample_d
 
 #: Designs of a sweep when neither designs nor grid is given.
 DEFAULT_DESIGNS = 256
-#: Largest default batch: the client writes ~30-45 ms per batch (8 chunks) whatever its size, so a
-#: single writer keeps up with about DEFAULT_MAX_BATCH / 40 ms designs/s (benchmarks/bench_sweep.py).
+#: Largest default batch: the client writes ~20-55 ms per batch (8 chunks) whatever its size, so a
+#: single writer keeps up with about DEFAULT_MAX_BATCH / 40 ms designs/s (benchmarks/bench_sweep.py);
+#: a batch of 256 designs of B takes ~0.15-0.35 s on a worker (explore.batched), the write ~10-20 % of it.
 DEFAULT_MAX_BATCH = 256
+#: Largest default batch when a worker evaluates a batch in one kernel call (explore.batched): 1024
+#: designs of B take ~0.6-1.4 s, the write ~5 % of it (10^5 designs: 42 s against 53 s with 256).
+DEFAULT_MAX_BATCH_BATCHED = 1024
 #: Largest batch (designs per task and per chunk).
 MAX_BATCH = 100_000
 
@@ -144,7 +148,8 @@ def run_sweep(model: Manipulator, store, designs=None, grid=None, sampler="sobol
     objectives : names of :data:`redkin.explore.objectives.OBJECTIVES` (a tuple or 'gfni,reach').
     scheduler : None (a LocalCluster of ``workers`` processes, default the available cores), an address
         tcp://host:port, or a distributed.Client. batch : designs per task and per chunk (default about
-        D / (4 x worker threads), at most DEFAULT_MAX_BATCH). resume : continue ``store`` (a store of
+        D / (4 x worker threads), at most DEFAULT_MAX_BATCH, or DEFAULT_MAX_BATCH_BATCHED where
+        a batch is one kernel call: explore.batched). resume : continue ``store`` (a store of
         other settings is refused), evaluating no finished batch (a missing store is started). progress :
         True (a bar on a terminal), False, or a callable (designs stored, total) called after each stored
         batch. overwrite : replace an existing store.
@@ -189,7 +194,10 @@ def run_sweep(model: Manipulator, store, designs=None, grid=None, sampler="sobol
         with dask_client(scheduler, workers, connect_timeout) as client:
             if not resuming:
                 if batch is None:
-                    batch = max(1, min(DEFAULT_MAX_BATCH, math.ceil(D / (4 * total_threads(client)))))
+                    from .batched import BatchEvaluator
+
+                    cap = DEFAULT_MAX_BATCH if BatchEvaluator.of(problem, names) is None else DEFAULT_MAX_BATCH_BATCHED
+                    batch = max(1, min(cap, math.ceil(D / (4 * total_threads(client)))))
                 lock = st.create_store(path, settings, X, batch, names, problem.grid.n, overwrite)
                 group = st.open_store(path, "r+")
             batch = int(group.attrs["batch"])
