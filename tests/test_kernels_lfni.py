@@ -173,6 +173,38 @@ def test_lfni_values_with_reachability(name, rng):
         np.testing.assert_allclose(lean[ok], ref[ok], rtol=1e-14, atol=0)
 
 
+@pytest.mark.parametrize("name", ["A", "B"])
+def test_grid_kernel_bit_for_bit(name):
+    """lfni_grid_T takes the grid axes (the trig of the axes only, no pose array): the reference's map
+    of the meshgrid bit for bit, on a box reaching past the strokes."""
+    model = redkin.load_model(name)
+    lo, hi = np.asarray(model.workspace.lower), np.asarray(model.workspace.upper)
+    span = hi - lo
+    axes = tuple(np.linspace(a - 0.25 * s, b + 0.25 * s, k) for a, b, s, k in zip(lo, hi, span, (9, 11, 8)))
+    pts = np.stack(np.meshgrid(*axes, indexing="ij"), axis=0).reshape(3, -1)
+    set_backend("numpy")
+    ref = workspace.lfni_values_T(model, pts)
+    set_backend("numba")
+    new = workspace.lfni_grid_T(model, axes)
+    assert np.isinf(ref).any() and np.isfinite(ref).sum() > 20
+    assert equal(ref, new)
+
+
+@pytest.mark.parametrize("name", ["A", "B"])
+def test_frames_array_kernels_still_equal(name, rng, monkeypatch):
+    """The kernels that take pose-last frames (models whose frames the kernels do not compute) give the
+    fused ones' numbers: the same operations, bit for bit."""
+    model = redkin.load_model(name)
+    P = poses_with_failures(model, rng, 200)
+    set_backend("numba")
+    fused = indices.local_indices(model, P), workspace.lfni_values_T(model, P.T.copy())
+    monkeypatch.setattr(indices, "fused_frames", lambda m: False)
+    frames = indices.local_indices(model, P), workspace.lfni_values_T(model, P.T.copy())
+    for key in ("E", "E_dir", "lfni", "argmin", "reason_code"):
+        assert equal(getattr(fused[0], key), getattr(frames[0], key)), key
+    assert equal(fused[1], frames[1]) and np.isinf(fused[1]).any()
+
+
 def reference_worst_best(values, w):
     """Worst-best by brute force over every window position (independent of the sliding maxima)."""
     values = np.where(np.isnan(values), np.inf, values)
@@ -235,7 +267,7 @@ def test_environment_selects_numpy(monkeypatch, A):
     def broken(*args):
         raise AssertionError("compiled kernel called")
 
-    for name in ("counterpart_errors_n3_T", "distance_state_T", "distance_indices_T"):
+    for name in ("counterpart_errors_n3_T", "distance_state_T", "distance_indices_T", "zbg_indices_T"):
         monkeypatch.setattr(K, name, broken)
     monkeypatch.setenv("REDKIN_BACKEND", "numpy")
     set_backend(None)

@@ -34,6 +34,7 @@ from .kinematics import (
     REACH_SINGULAR, closure_failed_T, kinematic_state, kinematic_state_T, reachability_T, reason_code_T, reason_text, require_model,
 )
 from .model import Manipulator
+from .pose import ZBetaGamma
 
 #: Chunk of poses processed at once: keeps the (chunk, subsets, n, n) temporaries in cache.
 CHUNK = 8192
@@ -281,6 +282,13 @@ def local_indices(model: Manipulator, p, subsets=None) -> LocalIndices:
     return indices_from_T(subsets, E, E_dir, batch, code, model.m)
 
 
+def fused_frames(model: Manipulator) -> bool:
+    """Whether the compiled kernels compute this model's frames themselves: distance legs with the
+    z-beta-gamma pose (n = 3; the paper's models A and B and the design family). Other models pass
+    their frames (``parameterisation.frames_T``) to the kernels."""
+    return model.is_explicit_distance and model.n == 3 and type(model.parameterisation) is ZBetaGamma
+
+
 def _local_indices_fused(model: Manipulator, pT: np.ndarray, subsets, batch) -> LocalIndices:
     """:func:`local_indices` of a distance-leg model with n = 3 by :func:`redkin.kernels.lfni.distance_indices_T`."""
     from .kernels.lfni import distance_indices_T
@@ -296,6 +304,18 @@ def _local_indices_fused(model: Manipulator, pT: np.ndarray, subsets, batch) -> 
     E, E_dir = np.empty((N, s)), np.empty((N, s, 3))
     lfni, argmin, code = np.empty(N), np.empty(N, np.intp), np.empty(N, np.int8)
     tables = _kernel_tables(model.theta, subsets)
+    if fused_frames(model):  # the frames in the kernel too, written in place
+        from .kernels.lfni import zbg_indices_T
+
+        z, beta, gamma = np.ascontiguousarray(pT[0], float), pT[1], pT[2]
+        with hot_path(N):
+            apply_threads(N)
+            zbg_indices_T(z, np.cos(beta), np.sin(beta), np.cos(gamma), np.sin(gamma), False,
+                          np.ascontiguousarray(model.platform_points, float), np.ascontiguousarray(model.base_points, float),
+                          *consts, *tables, SINGULAR_RTOL, E, E_dir, lfni, argmin, code)
+        return LocalIndices(subsets=subsets, E=E.reshape(batch + (s,)), E_dir=E_dir.reshape(batch + (s, 3)),
+                            lfni=lfni.reshape(batch), argmin=argmin.reshape(batch), reason_code=code.reshape(batch),
+                            leg_count=model.m)
     with hot_path(N):
         for lo in range(0, N, 1 << 18):  # one chunk's frames (pose-last) at a time
             sl = slice(lo, lo + (1 << 18))

@@ -15,12 +15,13 @@ from __future__ import annotations
 
 import math
 import numbers
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
-from . import checks
+from . import checks, indices
 from .errors import InputError, ResourceLimitError, require_memory
 from .indices import LocalIndices, counterpart_errors_T, counterpart_subsets, indices_from_T
 from .kinematics import closure_failed_T, kinematic_state_T, reachability_T
@@ -418,17 +419,20 @@ def lfni_values_T(model: Manipulator, pT: np.ndarray, subsets=None) -> np.ndarra
     """LFNI (N,) at pT (n, N), value only: min_S E(S) (Eq. 26), +inf where the pose is unreachable
     (stroke, passive-joint limit, closure, every counterpart singular), as ``evaluate_workspace``'s map.
 
-    Compiled backend: a model of distance legs with n = 3 runs the fused kernel
-    (:func:`redkin.kernels.lfni.distance_lfni_T`: frames -> legs -> J_b, J_t -> LFNI); any
-    other model its kinematic state and the model-free value kernel. NumPy: the reference
-    (:func:`evaluate_poses_T`). Equal bit for bit for n <= 3 (1e-12 relative for n >= 4: the
-    elimination), +inf at the same poses (tested).
+    Compiled backend: a model of distance legs with n = 3 runs a fused kernel (the z-beta-gamma pose:
+    :func:`redkin.kernels.lfni.zbg_lfni_T`, trig -> frames -> legs -> J_b, J_t -> LFNI; any other
+    pose: :func:`redkin.kernels.lfni.distance_lfni_T` from its frames); any other model its kinematic
+    state and the model-free value kernel. NumPy: the reference (:func:`evaluate_poses_T`). Equal bit
+    for bit for n <= 3 (1e-12 relative for n >= 4: the elimination), +inf at the same poses (tested).
     """
     subsets = counterpart_subsets(model.m, model.n) if subsets is None else subsets
     if not compiled():
         out = evaluate_poses_T(model, pT, subsets)
         return pose_evaluation_from_T(subsets, *out, (pT.shape[1],)).lfni
     from .indices import _kernel_tables, lfni_value_T
+    if indices.fused_frames(model):  # no temporary per pose: one call
+        c = _distance_consts(model)
+        return distance_lfni_values_T(model, pT, c[0], c[1], _tables(model, subsets))[0]
     N = pT.shape[1]
     out = np.empty(N)
     for lo in range(0, N, STREAM_CHUNK):
@@ -444,25 +448,78 @@ def lfni_values_T(model: Manipulator, pT: np.ndarray, subsets=None) -> np.ndarra
     return out
 
 
+#: Per model (immutable): the fused kernels' constant arguments and subset tables, built once.
+_KERNEL_ARGS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def _distance_consts(model: Manipulator) -> tuple:
+    """(A (1, m, 3), B (1, m, 3), tool (3,), lo, hi (m,) strokes, base_cos, platform_cos (m,)) of a
+    distance-leg model, contiguous float64, built once per model (the per-call cost of small grids)."""
+    entry = _KERNEL_ARGS.setdefault(model, {})
+    if "consts" not in entry:
+        legs = model.kernel_legs
+        cone = lambda x: -3.0 if x is None else float(np.cos(x))  # noqa: E731  (-3: no limit)
+        entry["consts"] = (np.ascontiguousarray(model.platform_points[None], float),
+                           np.ascontiguousarray(model.base_points[None], float), np.asarray(model.tool, float),
+                           np.ascontiguousarray(model.strokes[:, 0], float),
+                           np.ascontiguousarray(model.strokes[:, 1], float),
+                           np.array([cone(leg.base_cone_max) for leg in legs]),
+                           np.array([cone(leg.platform_cone_max) for leg in legs]))
+    return entry["consts"]
+
+
+def _tables(model: Manipulator, subsets) -> tuple:
+    """:func:`redkin.indices._kernel_tables` of the model's weights and ``subsets``, once per model."""
+    from .indices import _kernel_tables
+
+    key = ("tables", tuple(map(tuple, subsets)))
+    entry = _KERNEL_ARGS.setdefault(model, {})
+    if key not in entry:
+        entry[key] = _kernel_tables(model.theta, subsets)
+    return entry[key]
+
+
 def distance_lfni_values_T(model: Manipulator, pT: np.ndarray, A: np.ndarray, B: np.ndarray, tables,
                            lean: bool = False) -> np.ndarray:
     """LFNI (D, N) of D designs of the model's legs with joint centres A, B (D, m, 3) at pT (3, N), by the
     fused compiled kernel (the reference's operations; ``lean``: the lean form, 1e-14 relative);
-    ``tables`` from :func:`redkin.indices._kernel_tables` (n = 3)."""
+    ``tables`` from :func:`redkin.indices._kernel_tables` (n = 3). The z-beta-gamma pose: the frames
+    in the kernel too (exact: NumPy's trig of pT, lean: libm's in the kernel)."""
     from .core.linalg import SINGULAR_RTOL
-    from .kernels.lfni import distance_lfni_T
-
+    from .kernels import lfni as K
     from .kernels.backend import apply_threads
 
-    r, R, J_r, J_w = model.parameterisation.frames_T(pT)
+    _, _, tool, lo, hi, base, plat = _distance_consts(model)
+    A, B = np.ascontiguousarray(A, float), np.ascontiguousarray(B, float)
     apply_threads(pT.shape[1] * A.shape[0])
-    legs = model.kernel_legs
-    cone = lambda x: -3.0 if x is None else float(np.cos(x))  # noqa: E731  (-3: no limit)
-    base = np.array([cone(leg.base_cone_max) for leg in legs])
-    plat = np.array([cone(leg.platform_cone_max) for leg in legs])
-    lo, hi = np.ascontiguousarray(model.strokes[:, 0], float), np.ascontiguousarray(model.strokes[:, 1], float)
-    return distance_lfni_T(r, R, J_r, J_w, np.ascontiguousarray(A, float), np.ascontiguousarray(B, float),
-                           np.asarray(model.tool, float), lo, hi, base, plat, *tables, SINGULAR_RTOL, not lean)
+    if indices.fused_frames(model):
+        if lean:
+            return K.zbg_lfni_lean_T(np.ascontiguousarray(pT, float), A, B, tool, lo, hi, base, plat, *tables[:5],
+                                     SINGULAR_RTOL)
+        z, beta, gamma = np.ascontiguousarray(pT[0], float), pT[1], pT[2]
+        return K.zbg_lfni_T(z, np.cos(beta), np.sin(beta), np.cos(gamma), np.sin(gamma), False, A, B, tool, lo, hi,
+                            base, plat, *tables, SINGULAR_RTOL, True)
+    r, R, J_r, J_w = model.parameterisation.frames_T(pT)
+    return K.distance_lfni_T(r, R, J_r, J_w, A, B, tool, lo, hi, base, plat, *tables, SINGULAR_RTOL, not lean)
+
+
+def lfni_grid_T(model: Manipulator, axes, subsets=None) -> np.ndarray:
+    """LFNI (N,) of the grid axes[0] x ... x axes[n-1] in C order (as :func:`lfni_values_T` of its
+    meshgrid): the z-beta-gamma kernel takes the axes themselves (trig of the axes only, no pose
+    array); any other model its meshgrid's poses."""
+    subsets = counterpart_subsets(model.m, model.n) if subsets is None else subsets
+    if compiled() and indices.fused_frames(model):
+        from .core.linalg import SINGULAR_RTOL
+        from .kernels import lfni as K
+        from .kernels.backend import apply_threads
+
+        A, B, tool, lo, hi, base, plat = _distance_consts(model)
+        z, beta, gamma = (np.ascontiguousarray(a, float) for a in axes)
+        apply_threads(z.size * beta.size * gamma.size)
+        return K.zbg_lfni_T(z, np.cos(beta), np.sin(beta), np.cos(gamma), np.sin(gamma), True, A, B, tool, lo, hi,
+                            base, plat, *_tables(model, subsets), SINGULAR_RTOL, True)[0]
+    pts = np.stack(np.meshgrid(*axes, indexing="ij"), axis=0).reshape(len(axes), -1)
+    return lfni_values_T(model, pts, subsets)
 
 
 @dataclass(frozen=True, eq=False)
@@ -527,9 +584,8 @@ def gfni_streaming(model: Manipulator, grid: PoseGrid | None = None, window=None
     subsets = counterpart_subsets(model.m, model.n)
     axes, rows = grid.axes, _slab_rows(grid)
     if rows >= grid.shape[0] and keep:  # one slab holds the grid: the in-memory worst-best itself
-        pts = np.stack(np.meshgrid(*axes, indexing="ij"), axis=0).reshape(grid.n, -1)
         with hot_path(grid.size):
-            L = lfni_values_T(model, pts, subsets)
+            L = lfni_grid_T(model, axes, subsets)
         if progress is not None:
             progress(L.size)
         ok = np.isfinite(L)
@@ -541,9 +597,8 @@ def gfni_streaming(model: Manipulator, grid: PoseGrid | None = None, window=None
     reachable, total, low, high = 0, 0.0, np.inf, -np.inf
     with hot_path(grid.size):
         for i0 in range(0, grid.shape[0], rows):
-            pts = np.stack(np.meshgrid(axes[0][i0:i0 + rows], *axes[1:], indexing="ij"), axis=0)
-            shape = pts.shape[1:]
-            L = lfni_values_T(model, pts.reshape(grid.n, -1), subsets)
+            shape = (len(axes[0][i0:i0 + rows]),) + grid.shape[1:]
+            L = lfni_grid_T(model, (axes[0][i0:i0 + rows],) + tuple(axes[1:]), subsets)
             ok = np.isfinite(L)
             if ok.any():
                 Lr = L[ok]

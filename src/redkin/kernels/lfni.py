@@ -349,6 +349,75 @@ def lfni_value_n3_T(J_b, J_t, w2, unweighted, pairs, columns, legs, rtol, exact)
     return out
 
 
+@njit(inline="always")
+def _distance_value(r, R, J_r, J_w, A, B, d, lo, hi, base_cos, platform_cos, Jt, w2, unweighted, pairs, columns, legs,
+                    rtol, exact, J_b, X, Y, norms):
+    """LFNI of design d at one pose from its frames r (3,), R (3, 3), J_r, J_w (3, 3) and J_t (3, 3, 1):
+    Eqs. (7)-(9), (14) and min_S E(S) (:func:`_lfni_n3`); +inf where unreachable. J_b (m, 3, 1), X, Y,
+    norms: scratch."""
+    m = A.shape[1]
+    for i in range(m):
+        a0 = R[0, 0] * A[d, i, 0] + R[0, 1] * A[d, i, 1] + R[0, 2] * A[d, i, 2]
+        a1 = R[1, 0] * A[d, i, 0] + R[1, 1] * A[d, i, 1] + R[1, 2] * A[d, i, 2]
+        a2 = R[2, 0] * A[d, i, 0] + R[2, 1] * A[d, i, 1] + R[2, 2] * A[d, i, 2]
+        d0, d1, d2 = r[0] + a0 - B[d, i, 0], r[1] + a1 - B[d, i, 1], r[2] + a2 - B[d, i, 2]
+        qi = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        if not (qi >= lo[i] and qi <= hi[i] and qi > 0.0):
+            return INF
+        if exact:
+            w0, w1, w2_ = d0 / qi, d1 / qi, d2 / qi
+        else:
+            inv_q = 1.0 / qi
+            w0, w1, w2_ = d0 * inv_q, d1 * inv_q, d2 * inv_q
+        if base_cos[i] > -2.0 and not (w2_ >= base_cos[i]):
+            return INF
+        if platform_cos[i] > -2.0 and not (w0 * R[0, 2] + w1 * R[1, 2] + w2_ * R[2, 2] >= platform_cos[i]):
+            return INF
+        c0, c1, c2 = a1 * w2_ - a2 * w1, a2 * w0 - a0 * w2_, a0 * w1 - a1 * w0
+        for j in range(3):  # Eq. (14) in the reference's order (a structural zero adds 0)
+            J_b[i, j, 0] = w0 * J_r[0, j] + c0 * J_w[0, j] + w1 * J_r[1, j] + c1 * J_w[1, j] \
+                + w2_ * J_r[2, j] + c2 * J_w[2, j]
+    return _lfni_n3(J_b, Jt, 0, m, w2, unweighted, pairs, columns, legs, rtol, X, Y, norms, exact)
+
+
+@njit(inline="always")
+def _tool_jacobian(tool, R, J_r, J_w, Jt):
+    """J_t = J_r + (J_w e_j) x t with t = R tool (Eq. 16), into Jt (3, 3, 1)."""
+    t0 = tool[0] * R[0, 0] + tool[1] * R[0, 1] + tool[2] * R[0, 2]
+    t1 = tool[0] * R[1, 0] + tool[1] * R[1, 1] + tool[2] * R[1, 2]
+    t2 = tool[0] * R[2, 0] + tool[1] * R[2, 1] + tool[2] * R[2, 2]
+    for j in range(3):
+        x, y, z = J_w[0, j], J_w[1, j], J_w[2, j]
+        Jt[0, j, 0] = J_r[0, j] + (y * t2 - z * t1)
+        Jt[1, j, 0] = J_r[1, j] + (z * t0 - x * t2)
+        Jt[2, j, 0] = J_r[2, j] + (x * t1 - y * t0)
+
+
+@njit(inline="always")
+def _copy_frames(r, R, J_r, J_w, p, fr, fR, fJr, fJw):
+    """Column p of pose-last frames into the per-pose scratch fr (3,), fR, fJr, fJw (3, 3)."""
+    for a in range(3):
+        fr[a] = r[a, p]
+        for b in range(3):
+            fR[a, b] = R[a, b, p]
+            fJr[a, b] = J_r[a, b, p]
+            fJw[a, b] = J_w[a, b, p]
+
+
+@njit(inline="always")
+def _zbg_frames(z, cb, sb, cg, sg, r, R, J_r, J_w):
+    """r (3,), R, J_r, J_w (3, 3) of the z-beta-gamma pose from z and the trig of beta, gamma:
+    Eqs. (5), (6), (10), (12), the operations of ``pose.ZBetaGamma.frames_T`` (J_r, J_w zero elsewhere:
+    the caller zeroes them once)."""
+    zc, zs = z * cb, z * sb
+    r[0], r[1], r[2] = 0.0, -zs, zc
+    R[0, 0], R[0, 1], R[0, 2] = cg, 0.0, sg
+    R[1, 0], R[1, 1], R[1, 2] = sb * sg, cb, -sb * cg
+    R[2, 0], R[2, 1], R[2, 2] = -cb * sg, sb, cb * cg
+    J_r[1, 0], J_r[1, 1], J_r[2, 0], J_r[2, 1] = -sb, -zc, cb, -zs
+    J_w[0, 1], J_w[1, 2], J_w[2, 2] = 1.0, cb, sb
+
+
 @njit(cache=True, parallel=True)
 def distance_lfni_T(r, R, J_r, J_w, A, B, tool, lo, hi, base_cos, platform_cos, w2, unweighted, pairs, columns, legs,
                     rtol, exact):
@@ -369,45 +438,72 @@ def distance_lfni_T(r, R, J_r, J_w, A, B, tool, lo, hi, base_cos, platform_cos, 
         norms = np.empty(m)
         J_b = np.empty((m, 3, 1))
         Jt = np.empty((3, 3, 1))
+        fr, fR, fJr, fJw = np.empty(3), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
         for p in range(blk * BLOCK, min(N, (blk + 1) * BLOCK)):
-            t0 = tool[0] * R[0, 0, p] + tool[1] * R[0, 1, p] + tool[2] * R[0, 2, p]
-            t1 = tool[0] * R[1, 0, p] + tool[1] * R[1, 1, p] + tool[2] * R[1, 2, p]
-            t2 = tool[0] * R[2, 0, p] + tool[1] * R[2, 1, p] + tool[2] * R[2, 2, p]
-            for j in range(3):
-                x, y, z = J_w[0, j, p], J_w[1, j, p], J_w[2, j, p]
-                Jt[0, j, 0] = J_r[0, j, p] + (y * t2 - z * t1)
-                Jt[1, j, 0] = J_r[1, j, p] + (z * t0 - x * t2)
-                Jt[2, j, 0] = J_r[2, j, p] + (x * t1 - y * t0)
+            _copy_frames(r, R, J_r, J_w, p, fr, fR, fJr, fJw)
+            _tool_jacobian(tool, fR, fJr, fJw, Jt)
             for d in range(D):
-                ok = True
-                for i in range(m):
-                    a0 = R[0, 0, p] * A[d, i, 0] + R[0, 1, p] * A[d, i, 1] + R[0, 2, p] * A[d, i, 2]
-                    a1 = R[1, 0, p] * A[d, i, 0] + R[1, 1, p] * A[d, i, 1] + R[1, 2, p] * A[d, i, 2]
-                    a2 = R[2, 0, p] * A[d, i, 0] + R[2, 1, p] * A[d, i, 1] + R[2, 2, p] * A[d, i, 2]
-                    d0, d1, d2 = r[0, p] + a0 - B[d, i, 0], r[1, p] + a1 - B[d, i, 1], r[2, p] + a2 - B[d, i, 2]
-                    qi = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-                    if not (qi >= lo[i] and qi <= hi[i] and qi > 0.0):
-                        ok = False
-                        break
-                    if exact:
-                        w0, w1, w2_ = d0 / qi, d1 / qi, d2 / qi
-                    else:
-                        inv_q = 1.0 / qi
-                        w0, w1, w2_ = d0 * inv_q, d1 * inv_q, d2 * inv_q
-                    if base_cos[i] > -2.0 and not (w2_ >= base_cos[i]):
-                        ok = False
-                        break
-                    if platform_cos[i] > -2.0 and not (w0 * R[0, 2, p] + w1 * R[1, 2, p] + w2_ * R[2, 2, p] >= platform_cos[i]):
-                        ok = False
-                        break
-                    c0, c1, c2 = a1 * w2_ - a2 * w1, a2 * w0 - a0 * w2_, a0 * w1 - a1 * w0
-                    for j in range(3):  # Eq. (14) in the reference's order (a structural zero adds 0)
-                        J_b[i, j, 0] = w0 * J_r[0, j, p] + c0 * J_w[0, j, p] + w1 * J_r[1, j, p] + c1 * J_w[1, j, p] \
-                            + w2_ * J_r[2, j, p] + c2 * J_w[2, j, p]
-                if not ok:
-                    out[d, p] = INF
-                    continue
-                out[d, p] = _lfni_n3(J_b, Jt, 0, m, w2, unweighted, pairs, columns, legs, rtol, X, Y, norms, exact)
+                out[d, p] = _distance_value(fr, fR, fJr, fJw, A, B, d, lo, hi, base_cos, platform_cos, Jt, w2,
+                                            unweighted, pairs, columns, legs, rtol, exact, J_b, X, Y, norms)
+    return out
+
+
+@njit(cache=True, parallel=True)
+def zbg_lfni_T(z, cb, sb, cg, sg, grid, A, B, tool, lo, hi, base_cos, platform_cos, w2, unweighted, pairs, columns,
+               legs, rtol, exact):
+    """LFNI (D, N) of distance-leg models with the z-beta-gamma pose (n = 3), the frames fused too
+    (:func:`_zbg_frames`, then as :func:`distance_lfni_T`): no array per pose but the output.
+
+    grid False: N poses, z, cb = cos beta, sb, cg = cos gamma, sg (N,) each. grid True: the poses of the
+    grid z (k0,) x beta (k1,) x gamma (k2,) in C order (N = k0 k1 k2), cb, sb (k1,), cg, sg (k2,): the
+    trig of the axes only. The trig is the caller's (NumPy's np.cos / np.sin: the reference's values).
+    Other arguments as :func:`distance_lfni_T`; the same operations, equal bit for bit.
+    """
+    D, m = A.shape[0], A.shape[1]
+    k1, k2 = cb.shape[0], cg.shape[0]
+    N = z.shape[0] * k1 * k2 if grid else z.shape[0]
+    out = np.empty((D, N))
+    for blk in prange((N + BLOCK - 1) // BLOCK):  # scratch once per block of poses
+        X = np.empty((pairs.shape[0], 3))
+        Y = np.empty((pairs.shape[0], 3))
+        norms = np.empty(m)
+        J_b = np.empty((m, 3, 1))
+        Jt = np.empty((3, 3, 1))
+        fr, fR, fJr, fJw = np.empty(3), np.empty((3, 3)), np.zeros((3, 3)), np.zeros((3, 3))
+        for p in range(blk * BLOCK, min(N, (blk + 1) * BLOCK)):
+            if grid:
+                i0, i1, i2 = p // (k1 * k2), (p // k2) % k1, p % k2
+            else:
+                i0, i1, i2 = p, p, p
+            _zbg_frames(z[i0], cb[i1], sb[i1], cg[i2], sg[i2], fr, fR, fJr, fJw)
+            _tool_jacobian(tool, fR, fJr, fJw, Jt)
+            for d in range(D):
+                out[d, p] = _distance_value(fr, fR, fJr, fJw, A, B, d, lo, hi, base_cos, platform_cos, Jt, w2,
+                                            unweighted, pairs, columns, legs, rtol, exact, J_b, X, Y, norms)
+    return out
+
+
+@njit(cache=True, parallel=True)
+def zbg_lfni_lean_T(pT, A, B, tool, lo, hi, base_cos, platform_cos, w2, unweighted, pairs, columns, legs, rtol):
+    """The lean LFNI (D, N) of z-beta-gamma poses pT (3, N) with the trig in the kernel too (math.cos /
+    math.sin: libm's, which may differ from NumPy's in the last bit; the lean form is 1e-14 relative
+    anyway). Otherwise :func:`zbg_lfni_T` with exact False."""
+    D, m, N = A.shape[0], A.shape[1], pT.shape[1]
+    out = np.empty((D, N))
+    for blk in prange((N + BLOCK - 1) // BLOCK):
+        X = np.empty((pairs.shape[0], 3))
+        Y = np.empty((pairs.shape[0], 3))
+        norms = np.empty(m)
+        J_b = np.empty((m, 3, 1))
+        Jt = np.empty((3, 3, 1))
+        fr, fR, fJr, fJw = np.empty(3), np.empty((3, 3)), np.zeros((3, 3)), np.zeros((3, 3))
+        for p in range(blk * BLOCK, min(N, (blk + 1) * BLOCK)):
+            b, g = pT[1, p], pT[2, p]
+            _zbg_frames(pT[0, p], math.cos(b), math.sin(b), math.cos(g), math.sin(g), fr, fR, fJr, fJw)
+            _tool_jacobian(tool, fR, fJr, fJw, Jt)
+            for d in range(D):
+                out[d, p] = _distance_value(fr, fR, fJr, fJw, A, B, d, lo, hi, base_cos, platform_cos, Jt, w2,
+                                            unweighted, pairs, columns, legs, rtol, False, J_b, X, Y, norms)
     return out
 
 
@@ -446,6 +542,91 @@ def lfni_value_T(J_b, J_t, theta, legs, rtol):
 # ---------------------------------------------------------------- fused full output (distance legs, n = 3)
 
 
+@njit(inline="always")
+def _distance_full(p, r, R, J_r, J_w, A, B, tool, zr, zw, lo, hi, base_cos, platform_cos, w2, unweighted, pairs,
+                   columns, legs, rtol, J_b, Jt, X, Y, norms, E, E_dir, lfni, argmin, code):
+    """Row p of :func:`distance_indices_T`'s outputs from the frames of one pose r (3,), R, J_r, J_w
+    (3, 3); J_b (m, 3), Jt (3, 3), X, Y (P, 3), norms (m,) scratch."""
+    m, P, s = A.shape[0], pairs.shape[0], legs.shape[0]
+    bits = 0
+    for i in range(m):
+        a0 = R[0, 0] * A[i, 0] + R[0, 1] * A[i, 1] + R[0, 2] * A[i, 2]
+        a1 = R[1, 0] * A[i, 0] + R[1, 1] * A[i, 1] + R[1, 2] * A[i, 2]
+        a2 = R[2, 0] * A[i, 0] + R[2, 1] * A[i, 1] + R[2, 2] * A[i, 2]
+        d0, d1, d2 = r[0] + a0 - B[i, 0], r[1] + a1 - B[i, 1], r[2] + a2 - B[i, 2]
+        qi = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        if not (qi >= lo[i] and qi <= hi[i] and qi > 0.0):
+            bits |= 1
+        w0, w1, w2_ = _divide(d0, qi), _divide(d1, qi), _divide(d2, qi)
+        if base_cos[i] > -2.0 and not (w2_ >= base_cos[i]):
+            bits |= 4
+        if platform_cos[i] > -2.0 and not (w0 * R[0, 2] + w1 * R[1, 2] + w2_ * R[2, 2] >= platform_cos[i]):
+            bits |= 4
+        c0, c1, c2 = a1 * w2_ - a2 * w1, a2 * w0 - a0 * w2_, a0 * w1 - a1 * w0
+        for j in range(3):  # Eq. (14) entry by entry, structural zeros skipped, as the reference
+            v = 0.0
+            if not zr[0, j]:
+                v += w0 * J_r[0, j]
+            if not zw[0, j]:
+                v += c0 * J_w[0, j]
+            if not zr[1, j]:
+                v += w1 * J_r[1, j]
+            if not zw[1, j]:
+                v += c1 * J_w[1, j]
+            if not zr[2, j]:
+                v += w2_ * J_r[2, j]
+            if not zw[2, j]:
+                v += c2 * J_w[2, j]
+            J_b[i, j] = v
+        norms[i] = math.sqrt(J_b[i, 0] * J_b[i, 0] + J_b[i, 1] * J_b[i, 1] + J_b[i, 2] * J_b[i, 2])
+    t0 = tool[0] * R[0, 0] + tool[1] * R[0, 1] + tool[2] * R[0, 2]
+    t1 = tool[0] * R[1, 0] + tool[1] * R[1, 1] + tool[2] * R[1, 2]
+    t2 = tool[0] * R[2, 0] + tool[1] * R[2, 1] + tool[2] * R[2, 2]
+    for j in range(3):  # Eq. (16)
+        x, y, z = J_w[0, j], J_w[1, j], J_w[2, j]
+        Jt[0, j] = J_r[0, j] + (y * t2 - z * t1)
+        Jt[1, j] = J_r[1, j] + (z * t0 - x * t2)
+        Jt[2, j] = J_r[2, j] + (x * t1 - y * t0)
+    for c in range(P):
+        i, j = pairs[c, 0], pairs[c, 1]
+        x0 = J_b[i, 1] * J_b[j, 2] - J_b[i, 2] * J_b[j, 1]
+        x1 = J_b[i, 2] * J_b[j, 0] - J_b[i, 0] * J_b[j, 2]
+        x2 = J_b[i, 0] * J_b[j, 1] - J_b[i, 1] * J_b[j, 0]
+        X[c, 0], X[c, 1], X[c, 2] = x0, x1, x2
+        for k in range(3):
+            y = Jt[k, 0] * x0 + Jt[k, 1] * x1 + Jt[k, 2] * x2
+            Y[c, k] = y * y
+    best, arg, all_inf = INF, 0, True
+    for u in range(s):
+        c0, c1, c2 = columns[u, 0], columns[u, 1], columns[u, 2]
+        li = legs[u, 0]
+        det = J_b[li, 0] * X[c0, 0] + J_b[li, 1] * X[c0, 1] + J_b[li, 2] * X[c0, 2]
+        if not (abs(det) > rtol * (norms[legs[u, 0]] * norms[legs[u, 1]] * norms[legs[u, 2]])):
+            E[p, u] = INF
+            E_dir[p, u, 0], E_dir[p, u, 1], E_dir[p, u, 2] = INF, INF, INF
+            continue
+        inv = 1.0 / abs(det)
+        e0 = _column_sum(Y, c0, c1, c2, 0, w2, u, unweighted)
+        e1 = _column_sum(Y, c0, c1, c2, 1, w2, u, unweighted)
+        e2 = _column_sum(Y, c0, c1, c2, 2, w2, u, unweighted)
+        Eu = math.sqrt(e0 + e1 + e2) * inv
+        E[p, u] = Eu
+        E_dir[p, u, 0] = math.sqrt(e0) * inv
+        E_dir[p, u, 1] = math.sqrt(e1) * inv
+        E_dir[p, u, 2] = math.sqrt(e2) * inv
+        if Eu != INF:  # isinf(E).all() of the reference: a NaN is not +inf
+            all_inf = False
+        if Eu < best:  # the first minimiser; NaN never
+            best, arg = Eu, u
+    if all_inf:
+        bits |= 2
+    code[p] = bits
+    if bits != 0 or not (best < INF):
+        lfni[p], argmin[p] = INF, -1
+    else:
+        lfni[p], argmin[p] = best, arg
+
+
 @njit(cache=True, parallel=True)
 def distance_indices_T(r, R, J_r, J_w, A, B, tool, zr, zw, lo, hi, base_cos, platform_cos,
                        w2, unweighted, pairs, columns, legs, rtol):
@@ -471,82 +652,37 @@ def distance_indices_T(r, R, J_r, J_w, A, B, tool, zr, zw, lo, hi, base_cos, pla
         X = np.empty((P, 3))
         Y = np.empty((P, 3))
         norms = np.empty(m)
+        fr, fR, fJr, fJw = np.empty(3), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
         for p in range(blk * BLOCK, min(N, (blk + 1) * BLOCK)):
-            bits = 0
-            for i in range(m):
-                a0 = R[0, 0, p] * A[i, 0] + R[0, 1, p] * A[i, 1] + R[0, 2, p] * A[i, 2]
-                a1 = R[1, 0, p] * A[i, 0] + R[1, 1, p] * A[i, 1] + R[1, 2, p] * A[i, 2]
-                a2 = R[2, 0, p] * A[i, 0] + R[2, 1, p] * A[i, 1] + R[2, 2, p] * A[i, 2]
-                d0, d1, d2 = r[0, p] + a0 - B[i, 0], r[1, p] + a1 - B[i, 1], r[2, p] + a2 - B[i, 2]
-                qi = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-                if not (qi >= lo[i] and qi <= hi[i] and qi > 0.0):
-                    bits |= 1
-                w0, w1, w2_ = _divide(d0, qi), _divide(d1, qi), _divide(d2, qi)
-                if base_cos[i] > -2.0 and not (w2_ >= base_cos[i]):
-                    bits |= 4
-                if platform_cos[i] > -2.0 and not (w0 * R[0, 2, p] + w1 * R[1, 2, p] + w2_ * R[2, 2, p] >= platform_cos[i]):
-                    bits |= 4
-                c0, c1, c2 = a1 * w2_ - a2 * w1, a2 * w0 - a0 * w2_, a0 * w1 - a1 * w0
-                for j in range(3):  # Eq. (14) entry by entry, structural zeros skipped, as the reference
-                    v = 0.0
-                    if not zr[0, j]:
-                        v += w0 * J_r[0, j, p]
-                    if not zw[0, j]:
-                        v += c0 * J_w[0, j, p]
-                    if not zr[1, j]:
-                        v += w1 * J_r[1, j, p]
-                    if not zw[1, j]:
-                        v += c1 * J_w[1, j, p]
-                    if not zr[2, j]:
-                        v += w2_ * J_r[2, j, p]
-                    if not zw[2, j]:
-                        v += c2 * J_w[2, j, p]
-                    J_b[i, j] = v
-                norms[i] = math.sqrt(J_b[i, 0] * J_b[i, 0] + J_b[i, 1] * J_b[i, 1] + J_b[i, 2] * J_b[i, 2])
-            t0 = tool[0] * R[0, 0, p] + tool[1] * R[0, 1, p] + tool[2] * R[0, 2, p]
-            t1 = tool[0] * R[1, 0, p] + tool[1] * R[1, 1, p] + tool[2] * R[1, 2, p]
-            t2 = tool[0] * R[2, 0, p] + tool[1] * R[2, 1, p] + tool[2] * R[2, 2, p]
-            for j in range(3):  # Eq. (16)
-                x, y, z = J_w[0, j, p], J_w[1, j, p], J_w[2, j, p]
-                Jt[0, j] = J_r[0, j, p] + (y * t2 - z * t1)
-                Jt[1, j] = J_r[1, j, p] + (z * t0 - x * t2)
-                Jt[2, j] = J_r[2, j, p] + (x * t1 - y * t0)
-            for c in range(P):
-                i, j = pairs[c, 0], pairs[c, 1]
-                x0 = J_b[i, 1] * J_b[j, 2] - J_b[i, 2] * J_b[j, 1]
-                x1 = J_b[i, 2] * J_b[j, 0] - J_b[i, 0] * J_b[j, 2]
-                x2 = J_b[i, 0] * J_b[j, 1] - J_b[i, 1] * J_b[j, 0]
-                X[c, 0], X[c, 1], X[c, 2] = x0, x1, x2
-                for k in range(3):
-                    y = Jt[k, 0] * x0 + Jt[k, 1] * x1 + Jt[k, 2] * x2
-                    Y[c, k] = y * y
-            best, arg, all_inf = INF, 0, True
-            for u in range(s):
-                c0, c1, c2 = columns[u, 0], columns[u, 1], columns[u, 2]
-                li = legs[u, 0]
-                det = J_b[li, 0] * X[c0, 0] + J_b[li, 1] * X[c0, 1] + J_b[li, 2] * X[c0, 2]
-                if not (abs(det) > rtol * (norms[legs[u, 0]] * norms[legs[u, 1]] * norms[legs[u, 2]])):
-                    E[p, u] = INF
-                    E_dir[p, u, 0], E_dir[p, u, 1], E_dir[p, u, 2] = INF, INF, INF
-                    continue
-                inv = 1.0 / abs(det)
-                e0 = _column_sum(Y, c0, c1, c2, 0, w2, u, unweighted)
-                e1 = _column_sum(Y, c0, c1, c2, 1, w2, u, unweighted)
-                e2 = _column_sum(Y, c0, c1, c2, 2, w2, u, unweighted)
-                Eu = math.sqrt(e0 + e1 + e2) * inv
-                E[p, u] = Eu
-                E_dir[p, u, 0] = math.sqrt(e0) * inv
-                E_dir[p, u, 1] = math.sqrt(e1) * inv
-                E_dir[p, u, 2] = math.sqrt(e2) * inv
-                if Eu != INF:  # isinf(E).all() of the reference: a NaN is not +inf
-                    all_inf = False
-                if Eu < best:  # the first minimiser; NaN never
-                    best, arg = Eu, u
-            if all_inf:
-                bits |= 2
-            code[p] = bits
-            if bits != 0 or not (best < INF):
-                lfni[p], argmin[p] = INF, -1
-            else:
-                lfni[p], argmin[p] = best, arg
+            _copy_frames(r, R, J_r, J_w, p, fr, fR, fJr, fJw)
+            _distance_full(p, fr, fR, fJr, fJw, A, B, tool, zr, zw, lo, hi, base_cos, platform_cos, w2, unweighted,
+                           pairs, columns, legs, rtol, J_b, Jt, X, Y, norms, E, E_dir, lfni, argmin, code)
     return E, E_dir, lfni, argmin, code
+
+
+@njit(cache=True, parallel=True)
+def zbg_indices_T(z, cb, sb, cg, sg, grid, A, B, tool, zr, zw, lo, hi, base_cos, platform_cos,
+                  w2, unweighted, pairs, columns, legs, rtol, E, E_dir, lfni, argmin, code):
+    """:func:`distance_indices_T` of a z-beta-gamma model with the frames fused (:func:`_zbg_frames`),
+    written in place into E (N, s), E_dir (N, s, 3), lfni (N,), argmin (N,) int64, code (N,) int8 (the
+    caller's arrays: views of the whole result, no copy per chunk). z, cb, sb, cg, sg, grid as
+    :func:`zbg_lfni_T`. The same operations as the reference: bit for bit."""
+    m = A.shape[0]
+    P = pairs.shape[0]
+    k1, k2 = cb.shape[0], cg.shape[0]
+    N = z.shape[0] * k1 * k2 if grid else z.shape[0]
+    for blk in prange((N + BLOCK - 1) // BLOCK):  # scratch once per block of poses
+        J_b = np.empty((m, 3))
+        Jt = np.empty((3, 3))
+        X = np.empty((P, 3))
+        Y = np.empty((P, 3))
+        norms = np.empty(m)
+        fr, fR, fJr, fJw = np.empty(3), np.empty((3, 3)), np.zeros((3, 3)), np.zeros((3, 3))
+        for p in range(blk * BLOCK, min(N, (blk + 1) * BLOCK)):
+            if grid:
+                i0, i1, i2 = p // (k1 * k2), (p // k2) % k1, p % k2
+            else:
+                i0, i1, i2 = p, p, p
+            _zbg_frames(z[i0], cb[i1], sb[i1], cg[i2], sg[i2], fr, fR, fJr, fJw)
+            _distance_full(p, fr, fR, fJr, fJw, A, B, tool, zr, zw, lo, hi, base_cos, platform_cos, w2, unweighted,
+                           pairs, columns, legs, rtol, J_b, Jt, X, Y, norms, E, E_dir, lfni, argmin, code)
