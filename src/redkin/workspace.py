@@ -89,7 +89,7 @@ def _steps(span: np.ndarray, step: np.ndarray, field: str) -> np.ndarray:
             f"{field}: step {step[bad]:g} over a span of {span[bad]:g} gives {k[bad]:.3g} samples along "
             f"coordinate {bad + 1}, far more than can be evaluated; use a coarser step"
         )
-    if not np.allclose(k, np.round(k), rtol=0, atol=_ALIGN_RTOL * np.maximum(1, np.abs(k))):
+    if not (np.abs(k - np.round(k)) <= _ALIGN_RTOL * np.maximum(1, np.abs(k))).all():  # np.allclose, rtol 0
         bad = int(np.argmax(np.abs(k - np.round(k))))
         raise InputError(f"{field}: step {step[bad]} does not divide {span[bad]} (coordinate {bad + 1}); choose a step that does")
     return np.round(k).astype(int)
@@ -124,8 +124,11 @@ class PoseGrid:
             _steps(np.where(straddles, -lo, st), st, "grid alignment (0 must be a sample)")
         for name, value in (("lower", lo), ("upper", hi), ("step", st)):
             object.__setattr__(self, name, value)
-        # the shape, once (hot paths ask for it often; the grid is frozen)
-        object.__setattr__(self, "_shape", tuple(int(k) + 1 for k in _steps(hi - lo, st, "grid step")))
+        # the shape and the axes, once (hot paths ask for them often; the grid is frozen)
+        shape = tuple(int(k) + 1 for k in _steps(hi - lo, st, "grid step"))
+        object.__setattr__(self, "_shape", shape)
+        object.__setattr__(self, "_axes", None)
+        object.__setattr__(self, "_windows", {})
 
     @classmethod
     def from_settings(cls, ws: WorkspaceSettings, step=None) -> "PoseGrid":
@@ -152,15 +155,33 @@ class PoseGrid:
 
     @property
     def axes(self) -> tuple[np.ndarray, ...]:
-        # rounded so that printed window bounds read 0.55, not 0.5499999999999999
-        return tuple(np.round(np.linspace(lo, hi, k), 12) for lo, hi, k in zip(self.lower, self.upper, self.shape))
+        """(shape[k],) sample coordinates per axis, read-only (built once)."""
+        if self._axes is None:
+            # rounded so that printed window bounds read 0.55, not 0.5499999999999999
+            axes = tuple(np.round(np.linspace(lo, hi, k), 12) for lo, hi, k in zip(self.lower, self.upper, self.shape))
+            for a in axes:
+                a.flags.writeable = False
+            object.__setattr__(self, "_axes", axes)
+        return self._axes
 
     def points(self) -> np.ndarray:
         """All samples, (*shape, n)."""
         return np.stack(np.meshgrid(*self.axes, indexing="ij"), axis=-1)
 
     def window_samples(self, size) -> np.ndarray:
-        """Samples per axis of a window of ``size`` (n,) pose units: size / step + 1."""
+        """Samples per axis of a window of ``size`` (n,) pose units: size / step + 1 (a copy)."""
+        try:  # the check below runs once per window size of this grid
+            key = tuple(float(v) for v in np.asarray(size, float).reshape(-1))
+        except (TypeError, ValueError):
+            key = None
+        if key is not None and key in self._windows:
+            return self._windows[key].copy()
+        w = self._window_samples(size)
+        if key is not None:
+            self._windows[key] = w.copy()
+        return w
+
+    def _window_samples(self, size) -> np.ndarray:
         size = checks.finite_array(size, "window", self.n, f"({self.n},) pose units")
         if (size < 0).any():
             raise InputError(f"window: sizes must be >= 0, got {size.tolist()}")
@@ -377,9 +398,14 @@ def worst_best(values: np.ndarray, grid: PoseGrid, window_samples) -> GFNIResult
         raise InputError(f"values: expected the grid's shape {grid.shape}, got {values.shape}")
     if w.shape != (grid.n,) or (w < 1).any() or (w > np.array(grid.shape)).any():
         raise InputError(f"window samples: expected {grid.n} counts from 1 to the grid shape {grid.shape}, got {w.tolist()}")
-    if np.isnan(values).any():  # NaN is no value: unreachable (NaN would poison min and max)
-        values = np.where(np.isnan(values), np.inf, values)
-    W = sliding_worst(values, w)
+    if grid.n == 3 and compiled():  # one compiled call (NaN as +inf; maxima exact: the same values)
+        from .kernels.gfni_compiled import window_max_3d
+
+        W = window_max_3d(np.ascontiguousarray(values), int(w[0]), int(w[1]), int(w[2]))
+    else:
+        if np.isnan(values).any():  # NaN is no value: unreachable (NaN would poison min and max)
+            values = np.where(np.isnan(values), np.inf, values)
+        W = sliding_worst(values, w)
     best = float(W.min())
     axes = grid.axes
     if not np.isfinite(best):
@@ -484,7 +510,7 @@ def distance_lfni_values_T(model: Manipulator, pT: np.ndarray, A: np.ndarray, B:
     """LFNI (D, N) of D designs of the model's legs with joint centres A, B (D, m, 3) at pT (3, N), by the
     fused compiled kernel (the reference's operations; ``lean``: the lean form, 1e-14 relative);
     ``tables`` from :func:`redkin.indices._kernel_tables` (n = 3). The z-beta-gamma pose: the frames
-    in the kernel too (exact: NumPy's trig of pT, lean: libm's in the kernel)."""
+    in the kernel too, from NumPy's trig of pT (in-kernel libm trig measured slower)."""
     from .core.linalg import SINGULAR_RTOL
     from .kernels import lfni as K
     from .kernels.backend import apply_threads
@@ -492,13 +518,10 @@ def distance_lfni_values_T(model: Manipulator, pT: np.ndarray, A: np.ndarray, B:
     _, _, tool, lo, hi, base, plat = _distance_consts(model)
     A, B = np.ascontiguousarray(A, float), np.ascontiguousarray(B, float)
     apply_threads(pT.shape[1] * A.shape[0])
-    if indices.fused_frames(model):
-        if lean:
-            return K.zbg_lfni_lean_T(np.ascontiguousarray(pT, float), A, B, tool, lo, hi, base, plat, *tables[:5],
-                                     SINGULAR_RTOL)
+    if indices.fused_frames(model):  # NumPy's trig of pT (vectorised, and the reference's values)
         z, beta, gamma = np.ascontiguousarray(pT[0], float), pT[1], pT[2]
         return K.zbg_lfni_T(z, np.cos(beta), np.sin(beta), np.cos(gamma), np.sin(gamma), False, A, B, tool, lo, hi,
-                            base, plat, *tables, SINGULAR_RTOL, True)
+                            base, plat, *tables, SINGULAR_RTOL, not lean)
     r, R, J_r, J_w = model.parameterisation.frames_T(pT)
     return K.distance_lfni_T(r, R, J_r, J_w, A, B, tool, lo, hi, base, plat, *tables, SINGULAR_RTOL, not lean)
 

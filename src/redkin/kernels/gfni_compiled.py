@@ -51,3 +51,35 @@ def worst_best_min_3d(maps, w0, w1, w2):
                         best = m
         out[d] = best
     return out
+
+
+@njit(cache=True, error_model="numpy")
+def window_max_3d(values, w0, w1, w2):
+    """Every window's max (k0 - w0 + 1, k1 - w1 + 1, k2 - w2 + 1) of a 3-D map, NaN counting as +inf:
+    ``workspace.sliding_worst`` (axis 0, then 1, then 2; maxima are exact: equal bit for bit). One
+    thread: the grids it serves are small (the paper grid's 1215 samples), the call is what costs."""
+    k0, k1, k2 = values.shape
+    r0, r1, r2 = k0 - w0 + 1, k1 - w1 + 1, k2 - w2 + 1
+    a = np.empty((r0, k1, k2))
+    for i in range(r0):
+        for j in range(k1):
+            for k in range(k2):
+                m = -np.inf
+                for t in range(w0):
+                    v = values[i + t, j, k]
+                    if v != v:
+                        v = np.inf
+                    if v > m:
+                        m = v
+                a[i, j, k] = m
+    out = np.empty((r0, r1, r2))
+    for i in range(r0):
+        for j in range(r1):
+            for k in range(r2):
+                m = -np.inf
+                for t in range(w1):
+                    for u in range(w2):
+                        if a[i, j + t, k + u] > m:
+                            m = a[i, j + t, k + u]
+                out[i, j, k] = m
+    return out

@@ -33,7 +33,7 @@ BLOCK = 256
 # ---------------------------------------------------------------- kinematic state (distance legs)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def distance_state_T(r, R, J_r, J_w, A, B, tool, zr, zw):
     """a_i = R A_i, q_i, w_i (Eqs. 7-9), J_b (Eq. 14), t = R tool, J_t (Eq. 16), pose-last.
 
@@ -87,7 +87,7 @@ def distance_state_T(r, R, J_r, J_w, A, B, tool, zr, zw):
     return a, w, q, J_b, t, J_t
 
 
-@njit(inline="always")
+@njit(inline="always", error_model="numpy")
 def _divide(x, y):
     """x / y as NumPy's errstate-silenced division: +-inf or NaN for y = 0."""
     if y == 0.0:
@@ -100,7 +100,7 @@ def _divide(x, y):
 # ---------------------------------------------------------------- E(S), EX/EY/EZ (full output)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def counterpart_errors_n3_T(J_b, J_t, w2, unweighted, pairs, columns, legs, rtol):
     """E (s, N) and EX, EY, EZ (s, 3, N) for n = 3 from the adjugate (``indices._counterpart_errors_n3_T``).
 
@@ -150,14 +150,14 @@ def counterpart_errors_n3_T(J_b, J_t, w2, unweighted, pairs, columns, legs, rtol
     return E, E_dir
 
 
-@njit(inline="always")
+@njit(inline="always", error_model="numpy")
 def _column_sum(Y, c0, c1, c2, k, w2, u, unweighted):
     if unweighted:
         return Y[c0, k] + Y[c1, k] + Y[c2, k]
     return Y[c0, k] * w2[u, 0] + w2[u, 1] * Y[c1, k] + w2[u, 2] * Y[c2, k]
 
 
-@njit(inline="always")
+@njit(inline="always", error_model="numpy")
 def _inverse_small(M, n, inv, rtol, W):
     """inv = M^-1 for n x n M (n <= 3 by the adjugate as ``core.linalg.inverse_or_singular_T``, else
     Gauss-Jordan with partial pivoting on the scratch W (n, 2n)); returns False where singular
@@ -229,7 +229,7 @@ def _inverse_small(M, n, inv, rtol, W):
     return True
 
 
-@njit(inline="always")
+@njit(inline="always", error_model="numpy")
 def _row_norm2(J_t, inv, theta, legs, u, n, p, k):
     """||Lambda_k G(S)||^2 = sum_c (sum_b J_t[k, b] inv[b, c] theta[S_c])^2, in the reference's order."""
     acc = 0.0
@@ -242,7 +242,7 @@ def _row_norm2(J_t, inv, theta, legs, u, n, p, k):
     return acc
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def counterpart_errors_T(J_b, J_t, theta, legs, rtol):
     """E (s, N) and EX, EY, EZ (s, 3, N) for any n: G(S) = J_t J_be(S)^-1 Theta_S (Eq. 25),
     E(S) = ||G||_F (Eq. 26), row norms EX, EY, EZ (Sec. 4.1). J_b (m, n, N); J_t (3, n, N);
@@ -282,7 +282,7 @@ def counterpart_errors_T(J_b, J_t, theta, legs, rtol):
 # ---------------------------------------------------------------- value-only LFNI (exact and lean)
 
 
-@njit(inline="always")
+@njit(inline="always", error_model="numpy")
 def _lfni_n3(J_b, J_t, p, m, w2, unweighted, pairs, columns, legs, rtol, X, Y, norms, exact):
     """min_S E(S) at pose p for n = 3, the pair cross products shared across subsets; +inf if none regular.
 
@@ -335,7 +335,7 @@ def _lfni_n3(J_b, J_t, p, m, w2, unweighted, pairs, columns, legs, rtol, X, Y, n
     return math.sqrt(best)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def lfni_value_n3_T(J_b, J_t, w2, unweighted, pairs, columns, legs, rtol, exact):
     """min_S E(S) (N,) for n = 3, value only (see :func:`_lfni_n3`); +inf where every subset is singular."""
     m, N = J_b.shape[0], J_b.shape[2]
@@ -349,7 +349,7 @@ def lfni_value_n3_T(J_b, J_t, w2, unweighted, pairs, columns, legs, rtol, exact)
     return out
 
 
-@njit(inline="always")
+@njit(inline="always", error_model="numpy")
 def _distance_value(r, R, J_r, J_w, A, B, d, lo, hi, base_cos, platform_cos, Jt, w2, unweighted, pairs, columns, legs,
                     rtol, exact, J_b, X, Y, norms):
     """LFNI of design d at one pose from its frames r (3,), R (3, 3), J_r, J_w (3, 3) and J_t (3, 3, 1):
@@ -380,7 +380,7 @@ def _distance_value(r, R, J_r, J_w, A, B, d, lo, hi, base_cos, platform_cos, Jt,
     return _lfni_n3(J_b, Jt, 0, m, w2, unweighted, pairs, columns, legs, rtol, X, Y, norms, exact)
 
 
-@njit(inline="always")
+@njit(inline="always", error_model="numpy")
 def _tool_jacobian(tool, R, J_r, J_w, Jt):
     """J_t = J_r + (J_w e_j) x t with t = R tool (Eq. 16), into Jt (3, 3, 1)."""
     t0 = tool[0] * R[0, 0] + tool[1] * R[0, 1] + tool[2] * R[0, 2]
@@ -393,7 +393,7 @@ def _tool_jacobian(tool, R, J_r, J_w, Jt):
         Jt[2, j, 0] = J_r[2, j] + (x * t1 - y * t0)
 
 
-@njit(inline="always")
+@njit(inline="always", error_model="numpy")
 def _copy_frames(r, R, J_r, J_w, p, fr, fR, fJr, fJw):
     """Column p of pose-last frames into the per-pose scratch fr (3,), fR, fJr, fJw (3, 3)."""
     for a in range(3):
@@ -404,7 +404,7 @@ def _copy_frames(r, R, J_r, J_w, p, fr, fR, fJr, fJw):
             fJw[a, b] = J_w[a, b, p]
 
 
-@njit(inline="always")
+@njit(inline="always", error_model="numpy")
 def _zbg_frames(z, cb, sb, cg, sg, r, R, J_r, J_w):
     """r (3,), R, J_r, J_w (3, 3) of the z-beta-gamma pose from z and the trig of beta, gamma:
     Eqs. (5), (6), (10), (12), the operations of ``pose.ZBetaGamma.frames_T`` (J_r, J_w zero elsewhere:
@@ -418,7 +418,7 @@ def _zbg_frames(z, cb, sb, cg, sg, r, R, J_r, J_w):
     J_w[0, 1], J_w[1, 2], J_w[2, 2] = 1.0, cb, sb
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def distance_lfni_T(r, R, J_r, J_w, A, B, tool, lo, hi, base_cos, platform_cos, w2, unweighted, pairs, columns, legs,
                     rtol, exact):
     """LFNI (D, N) of distance-leg models with n = 3, fused from the frames: Eqs. (7)-(9), (14), (16)
@@ -448,7 +448,7 @@ def distance_lfni_T(r, R, J_r, J_w, A, B, tool, lo, hi, base_cos, platform_cos, 
     return out
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def zbg_lfni_T(z, cb, sb, cg, sg, grid, A, B, tool, lo, hi, base_cos, platform_cos, w2, unweighted, pairs, columns,
                legs, rtol, exact):
     """LFNI (D, N) of distance-leg models with the z-beta-gamma pose (n = 3), the frames fused too
@@ -483,31 +483,7 @@ def zbg_lfni_T(z, cb, sb, cg, sg, grid, A, B, tool, lo, hi, base_cos, platform_c
     return out
 
 
-@njit(cache=True, parallel=True)
-def zbg_lfni_lean_T(pT, A, B, tool, lo, hi, base_cos, platform_cos, w2, unweighted, pairs, columns, legs, rtol):
-    """The lean LFNI (D, N) of z-beta-gamma poses pT (3, N) with the trig in the kernel too (math.cos /
-    math.sin: libm's, which may differ from NumPy's in the last bit; the lean form is 1e-14 relative
-    anyway). Otherwise :func:`zbg_lfni_T` with exact False."""
-    D, m, N = A.shape[0], A.shape[1], pT.shape[1]
-    out = np.empty((D, N))
-    for blk in prange((N + BLOCK - 1) // BLOCK):
-        X = np.empty((pairs.shape[0], 3))
-        Y = np.empty((pairs.shape[0], 3))
-        norms = np.empty(m)
-        J_b = np.empty((m, 3, 1))
-        Jt = np.empty((3, 3, 1))
-        fr, fR, fJr, fJw = np.empty(3), np.empty((3, 3)), np.zeros((3, 3)), np.zeros((3, 3))
-        for p in range(blk * BLOCK, min(N, (blk + 1) * BLOCK)):
-            b, g = pT[1, p], pT[2, p]
-            _zbg_frames(pT[0, p], math.cos(b), math.sin(b), math.cos(g), math.sin(g), fr, fR, fJr, fJw)
-            _tool_jacobian(tool, fR, fJr, fJw, Jt)
-            for d in range(D):
-                out[d, p] = _distance_value(fr, fR, fJr, fJw, A, B, d, lo, hi, base_cos, platform_cos, Jt, w2,
-                                            unweighted, pairs, columns, legs, rtol, False, J_b, X, Y, norms)
-    return out
-
-
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def lfni_value_T(J_b, J_t, theta, legs, rtol):
     """min_S E(S) (N,) for any n, value only: the minimum of :func:`counterpart_errors_T`'s E, the same
     operations (bit for bit for n <= 3)."""
@@ -542,7 +518,7 @@ def lfni_value_T(J_b, J_t, theta, legs, rtol):
 # ---------------------------------------------------------------- fused full output (distance legs, n = 3)
 
 
-@njit(inline="always")
+@njit(inline="always", error_model="numpy")
 def _distance_full(p, r, R, J_r, J_w, A, B, tool, zr, zw, lo, hi, base_cos, platform_cos, w2, unweighted, pairs,
                    columns, legs, rtol, J_b, Jt, X, Y, norms, E, E_dir, lfni, argmin, code):
     """Row p of :func:`distance_indices_T`'s outputs from the frames of one pose r (3,), R, J_r, J_w
@@ -627,7 +603,7 @@ def _distance_full(p, r, R, J_r, J_w, A, B, tool, zr, zw, lo, hi, base_cos, plat
         lfni[p], argmin[p] = best, arg
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def distance_indices_T(r, R, J_r, J_w, A, B, tool, zr, zw, lo, hi, base_cos, platform_cos,
                        w2, unweighted, pairs, columns, legs, rtol):
     """E (N, s), EX/EY/EZ (N, s, 3) (pose-first, as LocalIndices holds them), LFNI (N,), argmin (N,) and
@@ -660,7 +636,7 @@ def distance_indices_T(r, R, J_r, J_w, A, B, tool, zr, zw, lo, hi, base_cos, pla
     return E, E_dir, lfni, argmin, code
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def zbg_indices_T(z, cb, sb, cg, sg, grid, A, B, tool, zr, zw, lo, hi, base_cos, platform_cos,
                   w2, unweighted, pairs, columns, legs, rtol, E, E_dir, lfni, argmin, code):
     """:func:`distance_indices_T` of a z-beta-gamma model with the frames fused (:func:`_zbg_frames`),
