@@ -1,6 +1,6 @@
 """Compiled LFNI / GFNI kernels (issue 12) beside the plain batched NumPy path, measured in the same run.
 
-Run:  python benchmarks/bench_kernels.py [--quick] [--threads N]
+Run:  python benchmarks/bench_kernels.py [--quick] [--threads N [N ...]]
 Every figure is printed beside the NumPy reference path of redkin (the batched implementation the
 kernels replace, REDKIN_BACKEND=numpy) measured in this run, with the ratio and the issue's goal:
 
@@ -34,7 +34,8 @@ from redkin import load_model
 from redkin.indices import _kernel_tables, counterpart_subsets, local_indices
 from redkin.kernels import set_backend, set_threads
 from redkin.kernels.backend import threads
-from redkin.workspace import PoseGrid, distance_lfni_values_T, gfni, gfni_stream_bytes, gfni_streaming, lfni_values_T
+from redkin.workspace import (PoseGrid, distance_lfni_values_T, gfni, gfni_stream_bytes, gfni_streaming, lfni_grid_T,
+                              lfni_values_T)
 
 
 def line(label, value, unit, baseline, goal=None, higher_is_better=True):
@@ -70,9 +71,12 @@ def rates(model, N, rng):
         on("numba", lambda: distance_lfni_values_T(model, pT[:, :1000], A, B, tables, lean=True))
         lean = N / on("numba", lambda: best_time(lambda: distance_lfni_values_T(model, pT, A, B, tables, lean=True), 3))
         line(f"{model.name}: LFNI value only (lean)", lean / 1e6, "M/s", value_np / 1e6, 50)
-        frames = model.parameterisation.frames_T
-        t_frames = best_time(lambda: frames(pT), 3)
-        print(f"{'':44s} of which the NumPy frames (trig of p): {N / t_frames / 1e6:.3g} M/s", flush=True)
+        t_trig = best_time(lambda: (np.cos(pT[1]), np.sin(pT[1]), np.cos(pT[2]), np.sin(pT[2])), 3)
+        print(f"{'':44s} of which NumPy's trig of p (one thread): {N / t_trig / 1e6:.3g} M/s", flush=True)
+        grid = PoseGrid(model.workspace.lower, model.workspace.upper, [0.005, 0.025, 0.025])  # ~1 M samples
+        on("numba", lambda: lfni_grid_T(model, grid.axes))
+        g = grid.size / on("numba", lambda: best_time(lambda: lfni_grid_T(model, grid.axes), 3))
+        line(f"{model.name}: LFNI value, grid axes ({grid.size:.2g})", g / 1e6, "M/s", value_np / 1e6, 50)
 
 
 def gfni_times(model, step, goal_ms):
@@ -181,17 +185,21 @@ def compile_costs():
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="skip the slow NumPy baselines and the big grids")
-    ap.add_argument("--threads", type=int, help="worker threads of the compiled kernels (default: every core)")
+    ap.add_argument("--threads", type=int, nargs="+", default=[1, 2],
+                    help="worker threads of the compiled kernels, one run of the kernel figures each (default 1 2)")
     args = ap.parse_args()
-    set_threads(args.threads)
-    print(f"threads {threads()}, cpus {os.cpu_count()}, load average {os.getloadavg()[0]:.1f} (a loaded machine: "
-          "compare the ratios)", flush=True)
-    rng = np.random.default_rng(0)
-    for name in ("B", "3-PRS-UPS"):
-        rates(load_model(name), 1 << 20 if name == "B" else 1 << 16, rng)
-    B = load_model("B")
-    gfni_times(B, 0.05, 0.3)
-    gfni_times(B, 0.01, 10)
+    print(f"cpus {os.cpu_count()}, load average {os.getloadavg()[0]:.1f} (a loaded machine: compare the ratios)",
+          flush=True)
+    for count in args.threads:
+        set_threads(count)
+        print(f"-- threads {threads()}", flush=True)
+        rng = np.random.default_rng(0)
+        for name in ("B", "3-PRS-UPS"):
+            rates(load_model(name), 1 << 20 if name == "B" else 1 << 16, rng)
+        B = load_model("B")
+        gfni_times(B, 0.05, 0.3)
+        gfni_times(B, 0.01, 10)
+    set_threads(None)
     optimisation(args.quick)
     compile_costs()
     memory(args.quick)

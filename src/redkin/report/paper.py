@@ -20,7 +20,7 @@ from ..control import control_modes
 from ..design import LAMBDA0, DesignProblem, flatness, optimize_design
 from ..io import load_model
 from ..simulation import JointErrorModel, paper_strategies, paper_trajectory, simulate_trajectory, simulate_workspace
-from ..workspace import PoseGrid, gfni
+from ..workspace import PoseGrid, gfni_streaming
 from .study import (Step, Study, _bar, _fig, _window, each_model, fmt_window, gfni_result, mobility_result,
                     model_summary, orientation_result, redundancy_and_classical, run_steps)
 
@@ -114,7 +114,8 @@ def step_gfni(study: Study, step: Step):
     for name, model in study.models.items():
         r, wmap, res = gfni_result(model)
         maps[name] = (wmap, res, model)  # the model names the axes
-        dense, _ = gfni(model, PoseGrid(model.workspace.lower, model.workspace.upper, [0.01] * 3))
+        # the value and window only: streamed (no map; the same numbers as gfni(), tested)
+        dense = gfni_streaming(model, PoseGrid(model.workspace.lower, model.workspace.upper, [0.01] * 3)).result
         p = paper[name]
         step.results[name] = {
             **r, "gfni_dense_grid_step_0.01": dense.value, "window_dense_grid": _window(dense.lower, dense.upper),
