@@ -246,3 +246,31 @@ def test_derived_motion_in_another_coordinate_order_equal():
     assert {0, 5} <= set(a.status.tolist())
     for f in ("x", "r", "R", "J_r", "J_w", "status", "iterations", "residual"):
         np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
+
+
+@pytest.mark.parametrize("max_iter", [0, 1, 2, 30])
+def test_monte_carlo_shared_first_pass_is_the_plain_newton(max_iter):
+    """The fused Monte Carlo computes a pose's first Newton pass once for all its draws
+    (kernels.fk._zbg3_start); from there every draw must give the doubles of the plain scalar Newton
+    from that pose: after 0, 1 and 2 iterations (the first step exposed) and at convergence, with a
+    singular start (z = 0) and a length <= 0 among the draws."""
+    from redkin.core.linalg import SINGULAR_RTOL
+    from redkin.kernels import fk
+
+    B = redkin.load_model("B")
+    A, Bp = (np.ascontiguousarray(x[1:], float) for x in (B.platform_points, B.base_points))
+    rng = np.random.default_rng(3)
+    poses = rng.uniform(*B.windows["paper"], size=(20, 3))
+    poses[0] = [0.0, 0.1, -0.1]  # J_b singular at the start
+    q = inverse_kinematics(B, poses)[0][:, 1:]
+    for i, p in enumerate(poses):
+        start = fk._zbg3_start(A, Bp, p[0], p[1], p[2], SINGULAR_RTOL)
+        for d in range(8):
+            t = q[i] + rng.uniform(-1e-3, 1e-3, 3)
+            if d == 7:
+                t[1] = -0.01
+            args = (t[0], t[1], t[2], p[0], p[1], p[2], 1e-12, max_iter, 1e3, not (t > 0).all())
+            plain = fk._newton_zbg3(A, Bp, *args, SINGULAR_RTOL)
+            shared = fk._newton_zbg3_shared(A, Bp, *args, SINGULAR_RTOL, start)
+            assert plain[:2] == shared[:2]
+            np.testing.assert_array_equal(plain[2:], shared[2:])

@@ -629,14 +629,19 @@ def divergence_bound(model, legs, target) -> np.ndarray:
     model's size + the largest target length), target (k, N) the lengths of ``legs``. The size is
     max |A_i| + max |B_i| for an explicit pattern of distance legs, else the largest joint coordinate
     (A_i, B_i, the chains' joint positions at the reference configuration, at least 1 m)."""
+    size, absolute = divergence_size(model, legs)
+    return DIVERGE_FACTOR * (size + np.max(np.abs(target) if absolute else target, axis=0, initial=0.0))  # (N,)
+
+
+def divergence_size(model, legs) -> tuple[float, bool]:
+    """(size [m], absolute) of :func:`divergence_bound`: the bound is DIVERGE_FACTOR x (size + max_j t_j),
+    over |t_j| when ``absolute`` (models other than an explicit pattern of distance legs)."""
     idx = list(legs)
     A, B = model.platform_points[idx], model.base_points[idx]
     if not model.is_explicit_distance:  # size from the joints' positions at the reference configuration
         points = [np.abs(c.screw_axes[:, 3:]).max(initial=0.0) for c in (leg.chain for leg in model.kernel_legs if hasattr(leg, "chain"))]
-        size = np.nanmax(np.concatenate((np.abs(A).ravel(), np.abs(B).ravel(), points, [1.0])))
-        return DIVERGE_FACTOR * (size + np.max(np.abs(target), axis=0, initial=0.0))
-    size = np.max(np.linalg.norm(A, axis=1)) + np.max(np.linalg.norm(B, axis=1))
-    return DIVERGE_FACTOR * (size + np.max(target, axis=0, initial=0.0))  # (N,)
+        return float(np.nanmax(np.concatenate((np.abs(A).ravel(), np.abs(B).ravel(), points, [1.0])))), True
+    return float(np.max(np.linalg.norm(A, axis=1)) + np.max(np.linalg.norm(B, axis=1))), False
 
 
 def compiled_fk_plan(model, legs):

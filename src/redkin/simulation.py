@@ -28,7 +28,7 @@ from . import checks
 from .core.linalg import inverse_or_singular_T
 from .errors import InputError, NoUsableDataError, require_memory
 from .indices import counterpart_subsets, first_minimiser, force_label, force_legs, tcp_error_gains
-from .kinematics import FK_STATUS, compiled_fk_plan, divergence_bound, forward_kinematics, inverse_kinematics, kinematic_state, least_squares_pose, tcp_position
+from .kinematics import FK_STATUS, compiled_fk_plan, DIVERGE_FACTOR, divergence_size, forward_kinematics, inverse_kinematics, kinematic_state, least_squares_pose, tcp_position
 from .model import Manipulator
 from .workspace import CLOSURE, JOINT_LIMIT, SINGULAR, STROKE, count, evaluate_poses, seed_value
 
@@ -514,6 +514,7 @@ def perturbed_tcp_solves(model, poses, legs, dq, chunk: int | None = None, progr
 
         fk.use_threads(min(N * D, chunk))
         code_k, A_k, B_k, zr, zw = plan
+        size, absolute = divergence_size(model, legs)
         poses_c, q_c, tcp_c = (np.ascontiguousarray(x, dtype=float) for x in (poses, q, tcp))
         tool = np.ascontiguousarray(model.tool, dtype=float)
     for lo in range(0, N, per):
@@ -522,11 +523,10 @@ def perturbed_tcp_solves(model, poses, legs, dq, chunk: int | None = None, progr
         q_r = q[sl, None, :] + dq_sl
         if plan is not None:
             dq_c = np.ascontiguousarray(dq_sl, dtype=float)
-            bound = divergence_bound(model, legs, q_r.reshape(-1, len(legs)).T)
             rows = min(lo + per, N) - lo
             status, ok, check = np.empty((rows, D), np.int8), np.empty((rows, D), bool), np.empty(rows)
             fk.perturbed_solves(code_k, A_k, B_k, zr, zw, tool, poses_c[sl], q_c[sl], tcp_c[sl], dq_c, 1e-12, 30,
-                                len(legs) > model.n, bound, SINGULAR_RTOL, status, ok, e[sl], rot[sl], check)
+                                len(legs) > model.n, size, absolute, DIVERGE_FACTOR, SINGULAR_RTOL, status, ok, e[sl], rot[sl], check)
             code[sl] = _fk_codes(status, ok)
             if ok.any():
                 worst = max(worst, float(check.max()))
@@ -604,7 +604,7 @@ def simulate_workspace(
     force_legs=(0,),
     errors: JointErrorModel = JointErrorModel(),
     seed: int = 0,
-    chunk: int = CHUNK,
+    chunk: int | None = None,
     progress=None,
     max_memory=None,
     mode: str = "hybrid",
@@ -616,6 +616,8 @@ def simulate_workspace(
         control with its error, the pose the least-squares fit of all m lengths,
         kinematics.least_squares_pose; ``force_legs`` ignored). The rotation error of every draw
         (:func:`rotation_error`) is kept beside the TCP error (``rotation_rms``).
+    chunk : solves per batch (None: :data:`CHUNK` on the NumPy path, :data:`COMPILED_CHUNK` on the
+        compiled one); the statistics do not depend on it.
     progress : optional callable(poses_done), once per chunk of solves (the excluded poses count
         as done), rising to n_poses.
     max_memory : bytes, a size string or None (see :func:`redkin.errors.memory_limit`); the
@@ -633,7 +635,7 @@ def simulate_workspace(
         raise InputError(f"window: lower > upper ({lower.tolist()} > {upper.tolist()})")
     n_poses = count(n_poses, "n_poses (poses)", 1, MAX_POSES)
     n_draws = count(n_draws, "n_draws (draws)", 1, MAX_DRAWS)
-    chunk = count(chunk, "chunk", 1, 10**9)
+    chunk = None if chunk is None else count(chunk, "chunk", 1, 10**9)  # None: the solver path's own (perturbed_tcp_solves)
     seed = seed_value(seed)
     if not isinstance(errors, JointErrorModel):
         raise InputError(f"errors: expected a JointErrorModel, got {type(errors).__name__}")

@@ -326,17 +326,18 @@ def _zbg_errors(z, beta, gamma, tool, tcp, Q):
 
 
 @njit(cache=True, error_model="numpy")
-def _newton_zbg3(A, B, t0, t1, t2, z, beta, gamma, tol, max_iter, bound, impossible, rtol):
+def _newton_zbg3(A, B, t0, t1, t2, z, beta, gamma, tol, max_iter, bound, impossible, rtol, it0=0):
     """:func:`_newton_one` written out in scalars for the paper family's case: z-beta-gamma (code 0), three
     legs (square, Eq. 20). The same operations in the same order (J_b with the structural zeros of
     Eqs. 10, 12 skipped as the reference skips them, 0.0 + first term kept), so the same doubles; the
-    tests hold it bit for bit with the NumPy path. Returns (status, iterations, residual, z, beta, gamma)."""
+    tests hold it bit for bit with the NumPy path. it0: the iterations already taken (by
+    :func:`_zbg3_first_step`). Returns (status, iterations, residual, z, beta, gamma)."""
     A00, A01, A02, A10, A11, A12, A20, A21, A22 = A[0, 0], A[0, 1], A[0, 2], A[1, 0], A[1, 1], A[1, 2], A[2, 0], A[2, 1], A[2, 2]
     B00, B01, B02, B10, B11, B12, B20, B21, B22 = B[0, 0], B[0, 1], B[0, 2], B[1, 0], B[1, 1], B[1, 2], B[2, 0], B[2, 1], B[2, 2]
     status = MAX_ITERATIONS
     iterations = 0
     residual = np.inf
-    for it in range(max_iter + 1):
+    for it in range(it0, max_iter + 1):
         cb, sb, cg, sg = math.cos(beta), math.sin(beta), math.cos(gamma), math.sin(gamma)
         zc, zs = z * cb, z * sb
         r1, r2 = -zs, zc  # r = (0, -z sin beta, z cos beta), Eq. (5)
@@ -407,6 +408,78 @@ def _newton_zbg3(A, B, t0, t1, t2, z, beta, gamma, tol, max_iter, bound, impossi
 
 
 @njit(cache=True, error_model="numpy")
+def _zbg3_start(A, B, z, beta, gamma, rtol):
+    """What the first pass of :func:`_newton_zbg3` computes from the start pose alone, once for every draw
+    of a Monte Carlo pose (all start there): the leg lengths q_j (Eqs. 7-9) and the entries a_ij / det of
+    J_b^-1 (Eqs. 14, 20), in the same operations, so the same doubles. Returns (q0, q1, q2, singular,
+    m00, m01, m02, m10, m11, m12, m20, m21, m22); singular as the kernel's test (the m's then unused)."""
+    cb, sb, cg, sg = math.cos(beta), math.sin(beta), math.cos(gamma), math.sin(gamma)
+    zc, zs = z * cb, z * sb
+    r1, r2 = -zs, zc
+    R00, R01, R02 = cg, 0.0, sg
+    R10, R11, R12 = sb * sg, cb, -sb * cg
+    R20, R21, R22 = -cb * sg, sb, cb * cg
+    qs = np.empty(3)
+    rows = np.empty((3, 3))
+    for j in range(3):
+        a0 = A[j, 0] * R00 + A[j, 1] * R01 + A[j, 2] * R02
+        a1 = A[j, 0] * R10 + A[j, 1] * R11 + A[j, 2] * R12
+        a2 = A[j, 0] * R20 + A[j, 1] * R21 + A[j, 2] * R22
+        d0, d1, d2 = 0.0 + a0 - B[j, 0], r1 + a1 - B[j, 1], r2 + a2 - B[j, 2]
+        q = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        x0, x1, x2 = d0 / q, d1 / q, d2 / q
+        qs[j] = q
+        c0, c1, c2 = a1 * x2 - a2 * x1, a2 * x0 - a0 * x2, a0 * x1 - a1 * x0
+        rows[j, 0] = (0.0 + x1 * -sb) + x2 * cb
+        rows[j, 1] = ((0.0 + c0 * 1.0) + x1 * -zc) + x2 * -zs
+        rows[j, 2] = (0.0 + c1 * cb) + c2 * sb
+    a, b, c = rows[0, 0], rows[0, 1], rows[0, 2]
+    d, e, f = rows[1, 0], rows[1, 1], rows[1, 2]
+    g, h, i_ = rows[2, 0], rows[2, 1], rows[2, 2]
+    had = math.sqrt(0.0 + a * a + b * b + c * c) * math.sqrt(0.0 + d * d + e * e + f * f)
+    had = had * math.sqrt(0.0 + g * g + h * h + i_ * i_)
+    a00, a01, a02 = e * i_ - f * h, c * h - b * i_, b * f - c * e
+    a10, a11, a12 = f * g - d * i_, a * i_ - c * g, c * d - a * f
+    a20, a21, a22 = d * h - e * g, b * g - a * h, a * e - b * d
+    det = a * a00 + b * a10 + c * a20
+    singular = not abs(det) > rtol * had
+    return (qs[0], qs[1], qs[2], singular, a00 / det, a01 / det, a02 / det, a10 / det, a11 / det, a12 / det,
+            a20 / det, a21 / det, a22 / det)
+
+
+@njit(cache=True, error_model="numpy")
+def _newton_zbg3_shared(A, B, t0, t1, t2, z, beta, gamma, tol, max_iter, bound, impossible, rtol, start):
+    """:func:`_newton_zbg3` from (z, beta, gamma) whose first pass comes from ``start`` (:func:`_zbg3_start`
+    at that pose): the per-draw part of pass 0 (residual, decision, step), then the remaining passes.
+    The same doubles as :func:`_newton_zbg3` from that pose. Returns as :func:`_newton_zbg3`."""
+    q0, q1, q2, singular, m00, m01, m02, m10, m11, m12, m20, m21, m22 = start
+    e0, e1, e2 = q0 - t0, q1 - t1, q2 - t2
+    res_max = max(abs(e0), abs(e1), abs(e2))
+    if math.isnan(e0) or math.isnan(e1) or math.isnan(e2):  # NaN propagates, as np.max
+        res_max = np.nan
+    decided = MAX_ITERATIONS
+    finite = math.isfinite(res_max)
+    if not finite:
+        decided = NON_FINITE
+    if finite and res_max > bound:
+        decided = DIVERGED
+    if res_max <= tol:
+        decided = CONVERGED
+    if impossible:
+        decided = UNREACHABLE
+    if decided != MAX_ITERATIONS or max_iter == 0:
+        return decided, 0, res_max, z, beta, gamma
+    if singular:
+        return SINGULAR, 0, res_max, z, beta, gamma
+    s0 = -(m00 * e0 + m01 * e1 + m02 * e2)
+    s1 = -(m10 * e0 + m11 * e1 + m12 * e2)
+    s2 = -(m20 * e0 + m21 * e1 + m22 * e2)
+    if not (math.isfinite(s0) and math.isfinite(s1) and math.isfinite(s2)):
+        return SINGULAR, 0, res_max, z, beta, gamma
+    return _newton_zbg3(A, B, t0, t1, t2, z + s0, beta + s1, gamma + s2, tol, max_iter, bound, impossible, rtol, 1)
+
+
+@njit(cache=True, error_model="numpy")
 def _newton_block(lo, hi, code, A, B, zr, zw, target, P, tol, max_iter, fit, bound, impossible, rtol, status, iterations, residual):
     """Solves lo..hi-1 of :func:`newton_distance`, with one set of scratch arrays."""
     n = P.shape[1]
@@ -461,7 +534,7 @@ def _rotation_vector(M, out):
 
 
 @njit(cache=True, error_model="numpy")
-def _perturbed_block(lo, hi, code, A, B, zr, zw, tool, poses, q_nom, tcp_nom, dq, tol, max_iter, fit, bound, rtol,
+def _perturbed_block(lo, hi, code, A, B, zr, zw, tool, poses, q_nom, tcp_nom, dq, tol, max_iter, fit, size, absolute, factor, rtol,
                      status, accepted, e, rot, check):
     """Poses lo..hi-1 of :func:`perturbed_solves`, with one set of scratch arrays."""
     n = poses.shape[1]
@@ -480,16 +553,25 @@ def _perturbed_block(lo, hi, code, A, B, zr, zw, tool, poses, q_nom, tcp_nom, dq
             for y in range(3):
                 Q[3 * x + y] = R0[x, y]
         worst = 0.0
+        if zbg3:
+            start = _zbg3_start(A, B, poses[i, 0], poses[i, 1], poses[i, 2], rtol)
+        else:
+            start = (0.0, 0.0, 0.0, True, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         for d in range(D):
             impossible = False
+            big = 0.0  # np.max(target, initial=0.0) of kinematics.divergence_bound (of |target| when absolute)
             for j in range(k):
                 target[j] = q_nom[i, j] + dq[i, d, j]
                 impossible = impossible or not target[j] > 0.0  # a length <= 0 is never met
+                v = abs(target[j]) if absolute else target[j]
+                if v > big or math.isnan(v):
+                    big = v
+            bound = factor * (size + big)
             for j in range(n):
                 p[j] = poses[i, j]
-            if zbg3:
-                st, _, chk, p[0], p[1], p[2] = _newton_zbg3(A, B, target[0], target[1], target[2], p[0], p[1], p[2], tol, max_iter,
-                                                            bound[i * D + d], impossible, rtol)
+            if zbg3:  # every draw starts at the pose: its first pass is computed once (start)
+                st, _, chk, p[0], p[1], p[2] = _newton_zbg3_shared(A, B, target[0], target[1], target[2], p[0], p[1], p[2], tol,
+                                                                   max_iter, bound, impossible, rtol, start)
                 status[i, d] = st
                 ok = st == CONVERGED and math.isfinite(p[0]) and math.isfinite(p[1]) and math.isfinite(p[2])
                 accepted[i, d] = ok
@@ -504,7 +586,7 @@ def _perturbed_block(lo, hi, code, A, B, zr, zw, tool, poses, q_nom, tcp_nom, dq
                     p[0], p[1], p[2], tool, tcp_nom[i], Q)
                 continue
             else:
-                st, _, chk = _newton_one(code, A, B, zr, zw, target, p, tol, max_iter, fit, bound[i * D + d], impossible, rtol,
+                st, _, chk = _newton_one(code, A, B, zr, zw, target, p, tol, max_iter, fit, bound, impossible, rtol,
                                          r, R, Jr, Jw, a, w, q, res, J, M, g, step, work)
             status[i, d] = st
             accepted[i, d] = False
@@ -532,12 +614,14 @@ def _perturbed_block(lo, hi, code, A, B, zr, zw, tool, poses, q_nom, tcp_nom, dq
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def perturbed_solves(code, A, B, zr, zw, tool, poses, q_nom, tcp_nom, dq, tol, max_iter, fit, bound, rtol,
+def perturbed_solves(code, A, B, zr, zw, tool, poses, q_nom, tcp_nom, dq, tol, max_iter, fit, size, absolute, factor, rtol,
                      status, accepted, e, rot, check):
     """Exact FK of perturbed lengths (simulation.perturbed_tcp_solves, Algorithm 1 lines 6-9), fused.
 
     poses (N, n) nominal poses (each draw's start); q_nom (N, k) [m] their lengths of the legs (A, B);
-    tcp_nom (N, 3) [m]; dq (N, D, k) [m] the errors; tool (3,) [m]; bound (N D,) [m]. Per draw: Newton
+    tcp_nom (N, 3) [m]; dq (N, D, k) [m] the errors; tool (3,) [m]; size [m], absolute, factor: each
+    draw's divergence bound factor (size + max_j t_j), t its target lengths (|t_j| when absolute), as
+    :func:`redkin.kinematics.divergence_bound` (:func:`redkin.kinematics.divergence_size`). Per draw: Newton
     from the pose to q_nom + dq, then for a converged finite solve the check max_i |q_i(p_r) - q_r,i| (the
     IK of the returned pose: Newton's last evaluation), the TCP error tcp_nom - TCP(p_r) and the rotation
     vector of R(p_r) R(p)^T.
@@ -550,7 +634,7 @@ def perturbed_solves(code, A, B, zr, zw, tool, poses, q_nom, tcp_nom, dq, tol, m
     blocks = (N + per - 1) // per
     for b in prange(blocks):
         _perturbed_block(b * per, min(N, (b + 1) * per), code, A, B, zr, zw, tool, poses, q_nom, tcp_nom, dq, tol, max_iter,
-                         fit, bound, rtol, status, accepted, e, rot, check)
+                         fit, size, absolute, factor, rtol, status, accepted, e, rot, check)
 
 
 #: Below this many solves a kernel runs on one thread: a few milliseconds of work, where waking the pool
