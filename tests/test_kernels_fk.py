@@ -274,3 +274,29 @@ def test_monte_carlo_shared_first_pass_is_the_plain_newton(max_iter):
             shared = fk._newton_zbg3_shared(A, Bp, *args, SINGULAR_RTOL, start)
             assert plain[:2] == shared[:2]
             np.testing.assert_array_equal(plain[2:], shared[2:])
+
+
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+def test_trajectory_and_mode_comparison_stream_their_draws(backend):
+    """simulate_trajectory draws its errors a block of runs at a time, compare_modes a block of poses at a
+    time: the same numbers as one draw (a Generator fills requests in C order), so a chunk that splits the
+    runs (5 runs of 21 samples, 2 per block) or the poses (3 per block) gives every figure of the one-block
+    run exactly, the failed and excluded counts included."""
+    from redkin.simulation import compare_modes
+
+    set_backend(backend)
+    B = redkin.load_model("B")
+    t, p = paper_trajectory(B.windows["paper"], 21)
+    p = np.vstack((p, [[5.0, 0.0, 0.0]]))  # an unreachable sample: data, counted
+    t = np.append(t, t[-1] + 0.01)
+    whole, split = (simulate_trajectory(B, p, t, paper_strategies(B), runs=5, seed=3, chunk=c) for c in (None, 44))
+    assert whole.table() == split.table()
+    np.testing.assert_array_equal(whole.errors, split.errors)
+    assert (whole.failed_solves, whole.fk_residual_max, whole.strategy_excluded) == (split.failed_solves, split.fk_residual_max, split.strategy_excluded)
+    A = redkin.load_model("A")
+    lo, hi = A.windows["paper"]
+    window = (lo, np.asarray(hi) + [0.3, 0.0, 0.0])  # some poses out of reach
+    whole, split = (compare_modes(A, window, 40, 6, seed=5, chunk=c) for c in (None, 18))
+    assert whole.rows == split.rows and whole.excluded == split.excluded
+    assert sum(whole.excluded.values()) > 0
+    np.testing.assert_array_equal(whole.poses, split.poses)

@@ -466,6 +466,15 @@ CHUNK = 8192
 COMPILED_CHUNK = 65536
 
 
+class _Auto:
+    def __repr__(self):
+        return "AUTO"
+
+
+#: The default ``chunk`` of :func:`simulate_workspace`: the solver path's own (:func:`perturbed_tcp_solves`).
+AUTO = _Auto()
+
+
 class StreamedErrors:
     """Joint errors of the poses ``at`` (sorted indices into n_poses drawn poses) drawn on demand, in pose
     order, from ``rng``: ``errors.draw(model, rng, (n_poses, n_draws))[at][..., legs]`` number for number (a
@@ -604,7 +613,7 @@ def simulate_workspace(
     force_legs=(0,),
     errors: JointErrorModel = JointErrorModel(),
     seed: int = 0,
-    chunk: int | None = None,
+    chunk: int = AUTO,
     progress=None,
     max_memory=None,
     mode: str = "hybrid",
@@ -616,8 +625,8 @@ def simulate_workspace(
         control with its error, the pose the least-squares fit of all m lengths,
         kinematics.least_squares_pose; ``force_legs`` ignored). The rotation error of every draw
         (:func:`rotation_error`) is kept beside the TCP error (``rotation_rms``).
-    chunk : solves per batch (None: :data:`CHUNK` on the NumPy path, :data:`COMPILED_CHUNK` on the
-        compiled one); the statistics do not depend on it.
+    chunk : solves per batch (default :data:`AUTO`: :data:`CHUNK` on the NumPy path,
+        :data:`COMPILED_CHUNK` on the compiled one); the statistics do not depend on it.
     progress : optional callable(poses_done), once per chunk of solves (the excluded poses count
         as done), rising to n_poses.
     max_memory : bytes, a size string or None (see :func:`redkin.errors.memory_limit`); the
@@ -635,7 +644,7 @@ def simulate_workspace(
         raise InputError(f"window: lower > upper ({lower.tolist()} > {upper.tolist()})")
     n_poses = count(n_poses, "n_poses (poses)", 1, MAX_POSES)
     n_draws = count(n_draws, "n_draws (draws)", 1, MAX_DRAWS)
-    chunk = None if chunk is None else count(chunk, "chunk", 1, 10**9)  # None: the solver path's own (perturbed_tcp_solves)
+    chunk = None if chunk is AUTO else count(chunk, "chunk", 1, 10**9)  # AUTO: the solver path's own (perturbed_tcp_solves)
     seed = seed_value(seed)
     if not isinstance(errors, JointErrorModel):
         raise InputError(f"errors: expected a JointErrorModel, got {type(errors).__name__}")
@@ -930,6 +939,7 @@ def simulate_trajectory(
     seed: int = 0,
     progress=None,
     max_memory=None,
+    chunk: int | None = None,
 ) -> TrajectorySimulation:
     """Tracking errors along ``poses`` (T, n) for every strategy, ``runs`` runs with fresh errors
     at every time sample (Algorithms 2 and 3).
@@ -937,7 +947,9 @@ def simulate_trajectory(
     Common random numbers: one error draw per (run, time, leg) serves every strategy (a leg in
     force control simply ignores its draw), so rows differ by the strategy, not by the luck
     of the draw. progress : optional callable(strategies_done). max_memory : as in
-    :func:`simulate_workspace`.
+    :func:`simulate_workspace`. chunk : about this many (run, sample) draws at a time (None:
+    :data:`CHUNK`); the errors are drawn a block of runs at a time, the same numbers as one draw, so
+    the results do not depend on it.
 
     An unreachable sample, a sample where the strategy's counterpart is singular, and a sample
     whose exact solve fails in any run are data: NaN errors, left out of the statistics and
@@ -968,25 +980,34 @@ def simulate_trajectory(
         raise NoUsableDataError(f"simulate trajectory ({model.name}): none of the {T} samples is reachable "
                                 f"({_describe(excluded)}); the trajectory lies outside the reachable space")
     rng = np.random.default_rng(seed)
-    dq = errors.draw(model, rng, (runs, T))  # (R, T, m), each actuator in its unit [m or rad]
     choice = np.stack([s.choose(li) for s in strategies])  # (S, T)
     regular = np.isfinite(np.take_along_axis(li.E.T, np.clip(choice, 0, None), axis=0)) & (choice >= 0)
     code = np.where(ev.reachable[None], np.where(regular, 0, 4), 0).astype(np.int8)  # 4: counterpart singular
     choice[~(regular & ev.reachable[None])] = -1
-    out = np.full((len(strategies), runs, T, 3), np.nan)
+    S = len(strategies)
+    out = np.full((S, runs, T, 3), np.nan)
+    first = np.zeros((S, T), np.int8)  # the code of a sample's first failing run (0: none yet)
     failures, worst = 0, 0.0
-    for k in range(len(strategies)):
-        for j in np.unique(choice[k][choice[k] >= 0]):  # one batched exact-FK call per counterpart used
-            legs = li.subsets[j]
-            at = np.flatnonzero(choice[k] == j)
-            sol = perturbed_tcp_solves(model, poses[at], legs, np.swapaxes(dq[:, at][..., list(legs)], 0, 1))
-            bad = sol.code.any(axis=1)  # (T_at,): a sample failing in any run leaves every run
-            e = np.where(bad[:, None, None], np.nan, sol.e)
-            out[k][:, at] = np.swapaxes(e, 0, 1)
-            code[k, at[bad]] = sol.code[bad][np.arange(int(bad.sum())), np.argmax(sol.code[bad] != 0, axis=1)]
-            failures, worst = failures + sol.failures, max(worst, sol.fk_residual_max)
-        if progress is not None:
-            progress(k + 1)
+    # the errors (R, T, m) are drawn a block of runs at a time: the C-order stream of one draw of them all,
+    # so the same numbers (common random numbers: one draw per run, sample and actuator serves every strategy)
+    per = max(1, (chunk if chunk is not None else CHUNK) // T)
+    for r0 in range(0, runs, per):
+        r1 = min(runs, r0 + per)
+        dq = errors.draw(model, rng, (r1 - r0, T))  # (runs r0..r1-1, T, m), each actuator in its unit [m or rad]
+        for k in range(S):
+            for j in np.unique(choice[k][choice[k] >= 0]):  # one batched exact-FK call per counterpart used
+                legs = li.subsets[j]
+                at = np.flatnonzero(choice[k] == j)
+                sol = perturbed_tcp_solves(model, poses[at], legs, np.swapaxes(dq[:, at][..., list(legs)], 0, 1))
+                out[k][r0:r1, at] = np.swapaxes(sol.e, 0, 1)  # (runs, T_at, 3)
+                new = (first[k, at] == 0) & sol.code.any(axis=1)  # a first failing run in this block
+                first[k, at[new]] = sol.code[new][np.arange(int(new.sum())), np.argmax(sol.code[new] != 0, axis=1)]
+                failures, worst = failures + sol.failures, max(worst, sol.fk_residual_max)
+            if progress is not None and r1 == runs:
+                progress(k + 1)
+    bad = first != 0  # (S, T): a sample failing in any run leaves every run
+    out[np.broadcast_to(bad[:, None, :], out.shape[:3])] = np.nan
+    code[bad] = first[bad]
     valid = ev.reachable[None] & (code == 0)
     if not valid.any():
         raise NoUsableDataError(f"simulate trajectory ({model.name}): no sample is usable for any strategy "
@@ -1027,13 +1048,17 @@ class ModeComparison:
 
 
 def compare_modes(model: Manipulator, window, n_poses: int = 1000, n_draws: int = 50,
-                  errors: JointErrorModel = JointErrorModel(), seed: int = 0, max_memory=None) -> ModeComparison:
+                  errors: JointErrorModel = JointErrorModel(), seed: int = 0, max_memory=None,
+                  chunk: int | None = None) -> ModeComparison:
     """Monte Carlo of the best hybrid mode (at each pose the counterpart attaining LFNI, Eq. 26,
     exact forward kinematics of its n perturbed lengths) against every actuator in position
     control (:func:`kinematics.least_squares_pose` of all m perturbed lengths), with one error draw
     per (pose, draw, actuator) serving both modes. A pose is kept only where both modes solve
-    every draw. With m = n the two modes coincide and ``note`` says so."""
+    every draw. With m = n the two modes coincide and ``note`` says so. chunk : about this many
+    solves per batch (None: the solver path's own); the errors are drawn a block of poses at a time,
+    the same numbers as one draw, so the results do not depend on it."""
     from .indices import nothing_to_choose
+    from .kernels import compiled
 
     lower, upper = _window_pair(window, f"two poses of {model.n} coordinates")
     lower, upper = (checks.poses(w, model.parameterisation, "window") for w in (lower, upper))
@@ -1048,24 +1073,29 @@ def compare_modes(model: Manipulator, window, n_poses: int = 1000, n_draws: int 
                    f"the mode comparison of {n_poses} poses x {n_draws} draws", limit=max_memory)
     rng = np.random.default_rng(seed)
     drawn = rng.uniform(lower, upper, size=(n_poses, model.n))
-    dq = errors.draw(model, rng, (n_poses, n_draws))  # each actuator in its unit [m or rad]
     ev = evaluate_poses(model, drawn, max_memory=max_memory)
     code = _exclusion(np.asarray(ev.reason), np.zeros(n_poses, bool))
     at = np.flatnonzero(code == 0)
     everyone = tuple(range(model.m))
-    e = {k: np.full((at.size, n_draws, 3), np.nan) for k in ("best", "all")}
-    rot = {k: np.full((at.size, n_draws, 3), np.nan) for k in ("best", "all")}
+    # each actuator in its unit [m or rad], drawn a block of poses at a time (StreamedErrors: the numbers of
+    # one draw of (n_poses, n_draws, m)); per draw only |e| and |dtheta| of each mode are kept
+    dq = StreamedErrors(errors, model, rng, n_poses, n_draws, at, everyone)
+    size = {k: np.full((at.size, n_draws), np.nan) for k in ("best", "rot best", "all", "rot all")}
     bad = np.zeros(at.size, np.int8)
     best = np.asarray(ev.indices.argmin)[at]
-    for j in np.unique(best):
-        legs = ev.indices.subsets[j]
-        k = np.flatnonzero(best == j)
-        sol = perturbed_tcp_solves(model, drawn[at[k]], legs, dq[at[k]][..., list(legs)])
-        e["best"][k], rot["best"][k] = sol.e, sol.rotation
-        bad[k] = np.where(sol.code.any(axis=1), sol.code.max(axis=1), bad[k])
-    sol = perturbed_tcp_solves(model, drawn[at], everyone, dq[at])
-    e["all"], rot["all"] = sol.e, sol.rotation
-    bad = np.where((bad == 0) & sol.code.any(axis=1), sol.code.max(axis=1), bad)
+    per = max(1, (chunk if chunk is not None else COMPILED_CHUNK if compiled() else CHUNK) // n_draws)
+    for lo in range(0, at.size, per):
+        hi = min(at.size, lo + per)
+        dq_c = dq.rows(lo, hi)  # (hi - lo, D, m)
+        for j in np.unique(best[lo:hi]):
+            legs = ev.indices.subsets[j]
+            k = np.flatnonzero(best[lo:hi] == j)
+            sol = perturbed_tcp_solves(model, drawn[at[lo + k]], legs, dq_c[k][..., list(legs)])
+            size["best"][lo + k], size["rot best"][lo + k] = np.linalg.norm(sol.e, axis=-1), np.linalg.norm(sol.rotation, axis=-1)
+            bad[lo + k] = np.where(sol.code.any(axis=1), sol.code.max(axis=1), bad[lo + k])
+        sol = perturbed_tcp_solves(model, drawn[at[lo:hi]], everyone, dq_c)
+        size["all"][lo:hi], size["rot all"][lo:hi] = np.linalg.norm(sol.e, axis=-1), np.linalg.norm(sol.rotation, axis=-1)
+        bad[lo:hi] = np.where((bad[lo:hi] == 0) & sol.code.any(axis=1), sol.code.max(axis=1), bad[lo:hi])
     code[at] = bad
     keep = bad == 0
     if not keep.any():
@@ -1085,11 +1115,11 @@ def compare_modes(model: Manipulator, window, n_poses: int = 1000, n_draws: int 
     all_rot = linear_rotation_rms(model, poses, everyone, errors)
     rms = lambda x: float(np.sqrt(np.mean(x * x)))  # noqa: E731
     rows = {
-        BEST_HYBRID: {"rms_length": rms(np.linalg.norm(e["best"][keep], axis=-1)),
-                      "rms_rotation": rms(np.linalg.norm(rot["best"][keep], axis=-1)),
+        BEST_HYBRID: {"rms_length": rms(size["best"][keep]),
+                      "rms_rotation": rms(size["rot best"][keep]),
                       "predicted_length": rms(pred_len), "predicted_rotation": rms(pred_rot)},
-        ALL_POSITION: {"rms_length": rms(np.linalg.norm(e["all"][keep], axis=-1)),
-                       "rms_rotation": rms(np.linalg.norm(rot["all"][keep], axis=-1)),
+        ALL_POSITION: {"rms_length": rms(size["all"][keep]),
+                       "rms_rotation": rms(size["rot all"][keep]),
                        "predicted_length": rms(all_len), "predicted_rotation": rms(all_rot)},
     }
     a, b = rows[BEST_HYBRID], rows[ALL_POSITION]
