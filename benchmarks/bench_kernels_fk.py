@@ -10,13 +10,17 @@ in the same run, and printed with the ratio; both give the same results (tests/t
 2. 10^6 exact FK Monte Carlo: simulate_workspace(B, paper window, 10^4 poses x 100 draws) (goal <= 0.3 s);
 3. derived-motion poses/s: DerivedMotion.solve_T of 3-PRS-UPS and 3-PRS (hinge-plane Newton) on the
    library.md box, and the model-level state kinematics.general_state_T of 3-PRS-UPS;
-4. compile time: cold (``--cold``: a fresh NUMBA_CACHE_DIR in a subprocess) and warm (cache loaded).
+4. compile time: cold (``--cold``: a fresh NUMBA_CACHE_DIR in a subprocess) and warm (cache loaded);
+0. first, B's FK kernel alone (static and dynamic prange schedule) and a roofline: a kernel doing only the
+   solve's sqrt/div/trig (4 trig, 6 sqrt, 18 div per Newton pass, as many passes as the solves take), the
+   bound of the exact algebra on this machine in the same run.
 The machine is shared (2 cores, other jobs running): read the ratios, not the absolute rates.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import subprocess
 import sys
@@ -24,6 +28,7 @@ import tempfile
 import time
 
 import numpy as np
+from numba import njit, prange
 
 from _common import best_time
 from redkin import load_model
@@ -37,11 +42,85 @@ def line(label, unit, count, t_fast, t_ref, goal=""):
           f"ratio {t_ref / t_fast:6.1f}x {goal}", flush=True)
 
 
-def timed(backend, fn, repeat=3, thread_count=None):
+REPEAT = 5  #: best of this many calls per figure (--repeat)
+
+
+def timed(backend, fn, repeat=None, thread_count=None):
     set_backend(backend)
     set_threads(thread_count)
     fn()  # warm (loads or compiles the kernels)
-    return best_time(fn, repeat)
+    return best_time(fn, REPEAT if repeat is None else repeat)
+
+
+@njit(parallel=True, error_model="numpy", cache=True)
+def _roofline(x, passes):
+    """The transcendental and division work of the B solve alone: per solve ``passes`` passes of 2 sin, 2 cos,
+    6 sqrt and 18 divisions (the count of kernels.fk._newton_zbg3's pass), each pass depending on the last,
+    and nothing else; (N,) out. Its rate bounds the exact-algebra FK on this machine."""
+    N = x.shape[0]
+    out = np.empty(N)
+    for b in prange((N + 255) // 256):
+        for s in range(b * 256, min(N, b * 256 + 256)):
+            z, be, ga = x[s], 0.3 * x[s], 0.2 * x[s]
+            for _ in range(passes):
+                cb, sb, cg, sg = math.cos(be), math.sin(be), math.cos(ga), math.sin(ga)
+                q0 = math.sqrt(1.0 + z * cb)
+                q1 = math.sqrt(1.0 + z * sb)
+                q2 = math.sqrt(1.0 + z * cg)
+                h = math.sqrt(2.0 + sg) * math.sqrt(2.0 + cb) * math.sqrt(2.0 + sb)
+                w = (cb / q0 + sb / q0 + cg / q0) + (cb / q1 + sb / q1 + sg / q1) + (cg / q2 + sg / q2 + cb / q2)
+                det = h + w
+                u = (q0 / det + q1 / det + q2 / det) + (cb / det + sb / det + cg / det) + (sg / det + h / det + w / det)
+                z, be, ga = z + 1e-9 * u, be + 1e-9 * w, ga - 1e-9 * u
+            out[s] = z + be + ga
+    return out
+
+
+def roofline_figures(N, passes):
+    """The pure-arithmetic bound beside the B FK rate (same run): the solve's sqrt/div/trig only."""
+    import numba
+
+    x = np.random.default_rng(1).uniform(0.5, 1.0, N)
+    for th in sorted({1, threads()}):
+        numba.set_num_threads(th)
+        _roofline(x, passes)
+        t = best_time(lambda: _roofline(x, passes), REPEAT)
+        print(f"{'roofline: ' + format(passes, '.0f') + ' passes of 4 trig+6 sqrt+18 div, ' + str(th) + ' thr':44s} "
+              f"{N / t:14,.0f} solves/s  (the bound of exact-algebra B FK at {passes} passes/solve)", flush=True)
+
+
+def fk_kernel_figures(N):
+    """B FK: the kernel alone (kernels.fk.newton_distance) against forward_kinematics (checks, layout,
+    divergence bound), 1 and 2 threads, with numba's static schedule and a dynamic one (chunks of 4 blocks)."""
+    import numba
+
+    from redkin.core.linalg import SINGULAR_RTOL
+    from redkin.kernels import fk
+    from redkin.kinematics import DIVERGE_FACTOR, compiled_fk_plan, divergence_size
+
+    B = load_model("B")
+    rng = np.random.default_rng(0)
+    P = rng.uniform(*B.windows["paper"], size=(N, 3))
+    q = inverse_kinematics(B, P)[0][:, 1:] + rng.uniform(-1e-4, 1e-4, (N, 3))
+    set_backend("numba")
+    code, A, Bp, zr, zw = compiled_fk_plan(B, (1, 2, 3))
+    size, absolute = divergence_size(B, (1, 2, 3))
+    impossible = np.zeros(N, bool)
+    kernel = lambda: fk.newton_distance(code, A, Bp, zr, zw, q, P.copy(), 1e-12, 30, False, size, absolute, DIVERGE_FACTOR, impossible, SINGULAR_RTOL)  # noqa: E731
+    st, it, _ = kernel()
+    passes = float(np.mean(it)) + 1.0
+    print(f"B FK: {passes:.2f} Newton passes per solve (mean iterations + 1), {np.mean(st == 0):.4f} converged; "
+          f"memory traffic ~{(8 * 3 * 3 + 8 + 4 + 1)} B/solve", flush=True)
+    for th in sorted({1, threads()}):
+        for chunk in (0, 4):
+            numba.set_num_threads(th)
+            numba.set_parallel_chunksize(chunk)
+            kernel()
+            t_k = best_time(kernel, REPEAT)
+            numba.set_parallel_chunksize(0)
+            label = f"FK B kernel only, {th} thr, {'static' if not chunk else 'dynamic 4 blocks'}"
+            print(f"{label:44s} compiled {N / t_k:14,.0f} solves/s", flush=True)
+    return passes
 
 
 def fk_figures(N):
@@ -56,7 +135,7 @@ def fk_figures(N):
             P = m.nominal_pose() + rng.uniform(-0.02, 0.02, (N, m.n))
         q = inverse_kinematics(m, P)[0][:, list(legs)] + rng.uniform(-1e-4, 1e-4, (N, len(legs)))
         solve = lambda: forward_kinematics(m, q, legs=legs, start=P)  # noqa: E731
-        t_ref = timed("numpy", solve, repeat=1 if name != "B" else 3)
+        t_ref = timed("numpy", solve, repeat=2 if name != "B" else None)
         for th in sorted({1, threads()}):
             t_fast = timed("numba", solve, thread_count=th)
             goal = "(goal >= 10 M/s)" if name == "B" else ""
@@ -66,9 +145,9 @@ def fk_figures(N):
 def monte_carlo_figures():
     B = load_model("B")
     run = lambda: simulate_workspace(B, B.windows["paper"], 10_000, 100, seed=0)  # noqa: E731
-    t_ref = timed("numpy", run, repeat=1)
+    t_ref = timed("numpy", run, repeat=2)
     for th in sorted({1, threads()}):
-        t_fast = timed("numba", run, repeat=2, thread_count=th)
+        t_fast = timed("numba", run, thread_count=th)
         print(f"{'10^6 exact FK Monte Carlo (B), ' + str(th) + ' thread(s)':44s} compiled {t_fast:10.3f} s   numpy {t_ref:8.3f} s   "
               f"ratio {t_ref / t_fast:6.1f}x (goal <= 0.3 s)", flush=True)
 
@@ -127,8 +206,13 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--solves", type=int, default=200_000, help="FK solves per timing (default 200000)")
     ap.add_argument("--cold", action="store_true", help="also measure the cold compile (a fresh numba cache, slow)")
+    ap.add_argument("--repeat", type=int, default=5, help="best of this many calls per figure (default 5)")
     args = ap.parse_args()
+    global REPEAT
+    REPEAT = max(1, args.repeat)
     print(f"threads available: {threads()}; the machine is shared: ratios are within one run", flush=True)
+    passes = fk_kernel_figures(args.solves)
+    roofline_figures(args.solves, max(1, round(passes)))
     fk_figures(args.solves)
     monte_carlo_figures()
     derived_motion_figures()

@@ -220,7 +220,7 @@ def test_a_nan_leg_length_is_non_finite_whichever_leg():
         Bn[leg, 0] = np.nan
         q = inverse_kinematics(B, B.nominal_pose())[0][1:][None]
         status, _, residual = fk.newton_distance(code, A_k, Bn, zr, zw, q, B.nominal_pose()[None].copy(), 1e-12, 30, False,
-                                                 np.array([1e3]), np.array([False]), 1e-10)
+                                                 1e3, False, 1.0, np.array([False]), 1e-10)
         assert FK_STATUS[status[0]] == "non_finite" and np.isnan(residual[0])
         code6, A6, B6, zr6, zw6 = compiled_fk_plan(redkin.load_model("6-UPS"), tuple(range(6)))
         B6 = B6.copy()
@@ -228,7 +228,7 @@ def test_a_nan_leg_length_is_non_finite_whichever_leg():
         U = redkin.load_model("6-UPS")
         q6 = inverse_kinematics(U, U.nominal_pose())[0][None]
         status, _, residual = fk.newton_distance(code6, A6, B6, zr6, zw6, q6, U.nominal_pose()[None].copy(), 1e-12, 30, False,
-                                                 np.array([1e3]), np.array([False]), 1e-10)
+                                                 1e3, False, 1.0, np.array([False]), 1e-10)
         assert FK_STATUS[status[0]] == "non_finite" and np.isnan(residual[0])
 
 
@@ -300,3 +300,23 @@ def test_trajectory_and_mode_comparison_stream_their_draws(backend):
     assert whole.rows == split.rows and whole.excluded == split.excluded
     assert sum(whole.excluded.values()) > 0
     np.testing.assert_array_equal(whole.poses, split.poses)
+
+
+def test_divergence_bound_counts_the_target_lengths_in_the_kernels():
+    """The compiled kernels form kinematics.divergence_bound per solve: 1e3 (size + the largest target
+    length). Lengths of 5 km from the nominal start give a residual of ~5e3 m, beyond 1e3 x size but
+    inside the bound: not diverged at the start, the same statuses and iterations as the NumPy path
+    (FK and the fused Monte Carlo alike)."""
+    from redkin.simulation import perturbed_tcp_solves
+
+    B = redkin.load_model("B")
+    q = np.array([[5e3, 5e3, 5e3], [5e3, 5e3 + 1.0, 5e3 - 1.0]])
+    with np.errstate(all="ignore"):
+        a, b = both(lambda: forward_kinematics(B, q, legs=(1, 2, 3), max_iter=3))
+    assert a.status.tolist() == b.status.tolist() and a.iterations.tolist() == b.iterations.tolist()
+    assert (a.iterations > 0).all()  # the start is not declared diverged
+    poses = B.nominal_pose()[None]
+    dq = np.full((1, 2, 3), 5e3)
+    with np.errstate(all="ignore"):
+        a, b = both(lambda: perturbed_tcp_solves(B, poses, (1, 2, 3), dq))
+    assert a.code.tolist() == b.code.tolist()

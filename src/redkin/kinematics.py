@@ -690,9 +690,7 @@ def _newton_T(model, target, legs, p, tol, max_iter, fit: bool = False):
     A, B = model.platform_points[idx], model.base_points[idx]
     frames = model.parameterisation.frames_T
     square = k == n
-    bound = divergence_bound(model, legs, target)
     distance = np.array([not hasattr(model.kernel_legs[i], "chain") for i in idx])
-    impossible = ~(target[distance] > 0).all(axis=0)  # a length <= 0 is never met
     plan = compiled_fk_plan(model, legs)
     if plan is not None:  # the compiled kernel of the same Newton (kernels.fk; tests hold the two equal)
         from .core.linalg import SINGULAR_RTOL
@@ -700,12 +698,17 @@ def _newton_T(model, target, legs, p, tol, max_iter, fit: bool = False):
 
         fk.use_threads(N)
         P = np.ascontiguousarray(p.T)
+        target_c = np.ascontiguousarray(target.T)  # (N, k)
+        impossible = ~(target_c > 0).all(axis=1)  # a length <= 0 is never met (distance legs only here)
         code, A_k, B_k, zr, zw = plan
+        size, absolute = divergence_size(model, legs)  # the kernel forms divergence_bound per solve
         status, iterations, residual = fk.newton_distance(
-            code, A_k, B_k, zr, zw, np.ascontiguousarray(target.T), P, float(tol), int(max_iter), bool(fit),
-            np.ascontiguousarray(bound, dtype=float), np.ascontiguousarray(impossible), SINGULAR_RTOL)
+            code, A_k, B_k, zr, zw, target_c, P, float(tol), int(max_iter), bool(fit), size, absolute, DIVERGE_FACTOR,
+            impossible, SINGULAR_RTOL)
         p[...] = P.T
         return status, iterations, residual
+    bound = divergence_bound(model, legs, target)
+    impossible = ~(target[distance] > 0).all(axis=0)  # a length <= 0 is never met
     status = np.full(N, MAX_ITERATIONS, dtype=np.int8)
     iterations = np.zeros(N, dtype=np.int32)
     residual = np.full(N, np.inf)

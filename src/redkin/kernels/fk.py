@@ -480,7 +480,8 @@ def _newton_zbg3_shared(A, B, t0, t1, t2, z, beta, gamma, tol, max_iter, bound, 
 
 
 @njit(cache=True, error_model="numpy")
-def _newton_block(lo, hi, code, A, B, zr, zw, target, P, tol, max_iter, fit, bound, impossible, rtol, status, iterations, residual):
+def _newton_block(lo, hi, code, A, B, zr, zw, target, P, tol, max_iter, fit, size, absolute, factor, impossible, rtol, status,
+                  iterations, residual):
     """Solves lo..hi-1 of :func:`newton_distance`, with one set of scratch arrays."""
     n = P.shape[1]
     k = A.shape[0]
@@ -489,23 +490,31 @@ def _newton_block(lo, hi, code, A, B, zr, zw, target, P, tol, max_iter, fit, bou
     J, M, g, step, work = np.empty((k, n)), np.empty((n, n)), np.empty(n), np.empty(n), np.empty((n, n + 1))
     zbg3 = code == 0 and k == 3 and n == 3
     for s in range(lo, hi):
+        big = 0.0  # np.max(target, initial=0.0) of kinematics.divergence_bound (of |target| when absolute)
+        for j in range(k):
+            v = abs(target[s, j]) if absolute else target[s, j]
+            if v > big or math.isnan(v):
+                big = v
+        bound = factor * (size + big)
         if zbg3:
             st, it, rs, P[s, 0], P[s, 1], P[s, 2] = _newton_zbg3(A, B, target[s, 0], target[s, 1], target[s, 2], P[s, 0], P[s, 1], P[s, 2],
-                                                             tol, max_iter, bound[s], impossible[s], rtol)
+                                                             tol, max_iter, bound, impossible[s], rtol)
         else:
-            st, it, rs = _newton_one(code, A, B, zr, zw, target[s], P[s], tol, max_iter, fit, bound[s], impossible[s], rtol,
+            st, it, rs = _newton_one(code, A, B, zr, zw, target[s], P[s], tol, max_iter, fit, bound, impossible[s], rtol,
                                      r, R, Jr, Jw, a, w, q, res, J, M, g, step, work)
         status[s], iterations[s], residual[s] = st, it, rs
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def newton_distance(code, A, B, zr, zw, target, P, tol, max_iter, fit, bound, impossible, rtol):
+def newton_distance(code, A, B, zr, zw, target, P, tol, max_iter, fit, size, absolute, factor, impossible, rtol):
     """Batched Newton FK of distance legs, pose-first.
 
     code : parameterisation (:data:`FRAMES`); A, B (k, 3) [m] the legs' platform (platform frame) and base
     points in the caller's order; zr, zw (3, n) bool structural zeros of J_r, J_w; target (N, k) [m];
     P (N, n) start poses, overwritten with the solutions; tol [m]; max_iter; fit (least-squares
-    stationary point counts as converged); bound (N,) [m] divergence bound; impossible (N,) bool
+    stationary point counts as converged); size [m], absolute, factor: the divergence bound of each solve,
+    factor (size + max_j t_j) over its targets t (|t_j| when absolute), as kinematics.divergence_bound
+    (kinematics.divergence_size; computed here: a strided reduction over the batch cost 15 % of a call); impossible (N,) bool
     (a length <= 0); rtol the singularity threshold. Returns status (N,) int8, iterations (N,) int32,
     residual (N,) [m] max_i |q_i(p) - q_i| at the returned pose.
     """
@@ -515,8 +524,8 @@ def newton_distance(code, A, B, zr, zw, target, P, tol, max_iter, fit, bound, im
     residual = np.empty(N)
     blocks = (N + BLOCK - 1) // BLOCK
     for b in prange(blocks):
-        _newton_block(b * BLOCK, min(N, (b + 1) * BLOCK), code, A, B, zr, zw, target, P, tol, max_iter, fit, bound,
-                      impossible, rtol, status, iterations, residual)
+        _newton_block(b * BLOCK, min(N, (b + 1) * BLOCK), code, A, B, zr, zw, target, P, tol, max_iter, fit, size, absolute,
+                      factor, impossible, rtol, status, iterations, residual)
     return status, iterations, residual
 
 
