@@ -220,7 +220,7 @@ def test_a_nan_leg_length_is_non_finite_whichever_leg():
         Bn[leg, 0] = np.nan
         q = inverse_kinematics(B, B.nominal_pose())[0][1:][None]
         status, _, residual = fk.newton_distance(code, A_k, Bn, zr, zw, q, B.nominal_pose()[None].copy(), 1e-12, 30, False,
-                                                 np.array([1e3]), np.array([False]), 1e-10)
+                                                 1e3, False, 1.0, np.array([False]), 1e-10)
         assert FK_STATUS[status[0]] == "non_finite" and np.isnan(residual[0])
         code6, A6, B6, zr6, zw6 = compiled_fk_plan(redkin.load_model("6-UPS"), tuple(range(6)))
         B6 = B6.copy()
@@ -228,7 +228,7 @@ def test_a_nan_leg_length_is_non_finite_whichever_leg():
         U = redkin.load_model("6-UPS")
         q6 = inverse_kinematics(U, U.nominal_pose())[0][None]
         status, _, residual = fk.newton_distance(code6, A6, B6, zr6, zw6, q6, U.nominal_pose()[None].copy(), 1e-12, 30, False,
-                                                 np.array([1e3]), np.array([False]), 1e-10)
+                                                 1e3, False, 1.0, np.array([False]), 1e-10)
         assert FK_STATUS[status[0]] == "non_finite" and np.isnan(residual[0])
 
 
@@ -246,3 +246,77 @@ def test_derived_motion_in_another_coordinate_order_equal():
     assert {0, 5} <= set(a.status.tolist())
     for f in ("x", "r", "R", "J_r", "J_w", "status", "iterations", "residual"):
         np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
+
+
+@pytest.mark.parametrize("max_iter", [0, 1, 2, 30])
+def test_monte_carlo_shared_first_pass_is_the_plain_newton(max_iter):
+    """The fused Monte Carlo computes a pose's first Newton pass once for all its draws
+    (kernels.fk._zbg3_start); from there every draw must give the doubles of the plain scalar Newton
+    from that pose: after 0, 1 and 2 iterations (the first step exposed) and at convergence, with a
+    singular start (z = 0) and a length <= 0 among the draws."""
+    from redkin.core.linalg import SINGULAR_RTOL
+    from redkin.kernels import fk
+
+    B = redkin.load_model("B")
+    A, Bp = (np.ascontiguousarray(x[1:], float) for x in (B.platform_points, B.base_points))
+    rng = np.random.default_rng(3)
+    poses = rng.uniform(*B.windows["paper"], size=(20, 3))
+    poses[0] = [0.0, 0.1, -0.1]  # J_b singular at the start
+    q = inverse_kinematics(B, poses)[0][:, 1:]
+    for i, p in enumerate(poses):
+        start = fk._zbg3_start(A, Bp, p[0], p[1], p[2], SINGULAR_RTOL)
+        for d in range(8):
+            t = q[i] + rng.uniform(-1e-3, 1e-3, 3)
+            if d == 7:
+                t[1] = -0.01
+            args = (t[0], t[1], t[2], p[0], p[1], p[2], 1e-12, max_iter, 1e3, not (t > 0).all())
+            plain = fk._newton_zbg3(A, Bp, *args, SINGULAR_RTOL)
+            shared = fk._newton_zbg3_shared(A, Bp, *args, SINGULAR_RTOL, start)
+            assert plain[:2] == shared[:2]
+            np.testing.assert_array_equal(plain[2:], shared[2:])
+
+
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+def test_trajectory_and_mode_comparison_stream_their_draws(backend):
+    """simulate_trajectory draws its errors a block of runs at a time, compare_modes a block of poses at a
+    time: the same numbers as one draw (a Generator fills requests in C order), so a chunk that splits the
+    runs (5 runs of 21 samples, 2 per block) or the poses (3 per block) gives every figure of the one-block
+    run exactly, the failed and excluded counts included."""
+    from redkin.simulation import compare_modes
+
+    set_backend(backend)
+    B = redkin.load_model("B")
+    t, p = paper_trajectory(B.windows["paper"], 21)
+    p = np.vstack((p, [[5.0, 0.0, 0.0]]))  # an unreachable sample: data, counted
+    t = np.append(t, t[-1] + 0.01)
+    whole, split = (simulate_trajectory(B, p, t, paper_strategies(B), runs=5, seed=3, chunk=c) for c in (None, 44))
+    assert whole.table() == split.table()
+    np.testing.assert_array_equal(whole.errors, split.errors)
+    assert (whole.failed_solves, whole.fk_residual_max, whole.strategy_excluded) == (split.failed_solves, split.fk_residual_max, split.strategy_excluded)
+    A = redkin.load_model("A")
+    lo, hi = A.windows["paper"]
+    window = (lo, np.asarray(hi) + [0.3, 0.0, 0.0])  # some poses out of reach
+    whole, split = (compare_modes(A, window, 40, 6, seed=5, chunk=c) for c in (None, 18))
+    assert whole.rows == split.rows and whole.excluded == split.excluded
+    assert sum(whole.excluded.values()) > 0
+    np.testing.assert_array_equal(whole.poses, split.poses)
+
+
+def test_divergence_bound_counts_the_target_lengths_in_the_kernels():
+    """The compiled kernels form kinematics.divergence_bound per solve: 1e3 (size + the largest target
+    length). Lengths of 5 km from the nominal start give a residual of ~5e3 m, beyond 1e3 x size but
+    inside the bound: not diverged at the start, the same statuses and iterations as the NumPy path
+    (FK and the fused Monte Carlo alike)."""
+    from redkin.simulation import perturbed_tcp_solves
+
+    B = redkin.load_model("B")
+    q = np.array([[5e3, 5e3, 5e3], [5e3, 5e3 + 1.0, 5e3 - 1.0]])
+    with np.errstate(all="ignore"):
+        a, b = both(lambda: forward_kinematics(B, q, legs=(1, 2, 3), max_iter=3))
+    assert a.status.tolist() == b.status.tolist() and a.iterations.tolist() == b.iterations.tolist()
+    assert (a.iterations > 0).all()  # the start is not declared diverged
+    poses = B.nominal_pose()[None]
+    dq = np.full((1, 2, 3), 5e3)
+    with np.errstate(all="ignore"):
+        a, b = both(lambda: perturbed_tcp_solves(B, poses, (1, 2, 3), dq))
+    assert a.code.tolist() == b.code.tolist()
