@@ -126,6 +126,24 @@ def test_max_travel_constraint():
     assert tight.gfni_values(tight.lambda0[None])[0] == np.inf
 
 
+def test_infeasible_start_names_the_violated_constraint_not_unreachable_windows():
+    """A model whose defaults break max_travel (every sample reachable): the local method's refusal
+    names max_travel and its value and the model file's defaults, not --start (refused with MODEL)
+    and not 'every window holds an unreachable sample'."""
+    from redkin.errors import InputError
+
+    m = load_model("3-PRS-UPS")
+    ev = evaluate_workspace(m)
+    q = ev.q[ev.reachable]
+    travel = float((q.max(axis=0) - q.min(axis=0)).max())
+    tight = design_problem(m.replace(design={**m.design, "constraints": {"max_travel": travel * 0.9}}))
+    with pytest.raises(InputError, match="defaults") as err:
+        optimize_design(tight, "local", maxiter=2)
+    text = str(err.value)
+    assert f"max_travel = {travel * 0.9:g} violated (travel {travel:.4g})" in text
+    assert "--start" not in text and "unreachable sample" not in text
+
+
 def test_max_lfni_constraint_distance_to_singularity():
     m = load_model("4-RRR")
     worst = float(np.max(evaluate_workspace(m).lfni))  # every sample of 4-RRR's box is reachable

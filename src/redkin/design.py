@@ -296,6 +296,13 @@ def optimize_design(
     start_gfni = float(rec.batch(problem.lambda0[None])[0])
     if method == "local" and not np.isfinite(start_gfni):
         # GFNI = +inf at the start: Nelder-Mead would only see the INFEASIBLE plateau
+        if isinstance(problem, ModelDesignProblem):
+            start = ", ".join(f"{n} = {v:.6g}" for n, v in zip(problem.names, problem.lambda0))
+            raise InputError(
+                f"start: GFNI is +inf at the [design.variables] defaults ({start}): {problem.infeasibility(problem.lambda0)}; "
+                "the local method needs a feasible start: change the defaults or the [design.constraints] "
+                "in the model file, or use the global method (--method global)"
+            )
         raise InputError(
             f"start: GFNI is +inf at lambda0 = {np.round(problem.lambda0, 6).tolist()} (every window of the grid holds "
             "an unreachable sample); the local method needs a feasible start: choose another start (--start) "
@@ -464,6 +471,26 @@ class ModelDesignProblem:
             ok &= report["max_lfni"] <= self.constraints["max_lfni"]
         report["feasible"] = bool(ok)
         return (lfni if ok else np.full_like(lfni, np.inf)), report
+
+    def infeasibility(self, x) -> str:
+        """Why design x (k,) has GFNI = +inf, in one clause: the loader's refusal, the violated
+        [design.constraints] with their values, or no window of reachable samples ('' when finite)."""
+        lfni, report = self.evaluate(np.asarray(x, float))
+        if lfni is None:
+            return f"the geometry is refused ({report['refused']})"
+        if not report["feasible"]:
+            keys = {"min_reachable": "reachable", "max_travel": "travel", "max_lfni": "max_lfni"}
+            broken = [
+                f"{c} = {limit:g} violated ({keys[c]} {report[keys[c]]:.4g})"
+                for c, limit in self.constraints.items()
+                if (report[keys[c]] < limit if c == "min_reachable" else report[keys[c]] > limit)
+            ]
+            return "; ".join(broken)
+        worst = sliding_worst(lfni, self.window_samples)
+        if not (worst.size and np.isfinite(worst.min())):
+            return (f"every window of the grid holds an unreachable sample "
+                    f"(reachable fraction {report['reachable']:.3f})")
+        return ""
 
     def gfni_values(self, X) -> np.ndarray:
         """GFNI (D,) of designs X (D, k); +inf for a refused geometry, a violated constraint, or no
