@@ -33,6 +33,11 @@ from .errors import MEMORY_ENV, InputError, NoUsableDataError, parse_size
 from .outputs import OVERWRITE_OPTION, atomic_directory, check_directory, check_file, safe_component, show, write_text
 
 
+# top-level packages of the optional extras (pyproject): a missing one is a one-line hint, not a bug
+OPTIONAL_EXTRAS = {"dask": "explore", "distributed": "explore", "zarr": "explore", "pymoo": "explore",
+                   "mujoco": "sim"}
+
+
 class CLIError(InputError):
     """Bad command-line input: printed as one line, exit status 2."""
 
@@ -1820,6 +1825,10 @@ def main(argv: list[str] | None = None) -> int:
             where = " ".join(show(f) for f in (exc.filename, getattr(exc, "filename2", None)) if f)
             return fail("error: ", f"{exc.strerror or _one_line(exc)}" + (f": {where}" if where else ""), 1)
         except Exception as exc:  # a bug: one line, the traceback on request
+            extra = OPTIONAL_EXTRAS.get((getattr(exc, "name", None) or "").split(".")[0])
+            if isinstance(exc, ModuleNotFoundError) and extra:  # an optional extra not installed
+                return fail("error: ", f"this command needs {exc.name.split('.')[0]}, in the optional extra "
+                                       f"'{extra}': pip install 'redkin[{extra}]'", 2)
             if debug:
                 raise
             return fail("internal error: ", f"{type(exc).__name__}: {_one_line(exc)} "
