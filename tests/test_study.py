@@ -138,6 +138,21 @@ def test_a_model_with_a_trajectory_gets_it_simulated(tmp_path, monkeypatch):
         p.name for p in (tmp_path / "r").glob("*.png")}
 
 
+def test_chosen_steps_bring_the_steps_they_need(tmp_path, monkeypatch):
+    """--steps control (needs models and gfni) runs those too, in order, instead of writing a report
+    whose only step is 'skipped' with exit status 0."""
+    from redkin.io import load_model
+    from redkin.report import study as study_module
+
+    monkeypatch.setitem(study_module.SIZES, True, {**study_module.SIZES[True], **TINY})
+    st, results, code = study_module.run_models_study([load_model("xy-3RR")], tmp_path / "r", quick=True,
+                                                      progress=False, steps={"control"})
+    assert code == 0
+    assert [s.name for s in st.steps] == ["models", "gfni", "control"]
+    assert {s.status for s in st.steps} == {"ok"}
+    assert results["steps"]["control"]["results"]
+
+
 def _leaves(x, path=""):
     if isinstance(x, dict):
         for k, v in x.items():

@@ -1639,7 +1639,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true",
                    help="small Monte Carlo, optimiser and physics runs (settings recorded in the report)")
     p.add_argument("--steps", help="comma-separated steps to run (default all): models, mobility, gfni, optimize, "
-                                   "workspace_mc, trajectory, control, physics")
+                                   "workspace_mc, trajectory, control, physics; the steps they need run too "
+                                   "(models; gfni for workspace_mc and control)")
     p.add_argument("--errors", help="actuator errors, e.g. uniform:1e-4m,2e-4rad (the default: 0.1 mm per P actuator, "
                                     "0.2 mrad per R actuator) or normal:SIGMA with units")
     overwrite_option(p)

@@ -687,7 +687,13 @@ def run_steps(study: Study, all_steps, steps=None, title: str = "redkin study", 
 
     out = Path(study.out)
     t0, c0 = time.perf_counter(), time.process_time()
-    chosen = [s for s in all_steps if steps is None or s[0] in steps]
+    wanted = None if steps is None else set(steps)
+    while wanted is not None:  # a chosen step brings the steps it needs (--steps control runs models, gfni too)
+        more = wanted | {n for s in all_steps if s[0] in wanted for n in s[3]}
+        if more == wanted:
+            break
+        wanted = more
+    chosen = [s for s in all_steps if wanted is None or s[0] in wanted]
     with tqdm(chosen, desc=title, unit="step", disable=None if study.progress else True, file=sys.stderr) as bar:
         for name, stitle, fn, needs in bar:
             bar.set_postfix_str(name)
