@@ -109,6 +109,22 @@ def test_tutorial_cells_outputs_and_figures_are_told_apart(tmp_path):
     assert page.startswith("# Demo title") and "![fig.png](01_demo/fig.png)" in page and "`data.csv`" in page
 
 
+def test_the_tutorial_budget_is_cpu_time_so_a_loaded_machine_does_not_fail_the_build():
+    """A build that took 204 s of wall time for 80 s of CPU (other jobs on the cores) passes; one over
+    180 s of CPU fails naming each tutorial; the CPU clock counts a finished child's work."""
+    import subprocess
+    import sys
+
+    hook = _hook()
+    assert hook.budget_error({"01.py": 101.0, "02.py": 103.0}, {"01.py": 40.0, "02.py": 40.0}) is None
+    message = hook.budget_error({"01.py": 150.0, "02.py": 90.0}, {"01.py": 120.0, "02.py": 70.0})
+    assert "190 s of CPU time" in message and "01.py 120 s CPU (150 s wall)" in message
+    before = hook._children_cpu()
+    subprocess.run([sys.executable, "-c", "import time\nt = time.process_time()\nwhile time.process_time() - t < 0.3: pass"],
+                   check=True)
+    assert hook._children_cpu() - before >= 0.25
+
+
 def test_a_failing_tutorial_stops_the_build_and_a_missing_module_is_named(tmp_path):
     hook = _hook()
     script = tmp_path / "02_bad.py"
@@ -185,10 +201,10 @@ def test_the_site_builds_strict_with_every_page(site):
         assert (out / f"{page}.html").is_file(), page
     api = (out / "api" / "kinematics.html").read_text()
     assert "forward_kinematics" in api and ":func:" not in api  # docstrings rendered, roles rewritten
-    m = re.search(r"tutorials: (\d+) scripts, ([\d.]+) s", log)
+    m = re.search(r"tutorials: (\d+) scripts, ([\d.]+) s \(CPU ([\d.]+) s\)", log)
     assert m and int(m.group(1)) == len(TUTORIALS) == 4
-    print(f"tutorials ran in {float(m.group(2)):.1f} s in total (budget 180 s)")
-    assert float(m.group(2)) <= 180
+    print(f"tutorials ran in {float(m.group(2)):.1f} s in total, {float(m.group(3)):.1f} s of CPU (budget 180 s of CPU)")
+    assert float(m.group(3)) <= 180
 
 
 def test_every_tutorial_ran_or_says_plainly_why_not(site):
