@@ -109,6 +109,21 @@ def test_tutorial_cells_outputs_and_figures_are_told_apart(tmp_path):
     assert page.startswith("# Demo title") and "![fig.png](01_demo/fig.png)" in page and "`data.csv`" in page
 
 
+def test_python_snippets_expand_no_shell_variables():
+    """A Python block shown in the docs (a page's ```python fence, or one in a tutorial's comments)
+    is pasted into Python, where "$USER" is not expanded: it would name a directory '$USER'."""
+    blocks = []
+    for path in [*(ROOT / "docs").glob("*.md"), *TUTORIALS]:
+        text = path.read_text()
+        if path.suffix == ".py":
+            text = "\n".join(line[2:] if line.startswith("# ") else line.lstrip("#") for line in text.splitlines()
+                              if line.startswith("#"))
+        blocks += [(path.name, b) for b in re.findall(r"```python\n(.*?)```", text, flags=re.S)]
+    assert len(blocks) >= 3
+    bad = [(name, m) for name, b in blocks for m in re.findall(r"[\"'][^\"'\n]*\$[A-Za-z_{][^\"'\n]*[\"']", b)]
+    assert not bad, bad
+
+
 def test_the_tutorial_budget_is_cpu_time_so_a_loaded_machine_does_not_fail_the_build():
     """A build that took 204 s of wall time for 80 s of CPU (other jobs on the cores) passes; one over
     180 s of CPU fails naming each tutorial; the CPU clock counts a finished child's work."""

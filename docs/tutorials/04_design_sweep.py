@@ -87,6 +87,8 @@ print(f"{result.evaluations} designs evaluated, {result.counts()}")
 #
 # ```python
 # # slurm_sweep.py: run it on the cluster's login node
+# import os
+#
 # from dask_jobqueue import SLURMCluster
 # from distributed import Client
 # import redkin
@@ -96,7 +98,7 @@ print(f"{result.evaluations} designs evaluated, {result.counts()}")
 #                        job_script_prologue=["source ~/redkin/.venv/bin/activate", "export REDKIN_THREADS=1"])
 # cluster.scale(jobs=64)                      # 64 workers, one SLURM job each
 # client = Client(cluster)
-# result = run_sweep(redkin.load_model("B"), "/scratch/$USER/sweep-B.zarr", designs=100_000,
+# result = run_sweep(redkin.load_model("B"), f"/scratch/{os.environ['USER']}/sweep-B.zarr", designs=100_000,
 #                    sampler="sobol", seed=1, scheduler=client)
 # print(result.counts())
 # ```
