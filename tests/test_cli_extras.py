@@ -36,3 +36,17 @@ def test_a_missing_module_of_no_extra_is_still_a_bug(tmp_path, monkeypatch, caps
     monkeypatch.delenv("REDKIN_DEBUG", raising=False)
     assert main(["models"]) == 3
     assert "internal error: ModuleNotFoundError" in capsys.readouterr().err
+
+
+def test_optimize_maxiter_help_says_per_restart(capsys):
+    """optimize_design's local method restarts Nelder-Mead (up to 6 times) with --maxiter each:
+    `--maxiter 20` gave 362 evaluations, which the help must not call 'iterations'."""
+    import inspect
+
+    import redkin.design as design
+
+    assert "restarts=6" in inspect.getsource(design.optimize_design)  # the behaviour the help describes
+    with pytest.raises(SystemExit):
+        main(["optimize", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "iterations per restart" in text and "up to 6 restarts" in text

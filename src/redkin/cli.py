@@ -1613,7 +1613,8 @@ def build_parser() -> argparse.ArgumentParser:
             "the design vector lambda of the RPU-UPR-2UPU family (Eq. 30)")
     p.add_argument("model", nargs="?", default=None, help="a model with a [design] table (default: the lambda family)")
     p.add_argument("--maxiter", type=int, default=None,
-                   help=f"iterations (local) or generations (global; with MODEL default {MODEL_GLOBAL_GENERATIONS})")
+                   help="Nelder-Mead iterations per restart (local: up to 6 restarts from the best point, so the "
+                        f"evaluations exceed it) or generations (global; with MODEL default {MODEL_GLOBAL_GENERATIONS})")
     p.add_argument("--start", help="lambda0 (default 0.6,0.4,1.2,0.7)")
     p.add_argument("--bounds", help="lo:hi per lambda entry (default 0.5 and 1.5 x lambda0)")
     p.add_argument("--method", choices=["local", "global"], default="local",
