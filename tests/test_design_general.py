@@ -144,6 +144,18 @@ def test_infeasible_start_names_the_violated_constraint_not_unreachable_windows(
     assert "--start" not in text and "unreachable sample" not in text
 
 
+def test_global_without_a_feasible_design_names_the_constraint():
+    """max_travel below any design's travel: the global method finds nothing feasible and says that
+    a constraint can be the cause (with the value at the defaults), not only unreachable windows."""
+    from redkin.errors import NoUsableDataError
+
+    m = load_model("3-PRS-UPS")
+    P = design_problem(m.replace(design={**m.design, "constraints": {"max_travel": 1e-6}}))
+    with pytest.raises(NoUsableDataError, match="no feasible design") as err:
+        optimize_design(P, "global", maxiter=1, popsize=1, polish=1)
+    assert "max_travel = 1e-06 violated (travel" in str(err.value)
+
+
 def test_max_lfni_constraint_distance_to_singularity():
     m = load_model("4-RRR")
     worst = float(np.max(evaluate_workspace(m).lfni))  # every sample of 4-RRR's box is reachable

@@ -344,10 +344,13 @@ def optimize_design(
             maxiter=maxiter or 200, popsize=count(popsize, "popsize", 1, 1000), tol=1e-8, atol=0, polish=False, x0=problem.lambda0,
         )
         if rec.best_lam is None:
+            why = ("every window holds an unreachable sample" if not isinstance(problem, ModelDesignProblem) else
+                   "a refused geometry, a violated [design.constraints] entry or no reachable window; at the "
+                   f"defaults: {problem.infeasibility(problem.lambda0)}")
             raise NoUsableDataError(
                 f"optimize (global): no feasible design in {rec.evaluations} evaluations within the bounds "
                 f"{np.round(problem.lower, 6).tolist()} .. {np.round(problem.upper, 6).tolist()} "
-                "(GFNI = +inf everywhere: every window holds an unreachable sample)"
+                f"(GFNI = +inf everywhere: {why})"
             )
         polished = nelder_mead(np.clip(rec.best_lam, problem.lower, problem.upper), polish)
         message = f"differential evolution: {res.message}; Nelder-Mead polish: {polished.message}"
