@@ -33,6 +33,11 @@ from .errors import MEMORY_ENV, InputError, NoUsableDataError, parse_size
 from .outputs import OVERWRITE_OPTION, atomic_directory, check_directory, check_file, safe_component, show, write_text
 
 
+# top-level packages of the optional extras (pyproject): a missing one is a one-line hint, not a bug
+OPTIONAL_EXTRAS = {"dask": "explore", "distributed": "explore", "zarr": "explore", "pymoo": "explore",
+                   "mujoco": "sim"}
+
+
 class CLIError(InputError):
     """Bad command-line input: printed as one line, exit status 2."""
 
@@ -1608,7 +1613,8 @@ def build_parser() -> argparse.ArgumentParser:
             "the design vector lambda of the RPU-UPR-2UPU family (Eq. 30)")
     p.add_argument("model", nargs="?", default=None, help="a model with a [design] table (default: the lambda family)")
     p.add_argument("--maxiter", type=int, default=None,
-                   help=f"iterations (local) or generations (global; with MODEL default {MODEL_GLOBAL_GENERATIONS})")
+                   help="Nelder-Mead iterations per restart (local: up to 6 restarts from the best point, so the "
+                        f"evaluations exceed it) or generations (global; with MODEL default {MODEL_GLOBAL_GENERATIONS})")
     p.add_argument("--start", help="lambda0 (default 0.6,0.4,1.2,0.7)")
     p.add_argument("--bounds", help="lo:hi per lambda entry (default 0.5 and 1.5 x lambda0)")
     p.add_argument("--method", choices=["local", "global"], default="local",
@@ -1634,7 +1640,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true",
                    help="small Monte Carlo, optimiser and physics runs (settings recorded in the report)")
     p.add_argument("--steps", help="comma-separated steps to run (default all): models, mobility, gfni, optimize, "
-                                   "workspace_mc, trajectory, control, physics")
+                                   "workspace_mc, trajectory, control, physics; the steps they need run too "
+                                   "(models; gfni for workspace_mc and control)")
     p.add_argument("--errors", help="actuator errors, e.g. uniform:1e-4m,2e-4rad (the default: 0.1 mm per P actuator, "
                                     "0.2 mrad per R actuator) or normal:SIGMA with units")
     overwrite_option(p)
@@ -1820,6 +1827,10 @@ def main(argv: list[str] | None = None) -> int:
             where = " ".join(show(f) for f in (exc.filename, getattr(exc, "filename2", None)) if f)
             return fail("error: ", f"{exc.strerror or _one_line(exc)}" + (f": {where}" if where else ""), 1)
         except Exception as exc:  # a bug: one line, the traceback on request
+            extra = OPTIONAL_EXTRAS.get((getattr(exc, "name", None) or "").split(".")[0])
+            if isinstance(exc, ModuleNotFoundError) and extra:  # an optional extra not installed
+                return fail("error: ", f"this command needs {exc.name.split('.')[0]}, in the optional extra "
+                                       f"'{extra}': pip install 'redkin[{extra}]'", 2)
             if debug:
                 raise
             return fail("internal error: ", f"{type(exc).__name__}: {_one_line(exc)} "

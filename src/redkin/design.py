@@ -296,6 +296,13 @@ def optimize_design(
     start_gfni = float(rec.batch(problem.lambda0[None])[0])
     if method == "local" and not np.isfinite(start_gfni):
         # GFNI = +inf at the start: Nelder-Mead would only see the INFEASIBLE plateau
+        if isinstance(problem, ModelDesignProblem):
+            start = ", ".join(f"{n} = {v:.6g}" for n, v in zip(problem.names, problem.lambda0))
+            raise InputError(
+                f"start: GFNI is +inf at the [design.variables] defaults ({start}): {problem.infeasibility(problem.lambda0)}; "
+                "the local method needs a feasible start: change the defaults or the [design.constraints] "
+                "in the model file, or use the global method (--method global)"
+            )
         raise InputError(
             f"start: GFNI is +inf at lambda0 = {np.round(problem.lambda0, 6).tolist()} (every window of the grid holds "
             "an unreachable sample); the local method needs a feasible start: choose another start (--start) "
@@ -337,10 +344,13 @@ def optimize_design(
             maxiter=maxiter or 200, popsize=count(popsize, "popsize", 1, 1000), tol=1e-8, atol=0, polish=False, x0=problem.lambda0,
         )
         if rec.best_lam is None:
+            why = ("every window holds an unreachable sample" if not isinstance(problem, ModelDesignProblem) else
+                   "a refused geometry, a violated [design.constraints] entry or no reachable window; at the "
+                   f"defaults: {problem.infeasibility(problem.lambda0)}")
             raise NoUsableDataError(
                 f"optimize (global): no feasible design in {rec.evaluations} evaluations within the bounds "
                 f"{np.round(problem.lower, 6).tolist()} .. {np.round(problem.upper, 6).tolist()} "
-                "(GFNI = +inf everywhere: every window holds an unreachable sample)"
+                f"(GFNI = +inf everywhere: {why})"
             )
         polished = nelder_mead(np.clip(rec.best_lam, problem.lower, problem.upper), polish)
         message = f"differential evolution: {res.message}; Nelder-Mead polish: {polished.message}"
@@ -464,6 +474,26 @@ class ModelDesignProblem:
             ok &= report["max_lfni"] <= self.constraints["max_lfni"]
         report["feasible"] = bool(ok)
         return (lfni if ok else np.full_like(lfni, np.inf)), report
+
+    def infeasibility(self, x) -> str:
+        """Why design x (k,) has GFNI = +inf, in one clause: the loader's refusal, the violated
+        [design.constraints] with their values, or no window of reachable samples ('' when finite)."""
+        lfni, report = self.evaluate(np.asarray(x, float))
+        if lfni is None:
+            return f"the geometry is refused ({report['refused']})"
+        if not report["feasible"]:
+            keys = {"min_reachable": "reachable", "max_travel": "travel", "max_lfni": "max_lfni"}
+            broken = [
+                f"{c} = {limit:g} violated ({keys[c]} {report[keys[c]]:.4g})"
+                for c, limit in self.constraints.items()
+                if (report[keys[c]] < limit if c == "min_reachable" else report[keys[c]] > limit)
+            ]
+            return "; ".join(broken)
+        worst = sliding_worst(lfni, self.window_samples)
+        if not (worst.size and np.isfinite(worst.min())):
+            return (f"every window of the grid holds an unreachable sample "
+                    f"(reachable fraction {report['reachable']:.3f})")
+        return ""
 
     def gfni_values(self, X) -> np.ndarray:
         """GFNI (D,) of designs X (D, k); +inf for a refused geometry, a violated constraint, or no
