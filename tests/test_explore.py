@@ -347,3 +347,28 @@ def test_a_batched_batch_equals_gfni_design_by_design(B):
         assert same(fast["values"][i], [res.value, wmap.reachable_fraction, wmap.mean_lfni(), L.max() if L.size else np.inf])
         assert same(fast["lower"][i], res.lower) and same(fast["upper"][i], res.upper)
     assert _evaluator("t-batched", problem, value_names(("gfni", "travel"), {})) is None  # travel needs q
+
+
+def test_a_task_runs_on_the_backend_the_client_chose(B, monkeypatch):
+    """A Dask worker does not see the client's --backend: evaluate_batch applies the one it is given
+    for the task, and restores the worker's own afterwards."""
+    from redkin.explore import objectives
+    from redkin.kernels.backend import backend, set_backend
+
+    seen = []
+
+    class Seen(Exception):
+        pass
+
+    def probe(key, model):
+        seen.append(backend())
+        raise Seen
+
+    monkeypatch.setattr(objectives, "_problem", probe)
+    set_backend("numba")
+    try:
+        with pytest.raises(Seen):
+            objectives.evaluate_batch("k", B, [[1.0, 1.0, 1.0, 1.0]], OBJ, OBJ, backend="numpy")
+        assert seen == ["numpy"] and backend() == "numba"
+    finally:
+        set_backend(None)

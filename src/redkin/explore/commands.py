@@ -51,7 +51,7 @@ def cmd_sweep(args) -> int:
             i = int(np.argmin(v) if OBJECTIVES[name].sense == "min" else np.argmax(v))
             payload.setdefault("best", {})[name] = {"design": dict(zip(res.names, res.designs[i].tolist())),
                                                     "value": float(values[i])}
-            lines.append(f"best {name:<6}{_fmt(values[i])} at {_named(res.names, res.designs[i])}")
+            lines.append(f"best {name:<6} {_fmt(values[i])} at {_named(res.names, res.designs[i])}")
     lines.append(f"wrote      {res.store}")
     _emit(args, payload, "\n".join(lines))
     require_feasible(res)
@@ -109,7 +109,7 @@ def cmd_pareto(args) -> int:
         f"{res.generations} generations (seed {res.seed}){injected}",
         f"objectives " + ", ".join(f"{o} ({OBJECTIVES[o].sense})" for o in res.objectives),
         f"evaluated  {res.evaluations} designs in {res.seconds:.1f} s; front: {len(res.designs)} designs",
-        *[f"best {o:<6}{_fmt(res.best(o)[1][j])} at {_named(res.names, res.best(o)[0])}"
+        *[f"best {o:<6} {_fmt(res.best(o)[1][j])} at {_named(res.names, res.best(o)[0])}"
           for j, o in enumerate(res.objectives)],
         f"wrote      {out}/front.csv, front.md, front.png, pareto.json, evaluated.csv",
     ])

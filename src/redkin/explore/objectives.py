@@ -181,8 +181,11 @@ def _evaluator(key: str, problem, names):
     return _EVALUATORS[key, names]
 
 
-def evaluate_batch(key: str, model, X, objectives, names, batched: bool = True) -> dict:
+def evaluate_batch(key: str, model, X, objectives, names, batched: bool = True, backend: str | None = None) -> dict:
     """Evaluate designs X (B, k): the task one Dask worker runs for one batch.
+
+    backend : the client's kernel backend ('numba' | 'numpy'), applied on the worker for this task
+    (a worker process does not see the client's ``--backend`` or ``$REDKIN_BACKEND``); None: the worker's own.
 
     batched : evaluate the whole batch in one kernel call where the model allows
     (:mod:`redkin.explore.batched`: the same values bit for bit; each design's ``seconds`` is then
@@ -191,6 +194,16 @@ def evaluate_batch(key: str, model, X, objectives, names, batched: bool = True) 
     Returns {"values": (B, len(names)), "lower"/"upper": (B, n), "status": (B,) int8, "reason": (B,) str,
     "seconds": (B,) wall time of each design [s], "evaluations": designs evaluated here}.
     """
+    if backend is not None:
+        from ..kernels.backend import backend as current, set_backend
+
+        if backend != current():
+            previous = current()
+            set_backend(backend)
+            try:
+                return evaluate_batch(key, model, X, objectives, names, batched)
+            finally:
+                set_backend(previous)
     problem = _problem(key, model)
     X = np.atleast_2d(np.asarray(X, float))
     B, n = X.shape[0], problem.grid.n

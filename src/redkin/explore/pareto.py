@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError, NoUsableDataError
+from ..kernels.backend import backend
 from ..model import Manipulator
 from ..workspace import count, seed_value
 from . import store as st
@@ -108,7 +109,8 @@ class _Engine:
         per = self.batch or max(1, math.ceil(X.shape[0] / total_threads(self.client)))
         parts = [X[i:i + per] for i in range(0, X.shape[0], per)]
         futures = self.client.map(evaluate_batch, [self.key] * len(parts), [self.model] * len(parts), parts,
-                                  [self.objectives] * len(parts), [self.names] * len(parts), pure=False)
+                                  [self.objectives] * len(parts), [self.names] * len(parts), backend=backend(),
+                                  pure=False)
         results = self.client.gather(futures)
         out = {k: np.concatenate([r[k] for r in results]) for k in ("values", "status")}
         self.X.append(X.copy())

@@ -23,6 +23,7 @@ import numpy as np
 
 from .. import __version__
 from ..errors import InputError, NoUsableDataError
+from ..kernels.backend import backend
 from ..model import Manipulator
 from ..workspace import count, seed_value
 from . import store as st
@@ -236,7 +237,7 @@ def _evaluate(client, group, model, settings, objectives, names, X, todo, batch,
     try:
         for b in todo:
             f = client.submit(evaluate_batch, key, model, X[b * batch:(b + 1) * batch], objectives, names,
-                              key=f"redkin-sweep-{key[:16]}-r{run}-b{b}of{nb}", pure=False)
+                              backend=backend(), key=f"redkin-sweep-{key[:16]}-r{run}-b{b}of{nb}", pure=False)
             futures[f] = b
         for f in as_completed(list(futures)):
             b = futures.pop(f)
