@@ -92,16 +92,18 @@ def test_sweep_equals_a_serial_loop_of_gfni(first, B):
     assert again.settings["seed"] == 0 and again.settings["model_hash"] == st.document_hash(B)
 
 
-def test_killing_a_worker_mid_sweep_gives_identical_results(first, address, B, tmp_path):
+def test_killing_a_worker_mid_sweep_gives_identical_results(first, cluster, address, B, tmp_path):
     import threading
 
     killed, stop = [], threading.Event()
     with Client(address, timeout=10) as spy:
         pids = spy.run(os.getpid)
+        scheduler = cluster.scheduler  # in this process: read its state, no Client call off the main thread
 
         def kill_a_busy_worker():  # SIGKILL the first worker seen running a batch of this sweep
             while not stop.is_set() and not killed:
-                busy = [w for w, keys in spy.processing().items() if any("redkin-sweep" in str(k) for k in keys)]
+                busy = [w for w, ws in list(scheduler.workers.items())
+                        if any("redkin-sweep" in str(ts.key) for ts in list(ws.processing))]
                 if busy:
                     os.kill(pids[busy[0]], signal.SIGKILL)
                     killed.append(pids[busy[0]])
