@@ -128,7 +128,7 @@ class BatchEvaluator:
 def map_values(problem, L, names) -> tuple[dict, np.ndarray, np.ndarray, int, str]:
     """design_values of one design from its LFNI map L (G,): GFNI, window, reach, mean / largest LFNI."""
     from ..workspace import worst_best
-    from .objectives import INFEASIBLE, OK, largest_lfni, violated
+    from .objectives import largest_lfni, verdict
 
     grid = problem.grid
     res = worst_best(L.reshape(grid.shape), grid, problem.window_samples)
@@ -137,11 +137,4 @@ def map_values(problem, L, names) -> tuple[dict, np.ndarray, np.ndarray, int, st
     values = {"gfni": res.value, "reach": float(np.mean(ok)), "mean_lfni": float(Lr.mean()) if Lr.size else float("inf")}
     if "max_lfni" in names:
         values["max_lfni"] = largest_lfni(L)
-    values = {k: float(values[k]) for k in names}
-    broken = violated(problem.constraints, values)
-    unusable = [k for k in names if not np.isfinite(values[k])]
-    if broken or unusable:
-        reason = "; ".join(broken + [f"{k} = {values[k]}" + (" (no fully reachable window)" if k == "gfni" else "")
-                                     for k in unusable])
-        return values, res.lower, res.upper, INFEASIBLE, reason
-    return values, res.lower, res.upper, OK, ""
+    return verdict(problem, values, names, res)

@@ -113,6 +113,20 @@ def violated(constraints: dict, values: dict) -> list[str]:
     return out
 
 
+def verdict(problem, values: dict, names, res) -> tuple[dict, np.ndarray, np.ndarray, int, str]:
+    """(values for ``names``, window lower, upper, status, reason) of one evaluated design: INFEASIBLE when a
+    [design.constraints] entry is violated or a value is not finite (GFNI: no fully reachable window), else OK.
+    ``res`` is the design's :class:`redkin.workspace.GFNIResult`."""
+    values = {k: float(values[k]) for k in names}
+    broken = violated(problem.constraints, values)
+    unusable = [k for k in names if not np.isfinite(values[k])]
+    if broken or unusable:
+        reason = "; ".join(broken + [f"{k} = {values[k]}" + (" (no fully reachable window)" if k == "gfni" else "")
+                                     for k in unusable])
+        return values, res.lower, res.upper, INFEASIBLE, reason
+    return values, res.lower, res.upper, OK, ""
+
+
 def design_values(problem, x, objectives, names) -> tuple[dict, np.ndarray, np.ndarray, int, str]:
     """Evaluate design x (k,) of ``problem`` (:class:`redkin.design.ModelDesignProblem`).
 
@@ -145,14 +159,7 @@ def design_values(problem, x, objectives, names) -> tuple[dict, np.ndarray, np.n
             values["all_position_gain"] = reachable_mean(ap.gain, wmap.reachable & np.isfinite(ap.gain))
     except Exception as exc:  # one design's failure is data for that design
         return inf, nan, nan, FAILED, f"{type(exc).__name__}: {' '.join(str(exc).split())}"[:400]
-    values = {k: float(values[k]) for k in names}
-    broken = violated(problem.constraints, values)
-    unusable = [k for k in names if not np.isfinite(values[k])]
-    if broken or unusable:
-        reason = "; ".join(broken + [f"{k} = {values[k]}" + (" (no fully reachable window)" if k == "gfni" else "")
-                                     for k in unusable])
-        return values, res.lower, res.upper, INFEASIBLE, reason
-    return values, res.lower, res.upper, OK, ""
+    return verdict(problem, values, names, res)
 
 
 _PROBLEMS: dict = {}
