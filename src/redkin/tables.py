@@ -217,3 +217,15 @@ def homogenised_table(rows: dict, length_note: str = "") -> Table:
     return Table("Classical indices, unit-consistent (J_h = D_q J_b D_p^-1), beside LFNI", headers,
                  [[n, r["lfni"], r["condition_raw"], r["condition"], r["manipulability"], r["sigma_min"], r["length"]]
                   for n, r in rows.items()], note=length_note)
+
+
+def orientation_table(rows: dict, per: str = "unit") -> Table:
+    """The orientation error E_R(S) of the best counterpart and the combined index, per model.
+    rows : name -> {"E_R": {"mean", "min", "max"}, "combined": {"mean"}, "length"}; per : the actuator error's
+    unit in the headers ("m" for the paper's P actuators, "unit" for mixed models)."""
+    return Table(
+        "Orientation error E_R(S) = ||J_w J_be(S)^-1 Theta||_F (best counterpart) and the combined index",
+        ["model", f"E_R mean [rad/{per}]", "E_R min .. max", f"combined mean [m/{per}]", "L [m]"],
+        [[n, o["E_R"]["mean"], f"{o['E_R']['min']:.4g} .. {o['E_R']['max']:.4g}", o["combined"]["mean"], o["length"]]
+         for n, o in rows.items()],
+        note="Combined = sqrt(E^2 + (L E_R)^2) with L the platform radius max |A_i|; over the reachable samples.")

@@ -143,12 +143,7 @@ def step_gfni(study: Study, step: Step):
                    "max |A_i|), so every entry of J_h is dimensionless; the raw cond(J_b) mixes m and m/rad columns."))
     orient = {n: o for n, o in orient.items() if o is not None}
     if orient:
-        step.tables.append(tables.Table(
-            "Orientation error E_R(S) = ||J_w J_be(S)^-1 Theta||_F (best counterpart) and the combined index",
-            ["model", "E_R mean [rad/m]", "E_R min .. max", "combined mean [m/m]", "L [m]"],
-            [[n, o["E_R"]["mean"], f"{o['E_R']['min']:.4g} .. {o['E_R']['max']:.4g}", o["combined"]["mean"], o["length"]]
-             for n, o in orient.items()],
-            note="Combined = sqrt(E^2 + (L E_R)^2) with L the platform radius max |A_i|; over the reachable samples."))
+        step.tables.append(tables.orientation_table(orient, per="m"))
     return step.results
 
 

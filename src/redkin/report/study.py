@@ -327,12 +327,7 @@ def step_gfni(study: Study, step: Step):
     if redundancy:
         step.tables.append(tables.redundancy_table(redundancy, {n: study.models[n].actuator_units for n in redundancy}))
     if orient:
-        step.tables.append(tables.Table(
-            "Orientation error E_R(S) = ||J_w J_be(S)^-1 Theta||_F (best counterpart) and the combined index",
-            ["model", "E_R mean [rad/unit]", "E_R min .. max", "combined mean [m/unit]", "L [m]"],
-            [[n, o["E_R"]["mean"], f"{o['E_R']['min']:.4g} .. {o['E_R']['max']:.4g}", o["combined"]["mean"], o["length"]]
-             for n, o in orient.items()],
-            note="Combined = sqrt(E^2 + (L E_R)^2) with L the platform radius max |A_i|; over the reachable samples."))
+        step.tables.append(tables.orientation_table(orient, per="unit"))
     if classical:
         step.tables.append(tables.homogenised_table(
             classical, "Means over the reachable grid samples. Angles are turned into arcs at L (the platform radius "
