@@ -33,7 +33,7 @@ from _common import best_time
 from redkin import load_model
 from redkin.indices import _kernel_tables, counterpart_subsets, local_indices
 from redkin.kernels import set_backend, set_threads
-from redkin.kernels.backend import threads
+from redkin.kernels.backend import cos_sin, threads
 from redkin.workspace import (PoseGrid, distance_lfni_values_T, gfni, gfni_stream_bytes, gfni_streaming, lfni_grid_T,
                               lfni_values_T)
 
@@ -65,18 +65,28 @@ def rates(model, N, rng):
     line(f"{model.name}: LFNI full output, {N:.0e} poses", full / 1e6, "M/s", full_np / 1e6, 15)
     value = N / on("numba", lambda: best_time(lambda: lfni_values_T(model, pT), 3))
     value_np = N / on("numpy", lambda: best_time(lambda: lfni_values_T(model, pT), 1))
-    line(f"{model.name}: LFNI value only (exact)", value / 1e6, "M/s", value_np / 1e6, 50)
+    line(f"{model.name}: LFNI value only (exact), random poses", value / 1e6, "M/s", value_np / 1e6, 50)
     if model.is_explicit_distance and model.n == 3:
         A, B = model.platform_points[None], model.base_points[None]
         on("numba", lambda: distance_lfni_values_T(model, pT[:, :1000], A, B, tables, lean=True))
         lean = N / on("numba", lambda: best_time(lambda: distance_lfni_values_T(model, pT, A, B, tables, lean=True), 3))
-        line(f"{model.name}: LFNI value only (lean)", lean / 1e6, "M/s", value_np / 1e6, 50)
-        t_trig = best_time(lambda: (np.cos(pT[1]), np.sin(pT[1]), np.cos(pT[2]), np.sin(pT[2])), 3)
-        print(f"{'':44s} of which NumPy's trig of p (one thread): {N / t_trig / 1e6:.3g} M/s", flush=True)
-        grid = PoseGrid(model.workspace.lower, model.workspace.upper, [0.005, 0.025, 0.025])  # ~1 M samples
+        line(f"{model.name}: LFNI value only (lean), random poses", lean / 1e6, "M/s", value_np / 1e6, 50)
+        t_trig = best_time(lambda: cos_sin(pT[1], pT[2]), 3)
+        print(f"{'':44s} of which the trig of the poses (NumPy, threaded): {N / t_trig / 1e6:.3g} M/s", flush=True)
+        grid = PoseGrid(model.workspace.lower, model.workspace.upper, [0.002, 0.01, 0.01])  # 0.6 M samples
         on("numba", lambda: lfni_grid_T(model, grid.axes))
         g = grid.size / on("numba", lambda: best_time(lambda: lfni_grid_T(model, grid.axes), 3))
-        line(f"{model.name}: LFNI value, grid axes ({grid.size:.2g})", g / 1e6, "M/s", value_np / 1e6, 50)
+        line(f"{model.name}: LFNI value, grid axes ({grid.size:.2g}; GFNI)", g / 1e6, "M/s", value_np / 1e6, 50)
+    if model.name == "B":  # the design search: many designs on the paper grid, one call
+        from redkin.design import DesignProblem
+
+        problem = DesignProblem()
+        lams = rng.uniform(problem.lower, problem.upper, size=(256, 4))
+        samples = lams.shape[0] * problem.grid.size
+        on("numba", lambda: problem.lfni_maps(lams[:2]))
+        d = samples / on("numba", lambda: best_time(lambda: problem.lfni_maps(lams), 3))
+        d_np = 16 * problem.grid.size / on("numpy", lambda: best_time(lambda: problem.lfni_maps(lams[:16]), 1))
+        line(f"design search: 256 designs x {problem.grid.size} samples", d / 1e6, "M/s", d_np / 1e6, 50)
 
 
 def gfni_times(model, step, goal_ms):
@@ -134,12 +144,44 @@ print(json.dumps({{"code": code, "gfni": value, "seconds": time.perf_counter() -
 """
 
 
-def peak_run(mode, model, step, backend, env=None):
-    code = PEAK.format(mode=mode, model=model, step=step, backend=backend)
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env or os.environ.copy())
-    if out.returncode != 0:
-        raise RuntimeError(out.stderr[-2000:])
-    return json.loads(out.stdout.strip().splitlines()[-1])
+def peak_run(mode, model, step, backend, env=None, tty=False):
+    """Run PEAK in a subprocess; tty: its stderr on a pseudo-terminal (100 columns), as a user's
+    terminal, to see the progress bar: 'bar' holds the number of bar updates and the last one."""
+    argv = [sys.executable, "-c", PEAK.format(mode=mode, model=model, step=step, backend=backend)]
+    env = env or os.environ.copy()
+    if not tty:
+        out = subprocess.run(argv, capture_output=True, text=True, env=env)
+        if out.returncode != 0:
+            raise RuntimeError(out.stderr[-2000:])
+        return json.loads(out.stdout.strip().splitlines()[-1])
+    import fcntl
+    import pty
+    import select
+    import struct
+    import termios
+
+    master, slave = pty.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))
+    proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=slave, env=env, text=True)
+    os.close(slave)
+    seen = b""
+    while True:  # drain the terminal until the child closes it
+        ready, _, _ = select.select([master], [], [], 0.5)
+        if ready:
+            try:
+                seen += os.read(master, 1 << 16)
+            except OSError:  # EIO: the child is gone
+                break
+        elif proc.poll() is not None:
+            break
+    os.close(master)
+    stdout = proc.stdout.read()
+    if proc.wait() != 0:
+        raise RuntimeError(seen[-2000:].decode(errors="replace"))
+    result = json.loads(stdout.strip().splitlines()[-1])
+    updates = [u.strip() for u in seen.decode(errors="replace").replace("\r", "\n").split("\n") if "|" in u]
+    result["bar"] = f"{len(updates)} updates, last {updates[-1]!r}" if updates else "none"
+    return result
 
 
 def memory(quick):
@@ -159,10 +201,15 @@ def memory(quick):
         g = PoseGrid(B.workspace.lower, B.workspace.upper, [step] * 3)
         print(f"{f'peak RSS, gfni B --step {step} ({g.size / 1e6:.0f} M)':44s} {big['maxrss_mb']:12.1f} MB   "
               f"{big['seconds']:.1f} s ({g.size / big['seconds'] / 1e6:.2f} M poses/s)", flush=True)
-    g9 = PoseGrid(B.workspace.lower, B.workspace.upper, [0.0005] * 3)  # 1401 x 801 x 801 = 9.0e8 samples
+    g9 = PoseGrid(B.workspace.lower, B.workspace.upper, [0.00048] * 3)  # 1459 x 834 x 834 = 1.01e9 samples
     est = gfni_stream_bytes(B, g9, g9.window_samples(B.workspace.window), False)
-    print(f"{f'projection, gfni B --step 0.0005 ({g9.size / 1e9:.2f} G)':44s} {base['maxrss_mb'] + est / 2**20:12.1f} MB"
+    print(f"{f'projection, gfni B --step 0.00048 ({g9.size / 1e9:.2f} G)':44s} {base['maxrss_mb'] + est / 2**20:12.1f} MB"
           f"   (floor + the streaming estimate {est / 2**20:.0f} MiB); goal <= 2048 MB", flush=True)
+    if not quick:
+        huge = peak_run("cli", "B", 0.00048, "numba", tty=True)
+        print(f"{f'peak RSS, gfni B --step 0.00048 ({g9.size / 1e9:.2f} G)':44s} {huge['maxrss_mb']:12.1f} MB   "
+              f"{huge['seconds']:.1f} s ({g9.size / huge['seconds'] / 1e6:.1f} M poses/s), GFNI {huge['gfni']!r}; "
+              f"progress bar: {huge['bar']}   goal <= 2048 MB", flush=True)
     D = load_model("3-PRS-UPS")
     d_step = 0.01
     derived = peak_run("cli", "3-PRS-UPS", d_step, "numba")

@@ -233,6 +233,22 @@ def test_streaming_worst_best_exact_with_ties(shape, w, rng):
         assert np.array_equal(ties, np.argwhere(W <= best + workspace.TIE_ATOL) if np.isfinite(best) else np.zeros((0, len(shape))))
 
 
+@pytest.mark.parametrize("shape,w", [((23, 17, 9), (5, 7, 1)), ((12, 30), (12, 4)), ((40, 3, 5), (1, 3, 2)),
+                                     ((6, 7, 8), (6, 7, 8)), ((31,), (6,))])
+def test_van_herk_sliding_max_is_the_direct_scan(shape, w, rng):
+    """gfni_compiled.sliding_max (blocks of w: prefix and suffix maxima) against brute force, with
+    NaN, +inf, windows of 1 and of the whole axis, lengths not a multiple of w."""
+    from redkin.kernels.gfni_compiled import sliding_max, window_max_3d
+
+    values = rng.normal(size=shape)
+    values[rng.random(shape) < 0.1] = np.inf
+    values[rng.random(shape) < 0.05] = np.nan
+    W = reference_worst_best(values, w)
+    assert equal(sliding_max(values, w), W)
+    if len(shape) == 3:
+        assert equal(window_max_3d(values, *w), W)
+
+
 @pytest.mark.parametrize("name", ["A", "B", "4-RRR"])
 def test_gfni_streaming_equals_map(name, monkeypatch):
     """Streamed in slabs of one plane (tiny chunks) on both backends: value, windows and ties identical
@@ -263,12 +279,14 @@ def test_design_gfni_values_both_backends():
 def test_environment_selects_numpy(monkeypatch, A):
     """REDKIN_BACKEND=numpy keeps every kernel out: a kernel that raises is never called."""
     from redkin.kernels import lfni as K
+    from redkin.kernels import lfni_zbg
 
     def broken(*args):
         raise AssertionError("compiled kernel called")
 
-    for name in ("counterpart_errors_n3_T", "distance_state_T", "distance_indices_T", "zbg_indices_T"):
+    for name in ("counterpart_errors_n3_T", "distance_state_T", "distance_indices_T"):
         monkeypatch.setattr(K, name, broken)
+    monkeypatch.setattr(lfni_zbg, "zbg_indices_T", broken)
     monkeypatch.setenv("REDKIN_BACKEND", "numpy")
     set_backend(None)
     assert not backend.compiled()
@@ -303,3 +321,46 @@ def test_bad_environment_one_line(monkeypatch, capsys):
     assert main(["gfni", "A"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "REDKIN_THREADS" in err[0]
+
+
+def test_vectorised_blocks(rng):
+    """The z-beta-gamma kernels (kernels.lfni_zbg) work on blocks of BLOCK poses: a block with no
+    reachable pose is skipped, one reachable pose among unreachable ones is kept, the last block is
+    partial, and the designs of one call do not leak into each other. Value (exact and lean), several
+    designs and the full output against the reference."""
+    from redkin.kernels.lfni_zbg import BLOCK
+
+    model = redkin.load_model("B")
+    ws = model.workspace
+    inside = rng.uniform(ws.lower, ws.upper, size=(400, 3))
+    set_backend("numpy")
+    inside = inside[np.isfinite(workspace.lfni_values_T(model, inside.T.copy()))][:42]
+    P = np.tile(np.asarray(ws.upper) + [0.5, 0.0, 0.0], (3 * BLOCK + 5, 1))  # beyond the strokes
+    P[2 * BLOCK - 1] = inside[0]  # the last pose of the second block
+    P[2 * BLOCK:2 * BLOCK + 40] = inside[1:41]  # a mixed block
+    P[-1] = inside[41]  # the partial last block
+    pT = P.T.copy()
+    tables = indices._kernel_tables(model.theta, indices.counterpart_subsets(4, 3))
+    far = model.base_points + [0.0, 0.0, -5.0]  # a design no pose reaches
+    A = np.stack([model.platform_points] * 3)
+    B = np.stack([model.base_points, far, model.base_points])
+    ref_full, new_full = both(lambda: indices.local_indices(model, P))
+    ref, new = both(lambda: workspace.lfni_values_T(model, pT))
+    set_backend("numba")
+    designs = workspace.distance_lfni_values_T(model, pT, A, B, tables)
+    lean = workspace.distance_lfni_values_T(model, pT, A, B, tables, lean=True)
+    assert np.isfinite(ref).sum() == 42 and equal(ref, new)
+    assert equal(designs[0], ref) and equal(designs[2], ref) and np.isinf(designs[1]).all()
+    assert np.array_equal(np.isinf(lean), np.isinf(designs))
+    np.testing.assert_allclose(lean[0][np.isfinite(ref)], ref[np.isfinite(ref)], rtol=1e-14, atol=0)
+    for key in ("E", "E_dir", "lfni", "argmin", "reason_code"):
+        assert equal(getattr(ref_full, key), getattr(new_full, key)), key
+
+
+def test_threaded_trig_is_numpys(rng):
+    """cos_sin splits large arrays over threads: NumPy's own values, bit for bit, strided input too."""
+    x = rng.uniform(-4.0, 4.0, size=(3 * backend.THREADED_TRIG_MIN + 7, 2))
+    set_threads(2)
+    (c0, s0), (c1, s1) = backend.cos_sin(x[:, 0], x[:, 1])
+    assert equal(c0, np.cos(x[:, 0])) and equal(s0, np.sin(x[:, 0]))
+    assert equal(c1, np.cos(x[:, 1])) and equal(s1, np.sin(x[:, 1]))

@@ -19,9 +19,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import differential_evolution, minimize
 
-from . import checks
+from . import checks, indices
 from .errors import InputError, NoUsableDataError, require_memory
-from .indices import _kernel_tables, counterpart_subsets
+from .indices import counterpart_subsets
 from .kernels.backend import compiled
 from .model import (
     PAPER_L0, PAPER_STROKE, PAPER_TOOL_LENGTH, PAPER_WORKSPACE, Manipulator, WorkspaceSettings, family_points,
@@ -181,35 +181,20 @@ class DesignProblem:
 
     def _compiled_path(self) -> bool:
         model = self._template
-        return compiled() and model.is_explicit_distance and model.n == 3
+        return compiled() and indices.fused_frames(model)
 
     def _maps_compiled(self, lams) -> np.ndarray:
-        """:meth:`lfni_maps` by the compiled kernels: the grid's frames once per problem and the fused
-        value-only LFNI of every design (kernels.lfni.distance_lfni_T, exact: the reference's
-        operations); equal to the NumPy path bit for bit (tested)."""
-        from .core.linalg import SINGULAR_RTOL
-        from .kernels.backend import apply_threads
-        from .kernels.lfni import distance_lfni_T
+        """:meth:`lfni_maps` by the compiled kernels: the value-only LFNI of every design on the grid
+        axes (``workspace.distance_lfni_grid_T``, the vectorised z-beta-gamma kernel, exact: the
+        reference's operations); equal to the NumPy path bit for bit (tested)."""
+        from .workspace import _tables, distance_lfni_grid_T
 
-        cache = self.__dict__.setdefault("_kernel_cache", {})
-        if not cache:  # per problem: the frames at the grid samples and the kernels' constant tables
-            model = self._template
-            legs = model.kernel_legs
-            cone = lambda x: -3.0 if x is None else float(np.cos(x))  # noqa: E731  (-3: no limit)
-            cache["frames"] = model.parameterisation.frames_T(np.ascontiguousarray(self._points.T))
-            cache["consts"] = (
-                np.asarray(model.tool, float), np.ascontiguousarray(model.strokes[:, 0], float),
-                np.ascontiguousarray(model.strokes[:, 1], float), np.array([cone(g.base_cone_max) for g in legs]),
-                np.array([cone(g.platform_cone_max) for g in legs]),
-                *_kernel_tables(model.theta, counterpart_subsets(model.m, model.n)), SINGULAR_RTOL, True)  # exact
-            cache["shape"] = self.grid.shape
+        model = self._template
         D, G = lams.shape[0], self._points.shape[0]
-        require_memory(design_bytes(D, G) + (0.0 if cache.get("counted") else 8.0 * 30 * G),
-                       f"the LFNI maps of {D} designs x {G} grid samples", limit=self.max_memory)
-        cache["counted"] = True  # the frames: allocated once, below the first call's estimate
+        require_memory(design_bytes(D, G), f"the LFNI maps of {D} designs x {G} grid samples", limit=self.max_memory)
         A, B = _family_points_fast(lams, self.l0)
-        apply_threads(D * G)
-        return distance_lfni_T(*cache["frames"], A, B, *cache["consts"]).reshape((D,) + cache["shape"])
+        tables = _tables(model, counterpart_subsets(model.m, model.n))
+        return distance_lfni_grid_T(model, self.grid.axes, A, B, tables).reshape((D,) + self.grid.shape)
 
     def gfni(self, lam):
         """GFNIResult (value, window, ties) of one design."""

@@ -290,29 +290,32 @@ def fused_frames(model: Manipulator) -> bool:
 
 
 def _local_indices_fused(model: Manipulator, pT: np.ndarray, subsets, batch) -> LocalIndices:
-    """:func:`local_indices` of a distance-leg model with n = 3 by :func:`redkin.kernels.lfni.distance_indices_T`."""
+    """:func:`local_indices` of a distance-leg model with n = 3 by the compiled kernels: the z-beta-gamma
+    pose by :func:`redkin.kernels.lfni_zbg.zbg_indices_T` (vectorised, frames included), any other by
+    :func:`redkin.kernels.lfni.distance_indices_T` from its frames."""
     from .kernels.lfni import distance_indices_T
 
     zeros = model.parameterisation.structural_zeros
     zr, zw = zeros if zeros is not None else (np.zeros((3, 3), bool),) * 2
     cone = lambda x: -3.0 if x is None else float(np.cos(x))  # noqa: E731  (-3: no limit)
     legs = model.kernel_legs
-    consts = (np.asarray(model.tool, float), np.asarray(zr, bool), np.asarray(zw, bool),
-              np.ascontiguousarray(model.strokes[:, 0], float), np.ascontiguousarray(model.strokes[:, 1], float),
+    A, B = np.ascontiguousarray(model.platform_points, float), np.ascontiguousarray(model.base_points, float)
+    tool = np.asarray(model.tool, float)
+    limits = (np.ascontiguousarray(model.strokes[:, 0], float), np.ascontiguousarray(model.strokes[:, 1], float),
               np.array([cone(g.base_cone_max) for g in legs]), np.array([cone(g.platform_cone_max) for g in legs]))
     s, N = len(subsets), pT.shape[1]
     E, E_dir = np.empty((N, s)), np.empty((N, s, 3))
     lfni, argmin, code = np.empty(N), np.empty(N, np.intp), np.empty(N, np.int8)
     tables = _kernel_tables(model.theta, subsets)
-    if fused_frames(model):  # the frames in the kernel too, written in place
-        from .kernels.lfni import zbg_indices_T
+    if fused_frames(model):
+        from .kernels.backend import cos_sin
+        from .kernels.lfni_zbg import zbg_indices_T
 
-        z, beta, gamma = np.ascontiguousarray(pT[0], float), pT[1], pT[2]
         with hot_path(N):
             apply_threads(N)
-            zbg_indices_T(z, np.cos(beta), np.sin(beta), np.cos(gamma), np.sin(gamma), False,
-                          np.ascontiguousarray(model.platform_points, float), np.ascontiguousarray(model.base_points, float),
-                          *consts, *tables, SINGULAR_RTOL, E, E_dir, lfni, argmin, code)
+            (cb, sb), (cg, sg) = cos_sin(pT[1], pT[2])
+            zbg_indices_T(np.ascontiguousarray(pT[0], float), cb, sb, cg, sg, False, A[None], B[None], tool, *limits,
+                          *tables, SINGULAR_RTOL, E, E_dir, lfni, argmin, code)
         return LocalIndices(subsets=subsets, E=E.reshape(batch + (s,)), E_dir=E_dir.reshape(batch + (s, 3)),
                             lfni=lfni.reshape(batch), argmin=argmin.reshape(batch), reason_code=code.reshape(batch),
                             leg_count=model.m)
@@ -322,8 +325,7 @@ def _local_indices_fused(model: Manipulator, pT: np.ndarray, subsets, batch) -> 
             r, R, J_r, J_w = model.parameterisation.frames_T(np.ascontiguousarray(pT[:, sl]))  # contiguous: SIMD trig
             apply_threads(r.shape[1])
             e, ed, lfni[sl], argmin[sl], code[sl] = distance_indices_T(
-                r, R, J_r, J_w, np.ascontiguousarray(model.platform_points, float),
-                np.ascontiguousarray(model.base_points, float), *consts, *tables, SINGULAR_RTOL)
+                r, R, J_r, J_w, A, B, tool, np.asarray(zr, bool), np.asarray(zw, bool), *limits, *tables, SINGULAR_RTOL)
             E[sl], E_dir[sl] = e, ed
     return LocalIndices(subsets=subsets, E=E.reshape(batch + (s,)), E_dir=E_dir.reshape(batch + (s, 3)),
                         lfni=lfni.reshape(batch), argmin=argmin.reshape(batch), reason_code=code.reshape(batch), leg_count=model.m)

@@ -387,6 +387,10 @@ def sliding_worst(values: np.ndarray, window_samples, axes=None) -> np.ndarray:
     return out
 
 
+#: Maps up to this many samples take the one-call direct window scan (its cost is the call's).
+SMALL_MAP = 1 << 15
+
+
 def worst_best(values: np.ndarray, grid: PoseGrid, window_samples) -> GFNIResult:
     """GFNI = best(worst(values in V)) over all window positions V (Eqs. 28-29)."""
     values = np.asarray(values, float)
@@ -398,10 +402,14 @@ def worst_best(values: np.ndarray, grid: PoseGrid, window_samples) -> GFNIResult
         raise InputError(f"values: expected the grid's shape {grid.shape}, got {values.shape}")
     if w.shape != (grid.n,) or (w < 1).any() or (w > np.array(grid.shape)).any():
         raise InputError(f"window samples: expected {grid.n} counts from 1 to the grid shape {grid.shape}, got {w.tolist()}")
-    if grid.n == 3 and compiled():  # one compiled call (NaN as +inf; maxima exact: the same values)
+    if grid.n == 3 and compiled() and values.size <= SMALL_MAP:  # one call costs less than three
         from .kernels.gfni_compiled import window_max_3d
 
         W = window_max_3d(np.ascontiguousarray(values), int(w[0]), int(w[1]), int(w[2]))
+    elif compiled():  # van Herk per axis (NaN as +inf; maxima exact: the same values)
+        from .kernels.gfni_compiled import sliding_max
+
+        W = sliding_max(values, w)
     else:
         if np.isnan(values).any():  # NaN is no value: unreachable (NaN would poison min and max)
             values = np.where(np.isnan(values), np.inf, values)
@@ -446,7 +454,7 @@ def lfni_values_T(model: Manipulator, pT: np.ndarray, subsets=None) -> np.ndarra
     (stroke, passive-joint limit, closure, every counterpart singular), as ``evaluate_workspace``'s map.
 
     Compiled backend: a model of distance legs with n = 3 runs a fused kernel (the z-beta-gamma pose:
-    :func:`redkin.kernels.lfni.zbg_lfni_T`, trig -> frames -> legs -> J_b, J_t -> LFNI; any other
+    :func:`redkin.kernels.lfni_zbg.zbg_lfni_T`, trig -> frames -> legs -> J_b, J_t -> LFNI; any other
     pose: :func:`redkin.kernels.lfni.distance_lfni_T` from its frames); any other model its kinematic
     state and the model-free value kernel. NumPy: the reference (:func:`evaluate_poses_T`). Equal bit
     for bit for n <= 3 (1e-12 relative for n >= 4: the elimination), +inf at the same poses (tested).
@@ -508,22 +516,42 @@ def _tables(model: Manipulator, subsets) -> tuple:
 def distance_lfni_values_T(model: Manipulator, pT: np.ndarray, A: np.ndarray, B: np.ndarray, tables,
                            lean: bool = False) -> np.ndarray:
     """LFNI (D, N) of D designs of the model's legs with joint centres A, B (D, m, 3) at pT (3, N), by the
-    fused compiled kernel (the reference's operations; ``lean``: the lean form, 1e-14 relative);
-    ``tables`` from :func:`redkin.indices._kernel_tables` (n = 3). The z-beta-gamma pose: the frames
-    in the kernel too, from NumPy's trig of pT (in-kernel libm trig measured slower)."""
+    fused compiled kernels (the reference's operations; ``lean``: the lean form, 1e-14 relative);
+    ``tables`` from :func:`redkin.indices._kernel_tables` (n = 3). The z-beta-gamma pose: the
+    vectorised kernel :func:`redkin.kernels.lfni_zbg.zbg_lfni_T`, frames included, from NumPy's trig
+    of pT (threaded: :func:`redkin.kernels.backend.cos_sin`); any other pose its frames."""
     from .core.linalg import SINGULAR_RTOL
     from .kernels import lfni as K
-    from .kernels.backend import apply_threads
+    from .kernels.backend import apply_threads, cos_sin
 
     _, _, tool, lo, hi, base, plat = _distance_consts(model)
     A, B = np.ascontiguousarray(A, float), np.ascontiguousarray(B, float)
     apply_threads(pT.shape[1] * A.shape[0])
-    if indices.fused_frames(model):  # NumPy's trig of pT (vectorised, and the reference's values)
-        z, beta, gamma = np.ascontiguousarray(pT[0], float), pT[1], pT[2]
-        return K.zbg_lfni_T(z, np.cos(beta), np.sin(beta), np.cos(gamma), np.sin(gamma), False, A, B, tool, lo, hi,
-                            base, plat, *tables, SINGULAR_RTOL, not lean)
+    if indices.fused_frames(model):
+        from .kernels.lfni_zbg import zbg_lfni_T
+
+        (cb, sb), (cg, sg) = cos_sin(pT[1], pT[2])
+        return zbg_lfni_T(np.ascontiguousarray(pT[0], float), cb, sb, cg, sg, False, A, B, tool, lo, hi, base, plat,
+                          *tables, SINGULAR_RTOL, not lean)
     r, R, J_r, J_w = model.parameterisation.frames_T(pT)
     return K.distance_lfni_T(r, R, J_r, J_w, A, B, tool, lo, hi, base, plat, *tables, SINGULAR_RTOL, not lean)
+
+
+def distance_lfni_grid_T(model: Manipulator, axes, A: np.ndarray, B: np.ndarray, tables,
+                         lean: bool = False) -> np.ndarray:
+    """LFNI (D, N) of D designs (joint centres A, B (D, m, 3)) of a z-beta-gamma model on the grid
+    axes[0] x axes[1] x axes[2] in C order, by :func:`redkin.kernels.lfni_zbg.zbg_lfni_T` with the
+    trig of the axes only (no pose array); equal to :func:`distance_lfni_values_T` of its meshgrid."""
+    from .core.linalg import SINGULAR_RTOL
+    from .kernels.backend import apply_threads
+    from .kernels.lfni_zbg import zbg_lfni_T
+
+    _, _, tool, lo, hi, base, plat = _distance_consts(model)
+    z, beta, gamma = (np.ascontiguousarray(a, float) for a in axes)
+    apply_threads(z.size * beta.size * gamma.size * A.shape[0])
+    return zbg_lfni_T(z, np.cos(beta), np.sin(beta), np.cos(gamma), np.sin(gamma), True,
+                      np.ascontiguousarray(A, float), np.ascontiguousarray(B, float), tool, lo, hi, base, plat,
+                      *tables, SINGULAR_RTOL, not lean)
 
 
 def lfni_grid_T(model: Manipulator, axes, subsets=None) -> np.ndarray:
@@ -532,15 +560,8 @@ def lfni_grid_T(model: Manipulator, axes, subsets=None) -> np.ndarray:
     array); any other model its meshgrid's poses."""
     subsets = counterpart_subsets(model.m, model.n) if subsets is None else subsets
     if compiled() and indices.fused_frames(model):
-        from .core.linalg import SINGULAR_RTOL
-        from .kernels import lfni as K
-        from .kernels.backend import apply_threads
-
-        A, B, tool, lo, hi, base, plat = _distance_consts(model)
-        z, beta, gamma = (np.ascontiguousarray(a, float) for a in axes)
-        apply_threads(z.size * beta.size * gamma.size)
-        return K.zbg_lfni_T(z, np.cos(beta), np.sin(beta), np.cos(gamma), np.sin(gamma), True, A, B, tool, lo, hi,
-                            base, plat, *_tables(model, subsets), SINGULAR_RTOL, True)[0]
+        A, B = _distance_consts(model)[:2]
+        return distance_lfni_grid_T(model, axes, A, B, _tables(model, subsets))[0]
     pts = np.stack(np.meshgrid(*axes, indexing="ij"), axis=0).reshape(len(axes), -1)
     return lfni_values_T(model, pts, subsets)
 

@@ -20,7 +20,14 @@ from numpy.lib.stride_tricks import sliding_window_view
 
 
 def plane_worst(plane: np.ndarray, window_samples) -> np.ndarray:
-    """Sliding max of one plane (k1, ..., k_{n-1}) over windows (w1, ..., w_{n-1}); NaN counts as +inf."""
+    """Sliding max of one plane (k1, ..., k_{n-1}) over windows (w1, ..., w_{n-1}); NaN counts as +inf.
+    Compiled backend: van Herk per axis (``gfni_compiled.sliding_max``, the same maxima)."""
+    from .backend import compiled
+
+    if compiled():
+        from .gfni_compiled import sliding_max
+
+        return sliding_max(plane, window_samples)
     out = np.where(np.isnan(plane), np.inf, plane)
     for ax, w in enumerate(window_samples):
         out = sliding_window_view(out, int(w), axis=ax).max(axis=-1)

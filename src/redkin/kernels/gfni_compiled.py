@@ -53,6 +53,53 @@ def worst_best_min_3d(maps, w0, w1, w2):
     return out
 
 
+@njit(cache=True, parallel=True, error_model="numpy")
+def sliding_max_axis1(x, w):
+    """Sliding max along axis 1 of x (A, k, C) over windows of w samples: out (A, k - w + 1, C),
+    NaN counting as +inf. Van Herk / Gil-Werman: prefix maxima g and suffix maxima h within blocks
+    of w samples, and max over [i, i + w - 1] = max(h[i], g[i + w - 1]): three comparisons per
+    value whatever w (the direct scan costs w). Maxima are exact: equal to the direct scan bit
+    for bit. The inner loop runs along C (contiguous: SIMD); parallel over A."""
+    A, k, C = x.shape
+    r = k - w + 1
+    out = np.empty((A, r, C))
+    for a in prange(A):
+        g = np.empty((k, C))
+        h = np.empty((k, C))
+        for i in range(k):
+            first = i % w == 0
+            for c in range(C):
+                v = x[a, i, c]
+                v = v if v == v else np.inf
+                g[i, c] = v if first or v > g[i - 1, c] else g[i - 1, c]
+        for i in range(k - 1, -1, -1):
+            last = i == k - 1 or (i + 1) % w == 0
+            for c in range(C):
+                v = x[a, i, c]
+                v = v if v == v else np.inf
+                h[i, c] = v if last or v > h[i + 1, c] else h[i + 1, c]
+        for i in range(r):
+            for c in range(C):
+                u, v = h[i, c], g[i + w - 1, c]
+                out[a, i, c] = u if u > v else v
+    return out
+
+
+def sliding_max(values: np.ndarray, window_samples) -> np.ndarray:
+    """Every window's max of an n-D map (windows of window_samples, the last axes may be omitted: no
+    sliding there), NaN counting as +inf, axis by axis with :func:`sliding_max_axis1` (exact: equal
+    to ``workspace.sliding_worst`` bit for bit)."""
+    out = np.asarray(values, float)
+    if len(window_samples) == 0:  # a 0-d plane (n = 1)
+        return np.where(np.isnan(out), np.inf, out)
+    out = np.ascontiguousarray(out)
+    for ax, w in enumerate(window_samples):
+        shape = out.shape
+        view = out.reshape(int(np.prod(shape[:ax], dtype=np.int64)), shape[ax], int(np.prod(shape[ax + 1:], dtype=np.int64)))
+        out = sliding_max_axis1(view, int(w)).reshape(shape[:ax] + (shape[ax] - int(w) + 1,) + shape[ax + 1:])
+    return out
+
+
 @njit(cache=True, error_model="numpy")
 def window_max_3d(values, w0, w1, w2):
     """Every window's max (k0 - w0 + 1, k1 - w1 + 1, k2 - w2 + 1) of a 3-D map, NaN counting as +inf:

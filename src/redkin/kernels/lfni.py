@@ -404,20 +404,6 @@ def _copy_frames(r, R, J_r, J_w, p, fr, fR, fJr, fJw):
             fJw[a, b] = J_w[a, b, p]
 
 
-@njit(inline="always", error_model="numpy")
-def _zbg_frames(z, cb, sb, cg, sg, r, R, J_r, J_w):
-    """r (3,), R, J_r, J_w (3, 3) of the z-beta-gamma pose from z and the trig of beta, gamma:
-    Eqs. (5), (6), (10), (12), the operations of ``pose.ZBetaGamma.frames_T`` (J_r, J_w zero elsewhere:
-    the caller zeroes them once)."""
-    zc, zs = z * cb, z * sb
-    r[0], r[1], r[2] = 0.0, -zs, zc
-    R[0, 0], R[0, 1], R[0, 2] = cg, 0.0, sg
-    R[1, 0], R[1, 1], R[1, 2] = sb * sg, cb, -sb * cg
-    R[2, 0], R[2, 1], R[2, 2] = -cb * sg, sb, cb * cg
-    J_r[1, 0], J_r[1, 1], J_r[2, 0], J_r[2, 1] = -sb, -zc, cb, -zs
-    J_w[0, 1], J_w[1, 2], J_w[2, 2] = 1.0, cb, sb
-
-
 @njit(cache=True, parallel=True, error_model="numpy")
 def distance_lfni_T(r, R, J_r, J_w, A, B, tool, lo, hi, base_cos, platform_cos, w2, unweighted, pairs, columns, legs,
                     rtol, exact):
@@ -441,41 +427,6 @@ def distance_lfni_T(r, R, J_r, J_w, A, B, tool, lo, hi, base_cos, platform_cos, 
         fr, fR, fJr, fJw = np.empty(3), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
         for p in range(blk * BLOCK, min(N, (blk + 1) * BLOCK)):
             _copy_frames(r, R, J_r, J_w, p, fr, fR, fJr, fJw)
-            _tool_jacobian(tool, fR, fJr, fJw, Jt)
-            for d in range(D):
-                out[d, p] = _distance_value(fr, fR, fJr, fJw, A, B, d, lo, hi, base_cos, platform_cos, Jt, w2,
-                                            unweighted, pairs, columns, legs, rtol, exact, J_b, X, Y, norms)
-    return out
-
-
-@njit(cache=True, parallel=True, error_model="numpy")
-def zbg_lfni_T(z, cb, sb, cg, sg, grid, A, B, tool, lo, hi, base_cos, platform_cos, w2, unweighted, pairs, columns,
-               legs, rtol, exact):
-    """LFNI (D, N) of distance-leg models with the z-beta-gamma pose (n = 3), the frames fused too
-    (:func:`_zbg_frames`, then as :func:`distance_lfni_T`): no array per pose but the output.
-
-    grid False: N poses, z, cb = cos beta, sb, cg = cos gamma, sg (N,) each. grid True: the poses of the
-    grid z (k0,) x beta (k1,) x gamma (k2,) in C order (N = k0 k1 k2), cb, sb (k1,), cg, sg (k2,): the
-    trig of the axes only. The trig is the caller's (NumPy's np.cos / np.sin: the reference's values).
-    Other arguments as :func:`distance_lfni_T`; the same operations, equal bit for bit.
-    """
-    D, m = A.shape[0], A.shape[1]
-    k1, k2 = cb.shape[0], cg.shape[0]
-    N = z.shape[0] * k1 * k2 if grid else z.shape[0]
-    out = np.empty((D, N))
-    for blk in prange((N + BLOCK - 1) // BLOCK):  # scratch once per block of poses
-        X = np.empty((pairs.shape[0], 3))
-        Y = np.empty((pairs.shape[0], 3))
-        norms = np.empty(m)
-        J_b = np.empty((m, 3, 1))
-        Jt = np.empty((3, 3, 1))
-        fr, fR, fJr, fJw = np.empty(3), np.empty((3, 3)), np.zeros((3, 3)), np.zeros((3, 3))
-        for p in range(blk * BLOCK, min(N, (blk + 1) * BLOCK)):
-            if grid:
-                i0, i1, i2 = p // (k1 * k2), (p // k2) % k1, p % k2
-            else:
-                i0, i1, i2 = p, p, p
-            _zbg_frames(z[i0], cb[i1], sb[i1], cg[i2], sg[i2], fr, fR, fJr, fJw)
             _tool_jacobian(tool, fR, fJr, fJw, Jt)
             for d in range(D):
                 out[d, p] = _distance_value(fr, fR, fJr, fJw, A, B, d, lo, hi, base_cos, platform_cos, Jt, w2,
@@ -634,31 +585,3 @@ def distance_indices_T(r, R, J_r, J_w, A, B, tool, zr, zw, lo, hi, base_cos, pla
             _distance_full(p, fr, fR, fJr, fJw, A, B, tool, zr, zw, lo, hi, base_cos, platform_cos, w2, unweighted,
                            pairs, columns, legs, rtol, J_b, Jt, X, Y, norms, E, E_dir, lfni, argmin, code)
     return E, E_dir, lfni, argmin, code
-
-
-@njit(cache=True, parallel=True, error_model="numpy")
-def zbg_indices_T(z, cb, sb, cg, sg, grid, A, B, tool, zr, zw, lo, hi, base_cos, platform_cos,
-                  w2, unweighted, pairs, columns, legs, rtol, E, E_dir, lfni, argmin, code):
-    """:func:`distance_indices_T` of a z-beta-gamma model with the frames fused (:func:`_zbg_frames`),
-    written in place into E (N, s), E_dir (N, s, 3), lfni (N,), argmin (N,) int64, code (N,) int8 (the
-    caller's arrays: views of the whole result, no copy per chunk). z, cb, sb, cg, sg, grid as
-    :func:`zbg_lfni_T`. The same operations as the reference: bit for bit."""
-    m = A.shape[0]
-    P = pairs.shape[0]
-    k1, k2 = cb.shape[0], cg.shape[0]
-    N = z.shape[0] * k1 * k2 if grid else z.shape[0]
-    for blk in prange((N + BLOCK - 1) // BLOCK):  # scratch once per block of poses
-        J_b = np.empty((m, 3))
-        Jt = np.empty((3, 3))
-        X = np.empty((P, 3))
-        Y = np.empty((P, 3))
-        norms = np.empty(m)
-        fr, fR, fJr, fJw = np.empty(3), np.empty((3, 3)), np.zeros((3, 3)), np.zeros((3, 3))
-        for p in range(blk * BLOCK, min(N, (blk + 1) * BLOCK)):
-            if grid:
-                i0, i1, i2 = p // (k1 * k2), (p // k2) % k1, p % k2
-            else:
-                i0, i1, i2 = p, p, p
-            _zbg_frames(z[i0], cb[i1], sb[i1], cg[i2], sg[i2], fr, fR, fJr, fJw)
-            _distance_full(p, fr, fR, fJr, fJw, A, B, tool, zr, zw, lo, hi, base_cos, platform_cos, w2, unweighted,
-                           pairs, columns, legs, rtol, J_b, Jt, X, Y, norms, E, E_dir, lfni, argmin, code)

@@ -1,0 +1,264 @@
+"""Vectorised LFNI kernels of the z-beta-gamma family: distance legs, n = 3, pose (z, beta, gamma)
+(the paper's models A and B and their design family; paper Eqs. 5-16, 24-26, 34; Sec. 4.1).
+
+Why a second set of kernels: :mod:`redkin.kernels.lfni` works pose by pose with scalar code, so a
+pose costs its ~30 square roots and divisions one at a time. Here a block of ``BLOCK`` poses is
+held as structure of arrays and every stage (frames, legs, pair cross products, counterparts) is a
+straight-line loop over the block with the branches as selects: LLVM turns each into SIMD (4 poses
+per instruction on AVX2), and the pose's structure is used, the zero entries of R, J_r, J_w and
+J_t (Eqs. 5, 6, 10, 12, 16) are skipped instead of multiplied.
+
+Equality: skipping a structural zero changes at most the sign of a zero intermediate, and every
+output is a square root of sums of squares, an absolute value or a comparison, so the outputs are
+the reference's bit for bit (``indices.local_indices`` / ``workspace.lfni_values_T`` on the
+NumPy backend; tests/test_kernels_lfni.py). The lean value path (``exact=False``) is the lean form
+of :func:`redkin.kernels.lfni._lfni_n3` (one division per leg, one per pose, one square root per
+pose): 1e-14 relative.
+
+Poses: ``grid`` False, N poses with z, cb = cos beta, sb, cg = cos gamma, sg (N,) each; ``grid``
+True, the grid z (k0,) x beta (k1,) x gamma (k2,) in C order (N = k0 k1 k2) with cb, sb (k1,) and
+cg, sg (k2,): the trig of the axes only. The trig is the caller's (NumPy's: the reference's
+values). Joint centres A, B (D, m, 3) [m] of D designs (D = 1: one model); tool (3,) [m]; strokes
+lo, hi (m,) [m]; base_cos, platform_cos (m,) cosines of the passive-joint cone limits (< -2: none);
+w2, unweighted, pairs, columns, legs: ``indices._kernel_tables``; rtol the singularity tolerance.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+INF = np.inf
+#: Poses per block: the block's scratch (~70 kB for four legs) stays in the first cache levels.
+BLOCK = 128
+
+#: Rows of the per-block frame table F (BLOCK columns): the pose's trig and the entries of R, r, J_t
+#: that are not structurally 0 or 1 (Eqs. 5, 6, 16; ``pose.ZBetaGamma.frames_T``).
+CB, SB, CG, SG, R10, R12, R20, R22, ZC, ZS, JT02, JT11, JT12, JT21, JT22 = range(15)
+FRAME_ROWS = 15
+
+
+@njit(inline="always", error_model="numpy")
+def _gather_poses(z, cb, sb, cg, sg, grid, p0, nb, Z, F):
+    """Z (BLOCK,) and rows CB..SG of F for poses p0 .. p0 + nb - 1; the grid index advanced by carry
+    (no integer division per pose)."""
+    if grid:
+        k1, k2 = cb.shape[0], cg.shape[0]
+        i0, i1, i2 = p0 // (k1 * k2), (p0 // k2) % k1, p0 % k2
+        for p in range(nb):
+            Z[p], F[CB, p], F[SB, p], F[CG, p], F[SG, p] = z[i0], cb[i1], sb[i1], cg[i2], sg[i2]
+            i2 += 1
+            if i2 == k2:
+                i2 = 0
+                i1 += 1
+                if i1 == k1:
+                    i1 = 0
+                    i0 += 1
+    else:
+        for p in range(nb):
+            Z[p], F[CB, p], F[SB, p], F[CG, p], F[SG, p] = z[p0 + p], cb[p0 + p], sb[p0 + p], cg[p0 + p], sg[p0 + p]
+
+
+@njit(inline="always", error_model="numpy")
+def _frames(tool, nb, Z, F):
+    """The remaining rows of F: R's products (Eq. 6), r's z cos/sin beta (Eq. 5) and J_t's entries
+    (Eq. 16, J_t = J_r + (J_w e_j) x t with t = R tool, zero products skipped)."""
+    tx, ty, tz = tool[0], tool[1], tool[2]
+    for p in range(nb):
+        cb, sb, cg, sg = F[CB, p], F[SB, p], F[CG, p], F[SG, p]
+        r10, r12, r20, r22 = sb * sg, -sb * cg, -cb * sg, cb * cg
+        zc, zs = Z[p] * cb, Z[p] * sb
+        t0 = tx * cg + tz * sg
+        t1 = tx * r10 + ty * cb + tz * r12
+        t2 = tx * r20 + ty * sb + tz * r22
+        F[R10, p], F[R12, p], F[R20, p], F[R22, p], F[ZC, p], F[ZS, p] = r10, r12, r20, r22, zc, zs
+        F[JT02, p] = cb * t2 - sb * t1
+        F[JT11, p] = -zc - t2
+        F[JT12, p] = sb * t0
+        F[JT21, p] = -zs + t1
+        F[JT22, p] = -(cb * t0)
+
+
+@njit(inline="always", error_model="numpy")
+def _legs(A, B, d, lo, hi, base_cos, platform_cos, nb, F, exact, J_b, norms, bits):
+    """Per leg i: a_i = R A_i, q_i, w_i (Eqs. 7-9), the row J_b,i (Eq. 14, J_r and J_w's nonzero
+    entries only) and its norm (its square when lean), and the reachability bits (1 stroke, 4 cone);
+    returns whether any pose of the block is reachable."""
+    m = A.shape[1]
+    for p in range(nb):
+        bits[p] = 0
+    for i in range(m):
+        A0, A1, A2, B0, B1, B2 = A[d, i, 0], A[d, i, 1], A[d, i, 2], B[d, i, 0], B[d, i, 1], B[d, i, 2]
+        qlo, qhi, bc, pc = lo[i], hi[i], base_cos[i], platform_cos[i]
+        for p in range(nb):
+            cb, sb, cg, sg = F[CB, p], F[SB, p], F[CG, p], F[SG, p]
+            r12, r22 = F[R12, p], F[R22, p]
+            a0 = cg * A0 + sg * A2
+            a1 = F[R10, p] * A0 + cb * A1 + r12 * A2
+            a2 = F[R20, p] * A0 + sb * A1 + r22 * A2
+            d0, d1, d2 = a0 - B0, (-F[ZS, p] + a1) - B1, (F[ZC, p] + a2) - B2
+            q = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            if exact:
+                w0, w1, w2 = d0 / q, d1 / q, d2 / q
+            else:
+                inv_q = 1.0 / q
+                w0, w1, w2 = d0 * inv_q, d1 * inv_q, d2 * inv_q
+            stroke = not (q >= qlo and q <= qhi and q > 0.0)
+            cone = (bc > -2.0 and not (w2 >= bc)) or (pc > -2.0 and not (w0 * sg + w1 * r12 + w2 * r22 >= pc))
+            bits[p] |= (1 if stroke else 0) | (4 if cone else 0)
+            c0, c1, c2 = a1 * w2 - a2 * w1, a2 * w0 - a0 * w2, a0 * w1 - a1 * w0  # a_i x w_i
+            b0 = w1 * -sb + w2 * cb
+            b1 = (c0 + w1 * -F[ZC, p]) + w2 * -F[ZS, p]
+            b2 = c1 * cb + c2 * sb
+            J_b[i, 0, p], J_b[i, 1, p], J_b[i, 2, p] = b0, b1, b2
+            ss = b0 * b0 + b1 * b1 + b2 * b2
+            norms[i, p] = math.sqrt(ss) if exact else ss
+    live = 0
+    for p in range(nb):
+        live += 1 if bits[p] == 0 else 0
+    return live > 0
+
+
+@njit(inline="always", error_model="numpy")
+def _pairs(pairs, nb, F, J_b, X, Y):
+    """X_c = J_b,i x J_b,j per leg pair c = (i, j) (the adjugate's columns) and Y_c,k = (J_t X_c)_k^2."""
+    for c in range(pairs.shape[0]):
+        i, j = pairs[c, 0], pairs[c, 1]
+        for p in range(nb):
+            a0, a1, a2 = J_b[i, 0, p], J_b[i, 1, p], J_b[i, 2, p]
+            b0, b1, b2 = J_b[j, 0, p], J_b[j, 1, p], J_b[j, 2, p]
+            x0, x1, x2 = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+            X[c, 0, p], X[c, 1, p], X[c, 2, p] = x0, x1, x2
+            y0 = F[JT02, p] * x2
+            y1 = (-F[SB, p] * x0 + F[JT11, p] * x1) + F[JT12, p] * x2
+            y2 = (F[CB, p] * x0 + F[JT21, p] * x1) + F[JT22, p] * x2
+            Y[c, 0, p], Y[c, 1, p], Y[c, 2, p] = y0 * y0, y1 * y1, y2 * y2
+
+
+@njit(inline="always", error_model="numpy")
+def _weighted(Y, c0, c1, c2, k, g0, g1, g2, p, unweighted):
+    """theta^2-weighted sum over the adjugate's three columns, in the reference's order."""
+    if unweighted:
+        return Y[c0, k, p] + Y[c1, k, p] + Y[c2, k, p]
+    return Y[c0, k, p] * g0 + g1 * Y[c1, k, p] + g2 * Y[c2, k, p]
+
+
+@njit(inline="always", error_model="numpy")
+def _block_value(A, B, d, lo, hi, base_cos, platform_cos, w2, unweighted, pairs, columns, legs, rtol, exact, nb, F,
+                 J_b, norms, X, Y, bits, best, den, out, o):
+    """LFNI of design d at the block's poses into out[d, o + p]: min_S E(S) (Eq. 26), +inf where
+    unreachable or every counterpart singular. exact: E = sqrt(sum) / |det| per subset, as the
+    reference; lean: the minimum of sum / det^2 compared by cross multiplication, one division and
+    one square root per pose."""
+    if not _legs(A, B, d, lo, hi, base_cos, platform_cos, nb, F, exact, J_b, norms, bits):
+        for p in range(nb):  # the whole block unreachable (common at a grid's rim): no counterpart
+            out[d, o + p] = INF
+        return
+    _pairs(pairs, nb, F, J_b, X, Y)
+    rtol2 = rtol * rtol
+    for p in range(nb):
+        best[p], den[p] = INF, 1.0
+    for u in range(legs.shape[0]):
+        c0, c1, c2, l0, l1, l2 = columns[u, 0], columns[u, 1], columns[u, 2], legs[u, 0], legs[u, 1], legs[u, 2]
+        g0, g1, g2 = w2[u, 0], w2[u, 1], w2[u, 2]
+        for p in range(nb):
+            det = J_b[l0, 0, p] * X[c0, 0, p] + J_b[l0, 1, p] * X[c0, 1, p] + J_b[l0, 2, p] * X[c0, 2, p]
+            volume = norms[l0, p] * norms[l1, p] * norms[l2, p]
+            e0 = _weighted(Y, c0, c1, c2, 0, g0, g1, g2, p, unweighted)
+            e1 = _weighted(Y, c0, c1, c2, 1, g0, g1, g2, p, unweighted)
+            e2 = _weighted(Y, c0, c1, c2, 2, g0, g1, g2, p, unweighted)
+            if exact:
+                E = math.sqrt(e0 + e1 + e2) * (1.0 / abs(det))
+                if abs(det) > rtol * volume and E < best[p]:
+                    best[p] = E
+            else:
+                det2, num = det * det, e0 + e1 + e2
+                if det2 > rtol2 * volume and num * den[p] < best[p] * det2:  # num / det2 < best / den
+                    best[p], den[p] = num, det2
+    for p in range(nb):
+        if exact:
+            v = best[p]
+        else:
+            v = math.sqrt(best[p] / den[p])
+        out[d, o + p] = v if bits[p] == 0 else INF
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def zbg_lfni_T(z, cb, sb, cg, sg, grid, A, B, tool, lo, hi, base_cos, platform_cos, w2, unweighted, pairs, columns,
+               legs, rtol, exact):
+    """LFNI (D, N), value only, of D designs at the poses (module docstring): :func:`_block_value`
+    per block of poses, the frames once per block for every design."""
+    D, m, P = A.shape[0], A.shape[1], pairs.shape[0]
+    N = z.shape[0] * cb.shape[0] * cg.shape[0] if grid else z.shape[0]
+    out = np.empty((D, N))
+    for blk in prange((N + BLOCK - 1) // BLOCK):  # scratch once per block
+        Z, F = np.empty(BLOCK), np.empty((FRAME_ROWS, BLOCK))
+        J_b, norms = np.empty((m, 3, BLOCK)), np.empty((m, BLOCK))
+        X, Y = np.empty((P, 3, BLOCK)), np.empty((P, 3, BLOCK))
+        bits, best, den = np.empty(BLOCK, np.int64), np.empty(BLOCK), np.empty(BLOCK)
+        p0 = blk * BLOCK
+        nb = min(N - p0, BLOCK)
+        _gather_poses(z, cb, sb, cg, sg, grid, p0, nb, Z, F)
+        _frames(tool, nb, Z, F)
+        for d in range(D):
+            _block_value(A, B, d, lo, hi, base_cos, platform_cos, w2, unweighted, pairs, columns, legs, rtol, exact,
+                         nb, F, J_b, norms, X, Y, bits, best, den, out, p0)
+    return out
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def zbg_indices_T(z, cb, sb, cg, sg, grid, A, B, tool, lo, hi, base_cos, platform_cos, w2, unweighted, pairs, columns,
+                  legs, rtol, E, E_dir, lfni, argmin, code):
+    """The full output of one design (A, B (1, m, 3)), written in place: E (N, s), E_dir (N, s, 3)
+    (EX, EY, EZ, Sec. 4.1), LFNI (N,) and its first minimiser argmin (N,) int64 (-1 and +inf where
+    unreachable), code (N,) int8 the reasons (bit 1 a stroke, 2 every counterpart singular, 4 a
+    cone; ``kinematics.reachability_T``). The operations of ``indices.indices_from_T`` on the
+    reference's E (+inf where singular): bit for bit."""
+    m, P, s = A.shape[1], pairs.shape[0], legs.shape[0]
+    N = z.shape[0] * cb.shape[0] * cg.shape[0] if grid else z.shape[0]
+    for blk in prange((N + BLOCK - 1) // BLOCK):  # scratch once per block
+        Z, F = np.empty(BLOCK), np.empty((FRAME_ROWS, BLOCK))
+        J_b, norms = np.empty((m, 3, BLOCK)), np.empty((m, BLOCK))
+        X, Y = np.empty((P, 3, BLOCK)), np.empty((P, 3, BLOCK))
+        bits, best, arg = np.empty(BLOCK, np.int64), np.empty(BLOCK), np.empty(BLOCK, np.int64)
+        finite = np.empty(BLOCK, np.bool_)
+        Eb, Ed = np.empty((s, BLOCK)), np.empty((s, 3, BLOCK))
+        p0 = blk * BLOCK
+        nb = min(N - p0, BLOCK)
+        _gather_poses(z, cb, sb, cg, sg, grid, p0, nb, Z, F)
+        _frames(tool, nb, Z, F)
+        _legs(A, B, 0, lo, hi, base_cos, platform_cos, nb, F, True, J_b, norms, bits)
+        _pairs(pairs, nb, F, J_b, X, Y)
+        for p in range(nb):
+            best[p], arg[p], finite[p] = INF, 0, False
+        for u in range(s):
+            c0, c1, c2, l0, l1, l2 = columns[u, 0], columns[u, 1], columns[u, 2], legs[u, 0], legs[u, 1], legs[u, 2]
+            g0, g1, g2 = w2[u, 0], w2[u, 1], w2[u, 2]
+            for p in range(nb):
+                det = J_b[l0, 0, p] * X[c0, 0, p] + J_b[l0, 1, p] * X[c0, 1, p] + J_b[l0, 2, p] * X[c0, 2, p]
+                regular = abs(det) > rtol * (norms[l0, p] * norms[l1, p] * norms[l2, p])
+                inv = 1.0 / abs(det)
+                e0 = _weighted(Y, c0, c1, c2, 0, g0, g1, g2, p, unweighted)
+                e1 = _weighted(Y, c0, c1, c2, 1, g0, g1, g2, p, unweighted)
+                e2 = _weighted(Y, c0, c1, c2, 2, g0, g1, g2, p, unweighted)
+                Eu = math.sqrt(e0 + e1 + e2) * inv if regular else INF
+                Eb[u, p] = Eu
+                Ed[u, 0, p] = math.sqrt(e0) * inv if regular else INF
+                Ed[u, 1, p] = math.sqrt(e1) * inv if regular else INF
+                Ed[u, 2, p] = math.sqrt(e2) * inv if regular else INF
+                finite[p] = finite[p] or Eu != INF  # isinf(E).all() of the reference: a NaN is not +inf
+                if Eu < best[p]:  # the first minimiser; NaN never
+                    best[p], arg[p] = Eu, u
+        for p in range(nb):  # the pose-first outputs, as LocalIndices holds them
+            g = p0 + p
+            for u in range(s):
+                E[g, u] = Eb[u, p]
+                E_dir[g, u, 0], E_dir[g, u, 1], E_dir[g, u, 2] = Ed[u, 0, p], Ed[u, 1, p], Ed[u, 2, p]
+            b = bits[p] | (0 if finite[p] else 2)
+            code[g] = b
+            if b != 0 or not (best[p] < INF):
+                lfni[g], argmin[g] = INF, -1
+            else:
+                lfni[g], argmin[g] = best[p], arg[p]
