@@ -364,3 +364,20 @@ def test_threaded_trig_is_numpys(rng):
     (c0, s0), (c1, s1) = backend.cos_sin(x[:, 0], x[:, 1])
     assert equal(c0, np.cos(x[:, 0])) and equal(s0, np.sin(x[:, 0]))
     assert equal(c1, np.cos(x[:, 1])) and equal(s1, np.sin(x[:, 1]))
+
+
+def test_vectorised_cone_limits(rng):
+    """Passive-joint cone limits in the vectorised kernels (the paper's models have none): a base and a
+    platform limit that cut the box, value and full output against the reference."""
+    import dataclasses
+
+    B = redkin.load_model("B")
+    limited = B.replace(legs=tuple(dataclasses.replace(leg, base_cone_max=0.6, platform_cone_max=0.8 + 0.1 * i)
+                                   for i, leg in enumerate(B.legs)))
+    P = poses_with_failures(limited, rng, 600)
+    ref_full, new_full = both(lambda: indices.local_indices(limited, P))
+    ref, new = both(lambda: workspace.lfni_values_T(limited, P.T.copy()))
+    assert np.any(ref_full.reason_code & 4) and np.isfinite(ref).sum() > 20
+    assert equal(ref, new)
+    for key in ("E", "E_dir", "lfni", "argmin", "reason_code"):
+        assert equal(getattr(ref_full, key), getattr(new_full, key)), key

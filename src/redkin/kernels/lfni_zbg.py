@@ -84,8 +84,7 @@ def _frames(tool, nb, Z, F):
 @njit(inline="always", error_model="numpy")
 def _legs(A, B, d, lo, hi, base_cos, platform_cos, nb, F, exact, J_b, norms, bits):
     """Per leg i: a_i = R A_i, q_i, w_i (Eqs. 7-9), the row J_b,i (Eq. 14, J_r and J_w's nonzero
-    entries only) and its norm (its square when lean), and the reachability bits (1 stroke, 4 cone);
-    returns whether any pose of the block is reachable."""
+    entries only) and its norm (its square when lean), and the reachability bits (1 stroke, 4 cone)."""
     m = A.shape[1]
     for p in range(nb):
         bits[p] = 0
@@ -115,10 +114,6 @@ def _legs(A, B, d, lo, hi, base_cos, platform_cos, nb, F, exact, J_b, norms, bit
             J_b[i, 0, p], J_b[i, 1, p], J_b[i, 2, p] = b0, b1, b2
             ss = b0 * b0 + b1 * b1 + b2 * b2
             norms[i, p] = math.sqrt(ss) if exact else ss
-    live = 0
-    for p in range(nb):
-        live += 1 if bits[p] == 0 else 0
-    return live > 0
 
 
 @njit(inline="always", error_model="numpy")
@@ -146,43 +141,74 @@ def _weighted(Y, c0, c1, c2, k, g0, g1, g2, p, unweighted):
 
 
 @njit(inline="always", error_model="numpy")
-def _block_value(A, B, d, lo, hi, base_cos, platform_cos, w2, unweighted, pairs, columns, legs, rtol, exact, nb, F,
-                 J_b, norms, X, Y, bits, best, den, out, o):
-    """LFNI of design d at the block's poses into out[d, o + p]: min_S E(S) (Eq. 26), +inf where
-    unreachable or every counterpart singular. exact: E = sqrt(sum) / |det| per subset, as the
-    reference; lean: the minimum of sum / det^2 compared by cross multiplication, one division and
-    one square root per pose."""
-    if not _legs(A, B, d, lo, hi, base_cos, platform_cos, nb, F, exact, J_b, norms, bits):
-        for p in range(nb):  # the whole block unreachable (common at a grid's rim): no counterpart
-            out[d, o + p] = INF
-        return
-    _pairs(pairs, nb, F, J_b, X, Y)
-    rtol2 = rtol * rtol
+def _in_stroke(A, B, d, lo, hi, nb, F, live):
+    """The block's poses whose strokes q_i (Eq. 8) all lie in [lo_i, hi_i] (and > 0): their indices
+    in live, their count returned. The same operations as :func:`_legs`, without the divisions."""
+    m = A.shape[1]
     for p in range(nb):
-        best[p], den[p] = INF, 1.0
+        live[p] = 1
+    for i in range(m):
+        A0, A1, A2, B0, B1, B2 = A[d, i, 0], A[d, i, 1], A[d, i, 2], B[d, i, 0], B[d, i, 1], B[d, i, 2]
+        qlo, qhi = lo[i], hi[i]
+        for p in range(nb):
+            a0 = F[CG, p] * A0 + F[SG, p] * A2
+            a1 = F[R10, p] * A0 + F[CB, p] * A1 + F[R12, p] * A2
+            a2 = F[R20, p] * A0 + F[SB, p] * A1 + F[R22, p] * A2
+            d0, d1, d2 = a0 - B0, (-F[ZS, p] + a1) - B1, (F[ZC, p] + a2) - B2
+            q = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            live[p] &= 1 if (q >= qlo and q <= qhi and q > 0.0) else 0
+    count = 0
+    for p in range(nb):
+        if live[p]:
+            live[count] = p
+            count += 1
+    return count
+
+
+@njit(inline="always", error_model="numpy")
+def _block_value(A, B, d, lo, hi, base_cos, platform_cos, w2, unweighted, pairs, columns, legs, rtol, exact, nb, F, G,
+                 J_b, norms, X, Y, bits, live, best, den, out, o):
+    """LFNI of design d at the block's poses into out[d, o + p]: min_S E(S) (Eq. 26), +inf where
+    unreachable or every counterpart singular. Only the poses within their strokes go on (moved to
+    the front of G: most of a box's poses can be out of stroke, and they need no division). exact:
+    E = sqrt(sum) / |det| per subset, as the reference; lean: the minimum of sum / det^2 compared by
+    cross multiplication, one division and one square root per pose."""
+    for p in range(nb):
+        out[d, o + p] = INF
+    count = _in_stroke(A, B, d, lo, hi, nb, F, live)
+    if count == 0:
+        return  # the whole block out of stroke (common at a grid's rim)
+    frames = F
+    if count < nb:
+        frames = G
+        for k in range(count):
+            for row in range(FRAME_ROWS):
+                G[row, k] = F[row, live[k]]
+    _legs(A, B, d, lo, hi, base_cos, platform_cos, count, frames, exact, J_b, norms, bits)
+    _pairs(pairs, count, frames, J_b, X, Y)
+    rtol2 = rtol * rtol
+    for k in range(count):
+        best[k], den[k] = INF, 1.0
     for u in range(legs.shape[0]):
         c0, c1, c2, l0, l1, l2 = columns[u, 0], columns[u, 1], columns[u, 2], legs[u, 0], legs[u, 1], legs[u, 2]
         g0, g1, g2 = w2[u, 0], w2[u, 1], w2[u, 2]
-        for p in range(nb):
-            det = J_b[l0, 0, p] * X[c0, 0, p] + J_b[l0, 1, p] * X[c0, 1, p] + J_b[l0, 2, p] * X[c0, 2, p]
-            volume = norms[l0, p] * norms[l1, p] * norms[l2, p]
-            e0 = _weighted(Y, c0, c1, c2, 0, g0, g1, g2, p, unweighted)
-            e1 = _weighted(Y, c0, c1, c2, 1, g0, g1, g2, p, unweighted)
-            e2 = _weighted(Y, c0, c1, c2, 2, g0, g1, g2, p, unweighted)
+        for k in range(count):
+            det = J_b[l0, 0, k] * X[c0, 0, k] + J_b[l0, 1, k] * X[c0, 1, k] + J_b[l0, 2, k] * X[c0, 2, k]
+            volume = norms[l0, k] * norms[l1, k] * norms[l2, k]
+            e0 = _weighted(Y, c0, c1, c2, 0, g0, g1, g2, k, unweighted)
+            e1 = _weighted(Y, c0, c1, c2, 1, g0, g1, g2, k, unweighted)
+            e2 = _weighted(Y, c0, c1, c2, 2, g0, g1, g2, k, unweighted)
             if exact:
                 E = math.sqrt(e0 + e1 + e2) * (1.0 / abs(det))
-                if abs(det) > rtol * volume and E < best[p]:
-                    best[p] = E
+                if abs(det) > rtol * volume and E < best[k]:
+                    best[k] = E
             else:
                 det2, num = det * det, e0 + e1 + e2
-                if det2 > rtol2 * volume and num * den[p] < best[p] * det2:  # num / det2 < best / den
-                    best[p], den[p] = num, det2
-    for p in range(nb):
-        if exact:
-            v = best[p]
-        else:
-            v = math.sqrt(best[p] / den[p])
-        out[d, o + p] = v if bits[p] == 0 else INF
+                if det2 > rtol2 * volume and num * den[k] < best[k] * det2:  # num / det2 < best / den
+                    best[k], den[k] = num, det2
+    for k in range(count):
+        if bits[k] == 0:  # a passive-joint cone exceeded: +inf stays
+            out[d, o + (live[k] if count < nb else k)] = best[k] if exact else math.sqrt(best[k] / den[k])
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
@@ -197,14 +223,15 @@ def zbg_lfni_T(z, cb, sb, cg, sg, grid, A, B, tool, lo, hi, base_cos, platform_c
         Z, F = np.empty(BLOCK), np.empty((FRAME_ROWS, BLOCK))
         J_b, norms = np.empty((m, 3, BLOCK)), np.empty((m, BLOCK))
         X, Y = np.empty((P, 3, BLOCK)), np.empty((P, 3, BLOCK))
-        bits, best, den = np.empty(BLOCK, np.int64), np.empty(BLOCK), np.empty(BLOCK)
+        bits, live, best, den = np.empty(BLOCK, np.int64), np.empty(BLOCK, np.int64), np.empty(BLOCK), np.empty(BLOCK)
+        G = np.empty((FRAME_ROWS, BLOCK))
         p0 = blk * BLOCK
         nb = min(N - p0, BLOCK)
         _gather_poses(z, cb, sb, cg, sg, grid, p0, nb, Z, F)
         _frames(tool, nb, Z, F)
         for d in range(D):
             _block_value(A, B, d, lo, hi, base_cos, platform_cos, w2, unweighted, pairs, columns, legs, rtol, exact,
-                         nb, F, J_b, norms, X, Y, bits, best, den, out, p0)
+                         nb, F, G, J_b, norms, X, Y, bits, live, best, den, out, p0)
     return out
 
 
