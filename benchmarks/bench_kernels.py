@@ -31,6 +31,7 @@ import numpy as np
 from _common import best_time
 
 from redkin import load_model
+from redkin import indices
 from redkin.indices import _kernel_tables, counterpart_subsets, local_indices
 from redkin.kernels import set_backend, set_threads
 from redkin.kernels.backend import cos_sin, threads
@@ -63,6 +64,18 @@ def rates(model, N, rng):
     full = N / on("numba", lambda: best_time(lambda: local_indices(model, P), 3))
     full_np = N / on("numpy", lambda: best_time(lambda: local_indices(model, P), 1))
     line(f"{model.name}: LFNI full output, {N:.0e} poses", full / 1e6, "M/s", full_np / 1e6, 15)
+    if indices.fused_frames(model):  # where the time goes: the kernel alone, outputs allocated and touched before
+        from redkin.core.linalg import SINGULAR_RTOL
+        from redkin.kernels.lfni_zbg import zbg_indices_T
+        from redkin.workspace import _distance_consts
+
+        s = tables[-1].shape[0]
+        outs = (np.zeros((N, s)), np.zeros((N, s, 3)), np.zeros(N), np.zeros(N, np.intp), np.zeros(N, np.int8))
+        (cb, sb), (cg, sg) = cos_sin(pT[1], pT[2])
+        kernel = lambda: zbg_indices_T(pT[0].copy(), cb, sb, cg, sg, False, *_distance_consts(model), *tables,  # noqa: E731
+                                       SINGULAR_RTOL, *outs)
+        k = N / on("numba", lambda: best_time(kernel, 3))
+        print(f"{'':44s} of which the kernel alone (outputs touched before): {k / 1e6:.3g} M/s", flush=True)
     value = N / on("numba", lambda: best_time(lambda: lfni_values_T(model, pT), 3))
     value_np = N / on("numpy", lambda: best_time(lambda: lfni_values_T(model, pT), 1))
     line(f"{model.name}: LFNI value only (exact), random poses", value / 1e6, "M/s", value_np / 1e6, 50)
@@ -103,9 +116,8 @@ def optimisation(quick):
     problem = DesignProblem()
     run = lambda: optimize_design(problem, method="global", seed=0)  # noqa: E731
     on("numba", lambda: problem.gfni_values(problem.lambda0[None]))
-    t0 = time.perf_counter()
     res = on("numba", run)
-    fast = time.perf_counter() - t0
+    fast = on("numba", lambda: best_time(run, 3))
     if quick:
         print(f"{'global optimisation (paper), seed 0':44s} {fast:12.4g} s   (numpy baseline skipped: --quick)  "
               f"lambda* {np.round(res.lam, 4).tolist()} GFNI {res.gfni:.6f}", flush=True)

@@ -111,10 +111,14 @@ class BatchEvaluator:
         return None if points is None else cls(problem, points)
 
     def maps(self, X) -> np.ndarray:
-        """LFNI (D, G) of designs X (D, k) on the grid (+inf where unreachable)."""
-        from ..workspace import distance_lfni_values_T
+        """LFNI (D, G) of designs X (D, k) on the grid (+inf where unreachable); the z-beta-gamma pose
+        from the grid axes (no trig per sample and batch)."""
+        from ..indices import fused_frames
+        from ..workspace import distance_lfni_grid_T, distance_lfni_values_T
 
         A, B = self.points(X)
+        if fused_frames(self.model):
+            return distance_lfni_grid_T(self.model, self.problem.grid.axes, A, B, self.tables)
         return distance_lfni_values_T(self.model, self.pT, A, B, self.tables)
 
     def usable_rows(self, X) -> np.ndarray:

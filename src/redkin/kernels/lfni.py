@@ -13,6 +13,9 @@ each tested to the tolerance named:
   root per pose and one division per leg, the singularity test squared: 1e-14 relative (a subset
   whose |det| lies within rounding of the threshold may be judged differently).
 
+The z-beta-gamma family (the paper's A and B and their design family) runs the vectorised kernels
+of :mod:`redkin.kernels.lfni_zbg` instead, which hold the same equalities.
+
 Layout: pose-last (N last) as in :mod:`redkin.core`; parallel over poses (``prange``);
 ``fastmath`` off; ``cache=True`` (numba's on-disk cache, ``$NUMBA_CACHE_DIR``). Numba compiles a
 kernel at its first call, for the argument types of that call: importing this module compiles
