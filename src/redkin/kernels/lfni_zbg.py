@@ -211,20 +211,18 @@ def _block_value(A, B, d, lo, hi, base_cos, platform_cos, w2, unweighted, pairs,
             out[d, o + (live[k] if count < nb else k)] = best[k] if exact else math.sqrt(best[k] / den[k])
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
-def zbg_lfni_T(z, cb, sb, cg, sg, grid, A, B, tool, lo, hi, base_cos, platform_cos, w2, unweighted, pairs, columns,
-               legs, rtol, exact):
-    """LFNI (D, N), value only, of D designs at the poses (module docstring): :func:`_block_value`
-    per block of poses, the frames once per block for every design."""
+@njit(inline="always", error_model="numpy")
+def _zbg_lfni(z, cb, sb, cg, sg, grid, A, B, tool, lo, hi, base_cos, platform_cos, w2, unweighted, pairs, columns, legs,
+              rtol, exact):
+    """:func:`zbg_lfni_T`'s loop over blocks; ``exact`` a constant of each caller (one path compiled)."""
     D, m, P = A.shape[0], A.shape[1], pairs.shape[0]
     N = z.shape[0] * cb.shape[0] * cg.shape[0] if grid else z.shape[0]
     out = np.empty((D, N))
     for blk in prange((N + BLOCK - 1) // BLOCK):  # scratch once per block
-        Z, F = np.empty(BLOCK), np.empty((FRAME_ROWS, BLOCK))
+        Z, F, G = np.empty(BLOCK), np.empty((FRAME_ROWS, BLOCK)), np.empty((FRAME_ROWS, BLOCK))
         J_b, norms = np.empty((m, 3, BLOCK)), np.empty((m, BLOCK))
         X, Y = np.empty((P, 3, BLOCK)), np.empty((P, 3, BLOCK))
         bits, live, best, den = np.empty(BLOCK, np.int64), np.empty(BLOCK, np.int64), np.empty(BLOCK), np.empty(BLOCK)
-        G = np.empty((FRAME_ROWS, BLOCK))
         p0 = blk * BLOCK
         nb = min(N - p0, BLOCK)
         _gather_poses(z, cb, sb, cg, sg, grid, p0, nb, Z, F)
@@ -233,6 +231,30 @@ def zbg_lfni_T(z, cb, sb, cg, sg, grid, A, B, tool, lo, hi, base_cos, platform_c
             _block_value(A, B, d, lo, hi, base_cos, platform_cos, w2, unweighted, pairs, columns, legs, rtol, exact,
                          nb, F, G, J_b, norms, X, Y, bits, live, best, den, out, p0)
     return out
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def _zbg_lfni_exact(z, cb, sb, cg, sg, grid, A, B, tool, lo, hi, base_cos, platform_cos, w2, unweighted, pairs, columns,
+                    legs, rtol):
+    return _zbg_lfni(z, cb, sb, cg, sg, grid, A, B, tool, lo, hi, base_cos, platform_cos, w2, unweighted, pairs,
+                     columns, legs, rtol, True)
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def _zbg_lfni_lean(z, cb, sb, cg, sg, grid, A, B, tool, lo, hi, base_cos, platform_cos, w2, unweighted, pairs, columns,
+                   legs, rtol):
+    return _zbg_lfni(z, cb, sb, cg, sg, grid, A, B, tool, lo, hi, base_cos, platform_cos, w2, unweighted, pairs,
+                     columns, legs, rtol, False)
+
+
+def zbg_lfni_T(z, cb, sb, cg, sg, grid, A, B, tool, lo, hi, base_cos, platform_cos, w2, unweighted, pairs, columns,
+               legs, rtol, exact):
+    """LFNI (D, N), value only, of D designs at the poses (module docstring): :func:`_block_value`
+    per block of poses, the frames once per block for every design. The exact and the lean form
+    are two kernels (each compiles only its own path, at its first use)."""
+    kernel = _zbg_lfni_exact if exact else _zbg_lfni_lean
+    return kernel(z, cb, sb, cg, sg, grid, A, B, tool, lo, hi, base_cos, platform_cos, w2, unweighted, pairs, columns,
+                  legs, rtol)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
