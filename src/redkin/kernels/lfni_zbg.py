@@ -212,39 +212,72 @@ def _block_value(A, B, d, lo, hi, base_cos, platform_cos, w2, unweighted, pairs,
 
 
 @njit(inline="always", error_model="numpy")
-def _zbg_lfni(z, cb, sb, cg, sg, grid, A, B, tool, lo, hi, base_cos, platform_cos, w2, unweighted, pairs, columns, legs,
-              rtol, exact):
-    """:func:`zbg_lfni_T`'s loop over blocks; ``exact`` a constant of each caller (one path compiled)."""
-    D, m, P = A.shape[0], A.shape[1], pairs.shape[0]
-    N = z.shape[0] * cb.shape[0] * cg.shape[0] if grid else z.shape[0]
-    out = np.empty((D, N))
-    for blk in prange((N + BLOCK - 1) // BLOCK):  # scratch once per block
-        Z, F, G = np.empty(BLOCK), np.empty((FRAME_ROWS, BLOCK)), np.empty((FRAME_ROWS, BLOCK))
-        J_b, norms = np.empty((m, 3, BLOCK)), np.empty((m, BLOCK))
-        X, Y = np.empty((P, 3, BLOCK)), np.empty((P, 3, BLOCK))
-        bits, live, best, den = np.empty(BLOCK, np.int64), np.empty(BLOCK, np.int64), np.empty(BLOCK), np.empty(BLOCK)
+def _tasks(N):
+    """(blocks, blocks per task): a task takes up to 16 blocks, so that its scratch is allocated once
+    for them, and there are at least 8 tasks when there are 8 blocks (a share for every thread)."""
+    blocks = (N + BLOCK - 1) // BLOCK
+    return blocks, max(1, min(16, blocks // 8))
+
+
+@njit(inline="always", error_model="numpy")
+def _value_blocks(b0, b1, N, z, cb, sb, cg, sg, grid, A, B, tool, lo, hi, base_cos, platform_cos, w2, unweighted, pairs,
+                  columns, legs, rtol, exact, out):
+    """Blocks b0 .. b1 - 1 of :func:`zbg_lfni_T` (every design), the scratch allocated once; inlined
+    into :func:`_value_blocks_exact` / :func:`_value_blocks_lean`, each with ``exact`` a constant."""
+    m, P = A.shape[1], pairs.shape[0]
+    Z, F, G = np.empty(BLOCK), np.empty((FRAME_ROWS, BLOCK)), np.empty((FRAME_ROWS, BLOCK))
+    J_b, norms = np.empty((m, 3, BLOCK)), np.empty((m, BLOCK))
+    X, Y = np.empty((P, 3, BLOCK)), np.empty((P, 3, BLOCK))
+    bits, live, best, den = np.empty(BLOCK, np.int64), np.empty(BLOCK, np.int64), np.empty(BLOCK), np.empty(BLOCK)
+    for blk in range(b0, b1):
         p0 = blk * BLOCK
         nb = min(N - p0, BLOCK)
         _gather_poses(z, cb, sb, cg, sg, grid, p0, nb, Z, F)
         _frames(tool, nb, Z, F)
-        for d in range(D):
+        for d in range(A.shape[0]):
             _block_value(A, B, d, lo, hi, base_cos, platform_cos, w2, unweighted, pairs, columns, legs, rtol, exact,
                          nb, F, G, J_b, norms, X, Y, bits, live, best, den, out, p0)
-    return out
+
+
+@njit(cache=True, error_model="numpy")
+def _value_blocks_exact(b0, b1, N, z, cb, sb, cg, sg, grid, A, B, tool, lo, hi, base_cos, platform_cos, w2, unweighted,
+                        pairs, columns, legs, rtol, out):
+    """:func:`_value_blocks`, exact. A function of its own rather than the parallel loop's body:
+    numba's parallel passes then see one call (they are what costs at compile time)."""
+    _value_blocks(b0, b1, N, z, cb, sb, cg, sg, grid, A, B, tool, lo, hi, base_cos, platform_cos, w2, unweighted,
+                  pairs, columns, legs, rtol, True, out)
+
+
+@njit(cache=True, error_model="numpy")
+def _value_blocks_lean(b0, b1, N, z, cb, sb, cg, sg, grid, A, B, tool, lo, hi, base_cos, platform_cos, w2, unweighted,
+                       pairs, columns, legs, rtol, out):
+    """:func:`_value_blocks`, lean."""
+    _value_blocks(b0, b1, N, z, cb, sb, cg, sg, grid, A, B, tool, lo, hi, base_cos, platform_cos, w2, unweighted,
+                  pairs, columns, legs, rtol, False, out)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def _zbg_lfni_exact(z, cb, sb, cg, sg, grid, A, B, tool, lo, hi, base_cos, platform_cos, w2, unweighted, pairs, columns,
                     legs, rtol):
-    return _zbg_lfni(z, cb, sb, cg, sg, grid, A, B, tool, lo, hi, base_cos, platform_cos, w2, unweighted, pairs,
-                     columns, legs, rtol, True)
+    N = z.shape[0] * cb.shape[0] * cg.shape[0] if grid else z.shape[0]
+    out = np.empty((A.shape[0], N))
+    blocks, per = _tasks(N)
+    for t in prange((blocks + per - 1) // per):
+        _value_blocks_exact(t * per, min(blocks, (t + 1) * per), N, z, cb, sb, cg, sg, grid, A, B, tool, lo, hi,
+                            base_cos, platform_cos, w2, unweighted, pairs, columns, legs, rtol, out)
+    return out
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def _zbg_lfni_lean(z, cb, sb, cg, sg, grid, A, B, tool, lo, hi, base_cos, platform_cos, w2, unweighted, pairs, columns,
                    legs, rtol):
-    return _zbg_lfni(z, cb, sb, cg, sg, grid, A, B, tool, lo, hi, base_cos, platform_cos, w2, unweighted, pairs,
-                     columns, legs, rtol, False)
+    N = z.shape[0] * cb.shape[0] * cg.shape[0] if grid else z.shape[0]
+    out = np.empty((A.shape[0], N))
+    blocks, per = _tasks(N)
+    for t in prange((blocks + per - 1) // per):
+        _value_blocks_lean(t * per, min(blocks, (t + 1) * per), N, z, cb, sb, cg, sg, grid, A, B, tool, lo, hi,
+                           base_cos, platform_cos, w2, unweighted, pairs, columns, legs, rtol, out)
+    return out
 
 
 def zbg_lfni_T(z, cb, sb, cg, sg, grid, A, B, tool, lo, hi, base_cos, platform_cos, w2, unweighted, pairs, columns,
@@ -257,23 +290,18 @@ def zbg_lfni_T(z, cb, sb, cg, sg, grid, A, B, tool, lo, hi, base_cos, platform_c
                   legs, rtol)
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
-def zbg_indices_T(z, cb, sb, cg, sg, grid, A, B, tool, lo, hi, base_cos, platform_cos, w2, unweighted, pairs, columns,
-                  legs, rtol, E, E_dir, lfni, argmin, code):
-    """The full output of one design (A, B (1, m, 3)), written in place: E (N, s), E_dir (N, s, 3)
-    (EX, EY, EZ, Sec. 4.1), LFNI (N,) and its first minimiser argmin (N,) int64 (-1 and +inf where
-    unreachable), code (N,) int8 the reasons (bit 1 a stroke, 2 every counterpart singular, 4 a
-    cone; ``kinematics.reachability_T``). The operations of ``indices.indices_from_T`` on the
-    reference's E (+inf where singular): bit for bit."""
+@njit(cache=True, error_model="numpy")
+def _full_blocks(b0, b1, N, z, cb, sb, cg, sg, grid, A, B, tool, lo, hi, base_cos, platform_cos, w2, unweighted, pairs,
+                 columns, legs, rtol, E, E_dir, lfni, argmin, code):
+    """Blocks b0 .. b1 - 1 of :func:`zbg_indices_T`, the scratch allocated once (see :func:`_value_blocks_exact`)."""
     m, P, s = A.shape[1], pairs.shape[0], legs.shape[0]
-    N = z.shape[0] * cb.shape[0] * cg.shape[0] if grid else z.shape[0]
-    for blk in prange((N + BLOCK - 1) // BLOCK):  # scratch once per block
-        Z, F = np.empty(BLOCK), np.empty((FRAME_ROWS, BLOCK))
-        J_b, norms = np.empty((m, 3, BLOCK)), np.empty((m, BLOCK))
-        X, Y = np.empty((P, 3, BLOCK)), np.empty((P, 3, BLOCK))
-        bits, best, arg = np.empty(BLOCK, np.int64), np.empty(BLOCK), np.empty(BLOCK, np.int64)
-        finite = np.empty(BLOCK, np.bool_)
-        Eb, Ed = np.empty((s, BLOCK)), np.empty((s, 3, BLOCK))
+    Z, F = np.empty(BLOCK), np.empty((FRAME_ROWS, BLOCK))
+    J_b, norms = np.empty((m, 3, BLOCK)), np.empty((m, BLOCK))
+    X, Y = np.empty((P, 3, BLOCK)), np.empty((P, 3, BLOCK))
+    bits, best, arg = np.empty(BLOCK, np.int64), np.empty(BLOCK), np.empty(BLOCK, np.int64)
+    finite = np.empty(BLOCK, np.bool_)
+    Eb, Ed = np.empty((s, BLOCK)), np.empty((s, 3, BLOCK))
+    for blk in range(b0, b1):
         p0 = blk * BLOCK
         nb = min(N - p0, BLOCK)
         _gather_poses(z, cb, sb, cg, sg, grid, p0, nb, Z, F)
@@ -311,3 +339,18 @@ def zbg_indices_T(z, cb, sb, cg, sg, grid, A, B, tool, lo, hi, base_cos, platfor
                 lfni[g], argmin[g] = INF, -1
             else:
                 lfni[g], argmin[g] = best[p], arg[p]
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def zbg_indices_T(z, cb, sb, cg, sg, grid, A, B, tool, lo, hi, base_cos, platform_cos, w2, unweighted, pairs, columns,
+                  legs, rtol, E, E_dir, lfni, argmin, code):
+    """The full output of one design (A, B (1, m, 3)), written in place: E (N, s), E_dir (N, s, 3)
+    (EX, EY, EZ, Sec. 4.1), LFNI (N,) and its first minimiser argmin (N,) int64 (-1 and +inf where
+    unreachable), code (N,) int8 the reasons (bit 1 a stroke, 2 every counterpart singular, 4 a
+    cone; ``kinematics.reachability_T``). The operations of ``indices.indices_from_T`` on the
+    reference's E (+inf where singular): bit for bit."""
+    N = z.shape[0] * cb.shape[0] * cg.shape[0] if grid else z.shape[0]
+    blocks, per = _tasks(N)
+    for t in prange((blocks + per - 1) // per):
+        _full_blocks(t * per, min(blocks, (t + 1) * per), N, z, cb, sb, cg, sg, grid, A, B, tool, lo, hi, base_cos,
+                     platform_cos, w2, unweighted, pairs, columns, legs, rtol, E, E_dir, lfni, argmin, code)
