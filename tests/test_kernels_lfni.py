@@ -324,9 +324,9 @@ def test_bad_environment_one_line(monkeypatch, capsys):
 
 
 def test_vectorised_blocks(rng):
-    """The z-beta-gamma kernels (kernels.lfni_zbg) work on blocks of BLOCK poses: a block with no
-    reachable pose is skipped, one reachable pose among unreachable ones is kept, the last block is
-    partial, and the designs of one call do not leak into each other. Value (exact and lean), several
+    """The z-beta-gamma kernels (kernels.lfni_zbg) work on blocks of BLOCK poses, several per parallel
+    task: a block with no reachable pose is skipped, one reachable pose among unreachable ones is kept,
+    the last block and task are partial, and the designs of one call do not leak into each other. Value (exact and lean), several
     designs and the full output against the reference."""
     from redkin.kernels.lfni_zbg import BLOCK
 
@@ -335,10 +335,10 @@ def test_vectorised_blocks(rng):
     inside = rng.uniform(ws.lower, ws.upper, size=(400, 3))
     set_backend("numpy")
     inside = inside[np.isfinite(workspace.lfni_values_T(model, inside.T.copy()))][:42]
-    P = np.tile(np.asarray(ws.upper) + [0.5, 0.0, 0.0], (3 * BLOCK + 5, 1))  # beyond the strokes
+    P = np.tile(np.asarray(ws.upper) + [0.5, 0.0, 0.0], (21 * BLOCK + 5, 1))  # beyond the strokes; tasks of 2 blocks
     P[2 * BLOCK - 1] = inside[0]  # the last pose of the second block
     P[2 * BLOCK:2 * BLOCK + 40] = inside[1:41]  # a mixed block
-    P[-1] = inside[41]  # the partial last block
+    P[-1] = inside[41]  # the partial last block (and task)
     pT = P.T.copy()
     tables = indices._kernel_tables(model.theta, indices.counterpart_subsets(4, 3))
     far = model.base_points + [0.0, 0.0, -5.0]  # a design no pose reaches
