@@ -469,8 +469,9 @@ def lfni_values_T(model: Manipulator, pT: np.ndarray, subsets=None) -> np.ndarra
         return distance_lfni_values_T(model, pT, c[0], c[1], _tables(model, subsets))[0]
     N = pT.shape[1]
     out = np.empty(N)
-    for lo in range(0, N, STREAM_CHUNK):
-        sl = slice(lo, lo + STREAM_CHUNK)
+    step = STREAM_CHUNK if model.is_explicit_distance else CHUNK  # chain states: cache-sized, no concatenation
+    for lo in range(0, N, step):
+        sl = slice(lo, lo + step)
         if model.is_explicit_distance and model.n == 3:
             out[sl] = distance_lfni_values_T(model, pT[:, sl], model.platform_points[None], model.base_points[None],
                                              _kernel_tables(model.theta, subsets))[0]
