@@ -6,7 +6,8 @@ pose costs its ~30 square roots and divisions one at a time. Here a block of ``B
 held as structure of arrays and every stage (frames, legs, pair cross products, counterparts) is a
 straight-line loop over the block with the branches as selects: LLVM turns each into SIMD (4 poses
 per instruction on AVX2), and the pose's structure is used, the zero entries of R, J_r, J_w and
-J_t (Eqs. 5, 6, 10, 12, 16) are skipped instead of multiplied.
+J_t (Eqs. 5, 6, 10, 12, 16) are skipped instead of multiplied. The value-only kernel tests the
+strokes first (no division) and runs the rest on the poses within their strokes only.
 
 Equality: skipping a structural zero changes at most the sign of a zero intermediate, and every
 output is a square root of sums of squares, an absolute value or a comparison, so the outputs are
@@ -82,6 +83,17 @@ def _frames(tool, nb, Z, F):
 
 
 @njit(inline="always", error_model="numpy")
+def _leg_vector(F, p, A0, A1, A2, B0, B1, B2):
+    """a = R A (Eq. 7), d = r + a - B and q = |d| (Eq. 8) of one leg at pose p of the block, in the
+    reference's order (R's zero entry skipped)."""
+    a0 = F[CG, p] * A0 + F[SG, p] * A2
+    a1 = F[R10, p] * A0 + F[CB, p] * A1 + F[R12, p] * A2
+    a2 = F[R20, p] * A0 + F[SB, p] * A1 + F[R22, p] * A2
+    d0, d1, d2 = a0 - B0, (-F[ZS, p] + a1) - B1, (F[ZC, p] + a2) - B2
+    return a0, a1, a2, d0, d1, d2, math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+
+
+@njit(inline="always", error_model="numpy")
 def _legs(A, B, d, lo, hi, base_cos, platform_cos, nb, F, exact, J_b, norms, bits):
     """Per leg i: a_i = R A_i, q_i, w_i (Eqs. 7-9), the row J_b,i (Eq. 14, J_r and J_w's nonzero
     entries only) and its norm (its square when lean), and the reachability bits (1 stroke, 4 cone)."""
@@ -92,13 +104,8 @@ def _legs(A, B, d, lo, hi, base_cos, platform_cos, nb, F, exact, J_b, norms, bit
         A0, A1, A2, B0, B1, B2 = A[d, i, 0], A[d, i, 1], A[d, i, 2], B[d, i, 0], B[d, i, 1], B[d, i, 2]
         qlo, qhi, bc, pc = lo[i], hi[i], base_cos[i], platform_cos[i]
         for p in range(nb):
-            cb, sb, cg, sg = F[CB, p], F[SB, p], F[CG, p], F[SG, p]
-            r12, r22 = F[R12, p], F[R22, p]
-            a0 = cg * A0 + sg * A2
-            a1 = F[R10, p] * A0 + cb * A1 + r12 * A2
-            a2 = F[R20, p] * A0 + sb * A1 + r22 * A2
-            d0, d1, d2 = a0 - B0, (-F[ZS, p] + a1) - B1, (F[ZC, p] + a2) - B2
-            q = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            cb, sb, sg, r12, r22 = F[CB, p], F[SB, p], F[SG, p], F[R12, p], F[R22, p]
+            a0, a1, a2, d0, d1, d2, q = _leg_vector(F, p, A0, A1, A2, B0, B1, B2)
             if exact:
                 w0, w1, w2 = d0 / q, d1 / q, d2 / q
             else:
@@ -143,7 +150,7 @@ def _weighted(Y, c0, c1, c2, k, g0, g1, g2, p, unweighted):
 @njit(inline="always", error_model="numpy")
 def _in_stroke(A, B, d, lo, hi, nb, F, live):
     """The block's poses whose strokes q_i (Eq. 8) all lie in [lo_i, hi_i] (and > 0): their indices
-    in live, their count returned. The same operations as :func:`_legs`, without the divisions."""
+    in live, their count returned (:func:`_leg_vector`, no division)."""
     m = A.shape[1]
     for p in range(nb):
         live[p] = 1
@@ -151,11 +158,7 @@ def _in_stroke(A, B, d, lo, hi, nb, F, live):
         A0, A1, A2, B0, B1, B2 = A[d, i, 0], A[d, i, 1], A[d, i, 2], B[d, i, 0], B[d, i, 1], B[d, i, 2]
         qlo, qhi = lo[i], hi[i]
         for p in range(nb):
-            a0 = F[CG, p] * A0 + F[SG, p] * A2
-            a1 = F[R10, p] * A0 + F[CB, p] * A1 + F[R12, p] * A2
-            a2 = F[R20, p] * A0 + F[SB, p] * A1 + F[R22, p] * A2
-            d0, d1, d2 = a0 - B0, (-F[ZS, p] + a1) - B1, (F[ZC, p] + a2) - B2
-            q = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            q = _leg_vector(F, p, A0, A1, A2, B0, B1, B2)[6]
             live[p] &= 1 if (q >= qlo and q <= qhi and q > 0.0) else 0
     count = 0
     for p in range(nb):
