@@ -53,51 +53,82 @@ def worst_best_min_3d(maps, w0, w1, w2):
     return out
 
 
+#: Columns per task of :func:`sliding_max_axis0` (its scratch: 2 k x COLUMNS floats).
+COLUMNS = 256
+#: Below this many values one thread slides (a parallel call costs more than it saves).
+PARALLEL_MIN = 1 << 20
+
+
+@njit(inline="always", error_model="numpy")
+def _van_herk_columns(x, w, c0, n, out):
+    """Columns c0 .. c0 + n - 1 of :func:`sliding_max_axis0`: prefix maxima g and suffix maxima h
+    within blocks of w samples, max over [i, i + w - 1] = max(h[i], g[i + w - 1])."""
+    k = x.shape[0]
+    g = np.empty((k, n))
+    h = np.empty((k, n))
+    for i in range(k):  # prefix maxima; a block of w starts where i % w == 0
+        if i % w == 0:
+            for c in range(n):
+                v = x[i, c0 + c]
+                g[i, c] = v if v == v else np.inf
+        else:
+            for c in range(n):
+                v, u = x[i, c0 + c], g[i - 1, c]
+                v = v if v == v else np.inf
+                g[i, c] = v if v > u else u
+    for i in range(k - 1, -1, -1):  # suffix maxima; a block ends where (i + 1) % w == 0
+        if i == k - 1 or (i + 1) % w == 0:
+            for c in range(n):
+                v = x[i, c0 + c]
+                h[i, c] = v if v == v else np.inf
+        else:
+            for c in range(n):
+                v, u = x[i, c0 + c], h[i + 1, c]
+                v = v if v == v else np.inf
+                h[i, c] = v if v > u else u
+    for i in range(k - w + 1):
+        for c in range(n):
+            u, v = h[i, c], g[i + w - 1, c]
+            out[i, c0 + c] = u if u > v else v
+
+
 @njit(cache=True, parallel=True, error_model="numpy")
-def sliding_max_axis1(x, w):
-    """Sliding max along axis 1 of x (A, k, C) over windows of w samples: out (A, k - w + 1, C),
-    NaN counting as +inf. Van Herk / Gil-Werman: prefix maxima g and suffix maxima h within blocks
-    of w samples, and max over [i, i + w - 1] = max(h[i], g[i + w - 1]): three comparisons per
-    value whatever w (the direct scan costs w). Maxima are exact: equal to the direct scan bit
-    for bit. The inner loop runs along C (contiguous: SIMD); parallel over A."""
-    A, k, C = x.shape
-    r = k - w + 1
-    out = np.empty((A, r, C))
-    for a in prange(A):
-        g = np.empty((k, C))
-        h = np.empty((k, C))
-        for i in range(k):
-            first = i % w == 0
-            for c in range(C):
-                v = x[a, i, c]
-                v = v if v == v else np.inf
-                g[i, c] = v if first or v > g[i - 1, c] else g[i - 1, c]
-        for i in range(k - 1, -1, -1):
-            last = i == k - 1 or (i + 1) % w == 0
-            for c in range(C):
-                v = x[a, i, c]
-                v = v if v == v else np.inf
-                h[i, c] = v if last or v > h[i + 1, c] else h[i + 1, c]
-        for i in range(r):
-            for c in range(C):
-                u, v = h[i, c], g[i + w - 1, c]
-                out[a, i, c] = u if u > v else v
+def sliding_max_axis0(x, w):
+    """Sliding max along axis 0 of x (k, C) over windows of w samples: out (k - w + 1, C), NaN
+    counting as +inf. Van Herk / Gil-Werman (:func:`_van_herk_columns`): three comparisons per
+    value whatever w (the direct scan costs w). Maxima are exact: equal to the direct scan bit for
+    bit. The inner loops run along C (contiguous), in parallel over chunks of COLUMNS columns."""
+    k, C = x.shape
+    out = np.empty((k - w + 1, C))
+    for t in prange((C + COLUMNS - 1) // COLUMNS):
+        _van_herk_columns(x, w, t * COLUMNS, min(C, (t + 1) * COLUMNS) - t * COLUMNS, out)
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def sliding_max_axis0_serial(x, w):
+    """:func:`sliding_max_axis0` in the calling thread (small maps: a streamed GFNI's planes)."""
+    k, C = x.shape
+    out = np.empty((k - w + 1, C))
+    for c0 in range(0, C, COLUMNS):
+        _van_herk_columns(x, w, c0, min(C, c0 + COLUMNS) - c0, out)
     return out
 
 
 def sliding_max(values: np.ndarray, window_samples) -> np.ndarray:
-    """Every window's max of an n-D map (windows of window_samples, the last axes may be omitted: no
-    sliding there), NaN counting as +inf, axis by axis with :func:`sliding_max_axis1` (exact: equal
-    to ``workspace.sliding_worst`` bit for bit)."""
+    """Every window's max of an n-D map (windows of window_samples; later axes may be omitted: no
+    sliding there), NaN counting as +inf, axis by axis with :func:`sliding_max_axis0` on the map
+    with that axis first (a contiguous copy: the inner loops stay contiguous). Exact: equal to
+    ``workspace.sliding_worst`` bit for bit."""
     out = np.asarray(values, float)
     if len(window_samples) == 0:  # a 0-d plane (n = 1)
         return np.where(np.isnan(out), np.inf, out)
-    out = np.ascontiguousarray(out)
     for ax, w in enumerate(window_samples):
-        shape = out.shape
-        view = out.reshape(int(np.prod(shape[:ax], dtype=np.int64)), shape[ax], int(np.prod(shape[ax + 1:], dtype=np.int64)))
-        out = sliding_max_axis1(view, int(w)).reshape(shape[:ax] + (shape[ax] - int(w) + 1,) + shape[ax + 1:])
-    return out
+        front = np.ascontiguousarray(np.moveaxis(out, ax, 0))
+        kernel = sliding_max_axis0 if front.size >= PARALLEL_MIN else sliding_max_axis0_serial
+        slid = kernel(front.reshape(front.shape[0], -1), int(w)).reshape((-1,) + front.shape[1:])
+        out = np.moveaxis(slid, 0, ax)
+    return np.ascontiguousarray(out)
 
 
 @njit(cache=True, error_model="numpy")
