@@ -7,7 +7,8 @@
   differences of q(p) through the fast path (independent of either formula).
 * 4-RRR: the closed-form row of a planar RR leg actuated at its base (:func:`planar_rr_rows_T`) against the
   Joshi-Tsai row (:func:`redkin.chains.actuation.actuated_joint_jacobian`, screw theory) and against
-  central differences of the actuator angles.
+  central differences of the actuator angles; its fast path (the actuator angle and row in closed form,
+  no other joint value) against the general path, on the grid and far beyond it.
 * tricept-4UPS: the closed-form motion of its central U-P leg (:func:`redkin.pose.central_up_motion_T`)
   against the general closure solve on the grid, and against library.md's R = Rx Ry, r = R (0, 0, s) with
   J_r, J_w by central differences (also far from the grid, where the general solve leaves the branch).
@@ -49,8 +50,14 @@ def far_box(model):
 
 def test_fast_path_taken_only_where_it_applies(models):
     assert fast_model(models["3-PRS-UPS"]) and fast_model(models["tricept-4UPS"])
-    for name in ("4-RRR", "A", "B"):  # an explicit pattern with chain legs, the paper's machines
+    assert fast_model(models["4-RRR"])  # an explicit pattern whose chain legs' closed forms actuate
+    for name in ("A", "B"):  # the paper's machines: distance legs, their own kernels
         assert not fast_model(models[name]), name
+    import dataclasses
+
+    limited = models["4-RRR"].replace(legs=(dataclasses.replace(models["4-RRR"].legs[0], limits=((-3.0, 3.0),) * 3),)
+                                      + models["4-RRR"].legs[1:])
+    assert not fast_model(limited)  # joint limits need every joint value
 
 
 def _assert_states_equal(general, fast):
@@ -73,13 +80,15 @@ def test_model_path_equals_general_path_on_the_workspace_grid(models, name):
     _assert_states_equal(general_state_T(model, pT, joints=True), general_state_T(model, pT, joints=False))
 
 
-def test_prs_fast_path_equals_general_path_where_closures_fail(models):
-    model = models["3-PRS-UPS"]
+@pytest.mark.parametrize("name", ["3-PRS-UPS", "4-RRR"])
+def test_fast_path_equals_general_path_where_closures_fail(models, name):
+    model = models[name]
     pT = grid_points(model, far_box(model))
     general = general_state_T(model, pT, joints=True)
     fast = general_state_T(model, pT, joints=False)
-    assert 0 < np.count_nonzero(general["motion_status"]) < pT.shape[1]  # the box really holds both
-    assert (fast["leg_status"] != 0).any()
+    if name == "3-PRS-UPS":
+        assert 0 < np.count_nonzero(general["motion_status"]) < pT.shape[1]  # the box really holds both
+    assert 0 < np.count_nonzero(fast["leg_status"]) < fast["leg_status"].size
     _assert_states_equal(general, fast)
 
 
@@ -124,7 +133,7 @@ def test_4rrr_closed_form_rows_equal_joshi_tsai_and_central_differences(models):
 @pytest.mark.parametrize("name", NAMES)
 def test_workspace_reach_codes_identical_with_the_fast_path_off(models, name, monkeypatch):
     model = models[name]
-    grids = [workspace_grid(model)] + ([far_box(model)] if name == "3-PRS-UPS" else [])
+    grids = [workspace_grid(model)] + ([far_box(model)] if name in ("3-PRS-UPS", "4-RRR") else [])
     for grid in grids:
         fast = evaluate_workspace(model, grid)
         with monkeypatch.context() as mp:

@@ -171,40 +171,29 @@ def rail_link_rows_T(cf, theta, r, R, J_r, J_w) -> np.ndarray:
 
 
 def planar_rr_rows_T(chain, theta, r, R, J_r, J_w) -> np.ndarray:
-    """J_b row (n, N) of a planar RR leg actuated at its base revolute (a 4-RRR leg): the accelerator of
-    the Joshi-Tsai row. The base joint turns the elbow E = B + Rz(theta_1) (E_0 - B), E' = theta_1' z x (E - B);
-    the distal link d = P - E (P = r + R A) keeps its length, d . (P' - E') = 0, so
-    theta_1' = (d^T J_r + (R A x d)^T J_w) p' / (d . (z x (E - B))).
-
-    chain : the leg's Chain (closed form :class:`~redkin.chains.closed_forms.PlanarRRIK`, actuated 0);
-    theta (N, 3) its coordinates; r (3, N), R (3, 3, N), J_r, J_w (3, n, N). NaN where
-    d . (z x (E - B)) = 0 (the elbow stretched or folded: the actuator cannot move the platform).
-    """
-    cf = chain.closed_form
-    B, E0, z = cf.base_point, chain.joints[1].point, chain.joints[0].axis
-    c, s = np.cos(theta[:, 0]), np.sin(theta[:, 0])
-    e0 = E0 - B
-    ze0 = np.cross(z, e0)
-    e = c * e0[:, None] + s * ze0[:, None] + (1.0 - c) * float(z @ e0) * z[:, None]  # Rodrigues, (3, N)
-    RA = np.tensordot(cf.platform_point, R, axes=(0, 1))  # (3, N)
-    d = r + RA - B[:, None] - e
-    power = np.sum(d * cross(z[:, None], e, axis=0), axis=0)
-    row = np.einsum("kn,kjn->jn", d, J_r) + np.einsum("kn,kjn->jn", cross(RA, d, axis=0), J_w)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(np.abs(power) > 1e-12 * cf.l1 * cf.l2, row / power, np.nan)
+    """J_b row (n, N) of a planar RR leg actuated at its base revolute (a 4-RRR leg) from its
+    coordinates theta (N, 3): the accelerator of the Joshi-Tsai row,
+    :meth:`~redkin.chains.closed_forms.PlanarRRIK.actuator_row_T`."""
+    return chain.closed_form.actuator_row_T(chain, theta[:, 0], r, R, J_r, J_w)
 
 
 def fast_model(model: Manipulator) -> bool:
     """Whether :func:`general_state_T` may take the pose-last fast path (:func:`fast_state_T`) for the model
-    when no joint values are asked for: a derived motion with :attr:`~redkin.pose.DerivedPose.fast`
-    (every constraining leg a rail-link leg, one hinge-plane constraint each), every actuated leg a
-    distance leg or a chain whose closed form computes its actuator row (``actuates``: a PRS slider,
-    an X-P-Y leg along its joint centres), every passive leg one of the motion's constraining legs,
-    and no joint limits (their check needs every joint value)."""
+    when no joint values are asked for: an explicit pattern or a derived motion with
+    :attr:`~redkin.pose.DerivedPose.fast` (every constraining leg a rail-link leg, one hinge-plane
+    constraint each), every actuated leg a distance leg or a chain whose closed form computes its
+    actuator row (``actuates``: a PRS slider, an X-P-Y leg along its joint centres, a planar RR leg
+    driven at its base), every passive leg one of the motion's constraining legs (an explicit
+    pattern: none), and no joint limits (their check needs every joint value)."""
     from .pose import DerivedPose
 
     par = model.parameterisation
-    if not (isinstance(par, DerivedPose) and par.fast):
+    if not isinstance(par, DerivedPose):  # an explicit pattern: chain legs whose closed forms actuate
+        return not model.is_explicit_distance and not model.passive_legs and all(
+            getattr(leg, "limits", None) is None and hasattr(leg.chain.closed_form, "actuates")
+            and leg.chain.closed_form.actuates(leg.chain)
+            for leg, kernel in zip(model.legs, model.kernel_legs) if hasattr(kernel, "chain"))
+    if not par.fast:
         return False
     constraining = {id(c) for c in par.motion.chains}
     for leg, kernel in zip(model.legs, model.kernel_legs):
@@ -219,7 +208,7 @@ def fast_model(model: Manipulator) -> bool:
 def fast_state_T(model: Manipulator, pT: np.ndarray, block: int = 4096) -> dict:
     """:func:`general_state_T` of a :func:`fast_model` without joint values, pose-last, in blocks of ``block``
     poses (a cache-sized working set): the motion by :meth:`~redkin.pose.DerivedPose.motion_T` (Newton
-    on the hinge-plane constraints), each chain leg's actuator value and J_b row by its closed form
+    on the hinge-plane constraints) or the explicit pattern's frames, each chain leg's actuator value and J_b row by its closed form
     (:func:`redkin.chains.motion.actuation_T`), distance legs by Eqs. (7)-(14). ``joints`` is a tuple
     of None. A test holds it equal to the general path (poses, J_b, J_t, reach codes) on the grids.
     """
@@ -232,7 +221,14 @@ def fast_state_T(model: Manipulator, pT: np.ndarray, block: int = 4096) -> dict:
     from .chains.motion import actuation_T
     from .chains.solve import CONVERGED, NON_FINITE, SINGULAR
 
-    r, R, J_r, J_w, motion_status = model.parameterisation.motion_T(pT)
+    from .pose import DerivedPose
+
+    par = model.parameterisation
+    if isinstance(par, DerivedPose):
+        r, R, J_r, J_w, motion_status = par.motion_T(pT)
+    else:  # an explicit pattern, as general_state_T
+        r, R, J_r, J_w = par.frames_T(pT)
+        motion_status = np.where(np.isfinite(r).all(axis=0), 0, 3).astype(np.int8)
     m, n = model.m, model.n
     legs = model.legs + model.passive_legs
     q = np.full((m, N), np.nan)

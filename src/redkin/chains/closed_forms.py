@@ -220,6 +220,54 @@ class PlanarRRIK:
         return _verified(chain, theta, R, r, tol)
 
 
+    def actuates(self, chain: Chain) -> bool:
+        """True when :meth:`actuation_T` holds for the chain: its base revolute is the actuator."""
+        return chain.actuated == 0
+
+    def proximal_T(self, R, r):
+        """theta_1 (N,) [rad], the base joint's coordinate (its value minus the reference) as
+        :meth:`solve` computes it, and c = r + R A - B (3, N), pose-last; NaN out of the links' reach."""
+        c = r + _platform_vector_T(R, self.platform_point) - self.base_point[:, None]
+        d = np.hypot(c[0], c[1])
+        with np.errstate(invalid="ignore", divide="ignore"):
+            cos_in = (self.l1**2 + d * d - self.l2**2) / (2.0 * self.l1 * d)
+            proximal = np.arctan2(c[1], c[0]) + self.mode * np.arccos(np.where(np.abs(cos_in) <= 1, cos_in, np.nan))
+        return _wrap(proximal - self.reference_angles[0]), c
+
+    def actuator_row_T(self, chain: Chain, theta_1, r, R, J_r, J_w) -> np.ndarray:
+        """J_b row (n, N) of the leg actuated at its base revolute: the base joint turns the elbow
+        E = B + Rz(theta_1) (E_0 - B), E' = theta_1' z x (E - B); the distal link d = P - E (P = r + R A)
+        keeps its length, d . (P' - E') = 0, so theta_1' = (d^T J_r + (R A x d)^T J_w) p' / (d . (z x (E - B))).
+        theta_1 (N,) [rad]; r (3, N), R (3, 3, N), J_r, J_w (3, n, N). NaN where d . (z x (E - B)) = 0 (the
+        elbow stretched or folded: the actuator cannot move the platform). Equal to the Joshi-Tsai row (tested)."""
+        B, E0, z = self.base_point, chain.joints[1].point, chain.joints[0].axis
+        c, s = np.cos(theta_1), np.sin(theta_1)
+        e0 = E0 - B
+        ze0 = np.cross(z, e0)
+        e = c * e0[:, None] + s * ze0[:, None] + (1.0 - c) * float(z @ e0) * z[:, None]  # Rodrigues, (3, N)
+        RA = np.tensordot(self.platform_point, R, axes=(0, 1))  # (3, N)
+        d = r + RA - B[:, None] - e
+        power = np.sum(d * cross(z[:, None], e, axis=0), axis=0)
+        row = np.einsum("kn,kjn->jn", d, J_r) + np.einsum("kn,kjn->jn", cross(RA, d, axis=0), J_w)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(np.abs(power) > 1e-12 * self.l1 * self.l2, row / power, np.nan)
+
+    def actuation_T(self, chain: Chain, r, R, J_r, J_w, tol: float = 1e-12):
+        """Actuator value (N,) [rad], J_b row (n, N) and status (N,) of the leg, pose-last, in closed
+        form (:meth:`proximal_T`, :meth:`actuator_row_T`), without the other joints' values: unreachable
+        where the links do not reach the platform point or the platform leaves the leg's plane (its
+        point off the base joint's plane by more than ``tol`` [m], its z axis tilted), singular where the
+        row is NaN."""
+        theta_1, c = self.proximal_T(R, r)
+        finite = np.isfinite(c).all(axis=0) & np.isfinite(R).all(axis=(0, 1))
+        closed = finite & np.isfinite(theta_1) & (np.abs(c[2]) <= tol) & (np.abs(R[2, 2] - 1.0) <= tol)
+        row = self.actuator_row_T(chain, np.where(closed, theta_1, 0.0), r, R, J_r, J_w)
+        singular = closed & ~np.isfinite(row).all(axis=0)
+        row[:, ~closed] = np.nan
+        value = np.where(closed, chain.home_values[0] + theta_1, np.nan)
+        return value, row, _actuator_status(closed, finite, singular)
+
+
 def _wrap(angle):
     """Angle(s) wrapped to (-pi, pi]."""
     return -np.remainder(np.pi - angle, 2.0 * np.pi) + np.pi
