@@ -48,28 +48,21 @@ DESIGN_BATCH_SAMPLES = 1 << 17
 
 
 #: Bytes per design x grid sample of the compiled :meth:`DesignProblem.lfni_maps`: the map only (the
-#: fused kernel keeps everything else in registers), and what it holds besides: the joint centres
-#: of the designs, the frames of the grid (cached once per problem, counted per grid sample).
+#: vectorised kernel works on the grid axes, blocks of poses at a time), and a fixed overhead.
 COMPILED_DESIGN_BYTES_PER_SAMPLE = 8
 COMPILED_DESIGN_OVERHEAD = 8192
 
 
-def design_bytes_per_sample(m: int = 4, n: int = 3) -> int:
-    """Peak bytes per design x grid sample of :meth:`DesignProblem.lfni_maps`: the workspace
-    evaluation plus the per-sample joint centres A, B (2 x 3 m floats) and the tiled poses
-    (n floats): 648 B for the paper family against a tracemalloc peak of 542 B. The compiled
-    path needs only the map (:data:`COMPILED_DESIGN_BYTES_PER_SAMPLE`)."""
-    if compiled():
-        return COMPILED_DESIGN_BYTES_PER_SAMPLE
-    s = len(counterpart_subsets(m, n))
-    return workspace_bytes_per_sample(m, n, s) + 8 * (2 * 3 * m + n)
-
-
 def design_bytes(designs: int, samples: int) -> float:
     """Estimated peak memory [bytes] of the LFNI maps of ``designs`` designs on ``samples`` grid samples
-    (the compiled path: the maps, the designs' joint centres and the grid's frames, 30 floats a sample)."""
+    (the compiled path: the maps, the designs' joint centres, and the kernel's scratch per thread,
+    ``kernels.lfni_zbg.task_scratch_bytes``)."""
     if compiled():
-        return float(designs) * samples * COMPILED_DESIGN_BYTES_PER_SAMPLE + 8.0 * 2 * 12 * designs + COMPILED_DESIGN_OVERHEAD
+        from .kernels.backend import threads
+        from .kernels.lfni_zbg import task_scratch_bytes
+
+        return (float(designs) * samples * COMPILED_DESIGN_BYTES_PER_SAMPLE + 8.0 * 2 * 12 * designs
+                + COMPILED_DESIGN_OVERHEAD + threads() * task_scratch_bytes(4, 6))
     return float(designs) * samples * design_bytes_per_sample() + chunk_bytes(designs * samples)
 
 

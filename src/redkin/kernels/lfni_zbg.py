@@ -41,6 +41,13 @@ CB, SB, CG, SG, R10, R12, R20, R22, ZC, ZS, JT02, JT11, JT12, JT21, JT22 = range
 FRAME_ROWS = 15
 
 
+def task_scratch_bytes(m: int, pairs: int) -> int:
+    """Scratch [bytes] of one running task of the value-only kernel (:func:`_value_blocks`) for m legs
+    and ``pairs`` leg pairs: Z, F, G, J_b, norms, X, Y and four per-pose rows, BLOCK floats each
+    (89 kB for four legs); every thread holds one while it runs, whatever N."""
+    return 8 * BLOCK * (1 + 2 * FRAME_ROWS + 4 * m + 6 * pairs + 4)
+
+
 @njit(inline="always", error_model="numpy")
 def _gather_poses(z, cb, sb, cg, sg, grid, p0, nb, Z, F):
     """Z (BLOCK,) and rows CB..SG of F for poses p0 .. p0 + nb - 1; the grid index advanced by carry
