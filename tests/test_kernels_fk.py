@@ -320,3 +320,51 @@ def test_divergence_bound_counts_the_target_lengths_in_the_kernels():
     with np.errstate(all="ignore"):
         a, b = both(lambda: perturbed_tcp_solves(B, poses, (1, 2, 3), dq))
     assert a.code.tolist() == b.code.tolist()
+
+
+def test_lockstep_lanes_that_stop_at_different_passes_are_the_scalar_newton():
+    """The lockstep Newton (kernels.fk._zbg3_lockstep: LANES poses per straight-line pass, a mask for the
+    decided ones) against the scalar per-pose Newton (_newton_zbg3) and the NumPy path: in every block,
+    lanes that converge at the start, after 1, 2 .. several passes, hit the cap, start singular, overflow,
+    run away or are unreachable sit side by side (shuffled), and the last block is partial. Every lane
+    must stop where its own Newton stops and keep its doubles from then on."""
+    from redkin.core.linalg import SINGULAR_RTOL
+    from redkin.kernels import fk
+    from redkin.kinematics import DIVERGE_FACTOR, compiled_fk_plan, divergence_size
+
+    B = redkin.load_model("B")
+    rng = np.random.default_rng(12)
+    N = 2 * fk.LANES + 37
+    P = rng.uniform(*B.windows["paper"], size=(N, 3))
+    q = inverse_kinematics(B, P)[0][:, 1:]
+    start = P.copy()
+    kind = rng.integers(0, 8, N)
+    scale = np.array([0.0, 1e-9, 1e-6, 1e-4, 1e-2, 0.3, 0.0, 0.0])[kind]
+    start += rng.uniform(-1.0, 1.0, (N, 3)) * scale[:, None]  # 0 .. ~6 passes
+    start[kind == 6] = [0.0, 0.0, 0.0]  # J_b singular at the start
+    q[kind == 7, 1] = -0.05  # a length <= 0: unreachable
+    start[5] = [1e300, 0.0, 0.0]  # the leg lengths overflow: non_finite
+    start[np.flatnonzero(kind != 7)[3]] = [1e5, 0.0, 0.0]  # residual beyond the divergence bound: diverged
+    q[9], start[9] = [0.9255457260993702, 0.45280537356661815, 0.22179691975142019], [0.2534908119349052, -1.4703466064836501, -0.8561517499485001]
+    code, A, Bp, zr, zw = compiled_fk_plan(B, (1, 2, 3))
+    size, absolute = divergence_size(B, (1, 2, 3))
+    impossible = ~(q > 0).all(axis=1)
+    for max_iter in (4, 30):  # 4: some lanes capped while others still converge
+        got = P_k = start.copy()
+        with np.errstate(all="ignore"):
+            status, iterations, residual = fk.newton_distance(code, A, Bp, zr, zw, q, P_k, 1e-12, max_iter, False, size, absolute,
+                                                              DIVERGE_FACTOR, impossible, SINGULAR_RTOL)
+            for j in range(N):
+                big = max(0.0, *q[j]) if not absolute else max(0.0, *np.abs(q[j]))
+                want = fk._newton_zbg3(A, Bp, *q[j], *start[j], 1e-12, max_iter, DIVERGE_FACTOR * (size + big), impossible[j],
+                                       SINGULAR_RTOL)
+                assert (status[j], iterations[j]) == want[:2], j
+                np.testing.assert_array_equal([residual[j], *got[j]], want[2:], err_msg=str(j))
+        for lo in range(0, N, fk.LANES):  # each block mixes lanes that stop at different passes
+            assert len(set(iterations[lo:lo + fk.LANES].tolist())) >= 4
+        assert {FK_STATUS[c] for c in status} >= {"converged", "singular", "unreachable", "non_finite", "diverged"}
+        if max_iter == 4:
+            assert "max_iterations" in {FK_STATUS[c] for c in status}
+    with np.errstate(all="ignore"):
+        a, b = both(lambda: forward_kinematics(B, np.where(q > 0, q, 0.05), legs=(1, 2, 3), start=start, max_iter=4))
+    assert_same_solution(a, b)

@@ -479,6 +479,158 @@ def _newton_zbg3_shared(A, B, t0, t1, t2, z, beta, gamma, tol, max_iter, bound, 
     return _newton_zbg3(A, B, t0, t1, t2, z + s0, beta + s1, gamma + s2, tol, max_iter, bound, impossible, rtol, 1)
 
 
+#: Lanes of the lockstep Newton (:func:`_zbg3_lockstep`): the poses one straight-line pass runs over.
+LANES = 128
+#: Rows of the lockstep's structure-of-arrays scratch W (_ROWS x LANES, flattened): the state per lane
+#: (pose, targets, bound, impossible flag, status, iterations, residual, active mask), the pass's trig,
+#: and what the decision pass hands to the step pass (unit leg vectors w, a = R A_i, residuals e).
+(_Z, _BE, _GA, _T0, _T1, _T2, _BOUND, _IMP, _ST, _IT, _RES, _ACT, _CB, _SB, _CG, _SG,
+ _X0, _X1, _X2, _XA0, _XA1, _XA2, _Y0, _Y1, _Y2, _YA0, _YA1, _YA2, _U0, _U1, _U2, _UA0, _UA1, _UA2,
+ _E0, _E1, _E2, _ROWS) = range(38)
+
+
+@njit(cache=True, error_model="numpy")
+def _zbg3_lockstep(W, A, B, tol, max_iter, rtol, it0):
+    """:func:`_newton_zbg3` over LANES poses at once, in lockstep, on the structure-of-arrays scratch W.
+
+    W (_ROWS * LANES,) holds per lane the iterate (_Z, _BE, _GA, updated in place), the targets (_T0.._T2)
+    [m], the divergence bound (_BOUND) [m], impossible (_IMP, 1.0 or 0.0), status (_ST), iterations (_IT)
+    and residual (_RES) [m] (codes and counts as floats, exact), and the mask _ACT (1.0: still iterating;
+    lanes entering with 0.0, padding or decided, are left as they are). Each Newton pass (iterations it0 ..
+    max_iter) is three loops over the lanes: the trig of the active lanes (calls to sin/cos, a scalar loop
+    of its own), then the legs, residual and decision (Eqs. 7-9), then J_b, its adjugate and the step
+    (Eqs. 14, 20). The last two are straight-line code (branches as selects, the mask in place of the
+    scalar loop's break, an integer count of the lanes going on) that LLVM turns into SIMD over the lanes;
+    every lane runs exactly the operations of :func:`_newton_zbg3` in the same order (IEEE, no
+    contraction), so the same doubles, statuses and iteration counts; the tests hold this bit for bit.
+    """
+    A00, A01, A02, A10, A11, A12, A20, A21, A22 = A[0, 0], A[0, 1], A[0, 2], A[1, 0], A[1, 1], A[1, 2], A[2, 0], A[2, 1], A[2, 2]
+    B00, B01, B02, B10, B11, B12, B20, B21, B22 = B[0, 0], B[0, 1], B[0, 2], B[1, 0], B[1, 1], B[1, 2], B[2, 0], B[2, 1], B[2, 2]
+    L = LANES
+    for it in range(it0, max_iter + 1):
+        for s in range(L):  # the pass's trig (calls: a scalar loop of its own)
+            if W[_ACT * L + s] != 0.0:
+                be, ga = W[_BE * L + s], W[_GA * L + s]
+                W[_CB * L + s], W[_SB * L + s], W[_CG * L + s], W[_SG * L + s] = math.cos(be), math.sin(be), math.cos(ga), math.sin(ga)
+        going = 0
+        for s in range(L):  # legs, residual, decision (straight line: SIMD over the lanes)
+            act = W[_ACT * L + s] != 0.0
+            z = W[_Z * L + s]
+            cb, sb, cg, sg = W[_CB * L + s], W[_SB * L + s], W[_CG * L + s], W[_SG * L + s]
+            zc, zs = z * cb, z * sb
+            r1, r2 = -zs, zc
+            R00, R01, R02 = cg, 0.0, sg
+            R10, R11, R12 = sb * sg, cb, -sb * cg
+            R20, R21, R22 = -cb * sg, sb, cb * cg
+            a0 = A00 * R00 + A01 * R01 + A02 * R02
+            a1 = A00 * R10 + A01 * R11 + A02 * R12
+            a2 = A00 * R20 + A01 * R21 + A02 * R22
+            d0, d1, d2 = 0.0 + a0 - B00, r1 + a1 - B01, r2 + a2 - B02
+            q = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            W[_X0 * L + s], W[_X1 * L + s], W[_X2 * L + s] = d0 / q, d1 / q, d2 / q
+            W[_XA0 * L + s], W[_XA1 * L + s], W[_XA2 * L + s] = a0, a1, a2
+            e0 = q - W[_T0 * L + s]
+            a0 = A10 * R00 + A11 * R01 + A12 * R02
+            a1 = A10 * R10 + A11 * R11 + A12 * R12
+            a2 = A10 * R20 + A11 * R21 + A12 * R22
+            d0, d1, d2 = 0.0 + a0 - B10, r1 + a1 - B11, r2 + a2 - B12
+            q = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            W[_Y0 * L + s], W[_Y1 * L + s], W[_Y2 * L + s] = d0 / q, d1 / q, d2 / q
+            W[_YA0 * L + s], W[_YA1 * L + s], W[_YA2 * L + s] = a0, a1, a2
+            e1 = q - W[_T1 * L + s]
+            a0 = A20 * R00 + A21 * R01 + A22 * R02
+            a1 = A20 * R10 + A21 * R11 + A22 * R12
+            a2 = A20 * R20 + A21 * R21 + A22 * R22
+            d0, d1, d2 = 0.0 + a0 - B20, r1 + a1 - B21, r2 + a2 - B22
+            q = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            W[_U0 * L + s], W[_U1 * L + s], W[_U2 * L + s] = d0 / q, d1 / q, d2 / q
+            W[_UA0 * L + s], W[_UA1 * L + s], W[_UA2 * L + s] = a0, a1, a2
+            e2 = q - W[_T2 * L + s]
+            W[_E0 * L + s], W[_E1 * L + s], W[_E2 * L + s] = e0, e1, e2
+            res_max = max(abs(e0), abs(e1), abs(e2))
+            if math.isnan(e0) or math.isnan(e1) or math.isnan(e2):
+                res_max = np.nan
+            decided = 1.0
+            finite = math.isfinite(res_max)
+            if not finite:
+                decided = 3.0
+            if finite and res_max > W[_BOUND * L + s]:
+                decided = 4.0
+            if res_max <= tol:
+                decided = 0.0
+            if W[_IMP * L + s] != 0.0:
+                decided = 5.0
+            go = act and decided == 1.0 and it != max_iter
+            W[_RES * L + s] = res_max if act else W[_RES * L + s]
+            W[_IT * L + s] = float(it) if act else W[_IT * L + s]
+            W[_ST * L + s] = decided if act else W[_ST * L + s]
+            W[_ACT * L + s] = 1.0 if go else 0.0
+            going += 1 if go else 0
+        if going == 0:
+            break
+        for s in range(L):  # J_b, its adjugate, the step (straight line)
+            act = W[_ACT * L + s] != 0.0
+            z = W[_Z * L + s]
+            cb, sb = W[_CB * L + s], W[_SB * L + s]
+            zc, zs = z * cb, z * sb
+            x0, x1, x2, xa0, xa1, xa2 = W[_X0 * L + s], W[_X1 * L + s], W[_X2 * L + s], W[_XA0 * L + s], W[_XA1 * L + s], W[_XA2 * L + s]
+            y0, y1, y2, ya0, ya1, ya2 = W[_Y0 * L + s], W[_Y1 * L + s], W[_Y2 * L + s], W[_YA0 * L + s], W[_YA1 * L + s], W[_YA2 * L + s]
+            u0, u1, u2, ua0, ua1, ua2 = W[_U0 * L + s], W[_U1 * L + s], W[_U2 * L + s], W[_UA0 * L + s], W[_UA1 * L + s], W[_UA2 * L + s]
+            e0, e1, e2 = W[_E0 * L + s], W[_E1 * L + s], W[_E2 * L + s]
+            c0, c1, c2 = xa1 * x2 - xa2 * x1, xa2 * x0 - xa0 * x2, xa0 * x1 - xa1 * x0
+            a, b, c = (0.0 + x1 * -sb) + x2 * cb, ((0.0 + c0 * 1.0) + x1 * -zc) + x2 * -zs, (0.0 + c1 * cb) + c2 * sb
+            c0, c1, c2 = ya1 * y2 - ya2 * y1, ya2 * y0 - ya0 * y2, ya0 * y1 - ya1 * y0
+            d, e, f = (0.0 + y1 * -sb) + y2 * cb, ((0.0 + c0 * 1.0) + y1 * -zc) + y2 * -zs, (0.0 + c1 * cb) + c2 * sb
+            c0, c1, c2 = ua1 * u2 - ua2 * u1, ua2 * u0 - ua0 * u2, ua0 * u1 - ua1 * u0
+            g, h, i_ = (0.0 + u1 * -sb) + u2 * cb, ((0.0 + c0 * 1.0) + u1 * -zc) + u2 * -zs, (0.0 + c1 * cb) + c2 * sb
+            had = math.sqrt(0.0 + a * a + b * b + c * c) * math.sqrt(0.0 + d * d + e * e + f * f)
+            had = had * math.sqrt(0.0 + g * g + h * h + i_ * i_)
+            a00, a01, a02 = e * i_ - f * h, c * h - b * i_, b * f - c * e
+            a10, a11, a12 = f * g - d * i_, a * i_ - c * g, c * d - a * f
+            a20, a21, a22 = d * h - e * g, b * g - a * h, a * e - b * d
+            det = a * a00 + b * a10 + c * a20
+            s0 = -((a00 / det) * e0 + (a01 / det) * e1 + (a02 / det) * e2)
+            s1 = -((a10 / det) * e0 + (a11 / det) * e1 + (a12 / det) * e2)
+            s2 = -((a20 / det) * e0 + (a21 / det) * e1 + (a22 / det) * e2)
+            ok = abs(det) > rtol * had and math.isfinite(s0) and math.isfinite(s1) and math.isfinite(s2)
+            step = act and ok
+            W[_ST * L + s] = 2.0 if (act and not ok) else W[_ST * L + s]
+            W[_Z * L + s] = z + s0 if step else z
+            W[_BE * L + s] = W[_BE * L + s] + s1 if step else W[_BE * L + s]
+            W[_GA * L + s] = W[_GA * L + s] + s2 if step else W[_GA * L + s]
+            W[_ACT * L + s] = 1.0 if step else 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def _zbg3_fk_lanes(lo, hi, A, B, target, P, tol, max_iter, size, absolute, factor, impossible, rtol, status, iterations,
+                   residual, W):
+    """Solves lo..hi-1 (at most LANES) of :func:`newton_distance` in the z-beta-gamma three-leg case: into
+    the lanes of W, :func:`_zbg3_lockstep`, back out (lanes past hi - lo are padding, inactive)."""
+    L = LANES
+    for s in range(L):
+        j = lo + s
+        if j < hi:
+            big = 0.0  # np.max(target, initial=0.0) of kinematics.divergence_bound (of |target| when absolute)
+            for k in range(3):
+                v = abs(target[j, k]) if absolute else target[j, k]
+                if v > big or math.isnan(v):
+                    big = v
+            W[_BOUND * L + s] = factor * (size + big)
+            W[_T0 * L + s], W[_T1 * L + s], W[_T2 * L + s] = target[j, 0], target[j, 1], target[j, 2]
+            W[_Z * L + s], W[_BE * L + s], W[_GA * L + s] = P[j, 0], P[j, 1], P[j, 2]
+            W[_IMP * L + s] = 1.0 if impossible[j] else 0.0
+            W[_ACT * L + s] = 1.0
+        else:
+            for row in (_BOUND, _T0, _T1, _T2, _Z, _BE, _GA, _IMP, _ACT):
+                W[row * L + s] = 0.0
+        W[_ST * L + s], W[_IT * L + s], W[_RES * L + s] = float(MAX_ITERATIONS), 0.0, np.inf
+    _zbg3_lockstep(W, A, B, tol, max_iter, rtol, 0)
+    for s in range(hi - lo):
+        j = lo + s
+        P[j, 0], P[j, 1], P[j, 2] = W[_Z * L + s], W[_BE * L + s], W[_GA * L + s]
+        status[j], iterations[j], residual[j] = np.int8(W[_ST * L + s]), np.int32(W[_IT * L + s]), W[_RES * L + s]
+
+
 @njit(cache=True, error_model="numpy")
 def _newton_block(lo, hi, code, A, B, zr, zw, target, P, tol, max_iter, fit, size, absolute, factor, impossible, rtol, status,
                   iterations, residual):
@@ -522,6 +674,12 @@ def newton_distance(code, A, B, zr, zw, target, P, tol, max_iter, fit, size, abs
     status = np.empty(N, np.int8)
     iterations = np.empty(N, np.int32)
     residual = np.empty(N)
+    if code == 0 and A.shape[0] == 3 and P.shape[1] == 3:  # the paper family's case: lockstep over LANES poses
+        for b in prange((N + LANES - 1) // LANES):
+            W = np.empty(_ROWS * LANES)
+            _zbg3_fk_lanes(b * LANES, min(N, (b + 1) * LANES), A, B, target, P, tol, max_iter, size, absolute, factor,
+                           impossible, rtol, status, iterations, residual, W)
+        return status, iterations, residual
     blocks = (N + BLOCK - 1) // BLOCK
     for b in prange(blocks):
         _newton_block(b * BLOCK, min(N, (b + 1) * BLOCK), code, A, B, zr, zw, target, P, tol, max_iter, fit, size, absolute,
