@@ -261,7 +261,7 @@ def test_monte_carlo_shared_first_pass_is_the_plain_newton(max_iter):
     A, Bp = (np.ascontiguousarray(x[1:], float) for x in (B.platform_points, B.base_points))
     rng = np.random.default_rng(3)
     poses = rng.uniform(*B.windows["paper"], size=(20, 3))
-    poses[0] = [0.0, 0.1, -0.1]  # J_b singular at the start
+    poses[0] = [0.0, 0.0, 0.0]  # J_b singular at the start
     q = inverse_kinematics(B, poses)[0][:, 1:]
     for i, p in enumerate(poses):
         start = fk._zbg3_start(A, Bp, p[0], p[1], p[2], SINGULAR_RTOL)
@@ -368,3 +368,63 @@ def test_lockstep_lanes_that_stop_at_different_passes_are_the_scalar_newton():
     with np.errstate(all="ignore"):
         a, b = both(lambda: forward_kinematics(B, np.where(q > 0, q, 0.05), legs=(1, 2, 3), start=start, max_iter=4))
     assert_same_solution(a, b)
+
+
+@pytest.mark.parametrize("max_iter", [0, 1, 2, 30])
+def test_monte_carlo_lockstep_is_the_scalar_path_draw_by_draw(max_iter):
+    """The fused Monte Carlo runs the draws of a block of poses, flattened, in LANES-wide lockstep Newton
+    runs (a run holds draws of several poses; 7 draws per pose do not divide LANES). Each draw must give
+    what the scalar path gives it (_newton_zbg3_shared from its pose's _zbg3_start, then _zbg_errors):
+    status, the NaN rows of the rejected, TCP and rotation errors and the per-pose check, bit for bit;
+    draws of errors from 1e-13 m (converged at the start) to 3 cm (several passes), lengths <= 0 and a
+    singular pose (z = 0) among them."""
+    from redkin.core.linalg import SINGULAR_RTOL
+    from redkin.kernels import fk
+    from redkin.kinematics import DIVERGE_FACTOR, divergence_size
+
+    B = redkin.load_model("B")
+    A, Bp = (np.ascontiguousarray(x[1:], float) for x in (B.platform_points, B.base_points))
+    rng = np.random.default_rng(21)
+    N, D = 60, 7
+    poses = rng.uniform(*B.windows["paper"], size=(N, 3))
+    poses[3] = [0.0, 0.0, 0.0]  # J_b singular at the start
+    q = inverse_kinematics(B, poses)[0][:, 1:]
+    tcp = redkin.kinematics.kinematic_state(B, poses).tcp
+    scale = 10.0 ** rng.uniform(-13, -1.5, (N, D, 1))
+    dq = rng.uniform(-1.0, 1.0, (N, D, 3)) * scale
+    dq[5, 2, 1] = -10.0  # a length <= 0
+    dq[8, :, 0] = 0.0
+    dq[8, 0] = 0.0  # exactly the pose: converged at the start
+    size, absolute = divergence_size(B, (1, 2, 3))
+    tool = np.ascontiguousarray(B.tool, float)
+    status, ok, check = np.empty((N, D), np.int8), np.empty((N, D), bool), np.empty(N)
+    e, rot = np.empty((N, D, 3)), np.empty((N, D, 3))
+    code, zr, zw = 0, np.zeros((3, 3), bool), np.zeros((3, 3), bool)
+    with np.errstate(all="ignore"):
+        fk.perturbed_solves(code, A, Bp, zr, zw, tool, poses, q, tcp, dq, 1e-12, max_iter, False, size, absolute, DIVERGE_FACTOR,
+                            SINGULAR_RTOL, status, ok, e, rot, check)
+    seen = set()
+    for i in range(N):
+        start = fk._zbg3_start(A, Bp, *poses[i], SINGULAR_RTOL)
+        frame = fk._zbg_frame(*poses[i])
+        worst = 0.0
+        for d in range(D):
+            t = q[i] + dq[i, d]
+            bound = DIVERGE_FACTOR * (size + max(0.0, *(np.abs(t) if absolute else t)))
+            st, it, chk, *p = fk._newton_zbg3_shared(A, Bp, *t, *poses[i], 1e-12, max_iter, bound, not (t > 0).all(),
+                                                    SINGULAR_RTOL, start)
+            seen.add((FK_STATUS[st], it))
+            assert status[i, d] == st, (i, d)
+            accepted = st == 0 and np.isfinite(p).all()
+            assert ok[i, d] == accepted
+            if not accepted:
+                assert np.isnan(e[i, d]).all() and np.isnan(rot[i, d]).all()
+                continue
+            worst = max(worst, chk)
+            want = fk._zbg_errors(*p, tool, tcp[i], np.array(frame[2:]))
+            np.testing.assert_array_equal(np.concatenate((e[i, d], rot[i, d])), want, err_msg=str((i, d)))
+        assert check[i] == worst
+    statuses = {s for s, _ in seen}
+    assert "unreachable" in statuses and ("singular" in statuses or max_iter == 0)
+    if max_iter == 30:
+        assert {it for s, it in seen if s == "converged"} >= {0, 1, 2, 3}

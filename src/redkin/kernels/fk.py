@@ -297,7 +297,12 @@ def _newton_one(code, A, B, zr, zw, target, p, tol, max_iter, fit, bound, imposs
 @njit(cache=True, error_model="numpy")
 def _zbg_frame(z, beta, gamma):
     """r (0, r1, r2) [m] and R (row-major, 9) of z-beta-gamma (Eqs. 5, 6) as scalars, as pose.ZBetaGamma."""
-    cb, sb, cg, sg = math.cos(beta), math.sin(beta), math.cos(gamma), math.sin(gamma)
+    return _zbg_frame_trig(z, math.cos(beta), math.sin(beta), math.cos(gamma), math.sin(gamma))
+
+
+@njit(cache=True, error_model="numpy")
+def _zbg_frame_trig(z, cb, sb, cg, sg):
+    """:func:`_zbg_frame` from cos/sin of beta and gamma already at hand."""
     return -(z * sb), z * cb, cg, 0.0, sg, sb * sg, cb, -sb * cg, -cb * sg, sb, cb * cg
 
 
@@ -305,7 +310,13 @@ def _zbg_frame(z, beta, gamma):
 def _zbg_errors(z, beta, gamma, tool, tcp, Q):
     """TCP error tcp - (r + R tool) [m] and the rotation vector of R Q^T [rad] (Q (9,) the nominal R,
     row-major) at a z-beta-gamma pose, as scalars: (e0, e1, e2, v0, v1, v2)."""
-    r1, r2, R00, R01, R02, R10, R11, R12, R20, R21, R22 = _zbg_frame(z, beta, gamma)
+    return _zbg_errors_frame(_zbg_frame(z, beta, gamma), tool, tcp, Q)
+
+
+@njit(cache=True, error_model="numpy")
+def _zbg_errors_frame(frame, tool, tcp, Q):
+    """:func:`_zbg_errors` from the pose's frame (:func:`_zbg_frame`, :func:`_zbg_frame_trig`)."""
+    r1, r2, R00, R01, R02, R10, R11, R12, R20, R21, R22 = frame
     e0 = tcp[0] - (0.0 + (R00 * tool[0] + R01 * tool[1] + R02 * tool[2]))
     e1 = tcp[1] - (r1 + (R10 * tool[0] + R11 * tool[1] + R12 * tool[2]))
     e2 = tcp[2] - (r2 + (R20 * tool[0] + R21 * tool[1] + R22 * tool[2]))
@@ -780,6 +791,108 @@ def _perturbed_block(lo, hi, code, A, B, zr, zw, tool, poses, q_nom, tcp_nom, dq
         check[i] = worst
 
 
+@njit(cache=True, error_model="numpy")
+def _perturbed_zbg3_block(lo, hi, A, B, tool, poses, q_nom, tcp_nom, dq, tol, max_iter, size, absolute, factor, rtol,
+                          status, accepted, e, rot, check):
+    """Poses lo..hi-1 of :func:`perturbed_solves` in the z-beta-gamma three-leg case, their draws flattened
+    (pose-major) into LANES-wide lockstep runs (:func:`_zbg3_lockstep`). Per draw the operations of the
+    scalar path (:func:`_newton_zbg3_shared`: pass 0 from the pose's :func:`_zbg3_start`, then Newton from
+    iteration 1; :func:`_zbg_errors` at the solution, its cos/sin those of Newton's last pass at that
+    pose), so the same doubles."""
+    D = dq.shape[1]
+    L = LANES
+    npose = hi - lo
+    W = np.empty(_ROWS * L)
+    S = np.empty((npose, 13))  # per pose: q0..q2, singular, the entries of J_b^-1 (_zbg3_start)
+    Q = np.empty((npose, 9))  # per pose: R(p), row-major
+    for ii in range(npose):
+        i = lo + ii
+        q0, q1, q2, singular, m00, m01, m02, m10, m11, m12, m20, m21, m22 = _zbg3_start(A, B, poses[i, 0], poses[i, 1], poses[i, 2], rtol)
+        S[ii, 0], S[ii, 1], S[ii, 2], S[ii, 3] = q0, q1, q2, 1.0 if singular else 0.0
+        S[ii, 4], S[ii, 5], S[ii, 6], S[ii, 7], S[ii, 8] = m00, m01, m02, m10, m11
+        S[ii, 9], S[ii, 10], S[ii, 11], S[ii, 12] = m12, m20, m21, m22
+        frame = _zbg_frame(poses[i, 0], poses[i, 1], poses[i, 2])
+        for c in range(9):
+            Q[ii, c] = frame[2 + c]
+        check[i] = 0.0
+    total = npose * D
+    for c0 in range(0, total, L):
+        for s in range(L):  # pass 0 of each draw from its pose's start, as _newton_zbg3_shared
+            f = c0 + s
+            if f >= total:
+                for row in (_BOUND, _T0, _T1, _T2, _Z, _BE, _GA, _IMP, _ACT, _IT):
+                    W[row * L + s] = 0.0
+                continue
+            ii = f // D
+            i, d = lo + ii, f - ii * D
+            impossible = False
+            big = 0.0  # np.max(target, initial=0.0) of kinematics.divergence_bound (of |target| when absolute)
+            t0, t1, t2 = q_nom[i, 0] + dq[i, d, 0], q_nom[i, 1] + dq[i, d, 1], q_nom[i, 2] + dq[i, d, 2]
+            for t in (t0, t1, t2):
+                impossible = impossible or not t > 0.0  # a length <= 0 is never met
+                v = abs(t) if absolute else t
+                if v > big or math.isnan(v):
+                    big = v
+            bound = factor * (size + big)
+            W[_T0 * L + s], W[_T1 * L + s], W[_T2 * L + s] = t0, t1, t2
+            W[_BOUND * L + s], W[_IMP * L + s] = bound, 1.0 if impossible else 0.0
+            z, beta, gamma = poses[i, 0], poses[i, 1], poses[i, 2]
+            e0, e1, e2 = S[ii, 0] - t0, S[ii, 1] - t1, S[ii, 2] - t2
+            res_max = max(abs(e0), abs(e1), abs(e2))
+            if math.isnan(e0) or math.isnan(e1) or math.isnan(e2):  # NaN propagates, as np.max
+                res_max = np.nan
+            decided = MAX_ITERATIONS
+            finite = math.isfinite(res_max)
+            if not finite:
+                decided = NON_FINITE
+            if finite and res_max > bound:
+                decided = DIVERGED
+            if res_max <= tol:
+                decided = CONVERGED
+            if impossible:
+                decided = UNREACHABLE
+            go = False
+            if decided == MAX_ITERATIONS and max_iter > 0:
+                if S[ii, 3] != 0.0:
+                    decided = SINGULAR
+                else:
+                    s0 = -(S[ii, 4] * e0 + S[ii, 5] * e1 + S[ii, 6] * e2)
+                    s1 = -(S[ii, 7] * e0 + S[ii, 8] * e1 + S[ii, 9] * e2)
+                    s2 = -(S[ii, 10] * e0 + S[ii, 11] * e1 + S[ii, 12] * e2)
+                    if not (math.isfinite(s0) and math.isfinite(s1) and math.isfinite(s2)):
+                        decided = SINGULAR
+                    else:
+                        go = True
+                        z, beta, gamma = z + s0, beta + s1, gamma + s2
+            W[_Z * L + s], W[_BE * L + s], W[_GA * L + s] = z, beta, gamma
+            W[_ST * L + s], W[_IT * L + s], W[_RES * L + s] = float(decided), 0.0, res_max
+            W[_ACT * L + s] = 1.0 if go else 0.0
+        _zbg3_lockstep(W, A, B, tol, max_iter, rtol, 1)
+        for s in range(min(L, total - c0)):  # in draw order: the check's running max as the scalar path
+            f = c0 + s
+            ii = f // D
+            i, d = lo + ii, f - ii * D
+            st = int(W[_ST * L + s])
+            z, beta, gamma = W[_Z * L + s], W[_BE * L + s], W[_GA * L + s]
+            status[i, d] = st
+            ok = st == CONVERGED and math.isfinite(z) and math.isfinite(beta) and math.isfinite(gamma)
+            accepted[i, d] = ok
+            if not ok:
+                for j in range(3):
+                    e[i, d, j] = np.nan
+                    rot[i, d, j] = np.nan
+                continue
+            chk = W[_RES * L + s]
+            if not chk <= check[i]:
+                check[i] = chk
+            if W[_IT * L + s] > 0.0:  # converged in the lockstep: its last pass took cos/sin at this pose
+                frame = _zbg_frame_trig(z, W[_CB * L + s], W[_SB * L + s], W[_CG * L + s], W[_SG * L + s])
+            else:
+                frame = _zbg_frame(z, beta, gamma)
+            e[i, d, 0], e[i, d, 1], e[i, d, 2], rot[i, d, 0], rot[i, d, 1], rot[i, d, 2] = _zbg_errors_frame(
+                frame, tool, tcp_nom[i], Q[ii])
+
+
 @njit(cache=True, parallel=True, error_model="numpy")
 def perturbed_solves(code, A, B, zr, zw, tool, poses, q_nom, tcp_nom, dq, tol, max_iter, fit, size, absolute, factor, rtol,
                      status, accepted, e, rot, check):
@@ -797,6 +910,12 @@ def perturbed_solves(code, A, B, zr, zw, tool, poses, q_nom, tcp_nom, dq, tol, m
     """
     N = poses.shape[0]
     D = dq.shape[1]
+    if code == 0 and A.shape[0] == 3 and poses.shape[1] == 3 and not fit:  # lockstep over the draws
+        per = max(1, 4 * LANES // max(D, 1))
+        for b in prange((N + per - 1) // per):
+            _perturbed_zbg3_block(b * per, min(N, (b + 1) * per), A, B, tool, poses, q_nom, tcp_nom, dq, tol, max_iter, size,
+                                  absolute, factor, rtol, status, accepted, e, rot, check)
+        return
     per = max(1, BLOCK // max(D, 1))
     blocks = (N + per - 1) // per
     for b in prange(blocks):
