@@ -11,9 +11,11 @@ in the same run, and printed with the ratio; both give the same results (tests/t
 3. derived-motion poses/s: DerivedMotion.solve_T of 3-PRS-UPS and 3-PRS (hinge-plane Newton) on the
    library.md box, and the model-level state kinematics.general_state_T of 3-PRS-UPS;
 4. compile time: cold (``--cold``: a fresh NUMBA_CACHE_DIR in a subprocess) and warm (cache loaded);
-0. first, B's FK kernel alone (static and dynamic prange schedule) and a roofline: a kernel doing only the
-   solve's sqrt/div/trig (4 trig, 6 sqrt, 18 div per Newton pass, as many passes as the solves take), the
-   bound of the exact algebra on this machine in the same run.
+0. first, B's FK kernel alone (the lockstep Newton, static and dynamic prange schedule) beside the per-pose
+   scalar Newton of round 4, the vector instructions the lockstep compiled to (inspect_asm), and a roofline:
+   the solve's trig alone (scalar sincos calls: 4 trig per pass) and its sqrt/div alone in SIMD (3 sqrt and
+   9 div per decision pass and per step pass), as many passes as the solves take: the bound of the exact
+   algebra on this machine in the same run.
 The machine is shared (2 cores, other jobs running): read the ratios, not the absolute rates.
 """
 
@@ -33,13 +35,16 @@ from numba import njit, prange
 from _common import best_time
 from redkin import load_model
 from redkin.kernels import set_backend, set_threads, threads
+from redkin.kernels.fk import _newton_zbg3
 from redkin.kinematics import forward_kinematics, general_state_T, inverse_kinematics
 from redkin.simulation import simulate_workspace
 
 
-def line(label, unit, count, t_fast, t_ref, goal=""):
+def line(label, unit, count, t_fast, t_ref, goal=None):
+    """One figure: the compiled rate, the NumPy path's of the same run, the ratio, and the goal (a rate) met or not."""
+    verdict = "" if goal is None else f"(goal >= {goal / 1e6:g} M: {'met' if count / t_fast >= goal else 'NOT met'})"
     print(f"{label:44s} compiled {count / t_fast:14,.0f} {unit}   numpy {count / t_ref:12,.0f} {unit}   "
-          f"ratio {t_ref / t_fast:6.1f}x {goal}", flush=True)
+          f"ratio {t_ref / t_fast:6.1f}x {verdict}", flush=True)
 
 
 REPEAT = 5  #: best of this many calls per figure (--repeat)
@@ -53,45 +58,98 @@ def timed(backend, fn, repeat=None, thread_count=None):
 
 
 @njit(parallel=True, error_model="numpy", cache=True)
-def _roofline(x, passes):
-    """The transcendental and division work of the B solve alone: per solve ``passes`` passes of 2 sin, 2 cos,
-    6 sqrt and 18 divisions (the count of kernels.fk._newton_zbg3's pass), each pass depending on the last,
-    and nothing else; (N,) out. Its rate bounds the exact-algebra FK on this machine."""
+def _roofline_trig(x, passes):
+    """The trig of the B solve alone, in the lockstep's form (a loop over 128 lanes): per solve ``passes``
+    passes of cos/sin of two angles (LLVM pairs them into two sincos calls; without a vector math library
+    they stay scalar calls), each pass depending on the last. (N,) out."""
     N = x.shape[0]
     out = np.empty(N)
-    for b in prange((N + 255) // 256):
-        for s in range(b * 256, min(N, b * 256 + 256)):
-            z, be, ga = x[s], 0.3 * x[s], 0.2 * x[s]
-            for _ in range(passes):
-                cb, sb, cg, sg = math.cos(be), math.sin(be), math.cos(ga), math.sin(ga)
-                q0 = math.sqrt(1.0 + z * cb)
-                q1 = math.sqrt(1.0 + z * sb)
-                q2 = math.sqrt(1.0 + z * cg)
-                h = math.sqrt(2.0 + sg) * math.sqrt(2.0 + cb) * math.sqrt(2.0 + sb)
-                w = (cb / q0 + sb / q0 + cg / q0) + (cb / q1 + sb / q1 + sg / q1) + (cg / q2 + sg / q2 + cb / q2)
-                det = h + w
-                u = (q0 / det + q1 / det + q2 / det) + (cb / det + sb / det + cg / det) + (sg / det + h / det + w / det)
-                z, be, ga = z + 1e-9 * u, be + 1e-9 * w, ga - 1e-9 * u
-            out[s] = z + be + ga
+    for b in prange((N + 127) // 128):
+        be, ga = np.empty(128), np.empty(128)
+        for s in range(128):
+            be[s] = x[min(N - 1, b * 128 + s)]
+            ga[s] = 0.5 * be[s]
+        for _ in range(passes):
+            for s in range(128):
+                cb, sb, cg, sg = math.cos(be[s]), math.sin(be[s]), math.cos(ga[s]), math.sin(ga[s])
+                be[s], ga[s] = be[s] + 1e-9 * (cb + sb), ga[s] + 1e-9 * (cg + sg)
+        for s in range(128):
+            if b * 128 + s < N:
+                out[b * 128 + s] = be[s] + ga[s]
+    return out
+
+
+@njit(parallel=True, error_model="numpy", cache=True)
+def _roofline_simd(x, units):
+    """The square roots and divisions of the B solve alone, in the lockstep's form (a straight-line loop over
+    128 lanes, SIMD): per solve ``units`` times 3 sqrt and 9 divisions (a decision pass of
+    kernels.fk._zbg3_lockstep is one unit, a step pass another), each depending on the last. (N,) out."""
+    N = x.shape[0]
+    out = np.empty(N)
+    for b in prange((N + 127) // 128):
+        z = np.empty(128)
+        for s in range(128):
+            z[s] = x[min(N - 1, b * 128 + s)]
+        for _ in range(units):
+            for s in range(128):
+                v = z[s]
+                q0, q1, q2 = math.sqrt(1.0 + v), math.sqrt(2.0 + v), math.sqrt(3.0 + v)
+                w = (1.0 / q0 + 2.0 / q0 + 3.0 / q0) + (1.0 / q1 + 2.0 / q1 + 3.0 / q1) + (1.0 / q2 + 2.0 / q2 + 3.0 / q2)
+                z[s] = v + 1e-9 * w
+        for s in range(128):
+            if b * 128 + s < N:
+                out[b * 128 + s] = z[s]
     return out
 
 
 def roofline_figures(N, passes):
-    """The pure-arithmetic bound beside the B FK rate (same run): the solve's sqrt/div/trig only."""
+    """The bound of exact-algebra B FK on this machine (same run): the solve's trig (scalar sincos calls) and
+    its sqrt/div (SIMD, as the lockstep runs them: ``passes`` decision passes and passes - 1 step passes),
+    each alone; the bound is the rate of their sum."""
     import numba
 
     x = np.random.default_rng(1).uniform(0.5, 1.0, N)
+    units = 2 * passes - 1
     for th in sorted({1, threads()}):
         numba.set_num_threads(th)
-        _roofline(x, passes)
-        t = best_time(lambda: _roofline(x, passes), REPEAT)
-        print(f"{'roofline: ' + format(passes, '.0f') + ' passes of 4 trig+6 sqrt+18 div, ' + str(th) + ' thr':44s} "
-              f"{N / t:14,.0f} solves/s  (the bound of exact-algebra B FK at {passes} passes/solve)", flush=True)
+        _roofline_trig(x, passes)
+        _roofline_simd(x, units)
+        t_trig = best_time(lambda: _roofline_trig(x, passes), REPEAT)
+        t_simd = best_time(lambda: _roofline_simd(x, units), REPEAT)
+        print(f"{'roofline, ' + str(th) + ' thr: trig | sqrt+div | both':44s} {N / t_trig:14,.0f} | {N / t_simd:12,.0f} | "
+              f"{N / (t_trig + t_simd):12,.0f} solves/s ({passes} x 4 trig, {units} x (3 sqrt, 9 div))", flush=True)
+
+
+def vectorised():
+    """Which vector instructions the lockstep Newton compiled to (numba's inspect_asm of the FK kernel)."""
+    import re
+
+    from redkin.kernels import fk
+
+    W, A = np.zeros(fk._ROWS * fk.LANES), np.zeros((3, 3))
+    fresh = njit(error_model="numpy")(fk._zbg3_lockstep.py_func)  # numba does not inspect cached code: compile a copy
+    fresh(W, A, A.copy(), 1e-12, 30, 1e-10, 0)
+    asm = "".join(fresh.inspect_asm().values())
+    count = {k: len(re.findall(k, asm)) for k in (r"vsqrtpd\s+%ymm", r"vsqrtpd\s+%zmm", r"vdivpd\s+%ymm", r"vdivpd\s+%zmm",
+                                                  r"vsqrtsd", r"vdivsd", r"sincos")}
+    print("lockstep asm: " + ", ".join(f"{k.replace(chr(92) + 's+', ' ')} {v}" for k, v in count.items()), flush=True)
+
+
+@njit(parallel=True, error_model="numpy", cache=True)
+def _scalar_fk(A, B, target, P, tol, max_iter, bound, rtol):
+    """The per-pose scalar Newton (kernels.fk._newton_zbg3, round 4's kernel) over the batch: the lockstep's
+    baseline in the same run. Returns the iterations (N,)."""
+    N = P.shape[0]
+    it = np.empty(N, np.int32)
+    for s in prange(N):
+        st, it[s], rs, P[s, 0], P[s, 1], P[s, 2] = _newton_zbg3(A, B, target[s, 0], target[s, 1], target[s, 2], P[s, 0], P[s, 1],
+                                                                P[s, 2], tol, max_iter, bound[s], False, rtol)
+    return it
 
 
 def fk_kernel_figures(N):
-    """B FK: the kernel alone (kernels.fk.newton_distance) against forward_kinematics (checks, layout,
-    divergence bound), 1 and 2 threads, with numba's static schedule and a dynamic one (chunks of 4 blocks)."""
+    """B FK: the kernel alone (kernels.fk.newton_distance, the lockstep Newton) beside the per-pose scalar
+    Newton of round 4 (same run), 1 and 2 threads, numba's static schedule and a dynamic one (4 blocks)."""
     import numba
 
     from redkin.core.linalg import SINGULAR_RTOL
@@ -106,12 +164,18 @@ def fk_kernel_figures(N):
     code, A, Bp, zr, zw = compiled_fk_plan(B, (1, 2, 3))
     size, absolute = divergence_size(B, (1, 2, 3))
     impossible = np.zeros(N, bool)
+    bound = DIVERGE_FACTOR * (size + q.max(axis=1))
     kernel = lambda: fk.newton_distance(code, A, Bp, zr, zw, q, P.copy(), 1e-12, 30, False, size, absolute, DIVERGE_FACTOR, impossible, SINGULAR_RTOL)  # noqa: E731
+    scalar = lambda: _scalar_fk(A, Bp, q, P.copy(), 1e-12, 30, bound, SINGULAR_RTOL)  # noqa: E731
     st, it, _ = kernel()
+    assert np.array_equal(it, scalar())
     passes = float(np.mean(it)) + 1.0
     print(f"B FK: {passes:.2f} Newton passes per solve (mean iterations + 1), {np.mean(st == 0):.4f} converged; "
           f"memory traffic ~{(8 * 3 * 3 + 8 + 4 + 1)} B/solve", flush=True)
     for th in sorted({1, threads()}):
+        numba.set_num_threads(th)
+        scalar()
+        t_s = best_time(scalar, REPEAT)
         for chunk in (0, 4):
             numba.set_num_threads(th)
             numba.set_parallel_chunksize(chunk)
@@ -119,7 +183,8 @@ def fk_kernel_figures(N):
             t_k = best_time(kernel, REPEAT)
             numba.set_parallel_chunksize(0)
             label = f"FK B kernel only, {th} thr, {'static' if not chunk else 'dynamic 4 blocks'}"
-            print(f"{label:44s} compiled {N / t_k:14,.0f} solves/s", flush=True)
+            print(f"{label:44s} lockstep {N / t_k:14,.0f} solves/s   scalar {N / t_s:12,.0f} solves/s   ratio {t_s / t_k:5.2f}x",
+                  flush=True)
     return passes
 
 
@@ -138,8 +203,8 @@ def fk_figures(N):
         t_ref = timed("numpy", solve, repeat=2 if name != "B" else None)
         for th in sorted({1, threads()}):
             t_fast = timed("numba", solve, thread_count=th)
-            goal = "(goal >= 10 M/s)" if name == "B" else ""
-            line(f"FK {name}, legs {','.join(str(i + 1) for i in legs)}, {th} thread(s)", "solves/s", N, t_fast, t_ref, goal)
+            line(f"FK {name}, legs {','.join(str(i + 1) for i in legs)}, {th} thread(s)", "solves/s", N, t_fast, t_ref,
+                 10e6 if name == "B" else None)
 
 
 def monte_carlo_figures():
@@ -149,7 +214,7 @@ def monte_carlo_figures():
     for th in sorted({1, threads()}):
         t_fast = timed("numba", run, thread_count=th)
         print(f"{'10^6 exact FK Monte Carlo (B), ' + str(th) + ' thread(s)':44s} compiled {t_fast:10.3f} s   numpy {t_ref:8.3f} s   "
-              f"ratio {t_ref / t_fast:6.1f}x (goal <= 0.3 s)", flush=True)
+              f"ratio {t_ref / t_fast:6.1f}x (goal <= 0.3 s: {'met' if t_fast <= 0.3 else 'NOT met'})", flush=True)
 
 
 def derived_motion_figures(k=41):
@@ -211,12 +276,15 @@ def main():
     global REPEAT
     REPEAT = max(1, args.repeat)
     print(f"threads available: {threads()}; the machine is shared: ratios are within one run", flush=True)
+    print(f"load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f}", flush=True)
     passes = fk_kernel_figures(args.solves)
+    vectorised()
     roofline_figures(args.solves, max(1, round(passes)))
     fk_figures(args.solves)
     monte_carlo_figures()
     derived_motion_figures()
     compile_figures(args.cold)
+    print(f"load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f}", flush=True)
 
 
 if __name__ == "__main__":
