@@ -428,3 +428,37 @@ def test_monte_carlo_lockstep_is_the_scalar_path_draw_by_draw(max_iter):
     assert "unreachable" in statuses and ("singular" in statuses or max_iter == 0)
     if max_iter == 30:
         assert {it for s, it in seen if s == "converged"} >= {0, 1, 2, 3}
+
+
+def test_derived_motion_fk_compiled_outer_newton_equal_with_every_status(monkeypatch):
+    """FK of 3-PRS-UPS by the compiled outer Newton (kernels.motion.newton_prs3: the motion's hinge-plane
+    Newton, the sliders' closed form, the distance leg and the halving of iterates that leave the
+    closure, per pose) against the NumPy path, bit for bit: starts far outside the workspace (diverged,
+    halved, capped), lengths <= 0 (unreachable), and poses whose motion Newton does not settle at some
+    iterate (handed back to the NumPy path: the kernel's fallback)."""
+    import redkin.kernels.motion as km
+
+    m = redkin.load_model("3-PRS-UPS")
+    rng = np.random.default_rng(3)
+    N = 2000
+    P = rng.uniform(m.workspace.lower, m.workspace.upper, (N, 3))
+    q = inverse_kinematics(m, P)[0][:, [1, 2, 3]]
+    start = rng.uniform([-0.5, -3.5, -3.5], [1.5, 3.5, 3.5], (N, 3))
+    start[: N // 2] = P[: N // 2] + rng.uniform(-0.05, 0.05, (N // 2, 3))
+    q[:20, 2] = -0.1  # the UPS leg's length <= 0
+    handed_back = []
+    kernel = km.newton_prs3
+
+    def spy(*args):
+        out = kernel(*args)
+        handed_back.append(int(out[3].sum()))
+        return out
+
+    monkeypatch.setattr(km, "newton_prs3", spy)
+    with np.errstate(all="ignore"):
+        a, b = both(lambda: forward_kinematics(m, q, legs=(1, 2, 3), start=start, max_iter=12))
+    assert handed_back and handed_back[0] > 0  # the compiled kernel ran, and handed some poses back
+    assert a.status.tolist() == b.status.tolist() and a.iterations.tolist() == b.iterations.tolist()
+    np.testing.assert_array_equal(a.p, b.p)
+    np.testing.assert_array_equal(a.residual, b.residual)
+    assert {"converged", "max_iterations", "diverged", "unreachable"} <= set(a.reason.tolist())

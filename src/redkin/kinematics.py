@@ -676,13 +676,86 @@ def compiled_fk_plan(model, legs):
             np.ascontiguousarray(zr, bool), np.ascontiguousarray(zw, bool))
 
 
-def _newton_T(model, target, legs, p, tol, max_iter, fit: bool = False):
+def compiled_prs3_plan(model, legs):
+    """The arrays of :func:`redkin.kernels.motion.newton_prs3` when the compiled backend is on and the model is
+    a :func:`fast_model` on the 3-PRS derived motion (x-y-z-Rx-Ry-Rz, p = (z, alpha, beta), y = (x, y, gamma),
+    three rail-link constraining legs; the 3-PRS-UPS family) whose chain legs are rail-link sliders, solved
+    square (three legs); else None (the NumPy path). A tuple (motion, ref, tb, length, chain_geo, chain_sc,
+    use, dist_A, dist_B) in the kernel's order."""
+    from .kernels import compiled
+
+    if not compiled() or model.is_explicit_distance or model.n != 3 or len(legs) != 3 or not fast_model(model):
+        return None
+    from .chains.closed_forms import RailLinkIK
+    from .chains.motion import XYZRxRyRz
+    from .pose import DerivedPose
+
+    par = model.parameterisation
+    if type(par) is not DerivedPose:
+        return None
+    mo = par.motion
+    if not (mo.fast and type(mo.description) is XYZRxRyRz and len(mo.chains) == 3
+            and list(mo.index_independent) == [2, 3, 4] and list(mo.index_dependent) == [0, 1, 5]):
+        return None
+    chain_of, geo, sc, dist_of = {}, [], [], {}
+    for i, (leg, kernel) in enumerate(zip(model.legs, model.kernel_legs)):
+        if not hasattr(kernel, "chain"):
+            dist_of[i] = len(dist_of)
+            continue
+        cf = leg.chain.closed_form
+        if not (type(cf) is RailLinkIK and cf.actuates(leg.chain)):
+            return None
+        chain_of[i] = len(geo)
+        geo.append([cf.base_point, cf.rail, cf.hinge, cf.platform_point])
+        sc.append([cf.length, cf.length**2, cf.mode, leg.chain.home_values[0], cf.slider0, 0.0])
+    use = np.array([chain_of[i] if i in chain_of else -1 - dist_of[i] for i in legs], np.int64)
+    dist = sorted(dist_of, key=dist_of.get)
+    st = mo._stack
+    c = np.ascontiguousarray
+    return (c(np.stack((st.base, st.hinge, st.platform, st.rail)), float), c(mo.reference[mo.index_dependent], float),
+            c(np.sum(st.hinge * st.base, axis=1), float), c(st.length, float), c(np.array(geo, float).reshape(-1, 4, 3)),
+            c(np.array(sc, float).reshape(-1, 6)), use, c(model.platform_points[dist], float).reshape(-1, 3),
+            c(model.base_points[dist], float).reshape(-1, 3))
+
+
+def _newton_prs3_T(model, target, legs, p, tol, max_iter, plan):
+    """:func:`_newton_T` of a :func:`compiled_prs3_plan` model by :func:`redkin.kernels.motion.newton_prs3`, in place
+    on p (n, N); a pose whose motion Newton does not settle at some iterate (the damped Gauss-Newton's case)
+    is solved again by the NumPy path from its start. Returns status, iterations, residual."""
+    from .chains.solve import RANK_RTOL
+    from .core.linalg import SINGULAR_RTOL
+    from .kernels import fk
+    from .kernels.motion import newton_prs3
+
+    distance = np.array([not hasattr(model.kernel_legs[i], "chain") for i in legs])
+    bound = divergence_bound(model, legs, target)
+    impossible = ~(target[distance] > 0).all(axis=0)
+    motion, ref, tb, length, geo, sc, use, dist_A, dist_B = plan
+    fk.use_threads(target.shape[1])
+    P = np.ascontiguousarray(p.T)
+    start = P.copy()
+    # the motion as DerivedPose.motion_T solves it (solve_T: tol 1e-13, 60 iterations -> 12 Newton steps, step_tol
+    # 1e-14, y_max 1e3); the sliders as fast_state_T (actuation_T: tol 1e-12)
+    status, iterations, residual, again = newton_prs3(
+        P, np.ascontiguousarray(target.T), np.ascontiguousarray(bound, float), impossible, float(tol), int(max_iter), MAX_HALVINGS,
+        motion, ref, tb, length, 12, SINGULAR_RTOL, geo, sc, np.array([1e-12, 1e-13, 1e-14, 1e3]), RANK_RTOL, use, dist_A, dist_B)
+    p[...] = P.T
+    again = np.flatnonzero(again)
+    if again.size:
+        p_again = np.ascontiguousarray(start[again].T)
+        st, it, rs = _newton_T(model, target[:, again], legs, p_again, tol, max_iter, compiled_general=False)
+        p[:, again], status[again], iterations[again], residual[again] = p_again, st, it, rs
+    return status, iterations, residual
+
+
+def _newton_T(model, target, legs, p, tol, max_iter, fit: bool = False, compiled_general: bool = True):
     """Batched Newton / Gauss-Newton in place on p (n, N); returns status, iterations, residual.
 
     Each pass evaluates the residual at the current iterate and decides every active pose
     (converged / non_finite / diverged / unreachable) before stepping, so the residual
     reported is always the one at the returned pose. ``fit``: a least-squares stationary
     point counts as converged (:func:`least_squares_pose`), not as unreachable.
+    ``compiled_general``: a model of :func:`compiled_prs3_plan` runs its compiled kernel (tests hold the two equal).
     """
     n, k, N = model.n, len(legs), target.shape[1]
     idx = list(legs)  # the caller's order: row j of everything below is leg legs[j]
@@ -707,6 +780,9 @@ def _newton_T(model, target, legs, p, tol, max_iter, fit: bool = False):
             impossible, SINGULAR_RTOL)
         p[...] = P.T
         return status, iterations, residual
+    prs3 = compiled_prs3_plan(model, legs) if compiled_general and square and not fit else None
+    if prs3 is not None:
+        return _newton_prs3_T(model, target, legs, p, tol, max_iter, prs3)
     bound = divergence_bound(model, legs, target)
     impossible = ~(target[distance] > 0).all(axis=0)  # a length <= 0 is never met
     status = np.full(N, MAX_ITERATIONS, dtype=np.int8)

@@ -236,100 +236,122 @@ def _nanmax3(a, b, c):
 
 
 @njit(cache=True, error_model="numpy")
+def _motion_prs3_pose(z, al, be, ref, base, hinge, platform, rail, length, tb, tol, steps, step_tol, y_max, rtol, X, out):
+    """The hinge-plane Newton of :func:`_motion_block` for one pose p = (z, alpha, beta) of the 3-PRS family
+    (three rail-link legs, y = (x, y, gamma)), in scalars. X (6, 3) scratch. Returns (rest, status,
+    iterations, residual): rest True where Newton does not settle (left to the damped Gauss-Newton; out
+    not set); else out (36,) holds x (6), r (3) [m], R (9, row-major), J_r (9), J_w (9) (row-major
+    (3, 3); NaN where unreachable)."""
+    y0, y1, y2 = ref[0], ref[1], ref[2]
+    ca, sa = math.cos(al), math.sin(al)
+    cb, sb = math.cos(be), math.sin(be)
+    c00, c01, c02 = cb, sa * sb, -ca * sb
+    c10, c11, c12 = 0.0, ca, sa
+    c20, c21, c22 = sb, -sa * cb, ca * cb
+    for it in range(steps + 1):
+        cg, sg = math.cos(y2), math.sin(y2)
+        R00, R10, R20 = cg * c00 + sg * c10, cg * c01 + sg * c11, cg * c02 + sg * c12
+        R01, R11, R21 = cg * c10 - sg * c00, cg * c11 - sg * c01, cg * c12 - sg * c02
+        R02, R12, R22 = c20, c21, c22
+        g0, a00, a01, a02, a03, a04, a05 = _leg_rows(0, base, hinge, platform, tb, y0, y1, z, R00, R01, R02, R10, R11, R12, R20, R21, R22, c10, c11, c12, c20, c21, c22)
+        g1, a10, a11, a12, a13, a14, a15 = _leg_rows(1, base, hinge, platform, tb, y0, y1, z, R00, R01, R02, R10, R11, R12, R20, R21, R22, c10, c11, c12, c20, c21, c22)
+        g2, a20, a21, a22, a23, a24, a25 = _leg_rows(2, base, hinge, platform, tb, y0, y1, z, R00, R01, R02, R10, R11, R12, R20, R21, R22, c10, c11, c12, c20, c21, c22)
+        res = _nanmax3(abs(g0), abs(g1), abs(g2))
+        # G_y = dG[:, (0, 1, 5)], inverse by the adjugate (core.linalg.inverse_or_singular_T)
+        a, b, c, d, e, f, g, h, i_ = a00, a01, a05, a10, a11, a15, a20, a21, a25
+        had = math.sqrt(0.0 + a * a + b * b + c * c) * math.sqrt(0.0 + d * d + e * e + f * f)
+        had = had * math.sqrt(0.0 + g * g + h * h + i_ * i_)
+        i00, i01, i02 = e * i_ - f * h, c * h - b * i_, b * f - c * e
+        i10, i11, i12 = f * g - d * i_, a * i_ - c * g, c * d - a * f
+        i20, i21, i22 = d * h - e * g, b * g - a * h, a * e - b * d
+        det = a * i00 + b * i10 + c * i20
+        singular = not abs(det) > rtol * had
+        i00, i01, i02, i10, i11, i12, i20, i21, i22 = i00 / det, i01 / det, i02 / det, i10 / det, i11 / det, i12 / det, i20 / det, i21 / det, i22 / det
+        s0 = -(i00 * g0 + i01 * g1 + i02 * g2)
+        s1 = -(i10 * g0 + i11 * g1 + i12 * g2)
+        s2 = -(i20 * g0 + i21 * g1 + i22 * g2)
+        size = _nanmax3(abs(s0), abs(s1), abs(s2))
+        ybig = _nanmax3(abs(y0), abs(y1), abs(y2))
+        ok = math.isfinite(res) and not singular and math.isfinite(size) and ybig <= y_max
+        if not ok:
+            break
+        if res <= tol and size <= step_tol:
+            status, iterations, residual = CONVERGED, it, res
+            # dx/dp: rows x, y, gamma = -G_y^{-1} G_p (G_p = dG[:, (2, 3, 4)]); rows z, alpha, beta the identity
+            for j in range(3):
+                p0 = a02 if j == 0 else (a03 if j == 1 else a04)
+                p1 = a12 if j == 0 else (a13 if j == 1 else a14)
+                p2 = a22 if j == 0 else (a23 if j == 1 else a24)
+                X[0, j] = -(i00 * p0 + i01 * p1 + i02 * p2)
+                X[1, j] = -(i10 * p0 + i11 * p1 + i12 * p2)
+                X[5, j] = -(i20 * p0 + i21 * p1 + i22 * p2)
+                X[2, j], X[3, j], X[4, j] = (1.0 if j == 0 else 0.0), (1.0 if j == 1 else 0.0), (1.0 if j == 2 else 0.0)
+            out[0], out[1], out[2], out[3], out[4], out[5] = y0, y1, z, al, be, y2
+            out[6], out[7], out[8] = y0, y1, z
+            out[9], out[10], out[11] = R00, R01, R02
+            out[12], out[13], out[14] = R10, R11, R12
+            out[15], out[16], out[17] = R20, R21, R22
+            reach = True
+            for l in range(3):  # RailLinkStack.reaches_T
+                cc0 = (platform[l, 0] * R00 + platform[l, 1] * R01 + platform[l, 2] * R02) + (y0 - base[l, 0])
+                cc1 = (platform[l, 0] * R10 + platform[l, 1] * R11 + platform[l, 2] * R12) + (y1 - base[l, 1])
+                cc2 = (platform[l, 0] * R20 + platform[l, 1] * R21 + platform[l, 2] * R22) + (z - base[l, 2])
+                hh = cc0 * rail[l, 0] + cc1 * rail[l, 1] + cc2 * rail[l, 2]
+                u0, u1, u2 = cc0 - hh * rail[l, 0], cc1 - hh * rail[l, 1], cc2 - hh * rail[l, 2]
+                if not u0 * u0 + u1 * u1 + u2 * u2 <= length[l] * length[l]:
+                    reach = False
+            if not reach:
+                status = UNREACHABLE
+            for ii in range(3):
+                w3, w4, w5 = (1.0, c10, c20) if ii == 0 else ((0.0, c11, c21) if ii == 1 else (0.0, c12, c22))
+                for j in range(3):
+                    if reach:  # J_r6 = [I 0], J_w6 = [0 | X, Rx(alpha) Y, Rx(alpha) Ry(beta) Z], sums over k in order
+                        vr = (1.0 if ii == 0 else 0.0) * X[0, j]
+                        vr = vr + (1.0 if ii == 1 else 0.0) * X[1, j]
+                        vr = vr + (1.0 if ii == 2 else 0.0) * X[2, j]
+                        vr = vr + 0.0 * X[3, j]
+                        vr = vr + 0.0 * X[4, j]
+                        vr = vr + 0.0 * X[5, j]
+                        vw = 0.0 * X[0, j]
+                        vw = vw + 0.0 * X[1, j]
+                        vw = vw + 0.0 * X[2, j]
+                        vw = vw + w3 * X[3, j]
+                        vw = vw + w4 * X[4, j]
+                        vw = vw + w5 * X[5, j]
+                    else:
+                        vr = np.nan
+                        vw = np.nan
+                    out[18 + 3 * ii + j] = vr
+                    out[27 + 3 * ii + j] = vw
+            return False, status, iterations, residual
+        if it == steps:
+            break
+        y0, y1, y2 = y0 + s0, y1 + s1, y2 + s2
+    return True, MAX_ITERATIONS, 0, np.inf
+
+
+@njit(cache=True, error_model="numpy")
 def _motion_prs3_block(lo, hi, pT, ref, base, hinge, platform, rail, length, tb, tol, steps, step_tol, y_max, rtol,
                        x, r, R, J_r, J_w, status, iterations, residual, rest):
     """:func:`_motion_block` in scalars for three rail-link legs with p = (z, alpha, beta), y = (x, y, gamma)
-    (the 3-PRS family): the same operations in the same order."""
+    (the 3-PRS family): the same operations in the same order (:func:`_motion_prs3_pose`)."""
     X = np.empty((6, 3))
+    out = np.empty(36)
     for s in range(lo, hi):
-        z, al, be = pT[0, s], pT[1, s], pT[2, s]
-        y0, y1, y2 = ref[0], ref[1], ref[2]
-        rest[s] = True
-        ca, sa = math.cos(al), math.sin(al)
-        cb, sb = math.cos(be), math.sin(be)
-        c00, c01, c02 = cb, sa * sb, -ca * sb
-        c10, c11, c12 = 0.0, ca, sa
-        c20, c21, c22 = sb, -sa * cb, ca * cb
-        for it in range(steps + 1):
-            cg, sg = math.cos(y2), math.sin(y2)
-            R00, R10, R20 = cg * c00 + sg * c10, cg * c01 + sg * c11, cg * c02 + sg * c12
-            R01, R11, R21 = cg * c10 - sg * c00, cg * c11 - sg * c01, cg * c12 - sg * c02
-            R02, R12, R22 = c20, c21, c22
-            g0, a00, a01, a02, a03, a04, a05 = _leg_rows(0, base, hinge, platform, tb, y0, y1, z, R00, R01, R02, R10, R11, R12, R20, R21, R22, c10, c11, c12, c20, c21, c22)
-            g1, a10, a11, a12, a13, a14, a15 = _leg_rows(1, base, hinge, platform, tb, y0, y1, z, R00, R01, R02, R10, R11, R12, R20, R21, R22, c10, c11, c12, c20, c21, c22)
-            g2, a20, a21, a22, a23, a24, a25 = _leg_rows(2, base, hinge, platform, tb, y0, y1, z, R00, R01, R02, R10, R11, R12, R20, R21, R22, c10, c11, c12, c20, c21, c22)
-            res = _nanmax3(abs(g0), abs(g1), abs(g2))
-            # G_y = dG[:, (0, 1, 5)], inverse by the adjugate (core.linalg.inverse_or_singular_T)
-            a, b, c, d, e, f, g, h, i_ = a00, a01, a05, a10, a11, a15, a20, a21, a25
-            had = math.sqrt(0.0 + a * a + b * b + c * c) * math.sqrt(0.0 + d * d + e * e + f * f)
-            had = had * math.sqrt(0.0 + g * g + h * h + i_ * i_)
-            i00, i01, i02 = e * i_ - f * h, c * h - b * i_, b * f - c * e
-            i10, i11, i12 = f * g - d * i_, a * i_ - c * g, c * d - a * f
-            i20, i21, i22 = d * h - e * g, b * g - a * h, a * e - b * d
-            det = a * i00 + b * i10 + c * i20
-            singular = not abs(det) > rtol * had
-            i00, i01, i02, i10, i11, i12, i20, i21, i22 = i00 / det, i01 / det, i02 / det, i10 / det, i11 / det, i12 / det, i20 / det, i21 / det, i22 / det
-            s0 = -(i00 * g0 + i01 * g1 + i02 * g2)
-            s1 = -(i10 * g0 + i11 * g1 + i12 * g2)
-            s2 = -(i20 * g0 + i21 * g1 + i22 * g2)
-            size = _nanmax3(abs(s0), abs(s1), abs(s2))
-            ybig = _nanmax3(abs(y0), abs(y1), abs(y2))
-            ok = math.isfinite(res) and not singular and math.isfinite(size) and ybig <= y_max
-            if not ok:
-                break
-            if res <= tol and size <= step_tol:
-                rest[s] = False
-                status[s], iterations[s], residual[s] = CONVERGED, it, res
-                # dx/dp: rows x, y, gamma = -G_y^{-1} G_p (G_p = dG[:, (2, 3, 4)]); rows z, alpha, beta the identity
-                for j in range(3):
-                    p0 = a02 if j == 0 else (a03 if j == 1 else a04)
-                    p1 = a12 if j == 0 else (a13 if j == 1 else a14)
-                    p2 = a22 if j == 0 else (a23 if j == 1 else a24)
-                    X[0, j] = -(i00 * p0 + i01 * p1 + i02 * p2)
-                    X[1, j] = -(i10 * p0 + i11 * p1 + i12 * p2)
-                    X[5, j] = -(i20 * p0 + i21 * p1 + i22 * p2)
-                    X[2, j], X[3, j], X[4, j] = (1.0 if j == 0 else 0.0), (1.0 if j == 1 else 0.0), (1.0 if j == 2 else 0.0)
-                x[0, s], x[1, s], x[2, s], x[3, s], x[4, s], x[5, s] = y0, y1, z, al, be, y2
-                r[0, s], r[1, s], r[2, s] = y0, y1, z
-                R[0, 0, s], R[0, 1, s], R[0, 2, s] = R00, R01, R02
-                R[1, 0, s], R[1, 1, s], R[1, 2, s] = R10, R11, R12
-                R[2, 0, s], R[2, 1, s], R[2, 2, s] = R20, R21, R22
-                reach = True
-                for l in range(3):  # RailLinkStack.reaches_T
-                    cc0 = (platform[l, 0] * R00 + platform[l, 1] * R01 + platform[l, 2] * R02) + (y0 - base[l, 0])
-                    cc1 = (platform[l, 0] * R10 + platform[l, 1] * R11 + platform[l, 2] * R12) + (y1 - base[l, 1])
-                    cc2 = (platform[l, 0] * R20 + platform[l, 1] * R21 + platform[l, 2] * R22) + (z - base[l, 2])
-                    hh = cc0 * rail[l, 0] + cc1 * rail[l, 1] + cc2 * rail[l, 2]
-                    u0, u1, u2 = cc0 - hh * rail[l, 0], cc1 - hh * rail[l, 1], cc2 - hh * rail[l, 2]
-                    if not u0 * u0 + u1 * u1 + u2 * u2 <= length[l] * length[l]:
-                        reach = False
-                if not reach:
-                    status[s] = UNREACHABLE
-                for ii in range(3):
-                    w3, w4, w5 = (1.0, c10, c20) if ii == 0 else ((0.0, c11, c21) if ii == 1 else (0.0, c12, c22))
-                    for j in range(3):
-                        if reach:  # J_r6 = [I 0], J_w6 = [0 | X, Rx(alpha) Y, Rx(alpha) Ry(beta) Z], sums over k in order
-                            vr = (1.0 if ii == 0 else 0.0) * X[0, j]
-                            vr = vr + (1.0 if ii == 1 else 0.0) * X[1, j]
-                            vr = vr + (1.0 if ii == 2 else 0.0) * X[2, j]
-                            vr = vr + 0.0 * X[3, j]
-                            vr = vr + 0.0 * X[4, j]
-                            vr = vr + 0.0 * X[5, j]
-                            vw = 0.0 * X[0, j]
-                            vw = vw + 0.0 * X[1, j]
-                            vw = vw + 0.0 * X[2, j]
-                            vw = vw + w3 * X[3, j]
-                            vw = vw + w4 * X[4, j]
-                            vw = vw + w5 * X[5, j]
-                        else:
-                            vr = np.nan
-                            vw = np.nan
-                        J_r[ii, j, s] = vr
-                        J_w[ii, j, s] = vw
-                break
-            if it == steps:
-                break
-            y0, y1, y2 = y0 + s0, y1 + s1, y2 + s2
+        left, st, it, res = _motion_prs3_pose(pT[0, s], pT[1, s], pT[2, s], ref, base, hinge, platform, rail, length, tb, tol,
+                                              steps, step_tol, y_max, rtol, X, out)
+        rest[s] = left
+        if left:
+            continue
+        status[s], iterations[s], residual[s] = st, it, res
+        for c in range(6):
+            x[c, s] = out[c]
+        for i in range(3):
+            r[i, s] = out[6 + i]
+            for j in range(3):
+                R[i, j, s] = out[9 + 3 * i + j]
+                J_r[i, j, s] = out[18 + 3 * i + j]
+                J_w[i, j, s] = out[27 + 3 * i + j]
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
@@ -408,3 +430,194 @@ def rail_link_actuation(r, R, J_r, J_w, base, rail, hinge, platform, length, len
         value[s] = home0 + sl - slider0
         status[s] = (2 if singular else 0) if closed else (5 if finite else 3)
     return value, row, status
+
+
+@njit(cache=True, error_model="numpy")
+def _rail_link_actuation_pose(o, geo, sc, tol, rank_rtol, row):
+    """:func:`rail_link_actuation` at one pose whose motion is o (36,) (:func:`_motion_prs3_pose`'s out:
+    r at 6..8, R at 9..17, J_r at 18..26, J_w at 27..35, row-major), the same operations. geo (4, 3): base B,
+    rail e, hinge t, platform A; sc (6,): length, length**2, mode, home0, slider0. Writes row (3,);
+    returns (value [m], status)."""
+    length, length2, mode, home0, slider0 = sc[0], sc[1], sc[2], sc[3], sc[4]
+    RA0 = o[9] * geo[3, 0] + o[10] * geo[3, 1] + o[11] * geo[3, 2]
+    RA1 = o[12] * geo[3, 0] + o[13] * geo[3, 1] + o[14] * geo[3, 2]
+    RA2 = o[15] * geo[3, 0] + o[16] * geo[3, 1] + o[17] * geo[3, 2]
+    c0 = o[6] + RA0 - geo[0, 0]
+    c1 = o[7] + RA1 - geo[0, 1]
+    c2 = o[8] + RA2 - geo[0, 2]
+    e0, e1, e2 = geo[1, 0], geo[1, 1], geo[1, 2]
+    h = e0 * c0 + e1 * c1 + e2 * c2
+    u0, u1, u2 = c0 - h * e0, c1 - h * e1, c2 - h * e2
+    rho2 = length2 - (u0 * u0 + u1 * u1 + u2 * u2)
+    off_plane = abs(c0 * geo[2, 0] + c1 * geo[2, 1] + c2 * geo[2, 2])
+    finite = math.isfinite(rho2) and math.isfinite(off_plane)
+    closed = finite and rho2 >= 0 and off_plane <= tol
+    sl = h + mode * math.sqrt(rho2) if closed else np.nan
+    l0, l1, l2 = c0 - sl * e0, c1 - sl * e1, c2 - sl * e2
+    power = l0 * e0 + l1 * e1 + l2 * e2
+    singular = closed and not abs(power) > rank_rtol * length
+    x0 = l1 * RA2 - l2 * RA1  # l x R A
+    x1 = l2 * RA0 - l0 * RA2
+    x2 = l0 * RA1 - l1 * RA0
+    for j in range(3):
+        v = (l0 * o[18 + j] - x0 * o[27 + j]) + (l1 * o[21 + j] - x1 * o[30 + j])
+        v = v + (l2 * o[24 + j] - x2 * o[33 + j])
+        row[j] = np.nan if singular else v / power
+    status = (2 if singular else 0) if closed else (5 if finite else 3)
+    return home0 + sl - slider0, status
+
+
+@njit(cache=True, error_model="numpy")
+def _prs3_state(z, al, be, motion, ref, tb, length, steps, rtol, chain_geo, chain_sc, act_tol, rank_rtol, use, dist_A, dist_B,
+                X, o, row, q, J):
+    """kinematics.fast_state_T at one pose of a 3-PRS-motion model, for the legs ``use`` (k,): code >= 0 the
+    chain leg chain_geo[code] (a rail-link slider, :func:`_rail_link_actuation_pose`), code < 0 the distance
+    leg -1 - code (A, B rows of dist_A, dist_B: Eqs. 7-9, 14). motion (4, 3, 3)... see :func:`newton_prs3`.
+    Writes q (k,) and the J_b rows J (k, 3) (NaN where the motion or that leg does not close). Returns
+    (rest, off): rest where the motion's Newton does not settle (the damped Gauss-Newton's case, not done
+    here), off where the motion or any chain leg (used or not) does not close (closure_failed_T)."""
+    base, hinge, platform, rail = motion[0], motion[1], motion[2], motion[3]
+    rest, mst, _, _ = _motion_prs3_pose(z, al, be, ref, base, hinge, platform, rail, length, tb, act_tol[1], steps, act_tol[2],
+                                        act_tol[3], rtol, X, o)
+    if rest:
+        return True, True
+    if mst != 0:  # DerivedPose.motion_T: the frames are NaN where the motion does not close
+        for c in range(6, 36):
+            o[c] = np.nan
+    off = mst != 0
+    for c in range(chain_geo.shape[0]):  # every chain leg: its closure counts (fast_state_T's leg_status)
+        value, st = _rail_link_actuation_pose(o, chain_geo[c], chain_sc[c], act_tol[0], rank_rtol, row)
+        closed = st == 0 or st == 2
+        if mst != 0 or not closed:
+            off = True
+        for i in range(use.shape[0]):
+            if use[i] == c:
+                q[i] = value if closed else np.nan
+                for j in range(3):
+                    J[i, j] = row[j] if closed else np.nan
+    for i in range(use.shape[0]):
+        if use[i] >= 0:
+            continue
+        d_ = -1 - use[i]
+        A0, A1, A2 = dist_A[d_, 0], dist_A[d_, 1], dist_A[d_, 2]
+        a0 = A0 * o[9] + A1 * o[10] + A2 * o[11]  # a = R A (platform_points_in_base_T)
+        a1 = A0 * o[12] + A1 * o[13] + A2 * o[14]
+        a2 = A0 * o[15] + A1 * o[16] + A2 * o[17]
+        d0 = o[6] + a0 - dist_B[d_, 0]  # legs_T: d = r + a - B, q = |d|, w = d / q
+        d1 = o[7] + a1 - dist_B[d_, 1]
+        d2 = o[8] + a2 - dist_B[d_, 2]
+        qi = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        w0, w1, w2 = d0 / qi, d1 / qi, d2 / qi
+        c0, c1, c2 = a1 * w2 - a2 * w1, a2 * w0 - a0 * w2, a0 * w1 - a1 * w0  # a x w
+        q[i] = qi
+        for j in range(3):  # inverse_jacobian_T, entry by entry
+            v = 0.0 + w0 * o[18 + j]
+            v = v + c0 * o[27 + j]
+            v = v + w1 * o[21 + j]
+            v = v + c1 * o[30 + j]
+            v = v + w2 * o[24 + j]
+            v = v + c2 * o[33 + j]
+            J[i, j] = v
+    return False, off
+
+
+@njit(cache=True, error_model="numpy")
+def _newton_prs3_pose(p, t, bound, impossible, tol, max_iter, max_halvings, motion, ref, tb, length, steps, rtol, chain_geo,
+                      chain_sc, act_tol, rank_rtol, use, dist_A, dist_B, X, o, row, q, J, last):
+    """kinematics._newton_T's general branch (square, k = n = 3) for one pose, in place on p (3,): each pass the
+    state (:func:`_prs3_state`), the residual and decision (an iterate off the closure halves its last step,
+    at most max_halvings times, and takes no step), then J_b^-1 by the adjugate (core.linalg) and the step.
+    Returns (status, iterations, residual, fallback): fallback where the motion's Newton did not settle at
+    some iterate (the caller's NumPy path solves that pose again)."""
+    status, iterations, residual = 1, 0, np.inf
+    halvings = 0
+    last[0], last[1], last[2] = 0.0, 0.0, 0.0
+    for it in range(max_iter + 1):
+        rest, off = _prs3_state(p[0], p[1], p[2], motion, ref, tb, length, steps, rtol, chain_geo, chain_sc, act_tol, rank_rtol,
+                                use, dist_A, dist_B, X, o, row, q, J)
+        if rest:
+            return status, iterations, residual, True
+        off = off and math.isfinite(p[0]) and math.isfinite(p[1]) and math.isfinite(p[2])
+        e0, e1, e2 = q[0] - t[0], q[1] - t[1], q[2] - t[2]
+        res_max = max(abs(e0), abs(e1), abs(e2))
+        if math.isnan(e0) or math.isnan(e1) or math.isnan(e2):  # NaN propagates, as np.max
+            res_max = np.nan
+        residual, iterations = res_max, it
+        decided = 1
+        finite = math.isfinite(res_max)
+        if not finite:
+            decided = 3
+        back = off and halvings < max_halvings and it > 0
+        if off and not back:
+            decided = 4
+        if back:  # half the last step back
+            for j in range(3):
+                last[j] *= 0.5
+                p[j] -= last[j]
+            halvings += 1
+            decided = 1
+        if finite and res_max > bound:
+            decided = 4
+        if res_max <= tol:
+            decided = 0
+        if impossible:
+            decided = 5
+        status = decided
+        if decided != 1 or it == max_iter:
+            break
+        if back:  # held: J = I, residual 0 (a zero step)
+            for i in range(3):
+                for j in range(3):
+                    J[i, j] = 1.0 if i == j else 0.0
+            e0, e1, e2 = 0.0, 0.0, 0.0
+        a, b, c = J[0, 0], J[0, 1], J[0, 2]
+        d, e, f = J[1, 0], J[1, 1], J[1, 2]
+        g, h, i_ = J[2, 0], J[2, 1], J[2, 2]
+        had = math.sqrt(a * a + b * b + c * c) * math.sqrt(d * d + e * e + f * f)
+        had = had * math.sqrt(g * g + h * h + i_ * i_)
+        a00, a01, a02 = e * i_ - f * h, c * h - b * i_, b * f - c * e
+        a10, a11, a12 = f * g - d * i_, a * i_ - c * g, c * d - a * f
+        a20, a21, a22 = d * h - e * g, b * g - a * h, a * e - b * d
+        det = a * a00 + b * a10 + c * a20
+        s0 = -((a00 / det) * e0 + (a01 / det) * e1 + (a02 / det) * e2)
+        s1 = -((a10 / det) * e0 + (a11 / det) * e1 + (a12 / det) * e2)
+        s2 = -((a20 / det) * e0 + (a21 / det) * e1 + (a22 / det) * e2)
+        if not (abs(det) > rtol * had and math.isfinite(s0) and math.isfinite(s1) and math.isfinite(s2)):
+            status = 2
+            break
+        p[0], p[1], p[2] = p[0] + s0, p[1] + s1, p[2] + s2
+        if not back:
+            last[0], last[1], last[2] = s0, s1, s2
+    return status, iterations, residual, False
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def newton_prs3(P, target, bound, impossible, tol, max_iter, max_halvings, motion, ref, tb, length, steps, rtol, chain_geo, chain_sc,
+                act_tol, rank_rtol, use, dist_A, dist_B):
+    """Compiled FK of a model on the 3-PRS derived motion (p = (z, alpha, beta); the 3-PRS-UPS family): the
+    outer Newton of kinematics._newton_T (general branch, square) with the motion's hinge-plane Newton
+    (:func:`_motion_prs3_pose`), the sliders' closed form and the distance legs per pose, pose-first.
+
+    P (N, 3) starts, overwritten; target (N, 3) [m]; bound (N,) [m] (kinematics.divergence_bound); impossible
+    (N,) bool; tol [m], max_iter, max_halvings (kinematics.MAX_HALVINGS) of the outer Newton; motion
+    (4, 3, 3) the constraining legs' base, hinge, platform, rail rows; ref (3,) the dependent coordinates'
+    reference; tb (3,) t_l . B_l; length (3,) their links; steps the motion's Newton steps; rtol the
+    singularity threshold; chain_geo (C, 4, 3), chain_sc (C, 6) every chain leg's slider geometry
+    (:func:`_rail_link_actuation_pose`); act_tol (4,): the sliders' hinge-plane tol, the motion's tol,
+    step_tol, y_max; rank_rtol; use (3,) the legs solved for (chain index, or -1 - distance index);
+    dist_A, dist_B (D, 3) the distance legs. Returns status (N,) int8, iterations (N,) int32, residual (N,)
+    [m], fallback (N,) bool (to be solved by the NumPy path: the motion's Newton did not settle).
+    """
+    N = P.shape[0]
+    status = np.empty(N, np.int8)
+    iterations = np.empty(N, np.int32)
+    residual = np.empty(N)
+    fallback = np.empty(N, np.bool_)
+    for b in prange((N + BLOCK - 1) // BLOCK):
+        X, o, row, q, J, last = np.empty((6, 3)), np.empty(36), np.empty(3), np.empty(3), np.empty((3, 3)), np.empty(3)
+        for s in range(b * BLOCK, min(N, (b + 1) * BLOCK)):
+            st, it, rs, fb = _newton_prs3_pose(P[s], target[s], bound[s], impossible[s], tol, max_iter, max_halvings, motion, ref, tb,
+                                               length, steps, rtol, chain_geo, chain_sc, act_tol, rank_rtol, use, dist_A, dist_B,
+                                               X, o, row, q, J, last)
+            status[s], iterations[s], residual[s], fallback[s] = st, it, rs, fb
+    return status, iterations, residual, fallback
