@@ -3,9 +3,9 @@
 The NumPy reference is :func:`redkin.kinematics._newton_T` (Eqs. 7-14, the square Newton of Eq. 20 and
 Gauss-Newton on the normal equations for k > n legs) and :func:`redkin.simulation.perturbed_tcp_solves`
 (Algorithm 1, lines 6-9). These kernels run the same per-pose algorithm (same start, tolerances,
-iteration bound, decision order and FK_STATUS codes), one pose per iteration of a ``prange`` loop over
-blocks of poses with per-block scratch (no per-pose allocation, no BLAS call, no temporaries the size of
-the batch). They know no model: geometry and the parameterisation code come in as arrays and integers
+iteration bound, decision order and FK_STATUS codes), one pose per iteration (or one lane of a
+lockstep pass) of a ``prange`` loop over blocks of poses with per-block scratch (no per-pose allocation,
+no BLAS call, no temporaries the size of the batch). They know no model: geometry and the parameterisation code come in as arrays and integers
 (:func:`distance_geometry` builds them from a model).
 
 Bit for bit with the reference where the formulas are the same: the parameterisation frames, the leg
@@ -17,9 +17,13 @@ A_i has at most one non-zero platform-frame coordinate, as in the paper family A
 reference's LAPACK inverse; here Gaussian elimination with partial pivoting): there the iterates agree
 to rounding (~1e-15 relative) and the statuses agree unless a test sits on a threshold.
 
-The paper family's square case (z-beta-gamma, three legs) runs :func:`_newton_zbg3`, the same Newton written
-out in scalars (no scratch arrays: 5-10x faster per solve than the array-generic :func:`_newton_one`, which
-serves every other case); the tests hold both bit for bit with the reference.
+The paper family's square case (z-beta-gamma, three legs) runs :func:`_zbg3_lockstep`: the Newton of
+:func:`_newton_zbg3` (the same Newton written out in scalars) over LANES poses at once in structure-of-arrays
+form, each pass a scalar loop of the trig calls and two straight-line loops (decision, step) that LLVM turns
+into SIMD over the poses (ymm vsqrtpd/vdivpd; a mask for the poses already decided), ~2x the scalar Newton
+per thread; the fused Monte Carlo runs its draws through the same lockstep. The array-generic
+:func:`_newton_one` serves every other case. The tests hold the lockstep lane by lane with the scalar
+Newton and both bit for bit with the reference.
 
 Parameterisation codes (:data:`FRAMES`): 0 z-beta-gamma (Eqs. 5, 6, 10, 12), 1 xyz-fixed-angles,
 2 x-y-phi, 3 xyz, 4 xyz-phi, 5 the 6-D x-y-z-Rx-Ry-Rz description of a derived motion without
@@ -635,6 +639,7 @@ def _zbg3_fk_lanes(lo, hi, A, B, target, P, tol, max_iter, size, absolute, facto
             for row in (_BOUND, _T0, _T1, _T2, _Z, _BE, _GA, _IMP, _ACT):
                 W[row * L + s] = 0.0
         W[_ST * L + s], W[_IT * L + s], W[_RES * L + s] = float(MAX_ITERATIONS), 0.0, np.inf
+        W[_CB * L + s], W[_SB * L + s], W[_CG * L + s], W[_SG * L + s] = 0.0, 0.0, 0.0, 0.0  # no stale bits in masked lanes
     _zbg3_lockstep(W, A, B, tol, max_iter, rtol, 0)
     for s in range(hi - lo):
         j = lo + s
@@ -818,6 +823,7 @@ def _perturbed_zbg3_block(lo, hi, A, B, tool, poses, q_nom, tcp_nom, dq, tol, ma
     total = npose * D
     for c0 in range(0, total, L):
         for s in range(L):  # pass 0 of each draw from its pose's start, as _newton_zbg3_shared
+            W[_CB * L + s], W[_SB * L + s], W[_CG * L + s], W[_SG * L + s] = 0.0, 0.0, 0.0, 0.0  # no stale bits in masked lanes
             f = c0 + s
             if f >= total:
                 for row in (_BOUND, _T0, _T1, _T2, _Z, _BE, _GA, _IMP, _ACT, _IT):

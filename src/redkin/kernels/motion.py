@@ -8,6 +8,14 @@ J_r = J_r6 dx/dp, J_w = J_w6 dx/dp, and status unreachable where a link cannot r
 that Newton does not settle (singular G_y, non-finite, |y| > y_max, not settled in ``steps``) is left
 to the caller (``rest``), which runs the reference's damped Gauss-Newton on it. The formulas and their
 order of operations are the reference's (c <= 3); tests hold the two equal within 1e-14.
+
+:func:`newton_prs3` is the forward kinematics of a model on the 3-PRS motion (3-PRS-UPS): the outer Newton
+of :func:`redkin.kinematics._newton_T` (general branch, square) per pose around the same motion Newton
+(:func:`_motion_prs3_pose`), the sliders' closed form (:func:`_rail_link_actuation_pose`, as
+:func:`rail_link_actuation`) and the distance legs (Eqs. 7-9, 14), in the NumPy path's order of
+operations; a pose whose motion Newton does not settle at some iterate is handed back (``fallback``) to
+the NumPy path. Bit for bit with it where each distance leg's platform point has at most one non-zero
+coordinate (the reference's R A_i is a BLAS tensordot: exact then; else within rounding), tested.
 """
 
 from __future__ import annotations
