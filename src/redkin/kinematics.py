@@ -611,11 +611,19 @@ def _forward(model, q, legs, start, tol, max_iter, fit: bool) -> FKSolution:
             f"start: shape {start.shape} does not match the lengths' batch {batch}; "
             f"give one pose ({n},) or one per set of lengths {batch + (n,)}"
         ) from None
-    target = q.reshape(-1, k).T  # (k, N)
-    p = np.array(start.reshape(-1, n).T, dtype=float)  # (n, N)
-    status, iterations, residual = _newton_T(model, target, legs, p, tol, max_iter, fit)
+    plan = compiled_fk_plan(model, legs)
+    if plan is not None:  # pose-first straight into the kernel (no transposed copies of the batch)
+        P = np.array(start.reshape(-1, n), dtype=float)  # (N, n), C order, overwritten with the solutions
+        status, iterations, residual = _newton_distance_compiled(model, np.ascontiguousarray(q.reshape(-1, k), dtype=float), legs, P,
+                                                                 tol, max_iter, fit, plan)
+        pose = P.reshape(batch + (n,))
+    else:
+        target = q.reshape(-1, k).T  # (k, N)
+        p = np.array(start.reshape(-1, n).T, dtype=float)  # (n, N)
+        status, iterations, residual = _newton_T(model, target, legs, p, tol, max_iter, fit)
+        pose = p.T.reshape(batch + (n,))
     return FKSolution(
-        p=p.T.reshape(batch + (n,)),
+        p=pose,
         success=(status == CONVERGED).reshape(batch),
         iterations=iterations.reshape(batch),
         residual=residual.reshape(batch),
@@ -674,6 +682,24 @@ def compiled_fk_plan(model, legs):
     zr, zw = zeros if zeros is not None else (np.zeros((3, model.n), bool),) * 2
     return (code, np.ascontiguousarray(model.platform_points[idx], float), np.ascontiguousarray(model.base_points[idx], float),
             np.ascontiguousarray(zr, bool), np.ascontiguousarray(zw, bool))
+
+
+def _newton_distance_compiled(model, target_c, legs, P, tol, max_iter, fit, plan):
+    """:func:`_newton_T` by :func:`redkin.kernels.fk.newton_distance` (a :func:`compiled_fk_plan` model), pose-first:
+    target_c (N, k) [m] C order, P (N, n) C order, overwritten with the solutions. Returns status,
+    iterations, residual."""
+    from .core.linalg import SINGULAR_RTOL
+    from .kernels import fk
+
+    fk.use_threads(P.shape[0])
+    met = target_c[:, 0] > 0  # a length <= 0 (or NaN) is never met (distance legs only here); column by column:
+    for j in range(1, target_c.shape[1]):  # an all(axis=1) over 3 columns costs more than the solve's copies
+        met &= target_c[:, j] > 0
+    impossible = ~met
+    code, A_k, B_k, zr, zw = plan
+    size, absolute = divergence_size(model, legs)  # the kernel forms divergence_bound per solve
+    return fk.newton_distance(code, A_k, B_k, zr, zw, target_c, P, float(tol), int(max_iter), bool(fit), size, absolute, DIVERGE_FACTOR,
+                              impossible, SINGULAR_RTOL)
 
 
 def compiled_prs3_plan(model, legs):
@@ -766,18 +792,8 @@ def _newton_T(model, target, legs, p, tol, max_iter, fit: bool = False, compiled
     distance = np.array([not hasattr(model.kernel_legs[i], "chain") for i in idx])
     plan = compiled_fk_plan(model, legs)
     if plan is not None:  # the compiled kernel of the same Newton (kernels.fk; tests hold the two equal)
-        from .core.linalg import SINGULAR_RTOL
-        from .kernels import fk
-
-        fk.use_threads(N)
         P = np.ascontiguousarray(p.T)
-        target_c = np.ascontiguousarray(target.T)  # (N, k)
-        impossible = ~(target_c > 0).all(axis=1)  # a length <= 0 is never met (distance legs only here)
-        code, A_k, B_k, zr, zw = plan
-        size, absolute = divergence_size(model, legs)  # the kernel forms divergence_bound per solve
-        status, iterations, residual = fk.newton_distance(
-            code, A_k, B_k, zr, zw, target_c, P, float(tol), int(max_iter), bool(fit), size, absolute, DIVERGE_FACTOR,
-            impossible, SINGULAR_RTOL)
+        status, iterations, residual = _newton_distance_compiled(model, np.ascontiguousarray(target.T), legs, P, tol, max_iter, fit, plan)
         p[...] = P.T
         return status, iterations, residual
     prs3 = compiled_prs3_plan(model, legs) if compiled_general and square and not fit else None
