@@ -462,3 +462,15 @@ def test_derived_motion_fk_compiled_outer_newton_equal_with_every_status(monkeyp
     np.testing.assert_array_equal(a.p, b.p)
     np.testing.assert_array_equal(a.residual, b.residual)
     assert {"converged", "max_iterations", "diverged", "unreachable"} <= set(a.reason.tolist())
+
+
+def test_squared_norms_are_numpys_sum_bit_for_bit():
+    """simulation.squared_norms (the Monte Carlo's rotation rms) gives the doubles of np.sum(v * v, axis=-1):
+    values over 40 decades, NaN and inf among them."""
+    from redkin.simulation import squared_norms
+
+    rng = np.random.default_rng(9)
+    v = rng.standard_normal((20000, 7, 3)) * 10.0 ** rng.uniform(-20, 20, (20000, 7, 3))
+    v[0, 0, 1], v[1, 2, 0], v[2, 3, 2] = np.nan, np.inf, -np.inf
+    np.testing.assert_array_equal(squared_norms(v), np.sum(v * v, axis=-1))
+    assert not np.array_equal(v[..., 0] * v[..., 0] + (v[..., 1] * v[..., 1] + v[..., 2] * v[..., 2]), np.sum(v * v, axis=-1))

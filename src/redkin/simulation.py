@@ -570,6 +570,14 @@ def perturbed_tcp_errors(model, poses, legs, dq, chunk: int | None = None, progr
     return out.e, out.failures, out.fk_residual_max
 
 
+def squared_norms(v: np.ndarray) -> np.ndarray:
+    """|v|^2 of v (..., 3) -> (...): np.sum(v * v, axis=-1) without its (..., 3) temporary and short-axis
+    reduction (~15 % of a 10^6-draw Monte Carlo). NumPy sums a length-3 last axis left to right, so these
+    are the same doubles (a test holds it)."""
+    x, y, z = v[..., 0], v[..., 1], v[..., 2]
+    return x * x + y * y + z * z
+
+
 def _rms(e: np.ndarray, axis: int) -> np.ndarray:
     """rms of e_x, e_y, e_z and |e| along ``axis`` over the finite draws -> (..., 4) (NaN if none).
     (N, D, 3) along axis 1 with the compiled backend: :func:`redkin.kernels.fk.rms_over_draws`, equal."""
@@ -693,7 +701,7 @@ def simulate_workspace(
     lin = linear_rms(model, poses, legs, errors)
     predicted = np.concatenate((lin, np.linalg.norm(lin, axis=-1, keepdims=True)), axis=-1)
     rot = solves.rotation if whole else solves.rotation[~failed]
-    rotation_rms = np.sqrt(np.mean(np.sum(rot * rot, axis=-1), axis=1))
+    rotation_rms = np.sqrt(np.mean(squared_norms(rot), axis=1))
     return WorkspaceSimulation(model.name, poses, e, rms, predicted, solves.failures, solves.fk_residual_max, legs,
                                (lower, upper), errors, seed, n_requested=n_poses, excluded=excluded, drawn=drawn,
                                exclusion=code, rotation_rms=rotation_rms,
