@@ -5,8 +5,8 @@ Run:  python benchmarks/bench_kernels_fk.py [--solves 200000] [--cold]
 Every figure is measured beside the plain batched NumPy implementation (today's code, REDKIN_BACKEND=numpy)
 in the same run, and printed with the ratio; both give the same results (tests/test_kernels_fk.py).
 1. FK solves/s of B (legs 2, 3, 4, lengths of random poses of the paper window + 0.1 mm) and of chain
-   models (6-UPS: x-y-z-Rx-Ry-Rz, 6 UPS legs; 3-PRS-UPS: the derived motion, legs 2-4), one thread and
-   every thread (goal >= 10 M/s on B);
+   models (6-UPS: x-y-z-Rx-Ry-Rz, 6 UPS legs; 3-PRS-UPS: the derived motion, legs 2-4, its outer Newton
+   compiled: kernels.motion.newton_prs3), one thread and every thread (goal >= 10 M/s on B);
 2. 10^6 exact FK Monte Carlo: simulate_workspace(B, paper window, 10^4 poses x 100 draws) (goal <= 0.3 s);
 3. derived-motion poses/s: DerivedMotion.solve_T of 3-PRS-UPS and 3-PRS (hinge-plane Newton) on the
    library.md box, and the model-level state kinematics.general_state_T of 3-PRS-UPS;
@@ -194,7 +194,7 @@ def fk_figures(N):
         m = load_model(name)
         if name == "B":
             P = rng.uniform(*m.windows["paper"], size=(N, m.n))
-        elif name == "3-PRS-UPS":  # the general Newton on the compiled derived motion and slider rows
+        elif name == "3-PRS-UPS":  # the compiled outer Newton around the motion's and the sliders' kernels
             P = rng.uniform(m.workspace.lower, m.workspace.upper, (N, m.n))
         else:
             P = m.nominal_pose() + rng.uniform(-0.02, 0.02, (N, m.n))
