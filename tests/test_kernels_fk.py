@@ -261,7 +261,7 @@ def test_monte_carlo_shared_first_pass_is_the_plain_newton(max_iter):
     A, Bp = (np.ascontiguousarray(x[1:], float) for x in (B.platform_points, B.base_points))
     rng = np.random.default_rng(3)
     poses = rng.uniform(*B.windows["paper"], size=(20, 3))
-    poses[0] = [0.0, 0.1, -0.1]  # J_b singular at the start
+    poses[0] = [0.0, 0.0, 0.0]  # J_b singular at the start
     q = inverse_kinematics(B, poses)[0][:, 1:]
     for i, p in enumerate(poses):
         start = fk._zbg3_start(A, Bp, p[0], p[1], p[2], SINGULAR_RTOL)
@@ -320,3 +320,157 @@ def test_divergence_bound_counts_the_target_lengths_in_the_kernels():
     with np.errstate(all="ignore"):
         a, b = both(lambda: perturbed_tcp_solves(B, poses, (1, 2, 3), dq))
     assert a.code.tolist() == b.code.tolist()
+
+
+def test_lockstep_lanes_that_stop_at_different_passes_are_the_scalar_newton():
+    """The lockstep Newton (kernels.fk._zbg3_lockstep: LANES poses per straight-line pass, a mask for the
+    decided ones) against the scalar per-pose Newton (_newton_zbg3) and the NumPy path: in every block,
+    lanes that converge at the start, after 1, 2 .. several passes, hit the cap, start singular, overflow,
+    run away or are unreachable sit side by side (shuffled), and the last block is partial. Every lane
+    must stop where its own Newton stops and keep its doubles from then on."""
+    from redkin.core.linalg import SINGULAR_RTOL
+    from redkin.kernels import fk
+    from redkin.kinematics import DIVERGE_FACTOR, compiled_fk_plan, divergence_size
+
+    B = redkin.load_model("B")
+    rng = np.random.default_rng(12)
+    N = 2 * fk.LANES + 37
+    P = rng.uniform(*B.windows["paper"], size=(N, 3))
+    q = inverse_kinematics(B, P)[0][:, 1:]
+    start = P.copy()
+    kind = rng.integers(0, 8, N)
+    scale = np.array([0.0, 1e-9, 1e-6, 1e-4, 1e-2, 0.3, 0.0, 0.0])[kind]
+    start += rng.uniform(-1.0, 1.0, (N, 3)) * scale[:, None]  # 0 .. ~6 passes
+    start[kind == 6] = [0.0, 0.0, 0.0]  # J_b singular at the start
+    q[kind == 7, 1] = -0.05  # a length <= 0: unreachable
+    start[5] = [1e300, 0.0, 0.0]  # the leg lengths overflow: non_finite
+    start[np.flatnonzero(kind != 7)[3]] = [1e5, 0.0, 0.0]  # residual beyond the divergence bound: diverged
+    q[9], start[9] = [0.9255457260993702, 0.45280537356661815, 0.22179691975142019], [0.2534908119349052, -1.4703466064836501, -0.8561517499485001]
+    code, A, Bp, zr, zw = compiled_fk_plan(B, (1, 2, 3))
+    size, absolute = divergence_size(B, (1, 2, 3))
+    impossible = ~(q > 0).all(axis=1)
+    for max_iter in (4, 30):  # 4: some lanes capped while others still converge
+        got = P_k = start.copy()
+        with np.errstate(all="ignore"):
+            status, iterations, residual = fk.newton_distance(code, A, Bp, zr, zw, q, P_k, 1e-12, max_iter, False, size, absolute,
+                                                              DIVERGE_FACTOR, impossible, SINGULAR_RTOL)
+            for j in range(N):
+                big = max(0.0, *q[j]) if not absolute else max(0.0, *np.abs(q[j]))
+                want = fk._newton_zbg3(A, Bp, *q[j], *start[j], 1e-12, max_iter, DIVERGE_FACTOR * (size + big), impossible[j],
+                                       SINGULAR_RTOL)
+                assert (status[j], iterations[j]) == want[:2], j
+                np.testing.assert_array_equal([residual[j], *got[j]], want[2:], err_msg=str(j))
+        for lo in range(0, N, fk.LANES):  # each block mixes lanes that stop at different passes
+            assert len(set(iterations[lo:lo + fk.LANES].tolist())) >= 4
+        assert {FK_STATUS[c] for c in status} >= {"converged", "singular", "unreachable", "non_finite", "diverged"}
+        if max_iter == 4:
+            assert "max_iterations" in {FK_STATUS[c] for c in status}
+    with np.errstate(all="ignore"):
+        a, b = both(lambda: forward_kinematics(B, np.where(q > 0, q, 0.05), legs=(1, 2, 3), start=start, max_iter=4))
+    assert_same_solution(a, b)
+
+
+@pytest.mark.parametrize("max_iter", [0, 1, 2, 30])
+def test_monte_carlo_lockstep_is_the_scalar_path_draw_by_draw(max_iter):
+    """The fused Monte Carlo runs the draws of a block of poses, flattened, in LANES-wide lockstep Newton
+    runs (a run holds draws of several poses; 7 draws per pose do not divide LANES). Each draw must give
+    what the scalar path gives it (_newton_zbg3_shared from its pose's _zbg3_start, then _zbg_errors):
+    status, the NaN rows of the rejected, TCP and rotation errors and the per-pose check, bit for bit;
+    draws of errors from 1e-13 m (converged at the start) to 3 cm (several passes), lengths <= 0 and a
+    singular pose (z = 0) among them."""
+    from redkin.core.linalg import SINGULAR_RTOL
+    from redkin.kernels import fk
+    from redkin.kinematics import DIVERGE_FACTOR, divergence_size
+
+    B = redkin.load_model("B")
+    A, Bp = (np.ascontiguousarray(x[1:], float) for x in (B.platform_points, B.base_points))
+    rng = np.random.default_rng(21)
+    N, D = 60, 7
+    poses = rng.uniform(*B.windows["paper"], size=(N, 3))
+    poses[3] = [0.0, 0.0, 0.0]  # J_b singular at the start
+    q = inverse_kinematics(B, poses)[0][:, 1:]
+    tcp = redkin.kinematics.kinematic_state(B, poses).tcp
+    scale = 10.0 ** rng.uniform(-13, -1.5, (N, D, 1))
+    dq = rng.uniform(-1.0, 1.0, (N, D, 3)) * scale
+    dq[5, 2, 1] = -10.0  # a length <= 0
+    dq[8, :, 0] = 0.0
+    dq[8, 0] = 0.0  # exactly the pose: converged at the start
+    size, absolute = divergence_size(B, (1, 2, 3))
+    tool = np.ascontiguousarray(B.tool, float)
+    status, ok, check = np.empty((N, D), np.int8), np.empty((N, D), bool), np.empty(N)
+    e, rot = np.empty((N, D, 3)), np.empty((N, D, 3))
+    code, zr, zw = 0, np.zeros((3, 3), bool), np.zeros((3, 3), bool)
+    with np.errstate(all="ignore"):
+        fk.perturbed_solves(code, A, Bp, zr, zw, tool, poses, q, tcp, dq, 1e-12, max_iter, False, size, absolute, DIVERGE_FACTOR,
+                            SINGULAR_RTOL, status, ok, e, rot, check)
+    seen = set()
+    for i in range(N):
+        start = fk._zbg3_start(A, Bp, *poses[i], SINGULAR_RTOL)
+        frame = fk._zbg_frame(*poses[i])
+        worst = 0.0
+        for d in range(D):
+            t = q[i] + dq[i, d]
+            bound = DIVERGE_FACTOR * (size + max(0.0, *(np.abs(t) if absolute else t)))
+            st, it, chk, *p = fk._newton_zbg3_shared(A, Bp, *t, *poses[i], 1e-12, max_iter, bound, not (t > 0).all(),
+                                                    SINGULAR_RTOL, start)
+            seen.add((FK_STATUS[st], it))
+            assert status[i, d] == st, (i, d)
+            accepted = st == 0 and np.isfinite(p).all()
+            assert ok[i, d] == accepted
+            if not accepted:
+                assert np.isnan(e[i, d]).all() and np.isnan(rot[i, d]).all()
+                continue
+            worst = max(worst, chk)
+            want = fk._zbg_errors(*p, tool, tcp[i], np.array(frame[2:]))
+            np.testing.assert_array_equal(np.concatenate((e[i, d], rot[i, d])), want, err_msg=str((i, d)))
+        assert check[i] == worst
+    statuses = {s for s, _ in seen}
+    assert "unreachable" in statuses and ("singular" in statuses or max_iter == 0)
+    if max_iter == 30:
+        assert {it for s, it in seen if s == "converged"} >= {0, 1, 2, 3}
+
+
+def test_derived_motion_fk_compiled_outer_newton_equal_with_every_status(monkeypatch):
+    """FK of 3-PRS-UPS by the compiled outer Newton (kernels.motion.newton_prs3: the motion's hinge-plane
+    Newton, the sliders' closed form, the distance leg and the halving of iterates that leave the
+    closure, per pose) against the NumPy path, bit for bit: starts far outside the workspace (diverged,
+    halved, capped), lengths <= 0 (unreachable), and poses whose motion Newton does not settle at some
+    iterate (handed back to the NumPy path: the kernel's fallback)."""
+    import redkin.kernels.motion as km
+
+    m = redkin.load_model("3-PRS-UPS")
+    rng = np.random.default_rng(3)
+    N = 2000
+    P = rng.uniform(m.workspace.lower, m.workspace.upper, (N, 3))
+    q = inverse_kinematics(m, P)[0][:, [1, 2, 3]]
+    start = rng.uniform([-0.5, -3.5, -3.5], [1.5, 3.5, 3.5], (N, 3))
+    start[: N // 2] = P[: N // 2] + rng.uniform(-0.05, 0.05, (N // 2, 3))
+    q[:20, 2] = -0.1  # the UPS leg's length <= 0
+    handed_back = []
+    kernel = km.newton_prs3
+
+    def spy(*args):
+        out = kernel(*args)
+        handed_back.append(int(out[3].sum()))
+        return out
+
+    monkeypatch.setattr(km, "newton_prs3", spy)
+    with np.errstate(all="ignore"):
+        a, b = both(lambda: forward_kinematics(m, q, legs=(1, 2, 3), start=start, max_iter=12))
+    assert handed_back and handed_back[0] > 0  # the compiled kernel ran, and handed some poses back
+    assert a.status.tolist() == b.status.tolist() and a.iterations.tolist() == b.iterations.tolist()
+    np.testing.assert_array_equal(a.p, b.p)
+    np.testing.assert_array_equal(a.residual, b.residual)
+    assert {"converged", "max_iterations", "diverged", "unreachable"} <= set(a.reason.tolist())
+
+
+def test_squared_norms_are_numpys_sum_bit_for_bit():
+    """simulation.squared_norms (the Monte Carlo's rotation rms) gives the doubles of np.sum(v * v, axis=-1):
+    values over 40 decades, NaN and inf among them."""
+    from redkin.simulation import squared_norms
+
+    rng = np.random.default_rng(9)
+    v = rng.standard_normal((20000, 7, 3)) * 10.0 ** rng.uniform(-20, 20, (20000, 7, 3))
+    v[0, 0, 1], v[1, 2, 0], v[2, 3, 2] = np.nan, np.inf, -np.inf
+    np.testing.assert_array_equal(squared_norms(v), np.sum(v * v, axis=-1))
+    assert not np.array_equal(v[..., 0] * v[..., 0] + (v[..., 1] * v[..., 1] + v[..., 2] * v[..., 2]), np.sum(v * v, axis=-1))
