@@ -53,6 +53,17 @@ COMPILED_DESIGN_BYTES_PER_SAMPLE = 8
 COMPILED_DESIGN_OVERHEAD = 8192
 
 
+def design_bytes_per_sample(m: int = 4, n: int = 3) -> int:
+    """Peak bytes per design x grid sample of :meth:`DesignProblem.lfni_maps`: the workspace
+    evaluation plus the per-sample joint centres A, B (2 x 3 m floats) and the tiled poses
+    (n floats): 648 B for the paper family against a tracemalloc peak of 542 B. The compiled
+    path needs only the map (:data:`COMPILED_DESIGN_BYTES_PER_SAMPLE`)."""
+    if compiled():
+        return COMPILED_DESIGN_BYTES_PER_SAMPLE
+    s = len(counterpart_subsets(m, n))
+    return workspace_bytes_per_sample(m, n, s) + 8 * (2 * 3 * m + n)
+
+
 def design_bytes(designs: int, samples: int) -> float:
     """Estimated peak memory [bytes] of the LFNI maps of ``designs`` designs on ``samples`` grid samples
     (the compiled path: the maps, the designs' joint centres, and the kernel's scratch per thread,
