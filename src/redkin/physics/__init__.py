@@ -57,16 +57,25 @@ def summary_rows(rep) -> list[list]:
         least_squares="J_t J_b^+ dq", force_unit="N")
 
 
-def physics_check(study, step):
+def physics_reports(models: dict, seed: int, quick: bool) -> dict:
+    """name -> PhysicsReport of each model at the report's sizes (20 kinematic poses; 10 hybrid
+    poses x 12 draws, quick 3 x 3): the computation of :func:`physics_check`, which a study may
+    run in a worker process beside its other steps (:mod:`redkin.report.background`)."""
+    return {name: physics_check_model(model, seed=seed, kin_poses=20, hybrid_poses=3 if quick else 10,
+                                      draws=3 if quick else 12) for name, model in models.items()}
+
+
+def physics_check(study, step, reports: dict | None = None):
     """The report's "Physics check" section for models A and B; the step fails when the
-    verdict of either model fails (the failed checks in its error)."""
+    verdict of either model fails (the failed checks in its error). ``reports``: the
+    :func:`physics_reports` of ``study.models`` when computed elsewhere (default: here)."""
     from .. import tables
 
     out, failures = {}, []
-    quick = study.quick
-    for name, model in study.models.items():
-        rep = physics_check_model(model, seed=study.seed, kin_poses=20, hybrid_poses=3 if quick else 10,
-                                  draws=3 if quick else 12)
+    if reports is None:
+        reports = physics_reports(study.models, study.seed, study.quick)
+    for name in study.models:
+        rep = reports[name]
         ok, failed = verdict(rep)
         failures += [f"{name}: {f}" for f in failed]
         out[name] = {"mobility": rep.mobility, "kinematics": rep.kinematics, "hybrid": rep.hybrid, "seconds": rep.seconds,

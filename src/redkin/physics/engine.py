@@ -100,6 +100,18 @@ def require_start_pose(model: Manipulator, pose, field: str = "pose") -> np.ndar
     return p
 
 
+def rest_screen(vel_tol: float, nv: int) -> float:
+    """A bound on the 2-norm of the joint speeds (nv,) above which max |qvel| >= vel_tol for sure
+    (max |v| >= |v|_2 / sqrt(nv)), with a margin of 1e-9 relative for the rounding of the norm:
+    a settle skips the exact test (a NumPy reduction, ~8x MuJoCo's norm) where the norm exceeds it."""
+    return float(vel_tol) * np.sqrt(max(int(nv), 1)) * (1.0 + 1e-9)
+
+
+def resting(qvel, vel_tol: float) -> bool:
+    """Rest of :meth:`EngineModel.settle`: every joint speed |qvel_i| [m/s or rad/s] below vel_tol (NaN: not at rest)."""
+    return bool(np.max(np.abs(qvel)) < vel_tol)
+
+
 @dataclass
 class Settle:
     """Outcome of :meth:`PhysicsModel.settle`: steps taken, whether rest was reached, wall time,
@@ -194,27 +206,33 @@ class EngineModel:
             for w in self.data.warning:
                 w.number = 0
 
-    def _run(self, steps: int, stop_at_rest=None, targets=None, steps_per_target: int = 1) -> tuple[int, bool, tuple[str, ...]]:
+    def _run(self, steps: int, rest=None, targets=None, steps_per_target: int = 1) -> tuple[int, bool, tuple[str, ...]]:
         """Step up to ``steps`` times (or ``steps_per_target`` per row of ``targets``, the servo
         targets (K, m) [m] commanded in turn); stop at the first engine warning or automatic
-        reset (the time does not advance), or when ``stop_at_rest(k)`` says so. Returns (steps
-        taken, stopped at rest, warnings raised)."""
+        reset (the time does not advance), or, with ``rest`` = (min_steps, vel_tol), at the first
+        step k >= min_steps with max |qvel| < vel_tol (:func:`resting`). Returns (steps taken,
+        stopped at rest, warnings raised)."""
         d, mj = self.data, self.mj
         ctrl = None if targets is None else np.repeat(np.asarray(targets, float), steps_per_target, axis=0)
         steps = steps if ctrl is None else len(ctrl)
         self._arm()
         at_rest, reset, k = False, False, 0
-        with engine_log(self.messages):
-            heard = len(self.messages)
+        step, messages = mujoco.mj_step, self.messages
+        min_steps, vel_tol = (steps + 1, 0.0) if rest is None else rest
+        qvel = d.qvel
+        screen = rest_screen(vel_tol, qvel.size)
+        with engine_log(messages):
+            heard = len(messages)
             for k in range(1, steps + 1):
                 if ctrl is not None:
                     d.ctrl[self.servo] = ctrl[k - 1]
                 t_prev = d.time
-                mujoco.mj_step(mj, d)
-                if len(self.messages) > heard or not d.time > t_prev:
+                step(mj, d)
+                if len(messages) > heard or not d.time > t_prev:
                     reset = True
                     break
-                if stop_at_rest is not None and stop_at_rest(k):
+                # max |qvel| < vel_tol, its exact test only where the 2-norm allows rest (the same steps)
+                if k >= min_steps and not mujoco.mju_norm(qvel) > screen and resting(qvel, vel_tol):
                     at_rest = True
                     break
             mujoco.mj_forward(mj, d)
@@ -232,9 +250,7 @@ class EngineModel:
         a reset is qpos0 at rest, which must never pass for the commanded pose.
         """
         t0 = time.perf_counter()
-        qvel = self.data.qvel
-        k, at_rest, warned = self._run(min(int(max_steps), MAX_SETTLE_STEPS),
-                                       lambda k: k >= min_steps and np.max(np.abs(qvel)) < vel_tol)
+        k, at_rest, warned = self._run(min(int(max_steps), MAX_SETTLE_STEPS), rest=(min_steps, vel_tol))
         return Settle(k, at_rest, time.perf_counter() - t0, warned)
 
     def move(self, q_path, steps_per_sample: int = 5) -> tuple[str, ...]:

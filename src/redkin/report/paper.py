@@ -9,6 +9,7 @@ trajectory of Eq. 33, Tables 3-5, Figs. 5-10). Every number of the earlier repro
 
 from __future__ import annotations
 
+import time
 import tomllib
 from importlib import resources
 from pathlib import Path
@@ -272,7 +273,16 @@ def step_physics(study: Study, step: Step):
         step.text.append(f"The physics check needs MuJoCo: pip install 'redkin[sim]' ({exc}).")
         step.results = {"installed": False}
         return step.results
-    step.results = physics_check(study, step)
+    pending = study.background.get("physics")
+    if pending is None:
+        step.results = physics_check(study, step)
+        return step.results
+    t0 = time.perf_counter()
+    reports = pending.result()  # computed beside the other steps (background.py); its error fails this step
+    step.worker = (pending.seconds, pending.cpu_seconds, time.perf_counter() - t0)
+    step.results = physics_check(study, step, reports)
+    step.text.append(f"Computed in a worker process beside the other steps: {pending.seconds:.1f} s wall, "
+                     f"{pending.cpu_seconds:.1f} s CPU there.")
     return step.results
 
 
@@ -295,8 +305,12 @@ HEADING = ("redkin reproduce: kinematic performance of the RPU-UPR-2UPU manipula
            "value is redkin's own. Lengths in the tables are micrometres unless stated.")
 
 
-def run_study(out, seed: int = 0, quick: bool = False, progress: bool = True, steps=None, overwrite: bool = False):
+def run_study(out, seed: int = 0, quick: bool = False, progress: bool = True, steps=None, overwrite: bool = False,
+              parallel: bool | None = None):
     """Run the paper's study into directory ``out``; returns (study, results dict, exit code).
+
+    ``parallel`` (default :func:`redkin.report.background.parallel_default`: 2 or more cores):
+    the physics check runs in a worker process beside the other steps (the same numbers).
 
     The report is built in a temporary sibling directory and swapped in for ``out`` only when
     complete (:func:`redkin.outputs.atomic_directory`): an interrupted or crashed run leaves the
@@ -306,12 +320,39 @@ def run_study(out, seed: int = 0, quick: bool = False, progress: bool = True, st
     from ..outputs import atomic_directory
 
     with atomic_directory(out, "--out", overwrite, "reproduce") as tmp:
-        study, results, code = _run_study_into(tmp, seed, quick, progress, steps)
+        study, results, code = _run_study_into(tmp, seed, quick, progress, steps, parallel)
     study.out = Path(out)
     return study, results, code
 
 
-def _run_study_into(out: Path, seed: int, quick: bool, progress: bool, steps):
+def _physics_in_background(seed: int, quick: bool, steps, parallel):
+    """The physics check of A and B started in a worker process (background.py), or None: not
+    wanted, one core, parallel False, or no MuJoCo (the step then says so in process)."""
+    from importlib.util import find_spec
+
+    from .background import Background, parallel_default
+
+    if (steps is not None and "physics" not in steps) or not (parallel_default() if parallel is None else parallel):
+        return None
+    if find_spec("mujoco") is None:
+        return None
+    try:
+        models = {name: load_model(name) for name in MODELS}
+    except Exception:  # the models step reports it; the physics step is then skipped
+        return None
+    from ..physics import physics_reports
+
+    return Background(physics_reports, models, seed, quick)
+
+
+def _run_study_into(out: Path, seed: int, quick: bool, progress: bool, steps, parallel=None):
     study = Study(Path(out), seed, quick, progress, models={}, settings=settings(seed, quick))
-    results, code = run_steps(study, STEPS, steps, title="redkin reproduce", heading=HEADING)
+    pending = _physics_in_background(seed, quick, steps, parallel)
+    try:
+        if pending is not None:
+            study.background["physics"] = pending
+        results, code = run_steps(study, STEPS, steps, title="redkin reproduce", heading=HEADING)
+    finally:
+        if pending is not None:
+            pending.close()
     return study, results, code

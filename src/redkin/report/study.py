@@ -66,6 +66,7 @@ class Step:
     status_override: str = ""  # a step may report itself skipped (an optional extra is missing)
     reasons: dict = field(default_factory=dict)  # model -> the one line saying why the section does not apply
     failures: dict = field(default_factory=dict)  # model -> the error of that model (the others ran)
+    worker: tuple = ()  # (wall, CPU, waited) [s]: the step's computation in a worker process (background.py)
 
     def not_applicable(self, name: str, reason: str) -> None:
         """Record (and show) the one line saying why this section does not apply to model ``name``."""
@@ -90,6 +91,7 @@ class Study:
         self.settings = settings if settings is not None else study_settings(seed, quick, self.models, self.errors)
         self.steps: list[Step] = []
         self.data: dict = {}
+        self.background: dict = {}  # step name -> background.Background computing it beside the others
 
     def figure(self, step: Step, name: str, path) -> None:
         step.figures[name] = Path(path).name
@@ -110,6 +112,9 @@ class Study:
             step.error = f"{type(exc).__name__}: {exc}"
             step.text.append("".join(traceback.format_exception(exc)[-3:]))
         step.seconds, step.cpu_seconds = time.perf_counter() - t0, time.process_time() - c0
+        if step.worker:  # computed beside the other steps: the worker's time, plus the assembly here
+            wall, cpu, waited = step.worker
+            step.seconds, step.cpu_seconds = step.seconds - waited + wall, step.cpu_seconds + cpu
         return step
 
 
@@ -699,7 +704,7 @@ def run_steps(study: Study, all_steps, steps=None, title: str = "redkin study", 
     results = jsonable({
         "redkin": __version__, "seed": study.seed, "quick": study.quick, "models": list(study.models),
         "settings": study.settings, "versions": versions(), "total_seconds": total,
-        "total_cpu_seconds": time.process_time() - c0,
+        "total_cpu_seconds": time.process_time() - c0 + sum(s.worker[1] for s in study.steps if s.worker),
         "steps": {s.name: {"title": s.title, "status": s.status, "seconds": s.seconds, "cpu_seconds": s.cpu_seconds,
                            "error": s.error,
                            "results": s.results, "figures": list(s.figures.values()), "not_applicable": s.reasons}

@@ -1,0 +1,103 @@
+"""The speed paths of `redkin reproduce` give the same numbers: the settle's screened rest test
+stops at the very step of the plain per-step test, and a step computed in a worker process
+(report/background.py) returns what the same call returns in process."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+pytest.importorskip("mujoco")
+
+from redkin.io import load_model  # noqa: E402
+from redkin.physics.engine import PhysicsModel, rest_screen, resting  # noqa: E402
+from redkin.report.background import Background  # noqa: E402
+
+
+def test_rest_screen_never_skips_a_vector_at_rest():
+    """Every component just below the bound: |v|_2 = tol sqrt(n) (1 - 1e-12); the screen must let
+    the exact test see it (a bound without sqrt(n), or without margin, skips it)."""
+    import mujoco
+
+    tol = 1e-13
+    for n in (1, 2, 7, 15, 40):
+        v = np.full(n, tol * (1 - 1e-12))
+        v[::2] *= -1
+        assert resting(v, tol)
+        assert not mujoco.mju_norm(v) > rest_screen(tol, n)
+        w = v.copy()
+        w[-1] = 1.0000001 * tol  # one component at the bound: not at rest, whatever the screen says
+        assert not resting(w, tol)
+    assert not resting(np.array([0.0, np.nan]), tol) and not resting(np.array([np.inf]), tol)
+
+
+def _plain_settle(pm, max_steps, vel_tol, min_steps):
+    """The settle as first written: one mj_step, then max |qvel| < vel_tol from step min_steps on."""
+    import mujoco
+
+    for k in range(1, max_steps + 1):
+        mujoco.mj_step(pm.mj, pm.data)
+        if k >= min_steps and np.max(np.abs(pm.data.qvel)) < vel_tol:
+            break
+    mujoco.mj_forward(pm.mj, pm.data)
+    return k
+
+
+@pytest.mark.parametrize("vel_tol", [1e-13, 1e-9])
+def test_settle_stops_at_the_step_of_the_plain_test(vel_tol):
+    model = load_model("B")
+    twins = [PhysicsModel(model), PhysicsModel(model)]
+    st_q = twins[0].lengths() + np.array([2e-4, -1e-4, 1.5e-4, 0.0])
+    for pm in twins:
+        pm.command(st_q)
+    s = twins[0].settle(vel_tol=vel_tol)
+    k = _plain_settle(twins[1], 20_000, vel_tol, 20)
+    assert s.at_rest and s.steps == k > 20
+    assert np.array_equal(twins[0].data.qpos, twins[1].data.qpos)
+    assert np.array_equal(twins[0].data.qvel, twins[1].data.qvel)
+
+
+def _double(x):
+    return 2 * x
+
+
+def _boom(message):
+    raise ValueError(message)
+
+
+def _sleep(seconds):
+    time.sleep(seconds)
+    return seconds
+
+
+def test_background_returns_the_value_and_re_raises_the_error():
+    with Background(_double, np.arange(3)) as job:
+        assert np.array_equal(job.result(), [0, 2, 4]) and job.seconds >= 0
+    with Background(_boom, "from the worker") as job, pytest.raises(ValueError, match="from the worker"):
+        job.result()
+
+
+def test_background_close_ends_a_running_worker():
+    job = Background(_sleep, 60)
+    t0 = time.perf_counter()
+    job.close()
+    assert time.perf_counter() - t0 < 10 and not job._proc.is_alive()
+
+
+def test_physics_in_a_worker_gives_the_in_process_numbers():
+    from redkin.physics import physics_check_model
+
+    model = load_model("A")
+    here = physics_check_model(model, seed=3, kin_poses=2, hybrid_poses=1, draws=2)
+    with Background(physics_check_model, model, 3, 2, 1, 2) as job:
+        there = job.result()
+    for part in ("mobility", "kinematics", "hybrid", "engine_warnings"):
+        a, b = getattr(here, part), getattr(there, part)
+        for timing in ("settle_ms_mean", "settle_ms_max"):
+            for d in (a, b):
+                for v in (d.values() if isinstance(d, dict) else ()):
+                    if isinstance(v, dict):
+                        v.pop(timing, None)
+        assert repr(a) == repr(b), part
