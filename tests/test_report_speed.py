@@ -67,6 +67,12 @@ def _boom(message):
     raise ValueError(message)
 
 
+def _environment(name):
+    import os
+
+    return os.environ.get(name)
+
+
 def _sleep(seconds):
     time.sleep(seconds)
     return seconds
@@ -101,3 +107,16 @@ def test_physics_in_a_worker_gives_the_in_process_numbers():
                     if isinstance(v, dict):
                         v.pop(timing, None)
         assert repr(a) == repr(b), part
+
+
+def test_the_worker_keeps_its_own_numba_cache(monkeypatch, tmp_path):
+    """Two processes compiling signatures of one kernel into one numba cache may name the same data
+    file: the worker's cache is its own, and the caller's environment is left as it was."""
+    import os
+
+    from redkin.report.background import worker_cache_dir
+
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    with Background(_environment, "NUMBA_CACHE_DIR") as job:
+        assert job.result() == worker_cache_dir() == str(tmp_path / "redkin-study-worker")
+    assert os.environ["NUMBA_CACHE_DIR"] == str(tmp_path)

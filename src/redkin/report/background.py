@@ -4,7 +4,10 @@ overlaps the kernels and the figures of the other steps).
 
 The worker is a fresh interpreter (``spawn``: nothing inherited from the threads of the compiled
 kernels), runs on the caller's kernel backend and thread count, ignores Ctrl-C (the caller ends
-it) and sends back (value or exception, wall time, CPU time). The caller still decides what the
+it) and sends back (value or exception, wall time, CPU time). It keeps its own numba cache
+(:func:`worker_cache_dir`): numba's cache index is not safe for two processes compiling different
+signatures of one kernel at once (both may name the same data file), and on a first run both
+compile. The caller still decides what the
 step is: :meth:`Background.result` is called inside the step, so an exception of the worker is
 that step's failure (failures as data) and a step that does not run never waits for it. The
 numbers are the same as computed in process: the same functions on the same inputs.
@@ -25,6 +28,17 @@ def parallel_default() -> bool:
     from ..kernels.backend import available_cores
 
     return os.environ.get(ENV, "").strip() != "0" and available_cores() > 1
+
+
+def worker_cache_dir() -> str:
+    """The numba cache of a study's worker process: ``$NUMBA_CACHE_DIR/redkin-study-worker``, else
+    ``$XDG_CACHE_HOME/redkin/numba-study-worker`` (default ``~/.cache``). Filled on the first run
+    (its compile overlaps the caller's), reused after."""
+    base = os.environ.get("NUMBA_CACHE_DIR", "").strip()
+    if base:
+        return os.path.join(base, "redkin-study-worker")
+    cache = os.environ.get("XDG_CACHE_HOME", "").strip() or os.path.join(os.path.expanduser("~"), ".cache")
+    return os.path.join(cache, "redkin", "numba-study-worker")
 
 
 def _work(conn, fn, args, backend: str, threads: int) -> None:  # pragma: no cover (runs in the worker)
@@ -51,7 +65,8 @@ def _work(conn, fn, args, backend: str, threads: int) -> None:  # pragma: no cov
 class Background:
     """``fn(*args)`` started in a worker process; :meth:`result` waits for it (its exception
     re-raised), :meth:`close` ends the worker if it still runs. ``fn`` and ``args`` must pickle
-    (a module-level function; models are plain data)."""
+    (a module-level function; models are plain data). OSError when the worker's numba cache
+    cannot be made (the caller then computes in process)."""
 
     def __init__(self, fn, *args):
         import multiprocessing
@@ -62,7 +77,19 @@ class Background:
         self._conn, send = ctx.Pipe(duplex=False)
         self._proc = ctx.Process(target=_work, args=(send, fn, args, backend(), threads()), daemon=True,
                                  name="redkin-study-worker")
-        self._proc.start()
+        cache = worker_cache_dir()
+        os.makedirs(cache, exist_ok=True)
+        if not os.access(cache, os.W_OK):
+            raise PermissionError(f"the worker's numba cache {cache} is not writable")
+        previous = os.environ.get("NUMBA_CACHE_DIR")
+        os.environ["NUMBA_CACHE_DIR"] = cache  # read by the worker's numba at its import
+        try:
+            self._proc.start()
+        finally:
+            if previous is None:
+                del os.environ["NUMBA_CACHE_DIR"]
+            else:
+                os.environ["NUMBA_CACHE_DIR"] = previous
         send.close()
         self._reply = None
         self.seconds = self.cpu_seconds = 0.0  # the worker's wall and CPU time of fn

@@ -342,7 +342,10 @@ def _physics_in_background(seed: int, quick: bool, steps, parallel):
         return None
     from ..physics import physics_reports
 
-    return Background(physics_reports, models, seed, quick)
+    try:
+        return Background(physics_reports, models, seed, quick)
+    except OSError:  # no writable numba cache for the worker (background.py): computed in process
+        return None
 
 
 def _run_study_into(out: Path, seed: int, quick: bool, progress: bool, steps, parallel=None):
