@@ -1,7 +1,8 @@
 """Wall and CPU time of `redkin reproduce --out DIR` (issue #12: <= 20 s with a warm numba cache,
-<= 60 s on the first run after install), beside the serial run (every step in one process,
-REDKIN_STUDY_WORKERS=0: the physics check no longer overlaps the other steps) measured in the same
-run as the baseline, with the ratio. Warm: best of --repeat after one run that fills the cache;
+<= 60 s on the first run after install) with the physics check in a worker process
+(REDKIN_STUDY_WORKERS=1), beside the serial run (every step in one process, REDKIN_STUDY_WORKERS=0)
+measured in the same run as the baseline, with the ratio. (Unset, reproduce starts the worker when
+about one core is idle: on a machine loaded by others the serial run is the faster.) Warm: best of --repeat after one run that fills the cache;
 cold (--cold): an empty NUMBA_CACHE_DIR, so every kernel the command uses compiles. Each run's
 results.json is compared with the first one's (every value but the wall/CPU times): the
 parallel run must give the serial run's numbers.
@@ -37,7 +38,7 @@ def load() -> str:
 def run(out: Path, cache: Path, serial: bool, quick: bool) -> tuple[float, float]:
     """(wall [s], CPU of the command and its worker [s]) of one `redkin reproduce`."""
     env = {**os.environ, "NUMBA_CACHE_DIR": str(cache)}
-    env["REDKIN_STUDY_WORKERS"] = "0" if serial else env.get("REDKIN_STUDY_WORKERS", "1")
+    env["REDKIN_STUDY_WORKERS"] = "0" if serial else "1"  # forced: the default also looks at the load
     argv = [sys.executable, "-m", "redkin.cli", "reproduce", "--out", str(out), "--overwrite"] + (["--quick"] if quick else [])
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
@@ -96,7 +97,7 @@ def main() -> None:
     for kind, (sw, sc, sl), (pw, pc, pl) in rows:
         target = WARM_TARGET_S if kind == "warm" else COLD_TARGET_S
         print(f"{what} {kind}: serial (baseline) wall {sw:6.1f} s cpu {sc:6.1f} s (load {sl}) | "
-              f"default wall {pw:6.1f} s cpu {pc:6.1f} s (load {pl}) | ratio {sw / pw:4.2f}x | "
+              f"worker wall {pw:6.1f} s cpu {pc:6.1f} s (load {pl}) | ratio {sw / pw:4.2f}x | "
               f"target <= {target:.0f} s: {'met' if pw <= target else 'NOT met'}"
               + ("" if args.quick else f" | last session {OLD[kind]:.1f} s"))
     print(f"results.json identical to the first run (but the wall/CPU times): {'yes' if same else 'NO'}; "

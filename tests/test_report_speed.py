@@ -92,23 +92,6 @@ def test_background_close_ends_a_running_worker():
     assert time.perf_counter() - t0 < 10 and not job._proc.is_alive()
 
 
-def test_physics_in_a_worker_gives_the_in_process_numbers():
-    from redkin.physics import physics_check_model
-
-    model = load_model("A")
-    here = physics_check_model(model, seed=3, kin_poses=2, hybrid_poses=1, draws=2)
-    with Background(physics_check_model, model, 3, 2, 1, 2) as job:
-        there = job.result()
-    for part in ("mobility", "kinematics", "hybrid", "engine_warnings"):
-        a, b = getattr(here, part), getattr(there, part)
-        for timing in ("settle_ms_mean", "settle_ms_max"):
-            for d in (a, b):
-                for v in (d.values() if isinstance(d, dict) else ()):
-                    if isinstance(v, dict):
-                        v.pop(timing, None)
-        assert repr(a) == repr(b), part
-
-
 def test_the_worker_keeps_its_own_numba_cache(monkeypatch, tmp_path):
     """Two processes compiling signatures of one kernel into one numba cache may name the same data
     file: the worker's cache is its own, and the caller's environment is left as it was."""
@@ -120,3 +103,51 @@ def test_the_worker_keeps_its_own_numba_cache(monkeypatch, tmp_path):
     with Background(_environment, "NUMBA_CACHE_DIR") as job:
         assert job.result() == worker_cache_dir() == str(tmp_path / "redkin-study-worker")
     assert os.environ["NUMBA_CACHE_DIR"] == str(tmp_path)
+
+
+def test_the_worker_starts_when_a_core_is_idle(monkeypatch):
+    import os
+
+    from redkin.errors import InputError
+    from redkin.kernels import backend
+    from redkin.report import background
+
+    monkeypatch.setattr(backend, "available_cores", lambda: 2)
+    monkeypatch.delenv(background.ENV, raising=False)
+    for load, expected in ((0.2, True), (1.4, True), (1.6, False), (3.5, False)):
+        monkeypatch.setattr(os, "getloadavg", lambda load=load: (load, load, load))
+        assert background.parallel_default() is expected, load
+    monkeypatch.setattr(backend, "available_cores", lambda: 1)
+    monkeypatch.setattr(os, "getloadavg", lambda: (0.0, 0.0, 0.0))
+    assert background.parallel_default() is False
+    monkeypatch.setenv(background.ENV, "1")
+    assert background.parallel_default() is True
+    monkeypatch.setenv(background.ENV, "0")
+    assert background.parallel_default() is False
+    monkeypatch.setenv(background.ENV, "2")
+    with pytest.raises(InputError, match="REDKIN_STUDY_WORKERS"):
+        background.parallel_default()
+
+
+def test_reproduce_physics_step_in_a_worker_gives_the_in_process_results(tmp_path):
+    """The physics section of `reproduce --quick` (the step's results and tables) computed in a
+    worker process equals the one computed in process; its time is the worker's."""
+    from redkin.report import paper
+
+    runs = {}
+    for parallel in (True, False):
+        study, results, code = paper.run_study(tmp_path / str(parallel), quick=True, progress=False,
+                                               steps={"physics"}, parallel=parallel)
+        assert code == 0
+        step = next(s for s in study.steps if s.name == "physics")
+        assert bool(step.worker) is parallel and step.seconds > 0
+        runs[parallel] = (step, results["steps"]["physics"]["results"])
+
+    def strip(x):
+        if isinstance(x, dict):
+            return {k: strip(v) for k, v in x.items() if k not in ("seconds", "settle_ms_mean", "settle_ms_max")}
+        return [strip(v) for v in x] if isinstance(x, list) else x
+
+    assert strip(runs[True][1]) == strip(runs[False][1])
+    drop = lambda rows: [r for r in rows if "wall time" not in str(r[-1])]  # noqa: E731 (the settle time row)
+    assert [drop(t.rows) for t in runs[True][0].tables] == [drop(t.rows) for t in runs[False][0].tables]

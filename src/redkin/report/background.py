@@ -19,15 +19,29 @@ import os
 import time
 
 #: ``REDKIN_STUDY_WORKERS=0`` runs every step in the calling process (the serial baseline of
-#: benchmarks/bench_study.py); the default runs a background step when 2 or more cores are free.
+#: benchmarks/bench_reproduce.py), ``1`` starts the background step; unset: :func:`parallel_default`.
 ENV = "REDKIN_STUDY_WORKERS"
 
 
 def parallel_default() -> bool:
-    """Whether a study starts background steps: $REDKIN_STUDY_WORKERS unless 0, and 2 or more cores."""
+    """Whether a study starts background steps: $REDKIN_STUDY_WORKERS (0 or 1) if set, else when
+    2 or more cores are available and about one of them is idle (1-minute load average below
+    cores - 0.5). On a saturated machine a worker only adds its start-up (~1.5 s CPU) and, on a
+    first run, its own compile: measured 34 s against 29 s serial at load 3-4 on 2 cores."""
+    from ..errors import InputError
     from ..kernels.backend import available_cores
 
-    return os.environ.get(ENV, "").strip() != "0" and available_cores() > 1
+    text = os.environ.get(ENV, "").strip()
+    if text:
+        if text not in ("0", "1"):
+            raise InputError(f"{ENV}: expected 0 (every step in process) or 1 (a worker process), got {text!r}")
+        return text == "1"
+    cores = available_cores()
+    try:
+        load = os.getloadavg()[0]
+    except (AttributeError, OSError):  # no load average (Windows): the cores decide
+        load = 0.0
+    return cores > 1 and load < cores - 0.5
 
 
 def worker_cache_dir() -> str:
