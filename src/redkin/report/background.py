@@ -118,6 +118,7 @@ class Background:
                 self._reply = self._conn.recv()
             except EOFError:
                 raise RuntimeError("the worker process ended without a result") from None
+            self._proc.join(5.0)  # it exits after sending: reaped here, not left a zombie until close()
         ok, value, self.seconds, self.cpu_seconds = self._reply
         if not ok:
             raise value

@@ -309,8 +309,9 @@ def run_study(out, seed: int = 0, quick: bool = False, progress: bool = True, st
               parallel: bool | None = None):
     """Run the paper's study into directory ``out``; returns (study, results dict, exit code).
 
-    ``parallel`` (default :func:`redkin.report.background.parallel_default`: 2 or more cores):
-    the physics check runs in a worker process beside the other steps (the same numbers).
+    ``parallel`` (default :func:`redkin.report.background.parallel_default`: $REDKIN_STUDY_WORKERS,
+    else 2 or more cores with about one idle): the physics check runs in a worker process beside
+    the other steps (the same numbers).
 
     The report is built in a temporary sibling directory and swapped in for ``out`` only when
     complete (:func:`redkin.outputs.atomic_directory`): an interrupted or crashed run leaves the
@@ -327,7 +328,8 @@ def run_study(out, seed: int = 0, quick: bool = False, progress: bool = True, st
 
 def _physics_in_background(seed: int, quick: bool, steps, parallel):
     """The physics check of A and B started in a worker process (background.py), or None: not
-    wanted, one core, parallel False, or no MuJoCo (the step then says so in process)."""
+    wanted, parallel False (or by default no idle core), no MuJoCo (the step then says so in
+    process), or no writable cache for the worker."""
     from importlib.util import find_spec
 
     from .background import Background, parallel_default
