@@ -1,0 +1,153 @@
+"""The speed paths of `redkin reproduce` give the same numbers: the settle's screened rest test
+stops at the very step of the plain per-step test, and a step computed in a worker process
+(report/background.py) returns what the same call returns in process."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+pytest.importorskip("mujoco")
+
+from redkin.io import load_model  # noqa: E402
+from redkin.physics.engine import PhysicsModel, rest_screen, resting  # noqa: E402
+from redkin.report.background import Background  # noqa: E402
+
+
+def test_rest_screen_never_skips_a_vector_at_rest():
+    """Every component just below the bound: |v|_2 = tol sqrt(n) (1 - 1e-12); the screen must let
+    the exact test see it (a bound without sqrt(n), or without margin, skips it)."""
+    import mujoco
+
+    tol = 1e-13
+    for n in (1, 2, 7, 15, 40):
+        v = np.full(n, tol * (1 - 1e-12))
+        v[::2] *= -1
+        assert resting(v, tol)
+        assert not mujoco.mju_norm(v) > rest_screen(tol, n)
+        w = v.copy()
+        w[-1] = 1.0000001 * tol  # one component at the bound: not at rest, whatever the screen says
+        assert not resting(w, tol)
+    assert not resting(np.array([0.0, np.nan]), tol) and not resting(np.array([np.inf]), tol)
+
+
+def _plain_settle(pm, max_steps, vel_tol, min_steps):
+    """The settle as first written: one mj_step, then max |qvel| < vel_tol from step min_steps on."""
+    import mujoco
+
+    for k in range(1, max_steps + 1):
+        mujoco.mj_step(pm.mj, pm.data)
+        if k >= min_steps and np.max(np.abs(pm.data.qvel)) < vel_tol:
+            break
+    mujoco.mj_forward(pm.mj, pm.data)
+    return k
+
+
+@pytest.mark.parametrize("vel_tol", [1e-13, 1e-9])
+def test_settle_stops_at_the_step_of_the_plain_test(vel_tol):
+    model = load_model("B")
+    twins = [PhysicsModel(model), PhysicsModel(model)]
+    st_q = twins[0].lengths() + np.array([2e-4, -1e-4, 1.5e-4, 0.0])
+    for pm in twins:
+        pm.command(st_q)
+    s = twins[0].settle(vel_tol=vel_tol)
+    k = _plain_settle(twins[1], 20_000, vel_tol, 20)
+    assert s.at_rest and s.steps == k > 20
+    assert np.array_equal(twins[0].data.qpos, twins[1].data.qpos)
+    assert np.array_equal(twins[0].data.qvel, twins[1].data.qvel)
+
+
+def _double(x):
+    return 2 * x
+
+
+def _boom(message):
+    raise ValueError(message)
+
+
+def _environment(name):
+    import os
+
+    return os.environ.get(name)
+
+
+def _sleep(seconds):
+    time.sleep(seconds)
+    return seconds
+
+
+def test_background_returns_the_value_and_re_raises_the_error():
+    with Background(_double, np.arange(3)) as job:
+        assert np.array_equal(job.result(), [0, 2, 4]) and job.seconds >= 0
+    with Background(_boom, "from the worker") as job, pytest.raises(ValueError, match="from the worker"):
+        job.result()
+
+
+def test_background_close_ends_a_running_worker():
+    job = Background(_sleep, 60)
+    t0 = time.perf_counter()
+    job.close()
+    assert time.perf_counter() - t0 < 10 and not job._proc.is_alive()
+
+
+def test_the_worker_keeps_its_own_numba_cache(monkeypatch, tmp_path):
+    """Two processes compiling signatures of one kernel into one numba cache may name the same data
+    file: the worker's cache is its own, and the caller's environment is left as it was."""
+    import os
+
+    from redkin.report.background import worker_cache_dir
+
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    with Background(_environment, "NUMBA_CACHE_DIR") as job:
+        assert job.result() == worker_cache_dir() == str(tmp_path / "redkin-study-worker")
+    assert os.environ["NUMBA_CACHE_DIR"] == str(tmp_path)
+
+
+def test_the_worker_starts_when_a_core_is_idle(monkeypatch):
+    import os
+
+    from redkin.errors import InputError
+    from redkin.kernels import backend
+    from redkin.report import background
+
+    monkeypatch.setattr(backend, "available_cores", lambda: 2)
+    monkeypatch.delenv(background.ENV, raising=False)
+    for load, expected in ((0.2, True), (1.4, True), (1.6, False), (3.5, False)):
+        monkeypatch.setattr(os, "getloadavg", lambda load=load: (load, load, load))
+        assert background.parallel_default() is expected, load
+    monkeypatch.setattr(backend, "available_cores", lambda: 1)
+    monkeypatch.setattr(os, "getloadavg", lambda: (0.0, 0.0, 0.0))
+    assert background.parallel_default() is False
+    monkeypatch.setenv(background.ENV, "1")
+    assert background.parallel_default() is True
+    monkeypatch.setenv(background.ENV, "0")
+    assert background.parallel_default() is False
+    monkeypatch.setenv(background.ENV, "2")
+    with pytest.raises(InputError, match="REDKIN_STUDY_WORKERS"):
+        background.parallel_default()
+
+
+def test_reproduce_physics_step_in_a_worker_gives_the_in_process_results(tmp_path):
+    """The physics section of `reproduce --quick` (the step's results and tables) computed in a
+    worker process equals the one computed in process; its time is the worker's."""
+    from redkin.report import paper
+
+    runs = {}
+    for parallel in (True, False):
+        study, results, code = paper.run_study(tmp_path / str(parallel), quick=True, progress=False,
+                                               steps={"physics"}, parallel=parallel)
+        assert code == 0
+        step = next(s for s in study.steps if s.name == "physics")
+        assert bool(step.worker) is parallel and step.seconds > 0
+        runs[parallel] = (step, results["steps"]["physics"]["results"])
+
+    def strip(x):
+        if isinstance(x, dict):
+            return {k: strip(v) for k, v in x.items() if k not in ("seconds", "settle_ms_mean", "settle_ms_max")}
+        return [strip(v) for v in x] if isinstance(x, list) else x
+
+    assert strip(runs[True][1]) == strip(runs[False][1])
+    drop = lambda rows: [r for r in rows if "wall time" not in str(r[-1])]  # noqa: E731 (the settle time row)
+    assert [drop(t.rows) for t in runs[True][0].tables] == [drop(t.rows) for t in runs[False][0].tables]
