@@ -213,13 +213,13 @@ def memory(quick):
         g = PoseGrid(B.workspace.lower, B.workspace.upper, [step] * 3)
         print(f"{f'peak RSS, gfni B --step {step} ({g.size / 1e6:.0f} M)':44s} {big['maxrss_mb']:12.1f} MB   "
               f"{big['seconds']:.1f} s ({g.size / big['seconds'] / 1e6:.2f} M poses/s)", flush=True)
-    g9 = PoseGrid(B.workspace.lower, B.workspace.upper, [0.00048] * 3)  # 1459 x 834 x 834 = 1.01e9 samples
+    g9 = PoseGrid(B.workspace.lower, B.workspace.upper, [0.0004] * 3)  # 1751 x 1001 x 1001 = 1.75e9 samples
     est = gfni_stream_bytes(B, g9, g9.window_samples(B.workspace.window), False)
-    print(f"{f'projection, gfni B --step 0.00048 ({g9.size / 1e9:.2f} G)':44s} {base['maxrss_mb'] + est / 2**20:12.1f} MB"
+    print(f"{f'projection, gfni B --step 0.0004 ({g9.size / 1e9:.2f} G)':44s} {base['maxrss_mb'] + est / 2**20:12.1f} MB"
           f"   (floor + the streaming estimate {est / 2**20:.0f} MiB); goal <= 2048 MB", flush=True)
     if not quick:
-        huge = peak_run("cli", "B", 0.00048, "numba", tty=True)
-        print(f"{f'peak RSS, gfni B --step 0.00048 ({g9.size / 1e9:.2f} G)':44s} {huge['maxrss_mb']:12.1f} MB   "
+        huge = peak_run("cli", "B", 0.0004, "numba", tty=True)
+        print(f"{f'peak RSS, gfni B --step 0.0004 ({g9.size / 1e9:.2f} G)':44s} {huge['maxrss_mb']:12.1f} MB   "
               f"{huge['seconds']:.1f} s ({g9.size / huge['seconds'] / 1e6:.1f} M poses/s), GFNI {huge['gfni']!r}; "
               f"progress bar: {huge['bar']}   goal <= 2048 MB", flush=True)
     D = load_model("3-PRS-UPS")
