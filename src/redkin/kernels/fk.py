@@ -37,6 +37,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from .small3 import adjugate3, leg_vector, zbg_leg_row
+
 #: Status codes, as kinematics.FK_STATUS (converged, max_iterations, singular, non_finite, diverged, unreachable).
 CONVERGED, MAX_ITERATIONS, SINGULAR, NON_FINITE, DIVERGED, UNREACHABLE = 0, 1, 2, 3, 4, 5
 #: Parameterisation codes of the kernels.
@@ -340,6 +342,27 @@ def _zbg_errors_frame(frame, tool, tcp, Q):
     return e0, e1, e2, v0 * factor, v1 * factor, v2 * factor
 
 
+@njit(inline="always", error_model="numpy")
+def _decision(e0, e1, e2, bound, tol, impossible):
+    """(status, max |e|) of a Newton pass from its residuals e (the NumPy path's tests, in its order:
+    max_iterations unless non-finite, diverged past ``bound``, converged within ``tol``, or
+    unreachable by the length test; a NaN propagates, as np.max)."""
+    res_max = max(abs(e0), abs(e1), abs(e2))
+    if math.isnan(e0) or math.isnan(e1) or math.isnan(e2):
+        res_max = np.nan
+    decided = MAX_ITERATIONS
+    finite = math.isfinite(res_max)
+    if not finite:
+        decided = NON_FINITE
+    if finite and res_max > bound:
+        decided = DIVERGED
+    if res_max <= tol:
+        decided = CONVERGED
+    if impossible:
+        decided = UNREACHABLE
+    return decided, res_max
+
+
 @njit(cache=True, error_model="numpy")
 def _newton_zbg3(A, B, t0, t1, t2, z, beta, gamma, tol, max_iter, bound, impossible, rtol, it0=0):
     """:func:`_newton_one` written out in scalars for the paper family's case: z-beta-gamma (code 0), three
@@ -360,55 +383,23 @@ def _newton_zbg3(A, B, t0, t1, t2, z, beta, gamma, tol, max_iter, bound, impossi
         R10, R11, R12 = sb * sg, cb, -sb * cg
         R20, R21, R22 = -cb * sg, sb, cb * cg
         # leg 1..3: a = R A_i, d = r + a - B_i, q = |d|, w = d / q (Eqs. 7-9)
-        a0 = A00 * R00 + A01 * R01 + A02 * R02
-        a1 = A00 * R10 + A01 * R11 + A02 * R12
-        a2 = A00 * R20 + A01 * R21 + A02 * R22
-        d0, d1, d2 = 0.0 + a0 - B00, r1 + a1 - B01, r2 + a2 - B02
-        q = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-        x0, x1, x2, xa0, xa1, xa2, e0 = d0 / q, d1 / q, d2 / q, a0, a1, a2, q - t0
-        a0 = A10 * R00 + A11 * R01 + A12 * R02
-        a1 = A10 * R10 + A11 * R11 + A12 * R12
-        a2 = A10 * R20 + A11 * R21 + A12 * R22
-        d0, d1, d2 = 0.0 + a0 - B10, r1 + a1 - B11, r2 + a2 - B12
-        q = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-        y0, y1, y2, ya0, ya1, ya2, e1 = d0 / q, d1 / q, d2 / q, a0, a1, a2, q - t1
-        a0 = A20 * R00 + A21 * R01 + A22 * R02
-        a1 = A20 * R10 + A21 * R11 + A22 * R12
-        a2 = A20 * R20 + A21 * R21 + A22 * R22
-        d0, d1, d2 = 0.0 + a0 - B20, r1 + a1 - B21, r2 + a2 - B22
-        q = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-        u0, u1, u2, ua0, ua1, ua2, e2 = d0 / q, d1 / q, d2 / q, a0, a1, a2, q - t2
-        res_max = max(abs(e0), abs(e1), abs(e2))
-        if math.isnan(e0) or math.isnan(e1) or math.isnan(e2):  # NaN propagates, as np.max
-            res_max = np.nan
+        xa0, xa1, xa2, x0, x1, x2, q = leg_vector(A00, A01, A02, B00, B01, B02, r1, r2, R00, R01, R02, R10, R11, R12, R20, R21, R22)
+        e0 = q - t0
+        ya0, ya1, ya2, y0, y1, y2, q = leg_vector(A10, A11, A12, B10, B11, B12, r1, r2, R00, R01, R02, R10, R11, R12, R20, R21, R22)
+        e1 = q - t1
+        ua0, ua1, ua2, u0, u1, u2, q = leg_vector(A20, A21, A22, B20, B21, B22, r1, r2, R00, R01, R02, R10, R11, R12, R20, R21, R22)
+        e2 = q - t2
+        decided, res_max = _decision(e0, e1, e2, bound, tol, impossible)
         residual = res_max
         iterations = it
-        decided = MAX_ITERATIONS
-        finite = math.isfinite(res_max)
-        if not finite:
-            decided = NON_FINITE
-        if finite and res_max > bound:
-            decided = DIVERGED
-        if res_max <= tol:
-            decided = CONVERGED
-        if impossible:
-            decided = UNREACHABLE
         status = decided
         if decided != MAX_ITERATIONS or it == max_iter:
             break
         # J_b rows (Eq. 14): J_r non-zero at (1,0) -sb, (1,1) -zc, (2,0) cb, (2,1) -zs; J_w at (0,1) 1, (1,2) cb, (2,2) sb
-        c0, c1, c2 = xa1 * x2 - xa2 * x1, xa2 * x0 - xa0 * x2, xa0 * x1 - xa1 * x0
-        a, b, c = (0.0 + x1 * -sb) + x2 * cb, ((0.0 + c0 * 1.0) + x1 * -zc) + x2 * -zs, (0.0 + c1 * cb) + c2 * sb
-        c0, c1, c2 = ya1 * y2 - ya2 * y1, ya2 * y0 - ya0 * y2, ya0 * y1 - ya1 * y0
-        d, e, f = (0.0 + y1 * -sb) + y2 * cb, ((0.0 + c0 * 1.0) + y1 * -zc) + y2 * -zs, (0.0 + c1 * cb) + c2 * sb
-        c0, c1, c2 = ua1 * u2 - ua2 * u1, ua2 * u0 - ua0 * u2, ua0 * u1 - ua1 * u0
-        g, h, i_ = (0.0 + u1 * -sb) + u2 * cb, ((0.0 + c0 * 1.0) + u1 * -zc) + u2 * -zs, (0.0 + c1 * cb) + c2 * sb
-        had = math.sqrt(0.0 + a * a + b * b + c * c) * math.sqrt(0.0 + d * d + e * e + f * f)
-        had = had * math.sqrt(0.0 + g * g + h * h + i_ * i_)
-        a00, a01, a02 = e * i_ - f * h, c * h - b * i_, b * f - c * e
-        a10, a11, a12 = f * g - d * i_, a * i_ - c * g, c * d - a * f
-        a20, a21, a22 = d * h - e * g, b * g - a * h, a * e - b * d
-        det = a * a00 + b * a10 + c * a20
+        a, b, c = zbg_leg_row(x0, x1, x2, xa0, xa1, xa2, cb, sb, zc, zs)
+        d, e, f = zbg_leg_row(y0, y1, y2, ya0, ya1, ya2, cb, sb, zc, zs)
+        g, h, i_ = zbg_leg_row(u0, u1, u2, ua0, ua1, ua2, cb, sb, zc, zs)
+        had, det, a00, a01, a02, a10, a11, a12, a20, a21, a22 = adjugate3(a, b, c, d, e, f, g, h, i_)
         if not abs(det) > rtol * had:
             status = SINGULAR
             break
@@ -437,26 +428,13 @@ def _zbg3_start(A, B, z, beta, gamma, rtol):
     qs = np.empty(3)
     rows = np.empty((3, 3))
     for j in range(3):
-        a0 = A[j, 0] * R00 + A[j, 1] * R01 + A[j, 2] * R02
-        a1 = A[j, 0] * R10 + A[j, 1] * R11 + A[j, 2] * R12
-        a2 = A[j, 0] * R20 + A[j, 1] * R21 + A[j, 2] * R22
-        d0, d1, d2 = 0.0 + a0 - B[j, 0], r1 + a1 - B[j, 1], r2 + a2 - B[j, 2]
-        q = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-        x0, x1, x2 = d0 / q, d1 / q, d2 / q
+        a0, a1, a2, x0, x1, x2, q = leg_vector(A[j, 0], A[j, 1], A[j, 2], B[j, 0], B[j, 1], B[j, 2], r1, r2, R00, R01, R02, R10, R11, R12, R20, R21, R22)
         qs[j] = q
-        c0, c1, c2 = a1 * x2 - a2 * x1, a2 * x0 - a0 * x2, a0 * x1 - a1 * x0
-        rows[j, 0] = (0.0 + x1 * -sb) + x2 * cb
-        rows[j, 1] = ((0.0 + c0 * 1.0) + x1 * -zc) + x2 * -zs
-        rows[j, 2] = (0.0 + c1 * cb) + c2 * sb
+        rows[j, 0], rows[j, 1], rows[j, 2] = zbg_leg_row(x0, x1, x2, a0, a1, a2, cb, sb, zc, zs)
     a, b, c = rows[0, 0], rows[0, 1], rows[0, 2]
     d, e, f = rows[1, 0], rows[1, 1], rows[1, 2]
     g, h, i_ = rows[2, 0], rows[2, 1], rows[2, 2]
-    had = math.sqrt(0.0 + a * a + b * b + c * c) * math.sqrt(0.0 + d * d + e * e + f * f)
-    had = had * math.sqrt(0.0 + g * g + h * h + i_ * i_)
-    a00, a01, a02 = e * i_ - f * h, c * h - b * i_, b * f - c * e
-    a10, a11, a12 = f * g - d * i_, a * i_ - c * g, c * d - a * f
-    a20, a21, a22 = d * h - e * g, b * g - a * h, a * e - b * d
-    det = a * a00 + b * a10 + c * a20
+    had, det, a00, a01, a02, a10, a11, a12, a20, a21, a22 = adjugate3(a, b, c, d, e, f, g, h, i_)
     singular = not abs(det) > rtol * had
     return (qs[0], qs[1], qs[2], singular, a00 / det, a01 / det, a02 / det, a10 / det, a11 / det, a12 / det,
             a20 / det, a21 / det, a22 / det)
@@ -469,19 +447,7 @@ def _newton_zbg3_shared(A, B, t0, t1, t2, z, beta, gamma, tol, max_iter, bound, 
     The same doubles as :func:`_newton_zbg3` from that pose. Returns as :func:`_newton_zbg3`."""
     q0, q1, q2, singular, m00, m01, m02, m10, m11, m12, m20, m21, m22 = start
     e0, e1, e2 = q0 - t0, q1 - t1, q2 - t2
-    res_max = max(abs(e0), abs(e1), abs(e2))
-    if math.isnan(e0) or math.isnan(e1) or math.isnan(e2):  # NaN propagates, as np.max
-        res_max = np.nan
-    decided = MAX_ITERATIONS
-    finite = math.isfinite(res_max)
-    if not finite:
-        decided = NON_FINITE
-    if finite and res_max > bound:
-        decided = DIVERGED
-    if res_max <= tol:
-        decided = CONVERGED
-    if impossible:
-        decided = UNREACHABLE
+    decided, res_max = _decision(e0, e1, e2, bound, tol, impossible)
     if decided != MAX_ITERATIONS or max_iter == 0:
         return decided, 0, res_max, z, beta, gamma
     if singular:
@@ -537,28 +503,16 @@ def _zbg3_lockstep(W, A, B, tol, max_iter, rtol, it0):
             R00, R01, R02 = cg, 0.0, sg
             R10, R11, R12 = sb * sg, cb, -sb * cg
             R20, R21, R22 = -cb * sg, sb, cb * cg
-            a0 = A00 * R00 + A01 * R01 + A02 * R02
-            a1 = A00 * R10 + A01 * R11 + A02 * R12
-            a2 = A00 * R20 + A01 * R21 + A02 * R22
-            d0, d1, d2 = 0.0 + a0 - B00, r1 + a1 - B01, r2 + a2 - B02
-            q = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-            W[_X0 * L + s], W[_X1 * L + s], W[_X2 * L + s] = d0 / q, d1 / q, d2 / q
+            a0, a1, a2, w0, w1, w2, q = leg_vector(A00, A01, A02, B00, B01, B02, r1, r2, R00, R01, R02, R10, R11, R12, R20, R21, R22)
+            W[_X0 * L + s], W[_X1 * L + s], W[_X2 * L + s] = w0, w1, w2
             W[_XA0 * L + s], W[_XA1 * L + s], W[_XA2 * L + s] = a0, a1, a2
             e0 = q - W[_T0 * L + s]
-            a0 = A10 * R00 + A11 * R01 + A12 * R02
-            a1 = A10 * R10 + A11 * R11 + A12 * R12
-            a2 = A10 * R20 + A11 * R21 + A12 * R22
-            d0, d1, d2 = 0.0 + a0 - B10, r1 + a1 - B11, r2 + a2 - B12
-            q = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-            W[_Y0 * L + s], W[_Y1 * L + s], W[_Y2 * L + s] = d0 / q, d1 / q, d2 / q
+            a0, a1, a2, w0, w1, w2, q = leg_vector(A10, A11, A12, B10, B11, B12, r1, r2, R00, R01, R02, R10, R11, R12, R20, R21, R22)
+            W[_Y0 * L + s], W[_Y1 * L + s], W[_Y2 * L + s] = w0, w1, w2
             W[_YA0 * L + s], W[_YA1 * L + s], W[_YA2 * L + s] = a0, a1, a2
             e1 = q - W[_T1 * L + s]
-            a0 = A20 * R00 + A21 * R01 + A22 * R02
-            a1 = A20 * R10 + A21 * R11 + A22 * R12
-            a2 = A20 * R20 + A21 * R21 + A22 * R22
-            d0, d1, d2 = 0.0 + a0 - B20, r1 + a1 - B21, r2 + a2 - B22
-            q = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-            W[_U0 * L + s], W[_U1 * L + s], W[_U2 * L + s] = d0 / q, d1 / q, d2 / q
+            a0, a1, a2, w0, w1, w2, q = leg_vector(A20, A21, A22, B20, B21, B22, r1, r2, R00, R01, R02, R10, R11, R12, R20, R21, R22)
+            W[_U0 * L + s], W[_U1 * L + s], W[_U2 * L + s] = w0, w1, w2
             W[_UA0 * L + s], W[_UA1 * L + s], W[_UA2 * L + s] = a0, a1, a2
             e2 = q - W[_T2 * L + s]
             W[_E0 * L + s], W[_E1 * L + s], W[_E2 * L + s] = e0, e1, e2
@@ -592,18 +546,10 @@ def _zbg3_lockstep(W, A, B, tol, max_iter, rtol, it0):
             y0, y1, y2, ya0, ya1, ya2 = W[_Y0 * L + s], W[_Y1 * L + s], W[_Y2 * L + s], W[_YA0 * L + s], W[_YA1 * L + s], W[_YA2 * L + s]
             u0, u1, u2, ua0, ua1, ua2 = W[_U0 * L + s], W[_U1 * L + s], W[_U2 * L + s], W[_UA0 * L + s], W[_UA1 * L + s], W[_UA2 * L + s]
             e0, e1, e2 = W[_E0 * L + s], W[_E1 * L + s], W[_E2 * L + s]
-            c0, c1, c2 = xa1 * x2 - xa2 * x1, xa2 * x0 - xa0 * x2, xa0 * x1 - xa1 * x0
-            a, b, c = (0.0 + x1 * -sb) + x2 * cb, ((0.0 + c0 * 1.0) + x1 * -zc) + x2 * -zs, (0.0 + c1 * cb) + c2 * sb
-            c0, c1, c2 = ya1 * y2 - ya2 * y1, ya2 * y0 - ya0 * y2, ya0 * y1 - ya1 * y0
-            d, e, f = (0.0 + y1 * -sb) + y2 * cb, ((0.0 + c0 * 1.0) + y1 * -zc) + y2 * -zs, (0.0 + c1 * cb) + c2 * sb
-            c0, c1, c2 = ua1 * u2 - ua2 * u1, ua2 * u0 - ua0 * u2, ua0 * u1 - ua1 * u0
-            g, h, i_ = (0.0 + u1 * -sb) + u2 * cb, ((0.0 + c0 * 1.0) + u1 * -zc) + u2 * -zs, (0.0 + c1 * cb) + c2 * sb
-            had = math.sqrt(0.0 + a * a + b * b + c * c) * math.sqrt(0.0 + d * d + e * e + f * f)
-            had = had * math.sqrt(0.0 + g * g + h * h + i_ * i_)
-            a00, a01, a02 = e * i_ - f * h, c * h - b * i_, b * f - c * e
-            a10, a11, a12 = f * g - d * i_, a * i_ - c * g, c * d - a * f
-            a20, a21, a22 = d * h - e * g, b * g - a * h, a * e - b * d
-            det = a * a00 + b * a10 + c * a20
+            a, b, c = zbg_leg_row(x0, x1, x2, xa0, xa1, xa2, cb, sb, zc, zs)
+            d, e, f = zbg_leg_row(y0, y1, y2, ya0, ya1, ya2, cb, sb, zc, zs)
+            g, h, i_ = zbg_leg_row(u0, u1, u2, ua0, ua1, ua2, cb, sb, zc, zs)
+            had, det, a00, a01, a02, a10, a11, a12, a20, a21, a22 = adjugate3(a, b, c, d, e, f, g, h, i_)
             s0 = -((a00 / det) * e0 + (a01 / det) * e1 + (a02 / det) * e2)
             s1 = -((a10 / det) * e0 + (a11 / det) * e1 + (a12 / det) * e2)
             s2 = -((a20 / det) * e0 + (a21 / det) * e1 + (a22 / det) * e2)
@@ -844,19 +790,7 @@ def _perturbed_zbg3_block(lo, hi, A, B, tool, poses, q_nom, tcp_nom, dq, tol, ma
             W[_BOUND * L + s], W[_IMP * L + s] = bound, 1.0 if impossible else 0.0
             z, beta, gamma = poses[i, 0], poses[i, 1], poses[i, 2]
             e0, e1, e2 = S[ii, 0] - t0, S[ii, 1] - t1, S[ii, 2] - t2
-            res_max = max(abs(e0), abs(e1), abs(e2))
-            if math.isnan(e0) or math.isnan(e1) or math.isnan(e2):  # NaN propagates, as np.max
-                res_max = np.nan
-            decided = MAX_ITERATIONS
-            finite = math.isfinite(res_max)
-            if not finite:
-                decided = NON_FINITE
-            if finite and res_max > bound:
-                decided = DIVERGED
-            if res_max <= tol:
-                decided = CONVERGED
-            if impossible:
-                decided = UNREACHABLE
+            decided, res_max = _decision(e0, e1, e2, bound, tol, impossible)
             go = False
             if decided == MAX_ITERATIONS and max_iter > 0:
                 if S[ii, 3] != 0.0:

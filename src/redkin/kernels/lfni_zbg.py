@@ -31,6 +31,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from .small3 import zbg_leg_row
+
 INF = np.inf
 #: Poses per block: the block's scratch (~70 kB for four legs) stays in the first cache levels.
 BLOCK = 128
@@ -121,10 +123,7 @@ def _legs(A, B, d, lo, hi, base_cos, platform_cos, nb, F, exact, J_b, norms, bit
             stroke = not (q >= qlo and q <= qhi and q > 0.0)
             cone = (bc > -2.0 and not (w2 >= bc)) or (pc > -2.0 and not (w0 * sg + w1 * r12 + w2 * r22 >= pc))
             bits[p] |= (1 if stroke else 0) | (4 if cone else 0)
-            c0, c1, c2 = a1 * w2 - a2 * w1, a2 * w0 - a0 * w2, a0 * w1 - a1 * w0  # a_i x w_i
-            b0 = w1 * -sb + w2 * cb
-            b1 = (c0 + w1 * -F[ZC, p]) + w2 * -F[ZS, p]
-            b2 = c1 * cb + c2 * sb
+            b0, b1, b2 = zbg_leg_row(w0, w1, w2, a0, a1, a2, cb, sb, F[ZC, p], F[ZS, p])
             J_b[i, 0, p], J_b[i, 1, p], J_b[i, 2, p] = b0, b1, b2
             ss = b0 * b0 + b1 * b1 + b2 * b2
             norms[i, p] = math.sqrt(ss) if exact else ss

@@ -25,6 +25,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from .small3 import adjugate3
+
 CONVERGED, MAX_ITERATIONS, UNREACHABLE = 0, 1, 5
 BLOCK = 256
 
@@ -267,12 +269,7 @@ def _motion_prs3_pose(z, al, be, ref, base, hinge, platform, rail, length, tb, t
         res = _nanmax3(abs(g0), abs(g1), abs(g2))
         # G_y = dG[:, (0, 1, 5)], inverse by the adjugate (core.linalg.inverse_or_singular_T)
         a, b, c, d, e, f, g, h, i_ = a00, a01, a05, a10, a11, a15, a20, a21, a25
-        had = math.sqrt(0.0 + a * a + b * b + c * c) * math.sqrt(0.0 + d * d + e * e + f * f)
-        had = had * math.sqrt(0.0 + g * g + h * h + i_ * i_)
-        i00, i01, i02 = e * i_ - f * h, c * h - b * i_, b * f - c * e
-        i10, i11, i12 = f * g - d * i_, a * i_ - c * g, c * d - a * f
-        i20, i21, i22 = d * h - e * g, b * g - a * h, a * e - b * d
-        det = a * i00 + b * i10 + c * i20
+        had, det, i00, i01, i02, i10, i11, i12, i20, i21, i22 = adjugate3(a, b, c, d, e, f, g, h, i_)
         singular = not abs(det) > rtol * had
         i00, i01, i02, i10, i11, i12, i20, i21, i22 = i00 / det, i01 / det, i02 / det, i10 / det, i11 / det, i12 / det, i20 / det, i21 / det, i22 / det
         s0 = -(i00 * g0 + i01 * g1 + i02 * g2)
@@ -581,12 +578,7 @@ def _newton_prs3_pose(p, t, bound, impossible, tol, max_iter, max_halvings, moti
         a, b, c = J[0, 0], J[0, 1], J[0, 2]
         d, e, f = J[1, 0], J[1, 1], J[1, 2]
         g, h, i_ = J[2, 0], J[2, 1], J[2, 2]
-        had = math.sqrt(a * a + b * b + c * c) * math.sqrt(d * d + e * e + f * f)
-        had = had * math.sqrt(g * g + h * h + i_ * i_)
-        a00, a01, a02 = e * i_ - f * h, c * h - b * i_, b * f - c * e
-        a10, a11, a12 = f * g - d * i_, a * i_ - c * g, c * d - a * f
-        a20, a21, a22 = d * h - e * g, b * g - a * h, a * e - b * d
-        det = a * a00 + b * a10 + c * a20
+        had, det, a00, a01, a02, a10, a11, a12, a20, a21, a22 = adjugate3(a, b, c, d, e, f, g, h, i_)
         s0 = -((a00 / det) * e0 + (a01 / det) * e1 + (a02 / det) * e2)
         s1 = -((a10 / det) * e0 + (a11 / det) * e1 + (a12 / det) * e2)
         s2 = -((a20 / det) * e0 + (a21 / det) * e1 + (a22 / det) * e2)
