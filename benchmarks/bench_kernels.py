@@ -34,7 +34,7 @@ from redkin import load_model
 from redkin import indices
 from redkin.indices import _kernel_tables, counterpart_subsets, local_indices
 from redkin.kernels import set_backend, set_threads
-from redkin.kernels.backend import cos_sin, threads
+from redkin.kernels.backend import threads
 from redkin.workspace import (PoseGrid, distance_lfni_values_T, gfni, gfni_stream_bytes, gfni_streaming, lfni_grid_T,
                               lfni_values_T)
 
@@ -71,8 +71,7 @@ def rates(model, N, rng):
 
         s = tables[-1].shape[0]
         outs = (np.zeros((N, s)), np.zeros((N, s, 3)), np.zeros(N), np.zeros(N, np.intp), np.zeros(N, np.int8))
-        (cb, sb), (cg, sg) = cos_sin(pT[1], pT[2])
-        kernel = lambda: zbg_indices_T(pT[0].copy(), cb, sb, cg, sg, False, *_distance_consts(model), *tables,  # noqa: E731
+        kernel = lambda: zbg_indices_T(pT[0], pT[1], pT[1], pT[2], pT[2], False, *_distance_consts(model), *tables,  # noqa: E731
                                        SINGULAR_RTOL, *outs)
         k = N / on("numba", lambda: best_time(kernel, 3))
         print(f"{'':44s} of which the kernel alone (outputs touched before): {k / 1e6:.3g} M/s", flush=True)
@@ -84,8 +83,6 @@ def rates(model, N, rng):
         on("numba", lambda: distance_lfni_values_T(model, pT[:, :1000], A, B, tables, lean=True))
         lean = N / on("numba", lambda: best_time(lambda: distance_lfni_values_T(model, pT, A, B, tables, lean=True), 3))
         line(f"{model.name}: LFNI value only (lean), random poses", lean / 1e6, "M/s", value_np / 1e6, 50)
-        t_trig = best_time(lambda: cos_sin(pT[1], pT[2]), 3)
-        print(f"{'':44s} of which the trig of the poses (NumPy, threaded): {N / t_trig / 1e6:.3g} M/s", flush=True)
         grid = PoseGrid(model.workspace.lower, model.workspace.upper, [0.002, 0.01, 0.01])  # 0.6 M samples
         on("numba", lambda: lfni_grid_T(model, grid.axes))
         g = grid.size / on("numba", lambda: best_time(lambda: lfni_grid_T(model, grid.axes), 3))

@@ -357,13 +357,17 @@ def test_vectorised_blocks(rng):
         assert equal(getattr(ref_full, key), getattr(new_full, key)), key
 
 
-def test_threaded_trig_is_numpys(rng):
-    """cos_sin splits large arrays over threads: NumPy's own values, bit for bit, strided input too."""
-    x = rng.uniform(-4.0, 4.0, size=(3 * backend.THREADED_TRIG_MIN + 7, 2))
-    set_threads(2)
-    (c0, s0), (c1, s1) = backend.cos_sin(x[:, 0], x[:, 1])
-    assert equal(c0, np.cos(x[:, 0])) and equal(s0, np.sin(x[:, 0]))
-    assert equal(c1, np.cos(x[:, 1])) and equal(s1, np.sin(x[:, 1]))
+def test_in_kernel_trig_is_numpys(rng):
+    """The vectorised kernels take the cos and sin of pose angles themselves (libm): the outputs equal
+    the NumPy path's (np.cos, np.sin) bit for bit over whole turns of beta and gamma, not only the box."""
+    model = redkin.load_model("B")
+    P = rng.uniform([0.4, -np.pi, -np.pi], [0.9, np.pi, np.pi], size=(4000, 3))
+    P[:400, 1:] = rng.uniform(-1e-3, 1e-3, size=(400, 2))  # small angles: sin x ~ x, cos x ~ 1
+    ref_full, new_full = both(lambda: indices.local_indices(model, P))
+    ref, new = both(lambda: workspace.lfni_values_T(model, P.T.copy()))
+    assert equal(ref, new) and np.isfinite(ref).sum() > 100
+    for key in ("E", "E_dir", "lfni", "argmin", "reason_code"):
+        assert equal(getattr(ref_full, key), getattr(new_full, key)), key
 
 
 def test_vectorised_cone_limits(rng):

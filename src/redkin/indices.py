@@ -308,13 +308,11 @@ def _local_indices_fused(model: Manipulator, pT: np.ndarray, subsets, batch) -> 
     lfni, argmin, code = np.empty(N), np.empty(N, np.intp), np.empty(N, np.int8)
     tables = _kernel_tables(model.theta, subsets)
     if fused_frames(model):
-        from .kernels.backend import cos_sin
         from .kernels.lfni_zbg import zbg_indices_T
 
         with hot_path(N):
             apply_threads(N)
-            (cb, sb), (cg, sg) = cos_sin(pT[1], pT[2])
-            zbg_indices_T(np.ascontiguousarray(pT[0], float), cb, sb, cg, sg, False, A[None], B[None], tool, *limits,
+            zbg_indices_T(pT[0], pT[1], pT[1], pT[2], pT[2], False, A[None], B[None], tool, *limits,  # angles: trig in the kernel
                           *tables, SINGULAR_RTOL, E, E_dir, lfni, argmin, code)
         return LocalIndices(subsets=subsets, E=E.reshape(batch + (s,)), E_dir=E_dir.reshape(batch + (s, 3)),
                             lfni=lfni.reshape(batch), argmin=argmin.reshape(batch), reason_code=code.reshape(batch),

@@ -519,11 +519,11 @@ def distance_lfni_values_T(model: Manipulator, pT: np.ndarray, A: np.ndarray, B:
     """LFNI (D, N) of D designs of the model's legs with joint centres A, B (D, m, 3) at pT (3, N), by the
     fused compiled kernels (the reference's operations; ``lean``: the lean form, 1e-14 relative);
     ``tables`` from :func:`redkin.indices._kernel_tables` (n = 3). The z-beta-gamma pose: the
-    vectorised kernel :func:`redkin.kernels.lfni_zbg.zbg_lfni_T`, frames included, from NumPy's trig
-    of pT (threaded: :func:`redkin.kernels.backend.cos_sin`); any other pose its frames."""
+    vectorised kernel :func:`redkin.kernels.lfni_zbg.zbg_lfni_T`, trig and frames included; any other
+    pose its frames."""
     from .core.linalg import SINGULAR_RTOL
     from .kernels import lfni as K
-    from .kernels.backend import apply_threads, cos_sin
+    from .kernels.backend import apply_threads
 
     _, _, tool, lo, hi, base, plat = _distance_consts(model)
     A, B = np.ascontiguousarray(A, float), np.ascontiguousarray(B, float)
@@ -531,8 +531,7 @@ def distance_lfni_values_T(model: Manipulator, pT: np.ndarray, A: np.ndarray, B:
     if indices.fused_frames(model):
         from .kernels.lfni_zbg import zbg_lfni_T
 
-        (cb, sb), (cg, sg) = cos_sin(pT[1], pT[2])
-        return zbg_lfni_T(np.ascontiguousarray(pT[0], float), cb, sb, cg, sg, False, A, B, tool, lo, hi, base, plat,
+        return zbg_lfni_T(pT[0], pT[1], pT[1], pT[2], pT[2], False, A, B, tool, lo, hi, base, plat,  # angles: trig inside
                           *tables, SINGULAR_RTOL, not lean)
     r, R, J_r, J_w = model.parameterisation.frames_T(pT)
     return K.distance_lfni_T(r, R, J_r, J_w, A, B, tool, lo, hi, base, plat, *tables, SINGULAR_RTOL, not lean)

@@ -130,37 +130,3 @@ class hot_path:
             self._limit.restore_original_limits()
             self._limit = None
         return False
-
-
-#: Below this many angles the trig runs in the calling thread (a thread's start costs more).
-THREADED_TRIG_MIN = 1 << 16
-
-
-def cos_sin(*angles):
-    """(cos a, sin a) for each angle array a (N,) [rad], by NumPy (the reference's values, bit for
-    bit), split over :func:`threads` threads for large N (NumPy releases the GIL in its ufuncs): the
-    trig of N poses then costs no more than the kernel that reads it."""
-    import numpy as np
-
-    angles = [np.ascontiguousarray(a, float) for a in angles]
-    out = [(np.empty_like(a), np.empty_like(a)) for a in angles]
-    count = threads()
-    N = angles[0].shape[0] if angles else 0
-    if count < 2 or N < THREADED_TRIG_MIN:
-        for a, (c, s) in zip(angles, out):
-            np.cos(a, out=c)
-            np.sin(a, out=s)
-        return out
-    from concurrent.futures import ThreadPoolExecutor
-
-    bounds = [N * k // count for k in range(count + 1)]
-
-    def part(k):
-        sl = slice(bounds[k], bounds[k + 1])
-        for a, (c, s) in zip(angles, out):
-            np.cos(a[sl], out=c[sl])
-            np.sin(a[sl], out=s[sl])
-
-    with ThreadPoolExecutor(count) as pool:
-        list(pool.map(part, range(count)))
-    return out

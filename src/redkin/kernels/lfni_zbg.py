@@ -16,10 +16,10 @@ NumPy backend; tests/test_kernels_lfni.py). The lean value path (``exact=False``
 of :func:`redkin.kernels.lfni._lfni_n3` (one division per leg, one per pose, one square root per
 pose): 1e-14 relative.
 
-Poses: ``grid`` False, N poses with z, cb = cos beta, sb, cg = cos gamma, sg (N,) each; ``grid``
-True, the grid z (k0,) x beta (k1,) x gamma (k2,) in C order (N = k0 k1 k2) with cb, sb (k1,) and
-cg, sg (k2,): the trig of the axes only. The trig is the caller's (NumPy's: the reference's
-values). Joint centres A, B (D, m, 3) [m] of D designs (D = 1: one model); tool (3,) [m]; strokes
+Poses: ``grid`` False, N poses z, beta, gamma (N,) each, passed as z, cb = beta, cg = gamma (sb,
+sg unused): the kernel takes their cos and sin (libm's: NumPy's float64 values, inside the parallel
+loop); ``grid`` True, the grid z (k0,) x beta (k1,) x gamma (k2,) in C order (N = k0 k1 k2) with
+cb, sb = cos, sin beta (k1,) and cg, sg (k2,): the trig of the axes only (NumPy's). Joint centres A, B (D, m, 3) [m] of D designs (D = 1: one model); tool (3,) [m]; strokes
 lo, hi (m,) [m]; base_cos, platform_cos (m,) cosines of the passive-joint cone limits (< -2: none);
 w2, unweighted, pairs, columns, legs: ``indices._kernel_tables``; rtol the singularity tolerance.
 """
@@ -52,8 +52,10 @@ def task_scratch_bytes(m: int, pairs: int) -> int:
 
 @njit(inline="always", error_model="numpy")
 def _gather_poses(z, cb, sb, cg, sg, grid, p0, nb, Z, F):
-    """Z (BLOCK,) and rows CB..SG of F for poses p0 .. p0 + nb - 1; the grid index advanced by carry
-    (no integer division per pose)."""
+    """Z (BLOCK,) and rows CB..SG of F for poses p0 .. p0 + nb - 1. grid: from the axes' trig, the
+    index advanced by carry (no integer division per pose); else from the angles (cb holds beta,
+    cg gamma [rad]) by libm's cos and sin, which are NumPy's float64 values (the tests hold the
+    outputs equal to the NumPy path bit for bit)."""
     if grid:
         k1, k2 = cb.shape[0], cg.shape[0]
         i0, i1, i2 = p0 // (k1 * k2), (p0 // k2) % k1, p0 % k2
@@ -68,7 +70,8 @@ def _gather_poses(z, cb, sb, cg, sg, grid, p0, nb, Z, F):
                     i0 += 1
     else:
         for p in range(nb):
-            Z[p], F[CB, p], F[SB, p], F[CG, p], F[SG, p] = z[p0 + p], cb[p0 + p], sb[p0 + p], cg[p0 + p], sg[p0 + p]
+            be, ga = cb[p0 + p], cg[p0 + p]
+            Z[p], F[CB, p], F[SB, p], F[CG, p], F[SG, p] = z[p0 + p], math.cos(be), math.sin(be), math.cos(ga), math.sin(ga)
 
 
 @njit(inline="always", error_model="numpy")
