@@ -174,13 +174,8 @@ def _solve(M, rhs, step, work, rtol):
             s += M[i, j] * M[i, j]
         had = had * math.sqrt(s) if i else math.sqrt(s)
     if n == 3:
-        a, b, c = M[0, 0], M[0, 1], M[0, 2]
-        d, e, f = M[1, 0], M[1, 1], M[1, 2]
-        g, h, i_ = M[2, 0], M[2, 1], M[2, 2]
-        a00, a01, a02 = e * i_ - f * h, c * h - b * i_, b * f - c * e
-        a10, a11, a12 = f * g - d * i_, a * i_ - c * g, c * d - a * f
-        a20, a21, a22 = d * h - e * g, b * g - a * h, a * e - b * d
-        det = a * a00 + b * a10 + c * a20
+        _, det, a00, a01, a02, a10, a11, a12, a20, a21, a22 = adjugate3(
+            M[0, 0], M[0, 1], M[0, 2], M[1, 0], M[1, 1], M[1, 2], M[2, 0], M[2, 1], M[2, 2])
         if not abs(det) > rtol * had:
             return True
         r0, r1, r2 = rhs[0], rhs[1], rhs[2]

@@ -29,6 +29,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from .small3 import adjugate3
+
 INF = np.inf
 #: Poses per parallel work item (scratch arrays are allocated once per block).
 BLOCK = 256
@@ -185,13 +187,8 @@ def _inverse_small(M, n, inv, rtol, W):
         inv[0, 0], inv[0, 1], inv[1, 0], inv[1, 1] = d / det, -b / det, -c / det, a / det
         return True
     if n == 3:
-        a, b, c = M[0, 0], M[0, 1], M[0, 2]
-        d, e, f = M[1, 0], M[1, 1], M[1, 2]
-        g, h, i_ = M[2, 0], M[2, 1], M[2, 2]
-        A00, A01, A02 = e * i_ - f * h, c * h - b * i_, b * f - c * e
-        A10, A11, A12 = f * g - d * i_, a * i_ - c * g, c * d - a * f
-        A20, A21, A22 = d * h - e * g, b * g - a * h, a * e - b * d
-        det = a * A00 + b * A10 + c * A20
+        _, det, A00, A01, A02, A10, A11, A12, A20, A21, A22 = adjugate3(
+            M[0, 0], M[0, 1], M[0, 2], M[1, 0], M[1, 1], M[1, 2], M[2, 0], M[2, 1], M[2, 2])
         if not (abs(det) > rtol * hadamard):
             return False
         inv[0, 0], inv[0, 1], inv[0, 2] = A00 / det, A01 / det, A02 / det

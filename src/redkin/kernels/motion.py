@@ -93,13 +93,8 @@ def _inverse(M, inv, rtol):
             s += M[i, j] * M[i, j]
         had = had * math.sqrt(s) if i else math.sqrt(s)
     if d == 3:
-        a, b, c = M[0, 0], M[0, 1], M[0, 2]
-        dd, e, f = M[1, 0], M[1, 1], M[1, 2]
-        g, h, i_ = M[2, 0], M[2, 1], M[2, 2]
-        inv[0, 0], inv[0, 1], inv[0, 2] = e * i_ - f * h, c * h - b * i_, b * f - c * e
-        inv[1, 0], inv[1, 1], inv[1, 2] = f * g - dd * i_, a * i_ - c * g, c * dd - a * f
-        inv[2, 0], inv[2, 1], inv[2, 2] = dd * h - e * g, b * g - a * h, a * e - b * dd
-        det = a * inv[0, 0] + b * inv[1, 0] + c * inv[2, 0]
+        _, det, inv[0, 0], inv[0, 1], inv[0, 2], inv[1, 0], inv[1, 1], inv[1, 2], inv[2, 0], inv[2, 1], inv[2, 2] = \
+            adjugate3(M[0, 0], M[0, 1], M[0, 2], M[1, 0], M[1, 1], M[1, 2], M[2, 0], M[2, 1], M[2, 2])
     elif d == 2:
         a, b, c, dd = M[0, 0], M[0, 1], M[1, 0], M[1, 1]
         inv[0, 0], inv[0, 1], inv[1, 0], inv[1, 1] = dd, -b, -c, a
