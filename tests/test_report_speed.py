@@ -13,7 +13,7 @@ pytest.importorskip("mujoco")
 
 from redkin.io import load_model  # noqa: E402
 from redkin.physics.engine import PhysicsModel, rest_screen, resting  # noqa: E402
-from redkin.report.background import Background  # noqa: E402
+from redkin.report.background import Background, BackgroundMap, cache_filled, seed_cache, worker_cache_dir  # noqa: E402
 
 
 def test_rest_screen_never_skips_a_vector_at_rest():
@@ -105,6 +105,41 @@ def test_the_worker_keeps_its_own_numba_cache(monkeypatch, tmp_path):
     assert os.environ["NUMBA_CACHE_DIR"] == str(tmp_path)
 
 
+def _pids(items):
+    import os
+
+    return {key: os.getpid() for key in items}
+
+
+def test_background_map_runs_one_worker_per_item_once_their_caches_are_seeded(monkeypatch, tmp_path):
+    """First run (worker 1's cache empty): one worker for both items, whose cache then seeds worker
+    1's; next run: a worker per item. The merged result keeps the items' order either way."""
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    index = tmp_path / "redkin-study-worker" / "kernels_x" / "f.nbi"  # as numba lays out its cache
+    index.parent.mkdir(parents=True)
+    index.write_bytes(b"index")
+    assert worker_cache_dir(1) == str(tmp_path / "redkin-study-worker-1") and not cache_filled(worker_cache_dir(1))
+    with BackgroundMap(_pids, {"A": 1, "B": 2}) as first:
+        pids = first.result()
+    assert list(pids) == ["A", "B"] and len(set(pids.values())) == 1 and first.workers == 1
+    assert (tmp_path / "redkin-study-worker-1" / "kernels_x" / "f.nbi").read_bytes() == b"index"
+    with BackgroundMap(_pids, {"A": 1, "B": 2}) as second:
+        pids = second.result()
+    assert list(pids) == ["A", "B"] and len(set(pids.values())) == 2 and second.workers == 2
+
+
+def test_seed_cache_never_replaces_a_filled_cache(tmp_path):
+    source, target = tmp_path / "source", tmp_path / "target"
+    (source / "m").mkdir(parents=True)
+    (source / "m" / "f.nbi").write_bytes(b"new")
+    (target / "m").mkdir(parents=True)
+    (target / "m" / "f.nbi").write_bytes(b"old")
+    assert seed_cache(str(source), str(target)) and (target / "m" / "f.nbi").read_bytes() == b"old"
+    (tmp_path / "empty").mkdir()
+    assert not seed_cache(str(tmp_path / "empty"), str(tmp_path / "t2"))  # nothing to seed from
+    assert seed_cache(str(source), str(tmp_path / "t2")) and [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+
+
 def test_the_worker_starts_when_a_core_is_idle(monkeypatch):
     import os
 
@@ -130,24 +165,27 @@ def test_the_worker_starts_when_a_core_is_idle(monkeypatch):
 
 
 def test_reproduce_physics_step_in_a_worker_gives_the_in_process_results(tmp_path):
-    """The physics section of `reproduce --quick` (the step's results and tables) computed in a
-    worker process equals the one computed in process; its time is the worker's."""
+    """The physics section of `reproduce --quick` (the step's results and tables) computed in worker
+    processes equals the one computed in process; its time is the workers'. The first run may take
+    one worker (an empty cache of the second, BackgroundMap), the second takes one per model."""
     from redkin.report import paper
 
     runs = {}
-    for parallel in (True, False):
-        study, results, code = paper.run_study(tmp_path / str(parallel), quick=True, progress=False,
+    for run, parallel in (("first", True), ("second", True), ("serial", False)):  # one worker, then one per model
+        study, results, code = paper.run_study(tmp_path / run, quick=True, progress=False,
                                                steps={"physics"}, parallel=parallel)
         assert code == 0
         step = next(s for s in study.steps if s.name == "physics")
         assert bool(step.worker) is parallel and step.seconds > 0
-        runs[parallel] = (step, results["steps"]["physics"]["results"])
+        runs[run] = (step, results["steps"]["physics"]["results"])
+    assert "2 worker processes (one per model)" in " ".join(runs["second"][0].text)
 
     def strip(x):
         if isinstance(x, dict):
             return {k: strip(v) for k, v in x.items() if k not in ("seconds", "settle_ms_mean", "settle_ms_max")}
         return [strip(v) for v in x] if isinstance(x, list) else x
 
-    assert strip(runs[True][1]) == strip(runs[False][1])
     drop = lambda rows: [r for r in rows if "wall time" not in str(r[-1])]  # noqa: E731 (the settle time row)
-    assert [drop(t.rows) for t in runs[True][0].tables] == [drop(t.rows) for t in runs[False][0].tables]
+    for run in ("first", "second"):
+        assert strip(runs[run][1]) == strip(runs["serial"][1])
+        assert [drop(t.rows) for t in runs[run][0].tables] == [drop(t.rows) for t in runs["serial"][0].tables]

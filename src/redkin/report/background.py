@@ -44,15 +44,51 @@ def parallel_default() -> bool:
     return cores > 1 and load < cores - 0.5
 
 
-def worker_cache_dir() -> str:
-    """The numba cache of a study's worker process: ``$NUMBA_CACHE_DIR/redkin-study-worker``, else
-    ``$XDG_CACHE_HOME/redkin/numba-study-worker`` (default ``~/.cache``). Filled on the first run
-    (its compile overlaps the caller's), reused after."""
+def worker_cache_dir(slot: int = 0) -> str:
+    """The numba cache of a study's worker process number ``slot``:
+    ``$NUMBA_CACHE_DIR/redkin-study-worker``, else ``$XDG_CACHE_HOME/redkin/numba-study-worker``
+    (default ``~/.cache``), with ``-{slot}`` appended for slot > 0 (each worker its own: see the
+    module docstring). Filled on the first run (its compile overlaps the caller's), reused after."""
+    suffix = f"-{slot}" if slot else ""
     base = os.environ.get("NUMBA_CACHE_DIR", "").strip()
     if base:
-        return os.path.join(base, "redkin-study-worker")
+        return os.path.join(base, "redkin-study-worker" + suffix)
     cache = os.environ.get("XDG_CACHE_HOME", "").strip() or os.path.join(os.path.expanduser("~"), ".cache")
-    return os.path.join(cache, "redkin", "numba-study-worker")
+    return os.path.join(cache, "redkin", "numba-study-worker" + suffix)
+
+
+def cache_filled(path: str) -> bool:
+    """Whether the numba cache directory ``path`` holds an index (``*.nbi``, in numba's per-module
+    subdirectories): some run filled it."""
+    for _, _, files in os.walk(path):  # one cache directory: a few subdirectories
+        if any(name.endswith(".nbi") for name in files):
+            return True
+    return False
+
+
+def seed_cache(source: str, target: str) -> bool:
+    """Copy the numba cache ``source`` (no process writing it) to ``target`` if that is not filled
+    yet; a copy in a temporary sibling renamed into place, so a reader sees all of it or none.
+    Returns whether ``target`` is filled now (False on any OSError: the next run compiles)."""
+    import shutil
+    import tempfile
+
+    if cache_filled(target):
+        return True
+    try:
+        parent = os.path.dirname(target)
+        os.makedirs(parent, exist_ok=True)
+        tmp = tempfile.mkdtemp(prefix=".seeding-", dir=parent)
+        try:
+            shutil.copytree(source, tmp, dirs_exist_ok=True)
+            if os.path.isdir(target):
+                os.rmdir(target)  # empty (not filled): an OSError otherwise, and the copy is dropped
+            os.rename(tmp, target)
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+    except OSError:
+        return False
+    return cache_filled(target)
 
 
 def _work(conn, fn, args, backend: str, threads: int) -> None:  # pragma: no cover (runs in the worker)
@@ -79,10 +115,11 @@ def _work(conn, fn, args, backend: str, threads: int) -> None:  # pragma: no cov
 class Background:
     """``fn(*args)`` started in a worker process; :meth:`result` waits for it (its exception
     re-raised), :meth:`close` ends the worker if it still runs. ``fn`` and ``args`` must pickle
-    (a module-level function; models are plain data). OSError when the worker's numba cache
-    cannot be made (the caller then computes in process)."""
+    (a module-level function; models are plain data). ``slot``: which worker cache
+    (:func:`worker_cache_dir`). OSError when the worker's numba cache cannot be made (the caller
+    then computes in process)."""
 
-    def __init__(self, fn, *args):
+    def __init__(self, fn, *args, slot: int = 0):
         import multiprocessing
 
         from ..kernels.backend import backend, threads
@@ -91,7 +128,7 @@ class Background:
         self._conn, send = ctx.Pipe(duplex=False)
         self._proc = ctx.Process(target=_work, args=(send, fn, args, backend(), threads()), daemon=True,
                                  name="redkin-study-worker")
-        cache = worker_cache_dir()
+        cache = worker_cache_dir(slot)
         os.makedirs(cache, exist_ok=True)
         if not os.access(cache, os.W_OK):
             raise PermissionError(f"the worker's numba cache {cache} is not writable")
@@ -129,6 +166,57 @@ class Background:
             self._proc.terminate()
         self._proc.join()
         self._conn.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+class BackgroundMap:
+    """``fn(items, *args)`` (``items`` a dict, ``fn`` returning a dict by the same keys) in worker
+    processes: one per item (:class:`Background`, slot k for the k-th), so that independent parts
+    of a step (the physics check of each model) run beside one another and beside the caller.
+    :meth:`result` merges the workers' dicts in the order of ``items``; ``seconds`` is the longest
+    worker's wall time, ``cpu_seconds`` the workers' total.
+
+    The first run (a worker cache past the first not yet filled) runs one worker for every item:
+    several workers would each compile the same kernels, and on 2 cores that extra compile slowed
+    the caller's own (`reproduce` 57-59 s against 52 s with one worker). Its cache then seeds the
+    others (:func:`seed_cache`), so the next run runs one worker per item (warm: 12.7-13.1 s
+    against 15.0-15.2 s with one worker, the same machine and load)."""
+
+    def __init__(self, fn, items: dict, *args):
+        self._seeds = [k for k in range(1, len(items)) if not cache_filled(worker_cache_dir(k))]
+        groups = [dict(items)] if self._seeds else [{key: item} for key, item in items.items()]
+        self._jobs = []
+        try:
+            for slot, group in enumerate(groups):
+                self._jobs.append(Background(fn, group, *args, slot=slot))
+        except BaseException:
+            self.close()
+            raise
+        self.seconds = self.cpu_seconds = 0.0
+
+    @property
+    def workers(self) -> int:
+        return len(self._jobs)
+
+    def result(self) -> dict:
+        out = {}
+        for job in self._jobs:
+            out.update(job.result())
+        self.seconds = max(job.seconds for job in self._jobs)
+        self.cpu_seconds = sum(job.cpu_seconds for job in self._jobs)
+        for slot in self._seeds:  # the one worker has ended: its cache is complete
+            seed_cache(worker_cache_dir(0), worker_cache_dir(slot))
+        self._seeds = []
+        return out
+
+    def close(self) -> None:
+        for job in self._jobs:
+            job.close()
 
     def __enter__(self):
         return self

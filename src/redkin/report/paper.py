@@ -281,7 +281,8 @@ def step_physics(study: Study, step: Step):
     reports = pending.result()  # computed beside the other steps (background.py); its error fails this step
     step.worker = (pending.seconds, pending.cpu_seconds, time.perf_counter() - t0)
     step.results = physics_check(study, step, reports)
-    step.text.append(f"Computed in a worker process beside the other steps: {pending.seconds:.1f} s wall, "
+    where = "a worker process" if pending.workers == 1 else f"{pending.workers} worker processes (one per model)"
+    step.text.append(f"Computed in {where} beside the other steps: {pending.seconds:.1f} s wall, "
                      f"{pending.cpu_seconds:.1f} s CPU there.")
     return step.results
 
@@ -327,12 +328,12 @@ def run_study(out, seed: int = 0, quick: bool = False, progress: bool = True, st
 
 
 def _physics_in_background(seed: int, quick: bool, steps, parallel):
-    """The physics check of A and B started in a worker process (background.py), or None: not
-    wanted, parallel False (or by default no idle core), no MuJoCo (the step then says so in
+    """The physics check of A and B started in two worker processes, one per model (background.py),
+    or None: not wanted, parallel False (or by default no idle core), no MuJoCo (the step then says so in
     process), or no writable cache for the worker."""
     from importlib.util import find_spec
 
-    from .background import Background, parallel_default
+    from .background import BackgroundMap, parallel_default
 
     if (steps is not None and "physics" not in steps) or not (parallel_default() if parallel is None else parallel):
         return None
@@ -345,7 +346,7 @@ def _physics_in_background(seed: int, quick: bool, steps, parallel):
     from ..physics import physics_reports
 
     try:
-        return Background(physics_reports, models, seed, quick)
+        return BackgroundMap(physics_reports, models, seed, quick)
     except OSError:  # no writable numba cache for the worker (background.py): computed in process
         return None
 
