@@ -13,6 +13,7 @@ import pytest
 
 import redkin
 from redkin.kernels import set_backend
+from redkin.kernels.backend import readonly
 from redkin.kinematics import FK_STATUS, forward_kinematics, inverse_kinematics, least_squares_pose
 from redkin.simulation import paper_strategies, paper_trajectory, simulate_trajectory, simulate_workspace
 
@@ -219,16 +220,16 @@ def test_a_nan_leg_length_is_non_finite_whichever_leg():
         Bn = B_k.copy()
         Bn[leg, 0] = np.nan
         q = inverse_kinematics(B, B.nominal_pose())[0][1:][None]
-        status, _, residual = fk.newton_distance(code, A_k, Bn, zr, zw, q, B.nominal_pose()[None].copy(), 1e-12, 30, False,
-                                                 1e3, False, 1.0, np.array([False]), 1e-10)
+        status, _, residual = fk.newton_distance(*readonly(code, A_k, Bn, zr, zw, q), B.nominal_pose()[None].copy(), 1e-12,
+                                                 30, False, 1e3, False, 1.0, *readonly(np.array([False])), 1e-10)
         assert FK_STATUS[status[0]] == "non_finite" and np.isnan(residual[0])
         code6, A6, B6, zr6, zw6 = compiled_fk_plan(redkin.load_model("6-UPS"), tuple(range(6)))
         B6 = B6.copy()
         B6[leg, 1] = np.nan
         U = redkin.load_model("6-UPS")
         q6 = inverse_kinematics(U, U.nominal_pose())[0][None]
-        status, _, residual = fk.newton_distance(code6, A6, B6, zr6, zw6, q6, U.nominal_pose()[None].copy(), 1e-12, 30, False,
-                                                 1e3, False, 1.0, np.array([False]), 1e-10)
+        status, _, residual = fk.newton_distance(*readonly(code6, A6, B6, zr6, zw6, q6), U.nominal_pose()[None].copy(), 1e-12,
+                                                 30, False, 1e3, False, 1.0, *readonly(np.array([False])), 1e-10)
         assert FK_STATUS[status[0]] == "non_finite" and np.isnan(residual[0])
 
 
@@ -264,14 +265,14 @@ def test_monte_carlo_shared_first_pass_is_the_plain_newton(max_iter):
     poses[0] = [0.0, 0.0, 0.0]  # J_b singular at the start
     q = inverse_kinematics(B, poses)[0][:, 1:]
     for i, p in enumerate(poses):
-        start = fk._zbg3_start(A, Bp, p[0], p[1], p[2], SINGULAR_RTOL)
+        start = fk._zbg3_start(*readonly(A, Bp), p[0], p[1], p[2], SINGULAR_RTOL)
         for d in range(8):
             t = q[i] + rng.uniform(-1e-3, 1e-3, 3)
             if d == 7:
                 t[1] = -0.01
             args = (t[0], t[1], t[2], p[0], p[1], p[2], 1e-12, max_iter, 1e3, not (t > 0).all())
-            plain = fk._newton_zbg3(A, Bp, *args, SINGULAR_RTOL)
-            shared = fk._newton_zbg3_shared(A, Bp, *args, SINGULAR_RTOL, start)
+            plain = fk._newton_zbg3(*readonly(A, Bp), *args, SINGULAR_RTOL, 0)  # the API's argument types (readonly)
+            shared = fk._newton_zbg3_shared(*readonly(A, Bp), *args, SINGULAR_RTOL, start)
             assert plain[:2] == shared[:2]
             np.testing.assert_array_equal(plain[2:], shared[2:])
 
@@ -352,12 +353,12 @@ def test_lockstep_lanes_that_stop_at_different_passes_are_the_scalar_newton():
     for max_iter in (4, 30):  # 4: some lanes capped while others still converge
         got = P_k = start.copy()
         with np.errstate(all="ignore"):
-            status, iterations, residual = fk.newton_distance(code, A, Bp, zr, zw, q, P_k, 1e-12, max_iter, False, size, absolute,
-                                                              DIVERGE_FACTOR, impossible, SINGULAR_RTOL)
+            status, iterations, residual = fk.newton_distance(*readonly(code, A, Bp, zr, zw, q), P_k, 1e-12, max_iter, False, size,
+                                                              absolute, DIVERGE_FACTOR, *readonly(impossible), SINGULAR_RTOL)
             for j in range(N):
                 big = max(0.0, *q[j]) if not absolute else max(0.0, *np.abs(q[j]))
-                want = fk._newton_zbg3(A, Bp, *q[j], *start[j], 1e-12, max_iter, DIVERGE_FACTOR * (size + big), impossible[j],
-                                       SINGULAR_RTOL)
+                want = fk._newton_zbg3(*readonly(A, Bp), *q[j], *start[j], 1e-12, max_iter, DIVERGE_FACTOR * (size + big),
+                                       impossible[j], SINGULAR_RTOL, 0)
                 assert (status[j], iterations[j]) == want[:2], j
                 np.testing.assert_array_equal([residual[j], *got[j]], want[2:], err_msg=str(j))
         for lo in range(0, N, fk.LANES):  # each block mixes lanes that stop at different passes
@@ -401,17 +402,17 @@ def test_monte_carlo_lockstep_is_the_scalar_path_draw_by_draw(max_iter):
     e, rot = np.empty((N, D, 3)), np.empty((N, D, 3))
     code, zr, zw = 0, np.zeros((3, 3), bool), np.zeros((3, 3), bool)
     with np.errstate(all="ignore"):
-        fk.perturbed_solves(code, A, Bp, zr, zw, tool, poses, q, tcp, dq, 1e-12, max_iter, False, size, absolute, DIVERGE_FACTOR,
-                            SINGULAR_RTOL, status, ok, e, rot, check)
+        fk.perturbed_solves(*readonly(code, A, Bp, zr, zw, tool, poses, q, tcp, dq), 1e-12, max_iter, False, size, absolute,
+                            DIVERGE_FACTOR, SINGULAR_RTOL, status, ok, e, rot, check)
     seen = set()
     for i in range(N):
-        start = fk._zbg3_start(A, Bp, *poses[i], SINGULAR_RTOL)
+        start = fk._zbg3_start(*readonly(A, Bp), *poses[i], SINGULAR_RTOL)
         frame = fk._zbg_frame(*poses[i])
         worst = 0.0
         for d in range(D):
             t = q[i] + dq[i, d]
             bound = DIVERGE_FACTOR * (size + max(0.0, *(np.abs(t) if absolute else t)))
-            st, it, chk, *p = fk._newton_zbg3_shared(A, Bp, *t, *poses[i], 1e-12, max_iter, bound, not (t > 0).all(),
+            st, it, chk, *p = fk._newton_zbg3_shared(*readonly(A, Bp), *t, *poses[i], 1e-12, max_iter, bound, not (t > 0).all(),
                                                     SINGULAR_RTOL, start)
             seen.add((FK_STATUS[st], it))
             assert status[i, d] == st, (i, d)

@@ -385,3 +385,43 @@ def test_vectorised_cone_limits(rng):
     assert equal(ref, new)
     for key in ("E", "E_dir", "lfni", "argmin", "reason_code"):
         assert equal(getattr(ref_full, key), getattr(new_full, key)), key
+
+
+SIGNATURES = r"""
+import json, numpy as np
+from redkin import load_model
+from redkin.design import DesignProblem
+from redkin.indices import local_indices
+from redkin.kernels import fk, lfni_zbg, set_backend
+from redkin.kinematics import forward_kinematics, inverse_kinematics
+from redkin.simulation import simulate_workspace
+from redkin.workspace import PoseGrid, lfni_grid_T
+set_backend("numba")
+B = load_model("B")
+P = np.random.default_rng(0).uniform(B.workspace.lower, B.workspace.upper, size=(300, 3))
+local_indices(B, P), local_indices(B, np.ascontiguousarray(P))  # the model's read-only geometry, the user's poses
+lfni_grid_T(B, PoseGrid(B.workspace.lower, B.workspace.upper, [0.05] * 3).axes)
+problem = DesignProblem()
+problem.lfni_maps(problem.lambda0[None].copy())  # a design's own (writable) geometry
+q = inverse_kinematics(B, P[:50])[0][:, 1:]
+forward_kinematics(B, q, legs=(1, 2, 3), start=P[:50])
+simulate_workspace(B, B.windows["paper"], n_poses=20, n_draws=3, seed=0)
+kernels = {"_zbg_lfni_exact": lfni_zbg._zbg_lfni_exact, "_zbg_indices": lfni_zbg._zbg_indices,
+           "newton_distance": fk.newton_distance, "perturbed_solves": fk.perturbed_solves}
+print(json.dumps({k: [str(s) for s in f.signatures] for k, f in kernels.items()}))
+"""
+
+
+def test_one_compiled_signature_per_kernel_whatever_the_caller():
+    """The model's read-only arrays, a design's and a user's writable ones reach each kernel as the same
+    argument types (backend.readonly): one compile each, not one per caller (a fresh process: its
+    signatures are the ones these calls needed)."""
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", SIGNATURES], capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-3000:]
+    seen = json.loads(out.stdout.strip().splitlines()[-1])
+    for name, signatures in seen.items():
+        assert len(signatures) <= 1, (name, signatures)
+    assert seen["_zbg_lfni_exact"] and seen["_zbg_indices"] and seen["newton_distance"]

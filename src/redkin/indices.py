@@ -29,7 +29,7 @@ from . import checks
 from .core.linalg import SINGULAR_RTOL, frobenius, inverse_or_singular_T
 from .core.rotations import cross
 from .errors import InputError
-from .kernels.backend import apply_threads, compiled, hot_path
+from .kernels.backend import apply_threads, compiled, hot_path, readonly
 from .kinematics import (
     REACH_SINGULAR, closure_failed_T, kinematic_state, kinematic_state_T, reachability_T, reason_code_T, reason_text, require_model,
 )
@@ -174,8 +174,8 @@ def _compiled_errors_T(J_b, J_t, theta, subsets):
     tables = _kernel_tables(theta, subsets)
     apply_threads(J_b.shape[2])
     if J_b.shape[1] == 3:
-        return K.counterpart_errors_n3_T(J_b, J_t, *tables, SINGULAR_RTOL)
-    return K.counterpart_errors_T(J_b, J_t, *tables, SINGULAR_RTOL)
+        return K.counterpart_errors_n3_T(*readonly(J_b, J_t, *tables, SINGULAR_RTOL))
+    return K.counterpart_errors_T(*readonly(J_b, J_t, *tables, SINGULAR_RTOL))
 
 
 def lfni_value_T(J_b, J_t, theta, subsets, lean: bool = False) -> np.ndarray:
@@ -190,8 +190,8 @@ def lfni_value_T(J_b, J_t, theta, subsets, lean: bool = False) -> np.ndarray:
         tables = _kernel_tables(theta, subsets)
         apply_threads(J_b.shape[2])
         if J_b.shape[1] == 3:
-            return K.lfni_value_n3_T(J_b, J_t, *tables, SINGULAR_RTOL, not lean)
-        return K.lfni_value_T(J_b, J_t, *tables, SINGULAR_RTOL)
+            return K.lfni_value_n3_T(*readonly(J_b, J_t, *tables, SINGULAR_RTOL, not lean))
+        return K.lfni_value_T(*readonly(J_b, J_t, *tables, SINGULAR_RTOL))
     E, E_dir = counterpart_errors_T({"J_b": J_b, "J_t": J_t}, theta, subsets)
     regular = np.isfinite(E) & np.isfinite(E_dir).all(axis=1)
     return np.min(np.where(regular, E, np.inf), axis=0)
@@ -322,8 +322,8 @@ def _local_indices_fused(model: Manipulator, pT: np.ndarray, subsets, batch) -> 
             sl = slice(lo, lo + (1 << 18))
             r, R, J_r, J_w = model.parameterisation.frames_T(np.ascontiguousarray(pT[:, sl]))  # contiguous: SIMD trig
             apply_threads(r.shape[1])
-            e, ed, lfni[sl], argmin[sl], code[sl] = distance_indices_T(
-                r, R, J_r, J_w, A, B, tool, np.asarray(zr, bool), np.asarray(zw, bool), *limits, *tables, SINGULAR_RTOL)
+            e, ed, lfni[sl], argmin[sl], code[sl] = distance_indices_T(*readonly(
+                r, R, J_r, J_w, A, B, tool, np.asarray(zr, bool), np.asarray(zw, bool), *limits, *tables, SINGULAR_RTOL))
             E[sl], E_dir[sl] = e, ed
     return LocalIndices(subsets=subsets, E=E.reshape(batch + (s,)), E_dir=E_dir.reshape(batch + (s, 3)),
                         lfni=lfni.reshape(batch), argmin=argmin.reshape(batch), reason_code=code.reshape(batch), leg_count=model.m)

@@ -27,7 +27,7 @@ from . import checks
 from .errors import InputError
 from .core.linalg import inverse_or_singular_T
 from .core.rotations import cross
-from .kernels.backend import compiled
+from .kernels.backend import compiled, readonly
 from .model import Manipulator
 
 # ---------------------------------------------------------------- pose-last kernels
@@ -148,8 +148,8 @@ def distance_state_compiled_T(model: Manipulator, pT, r, R, J_r, J_w, A, B) -> d
     zr, zw = zeros if zeros is not None else (np.zeros((3, n), bool),) * 2
     N = pT.shape[1]
     geometry = lambda G: np.broadcast_to(_geometry_T(np.asarray(G, float)), (G.shape[0], 3, N))  # noqa: E731
-    a, w, q, J_b, t, J_t = distance_state_T(r, R, J_r, J_w, geometry(A), geometry(B), np.asarray(model.tool, float),
-                                            np.asarray(zr, bool), np.asarray(zw, bool))
+    a, w, q, J_b, t, J_t = distance_state_T(*readonly(r, R, J_r, J_w, geometry(A), geometry(B), np.asarray(model.tool, float),
+                                                      np.asarray(zr, bool), np.asarray(zw, bool)))
     return dict(p=pT, r=r, R=R, J_r=J_r, J_w=J_w, a=a, q=q, w=w, J_b=J_b, t=t, tcp=r + t, J_t=J_t)
 
 
@@ -694,8 +694,8 @@ def _newton_distance_compiled(model, target_c, legs, P, tol, max_iter, fit, plan
     impossible = ~met
     code, A_k, B_k, zr, zw = plan
     size, absolute = divergence_size(model, legs)  # the kernel forms divergence_bound per solve
-    return fk.newton_distance(code, A_k, B_k, zr, zw, target_c, P, float(tol), int(max_iter), bool(fit), size, absolute, DIVERGE_FACTOR,
-                              impossible, SINGULAR_RTOL)
+    return fk.newton_distance(*readonly(code, A_k, B_k, zr, zw, target_c), P, float(tol), int(max_iter), bool(fit), size, absolute,
+                              DIVERGE_FACTOR, *readonly(impossible), SINGULAR_RTOL)  # P: in and out
 
 
 def compiled_prs3_plan(model, legs):

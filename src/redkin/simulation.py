@@ -520,6 +520,7 @@ def perturbed_tcp_solves(model, poses, legs, dq, chunk: int | None = None, progr
     if plan is not None:
         from .core.linalg import SINGULAR_RTOL
         from .kernels import fk
+        from .kernels.backend import readonly
 
         fk.use_threads(min(N * D, chunk))
         code_k, A_k, B_k, zr, zw = plan
@@ -534,7 +535,7 @@ def perturbed_tcp_solves(model, poses, legs, dq, chunk: int | None = None, progr
             dq_c = np.ascontiguousarray(dq_sl, dtype=float)
             rows = min(lo + per, N) - lo
             status, ok, check = np.empty((rows, D), np.int8), np.empty((rows, D), bool), np.empty(rows)
-            fk.perturbed_solves(code_k, A_k, B_k, zr, zw, tool, poses_c[sl], q_c[sl], tcp_c[sl], dq_c, 1e-12, 30,
+            fk.perturbed_solves(*readonly(code_k, A_k, B_k, zr, zw, tool, poses_c[sl], q_c[sl], tcp_c[sl], dq_c), 1e-12, 30,
                                 len(legs) > model.n, size, absolute, DIVERGE_FACTOR, SINGULAR_RTOL, status, ok, e[sl], rot[sl], check)
             code[sl] = _fk_codes(status, ok)
             if ok.any():

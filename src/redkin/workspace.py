@@ -523,7 +523,7 @@ def distance_lfni_values_T(model: Manipulator, pT: np.ndarray, A: np.ndarray, B:
     pose its frames."""
     from .core.linalg import SINGULAR_RTOL
     from .kernels import lfni as K
-    from .kernels.backend import apply_threads
+    from .kernels.backend import apply_threads, readonly
 
     _, _, tool, lo, hi, base, plat = _distance_consts(model)
     A, B = np.ascontiguousarray(A, float), np.ascontiguousarray(B, float)
@@ -534,7 +534,7 @@ def distance_lfni_values_T(model: Manipulator, pT: np.ndarray, A: np.ndarray, B:
         return zbg_lfni_T(pT[0], pT[1], pT[1], pT[2], pT[2], False, A, B, tool, lo, hi, base, plat,  # angles: trig inside
                           *tables, SINGULAR_RTOL, not lean)
     r, R, J_r, J_w = model.parameterisation.frames_T(pT)
-    return K.distance_lfni_T(r, R, J_r, J_w, A, B, tool, lo, hi, base, plat, *tables, SINGULAR_RTOL, not lean)
+    return K.distance_lfni_T(*readonly(r, R, J_r, J_w, A, B, tool, lo, hi, base, plat, *tables, SINGULAR_RTOL, not lean))
 
 
 def distance_lfni_grid_T(model: Manipulator, axes, A: np.ndarray, B: np.ndarray, tables,

@@ -411,15 +411,16 @@ class DerivedMotion:
         Newton and tail); the poses it leaves go to the damped Gauss-Newton here, as in the reference."""
         from ..core.linalg import SINGULAR_RTOL
         from ..kernels import fk as _fk
+        from ..kernels.backend import readonly
         from ..kernels.motion import rail_link_motion
 
         st = self._stack
         n, N = p_T.shape
         _fk.use_threads(N)
-        x, r, R, J_r, J_w, status, iterations, residual, rest = rail_link_motion(
+        x, r, R, J_r, J_w, status, iterations, residual, rest = rail_link_motion(*readonly(
             np.ascontiguousarray(p_T, dtype=float), np.array(self.index_independent, np.int64), np.array(self.index_dependent, np.int64),
             np.ascontiguousarray(self.reference[self.index_dependent]), st.base, st.hinge, st.platform, st.rail, st.length,
-            np.sum(st.hinge * st.base, axis=1), float(tol), int(min(newton_steps, max_iter)), float(step_tol), float(y_max), SINGULAR_RTOL)
+            np.sum(st.hinge * st.base, axis=1), float(tol), int(min(newton_steps, max_iter)), float(step_tol), float(y_max), SINGULAR_RTOL))
         rest = np.flatnonzero(rest)
         if rest.size:  # the damped Gauss-Newton decides these (and names their status), then the reference's tail
             d = 6 - n
@@ -609,13 +610,14 @@ def actuation_T(chain: Chain, r, R, J_r, J_w, tol: float = 1e-12) -> tuple[np.nd
     cf = chain.closed_form
     if type(cf) is RailLinkIK and cf.actuates(chain) and _compiled():  # the compiled closed form (equal, tested)
         from ..kernels import fk as _fk
+        from ..kernels.backend import readonly
         from ..kernels.motion import rail_link_actuation
 
         _fk.use_threads(r.shape[-1])
         f = lambda v: np.ascontiguousarray(v, dtype=float)  # noqa: E731
-        return rail_link_actuation(f(r), f(R), f(J_r), f(J_w), f(cf.base_point), f(cf.rail), f(cf.hinge), f(cf.platform_point),
-                                   float(cf.length), float(cf.length**2), float(cf.mode), float(chain.home_values[0]),
-                                   float(cf.slider0), float(tol), RANK_RTOL)
+        return rail_link_actuation(*readonly(f(r), f(R), f(J_r), f(J_w), f(cf.base_point), f(cf.rail), f(cf.hinge),
+                                             f(cf.platform_point)), float(cf.length), float(cf.length**2), float(cf.mode),
+                                   float(chain.home_values[0]), float(cf.slider0), float(tol), RANK_RTOL)
     if cf is not None and hasattr(cf, "actuates") and cf.actuates(chain):
         return cf.actuation_T(chain, r, R, J_r, J_w, tol=tol)
     R_l, r_l = np.moveaxis(R, (0, 1), (-2, -1)), np.moveaxis(r, 0, -1)

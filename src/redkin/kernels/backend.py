@@ -12,6 +12,8 @@ from __future__ import annotations
 import os
 import warnings
 
+import numpy as np
+
 from ..errors import InputError
 
 BACKENDS = ("numba", "numpy")
@@ -106,6 +108,37 @@ def apply_threads(poses: int | None = None) -> int:
     return count
 
 
+def readonly(*args) -> tuple:
+    """The input arguments of a kernel call, each array as a read-only view (no copy; other values as
+    they are): numba compiles a kernel once per argument type and types a read-only array apart from
+    a writable one, so without this the model's read-only geometry and a design's or a user's
+    writable arrays would compile each kernel twice. Never for an array the kernel writes."""
+    out = []
+    for a in args:
+        if isinstance(a, np.ndarray) and a.flags.writeable:
+            a = a.view()
+            a.flags.writeable = False
+        out.append(a)
+    return tuple(out)
+
+
+_controller: list = []
+
+
+def _blas_controller():
+    """threadpoolctl's controller of the BLAS libraries loaded (NumPy's, at its import), made once:
+    each new one scans every loaded library (~1 ms). None without threadpoolctl (optional: BLAS
+    then keeps its own setting)."""
+    if not _controller:
+        try:
+            from threadpoolctl import ThreadpoolController
+        except ImportError:
+            _controller.append(None)
+        else:
+            _controller.append(ThreadpoolController())
+    return _controller[0]
+
+
 class hot_path:
     """Context of a compiled hot path over ``poses`` poses: numba's threads from :func:`threads`,
     and BLAS limited to one thread (threadpoolctl) for large batches, so that no BLAS worker spins
@@ -118,11 +151,9 @@ class hot_path:
         if compiled():
             apply_threads(self.poses)
         if self.poses >= BLAS_LIMIT_POSES:
-            try:
-                from threadpoolctl import threadpool_limits
-            except ImportError:  # optional: without it BLAS keeps its own setting
-                return self
-            self._limit = threadpool_limits(limits=1, user_api="blas")
+            controller = _blas_controller()
+            if controller is not None:
+                self._limit = controller.limit(limits=1, user_api="blas")
         return self
 
     def __exit__(self, *exc):

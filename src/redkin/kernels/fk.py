@@ -25,6 +25,10 @@ per thread; the fused Monte Carlo runs its draws through the same lockstep. The 
 :func:`_newton_one` serves every other case. The tests hold the lockstep lane by lane with the scalar
 Newton and both bit for bit with the reference.
 
+Calls between the compiled functions pass counters and flags as ``np.int64(...)`` / ``np.bool_(...)``:
+numba compiles a callee once per argument type, and a bare constant is typed as a literal of its value,
+which would compile the callee again for each value passed.
+
 Parameterisation codes (:data:`FRAMES`): 0 z-beta-gamma (Eqs. 5, 6, 10, 12), 1 xyz-fixed-angles,
 2 x-y-phi, 3 xyz, 4 xyz-phi, 5 the 6-D x-y-z-Rx-Ry-Rz description of a derived motion without
 constraining legs (6-UPS family: x = p).
@@ -37,7 +41,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .small3 import adjugate3, leg_vector, zbg_leg_row
+from .small3 import adjugate3, leg_row_entry, leg_vector, zbg_leg_row
 
 #: Status codes, as kinematics.FK_STATUS (converged, max_iterations, singular, non_finite, diverged, unreachable).
 CONVERGED, MAX_ITERATIONS, SINGULAR, NON_FINITE, DIVERGED, UNREACHABLE = 0, 1, 2, 3, 4, 5
@@ -151,14 +155,8 @@ def _inverse_jacobian(w, a, Jr, Jw, zr, zw, J):
         c1 = a[i, 2] * w[i, 0] - a[i, 0] * w[i, 2]
         c2 = a[i, 0] * w[i, 1] - a[i, 1] * w[i, 0]
         for j in range(n):
-            J[i, j] = 0.0
-        for kk in range(3):
-            ck = c0 if kk == 0 else (c1 if kk == 1 else c2)
-            for j in range(n):
-                if not zr[kk, j]:
-                    J[i, j] += w[i, kk] * Jr[kk, j]
-                if not zw[kk, j]:
-                    J[i, j] += ck * Jw[kk, j]
+            J[i, j] = leg_row_entry(zr, zw, j, w[i, 0], w[i, 1], w[i, 2], c0, c1, c2, Jr[0, j], Jr[1, j], Jr[2, j],
+                                    Jw[0, j], Jw[1, j], Jw[2, j])
 
 
 @njit(cache=True, error_model="numpy")
@@ -452,7 +450,7 @@ def _newton_zbg3_shared(A, B, t0, t1, t2, z, beta, gamma, tol, max_iter, bound, 
     s2 = -(m20 * e0 + m21 * e1 + m22 * e2)
     if not (math.isfinite(s0) and math.isfinite(s1) and math.isfinite(s2)):
         return SINGULAR, 0, res_max, z, beta, gamma
-    return _newton_zbg3(A, B, t0, t1, t2, z + s0, beta + s1, gamma + s2, tol, max_iter, bound, impossible, rtol, 1)
+    return _newton_zbg3(A, B, t0, t1, t2, z + s0, beta + s1, gamma + s2, tol, max_iter, bound, impossible, rtol, np.int64(1))
 
 
 #: Lanes of the lockstep Newton (:func:`_zbg3_lockstep`): the poses one straight-line pass runs over.
@@ -581,7 +579,7 @@ def _zbg3_fk_lanes(lo, hi, A, B, target, P, tol, max_iter, size, absolute, facto
                 W[row * L + s] = 0.0
         W[_ST * L + s], W[_IT * L + s], W[_RES * L + s] = float(MAX_ITERATIONS), 0.0, np.inf
         W[_CB * L + s], W[_SB * L + s], W[_CG * L + s], W[_SG * L + s] = 0.0, 0.0, 0.0, 0.0  # no stale bits in masked lanes
-    _zbg3_lockstep(W, A, B, tol, max_iter, rtol, 0)
+    _zbg3_lockstep(W, A, B, tol, max_iter, rtol, np.int64(0))
     for s in range(hi - lo):
         j = lo + s
         P[j, 0], P[j, 1], P[j, 2] = W[_Z * L + s], W[_BE * L + s], W[_GA * L + s]
@@ -607,7 +605,7 @@ def _newton_block(lo, hi, code, A, B, zr, zw, target, P, tol, max_iter, fit, siz
         bound = factor * (size + big)
         if zbg3:
             st, it, rs, P[s, 0], P[s, 1], P[s, 2] = _newton_zbg3(A, B, target[s, 0], target[s, 1], target[s, 2], P[s, 0], P[s, 1], P[s, 2],
-                                                             tol, max_iter, bound, impossible[s], rtol)
+                                                             tol, max_iter, bound, impossible[s], rtol, np.int64(0))
         else:
             st, it, rs = _newton_one(code, A, B, zr, zw, target[s], P[s], tol, max_iter, fit, bound, impossible[s], rtol,
                                      r, R, Jr, Jw, a, w, q, res, J, M, g, step, work)
@@ -682,7 +680,7 @@ def _perturbed_block(lo, hi, code, A, B, zr, zw, tool, poses, q_nom, tcp_nom, dq
         else:
             start = (0.0, 0.0, 0.0, True, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         for d in range(D):
-            impossible = False
+            impossible = np.bool_(False)  # not a literal: one compiled callee (see module docstring)
             big = 0.0  # np.max(target, initial=0.0) of kinematics.divergence_bound (of |target| when absolute)
             for j in range(k):
                 target[j] = q_nom[i, j] + dq[i, d, j]
@@ -772,7 +770,7 @@ def _perturbed_zbg3_block(lo, hi, A, B, tool, poses, q_nom, tcp_nom, dq, tol, ma
                 continue
             ii = f // D
             i, d = lo + ii, f - ii * D
-            impossible = False
+            impossible = np.bool_(False)  # not a literal: one compiled callee (see module docstring)
             big = 0.0  # np.max(target, initial=0.0) of kinematics.divergence_bound (of |target| when absolute)
             t0, t1, t2 = q_nom[i, 0] + dq[i, d, 0], q_nom[i, 1] + dq[i, d, 1], q_nom[i, 2] + dq[i, d, 2]
             for t in (t0, t1, t2):
@@ -802,7 +800,7 @@ def _perturbed_zbg3_block(lo, hi, A, B, tool, poses, q_nom, tcp_nom, dq, tol, ma
             W[_Z * L + s], W[_BE * L + s], W[_GA * L + s] = z, beta, gamma
             W[_ST * L + s], W[_IT * L + s], W[_RES * L + s] = float(decided), 0.0, res_max
             W[_ACT * L + s] = 1.0 if go else 0.0
-        _zbg3_lockstep(W, A, B, tol, max_iter, rtol, 1)
+        _zbg3_lockstep(W, A, B, tol, max_iter, rtol, np.int64(1))
         for s in range(min(L, total - c0)):  # in draw order: the check's running max as the scalar path
             f = c0 + s
             ii = f // D

@@ -29,7 +29,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .small3 import adjugate3
+from .small3 import adjugate3, leg_row_entry
 
 INF = np.inf
 #: Poses per parallel work item (scratch arrays are allocated once per block).
@@ -66,20 +66,8 @@ def distance_state_T(r, R, J_r, J_w, A, B, tool, zr, zw):
             w[i, 0, p], w[i, 1, p], w[i, 2, p] = w0, w1, w2
             c0, c1, c2 = a1 * w2 - a2 * w1, a2 * w0 - a0 * w2, a0 * w1 - a1 * w0  # a_i x w_i
             for j in range(n):  # Eq. (14), entry by entry in the reference's order
-                v = 0.0
-                if not zr[0, j]:
-                    v += w0 * J_r[0, j, p]
-                if not zw[0, j]:
-                    v += c0 * J_w[0, j, p]
-                if not zr[1, j]:
-                    v += w1 * J_r[1, j, p]
-                if not zw[1, j]:
-                    v += c1 * J_w[1, j, p]
-                if not zr[2, j]:
-                    v += w2 * J_r[2, j, p]
-                if not zw[2, j]:
-                    v += c2 * J_w[2, j, p]
-                J_b[i, j, p] = v
+                J_b[i, j, p] = leg_row_entry(zr, zw, j, w0, w1, w2, c0, c1, c2, J_r[0, j, p], J_r[1, j, p], J_r[2, j, p],
+                                             J_w[0, j, p], J_w[1, j, p], J_w[2, j, p])
         t0 = tool[0] * R[0, 0, p] + tool[1] * R[0, 1, p] + tool[2] * R[0, 2, p]
         t1 = tool[0] * R[1, 0, p] + tool[1] * R[1, 1, p] + tool[2] * R[1, 2, p]
         t2 = tool[0] * R[2, 0, p] + tool[1] * R[2, 1, p] + tool[2] * R[2, 2, p]
@@ -491,20 +479,8 @@ def _distance_full(p, r, R, J_r, J_w, A, B, tool, zr, zw, lo, hi, base_cos, plat
             bits |= 4
         c0, c1, c2 = a1 * w2_ - a2 * w1, a2 * w0 - a0 * w2_, a0 * w1 - a1 * w0
         for j in range(3):  # Eq. (14) entry by entry, structural zeros skipped, as the reference
-            v = 0.0
-            if not zr[0, j]:
-                v += w0 * J_r[0, j]
-            if not zw[0, j]:
-                v += c0 * J_w[0, j]
-            if not zr[1, j]:
-                v += w1 * J_r[1, j]
-            if not zw[1, j]:
-                v += c1 * J_w[1, j]
-            if not zr[2, j]:
-                v += w2_ * J_r[2, j]
-            if not zw[2, j]:
-                v += c2 * J_w[2, j]
-            J_b[i, j] = v
+            J_b[i, j] = leg_row_entry(zr, zw, j, w0, w1, w2_, c0, c1, c2, J_r[0, j], J_r[1, j], J_r[2, j],
+                                      J_w[0, j], J_w[1, j], J_w[2, j])
         norms[i] = math.sqrt(J_b[i, 0] * J_b[i, 0] + J_b[i, 1] * J_b[i, 1] + J_b[i, 2] * J_b[i, 2])
     t0 = tool[0] * R[0, 0] + tool[1] * R[0, 1] + tool[2] * R[0, 2]
     t1 = tool[0] * R[1, 0] + tool[1] * R[1, 1] + tool[2] * R[1, 2]

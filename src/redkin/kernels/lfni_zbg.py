@@ -31,6 +31,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from .backend import readonly
 from .small3 import zbg_leg_row
 
 INF = np.inf
@@ -298,8 +299,8 @@ def zbg_lfni_T(z, cb, sb, cg, sg, grid, A, B, tool, lo, hi, base_cos, platform_c
     per block of poses, the frames once per block for every design. The exact and the lean form
     are two kernels (each compiles only its own path, at its first use)."""
     kernel = _zbg_lfni_exact if exact else _zbg_lfni_lean
-    return kernel(z, cb, sb, cg, sg, grid, A, B, tool, lo, hi, base_cos, platform_cos, w2, unweighted, pairs, columns,
-                  legs, rtol)
+    return kernel(*readonly(z, cb, sb, cg, sg, grid, A, B, tool, lo, hi, base_cos, platform_cos, w2, unweighted, pairs,
+                            columns, legs, rtol))
 
 
 @njit(cache=True, error_model="numpy")
@@ -353,7 +354,6 @@ def _full_blocks(b0, b1, N, z, cb, sb, cg, sg, grid, A, B, tool, lo, hi, base_co
                 lfni[g], argmin[g] = best[p], arg[p]
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
 def zbg_indices_T(z, cb, sb, cg, sg, grid, A, B, tool, lo, hi, base_cos, platform_cos, w2, unweighted, pairs, columns,
                   legs, rtol, E, E_dir, lfni, argmin, code):
     """The full output of one design (A, B (1, m, 3)), written in place: E (N, s), E_dir (N, s, 3)
@@ -361,6 +361,14 @@ def zbg_indices_T(z, cb, sb, cg, sg, grid, A, B, tool, lo, hi, base_cos, platfor
     unreachable), code (N,) int8 the reasons (bit 1 a stroke, 2 every counterpart singular, 4 a
     cone; ``kinematics.reachability_T``). The operations of ``indices.indices_from_T`` on the
     reference's E (+inf where singular): bit for bit."""
+    _zbg_indices(*readonly(z, cb, sb, cg, sg, grid, A, B, tool, lo, hi, base_cos, platform_cos, w2, unweighted, pairs,
+                           columns, legs, rtol), E, E_dir, lfni, argmin, code)
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def _zbg_indices(z, cb, sb, cg, sg, grid, A, B, tool, lo, hi, base_cos, platform_cos, w2, unweighted, pairs, columns,
+                 legs, rtol, E, E_dir, lfni, argmin, code):
+    """:func:`zbg_indices_T`'s kernel."""
     N = z.shape[0] * cb.shape[0] * cg.shape[0] if grid else z.shape[0]
     blocks, per = _tasks(N)
     for t in prange((blocks + per - 1) // per):

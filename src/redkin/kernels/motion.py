@@ -258,9 +258,9 @@ def _motion_prs3_pose(z, al, be, ref, base, hinge, platform, rail, length, tb, t
         R00, R10, R20 = cg * c00 + sg * c10, cg * c01 + sg * c11, cg * c02 + sg * c12
         R01, R11, R21 = cg * c10 - sg * c00, cg * c11 - sg * c01, cg * c12 - sg * c02
         R02, R12, R22 = c20, c21, c22
-        g0, a00, a01, a02, a03, a04, a05 = _leg_rows(0, base, hinge, platform, tb, y0, y1, z, R00, R01, R02, R10, R11, R12, R20, R21, R22, c10, c11, c12, c20, c21, c22)
-        g1, a10, a11, a12, a13, a14, a15 = _leg_rows(1, base, hinge, platform, tb, y0, y1, z, R00, R01, R02, R10, R11, R12, R20, R21, R22, c10, c11, c12, c20, c21, c22)
-        g2, a20, a21, a22, a23, a24, a25 = _leg_rows(2, base, hinge, platform, tb, y0, y1, z, R00, R01, R02, R10, R11, R12, R20, R21, R22, c10, c11, c12, c20, c21, c22)
+        g0, a00, a01, a02, a03, a04, a05 = _leg_rows(np.int64(0), base, hinge, platform, tb, y0, y1, z, R00, R01, R02, R10, R11, R12, R20, R21, R22, c10, c11, c12, c20, c21, c22)
+        g1, a10, a11, a12, a13, a14, a15 = _leg_rows(np.int64(1), base, hinge, platform, tb, y0, y1, z, R00, R01, R02, R10, R11, R12, R20, R21, R22, c10, c11, c12, c20, c21, c22)
+        g2, a20, a21, a22, a23, a24, a25 = _leg_rows(np.int64(2), base, hinge, platform, tb, y0, y1, z, R00, R01, R02, R10, R11, R12, R20, R21, R22, c10, c11, c12, c20, c21, c22)
         res = _nanmax3(abs(g0), abs(g1), abs(g2))
         # G_y = dG[:, (0, 1, 5)], inverse by the adjugate (core.linalg.inverse_or_singular_T)
         a, b, c, d, e, f, g, h, i_ = a00, a01, a05, a10, a11, a15, a20, a21, a25

@@ -24,6 +24,27 @@ def adjugate3(a, b, c, d, e, f, g, h, i_):
 
 
 @njit(inline="always", error_model="numpy")
+def leg_row_entry(zr, zw, j, w0, w1, w2, c0, c1, c2, r0, r1, r2, s0, s1, s2):
+    """Entry j of the row J_b,i = w^T J_r + (a x w)^T J_w (Eq. 14) of a distance leg: w (unit vector,
+    Eq. 9), c = a x w, column j of J_r (r0, r1, r2) and of J_w (s0, s1, s2); the structural zeros
+    zr, zw (3, n) bool of J_r, J_w skipped, as the reference does."""
+    v = 0.0
+    if not zr[0, j]:
+        v += w0 * r0
+    if not zw[0, j]:
+        v += c0 * s0
+    if not zr[1, j]:
+        v += w1 * r1
+    if not zw[1, j]:
+        v += c1 * s1
+    if not zr[2, j]:
+        v += w2 * r2
+    if not zw[2, j]:
+        v += c2 * s2
+    return v
+
+
+@njit(inline="always", error_model="numpy")
 def zbg_leg_row(w0, w1, w2, a0, a1, a2, cb, sb, zc, zs):
     """The row J_b,i (Eq. 14) of a distance leg with unit vector w and a = R A (Eq. 7) at a z-beta-gamma
     pose (J_r, J_w of Eqs. 10, 12: their nonzero entries only; zc = z cos beta, zs = z sin beta)."""
