@@ -7,14 +7,19 @@ import time
 import numpy as np
 
 
-def best_time(fn, repeat: int = 5) -> float:
-    """Best wall time [s] of ``repeat`` calls (the machine is shared; the minimum is the least noisy)."""
-    best = np.inf
-    for _ in range(repeat):
+def wall_times(fn, repeat: int = 5) -> np.ndarray:
+    """Wall times [s] (repeat,) of ``repeat`` calls, each result dropped before the next call."""
+    out = np.empty(repeat)
+    for k in range(repeat):
         t0 = time.perf_counter()
         fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
+        out[k] = time.perf_counter() - t0
+    return out
+
+
+def best_time(fn, repeat: int = 5) -> float:
+    """Best wall time [s] of ``repeat`` calls (the machine is shared; the minimum is the least noisy)."""
+    return float(wall_times(fn, repeat).min())
 
 
 def report(label, count, fast, naive, naive_count, target=None, unit="poses/s"):

@@ -28,7 +28,7 @@ import time
 
 import numpy as np
 
-from _common import best_time
+from _common import best_time, wall_times
 
 from redkin import load_model
 from redkin import indices
@@ -61,9 +61,12 @@ def rates(model, N, rng):
     pT = np.ascontiguousarray(P.T)
     tables = _kernel_tables(model.theta, counterpart_subsets(model.m, model.n))
     on("numba", lambda: (local_indices(model, P[:1000]), lfni_values_T(model, pT[:, :1000])))  # compile / load
-    full = N / on("numba", lambda: best_time(lambda: local_indices(model, P), 3))
+    calls = on("numba", lambda: wall_times(lambda: local_indices(model, P), 9))
+    full = N / calls.min()
     full_np = N / on("numpy", lambda: best_time(lambda: local_indices(model, P), 1))
     line(f"{model.name}: LFNI full output, {N:.0e} poses", full / 1e6, "M/s", full_np / 1e6, 15)
+    print(f"{'':44s} the 9 calls (fresh outputs each): median {N / np.median(calls) / 1e6:.3g}, "
+          f"slowest {N / calls.max() / 1e6:.3g} M/s", flush=True)
     if indices.fused_frames(model):  # where the time goes: the kernel alone, outputs allocated and touched before
         from redkin.core.linalg import SINGULAR_RTOL
         from redkin.kernels.lfni_zbg import zbg_indices_T
