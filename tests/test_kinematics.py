@@ -146,6 +146,20 @@ def test_pose_bad_input(A):
         kinematic_state(A, "zero")
 
 
+def test_finite_check_sees_every_non_finite_entry_and_accepts_a_sum_that_overflows():
+    """checks.finite_array decides by the sum of the entries first: inf - inf (NaN), one NaN among
+    large values, and finite values whose sum overflows to inf must each get the right answer."""
+    from redkin.checks import finite_array
+
+    big = np.full((4, 3), 1e308)  # finite; its sum is inf
+    assert finite_array(big, "pose", 3, "(..., 3)") is not None
+    for bad, count, where in (([[np.inf, -np.inf, 0.0]], 2, "(0, 0)"), ([[1e308, 1e308, 1e308], [0.0, np.nan, 0.0]], 1, "(1, 1)"),
+                              ([[0.0, 0.0, -np.inf]], 1, "(0, 2)")):
+        with pytest.raises(ValueError) as err:
+            finite_array(np.array(bad), "pose", 3, "(..., 3)")
+        assert f"pose: {count} non-finite value(s) (NaN or inf), first at index {where}" in str(err.value)
+
+
 def test_rotations_equal_the_elementary_products(A, hexa8, rng):
     """Eq. (6) R = Rx(beta) Ry(gamma); the 6-DOF pose R = Rz(psi) Ry(theta) Rx(phi)."""
     from redkin.core.rotations import rot_x, rot_y, rot_z

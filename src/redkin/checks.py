@@ -55,7 +55,9 @@ def finite_array(value, field: str, last: int | None, shape_hint: str, min_ndim:
     arr = float_array(value, field, shape_hint)
     if arr.ndim < min_ndim or (last is not None and arr.shape[-1] != last):
         raise InputError(f"{field}: expected shape {shape_hint}, got shape {arr.shape}")
-    if np.isfinite(np.sum(arr)):  # one pass, no temporary: a NaN or inf entry makes the sum NaN or inf
+    with np.errstate(over="ignore", invalid="ignore"):
+        total = np.sum(arr)
+    if np.isfinite(total):  # one pass, no temporary: a NaN or inf entry makes the sum NaN or inf
         return arr
     bad = ~np.isfinite(arr)  # the sum may also overflow: look at the entries
     if bad.any():
