@@ -138,6 +138,9 @@ def test_seed_cache_never_replaces_a_filled_cache(tmp_path):
     (tmp_path / "empty").mkdir()
     assert not seed_cache(str(tmp_path / "empty"), str(tmp_path / "t2"))  # nothing to seed from
     assert seed_cache(str(source), str(tmp_path / "t2")) and [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+    (tmp_path / "t3" / "m").mkdir(parents=True)
+    (tmp_path / "t3" / "m" / "f.nbc").write_bytes(b"no index")  # not filled (an interrupted copy): replaced
+    assert seed_cache(str(source), str(tmp_path / "t3")) and (tmp_path / "t3" / "m" / "f.nbi").read_bytes() == b"new"
 
 
 def test_the_worker_starts_when_a_core_is_idle(monkeypatch):

@@ -81,9 +81,9 @@ def seed_cache(source: str, target: str) -> bool:
         tmp = tempfile.mkdtemp(prefix=".seeding-", dir=parent)
         try:
             shutil.copytree(source, tmp, dirs_exist_ok=True)
-            if os.path.isdir(target):
-                os.rmdir(target)  # empty (not filled): an OSError otherwise, and the copy is dropped
-            os.rename(tmp, target)
+            if os.path.isdir(target) and not cache_filled(target):  # no index: nothing any run would load
+                shutil.rmtree(target)
+            os.rename(tmp, target)  # an OSError if another run seeded it meanwhile: its copy stays
         finally:
             shutil.rmtree(tmp, ignore_errors=True)
     except OSError:
@@ -183,9 +183,9 @@ class BackgroundMap:
 
     The first run (a worker cache past the first not yet filled) runs one worker for every item:
     several workers would each compile the same kernels, and on 2 cores that extra compile slowed
-    the caller's own (`reproduce` 57-59 s against 52 s with one worker). Its cache then seeds the
-    others (:func:`seed_cache`), so the next run runs one worker per item (warm: 12.7-13.1 s
-    against 15.0-15.2 s with one worker, the same machine and load)."""
+    the caller's own (`reproduce` 71 s against 54 s with one worker). Its cache then seeds the
+    others (:func:`seed_cache`), so the next run runs one worker per item (`reproduce` warm
+    12.4-13.0 s against 14.9-15.1 s with one worker, the same machine and load)."""
 
     def __init__(self, fn, items: dict, *args):
         self._seeds = [k for k in range(1, len(items)) if not cache_filled(worker_cache_dir(k))]

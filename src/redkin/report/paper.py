@@ -328,9 +328,10 @@ def run_study(out, seed: int = 0, quick: bool = False, progress: bool = True, st
 
 
 def _physics_in_background(seed: int, quick: bool, steps, parallel):
-    """The physics check of A and B started in two worker processes, one per model (background.py),
-    or None: not wanted, parallel False (or by default no idle core), no MuJoCo (the step then says so in
-    process), or no writable cache for the worker."""
+    """The physics check of A and B started in worker processes (background.BackgroundMap: one per
+    model once the first run has seeded their caches), or None: not wanted, parallel False (or by
+    default no idle core), no MuJoCo (the step then says so in process), or no writable cache for
+    the workers."""
     from importlib.util import find_spec
 
     from .background import BackgroundMap, parallel_default
