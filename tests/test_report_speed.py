@@ -4,6 +4,7 @@ stops at the very step of the plain per-step test, and a step computed in a work
 
 from __future__ import annotations
 
+import os
 import time
 
 import numpy as np
@@ -13,7 +14,7 @@ pytest.importorskip("mujoco")
 
 from redkin.io import load_model  # noqa: E402
 from redkin.physics.engine import PhysicsModel, rest_screen, resting  # noqa: E402
-from redkin.report.background import Background, BackgroundMap, cache_filled, seed_cache, worker_cache_dir  # noqa: E402
+from redkin.report.background import Background, BackgroundMap, seed_cache, worker_cache_dir  # noqa: E402
 
 
 def test_rest_screen_never_skips_a_vector_at_rest():
@@ -111,36 +112,55 @@ def _pids(items):
     return {key: os.getpid() for key in items}
 
 
-def test_background_map_runs_one_worker_per_item_once_their_caches_are_seeded(monkeypatch, tmp_path):
-    """First run (worker 1's cache empty): one worker for both items, whose cache then seeds worker
-    1's; next run: a worker per item. The merged result keeps the items' order either way."""
+def test_background_map_runs_one_worker_per_item_once_their_caches_agree(monkeypatch, tmp_path):
+    """A run whose worker caches of this install disagree (first run, upgrade) takes one worker for both
+    items, whose cache then seeds worker 1's; the next run a worker per item; after worker 0's index
+    changes (a recompile), one worker again. Other installs' parts of the caches never count. The merged
+    result keeps the items' order either way."""
+    from redkin.report.background import caches_agree, install_cache
+
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
-    index = tmp_path / "redkin-study-worker" / "kernels_x" / "f.nbi"  # as numba lays out its cache
-    index.parent.mkdir(parents=True)
-    index.write_bytes(b"index")
-    assert worker_cache_dir(1) == str(tmp_path / "redkin-study-worker-1") and not cache_filled(worker_cache_dir(1))
-    with BackgroundMap(_pids, {"A": 1, "B": 2}) as first:
-        pids = first.result()
-    assert list(pids) == ["A", "B"] and len(set(pids.values())) == 1 and first.workers == 1
-    assert (tmp_path / "redkin-study-worker-1" / "kernels_x" / "f.nbi").read_bytes() == b"index"
-    with BackgroundMap(_pids, {"A": 1, "B": 2}) as second:
-        pids = second.result()
-    assert list(pids) == ["A", "B"] and len(set(pids.values())) == 2 and second.workers == 2
+    assert worker_cache_dir(1) == str(tmp_path / "redkin-study-worker-1")
+    part = os.path.basename(install_cache(0))
+    assert part.startswith("kernels_") and install_cache(1) == os.path.join(worker_cache_dir(1), part)
+    os.makedirs(install_cache(0))
+    with open(os.path.join(install_cache(0), "f.nbi"), "wb") as f:
+        f.write(b"index")
+    other = os.path.join(worker_cache_dir(1), "kernels_0000")  # another install's part: no say
+    os.makedirs(other)
+    with open(os.path.join(other, "f.nbi"), "wb") as f:
+        f.write(b"index")
+    assert not caches_agree(1)
+
+    def run():
+        with BackgroundMap(_pids, {"A": 1, "B": 2}) as job:
+            pids = job.result()
+        assert list(pids) == ["A", "B"]
+        return job.workers, len(set(pids.values()))
+
+    assert run() == (1, 1) and caches_agree(1)
+    with open(os.path.join(install_cache(1), "f.nbi"), "rb") as f:
+        assert f.read() == b"index"
+    assert run() == (2, 2)
+    with open(os.path.join(install_cache(0), "f.nbi"), "wb") as f:  # worker 0 recompiled (an upgrade)
+        f.write(b"index 2")
+    assert not caches_agree(1) and run() == (1, 1) and caches_agree(1)
+    assert os.path.isdir(other) and [p for p in os.listdir(worker_cache_dir(1)) if p.startswith(".")] == []
 
 
-def test_seed_cache_never_replaces_a_filled_cache(tmp_path):
-    source, target = tmp_path / "source", tmp_path / "target"
-    (source / "m").mkdir(parents=True)
-    (source / "m" / "f.nbi").write_bytes(b"new")
-    (target / "m").mkdir(parents=True)
-    (target / "m" / "f.nbi").write_bytes(b"old")
-    assert seed_cache(str(source), str(target)) and (target / "m" / "f.nbi").read_bytes() == b"old"
-    (tmp_path / "empty").mkdir()
-    assert not seed_cache(str(tmp_path / "empty"), str(tmp_path / "t2"))  # nothing to seed from
-    assert seed_cache(str(source), str(tmp_path / "t2")) and [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
-    (tmp_path / "t3" / "m").mkdir(parents=True)
-    (tmp_path / "t3" / "m" / "f.nbc").write_bytes(b"no index")  # not filled (an interrupted copy): replaced
-    assert seed_cache(str(source), str(tmp_path / "t3")) and (tmp_path / "t3" / "m" / "f.nbi").read_bytes() == b"new"
+def test_seed_cache_replaces_this_install_part_only(monkeypatch, tmp_path):
+    from redkin.report.background import caches_agree, install_cache
+
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    assert not seed_cache(1)  # worker 0 has nothing yet: nothing agrees
+    os.makedirs(os.path.join(install_cache(0), "sub"))
+    with open(os.path.join(install_cache(0), "g.nbi"), "wb") as f:
+        f.write(b"new")
+    os.makedirs(install_cache(1))
+    with open(os.path.join(install_cache(1), "stale.nbc"), "wb") as f:  # an interrupted copy, an old compile
+        f.write(b"old")
+    assert seed_cache(1) and caches_agree(1)
+    assert sorted(os.listdir(install_cache(1))) == ["g.nbi", "sub"]
 
 
 def test_the_worker_starts_when_a_core_is_idle(monkeypatch):

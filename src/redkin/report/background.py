@@ -57,38 +57,62 @@ def worker_cache_dir(slot: int = 0) -> str:
     return os.path.join(cache, "redkin", "numba-study-worker" + suffix)
 
 
-def cache_filled(path: str) -> bool:
-    """Whether the numba cache directory ``path`` holds an index (``*.nbi``, in numba's per-module
-    subdirectories): some run filled it."""
-    for _, _, files in os.walk(path):  # one cache directory: a few subdirectories
-        if any(name.endswith(".nbi") for name in files):
-            return True
-    return False
+def install_cache(slot: int) -> str:
+    """This install's part of worker ``slot``'s numba cache: numba keeps one subdirectory per directory of
+    compiled sources (here ``redkin/kernels`` of this install), named by its own rule (the directory's
+    name and the SHA-1 of its path), so other installs' parts never count."""
+    from numba.core.caching import _CacheLocator
+
+    from .. import kernels
+
+    return os.path.join(worker_cache_dir(slot), _CacheLocator.get_suitable_cache_subpath(kernels.__file__))
 
 
-def seed_cache(source: str, target: str) -> bool:
-    """Copy the numba cache ``source`` (no process writing it) to ``target`` if that is not filled
-    yet; a copy in a temporary sibling renamed into place, so a reader sees all of it or none.
-    Returns whether ``target`` is filled now (False on any OSError: the next run compiles)."""
+def _indices(path: str) -> dict:
+    """name -> bytes of the numba index files (``*.nbi``) in ``path`` ({} if none or unreadable)."""
+    try:
+        names = [name for name in os.listdir(path) if name.endswith(".nbi")]
+        out = {}
+        for name in names:
+            with open(os.path.join(path, name), "rb") as f:
+                out[name] = f.read()
+        return out
+    except OSError:
+        return {}
+
+
+def caches_agree(slot: int) -> bool:
+    """Whether worker ``slot``'s cache of this install holds worker 0's index files, byte for byte (seeded
+    from it, nothing compiled or upgraded since): then both workers load their kernels and neither
+    compiles. False while worker 0's is empty."""
+    first = _indices(install_cache(0))
+    return bool(first) and _indices(install_cache(slot)) == first
+
+
+def seed_cache(slot: int) -> bool:
+    """Copy worker 0's cache of this install (no process writing it) over worker ``slot``'s: a copy in a
+    temporary sibling swapped into place, other installs' parts untouched. Returns whether the two
+    agree now (False on any OSError: the next run again uses one worker and seeds)."""
     import shutil
     import tempfile
 
-    if cache_filled(target):
-        return True
+    source, target = install_cache(0), install_cache(slot)
     try:
         parent = os.path.dirname(target)
         os.makedirs(parent, exist_ok=True)
         tmp = tempfile.mkdtemp(prefix=".seeding-", dir=parent)
+        old = tmp + "-old"
         try:
             shutil.copytree(source, tmp, dirs_exist_ok=True)
-            if os.path.isdir(target) and not cache_filled(target):  # no index: nothing any run would load
-                shutil.rmtree(target)
-            os.rename(tmp, target)  # an OSError if another run seeded it meanwhile: its copy stays
+            if os.path.isdir(target):
+                os.rename(target, old)
+            os.rename(tmp, target)
         finally:
             shutil.rmtree(tmp, ignore_errors=True)
+            shutil.rmtree(old, ignore_errors=True)
     except OSError:
         return False
-    return cache_filled(target)
+    return caches_agree(slot)
 
 
 def _work(conn, fn, args, backend: str, threads: int) -> None:  # pragma: no cover (runs in the worker)
@@ -181,14 +205,15 @@ class BackgroundMap:
     :meth:`result` merges the workers' dicts in the order of ``items``; ``seconds`` is the longest
     worker's wall time, ``cpu_seconds`` the workers' total.
 
-    The first run (a worker cache past the first not yet filled) runs one worker for every item:
-    several workers would each compile the same kernels, and on 2 cores that extra compile slowed
-    the caller's own (`reproduce` 71 s against 54 s with one worker). Its cache then seeds the
-    others (:func:`seed_cache`), so the next run runs one worker per item (`reproduce` warm
-    12.4-13.0 s against 14.9-15.1 s with one worker, the same machine and load)."""
+    A run whose worker caches do not agree (:func:`caches_agree`: the first run of an install, or one
+    after an upgrade) runs one worker for every item: several workers would each compile the same
+    kernels, and on 2 cores that extra compile slowed the caller's own (`reproduce` 71 s against 54 s
+    with one worker). Its cache then seeds the others (:func:`seed_cache`), so the next run runs one
+    worker per item (`reproduce` warm 12.4-13.0 s against 14.9-15.1 s with one worker, the same
+    machine and load)."""
 
     def __init__(self, fn, items: dict, *args):
-        self._seeds = [k for k in range(1, len(items)) if not cache_filled(worker_cache_dir(k))]
+        self._seeds = [k for k in range(1, len(items)) if not caches_agree(k)]
         groups = [dict(items)] if self._seeds else [{key: item} for key, item in items.items()]
         self._jobs = []
         try:
@@ -210,7 +235,7 @@ class BackgroundMap:
         self.seconds = max(job.seconds for job in self._jobs)
         self.cpu_seconds = sum(job.cpu_seconds for job in self._jobs)
         for slot in self._seeds:  # the one worker has ended: its cache is complete
-            seed_cache(worker_cache_dir(0), worker_cache_dir(slot))
+            seed_cache(slot)
         self._seeds = []
         return out
 

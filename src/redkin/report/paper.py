@@ -276,6 +276,8 @@ def step_physics(study: Study, step: Step):
     pending = study.background.get("physics")
     if pending is None:
         step.results = physics_check(study, step)
+        step.text.append("Computed in this process after the other steps (worker processes run it beside them when "
+                         "about one core is idle at the start, or with REDKIN_STUDY_WORKERS=1).")
         return step.results
     t0 = time.perf_counter()
     reports = pending.result()  # computed beside the other steps (background.py); its error fails this step
