@@ -230,6 +230,28 @@ def _solve(M, rhs, step, work, rtol):
     return False
 
 
+@njit(inline="always", error_model="numpy")
+def _pass_status(res_max, bound, tol, impossible, stalled, fit):
+    """Status of a Newton pass from its largest residual res_max [m], kinematics._newton_T's tests in its
+    order: max_iterations unless non-finite, diverged past ``bound``, converged within ``tol``, a
+    stalled Gauss-Newton step (``stalled``: converged if ``fit``, else unreachable), unreachable by the
+    length test (``impossible``)."""
+    decided = MAX_ITERATIONS
+    finite = math.isfinite(res_max)
+    if not finite:
+        decided = NON_FINITE
+    if finite and res_max > bound:
+        decided = DIVERGED
+    converged = res_max <= tol
+    if converged:
+        decided = CONVERGED
+    if stalled and finite and not converged and res_max <= bound:
+        decided = CONVERGED if fit else UNREACHABLE
+    if impossible:
+        decided = UNREACHABLE
+    return decided
+
+
 @njit(cache=True, inline="always", error_model="numpy")
 def _newton_one(code, A, B, zr, zw, target, p, tol, max_iter, fit, bound, impossible, rtol,
                 r, R, Jr, Jw, a, w, q, res, J, M, g, step, work):
@@ -246,19 +268,7 @@ def _newton_one(code, A, B, zr, zw, target, p, tol, max_iter, fit, bound, imposs
         res_max = _legs(r, R, A, B, target, a, w, q, res)
         residual = res_max
         iterations = it
-        decided = MAX_ITERATIONS
-        finite = math.isfinite(res_max)
-        if not finite:
-            decided = NON_FINITE
-        if finite and res_max > bound:
-            decided = DIVERGED
-        converged = res_max <= tol
-        if converged:
-            decided = CONVERGED
-        if stalled and finite and not converged and res_max <= bound:
-            decided = CONVERGED if fit else UNREACHABLE
-        if impossible:
-            decided = UNREACHABLE
+        decided = _pass_status(res_max, bound, tol, impossible, stalled, fit)
         status = decided
         if decided != MAX_ITERATIONS or it == max_iter:
             break
@@ -343,17 +353,7 @@ def _decision(e0, e1, e2, bound, tol, impossible):
     res_max = max(abs(e0), abs(e1), abs(e2))
     if math.isnan(e0) or math.isnan(e1) or math.isnan(e2):
         res_max = np.nan
-    decided = MAX_ITERATIONS
-    finite = math.isfinite(res_max)
-    if not finite:
-        decided = NON_FINITE
-    if finite and res_max > bound:
-        decided = DIVERGED
-    if res_max <= tol:
-        decided = CONVERGED
-    if impossible:
-        decided = UNREACHABLE
-    return decided, res_max
+    return _pass_status(res_max, bound, tol, impossible, False, False), res_max
 
 
 @njit(cache=True, error_model="numpy")
