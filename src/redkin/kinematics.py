@@ -759,8 +759,9 @@ def _newton_prs3_T(model, target, legs, p, tol, max_iter, plan):
     # the motion as DerivedPose.motion_T solves it (solve_T: tol 1e-13, 60 iterations -> 12 Newton steps, step_tol
     # 1e-14, y_max 1e3); the sliders as fast_state_T (actuation_T: tol 1e-12)
     status, iterations, residual, again = newton_prs3(
-        P, np.ascontiguousarray(target.T), np.ascontiguousarray(bound, float), impossible, float(tol), int(max_iter), MAX_HALVINGS,
-        motion, ref, tb, length, 12, SINGULAR_RTOL, geo, sc, np.array([1e-12, 1e-13, 1e-14, 1e3]), RANK_RTOL, use, dist_A, dist_B)
+        P, *readonly(np.ascontiguousarray(target.T), np.ascontiguousarray(bound, float), impossible), float(tol), int(max_iter),
+        MAX_HALVINGS, *readonly(motion, ref, tb, length), 12, SINGULAR_RTOL,
+        *readonly(geo, sc, np.array([1e-12, 1e-13, 1e-14, 1e3])), RANK_RTOL, *readonly(use, dist_A, dist_B))  # P: in and out
     p[...] = P.T
     again = np.flatnonzero(again)
     if again.size:
