@@ -1,6 +1,7 @@
-"""A study step computed in a worker process beside the other steps (the 2-core machine of the
+"""A study step computed in worker processes beside the other steps (the 2-core machine of the
 paper's study: the MuJoCo physics check of ``redkin reproduce``, ~60 % of its warm run time,
-overlaps the kernels and the figures of the other steps).
+overlaps the kernels and the figures of the other steps; :class:`BackgroundMap` runs the check of
+each model in a worker of its own).
 
 The worker is a fresh interpreter (``spawn``: nothing inherited from the threads of the compiled
 kernels), runs on the caller's kernel backend and thread count, ignores Ctrl-C (the caller ends
@@ -34,7 +35,7 @@ def parallel_default() -> bool:
     text = os.environ.get(ENV, "").strip()
     if text:
         if text not in ("0", "1"):
-            raise InputError(f"{ENV}: expected 0 (every step in process) or 1 (a worker process), got {text!r}")
+            raise InputError(f"{ENV}: expected 0 (every step in process) or 1 (worker processes), got {text!r}")
         return text == "1"
     cores = available_cores()
     try:
