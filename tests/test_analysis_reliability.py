@@ -466,8 +466,8 @@ def test_bad_strategies_and_times(B):
     assert sim.choice[0].tolist() == [sim.subsets.index((1, 2, 3))] * 5
 
 
-def test_force_legs_message_counts_from_one(A):
-    with pytest.raises(InputError, match=r"legs 1,2 \(counted from 1\)"):
+def test_force_legs_message_names_the_callers_0_based_legs(A):
+    with pytest.raises(InputError, match=r"force_legs: with the 0-based legs \(0, 1\) in force control"):
         simulate_workspace(A, WINDOW_A, n_poses=2, n_draws=2, force_legs=(0, 1))
 
 

@@ -151,9 +151,8 @@ def test_legs_subset_returns_the_callers_order_or_names_the_field(legs):
             legs_subset(legs, m)
         message = str(e.value)
         assert message.startswith("legs: ") and "\n" not in message
-        # user terms: a leg named in the message is counted from 1 (legs 1..4)
-        if "does not exist" in message:
-            assert "legs 1..4" in message
+        # the API's own terms: the expected form, 0-based (issue #20)
+        assert message.startswith("legs: expected distinct 0-based leg indices in 0..3")
 
 
 GARBAGE = st.one_of(

@@ -130,7 +130,7 @@ def test_cli_csv_trajectory_in_model_coordinates(capsys, tmp_path, path, sched):
     assert code == 0, err
     payload = json.loads(text)
     assert payload["coordinates"] == ["x", "y", "phi"] and payload["units"] == ["m", "m", "rad"]
-    assert payload["chain"] == sched.chosen_legs()
+    assert payload["chain"] == [[i + 1 for i in f] for f in sched.chosen_legs()]  # the CLI counts from 1
     with open(out / "control_schedule_4-RRR.csv") as fh:
         rows = list(csv.reader(fh))
     assert rows[0][:6] == ["t [s]", "x [m]", "y [m]", "phi [rad]", "reachable", "force chain"]

@@ -23,9 +23,9 @@ def test_tcp_error_gains_batched_equals_explicit_inverse(B, rng):
                 np.testing.assert_allclose(G[i, j, s], expected, rtol=1e-10, atol=1e-14)
 
 
-def test_argmin_legs_are_one_based_and_empty_where_unreachable(A, rng):
-    """The best counterpart's legs, 1-based; [0, 0, 0] where the pose is unreachable: a stroke
-    violated (conventions: q_i in [0.48, 0.80] m) or every counterpart singular."""
+def test_argmin_legs_are_zero_based_and_none_where_unreachable(A, rng):
+    """The best counterpart's legs, 0-based (issue #20: one numbering in the API); None where the pose
+    is unreachable: a stroke violated (conventions: q_i in [0.48, 0.80] m) or every counterpart singular."""
     from redkin.model import from_design_vector
 
     p = random_poses(A, rng, 6)
@@ -36,10 +36,10 @@ def test_argmin_legs_are_one_based_and_empty_where_unreachable(A, rng):
                   for st_J_b, st_J_t in zip(st.J_b, st.J_t)])
     stroke = ((st.q < 0.48) | (st.q > 0.80)).any(-1)
     assert 0 < stroke.sum() < len(p)  # the sample holds reachable and out-of-stroke poses
-    expected = [[0, 0, 0] if out else [i + 1 for i in li.subsets[int(np.argmin(row))]] for row, out in zip(E, stroke)]
+    expected = [None if out else list(li.subsets[int(np.argmin(row))]) for row, out in zip(E, stroke)]
     assert li.argmin_legs() == expected
     degenerate = from_design_vector([1.0, 0.6, 1.0, 0.6], workspace=None)  # zero-length legs at z = 0
-    assert local_indices(degenerate, np.zeros((1, 3))).argmin_legs() == [[0, 0, 0]]
+    assert local_indices(degenerate, np.zeros((1, 3))).argmin_legs() == [None]
 
 
 def test_exact_tie_argmin_is_the_first_subset(A):

@@ -129,9 +129,9 @@ def test_fk_bad_input(A):
         forward_kinematics(A, [0.6, 0.6], legs=(0, 1))
     with pytest.raises(ValueError, match="q: expected shape"):
         forward_kinematics(A, [0.6, 0.6], legs=(0, 1, 2))
-    with pytest.raises(ValueError, match="legs: leg 1 appears twice"):
+    with pytest.raises(ValueError, match="legs: expected distinct 0-based leg indices in 0..3, got \\(0, 0, 2\\): 0 appears twice"):
         forward_kinematics(A, [0.6, 0.6, 0.6], legs=(0, 0, 2))
-    with pytest.raises(ValueError, match="legs: leg 6 does not exist: this model has legs 1..4"):
+    with pytest.raises(ValueError, match="legs: expected distinct 0-based leg indices in 0..3, got \\(0, 1, 5\\): 5 is out of range"):
         forward_kinematics(A, [0.6, 0.6, 0.6], legs=(0, 1, 5))
     with pytest.raises(ValueError, match="non-finite"):
         forward_kinematics(A, [0.6, np.nan, 0.6], legs=(0, 1, 2))

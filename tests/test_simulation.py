@@ -147,7 +147,7 @@ def test_bad_error_model(kwargs, match):
 def test_bad_simulation_input(A):
     with pytest.raises(ValueError, match="window"):
         simulate_workspace(A, ([0.6, 0, 0], [0.5, 0, 0]), n_poses=10)
-    with pytest.raises(ValueError, match="force legs"):
+    with pytest.raises(ValueError, match="force_legs"):
         simulate_workspace(A, WINDOWS["A"], n_poses=10, force_legs=(0, 1))
     with pytest.raises(ValueError, match="trajectory"):
         simulate_trajectory(A, np.zeros((5, 2)))

@@ -297,13 +297,13 @@ def test_model_that_is_not_a_model_is_a_type_error(A):
 @pytest.mark.parametrize(
     "kwargs, field, what",
     [
-        (dict(legs=(0, 0, 2)), "legs", "leg 1 appears twice"),
-        (dict(legs=(1, 2, 6)), "legs", "leg 7 does not exist: this model has legs 1..4"),
+        (dict(legs=(0, 0, 2)), "legs", "0 appears twice"),
+        (dict(legs=(1, 2, 6)), "legs", r"in 0..3, got \(1, 2, 6\): 6 is out of range"),
         (dict(legs=(-1, 1, 2)), "legs", "negative"),
         (dict(legs=(0.0, 1, 2)), "legs", "integer"),
         (dict(legs=(True, 1, 2)), "legs", "integer"),
-        (dict(legs="123"), "legs", "expected a list"),
-        (dict(legs=3), "legs", "expected a list"),
+        (dict(legs="123"), "legs", "a list or tuple of integers"),
+        (dict(legs=3), "legs", "a list or tuple of integers"),
         (dict(legs=(0, 1)), "legs", "need at least 3"),
         (dict(tol=-1.0), "tol", "> 0"),
         (dict(tol=True), "tol", "> 0"),
@@ -334,7 +334,7 @@ def test_fk_bad_lengths(A, q):
 
 @pytest.mark.parametrize(
     "subsets, what",
-    [([(0, 1)], "exactly 3"), ([(0, 1, 1)], "appears twice"), ([(0, 1, 9)], "leg 10 does not exist"), ([], "none"),
+    [([(0, 1)], "exactly 3"), ([(0, 1, 1)], "appears twice"), ([(0, 1, 9)], "9 is out of range"), ([], "none"),
      ("012", "expected a list"), ([(0, 1, 2.0)], "integer")],
 )
 def test_local_indices_bad_subsets(A, subsets, what):

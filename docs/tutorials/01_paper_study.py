@@ -57,7 +57,7 @@ p = np.array([[0.60, 0.00, -0.15], [0.58, 0.03, -0.12]])
 state = redkin.kinematic_state(B, p)
 print("q [m]\n", state.q)
 print("J_b at the first pose\n", state.J_b[0])
-sol = redkin.forward_kinematics(B, state.q[:, 1:], legs=(1, 2, 3))
+sol = redkin.forward_kinematics(B, state.q[:, 1:], legs=(1, 2, 3))  # 0-based, as everywhere in the API
 print("FK from legs 2, 3, 4:", sol.p, "success", sol.success, "residual", sol.residual)
 
 # %%
@@ -65,11 +65,16 @@ print("FK from legs 2, 3, 4:", sol.p, "success", sol.success, "residual", sol.re
 #
 # E(S) is the TCP error gain of each non-redundant counterpart S (three of the four chains in
 # position control, the fourth in force control); LFNI is the smallest. `argmin_legs` names the
-# counterpart that attains it.
+# counterpart that attains it, 0-based like `subsets` (None where a pose is unreachable): those legs
+# go straight into `forward_kinematics`, which returns the pose.
 li = redkin.local_indices(B, p)
 print("counterparts", [[i + 1 for i in s] for s in li.subsets])
 print("E(S)\n", li.E)
-print("LFNI", li.lfni, "attained by the counterpart of position-controlled legs", li.argmin_legs())
+best = li.argmin_legs()
+print("LFNI", li.lfni, "attained by the counterpart of position-controlled legs (counted from 1)",
+      [[i + 1 for i in legs] for legs in best])
+back = redkin.forward_kinematics(B, state.q[0, best[0]], legs=best[0])
+print("FK from the best counterpart at the first pose:", back.p, "success", back.success)
 
 # %%
 # ## 5. GFNI and its window (Eqs. 27-29, Fig. 5)

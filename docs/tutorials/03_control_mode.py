@@ -115,7 +115,8 @@ run("control-mode", "4-RRR", "--trajectory", "square.csv", "--samples", "201", "
 
 # %%
 # The same through the Python API: `control.trajectory_schedule` takes times and poses in the model's
-# coordinates and returns the per-sample choice and the summary the command prints.
+# coordinates and returns the per-sample choice and the summary the command prints (the summary counts
+# chains from 1, as the command does; `sched.force`, `sched.chosen_legs()` and `sched.switches()` are 0-based).
 t = np.linspace(0.0, 4.0, 201)
 sched = trajectory_schedule(model, t, interpolate_waypoints(waypoints[:, 0], waypoints[:, 1:], t))
 summary = sched.summary()

@@ -1,13 +1,14 @@
 """Input checks that turn bad input into errors naming the field and the expected form.
 
 Every check raises :class:`redkin.errors.InputError` (a ``ValueError``) with one line that
-names the field, says what form was expected and shows what was given. Leg numbers in
-messages are counted from 1, as a user counts them; the Python API's 0-based index is
-shown beside them where the caller gave one.
+names the field, says what form was expected and shows what was given. The Python API
+counts legs and actuators from 0 (:func:`legs_subset`), and its messages show the
+caller's 0-based indices as given; the command line and model files count from 1.
 """
 
 from __future__ import annotations
 
+import itertools
 import numbers
 
 import numpy as np
@@ -108,35 +109,52 @@ def count(value, field: str, minimum: int = 0, maximum: int | None = None) -> in
     return int(value)
 
 
-def legs_subset(legs, m: int, field: str = "legs") -> tuple[int, ...]:
-    """Validate 0-based leg indices (integers, distinct, in range), returned in the caller's order.
+def _shown_legs(legs) -> str:
+    """The caller's leg indices as a short tuple text, ``(1, 2, 4)``, whatever they are."""
+    try:
+        items = list(legs)
+    except TypeError:
+        return _short(legs)
+    text = "(" + ", ".join(map(_shown_leg, items)) + ("," if len(items) == 1 else "") + ")"
+    return text if len(text) <= 60 else text[:57] + "..."
 
-    The order matters: lengths given with these legs are read in the same order.
-    Messages count legs from 1 ("leg 2 appears twice", "leg 7 does not exist: this
-    model has legs 1..4").
+
+def _shown_leg(i) -> str:
+    """One leg index as the caller wrote it (a NumPy scalar without its ``np.float64(...)`` wrapper)."""
+    return repr(i.item()) if isinstance(i, np.generic) else _short(i, 20)
+
+
+def legs_subset(legs, m: int, field: str = "legs") -> tuple[int, ...]:
+    """Validate 0-based leg indices (integers, distinct, in 0..m-1), returned in the caller's order.
+
+    The one leg/actuator validator of the Python API (legs, force legs, counterpart subsets, strategy
+    subsets): every public function takes and returns legs as 0-based indices, as NumPy and
+    :attr:`LocalIndices.subsets <redkin.indices.LocalIndices.subsets>` count them. Refused with one
+    line naming ``field`` and the expected form, then what is wrong, e.g.
+    ``legs: expected distinct 0-based leg indices in 0..3, got (1, 2, 4): 4 is out of range``:
+    a float (also 1.0 and NumPy floats), a bool, a string, None, a duplicate, a negative index or
+    one >= m. Integers and NumPy integers are accepted. The order matters: lengths given with
+    these legs are read in the same order.
     """
+    expected = f"{field}: expected distinct 0-based leg indices in 0..{m - 1}"
     if isinstance(legs, (str, bytes)) or not np.iterable(legs):
-        raise InputError(f"{field}: expected a list of 0-based leg indices (0..{m - 1}), got {_short(legs)}")
+        raise InputError(f"{expected} (a list or tuple of integers), got {_short(legs)}")
     if isinstance(legs, np.ndarray) and legs.ndim != 1:
-        raise InputError(f"{field}: expected a flat list of 0-based leg indices, got an array of shape {legs.shape}")
-    items = list(legs)
+        raise InputError(f"{expected} (a flat list), got an array of shape {legs.shape}")
+    items = list(itertools.islice(legs, m + 1))  # more than m can never be distinct legs (a huge range is not listed)
+    got = f"{expected}, got {_shown_legs(items)}"
+    if len(items) > m:
+        raise InputError(f"{got}: more than {m} legs")
     for i in items:
         if not isinstance(i, (int, np.integer)) or isinstance(i, (bool, np.bool_)):
-            raise InputError(
-                f"{field}: expected integer 0-based leg indices (0..{m - 1} for legs 1..{m}), got {_short(i)}"
-            )
+            raise InputError(f"{got}: {_shown_leg(i)} ({type(i).__name__}) is not an integer")
     idx = tuple(int(i) for i in items)
     for i in idx:
-        if i < 0:
-            raise InputError(f"{field}: index {i} is negative; legs are 0-based indices 0..{m - 1} (legs 1..{m})")
-        if i >= m:
-            raise InputError(
-                f"{field}: leg {i + 1} does not exist: this model has legs 1..{m} "
-                f"(0-based indices 0..{m - 1}, got index {i})"
-            )
+        if not 0 <= i < m:
+            raise InputError(f"{got}: {i} is out of range{' (negative)' if i < 0 else ''}")
     seen = set()
     for i in idx:
         if i in seen:
-            raise InputError(f"{field}: leg {i + 1} appears twice (0-based index {i}); every leg may be used once")
+            raise InputError(f"{got}: {i} appears twice")
         seen.add(i)
     return idx

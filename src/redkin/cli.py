@@ -524,7 +524,8 @@ def cmd_lfni(args) -> int:
     lines.append(f"E(S), E_X.. [m] and E_R(S) [rad] per unit actuator error: {per_unit[len('a unit actuator error is '):]} "
                  "(theta weights dimensionless)")
     value = float(li.lfni) if reachable else float("inf")  # an unreachable pose has no LFNI
-    argmin = li.argmin_legs() if (li.argmin >= 0 and reachable) else None
+    best_legs = li.argmin_legs() if reachable else None  # 0-based; shown counted from 1
+    argmin = [i + 1 for i in best_legs] if best_legs is not None else None
     legs_of = lambda k: [i + 1 for i in li.subsets[int(k)]] if reachable and int(k) >= 0 else None  # noqa: E731
     if reachable:
         best = str(argmin) if argmin else "none (every counterpart is singular)"
@@ -1328,7 +1329,7 @@ def _control_schedule(args, model, out) -> int:
     headers = ["t [s]", *cols, "reachable", "force chain", f"LFNI [{unit}]",
                *(f"E({force_label(sched.force[k])}) [{unit}]" for k in order), "reason"]
     num = lambda v: repr(float(v)) if np.isfinite(v) else "inf"  # noqa: E731 (exact floats; inf: singular/unreachable)
-    legs = sched.chosen_legs()
+    legs = [[i + 1 for i in f] for f in sched.chosen_legs()]  # 0-based -> counted from 1 (text and JSON)
     table = io.StringIO()  # the reasons hold commas: csv quotes them
     csv.writer(table, lineterminator="\n").writerows(
         [headers] + [[num(sched.t[i]), *map(num, sched.poses[i]), str(bool(sched.reachable[i])).lower(),

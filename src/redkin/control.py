@@ -59,8 +59,10 @@ class ControlModeMap:
         return sorted(self.force[k] for k in np.flatnonzero(f == f.max())) if f.max() > 0 else []
 
     def summary(self) -> dict:
-        """Per criterion: samples per force chain (1-based, "1" or "1,2"), S_c, the recommended
-        chain(s) and the number of tied samples; plus the number of samples counted."""
+        """JSON-ready, for people: per criterion the samples per force chain, S_c, the recommended
+        chain(s) and the number of tied samples; plus the number of samples counted. Legs here are
+        counted from 1 ("1" or "1,2", [[1], [3]]), as the command line and the report write them;
+        :meth:`choice_set` and :meth:`recommended` give the same chains 0-based."""
         label = lambda f: [i + 1 for i in f]  # noqa: E731
         order = sorted(range(len(self.force)), key=lambda k: self.force[k])
         out = {"samples": int(self.region.sum())}
@@ -206,12 +208,13 @@ class TrajectorySchedule:
     def switches(self) -> list[dict]:
         """The switching instants: one entry per reachable sample k whose chosen chain differs from
         that of the previous reachable sample (unreachable samples in between are skipped):
-        {"sample": k (0-based), "time": t[k] [s], "from": force legs, "to": force legs (1-based)}."""
+        {"sample": k, "time": t[k] [s], "from": force legs, "to": force legs}, all 0-based
+        (:meth:`summary` writes them counted from 1, as the command line shows them)."""
         ok = np.flatnonzero(self.choice >= 0)
         change = ok[1:][self.choice[ok[1:]] != self.choice[ok[:-1]]]
         prev = ok[:-1][self.choice[ok[1:]] != self.choice[ok[:-1]]]
-        return [{"sample": int(k), "time": float(self.t[k]), "from": [i + 1 for i in self.force[self.choice[j]]],
-                 "to": [i + 1 for i in self.force[self.choice[k]]]} for j, k in zip(prev, change)]
+        return [{"sample": int(k), "time": float(self.t[k]), "from": list(self.force[self.choice[j]]),
+                 "to": list(self.force[self.choice[k]])} for j, k in zip(prev, change)]
 
     def fixed_worst(self) -> np.ndarray:
         """(s,) the worst (largest) criterion value of each fixed counterpart over the reachable
@@ -233,12 +236,13 @@ class TrajectorySchedule:
         return float(self.values[np.flatnonzero(ok), self.choice[ok]].max())
 
     def chosen_legs(self) -> list[list[int]]:
-        """Per sample the force-controlled legs (1-based) of the chosen counterpart; [] where unreachable."""
-        return [[i + 1 for i in self.force[c]] if c >= 0 else [] for c in self.choice.tolist()]
+        """Per sample the force-controlled legs (0-based) of the chosen counterpart; [] where unreachable."""
+        return [list(self.force[c]) if c >= 0 else [] for c in self.choice.tolist()]
 
     def summary(self) -> dict:
-        """JSON-ready: samples, reachable samples, the switching instants, the best fixed chain with its
-        worst value and the schedule's worst value (1-based legs; +inf as None is the caller's choice)."""
+        """JSON-ready, for people: samples, reachable samples, the switching instants, the best fixed chain
+        with its worst value and the schedule's worst value; legs here are counted from 1 (the command
+        line's JSON and the report; the methods and attributes are 0-based); +inf as None is the caller's choice."""
         k = self.fixed()
         worst = self.fixed_worst()
         order = self.chain_order()
@@ -246,7 +250,8 @@ class TrajectorySchedule:
             "model": self.model, "criterion": self.criterion, "samples": int(self.t.size),
             "reachable_samples": int(self.reachable.sum()),
             "unreachable_samples": int((~self.reachable).sum()),
-            "switches": self.switches(),
+            "switches": [{**s, "from": [i + 1 for i in s["from"]], "to": [i + 1 for i in s["to"]]}
+                         for s in self.switches()],
             "fixed_chain": [i + 1 for i in self.force[k]] if k >= 0 else [],
             "fixed_chain_worst": float(worst[k]) if k >= 0 else float("inf"),
             "schedule_worst": self.schedule_worst(),

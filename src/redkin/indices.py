@@ -96,7 +96,8 @@ def tcp_error_gains(J_b, J_t, theta, subsets) -> tuple[np.ndarray, np.ndarray]:
 class LocalIndices:
     """Local indices at a batch of poses.
 
-    subsets : s tuples of 0-based legs (position-controlled counterpart legs).
+    subsets : s tuples of 0-based legs (position-controlled counterpart legs; every leg, actuator and
+        counterpart in the Python API is 0-based, the command line and reports count from 1).
     E : (..., s) E(S) = ||J_t J_be^-1 Theta||_F, +inf where singular (computed also where
         the pose is unreachable: the value the geometry gives, not a usable index).
     E_dir : (..., s, 3) EX, EY, EZ of each subset.
@@ -132,10 +133,16 @@ class LocalIndices:
         """Number of legs of the model (``leg_count``; else the highest leg the subsets name)."""
         return self.leg_count if self.leg_count is not None else 1 + max(max(s) for s in self.subsets)
 
-    def argmin_legs(self) -> list:
-        """The best counterpart's legs, 1-based, per pose (nested like the batch); [0, ...] where none."""
-        legs = np.array([[i + 1 for i in s] for s in self.subsets] + [[0] * len(self.subsets[0])])
-        return legs[self.argmin].tolist()
+    def argmin_legs(self):
+        """The best counterpart's position-controlled legs per pose, 0-based (as ``subsets``), nested
+        like the batch: a list of n leg indices, or None where there is none (``argmin`` -1: the pose
+        is unreachable or every counterpart singular). One pose gives one list (or None); the legs
+        index ``q`` and go straight into ``forward_kinematics(..., legs=...)``."""
+        table = [list(s) for s in self.subsets]
+        arg = np.asarray(self.argmin)
+        if arg.ndim == 0:
+            return table[int(arg)] if arg >= 0 else None
+        return np.frompyfunc(lambda k: table[k] if k >= 0 else None, 1, 1)(arg).tolist()
 
 
 def counterpart_errors_T(state: dict, theta, subsets) -> tuple[np.ndarray, np.ndarray]:

@@ -539,8 +539,9 @@ def forward_kinematics(
         length <= 0 can never be met (q_i(p) >= 0, and 0 leaves the leg without a
         direction): that pose is reported ``unreachable`` at the start pose, not raised,
         so one bad sample never stops a batch.
-    legs : k distinct 0-based leg indices in any order; ``q[..., j]`` is the length of leg
-        ``legs[j]``. k = n: the non-redundant counterpart made of these legs (square Newton,
+    legs : k distinct 0-based leg indices in any order (as every leg in the Python API, e.g.
+        :meth:`LocalIndices.argmin_legs <redkin.indices.LocalIndices.argmin_legs>`; the command
+        line's ``--legs`` counts from 1); ``q[..., j]`` is the length of leg ``legs[j]``. k = n: the non-redundant counterpart made of these legs (square Newton,
         Eq. 20). k > n: least squares over these legs (Gauss-Newton on the normal
         equations); for the best fit of lengths that no pose meets, see
         :func:`least_squares_pose`. k < n is underdetermined: error.
@@ -596,7 +597,7 @@ def _forward(model, q, legs, start, tol, max_iter, fit: bool) -> FKSolution:
         raise InputError(f"legs: {k} legs cannot fix an {n}-DOF pose (need at least {n})")
     tol = checks.positive_number(tol, "tol", "m")
     max_iter = checks.count(max_iter, "max_iter", 0, 100_000)
-    q = checks.finite_array(q, "q", k, f"(..., {k}) [m], the lengths of legs {[i + 1 for i in legs]}")
+    q = checks.finite_array(q, "q", k, f"(..., {k}) [m], the lengths of the 0-based legs {legs}")
     batch = q.shape[:-1]
     start = model.nominal_pose() if start is None else start
     start = checks.poses(start, model.parameterisation, "start")

@@ -240,11 +240,10 @@ def _position_legs(m: int, n: int, force_legs) -> tuple[int, ...]:
     force_legs = () if force_legs is None else force_legs
     if np.ndim(force_legs) == 0:
         force_legs = (force_legs,)
-    force = set(checks.legs_subset(force_legs, m, "force legs")) if len(force_legs) else set()
+    force = set(checks.legs_subset(force_legs, m, "force_legs")) if len(force_legs) else set()
     legs = tuple(i for i in range(m) if i not in force)
     if len(legs) < n:
-        named = ",".join(str(i + 1) for i in sorted(force))
-        raise InputError(f"force legs: with legs {named} (counted from 1) in force control, "
+        raise InputError(f"force_legs: with the 0-based legs {tuple(sorted(force))} in force control, "
                          f"{len(legs)} position-controlled legs cannot fix {n} DOF")
     return legs
 
@@ -310,7 +309,7 @@ def _describe(excluded: dict) -> str:
 
 def linear_rms(model: Manipulator, p, legs, errors: JointErrorModel) -> np.ndarray:
     """Predicted rms (..., 3) [m] of e_x, e_y, e_z from the linear map (Eq. 25) for the
-    counterpart ``legs`` (n legs; with more, the least-squares map J_t (J_S^T J_S)^-1 J_S^T):
+    counterpart ``legs`` (n distinct 0-based legs; with more, the least-squares map J_t (J_S^T J_S)^-1 J_S^T):
     sqrt(sum_j G_kj^2 s_j^2) with G = J_t J_be^-1 Theta and s_j the standard deviation of actuator
     j's error in its own unit (m or rad; JointErrorModel.actuator_std)."""
     legs = list(checks.legs_subset(legs, model.m, "legs"))
@@ -329,7 +328,7 @@ def linear_rms(model: Manipulator, p, legs, errors: JointErrorModel) -> np.ndarr
 
 def linear_rotation_rms(model: Manipulator, p, legs, errors: JointErrorModel) -> np.ndarray:
     """Predicted rms (...,) [rad] of the rotation-error angle |dtheta| for the position-controlled
-    ``legs``: ||J_w J_be^-1 Theta||_F s = E_R(S) s for n legs (issue #11), ||J_w J_S^+ Theta_S||_F s
+    ``legs`` (0-based): ||J_w J_be^-1 Theta||_F s = E_R(S) s for n legs (issue #11), ||J_w J_S^+ Theta_S||_F s
     for more (least squares through all of them); s the unit standard deviation."""
     legs = list(checks.legs_subset(legs, model.m, "legs"))
     if len(legs) < model.n:
@@ -363,7 +362,8 @@ class WorkspaceSimulation:
     fk_residual_max [m] the largest |IK(p_r) - q_r| over the accepted solves;
     n_requested : poses drawn; excluded : {reason: poses} (reasons in priority order, see
     EXCLUDED_*; each excluded pose counted once); drawn (n_requested, n) every drawn pose and
-    exclusion (n_requested,) its exclusion code (0 valid, :func:`exclusion_label`).
+    exclusion (n_requested,) its exclusion code (0 valid, :func:`exclusion_label`);
+    position_legs : the 0-based position-controlled legs (``force_legs`` the others).
     """
 
     model: str
@@ -503,9 +503,9 @@ def perturbed_tcp_solves(model, poses, legs, dq, chunk: int | None = None, progr
     solve is checked independently (the IK of its pose against the lengths asked for). With the
     compiled backend and distance legs (:func:`redkin.kinematics.compiled_fk_plan`) each chunk is one
     call of :func:`redkin.kernels.fk.perturbed_solves` (the same Newton, check, TCP and rotation
-    errors, fused); a test holds the two paths equal.
+    errors, fused); a test holds the two paths equal. legs : k distinct 0-based legs (the columns of dq).
     """
-    legs = list(legs)
+    legs = list(checks.legs_subset(legs, model.m, "legs"))
     nominal = kinematic_state(model, poses)
     tcp, q = nominal.tcp, nominal.q[:, legs]
     N, D = dq.shape[:2]
@@ -812,8 +812,8 @@ class Strategy:
         if self.subset is not None:
             subset = tuple(sorted(self.subset))
             if subset not in indices.subsets:
-                raise InputError(f"strategy {self.name!r}: subset {[i + 1 for i in subset]} (counted from 1) "
-                                 f"is not a counterpart; expected one of {[[i + 1 for i in s] for s in indices.subsets]}")
+                raise InputError(f"strategy {self.name!r}: subset {subset} (0-based legs) is not a counterpart; "
+                                 f"expected one of {list(indices.subsets)}")
             return np.full(indices.E.shape[0], indices.subsets.index(subset))
         V = indices.E if self.direction is None else indices.E_dir[..., self.direction]
         force = force_legs(indices.subsets, indices.m)
@@ -918,8 +918,7 @@ def _strategies(model: Manipulator, strategies) -> tuple[Strategy, ...]:
         if s.subset is not None:
             legs = tuple(sorted(checks.legs_subset(s.subset, model.m, f"strategy {s.name!r} subset")))  # a counterpart is a set
             if legs not in subsets:
-                raise InputError(f"strategy {s.name!r}: subset must be {model.n} distinct legs, got legs "
-                                 f"{[i + 1 for i in legs]} (counted from 1)")
+                raise InputError(f"strategy {s.name!r}: subset must be {model.n} distinct 0-based legs, got {legs}")
             s = Strategy(s.name, legs, s.direction)
         elif s.direction not in (None, 0, 1, 2) or isinstance(s.direction, bool):
             raise InputError(f"strategy {s.name!r}: direction must be None (E) or 0, 1, 2 (EX, EY, EZ), got {s.direction!r}")

@@ -23,7 +23,7 @@ from numpy.lib.stride_tricks import sliding_window_view
 
 from . import checks, indices
 from .errors import InputError, ResourceLimitError, require_memory
-from .indices import LocalIndices, counterpart_errors_T, counterpart_subsets, indices_from_T
+from .indices import LocalIndices, checked_subsets, counterpart_errors_T, counterpart_subsets, indices_from_T
 from .kinematics import closure_failed_T, kinematic_state_T, reachability_T
 from .kernels.backend import compiled
 from .model import Manipulator, WorkspaceSettings
@@ -268,18 +268,11 @@ def pose_evaluation_from_T(subsets, E, E_dir, q, stroke, joint, batch) -> PoseEv
 def evaluate_poses(model: Manipulator, p, subsets=None, max_memory=None) -> PoseEvaluation:
     """Local indices and reachability at poses p (..., n) (one batched call).
 
-    max_memory : as in :func:`evaluate_workspace` (the estimate is checked before the work).
+    subsets : counterparts, each n distinct 0-based legs (default: every n-subset, as
+    :func:`~redkin.indices.local_indices`). max_memory : as in :func:`evaluate_workspace` (the estimate is checked before the work).
     """
     p = checks.poses(p, model.parameterisation)
-    if subsets is None:
-        subsets = counterpart_subsets(model.m, model.n)
-    else:
-        try:
-            subsets = tuple(checks.legs_subset(s, model.m, "subsets") for s in subsets)
-        except TypeError:
-            raise InputError(f"subsets: expected a list of {model.n}-leg counterparts, got {subsets!r}") from None
-        if not subsets or any(len(s) != model.n for s in subsets):
-            raise InputError(f"subsets: expected one or more counterparts of {model.n} distinct legs each")
+    subsets = counterpart_subsets(model.m, model.n) if subsets is None else checked_subsets(subsets, model.m, model.n)
     batch = p.shape[:-1]
     N = math.prod(batch)
     require_memory(float(N) * workspace_bytes_per_sample(model.m, model.n, len(subsets)) + chunk_bytes(N),
