@@ -126,3 +126,53 @@ def test_cli_legs_stay_counted_from_one(capsys, B):
     payload = json.loads(out)
     li = local_indices(B, TRUE_POSE)
     assert payload["argmin"] == [i + 1 for i in li.argmin_legs()] == [i + 1 for i in li.subsets[int(li.argmin)]]
+
+
+# ------------------------------------------------------------------ case 2: `pose` beyond a range
+
+
+def test_pose_beyond_the_stroke_is_flagged_as_lfni_flags_it(capsys):
+    """3-PRS-UPS at z = 10 m: the sliders would be at 9.63 m, range [-0.3, 0.5] m. `pose` exits 1 and
+    says what lfni says (once exit 0 with every leg "converged")."""
+    model = redkin.load_model("3-PRS-UPS")
+    code, out, err = run(capsys, "pose", "3-PRS-UPS", "--pose", "10,0,0", "--json")
+    assert code == 1, err
+    doc = json.loads(out)
+    lfni_code, lfni_out, _ = run(capsys, "lfni", "3-PRS-UPS", "--pose", "10,0,0", "--json")
+    lfni = json.loads(lfni_out)
+    assert lfni_code == 1 and not lfni["reachable"]
+    assert doc["reachable"] is False and doc["unreachable_reason"] == lfni["unreachable_reason"]
+    assert doc["unreachable_reason"].startswith("stroke limit violated (legs 1, 2, 3, 4)")
+    for i, (leg, chain) in enumerate(zip(doc["legs"][: model.m], model.chains())):  # each actuator against its range
+        actuated = np.concatenate([j["values"] for j in leg["joints"]])[chain.actuated]  # its actuated coordinate
+        lo, hi = model.strokes[i]
+        assert not lo <= actuated <= hi
+        assert leg["status"].startswith("stroke limit violated")
+    code, text, _ = run(capsys, "pose", "3-PRS-UPS", "--pose", "10,0,0")
+    assert code == 1 and "UNREACHABLE: stroke limit violated (legs 1, 2, 3, 4)" in text
+    assert "converged" not in text and text.count("[stroke limit violated") == 4
+
+
+def test_pose_inside_the_ranges_exits_0_with_units(capsys):
+    code, out, err = run(capsys, "pose", "3-PRS-UPS", "--pose", "0.45,0.1,-0.05", "--json")
+    doc = json.loads(out)
+    assert code == 0 and doc["reachable"] is True and doc["unreachable_reason"] is None
+    assert all(leg["status"] == "converged" for leg in doc["legs"])
+    code, text, _ = run(capsys, "pose", "3-PRS-UPS", "--pose", "0.45,0.1,-0.05")
+    assert code == 0 and "UNREACHABLE" not in text
+    line = next(x for x in text.splitlines() if x.startswith("leg 'PRS 1'"))
+    import re
+
+    assert re.fullmatch(r"leg 'PRS 1': P -?\d\.\d{6} m  R -?\d\.\d{6} rad  S (-?\d\.\d{6}, ){2}-?\d\.\d{6} rad", line), line
+    line = next(x for x in text.splitlines() if x.startswith("leg 'UPS 4'"))
+    assert " m  S " in line and line.startswith("leg 'UPS 4': U ") and " rad  P " in line
+
+
+def test_pose_of_a_revolute_actuator_beyond_its_range(capsys):
+    """4-RRR: the actuators are R [rad]; a pose lfni flags for the stroke exits 1 and says rad."""
+    code, out, _ = run(capsys, "lfni", "4-RRR", "--pose", "0.9,0.9,0", "--json")
+    lfni = json.loads(out)
+    code, out, _ = run(capsys, "pose", "4-RRR", "--pose", "0.9,0.9,0", "--json")
+    doc = json.loads(out)
+    assert code == 1 and doc["unreachable_reason"] == lfni["unreachable_reason"]
+    assert doc["legs"][0]["status"].startswith("stroke limit violated: actuator") and doc["legs"][0]["status"].endswith("rad")

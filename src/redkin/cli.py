@@ -234,29 +234,51 @@ def cmd_models(args) -> int:
     return 0
 
 
+def _joint_text(joint, values) -> str:
+    """One joint's values for people, each with its unit: "P 0.25 m", "S 0.1, 0, 0 rad", "C 0.1 rad, 0.2 m"."""
+    from .chains.joints import Prismatic
+
+    units = ["m" if isinstance(prim, Prismatic) else "rad" for prim in joint.primitives]
+    shown = [_fmt(v, 6) if np.isfinite(v) else "nan" for v in values]
+    if len(set(units)) == 1:
+        return f"{joint.letter} {', '.join(shown)} {units[0]}"
+    return f"{joint.letter} " + ", ".join(f"{v} {u}" for v, u in zip(shown, units))
+
+
 def cmd_pose(args) -> int:
+    """Every joint value of every leg at a pose; a pose the machine cannot take (an actuator beyond its
+    range, a passive-joint limit, every counterpart singular: lfni's rules, :func:`_reachability`) is
+    flagged with lfni's words and exits 1, as a leg that does not close does."""
     from .chains.ik import leg_ik
     from .kinematics import kinematic_state
+    from .workspace import REASONS, STROKE
 
     model = _model(args.model)
     pose = _pose(model, args.pose)
     st = kinematic_state(model, pose)
     closed = bool(np.isfinite(st.r).all())
-    legs = []
-    for chain in model.chains():
+    reachable, reason, over = _reachability(model, pose)  # over: the stroke-violating legs, counted from 1
+    legs, texts = [], []
+    for i, chain in enumerate(model.chains()):
         ik = leg_ik(chain, st.R, st.r) if closed else None
         ok = closed and bool(ik.success)
         values = chain.values(ik.theta) if ok else np.full(chain.n_coords, np.nan)
-        joints, k = [], 0
+        joints, shown, k = [], [], 0
         for joint in chain.joints:
             if joint.n_coords:
                 joints.append({"type": joint.letter, "values": values[k : k + joint.n_coords].tolist()})
+                shown.append(_joint_text(joint, values[k : k + joint.n_coords]))
             k += joint.n_coords
-        legs.append({"name": chain.name, "actuated": chain.actuated is not None,
-                     "status": "converged" if ok else ("motion did not close" if not closed else str(ik.reason)),
-                     "joints": joints})
+        status = "converged" if ok else ("motion did not close" if not closed else str(ik.reason))
+        if ok and i + 1 in over:  # the leg closes, but its actuator would be beyond its range
+            lo, hi = model.strokes[i]
+            unit = model.actuator_units[i]
+            status = f"{REASONS[STROKE]}: actuator {_fmt(float(st.q[i]), 6)} {unit} outside [{lo:g}, {hi:g}] {unit}"
+        legs.append({"name": chain.name, "actuated": chain.actuated is not None, "status": status, "joints": joints})
+        texts.append("  ".join(shown))
     payload = {"model": model.name, "pose": pose.tolist(), "coordinates": list(model.parameterisation.coordinates),
-               "motion": model.motion_name, "r": st.r.tolist(), "R": st.R.tolist(), "legs": legs}
+               "motion": model.motion_name, "r": st.r.tolist(), "R": st.R.tolist(), "legs": legs,
+               "reachable": bool(closed and reachable), "unreachable_reason": reason or None}
     if not closed:
         payload["reason"] = "the motion does not close at this pose (off the motion manifold or singular)"
     lines = [f"pose       {model.parameterisation.describe()} = {pose.tolist()}  ({model.motion_name})"]
@@ -265,11 +287,12 @@ def cmd_pose(args) -> int:
         lines += [f"R          {np.round(row, 9).tolist()}" for row in st.R]
     else:
         lines.append("r, R       undefined: the motion does not close at this pose")
-    for leg in legs:
-        vals = "  ".join(f"{j['type']} " + ", ".join(_fmt(v, 6) if np.isfinite(v) else "nan" for v in j["values"]) for j in leg["joints"])
+    for leg, vals in zip(legs, texts):
         lines.append(f"leg {leg['name']!r}{' (passive)' if not leg['actuated'] else ''}: {vals}" + ("" if leg["status"] == "converged" else f"  [{leg['status']}]"))
+    if closed and not reachable:
+        lines.append(f"UNREACHABLE: {reason}")
     _emit(args, payload, "\n".join(lines))
-    return 0 if closed and all(leg["status"] == "converged" for leg in legs) else 1
+    return 0 if closed and reachable and all(leg["status"] == "converged" for leg in legs) else 1
 
 
 def cmd_draw(args) -> int:

@@ -92,6 +92,12 @@ class KinematicState:
     a (..., m, 3) [m] platform joint centres R A_i in the base frame;
     q (..., m) [m]; w (..., m, 3); J_b (..., m, n); t (..., 3) [m] tool vector
     R tool; tcp (..., 3) [m]; J_t (..., 3, n).
+
+    Geometry only: q is what the legs would need, also beyond an actuator's range (motion_status
+    and leg_status say only whether the motion and the legs close). Whether the machine can take
+    the pose (ranges, passive-joint limits, a regular counterpart) is
+    :func:`redkin.workspace.evaluate_poses` (``reachable``, ``reason``, ``stroke_violated``) or
+    ``local_indices(...).reason``, as ``redkin lfni`` and ``redkin pose`` report it.
     """
 
     p: np.ndarray

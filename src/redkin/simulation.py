@@ -250,8 +250,10 @@ def _position_legs(m: int, n: int, force_legs) -> tuple[int, ...]:
 
 def counterpart_singular(model: Manipulator, p, legs) -> np.ndarray:
     """(N,) True where the legs' rows J_b[legs] of J_b at poses p (N, n) have rank < n
-    (the counterpart in position control cannot hold the pose; core.linalg's threshold)."""
-    J = kinematic_state(model, p).J_b[..., list(legs), :]  # (N, k, n)
+    (the counterpart in position control cannot hold the pose; core.linalg's threshold);
+    legs : distinct 0-based legs."""
+    legs = list(checks.legs_subset(legs, model.m, "legs"))
+    J = kinematic_state(model, p).J_b[..., legs, :]  # (N, k, n)
     M = J if len(legs) == model.n else np.swapaxes(J, -1, -2) @ J  # least squares: J^T J
     _, singular = inverse_or_singular_T(np.moveaxis(M, 0, -1))
     return np.asarray(singular, bool) | ~np.isfinite(J).all(axis=(-2, -1))
