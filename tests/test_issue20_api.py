@@ -31,9 +31,11 @@ def test_argmin_legs_round_trip_through_forward_kinematics_returns_the_pose(B):
     (golden: the input pose). With the old 1-based argmin_legs the lengths of legs 1, 2, 3 were
     read as those of legs 2, 3, 4 and another pose came back with success True."""
     q = kinematic_state(B, TRUE_POSE).q  # (4,) [m]
-    best = local_indices(B, TRUE_POSE).argmin_legs()
-    assert len(best) == B.n and all(0 <= i < B.m for i in best)
-    sol = forward_kinematics(B, q[best], legs=best)
+    li = local_indices(B, TRUE_POSE)
+    S = li.subsets[int(np.argmin(li.E))]  # the counterpart attaining LFNI, found without argmin_legs
+    q_S = q[list(S)]  # the lengths of its legs
+    best = li.argmin_legs()
+    sol = forward_kinematics(B, q_S, legs=best)
     assert bool(sol.success)
     np.testing.assert_allclose(sol.p, TRUE_POSE, atol=1e-9)
 
