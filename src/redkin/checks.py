@@ -109,13 +109,10 @@ def count(value, field: str, minimum: int = 0, maximum: int | None = None) -> in
     return int(value)
 
 
-def _shown_legs(legs) -> str:
-    """The caller's leg indices as a short tuple text, ``(1, 2, 4)``, whatever they are."""
-    try:
-        items = list(legs)
-    except TypeError:
-        return _short(legs)
-    text = "(" + ", ".join(map(_shown_leg, items)) + ("," if len(items) == 1 else "") + ")"
+def _shown_legs(items: list, more: bool = False) -> str:
+    """The caller's leg indices as a short tuple text, ``(1, 2, 4)``, whatever they are (``more``: the
+    caller gave further ones, shown as ``...``)."""
+    text = "(" + ", ".join(map(_shown_leg, items)) + (", ..." if more else "," if len(items) == 1 else "") + ")"
     return text if len(text) <= 60 else text[:57] + "..."
 
 
@@ -129,7 +126,7 @@ def legs_subset(legs, m: int, field: str = "legs") -> tuple[int, ...]:
 
     The one leg/actuator validator of the Python API (legs, force legs, counterpart subsets, strategy
     subsets): every public function takes and returns legs as 0-based indices, as NumPy and
-    :attr:`LocalIndices.subsets <redkin.indices.LocalIndices.subsets>` count them. Refused with one
+    :attr:`redkin.indices.LocalIndices.subsets` count them. Refused with one
     line naming ``field`` and the expected form, then what is wrong, e.g.
     ``legs: expected distinct 0-based leg indices in 0..3, got (1, 2, 4): 4 is out of range``:
     a float (also 1.0 and NumPy floats), a bool, a string, None, a duplicate, a negative index or
@@ -142,7 +139,7 @@ def legs_subset(legs, m: int, field: str = "legs") -> tuple[int, ...]:
     if isinstance(legs, np.ndarray) and legs.ndim != 1:
         raise InputError(f"{expected} (a flat list), got an array of shape {legs.shape}")
     items = list(itertools.islice(legs, m + 1))  # more than m can never be distinct legs (a huge range is not listed)
-    got = f"{expected}, got {_shown_legs(items)}"
+    got = f"{expected}, got {_shown_legs(items[:m], len(items) > m)}"
     if len(items) > m:
         raise InputError(f"{got}: more than {m} legs")
     for i in items:

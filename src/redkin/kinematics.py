@@ -546,7 +546,7 @@ def forward_kinematics(
         direction): that pose is reported ``unreachable`` at the start pose, not raised,
         so one bad sample never stops a batch.
     legs : k distinct 0-based leg indices in any order (as every leg in the Python API, e.g.
-        :meth:`LocalIndices.argmin_legs <redkin.indices.LocalIndices.argmin_legs>`; the command
+        :meth:`redkin.indices.LocalIndices.argmin_legs`; the command
         line's ``--legs`` counts from 1); ``q[..., j]`` is the length of leg ``legs[j]``. k = n: the non-redundant counterpart made of these legs (square Newton,
         Eq. 20). k > n: least squares over these legs (Gauss-Newton on the normal
         equations); for the best fit of lengths that no pose meets, see
