@@ -92,6 +92,12 @@ class KinematicState:
     a (..., m, 3) [m] platform joint centres R A_i in the base frame;
     q (..., m) [m]; w (..., m, 3); J_b (..., m, n); t (..., 3) [m] tool vector
     R tool; tcp (..., 3) [m]; J_t (..., 3, n).
+
+    Geometry only: q is what the legs would need, also beyond an actuator's range (motion_status
+    and leg_status say only whether the motion and the legs close). Whether the machine can take
+    the pose (ranges, passive-joint limits, a regular counterpart) is
+    :func:`redkin.workspace.evaluate_poses` (``reachable``, ``reason``, ``stroke_violated``) or
+    ``local_indices(...).reason``, as ``redkin lfni`` and ``redkin pose`` report it.
     """
 
     p: np.ndarray
@@ -539,8 +545,9 @@ def forward_kinematics(
         length <= 0 can never be met (q_i(p) >= 0, and 0 leaves the leg without a
         direction): that pose is reported ``unreachable`` at the start pose, not raised,
         so one bad sample never stops a batch.
-    legs : k distinct 0-based leg indices in any order; ``q[..., j]`` is the length of leg
-        ``legs[j]``. k = n: the non-redundant counterpart made of these legs (square Newton,
+    legs : k distinct 0-based leg indices in any order (as every leg in the Python API, e.g.
+        :meth:`redkin.indices.LocalIndices.argmin_legs`; the command
+        line's ``--legs`` counts from 1); ``q[..., j]`` is the length of leg ``legs[j]``. k = n: the non-redundant counterpart made of these legs (square Newton,
         Eq. 20). k > n: least squares over these legs (Gauss-Newton on the normal
         equations); for the best fit of lengths that no pose meets, see
         :func:`least_squares_pose`. k < n is underdetermined: error.
@@ -596,7 +603,7 @@ def _forward(model, q, legs, start, tol, max_iter, fit: bool) -> FKSolution:
         raise InputError(f"legs: {k} legs cannot fix an {n}-DOF pose (need at least {n})")
     tol = checks.positive_number(tol, "tol", "m")
     max_iter = checks.count(max_iter, "max_iter", 0, 100_000)
-    q = checks.finite_array(q, "q", k, f"(..., {k}) [m], the lengths of legs {[i + 1 for i in legs]}")
+    q = checks.finite_array(q, "q", k, f"(..., {k}) [m], the lengths of the 0-based legs {legs}")
     batch = q.shape[:-1]
     start = model.nominal_pose() if start is None else start
     start = checks.poses(start, model.parameterisation, "start")
