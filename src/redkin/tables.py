@@ -5,6 +5,7 @@ every index per unit actuator error says what that unit is (:func:`unit_error_no
 
 from __future__ import annotations
 
+import html
 import math
 from dataclasses import dataclass
 
@@ -45,10 +46,14 @@ class Table:
         return f"**{self.title}**\n\n{md}\n" + (f"\n{self.note}\n" if self.note else "")
 
     def html(self) -> str:
-        head = "".join(f"<th>{h}</th>" for h in self.headers)
-        body = "".join("<tr>" + "".join(f"<td>{c}</td>" for c in r) + "</tr>" for r in self._cells())
-        note = f"<p class='note'>{self.note}</p>" if self.note else ""
-        return f"<table><caption>{self.title}</caption><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>{note}"
+        """The table as HTML, every cell, header, title and note escaped (model names, labels and
+        sources come from model files a report's reader did not write)."""
+        esc = lambda c: html.escape(str(c), quote=True)  # noqa: E731
+        head = "".join(f"<th>{esc(h)}</th>" for h in self.headers)
+        body = "".join("<tr>" + "".join(f"<td>{esc(c)}</td>" for c in r) + "</tr>" for r in self._cells())
+        note = f"<p class='note'>{esc(self.note)}</p>" if self.note else ""
+        return (f"<table><caption>{esc(self.title)}</caption><thead><tr>{head}</tr></thead><tbody>{body}</tbody>"
+                f"</table>{note}")
 
 
 def _legs(indices) -> str:

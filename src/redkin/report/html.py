@@ -1,4 +1,7 @@
-"""The self-contained HTML report: figures embedded as base64 PNG, no external resources."""
+"""The self-contained HTML report: figures embedded as base64 PNG, no external resources.
+
+Every string that reaches the page is escaped (html.escape, quotes too): model names, descriptions,
+sources and leg labels come from model files, and a report is mailed to people who did not write them."""
 
 from __future__ import annotations
 
@@ -30,7 +33,7 @@ pre { background: #f7f7f7; padding: 0.6em; overflow-x: auto; font-size: 0.8em; }
 
 def _img(path: Path) -> str:
     data = base64.b64encode(path.read_bytes()).decode("ascii")
-    return f"<img alt='{html.escape(path.stem)}' src='data:image/png;base64,{data}'>"
+    return f"<img alt='{html.escape(path.stem, quote=True)}' src='data:image/png;base64,{data}'>"
 
 
 def _not_applicable(step) -> str:
@@ -42,7 +45,7 @@ def write_report(study, results: dict, path, heading=None) -> Path:
     """report.html of a study; heading : (title, introduction), default the generic study's."""
     path = Path(path)
     out = path.parent
-    esc = html.escape
+    esc = lambda text: html.escape(str(text), quote=True)  # noqa: E731 (model files, CSVs and paths: every string)
     if heading is None:
         names = ", ".join(study.models)
         heading = (f"redkin study: {names}",
@@ -57,7 +60,7 @@ def write_report(study, results: dict, path, heading=None) -> Path:
     parts.append(f"<p>{esc(intro)}</p>")
     # summary
     rows = "".join(
-        f"<tr><td>{esc(s.title)}</td><td><span class='status {s.status}'>{s.status}</span></td>"
+        f"<tr><td>{esc(s.title)}</td><td><span class='status {esc(s.status)}'>{esc(s.status)}</span></td>"
         f"<td>{s.seconds:.2f} s</td><td>{esc(s.error or _not_applicable(s))}</td></tr>" for s in study.steps)
     parts.append(f"<h2>Run</h2><table><thead><tr><th>step</th><th>status</th><th>wall time</th><th>note</th></tr></thead>"
                  f"<tbody>{rows}</tbody></table>")
@@ -69,7 +72,7 @@ def write_report(study, results: dict, path, heading=None) -> Path:
     parts.append(f"<h2>Settings</h2><table class='meta'><tbody>{meta}</tbody></table>"
                  f"<h2>Versions</h2><table class='meta'><tbody>{vers}</tbody></table>")
     for s in study.steps:
-        parts.append(f"<h2 id='{s.name}'>{esc(s.title)} <span class='status {s.status}'>{s.status}</span></h2>")
+        parts.append(f"<h2 id='{esc(s.name)}'>{esc(s.title)} <span class='status {esc(s.status)}'>{esc(s.status)}</span></h2>")
         if s.error:
             parts.append(f"<p><b>{'Skipped' if s.status == 'skipped' else 'Failed'}:</b> {esc(s.error)}</p>")
         for name, reason in getattr(s, "reasons", {}).items():
