@@ -31,6 +31,7 @@ from __future__ import annotations
 import copy
 import os
 import re
+import stat
 import tomllib
 from importlib import resources
 from pathlib import Path
@@ -60,8 +61,20 @@ LEG_REQUIRED = ("joints", "base", "platform", "stroke")
 WORKSPACE_KEYS = ("lower", "upper", "step", "window")
 WINDOW_KEYS = ("lower", "upper")
 AXIS_KEYS = ("frame", "vector")
-#: A model file larger than this is not a model file (refused before reading it).
-MAX_FILE_BYTES = 16 * 1024**2
+#: Bounds on the work a model file can cause, checked before the work (docs/model-files.md, "Limits"):
+#: the file's size (before reading it), the parts of one dotted key (before parsing: tomllib's time
+#: grows with the square of a key's parts, 43 s for one key of 40 000), then on the parsed tables the
+#: keys, the nesting, the legs and the joints of a leg (a shipped model: <= 8 KB, 166 keys, depth 7,
+#: 8 legs, 3 joints per leg).
+MAX_FILE_BYTES = 1024**2
+MAX_KEY_PARTS = 8
+MAX_KEYS = 10_000
+MAX_DEPTH = 16
+MAX_LEGS = 64
+MAX_JOINTS = 32
+_BARE_OR_QUOTED = r"""(?:[A-Za-z0-9_-]++|"[^"\n]*+"|'[^'\n]*+')"""  # possessive: linear time
+_TABLE_HEADER = re.compile(rf"^[ \t]*+\[\[?+[ \t]*+{_BARE_OR_QUOTED}(?:[ \t]*+\.[ \t]*+{_BARE_OR_QUOTED})*+[ \t]*+\]", re.M)
+_LONG_DOTTED_KEY = re.compile(rf"(?<![A-Za-z0-9_-]){_BARE_OR_QUOTED}(?:[ \t]*\.[ \t]*{_BARE_OR_QUOTED}){{{MAX_KEY_PARTS},}}")
 
 
 class ModelFileError(InputError):
@@ -90,26 +103,95 @@ def load_model(name_or_path: str | os.PathLike) -> Manipulator:
     if text in shipped_models():
         resource = resources.files("redkin.models") / f"{text}.toml"
         return model_from_toml(resource.read_text(encoding="utf-8"), origin=f"shipped model {text}")
-    path = Path(text)
-    try:
-        is_file, is_dir = path.is_file(), path.is_dir()
-    except (OSError, ValueError):  # embedded NUL, name too long, ...
-        is_file = is_dir = False
-    if is_dir:
-        raise ModelFileError(f"model: {text!r} is a directory, not a model file")
-    if not is_file:
-        raise ModelFileError(f"model: {text!r} is neither a shipped model ({choices}) nor a file")
-    try:
-        if path.stat().st_size > MAX_FILE_BYTES:
-            raise ModelFileError(f"{text}: {path.stat().st_size} bytes is too large for a model file (at most {MAX_FILE_BYTES})")
-        data = path.read_bytes()
-    except OSError as exc:
-        raise ModelFileError(f"{text}: cannot read the model file: {exc.strerror or exc}") from None
+    data = read_model_bytes(text, choices)
     try:
         body = data.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise ModelFileError(f"{text}: not a UTF-8 text file (byte {exc.start}); a model file is TOML text") from None
     return model_from_toml(body, origin=text)
+
+
+def _file_kind(mode: int) -> str:
+    kinds = ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a FIFO (named pipe)"), (stat.S_ISCHR, "a character device"),
+             (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket"))
+    return next((name for test, name in kinds if test(mode)), "not a regular file")
+
+
+def read_model_bytes(text: str, choices: str = "") -> bytes:
+    """The bytes of the model file at path ``text``: a regular file of at most :data:`MAX_FILE_BYTES`.
+
+    Anything else (missing, a directory, a FIFO, a device such as /dev/zero, too large) is refused
+    with one ModelFileError line before any byte is read; the file is opened without blocking (a
+    FIFO with no writer) and checked again on the open descriptor (a file swapped after the check)."""
+    def refuse_kind(mode):
+        kind = _file_kind(mode)
+        raise ModelFileError(f"model: {text!r} is {kind}, not a model file")
+
+    try:
+        st = os.stat(text)
+    except (OSError, ValueError):  # missing, embedded NUL, name too long, ...
+        raise ModelFileError(f"model: {text!r} is neither a shipped model ({choices}) nor a file") from None
+    if not stat.S_ISREG(st.st_mode):
+        refuse_kind(st.st_mode)
+    try:
+        fd = os.open(text, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0))
+    except OSError as exc:
+        raise ModelFileError(f"{text}: cannot read the model file: {exc.strerror or exc}") from None
+    with os.fdopen(fd, "rb") as fh:
+        st = os.fstat(fh.fileno())
+        if not stat.S_ISREG(st.st_mode):
+            refuse_kind(st.st_mode)
+        if st.st_size > MAX_FILE_BYTES:
+            raise ModelFileError(f"{text}: {st.st_size} bytes: a model file is at most {MAX_FILE_BYTES} bytes (1 MiB)")
+        try:
+            data = fh.read(MAX_FILE_BYTES + 1)
+        except OSError as exc:
+            raise ModelFileError(f"{text}: cannot read the model file: {exc.strerror or exc}") from None
+    if len(data) > MAX_FILE_BYTES:  # grew after the check
+        raise ModelFileError(f"{text}: more than {MAX_FILE_BYTES} bytes: a model file is at most {MAX_FILE_BYTES} bytes (1 MiB)")
+    return data
+
+
+def check_text_bounds(text: str, origin: str) -> None:
+    """Refuse, before parsing, a text longer than :data:`MAX_FILE_BYTES` characters, with a dotted
+    key of more than :data:`MAX_KEY_PARTS` parts (an upper count: a dot inside a quoted part counts)
+    or more than :data:`MAX_KEYS` table headers. Linear time (possessive patterns)."""
+    if len(text) > MAX_FILE_BYTES:
+        raise ModelFileError(f"{origin}: {len(text)} characters: a model file is at most {MAX_FILE_BYTES} (1 MiB)")
+    match = _LONG_DOTTED_KEY.search(text)
+    if match is not None:
+        line = text.count("\n", 0, match.start()) + 1
+        raise ModelFileError(f"{origin}: line {line}: a dotted key of more than {MAX_KEY_PARTS} parts "
+                             f"({show(match.group(), 40)}): at most {MAX_KEY_PARTS} in a model file")
+    headers = sum(1 for _ in _TABLE_HEADER.finditer(text))  # tomllib spends ~70 us on each (8 parts)
+    if headers > MAX_KEYS:
+        raise ModelFileError(f"{origin}: {headers} table headers: at most {MAX_KEYS} in a model file")
+
+
+def check_document_bounds(doc: dict, origin: str) -> None:
+    """Refuse a parsed model file with more than :data:`MAX_KEYS` table keys, nested deeper than
+    :data:`MAX_DEPTH` tables and arrays, more than :data:`MAX_LEGS` legs or a leg of more than
+    :data:`MAX_JOINTS` joints: one line naming the limit, before any leg is built."""
+    keys, stack = 0, [(doc, 1)]
+    while stack:  # iterative: a deep document must not exhaust the recursion limit
+        value, depth = stack.pop()
+        if depth > MAX_DEPTH:
+            raise ModelFileError(f"{origin}: tables and arrays nested more than {MAX_DEPTH} deep: at most {MAX_DEPTH} in a model file")
+        if isinstance(value, dict):
+            keys += len(value)
+            if keys > MAX_KEYS:
+                raise ModelFileError(f"{origin}: more than {MAX_KEYS} keys: at most {MAX_KEYS} in a model file")
+            stack.extend((v, depth + 1) for v in value.values() if isinstance(v, (dict, list)))
+        else:
+            stack.extend((v, depth + 1) for v in value if isinstance(v, (dict, list)))
+    legs = doc.get("legs")
+    if isinstance(legs, list):
+        if len(legs) > MAX_LEGS:
+            raise ModelFileError(f"{origin}: legs: {len(legs)} legs: at most {MAX_LEGS} in a model file")
+        for i, leg in enumerate(legs, start=1):
+            joints = leg.get("joints") if isinstance(leg, dict) else None
+            if isinstance(joints, (list, str)) and len(joints) > MAX_JOINTS:
+                raise ModelFileError(f"{origin}: legs[{i}].joints: {len(joints)} joints: at most {MAX_JOINTS} in a leg")
 
 
 def _key(k) -> str:
@@ -396,6 +478,7 @@ def model_from_toml(text: str, origin: str = "<string>") -> Manipulator:
     """Parse a model file's text; errors name ``origin`` and the field."""
     if not isinstance(text, str):
         raise ModelFileError(f"{origin}: expected the TOML text of a model file, got {show(text)}")
+    check_text_bounds(text, origin)
     try:
         doc = tomllib.loads(text)
     except (tomllib.TOMLDecodeError, ValueError) as exc:  # ValueError: an integer of > 4300 digits
@@ -409,6 +492,7 @@ def model_from_dict(doc: dict, origin: str = "<dict>") -> Manipulator:
     """Build a model from the parsed TOML structure; errors name ``origin`` and the field path."""
     if not isinstance(doc, dict):
         raise ModelFileError(f"{origin}: expected a table of model fields, got {show(doc)}")
+    check_document_bounds(doc, origin)
     _unknown(doc, TOP_KEYS, origin, "model")
     name = _require(doc, "name", origin, "model")
     legs_doc = _require(doc, "legs", origin, "model")
