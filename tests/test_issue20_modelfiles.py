@@ -133,3 +133,84 @@ def test_cli_refuses_a_fifo_model_in_one_line(tmp_path):
     proc = cli("info", str(fifo), timeout=60)
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr.strip().count("\n") == 0 and "is a FIFO (named pipe), not a model file" in proc.stderr
+
+
+# ---------------------------------------------------------------- internal errors that were model-file errors
+
+
+def _with_rigid(after_actuator: bool) -> str:
+    """4-RRR with a rigid link first in leg 1's chain, or right after its actuated base revolute."""
+    text = (SHIPPED / "4-RRR.toml").read_text()
+    i = text.index("joints = [\n") + len("joints = [\n")
+    if after_actuator:
+        i = text.index("\n", i) + 1
+    return text[:i] + '  { type = "rigid" },\n' + text[i:]
+
+
+@pytest.mark.parametrize("after_actuator", [False, True], ids=["rigid-first", "rigid-after-actuator"])
+def test_a_rigid_link_first_or_after_the_actuator_changes_nothing(after_actuator):
+    """A rigid link has no coordinate: the planar RRR closed form skips it (it read the joint's
+    axis/point: AttributeError, exit 3), and the GFNI is the shipped 4-RRR's."""
+    from redkin.workspace import gfni
+
+    model = model_from_toml(_with_rigid(after_actuator), "rigid.toml")
+    shipped = load_model("4-RRR")
+    assert gfni(model)[0].value == pytest.approx(gfni(shipped)[0].value, rel=1e-12)
+
+
+def test_cli_info_of_a_rigid_link_after_the_actuator(tmp_path):
+    path = tmp_path / "rigid.toml"
+    path.write_text(_with_rigid(True))
+    proc = cli("info", str(path))
+    assert proc.returncode == 0, proc.stderr
+    assert "mobility   3 DOF" in proc.stdout
+
+
+def _chain_leg_with_mode() -> str:
+    """A with a working-mode name on chain 1: an explicit pattern, the leg kept as a ChainLeg whose
+    kernel form is the distance leg."""
+    return (SHIPPED / "A.toml").read_text().replace('name = "chain 1"\n', 'name = "chain 1"\nmode = "up"\n', 1)
+
+
+def test_info_of_a_chain_leg_under_an_explicit_pattern(tmp_path):
+    """`'ChainLeg' object has no attribute 'has_axes'` (exit 3): the screw check uses the leg's distance form."""
+    path = tmp_path / "mode.toml"
+    path.write_text(_chain_leg_with_mode())
+    proc = cli("info", str(path))
+    assert proc.returncode == 0, proc.stderr
+    assert "mobility   3 DOF" in proc.stdout and "twist system spanned by the pose rates: yes" in proc.stdout
+    from redkin.report.study import mobility_result
+
+    got, want = (mobility_result(m) for m in (model_from_toml(_chain_leg_with_mode(), "mode.toml"), load_model("A")))
+    assert (got["dof"], got["twists"], got["chain_wrenches"]) == (want["dof"], want["twists"], want["chain_wrenches"]) == (
+        3, want["twists"], want["chain_wrenches"])
+
+
+def test_mjcf_export_of_a_chain_leg_under_an_explicit_pattern_and_of_a_chain_model():
+    pytest.importorskip("mujoco")
+    from redkin.errors import InputError
+    from redkin.physics import to_mjcf
+
+    assert to_mjcf(model_from_toml(_chain_leg_with_mode(), "mode.toml")) == to_mjcf(load_model("A"))
+    with pytest.raises(InputError, match="MJCF export: model '3-PRS' has chain legs without a distance form"):
+        to_mjcf(load_model("3-PRS"))
+
+
+def test_study_of_a_model_without_workspace_says_why_each_section_does_not_apply(tmp_path):
+    """'NoneType' object has no attribute 'lower' in the control step: now one line per section."""
+    from redkin.report.study import run_models_study
+
+    text = (SHIPPED / "4-RRR.toml").read_text()
+    text = text[: text.index("[workspace]")] + text[text.index("[poses]"):]
+    model = model_from_toml(text, "nows.toml")
+    assert model.workspace is None
+    steps = ["gfni", "optimize", "workspace_mc", "control", "physics"]
+    study, results, code = run_models_study([model], tmp_path / "o", quick=True, progress=False, steps=steps)
+    assert code == 0
+    for name in steps:
+        step = results["steps"][name]
+        if step["status"] == "skipped":  # physics without the sim extra
+            continue
+        assert step["status"] == "ok", (name, step["error"])
+        assert "the model file has no [workspace] table" in step["not_applicable"]["4-RRR"], name
+    assert "has no [workspace] table" in (tmp_path / "o" / "report.html").read_text()

@@ -341,7 +341,7 @@ def cmd_info(args) -> int:
         payload["stroke_m"] = model.strokes.tolist()
     if not reachable:
         lines.append(f"pose       {pose.tolist()} is UNREACHABLE: {reason}")
-    if not model.is_explicit_distance or all(leg.has_axes for leg in model.legs):
+    if not model.is_explicit_distance or all(leg.has_axes for leg in model.kernel_legs):  # a chain leg: its distance form
         res = mobility(model, pose)
         rate_twists = res.pose_velocity_twists(model)
         lines.append(f"mobility   {res.dof} DOF at pose {pose.tolist()} (screw check, Eqs. 1-4)")

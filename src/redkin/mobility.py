@@ -73,7 +73,7 @@ def chain_twists(model: Manipulator, pose) -> tuple[np.ndarray, ...]:
     if not model.is_explicit_distance:
         return _chain_model_twists(model, st)
     out = []
-    for i, leg in enumerate(model.legs):
+    for i, leg in enumerate(model.kernel_legs):  # a chain leg with a distance form (a mode, limits): that form
         if not leg.has_axes:
             raise InputError(
                 f"leg {leg.name!r}: base_axes and platform_axes are needed for the screw check"

@@ -240,7 +240,8 @@ class PlanarRRIK:
         keeps its length, d . (P' - E') = 0, so theta_1' = (d^T J_r + (R A x d)^T J_w) p' / (d . (z x (E - B))).
         theta_1 (N,) [rad]; r (3, N), R (3, 3, N), J_r, J_w (3, n, N). NaN where d . (z x (E - B)) = 0 (the
         elbow stretched or folded: the actuator cannot move the platform). Equal to the Joshi-Tsai row (tested)."""
-        B, E0, z = self.base_point, chain.joints[1].point, chain.joints[0].axis
+        base, elbow = [j for j in chain.joints if j.n_coords][:2]  # a rigid link (no coordinate) is no joint here
+        B, E0, z = self.base_point, elbow.point, base.axis
         c, s = np.cos(theta_1), np.sin(theta_1)
         e0 = E0 - B
         ze0 = np.cross(z, e0)

@@ -104,11 +104,17 @@ def _rotational_joints(prefix, letter, axes, pos_local, to_local, damping) -> li
 
 
 def to_mjcf(model: Manipulator, pose=None, settings: ExportSettings = ExportSettings()) -> str:
-    """MJCF text of ``model`` built at ``pose`` (default the nominal pose)."""
+    """MJCF text of ``model`` built at ``pose`` (default the nominal pose): a model of distance legs
+    (or chain legs with a distance form) under an explicit pattern; any other model is refused in one
+    line naming the export of its joint chains."""
+    if not model.is_explicit_distance:
+        raise InputError(f"MJCF export: model {model.name!r} has chain legs without a distance form, passive legs or a "
+                         "derived motion: export its joint chains with redkin.physics.chain_models.chain_physics_model"
+                         "(model, pose) (what the physics check does)")
     pose = model.nominal_pose() if pose is None else np.asarray(pose, float)
     st = kinematic_state(model, pose)
     r, R, q, w = st.r, st.R, st.q, st.w
-    missing = [i + 1 for i, leg in enumerate(model.legs) if not leg.has_axes]
+    missing = [i + 1 for i, leg in enumerate(model.kernel_legs) if not leg.has_axes]  # a chain leg: its distance form
     if missing:
         raise InputError(f"MJCF export: legs {missing} (counted from 1) of model {model.name!r} need base_axes and "
                          f"platform_axes in the model file")
@@ -119,7 +125,7 @@ def to_mjcf(model: Manipulator, pose=None, settings: ExportSettings = ExportSett
     c = settings.carrier
     I3 = np.eye(3)
     bodies, equalities, actuators, sensors = [], [], [], []
-    for i, leg in enumerate(model.legs):
+    for i, leg in enumerate(model.kernel_legs):
         B = model.base_points[i]
         base_axes = _axes(leg.base_axes, R)
         plat_axes = _axes(leg.platform_axes, R)

@@ -256,6 +256,16 @@ def simulation_window(study: Study, name: str, model):
     raise ValueError(f"{name}: no window 'paper' in the model file and no finite GFNI window: nowhere to draw poses")
 
 
+def no_workspace(step: Step, name: str, model, what: str) -> bool:
+    """Record that section ``what`` does not apply to a model without a [workspace] table (no grid,
+    no window); True when so (the step then skips the model)."""
+    if model.workspace is not None:
+        return False
+    step.not_applicable(name, f"{name}: {what}: not applicable, the model file has no [workspace] table "
+                              "(lower, upper, step, window)")
+    return True
+
+
 def hybrid_force_legs(model) -> tuple[int, ...]:
     """0-based legs in force control of the fixed hybrid mode: the first m - n (the paper: chain 1)."""
     return tuple(range(model.m - model.n))
@@ -304,6 +314,8 @@ def step_gfni(study: Study, step: Step):
     redundancy, classical, orient = {}, {}, {}
 
     def one(name, model):
+        if no_workspace(step, name, model, "LFNI maps and GFNI"):
+            return
         r, wmap, res = gfni_result(model)
         objects[name] = res
         study.figure(step, f"{name}: LFNI over its coordinates, GFNI window in red",
@@ -350,6 +362,8 @@ def step_optimize(study: Study, step: Step):
     def one(name, model):
         if not model.design.get("variables"):
             step.not_applicable(name, f"{name}: no [design] table in the model file: nothing to optimise")
+            return
+        if no_workspace(step, name, model, "GFNI optimisation"):
             return
         problem = design_problem(model)
         runs = {}
@@ -426,6 +440,8 @@ def workspace_models(study: Study, step: Step) -> tuple[dict, dict]:
     sims, comparisons, directions = {}, {}, {}
 
     def one(name, model):
+        if "paper" not in model.windows and no_workspace(step, name, model, "workspace Monte Carlo (no window 'paper' either)"):
+            return
         lo, hi, origin = simulation_window(study, name, model)
         directions[name] = error_directions(model)
         force = hybrid_force_legs(model)
@@ -552,6 +568,8 @@ def step_control(study: Study, step: Step):
         if model.m == model.n:
             step.not_applicable(name, nothing_to_choose(model))
             return
+        if no_workspace(step, name, model, "control-mode maps"):
+            return
         cm = control_modes(model, PoseGrid.from_settings(model.workspace))
         omit = tuple("E" + a.upper() for a in error_directions(model).omitted)
         summary = cm.summary()
@@ -596,6 +614,8 @@ def step_physics(study: Study, step: Step):
     disagree = {}
 
     def one(name, model):
+        if no_workspace(step, name, model, "physics check (its poses are drawn in the workspace box)"):
+            return
         rep = physics_check_model(model, seed=study.seed, kin_poses=s["physics_kin_poses"],
                                   hybrid_poses=s["physics_hybrid_poses"], draws=s["physics_draws"])
         ok, failed = verdict(rep)
