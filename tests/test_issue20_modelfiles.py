@@ -214,3 +214,48 @@ def test_study_of_a_model_without_workspace_says_why_each_section_does_not_apply
         assert step["status"] == "ok", (name, step["error"])
         assert "the model file has no [workspace] table" in step["not_applicable"]["4-RRR"], name
     assert "has no [workspace] table" in (tmp_path / "o" / "report.html").read_text()
+
+
+# ---------------------------------------------------------------- actuator ranges in the wrong unit
+
+
+def _leg_range(model: str, leg: int, text_range: str) -> str:
+    parts = (SHIPPED / f"{model}.toml").read_text().split("[[legs]]")
+    parts[leg] = re.sub(r"range = \[[^\]]*\]", f"range = {text_range}", parts[leg], count=1)
+    return "[[legs]]".join(parts)
+
+
+def test_a_revolute_range_in_degrees_is_refused_with_the_unit(tmp_path):
+    path = tmp_path / "deg.toml"
+    path.write_text(_leg_range("4-RRR", 2, "[-90, 90]"))
+    proc = cli("info", str(path))
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == (f"redkin info: error: {path}: legs[2].range: expected radians within [-2 pi, 2 pi] "
+                                   "(revolute actuator), got [-90, 90]: degrees?")
+
+
+@pytest.mark.parametrize("text_range, ok", [("[-6.283, 6.283]", True), ("[-1.0, 6.2832]", False), ("[-6.2832, 1.0]", False)])
+def test_the_revolute_range_bound_is_two_pi(text_range, ok):
+    text = _leg_range("4-RRR", 1, text_range)
+    if ok:
+        assert model_from_toml(text, "r.toml").strokes[0].tolist() == [-6.283, 6.283]
+    else:
+        with pytest.raises(ModelFileError, match=r"r.toml: legs\[1\].range: expected radians within \[-2 pi, 2 pi\]"):
+            model_from_toml(text, "r.toml")
+
+
+def test_a_prismatic_range_in_millimetres_is_refused_with_the_unit():
+    with pytest.raises(ModelFileError, match=r"^p.toml: legs\[1\].range: expected metres within \[-100, 100\] \(prismatic "
+                                             r"actuator\), got \[-300, 500\]: millimetres\?$"):
+        model_from_toml(_leg_range("3-PRS", 1, "[-300, 500]"), "p.toml")
+    with pytest.raises(ModelFileError, match=r"^s.toml: legs\[3\].stroke: expected metres within \[-100, 100\]"):
+        io.model_from_dict(_distance_doc(stroke=[480.0, 800.0]), "s.toml")
+
+
+def _distance_doc(stroke):
+    """Model A in the three-letter form (legs with base, platform, stroke), leg 3's stroke replaced."""
+    from redkin.io import model_to_dict
+
+    doc = model_to_dict(load_model("A"), legs_as="distance")
+    doc["legs"][2]["stroke"] = stroke
+    return doc

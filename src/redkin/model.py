@@ -75,6 +75,20 @@ class ModelError(InputError):
 _PLAIN_KEY = re.compile(r"[A-Za-z0-9_.+-]{1,64}")
 
 
+#: The largest actuator range a model file may state, per unit: a revolute actuator's angles [rad]
+#: within one turn either way (a range in degrees, [-90, 90], is refused, not read as 90 rad), a
+#: prismatic actuator's positions or lengths [m] within 100 m (a range in millimetres is refused).
+PLAUSIBLE_RANGE = {"rad": (2 * np.pi, "radians within [-2 pi, 2 pi] (revolute actuator)", "degrees?"),
+                   "m": (100.0, "metres within [-100, 100] (prismatic actuator)", "millimetres?")}
+
+
+def implausible_range(rng, unit: str, given, field: str, where: str) -> None:
+    """ModelError when the actuator range ``rng`` (2,) [unit] leaves :data:`PLAUSIBLE_RANGE`."""
+    bound, expected, hint = PLAUSIBLE_RANGE[unit]
+    if np.max(np.abs(rng)) > bound:
+        raise ModelError(field, f"expected {expected}, got {show(given)}: {hint}", where)
+
+
 def show(value, limit: int = 80) -> str:
     """A value as a model file writes it (true/false, quoted strings), cut to ``limit`` characters."""
 
@@ -276,6 +290,7 @@ class Leg:
         stroke = numbers(self.stroke, "stroke", (2,), "[lo, hi] with 0 < lo < hi [m]", where)
         if not 0 < stroke[0] < stroke[1]:
             raise ModelError("stroke", f"expected [lo, hi] with 0 < lo < hi [m], got {show(stroke)}", where)
+        implausible_range(stroke, "m", self.stroke, "stroke", where)
         object.__setattr__(self, "stroke", _frozen(stroke))
         for side, letter in (("base_axes", j[0]), ("platform_axes", j[2])):
             object.__setattr__(self, side, _joint_axes(getattr(self, side), side, letter, where))
@@ -389,6 +404,7 @@ class ChainLeg:
             rng = numbers(self.range, "range", (2,), f"[lo, hi] with lo < hi [{unit}]", where)
             if not rng[0] < rng[1]:
                 raise ModelError("range", f"expected [lo, hi] with lo < hi [{unit}], got {show(rng)}", where)
+            implausible_range(rng, unit, self.range, "range", where)
             # A slider's value is a position on its axis (any sign); the P of a distance leg is the
             # distance of the joint centres (q = |r + R A - B|), a length: 0 < lo.
             cf = chain.closed_form
