@@ -259,3 +259,19 @@ def _distance_doc(stroke):
     doc = model_to_dict(load_model("A"), legs_as="distance")
     doc["legs"][2]["stroke"] = stroke
     return doc
+
+
+# ---------------------------------------------------------------- a file named like a shipped model
+
+
+def test_a_file_named_like_a_shipped_model_is_named_on_stderr(tmp_path):
+    (tmp_path / "A").write_text(_leg_range("4-RRR", 2, "[-90, 90]"))  # a different (and bad) model
+    shipped = cli("gfni", "A", "--json", cwd=tmp_path)
+    assert shipped.returncode == 0, shipped.stderr
+    assert shipped.stderr.strip() == ("redkin: note: 'A' is the shipped model A, not the file 'A' in this directory "
+                                      "(write ./A for the file)")
+    assert '"model": "A"' in shipped.stdout or '"A"' in shipped.stdout
+    local = cli("gfni", "./A", cwd=tmp_path)
+    assert local.returncode == 2 and "./A: legs[2].range" in local.stderr and "note" not in local.stderr
+    alone = cli("gfni", "A", "--json", cwd=tmp_path / "..")  # no such file there: no note
+    assert alone.returncode == 0 and "note" not in alone.stderr

@@ -90,11 +90,22 @@ def _legs(text: str | None, m: int, field: str = "--legs") -> tuple[int, ...] | 
     return tuple(i - 1 for i in one_based)
 
 
+def shadow_note(name: str) -> None:
+    """A shipped model's name wins over a file of that name in the working directory (a command
+    line means the same everywhere); say so on stderr when such a file exists."""
+    from .io import shipped_models
+
+    if name in shipped_models() and os.path.lexists(name):
+        print(f"redkin: note: {name!r} is the shipped model {name}, not the file {name!r} in this directory "
+              f"(write ./{name} for the file)", file=sys.stderr)
+
+
 def _model(name: str):
     from .io import load_model
 
     if not isinstance(name, str) or not name.strip():
         raise CLIError("MODEL: expected a shipped model name (see redkin models) or a TOML model file, got an empty string")
+    shadow_note(name)
     try:
         return load_model(name)
     except UnicodeDecodeError:
