@@ -275,3 +275,35 @@ def test_a_file_named_like_a_shipped_model_is_named_on_stderr(tmp_path):
     assert local.returncode == 2 and "./A: legs[2].range" in local.stderr and "note" not in local.stderr
     alone = cli("gfni", "A", "--json", cwd=tmp_path / "..")  # no such file there: no note
     assert alone.returncode == 0 and "note" not in alone.stderr
+
+
+# ---------------------------------------------------------------- make_model_files --check and NumPy versions
+
+
+def _generator():
+    import importlib.util
+
+    root = Path(redkin.__file__).resolve().parents[2]  # the checkout of the redkin under test
+    spec = importlib.util.spec_from_file_location("make_model_files", root / "tools" / "make_model_files.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_check_tolerates_a_numpy_versions_last_digit_and_nothing_more():
+    same_file = _generator().same_file
+    line = '{ type = "P", axis = [-0.5144957554275263, 0.8574929257125443, 6.123233995736766e-17], value = 3 }\n'
+    assert same_file(line, line.replace("0.8574929257125443", "0.8574929257125444"))  # numpy 2.4
+    assert same_file(line, line.replace("6.123233995736766e-17", "0.0"))  # a round-off zero
+    assert not same_file(line, line.replace("0.8574929257125443", "0.8574929257135443"))  # the 12th digit
+    assert not same_file(line, line.replace("value = 3", "value = 4"))
+    assert not same_file(line, line.replace('"P"', '"R"'))
+    assert not same_file(line, line.replace("value = 3", "value = 3, limits = [0.0, 1.0]"))
+    assert not same_file("# a comment 1.5\n" + line, "# a comment 1.5 m\n" + line)
+
+
+def test_shipped_files_are_what_the_generator_writes_under_this_numpy():
+    gen = _generator()
+    t0 = time.perf_counter()
+    assert gen.stale_files(gen.files()) == []
+    assert time.perf_counter() - t0 < 30

@@ -3,9 +3,13 @@
 A and B come from the design vectors of the paper through redkin.model.from_design_vector;
 hexa8 is an illustrative user-defined 6-DOF design. tests/test_model_io_reliability.py runs
 ``--check`` (compare only, exit 1 when a file differs from what this script writes), so a stale
-file fails the tests.
+file fails the tests. The check compares every number to a relative 1e-12 (:data:`CHECK_RTOL`; an
+absolute 1e-15 for round-off zeros) and all other text exactly: the geometry is computed with NumPy, whose last digit differs between
+versions (numpy 2.4 wrote ...444 where the shipped file has ...443), so a shipped file stays valid
+under any NumPy; a change of the 12th digit or above, or of any word, is stale.
 """
 
+import re
 import sys
 
 import numpy as np
@@ -279,18 +283,45 @@ def files() -> dict[str, str]:
     }
 
 
+#: Tolerances of ``--check`` on every number of a file (a NumPy version's last digits): relative,
+#: and absolute [m or rad] for the round-off zeros (6.1e-17 for cos(pi / 2)).
+CHECK_RTOL = 1e-12
+CHECK_ATOL = 1e-15
+_NUMBER = re.compile(r"(?<![\w.])[-+]?(?:\d+\.\d*|\.\d+|\d+)(?:[eE][-+]?\d+)?(?![\w.])")
+
+
+def same_file(old: str, new: str, rtol: float = CHECK_RTOL, atol: float = CHECK_ATOL) -> bool:
+    """Whether two model-file texts agree: the text between the numbers exactly, the numbers to
+    ``rtol`` relative or ``atol`` absolute."""
+    if old == new:
+        return True
+    if _NUMBER.sub("#", old) != _NUMBER.sub("#", new):
+        return False
+    a = np.array([float(x) for x in _NUMBER.findall(old)])
+    b = np.array([float(x) for x in _NUMBER.findall(new)])
+    scale = np.maximum(np.abs(a), np.abs(b))
+    return bool(np.all(np.abs(a - b) <= rtol * scale + atol))
+
+
+def stale_files(generated: dict[str, str]) -> list[str]:
+    """The shipped files that differ from ``generated`` (path -> text) beyond :func:`same_file`."""
+    stale = []
+    for path, text in generated.items():
+        with open(path, encoding="utf-8") as f:
+            if not same_file(f.read(), text):
+                stale.append(path)
+    return stale
+
+
 if __name__ == "__main__":
     check = "--check" in sys.argv[1:]  # only compare: exit 1 when a shipped file is stale
-    stale = []
-    for path, text in files().items():
-        if check:
-            with open(path, encoding="utf-8") as f:
-                if f.read() != text:
-                    stale.append(path)
-        else:
+    generated = files()
+    stale = stale_files(generated) if check else []
+    for path, text in generated.items():
+        if not check:
             with open(path, "w", encoding="utf-8") as f:
                 f.write(text)
-        m = load_model(path)
-        print(f"{m.name}: m = {m.m}, n = {m.n}, {m.topology}")
+            m = load_model(path)
+            print(f"{m.name}: m = {m.m}, n = {m.n}, {m.topology}")
     if stale:
         sys.exit(f"stale model file(s), regenerate with python tools/make_model_files.py: {', '.join(stale)}")
