@@ -61,6 +61,7 @@ nav:
   - Model gallery: gallery.md
   - Reference:
       - Model files: model-files.md
+      - Reference machines: reference-machines.md
       - Design sweeps on Dask: sweeps.md
       - Conventions: conventions.md
       - Method and equations: method.md

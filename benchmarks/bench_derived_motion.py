@@ -1,7 +1,7 @@
 """LFNI of 3-PRS-UPS over its workspace grid with the derived motion (issue 10 speed target).
 
 Run:  python benchmarks/bench_derived_motion.py [--grid 41] [--naive 1000]
-Machine 3-PRS-UPS of shared/spec/library.md: p = (z, alpha, beta), x, y, gamma parasitic (three
+Machine 3-PRS-UPS of docs/reference-machines.md: p = (z, alpha, beta), x, y, gamma parasitic (three
 PRS legs), leg 4 UPS, tool t = (0, 0, 0.1), Theta = 1, LFNI = min over the 3-subsets S of the 4
 actuated legs of ||J_t J_bS^-1||_F. Grid: z in [0.35, 0.55] m, alpha, beta in [-0.25, 0.25] rad,
 ``--grid`` samples per axis (41: 68,921 poses).
@@ -10,7 +10,7 @@ redkin: ``DerivedMotion.solve_T`` (pose-last Newton on the three hinge-plane clo
 J_r, J_w) -> ``chains.motion.actuation_T`` per leg (closed-form J_b rows) -> J_t ->
 ``indices.counterpart_errors_T``. Naive, in the same run: per pose, ``scipy.optimize.fsolve``
 on the same three closures (with their analytic Jacobian), then J_r, J_w, J_b, J_t and the four
-inverses in plain NumPy, written from library.md (no redkin code); its LFNI checks redkin's.
+inverses in plain NumPy, written from docs/reference-machines.md (no redkin code); its LFNI checks redkin's.
 Also printed: the derived motion alone, and the general closure solve (every joint) on a subsample.
 
 Model level, same grid: ``redkin.workspace.evaluate_workspace(load_model("3-PRS-UPS"), grid)`` and
@@ -45,7 +45,7 @@ B_UPS, A_UPS = np.array([0.0, -0.4, 0.0]), np.array([0.0, -0.12, 0.0])
 
 
 def grid(k: int) -> np.ndarray:
-    """(3, k^3) pose-last grid of the library.md workspace box."""
+    """(3, k^3) pose-last grid of the docs/reference-machines.md workspace box."""
     axes = [np.linspace(lo, hi, k) for lo, hi in ((0.35, 0.55), (-0.25, 0.25), (-0.25, 0.25))]
     return np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")])
 

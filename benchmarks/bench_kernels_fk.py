@@ -9,7 +9,7 @@ in the same run, and printed with the ratio; both give the same results (tests/t
    compiled: kernels.motion.newton_prs3), one thread and every thread (goal >= 10 M/s on B);
 2. 10^6 exact FK Monte Carlo: simulate_workspace(B, paper window, 10^4 poses x 100 draws) (goal <= 0.3 s);
 3. derived-motion poses/s: DerivedMotion.solve_T of 3-PRS-UPS and 3-PRS (hinge-plane Newton) on the
-   library.md box, and the model-level state kinematics.general_state_T of 3-PRS-UPS;
+   docs/reference-machines.md box, and the model-level state kinematics.general_state_T of 3-PRS-UPS;
 4. compile time: cold (``--cold``: a fresh NUMBA_CACHE_DIR in a subprocess) and warm (cache loaded);
 0. first, B's FK kernel alone (the lockstep Newton, static and dynamic prange schedule) beside the per-pose
    scalar Newton of round 4, the vector instructions the lockstep compiled to (inspect_asm), and a roofline:

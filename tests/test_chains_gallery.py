@@ -60,7 +60,7 @@ def test_the_gallery_holds_the_machines_of_the_issue(gallery):
         n, m, kinds = EXPECTED[name]
         assert (g.n, g.m, "".join(g.actuator_kinds)) == (n, m, kinds), name
         assert g.actuator_units == tuple({"P": "m", "R": "rad"}[k] for k in kinds)
-        assert len(g.description) > 20 and ("illustrative" in g.source or "library.md" in g.source)
+        assert len(g.description) > 20 and ("illustrative" in g.source or "docs/reference-machines.md" in g.source)
         assert len(g.legs) == m  # no passive leg among these
         assert len(g.strokes) == m and all(lo < hi for lo, hi in g.strokes)
 
@@ -216,7 +216,7 @@ def test_stewart_leg_directions_are_the_sources_read_in_our_axes(gallery):
 
 
 def test_3prs_derived_motion_closes_every_leg(gallery, rng):
-    """library.md: slider at B_i + s_i Z, hinge axis t_i; the derived x, y, gamma put each S centre in its hinge
+    """docs/reference-machines.md: slider at B_i + s_i Z, hinge axis t_i; the derived x, y, gamma put each S centre in its hinge
     plane at distance L = 0.4 from the slider, to 1e-12."""
     g = gallery["3-PRS"]
     p = random_box_poses(g, rng, 50)

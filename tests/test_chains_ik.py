@@ -78,7 +78,7 @@ def test_planar_rr_closed_form_is_library_formula_and_equals_newton(rng):
     r = np.stack((rng.uniform(-0.2, 0.2, N), rng.uniform(-0.2, 0.2, N), np.zeros(N)), -1)
     closed = leg.closed_form.solve(leg, R, r)
     assert (closed.reason == "converged").all()
-    c = r + R @ (0.1 * B / np.linalg.norm(B)) - B  # library.md, 4-RRR working mode
+    c = r + R @ (0.1 * B / np.linalg.norm(B)) - B  # docs/reference-machines.md, 4-RRR working mode
     d = np.hypot(c[:, 0], c[:, 1])
     theta1 = np.arctan2(c[:, 1], c[:, 0]) + np.arccos((0.45**2 + d**2 - 0.45**2) / (2 * 0.45 * d))
     np.testing.assert_allclose(np.exp(1j * leg.values(closed.theta)[:, 0]), np.exp(1j * theta1), atol=1e-13)

@@ -41,7 +41,7 @@ def test_3prs_parasitic_motion_closes_every_leg(method, rng):
     p = uniform(rng, [0.35, -0.25, -0.25], [0.55, 0.25, 0.25], 100)
     sol = motion.solve(p, method=method)
     assert (sol.reason == "converged").all()
-    for i, deg in enumerate((90.0, 210.0, 330.0)):  # library.md geometry, rebuilt here by hand
+    for i, deg in enumerate((90.0, 210.0, 330.0)):  # docs/reference-machines.md geometry, rebuilt here by hand
         phi = np.radians(deg)
         u, t = np.array([np.cos(phi), np.sin(phi), 0]), np.array([-np.sin(phi), np.cos(phi), 0])
         a = sol.r + sol.R @ (0.15 * u)

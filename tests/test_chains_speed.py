@@ -13,7 +13,7 @@ from redkin.chains import Chain, DerivedMotion, XYZRxRyRz, actuated_joint_jacobi
 from redkin.chains.motion import PoseLastMotion, actuation_T
 from redkin.errors import InputError
 
-LO, HI = [0.35, -0.25, -0.25], [0.55, 0.25, 0.25]  # library.md workspace box of 3-PRS-UPS
+LO, HI = [0.35, -0.25, -0.25], [0.55, 0.25, 0.25]  # docs/reference-machines.md workspace box of 3-PRS-UPS
 TOOL = np.array([0.0, 0.0, 0.1])
 SUBSETS = ((0, 1, 2), (0, 1, 3), (0, 2, 3), (1, 2, 3))
 Z = np.array([0.0, 0.0, 1.0])
@@ -124,7 +124,7 @@ def test_lfni_and_every_E_S_equal_those_of_central_differences_of_the_composite_
 
 
 def short_link_motion(length=0.16):
-    """3-PRS of library.md with links of ``length`` [m] (0.15 reaches the rail at the reference)."""
+    """3-PRS of docs/reference-machines.md with links of ``length`` [m] (0.15 reaches the rail at the reference)."""
     home = (np.eye(3), np.array([0.0, 0.0, 0.45]))
     legs = []
     for i, deg in enumerate((90.0, 210.0, 330.0)):

@@ -1,7 +1,7 @@
 """Issue #10: general models (chain legs, passive legs, derived motion) through the whole of redkin.
 
 Golden values are independent: central differences of the composite map p -> q(p), p -> tcp(p);
-the closed-form tricept motion of library.md; each leg's own closure residual; the old distance kernels.
+the closed-form tricept motion of docs/reference-machines.md; each leg's own closure residual; the old distance kernels.
 """
 
 import numpy as np
@@ -234,7 +234,7 @@ def test_rrr_working_mode_stays_on_its_branch_and_reports_r_actuators_in_rad(mod
     a = p[:, None, :2] + np.stack([c[:, None] * A[:, 0] - s[:, None] * A[:, 1], s[:, None] * A[:, 0] + c[:, None] * A[:, 1]], -1)
     d = a - B
     dist = np.linalg.norm(d, axis=-1)
-    expected = np.arctan2(d[..., 1], d[..., 0]) + np.arccos(dist / (2 * 0.45))  # library.md, l1 = l2 = 0.45
+    expected = np.arctan2(d[..., 1], d[..., 0]) + np.arccos(dist / (2 * 0.45))  # docs/reference-machines.md, l1 = l2 = 0.45
     assert np.max(np.abs(np.angle(np.exp(1j * (q - expected))))) < 1e-12
 
 

@@ -114,3 +114,51 @@ def test_write_report_escapes_every_step_string(tmp_path):
     text = page.read_text()
     assert "<script" not in text and "<img src=x" not in text and "<svg" not in text and "<b>x" not in text
     assert text.count(html.escape(SCRIPT)) >= 5
+
+
+# ---------------------------------------------------------------- the reference geometry a reader can open
+
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_models_and_docs_cite_the_reference_page_not_the_unshipped_spec():
+    import re
+
+    from redkin.io import load_model, shipped_models
+
+    page = ROOT / "docs" / "reference-machines.md"
+    assert page.is_file()
+    assert re.search(r"^\s+- Reference machines: reference-machines.md$", (ROOT / "mkdocs.yml").read_text(), re.M)
+    for name in shipped_models():
+        model = load_model(name)
+        assert "shared/spec" not in model.source and "library.md" not in model.source + model.description, name
+    for name in ("4-RRR", "3-PRS-UPS", "tricept-4UPS", "3-PRS"):
+        assert "docs/reference-machines.md" in load_model(name).source, name
+    proc = subprocess.run([sys.executable, "-m", "redkin.cli", "models"], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0 and "shared/spec" not in proc.stdout and "docs/reference-machines.md" in proc.stdout
+    cited = [p for top in ("src", "docs", "tools", "tests", "benchmarks") for p in (ROOT / top).rglob("*")
+             if p.suffix in (".py", ".md", ".toml") and p.is_file() and p.name != Path(__file__).name
+             and re.search(r"shared/spec|(?<![\w-])library\.md", p.read_text(errors="replace"))]
+    assert cited == []
+
+
+def test_the_reference_page_states_the_geometry_the_shipped_models_hold():
+    """A few numbers of the page read back from the shipped files (the page must not drift from them)."""
+    import numpy as np
+
+    from redkin.io import load_model
+
+    text = (ROOT / "docs" / "reference-machines.md").read_text()
+    for needle in ("l1 = 0.45 m", "(0.5, 0.5, 0), (-0.5, 0.5, 0), (-0.5, -0.5, 0), (0.5, -0.5, 0) m",
+                   "x, y in [-0.2, 0.2] m, phi in [-0.3, 0.3] rad", "t = (0, 0, 0.1) m", "L = 0.4 m",
+                   "z in [0.35, 0.55] m, alpha, beta in [-0.25, 0.25] rad", "t = (0, 0, 0.2) m",
+                   "s in [0.5, 0.9] m, alpha, beta in [-0.3, 0.3] rad"):
+        assert needle in text, needle
+    rrr = load_model("4-RRR")
+    assert np.allclose(rrr.workspace.lower, [-0.2, -0.2, -0.3]) and np.allclose(rrr.workspace.upper, [0.2, 0.2, 0.3])
+    assert np.allclose(load_model("3-PRS-UPS").tool, [0, 0, 0.1]) and np.allclose(load_model("tricept-4UPS").tool, [0, 0, 0.2])
+    tri = load_model("tricept-4UPS").workspace
+    assert np.allclose(tri.lower, [0.5, -0.3, -0.3]) and np.allclose(tri.upper, [0.9, 0.3, 0.3])
+    prs = load_model("3-PRS-UPS").workspace
+    assert np.allclose(prs.lower, [0.35, -0.25, -0.25]) and np.allclose(prs.upper, [0.55, 0.25, 0.25])

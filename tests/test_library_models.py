@@ -26,7 +26,7 @@ from redkin.io import ModelFileError, load_model, model_from_toml, shipped_model
 from redkin.workspace import PoseGrid
 
 SHIPPED = shipped_models()
-#: The library issue #10 asks for (A, B of the paper; library.md's three; the gallery; hexa8).
+#: The library issue #10 asks for (A, B of the paper; docs/reference-machines.md's three; the gallery; hexa8).
 REQUIRED = {"A", "B", "4-RRR", "3-PRS-UPS", "tricept-4UPS", "hexa8", *GALLERY}
 
 
@@ -71,7 +71,7 @@ def test_the_library_holds_at_least_12_models_with_every_required_one():
 def test_model_file_cites_its_source_and_carries_its_study_settings(models, name):
     m = models[name]
     text = (resources.files("redkin.models") / f"{name}.toml").read_text(encoding="utf-8")
-    assert m.source and any(w in m.source.lower() for w in ("illustrative", "user-defined", "paper", "library.md", "proc.", "geometry per"))
+    assert m.source and any(w in m.source.lower() for w in ("illustrative", "user-defined", "paper", "docs/reference-machines.md", "proc.", "geometry per"))
     assert "[workspace]" in text and "window = " in text and "[poses]" in text
     ws = m.workspace
     assert ws.window.shape == (m.n,) and (ws.window > 0).all() and (ws.window <= ws.upper - ws.lower + 1e-12).all()

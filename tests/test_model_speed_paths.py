@@ -10,7 +10,7 @@
   central differences of the actuator angles; its fast path (the actuator angle and row in closed form,
   no other joint value) against the general path, on the grid and far beyond it.
 * tricept-4UPS: the closed-form motion of its central U-P leg (:func:`redkin.pose.central_up_motion_T`)
-  against the general closure solve on the grid, and against library.md's R = Rx Ry, r = R (0, 0, s) with
+  against the general closure solve on the grid, and against docs/reference-machines.md's R = Rx Ry, r = R (0, 0, s) with
   J_r, J_w by central differences (also far from the grid, where the general solve leaves the branch).
 * Reach codes of evaluate_workspace identical with the fast path switched off (3-PRS-UPS, tricept, 4-RRR).
 """
@@ -162,7 +162,7 @@ def _rx_ry(alpha, beta):
 
 
 def test_tricept_motion_is_library_md_closed_form_with_central_difference_jacobians(models):
-    """R = Rx(alpha) Ry(beta), r = R (0, 0, s) (library.md) at grid poses and far ones such as
+    """R = Rx(alpha) Ry(beta), r = R (0, 0, s) (docs/reference-machines.md) at grid poses and far ones such as
     (0.4, 1.4, 1.2), where the general closure solve from the reference lands on the gamma = pi branch."""
     model = models["tricept-4UPS"]
     par = model.parameterisation

@@ -3,7 +3,7 @@ joint chains run the three checks (mobility, kinematics, hybrid force/position) 
 on redkin's side, an unstable engine and a start pose outside an actuator's range fail.
 
 Independent references: the DOF 3 and the tricept's motion R = Rx(alpha) Ry(beta), r = R (0, 0, s) with
-q_i = |r + R A_i - B_i| are taken from shared/spec/library.md, not from redkin; the hybrid reference is
+q_i = |r + R A_i - B_i| are taken from docs/reference-machines.md, not from redkin; the hybrid reference is
 redkin's FK of the *simulated* actuator values, so an engine of other geometry cannot pass it.
 """
 
@@ -32,7 +32,7 @@ SMALL = ["--poses", "3", "--hybrid-poses", "1", "--draws", "2"]
 
 @pytest.mark.parametrize("args", [["4-RRR"], ["3-PRS-UPS"], ["tricept-4UPS"], ["A", "--chains"]], ids=lambda a: " ".join(a))
 def test_physics_of_chain_models_passes(args, capsys):
-    """Exit 0; the engine finds the 3 DOF that library.md / the paper give each machine; every actuator
+    """Exit 0; the engine finds the 3 DOF that docs/reference-machines.md / the paper give each machine; every actuator
     servoed, the settled frame is the motion's to 1e-9 m / 1e-8 rad; in every hybrid mode (one leg in force
     control) the simulated TCP error is the exact FK's to 1e-6 relative, for both draws."""
     assert cli.main(["physics", *args, *SMALL, "--json"]) == 0
@@ -65,7 +65,7 @@ def _ry(b):
 
 
 def test_tricept_in_mujoco_follows_library_md_closed_form():
-    """Servo the four UPS legs at q_i = |r + R A_i - B_i| of library.md's closed form (no redkin IK or
+    """Servo the four UPS legs at q_i = |r + R A_i - B_i| of docs/reference-machines.md's closed form (no redkin IK or
     motion solve): MuJoCo's platform settles at R = Rx Ry, r = R (0, 0, s) to 1e-9."""
     model = load_model("tricept-4UPS")
     pm = chain_physics_model(model, model.nominal_pose())

@@ -108,7 +108,7 @@ def hexa8():
     )
 
 
-LIBRARY_NOTE = ("Geometry exactly as shared/spec/library.md; the actuator ranges and joint limits are "
+LIBRARY_NOTE = ("Geometry exactly as docs/reference-machines.md; the actuator ranges and joint limits are "
                 "illustrative (chosen so that the whole workspace box is reachable), not from a publication.")
 
 
@@ -193,31 +193,31 @@ GALLERY_DESIGNS = {"4-RPR": RPR4_DESIGN, "6-UPS+1": STEWART1_DESIGN}
 
 
 def rrr4():
-    """4-RRR (library.md): planar, revolute actuators at the base, p = (x, y, phi) by the explicit x-y-phi pattern."""
+    """4-RRR (docs/reference-machines.md): planar, revolute actuators at the base, p = (x, y, phi) by the explicit x-y-phi pattern."""
     _, chains = examples.rrr4()
     ranges = [[float(c.home_values[0]) - 2.5, float(c.home_values[0]) + 2.5] for c in chains]
     return from_chains(
         "4-RRR", chains, XYPhi(), ranges, reference=[0.0, 0.0, 0.0], modes=["elbow counter-clockwise"] * 4,
         labels=["RRR"] * 4, workspace=_box([-0.2, -0.2, -0.3], [0.2, 0.2, 0.3], [0.05, 0.05, 0.05], [0.1, 0.1, 0.1]),
-        poses={"home": [0.0, 0.0, 0.0]}, description="Planar 4-RRR with revolute actuators at the base (library.md). " + LIBRARY_NOTE,
-        source="shared/spec/library.md (4-RRR); illustrative ranges", design=RRR4_DESIGN,
+        poses={"home": [0.0, 0.0, 0.0]}, description="Planar 4-RRR with revolute actuators at the base (docs/reference-machines.md). " + LIBRARY_NOTE,
+        source="docs/reference-machines.md (4-RRR); illustrative ranges", design=RRR4_DESIGN,
     )
 
 
 def prs_ups():
-    """3-PRS-UPS (library.md): actuated sliders on vertical rails, parasitic x, y, gamma derived; a UPS leg."""
+    """3-PRS-UPS (docs/reference-machines.md): actuated sliders on vertical rails, parasitic x, y, gamma derived; a UPS leg."""
     motion, chains = examples.prs_ups()
     return from_chains(
         "3-PRS-UPS", chains, motion, [[-0.3, 0.5]] * 3 + [[0.2, 1.0]], modes=["slider below"] * 3 + [None],
         labels=["PRS"] * 3 + ["UPS"], tool=[0.0, 0.0, 0.1],
         workspace=_box([0.35, -0.25, -0.25], [0.55, 0.25, 0.25], [0.02, 0.05, 0.05], [0.1, 0.1, 0.1]),
-        poses={"home": [0.45, 0.0, 0.0]}, description="3-PRS-UPS: three PRS legs (parasitic motion) and one UPS leg (library.md). " + LIBRARY_NOTE,
-        source="shared/spec/library.md (3-PRS-UPS); illustrative ranges", design=PRS_UPS_DESIGN,
+        poses={"home": [0.45, 0.0, 0.0]}, description="3-PRS-UPS: three PRS legs (parasitic motion) and one UPS leg (docs/reference-machines.md). " + LIBRARY_NOTE,
+        source="docs/reference-machines.md (3-PRS-UPS); illustrative ranges", design=PRS_UPS_DESIGN,
     )
 
 
 def tricept():
-    """tricept-4UPS (library.md): a passive central U-P leg, four actuated UPS legs, p = (s, alpha, beta)."""
+    """tricept-4UPS (docs/reference-machines.md): a passive central U-P leg, four actuated UPS legs, p = (s, alpha, beta)."""
     motion, chains = examples.tricept()
     motion = DerivedMotion(LocalXYZRxRyRz(), ("s", "alpha", "beta"), motion.chains, motion.reference)
     return from_chains(
@@ -225,8 +225,8 @@ def tricept():
         workspace=_box([0.5, -0.3, -0.3], [0.9, 0.3, 0.3], [0.05, 0.05, 0.05], [0.1, 0.1, 0.1]),
         poses={"home": [0.7, 0.0, 0.0]},
         description="Tricept with four actuated UPS legs and a passive central U-P leg: R = Rx(alpha) Ry(beta), "
-                    "r = R (0, 0, s) (library.md). " + LIBRARY_NOTE,
-        source="shared/spec/library.md (tricept-4UPS); illustrative ranges", design=TRICEPT_DESIGN,
+                    "r = R (0, 0, s) (docs/reference-machines.md). " + LIBRARY_NOTE,
+        source="docs/reference-machines.md (tricept-4UPS); illustrative ranges", design=TRICEPT_DESIGN,
     )
 
 
@@ -319,8 +319,10 @@ if __name__ == "__main__":
     stale = stale_files(generated) if check else []
     for path, text in generated.items():
         if not check:
-            with open(path, "w", encoding="utf-8") as f:
-                f.write(text)
+            if stale_files({path: text}):  # a file the same to the tolerance is kept (no NumPy digit churn)
+                with open(path, "w", encoding="utf-8") as f:
+                    f.write(text)
+                print(f"wrote {path}")
             m = load_model(path)
             print(f"{m.name}: m = {m.m}, n = {m.n}, {m.topology}")
     if stale:

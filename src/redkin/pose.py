@@ -303,7 +303,7 @@ def central_up_leg(motion: DerivedMotion):
     beta (any order), one constraining leg, a U at the base origin (axes X then Y) and a P along Z, the
     reference at alpha = beta = gamma = a = b = 0; else None. Its product of exponentials is
     Rx(theta_1) Ry(theta_2) Trans(Z (s_0 + theta_3)), so the derived motion is exactly
-    a = b = gamma = 0: R = Rx(alpha) Ry(beta), r = R (0, 0, s) (library.md, tricept-4UPS)."""
+    a = b = gamma = 0: R = Rx(alpha) Ry(beta), r = R (0, 0, s) (docs/reference-machines.md, tricept-4UPS)."""
     if not (isinstance(motion.description, LocalXYZRxRyRz) and len(motion.chains) == 1
             and set(motion.independent) == {"s", "alpha", "beta"}):
         return None

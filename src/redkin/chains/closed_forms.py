@@ -1,7 +1,7 @@
 """Closed-form leg inverse kinematics (registered accelerators) and the chains they solve.
 
 Three leg classes have a closed form (issue #10): a length between two joint centres
-(U/R - P - R/U/S legs: UPS, UPU, RPU), a planar RR pair (the 4-RRR leg of library.md), and a
+(U/R - P - R/U/S legs: UPS, UPU, RPU), a planar RR pair (the 4-RRR leg of docs/reference-machines.md), and a
 slider on a rail carrying a fixed-length link (the PRS leg). Each builder returns a
 :class:`~redkin.chains.chain.Chain` whose ``closed_form`` solves it; the general Newton of
 :func:`~redkin.chains.ik.solve_leg_ik` solves the same chain and a test holds them equal.
@@ -192,7 +192,7 @@ class PlanarRRIK:
     """Closed form of R(B) - link l1 - R(elbow) - link l2 - R(A) with axes along base Z.
 
     With c = r + R A - B and d = |c|: theta_1 = atan2(c_y, c_x) + mode acos((l1^2 + d^2 - l2^2) / (2 l1 d))
-    (library.md, 4-RRR; mode +1: the elbow counter-clockwise of the line B -> A); the elbow
+    (docs/reference-machines.md, 4-RRR; mode +1: the elbow counter-clockwise of the line B -> A); the elbow
     angle from the distal link's direction; the last joint takes the rest of the rotation about Z.
     """
 
@@ -275,7 +275,7 @@ def _wrap(angle):
 
 
 def planar_rr_leg(name: str, base_point, l1: float, l2: float, platform_point, home_R=np.eye(3), home_r=(0.0, 0.0, 0.0), mode: float = 1.0) -> Chain:
-    """The 4-RRR leg of library.md: actuated R at B (axis Z), passive elbow, passive R at A.
+    """The 4-RRR leg of docs/reference-machines.md: actuated R at B (axis Z), passive elbow, passive R at A.
 
     Joint values: the proximal link's angle from the base X axis [rad], the elbow angle
     (distal minus proximal direction) [rad], the platform joint's angle (platform rotation
@@ -458,7 +458,7 @@ class RailLinkStack:
 
 
 def rail_link_leg(name: str, base_point, rail, hinge, length: float, platform_point, home_R=np.eye(3), home_r=(0.0, 0.0, 0.0), mode: float = -1.0, actuated: bool = True) -> Chain:
-    """The PRS leg of library.md: actuated slider on a rail through B along ``rail``, a hinge with
+    """The PRS leg of docs/reference-machines.md: actuated slider on a rail through B along ``rail``, a hinge with
     axis ``hinge`` (normal to the rail) on the slider, a link of ``length`` [m] to a spherical joint
     at the platform point A (platform frame). mode -1: slider below the spherical joint.
 

@@ -1,4 +1,4 @@
-"""Reference machines written as chains: the geometry of shared/spec/library.md and the paper's A.
+"""Reference machines written as chains: the geometry of docs/reference-machines.md and the paper's A.
 
 Builders only (no file format yet): they give the tests, and later the model files, one
 description of each machine's legs, its pose description and its independent coordinates.
@@ -23,7 +23,7 @@ def _circle(radius: float, degrees: float) -> np.ndarray:
 
 
 def prs_ups(z0: float = 0.45) -> tuple[DerivedMotion, tuple[Chain, ...]]:
-    """3-PRS-UPS (library.md): motion p = (z, alpha, beta), x, y, gamma parasitic; legs 1-3 PRS, leg 4 UPS."""
+    """3-PRS-UPS (docs/reference-machines.md): motion p = (z, alpha, beta), x, y, gamma parasitic; legs 1-3 PRS, leg 4 UPS."""
     home = (np.eye(3), np.array([0.0, 0.0, z0]))
     legs = []
     for i, deg in enumerate((90.0, 210.0, 330.0)):
@@ -37,7 +37,7 @@ def prs_ups(z0: float = 0.45) -> tuple[DerivedMotion, tuple[Chain, ...]]:
 
 
 def tricept(s0: float = 0.7) -> tuple[DerivedMotion, tuple[Chain, ...]]:
-    """tricept-4UPS (library.md): passive central U-P leg fixing R = Rx(alpha) Ry(beta), r = R (0, 0, s).
+    """tricept-4UPS (docs/reference-machines.md): passive central U-P leg fixing R = Rx(alpha) Ry(beta), r = R (0, 0, s).
 
     The derived motion here uses p = (z, alpha, beta) of the x-y-z / Rx Ry Rz description
     (s = z / (cos alpha cos beta)); legs 1-4 are UPS with actuated lengths.
@@ -53,7 +53,7 @@ def tricept(s0: float = 0.7) -> tuple[DerivedMotion, tuple[Chain, ...]]:
 
 
 def rrr4(mode: float = 1.0) -> tuple[DerivedMotion, tuple[Chain, ...]]:
-    """4-RRR (library.md): planar, p = (x, y, gamma) (gamma = phi, R = Rz(phi)); actuated base revolutes."""
+    """4-RRR (docs/reference-machines.md): planar, p = (x, y, gamma) (gamma = phi, R = Rz(phi)); actuated base revolutes."""
     legs = []
     for i, B in enumerate(((0.5, 0.5, 0.0), (-0.5, 0.5, 0.0), (-0.5, -0.5, 0.0), (0.5, -0.5, 0.0))):
         B = np.array(B)

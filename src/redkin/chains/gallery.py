@@ -17,7 +17,7 @@ the nominal pose; base frame Z up; p in the order of ``motion.independent``, SI 
   carried by distal link 1 (the platform is that link: leg 1 is RR, legs 2 and 3 RRR with their
   last revolute on the pin), so p = (x, y) and the platform angle gamma is a dependent coordinate
   (the direction of distal link 1). xy-2RR (a five-bar) = xy-3RR without leg 3. Illustrative geometry.
-- ``3-PRS``: the 3-PRS-UPS of shared/spec/library.md without its UPS leg 4 (same motion, box, tool).
+- ``3-PRS``: the 3-PRS-UPS of docs/reference-machines.md without its UPS leg 4 (same motion, box, tool).
 - ``6-UPS``, ``6-UPS+1``, ``6-UPS+2``: a Gough-Stewart platform with the joint layout of the
   Wolfram System Modeler StewartPlatform example, and with one / two extra UPS legs (illustrative
   placement); p = (x, y, z, alpha, beta, gamma), R = Rx Ry Rz, no constraining leg.
@@ -269,13 +269,13 @@ def _xy_strokes(count: int) -> tuple:
 
 
 def prs3() -> GalleryModel:
-    """3-PRS (shared/spec/library.md geometry): the 3-PRS-UPS without its UPS leg 4 (m = n = 3)."""
+    """3-PRS (docs/reference-machines.md geometry): the 3-PRS-UPS without its UPS leg 4 (m = n = 3)."""
     motion, legs = prs_ups()
     return GalleryModel(
         name="3-PRS",
         description="3-PRS, the non-redundant machine that 3-PRS-UPS extends: three vertical rails with actuated "
         "sliders, hinges and links of 0.4 m to spherical joints; p = (z, alpha, beta), x, y, gamma parasitic.",
-        source="shared/spec/library.md, 3-PRS-UPS without leg 4 (geometry, box and tool as specified there; grid step, "
+        source="docs/reference-machines.md, 3-PRS-UPS without leg 4 (geometry, box and tool as specified there; grid step, "
         "window and slider ranges those of the shipped 3-PRS-UPS, illustrative)",
         motion=motion, legs=legs[:3], tool=(0.0, 0.0, 0.1), nominal=(0.45, 0.0, 0.0),
         lower=(0.35, -0.25, -0.25), upper=(0.55, 0.25, 0.25), step=(0.02, 0.05, 0.05), window=(0.1, 0.1, 0.1),
