@@ -70,6 +70,24 @@ def test_a_10_MB_file_of_24k_legs_is_refused_in_well_under_a_second(tmp_path):
     assert time.perf_counter() - t0 < 0.3
 
 
+def hexa_legs_model(count: int) -> str:
+    """hexa8 (6 DOF) without its theta, its eight legs repeated to ``count``."""
+    head, _, legs = (SHIPPED / "hexa8.toml").read_text().partition("[[legs]]")
+    head = re.sub(r"theta = [^\n]*\n", "", head)
+    blocks = ["[[legs]]" + b for b in legs.split("[[legs]]")]
+    return head + "".join(re.sub(r'name = "leg \d"', f'name = "L{k + 1}"', blocks[k % 8]) for k in range(count))
+
+
+def test_too_many_counterparts_are_refused_up_front():
+    """64 legs of a 6-DOF machine: C(64, 6) = 74 974 368 counterparts (an LFNI at one pose ran for minutes)."""
+    t0 = time.perf_counter()
+    with pytest.raises(ModelFileError, match=r"^h.toml: legs: 64 actuated legs for n = 6 pose coordinates give 74974368 "
+                                             rf"counterparts \(n-leg subsets, Eq. 26\): at most {io.MAX_COUNTERPARTS} in a model file$"):
+        model_from_toml(hexa_legs_model(64), "h.toml")
+    assert time.perf_counter() - t0 < 1.0
+    assert model_from_toml(hexa_legs_model(20), "h.toml").m == 20  # C(20, 6) = 38 760
+
+
 def test_a_long_dotted_key_is_refused_before_parsing(tmp_path):
     """80 KB: one key of 40 000 parts (tomllib: ~40 s, the square of the parts)."""
     path = tmp_path / "dots.toml"

@@ -29,6 +29,7 @@ line naming the file and the field path, legs and list entries counted from 1, e
 from __future__ import annotations
 
 import copy
+import math
 import os
 import re
 import stat
@@ -72,6 +73,9 @@ MAX_KEYS = 10_000
 MAX_DEPTH = 16
 MAX_LEGS = 64
 MAX_JOINTS = 32
+#: C(m, n) counterparts of m actuated legs and n coordinates (64 legs, n = 3: 41 664, a GFNI in
+#: seconds; 64 legs, n = 6: 75 million, an LFNI at one pose did not end in minutes).
+MAX_COUNTERPARTS = 100_000
 _BARE_OR_QUOTED = r"""(?:[A-Za-z0-9_-]++|"[^"\n]*+"|'[^'\n]*+')"""  # possessive: linear time
 _TABLE_HEADER = re.compile(rf"^[ \t]*+\[\[?+[ \t]*+{_BARE_OR_QUOTED}(?:[ \t]*+\.[ \t]*+{_BARE_OR_QUOTED})*+[ \t]*+\]", re.M)
 _LONG_DOTTED_KEY = re.compile(rf"(?<![A-Za-z0-9_-]){_BARE_OR_QUOTED}(?:[ \t]*\.[ \t]*{_BARE_OR_QUOTED}){{{MAX_KEY_PARTS},}}")
@@ -192,6 +196,15 @@ def check_document_bounds(doc: dict, origin: str) -> None:
             joints = leg.get("joints") if isinstance(leg, dict) else None
             if isinstance(joints, (list, str)) and len(joints) > MAX_JOINTS:
                 raise ModelFileError(f"{origin}: legs[{i}].joints: {len(joints)} joints: at most {MAX_JOINTS} in a leg")
+
+
+def _check_counterparts(m: int, n: int, origin: str) -> None:
+    """Refuse m actuated legs whose C(m, n) counterparts (the n-leg subsets LFNI minimises over, Eq. 26)
+    exceed :data:`MAX_COUNTERPARTS`: every index at every pose visits each one."""
+    count = math.comb(m, n) if 0 <= n <= m else 0
+    if count > MAX_COUNTERPARTS:
+        raise ModelFileError(f"{origin}: legs: {m} actuated legs for n = {n} pose coordinates give {count} counterparts "
+                             f"(n-leg subsets, Eq. 26): at most {MAX_COUNTERPARTS} in a model file")
 
 
 def _key(k) -> str:
@@ -554,6 +567,7 @@ def model_from_dict(doc: dict, origin: str = "<dict>") -> Manipulator:
         except InputError as exc:
             _fail(origin, "motion", str(exc).removeprefix("motion: "))
         reference = None
+    _check_counterparts(len(legs), parameterisation.n, origin)
     try:
         workspace = _workspace(doc["workspace"], origin) if "workspace" in doc else None
         model = Manipulator(
