@@ -32,7 +32,7 @@ def _toml(text: str) -> str:
 def hostile_model(path: Path) -> Path:
     """3-PRS with HTML in its source, description, leg labels and a leg name."""
     src = (SHIPPED / "3-PRS.toml").read_text()
-    src = src.replace('source = "shared', f'source = {_toml(SCRIPT + " ")[:-1]}shared', 1)
+    src = src.replace('source = "', f'source = {_toml(SCRIPT + " ")[:-1]}', 1)
     src = src.replace('description = "3-PRS,', f'description = {_toml(IMG)[:-1]} 3-PRS,', 1)
     src = src.replace('label = "PRS"', f"label = {_toml(IMG)}")
     src = src.replace('name = "PRS 1"', f"name = {_toml(SVG)}")
