@@ -3,9 +3,13 @@
 A and B come from the design vectors of the paper through redkin.model.from_design_vector;
 hexa8 is an illustrative user-defined 6-DOF design. tests/test_model_io_reliability.py runs
 ``--check`` (compare only, exit 1 when a file differs from what this script writes), so a stale
-file fails the tests.
+file fails the tests. The check compares every number to a relative 1e-12 (:data:`CHECK_RTOL`; an
+absolute 1e-15 for round-off zeros) and all other text exactly: the geometry is computed with NumPy, whose last digit differs between
+versions (numpy 2.4 wrote ...444 where the shipped file has ...443), so a shipped file stays valid
+under any NumPy; a change of the 12th digit or above, or of any word, is stale.
 """
 
+import re
 import sys
 
 import numpy as np
@@ -104,7 +108,7 @@ def hexa8():
     )
 
 
-LIBRARY_NOTE = ("Geometry exactly as shared/spec/library.md; the actuator ranges and joint limits are "
+LIBRARY_NOTE = ("Geometry exactly as docs/reference-machines.md; the actuator ranges and joint limits are "
                 "illustrative (chosen so that the whole workspace box is reachable), not from a publication.")
 
 
@@ -189,31 +193,31 @@ GALLERY_DESIGNS = {"4-RPR": RPR4_DESIGN, "6-UPS+1": STEWART1_DESIGN}
 
 
 def rrr4():
-    """4-RRR (library.md): planar, revolute actuators at the base, p = (x, y, phi) by the explicit x-y-phi pattern."""
+    """4-RRR (docs/reference-machines.md): planar, revolute actuators at the base, p = (x, y, phi) by the explicit x-y-phi pattern."""
     _, chains = examples.rrr4()
     ranges = [[float(c.home_values[0]) - 2.5, float(c.home_values[0]) + 2.5] for c in chains]
     return from_chains(
         "4-RRR", chains, XYPhi(), ranges, reference=[0.0, 0.0, 0.0], modes=["elbow counter-clockwise"] * 4,
         labels=["RRR"] * 4, workspace=_box([-0.2, -0.2, -0.3], [0.2, 0.2, 0.3], [0.05, 0.05, 0.05], [0.1, 0.1, 0.1]),
-        poses={"home": [0.0, 0.0, 0.0]}, description="Planar 4-RRR with revolute actuators at the base (library.md). " + LIBRARY_NOTE,
-        source="shared/spec/library.md (4-RRR); illustrative ranges", design=RRR4_DESIGN,
+        poses={"home": [0.0, 0.0, 0.0]}, description="Planar 4-RRR with revolute actuators at the base (docs/reference-machines.md). " + LIBRARY_NOTE,
+        source="docs/reference-machines.md (4-RRR); illustrative ranges", design=RRR4_DESIGN,
     )
 
 
 def prs_ups():
-    """3-PRS-UPS (library.md): actuated sliders on vertical rails, parasitic x, y, gamma derived; a UPS leg."""
+    """3-PRS-UPS (docs/reference-machines.md): actuated sliders on vertical rails, parasitic x, y, gamma derived; a UPS leg."""
     motion, chains = examples.prs_ups()
     return from_chains(
         "3-PRS-UPS", chains, motion, [[-0.3, 0.5]] * 3 + [[0.2, 1.0]], modes=["slider below"] * 3 + [None],
         labels=["PRS"] * 3 + ["UPS"], tool=[0.0, 0.0, 0.1],
         workspace=_box([0.35, -0.25, -0.25], [0.55, 0.25, 0.25], [0.02, 0.05, 0.05], [0.1, 0.1, 0.1]),
-        poses={"home": [0.45, 0.0, 0.0]}, description="3-PRS-UPS: three PRS legs (parasitic motion) and one UPS leg (library.md). " + LIBRARY_NOTE,
-        source="shared/spec/library.md (3-PRS-UPS); illustrative ranges", design=PRS_UPS_DESIGN,
+        poses={"home": [0.45, 0.0, 0.0]}, description="3-PRS-UPS: three PRS legs (parasitic motion) and one UPS leg (docs/reference-machines.md). " + LIBRARY_NOTE,
+        source="docs/reference-machines.md (3-PRS-UPS); illustrative ranges", design=PRS_UPS_DESIGN,
     )
 
 
 def tricept():
-    """tricept-4UPS (library.md): a passive central U-P leg, four actuated UPS legs, p = (s, alpha, beta)."""
+    """tricept-4UPS (docs/reference-machines.md): a passive central U-P leg, four actuated UPS legs, p = (s, alpha, beta)."""
     motion, chains = examples.tricept()
     motion = DerivedMotion(LocalXYZRxRyRz(), ("s", "alpha", "beta"), motion.chains, motion.reference)
     return from_chains(
@@ -221,8 +225,8 @@ def tricept():
         workspace=_box([0.5, -0.3, -0.3], [0.9, 0.3, 0.3], [0.05, 0.05, 0.05], [0.1, 0.1, 0.1]),
         poses={"home": [0.7, 0.0, 0.0]},
         description="Tricept with four actuated UPS legs and a passive central U-P leg: R = Rx(alpha) Ry(beta), "
-                    "r = R (0, 0, s) (library.md). " + LIBRARY_NOTE,
-        source="shared/spec/library.md (tricept-4UPS); illustrative ranges", design=TRICEPT_DESIGN,
+                    "r = R (0, 0, s) (docs/reference-machines.md). " + LIBRARY_NOTE,
+        source="docs/reference-machines.md (tricept-4UPS); illustrative ranges", design=TRICEPT_DESIGN,
     )
 
 
@@ -279,18 +283,47 @@ def files() -> dict[str, str]:
     }
 
 
+#: Tolerances of ``--check`` on every number of a file (a NumPy version's last digits): relative,
+#: and absolute [m or rad] for the round-off zeros (6.1e-17 for cos(pi / 2)).
+CHECK_RTOL = 1e-12
+CHECK_ATOL = 1e-15
+_NUMBER = re.compile(r"(?<![\w.])[-+]?(?:\d+\.\d*|\.\d+|\d+)(?:[eE][-+]?\d+)?(?![\w.])")
+
+
+def same_file(old: str, new: str, rtol: float = CHECK_RTOL, atol: float = CHECK_ATOL) -> bool:
+    """Whether two model-file texts agree: the text between the numbers exactly, the numbers to
+    ``rtol`` relative or ``atol`` absolute."""
+    if old == new:
+        return True
+    if _NUMBER.sub("#", old) != _NUMBER.sub("#", new):
+        return False
+    a = np.array([float(x) for x in _NUMBER.findall(old)])
+    b = np.array([float(x) for x in _NUMBER.findall(new)])
+    scale = np.maximum(np.abs(a), np.abs(b))
+    return bool(np.all(np.abs(a - b) <= rtol * scale + atol))
+
+
+def stale_files(generated: dict[str, str]) -> list[str]:
+    """The shipped files that differ from ``generated`` (path -> text) beyond :func:`same_file`."""
+    stale = []
+    for path, text in generated.items():
+        with open(path, encoding="utf-8") as f:
+            if not same_file(f.read(), text):
+                stale.append(path)
+    return stale
+
+
 if __name__ == "__main__":
     check = "--check" in sys.argv[1:]  # only compare: exit 1 when a shipped file is stale
-    stale = []
-    for path, text in files().items():
-        if check:
-            with open(path, encoding="utf-8") as f:
-                if f.read() != text:
-                    stale.append(path)
-        else:
-            with open(path, "w", encoding="utf-8") as f:
-                f.write(text)
-        m = load_model(path)
-        print(f"{m.name}: m = {m.m}, n = {m.n}, {m.topology}")
+    generated = files()
+    stale = stale_files(generated) if check else []
+    for path, text in generated.items():
+        if not check:
+            if stale_files({path: text}):  # a file the same to the tolerance is kept (no NumPy digit churn)
+                with open(path, "w", encoding="utf-8") as f:
+                    f.write(text)
+                print(f"wrote {path}")
+            m = load_model(path)
+            print(f"{m.name}: m = {m.m}, n = {m.n}, {m.topology}")
     if stale:
         sys.exit(f"stale model file(s), regenerate with python tools/make_model_files.py: {', '.join(stale)}")

@@ -1,7 +1,7 @@
 """Closed-form leg inverse kinematics (registered accelerators) and the chains they solve.
 
 Three leg classes have a closed form (issue #10): a length between two joint centres
-(U/R - P - R/U/S legs: UPS, UPU, RPU), a planar RR pair (the 4-RRR leg of library.md), and a
+(U/R - P - R/U/S legs: UPS, UPU, RPU), a planar RR pair (the 4-RRR leg of docs/reference-machines.md), and a
 slider on a rail carrying a fixed-length link (the PRS leg). Each builder returns a
 :class:`~redkin.chains.chain.Chain` whose ``closed_form`` solves it; the general Newton of
 :func:`~redkin.chains.ik.solve_leg_ik` solves the same chain and a test holds them equal.
@@ -192,7 +192,7 @@ class PlanarRRIK:
     """Closed form of R(B) - link l1 - R(elbow) - link l2 - R(A) with axes along base Z.
 
     With c = r + R A - B and d = |c|: theta_1 = atan2(c_y, c_x) + mode acos((l1^2 + d^2 - l2^2) / (2 l1 d))
-    (library.md, 4-RRR; mode +1: the elbow counter-clockwise of the line B -> A); the elbow
+    (docs/reference-machines.md, 4-RRR; mode +1: the elbow counter-clockwise of the line B -> A); the elbow
     angle from the distal link's direction; the last joint takes the rest of the rotation about Z.
     """
 
@@ -240,7 +240,8 @@ class PlanarRRIK:
         keeps its length, d . (P' - E') = 0, so theta_1' = (d^T J_r + (R A x d)^T J_w) p' / (d . (z x (E - B))).
         theta_1 (N,) [rad]; r (3, N), R (3, 3, N), J_r, J_w (3, n, N). NaN where d . (z x (E - B)) = 0 (the
         elbow stretched or folded: the actuator cannot move the platform). Equal to the Joshi-Tsai row (tested)."""
-        B, E0, z = self.base_point, chain.joints[1].point, chain.joints[0].axis
+        base, elbow = [j for j in chain.joints if j.n_coords][:2]  # a rigid link (no coordinate) is no joint here
+        B, E0, z = self.base_point, elbow.point, base.axis
         c, s = np.cos(theta_1), np.sin(theta_1)
         e0 = E0 - B
         ze0 = np.cross(z, e0)
@@ -274,7 +275,7 @@ def _wrap(angle):
 
 
 def planar_rr_leg(name: str, base_point, l1: float, l2: float, platform_point, home_R=np.eye(3), home_r=(0.0, 0.0, 0.0), mode: float = 1.0) -> Chain:
-    """The 4-RRR leg of library.md: actuated R at B (axis Z), passive elbow, passive R at A.
+    """The 4-RRR leg of docs/reference-machines.md: actuated R at B (axis Z), passive elbow, passive R at A.
 
     Joint values: the proximal link's angle from the base X axis [rad], the elbow angle
     (distal minus proximal direction) [rad], the platform joint's angle (platform rotation
@@ -457,7 +458,7 @@ class RailLinkStack:
 
 
 def rail_link_leg(name: str, base_point, rail, hinge, length: float, platform_point, home_R=np.eye(3), home_r=(0.0, 0.0, 0.0), mode: float = -1.0, actuated: bool = True) -> Chain:
-    """The PRS leg of library.md: actuated slider on a rail through B along ``rail``, a hinge with
+    """The PRS leg of docs/reference-machines.md: actuated slider on a rail through B along ``rail``, a hinge with
     axis ``hinge`` (normal to the rail) on the slider, a link of ``length`` [m] to a spherical joint
     at the platform point A (platform frame). mode -1: slider below the spherical joint.
 
