@@ -355,16 +355,6 @@ class RailLinkIK:
         dg = np.einsum("i,...ij->...j", self.hinge, J_r6) + np.einsum("...i,...ij->...j", np.cross(RA, self.hinge), J_w6)
         return g[..., None], dg[..., None, :]
 
-    def pose_constraints_T(self, r, R, J_r6, J_w6):
-        """:meth:`pose_constraints` pose-last: r (3, N), R (3, 3, N), J_r6, J_w6 (3, 6, N or 1)
-        -> g (1, N) [m], dg/dx (1, 6, N)."""
-        RA = _platform_vector_T(R, self.platform_point)
-        t = self.hinge
-        g = t[0] * (r[0] + RA[0]) + t[1] * (r[1] + RA[1]) + t[2] * (r[2] + RA[2]) - float(t @ self.base_point)
-        rxt = cross(RA, t[:, None], axis=0)
-        dg = t[0] * J_r6[0] + t[1] * J_r6[1] + t[2] * J_r6[2] + rxt[0] * J_w6[0] + rxt[1] * J_w6[1] + rxt[2] * J_w6[2]
-        return g[None], dg[None]
-
     #: rows of :meth:`pose_constraints` (the hinge-plane condition)
     n_pose_constraints = 1
 
@@ -418,7 +408,7 @@ class RailLinkStack:
 
     base, hinge, platform : (L, 3) B_l, t_l, A_l (platform frame) of the legs' :class:`RailLinkIK`;
     rail (L, 3), length (L,). Arrays (L, ., N), products written out (no BLAS threads): the accelerator of the
-    per-leg :meth:`RailLinkIK.pose_constraints_T` (the same formulas, stacked over legs).
+    per-leg :meth:`RailLinkIK.pose_constraints` pose-last (the same formulas, stacked over legs).
     """
 
     base: np.ndarray
