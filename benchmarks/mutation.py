@@ -1,14 +1,31 @@
-"""Mutation testing of redkin's computing modules (issue 9, "Tests that can fail").
+"""Mutation testing of redkin's computing modules (issues 9 and 20, "Tests that can fail").
 
-Run (from the repository root, one core, ~20-30 min for --sample 500):
+Run (from the repository root, one core, ~20-30 min for --sample 500 over the older modules):
 
-    nice -n 10 python benchmarks/mutation.py --sample 500 --seed 1
-    python benchmarks/mutation.py --list                    # the mutants, no run
+    nice -n 10 python benchmarks/mutation.py --modules older --sample 500 --seed 1
+    python benchmarks/mutation.py --list --modules newer    # the mutants, no run
     python benchmarks/mutation.py --modules indices,control --sample 80 --json out/mut.json
     python benchmarks/mutation.py --rerun out/mut.json       # only the survivors of an earlier run
 
+The blind sample over the newer modules (issue 20: chains/, kernels/, explore/, design, control,
+io, simulation; ``--modules newer``, 24 targets, ~8000 sites). Freeze the tests first, then pick
+the seed (e.g. from the clock, ``date +%s``) so that nobody could have tuned tests to it, and
+write it down with the result:
+
+    SEED=$(date +%s); echo "seed $SEED"
+    nice -n 10 python benchmarks/mutation.py --modules newer --sample 60 --seed $SEED --json out/mut-newer.json
+    python benchmarks/mutation.py --rerun out/mut-newer.json   # after declaring equivalents
+
+--sample 60 draws at least one mutant per target (stratified by site count: most come from the
+big kernels/ and chains/ modules). Judge every survivor: a real gap gets a test, an equivalent
+mutant gets a declaration with its reason (below); the score to report is killed / non-equivalent.
+The baseline alone (the union of the test files of 24 targets, every numba kernel compiled cold)
+takes ~15-30 min on the shared 2-core machine; a mutant ~10 s (killed, pure Python) to a few
+minutes (a kernel module's survivor: recompile and every test file): budget ~2-4 h for 60.
+
 What it does. Every target module (``TARGETS``: kinematics, indices, workspace, simulation,
-control, the physics verdict and the model I/O) is parsed, and each mutation site becomes
+control, the physics verdict, the model I/O, and the newer chains/, kernels/, explore/ modules
+and design; ``GROUPS`` names the older and newer sets) is parsed, and each mutation site becomes
 one mutant: an arithmetic operator swapped (+ -, * /, ** *), a comparison loosened or
 flipped (< <=, > >=, == !=, is / is not, in / not in), and / or swapped, a unary - or
 ``not`` dropped, True / False swapped, an int n -> n + 1, a float x -> 2 x (a threshold
@@ -22,6 +39,16 @@ other tests/test_*.py that imports the module (test_cli.py and test_reproduce.py
 --with-cli: they are slow subprocess tests). The first file runs alone, the rest only if it
 passes, so a mutant killed early costs one small collection. Each killed mutant takes ~2-4 s,
 each survivor ~10-20 s on a loaded 2-core machine: --sample 250 takes ~15-25 min.
+
+Numba kernels. A mutant of a module with ``njit`` kernels recompiles them. Every test run uses
+the run's own NUMBA_CACHE_DIR inside the temporary copy (the user's caches never see a mutated
+kernel; the baseline fills it cold), with REDKIN_BACKEND unset (the compiled path is the one
+tested). Numba checks only the cached function's own source file (its mtime and size), so a
+mutant of a module that kernels see (:func:`numba_dependents`: the module itself if it has
+kernels, and every kernel module importing it, e.g. small3 -> fk, lfni, lfni_zbg, motion) runs on
+a private hard-linked copy of the run's cache without those modules' entries, discarded after;
+the unmutated text is put back with its original stamp, so the baseline's kernels stay valid
+for every other mutant. Such a mutant's timeout gets --compile-allowance (300 s) on top.
 
 Score = killed / (mutants run - equivalent). Equivalent mutants (no test can tell them from
 the original: e.g. ``<`` vs ``<=`` on a value that is never equal) are declared by a human in
@@ -37,6 +64,8 @@ from __future__ import annotations
 
 import argparse
 import ast
+import functools
+import hashlib
 import json
 import os
 import random
@@ -62,7 +91,8 @@ EQUIVALENT_FILE = ROOT / "benchmarks" / "mutation_equivalent.toml"
 SLOW_TESTS = ("test_cli.py", "test_reproduce.py")
 
 #: target name -> (source file relative to the repository, import names that mark a test as
-#: relevant, test files always run for it).
+#: relevant, test files always run for it; the first is the primary file, run alone first: the
+#: fastest file that exercises the module most directly).
 TARGETS = {
     "kinematics": ("src/redkin/kinematics.py", ("redkin.kinematics",),
                    ("test_kinematics.py", "test_indices.py", "test_workspace.py", "test_simulation.py",
@@ -71,10 +101,59 @@ TARGETS = {
                 ("test_indices.py", "test_workspace.py", "test_simulation.py", "test_design.py")),
     "workspace": ("src/redkin/workspace.py", ("redkin.workspace",),
                   ("test_workspace.py", "test_indices.py", "test_simulation.py", "test_design.py")),
-    "simulation": ("src/redkin/simulation.py", ("redkin.simulation",), ("test_simulation.py",)),
-    "control": ("src/redkin/control.py", ("redkin.control",), ("test_simulation.py",)),
+    "simulation": ("src/redkin/simulation.py", ("redkin.simulation",),
+                   ("test_simulation.py", "test_independent_simulation.py", "test_trajectories.py")),
+    "control": ("src/redkin/control.py", ("redkin.control",),
+                ("test_simulation.py", "test_control_schedule.py", "test_issue20_mutation_gaps.py")),
     "physics": ("src/redkin/physics/experiments.py", ("redkin.physics",), ("test_physics.py",)),
-    "io": ("src/redkin/io.py", ("redkin.io",), ("test_model_io.py",)),
+    "io": ("src/redkin/io.py", ("redkin.io",),
+           ("test_model_io.py", "test_model_io_reliability.py", "test_design_general.py", "test_issue20_mutation_gaps.py")),
+    # ---- the newer modules (issue 20): chains/, kernels/, explore/, design
+    "chains.joints": ("src/redkin/chains/joints.py", ("redkin.chains.joints",),
+                      ("test_chains_joints.py", "test_issue20_mutation_gaps.py", "test_chains_recognise.py",
+                       "test_chains_ik.py")),
+    "chains.chain": ("src/redkin/chains/chain.py", ("redkin.chains.chain",),
+                     ("test_chains_joints.py", "test_chains_recognise.py", "test_chains_ik.py", "test_chains_actuation.py")),
+    "chains.ik": ("src/redkin/chains/ik.py", ("redkin.chains.ik",),
+                  ("test_chains_ik.py", "test_chains_properties.py", "test_chains_gallery.py", "test_general_model.py")),
+    "chains.motion": ("src/redkin/chains/motion.py", ("redkin.chains.motion",),
+                      ("test_chains_motion.py", "test_chains_speed.py", "test_chains_gallery.py", "test_kernels_fk.py")),
+    "chains.closed_forms": ("src/redkin/chains/closed_forms.py", ("redkin.chains.closed_forms",),
+                            ("test_chains_recognise.py", "test_chains_ik.py", "test_issue20_mutation_gaps.py",
+                             "test_actuator_units.py", "test_chains_speed.py", "test_chains_motion.py")),
+    "chains.actuation": ("src/redkin/chains/actuation.py", ("redkin.chains.actuation",),
+                         ("test_chains_actuation.py", "test_general_model.py", "test_model_speed_paths.py")),
+    "chains.mobility": ("src/redkin/chains/mobility.py", ("redkin.chains.mobility",),
+                        ("test_chains_mobility.py", "test_mobility.py", "test_chains_gallery.py")),
+    "chains.solve": ("src/redkin/chains/solve.py", ("redkin.chains.solve",),
+                     ("test_chains_ik.py", "test_solvers_reliability.py", "test_chains_motion.py")),
+    "kernels.lfni": ("src/redkin/kernels/lfni.py", ("redkin.kernels.lfni",),
+                     ("test_kernels_lfni.py", "test_issue20_mutation_gaps.py", "test_indices.py", "test_workspace.py")),
+    "kernels.lfni_zbg": ("src/redkin/kernels/lfni_zbg.py", ("redkin.kernels.lfni_zbg",),
+                         ("test_kernels_lfni.py", "test_issue20_mutation_gaps.py", "test_workspace.py", "test_design.py")),
+    "kernels.fk": ("src/redkin/kernels/fk.py", ("redkin.kernels.fk",),
+                   ("test_kernels_fk.py", "test_issue20_mutation_gaps.py", "test_kinematics.py", "test_simulation.py")),
+    "kernels.motion": ("src/redkin/kernels/motion.py", ("redkin.kernels.motion",),
+                       ("test_kernels_fk.py", "test_chains_speed.py", "test_chains_motion.py")),
+    "kernels.gfni": ("src/redkin/kernels/gfni.py", ("redkin.kernels.gfni",), ("test_kernels_lfni.py", "test_workspace.py")),
+    "kernels.gfni_compiled": ("src/redkin/kernels/gfni_compiled.py", ("redkin.kernels.gfni_compiled",),
+                              ("test_kernels_lfni.py", "test_workspace.py")),
+    "kernels.small3": ("src/redkin/kernels/small3.py", ("redkin.kernels.small3",),
+                       ("test_kernels_lfni.py", "test_kernels_fk.py", "test_chains_speed.py")),
+    "explore.store": ("src/redkin/explore/store.py", ("redkin.explore.store",), ("test_explore.py", "test_study.py")),
+    "explore.sweep": ("src/redkin/explore/sweep.py", ("redkin.explore.sweep",), ("test_explore.py",)),
+    "explore.objectives": ("src/redkin/explore/objectives.py", ("redkin.explore.objectives",), ("test_explore.py",)),
+    "explore.batched": ("src/redkin/explore/batched.py", ("redkin.explore.batched",), ("test_explore.py",)),
+    "explore.samplers": ("src/redkin/explore/samplers.py", ("redkin.explore.samplers",), ("test_explore.py",)),
+    "design": ("src/redkin/design.py", ("redkin.design",),
+               ("test_design.py", "test_design_general.py", "test_design_rotate.py", "test_issue20_mutation_gaps.py")),
+}
+
+#: --modules shortcuts: the modules of issue 9 and the newer ones of issue 20 (with control, io, simulation).
+GROUPS = {
+    "all": tuple(TARGETS),
+    "older": ("kinematics", "indices", "workspace", "simulation", "control", "physics", "io"),
+    "newer": tuple(t for t in TARGETS if "." in t) + ("design", "control", "io", "simulation"),
 }
 
 BINOP = {ast.Add: ast.Sub, ast.Sub: ast.Add, ast.Mult: ast.Div, ast.Div: ast.Mult, ast.FloorDiv: ast.Div,
@@ -262,10 +341,17 @@ def test_files(target: str, with_cli: bool) -> list[str]:
     return files
 
 
-def run_pytest(files: list[str], pythonpath: str, timeout: float) -> tuple[str, float]:
-    """'passed' | 'failed' | 'timeout', and the wall time, of ``pytest -x -q files``."""
+def run_pytest(files: list[str], pythonpath: str, timeout: float, numba_cache: str | None = None) -> tuple[str, float]:
+    """'passed' | 'failed' | 'timeout', and the wall time, of ``pytest -x -q files``.
+
+    numba_cache : the run's private NUMBA_CACHE_DIR (never the user's: mutated kernels compile
+    there). The default numba backend is forced (a REDKIN_BACKEND=numpy of the caller would hide
+    every kernel mutant)."""
     env = dict(os.environ, PYTHONPATH=pythonpath + os.pathsep + os.environ.get("PYTHONPATH", ""),
                PYTHONDONTWRITEBYTECODE="1", MPLBACKEND="Agg")
+    env.pop("REDKIN_BACKEND", None)
+    if numba_cache is not None:
+        env["NUMBA_CACHE_DIR"] = numba_cache
     cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", "--no-header",
            "-o", "addopts=", *[str(TESTS / f) for f in files]]
     t0 = time.perf_counter()
@@ -290,17 +376,93 @@ def _kill_group(proc) -> None:
     proc.wait()
 
 
-def run_staged(files: list[str], pythonpath: str, timeout: float) -> tuple[str, float]:
+def run_staged(files: list[str], pythonpath: str, timeout: float, numba_cache: str | None = None) -> tuple[str, float]:
     """The first (primary) test file alone, then the others together only if it passed: a mutant
-    that the primary file kills costs one small collection instead of all of them."""
+    that the primary file kills costs one small collection instead of all of them (both stages
+    share ``numba_cache``: a mutated kernel compiles once per mutant)."""
     stages = [files[:1], files[1:]] if len(files) > 1 else [files]
     total = 0.0
     for stage in stages:
-        status, seconds = run_pytest(stage, pythonpath, max(1.0, timeout - total))
+        status, seconds = run_pytest(stage, pythonpath, max(1.0, timeout - total), numba_cache)
         total += seconds
         if status != "passed":
             return status, total
     return "passed", total
+
+
+# ---------------------------------------------------------------- numba kernels under mutation
+
+
+@functools.lru_cache(maxsize=None)
+def is_numba_module(relpath: str) -> bool:
+    """A module with compiled kernels (``njit``): its mutants recompile, and numba's on-disk cache
+    must not hand a test a kernel compiled from another version of the source."""
+    return "njit" in (ROOT / relpath).read_text()
+
+
+@functools.lru_cache(maxsize=None)
+def numba_dependents(relpath: str) -> tuple[str, ...]:
+    """The numba modules whose cached kernels may hold ``relpath``'s code: itself if it is one, and
+    every numba module of src/ importing it, transitively ([] for a module no kernel sees). Numba's
+    cache checks only the source file of the cached function itself: a kernel calling
+    ``small3.adjugate3`` (or reading a constant of another module: frozen at compile time) keeps
+    the old code when only small3.py changes, so those entries must go with it."""
+    imports: dict[str, set[str]] = {}
+    for path in SRC.rglob("*.py"):
+        rel = path.relative_to(ROOT).as_posix()
+        if not is_numba_module(rel):
+            continue
+        package = path.relative_to(SRC).with_suffix("").parts[:-1]
+        found = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if not isinstance(node, ast.ImportFrom) or not (node.level or (node.module or "").startswith("redkin")):
+                continue
+            base = list(package[: len(package) - node.level + 1]) if node.level else []
+            parts = base + (node.module.split(".") if node.module else [])
+            found.add("src/" + "/".join(parts) + ".py")
+            found.update("src/" + "/".join(parts + [a.name]) + ".py" for a in node.names)  # from . import small3
+        imports[rel] = found
+    out, todo = ({relpath} if relpath in imports else set()), [relpath]
+    while todo:
+        done = todo.pop()
+        for rel, found in imports.items():
+            if done in found and rel not in out:
+                out.add(rel)
+                todo.append(rel)
+    return tuple(sorted(out))
+
+
+def drop_cache_entries(cache: Path, tmp: str, relpaths) -> int:
+    """Delete the numba cache entries (index .nbi and data .nbc) of the shadow copies of ``relpaths``
+    anywhere under ``cache`` (also the study workers' sub-caches): numba keeps them in a directory
+    '<source dir name>_<sha1 of the source dir>' as '<module>.<function>-<line>.pyXY.nb[ic]'
+    (numba.core.caching._CacheLocator.get_suitable_cache_subpath). Returns the count removed."""
+    removed = 0
+    for rel in relpaths:
+        source_dir = os.path.dirname(os.path.abspath(Path(tmp) / rel))
+        subdir = f"{os.path.basename(source_dir)}_{hashlib.sha1(source_dir.encode()).hexdigest()}"
+        stem = Path(rel).stem + "."
+        for d in cache.rglob(subdir):
+            for f in d.iterdir():
+                if f.name.startswith(stem):
+                    f.unlink()
+                    removed += 1
+    return removed
+
+
+def mutant_cache(cache: Path, tmp: str, relpath: str) -> Path:
+    """A private cache for one mutant of a module kernels see (:func:`numba_dependents`): the run's
+    cache hard-linked (numba replaces files atomically, never writes into one, so the run's cache
+    is never touched) without the entries of the mutated module and of the numba modules that
+    import it."""
+    mine = Path(tmp) / "numba-cache-mutant"
+    shutil.rmtree(mine, ignore_errors=True)
+    if cache.exists():
+        shutil.copytree(cache, mine, copy_function=os.link)
+    else:
+        mine.mkdir()
+    drop_cache_entries(mine, tmp, numba_dependents(relpath))
+    return mine
 
 
 def stratified_sample(mutants: list[Mutant], n: int, seed: int) -> list[Mutant]:
@@ -338,10 +500,13 @@ def summarise(mutants: list[Mutant]) -> dict:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--modules", default=",".join(TARGETS), help=f"comma-separated subset of {','.join(TARGETS)}")
+    ap.add_argument("--modules", default="all",
+                    help=f"comma-separated targets or groups ({', '.join(GROUPS)}; default all): {','.join(TARGETS)}")
     ap.add_argument("--sample", type=int, default=0, help="run N mutants (stratified by module; 0: all)")
     ap.add_argument("--seed", type=int, default=1, help="seed of the sample")
     ap.add_argument("--timeout-factor", type=float, default=5.0, help="per-mutant timeout = factor x baseline (min 20 s)")
+    ap.add_argument("--compile-allowance", type=float, default=300.0,
+                    help="seconds added to the timeout of a mutant of a numba module (its kernels recompile)")
     ap.add_argument("--with-cli", action="store_true", help="also run test_cli.py / test_reproduce.py where they import the module")
     ap.add_argument("--rerun", type=Path, help="run only the mutants that survived in this earlier --json result")
     ap.add_argument("--list", action="store_true", help="list the mutants and exit")
@@ -349,7 +514,7 @@ def main(argv=None) -> int:
     ap.add_argument("--equivalent", type=Path, default=EQUIVALENT_FILE, help="equivalent-mutant declarations (TOML)")
     args = ap.parse_args(argv)
 
-    targets = [t.strip() for t in args.modules.split(",") if t.strip()]
+    targets = list(dict.fromkeys(x for t in args.modules.split(",") if t.strip() for x in GROUPS.get(t.strip(), (t.strip(),))))
     unknown = [t for t in targets if t not in TARGETS]
     if unknown:
         ap.error(f"--modules: unknown {unknown}; expected some of {list(TARGETS)}")
@@ -379,24 +544,30 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory(prefix="redkin-mut-") as tmp:
         shadow = Path(tmp) / "src"
         shutil.copytree(SRC, shadow, ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "MUJOCO_LOG.TXT"))
+        cache = Path(tmp) / "numba-cache"  # the run's own: the user's caches never see a mutated kernel
+        cache.mkdir()
         files = {t: test_files(t, args.with_cli) for t in targets}
         # baseline, one run: every target re-emitted unmutated, the union of their test files
         union = sorted({f for t in targets for f in files[t]}, key=lambda f: min(files[t].index(f) for t in targets if f in files[t]))
+        # the re-emitted modules stay in the copy between mutants, restored with the same stamp
+        # (mtime, size: numba's cache check), so the kernels the baseline compiled stay valid
+        unmutated = {}
         for t in targets:
-            (Path(tmp) / TARGETS[t][0]).write_text(mutant_source(TARGETS[t][0], None))
-        status, seconds = run_pytest(union, str(shadow), timeout=900)
-        for t in targets:
-            (Path(tmp) / TARGETS[t][0]).write_text((ROOT / TARGETS[t][0]).read_text())
-        print(f"baseline (unmutated, re-emitted): {status}, {seconds:.1f} s", flush=True)
+            path = Path(tmp) / TARGETS[t][0]
+            path.write_text(mutant_source(TARGETS[t][0], None))
+            unmutated[TARGETS[t][0]] = (path.read_text(), path.stat().st_mtime_ns)
+        status, seconds = run_pytest(union, str(shadow), timeout=1800, numba_cache=str(cache))
+        print(f"baseline (unmutated, re-emitted; numba kernels compiled cold): {status}, {seconds:.1f} s", flush=True)
         for t in targets:
             print(f"  {t:11s} tests: {' '.join(files[t])}", flush=True)
         if status != "passed":
             print("  !! the tests fail without any mutation: fix them first (no mutant could count as killed)")
             return 1
-        timeout = {t: max(20.0, args.timeout_factor * seconds) for t in targets}
+        timeout = {t: max(20.0, args.timeout_factor * seconds) + (args.compile_allowance if numba_dependents(TARGETS[t][0]) else 0.0)
+                   for t in targets}
         skip = set()
         try:
-            run_mutants(chosen, table, skip, files, timeout, tmp, shadow)
+            run_mutants(chosen, table, skip, files, timeout, tmp, shadow, cache, unmutated)
         except KeyboardInterrupt:
             print("interrupted: the summary covers the mutants run so far", flush=True)
     elapsed = time.perf_counter() - t_start
@@ -410,7 +581,10 @@ def main(argv=None) -> int:
     return 0
 
 
-def run_mutants(chosen, table, skip, files, timeout, tmp, shadow) -> None:
+def run_mutants(chosen, table, skip, files, timeout, tmp, shadow, cache, unmutated) -> None:
+    """Each mutant written into the copy, its target's tests run, the unmutated text put back with
+    its stamp. A mutant of a numba module runs on a private copy of the cache without the entries
+    it invalidates (:func:`mutant_cache`); any other mutant on the run's cache."""
     for k, m in enumerate(chosen, 1):
         reason = equivalent_reason(m, table)
         if m.target in skip:
@@ -418,12 +592,17 @@ def run_mutants(chosen, table, skip, files, timeout, tmp, shadow) -> None:
             m.reason = "tests fail unmutated"
             continue
         relpath = m.file
-        original = (ROOT / relpath).read_text()
-        (Path(tmp) / relpath).write_text(mutant_source(relpath, m.index))
+        path = Path(tmp) / relpath
+        text, stamp = unmutated[relpath]
+        numba_cache = mutant_cache(cache, tmp, relpath) if numba_dependents(relpath) else cache
+        path.write_text(mutant_source(relpath, m.index))
         try:
-            status, m.seconds = run_staged(files[m.target], str(shadow), timeout[m.target])
+            status, m.seconds = run_staged(files[m.target], str(shadow), timeout[m.target], str(numba_cache))
         finally:
-            (Path(tmp) / relpath).write_text(original)
+            path.write_text(text)
+            os.utime(path, ns=(stamp, stamp))
+            if numba_cache != cache:
+                shutil.rmtree(numba_cache, ignore_errors=True)
         m.status = {"failed": "killed", "timeout": "timeout", "passed": "survived"}[status]
         if m.status == "survived" and reason is not None:
             m.status, m.reason = "equivalent", reason
