@@ -6,6 +6,7 @@ Run (from the repository root, one core, ~20-30 min for --sample 500 over the ol
     python benchmarks/mutation.py --list --modules newer    # the mutants, no run
     python benchmarks/mutation.py --modules indices,control --sample 80 --json out/mut.json
     python benchmarks/mutation.py --rerun out/mut.json       # only the survivors of an earlier run
+    python benchmarks/mutation.py --modules kernels.small3 --only "small3.py:40:"   # chosen mutants
 
 The blind sample over the newer modules (issue 20: chains/, kernels/, explore/, design, control,
 io, simulation; ``--modules newer``, 24 targets, ~8000 sites). Freeze the tests first, then pick
@@ -19,9 +20,11 @@ write it down with the result:
 --sample 60 draws at least one mutant per target (stratified by site count: most come from the
 big kernels/ and chains/ modules). Judge every survivor: a real gap gets a test, an equivalent
 mutant gets a declaration with its reason (below); the score to report is killed / non-equivalent.
-The baseline alone (the union of the test files of 24 targets, every numba kernel compiled cold)
-takes ~15-30 min on the shared 2-core machine; a mutant ~10 s (killed, pure Python) to a few
-minutes (a kernel module's survivor: recompile and every test file): budget ~2-4 h for 60.
+Measured on the shared 2-core machine (--modules chains.joints,kernels.lfni --sample 8 --seed 20:
+9 mutants, 10.5 min): baseline 225 s (8 test files, every kernel compiled cold), then 45 s per
+mutant on average: 12-90 s for a killed kernel mutant (its module recompiles), 50-130 s for a
+kernel survivor (every test file), 14 s for a pure-Python survivor. The baseline of
+``--modules newer`` runs the union of the 24 targets' test files (~30-40 min); budget ~2 h for 60.
 
 What it does. Every target module (``TARGETS``: kinematics, indices, workspace, simulation,
 control, the physics verdict, the model I/O, and the newer chains/, kernels/, explore/ modules
@@ -509,6 +512,8 @@ def main(argv=None) -> int:
                     help="seconds added to the timeout of a mutant of a numba module (its kernels recompile)")
     ap.add_argument("--with-cli", action="store_true", help="also run test_cli.py / test_reproduce.py where they import the module")
     ap.add_argument("--rerun", type=Path, help="run only the mutants that survived in this earlier --json result")
+    ap.add_argument("--only", action="append", default=[], metavar="TEXT",
+                    help="only the mutants whose 'file:line: mutation | code' contains TEXT (repeatable: any)")
     ap.add_argument("--list", action="store_true", help="list the mutants and exit")
     ap.add_argument("--json", type=Path, help="write every mutant's result to this file")
     ap.add_argument("--equivalent", type=Path, default=EQUIVALENT_FILE, help="equivalent-mutant declarations (TOML)")
@@ -533,6 +538,8 @@ def main(argv=None) -> int:
         keep = {(m["file"], m["code"], m["mutation"], m["occurrence"]) for m in earlier if m["status"] == "survived"}
         chosen = [m for m in mutants if (m.file, m.code, m.mutation, m.occurrence) in keep]
         print(f"rerunning the {len(chosen)} survivors of {args.rerun}", flush=True)
+    if args.only:
+        chosen = [m for m in chosen if any(t in f"{m.file}:{m.line}: {m.mutation} | {m.code}" for t in args.only)]
     if args.list:
         for m in chosen:
             occ = f" #{m.occurrence}" if m.occurrence else ""
