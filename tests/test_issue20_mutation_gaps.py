@@ -20,7 +20,7 @@ from redkin.io import ModelFileError, design_problem, load_model, model_from_tom
 from redkin.kernels.backend import compiled, set_backend
 from redkin.kinematics import kinematic_state_T
 from redkin.pose import PARAMETERISATIONS
-from redkin.workspace import CHUNK, PoseGrid, evaluate_workspace
+from redkin.workspace import CHUNK, PoseGrid, evaluate_workspace, lfni_values_T
 
 
 # ---------------------------------------------------------------- kernels/lfni.py: a sideways tool
@@ -113,6 +113,34 @@ def test_lfni_with_a_sideways_tool_backends_agree_and_equal_central_differences(
     P, fast, ref = P[keep], fast[keep], ref[keep]
     np.testing.assert_allclose(fast, ref, rtol=1e-12)
     np.testing.assert_allclose(ref, [_lfni_by_differences(model, p) for p in P], rtol=1e-6)
+
+
+def test_frames_array_kernel_with_platform_points_off_the_platform_plane(monkeypatch):
+    """The frames-array kernel (kernels.lfni.distance_indices_T, the n = 3 path of distance-leg models
+    whose frames the kernels do not compute) with joint centres off the platform plane (A_z != 0:
+    every shipped model has A_z = 0, where R[., 2] A_z is multiplied by 0) and the sideways tool:
+    numba = NumPy (1e-12: R A_i through BLAS in the reference) = the finite-difference LFNI.
+    Kills e.g. lfni.py's `R[2, 2] * A[i, 2]` -> `R[3, 2]` in _distance_full (found by the trial run)
+    and its twin in _distance_value (the value-only kernel)."""
+    import dataclasses
+
+    from redkin import indices
+
+    B = _sideways("B")
+    lift = np.array([0.01, -0.02, 0.03])
+    model = B.replace(legs=tuple(dataclasses.replace(leg, platform_point=leg.platform_point + lift) for leg in B.legs))
+    P = _poses(model, 40, seed=21)
+    monkeypatch.setattr(indices, "fused_frames", lambda m: False)
+    new = _on("numba", lambda: indices.local_indices(model, P))
+    ref = _on("numpy", lambda: indices.local_indices(model, P))
+    np.testing.assert_array_equal(new.reason_code, ref.reason_code)
+    np.testing.assert_allclose(new.E, ref.E, rtol=1e-12)
+    np.testing.assert_allclose(new.lfni, ref.lfni, rtol=1e-12)
+    values = _on("numba", lambda: lfni_values_T(model, P.T.copy()))  # the value-only kernel (distance_lfni_T)
+    np.testing.assert_allclose(values, ref.lfni, rtol=1e-12)
+    keep = np.flatnonzero(np.isfinite(ref.lfni))[:6]
+    assert keep.size == 6
+    np.testing.assert_allclose(ref.lfni[keep], [_lfni_by_differences(model, p) for p in P[keep]], rtol=1e-6)
 
 
 # ---------------------------------------------------------------- kernels/fk.py: the frame kernel's buffers
