@@ -143,6 +143,29 @@ def test_frames_array_kernel_with_platform_points_off_the_platform_plane(monkeyp
     np.testing.assert_allclose(ref.lfni[keep], [_lfni_by_differences(model, p) for p in P[keep]], rtol=1e-6)
 
 
+@pytest.mark.parametrize("n", [1, 2, 3, 4])
+def test_general_n_error_kernels_equal_the_definition(n):
+    """kernels.lfni.counterpart_errors_T and lfni_value_T called for n = 1..4 (the public paths send
+    n = 3 to the adjugate kernels, so _inverse_small's n = 3 branch had no test: the trial run's
+    survivor `inv[0, 2]` -> `inv[1, 2]`, a stale scratch entry): E(S) = ||J_t J_b[S]^-1 Theta_S||_F,
+    EX/EY/EZ its row norms and LFNI = min_S E(S) from np.linalg.inv, 1e-10 relative."""
+    from redkin.kernels.backend import readonly
+    from redkin.kernels.lfni import counterpart_errors_T, lfni_value_T
+
+    rng = np.random.default_rng(n)
+    m, N = n + 1, 9
+    J_b, J_t = rng.normal(size=(m, n, N)), rng.normal(size=(3, n, N))
+    theta = rng.uniform(0.5, 2.0, m)
+    legs = np.array(list(itertools.combinations(range(m), n)), np.int64)
+    E, E_dir = counterpart_errors_T(*readonly(J_b, J_t, theta, legs, 1e-12))
+    value = lfni_value_T(*readonly(J_b, J_t, theta, legs, 1e-12))
+    for p in range(N):
+        G = [J_t[:, :, p] @ np.linalg.inv(J_b[S, :, p]) @ np.diag(theta[S]) for S in legs]
+        np.testing.assert_allclose(E[:, p], [np.linalg.norm(g) for g in G], rtol=1e-10)
+        np.testing.assert_allclose(E_dir[:, :, p], [np.linalg.norm(g, axis=1) for g in G], rtol=1e-10)
+        assert value[p] == pytest.approx(min(np.linalg.norm(g) for g in G), rel=1e-10)
+
+
 # ---------------------------------------------------------------- kernels/fk.py: the frame kernel's buffers
 
 
