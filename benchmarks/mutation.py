@@ -51,7 +51,9 @@ mutant of a module that kernels see (:func:`numba_dependents`: the module itself
 kernels, and every kernel module importing it, e.g. small3 -> fk, lfni, lfni_zbg, motion) runs on
 a private hard-linked copy of the run's cache without those modules' entries, discarded after;
 the unmutated text is put back with its original stamp, so the baseline's kernels stay valid
-for every other mutant. Such a mutant's timeout gets --compile-allowance (300 s) on top.
+for every other mutant. Such a mutant's timeout gets --compile-allowance (300 s) on top. The
+timeout is --timeout-factor x the baseline, capped at --max-timeout (1800 s): with many targets
+the baseline is the union of their test files, far more than one mutant runs.
 
 Score = killed / (mutants run - equivalent). Equivalent mutants (no test can tell them from
 the original: e.g. ``<`` vs ``<=`` on a value that is never equal) are declared by a human in
@@ -508,6 +510,9 @@ def main(argv=None) -> int:
     ap.add_argument("--sample", type=int, default=0, help="run N mutants (stratified by module; 0: all)")
     ap.add_argument("--seed", type=int, default=1, help="seed of the sample")
     ap.add_argument("--timeout-factor", type=float, default=5.0, help="per-mutant timeout = factor x baseline (min 20 s)")
+    ap.add_argument("--max-timeout", type=float, default=1800.0,
+                    help="cap of factor x baseline (the baseline is the union of every target's test files)")
+    ap.add_argument("--baseline-timeout", type=float, default=3600.0, help="timeout of the baseline run [s]")
     ap.add_argument("--compile-allowance", type=float, default=300.0,
                     help="seconds added to the timeout of a mutant of a numba module (its kernels recompile)")
     ap.add_argument("--with-cli", action="store_true", help="also run test_cli.py / test_reproduce.py where they import the module")
@@ -563,15 +568,15 @@ def main(argv=None) -> int:
             path = Path(tmp) / TARGETS[t][0]
             path.write_text(mutant_source(TARGETS[t][0], None))
             unmutated[TARGETS[t][0]] = (path.read_text(), path.stat().st_mtime_ns)
-        status, seconds = run_pytest(union, str(shadow), timeout=1800, numba_cache=str(cache))
+        status, seconds = run_pytest(union, str(shadow), timeout=args.baseline_timeout, numba_cache=str(cache))
         print(f"baseline (unmutated, re-emitted; numba kernels compiled cold): {status}, {seconds:.1f} s", flush=True)
         for t in targets:
             print(f"  {t:11s} tests: {' '.join(files[t])}", flush=True)
         if status != "passed":
             print("  !! the tests fail without any mutation: fix them first (no mutant could count as killed)")
             return 1
-        timeout = {t: max(20.0, args.timeout_factor * seconds) + (args.compile_allowance if numba_dependents(TARGETS[t][0]) else 0.0)
-                   for t in targets}
+        base = min(args.max_timeout, max(20.0, args.timeout_factor * seconds))
+        timeout = {t: base + (args.compile_allowance if numba_dependents(TARGETS[t][0]) else 0.0) for t in targets}
         skip = set()
         try:
             run_mutants(chosen, table, skip, files, timeout, tmp, shadow, cache, unmutated)
