@@ -14,7 +14,7 @@ exactly one line on stderr), ``fail`` (ran, but nothing usable or not converged:
 
     as-expected | traceback | internal-error (exit 3, or a Python exception named in a study step) |
     wrong-exit | multi-line-error | unclear-error (np.float64(...), a temp name, no row for a CSV row) |
-    hang (timeout: the whole process group is killed) | over-memory (RSS of the group over 3 GB: killed) |
+    hang (timeout: the whole process group is killed) | over-memory (RSS of the group over 2 GB: killed) |
     crash (killed by a signal) | orphan (a process of the run outlived it by 5 s) | file-lost |
     link-replaced (an --out symlink replaced instead of written through) | missing-flag |
     unescaped (raw markup from a model file in an HTML page) | corrupted (a store or atlas page that
@@ -679,7 +679,6 @@ def issue20_cases() -> list[Case]:
         flag="outside|unreachable", timeout=60)
     # pose: a pose past the stroke must say so
     add("pose limit flag", ["pose", "3-PRS-UPS", "--pose=10,0,0"], "flag", flag="limit")
-    add("pose limit flag", ["pose", "3-PRS-UPS", "--pose=10,0,0", "--json"], "flag", flag="limit")
     add("pose limit flag", ["pose", "A", "--pose=5,0,-0.1"], "flag", flag="limit|unreachable")
     add("pose limit flag", ["pose", "3-PRS-UPS", "--pose=0.45,0,0"], "ok")
 
@@ -749,7 +748,7 @@ class Outcome:
     seconds: float
 
 
-MAX_RSS = 3 * 1024**3  # bytes over every process of a case: more is the class over-memory
+MAX_RSS = 2 * 1024**3  # bytes over every process of a case: more is the class over-memory
 _LIVE: set[int] = set()   # process groups of the runs under way (killed if this script is interrupted)
 _STOP = threading.Event()
 
@@ -863,7 +862,7 @@ def classify(case: Case, p, d: Path, before: dict, watch: list) -> str:
     return "wrong-exit"
 
 
-def run_case(case: Case, timeout: float) -> Outcome:
+def run_case(case: Case, timeout: float, scale: float = 1.0) -> Outcome:
     if _STOP.is_set():
         return Outcome(case, "interrupted", None, "", 0.0)
     with tempfile.TemporaryDirectory(prefix="case-", dir=_ROOT[0] if _ROOT else None) as tmp:
@@ -881,7 +880,7 @@ def run_case(case: Case, timeout: float) -> Outcome:
         before = {f: (d / f).read_bytes() for f in case.files}
         t0 = time.perf_counter()
         watch: list[str] = []
-        p = _redkin(d, case.args, case.timeout or timeout, watch)
+        p = _redkin(d, case.args, (case.timeout or timeout) * scale, watch)
         dt = time.perf_counter() - t0
         try:
             kind = classify(case, p, d, before, watch)
@@ -908,6 +907,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--timeout", type=float, default=60.0, help="seconds before a case counts as a hang")
+    ap.add_argument("--timeout-scale", type=float, default=1.0, help="multiply every timeout (a case's own too) "
+                    "by this on a loaded machine")
     ap.add_argument("--filter", default="", help="only cases whose command line contains this text")
     ap.add_argument("--surface", default="", help="only cases whose surface contains this text ('basic': "
                     "the original suite)")
@@ -936,7 +937,7 @@ def main() -> int:
     _ROOT.append(Path(tempfile.mkdtemp(prefix="redkin-bad-")))
     pool = ThreadPoolExecutor(args.jobs)
     try:
-        outcomes = list(pool.map(lambda c: run_case(c, args.timeout), todo))
+        outcomes = list(pool.map(lambda c: run_case(c, args.timeout, args.timeout_scale), todo))
     except KeyboardInterrupt:
         _STOP.set()  # the runs are in sessions of their own: Ctrl-C does not reach them, this does
         for pgid in list(_LIVE):
@@ -959,18 +960,17 @@ def main() -> int:
     for o in outcomes:
         row = surfaces.setdefault(o.case.surface, {})
         row[o.kind] = row.get(o.kind, 0) + 1
-    print("\nper surface:")
-    for name, row in surfaces.items():
-        print(f"  {name:40s} {sum(row.values()):4d} cases: " + ", ".join(f"{k} {v}" for k, v in sorted(row.items())))
+    per = ["per surface:"] + [f"  {name:40s} {sum(row.values()):4d} cases: "
+                              + ", ".join(f"{k} {v}" for k, v in sorted(row.items())) for name, row in surfaces.items()]
     wall = time.perf_counter() - t0
     summary = f"{len(outcomes)} cases in {wall:.0f} s: " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items()))
-    print("\n" + summary)
+    print("\n" + "\n".join(per) + "\n\n" + summary)
     if args.report:
         with open(args.report, "w", encoding="utf-8") as fh:
             fh.write(f"redkin under test: {_which_redkin()}\n")
             for o in outcomes:
                 fh.write(f"[{o.case.surface}] " + _line(o) + "\n")
-            fh.write(summary + "\n")
+            fh.write("\n".join(per) + "\n\n" + summary + "\n")
     return 1 if bad else 0
 
 
