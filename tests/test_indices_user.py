@@ -277,12 +277,12 @@ def scaled(model: Manipulator, k: float) -> Manipulator:
 
 
 def test_homogenised_indices_do_not_depend_on_the_length_unit(A, rng):
-    """cond / sigma_min / manipulability of the unit-consistent J_b are the same in m and in mm (L
+    """cond / sigma_min / manipulability of the unit-consistent J_b are the same in m and in cm (L
     scaled with the geometry); the raw condition number is not (it mixes m and rad columns)."""
-    k = 1000.0
+    k = 100.0  # a length unit of 1 cm: within the plausible stroke bound of 100 m (model.PLAUSIBLE_RANGE)
     mm = scaled(A, k)
     p = regular_reachable_poses(A, rng, 5)
-    p_mm = p * np.array([k, 1.0, 1.0])  # z in mm, angles unchanged
+    p_mm = p * np.array([k, 1.0, 1.0])  # z in cm, angles unchanged
     L, source = characteristic_length(A)
     assert characteristic_length(mm)[0] == pytest.approx(k * L) and "platform radius" in source
     h, h_mm = homogenised_indices(A, p), homogenised_indices(mm, p_mm)
