@@ -413,7 +413,7 @@ def cmd_ik(args) -> int:
     if all(u == "m" for u in units):
         payload["q_m"] = st.q
     _emit(args, payload, "\n".join(lines))
-    return 0
+    return 0 if reachable else 1  # the lengths of a pose the machine cannot take are flagged, as lfni and pose do
 
 
 def _fk_status(sol, model, q, legs, tol=FK_CHECK_TOL):
