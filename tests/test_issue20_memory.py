@@ -53,3 +53,13 @@ def test_ik_of_a_pose_beyond_a_range_exits_1(capsys):
     assert code == 1 and doc["reachable"] is False and "stroke" in doc["unreachable_reason"]
     code = main(["ik", "B", "--pose", "0.6,0,-0.1"])
     assert code == 0 and capsys.readouterr().out.strip().endswith("reachable")
+
+
+# ----------------------------------------------------------------- --max-memory refusals
+
+
+def test_control_mode_schedule_over_the_limit_is_refused(tmp_path):
+    # on main: no estimate, 1.7 GB of RSS and 45 s for 10^6 samples under --max-memory 500M
+    line = _refused(["control-mode", "B", "--trajectory", "paper", "--samples", "1000000", "--max-memory", "500M"],
+                    tmp_path, "control-mode schedule of 1000000 time samples")
+    assert line.startswith("redkin control-mode: error: ")

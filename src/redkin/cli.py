@@ -1328,15 +1328,32 @@ def cmd_control_mode(args) -> int:
     return 0
 
 
+#: Peak memory per time sample of `control-mode --trajectory` beyond the pose evaluation [bytes]: the
+#: schedule's arrays and reason strings, the CSV text, the figure or the JSON payload (B: the rise of the
+#: peak RSS over the interpreter's was 575 B per sample with --json and 680 with --out at 200000 samples,
+#: 928 with --out at 1000000; with the evaluation's 432 B the estimate is 1132 B).
+SCHEDULE_BYTES_PER_SAMPLE = 700
+
+
+def _schedule_bytes(model, samples: int) -> float:
+    """Estimated peak memory [bytes] of `control-mode MODEL --trajectory` over ``samples`` time samples."""
+    from .workspace import chunk_bytes, counterpart_subsets, workspace_bytes_per_sample
+
+    per = workspace_bytes_per_sample(model.m, model.n, len(counterpart_subsets(model.m, model.n)))
+    return float(samples) * (per + SCHEDULE_BYTES_PER_SAMPLE) + chunk_bytes(samples)
+
+
 def _control_schedule(args, model, out) -> int:
     """control-mode MODEL --trajectory NAME|FILE.csv: the force chain at each time sample (Eq. 34), the
     switching instants and the best fixed chain against the switching schedule, in the model's coordinates."""
     import csv
     import io
+    import itertools
     from types import SimpleNamespace
 
     from . import tables
     from .control import trajectory_schedule
+    from .errors import require_memory
     from .indices import force_label, nothing_to_choose
     from .simulation import Strategy
 
@@ -1344,6 +1361,8 @@ def _control_schedule(args, model, out) -> int:
     if model.m == model.n:
         print(nothing_to_choose(model))
         return 0
+    require_memory(_schedule_bytes(model, t.size), f"the control-mode schedule of {t.size} time samples (--samples)",
+                   args.max_memory)
     sched = trajectory_schedule(model, t, poses)
     unit = tables.gain_units([model.actuator_units])[0]
     summary = sched.summary()
@@ -1353,11 +1372,14 @@ def _control_schedule(args, model, out) -> int:
                *(f"E({force_label(sched.force[k])}) [{unit}]" for k in order), "reason"]
     num = lambda v: repr(float(v)) if np.isfinite(v) else "inf"  # noqa: E731 (exact floats; inf: singular/unreachable)
     legs = [[i + 1 for i in f] for f in sched.chosen_legs()]  # 0-based -> counted from 1 (text and JSON)
-    table = io.StringIO()  # the reasons hold commas: csv quotes them
-    csv.writer(table, lineterminator="\n").writerows(
-        [headers] + [[num(sched.t[i]), *map(num, sched.poses[i]), str(bool(sched.reachable[i])).lower(),
-                      " ".join(map(str, legs[i])), num(sched.lfni[i]), *(num(sched.E[i, k]) for k in order),
-                      str(sched.reason[i])] for i in range(sched.t.size)])
+    def csv_text() -> str:  # one row at a time into the text (the reasons hold commas: csv quotes them)
+        table = io.StringIO()
+        csv.writer(table, lineterminator="\n").writerows(
+            itertools.chain([headers], ([num(sched.t[i]), *map(num, sched.poses[i]), str(bool(sched.reachable[i])).lower(),
+                                         " ".join(map(str, legs[i])), num(sched.lfni[i]), *(num(sched.E[i, k]) for k in order),
+                                         str(sched.reason[i])] for i in range(sched.t.size))))
+        return table.getvalue()
+
     per_chain = tables.Table(
         f"{model.name}: force chain along trajectory {info['name']!r} ({sched.t.size} samples, "
         f"{summary['reachable_samples']} reachable), chosen by LFNI (Eq. 34) at each sample",
@@ -1385,7 +1407,7 @@ def _control_schedule(args, model, out) -> int:
         view = SimpleNamespace(model=model.name, t=sched.t, subsets=sched.subsets, choice=[sched.choice],
                                strategies=[Strategy("argmin E (LFNI, Eq. 34)")])
         with atomic_directory(out, "--out", args.overwrite, _command(args)) as tmp:
-            write_text(tmp / f"control_schedule_{name}.csv", table.getvalue())
+            write_text(tmp / f"control_schedule_{name}.csv", csv_text())
             _write_tables(tmp, f"control_schedule_{name}_chains", [per_chain])
             write_text(tmp / f"control_schedule_{name}.json", _json(payload))
             plot.chain_choice(view, tmp / f"control_schedule_{name}.png")
