@@ -63,3 +63,23 @@ def test_control_mode_schedule_over_the_limit_is_refused(tmp_path):
     line = _refused(["control-mode", "B", "--trajectory", "paper", "--samples", "1000000", "--max-memory", "500M"],
                     tmp_path, "control-mode schedule of 1000000 time samples")
     assert line.startswith("redkin control-mode: error: ")
+
+
+def test_pareto_population_over_the_limit_is_refused(tmp_path):
+    # on main: pymoo asks for a 100000 x 100000 distance matrix (74.5 GiB) after the cluster started:
+    # 'out of memory', exit 1
+    _refused(["pareto", "B", "--population", "100000", "--generations", "2", "--max-memory", "500M",
+              "--out", str(tmp_path / "front")], tmp_path, "NSGA-II with a population of 100000")
+    assert not (tmp_path / "front").exists()
+
+
+def test_pareto_estimate_counts_the_population_squared():
+    from redkin.cli import PARETO_BYTES_PER_PAIR, _pareto_memory, build_parser
+    from redkin.errors import ResourceLimitError
+
+    args = build_parser().parse_args(["pareto", "B", "--population", "4000", "--generations", "1"])
+    args.max_memory = int(PARETO_BYTES_PER_PAIR * 4000**2)  # the distance matrices alone: over it by the rest
+    with pytest.raises(ResourceLimitError, match="population of 4000"):
+        _pareto_memory(args)
+    args.max_memory = int(PARETO_BYTES_PER_PAIR * 4000**2 + 8 * 4000 * 2 * (4 + 4)) + 1  # B: 4 variables
+    _pareto_memory(args)

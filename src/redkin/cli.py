@@ -1764,7 +1764,40 @@ def build_parser() -> argparse.ArgumentParser:
     from .explore.commands import add_explore_commands
 
     add_explore_commands(add, overwrite_option, memory_option, _seed, _count)
+    pareto = sub.choices["pareto"]
+    pareto.set_defaults(func=_memory_checked(pareto.get_default("func"), _pareto_memory))
     return parser
+
+
+def _memory_checked(func, estimate):
+    """``func`` behind a memory check: ``estimate(args)`` raises ResourceLimitError before any work."""
+
+    def checked(args):
+        estimate(args)
+        return func(args)
+
+    checked.__name__ = checked.__qualname__ = getattr(func, "__name__", "command")
+    checked.__doc__ = func.__doc__
+    return checked
+
+
+#: pymoo's NSGA-II holds two population x population distance matrices of float64 (its duplicate
+#: elimination: offspring against themselves and against the population) [bytes per pair]; measured:
+#: B, population 6000, 2 generations, 510 MB above the interpreter's RSS (16 B x 6000^2 = 576 MB).
+PARETO_BYTES_PER_PAIR = 16.0
+
+
+def _pareto_memory(args) -> None:
+    """`redkin pareto`: the population's distance matrices and every evaluated design (designs, values,
+    status: 8 B each) against --max-memory, before the model's cluster starts."""
+    from .errors import require_memory
+
+    model = _model(args.model)
+    k = len(model.design.get("variables") or ()) or 1
+    P, G = int(args.population), int(args.generations)
+    need = PARETO_BYTES_PER_PAIR * P * P + 8.0 * P * (G + 1) * (k + 4)
+    require_memory(need, f"NSGA-II with a population of {P} over {G} generations (--population, --generations)",
+                   getattr(args, "max_memory", None))
 
 
 def _command(args) -> str:
