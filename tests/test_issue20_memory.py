@@ -11,6 +11,7 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
 
 import redkin
@@ -83,3 +84,69 @@ def test_pareto_estimate_counts_the_population_squared():
         _pareto_memory(args)
     args.max_memory = int(PARETO_BYTES_PER_PAIR * 4000**2 + 8 * 4000 * 2 * (4 + 4)) + 1  # B: 4 variables
     _pareto_memory(args)
+
+
+# ----------------------------------------------------------------- SIGTERM
+
+
+def test_an_interrupt_inside_a_compiled_call_is_an_interrupt(monkeypatch, capsys):
+    """A signal handled while a numba kernel runs comes back as SystemError('CPUDispatcher(...) returned
+    a result with an exception set') from Terminated: on main 'internal error', exit 3."""
+    from redkin import cli
+
+    def kernel(signal_class):
+        def command(args):
+            try:
+                raise signal_class()
+            except signal_class as exc:
+                raise SystemError("CPUDispatcher(<function distance_state_T>) returned a result with an exception set") from exc
+        return command
+
+    monkeypatch.setattr(cli, "cmd_info", kernel(cli.Terminated))
+    assert cli.main(["info", "A"]) == 143
+    assert capsys.readouterr().err.strip().splitlines() == ["redkin info: terminated"]
+    monkeypatch.setattr(cli, "cmd_info", kernel(KeyboardInterrupt))
+    assert cli.main(["info", "A"]) == 130
+    assert capsys.readouterr().err.strip().splitlines() == ["redkin info: interrupted"]
+
+
+def test_nan_array_is_written_in_pieces(monkeypatch):
+    from redkin import simulation
+
+    monkeypatch.setattr(simulation, "FILL_PIECE", 7)
+    a = simulation.nan_array((3, 5, 2))
+    assert a.shape == (3, 5, 2) and np.isnan(a).all()
+
+
+def _rss_mb(pid: int) -> float:
+    try:
+        with open(f"/proc/{pid}/status") as f:
+            return next(float(line.split()[1]) / 1024 for line in f if line.startswith("VmRSS:"))
+    except (OSError, StopIteration):
+        return 0.0
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/self/status"), reason="reads the child's RSS from /proc")
+def test_sigterm_while_the_trajectory_output_is_allocated_ends_the_run_at_once(tmp_path):
+    """SIGTERM while simulate trajectory writes NaN into its (strategies, runs, samples, 3) output
+    (8 x 400 x 10000 x 3 floats, 768 MB): on main one np.full, a C call of seconds on a loaded machine
+    (11 s measured for 1.9 GB) before the handler runs."""
+    out = tmp_path / "sim"
+    proc = subprocess.Popen([sys.executable, "-m", "redkin.cli", "simulate", "trajectory", "B", "--runs", "400",
+                             "--samples", "10000", "--out", str(out)], cwd=tmp_path, env=ENV,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    t0 = time.monotonic()
+    while _rss_mb(proc.pid) < 330:  # the interpreter and kernels hold about 250 MB: the output is being written
+        if proc.poll() is not None or time.monotonic() - t0 > 60:
+            proc.kill()
+            pytest.fail(f"the run ended or never grew: {proc.communicate()}")
+        time.sleep(0.01)
+    sent = time.monotonic()
+    proc.send_signal(signal.SIGTERM)
+    stdout, stderr = proc.communicate(timeout=60)
+    waited = time.monotonic() - sent
+    assert proc.returncode == 143, stderr[-2000:]
+    assert stderr.strip().splitlines()[-1:] == ["redkin simulate trajectory: terminated"]
+    print(f"exit {waited:.2f} s after SIGTERM")
+    assert "Traceback" not in stderr and waited < 2.5, waited
+    assert not out.exists() and not [p for p in tmp_path.iterdir() if "redkin-tmp" in p.name]

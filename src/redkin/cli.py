@@ -1860,6 +1860,19 @@ def _run(args) -> int:
         return code
 
 
+def _interrupt_in(exc: BaseException) -> KeyboardInterrupt | None:
+    """The Ctrl-C / SIGTERM (KeyboardInterrupt, :class:`Terminated`) behind ``exc``, or None. A signal
+    whose handler raises while a numba kernel runs comes back as ``SystemError: CPUDispatcher(...)
+    returned a result with an exception set``, the interrupt as its cause."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return exc
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return None
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -1906,6 +1919,9 @@ def main(argv: list[str] | None = None) -> int:
             where = " ".join(show(f) for f in (exc.filename, getattr(exc, "filename2", None)) if f)
             return fail("error: ", f"{exc.strerror or _one_line(exc)}" + (f": {where}" if where else ""), 1)
         except Exception as exc:  # a bug: one line, the traceback on request
+            signalled = _interrupt_in(exc)
+            if signalled is not None:  # Ctrl-C / SIGTERM inside a compiled call: SystemError from the interrupt
+                return fail("", "terminated", 143) if isinstance(signalled, Terminated) else fail("", "interrupted", 130)
             extra = OPTIONAL_EXTRAS.get((getattr(exc, "name", None) or "").split(".")[0])
             if isinstance(exc, ModuleNotFoundError) and extra:  # an optional extra not installed
                 return fail("error: ", f"this command needs {exc.name.split('.')[0]}, in the optional extra "

@@ -476,6 +476,19 @@ class _Auto:
 #: The default ``chunk`` of :func:`simulate_workspace`: the solver path's own (:func:`perturbed_tcp_solves`).
 AUTO = _Auto()
 
+#: NaN is written into a new output array this many elements at a time (32 MiB of float64), so that
+#: Ctrl-C / SIGTERM is handled between the pieces: one np.full of gigabytes is one C call of seconds.
+FILL_PIECE = 1 << 22
+
+
+def nan_array(shape) -> np.ndarray:
+    """np.full(shape, np.nan) written piece by piece (:data:`FILL_PIECE` elements), interruptible."""
+    out = np.empty(shape)
+    flat = out.reshape(-1)
+    for lo in range(0, flat.size, FILL_PIECE):
+        flat[lo:lo + FILL_PIECE] = np.nan
+    return out
+
 
 class StreamedErrors:
     """Joint errors of the poses ``at`` (sorted indices into n_poses drawn poses) drawn on demand, in pose
@@ -512,8 +525,8 @@ def perturbed_tcp_solves(model, poses, legs, dq, chunk: int | None = None, progr
     tcp, q = nominal.tcp, nominal.q[:, legs]
     N, D = dq.shape[:2]
     plan = compiled_fk_plan(model, legs)
-    e = np.full((N, D, 3), np.nan) if plan is None else np.empty((N, D, 3))  # the kernel writes every entry
-    rot = np.full((N, D, 3), np.nan) if plan is None else np.empty((N, D, 3))
+    e = nan_array((N, D, 3)) if plan is None else np.empty((N, D, 3))  # the kernel writes every entry
+    rot = nan_array((N, D, 3)) if plan is None else np.empty((N, D, 3))
     code = np.zeros((N, D), np.int8)
     worst = 0.0
     if chunk is None:
@@ -995,7 +1008,7 @@ def simulate_trajectory(
     code = np.where(ev.reachable[None], np.where(regular, 0, 4), 0).astype(np.int8)  # 4: counterpart singular
     choice[~(regular & ev.reachable[None])] = -1
     S = len(strategies)
-    out = np.full((S, runs, T, 3), np.nan)
+    out = nan_array((S, runs, T, 3))
     first = np.zeros((S, T), np.int8)  # the code of a sample's first failing run (0: none yet)
     failures, worst = 0, 0.0
     # the errors (R, T, m) are drawn a block of runs at a time: the C-order stream of one draw of them all,
@@ -1090,7 +1103,7 @@ def compare_modes(model: Manipulator, window, n_poses: int = 1000, n_draws: int 
     # each actuator in its unit [m or rad], drawn a block of poses at a time (StreamedErrors: the numbers of
     # one draw of (n_poses, n_draws, m)); per draw only |e| and |dtheta| of each mode are kept
     dq = StreamedErrors(errors, model, rng, n_poses, n_draws, at, everyone)
-    size = {k: np.full((at.size, n_draws), np.nan) for k in ("best", "rot best", "all", "rot all")}
+    size = {k: nan_array((at.size, n_draws)) for k in ("best", "rot best", "all", "rot all")}
     bad = np.zeros(at.size, np.int8)
     best = np.asarray(ev.indices.argmin)[at]
     per = max(1, (chunk if chunk is not None else COMPILED_CHUNK if compiled() else CHUNK) // n_draws)
