@@ -94,18 +94,20 @@ def test_an_interrupt_inside_a_compiled_call_is_an_interrupt(monkeypatch, capsys
     a result with an exception set') from Terminated: on main 'internal error', exit 3."""
     from redkin import cli
 
-    def kernel(signal_class):
-        def command(args):
+    def kernel(signum):
+        def command(args):  # the handler's exception set while "compiled code" runs, then numba's SystemError
             try:
-                raise signal_class()
-            except signal_class as exc:
+                os.kill(os.getpid(), signum)
+                time.sleep(5)
+            except KeyboardInterrupt as exc:
                 raise SystemError("CPUDispatcher(<function distance_state_T>) returned a result with an exception set") from exc
+            pytest.fail("the signal was not delivered")
         return command
 
-    monkeypatch.setattr(cli, "cmd_info", kernel(cli.Terminated))
+    monkeypatch.setattr(cli, "cmd_info", kernel(signal.SIGTERM))
     assert cli.main(["info", "A"]) == 143
     assert capsys.readouterr().err.strip().splitlines() == ["redkin info: terminated"]
-    monkeypatch.setattr(cli, "cmd_info", kernel(KeyboardInterrupt))
+    monkeypatch.setattr(cli, "cmd_info", kernel(signal.SIGINT))
     assert cli.main(["info", "A"]) == 130
     assert capsys.readouterr().err.strip().splitlines() == ["redkin info: interrupted"]
 

@@ -1850,16 +1850,6 @@ def _memory_env(limit):
             os.environ[MEMORY_ENV] = old
 
 
-def _run(args) -> int:
-    import warnings
-
-    with _memory_env(getattr(args, "max_memory", None)), warnings.catch_warnings(), np.errstate(all="ignore"):
-        warnings.simplefilter("ignore", RuntimeWarning)  # NaN / inf are data here, reported as such
-        code = int(args.func(args) or 0)
-        sys.stdout.flush()  # a closed pipe shows here, inside the handlers, not at exit
-        return code
-
-
 def _interrupt_in(exc: BaseException) -> KeyboardInterrupt | None:
     """The Ctrl-C / SIGTERM (KeyboardInterrupt, :class:`Terminated`) behind ``exc``, or None. A signal
     whose handler raises while a numba kernel runs comes back as ``SystemError: CPUDispatcher(...)
@@ -1871,6 +1861,22 @@ def _interrupt_in(exc: BaseException) -> KeyboardInterrupt | None:
         seen.add(id(exc))
         exc = exc.__cause__ or exc.__context__
     return None
+
+
+def _run(args) -> int:
+    import warnings
+
+    with _memory_env(getattr(args, "max_memory", None)), warnings.catch_warnings(), np.errstate(all="ignore"):
+        warnings.simplefilter("ignore", RuntimeWarning)  # NaN / inf are data here, reported as such
+        try:
+            code = int(args.func(args) or 0)
+        except Exception as exc:
+            signalled = _interrupt_in(exc)
+            if signalled is not None:  # Ctrl-C / SIGTERM inside a compiled call (SystemError from it): the interrupt
+                raise signalled from None
+            raise
+        sys.stdout.flush()  # a closed pipe shows here, inside the handlers, not at exit
+        return code
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -1919,9 +1925,6 @@ def main(argv: list[str] | None = None) -> int:
             where = " ".join(show(f) for f in (exc.filename, getattr(exc, "filename2", None)) if f)
             return fail("error: ", f"{exc.strerror or _one_line(exc)}" + (f": {where}" if where else ""), 1)
         except Exception as exc:  # a bug: one line, the traceback on request
-            signalled = _interrupt_in(exc)
-            if signalled is not None:  # Ctrl-C / SIGTERM inside a compiled call: SystemError from the interrupt
-                return fail("", "terminated", 143) if isinstance(signalled, Terminated) else fail("", "interrupted", 130)
             extra = OPTIONAL_EXTRAS.get((getattr(exc, "name", None) or "").split(".")[0])
             if isinstance(exc, ModuleNotFoundError) and extra:  # an optional extra not installed
                 return fail("error: ", f"this command needs {exc.name.split('.')[0]}, in the optional extra "
