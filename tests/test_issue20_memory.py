@@ -152,3 +152,24 @@ def test_sigterm_while_the_trajectory_output_is_allocated_ends_the_run_at_once(t
     print(f"exit {waited:.2f} s after SIGTERM")
     assert "Traceback" not in stderr and waited < 2.5, waited
     assert not out.exists() and not [p for p in tmp_path.iterdir() if "redkin-tmp" in p.name]
+
+
+def test_monte_carlo_estimate_bounds_a_run_of_many_poses():
+    """Many poses and one draw each: the per-pose memory (reachability, kinematic state, predictions)
+    dominates; on main 60 floats per pose, half the tracemalloc peak (68 of 136 MB at 100000 poses)."""
+    import tracemalloc
+
+    from redkin.io import load_model
+    from redkin.simulation import monte_carlo_bytes, simulate_workspace
+
+    B = load_model("B")
+    window = ([0.55, -0.05, -0.15], [0.65, 0.05, -0.05])
+    simulate_workspace(B, window, 50, 1).summary()  # compiled and warm: no one-off cost in the peak
+    tracemalloc.start()
+    try:
+        simulate_workspace(B, window, 50_000, 1).summary()
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    est = monte_carlo_bytes(B, 50_000, 1, 3)
+    assert peak <= est <= 2 * peak, (peak, est)

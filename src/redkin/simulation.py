@@ -620,13 +620,18 @@ def monte_carlo_bytes(model: Manipulator, n_poses: int, n_draws: int, k: int, ch
     """Estimated peak memory [bytes] of :func:`simulate_workspace`: per draw the outputs (TCP and
     rotation errors, 3 + 3 floats), the statistics' temporaries (about k + 3 floats) and the
     exclusion code (the joint errors are drawn chunk by chunk, :class:`StreamedErrors`); per pose
-    about 60 floats of kinematic state and indices; one solver chunk (:func:`fk_chunk_bytes`).
+    the reachability evaluation (:func:`redkin.workspace.workspace_bytes_per_sample`) and about 120
+    floats of kinematic state, linear predictions and statistics; one solver chunk (:func:`fk_chunk_bytes`).
     Model A, 3 legs in position control, 300 x 400 draws, chunk 8192: 182 B per draw in all against a
-    tracemalloc peak of 130 B (NumPy path) and 98 B (compiled)."""
+    tracemalloc peak of 130 B (NumPy path) and 98 B (compiled); model B, 100000 poses x 1 draw: a peak
+    of 1364 B per pose (issue #20; 60 floats per pose, the earlier estimate, gave 577 B)."""
+    from .workspace import workspace_bytes_per_sample
+
     draws = float(n_poses) * float(n_draws)
     per_draw = 8 * (k + 9) + 1
+    per_pose = workspace_bytes_per_sample(model.m, model.n, len(counterpart_subsets(model.m, model.n))) + 8 * 120
     chunk = CHUNK if chunk is None else chunk
-    return draws * per_draw + float(n_poses) * 8 * 60 + min(draws, float(max(chunk, n_draws))) * fk_chunk_bytes(model.n, k)
+    return draws * per_draw + float(n_poses) * per_pose + min(draws, float(max(chunk, n_draws))) * fk_chunk_bytes(model.n, k)
 
 
 def simulate_workspace(
