@@ -257,7 +257,7 @@ def test_output_checks_only_raise_output_path_error(s, overwrite, tmp_path):
 @settings(max_examples=25, deadline=None, derandomize=True)
 @given(pose=st.one_of(text, numberish), command=st.sampled_from(["ik", "lfni", "info"]))
 def test_pose_commands_never_traceback(pose, command):
-    """Random --pose text: exit 0 with a result or exit 2 with one line; nothing else."""
+    """Random --pose text: exit 0 with a result, 1 with a pose flagged unreachable, or 2 with one line; nothing else."""
     import contextlib
     import io
 
@@ -267,7 +267,9 @@ def test_pose_commands_never_traceback(pose, command):
             code = main([command, "A", f"--pose={pose}"])
         except SystemExit as exc:
             code = exc.code
-    assert code in (0, 2), err.getvalue()
+    assert code in (0, 1, 2), err.getvalue()
+    if code == 1:  # ik / lfni of a pose the machine cannot take (issue #20: ik exits 1 as lfni does)
+        assert command in ("ik", "lfni") and "UNREACHABLE" in out.getvalue() and not err.getvalue()
     if code == 2:
         assert len(err.getvalue().strip().splitlines()) == 1 and "Traceback" not in err.getvalue()
 

@@ -24,16 +24,16 @@ ENV = {**os.environ, "REDKIN_DEBUG": "",
        "PYTHONPATH": os.pathsep.join([os.path.dirname(os.path.dirname(redkin.__file__)), os.environ.get("PYTHONPATH", "")])}
 
 
-def _cli(argv, cwd, timeout=30.0):
+def _cli(argv, cwd, timeout=30.0, **env):
     """(exit code, stdout, stderr, seconds) of `python -m redkin.cli ARGV`."""
     t0 = time.monotonic()
     p = subprocess.run([sys.executable, "-m", "redkin.cli", *argv], cwd=cwd, capture_output=True, text=True,
-                       timeout=timeout, env=ENV)
+                       timeout=timeout, env={**ENV, **env})
     return p.returncode, p.stdout, p.stderr, time.monotonic() - t0
 
 
-def _refused(argv, cwd, what):
-    code, out, err, seconds = _cli(argv, cwd, timeout=20.0)
+def _refused(argv, cwd, what, **env):
+    code, out, err, seconds = _cli(argv, cwd, timeout=20.0, **env)
     lines = err.strip().splitlines()
     assert code == 2, (code, err[-2000:])
     assert len(lines) == 1 and "more than the 500.0 MiB allowed" in lines[0] and what in lines[0], lines
@@ -84,6 +84,45 @@ def test_pareto_estimate_counts_the_population_squared():
         _pareto_memory(args)
     args.max_memory = int(PARETO_BYTES_PER_PAIR * 4000**2 + 8 * 4000 * 2 * (4 + 4)) + 1  # B: 4 variables
     _pareto_memory(args)
+
+
+def _many_legs(path, m: int):
+    """A 6-DOF model file of m UPS legs (C(m, 6) counterparts), geometry of hexa8 on more legs."""
+    import math
+
+    from importlib import resources
+
+    head = resources.files("redkin.models").joinpath("hexa8.toml").read_text().split("[[legs]]")[0]
+    head = head.replace('name = "hexa8"', f'name = "hexa{m}"').replace(", ".join(["1.0"] * 8), ", ".join(["1.0"] * m))
+    legs = [f'[[legs]]\nname = "leg {i + 1}"\njoints = "UPS"\nbase = [{0.5 * math.cos(2 * math.pi * i / m)}, '
+            f'{0.5 * math.sin(2 * math.pi * i / m)}, 0.0]\nplatform = [{0.25 * math.cos(2 * math.pi * i / m + 0.3)}, '
+            f'{0.25 * math.sin(2 * math.pi * i / m + 0.3)}, 0.0]\nstroke = [0.3, 0.9]\n' for i in range(m)]
+    path.write_text(head + "\n".join(legs))
+    return path
+
+
+@pytest.mark.parametrize("command", [["lfni"], ["ik"], ["pose"], ["info"]])
+def test_the_counterparts_of_a_many_legged_model_are_refused_over_the_limit(tmp_path, command):
+    """40 legs, 6 DOF: 3838380 counterparts (7 GiB); on main `lfni` ran past 90 s under
+    REDKIN_MAX_MEMORY=500M (a 24-leg model: 444 MB RSS), and the single-pose commands had no --max-memory."""
+    model = str(_many_legs(tmp_path / "hexa40.toml", 40))
+    argv = [*command, model, "--pose", "0,0,0.5,0,0,0"]
+    _refused([*argv, "--max-memory", "500M"], tmp_path, "3838380 counterparts (every 6 of the 40 legs)")
+    if command == ["lfni"]:
+        _refused(argv, tmp_path, "3838380 counterparts", REDKIN_MAX_MEMORY="500M")
+
+
+def test_counterpart_bytes_bound_a_many_legged_model():
+    from redkin.errors import ResourceLimitError
+    from redkin.indices import counterpart_bytes, counterpart_subsets
+
+    assert len(counterpart_subsets(24, 6)) == 134596  # C(24, 6), allowed under the default limit
+    with pytest.raises(ResourceLimitError, match="the 134596 counterparts"):
+        os.environ["REDKIN_MAX_MEMORY"] = str(134596 * counterpart_bytes(6) - 1)
+        try:
+            counterpart_subsets(24, 6)
+        finally:
+            del os.environ["REDKIN_MAX_MEMORY"]
 
 
 # ----------------------------------------------------------------- SIGTERM

@@ -1601,6 +1601,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("model", help="a shipped model name (redkin models lists them) or a TOML model file")
     p.add_argument("--pose", help="pose for the screw check (default: the model's nominal pose)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text (+inf as null)")
+    memory_option(p)
 
     p = add("models", cmd_models, "the shipped models: name, n, m, actuator kinds, motion, source")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text (+inf as null)")
@@ -1609,17 +1610,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("model", help="a shipped model name (redkin models lists them) or a TOML model file")
     p.add_argument("--pose", required=True, help="the model's independent coordinates, comma-separated (SI units, rad)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text (+inf as null)")
+    memory_option(p)
 
     p = add("draw", cmd_draw, "a 3-D drawing of the machine at a pose: base, legs and joints, platform, tool, TCP")
     p.add_argument("model", help="a shipped model name (redkin models lists them) or a TOML model file")
     p.add_argument("--pose", help="the model's independent coordinates, comma-separated (default: its nominal pose)")
     p.add_argument("--out", default="machine.png", help="PNG (or PDF, SVG) file (default machine.png)")
     overwrite_option(p)
+    memory_option(p)
 
     p = add("ik", cmd_ik, "inverse kinematics: leg lengths at a pose (Eqs. 7-9)")
     p.add_argument("model", help="a shipped model name (redkin models lists them) or a TOML model file")
     p.add_argument("--pose", required=True, help="e.g. 0.6,0.05,-0.1 for (z [m], beta [rad], gamma [rad])")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text (+inf as null)")
+    memory_option(p)
 
     p = add("fk", cmd_fk, "forward kinematics by Newton from actuator values (lengths [m], angles [rad])")
     p.add_argument("model", help="a shipped model name (redkin models lists them) or a TOML model file")
@@ -1630,6 +1634,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tol", type=_tolerance, default=FK_CHECK_TOL,
                    help=f"converged when every actuator value is met within TOL, in its unit (default {FK_CHECK_TOL:g})")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text (+inf as null)")
+    memory_option(p)
 
     p = add("lfni", cmd_lfni, "E(S) of every non-redundant counterpart, LFNI and classical indices at a pose")
     p.add_argument("model", help="a shipped model name (redkin models lists them) or a TOML model file")
@@ -1637,6 +1642,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--length", help="characteristic length L [m] of the combined and unit-consistent indices "
                                     "(default: the platform radius max |A_i|)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text (+inf as null)")
+    memory_option(p)
     p = add("workspace", cmd_workspace, "grid summary: reachability, LFNI statistics, GFNI and its window")
     p.add_argument("model", help="a shipped model name (redkin models lists them) or a TOML model file")
     grid_options(p)
@@ -1702,6 +1708,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--chains", action="store_true",
                    help="export the legs as joint chains even for distance legs (chain models always are)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text (+inf as null)")
+    memory_option(p)
 
     sim = sub.add_parser("simulate", help="Monte Carlo TCP-error simulation (Algorithms 1-3)")
     simsub = sim.add_subparsers(dest="what", required=True, metavar="WHAT", parser_class=_Parser)

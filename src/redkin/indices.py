@@ -19,6 +19,7 @@ indices, and the directions a machine can err in (a planar machine has no EZ).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import lru_cache
 from itertools import combinations
@@ -28,7 +29,7 @@ import numpy as np
 from . import checks
 from .core.linalg import SINGULAR_RTOL, frobenius, inverse_or_singular_T
 from .core.rotations import cross
-from .errors import InputError
+from .errors import InputError, require_memory
 from .kernels.backend import apply_threads, compiled, hot_path, readonly
 from .kinematics import (
     REACH_SINGULAR, closure_failed_T, kinematic_state, kinematic_state_T, reachability_T, reason_code_T, reason_text, require_model,
@@ -40,10 +41,22 @@ from .pose import ZBetaGamma
 CHUNK = 8192
 
 
+def counterpart_bytes(n: int) -> int:
+    """Memory [bytes] per counterpart of an n-DOF model at one pose: its leg tuple and the gains, inverse
+    and errors of the local indices, about 4 n^2 + 16 n + 16 floats (a 24-leg 6-DOF model, 134596
+    counterparts: 194 MB above the interpreter for `redkin lfni`, 1.4 kB each; the estimate 2 kB)."""
+    return 8 * (4 * n * n + 16 * n + 16)
+
+
 def counterpart_subsets(m: int, n: int) -> tuple[tuple[int, ...], ...]:
-    """All n-subsets of the legs 0..m-1, lexicographic (C(m, n) of them); integers 1 <= n <= m."""
+    """All n-subsets of the legs 0..m-1, lexicographic (C(m, n) of them); integers 1 <= n <= m.
+    ResourceLimitError before the enumeration when C(m, n) counterparts need more memory than allowed
+    (:func:`redkin.errors.memory_limit`; e.g. 40 legs and 6 DOF: 3838380 of them)."""
     m = checks.count(m, "m", 1)
     n = checks.count(n, "n", 1, m)
+    count = math.comb(m, n)
+    if count > 1000:  # the shipped models have at most 70: no check on the hot path
+        require_memory(float(count) * counterpart_bytes(n), f"the {count} counterparts (every {n} of the {m} legs)")
     return _counterpart_subsets(m, n)
 
 
