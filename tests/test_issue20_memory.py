@@ -151,10 +151,27 @@ def test_an_interrupt_inside_a_compiled_call_is_an_interrupt(monkeypatch, capsys
     assert capsys.readouterr().err.strip().splitlines() == ["redkin info: interrupted"]
 
 
-def test_nan_array_is_written_in_pieces(monkeypatch):
+def test_the_simulations_write_their_nan_outputs_in_pieces(monkeypatch):
+    """No single np.full over a whole output (one C call: a signal waits for it to end; 11 s for the
+    1.9 GB of `simulate trajectory B --runs 1000 --samples 10000` on a loaded machine); the pieces
+    give the same NaN array."""
     from redkin import simulation
+    from redkin.io import load_model
 
-    monkeypatch.setattr(simulation, "FILL_PIECE", 7)
+    big = 20_000  # elements: more in one call is what main does with the (S, runs, T, 3) output
+    full = np.full
+
+    def guarded(shape, fill_value, *args, **kwargs):
+        assert int(np.prod(shape)) <= big, f"np.full of {shape}: one uninterruptible call"
+        return full(shape, fill_value, *args, **kwargs)
+
+    monkeypatch.setattr(simulation, "FILL_PIECE", 1000, raising=False)
+    B = load_model("B")
+    t, poses = simulation.paper_trajectory(B.windows["paper"], 401)
+    monkeypatch.setattr(np, "full", guarded)
+    sim = simulation.simulate_trajectory(B, poses, t, runs=3)  # out: 8 strategies x 3 runs x 401 x 3 = 28872
+    monkeypatch.undo()
+    assert sim.errors.shape[:3] == (8, 3, 401) and np.isfinite(sim.errors).any()
     a = simulation.nan_array((3, 5, 2))
     assert a.shape == (3, 5, 2) and np.isnan(a).all()
 
