@@ -424,7 +424,7 @@ def cmd_ik(args) -> int:
     if all(u == "m" for u in units):
         payload["q_m"] = st.q
     _emit(args, payload, "\n".join(lines))
-    return 0
+    return 0 if reachable else 1  # the lengths of a pose the machine cannot take are flagged, as lfni and pose do
 
 
 def _fk_status(sol, model, q, legs, tol=FK_CHECK_TOL):
@@ -1339,15 +1339,32 @@ def cmd_control_mode(args) -> int:
     return 0
 
 
+#: Peak memory per time sample of `control-mode --trajectory` beyond the pose evaluation [bytes]: the
+#: schedule's arrays and reason strings, the CSV text, the figure or the JSON payload (B: the rise of the
+#: peak RSS over the interpreter's was 575 B per sample with --json and 680 with --out at 200000 samples,
+#: 928 with --out at 1000000; with the evaluation's 432 B the estimate is 1132 B).
+SCHEDULE_BYTES_PER_SAMPLE = 700
+
+
+def _schedule_bytes(model, samples: int) -> float:
+    """Estimated peak memory [bytes] of `control-mode MODEL --trajectory` over ``samples`` time samples."""
+    from .workspace import chunk_bytes, counterpart_subsets, workspace_bytes_per_sample
+
+    per = workspace_bytes_per_sample(model.m, model.n, len(counterpart_subsets(model.m, model.n)))
+    return float(samples) * (per + SCHEDULE_BYTES_PER_SAMPLE) + chunk_bytes(samples)
+
+
 def _control_schedule(args, model, out) -> int:
     """control-mode MODEL --trajectory NAME|FILE.csv: the force chain at each time sample (Eq. 34), the
     switching instants and the best fixed chain against the switching schedule, in the model's coordinates."""
     import csv
     import io
+    import itertools
     from types import SimpleNamespace
 
     from . import tables
     from .control import trajectory_schedule
+    from .errors import require_memory
     from .indices import force_label, nothing_to_choose
     from .simulation import Strategy
 
@@ -1355,6 +1372,8 @@ def _control_schedule(args, model, out) -> int:
     if model.m == model.n:
         print(nothing_to_choose(model))
         return 0
+    require_memory(_schedule_bytes(model, t.size), f"the control-mode schedule of {t.size} time samples (--samples)",
+                   args.max_memory)
     sched = trajectory_schedule(model, t, poses)
     unit = tables.gain_units([model.actuator_units])[0]
     summary = sched.summary()
@@ -1364,11 +1383,14 @@ def _control_schedule(args, model, out) -> int:
                *(f"E({force_label(sched.force[k])}) [{unit}]" for k in order), "reason"]
     num = lambda v: repr(float(v)) if np.isfinite(v) else "inf"  # noqa: E731 (exact floats; inf: singular/unreachable)
     legs = [[i + 1 for i in f] for f in sched.chosen_legs()]  # 0-based -> counted from 1 (text and JSON)
-    table = io.StringIO()  # the reasons hold commas: csv quotes them
-    csv.writer(table, lineterminator="\n").writerows(
-        [headers] + [[num(sched.t[i]), *map(num, sched.poses[i]), str(bool(sched.reachable[i])).lower(),
-                      " ".join(map(str, legs[i])), num(sched.lfni[i]), *(num(sched.E[i, k]) for k in order),
-                      str(sched.reason[i])] for i in range(sched.t.size)])
+    def csv_text() -> str:  # one row at a time into the text (the reasons hold commas: csv quotes them)
+        table = io.StringIO()
+        csv.writer(table, lineterminator="\n").writerows(
+            itertools.chain([headers], ([num(sched.t[i]), *map(num, sched.poses[i]), str(bool(sched.reachable[i])).lower(),
+                                         " ".join(map(str, legs[i])), num(sched.lfni[i]), *(num(sched.E[i, k]) for k in order),
+                                         str(sched.reason[i])] for i in range(sched.t.size))))
+        return table.getvalue()
+
     per_chain = tables.Table(
         f"{model.name}: force chain along trajectory {info['name']!r} ({sched.t.size} samples, "
         f"{summary['reachable_samples']} reachable), chosen by LFNI (Eq. 34) at each sample",
@@ -1396,7 +1418,7 @@ def _control_schedule(args, model, out) -> int:
         view = SimpleNamespace(model=model.name, t=sched.t, subsets=sched.subsets, choice=[sched.choice],
                                strategies=[Strategy("argmin E (LFNI, Eq. 34)")])
         with atomic_directory(out, "--out", args.overwrite, _command(args)) as tmp:
-            write_text(tmp / f"control_schedule_{name}.csv", table.getvalue())
+            write_text(tmp / f"control_schedule_{name}.csv", csv_text())
             _write_tables(tmp, f"control_schedule_{name}_chains", [per_chain])
             write_text(tmp / f"control_schedule_{name}.json", _json(payload))
             plot.chain_choice(view, tmp / f"control_schedule_{name}.png")
@@ -1590,6 +1612,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("model", help="a shipped model name (redkin models lists them) or a TOML model file")
     p.add_argument("--pose", help="pose for the screw check (default: the model's nominal pose)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text (+inf as null)")
+    memory_option(p)
 
     p = add("models", cmd_models, "the shipped models: name, n, m, actuator kinds, motion, source")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text (+inf as null)")
@@ -1598,17 +1621,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("model", help="a shipped model name (redkin models lists them) or a TOML model file")
     p.add_argument("--pose", required=True, help="the model's independent coordinates, comma-separated (SI units, rad)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text (+inf as null)")
+    memory_option(p)
 
     p = add("draw", cmd_draw, "a 3-D drawing of the machine at a pose: base, legs and joints, platform, tool, TCP")
     p.add_argument("model", help="a shipped model name (redkin models lists them) or a TOML model file")
     p.add_argument("--pose", help="the model's independent coordinates, comma-separated (default: its nominal pose)")
     p.add_argument("--out", default="machine.png", help="PNG (or PDF, SVG) file (default machine.png)")
     overwrite_option(p)
+    memory_option(p)
 
     p = add("ik", cmd_ik, "inverse kinematics: leg lengths at a pose (Eqs. 7-9)")
     p.add_argument("model", help="a shipped model name (redkin models lists them) or a TOML model file")
     p.add_argument("--pose", required=True, help="e.g. 0.6,0.05,-0.1 for (z [m], beta [rad], gamma [rad])")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text (+inf as null)")
+    memory_option(p)
 
     p = add("fk", cmd_fk, "forward kinematics by Newton from actuator values (lengths [m], angles [rad])")
     p.add_argument("model", help="a shipped model name (redkin models lists them) or a TOML model file")
@@ -1619,6 +1645,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tol", type=_tolerance, default=FK_CHECK_TOL,
                    help=f"converged when every actuator value is met within TOL, in its unit (default {FK_CHECK_TOL:g})")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text (+inf as null)")
+    memory_option(p)
 
     p = add("lfni", cmd_lfni, "E(S) of every non-redundant counterpart, LFNI and classical indices at a pose")
     p.add_argument("model", help="a shipped model name (redkin models lists them) or a TOML model file")
@@ -1626,6 +1653,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--length", help="characteristic length L [m] of the combined and unit-consistent indices "
                                     "(default: the platform radius max |A_i|)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text (+inf as null)")
+    memory_option(p)
     p = add("workspace", cmd_workspace, "grid summary: reachability, LFNI statistics, GFNI and its window")
     p.add_argument("model", help="a shipped model name (redkin models lists them) or a TOML model file")
     grid_options(p)
@@ -1691,6 +1719,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--chains", action="store_true",
                    help="export the legs as joint chains even for distance legs (chain models always are)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text (+inf as null)")
+    memory_option(p)
 
     sim = sub.add_parser("simulate", help="Monte Carlo TCP-error simulation (Algorithms 1-3)")
     simsub = sim.add_subparsers(dest="what", required=True, metavar="WHAT", parser_class=_Parser)
@@ -1753,7 +1782,40 @@ def build_parser() -> argparse.ArgumentParser:
     from .explore.commands import add_explore_commands
 
     add_explore_commands(add, overwrite_option, memory_option, _seed, _count)
+    pareto = sub.choices["pareto"]
+    pareto.set_defaults(func=_memory_checked(pareto.get_default("func"), _pareto_memory))
     return parser
+
+
+def _memory_checked(func, estimate):
+    """``func`` behind a memory check: ``estimate(args)`` raises ResourceLimitError before any work."""
+
+    def checked(args):
+        estimate(args)
+        return func(args)
+
+    checked.__name__ = checked.__qualname__ = getattr(func, "__name__", "command")
+    checked.__doc__ = func.__doc__
+    return checked
+
+
+#: pymoo's NSGA-II holds two population x population distance matrices of float64 (its duplicate
+#: elimination: offspring against themselves and against the population) [bytes per pair]; measured:
+#: B, population 6000, 2 generations, 510 MB above the interpreter's RSS (16 B x 6000^2 = 576 MB).
+PARETO_BYTES_PER_PAIR = 16.0
+
+
+def _pareto_memory(args) -> None:
+    """`redkin pareto`: the population's distance matrices and every evaluated design (designs, values,
+    status: 8 B each) against --max-memory, before the model's cluster starts."""
+    from .errors import require_memory
+
+    model = _model(args.model)
+    k = len(model.design.get("variables") or ()) or 1
+    P, G = int(args.population), int(args.generations)
+    need = PARETO_BYTES_PER_PAIR * P * P + 8.0 * P * (G + 1) * (k + 4)
+    require_memory(need, f"NSGA-II with a population of {P} over {G} generations (--population, --generations)",
+                   getattr(args, "max_memory", None))
 
 
 def _command(args) -> str:
@@ -1806,12 +1868,31 @@ def _memory_env(limit):
             os.environ[MEMORY_ENV] = old
 
 
+def _interrupt_in(exc: BaseException) -> KeyboardInterrupt | None:
+    """The Ctrl-C / SIGTERM (KeyboardInterrupt, :class:`Terminated`) behind ``exc``, or None. A signal
+    whose handler raises while a numba kernel runs comes back as ``SystemError: CPUDispatcher(...)
+    returned a result with an exception set``, the interrupt as its cause."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return exc
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return None
+
+
 def _run(args) -> int:
     import warnings
 
     with _memory_env(getattr(args, "max_memory", None)), warnings.catch_warnings(), np.errstate(all="ignore"):
         warnings.simplefilter("ignore", RuntimeWarning)  # NaN / inf are data here, reported as such
-        code = int(args.func(args) or 0)
+        try:
+            code = int(args.func(args) or 0)
+        except Exception as exc:
+            signalled = _interrupt_in(exc)
+            if signalled is not None:  # Ctrl-C / SIGTERM inside a compiled call (SystemError from it): the interrupt
+                raise signalled from None
+            raise
         sys.stdout.flush()  # a closed pipe shows here, inside the handlers, not at exit
         return code
 

@@ -476,6 +476,19 @@ class _Auto:
 #: The default ``chunk`` of :func:`simulate_workspace`: the solver path's own (:func:`perturbed_tcp_solves`).
 AUTO = _Auto()
 
+#: NaN is written into a new output array this many elements at a time (32 MiB of float64), so that
+#: Ctrl-C / SIGTERM is handled between the pieces: one np.full of gigabytes is one C call of seconds.
+FILL_PIECE = 1 << 22
+
+
+def nan_array(shape) -> np.ndarray:
+    """np.full(shape, np.nan) written piece by piece (:data:`FILL_PIECE` elements), interruptible."""
+    out = np.empty(shape)
+    flat = out.reshape(-1)
+    for lo in range(0, flat.size, FILL_PIECE):
+        flat[lo:lo + FILL_PIECE] = np.nan
+    return out
+
 
 class StreamedErrors:
     """Joint errors of the poses ``at`` (sorted indices into n_poses drawn poses) drawn on demand, in pose
@@ -512,8 +525,8 @@ def perturbed_tcp_solves(model, poses, legs, dq, chunk: int | None = None, progr
     tcp, q = nominal.tcp, nominal.q[:, legs]
     N, D = dq.shape[:2]
     plan = compiled_fk_plan(model, legs)
-    e = np.full((N, D, 3), np.nan) if plan is None else np.empty((N, D, 3))  # the kernel writes every entry
-    rot = np.full((N, D, 3), np.nan) if plan is None else np.empty((N, D, 3))
+    e = nan_array((N, D, 3)) if plan is None else np.empty((N, D, 3))  # the kernel writes every entry
+    rot = nan_array((N, D, 3)) if plan is None else np.empty((N, D, 3))
     code = np.zeros((N, D), np.int8)
     worst = 0.0
     if chunk is None:
@@ -607,13 +620,18 @@ def monte_carlo_bytes(model: Manipulator, n_poses: int, n_draws: int, k: int, ch
     """Estimated peak memory [bytes] of :func:`simulate_workspace`: per draw the outputs (TCP and
     rotation errors, 3 + 3 floats), the statistics' temporaries (about k + 3 floats) and the
     exclusion code (the joint errors are drawn chunk by chunk, :class:`StreamedErrors`); per pose
-    about 60 floats of kinematic state and indices; one solver chunk (:func:`fk_chunk_bytes`).
+    the reachability evaluation (:func:`redkin.workspace.workspace_bytes_per_sample`) and about 120
+    floats of kinematic state, linear predictions and statistics; one solver chunk (:func:`fk_chunk_bytes`).
     Model A, 3 legs in position control, 300 x 400 draws, chunk 8192: 182 B per draw in all against a
-    tracemalloc peak of 130 B (NumPy path) and 98 B (compiled)."""
+    tracemalloc peak of 130 B (NumPy path) and 98 B (compiled); model B, 100000 poses x 1 draw: a peak
+    of 1364 B per pose (issue #20; 60 floats per pose, the earlier estimate, gave 577 B)."""
+    from .workspace import workspace_bytes_per_sample
+
     draws = float(n_poses) * float(n_draws)
     per_draw = 8 * (k + 9) + 1
+    per_pose = workspace_bytes_per_sample(model.m, model.n, len(counterpart_subsets(model.m, model.n))) + 8 * 120
     chunk = CHUNK if chunk is None else chunk
-    return draws * per_draw + float(n_poses) * 8 * 60 + min(draws, float(max(chunk, n_draws))) * fk_chunk_bytes(model.n, k)
+    return draws * per_draw + float(n_poses) * per_pose + min(draws, float(max(chunk, n_draws))) * fk_chunk_bytes(model.n, k)
 
 
 def simulate_workspace(
@@ -995,7 +1013,7 @@ def simulate_trajectory(
     code = np.where(ev.reachable[None], np.where(regular, 0, 4), 0).astype(np.int8)  # 4: counterpart singular
     choice[~(regular & ev.reachable[None])] = -1
     S = len(strategies)
-    out = np.full((S, runs, T, 3), np.nan)
+    out = nan_array((S, runs, T, 3))
     first = np.zeros((S, T), np.int8)  # the code of a sample's first failing run (0: none yet)
     failures, worst = 0, 0.0
     # the errors (R, T, m) are drawn a block of runs at a time: the C-order stream of one draw of them all,
@@ -1090,7 +1108,7 @@ def compare_modes(model: Manipulator, window, n_poses: int = 1000, n_draws: int 
     # each actuator in its unit [m or rad], drawn a block of poses at a time (StreamedErrors: the numbers of
     # one draw of (n_poses, n_draws, m)); per draw only |e| and |dtheta| of each mode are kept
     dq = StreamedErrors(errors, model, rng, n_poses, n_draws, at, everyone)
-    size = {k: np.full((at.size, n_draws), np.nan) for k in ("best", "rot best", "all", "rot all")}
+    size = {k: nan_array((at.size, n_draws)) for k in ("best", "rot best", "all", "rot all")}
     bad = np.zeros(at.size, np.int8)
     best = np.asarray(ev.indices.argmin)[at]
     per = max(1, (chunk if chunk is not None else COMPILED_CHUNK if compiled() else CHUNK) // n_draws)
