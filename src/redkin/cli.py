@@ -30,7 +30,20 @@ import numpy as np
 
 from . import __version__
 from .errors import MEMORY_ENV, InputError, NoUsableDataError, parse_size
-from .outputs import OVERWRITE_OPTION, atomic_directory, check_directory, check_file, safe_component, show, write_text
+from .outputs import (
+    OVERWRITE_OPTION,
+    Terminated,
+    atomic_directory,
+    check_directory,
+    check_file,
+    on_signal,
+    raise_if_interrupted,
+    received_signal,
+    reset_signals,
+    safe_component,
+    show,
+    write_text,
+)
 
 
 # top-level packages of the optional extras (pyproject): a missing one is a one-line hint, not a bug
@@ -40,10 +53,6 @@ OPTIONAL_EXTRAS = {"dask": "explore", "distributed": "explore", "zarr": "explore
 
 class CLIError(InputError):
     """Bad command-line input: printed as one line, exit status 2."""
-
-
-class Terminated(KeyboardInterrupt):
-    """SIGTERM, raised in the main thread like Ctrl-C so that every cleanup runs."""
 
 
 #: Upper bounds of the count options (a typo such as --poses 100000000 is refused at once).
@@ -1417,6 +1426,10 @@ def cmd_physics(args) -> int:
         from .physics import physics_check_model, run_size, summary_rows, verdict
         from .physics.experiments import seed_value
     except ImportError as exc:
+        from .report.study import sim_extra_missing
+
+        if not sim_extra_missing(exc):  # MuJoCo failing to initialise is no missing extra; an interrupt is raised again
+            raise
         raise CLIError(f"the physics check needs MuJoCo: pip install 'redkin[sim]' ({exc})") from None
     from . import tables
     from .errors import NoUsableDataError
@@ -1733,25 +1746,35 @@ def _one_line(exc: BaseException) -> str:
 
 @contextlib.contextmanager
 def _signals():
-    """Ctrl-C -> KeyboardInterrupt (also when started with SIGINT ignored), SIGTERM -> Terminated;
-    the previous handlers come back afterwards (main() may run inside a test process)."""
+    """Ctrl-C -> KeyboardInterrupt (also when started with SIGINT ignored), SIGTERM -> Terminated,
+    both recorded (:func:`redkin.outputs.on_signal`) so that the run ends with them even where
+    Python swallowed the exception (it says "Exception ignored in ..." for an import's finaliser:
+    not shown, the signal is the one line); the previous handlers come back afterwards (main()
+    may run inside a test process)."""
     import threading
 
     if threading.current_thread() is not threading.main_thread():
         yield
         return
 
-    def terminate(signum, frame):
-        raise Terminated()
+    old_hook = sys.unraisablehook
 
+    def unraisable(info):
+        if isinstance(info.exc_value, KeyboardInterrupt) and received_signal() is not None:
+            return  # our own signal, recorded: the run ends with it
+        old_hook(info)
+
+    reset_signals()
     old = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
-    signal.signal(signal.SIGINT, signal.default_int_handler)
-    signal.signal(signal.SIGTERM, terminate)
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    sys.unraisablehook = unraisable
     try:
         yield
     finally:
         for sig, handler in old.items():
             signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
+        sys.unraisablehook = old_hook
 
 
 @contextlib.contextmanager
@@ -1782,59 +1805,78 @@ def _run(args) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    from .kernels import set_backend, set_threads
-
-    set_backend(args.backend)  # None: $REDKIN_BACKEND, else numba
-    set_threads(args.threads)  # None: $REDKIN_THREADS, else every core
-    name = _command(args)
+    name = ""
     debug = os.environ.get("REDKIN_DEBUG", "") not in ("", "0")
 
     def fail(kind: str, message: str, code: int) -> int:
-        print(f"redkin {name}: {kind}{message}", file=sys.stderr)
+        print(f"redkin {name}: {kind}{message}".replace("redkin : ", "redkin: "), file=sys.stderr)
         return code
 
-    with _signals():
+    with _signals():  # from the start: a signal during the first imports is an interrupt too
+        code, sig = None, None
         try:
-            return _run(args)
-        except Terminated:
-            return fail("", "terminated", 143)
-        except KeyboardInterrupt:
-            return fail("", "interrupted", 130)
-        except BrokenPipeError:  # output piped into head & co.: stop quietly, as Unix tools do
-            with contextlib.suppress(OSError, ValueError):
-                os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-            return 0
-        except CLIError as exc:
-            return fail("error: ", _one_line(exc), 2)
-        except NoUsableDataError as exc:
-            if debug:
-                raise
-            return fail("no usable data: ", _one_line(exc), 1)
-        except (ValueError, TypeError) as exc:  # model-file and input errors name their field
-            if debug:
-                raise
-            return fail("error: ", _one_line(exc), 2)
-        except MemoryError:
-            if debug:
-                raise
-            return fail("error: ", "out of memory; use a coarser --step, fewer --poses / --draws / --runs, "
-                        "or a smaller --max-memory so that the request is refused before it starts", 1)
-        except OSError as exc:
-            if debug:
-                raise
-            where = " ".join(show(f) for f in (exc.filename, getattr(exc, "filename2", None)) if f)
-            return fail("error: ", f"{exc.strerror or _one_line(exc)}" + (f": {where}" if where else ""), 1)
-        except Exception as exc:  # a bug: one line, the traceback on request
-            extra = OPTIONAL_EXTRAS.get((getattr(exc, "name", None) or "").split(".")[0])
-            if isinstance(exc, ModuleNotFoundError) and extra:  # an optional extra not installed
-                return fail("error: ", f"this command needs {exc.name.split('.')[0]}, in the optional extra "
-                                       f"'{extra}': pip install 'redkin[{extra}]'", 2)
-            if debug:
-                raise
-            return fail("internal error: ", f"{type(exc).__name__}: {_one_line(exc)} "
-                        "(set REDKIN_DEBUG=1 for the traceback)", 3)
+            args = build_parser().parse_args(argv)
+            from .kernels import set_backend, set_threads
+
+            set_backend(args.backend)  # None: $REDKIN_BACKEND, else numba
+            set_threads(args.threads)  # None: $REDKIN_THREADS, else every core
+            name = _command(args)
+            code = _handled(args, fail, debug)
+        except KeyboardInterrupt as exc:  # before the command ran, or while a handler below was reporting
+            sig = signal.SIGTERM if isinstance(exc, Terminated) else signal.SIGINT
+        sig = received_signal() or sig
+        if sig is not None and code != 128 + sig:  # an interrupt ends the run with its code, whatever was swallowed
+            code = fail("", "terminated" if sig == signal.SIGTERM else "interrupted", 128 + sig)
+        return code
+
+
+def _handled(args, fail, debug: bool) -> int:
+    """Run the command; every exception -> one line on stderr and the exit status (module docstring)."""
+    try:
+        try:
+            code = _run(args)
+        except Exception as exc:
+            raise_if_interrupted(exc)  # an error raised while a signal was pending is the interrupt
+            raise
+        raise_if_interrupted()  # a signal whose exception Python swallowed still ends the run
+        return code
+    except Terminated:
+        return fail("", "terminated", 143)
+    except KeyboardInterrupt:
+        return fail("", "interrupted", 130)
+    except BrokenPipeError:  # output piped into head & co.: stop quietly, as Unix tools do
+        with contextlib.suppress(OSError, ValueError):
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
+    except CLIError as exc:
+        return fail("error: ", _one_line(exc), 2)
+    except NoUsableDataError as exc:
+        if debug:
+            raise
+        return fail("no usable data: ", _one_line(exc), 1)
+    except (ValueError, TypeError) as exc:  # model-file and input errors name their field
+        if debug:
+            raise
+        return fail("error: ", _one_line(exc), 2)
+    except MemoryError:
+        if debug:
+            raise
+        return fail("error: ", "out of memory; use a coarser --step, fewer --poses / --draws / --runs, "
+                    "or a smaller --max-memory so that the request is refused before it starts", 1)
+    except OSError as exc:
+        if debug:
+            raise
+        where = " ".join(show(f) for f in (exc.filename, getattr(exc, "filename2", None)) if f)
+        return fail("error: ", f"{exc.strerror or _one_line(exc)}" + (f": {where}" if where else ""), 1)
+    except Exception as exc:  # a bug: one line, the traceback on request
+        extra = OPTIONAL_EXTRAS.get((getattr(exc, "name", None) or "").split(".")[0])
+        if isinstance(exc, ModuleNotFoundError) and extra:  # an optional extra not installed
+            return fail("error: ", f"this command needs {exc.name.split('.')[0]}, in the optional extra "
+                                   f"'{extra}': pip install 'redkin[{extra}]'", 2)
+        if debug:
+            raise
+        return fail("internal error: ", f"{type(exc).__name__}: {_one_line(exc)} "
+                    "(set REDKIN_DEBUG=1 for the traceback)", 3)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -17,6 +17,11 @@ Rules
   end (:func:`atomic_directory`): the old result is moved aside and removed only once the new
   one is in place, with SIGINT / SIGTERM held back during the two renames. An interrupted or
   failed run therefore leaves the old result or nothing, and no temporary behind.
+* A signal is an interrupt wherever it lands (:func:`on_signal`): it is recorded before its
+  exception is raised, so that an exception raised while it was pending (an import failing with
+  ``ImportError: initialization failed``) or one that Python swallowed (in an import's
+  finaliser) still ends the run: :func:`raise_if_interrupted` raises it again, and no result is
+  swapped in once a signal was received.
 """
 
 from __future__ import annotations
@@ -36,6 +41,52 @@ from .errors import InputError
 MARKER = ".redkin-output"
 OVERWRITE_OPTION = "--overwrite"
 _TMP_TAG = ".redkin-tmp"
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread like Ctrl-C so that every cleanup runs."""
+
+
+#: The signals received by :func:`on_signal` in this process since :func:`reset_signals`, in order.
+_RECEIVED: list[int] = []
+
+
+def on_signal(signum, frame) -> None:
+    """The handler of SIGINT / SIGTERM: record the signal, then raise KeyboardInterrupt / :class:`Terminated`.
+    The record survives where the exception may not (see :func:`raise_if_interrupted`)."""
+    _RECEIVED.append(int(signum))
+    raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+
+
+def reset_signals() -> None:
+    """Forget the signals received so far (a new command starts)."""
+    _RECEIVED.clear()
+
+
+def received_signal() -> int | None:
+    """The first signal :func:`on_signal` received (it ended the run), or None."""
+    return _RECEIVED[0] if _RECEIVED else None
+
+
+def _interrupt_in_chain(exc: BaseException | None) -> bool:
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
+def raise_if_interrupted(exc: BaseException | None = None) -> None:
+    """Raise the interrupt again when a signal was received, or when ``exc`` was caused by one.
+
+    Call it where an exception is taken for data (a failed step, a missing optional extra): an
+    exception raised while an interrupt was pending is the interrupt, not a result."""
+    sig = received_signal()
+    if sig is None and not _interrupt_in_chain(exc):
+        return
+    raise (Terminated() if sig == signal.SIGTERM else KeyboardInterrupt()) from exc
 
 
 class OutputPathError(InputError):
@@ -198,6 +249,7 @@ def atomic_file(path, option: str = "--out", suffixes=None, overwrite: bool = Tr
     try:
         yield tmp
         os.chmod(tmp, 0o666 & ~_umask())
+        raise_if_interrupted()  # a signal whose exception was swallowed: the old file stays
         os.replace(tmp, p)
     finally:
         with contextlib.suppress(FileNotFoundError):
@@ -227,6 +279,7 @@ def atomic_directory(path, option: str = "--out", overwrite: bool = False, kind:
         (tmp / MARKER).write_text(_marker_text(kind), encoding="utf-8")
         os.chmod(tmp, 0o777 & ~_umask())
         check_directory(p, option, overwrite, kind)  # nothing foreign appeared meanwhile
+        raise_if_interrupted()  # a signal whose exception was swallowed: the old result stays
         with _signals_held():
             if p.exists() or p.is_symlink():
                 old = Path(tempfile.mkdtemp(prefix=f".{safe_component(p.name)}.", suffix=".redkin-old", dir=parent))

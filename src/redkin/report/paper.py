@@ -23,7 +23,7 @@ from ..io import load_model
 from ..simulation import JointErrorModel, paper_strategies, paper_trajectory, simulate_trajectory, simulate_workspace
 from ..workspace import PoseGrid, gfni_streaming
 from .study import (Step, Study, _bar, _fig, _window, each_model, fmt_window, gfni_result, mobility_result,
-                    model_summary, orientation_result, redundancy_and_classical, run_steps)
+                    model_summary, orientation_result, redundancy_and_classical, run_steps, sim_extra_missing)
 
 MODELS = ("A", "B")
 _fmt_window = fmt_window
@@ -268,6 +268,8 @@ def step_physics(study: Study, step: Step):
     try:
         from ..physics import physics_check  # optional extra redkin[sim]; needs mujoco
     except ImportError as exc:
+        if not sim_extra_missing(exc):
+            raise
         step.status_override = "skipped"
         step.error = "not run: the optional extra redkin[sim] (MuJoCo) is not installed"
         step.text.append(f"The physics check needs MuJoCo: pip install 'redkin[sim]' ({exc}).")

@@ -22,7 +22,7 @@ import numpy as np
 
 from .. import __version__, tables
 from ..io import jsonable
-from ..outputs import safe_component
+from ..outputs import raise_if_interrupted, safe_component
 
 #: Monte Carlo, optimiser and physics sizes of a full and of a quick (--quick) study.
 SIZES = {
@@ -103,11 +103,13 @@ class Study:
         if missing:
             step.status, step.error = "skipped", f"needs the results of: {', '.join(missing)}"
             return step
+        raise_if_interrupted()  # a signal whose exception was swallowed ends the run here
         t0, c0 = time.perf_counter(), time.process_time()
         try:
             self.data[name] = fn(step)
             step.status = step.status_override or "ok"
         except Exception as exc:  # failures are data: record, carry on
+            raise_if_interrupted(exc)  # ... except an error raised while a signal was pending: the interrupt
             step.status = "failed"
             step.error = f"{type(exc).__name__}: {exc}"
             step.text.append("".join(traceback.format_exception(exc)[-3:]))
@@ -123,9 +125,11 @@ def each_model(study: Study, step: Step, fn) -> dict:
     results {"failed": message}) and the others still run; the step fails when any model did."""
     out = {}
     for name, model in study.models.items():
+        raise_if_interrupted()
         try:
             value = fn(name, model)
         except Exception as exc:  # failures are data, per model
+            raise_if_interrupted(exc)
             msg = f"{type(exc).__name__}: {exc}"
             step.failures[name] = msg
             step.results[name] = {"failed": msg}
@@ -582,10 +586,22 @@ def not_settling(failed) -> bool:
     return bool(settle) and all(f in settle or any(k in f for k in NO_SAMPLE) for f in failed)
 
 
+def sim_extra_missing(exc: ImportError) -> bool:
+    """Whether ``exc``, raised importing :mod:`redkin.physics`, means that the optional extra redkin[sim]
+    is not installed: a ModuleNotFoundError of mujoco (or of the package itself, None in sys.modules).
+    Anything else (MuJoCo failing to initialise, an interrupt during its import) is no such
+    thing: an interrupt is raised again here, any other error is the step's failure."""
+    raise_if_interrupted(exc)
+    missing = getattr(exc, "name", None) or ""
+    return isinstance(exc, ModuleNotFoundError) and (missing.split(".")[0] == "mujoco" or missing == "redkin.physics")
+
+
 def step_physics(study: Study, step: Step):
     try:
         from ..physics import physics_check_model, summary_rows, verdict  # optional extra redkin[sim]; needs mujoco
     except ImportError as exc:
+        if not sim_extra_missing(exc):
+            raise
         step.status_override = "skipped"
         step.error = "not run: the optional extra redkin[sim] (MuJoCo) is not installed"
         for name in study.models:
@@ -647,8 +663,8 @@ def versions() -> dict:
         import mujoco
 
         out["mujoco"] = mujoco.__version__
-    except ImportError:
-        pass
+    except ImportError as exc:
+        raise_if_interrupted(exc)
     return out
 
 
