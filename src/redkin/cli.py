@@ -1155,7 +1155,7 @@ def _trajectory(model, args):
         return t, poses, {"lower": lo, "upper": hi, "origin": origin}, None
     if text in model.trajectories:
         spec, source = model.trajectories[text], f"[trajectories] {text} of the model file"
-    elif text.lower().endswith(".csv") or os.path.isfile(text):
+    elif text.lower().endswith(".csv") or os.path.lexists(text):  # any existing path: a FIFO or device is refused by name
         spec, source = read_trajectory_csv(text, model), f"CSV file {os.path.basename(text)}"
     else:
         raise CLIError(f"--trajectory: expected a name of model {model.name!r}'s [trajectories] "

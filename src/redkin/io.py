@@ -702,30 +702,101 @@ def save_model(model: Manipulator, path: str | Path, header: str = "", overwrite
 
 # ---------------------------------------------------------------- trajectory CSV files
 
+#: At most this many waypoints (rows after the header) in a trajectory CSV.
 MAX_TRAJECTORY_ROWS = 100_000
+#: A trajectory CSV larger than this [bytes] (64 MiB) is refused before it is read.
+MAX_TRAJECTORY_BYTES = 64 * 1024**2
+#: The longest field of a trajectory CSV [characters] (the csv module's default limit).
+MAX_CSV_FIELD = 131_072
+
+
+def _file_kind(mode: int) -> str:
+    import stat
+
+    for test, kind in ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a FIFO (named pipe)"), (stat.S_ISCHR, "a character device"),
+                       (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return kind
+    return "not a regular file"
+
+
+def read_input_text(path: str | os.PathLike, what: str, max_bytes: int, error=None) -> str:
+    """The UTF-8 text (a byte-order mark is dropped) of an input file that must be a regular file of at
+    most ``max_bytes``: a FIFO, a device (/dev/zero) or a directory is refused before anything is read,
+    so nothing blocks and nothing reads without end. Any file name is accepted. Raises ``error``
+    (default :class:`ModelFileError`) naming the file: one line."""
+    import stat
+
+    error = error or ModelFileError
+    path = Path(path)
+    origin = path.name or str(path)
+    try:  # O_NONBLOCK: opening a FIFO with no writer returns at once (then refused below)
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0))
+    except (OSError, ValueError) as exc:
+        raise error(f"{origin}: cannot read the {what}: {getattr(exc, 'strerror', None) or exc}") from None
+    st = os.fstat(fd)
+    if not stat.S_ISREG(st.st_mode) or st.st_size > max_bytes:
+        os.close(fd)
+        if not stat.S_ISREG(st.st_mode):
+            raise error(f"{origin}: {_file_kind(st.st_mode)}, not a regular file; expected a {what}")
+        raise error(f"{origin}: {st.st_size} bytes is too large for a {what} (at most {max_bytes} bytes)")
+    with os.fdopen(fd, "rb") as fh:
+        try:
+            data = fh.read(max_bytes + 1)
+        except OSError as exc:
+            raise error(f"{origin}: cannot read the {what}: {exc.strerror or exc}") from None
+    if len(data) > max_bytes:  # it grew while being read
+        raise error(f"{origin}: more than {max_bytes} bytes is too large for a {what}")
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise error(f"{origin}: not a UTF-8 text file (byte {exc.start}); expected a {what}") from None
+
+
+def _csv_rows(text: str, origin: str) -> list[tuple[int, list[str]]]:
+    """(line in the file counted from 1, cells) of every non-blank CSV row, at most
+    MAX_TRAJECTORY_ROWS + 2 of them (enough to tell that there are too many)."""
+    import csv
+    import io as _io
+
+    reader = csv.reader(_io.StringIO(text, newline=""))
+    rows = []
+    line = 1
+    try:
+        for row in reader:
+            if any(c.strip() for c in row):
+                rows.append((line, row))
+                if len(rows) > MAX_TRAJECTORY_ROWS + 1:
+                    break
+            line = reader.line_num + 1
+    except csv.Error as exc:  # the longest field the csv module takes (csv.field_size_limit), or a stray NUL
+        what = (f"a field longer than {csv.field_size_limit()} characters" if "field limit" in str(exc)
+                else f"not a CSV row ({exc})")
+        raise ModelFileError(f"{origin}: row {reader.line_num}: {what}; expected comma-separated numbers") from None
+    return rows
 
 
 def read_trajectory_csv(path: str | os.PathLike, model: Manipulator, samples: int = 401):
     """A CSV of waypoints (header ``t`` then the model's coordinate names, e.g. ``t,x,y,phi``; one row per
     time [s], strictly increasing, every entry finite) -> a piecewise linear :class:`TrajectorySpec` named
-    after the file. Waypoints outside the workspace box are counted in ``spec.outside`` (flagged).
-    Raises ModelFileError naming the file, the row (counted from 1, the header is row 1) and the column.
-    """
-    import csv
+    after the file (any file name: its letters, digits and . _ + - make the trajectory's name).
+    Waypoints outside the workspace box are counted in ``spec.outside`` (flagged).
 
+    Bounded before any work: a regular file (not a FIFO, a device, a directory) of at most
+    :data:`MAX_TRAJECTORY_BYTES`, at most :data:`MAX_TRAJECTORY_ROWS` waypoints, fields of at most
+    :data:`MAX_CSV_FIELD` characters; UTF-8 with or without a byte-order mark.
+    Raises ModelFileError naming the file, the row (its line in the file, counted from 1: the
+    header is row 1) and the column; values as written in the file.
+    """
     from .model import ModelError, trajectory_spec
 
     path = Path(path)
-    origin = path.name
-    try:
-        with open(path, newline="", encoding="utf-8") as fh:
-            rows = list(csv.reader(line for _, line in zip(range(MAX_TRAJECTORY_ROWS + 2), fh)))
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ModelFileError(f"{origin}: cannot read the trajectory file ({exc.__class__.__name__}: {exc})") from None
-    rows = [r for r in rows if any(c.strip() for c in r)]
+    origin = path.name or str(path)
+    text = read_input_text(path, "trajectory CSV file", MAX_TRAJECTORY_BYTES)
+    rows = _csv_rows(text, origin)
     expected = ["t", *model.parameterisation.coordinates]
-    if not rows or [c.strip() for c in rows[0]] != expected:
-        got = ",".join(c.strip() for c in rows[0]) if rows else "an empty file"
+    if not rows or [c.strip() for c in rows[0][1]] != expected:
+        got = ",".join(c.strip() for c in rows[0][1])[:200] if rows else "an empty file"
         raise ModelFileError(f"{origin}: header: expected the columns {','.join(expected)} (time [s], then the "
                              f"coordinates of model {model.name!r}), got {got}")
     if len(rows) > MAX_TRAJECTORY_ROWS + 1:
@@ -733,18 +804,25 @@ def read_trajectory_csv(path: str | os.PathLike, model: Manipulator, samples: in
     if len(rows) < 3:
         raise ModelFileError(f"{origin}: expected at least 2 waypoints (rows after the header), got {len(rows) - 1}")
     data = np.empty((len(rows) - 1, len(expected)))
-    for i, row in enumerate(rows[1:], start=2):
+    for k, (i, row) in enumerate(rows[1:]):
         if len(row) != len(expected):
             raise ModelFileError(f"{origin}: row {i}: expected {len(expected)} values ({','.join(expected)}), got {len(row)}")
         for j, cell in enumerate(row):
+            if len(cell) > MAX_CSV_FIELD:
+                raise ModelFileError(f"{origin}: row {i}, column {expected[j]}: a field of {len(cell)} characters; "
+                                     f"expected a number (at most {MAX_CSV_FIELD} characters)")
             try:
                 value = float(cell)
             except ValueError:
                 value = float("nan")
             if not np.isfinite(value):
-                raise ModelFileError(f"{origin}: row {i}, column {expected[j]}: expected a finite number, got {cell.strip()!r}")
-            data[i - 2, j] = value
-    name = re.sub(r"[^A-Za-z0-9_.+-]", "_", path.stem)[:64].lstrip(".") or "trajectory"
+                raise ModelFileError(f"{origin}: row {i}, column {expected[j]}: expected a finite number, got {cell.strip()[:80]!r}")
+            data[k, j] = value
+        if k and not data[k, 0] > data[k - 1, 0]:
+            raise ModelFileError(f"{origin}: column t: expected strictly increasing times [s], got "
+                                 f"{rows[k][1][0].strip()} in row {rows[k][0]} then {row[0].strip()} in row {i}")
+    stem = re.sub(r"[^A-Za-z0-9_.+-]", "_", path.stem)
+    name = re.sub(r"^[^A-Za-z0-9]+", "", stem)[:64] or "trajectory"  # the name rule of names redkin writes
     try:
         return trajectory_spec(name, {"t": data[:, 0].tolist(), "poses": data[:, 1:].tolist(), "samples": samples},
                                model.parameterisation, model.windows, model.workspace)

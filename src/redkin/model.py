@@ -595,7 +595,7 @@ def trajectory_spec(name: str, value, par: PoseParameterisation, windows: Mappin
     t = numbers(raw_t, f"{at}.t", (max(size, 2),), "a list of at least 2 times [s]")
     if not (np.diff(t) > 0).all():
         k = int(np.argmax(~(np.diff(t) > 0)))
-        raise ModelError(f"{at}.t", f"expected strictly increasing times [s], got t[{k + 1}] = {t[k]!r} then t[{k + 2}] = {t[k + 1]!r} (counted from 1)")
+        raise ModelError(f"{at}.t", f"expected strictly increasing times [s], got t[{k + 1}] = {float(t[k])!r} then t[{k + 2}] = {float(t[k + 1])!r} (counted from 1)")
     n = par.n
     poses = numbers(doc["poses"], f"{at}.poses", (t.size, n), f"{t.size} poses (one per time) of {n} numbers ({par.describe()})")
     interpolation = doc.get("interpolation", "linear")
