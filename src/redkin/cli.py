@@ -19,6 +19,7 @@ leaves the old result or nothing.
 from __future__ import annotations
 
 import argparse
+import atexit
 import contextlib
 import json
 import math
@@ -49,6 +50,25 @@ from .outputs import (
 # top-level packages of the optional extras (pyproject): a missing one is a one-line hint, not a bug
 OPTIONAL_EXTRAS = {"dask": "explore", "distributed": "explore", "zarr": "explore", "pymoo": "explore",
                    "mujoco": "sim"}
+
+
+#: The exit status an interrupted run of the program must end with (set by main(), argv None).
+_INTERRUPTED_EXIT: list[int] = []
+
+
+def _exit_as_interrupted() -> None:
+    """At exit, after the other exit handlers (registered first, so it runs last): an interrupted run
+    ends with 130 / 143 even where the interpreter would not. A KeyboardInterrupt that passed through
+    C code running Python source (pybind11's exec during MuJoCo's import) makes CPython end the process
+    by SIGINT (-2) whatever main() returned."""
+    if _INTERRUPTED_EXIT:
+        with contextlib.suppress(Exception):
+            sys.stdout.flush()
+            sys.stderr.flush()
+        os._exit(_INTERRUPTED_EXIT[0])
+
+
+atexit.register(_exit_as_interrupted)
 
 
 class CLIError(InputError):
@@ -1827,6 +1847,8 @@ def main(argv: list[str] | None = None) -> int:
         sig = received_signal() or sig
         if sig is not None and code != 128 + sig:  # an interrupt ends the run with its code, whatever was swallowed
             code = fail("", "terminated" if sig == signal.SIGTERM else "interrupted", 128 + sig)
+        if sig is not None and argv is None:  # the program itself (not main() called in-process): its exit status
+            _INTERRUPTED_EXIT[:] = [code]
         return code
 
 
