@@ -174,3 +174,145 @@ def test_real_sigint_just_after_the_models_step_keeps_the_old_report(tmp_path):
         for p in out.iterdir():
             p.unlink()
         out.rmdir()
+
+
+# ----------------------------------------------------------------- the physics verdict (unit-level inputs)
+
+def _report(ratio=1.0, se=0.03, samples=120):
+    """A report (dict form) whose every figure is within its bound except those given (written by
+    hand, not from a run); the hybrid mode's ratio simulated / predicted = ratio +- se (1 s.e.)."""
+    kin = {"poses": 3, "max_position_error_m": 1e-15, "max_rotation_error_rad": 1e-15, "max_closure_error_m": 1e-15,
+           "max_ik_length_error_m": 1e-9, "all_at_rest": True, "unstable_poses": 0, "warnings": {},
+           "settle_ms_mean": 1.0, "settle_ms_max": 2.0}
+    chain = {"samples": samples, "max_rel_error_vs_exact_fk": 1e-11, "max_rel_error_vs_linear": 1e-4,
+             "rms_length_m": 1e-4 * ratio, "lfni_predicted_rms_length_m": 1e-4, "simulated_over_predicted": ratio,
+             "sampling_rel_se": se}
+    return {"mobility": {"engine_dof": 3, "redkin_dof": 3, "same_twist_system": True},
+            "kinematics": {"gravity_off": dict(kin), "gravity_on": dict(kin)},
+            "hybrid": {"chains": {"chain 1": chain}, "fk_failures": 0, "invalid_samples": 0, "warnings": {}, "poses": 10,
+                       "draws": 12, "all_position": {"samples": 120, "max_rel_error_vs_least_squares": 1e-3,
+                                                     "rms_length_m": 1e-4, "internal_force_rms_N": 1.0,
+                                                     "internal_force_max_N": 2.0},
+                       "best_hybrid_chain_simulated": "chain 1", "best_hybrid_chain_by_lfni": "chain 1",
+                       "winner": "hybrid, chain 1 in force control"},
+            "engine_warnings": {}}
+
+
+def test_the_verdict_judges_the_ratio_bound_the_report_prints():
+    """The issue's 3-PRS-UPS figures: 1.152 +- 0.036 (1 s.e.) is 4.2 s.e. from 1: the verdict must fail
+    and name it; within the printed bound it passes."""
+    pytest.importorskip("mujoco")
+    from redkin.physics import RATIO_SE_BOUND, verdict
+
+    ok, failed = verdict(_report(1.152, 0.036))
+    assert not ok and len(failed) == 1, failed
+    assert failed[0].startswith("hybrid, chain 1: simulated rms |e| / LFNI-predicted E(h) e/sqrt(3) = 1.152 +- 0.036"), failed
+    assert "4.2 s.e. away" in failed[0]
+    assert RATIO_SE_BOUND == 3.0
+    assert verdict(_report(1.0 + 0.99 * 3 * 0.036, 0.036)) == (True, [])
+    assert verdict(_report(1.0 - 1.01 * 3 * 0.036, 0.036))[0] is False
+    assert verdict(_report(float("nan"), 0.036))[0] is False  # a judged mode without a number fails
+    assert verdict(_report(1.0, float("nan")))[0] is False
+
+
+def test_too_few_draws_are_not_judged_and_the_row_says_so():
+    pytest.importorskip("mujoco")
+    from redkin.physics import RATIO_MIN_SAMPLES, verdict
+    from redkin.physics.experiments import hybrid_rows
+
+    few = _report(1.5, 0.2, samples=RATIO_MIN_SAMPLES - 1)
+    assert verdict(few) == (True, [])
+    rows = hybrid_rows(few["hybrid"], False, ["left out", "0 / 0", "0 / 0"], "J_t J_b^+ dq", "N")
+    ratio_row = next(r for r in rows if "LFNI-predicted" in r[0])
+    assert ratio_row[2] == f"(not judged: fewer than {RATIO_MIN_SAMPLES} valid draws)"
+    rows = hybrid_rows(_report()["hybrid"], False, ["left out", "0 / 0", "0 / 0"], "J_t J_b^+ dq", "N")
+    assert next(r for r in rows if "LFNI-predicted" in r[0])[2] == "1 within 3 s.e."
+
+
+class _Rep:
+    def __init__(self, d):
+        self.model, self.seed, self.seconds, self.kind = "A", 0, 0.1, "distance"
+        self.mobility, self.kinematics, self.hybrid = d["mobility"], d["kinematics"], d["hybrid"]
+        self.engine_warnings = d["engine_warnings"]
+
+
+def test_every_printed_bound_is_a_check_of_the_verdict():
+    """Each row of the CLI's / report's table with a bound (not a parenthesised remark): a value that
+    violates that bound alone fails the verdict."""
+    pytest.importorskip("mujoco")
+    from redkin.physics import summary_rows, verdict
+
+    rows = summary_rows(_Rep(_report()))
+    bounded = [r[0] for r in rows if r[2] and not r[2].startswith("(")]
+    violations = {
+        "free DOF in the engine / by the screw check": ("mobility", "engine_dof", 4),
+        "same twist system": ("mobility", "same_twist_system", False),
+        "engine warnings (instability, reset)": ("engine_warnings", None, {"BADQACC": 1}),
+        "poses settled to rest, gravity off / on": ("kinematics", ("gravity_on", "all_at_rest"), False),
+        "gravity off: max platform position error [m]": ("kinematics", ("gravity_off", "max_position_error_m"), 1e-6),
+        "gravity off: max platform rotation error [rad]": ("kinematics", ("gravity_off", "max_rotation_error_rad"), 1e-6),
+        "gravity off: max |rod end - platform point| [m]": ("kinematics", ("gravity_off", "max_closure_error_m"), 1e-6),
+        "gravity on: max |IK(simulated pose) - simulated lengths| [m]": ("kinematics", ("gravity_on", "max_ik_length_error_m"), 1e-3),
+        "hybrid, chain 1 in force control: max rel. |e_sim - e_exact FK|": ("hybrid", ("chains", "chain 1", "max_rel_error_vs_exact_fk"), 1e-3),
+        "hybrid, chain 1: simulated rms |e| / LFNI-predicted E(h) e/sqrt(3)": ("hybrid", ("chains", "chain 1", "simulated_over_predicted"), 1.2),
+        "hybrid: draws left out (engine warning, not at rest) / FK failures": ("hybrid", ("fk_failures",), 1),
+        "all chains: max rel. |e_sim - J_t J_b^+ dq|": ("hybrid", ("all_position", "max_rel_error_vs_least_squares"), 0.5),
+    }
+    assert sorted(bounded) == sorted(violations), bounded
+    assert verdict(_report()) == (True, [])
+    for label, (part, path, value) in violations.items():
+        d = _report()
+        if path is None:
+            d[part] = value
+        else:
+            target = d[part]
+            for k in (path if isinstance(path, tuple) else (path,))[:-1]:
+                target = target[k]
+            target[(path if isinstance(path, tuple) else (path,))[-1]] = value
+        ok, failed = verdict(d)
+        assert not ok, label
+
+
+def test_a_physics_step_that_could_not_be_judged_never_shows_ok(tmp_path, monkeypatch):
+    """6-UPS+1-like: every draw hit engine warnings (not settling), NaN rows: the step's status is
+    "not judged" (no "ok" badge in report.html), the JSON verdict ok null with the reason."""
+    pytest.importorskip("mujoco")
+    import redkin.physics as physics
+    from redkin.io import load_model
+    from redkin.report import study as study_module
+
+    d = _report(float("nan"), float("nan"), samples=0)
+    d["hybrid"]["invalid_samples"] = 42
+    d["hybrid"]["warnings"] = {"not at rest": 42}
+    d["hybrid"]["chains"]["chain 1"].update(max_rel_error_vs_exact_fk=float("nan"))
+    d["hybrid"]["all_position"].update(samples=0, max_rel_error_vs_least_squares=float("nan"))
+    monkeypatch.setattr(physics, "physics_check_model", lambda *a, **k: _Rep(d))
+    _, results, code = study_module.run_models_study([load_model("4-RRR")], tmp_path / "r", quick=True, progress=False,
+                                                     steps={"models", "physics"})
+    phys = results["steps"]["physics"]
+    assert phys["status"] == "not judged", phys["status"]
+    v = phys["results"]["4-RRR"]["verdict"]
+    assert v["ok"] is None and v["reason"].startswith("not judged: the engine did not settle"), v
+    html = (tmp_path / "r" / "report.html").read_text()
+    section = html[html.index("<h2 id='physics'>"):]
+    assert "status ok" not in section.split("</h2>")[0] and ">not judged</span>" in section.split("</h2>")[0]
+    assert "<span class='status ok'>ok</span></td><td>" not in html.split("Physics check (MuJoCo)")[1][:80]
+
+
+def test_cli_physics_not_settling_says_not_judged(monkeypatch, capsys):
+    pytest.importorskip("mujoco")
+    import json as _json
+
+    import redkin.physics as physics
+    from redkin import cli
+
+    d = _report()
+    d["hybrid"]["chains"]["chain 1"].update(samples=0, max_rel_error_vs_exact_fk=float("nan"))
+    d["hybrid"].update(invalid_samples=5, warnings={"not at rest": 5})
+    monkeypatch.setattr(physics, "physics_check_model", lambda *a, **k: _Rep(d))
+    assert cli.main(["physics", "A", "--json"]) == 1
+    v = _json.loads(capsys.readouterr().out)["verdict"]
+    assert v["ok"] is None and v["reason"].startswith("not judged"), v
+    assert cli.main(["physics", "A"]) == 1
+    out = capsys.readouterr().out
+    assert "verdict: not judged: the engine did not settle" in out and "every check passed" not in out

@@ -1468,15 +1468,22 @@ def cmd_physics(args) -> int:
     except NoUsableDataError as exc:
         print(f"redkin physics: no usable data: {exc}", file=sys.stderr)
         return 1
-    ok, failed = verdict(rep)
+    from .report.study import judged_verdict
+
+    ok, failed = verdict(rep)  # every bound the table prints is one of its checks
+    judged = judged_verdict(failed)
     payload = {"model": model.name, "seed": seed, "export": getattr(rep, "kind", "distance"), "mobility": rep.mobility, "kinematics": rep.kinematics,
                "hybrid": rep.hybrid, "engine_warnings": rep.engine_warnings, "seconds": rep.seconds,
-               "verdict": {"ok": ok, "failed": failed}}
+               "verdict": judged}
     table = tables.Table(f"{model.name}: MuJoCo against redkin (seed {seed}, {rep.seconds:.1f} s)",
                          ["check", "value", "bound"], summary_rows(rep))
-    text = table.text() + "\n" + ("verdict: every check passed" if ok else
-                                  "verdict: FAILED\n" + "\n".join(f"  - {f}" for f in failed))
-    _emit(args, payload, text)
+    if ok:
+        text = "verdict: every check passed"
+    elif judged["ok"] is None:  # the engine did not settle: no pass, no fail
+        text = f"verdict: {judged['reason']}\n" + "\n".join(f"  - {f}" for f in failed)
+    else:
+        text = "verdict: FAILED\n" + "\n".join(f"  - {f}" for f in failed)
+    _emit(args, payload, table.text() + "\n" + text)
     return 0 if ok else 1
 
 

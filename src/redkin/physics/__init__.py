@@ -14,6 +14,8 @@ from .experiments import (  # noqa: E402,F401
     FK_REL_TOL,
     IK_LENGTH_TOL,
     LEAST_SQUARES_REL_TOL,
+    RATIO_MIN_SAMPLES,
+    RATIO_SE_BOUND,
     POSE_TOL,
     PhysicsReport,
     fmt,

@@ -53,6 +53,11 @@ IK_LENGTH_TOL = 1e-6
 FK_REL_TOL = 1e-6
 #: All chains servoed: max |e_sim - J_t J_b^+ dq| / |J_t J_b^+ dq| (closures comply a little).
 LEAST_SQUARES_REL_TOL = 0.25
+#: Hybrid: the simulated rms TCP error over the LFNI-predicted one, E(h) e/sqrt(3), must be 1 within
+#: this many of its standard errors (sampling only: a normal estimate is outside 3 s.e. 0.3 % of the time) ...
+RATIO_SE_BOUND = 3.0
+#: ... judged with at least this many valid draws of the mode (fewer: the row says "not judged").
+RATIO_MIN_SAMPLES = 8
 
 
 def count(value, field: str, maximum: int = MAX_COUNT) -> int:
@@ -446,6 +451,7 @@ def _hybrid_failures(hyb: dict, checks: list, failed: list) -> None:
             failed.append(f"hybrid, {chain} in force control: no valid sample")
         checks.append((c.get("max_rel_error_vs_exact_fk"), FK_REL_TOL,
                        f"hybrid, {chain} in force control: max rel. |e_sim - e_exact FK|"))
+        failed += _ratio_failures(chain, c)
     a = hyb.get("all_position", {})
     if not a.get("samples"):
         failed.append("hybrid, all chains in position control: no valid sample")
@@ -459,6 +465,32 @@ def _hybrid_failures(hyb: dict, checks: list, failed: list) -> None:
         failed.append(f"hybrid: {hyb.get('invalid_samples')} draw(s) hit MuJoCo warnings or did not settle ({names})")
     if hyb.get("fk_failures", 1):
         failed.append(f"hybrid: redkin's FK of the simulated lengths did not converge in {hyb.get('fk_failures')} draw(s)")
+
+
+def ratio_judged(c: dict) -> bool:
+    """Whether the simulated / predicted rms ratio of a hybrid mode is judged (enough valid draws)."""
+    try:
+        return int(c.get("samples") or 0) >= RATIO_MIN_SAMPLES
+    except (TypeError, ValueError):
+        return False
+
+
+def _ratio_failures(chain: str, c: dict) -> list[str]:
+    """|simulated / predicted - 1| <= RATIO_SE_BOUND standard errors (the bound the report prints);
+    a NaN ratio or standard error of a judged mode fails."""
+    if not ratio_judged(c):
+        return []
+    label = f"hybrid, {chain}: simulated rms |e| / LFNI-predicted E(h) e/sqrt(3)"
+    try:
+        ratio, se = float(c.get("simulated_over_predicted")), float(c.get("sampling_rel_se"))
+    except (TypeError, ValueError):
+        return [f"{label}: missing"]
+    if not (math.isfinite(ratio) and math.isfinite(se)):
+        return [f"{label} = {fmt(ratio, '.3f')} +- {fmt(se, '.3f')}: not a number"]
+    if abs(ratio - 1.0) <= RATIO_SE_BOUND * se:
+        return []
+    away = abs(ratio - 1.0) / se if se > 0 else math.inf
+    return [f"{label} = {ratio:.3f} +- {se:.3f} (1 s.e.): 1 is {away:.1f} s.e. away, more than {RATIO_SE_BOUND:g}"]
 
 
 def fmt(x, spec=".2e") -> str:
@@ -487,7 +519,8 @@ def hybrid_rows(h: dict, frame_rows: bool, left_out: list, least_squares: str, f
         rows.append([f"hybrid, {chain}: simulated rms |e| / LFNI-predicted E(h) e/sqrt(3)",
                      f"{fmt(c['rms_length_m'] * 1e6, '.1f')} um / {fmt(c['lfni_predicted_rms_length_m'] * 1e6, '.1f')} um "
                      f"= {fmt(c['simulated_over_predicted'], '.3f')} +- {fmt(c['sampling_rel_se'], '.3f')} (1 s.e.)",
-                     "1 within ~2 s.e."])
+                     f"1 within {RATIO_SE_BOUND:g} s.e." if ratio_judged(c) else
+                     f"(not judged: fewer than {RATIO_MIN_SAMPLES} valid draws)"])
     a = h["all_position"]
     return rows + [
         left_out,

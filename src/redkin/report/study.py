@@ -576,7 +576,7 @@ def step_control(study: Study, step: Step):
 #: the failures that mean the engine did not settle (the check cannot be judged), not a disagreement
 NOT_SETTLING = ("did not settle", "MuJoCo warnings", "engine warnings", "not at rest")
 #: the failures that follow from draws left out for not settling (no sample left to compare)
-NO_SAMPLE = ("no valid sample", "= nan exceeds", ": missing", "no pose simulated")
+NO_SAMPLE = ("no valid sample", "= nan exceeds", ": missing", "no pose simulated", ": not a number")
 
 
 def not_settling(failed) -> bool:
@@ -584,6 +584,21 @@ def not_settling(failed) -> bool:
     sample by it (and at least one is the former): then the check cannot be judged."""
     settle = [f for f in failed if any(k in f for k in NOT_SETTLING)]
     return bool(settle) and all(f in settle or any(k in f for k in NO_SAMPLE) for f in failed)
+
+
+def judged_verdict(failed) -> dict:
+    """The JSON verdict of a physics check from its failed checks (:func:`redkin.physics.verdict`):
+    ``ok`` True (every printed bound held), False (a disagreement), or None with ``reason`` when it
+    could not be judged (:func:`not_settling`: the engine did not bring the draws to rest)."""
+    failed = list(failed)
+    if not failed:
+        return {"ok": True, "failed": []}
+    if not_settling(failed):
+        settle = [f for f in failed if any(k in f for k in NOT_SETTLING)]
+        return {"ok": None, "failed": failed,
+                "reason": f"not judged: the engine did not settle ({'; '.join(settle)}; "
+                          f"{len(failed) - len(settle)} check(s) left without a sample)"}
+    return {"ok": False, "failed": failed}
 
 
 def sim_extra_missing(exc: ImportError) -> bool:
@@ -609,7 +624,7 @@ def step_physics(study: Study, step: Step):
         step.text.append(f"The physics check needs MuJoCo: pip install 'redkin[sim]' ({exc}).")
         return step.results
     s = study.settings
-    disagree = {}
+    disagree, unjudged = {}, []
 
     def one(name, model):
         rep = physics_check_model(model, seed=study.seed, kin_poses=s["physics_kin_poses"],
@@ -617,7 +632,7 @@ def step_physics(study: Study, step: Step):
         ok, failed = verdict(rep)
         step.results[name] = {"kind": getattr(rep, "kind", "distance"), "mobility": rep.mobility, "kinematics": rep.kinematics,
                               "hybrid": rep.hybrid, "seconds": rep.seconds, "engine_warnings": rep.engine_warnings,
-                              "verdict": {"ok": ok, "failed": failed}}
+                              "verdict": judged_verdict(failed)}
         step.tables.append(tables.Table(f"{name}: MuJoCo against redkin", ["check", "value", "bound"], summary_rows(rep)))
         if ok:
             step.text.append(f"{name}: the physics check passed: MuJoCo agrees with redkin's mobility, kinematics and "
@@ -629,6 +644,7 @@ def step_physics(study: Study, step: Step):
                                   f"{len(failed) - len(settle)} check(s) left without a sample)")
             step.results[name]["not_applicable"] = step.reasons[name]
             step.text.append(step.reasons[name])
+            unjudged.append(name)
         else:
             disagree[name] = failed
             step.text.append(f"{name}: the physics check FAILED: " + "; ".join(failed) + ".")
@@ -637,7 +653,14 @@ def step_physics(study: Study, step: Step):
     if disagree:
         step.status_override = "failed"
         step.error = "physics verdict failed: " + "; ".join(f"{n}: {', '.join(f)}" for n, f in disagree.items())
+    elif unjudged and step.status_override != "failed":  # never an "ok" badge over a check that could not be judged
+        step.status_override = NOT_JUDGED
+        step.error = f"not judged for {', '.join(unjudged)}: the engine did not settle (reason below)"
     return step.results
+
+
+#: The status of a step whose check could not be judged (shown as such, never as "ok").
+NOT_JUDGED = "not judged"
 
 
 STEPS = [
