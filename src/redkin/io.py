@@ -717,7 +717,7 @@ def _file_kind(mode: int) -> str:
                        (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket")):
         if test(mode):
             return kind
-    return "not a regular file"
+    return "a special file"
 
 
 def read_input_text(path: str | os.PathLike, what: str, max_bytes: int, error=None) -> str:
