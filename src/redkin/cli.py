@@ -1802,6 +1802,7 @@ def _signals():
         for sig, handler in old.items():
             signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
         sys.unraisablehook = old_hook
+        reset_signals()  # the next command (main() in a test process, the API after it) starts afresh
 
 
 @contextlib.contextmanager
