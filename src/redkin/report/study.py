@@ -22,7 +22,7 @@ import numpy as np
 
 from .. import __version__, tables
 from ..io import jsonable
-from ..outputs import safe_component
+from ..outputs import raise_if_interrupted, safe_component
 
 #: Monte Carlo, optimiser and physics sizes of a full and of a quick (--quick) study.
 SIZES = {
@@ -103,11 +103,13 @@ class Study:
         if missing:
             step.status, step.error = "skipped", f"needs the results of: {', '.join(missing)}"
             return step
+        raise_if_interrupted()  # a signal whose exception was swallowed ends the run here
         t0, c0 = time.perf_counter(), time.process_time()
         try:
             self.data[name] = fn(step)
             step.status = step.status_override or "ok"
         except Exception as exc:  # failures are data: record, carry on
+            raise_if_interrupted(exc)  # ... except an error raised while a signal was pending: the interrupt
             step.status = "failed"
             step.error = f"{type(exc).__name__}: {exc}"
             step.text.append("".join(traceback.format_exception(exc)[-3:]))
@@ -123,9 +125,11 @@ def each_model(study: Study, step: Step, fn) -> dict:
     results {"failed": message}) and the others still run; the step fails when any model did."""
     out = {}
     for name, model in study.models.items():
+        raise_if_interrupted()
         try:
             value = fn(name, model)
         except Exception as exc:  # failures are data, per model
+            raise_if_interrupted(exc)
             msg = f"{type(exc).__name__}: {exc}"
             step.failures[name] = msg
             step.results[name] = {"failed": msg}
@@ -590,7 +594,7 @@ def step_control(study: Study, step: Step):
 #: the failures that mean the engine did not settle (the check cannot be judged), not a disagreement
 NOT_SETTLING = ("did not settle", "MuJoCo warnings", "engine warnings", "not at rest")
 #: the failures that follow from draws left out for not settling (no sample left to compare)
-NO_SAMPLE = ("no valid sample", "= nan exceeds", ": missing", "no pose simulated")
+NO_SAMPLE = ("no valid sample", "= nan exceeds", ": missing", "no pose simulated", ": not a number")
 
 
 def not_settling(failed) -> bool:
@@ -600,10 +604,37 @@ def not_settling(failed) -> bool:
     return bool(settle) and all(f in settle or any(k in f for k in NO_SAMPLE) for f in failed)
 
 
+def judged_verdict(failed) -> dict:
+    """The JSON verdict of a physics check from its failed checks (:func:`redkin.physics.verdict`):
+    ``ok`` True (every printed bound held), False (a disagreement), or None with ``reason`` when it
+    could not be judged (:func:`not_settling`: the engine did not bring the draws to rest)."""
+    failed = list(failed)
+    if not failed:
+        return {"ok": True, "failed": []}
+    if not_settling(failed):
+        settle = [f for f in failed if any(k in f for k in NOT_SETTLING)]
+        return {"ok": None, "failed": failed,
+                "reason": f"not judged: the engine did not settle ({'; '.join(settle)}; "
+                          f"{len(failed) - len(settle)} check(s) left without a sample)"}
+    return {"ok": False, "failed": failed}
+
+
+def sim_extra_missing(exc: ImportError) -> bool:
+    """Whether ``exc``, raised importing :mod:`redkin.physics`, means that the optional extra redkin[sim]
+    is not installed: a ModuleNotFoundError of mujoco (or of the package itself, None in sys.modules).
+    Anything else (MuJoCo failing to initialise, an interrupt during its import) is no such
+    thing: an interrupt is raised again here, any other error is the step's failure."""
+    raise_if_interrupted(exc)
+    missing = getattr(exc, "name", None) or ""
+    return isinstance(exc, ModuleNotFoundError) and (missing.split(".")[0] == "mujoco" or missing == "redkin.physics")
+
+
 def step_physics(study: Study, step: Step):
     try:
         from ..physics import physics_check_model, summary_rows, verdict  # optional extra redkin[sim]; needs mujoco
     except ImportError as exc:
+        if not sim_extra_missing(exc):
+            raise
         step.status_override = "skipped"
         step.error = "not run: the optional extra redkin[sim] (MuJoCo) is not installed"
         for name in study.models:
@@ -611,7 +642,7 @@ def step_physics(study: Study, step: Step):
         step.text.append(f"The physics check needs MuJoCo: pip install 'redkin[sim]' ({exc}).")
         return step.results
     s = study.settings
-    disagree = {}
+    disagree, unjudged = {}, []
 
     def one(name, model):
         if no_workspace(step, name, model, "physics check (its poses are drawn in the workspace box)"):
@@ -621,7 +652,7 @@ def step_physics(study: Study, step: Step):
         ok, failed = verdict(rep)
         step.results[name] = {"kind": getattr(rep, "kind", "distance"), "mobility": rep.mobility, "kinematics": rep.kinematics,
                               "hybrid": rep.hybrid, "seconds": rep.seconds, "engine_warnings": rep.engine_warnings,
-                              "verdict": {"ok": ok, "failed": failed}}
+                              "verdict": judged_verdict(failed)}
         step.tables.append(tables.Table(f"{name}: MuJoCo against redkin", ["check", "value", "bound"], summary_rows(rep)))
         if ok:
             step.text.append(f"{name}: the physics check passed: MuJoCo agrees with redkin's mobility, kinematics and "
@@ -633,6 +664,7 @@ def step_physics(study: Study, step: Step):
                                   f"{len(failed) - len(settle)} check(s) left without a sample)")
             step.results[name]["not_applicable"] = step.reasons[name]
             step.text.append(step.reasons[name])
+            unjudged.append(name)
         else:
             disagree[name] = failed
             step.text.append(f"{name}: the physics check FAILED: " + "; ".join(failed) + ".")
@@ -641,7 +673,14 @@ def step_physics(study: Study, step: Step):
     if disagree:
         step.status_override = "failed"
         step.error = "physics verdict failed: " + "; ".join(f"{n}: {', '.join(f)}" for n, f in disagree.items())
+    elif unjudged and step.status_override != "failed":  # never an "ok" badge over a check that could not be judged
+        step.status_override = NOT_JUDGED
+        step.error = f"not judged for {', '.join(unjudged)}: the engine did not settle (reason below)"
     return step.results
+
+
+#: The status of a step whose check could not be judged (shown as such, never as "ok").
+NOT_JUDGED = "not judged"
 
 
 STEPS = [
@@ -667,8 +706,8 @@ def versions() -> dict:
         import mujoco
 
         out["mujoco"] = mujoco.__version__
-    except ImportError:
-        pass
+    except ImportError as exc:
+        raise_if_interrupted(exc)
     return out
 
 
