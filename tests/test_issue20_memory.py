@@ -32,11 +32,11 @@ def _cli(argv, cwd, timeout=30.0, **env):
     return p.returncode, p.stdout, p.stderr, time.monotonic() - t0
 
 
-def _refused(argv, cwd, what, **env):
+def _refused(argv, cwd, what, allowed="500.0 MiB", **env):
     code, out, err, seconds = _cli(argv, cwd, timeout=20.0, **env)
     lines = err.strip().splitlines()
     assert code == 2, (code, err[-2000:])
-    assert len(lines) == 1 and "more than the 500.0 MiB allowed" in lines[0] and what in lines[0], lines
+    assert len(lines) == 1 and f"more than the {allowed} allowed" in lines[0] and what in lines[0], lines
     assert "needs about" in lines[0] and "--max-memory" in lines[0]
     assert seconds < 15, seconds  # refused before the work, not after it
     return lines[0]
@@ -103,13 +103,14 @@ def _many_legs(path, m: int):
 
 @pytest.mark.parametrize("command", [["lfni"], ["ik"], ["pose"], ["info"]])
 def test_the_counterparts_of_a_many_legged_model_are_refused_over_the_limit(tmp_path, command):
-    """40 legs, 6 DOF: 3838380 counterparts (7 GiB); on main `lfni` ran past 90 s under
-    REDKIN_MAX_MEMORY=500M (a 24-leg model: 444 MB RSS), and the single-pose commands had no --max-memory."""
-    model = str(_many_legs(tmp_path / "hexa40.toml", 40))
+    """20 legs, 6 DOF: 38760 counterparts (79 MB; a model file may have up to 100000 of them, 200 MB), over
+    --max-memory 50M; on main a 40-leg model's `lfni` ran past 90 s under REDKIN_MAX_MEMORY=500M (a 24-leg
+    model: 444 MB RSS), and the single-pose commands had no --max-memory."""
+    model = str(_many_legs(tmp_path / "hexa20.toml", 20))
     argv = [*command, model, "--pose", "0,0,0.5,0,0,0"]
-    _refused([*argv, "--max-memory", "500M"], tmp_path, "3838380 counterparts (every 6 of the 40 legs)")
+    _refused([*argv, "--max-memory", "50M"], tmp_path, "38760 counterparts (every 6 of the 20 legs)", "50.0 MiB")
     if command == ["lfni"]:
-        _refused(argv, tmp_path, "3838380 counterparts", REDKIN_MAX_MEMORY="500M")
+        _refused(argv, tmp_path, "38760 counterparts", "50.0 MiB", REDKIN_MAX_MEMORY="50M")
 
 
 def test_counterpart_bytes_bound_a_many_legged_model():
