@@ -15,8 +15,9 @@ and the group attributes ``settings`` (model identity, grid, window, objectives,
 holds no -1; ``status`` is written last, and every chunk is written atomically (zarr's LocalStore
 writes a temporary file and renames it), so an interrupted run leaves every finished batch readable.
 
-One writer at a time: :func:`store_lock` holds ``sweep.lock`` (created with O_EXCL, holding the pid,
-host and process start time); a lock whose process is gone on this host is stale and taken over.
+One writer at a time: :func:`acquire_lock` holds ``sweep.lock`` (written whole, then hard-linked into
+place: atomic and exclusive, also on NFS; holding the pid, host and process start time); a lock whose
+process is gone on this host is stale and taken over by exactly one contender.
 """
 
 from __future__ import annotations
@@ -87,31 +88,105 @@ def _lock_text() -> str:
 
 
 def _write_lock(path: Path) -> None:
-    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
-    with os.fdopen(fd, "w") as f:
-        f.write(_lock_text())
+    """Create the lock ``path`` holding this process's identity, atomically and whole: the text is
+    written to a unique temporary file first and hard-linked to ``path`` (link fails if ``path`` exists,
+    also on NFS, where a lost reply is told apart by the temporary's link count, 2 once linked).
+    FileExistsError when another lock is there; a reader never sees a partial lock."""
+    tmp = path.with_name(f".{path.name}.{socket.gethostname()}.{os.getpid()}.{os.urandom(4).hex()}")
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(_lock_text())
+        try:
+            os.link(tmp, path)
+        except FileExistsError:
+            if os.stat(tmp).st_nlink != 2:
+                raise
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+
+
+#: A lock file that cannot be read as a lock (not written by this version) is judged only once it is
+#: this old [s]; a lock written by :func:`_write_lock` is never partial.
+UNREADABLE_LOCK_AGE = 60.0
+
+
+def _read_lock(lock: Path):
+    """(holder {pid, host, started} or None when unreadable, (st_dev, st_ino), age [s]) of the lock
+    file, read through one descriptor; FileNotFoundError when there is none."""
+    import time
+
+    fd = os.open(lock, os.O_RDONLY)
+    with os.fdopen(fd, "rb") as f:
+        info = os.fstat(f.fileno())
+        data = f.read(4096)
+    try:
+        held = json.loads(data.decode("utf-8"))
+    except (UnicodeDecodeError, ValueError):
+        held = None
+    return (held if isinstance(held, dict) else None), (info.st_dev, info.st_ino), time.time() - info.st_mtime
+
+
+def _stale(held, age: float) -> bool:
+    """A lock whose process is gone on this host (or an unreadable one left long ago)."""
+    if held is None:
+        return age > UNREADABLE_LOCK_AGE
+    pid, host = held.get("pid"), held.get("host")
+    return isinstance(pid, int) and host == socket.gethostname() and not _alive(pid, held.get("started"))
+
+
+def _take_over(lock: Path, identity) -> None:
+    """Remove the stale lock file ``identity`` (st_dev, st_ino) if it is still the one at ``lock``.
+
+    Only one process may remove a given stale file: the one that creates its takeover marker
+    (O_EXCL, named after the file's identity). It re-reads the lock under the marker: a stale file
+    is removed by nobody else (its owner is gone), so the file it judged is the file it unlinks, and
+    the new lock is then created with :func:`_write_lock` like any other, which one process only wins.
+    """
+    marker = lock.with_name(f".{lock.name}.takeover-{identity[0]}-{identity[1]}")
+    try:
+        os.close(os.open(marker, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644))
+    except FileExistsError:
+        return  # another process is taking this one over
+    try:
+        try:
+            held, now, age = _read_lock(lock)
+        except FileNotFoundError:
+            return
+        if now == identity and _stale(held, age):
+            lock.unlink()
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            marker.unlink()
 
 
 def acquire_lock(store: Path) -> Path:
-    """Take ``store/sweep.lock`` (O_EXCL); a stale lock (its process gone, this host) is replaced."""
+    """Take ``store/sweep.lock`` (an atomic, exclusive create); a stale lock (its process gone, this
+    host) is taken over by exactly one contender (:func:`_take_over`). StoreError when it is held."""
+    import time
+
     lock = Path(store) / LOCK
-    for _ in range(2):
+    held = None
+    for attempt in range(50):
         try:
             _write_lock(lock)
             return lock
         except FileExistsError:
-            try:
-                held = json.loads(lock.read_text() or "{}")
-            except (OSError, ValueError):
-                held = {}
-            pid, host = held.get("pid"), held.get("host")
-            if isinstance(pid, int) and host == socket.gethostname() and not _alive(pid, held.get("started")):
-                with contextlib.suppress(FileNotFoundError):
-                    lock.unlink()  # stale: that sweep is gone
-                continue
-            raise StoreError(f"STORE: {show(store)} is being written by another sweep (pid {pid} on {host}); "
-                             f"two sweeps never write one store (if that run is gone, remove {show(lock)})") from None
-    raise StoreError(f"STORE: could not take the lock {show(lock)}")
+            pass
+        try:
+            held, identity, age = _read_lock(lock)
+        except FileNotFoundError:
+            continue  # released meanwhile: try again
+        if not _stale(held, age):
+            held = held or {}
+            raise StoreError(f"STORE: {show(store)} is being written by another sweep (pid {held.get('pid')} on "
+                             f"{held.get('host')}); two sweeps never write one store (if that run is gone, "
+                             f"remove {show(lock)})") from None
+        _take_over(lock, identity)
+        time.sleep(0.001 * attempt)
+    raise StoreError(f"STORE: could not take the lock {show(lock)} (a stale lock that other sweeps keep "
+                     "taking over); try again")
 
 
 def release_lock(lock: Path) -> None:
