@@ -88,3 +88,190 @@ def test_an_unreadable_lock_is_never_judged_stale_while_young(tmp_path):
     lock = st.acquire_lock(tmp_path)  # left long ago: taken over
     assert json.loads(lock.read_text())["pid"] == os.getpid()
     st.release_lock(lock)
+
+
+# ---------------------------------------------------------------- sweeps on an in-process engine
+
+import logging  # noqa: E402
+
+from redkin import __version__  # noqa: E402
+from redkin.cli import main  # noqa: E402
+from redkin.explore import open_sweep, run_sweep  # noqa: E402
+from redkin.explore.objectives import OK, PENDING, evaluate_batch  # noqa: E402
+from redkin.io import design_problem  # noqa: E402
+from redkin.workspace import gfni  # noqa: E402
+
+D, BATCH = 6, 2
+OBJ = ("gfni", "reach")
+
+
+@pytest.fixture(scope="module")
+def engine():
+    """An in-process cluster (one worker thread): its address serves the CLI, its Client the API."""
+    from distributed import Client, LocalCluster
+
+    cluster = LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None,
+                           scheduler_kwargs={"dashboard_address": ":0"}, silence_logs=logging.CRITICAL)
+    client = Client(cluster)
+    yield client
+    client.close()
+    cluster.close()
+
+
+def serial_gfni(B, X):
+    """GFNI of each design, from workspace.gfni on the design's model (outside the sweep's code)."""
+    problem = design_problem(B)
+    return np.array([gfni(problem.model(x))[0].value for x in X])
+
+
+def sweep(B, engine, path, **kw):
+    kw = {"designs": D, "batch": BATCH, "objectives": OBJ, "scheduler": engine, "progress": False, **kw}
+    return run_sweep(B, path, **kw)
+
+
+def cli_sweep(engine, path, *extra):
+    return main(["sweep", "B", "--out", str(path), "--designs", str(D), "--batch", str(BATCH), "--objectives",
+                 ",".join(OBJ), "--scheduler", engine.scheduler.address, *extra])
+
+
+def one_line(capsys) -> str:
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    return err
+
+
+@pytest.fixture(scope="module")
+def golden(B, engine, tmp_path_factory):
+    res = sweep(B, engine, tmp_path_factory.mktemp("golden") / "g.zarr")
+    assert res.complete
+    return res
+
+
+def edit_attrs(path, change):
+    meta = json.loads((Path(path) / "zarr.json").read_text())
+    change(meta["attributes"])
+    (Path(path) / "zarr.json").write_text(json.dumps(meta))
+
+
+# ---------------------------------------------------------------- case 2: a deleted chunk
+
+
+def test_a_deleted_values_chunk_is_pending_again_on_resume_and_refused_by_atlas(B, engine, golden, tmp_path, capsys):
+    path = tmp_path / "d.zarr"
+    sweep(B, engine, path)
+    (path / "values" / "gfni" / "c" / "1").unlink()
+    with pytest.raises(st.StoreError, match=r"chunk values/gfni/c/1 \(designs 3-4\) is missing"):
+        open_sweep(path)
+    rc = main(["atlas", str(path), "--out", str(tmp_path / "atlas")])
+    err = one_line(capsys)
+    assert rc == 2 and "values/gfni/c/1" in err and str(path) in err and not (tmp_path / "atlas").exists()
+    res = sweep(B, engine, path, resume=True)
+    assert res.batches == 1 and res.evaluations == BATCH  # that batch only, evaluated again
+    assert (res.run[2:4] == 2).all() and (np.delete(res.run, [2, 3]) == 1).all()
+    assert np.array_equal(res.objectives["gfni"], serial_gfni(B, res.designs))
+    assert np.isfinite(res.objectives["gfni"][res.status == OK]).all()
+
+
+def test_a_deleted_status_or_design_chunk_makes_its_batch_pending(B, engine, golden, tmp_path):
+    path = tmp_path / "s.zarr"
+    sweep(B, engine, path)
+    (path / "status" / "c" / "2").unlink()
+    part = open_sweep(path)  # a batch without status is pending (an interrupted run looks so)
+    assert (part.status[4:] == PENDING).all() and (part.status[:4] != PENDING).all()
+    (path / "x" / "c" / "0" / "0").unlink()
+    with pytest.raises(st.StoreError, match=r"chunk x/c/0/0 \(designs 1-2\) is missing"):
+        open_sweep(path)
+    res = sweep(B, engine, path, resume=True)
+    assert res.batches == 2 and res.complete
+    assert np.array_equal(res.designs, golden.designs)  # the designs of the settings, written again
+    assert np.array_equal(res.objectives["gfni"], golden.objectives["gfni"])
+
+
+# ---------------------------------------------------------------- case 3: truncated chunks, edited settings
+
+
+def test_a_truncated_chunk_is_one_line_and_pending_again_on_resume(B, engine, golden, tmp_path, capsys):
+    path = tmp_path / "t.zarr"
+    sweep(B, engine, path)
+    chunk = path / "values" / "reach" / "c" / "2"
+    chunk.write_bytes(chunk.read_bytes()[:7])
+    with pytest.raises(st.StoreError, match=r"chunk values/reach/c/2 \(designs 5-6\) is unreadable"):
+        open_sweep(path)
+    rc = main(["atlas", str(path), "--out", str(tmp_path / "atlas")])
+    err = one_line(capsys)
+    assert rc == 2 and "values/reach/c/2" in err and "internal error" not in err
+    status = path / "status" / "c" / "0"
+    status.write_bytes(status.read_bytes()[:5])
+    rc = cli_sweep(engine, path, "--resume")
+    capsys.readouterr()
+    assert rc == 0
+    res = open_sweep(path)
+    assert (res.run[:2] == 2).all() and (res.run[4:] == 2).all() and (res.run[2:4] == 1).all()
+    assert np.array_equal(res.objectives["reach"], golden.objectives["reach"])
+
+
+def test_edited_settings_are_one_line_naming_the_field(B, engine, tmp_path, capsys):
+    path = tmp_path / "e.zarr"
+    sweep(B, engine, path)
+    edit_attrs(path, lambda a: a["settings"].update(objectives=["gfni", "bogus"]))
+    rc = main(["atlas", str(path), "--out", str(tmp_path / "atlas")])
+    err = one_line(capsys)
+    assert rc == 2 and "settings field objectives" in err and str(path) in err
+    edit_attrs(path, lambda a: a["settings"].update(objectives=list(OBJ), seed=7))  # only the seed edited
+    assert cli_sweep(engine, path, "--resume") == 2
+    assert "settings field seed" in one_line(capsys)
+    with pytest.raises(st.StoreError, match="settings field seed"):
+        open_sweep(path)
+
+    def reseal(a):  # the seed edited and the fingerprints computed again: the designs still tell
+        a["fingerprint"] = st.fingerprint(a["settings"])
+        a["field_fingerprints"] = st.field_fingerprints(a["settings"])
+
+    edit_attrs(path, reseal)
+    assert cli_sweep(engine, path, "--resume", "--seed", "7") == 2
+    assert "x/c/0/0 does not hold the designs" in one_line(capsys)
+    edit_attrs(path, lambda a: a.update(batch="two"))
+    with pytest.raises(st.StoreError, match="attribute batch"):
+        open_sweep(path)
+
+
+def test_the_store_names_the_redkin_that_wrote_it_and_a_newer_one_is_refused(B, engine, golden, tmp_path, capsys):
+    assert st.open_store(golden.store).attrs["redkin"] == __version__
+    path = tmp_path / "v.zarr"
+    sweep(B, engine, path)
+    edit_attrs(path, lambda a: a.update(redkin="99.0.0"))
+    rc = main(["atlas", str(path), "--out", str(tmp_path / "atlas")])
+    assert rc == 2 and "written by redkin '99.0.0'" in one_line(capsys)
+    with pytest.raises(st.StoreError, match="written by redkin '99.0.0'"):
+        sweep(B, engine, path, resume=True)
+
+
+# ---------------------------------------------------------------- case 9: the designs= array, seconds
+
+
+def test_an_explicit_designs_array_is_swept_as_given(B, engine, tmp_path):
+    problem = design_problem(B)
+    X = np.array([problem.lambda0, problem.lower + 0.25 * (problem.upper - problem.lower),
+                  problem.lower + 0.75 * (problem.upper - problem.lower)])
+    res = sweep(B, engine, tmp_path / "x.zarr", designs=X)
+    assert np.array_equal(res.designs, X) and res.settings["sampler"] == "given" and res.settings["count"] == 3
+    assert np.array_equal(res.objectives["gfni"], serial_gfni(B, X))
+    again = sweep(B, engine, tmp_path / "x.zarr", designs=X, resume=True)
+    assert again.batches == 0
+    with pytest.raises(st.StoreError, match="belongs to another sweep"):
+        sweep(B, engine, tmp_path / "x.zarr", designs=X[::-1], resume=True)
+    for bad in (X[:, :3], np.vstack([X, [np.nan] * 4])):
+        with pytest.raises(ValueError, match=r"designs: expected a count or a finite \(D, 4\) array"):
+            sweep(B, engine, tmp_path / "bad.zarr", designs=bad)
+
+
+def test_stored_seconds_are_positive_and_add_up_to_at_most_the_wall_time(B, golden):
+    assert (golden.seconds > 0).all() and golden.seconds.sum() <= golden.wall_seconds
+    problem = design_problem(B)
+    X = problem.lower + np.linspace(0.2, 0.8, 6)[:, None] * (problem.upper - problem.lower)
+    for batched in (True, False):
+        t0 = time.perf_counter()
+        out = evaluate_batch("seconds-test", B, X, OBJ, OBJ, batched=batched)
+        wall = time.perf_counter() - t0
+        assert (out["seconds"] > 0).all() and out["seconds"].sum() <= wall
+        assert out["seconds"].sum() >= 0.2 * wall  # the time of the work, not a fraction of it

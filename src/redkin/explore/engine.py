@@ -17,7 +17,7 @@ from ..kernels.backend import available_cores
 
 #: Seconds to wait for a scheduler before saying that nobody answers.
 CONNECT_TIMEOUT = 5.0
-_ADDRESS = re.compile(r"^(tcp|tls|ucx|inproc)://[^\s/]+$|^[A-Za-z0-9_.\-\[\]:]+:[0-9]+$")
+_ADDRESS = re.compile(r"^(tcp|tls|ucx)://[^\s/]+$|^inproc://[^\s]+$|^[A-Za-z0-9_.\-\[\]:]+:[0-9]+$")
 
 
 def checked_address(address) -> str:

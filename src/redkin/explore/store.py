@@ -34,6 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import __version__
 from ..errors import InputError
 from ..outputs import MARKER, OVERWRITE_OPTION, check_directory, safe_component, show
 from .objectives import PENDING
@@ -249,9 +250,11 @@ def create_store(path, settings: dict, X: np.ndarray, batch: int, names, n: int,
         group = zarr.open_group(str(tmp), mode="w")
         D, k = X.shape
         _layout(group, D, k, n, batch, names)
-        group["x"][:] = X
+        write_x(group, 0, X)
         group.attrs.update({"format": FORMAT, "settings": settings, "fingerprint": fingerprint(settings),
-                            "batch": int(batch), "value_names": list(names), "runs": 0})
+                            "batch": int(batch), "value_names": list(names), "runs": 0,
+                            "redkin": __version__, EVERY_CHUNK: True,
+                            "field_fingerprints": field_fingerprints(settings)})
         (tmp / MARKER).write_text(f"written by redkin {KIND}; a zarr store of design evaluations\n")
         _write_lock(tmp / LOCK)
         if old_lock is not None or (overwrite and p.exists() and any(p.iterdir())):  # replace, as asked
@@ -286,7 +289,17 @@ def open_store(path, mode: str = "r"):
         raise StoreError(f"STORE: {show(p)} does not exist or is not a directory")
     if not is_store(p):
         raise StoreError(f"STORE: {show(p)} is not a redkin sweep store (no {FORMAT} zarr group)")
-    return zarr.open_group(str(p), mode=mode)
+    try:
+        group = zarr.open_group(str(p), mode=mode)
+    except Exception as exc:  # metadata that zarr cannot read
+        raise _edited(p, f"its zarr metadata cannot be read ({type(exc).__name__}: {' '.join(str(exc).split())[:120]})") from None
+    try:
+        check_store(group, p)
+    except StoreError:
+        raise
+    except Exception as exc:  # metadata of a form check_store does not expect
+        raise _edited(p, f"its metadata cannot be read ({type(exc).__name__}: {' '.join(str(exc).split())[:120]})") from None
+    return group
 
 
 def check_settings(group, settings: dict, path) -> None:
@@ -303,26 +316,192 @@ def check_settings(group, settings: dict, path) -> None:
                      "give a new --out or the same settings")
 
 
-def finished_batches(group) -> np.ndarray:
-    """(batches,) bool: every design of the batch has a status (written last)."""
-    status = group["status"][:]
+#: The attribute that says every chunk of a finished batch is on disk (written with write_empty_chunks;
+#: a store of an earlier version may omit a chunk equal to its fill value: only its status, run and
+#: seconds chunks are then required).
+EVERY_CHUNK = "every_chunk"
+_ALWAYS_STORED = ("status", "run", "seconds")
+
+
+def per_design_arrays(group) -> list[str]:
+    """The names (group paths) of the arrays holding one row per design, ``status`` last."""
+    names = [f"values/{n}" for n in group.attrs["value_names"]]
+    return names + ["window_lower", "window_upper", "reason", "run", "seconds", "status"]
+
+
+def _chunk_file(path: Path, arr, name: str, b: int) -> Path:
+    return Path(path) / name / arr.metadata.encode_chunk_key((b,) + (0,) * (arr.ndim - 1))
+
+
+def _batch_rows(b: int, batch: int, D: int) -> str:
+    return f"designs {b * batch + 1}-{min(D, (b + 1) * batch)}"
+
+
+def read_rows(group, path, name: str, batches=None) -> tuple[np.ndarray, dict]:
+    """(the array ``name`` of the store, {batch: why its chunk is unusable}) for the ``batches`` that
+    must be on disk (default: none): a missing chunk there, or one that cannot be decoded anywhere
+    (truncated, overwritten), is reported, never read as its fill value; its rows hold the fill value."""
+    arr = group[name]
+    batch = int(group.attrs["batch"])
+    nb = -(-arr.shape[0] // batch)
+    bad = {}
+    for b in () if batches is None else batches:
+        if not _chunk_file(path, arr, name, b).is_file():
+            bad[b] = f"chunk {name}/{arr.metadata.encode_chunk_key((b,) + (0,) * (arr.ndim - 1))} " \
+                     f"({_batch_rows(b, batch, arr.shape[0])}) is missing"
+    try:
+        data = arr[:]
+    except Exception:  # a chunk that cannot be decoded: find which, the others are read as they are
+        data = np.full(arr.shape, arr.fill_value, dtype=arr.dtype)
+        for b in range(nb):
+            lo, hi = b * batch, min(arr.shape[0], (b + 1) * batch)
+            try:
+                data[lo:hi] = arr[lo:hi]
+            except Exception as exc:
+                key = arr.metadata.encode_chunk_key((b,) + (0,) * (arr.ndim - 1))
+                bad[b] = (f"chunk {name}/{key} ({_batch_rows(b, batch, arr.shape[0])}) is unreadable "
+                          f"({type(exc).__name__}: {' '.join(str(exc).split())[:80]})")
+    return data, bad
+
+
+def finished_batches(group, path=None) -> np.ndarray:
+    """(batches,) bool: every design of the batch has a status (written last) and, with ``path``, every
+    chunk of the batch is on disk and readable (a batch with a missing or damaged chunk is pending
+    again: :func:`read_store`)."""
+    if path is None:
+        status, damaged = group["status"][:], {}
+    else:
+        data, damaged = read_store(group, path)
+        status = data["status"]
     batch = int(group.attrs["batch"])
     nb = -(-status.size // batch)
     pad = np.full(nb * batch, 0, np.int8)
     pad[:status.size] = status
-    return (pad.reshape(nb, batch) != PENDING).all(axis=1)
+    finished = (pad.reshape(nb, batch) != PENDING).all(axis=1)
+    finished[list(damaged)] = False
+    return finished
+
+
+def read_store(group, path) -> tuple[dict, dict]:
+    """({array name: data} of every per-design array and ``x``, {batch: why}) with the batches whose
+    status says finished but one of whose chunks is missing or unreadable (``status`` unreadable: that
+    batch too). Each array is read once."""
+    data = {}
+    data["status"], damaged = read_rows(group, path, "status")
+    batch = int(group.attrs["batch"])
+    nb = -(-data["status"].size // batch)
+    pad = np.full(nb * batch, 0, np.int8)
+    pad[:data["status"].size] = data["status"]
+    done = [b for b in np.flatnonzero((pad.reshape(nb, batch) != PENDING).all(axis=1)) if b not in damaged]
+    every = bool(group.attrs.get(EVERY_CHUNK))
+    for name in ["x"] + per_design_arrays(group)[:-1]:
+        data[name], bad = read_rows(group, path, name, done if every or name in _ALWAYS_STORED else ())
+        for b, why in bad.items():
+            damaged.setdefault(b, why)
+    return data, dict(sorted(damaged.items()))
+
+
+def damaged_batches(group, path) -> dict:
+    """{batch: why} of :func:`read_store`."""
+    return read_store(group, path)[1]
+
+
+def _major_minor(version) -> tuple[int, int] | None:
+    parts = str(version).split(".")
+    try:
+        return int(parts[0]), int(parts[1])
+    except (IndexError, ValueError):
+        return None
+
+
+def field_fingerprints(settings: dict) -> dict:
+    """{field: SHA-256 of its value}: names the field of an edited store."""
+    return {k: fingerprint({k: v}) for k, v in settings.items()}
+
+
+def _edited(path, what: str) -> StoreError:
+    return StoreError(f"STORE: {show(path)}: {what}; the store was edited or damaged after redkin wrote it "
+                      f"(start a new --out, or {OVERWRITE_OPTION})")
+
+
+def check_store(group, path) -> None:
+    """Refuse, in one line naming the field, a store whose metadata this redkin cannot trust: written
+    by a newer redkin (its attrs["redkin"]), settings that are not the ones fingerprinted, or metadata
+    whose types or shapes are not those :func:`create_store` writes."""
+    from .objectives import OBJECTIVES
+
+    attrs = dict(group.attrs)
+    written = attrs.get("redkin")
+    if written is not None:
+        mine, theirs = _major_minor(__version__), _major_minor(written)
+        if theirs is None or (mine is not None and theirs > mine):
+            raise StoreError(f"STORE: {show(path)} was written by redkin {written!r}, which this redkin "
+                             f"{__version__} cannot read (format {FORMAT}); open it with that version or newer")
+    settings = attrs.get("settings")
+    if not isinstance(settings, dict):
+        raise _edited(path, f"attribute settings is {type(settings).__name__}, expected a table")
+    if attrs.get("fingerprint") != fingerprint(settings):
+        kept = attrs.get("field_fingerprints")
+        fields = sorted(k for k in set(settings) | set(kept) if kept.get(k) != field_fingerprints(settings).get(k)) \
+            if isinstance(kept, dict) else []
+        raise _edited(path, (f"settings field {', '.join(fields)} " if fields else "its settings ")
+                      + "no longer match the fingerprint the sweep stored")
+    objectives, names = settings.get("objectives"), attrs.get("value_names")
+    if not isinstance(objectives, list) or not objectives or any(o not in OBJECTIVES for o in objectives):
+        raise _edited(path, f"settings field objectives is {objectives!r}, expected names from {', '.join(OBJECTIVES)}")
+    if not isinstance(names, list) or any(n not in OBJECTIVES for n in names) or names[:len(objectives)] != objectives:
+        raise _edited(path, f"attribute value_names is {names!r}, expected the objectives {objectives} and constrained values")
+    variables, D = settings.get("variables"), settings.get("count")
+    if not isinstance(variables, dict) or not variables:
+        raise _edited(path, f"settings field variables is {variables!r}, expected a table of design variables")
+    if not isinstance(D, int) or isinstance(D, bool) or D < 1:
+        raise _edited(path, f"settings field count is {D!r}, expected a positive integer")
+    for key, kind in (("model", str), ("sampler", str), ("seed", int)):
+        if not isinstance(settings.get(key), kind):
+            raise _edited(path, f"settings field {key} is {settings.get(key)!r}, expected a {kind.__name__}")
+    batch = attrs.get("batch")
+    if not isinstance(batch, int) or isinstance(batch, bool) or batch < 1:
+        raise _edited(path, f"attribute batch is {batch!r}, expected a positive integer")
+    expected = {"x": (D, len(variables))}
+    try:
+        arrays = {n: group[n] for n in ["x"] + per_design_arrays(group)}
+    except KeyError as exc:
+        raise _edited(path, f"array {exc.args[0]!r} is missing") from None
+    for name, arr in arrays.items():
+        want = expected.get(name, (D,) + tuple(arr.shape[1:]))
+        if tuple(arr.shape) != want or arr.chunks[0] != batch:
+            raise _edited(path, f"array {name} has shape {tuple(arr.shape)} in chunks of {arr.chunks[0]}, "
+                                f"expected {want} in chunks of {batch}")
+
+
+def write_x(group, lo: int, X: np.ndarray) -> None:
+    """Store designs X (B, k) from row ``lo`` on (every chunk written, also one of zeros)."""
+    group["x"].with_config({"write_empty_chunks": True})[lo:lo + X.shape[0]] = X
+
+
+def write_pending(group, b: int) -> None:
+    """Mark every design of batch ``b`` pending again (its results are not trusted)."""
+    batch = int(group.attrs["batch"])
+    lo = b * batch
+    hi = min(group["status"].shape[0], lo + batch)
+    group["status"].with_config({"write_empty_chunks": True})[lo:hi] = np.full(hi - lo, PENDING, np.int8)
 
 
 def write_batch(group, b: int, result: dict, run: int) -> None:
-    """Store the result of batch ``b`` (objectives.evaluate_batch); ``status`` last."""
+    """Store the result of batch ``b`` (objectives.evaluate_batch); ``status`` last; every chunk is
+    written, also one that equals the fill value (so that a missing chunk always means damage)."""
     batch = int(group.attrs["batch"])
     lo = b * batch
     hi = lo + result["status"].size
+
+    def put(name, value):
+        group[name].with_config({"write_empty_chunks": True})[lo:hi] = value
+
     for j, name in enumerate(group.attrs["value_names"]):
-        group["values"][name][lo:hi] = result["values"][:, j]
-    group["window_lower"][lo:hi] = result["lower"]
-    group["window_upper"][lo:hi] = result["upper"]
-    group["reason"][lo:hi] = np.asarray(result["reason"], dtype=str)
-    group["run"][lo:hi] = np.full(hi - lo, run, np.int16)
-    group["seconds"][lo:hi] = result["seconds"]
-    group["status"][lo:hi] = result["status"]
+        put(f"values/{name}", result["values"][:, j])
+    put("window_lower", result["lower"])
+    put("window_upper", result["upper"])
+    put("reason", np.asarray(result["reason"], dtype=str))
+    put("run", np.full(hi - lo, run, np.int16))
+    put("seconds", result["seconds"])
+    put("status", result["status"])

@@ -202,11 +202,13 @@ def run_sweep(model: Manipulator, store, designs=None, grid=None, sampler="sobol
                 lock = st.create_store(path, settings, X, batch, names, problem.grid.n, overwrite)
                 group = st.open_store(path, "r+")
             batch = int(group.attrs["batch"])
+            if resuming:
+                _restore_designs(group, path, X, batch)
             run = int(group.attrs.get("runs", 0)) + 1
             group.attrs["runs"] = run
             group.attrs["redkin"] = __version__
             Xs = group["x"][:]
-            todo = [b for b, done in enumerate(st.finished_batches(group)) if not done]
+            todo = [b for b, done in enumerate(st.finished_batches(group, path)) if not done]
             evaluations = _evaluate(client, group, model, settings, objectives, names, Xs, todo, batch, run,
                                     progress, D)
     finally:
@@ -214,6 +216,26 @@ def run_sweep(model: Manipulator, store, designs=None, grid=None, sampler="sobol
             st.release_lock(lock)
     result = open_sweep(path)
     return _with(result, evaluations=evaluations, batches=len(todo), wall_seconds=time.perf_counter() - t0)
+
+
+def _restore_designs(group, path: Path, X: np.ndarray, batch: int) -> None:
+    """Check the store's designs ``x`` against those of its settings, X (D, k): a chunk that is missing or
+    unreadable is written again from X (its batch is then evaluated again: its results are not trusted);
+    a readable chunk that differs is refused (the store was edited: its results are not of these designs)."""
+    stored, bad = st.read_rows(group, path, "x", range(-(-X.shape[0] // batch)))
+    rows = np.zeros(X.shape[0], bool)
+    for b in bad:
+        rows[b * batch:(b + 1) * batch] = True
+    differ = np.flatnonzero(~rows & ~(stored == X).all(axis=1))
+    if differ.size:
+        b = int(differ[0]) // batch
+        raise st.StoreError(f"STORE: {st.show(path)}: chunk x/c/{b}/0 does not hold the designs of the store's "
+                            f"settings (design {int(differ[0]) + 1} differs); the store was edited or damaged "
+                            f"after redkin wrote it (start a new --out, or --overwrite)")
+    for b in bad:
+        lo = b * batch
+        st.write_x(group, lo, X[lo:lo + batch])
+        st.write_pending(group, b)
 
 
 def _with(result: SweepResult, **changes) -> SweepResult:
@@ -265,18 +287,28 @@ def _evaluate(client, group, model, settings, objectives, names, X, todo, batch,
 
 
 def open_sweep(store) -> SweepResult:
-    """The :class:`SweepResult` held by a sweep store (also one that an interrupted run left)."""
+    """The :class:`SweepResult` held by a sweep store (also one that an interrupted run left).
+
+    StoreError (one line naming the store and the chunk) when a finished batch has a chunk that is
+    missing or unreadable: its values are not results (``redkin sweep --resume`` evaluates it again).
+    """
     path = Path(store)
     group = st.open_store(path, "r")
+    data, damaged = st.read_store(group, path)
+    if damaged:
+        b, why = next(iter(damaged.items()))
+        more = f" (and {len(damaged) - 1} more batches)" if len(damaged) > 1 else ""
+        raise st.StoreError(f"STORE: {st.show(path)}: {why}{more}; its batch holds no results: run the same "
+                            "redkin sweep with --resume to evaluate it again")
     settings = dict(group.attrs["settings"])
     names = list(group.attrs["value_names"])
-    values = {n: group["values"][n][:] for n in names}
+    values = {n: data[f"values/{n}"] for n in names}
     objectives = {n: values[n] for n in settings["objectives"]}
     constraints = {n: values[n] for n in names if n not in objectives}
     return SweepResult(
-        designs=group["x"][:], names=tuple(settings["variables"]), objectives=objectives, constraints=constraints,
-        window_lower=group["window_lower"][:], window_upper=group["window_upper"][:], status=group["status"][:],
-        reasons=group["reason"][:], run=group["run"][:], seconds=group["seconds"][:], settings=settings, store=path,
+        designs=data["x"], names=tuple(settings["variables"]), objectives=objectives, constraints=constraints,
+        window_lower=data["window_lower"], window_upper=data["window_upper"], status=data["status"],
+        reasons=data["reason"], run=data["run"], seconds=data["seconds"], settings=settings, store=path,
     )
 
 
