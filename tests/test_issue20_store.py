@@ -97,6 +97,7 @@ import logging  # noqa: E402
 from redkin import __version__  # noqa: E402
 from redkin.cli import main  # noqa: E402
 from redkin.explore import open_sweep, run_sweep  # noqa: E402
+from redkin.errors import NoUsableDataError  # noqa: E402
 from redkin.explore.objectives import OK, PENDING, evaluate_batch  # noqa: E402
 from redkin.io import design_problem  # noqa: E402
 from redkin.workspace import gfni  # noqa: E402
@@ -275,3 +276,51 @@ def test_stored_seconds_are_positive_and_add_up_to_at_most_the_wall_time(B, gold
         wall = time.perf_counter() - t0
         assert (out["seconds"] > 0).all() and out["seconds"].sum() <= wall
         assert out["seconds"].sum() >= 0.2 * wall  # the time of the work, not a fraction of it
+
+
+# ---------------------------------------------------------------- case 4: every worker of a cluster died
+
+
+def test_a_cluster_whose_workers_died_stops_within_the_worker_timeout(B, tmp_path, capsys, monkeypatch):
+    import signal
+
+    from distributed import Client, LocalCluster
+
+    cluster = LocalCluster(n_workers=0, processes=False, host="127.0.0.1", protocol="tcp", dashboard_address=None,
+                           scheduler_kwargs={"dashboard_address": ":0"}, silence_logs=logging.CRITICAL)
+    address = cluster.scheduler_address
+    assert address.startswith("tcp://127.0.0.1:")
+    worker = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address, "--no-nanny",
+                               "--nthreads", "1", "--host", "127.0.0.1", "--no-dashboard"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        with Client(address, timeout=30) as client:
+            client.wait_for_workers(1, timeout=60)
+
+            def kill_the_worker(done, total):  # after the first stored batch
+                if worker.poll() is None:
+                    os.kill(worker.pid, signal.SIGKILL)
+                    worker.wait()
+
+            path = tmp_path / "dead.zarr"
+            t0 = time.perf_counter()
+            with pytest.raises(NoUsableDataError, match=r"no worker for 2 s .*keeps every finished batch \(1 of 3\)"):
+                sweep(B, client, path, progress=kill_the_worker, worker_timeout=2)
+            assert time.perf_counter() - t0 < 30
+        part = open_sweep(path)
+        assert (part.status != PENDING).sum() == BATCH  # the finished batch kept
+        assert not (path / st.LOCK).exists()
+        monkeypatch.setenv("REDKIN_WORKER_TIMEOUT", "1.5")
+        t0 = time.perf_counter()
+        rc = main(["sweep", "B", "--out", str(path), "--designs", str(D), "--batch", str(BATCH), "--objectives",
+                   ",".join(OBJ), "--scheduler", address, "--resume"])
+        err = one_line(capsys)
+        assert rc == 1 and "no worker for 1.5 s" in err and "(1 of 3)" in err and time.perf_counter() - t0 < 20
+        assert main(["sweep", "B", "--out", str(path), "--designs", str(D), "--scheduler", address, "--resume",
+                     "--worker-timeout", "-1"]) == 2
+        assert "--worker-timeout: expected seconds" in one_line(capsys)
+    finally:
+        if worker.poll() is None:
+            worker.kill()
+            worker.wait()
+        cluster.close()

@@ -34,7 +34,7 @@ def cmd_sweep(args) -> int:
     res = run_sweep(model, args.out, designs=args.designs, grid=args.grid, sampler=sampler, seed=args.seed,
                     objectives=args.objectives, scheduler=args.scheduler, batch=args.batch, resume=args.resume,
                     progress=True, workers=args.workers, overwrite=args.overwrite,
-                    max_memory=getattr(args, "max_memory", None))
+                    max_memory=getattr(args, "max_memory", None), worker_timeout=args.worker_timeout)
     counts = res.counts()
     payload = {"model": model.name, "store": str(res.store), "designs": int(res.status.size), "counts": counts,
                "evaluated_this_run": res.evaluations, "batches_this_run": res.batches,
@@ -75,7 +75,7 @@ def cmd_pareto(args) -> int:
                            population=args.population, generations=args.generations,
                            initial=None if args.no_initial else "default", workers=args.workers, batch=args.batch,
                            progress=lambda gen, evals, front: (bar.update(1), bar.set_postfix(front=front)),
-                           max_memory=getattr(args, "max_memory", None))
+                           max_memory=getattr(args, "max_memory", None), worker_timeout=args.worker_timeout)
     table = front_table(res.names, res.objectives, res.designs, res.values,
                         f"Pareto front of {model.name} ({len(res.designs)} designs, NSGA-II, seed {res.seed})")
     ok = res.evaluated_status == 0
@@ -139,6 +139,9 @@ def add_explore_commands(add, overwrite_option, memory_option, seed_type, count_
                        help="worker processes of the local cluster (default: the available cores; not with --scheduler)")
         p.add_argument("--batch", type=count_type("--batch", 100_000), metavar="B",
                        help="designs per Dask task (and, for a sweep, per chunk of the store)")
+        p.add_argument("--worker-timeout", metavar="SECONDS", default=None,
+                       help="stop (exit 1, finished batches kept) when the cluster has had no worker for this "
+                            "long (default $REDKIN_WORKER_TIMEOUT, else 60)")
 
     p = add("sweep", cmd_sweep, "evaluate designs of MODEL's [design] variables on Dask into a zarr store "
             "(GFNI, reach, mean LFNI, all-position estimate, constraints)")

@@ -4,6 +4,10 @@
 no dashboard), closed at the end, also on an error or Ctrl-C; ``scheduler="tcp://host:port"``
 connects to an existing cluster (an address nobody answers at is refused within CONNECT_TIMEOUT);
 a ``distributed.Client`` is used as it is (and left open).
+
+A run waits for its tasks through :func:`completed`: when the cluster has had no worker for
+``--worker-timeout`` seconds (default WORKER_TIMEOUT, or ``$REDKIN_WORKER_TIMEOUT``), e.g. every worker
+of an external cluster died, the run stops with :class:`NoWorkers` (one line) instead of waiting forever.
 """
 
 from __future__ import annotations
@@ -12,12 +16,118 @@ import contextlib
 import logging
 import re
 
-from ..errors import InputError
+from ..errors import InputError, NoUsableDataError
 from ..kernels.backend import available_cores
 
 #: Seconds to wait for a scheduler before saying that nobody answers.
 CONNECT_TIMEOUT = 5.0
 _ADDRESS = re.compile(r"^(tcp|tls|ucx)://[^\s/]+$|^inproc://[^\s]+$|^[A-Za-z0-9_.\-\[\]:]+:[0-9]+$")
+
+
+#: Seconds a run waits while its cluster has no worker at all before it stops.
+WORKER_TIMEOUT = 60.0
+WORKER_TIMEOUT_ENV = "REDKIN_WORKER_TIMEOUT"
+#: Seconds between two looks at the cluster's workers while no task completes.
+_LOOK_EVERY = 0.5
+
+
+class NoWorkers(NoUsableDataError):
+    """The cluster has had no worker for the worker timeout (exit 1)."""
+
+
+def worker_timeout(value=None) -> float:
+    """The worker timeout [s]: ``value`` (--worker-timeout), else ``$REDKIN_WORKER_TIMEOUT``, else WORKER_TIMEOUT."""
+    import math
+    import os
+
+    field = "--worker-timeout"
+    if value is None:
+        value, field = os.environ.get(WORKER_TIMEOUT_ENV) or WORKER_TIMEOUT, f"${WORKER_TIMEOUT_ENV}"
+    try:
+        t = float(value)
+    except (TypeError, ValueError):
+        t = float("nan")
+    if not (math.isfinite(t) and 0 < t <= 86400):
+        raise InputError(f"{field}: expected seconds in (0, 86400], got {value!r}")
+    return t
+
+
+def _workers(client) -> int:
+    """Workers the scheduler knows now (0 when the scheduler does not answer within a few seconds)."""
+    try:
+        return len(client.nthreads(callback_timeout=5))
+    except Exception:
+        return 0
+
+
+class _Watch:
+    """Raises NoWorkers once the cluster has had no worker for ``timeout`` seconds (looked at every
+    _LOOK_EVERY s while the caller waits)."""
+
+    def __init__(self, client, timeout: float):
+        self.client, self.timeout = client, timeout
+        self.idle_since = self.looked = None
+
+    def progress(self) -> None:
+        self.idle_since = None
+
+    def look(self) -> None:
+        import time
+
+        now = time.monotonic()
+        if self.looked is not None and now - self.looked < _LOOK_EVERY:
+            return
+        self.looked = now
+        if _workers(self.client):
+            self.idle_since = None
+        elif self.idle_since is None:
+            self.idle_since = now
+        elif now - self.idle_since >= self.timeout:
+            address = getattr(getattr(self.client, "scheduler", None), "address", None) or "the cluster"
+            raise NoWorkers(f"the cluster at {address} has had no worker for {self.timeout:g} s "
+                            f"(--worker-timeout or ${WORKER_TIMEOUT_ENV}); start workers (dask worker ADDRESS)")
+
+    def result(self, future):
+        """``future.result()``, waited for in short steps (a finished task whose worker died is computed
+        again, or never: its result is waited for under the same rule)."""
+        while True:
+            try:
+                value = future.result(timeout=_LOOK_EVERY)
+            except TimeoutError:
+                self.look()
+                continue
+            self.progress()
+            return value
+
+
+def completed(client, futures, timeout: float):
+    """Yield (future, result, error) for ``futures`` as they complete (like ``distributed.as_completed``;
+    error: the exception of a task that failed, else None); NoWorkers when no task completes while the
+    cluster has had no worker for ``timeout`` seconds (the futures are left to the caller to cancel)."""
+    import time
+
+    from distributed import as_completed
+
+    watch = _Watch(client, timeout)
+    pending = as_completed(futures)
+    while not pending.is_empty():
+        done = pending.next_batch(block=False)
+        for f in done:
+            try:
+                yield f, watch.result(f), None
+            except NoWorkers:
+                raise
+            except Exception as exc:  # the task failed (or the cluster gave up on it)
+                yield f, None, exc
+        if not done:
+            time.sleep(0.02)  # the main thread stays responsive to SIGINT / SIGTERM
+            watch.look()
+
+
+def gather(client, futures, timeout: float) -> list:
+    """The results of ``futures`` in order (a task's error raised), each waited for under the worker timeout."""
+    watch = _Watch(client, timeout)
+    return [watch.result(f) for f in futures]
 
 
 def checked_address(address) -> str:

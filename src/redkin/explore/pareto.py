@@ -14,6 +14,7 @@ paper's lambda*): a seeded injection of a known design, stated in the result.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 from dataclasses import dataclass
@@ -25,7 +26,8 @@ from ..kernels.backend import backend
 from ..model import Manipulator
 from ..workspace import count, seed_value
 from . import store as st
-from .engine import dask_client, total_threads
+from .engine import NoWorkers, dask_client, gather, total_threads
+from .engine import worker_timeout as worker_timeout_of
 from .objectives import OBJECTIVES, OK, checked_objectives, evaluate_batch, value_names
 from .samplers import sample_designs
 
@@ -100,8 +102,8 @@ class ParetoResult:
 class _Engine:
     """Evaluates a population (P, k) through Dask: one task per batch, gathered in order."""
 
-    def __init__(self, client, key, model, objectives, names, batch):
-        self.client, self.key, self.model = client, key, model
+    def __init__(self, client, key, model, objectives, names, batch, timeout):
+        self.client, self.key, self.model, self.timeout = client, key, model, timeout
         self.objectives, self.names, self.batch = objectives, names, batch
         self.X, self.values, self.status = [], [], []
 
@@ -111,7 +113,13 @@ class _Engine:
         futures = self.client.map(evaluate_batch, [self.key] * len(parts), [self.model] * len(parts), parts,
                                   [self.objectives] * len(parts), [self.names] * len(parts), backend=backend(),
                                   pure=False)
-        results = self.client.gather(futures)
+        try:
+            results = gather(self.client, futures, self.timeout)
+        except NoWorkers as exc:
+            raise NoWorkers(f"pareto stopped: {exc}; nothing was written") from None
+        finally:
+            with contextlib.suppress(Exception):
+                self.client.cancel([f for f in futures if not f.done()])
         out = {k: np.concatenate([r[k] for r in results]) for k in ("values", "status")}
         self.X.append(X.copy())
         self.values.append(out["values"])
@@ -122,13 +130,13 @@ class _Engine:
 def pareto_front(model: Manipulator, objectives=("gfni", "reach"), seed: int = 0, scheduler=None,
                  population: int = 40, generations: int = 30, initial="default", workers: int | None = None,
                  batch: int | None = None, progress=None, connect_timeout: float | None = None,
-                 max_memory=None) -> ParetoResult:
+                 max_memory=None, worker_timeout: float | None = None) -> ParetoResult:
     """NSGA-II (pymoo) over ``model``'s [design] variables for two or more ``objectives``.
 
     population : individuals per generation; generations : NSGA-II generations (evaluations about
     population x generations); seed : seeds the Sobol' start and pymoo; initial : "default" (inject the
     model's design), None (none), or an (j, k) array of designs to inject; scheduler / workers as for
-    :func:`redkin.explore.run_sweep`; progress : callable(generation, evaluations, front size) or None.
+    :func:`redkin.explore.run_sweep` (also worker_timeout); progress : callable(generation, evaluations, front size) or None.
     NoUsableDataError when no evaluated design is ok.
     """
     from pymoo.algorithms.moo.nsga2 import NSGA2
@@ -173,11 +181,12 @@ def pareto_front(model: Manipulator, objectives=("gfni", "reach"), seed: int = 0
         if population > X0.shape[0] else X0
     if connect_timeout is None:
         from .engine import CONNECT_TIMEOUT as connect_timeout
+    timeout = worker_timeout_of(worker_timeout)
     constraints = problem.constraints
     column = {n: j for j, n in enumerate(names)}
 
     with dask_client(scheduler, workers, connect_timeout) as client:
-        engine = _Engine(client, st.fingerprint(settings), model, objectives, names, batch)
+        engine = _Engine(client, st.fingerprint(settings), model, objectives, names, batch, timeout)
 
         class Design(Problem):
             def __init__(self):

@@ -280,8 +280,9 @@ def create_store(path, settings: dict, X: np.ndarray, batch: int, names, n: int,
     return p / LOCK
 
 
-def open_store(path, mode: str = "r"):
-    """The zarr group of a sweep store (StoreError when ``path`` is none)."""
+def open_store(path, mode: str = "r", check: bool = False):
+    """The zarr group of a sweep store (StoreError when ``path`` is none); ``check``: and its metadata
+    trusted (:func:`check_store`)."""
     import zarr
 
     p = Path(path)
@@ -293,12 +294,14 @@ def open_store(path, mode: str = "r"):
         group = zarr.open_group(str(p), mode=mode)
     except Exception as exc:  # metadata that zarr cannot read
         raise _edited(p, f"its zarr metadata cannot be read ({type(exc).__name__}: {' '.join(str(exc).split())[:120]})") from None
-    try:
-        check_store(group, p)
-    except StoreError:
-        raise
-    except Exception as exc:  # metadata of a form check_store does not expect
-        raise _edited(p, f"its metadata cannot be read ({type(exc).__name__}: {' '.join(str(exc).split())[:120]})") from None
+    if check:
+        try:
+            check_store(group, p)
+        except StoreError:
+            raise
+        except Exception as exc:  # metadata of a form check_store does not expect
+            raise _edited(p, f"its metadata cannot be read ({type(exc).__name__}: "
+                             f"{' '.join(str(exc).split())[:120]})") from None
     return group
 
 

@@ -141,7 +141,7 @@ def _bar(progress, total: int, done: int, desc: str):
 def run_sweep(model: Manipulator, store, designs=None, grid=None, sampler="sobol", seed: int = 0,
               objectives=DEFAULT_OBJECTIVES, scheduler=None, batch: int | None = None, resume: bool = False,
               progress=True, workers: int | None = None, overwrite: bool = False, max_memory=None,
-              connect_timeout: float | None = None) -> SweepResult:
+              connect_timeout: float | None = None, worker_timeout: float | None = None) -> SweepResult:
     """Evaluate designs of ``model``'s [design] variables on Dask and store them (see the module docstring).
 
     designs : a count of sampled designs (default 256), or an explicit (D, k) array; grid : a grid SPEC
@@ -153,7 +153,9 @@ def run_sweep(model: Manipulator, store, designs=None, grid=None, sampler="sobol
         a batch is one kernel call: explore.batched). resume : continue ``store`` (a store of
         other settings is refused), evaluating no finished batch (a missing store is started). progress :
         True (a bar on a terminal), False, or a callable (designs stored, total) called after each stored
-        batch. overwrite : replace an existing store.
+        batch. overwrite : replace an existing store. worker_timeout : seconds to wait while the cluster
+        has no worker before the run stops (SweepStopped, the finished batches kept; default
+        ``$REDKIN_WORKER_TIMEOUT``, else :data:`redkin.explore.engine.WORKER_TIMEOUT`).
     Returns the :class:`SweepResult` of the store; ``evaluations`` counts the designs this run evaluated.
     """
     from ..io import design_problem
@@ -172,6 +174,9 @@ def run_sweep(model: Manipulator, store, designs=None, grid=None, sampler="sobol
         batch = count(batch, "batch", 1, MAX_BATCH)
     if connect_timeout is None:
         from .engine import CONNECT_TIMEOUT as connect_timeout
+    from .engine import worker_timeout as checked_timeout
+
+    timeout = checked_timeout(worker_timeout)
     from ..workspace import GFNI_BYTES_PER_SAMPLE, workspace_bytes
 
     problem.grid.require_memory(workspace_bytes(model, problem.grid, GFNI_BYTES_PER_SAMPLE) / problem.grid.size,
@@ -183,7 +188,7 @@ def run_sweep(model: Manipulator, store, designs=None, grid=None, sampler="sobol
     resuming = resume and st.is_store(path)
     lock = None
     if resuming:
-        group = st.open_store(path, "r+")
+        group = st.open_store(path, "r+", check=True)
         st.check_settings(group, settings, path)
         if batch is not None and batch != int(group.attrs["batch"]):
             raise InputError(f"batch: the store holds batches of {group.attrs['batch']} designs; resume with "
@@ -210,7 +215,7 @@ def run_sweep(model: Manipulator, store, designs=None, grid=None, sampler="sobol
             Xs = group["x"][:]
             todo = [b for b, done in enumerate(st.finished_batches(group, path)) if not done]
             evaluations = _evaluate(client, group, model, settings, objectives, names, Xs, todo, batch, run,
-                                    progress, D)
+                                    progress, D, timeout)
     finally:
         if lock is not None:
             st.release_lock(lock)
@@ -244,10 +249,9 @@ def _with(result: SweepResult, **changes) -> SweepResult:
     return replace(result, **changes)
 
 
-def _evaluate(client, group, model, settings, objectives, names, X, todo, batch, run, progress, D) -> int:
+def _evaluate(client, group, model, settings, objectives, names, X, todo, batch, run, progress, D, timeout) -> int:
     """Submit one task per unfinished batch; store each as it completes; return the designs evaluated."""
-    from distributed import as_completed
-
+    from .engine import NoWorkers, completed
     from .objectives import evaluate_batch
 
     key = st.fingerprint(settings)
@@ -261,22 +265,26 @@ def _evaluate(client, group, model, settings, objectives, names, X, todo, batch,
             f = client.submit(evaluate_batch, key, model, X[b * batch:(b + 1) * batch], objectives, names,
                               backend=backend(), key=f"redkin-sweep-{key[:16]}-r{run}-b{b}of{nb}", pure=False)
             futures[f] = b
-        for f in as_completed(list(futures)):
-            b = futures.pop(f)
-            try:
-                result = f.result()
-            except Exception as exc:  # the cluster gave up on a batch (e.g. its workers kept dying)
-                raise SweepStopped(
-                    f"sweep stopped: batch {b + 1} of {nb} failed on the cluster ({type(exc).__name__}: "
-                    f"{' '.join(str(exc).split())[:200]}); the store keeps every finished batch: run again with "
-                    "--resume") from exc
-            st.write_batch(group, b, result, run)
-            evaluations += int(result["evaluations"])
-            done_designs += result["status"].size
-            if bar is not None:
-                bar.update(result["status"].size)
-            elif callable(progress):
-                progress(done_designs, D)
+        try:
+            for f, result, error in completed(client, list(futures), timeout):
+                b = futures.pop(f)
+                if error is not None:  # the cluster gave up on a batch (e.g. its workers kept dying)
+                    exc = error
+                    raise SweepStopped(
+                        f"sweep stopped: batch {b + 1} of {nb} failed on the cluster ({type(exc).__name__}: "
+                        f"{' '.join(str(exc).split())[:200]}); the store keeps every finished batch: run again with "
+                        "--resume") from exc
+                st.write_batch(group, b, result, run)
+                evaluations += int(result["evaluations"])
+                done_designs += result["status"].size
+                if bar is not None:
+                    bar.update(result["status"].size)
+                elif callable(progress):
+                    progress(done_designs, D)
+        except NoWorkers as exc:
+            kept = nb - len(futures)
+            raise SweepStopped(f"sweep stopped: {exc}; the store keeps every finished batch ({kept} of {nb}): "
+                               "run again with --resume") from None
     finally:
         if futures:
             with contextlib.suppress(Exception):
@@ -293,7 +301,7 @@ def open_sweep(store) -> SweepResult:
     missing or unreadable: its values are not results (``redkin sweep --resume`` evaluates it again).
     """
     path = Path(store)
-    group = st.open_store(path, "r")
+    group = st.open_store(path, "r", check=True)
     data, damaged = st.read_store(group, path)
     if damaged:
         b, why = next(iter(damaged.items()))
