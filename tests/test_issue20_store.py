@@ -324,3 +324,66 @@ def test_a_cluster_whose_workers_died_stops_within_the_worker_timeout(B, tmp_pat
             worker.kill()
             worker.wait()
         cluster.close()
+
+
+# ---------------------------------------------------------------- case 5: a full disk while the store is created
+
+
+def test_a_full_disk_while_creating_the_store_is_one_line_and_leaves_nothing(B, tmp_path, capsys, monkeypatch):
+    import errno
+
+    import zarr.storage._local as local
+
+    put, calls = local._put, []
+
+    def full_disk(path, value, exclusive=False):  # the 5th write finds the disk full, the others are slow
+        calls.append(path)
+        if len(calls) == 5:
+            raise OSError(errno.ENOSPC, "No space left on device", str(path))
+        time.sleep(0.05)
+        return put(path, value, exclusive)
+
+    monkeypatch.setattr(local, "_put", full_disk)
+    monkeypatch.setattr("redkin.explore.engine.dask_client", lambda *a, **k: pytest.fail("a cluster started"))
+    out = tmp_path / "full.zarr"
+    rc = main(["sweep", "B", "--out", str(out), "--designs", "400", "--batch", "2"])
+    err = one_line(capsys)
+    assert rc == 1 and "No space left on device" in err and str(out) in err
+    time.sleep(0.5)  # writes that were in flight have ended
+    assert not list(tmp_path.iterdir())  # no store, no temporary
+
+
+# ---------------------------------------------------------------- case 6: output paths first, Ctrl-C
+
+
+def test_out_through_a_symlink_is_checked_before_any_cluster(B, engine, tmp_path, capsys, monkeypatch):
+    real = tmp_path / "real"
+    real.mkdir()
+    (tmp_path / "link").symlink_to(real)
+    assert cli_sweep(engine, tmp_path / "link") == 0
+    capsys.readouterr()
+    assert st.is_store(real) and open_sweep(tmp_path / "link").complete
+    (tmp_path / "dangling").symlink_to(tmp_path / "nowhere")
+    monkeypatch.setattr("redkin.explore.engine.dask_client", lambda *a, **k: pytest.fail("a cluster started"))
+    assert main(["sweep", "B", "--out", str(tmp_path / "dangling"), "--designs", "4"]) == 2
+    assert "symbolic link" in one_line(capsys)
+
+
+def test_ctrl_c_of_a_sweep_is_one_line(tmp_path):
+    import signal
+
+    out = tmp_path / "c.zarr"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT / "src"), os.environ.get("PYTHONPATH", "")])}
+    p = subprocess.Popen([sys.executable, "-m", "redkin.cli", "sweep", "B", "--out", str(out), "--designs", "400",
+                          "--batch", "2", "--workers", "1"], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                         text=True, start_new_session=True)
+    try:
+        t0 = time.time()
+        while not (out / "status" / "c").is_dir() and time.time() - t0 < 60:  # the worker is busy
+            time.sleep(0.05)
+        os.killpg(p.pid, signal.SIGINT)  # as a terminal does: the whole process group
+        _, err = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+    assert p.returncode == 130 and err.strip() == "redkin sweep: interrupted", err[-2000:]

@@ -143,6 +143,30 @@ def checked_workers(workers) -> int:
     return available_cores() if workers is None else count(workers, "workers", 1, 4096)
 
 
+def _forget_unstarted_clusters() -> None:
+    """Drop the clusters whose start never finished from distributed's close-at-exit registry (closing
+    one raises at exit); their processes end with this one."""
+    from distributed.deploy.spec import SpecCluster
+
+    for c in list(SpecCluster._instances):
+        if str(getattr(getattr(c, "status", None), "name", "")) == "init":
+            SpecCluster._instances.discard(c)
+
+
+@contextlib.contextmanager
+def _quiet():
+    """distributed's loggers silenced (CRITICAL only) while a cluster or client closes."""
+    loggers = [logging.getLogger(name) for name in ("distributed", "tornado", "asyncio")]
+    levels = [lg.level for lg in loggers]
+    for lg in loggers:
+        lg.setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        for lg, level in zip(loggers, levels):
+            lg.setLevel(level)
+
+
 @contextlib.contextmanager
 def dask_client(scheduler=None, workers=None, timeout: float = CONNECT_TIMEOUT):
     """Yield a ``distributed.Client`` for the sweep (see the module docstring)."""
@@ -157,16 +181,20 @@ def dask_client(scheduler=None, workers=None, timeout: float = CONNECT_TIMEOUT):
         try:
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
                                    silence_logs=logging.ERROR, env={"REDKIN_THREADS": "1"},
+                                   preload=["redkin.explore._worker"],  # workers ignore SIGINT
                                    scheduler_kwargs={"dashboard_address": ":0"})  # no fixed port (8787)
             client = Client(cluster, timeout=max(timeout, 30))
             yield client
         finally:
-            with contextlib.suppress(Exception):
-                if client is not None:
-                    client.close()
-            with contextlib.suppress(Exception):
-                if cluster is not None:
-                    cluster.close()
+            with _quiet():  # a worker's or the scheduler's complaints while closing are no news
+                with contextlib.suppress(Exception):
+                    if client is not None:
+                        client.close()
+                with contextlib.suppress(Exception):
+                    if cluster is not None:
+                        cluster.close()
+                    else:  # its start was interrupted: no traceback at exit from closing a half-built one
+                        _forget_unstarted_clusters()
         return
     if workers is not None:
         raise InputError("--workers: only for the local cluster; an existing cluster (--scheduler) has its own workers")
@@ -179,7 +207,7 @@ def dask_client(scheduler=None, workers=None, timeout: float = CONNECT_TIMEOUT):
     try:
         yield client
     finally:
-        with contextlib.suppress(Exception):
+        with _quiet(), contextlib.suppress(Exception):
             client.close()
 
 

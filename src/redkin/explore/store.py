@@ -224,13 +224,38 @@ def _layout(group, D: int, k: int, n: int, batch: int, names) -> None:
 
 def check_new_store(path, overwrite: bool = False) -> Path:
     """Check, before any work, that a new store may be written at ``path``: a new or empty directory,
-    or (``overwrite``) any directory; an existing store needs --resume or --overwrite."""
+    or (``overwrite``) any directory; an existing store needs --resume or --overwrite. A symbolic link
+    to a directory stands for that directory (returned resolved); a link to nothing is refused."""
     p = check_directory(path, "--out", overwrite=True, kind=KIND)
+    if p.is_symlink():
+        if not p.is_dir():
+            raise StoreError(f"--out: {show(p)} is a symbolic link to {show(os.readlink(p))}, which is not a "
+                             "directory; give a directory or a new path")
+        p = check_directory(p.resolve(), "--out", overwrite=True, kind=KIND)
     if p.exists() and any(p.iterdir()) and not overwrite:
         what = "a sweep store" if is_store(p) else "not empty"
         raise StoreError(f"--out: {show(p)} is {what}; use --resume to continue it or {OVERWRITE_OPTION} to "
                          "replace it (everything in it is deleted)")
     return p
+
+
+#: Chunks of ``x`` written by one call when a store is created (zarr writes a call's chunks concurrently).
+X_BLOCK = 64
+
+
+def _remove_tree(path: Path, settle: float = 0.2, patience: float = 5.0) -> None:
+    """Remove ``path`` and keep removing it until it has stayed absent for ``settle`` seconds: a write
+    that zarr still had in flight when another one failed may create it again."""
+    import time
+
+    t0 = gone_since = time.monotonic()
+    while time.monotonic() - t0 < patience:
+        if path.exists():
+            shutil.rmtree(path, ignore_errors=True)
+            gone_since = time.monotonic()
+        elif time.monotonic() - gone_since >= settle:
+            return
+        time.sleep(0.02)
 
 
 def create_store(path, settings: dict, X: np.ndarray, batch: int, names, n: int, overwrite: bool = False) -> Path:
@@ -247,16 +272,22 @@ def create_store(path, settings: dict, X: np.ndarray, batch: int, names, n: int,
     tmp = Path(tempfile.mkdtemp(prefix=f".{safe_component(p.name)}.", suffix=".redkin-tmp", dir=parent))
     swapped = False
     try:
-        group = zarr.open_group(str(tmp), mode="w")
-        D, k = X.shape
-        _layout(group, D, k, n, batch, names)
-        write_x(group, 0, X)
-        group.attrs.update({"format": FORMAT, "settings": settings, "fingerprint": fingerprint(settings),
-                            "batch": int(batch), "value_names": list(names), "runs": 0,
-                            "redkin": __version__, EVERY_CHUNK: True,
-                            "field_fingerprints": field_fingerprints(settings)})
-        (tmp / MARKER).write_text(f"written by redkin {KIND}; a zarr store of design evaluations\n")
-        _write_lock(tmp / LOCK)
+        try:
+            group = zarr.open_group(str(tmp), mode="w")
+            D, k = X.shape
+            _layout(group, D, k, n, batch, names)
+            for lo in range(0, D, X_BLOCK * batch):  # a bounded number of chunk writes in flight
+                write_x(group, lo, X[lo:lo + X_BLOCK * batch])
+            group.attrs.update({"format": FORMAT, "settings": settings, "fingerprint": fingerprint(settings),
+                                "batch": int(batch), "value_names": list(names), "runs": 0,
+                                "redkin": __version__, EVERY_CHUNK: True,
+                                "field_fingerprints": field_fingerprints(settings)})
+            (tmp / MARKER).write_text(f"written by redkin {KIND}; a zarr store of design evaluations\n")
+            _write_lock(tmp / LOCK)
+        except OSError as exc:  # a full disk, a quota, ...: nothing of the new store is kept
+            _remove_tree(tmp)
+            raise OSError(exc.errno, f"{exc.strerror or exc} while creating the store (nothing was kept)",
+                          str(p)) from None
         if old_lock is not None or (overwrite and p.exists() and any(p.iterdir())):  # replace, as asked
             aside = Path(tempfile.mkdtemp(prefix=f".{safe_component(p.name)}.", suffix=".redkin-old", dir=parent))
             os.rmdir(aside)

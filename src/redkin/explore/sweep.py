@@ -27,7 +27,7 @@ from ..kernels.backend import backend
 from ..model import Manipulator
 from ..workspace import count, seed_value
 from . import store as st
-from .engine import dask_client, total_threads
+from .engine import checked_workers, dask_client, total_threads
 from .objectives import DEFAULT_OBJECTIVES, FAILED, INFEASIBLE, OK, PENDING, STATUS_NAMES, checked_objectives, value_names
 from .samplers import MAX_DESIGNS, SAMPLERS, grid_counts, grid_designs, sample_designs
 
@@ -197,13 +197,13 @@ def run_sweep(model: Manipulator, store, designs=None, grid=None, sampler="sobol
     else:
         st.check_new_store(path, overwrite)
     try:
+        if not resuming and scheduler is None:  # the store exists before a local cluster starts
+            batch = _default_batch(batch, problem, names, D, checked_workers(workers))
+            lock = st.create_store(path, settings, X, batch, names, problem.grid.n, overwrite)
+            group = st.open_store(path, "r+")
         with dask_client(scheduler, workers, connect_timeout) as client:
-            if not resuming:
-                if batch is None:
-                    from .batched import BatchEvaluator
-
-                    cap = DEFAULT_MAX_BATCH if BatchEvaluator.of(problem, names) is None else DEFAULT_MAX_BATCH_BATCHED
-                    batch = max(1, min(cap, math.ceil(D / (4 * total_threads(client)))))
+            if not resuming and lock is None:  # an existing cluster: its threads decide the batch
+                batch = _default_batch(batch, problem, names, D, total_threads(client))
                 lock = st.create_store(path, settings, X, batch, names, problem.grid.n, overwrite)
                 group = st.open_store(path, "r+")
             batch = int(group.attrs["batch"])
@@ -221,6 +221,16 @@ def run_sweep(model: Manipulator, store, designs=None, grid=None, sampler="sobol
             st.release_lock(lock)
     result = open_sweep(path)
     return _with(result, evaluations=evaluations, batches=len(todo), wall_seconds=time.perf_counter() - t0)
+
+
+def _default_batch(batch, problem, names, D: int, threads: int) -> int:
+    """``batch``, or about D / (4 x worker threads), at most DEFAULT_MAX_BATCH(_BATCHED)."""
+    if batch is not None:
+        return batch
+    from .batched import BatchEvaluator
+
+    cap = DEFAULT_MAX_BATCH if BatchEvaluator.of(problem, names) is None else DEFAULT_MAX_BATCH_BATCHED
+    return max(1, min(cap, math.ceil(D / (4 * threads))))
 
 
 def _restore_designs(group, path: Path, X: np.ndarray, batch: int) -> None:
