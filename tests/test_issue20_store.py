@@ -344,7 +344,7 @@ def test_a_full_disk_while_creating_the_store_is_one_line_and_leaves_nothing(B, 
         return put(path, value, exclusive)
 
     monkeypatch.setattr(local, "_put", full_disk)
-    monkeypatch.setattr("redkin.explore.engine.dask_client", lambda *a, **k: pytest.fail("a cluster started"))
+    monkeypatch.setattr("redkin.explore.sweep.dask_client", lambda *a, **k: pytest.fail("a cluster started"))
     out = tmp_path / "full.zarr"
     rc = main(["sweep", "B", "--out", str(out), "--designs", "400", "--batch", "2"])
     err = one_line(capsys)
@@ -364,7 +364,7 @@ def test_out_through_a_symlink_is_checked_before_any_cluster(B, engine, tmp_path
     capsys.readouterr()
     assert st.is_store(real) and open_sweep(tmp_path / "link").complete
     (tmp_path / "dangling").symlink_to(tmp_path / "nowhere")
-    monkeypatch.setattr("redkin.explore.engine.dask_client", lambda *a, **k: pytest.fail("a cluster started"))
+    monkeypatch.setattr("redkin.explore.sweep.dask_client", lambda *a, **k: pytest.fail("a cluster started"))
     assert main(["sweep", "B", "--out", str(tmp_path / "dangling"), "--designs", "4"]) == 2
     assert "symbolic link" in one_line(capsys)
 
@@ -375,12 +375,14 @@ def test_ctrl_c_of_a_sweep_is_one_line(tmp_path):
     out = tmp_path / "c.zarr"
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT / "src"), os.environ.get("PYTHONPATH", "")])}
     p = subprocess.Popen([sys.executable, "-m", "redkin.cli", "sweep", "B", "--out", str(out), "--designs", "400",
-                          "--batch", "2", "--workers", "1"], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                          "--batch", "4", "--workers", "2"], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                          text=True, start_new_session=True)
     try:
         t0 = time.time()
-        while not (out / "status" / "c").is_dir() and time.time() - t0 < 60:  # the worker is busy
-            time.sleep(0.05)
+        while time.time() - t0 < 60:  # until the worker has stored a few batches: it is busy
+            if (out / "status" / "c").is_dir() and len(os.listdir(out / "status" / "c")) >= 1:
+                break
+            time.sleep(0.02)
         os.killpg(p.pid, signal.SIGINT)  # as a terminal does: the whole process group
         _, err = p.communicate(timeout=60)
     finally:

@@ -154,9 +154,12 @@ def _forget_unstarted_clusters() -> None:
 
 
 @contextlib.contextmanager
-def _quiet():
-    """distributed's loggers silenced (CRITICAL only) while a cluster or client closes."""
-    loggers = [logging.getLogger(name) for name in ("distributed", "tornado", "asyncio")]
+def _quiet(names=("distributed", "tornado", "asyncio")):
+    """distributed's loggers silenced (CRITICAL only) while a cluster or client closes (tornado's and
+    asyncio's for a whole run: an interrupted wait logs its cancelled callback there)."""
+    known = list(logging.root.manager.loggerDict)  # a child with a level of its own is silenced too
+    loggers = [logging.getLogger(n) for n in names] + [logging.getLogger(k) for k in known
+                                                        if k.startswith(tuple(f"{n}." for n in names))]
     levels = [lg.level for lg in loggers]
     for lg in loggers:
         lg.setLevel(logging.CRITICAL)
@@ -184,7 +187,8 @@ def dask_client(scheduler=None, workers=None, timeout: float = CONNECT_TIMEOUT):
                                    preload=["redkin.explore._worker"],  # workers ignore SIGINT
                                    scheduler_kwargs={"dashboard_address": ":0"})  # no fixed port (8787)
             client = Client(cluster, timeout=max(timeout, 30))
-            yield client
+            with _quiet(("tornado", "asyncio")):
+                yield client
         finally:
             with _quiet():  # a worker's or the scheduler's complaints while closing are no news
                 with contextlib.suppress(Exception):
@@ -205,7 +209,8 @@ def dask_client(scheduler=None, workers=None, timeout: float = CONNECT_TIMEOUT):
         raise InputError(f"--scheduler: no Dask scheduler answers at {address} within {timeout:g} s "
                          f"({type(exc).__name__}); start one (dask scheduler) or check the address") from None
     try:
-        yield client
+        with _quiet(("tornado", "asyncio")):
+            yield client
     finally:
         with _quiet(), contextlib.suppress(Exception):
             client.close()
