@@ -389,3 +389,27 @@ def test_ctrl_c_of_a_sweep_is_one_line(tmp_path):
         if p.poll() is None:
             os.killpg(p.pid, signal.SIGKILL)
     assert p.returncode == 130 and err.strip() == "redkin sweep: interrupted", err[-2000:]
+
+
+# ---------------------------------------------------------------- case 8: the name optimize builds
+
+
+def test_optimize_of_a_model_with_a_64_character_name_writes_a_valid_optimum(B, tmp_path, capsys):
+    from redkin.design import derived_name
+    from redkin.io import load_model, save_model
+    from redkin.model import NAME_PATTERN
+
+    long = "B" + "x" * 63
+    assert derived_name("B", "-optimum") == "B-optimum"
+    for name in (long, long[:-1] + "y", "B" * 56, "B" * 57):
+        d = derived_name(name, "-optimum")
+        assert NAME_PATTERN.fullmatch(d) and len(d) <= 64 and d.endswith("-optimum")
+    assert derived_name(long, "-optimum") != derived_name(long[:-1] + "y", "-optimum")  # kept apart
+    assert derived_name("B" * 56, "-optimum") == "B" * 56 + "-optimum"
+    path = tmp_path / "long.toml"
+    save_model(B.replace(name=long), path)
+    rc = main(["optimize", str(path), "--maxiter", "2", "--out", str(tmp_path / "opt")])
+    capsys.readouterr()
+    assert rc == 0
+    optimum = load_model(tmp_path / "opt" / "optimum.toml")
+    assert optimum.name == derived_name(long, "-optimum") and optimum.name.startswith("B" + "x" * 46)

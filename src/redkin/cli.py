@@ -744,7 +744,7 @@ def _optimize_model(args, out) -> int:
     """`redkin optimize MODEL`: GFNI over the variables of the model's [design] table (issue #11)."""
     from tqdm import tqdm
 
-    from .design import optimize_design
+    from .design import derived_name, optimize_design
     from .io import design_problem, save_model
 
     model = _model(args.model)
@@ -761,7 +761,7 @@ def _optimize_model(args, out) -> int:
                               progress=lambda k, best: (bar.update(k), bar.set_postfix(gfni=f"{best:.5f}")))
     if not np.isfinite(res.gfni):
         raise NoUsableDataError(f"no design with a finite GFNI was found ({res.evaluations} evaluations); nothing written")
-    optimum = problem.model(res.lam, name=f"{model.name}-optimum")
+    optimum = problem.model(res.lam, name=derived_name(model.name, "-optimum"))  # valid whatever the name's length
     _, report = problem.evaluate(res.lam)
     active = problem.active_bounds(res.lam)
     binding = problem.active_constraints(res.lam)  # constraints a small step would break

@@ -35,6 +35,19 @@ from .workspace import (
 LAMBDA0 = np.array([0.6, 0.4, 1.2, 0.7])  # initial design, the paper's Ref. [16]
 LAMBDA_PAPER = np.array([0.90, 0.60, 1.54, 0.40])  # the optimum the paper reports, Eq. (32)
 
+
+def derived_name(name: str, suffix: str, limit: int = 64) -> str:
+    """``name + suffix`` (e.g. 'B-optimum'), a valid model name (model.NAME_RULE) also when ``name`` is
+    already near the length limit: the name is then cut and an 8-digit hash of the whole of it keeps
+    two long names apart ('<first characters>-<sha256[:8]><suffix>', exactly ``limit`` characters)."""
+    import hashlib
+
+    if len(name) + len(suffix) <= limit:
+        return name + suffix
+    digest = hashlib.sha256(name.encode("utf-8")).hexdigest()[:8]
+    return f"{name[:limit - len(suffix) - 9]}-{digest}{suffix}"
+
+
 #: What the local optimiser sees for GFNI = +inf (every window holds an unreachable sample):
 #: a finite plateau above any reachable design's GFNI keeps Nelder-Mead's arithmetic finite.
 INFEASIBLE = 1e3
