@@ -413,3 +413,48 @@ def test_optimize_of_a_model_with_a_64_character_name_writes_a_valid_optimum(B, 
     assert rc == 0
     optimum = load_model(tmp_path / "opt" / "optimum.toml")
     assert optimum.name == derived_name(long, "-optimum") and optimum.name.startswith("B" + "x" * 46)
+
+
+# ---------------------------------------------------------------- case 7: --max-memory and SIGTERM of a big sweep
+
+
+def _cli(args, **kw):
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT / "src"), os.environ.get("PYTHONPATH", "")])}
+    return subprocess.Popen([sys.executable, "-m", "redkin.cli", *args], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, **kw)
+
+
+def test_a_sweep_over_max_memory_is_refused_before_any_design_is_drawn(tmp_path):
+    import resource
+
+    from redkin.explore.sweep import sweep_bytes
+
+    t0 = time.perf_counter()
+    p = _cli(["sweep", "B", "--out", str(tmp_path / "big.zarr"), "--designs", "100000000", "--max-memory", "500M"])
+    _, err = p.communicate(timeout=120)
+    rss = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss * 1024  # [B] (Linux: KiB)
+    assert p.returncode == 2 and len(err.strip().splitlines()) == 1, err
+    assert "a sweep of 100000000 designs (the designs and their stored values on this machine) needs about" in err
+    assert "500.0 MiB allowed" in err
+    assert rss < 1.5e9 and time.perf_counter() - t0 < 60 and not (tmp_path / "big.zarr").exists()
+    # the estimate: 10^8 designs of 4 variables hold at least the designs themselves (3.2 GB) twice
+    assert sweep_bytes(10**8, 4, 3, 2) >= 2 * 10**8 * 4 * 8
+
+
+def test_sigterm_ends_a_big_sweep_within_seconds(tmp_path):
+    import signal
+
+    p = _cli(["sweep", "B", "--out", str(tmp_path / "big.zarr"), "--designs", "20000000", "--max-memory", "8G",
+              "--workers", "1"])
+    try:
+        time.sleep(4.0)  # drawing the designs, writing the store or starting the cluster
+        t0 = time.perf_counter()
+        p.send_signal(signal.SIGTERM)
+        _, err = p.communicate(timeout=30)
+        took = time.perf_counter() - t0
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+    assert p.returncode == 143 and err.strip().endswith("redkin sweep: terminated"), err[-2000:]
+    assert took < 10

@@ -91,14 +91,24 @@ class SweepResult:
         return {name: int(np.count_nonzero(self.status == code)) for code, name in STATUS_NAMES.items()}
 
 
-def _designs(problem, designs, grid, sampler, seed):
-    """(X (D, k), sampler name, description of the design set for the settings)."""
+def sweep_bytes(D: int, k: int, n: int, values: int, batch: int = 1) -> float:
+    """Bytes the client of a sweep of D designs holds at most [B]: the designs (D, k) twice (drawn and
+    the batches sent), and every per-design array of the store twice (as read and in the SweepResult:
+    ``values`` values, the window (2 n), status, reason, run, seconds), plus a task's bookkeeping per batch."""
+    per_design = 2 * 8 * k + 2 * (8 * values + 16 * n + 1 + 16 + 2 + 8)
+    return float(D) * per_design + 20_000.0 * math.ceil(D / max(1, batch))
+
+
+def _designs(problem, designs, grid, sampler, seed, check=lambda D: None):
+    """(X (D, k), sampler name, description of the design set for the settings); ``check(D)`` is called
+    before any design is drawn (the memory bound)."""
     if grid is not None:
         if designs is not None:
             raise InputError("designs/grid: give one of them (a count of sampled designs, or a grid SPEC)")
         if sampler not in (None, "grid"):
             raise InputError(f"sampler: a grid SPEC is the grid sampler, got sampler {sampler!r}")
         counts = grid_counts(grid, problem.names)
+        check(math.prod(counts))
         X = grid_designs(problem.lower, problem.upper, problem.lambda0, counts)
         return X, "grid", {"grid": list(counts)}
     if sampler == "grid":
@@ -108,11 +118,13 @@ def _designs(problem, designs, grid, sampler, seed):
         if X.ndim != 2 or X.shape[1] != problem.lambda0.size or not np.isfinite(X).all() or not 1 <= X.shape[0] <= MAX_DESIGNS:
             raise InputError(f"designs: expected a count or a finite ({'D'}, {problem.lambda0.size}) array of "
                              f"{', '.join(problem.names)}, got shape {np.shape(designs)}")
+        check(X.shape[0])
         return X, "given", {"designs_sha256": hashlib.sha256(X.tobytes()).hexdigest()}
     sampler = "sobol" if sampler is None else sampler
     if sampler not in SAMPLERS:
         raise InputError(f"sampler: expected one of {', '.join(SAMPLERS)}, got {sampler!r}")
     D = count(DEFAULT_DESIGNS if designs is None else designs, "designs", 1, MAX_DESIGNS)
+    check(D)
     return sample_designs(sampler, D, problem.lower, problem.upper, seed), sampler, {"designs": D}
 
 
@@ -181,7 +193,14 @@ def run_sweep(model: Manipulator, store, designs=None, grid=None, sampler="sobol
 
     problem.grid.require_memory(workspace_bytes(model, problem.grid, GFNI_BYTES_PER_SAMPLE) / problem.grid.size,
                                 "one design's workspace grid", max_memory)  # before any cluster starts
-    X, sampler, design_set = _designs(problem, designs, grid, sampler, seed)
+    from ..errors import require_memory
+
+    def check(D):  # before a design is drawn: the client's memory grows with the designs
+        b = batch or DEFAULT_MAX_BATCH
+        require_memory(sweep_bytes(D, problem.lambda0.size, problem.grid.n, len(names), b),
+                       f"a sweep of {D} designs (the designs and their stored values on this machine)", max_memory)
+
+    X, sampler, design_set = _designs(problem, designs, grid, sampler, seed, check)
     D = X.shape[0]
     settings = sweep_settings(model, problem, objectives, sampler, seed, design_set, D)
     path = Path(store)
@@ -212,7 +231,7 @@ def run_sweep(model: Manipulator, store, designs=None, grid=None, sampler="sobol
             run = int(group.attrs.get("runs", 0)) + 1
             group.attrs["runs"] = run
             group.attrs["redkin"] = __version__
-            Xs = group["x"][:]
+            Xs = X  # the store's designs (checked against them on resume)
             todo = [b for b, done in enumerate(st.finished_batches(group, path)) if not done]
             evaluations = _evaluate(client, group, model, settings, objectives, names, Xs, todo, batch, run,
                                     progress, D, timeout)
