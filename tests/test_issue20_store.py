@@ -240,6 +240,9 @@ def test_the_store_names_the_redkin_that_wrote_it_and_a_newer_one_is_refused(B, 
     assert st.open_store(golden.store).attrs["redkin"] == __version__
     path = tmp_path / "v.zarr"
     sweep(B, engine, path)
+    edit_attrs(path, lambda a: a.update(redkin="0.0.1"))  # an older redkin: read, and named anew by a run
+    assert sweep(B, engine, path, resume=True).batches == 0
+    assert st.open_store(path).attrs["redkin"] == __version__
     edit_attrs(path, lambda a: a.update(redkin="99.0.0"))
     rc = main(["atlas", str(path), "--out", str(tmp_path / "atlas")])
     assert rc == 2 and "written by redkin '99.0.0'" in one_line(capsys)
