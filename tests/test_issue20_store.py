@@ -381,11 +381,8 @@ def test_ctrl_c_of_a_sweep_is_one_line(tmp_path):
                           "--batch", "4", "--workers", "2"], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                          text=True, start_new_session=True)
     try:
-        t0 = time.time()
-        while time.time() - t0 < 60:  # until the worker has stored a few batches: it is busy
-            if (out / "status" / "c").is_dir() and len(os.listdir(out / "status" / "c")) >= 1:
-                break
-            time.sleep(0.02)
+        time.sleep(6.0)  # the cluster is up, its workers busy with the first batches
+        assert p.poll() is None
         os.killpg(p.pid, signal.SIGINT)  # as a terminal does: the whole process group
         _, err = p.communicate(timeout=60)
     finally:
