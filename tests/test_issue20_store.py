@@ -23,7 +23,10 @@ pytest.importorskip("zarr")
 
 from redkin.explore import store as st  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
+import redkin  # noqa: E402
+
+#: The redkin these tests import (a subprocess runs the same one).
+SRC = Path(redkin.__file__).resolve().parents[1]
 
 
 # ---------------------------------------------------------------- case 1: the lock under a race
@@ -376,7 +379,7 @@ def test_ctrl_c_of_a_sweep_is_one_line(tmp_path):
     import signal
 
     out = tmp_path / "c.zarr"
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT / "src"), os.environ.get("PYTHONPATH", "")])}
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(SRC), os.environ.get("PYTHONPATH", "")])}
     p = subprocess.Popen([sys.executable, "-m", "redkin.cli", "sweep", "B", "--out", str(out), "--designs", "400",
                           "--batch", "4", "--workers", "2"], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                          text=True, start_new_session=True)
@@ -419,7 +422,7 @@ def test_optimize_of_a_model_with_a_64_character_name_writes_a_valid_optimum(B, 
 
 
 def _cli(args, **kw):
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT / "src"), os.environ.get("PYTHONPATH", "")])}
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(SRC), os.environ.get("PYTHONPATH", "")])}
     return subprocess.Popen([sys.executable, "-m", "redkin.cli", *args], env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, **kw)
 
@@ -427,16 +430,21 @@ def _cli(args, **kw):
 def test_a_sweep_over_max_memory_is_refused_before_any_design_is_drawn(tmp_path):
     import resource
 
-    from redkin.explore.sweep import sweep_bytes
-
     t0 = time.perf_counter()
     p = _cli(["sweep", "B", "--out", str(tmp_path / "big.zarr"), "--designs", "100000000", "--max-memory", "500M"])
-    _, err = p.communicate(timeout=120)
+    try:
+        _, err = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:  # today's main: it draws 10^8 designs (9.5 GB) instead
+            p.kill()
+            p.wait()
     rss = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss * 1024  # [B] (Linux: KiB)
     assert p.returncode == 2 and len(err.strip().splitlines()) == 1, err
     assert "a sweep of 100000000 designs (the designs and their stored values on this machine) needs about" in err
     assert "500.0 MiB allowed" in err
     assert rss < 1.5e9 and time.perf_counter() - t0 < 60 and not (tmp_path / "big.zarr").exists()
+    from redkin.explore.sweep import sweep_bytes
+
     # the estimate: 10^8 designs of 4 variables hold at least the designs themselves (3.2 GB) twice
     assert sweep_bytes(10**8, 4, 3, 2) >= 2 * 10**8 * 4 * 8
 
