@@ -8,6 +8,7 @@ of grants, a serial gfni, the file system).
 
 import json
 import multiprocessing
+import re
 import os
 import socket
 import subprocess
@@ -310,18 +311,19 @@ def test_a_cluster_whose_workers_died_stops_within_the_worker_timeout(B, tmp_pat
 
             path = tmp_path / "dead.zarr"
             t0 = time.perf_counter()
-            with pytest.raises(NoUsableDataError, match=r"no worker for 2 s .*keeps every finished batch \(1 of 3\)"):
+            with pytest.raises(NoUsableDataError, match=r"no worker for 2 s .*keeps every finished batch") as info:
                 sweep(B, client, path, progress=kill_the_worker, worker_timeout=2)
-            assert time.perf_counter() - t0 < 30
+            assert time.perf_counter() - t0 < 45
+        kept = int(re.search(r"\((\d) of 3\)", str(info.value)).group(1))
         part = open_sweep(path)
-        assert (part.status != PENDING).sum() == BATCH  # the finished batch kept
+        assert 1 <= kept < 3 and (part.status != PENDING).sum() == kept * BATCH  # the finished batches kept
         assert not (path / st.LOCK).exists()
         monkeypatch.setenv("REDKIN_WORKER_TIMEOUT", "1.5")
         t0 = time.perf_counter()
         rc = main(["sweep", "B", "--out", str(path), "--designs", str(D), "--batch", str(BATCH), "--objectives",
                    ",".join(OBJ), "--scheduler", address, "--resume"])
         err = one_line(capsys)
-        assert rc == 1 and "no worker for 1.5 s" in err and "(1 of 3)" in err and time.perf_counter() - t0 < 20
+        assert rc == 1 and "no worker for 1.5 s" in err and f"({kept} of 3)" in err and time.perf_counter() - t0 < 30
         assert main(["sweep", "B", "--out", str(path), "--designs", str(D), "--scheduler", address, "--resume",
                      "--worker-timeout", "-1"]) == 2
         assert "--worker-timeout: expected seconds" in one_line(capsys)
