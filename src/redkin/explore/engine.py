@@ -170,11 +170,30 @@ def _quiet(names=("distributed", "tornado", "asyncio")):
             lg.setLevel(level)
 
 
+class _NoAllExit(logging.Filter):
+    """Drops asyncio's 'Task exception was never retrieved' for distributed's internal AllExit (the
+    gather task that a closed client leaves behind, reported whenever it is collected)."""
+
+    def filter(self, record) -> bool:
+        exc = record.exc_info[1] if record.exc_info else None
+        if exc is None and record.args and isinstance(record.args, dict):
+            exc = record.args.get("exception")
+        ctx = getattr(record, "msg", "")
+        return not (type(exc).__name__ == "AllExit" or ("AllExit" in str(ctx) and "never retrieved" in str(ctx)))
+
+
+def _drop_all_exit() -> None:
+    log = logging.getLogger("asyncio")
+    if not any(isinstance(f, _NoAllExit) for f in log.filters):
+        log.addFilter(_NoAllExit())
+
+
 @contextlib.contextmanager
 def dask_client(scheduler=None, workers=None, timeout: float = CONNECT_TIMEOUT):
     """Yield a ``distributed.Client`` for the sweep (see the module docstring)."""
     from distributed import Client, LocalCluster
 
+    _drop_all_exit()
     if isinstance(scheduler, Client):
         yield scheduler
         return
