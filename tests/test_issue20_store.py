@@ -382,7 +382,7 @@ def test_ctrl_c_of_a_sweep_is_one_line(tmp_path):
 
     out = tmp_path / "c.zarr"
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(SRC), os.environ.get("PYTHONPATH", "")])}
-    p = subprocess.Popen([sys.executable, "-m", "redkin.cli", "sweep", "B", "--out", str(out), "--designs", "400",
+    p = subprocess.Popen([sys.executable, "-m", "redkin.cli", "sweep", "B", "--out", str(out), "--designs", "4000",
                           "--batch", "4", "--workers", "2"], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                          text=True, start_new_session=True)
     try:

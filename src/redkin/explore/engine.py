@@ -155,14 +155,14 @@ def _forget_unstarted_clusters() -> None:
 
 @contextlib.contextmanager
 def _quiet(names=("distributed", "tornado", "asyncio")):
-    """distributed's loggers silenced (CRITICAL only) while a cluster or client closes (tornado's and
+    """distributed's loggers silenced (nothing logged) while a cluster or client closes (tornado's and
     asyncio's for a whole run: an interrupted wait logs its cancelled callback there)."""
     known = list(logging.root.manager.loggerDict)  # a child with a level of its own is silenced too
     loggers = [logging.getLogger(n) for n in names] + [logging.getLogger(k) for k in known
                                                         if k.startswith(tuple(f"{n}." for n in names))]
     levels = [lg.level for lg in loggers]
     for lg in loggers:
-        lg.setLevel(logging.CRITICAL)
+        lg.setLevel(logging.CRITICAL + 1)  # nothing, not even CRITICAL
     try:
         yield
     finally:
