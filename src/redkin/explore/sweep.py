@@ -27,7 +27,7 @@ from ..kernels.backend import backend
 from ..model import Manipulator
 from ..workspace import count, seed_value
 from . import store as st
-from .engine import dask_client, total_threads
+from .engine import checked_workers, dask_client, total_threads
 from .objectives import DEFAULT_OBJECTIVES, FAILED, INFEASIBLE, OK, PENDING, STATUS_NAMES, checked_objectives, value_names
 from .samplers import MAX_DESIGNS, SAMPLERS, grid_counts, grid_designs, sample_designs
 
@@ -91,14 +91,24 @@ class SweepResult:
         return {name: int(np.count_nonzero(self.status == code)) for code, name in STATUS_NAMES.items()}
 
 
-def _designs(problem, designs, grid, sampler, seed):
-    """(X (D, k), sampler name, description of the design set for the settings)."""
+def sweep_bytes(D: int, k: int, n: int, values: int, batch: int = 1) -> float:
+    """Bytes the client of a sweep of D designs holds at most [B]: the designs (D, k) twice (drawn and
+    the batches sent), and every per-design array of the store twice (as read and in the SweepResult:
+    ``values`` values, the window (2 n), status, reason, run, seconds), plus a task's bookkeeping per batch."""
+    per_design = 2 * 8 * k + 2 * (8 * values + 16 * n + 1 + 16 + 2 + 8)
+    return float(D) * per_design + 20_000.0 * math.ceil(D / max(1, batch))
+
+
+def _designs(problem, designs, grid, sampler, seed, check=lambda D: None):
+    """(X (D, k), sampler name, description of the design set for the settings); ``check(D)`` is called
+    before any design is drawn (the memory bound)."""
     if grid is not None:
         if designs is not None:
             raise InputError("designs/grid: give one of them (a count of sampled designs, or a grid SPEC)")
         if sampler not in (None, "grid"):
             raise InputError(f"sampler: a grid SPEC is the grid sampler, got sampler {sampler!r}")
         counts = grid_counts(grid, problem.names)
+        check(math.prod(counts))
         X = grid_designs(problem.lower, problem.upper, problem.lambda0, counts)
         return X, "grid", {"grid": list(counts)}
     if sampler == "grid":
@@ -108,11 +118,13 @@ def _designs(problem, designs, grid, sampler, seed):
         if X.ndim != 2 or X.shape[1] != problem.lambda0.size or not np.isfinite(X).all() or not 1 <= X.shape[0] <= MAX_DESIGNS:
             raise InputError(f"designs: expected a count or a finite ({'D'}, {problem.lambda0.size}) array of "
                              f"{', '.join(problem.names)}, got shape {np.shape(designs)}")
+        check(X.shape[0])
         return X, "given", {"designs_sha256": hashlib.sha256(X.tobytes()).hexdigest()}
     sampler = "sobol" if sampler is None else sampler
     if sampler not in SAMPLERS:
         raise InputError(f"sampler: expected one of {', '.join(SAMPLERS)}, got {sampler!r}")
     D = count(DEFAULT_DESIGNS if designs is None else designs, "designs", 1, MAX_DESIGNS)
+    check(D)
     return sample_designs(sampler, D, problem.lower, problem.upper, seed), sampler, {"designs": D}
 
 
@@ -141,7 +153,7 @@ def _bar(progress, total: int, done: int, desc: str):
 def run_sweep(model: Manipulator, store, designs=None, grid=None, sampler="sobol", seed: int = 0,
               objectives=DEFAULT_OBJECTIVES, scheduler=None, batch: int | None = None, resume: bool = False,
               progress=True, workers: int | None = None, overwrite: bool = False, max_memory=None,
-              connect_timeout: float | None = None) -> SweepResult:
+              connect_timeout: float | None = None, worker_timeout: float | None = None) -> SweepResult:
     """Evaluate designs of ``model``'s [design] variables on Dask and store them (see the module docstring).
 
     designs : a count of sampled designs (default 256), or an explicit (D, k) array; grid : a grid SPEC
@@ -153,7 +165,9 @@ def run_sweep(model: Manipulator, store, designs=None, grid=None, sampler="sobol
         a batch is one kernel call: explore.batched). resume : continue ``store`` (a store of
         other settings is refused), evaluating no finished batch (a missing store is started). progress :
         True (a bar on a terminal), False, or a callable (designs stored, total) called after each stored
-        batch. overwrite : replace an existing store.
+        batch. overwrite : replace an existing store. worker_timeout : seconds to wait while the cluster
+        has no worker before the run stops (SweepStopped, the finished batches kept; default
+        ``$REDKIN_WORKER_TIMEOUT``, else :data:`redkin.explore.engine.WORKER_TIMEOUT`).
     Returns the :class:`SweepResult` of the store; ``evaluations`` counts the designs this run evaluated.
     """
     from ..io import design_problem
@@ -172,18 +186,28 @@ def run_sweep(model: Manipulator, store, designs=None, grid=None, sampler="sobol
         batch = count(batch, "batch", 1, MAX_BATCH)
     if connect_timeout is None:
         from .engine import CONNECT_TIMEOUT as connect_timeout
+    from .engine import worker_timeout as checked_timeout
+
+    timeout = checked_timeout(worker_timeout)
     from ..workspace import GFNI_BYTES_PER_SAMPLE, workspace_bytes
 
     problem.grid.require_memory(workspace_bytes(model, problem.grid, GFNI_BYTES_PER_SAMPLE) / problem.grid.size,
                                 "one design's workspace grid", max_memory)  # before any cluster starts
-    X, sampler, design_set = _designs(problem, designs, grid, sampler, seed)
+    from ..errors import require_memory
+
+    def check(D):  # before a design is drawn: the client's memory grows with the designs
+        b = batch or DEFAULT_MAX_BATCH
+        require_memory(sweep_bytes(D, problem.lambda0.size, problem.grid.n, len(names), b),
+                       f"a sweep of {D} designs (the designs and their stored values on this machine)", max_memory)
+
+    X, sampler, design_set = _designs(problem, designs, grid, sampler, seed, check)
     D = X.shape[0]
     settings = sweep_settings(model, problem, objectives, sampler, seed, design_set, D)
     path = Path(store)
     resuming = resume and st.is_store(path)
     lock = None
     if resuming:
-        group = st.open_store(path, "r+")
+        group = st.open_store(path, "r+", check=True)
         st.check_settings(group, settings, path)
         if batch is not None and batch != int(group.attrs["batch"]):
             raise InputError(f"batch: the store holds batches of {group.attrs['batch']} designs; resume with "
@@ -192,28 +216,60 @@ def run_sweep(model: Manipulator, store, designs=None, grid=None, sampler="sobol
     else:
         st.check_new_store(path, overwrite)
     try:
+        if not resuming and scheduler is None:  # the store exists before a local cluster starts
+            batch = _default_batch(batch, problem, names, D, checked_workers(workers))
+            lock = st.create_store(path, settings, X, batch, names, problem.grid.n, overwrite)
+            group = st.open_store(path, "r+")
         with dask_client(scheduler, workers, connect_timeout) as client:
-            if not resuming:
-                if batch is None:
-                    from .batched import BatchEvaluator
-
-                    cap = DEFAULT_MAX_BATCH if BatchEvaluator.of(problem, names) is None else DEFAULT_MAX_BATCH_BATCHED
-                    batch = max(1, min(cap, math.ceil(D / (4 * total_threads(client)))))
+            if not resuming and lock is None:  # an existing cluster: its threads decide the batch
+                batch = _default_batch(batch, problem, names, D, total_threads(client))
                 lock = st.create_store(path, settings, X, batch, names, problem.grid.n, overwrite)
                 group = st.open_store(path, "r+")
             batch = int(group.attrs["batch"])
+            if resuming:
+                _restore_designs(group, path, X, batch)
             run = int(group.attrs.get("runs", 0)) + 1
             group.attrs["runs"] = run
             group.attrs["redkin"] = __version__
-            Xs = group["x"][:]
-            todo = [b for b, done in enumerate(st.finished_batches(group)) if not done]
+            Xs = X  # the store's designs (checked against them on resume)
+            todo = [b for b, done in enumerate(st.finished_batches(group, path)) if not done]
             evaluations = _evaluate(client, group, model, settings, objectives, names, Xs, todo, batch, run,
-                                    progress, D)
+                                    progress, D, timeout)
     finally:
         if lock is not None:
             st.release_lock(lock)
     result = open_sweep(path)
     return _with(result, evaluations=evaluations, batches=len(todo), wall_seconds=time.perf_counter() - t0)
+
+
+def _default_batch(batch, problem, names, D: int, threads: int) -> int:
+    """``batch``, or about D / (4 x worker threads), at most DEFAULT_MAX_BATCH(_BATCHED)."""
+    if batch is not None:
+        return batch
+    from .batched import BatchEvaluator
+
+    cap = DEFAULT_MAX_BATCH if BatchEvaluator.of(problem, names) is None else DEFAULT_MAX_BATCH_BATCHED
+    return max(1, min(cap, math.ceil(D / (4 * threads))))
+
+
+def _restore_designs(group, path: Path, X: np.ndarray, batch: int) -> None:
+    """Check the store's designs ``x`` against those of its settings, X (D, k): a chunk that is missing or
+    unreadable is written again from X (its batch is then evaluated again: its results are not trusted);
+    a readable chunk that differs is refused (the store was edited: its results are not of these designs)."""
+    stored, bad = st.read_rows(group, path, "x", range(-(-X.shape[0] // batch)))
+    rows = np.zeros(X.shape[0], bool)
+    for b in bad:
+        rows[b * batch:(b + 1) * batch] = True
+    differ = np.flatnonzero(~rows & ~(stored == X).all(axis=1))
+    if differ.size:
+        b = int(differ[0]) // batch
+        raise st.StoreError(f"STORE: {st.show(path)}: chunk x/c/{b}/0 does not hold the designs of the store's "
+                            f"settings (design {int(differ[0]) + 1} differs); the store was edited or damaged "
+                            f"after redkin wrote it (start a new --out, or --overwrite)")
+    for b in bad:
+        lo = b * batch
+        st.write_x(group, lo, X[lo:lo + batch])
+        st.write_pending(group, b)
 
 
 def _with(result: SweepResult, **changes) -> SweepResult:
@@ -222,10 +278,9 @@ def _with(result: SweepResult, **changes) -> SweepResult:
     return replace(result, **changes)
 
 
-def _evaluate(client, group, model, settings, objectives, names, X, todo, batch, run, progress, D) -> int:
+def _evaluate(client, group, model, settings, objectives, names, X, todo, batch, run, progress, D, timeout) -> int:
     """Submit one task per unfinished batch; store each as it completes; return the designs evaluated."""
-    from distributed import as_completed
-
+    from .engine import NoWorkers, completed
     from .objectives import evaluate_batch
 
     key = st.fingerprint(settings)
@@ -239,22 +294,26 @@ def _evaluate(client, group, model, settings, objectives, names, X, todo, batch,
             f = client.submit(evaluate_batch, key, model, X[b * batch:(b + 1) * batch], objectives, names,
                               backend=backend(), key=f"redkin-sweep-{key[:16]}-r{run}-b{b}of{nb}", pure=False)
             futures[f] = b
-        for f in as_completed(list(futures)):
-            b = futures.pop(f)
-            try:
-                result = f.result()
-            except Exception as exc:  # the cluster gave up on a batch (e.g. its workers kept dying)
-                raise SweepStopped(
-                    f"sweep stopped: batch {b + 1} of {nb} failed on the cluster ({type(exc).__name__}: "
-                    f"{' '.join(str(exc).split())[:200]}); the store keeps every finished batch: run again with "
-                    "--resume") from exc
-            st.write_batch(group, b, result, run)
-            evaluations += int(result["evaluations"])
-            done_designs += result["status"].size
-            if bar is not None:
-                bar.update(result["status"].size)
-            elif callable(progress):
-                progress(done_designs, D)
+        try:
+            for f, result, error in completed(client, list(futures), timeout):
+                b = futures.pop(f)
+                if error is not None:  # the cluster gave up on a batch (e.g. its workers kept dying)
+                    exc = error
+                    raise SweepStopped(
+                        f"sweep stopped: batch {b + 1} of {nb} failed on the cluster ({type(exc).__name__}: "
+                        f"{' '.join(str(exc).split())[:200]}); the store keeps every finished batch: run again with "
+                        "--resume") from exc
+                st.write_batch(group, b, result, run)
+                evaluations += int(result["evaluations"])
+                done_designs += result["status"].size
+                if bar is not None:
+                    bar.update(result["status"].size)
+                elif callable(progress):
+                    progress(done_designs, D)
+        except NoWorkers as exc:
+            kept = nb - len(futures)
+            raise SweepStopped(f"sweep stopped: {exc}; the store keeps every finished batch ({kept} of {nb}): "
+                               "run again with --resume") from None
     finally:
         if futures:
             with contextlib.suppress(Exception):
@@ -265,18 +324,28 @@ def _evaluate(client, group, model, settings, objectives, names, X, todo, batch,
 
 
 def open_sweep(store) -> SweepResult:
-    """The :class:`SweepResult` held by a sweep store (also one that an interrupted run left)."""
+    """The :class:`SweepResult` held by a sweep store (also one that an interrupted run left).
+
+    StoreError (one line naming the store and the chunk) when a finished batch has a chunk that is
+    missing or unreadable: its values are not results (``redkin sweep --resume`` evaluates it again).
+    """
     path = Path(store)
-    group = st.open_store(path, "r")
+    group = st.open_store(path, "r", check=True)
+    data, damaged = st.read_store(group, path)
+    if damaged:
+        b, why = next(iter(damaged.items()))
+        more = f" (and {len(damaged) - 1} more batches)" if len(damaged) > 1 else ""
+        raise st.StoreError(f"STORE: {st.show(path)}: {why}{more}; its batch holds no results: run the same "
+                            "redkin sweep with --resume to evaluate it again")
     settings = dict(group.attrs["settings"])
     names = list(group.attrs["value_names"])
-    values = {n: group["values"][n][:] for n in names}
+    values = {n: data[f"values/{n}"] for n in names}
     objectives = {n: values[n] for n in settings["objectives"]}
     constraints = {n: values[n] for n in names if n not in objectives}
     return SweepResult(
-        designs=group["x"][:], names=tuple(settings["variables"]), objectives=objectives, constraints=constraints,
-        window_lower=group["window_lower"][:], window_upper=group["window_upper"][:], status=group["status"][:],
-        reasons=group["reason"][:], run=group["run"][:], seconds=group["seconds"][:], settings=settings, store=path,
+        designs=data["x"], names=tuple(settings["variables"]), objectives=objectives, constraints=constraints,
+        window_lower=data["window_lower"], window_upper=data["window_upper"], status=data["status"],
+        reasons=data["reason"], run=data["run"], seconds=data["seconds"], settings=settings, store=path,
     )
 
 

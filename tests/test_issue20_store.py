@@ -1,0 +1,470 @@
+"""Issue 20, sweep stores: an exclusive lock under races, damaged or edited stores, a dead cluster,
+a full disk, output paths and signals, the memory bound of a sweep, the optimum's name.
+
+Sweeps are a few designs of B on the in-process engine (a distributed Client with processes=False)
+or a local cluster of one worker; the golden values come from outside the code under test (a count
+of grants, a serial gfni, the file system).
+"""
+
+import json
+import multiprocessing
+import re
+import os
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("distributed")
+pytest.importorskip("zarr")
+
+from redkin.explore import store as st  # noqa: E402
+
+import redkin  # noqa: E402
+
+#: The redkin these tests import (a subprocess runs the same one).
+SRC = Path(redkin.__file__).resolve().parents[1]
+
+
+# ---------------------------------------------------------------- case 1: the lock under a race
+
+
+def _dead_pid() -> int:
+    p = subprocess.Popen([sys.executable, "-c", "pass"])
+    p.wait()
+    return p.pid
+
+
+def _contender(rounds, start, end, granted, me):
+    """One racing process: in every round, wait for the others, try to take the lock, hold it
+    until every contender has tried, release it."""
+    for r in range(len(rounds)):
+        start.wait()
+        lock = None
+        try:
+            lock = st.acquire_lock(Path(rounds[r]))
+            granted[r * 8 + me] = 1
+        except st.StoreError:
+            pass
+        end.wait()
+        if lock is not None:
+            st.release_lock(lock)
+
+
+def test_the_lock_is_exclusive_under_200_start_at_once_rounds(tmp_path):
+    contenders, rounds = 5, 200
+    dead = _dead_pid()
+    dirs = []
+    for r in range(rounds):
+        d = tmp_path / f"s{r}"
+        d.mkdir()
+        if r % 2:  # every other round starts from a stale lock (its process gone)
+            (d / st.LOCK).write_text(json.dumps({"pid": dead, "host": socket.gethostname(), "started": "1"}))
+        dirs.append(str(d))
+    ctx = multiprocessing.get_context("fork")
+    start, end = ctx.Barrier(contenders), ctx.Barrier(contenders)
+    granted = ctx.Array("b", rounds * 8, lock=False)
+    t0 = time.perf_counter()
+    procs = [ctx.Process(target=_contender, args=(dirs, start, end, granted, i)) for i in range(contenders)]
+    for p in procs:
+        p.start()
+    for p in procs:
+        p.join(60)
+    assert all(p.exitcode == 0 for p in procs)
+    grants = np.frombuffer(granted, np.int8).reshape(rounds, 8)[:, :contenders].sum(axis=1)
+    assert (grants <= 1).all(), f"{int((grants > 1).sum())} of {rounds} rounds granted the lock twice"
+    assert (grants == 1).all()  # one contender always wins, also over a stale lock
+    assert time.perf_counter() - t0 < 20
+    for d in dirs:  # released, and no temporary or takeover marker left behind
+        assert not os.listdir(d)
+
+
+def test_an_unreadable_lock_is_never_judged_stale_while_young(tmp_path):
+    (tmp_path / st.LOCK).write_text("")  # as a lock being written by an older redkin looks
+    with pytest.raises(st.StoreError, match="being written by another sweep"):
+        st.acquire_lock(tmp_path)
+    old = time.time() - 2 * st.UNREADABLE_LOCK_AGE
+    os.utime(tmp_path / st.LOCK, (old, old))
+    lock = st.acquire_lock(tmp_path)  # left long ago: taken over
+    assert json.loads(lock.read_text())["pid"] == os.getpid()
+    st.release_lock(lock)
+
+
+# ---------------------------------------------------------------- sweeps on an in-process engine
+
+import logging  # noqa: E402
+
+from redkin import __version__  # noqa: E402
+from redkin.cli import main  # noqa: E402
+from redkin.explore import open_sweep, run_sweep  # noqa: E402
+from redkin.errors import NoUsableDataError  # noqa: E402
+from redkin.explore.objectives import OK, PENDING, evaluate_batch  # noqa: E402
+from redkin.io import design_problem  # noqa: E402
+from redkin.workspace import gfni  # noqa: E402
+
+D, BATCH = 6, 2
+OBJ = ("gfni", "reach")
+
+
+@pytest.fixture(scope="module")
+def engine():
+    """An in-process cluster (one worker thread): its address serves the CLI, its Client the API."""
+    from distributed import Client, LocalCluster
+
+    cluster = LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None,
+                           scheduler_kwargs={"dashboard_address": ":0"}, silence_logs=logging.CRITICAL)
+    client = Client(cluster)
+    yield client
+    client.close()
+    cluster.close()
+
+
+def serial_gfni(B, X):
+    """GFNI of each design, from workspace.gfni on the design's model (outside the sweep's code)."""
+    problem = design_problem(B)
+    return np.array([gfni(problem.model(x))[0].value for x in X])
+
+
+def sweep(B, engine, path, **kw):
+    kw = {"designs": D, "batch": BATCH, "objectives": OBJ, "scheduler": engine, "progress": False, **kw}
+    return run_sweep(B, path, **kw)
+
+
+def cli_sweep(engine, path, *extra):
+    return main(["sweep", "B", "--out", str(path), "--designs", str(D), "--batch", str(BATCH), "--objectives",
+                 ",".join(OBJ), "--scheduler", engine.scheduler.address, *extra])
+
+
+def one_line(capsys) -> str:
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    return err
+
+
+@pytest.fixture(scope="module")
+def golden(B, engine, tmp_path_factory):
+    res = sweep(B, engine, tmp_path_factory.mktemp("golden") / "g.zarr")
+    assert res.complete
+    return res
+
+
+def edit_attrs(path, change):
+    meta = json.loads((Path(path) / "zarr.json").read_text())
+    change(meta["attributes"])
+    (Path(path) / "zarr.json").write_text(json.dumps(meta))
+
+
+# ---------------------------------------------------------------- case 2: a deleted chunk
+
+
+def test_a_deleted_values_chunk_is_pending_again_on_resume_and_refused_by_atlas(B, engine, golden, tmp_path, capsys):
+    path = tmp_path / "d.zarr"
+    sweep(B, engine, path)
+    (path / "values" / "gfni" / "c" / "1").unlink()
+    with pytest.raises(st.StoreError, match=r"chunk values/gfni/c/1 \(designs 3-4\) is missing"):
+        open_sweep(path)
+    rc = main(["atlas", str(path), "--out", str(tmp_path / "atlas")])
+    err = one_line(capsys)
+    assert rc == 2 and "values/gfni/c/1" in err and str(path) in err and not (tmp_path / "atlas").exists()
+    res = sweep(B, engine, path, resume=True)
+    assert res.batches == 1 and res.evaluations == BATCH  # that batch only, evaluated again
+    assert (res.run[2:4] == 2).all() and (np.delete(res.run, [2, 3]) == 1).all()
+    assert np.array_equal(res.objectives["gfni"], serial_gfni(B, res.designs))
+    assert np.isfinite(res.objectives["gfni"][res.status == OK]).all()
+
+
+def test_a_deleted_status_or_design_chunk_makes_its_batch_pending(B, engine, golden, tmp_path):
+    path = tmp_path / "s.zarr"
+    sweep(B, engine, path)
+    (path / "status" / "c" / "2").unlink()
+    part = open_sweep(path)  # a batch without status is pending (an interrupted run looks so)
+    assert (part.status[4:] == PENDING).all() and (part.status[:4] != PENDING).all()
+    (path / "x" / "c" / "0" / "0").unlink()
+    with pytest.raises(st.StoreError, match=r"chunk x/c/0/0 \(designs 1-2\) is missing"):
+        open_sweep(path)
+    res = sweep(B, engine, path, resume=True)
+    assert res.batches == 2 and res.complete
+    assert np.array_equal(res.designs, golden.designs)  # the designs of the settings, written again
+    assert np.array_equal(res.objectives["gfni"], golden.objectives["gfni"])
+
+
+# ---------------------------------------------------------------- case 3: truncated chunks, edited settings
+
+
+def test_a_truncated_chunk_is_one_line_and_pending_again_on_resume(B, engine, golden, tmp_path, capsys):
+    path = tmp_path / "t.zarr"
+    sweep(B, engine, path)
+    chunk = path / "values" / "reach" / "c" / "2"
+    chunk.write_bytes(chunk.read_bytes()[:7])
+    with pytest.raises(st.StoreError, match=r"chunk values/reach/c/2 \(designs 5-6\) is unreadable"):
+        open_sweep(path)
+    rc = main(["atlas", str(path), "--out", str(tmp_path / "atlas")])
+    err = one_line(capsys)
+    assert rc == 2 and "values/reach/c/2" in err and "internal error" not in err
+    status = path / "status" / "c" / "0"
+    status.write_bytes(status.read_bytes()[:5])
+    rc = cli_sweep(engine, path, "--resume")
+    capsys.readouterr()
+    assert rc == 0
+    res = open_sweep(path)
+    assert (res.run[:2] == 2).all() and (res.run[4:] == 2).all() and (res.run[2:4] == 1).all()
+    assert np.array_equal(res.objectives["reach"], golden.objectives["reach"])
+
+
+def test_edited_settings_are_one_line_naming_the_field(B, engine, tmp_path, capsys):
+    path = tmp_path / "e.zarr"
+    sweep(B, engine, path)
+    edit_attrs(path, lambda a: a["settings"].update(objectives=["gfni", "bogus"]))
+    rc = main(["atlas", str(path), "--out", str(tmp_path / "atlas")])
+    err = one_line(capsys)
+    assert rc == 2 and "settings field objectives" in err and str(path) in err
+    edit_attrs(path, lambda a: a["settings"].update(objectives=list(OBJ), seed=7))  # only the seed edited
+    assert cli_sweep(engine, path, "--resume") == 2
+    assert "settings field seed" in one_line(capsys)
+    with pytest.raises(st.StoreError, match="settings field seed"):
+        open_sweep(path)
+
+    def reseal(a):  # the seed edited and the fingerprints computed again: the designs still tell
+        a["fingerprint"] = st.fingerprint(a["settings"])
+        a["field_fingerprints"] = st.field_fingerprints(a["settings"])
+
+    edit_attrs(path, reseal)
+    assert cli_sweep(engine, path, "--resume", "--seed", "7") == 2
+    assert "x/c/0/0 does not hold the designs" in one_line(capsys)
+    edit_attrs(path, lambda a: a.update(batch="two"))
+    with pytest.raises(st.StoreError, match="attribute batch"):
+        open_sweep(path)
+
+
+def test_the_store_names_the_redkin_that_wrote_it_and_a_newer_one_is_refused(B, engine, golden, tmp_path, capsys):
+    assert st.open_store(golden.store).attrs["redkin"] == __version__
+    path = tmp_path / "v.zarr"
+    sweep(B, engine, path)
+    edit_attrs(path, lambda a: a.update(redkin="0.0.1"))  # an older redkin: read, and named anew by a run
+    assert sweep(B, engine, path, resume=True).batches == 0
+    assert st.open_store(path).attrs["redkin"] == __version__
+    edit_attrs(path, lambda a: a.update(redkin="99.0.0"))
+    rc = main(["atlas", str(path), "--out", str(tmp_path / "atlas")])
+    assert rc == 2 and "written by redkin '99.0.0'" in one_line(capsys)
+    with pytest.raises(st.StoreError, match="written by redkin '99.0.0'"):
+        sweep(B, engine, path, resume=True)
+
+
+# ---------------------------------------------------------------- case 9: the designs= array, seconds
+
+
+def test_an_explicit_designs_array_is_swept_as_given(B, engine, tmp_path):
+    problem = design_problem(B)
+    X = np.array([problem.lambda0, problem.lower + 0.25 * (problem.upper - problem.lower),
+                  problem.lower + 0.75 * (problem.upper - problem.lower)])
+    res = sweep(B, engine, tmp_path / "x.zarr", designs=X)
+    assert np.array_equal(res.designs, X) and res.settings["sampler"] == "given" and res.settings["count"] == 3
+    assert np.array_equal(res.objectives["gfni"], serial_gfni(B, X))
+    again = sweep(B, engine, tmp_path / "x.zarr", designs=X, resume=True)
+    assert again.batches == 0
+    with pytest.raises(st.StoreError, match="belongs to another sweep"):
+        sweep(B, engine, tmp_path / "x.zarr", designs=X[::-1], resume=True)
+    for bad in (X[:, :3], np.vstack([X, [np.nan] * 4])):
+        with pytest.raises(ValueError, match=r"designs: expected a count or a finite \(D, 4\) array"):
+            sweep(B, engine, tmp_path / "bad.zarr", designs=bad)
+
+
+def test_stored_seconds_are_positive_and_add_up_to_at_most_the_wall_time(B, golden):
+    assert (golden.seconds > 0).all() and golden.seconds.sum() <= golden.wall_seconds
+    problem = design_problem(B)
+    X = problem.lower + np.linspace(0.2, 0.8, 6)[:, None] * (problem.upper - problem.lower)
+    for batched in (True, False):
+        evaluate_batch("seconds-test", B, X[:1], OBJ, OBJ, batched=batched)  # the problem built once, kernels warm
+        t0 = time.perf_counter()
+        out = evaluate_batch("seconds-test", B, X, OBJ, OBJ, batched=batched)
+        wall = time.perf_counter() - t0
+        assert (out["seconds"] > 0).all() and out["seconds"].sum() <= wall
+
+
+# ---------------------------------------------------------------- case 4: every worker of a cluster died
+
+
+def test_a_cluster_whose_workers_died_stops_within_the_worker_timeout(B, tmp_path, capsys, monkeypatch):
+    import signal
+
+    from distributed import Client, LocalCluster
+
+    cluster = LocalCluster(n_workers=0, processes=False, host="127.0.0.1", protocol="tcp", dashboard_address=None,
+                           scheduler_kwargs={"dashboard_address": ":0"}, silence_logs=logging.CRITICAL)
+    address = cluster.scheduler_address
+    assert address.startswith("tcp://127.0.0.1:")
+    worker = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address, "--no-nanny",
+                               "--nthreads", "1", "--host", "127.0.0.1", "--no-dashboard"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        with Client(address, timeout=30) as client:
+            client.wait_for_workers(1, timeout=60)
+
+            def kill_the_worker(done, total):  # after the first stored batch
+                if worker.poll() is None:
+                    os.kill(worker.pid, signal.SIGKILL)
+                    worker.wait()
+
+            path = tmp_path / "dead.zarr"
+            t0 = time.perf_counter()
+            with pytest.raises(NoUsableDataError, match=r"no worker for 2 s .*keeps every finished batch") as info:
+                sweep(B, client, path, progress=kill_the_worker, worker_timeout=2)
+            assert time.perf_counter() - t0 < 45
+        kept = int(re.search(r"\((\d) of 3\)", str(info.value)).group(1))
+        part = open_sweep(path)
+        assert 1 <= kept < 3 and (part.status != PENDING).sum() == kept * BATCH  # the finished batches kept
+        assert not (path / st.LOCK).exists()
+        monkeypatch.setenv("REDKIN_WORKER_TIMEOUT", "1.5")
+        t0 = time.perf_counter()
+        rc = main(["sweep", "B", "--out", str(path), "--designs", str(D), "--batch", str(BATCH), "--objectives",
+                   ",".join(OBJ), "--scheduler", address, "--resume"])
+        err = one_line(capsys)
+        assert rc == 1 and "no worker for 1.5 s" in err and f"({kept} of 3)" in err and time.perf_counter() - t0 < 30
+        assert main(["sweep", "B", "--out", str(path), "--designs", str(D), "--scheduler", address, "--resume",
+                     "--worker-timeout", "-1"]) == 2
+        assert "--worker-timeout: expected seconds" in one_line(capsys)
+    finally:
+        if worker.poll() is None:
+            worker.kill()
+            worker.wait()
+        cluster.close()
+
+
+# ---------------------------------------------------------------- case 5: a full disk while the store is created
+
+
+def test_a_full_disk_while_creating_the_store_is_one_line_and_leaves_nothing(B, tmp_path, capsys, monkeypatch):
+    import errno
+
+    import zarr.storage._local as local
+
+    put, calls = local._put, []
+
+    def full_disk(path, value, exclusive=False):  # the 5th write finds the disk full, the others are slow
+        calls.append(path)
+        if len(calls) == 5:
+            raise OSError(errno.ENOSPC, "No space left on device", str(path))
+        time.sleep(0.05)
+        return put(path, value, exclusive)
+
+    monkeypatch.setattr(local, "_put", full_disk)
+    monkeypatch.setattr("redkin.explore.sweep.dask_client", lambda *a, **k: pytest.fail("a cluster started"))
+    out = tmp_path / "full.zarr"
+    rc = main(["sweep", "B", "--out", str(out), "--designs", "400", "--batch", "2"])
+    err = one_line(capsys)
+    assert rc == 1 and "No space left on device" in err and str(out) in err
+    time.sleep(0.5)  # writes that were in flight have ended
+    assert not list(tmp_path.iterdir())  # no store, no temporary
+
+
+# ---------------------------------------------------------------- case 6: output paths first, Ctrl-C
+
+
+def test_out_through_a_symlink_is_checked_before_any_cluster(B, engine, tmp_path, capsys, monkeypatch):
+    real = tmp_path / "real"
+    real.mkdir()
+    (tmp_path / "link").symlink_to(real)
+    assert cli_sweep(engine, tmp_path / "link") == 0
+    capsys.readouterr()
+    assert st.is_store(real) and open_sweep(tmp_path / "link").complete
+    (tmp_path / "dangling").symlink_to(tmp_path / "nowhere")
+    monkeypatch.setattr("redkin.explore.sweep.dask_client", lambda *a, **k: pytest.fail("a cluster started"))
+    assert main(["sweep", "B", "--out", str(tmp_path / "dangling"), "--designs", "4"]) == 2
+    assert "symbolic link" in one_line(capsys)
+
+
+def test_ctrl_c_of_a_sweep_is_one_line(tmp_path):
+    import signal
+
+    out = tmp_path / "c.zarr"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(SRC), os.environ.get("PYTHONPATH", "")])}
+    p = subprocess.Popen([sys.executable, "-m", "redkin.cli", "sweep", "B", "--out", str(out), "--designs", "4000",
+                          "--batch", "4", "--workers", "2"], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                         text=True, start_new_session=True)
+    try:
+        time.sleep(6.0)  # the cluster is up, its workers busy with the first batches
+        assert p.poll() is None
+        os.killpg(p.pid, signal.SIGINT)  # as a terminal does: the whole process group
+        _, err = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+    assert p.returncode == 130 and err.strip() == "redkin sweep: interrupted", err[-2000:]
+
+
+# ---------------------------------------------------------------- case 8: the name optimize builds
+
+
+def test_optimize_of_a_model_with_a_64_character_name_writes_a_valid_optimum(B, tmp_path, capsys):
+    from redkin.design import derived_name
+    from redkin.io import load_model, save_model
+    from redkin.model import NAME_PATTERN
+
+    long = "B" + "x" * 63
+    assert derived_name("B", "-optimum") == "B-optimum"
+    for name in (long, long[:-1] + "y", "B" * 56, "B" * 57):
+        d = derived_name(name, "-optimum")
+        assert NAME_PATTERN.fullmatch(d) and len(d) <= 64 and d.endswith("-optimum")
+    assert derived_name(long, "-optimum") != derived_name(long[:-1] + "y", "-optimum")  # kept apart
+    assert derived_name("B" * 56, "-optimum") == "B" * 56 + "-optimum"
+    path = tmp_path / "long.toml"
+    save_model(B.replace(name=long), path)
+    rc = main(["optimize", str(path), "--maxiter", "2", "--out", str(tmp_path / "opt")])
+    capsys.readouterr()
+    assert rc == 0
+    optimum = load_model(tmp_path / "opt" / "optimum.toml")
+    assert optimum.name == derived_name(long, "-optimum") and optimum.name.startswith("B" + "x" * 46)
+
+
+# ---------------------------------------------------------------- case 7: --max-memory and SIGTERM of a big sweep
+
+
+def _cli(args, **kw):
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(SRC), os.environ.get("PYTHONPATH", "")])}
+    return subprocess.Popen([sys.executable, "-m", "redkin.cli", *args], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, **kw)
+
+
+def test_a_sweep_over_max_memory_is_refused_before_any_design_is_drawn(tmp_path):
+    import resource
+
+    t0 = time.perf_counter()
+    p = _cli(["sweep", "B", "--out", str(tmp_path / "big.zarr"), "--designs", "100000000", "--max-memory", "500M"])
+    try:
+        _, err = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:  # today's main: it draws 10^8 designs (9.5 GB) instead
+            p.kill()
+            p.wait()
+    rss = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss * 1024  # [B] (Linux: KiB)
+    assert p.returncode == 2 and len(err.strip().splitlines()) == 1, err
+    assert "a sweep of 100000000 designs (the designs and their stored values on this machine) needs about" in err
+    assert "500.0 MiB allowed" in err
+    assert rss < 1.5e9 and time.perf_counter() - t0 < 60 and not (tmp_path / "big.zarr").exists()
+    from redkin.explore.sweep import sweep_bytes
+
+    # the estimate: 10^8 designs of 4 variables hold at least the designs themselves (3.2 GB) twice
+    assert sweep_bytes(10**8, 4, 3, 2) >= 2 * 10**8 * 4 * 8
+
+
+def test_sigterm_ends_a_big_sweep_within_seconds(tmp_path):
+    import signal
+
+    p = _cli(["sweep", "B", "--out", str(tmp_path / "big.zarr"), "--designs", "20000000", "--max-memory", "8G",
+              "--workers", "1"])
+    try:
+        time.sleep(4.0)  # drawing the designs, writing the store or starting the cluster
+        t0 = time.perf_counter()
+        p.send_signal(signal.SIGTERM)
+        _, err = p.communicate(timeout=30)
+        took = time.perf_counter() - t0
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+    assert p.returncode == 143 and err.strip().endswith("redkin sweep: terminated"), err[-2000:]
+    assert took < 10
