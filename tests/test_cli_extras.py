@@ -11,7 +11,7 @@ from redkin.cli import main
 @pytest.mark.parametrize(
     "argv, missing",
     [
-        (["sweep", "B", "--out", "{tmp}/B.zarr", "--designs", "4"], "distributed"),
+        (["sweep", "B", "--out", "{tmp}/B.zarr", "--designs", "4"], "zarr"),  # the store comes before the cluster
         (["atlas", "{tmp}", "--out", "{tmp}/atlas"], "zarr"),
     ],
 )

@@ -37,6 +37,7 @@ from .outputs import (
     atomic_directory,
     check_directory,
     check_file,
+    interrupt_in,
     on_signal,
     raise_if_interrupted,
     received_signal,
@@ -1884,8 +1885,8 @@ def _signals():
     old_hook = sys.unraisablehook
 
     def unraisable(info):
-        if isinstance(info.exc_value, KeyboardInterrupt) and received_signal() is not None:
-            return  # our own signal, recorded: the run ends with it
+        if received_signal() is not None:  # our own signal, recorded: the run ends with it, and what a
+            return  # finaliser or a library's gc callback raised after it (distributed's) is its echo
         old_hook(info)
 
     reset_signals()
@@ -1919,19 +1920,6 @@ def _memory_env(limit):
             os.environ[MEMORY_ENV] = old
 
 
-def _interrupt_in(exc: BaseException) -> KeyboardInterrupt | None:
-    """The Ctrl-C / SIGTERM (KeyboardInterrupt, :class:`Terminated`) behind ``exc``, or None. A signal
-    whose handler raises while a numba kernel runs comes back as ``SystemError: CPUDispatcher(...)
-    returned a result with an exception set``, the interrupt as its cause."""
-    seen = set()
-    while exc is not None and id(exc) not in seen:
-        if isinstance(exc, KeyboardInterrupt):
-            return exc
-        seen.add(id(exc))
-        exc = exc.__cause__ or exc.__context__
-    return None
-
-
 def _run(args) -> int:
     import warnings
 
@@ -1940,7 +1928,7 @@ def _run(args) -> int:
         try:
             code = int(args.func(args) or 0)
         except Exception as exc:
-            signalled = _interrupt_in(exc)
+            signalled = interrupt_in(exc)
             if signalled is not None:  # Ctrl-C / SIGTERM inside a compiled call (SystemError from it): the interrupt
                 raise signalled from None
             raise

@@ -68,14 +68,17 @@ def received_signal() -> int | None:
     return _RECEIVED[0] if _RECEIVED else None
 
 
-def _interrupt_in_chain(exc: BaseException | None) -> bool:
+def interrupt_in(exc: BaseException | None) -> KeyboardInterrupt | None:
+    """The Ctrl-C / SIGTERM (KeyboardInterrupt, :class:`Terminated`) behind ``exc`` (itself, its cause
+    or its context), or None. A signal whose handler raises while a numba kernel runs comes back as
+    ``SystemError: CPUDispatcher(...) returned a result with an exception set``, the interrupt as its cause."""
     seen = set()
     while exc is not None and id(exc) not in seen:
         if isinstance(exc, KeyboardInterrupt):
-            return True
+            return exc
         seen.add(id(exc))
         exc = exc.__cause__ or exc.__context__
-    return False
+    return None
 
 
 def raise_if_interrupted(exc: BaseException | None = None) -> None:
@@ -84,7 +87,7 @@ def raise_if_interrupted(exc: BaseException | None = None) -> None:
     Call it where an exception is taken for data (a failed step, a missing optional extra): an
     exception raised while an interrupt was pending is the interrupt, not a result."""
     sig = received_signal()
-    if sig is None and not _interrupt_in_chain(exc):
+    if sig is None and interrupt_in(exc) is None:
         return
     raise (Terminated() if sig == signal.SIGTERM else KeyboardInterrupt()) from exc
 
