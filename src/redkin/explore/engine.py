@@ -202,7 +202,8 @@ def dask_client(scheduler=None, workers=None, timeout: float = CONNECT_TIMEOUT):
         cluster = client = None
         try:
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                                   silence_logs=logging.ERROR, env={"REDKIN_THREADS": "1"},
+                                   silence_logs=logging.CRITICAL, env={"REDKIN_THREADS": "1"},  # a task's error reaches the
+                                   # client with its future; a worker's heartbeat errors when the scheduler closes are noise
                                    preload=["redkin.explore._worker"],  # workers ignore SIGINT
                                    scheduler_kwargs={"dashboard_address": ":0"})  # no fixed port (8787)
             client = Client(cluster, timeout=max(timeout, 30))
