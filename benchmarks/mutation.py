@@ -346,8 +346,11 @@ def test_files(target: str, with_cli: bool) -> list[str]:
     return files
 
 
-def run_pytest(files: list[str], pythonpath: str, timeout: float, numba_cache: str | None = None) -> tuple[str, float]:
+def run_pytest(files: list[str], pythonpath: str, timeout: float, numba_cache: str | None = None,
+               log: Path | None = None) -> tuple[str, float]:
     """'passed' | 'failed' | 'timeout', and the wall time, of ``pytest -x -q files``.
+
+    log : a file for pytest's output (the baseline's, to name a test that fails unmutated); else none.
 
     numba_cache : the run's private NUMBA_CACHE_DIR (never the user's: mutated kernels compile
     there). The default numba backend is forced (a REDKIN_BACKEND=numpy of the caller would hide
@@ -360,8 +363,8 @@ def run_pytest(files: list[str], pythonpath: str, timeout: float, numba_cache: s
     cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", "--no-header",
            "-o", "addopts=", *[str(TESTS / f) for f in files]]
     t0 = time.perf_counter()
-    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            start_new_session=True)
+    out = open(log, "w") if log is not None else subprocess.DEVNULL
+    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=out, stderr=subprocess.STDOUT, start_new_session=True)
     try:
         rc = proc.wait(timeout=timeout)
     except subprocess.TimeoutExpired:
@@ -370,6 +373,9 @@ def run_pytest(files: list[str], pythonpath: str, timeout: float, numba_cache: s
     except BaseException:  # interrupted: take the child down with us
         _kill_group(proc)
         raise
+    finally:
+        if log is not None:
+            out.close()
     return ("passed" if rc == 0 else "failed"), time.perf_counter() - t0
 
 
@@ -568,12 +574,17 @@ def main(argv=None) -> int:
             path = Path(tmp) / TARGETS[t][0]
             path.write_text(mutant_source(TARGETS[t][0], None))
             unmutated[TARGETS[t][0]] = (path.read_text(), path.stat().st_mtime_ns)
-        status, seconds = run_pytest(union, str(shadow), timeout=args.baseline_timeout, numba_cache=str(cache))
+        baseline_log = Path(tmp) / "baseline.log"
+        status, seconds = run_pytest(union, str(shadow), timeout=args.baseline_timeout, numba_cache=str(cache),
+                                     log=baseline_log)
         print(f"baseline (unmutated, re-emitted; numba kernels compiled cold): {status}, {seconds:.1f} s", flush=True)
         for t in targets:
             print(f"  {t:11s} tests: {' '.join(files[t])}", flush=True)
         if status != "passed":
             print("  !! the tests fail without any mutation: fix them first (no mutant could count as killed)")
+            for line in baseline_log.read_text(errors="replace").splitlines():
+                if line.startswith(("FAILED", "ERROR")):
+                    print("    " + line)
             return 1
         base = min(args.max_timeout, max(20.0, args.timeout_factor * seconds))
         timeout = {t: base + (args.compile_allowance if numba_dependents(TARGETS[t][0]) else 0.0) for t in targets}
