@@ -302,6 +302,8 @@ def _generator():
     import importlib.util
 
     root = Path(redkin.__file__).resolve().parents[2]  # the checkout of the redkin under test
+    if not (root / "tools" / "make_model_files.py").exists():  # a copy of src/ alone (benchmarks/mutation.py)
+        root = Path(__file__).resolve().parents[1]
     spec = importlib.util.spec_from_file_location("make_model_files", root / "tools" / "make_model_files.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
