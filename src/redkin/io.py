@@ -78,7 +78,52 @@ MAX_JOINTS = 32
 MAX_COUNTERPARTS = 100_000
 _BARE_OR_QUOTED = r"""(?:[A-Za-z0-9_-]++|"[^"\n]*+"|'[^'\n]*+')"""  # possessive: linear time
 _TABLE_HEADER = re.compile(rf"^[ \t]*+\[\[?+[ \t]*+{_BARE_OR_QUOTED}(?:[ \t]*+\.[ \t]*+{_BARE_OR_QUOTED})*+[ \t]*+\]", re.M)
-_LONG_DOTTED_KEY = re.compile(rf"(?<![A-Za-z0-9_-]){_BARE_OR_QUOTED}(?:[ \t]*\.[ \t]*{_BARE_OR_QUOTED}){{{MAX_KEY_PARTS},}}")
+#: a key of more than MAX_KEY_PARTS parts where TOML reads a key: before '=' at a line's start or after
+#: '{' / ',' of an inline table, or in a table header (searched in the text with strings and comments masked)
+_LONG_DOTTED_KEY = re.compile(
+    rf"(?:^|[{{,])[ \t]*+(?P<key>{_BARE_OR_QUOTED}(?:[ \t]*+\.[ \t]*+{_BARE_OR_QUOTED}){{{MAX_KEY_PARTS},}}+)(?=[ \t]*+=)"
+    rf"|^[ \t]*+\[\[?+[ \t]*+(?P<header>{_BARE_OR_QUOTED}(?:[ \t]*+\.[ \t]*+{_BARE_OR_QUOTED}){{{MAX_KEY_PARTS},}}+)", re.M)
+_STRING_OR_COMMENT = re.compile(r'"""|' + r"'''" + r'''|["'#]''')
+_BASIC_BODY = re.compile(r'(?:[^"\\\n]|\\.)*+(?=")')
+_MULTILINE_BASIC_BODY = re.compile(r'(?:[^"\\]|\\.|"(?!""))*+(?=""")', re.S)
+_NOT_NEWLINE = re.compile(r"[^\n]")
+
+
+def _masked(text: str) -> str:
+    """``text`` of the same length with the contents of its strings and comments replaced by '_'
+    (newlines kept): a key pattern then sees only keys, a quoted key stays one quoted part.
+    Linear time: one pass, each string closed by one possessive match (an unclosed multi-line
+    string masks the rest of the text; tomllib refuses it afterwards)."""
+    pieces, pos, n = [], 0, len(text)
+    while (m := _STRING_OR_COMMENT.search(text, pos)) is not None:
+        token, body = m.group(), m.end()
+        if token == '"""':
+            inner = _MULTILINE_BASIC_BODY.match(text, body)
+            stop = inner.end() if inner else n
+        elif token == "'''":
+            stop = text.find("'''", body)
+            stop = n if stop < 0 else stop
+        else:  # " ' #: at most to the end of the line
+            line_end = text.find("\n", body)
+            line_end = n if line_end < 0 else line_end
+            if token == '"':
+                inner = _BASIC_BODY.match(text, body, line_end + 1)
+                stop = inner.end() if inner else line_end
+            elif token == "'":
+                stop = text.find("'", body, line_end)
+                stop = line_end if stop < 0 else stop
+            else:
+                stop = line_end
+        if token in ('"""', "'''"):  # a closing run of up to 5 quotes: the last 3 close
+            run = stop
+            while run < n and run - stop < 5 and text[run] == token[0]:
+                run += 1
+            stop = max(stop, run - 3)
+        pieces += [text[pos:body], _NOT_NEWLINE.sub("_", text[body:stop])]
+        pos = stop + (len(token) if token != "#" and stop < n else 0)
+        pieces.append(text[stop:pos])
+    pieces.append(text[pos:])
+    return "".join(pieces)
 
 
 class ModelFileError(InputError):
@@ -158,16 +203,18 @@ def read_model_bytes(text: str, choices: str = "") -> bytes:
 
 def check_text_bounds(text: str, origin: str) -> None:
     """Refuse, before parsing, a text longer than :data:`MAX_FILE_BYTES` characters, with a dotted
-    key of more than :data:`MAX_KEY_PARTS` parts (an upper count: a dot inside a quoted part counts)
-    or more than :data:`MAX_KEYS` table headers. Linear time (possessive patterns)."""
+    key of more than :data:`MAX_KEY_PARTS` parts (a quoted part is one part; strings and comments
+    are masked first) or more than :data:`MAX_KEYS` table headers. Linear time (possessive patterns)."""
     if len(text) > MAX_FILE_BYTES:
         raise ModelFileError(f"{origin}: {len(text)} characters: a model file is at most {MAX_FILE_BYTES} (1 MiB)")
-    match = _LONG_DOTTED_KEY.search(text)
+    masked = _masked(text)
+    match = _LONG_DOTTED_KEY.search(masked)
     if match is not None:
-        line = text.count("\n", 0, match.start()) + 1
+        start, end = match.span(match.lastgroup)
+        line = text.count("\n", 0, start) + 1
         raise ModelFileError(f"{origin}: line {line}: a dotted key of more than {MAX_KEY_PARTS} parts "
-                             f"({show(match.group(), 40)}): at most {MAX_KEY_PARTS} in a model file")
-    headers = sum(1 for _ in _TABLE_HEADER.finditer(text))  # tomllib spends ~70 us on each (8 parts)
+                             f"({show(text[start:end], 40)}): at most {MAX_KEY_PARTS} in a model file")
+    headers = sum(1 for _ in _TABLE_HEADER.finditer(masked))  # tomllib spends ~70 us on each (8 parts)
     if headers > MAX_KEYS:
         raise ModelFileError(f"{origin}: {headers} table headers: at most {MAX_KEYS} in a model file")
 
