@@ -59,3 +59,29 @@ def test_the_key_scan_stays_linear_on_unclosed_strings():
         except ModelFileError:
             pass
         assert time.perf_counter() - t0 < 1.0
+
+
+# --- 2. legs given as a set (iterates sorted, not in the order of the lengths) ---------------------
+
+def test_unordered_legs_are_refused_and_arrays_accepted():
+    import numpy as np
+    import redkin
+    from redkin import checks
+    from redkin.errors import InputError
+    B = redkin.load_model("B")
+    p = np.array([0.6, 0.05, 0.1])
+    q = redkin.inverse_kinematics(B, p)[0]
+    legs = [2, 0, 3]  # as a set it iterates 0, 2, 3: the lengths of 2, 0, 3 read for 0, 2, 3
+    sol = redkin.forward_kinematics(B, q[legs], legs=legs, start=p + 0.01)
+    assert bool(sol.success) and np.allclose(sol.p, p, atol=1e-9)
+    sol = redkin.forward_kinematics(B, q[legs], legs=np.array(legs), start=p + 0.01)
+    assert bool(sol.success) and np.allclose(sol.p, p, atol=1e-9)
+    for unordered in (set(legs), frozenset(legs), dict.fromkeys(legs), dict.fromkeys(legs).keys()):
+        with pytest.raises(InputError, match=r"^legs: expected distinct 0-based leg indices in 0\.\.3 \(a list or tuple of integers"):
+            redkin.forward_kinematics(B, q[legs], legs=unordered, start=p + 0.01)
+        with pytest.raises(InputError, match="a list or tuple of integers"):
+            checks.legs_subset(unordered, 4)
+    assert checks.legs_subset(np.array(legs, dtype=np.int32), 4) == (2, 0, 3)
+    assert sorted(checks.legs_subset({2, 0}, 4, ordered=False)) == [0, 2]  # force legs: order means nothing
+    with pytest.raises(InputError, match="no order"):
+        checks.legs_subset({2: 1}, 4, ordered=False)

@@ -8,6 +8,7 @@ caller's 0-based indices as given; the command line and model files count from 1
 
 from __future__ import annotations
 
+from collections import abc
 import itertools
 import numbers
 
@@ -121,7 +122,7 @@ def _shown_leg(i) -> str:
     return repr(i.item()) if isinstance(i, np.generic) else _short(i, 20)
 
 
-def legs_subset(legs, m: int, field: str = "legs") -> tuple[int, ...]:
+def legs_subset(legs, m: int, field: str = "legs", ordered: bool = True) -> tuple[int, ...]:
     """Validate 0-based leg indices (integers, distinct, in 0..m-1), returned in the caller's order.
 
     The one leg/actuator validator of the Python API (legs, force legs, counterpart subsets, strategy
@@ -131,11 +132,18 @@ def legs_subset(legs, m: int, field: str = "legs") -> tuple[int, ...]:
     ``legs: expected distinct 0-based leg indices in 0..3, got (1, 2, 4): 4 is out of range``:
     a float (also 1.0 and NumPy floats), a bool, a string, None, a duplicate, a negative index or
     one >= m. Integers and NumPy integers are accepted. The order matters: lengths given with
-    these legs are read in the same order.
+    these legs are read in the same order, so a set, frozenset or dict (no order of its own; a set
+    of small integers iterates sorted) is refused, unless ``ordered=False`` (a set of legs where
+    the order means nothing, e.g. force legs).
     """
     expected = f"{field}: expected distinct 0-based leg indices in 0..{m - 1}"
     if isinstance(legs, (str, bytes)) or not np.iterable(legs):
         raise InputError(f"{expected} (a list or tuple of integers), got {_short(legs)}")
+    if isinstance(legs, (abc.Set, abc.Mapping, abc.ValuesView)):  # no order of its own (a set iterates sorted)
+        if ordered or not isinstance(legs, abc.Set):
+            raise InputError(f"{expected} (a list or tuple of integers, in the order of the values given with them), "
+                             f"got a {type(legs).__name__}, which has no order")
+        legs = list(legs)
     if isinstance(legs, np.ndarray) and legs.ndim != 1:
         raise InputError(f"{expected} (a flat list), got an array of shape {legs.shape}")
     items = list(itertools.islice(legs, m + 1))  # more than m can never be distinct legs (a huge range is not listed)

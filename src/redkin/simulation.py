@@ -20,6 +20,7 @@ Statistics follow conventions.md ("Error simulations").
 
 from __future__ import annotations
 
+from collections import abc
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -238,9 +239,9 @@ class JointErrorModel:
 def _position_legs(m: int, n: int, force_legs) -> tuple[int, ...]:
     """The position-controlled legs (0-based) when ``force_legs`` (0-based) are in force control."""
     force_legs = () if force_legs is None else force_legs
-    if np.ndim(force_legs) == 0:
+    if np.ndim(force_legs) == 0 and not isinstance(force_legs, abc.Set):  # a set is 0-d to NumPy
         force_legs = (force_legs,)
-    force = set(checks.legs_subset(force_legs, m, "force_legs")) if len(force_legs) else set()
+    force = set(checks.legs_subset(force_legs, m, "force_legs", ordered=False)) if len(force_legs) else set()
     legs = tuple(i for i in range(m) if i not in force)
     if len(legs) < n:
         raise InputError(f"force_legs: with the 0-based legs {tuple(sorted(force))} in force control, "
@@ -936,7 +937,7 @@ def _strategies(model: Manipulator, strategies) -> tuple[Strategy, ...]:
         if not isinstance(s, Strategy):
             raise InputError(f"strategies: expected Strategy objects, got {type(s).__name__}")
         if s.subset is not None:
-            legs = tuple(sorted(checks.legs_subset(s.subset, model.m, f"strategy {s.name!r} subset")))  # a counterpart is a set
+            legs = tuple(sorted(checks.legs_subset(s.subset, model.m, f"strategy {s.name!r} subset", ordered=False)))  # a counterpart is a set
             if legs not in subsets:
                 raise InputError(f"strategy {s.name!r}: subset must be {model.n} distinct 0-based legs, got {legs}")
             s = Strategy(s.name, legs, s.direction)
