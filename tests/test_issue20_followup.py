@@ -85,3 +85,25 @@ def test_unordered_legs_are_refused_and_arrays_accepted():
     assert sorted(checks.legs_subset({2, 0}, 4, ordered=False)) == [0, 2]  # force legs: order means nothing
     with pytest.raises(InputError, match="no order"):
         checks.legs_subset({2: 1}, 4, ordered=False)
+
+
+# --- 12. study's optimum of a model named near the 64-character limit ------------------------------
+
+def _rk(*args, cwd, timeout=120, **kw):
+    import os
+    import subprocess
+    import sys
+    env = dict(os.environ, PYTHONPATH=str(Path(io.__file__).parents[1]))
+    return subprocess.run([sys.executable, "-m", "redkin.cli", *args], cwd=cwd, env=env, capture_output=True,
+                          text=True, timeout=timeout, **kw)
+
+
+def test_study_optimum_of_a_long_named_model_is_a_valid_model(tmp_path):
+    name = "R" * 60
+    text = re.sub(r'(?m)^name = .*$', f'name = "{name}"', (SHIPPED / "4-RRR.toml").read_text(), count=1)
+    (tmp_path / "long.toml").write_text(text)
+    run = _rk("study", "long.toml", "--quick", "--steps", "optimize", "--out", "st", cwd=tmp_path)
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert "failed" not in run.stdout and "ModelError" not in run.stdout + run.stderr
+    optimum = load_model(tmp_path / "st" / f"optimum_{name}.toml")
+    assert len(optimum.name) == 64 and optimum.name.endswith("-optimum") and optimum.name.startswith("R" * 40)

@@ -357,7 +357,7 @@ def step_gfni(study: Study, step: Step):
 
 
 def step_optimize(study: Study, step: Step):
-    from ..design import optimize_design
+    from ..design import derived_name, optimize_design
     from .figures import design_convergence
     from ..io import design_problem, save_model
 
@@ -389,7 +389,7 @@ def step_optimize(study: Study, step: Step):
                          f"{res.gfni:.5f}", "; ".join(active) or "none", res.evaluations, res.seconds])
         best = min(runs.values(), key=lambda r: r.gfni)
         if np.isfinite(best.gfni):
-            path = save_model(problem.model(best.lam, name=f"{model.name}-optimum"), _fig(study, "optimum", name).with_suffix(".toml"),
+            path = save_model(problem.model(best.lam, name=derived_name(model.name, "-optimum")), _fig(study, "optimum", name).with_suffix(".toml"),
                               header=f"GFNI-optimal design of {model.name} found by redkin study (seed {study.seed})\n"
                                      f"GFNI = {best.gfni:.6f}")
             out["optimum_file"] = path.name
