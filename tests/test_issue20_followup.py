@@ -107,3 +107,47 @@ def test_study_optimum_of_a_long_named_model_is_a_valid_model(tmp_path):
     assert "failed" not in run.stdout and "ModelError" not in run.stdout + run.stderr
     optimum = load_model(tmp_path / "st" / f"optimum_{name}.toml")
     assert len(optimum.name) == 64 and optimum.name.endswith("-optimum") and optimum.name.startswith("R" * 40)
+
+
+# --- 8. Ctrl-C while the command line is still importing -----------------------------------------
+
+def _default_sigint():
+    import signal
+    signal.signal(signal.SIGINT, signal.SIG_DFL)  # as from a shell: not ignored, not pytest's handler
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+@pytest.mark.parametrize("sig_name", ["SIGINT", "SIGTERM"])
+def test_a_signal_during_the_first_imports_is_one_line_not_a_traceback(tmp_path, sig_name):
+    import os
+    import signal
+    import subprocess
+    import sys
+    sig = getattr(signal, sig_name)
+    env = dict(os.environ, PYTHONPATH=str(Path(io.__file__).parents[1]))
+    bad = []
+    for delay in (0.02, 0.04, 0.06, 0.08, 0.1, 0.12, 0.15, 0.2, 0.3):
+        proc = subprocess.Popen([sys.executable, "-m", "redkin.cli", "models"], cwd=tmp_path, env=env, text=True,
+                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, preexec_fn=_default_sigint)
+        time.sleep(delay)
+        proc.send_signal(sig)
+        _, err = proc.communicate(timeout=60)
+        if "Traceback" in err or proc.returncode not in (0, 128 + sig):
+            bad.append((delay, proc.returncode, err[-300:]))
+        elif proc.returncode:
+            assert err.strip().splitlines()[-1] in ("redkin: interrupted", "redkin: terminated", "redkin models: interrupted",
+                                                    "redkin models: terminated"), err
+    assert not bad, bad
+
+
+def test_import_redkin_is_light_and_its_public_names_load_on_use():
+    import subprocess
+    import sys
+    code = ("import sys, redkin; heavy = [m for m in ('numpy', 'redkin.model', 'redkin.kinematics') if m in sys.modules]; "
+            "assert not heavy, heavy; from redkin import load_model, local_indices, mobility; "
+            "assert callable(redkin.mobility) and redkin.load_model is load_model; import redkin.mobility as m; "
+            "assert callable(m); assert set(redkin.__all__) <= set(dir(redkin)); assert redkin.io.load_model is load_model; "
+            "assert not hasattr(redkin, 'nope'); print('ok')")
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
+                         env={**__import__("os").environ, "PYTHONPATH": str(Path(io.__file__).parents[1])})
+    assert run.stdout.strip() == "ok", run.stderr

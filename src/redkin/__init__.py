@@ -5,32 +5,66 @@ Layers (each imports only those before it in this list):
 ``core`` (array kernels) -> ``pose``, ``model`` (immutable data) -> ``kinematics`` ->
 ``indices`` -> ``mobility`` / ``workspace`` -> ``design`` / ``simulation`` / ``control``
 -> ``physics`` (optional, MuJoCo) -> outer shells ``io``, ``tables``, ``plot``, ``report``, ``cli``.
+
+The public names below are imported on first use (PEP 562): ``import redkin`` itself imports
+nothing heavy (the command line installs its signal handlers before NumPy and the kernels load).
 """
+
+import importlib
+import types
+
+from . import interrupts as _interrupts
 
 __version__ = "0.1.0"
 
-from .model import JointAxis, Leg, Manipulator, WorkspaceSettings, from_design_vector  # noqa: E402
-from .pose import XYZFixedAngles, ZBetaGamma  # noqa: E402
-from .kinematics import (  # noqa: E402
-    FK_STATUS,
-    FKSolution,
-    forward_kinematics,
-    inverse_jacobian,
-    inverse_kinematics,
-    kinematic_state,
-    least_squares_pose,
-    tcp_jacobian,
-    tcp_position,
-)
-from .indices import classical_indices, counterpart_subsets, lfni, local_indices  # noqa: E402
-from .mobility import mobility  # noqa: E402
-from .io import load_model, model_from_toml, save_model  # noqa: E402
+_interrupts.defer_while_loading()  # only when this process is the redkin program (python -m redkin.cli)
 
-__all__ = [
-    "JointAxis", "Leg", "Manipulator", "WorkspaceSettings", "from_design_vector",
-    "XYZFixedAngles", "ZBetaGamma",
-    "FK_STATUS", "FKSolution", "forward_kinematics", "inverse_jacobian", "inverse_kinematics", "kinematic_state", "least_squares_pose",
-    "tcp_jacobian", "tcp_position",
-    "classical_indices", "counterpart_subsets", "lfni", "local_indices",
-    "mobility", "load_model", "model_from_toml", "save_model",
-]
+#: public name -> the module that defines it
+_EXPORTS = {
+    **dict.fromkeys(("JointAxis", "Leg", "Manipulator", "WorkspaceSettings", "from_design_vector"), "model"),
+    **dict.fromkeys(("XYZFixedAngles", "ZBetaGamma"), "pose"),
+    **dict.fromkeys(("FK_STATUS", "FKSolution", "forward_kinematics", "inverse_jacobian", "inverse_kinematics",
+                     "kinematic_state", "least_squares_pose", "tcp_jacobian", "tcp_position"), "kinematics"),
+    **dict.fromkeys(("classical_indices", "counterpart_subsets", "lfni", "local_indices"), "indices"),
+    "mobility": "mobility",
+    **dict.fromkeys(("load_model", "model_from_toml", "save_model"), "io"),
+}
+
+__all__ = list(_EXPORTS)
+
+
+def __getattr__(name: str):
+    """A public name, imported from its module on first use (then a plain attribute), or a submodule."""
+    module = _EXPORTS.get(name)
+    if module is None:  # a submodule (``redkin.io``, ``redkin.kinematics``: loaded eagerly before)
+        if name.startswith("__"):
+            raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+        try:
+            return importlib.import_module(f".{name}", __name__)
+        except ModuleNotFoundError as exc:
+            if exc.name != f"{__name__}.{name}":
+                raise
+            raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
+
+
+class _Package(types.ModuleType):
+    """The package module: a public function named like its submodule (``redkin.mobility``) keeps
+    the name when the submodule is imported (the import system would set the module there)."""
+
+    def __setattr__(self, name, value):
+        if isinstance(value, types.ModuleType) and _EXPORTS.get(name) == name:  # not 'interrupts' & co.
+            return
+        super().__setattr__(name, value)
+
+
+import sys as _sys  # noqa: E402
+
+_sys.modules[__name__].__class__ = _Package
+del _sys

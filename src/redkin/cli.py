@@ -18,20 +18,25 @@ leaves the old result or nothing.
 
 from __future__ import annotations
 
-import argparse
-import atexit
-import contextlib
-import json
-import math
-import os
 import signal
 import sys
 
-import numpy as np
+from .interrupts import defer_while_loading, record_only
 
-from . import __version__
-from .errors import MEMORY_ENV, InputError, NoUsableDataError, parse_size
-from .outputs import (
+defer_while_loading()  # run as the program: a signal while NumPy and the rest load ends the run in main()
+
+import argparse  # noqa: E402
+import atexit  # noqa: E402
+import contextlib  # noqa: E402
+import json  # noqa: E402
+import math  # noqa: E402
+import os  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from . import __version__  # noqa: E402
+from .errors import MEMORY_ENV, InputError, NoUsableDataError, parse_size  # noqa: E402
+from .outputs import (  # noqa: E402
     OVERWRITE_OPTION,
     Terminated,
     atomic_directory,
@@ -1889,8 +1894,9 @@ def _signals():
             return  # finaliser or a library's gc callback raised after it (distributed's) is its echo
         old_hook(info)
 
-    reset_signals()
     old = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    if old[signal.SIGINT] is not record_only:  # else the program's own record since it started loading
+        reset_signals()
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
     sys.unraisablehook = unraisable
@@ -1947,6 +1953,9 @@ def main(argv: list[str] | None = None) -> int:
     with _signals():  # from the start: a signal during the first imports is an interrupt too
         code, sig = None, None
         try:
+            early = received_signal()  # the program: a signal while it loaded (kept by _signals)
+            if early is not None:
+                raise Terminated() if early == signal.SIGTERM else KeyboardInterrupt()
             args = build_parser().parse_args(argv)
             from .kernels import set_backend, set_threads
 

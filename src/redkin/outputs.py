@@ -36,36 +36,12 @@ import threading
 from pathlib import Path
 
 from .errors import InputError
+from .interrupts import Terminated, on_signal, received_signal, reset_signals  # noqa: F401 (re-exported)
 
 #: The file that marks a directory as written by redkin (so a later run may replace it).
 MARKER = ".redkin-output"
 OVERWRITE_OPTION = "--overwrite"
 _TMP_TAG = ".redkin-tmp"
-
-
-class Terminated(KeyboardInterrupt):
-    """SIGTERM, raised in the main thread like Ctrl-C so that every cleanup runs."""
-
-
-#: The signals received by :func:`on_signal` in this process since :func:`reset_signals`, in order.
-_RECEIVED: list[int] = []
-
-
-def on_signal(signum, frame) -> None:
-    """The handler of SIGINT / SIGTERM: record the signal, then raise KeyboardInterrupt / :class:`Terminated`.
-    The record survives where the exception may not (see :func:`raise_if_interrupted`)."""
-    _RECEIVED.append(int(signum))
-    raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
-
-
-def reset_signals() -> None:
-    """Forget the signals received so far (a new command starts)."""
-    _RECEIVED.clear()
-
-
-def received_signal() -> int | None:
-    """The first signal :func:`on_signal` received (it ended the run), or None."""
-    return _RECEIVED[0] if _RECEIVED else None
 
 
 def interrupt_in(exc: BaseException | None) -> KeyboardInterrupt | None:
