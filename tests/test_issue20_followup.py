@@ -151,3 +151,71 @@ def test_import_redkin_is_light_and_its_public_names_load_on_use():
     run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
                          env={**__import__("os").environ, "PYTHONPATH": str(Path(io.__file__).parents[1])})
     assert run.stdout.strip() == "ok", run.stderr
+
+
+# --- d. the physics verdict names the printed criteria it did not judge ---------------------------
+
+def _physics_report(samples):
+    """A hand-made report (dict form, as tests/test_issue20_signals.py): every judged figure within its bound."""
+    kin = {"poses": 3, "max_position_error_m": 1e-15, "max_rotation_error_rad": 1e-15, "max_closure_error_m": 1e-15,
+           "max_ik_length_error_m": 1e-9, "all_at_rest": True, "unstable_poses": 0, "warnings": {},
+           "settle_ms_mean": 1.0, "settle_ms_max": 2.0}
+
+    def chain(n):
+        return {"samples": n, "max_rel_error_vs_exact_fk": 1e-11, "max_rel_error_vs_linear": 1e-4, "rms_length_m": 1e-4,
+                "lfni_predicted_rms_length_m": 1e-4, "simulated_over_predicted": 1.5, "sampling_rel_se": 0.01}
+    return {"mobility": {"engine_dof": 3, "redkin_dof": 3, "same_twist_system": True},
+            "kinematics": {"gravity_off": dict(kin), "gravity_on": dict(kin)},
+            "hybrid": {"chains": {f"chain {i + 1}": chain(n) for i, n in enumerate(samples)}, "fk_failures": 0,
+                       "invalid_samples": 0, "warnings": {}, "poses": 1, "draws": 2,
+                       "all_position": {"samples": 2, "max_rel_error_vs_least_squares": 1e-3, "rms_length_m": 1e-4,
+                                        "internal_force_rms_N": 1.0, "internal_force_max_N": 2.0},
+                       "best_hybrid_chain_simulated": "chain 1", "best_hybrid_chain_by_lfni": "chain 1",
+                       "winner": "hybrid, chain 1 in force control"},
+            "engine_warnings": {}}
+
+
+def test_a_passing_verdict_names_the_ratio_bound_it_did_not_judge():
+    pytest.importorskip("mujoco")
+    from redkin.physics import RATIO_MIN_SAMPLES, not_judged, verdict, verdict_message
+    from redkin.report.study import judged_verdict
+
+    few = _physics_report([2, 2, 2, 2])  # 3-PRS-UPS --quick: 2 draws per mode, ratio 1.5 never judged
+    ok, failed = verdict(few)
+    assert ok and failed == []
+    skipped = not_judged(few)
+    assert skipped == [f"ratio bound not judged (fewer than {RATIO_MIN_SAMPLES} valid draws in every mode)"]
+    assert verdict_message(failed, skipped) == "passed the judged bounds; " + skipped[0]
+    v = judged_verdict(failed, skipped)
+    assert v["ok"] is True and v["not_judged"] == skipped and v["message"].startswith("passed the judged bounds; ratio bound not judged")
+    some = _physics_report([2, 100])
+    some["hybrid"]["chains"]["chain 2"]["simulated_over_predicted"] = 1.0
+    assert verdict(some) == (True, []) and not_judged(some) == [
+        f"ratio bound not judged (fewer than {RATIO_MIN_SAMPLES} valid draws for chain 1)"]
+    enough = _physics_report([100])
+    enough["hybrid"]["chains"]["chain 1"]["simulated_over_predicted"] = 1.0
+    assert verdict(enough) == (True, []) and not_judged(enough) == []
+    assert judged_verdict([], []) == {"ok": True, "failed": []}
+
+
+def test_cli_physics_passing_verdict_says_what_was_not_judged(monkeypatch, capsys):
+    pytest.importorskip("mujoco")
+    import json as _json
+
+    import redkin.physics as physics
+    from redkin import cli
+
+    d = _physics_report([2, 2, 2, 2])
+
+    class Rep:
+        model, seed, seconds, kind = "A", 0, 0.1, "distance"
+        mobility, kinematics, hybrid, engine_warnings = d["mobility"], d["kinematics"], d["hybrid"], d["engine_warnings"]
+
+    monkeypatch.setattr(physics, "physics_check_model", lambda *a, **k: Rep())
+    assert cli.main(["physics", "A", "--json"]) == 0
+    v = _json.loads(capsys.readouterr().out)["verdict"]
+    assert v["ok"] is True and v["not_judged"] and "ratio bound not judged" in v["message"], v
+    assert cli.main(["physics", "A"]) == 0
+    out = capsys.readouterr().out
+    assert "verdict: passed the judged bounds; ratio bound not judged (fewer than 8 valid draws in every mode)" in out
+    assert "every check passed" not in out

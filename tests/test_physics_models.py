@@ -37,7 +37,7 @@ def test_physics_of_chain_models_passes(args, capsys):
     control) the simulated TCP error is the exact FK's to 1e-6 relative, for both draws."""
     assert cli.main(["physics", *args, *SMALL, "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
-    assert d["export"] == "chains" and d["verdict"] == {"ok": True, "failed": []}
+    assert d["export"] == "chains" and d["verdict"]["ok"] is True and d["verdict"]["failed"] == []
     mob = d["mobility"]
     assert mob["engine_dof"] == mob["redkin_dof"] == mob["n"] == 3 and mob["same_twist_system"]
     off, on = d["kinematics"]["gravity_off"], d["kinematics"]["gravity_on"]

@@ -1506,7 +1506,7 @@ def cmd_study(args) -> int:
 
 def cmd_physics(args) -> int:
     try:
-        from .physics import physics_check_model, run_size, summary_rows, verdict
+        from .physics import not_judged, physics_check_model, run_size, summary_rows, verdict
         from .physics.experiments import seed_value
     except ImportError as exc:
         from .report.study import sim_extra_missing
@@ -1534,14 +1534,14 @@ def cmd_physics(args) -> int:
     from .report.study import judged_verdict
 
     ok, failed = verdict(rep)  # every bound the table prints is one of its checks
-    judged = judged_verdict(failed)
+    judged = judged_verdict(failed, not_judged(rep))
     payload = {"model": model.name, "seed": seed, "export": getattr(rep, "kind", "distance"), "mobility": rep.mobility, "kinematics": rep.kinematics,
                "hybrid": rep.hybrid, "engine_warnings": rep.engine_warnings, "seconds": rep.seconds,
                "verdict": judged}
     table = tables.Table(f"{model.name}: MuJoCo against redkin (seed {seed}, {rep.seconds:.1f} s)",
                          ["check", "value", "bound"], summary_rows(rep))
     if ok:
-        text = "verdict: every check passed"
+        text = f"verdict: {judged['message']}" if "message" in judged else "verdict: every check passed"
     elif judged["ok"] is None:  # the engine did not settle: no pass, no fail
         text = f"verdict: {judged['reason']}\n" + "\n".join(f"  - {f}" for f in failed)
     else:

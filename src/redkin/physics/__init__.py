@@ -20,9 +20,11 @@ from .experiments import (  # noqa: E402,F401
     PhysicsReport,
     fmt,
     hybrid_rows,
+    not_judged,
     physics_check_model,
     run_size,
     verdict,
+    verdict_message,
 )
 from .mjcf import ExportSettings, to_mjcf  # noqa: E402,F401
 
@@ -79,9 +81,12 @@ def physics_check(study, step, reports: dict | None = None):
     for name in study.models:
         rep = reports[name]
         ok, failed = verdict(rep)
+        skipped = not_judged(rep)
         failures += [f"{name}: {f}" for f in failed]
         out[name] = {"mobility": rep.mobility, "kinematics": rep.kinematics, "hybrid": rep.hybrid, "seconds": rep.seconds,
-                     "engine_warnings": rep.engine_warnings, "verdict": {"ok": ok, "failed": failed}}
+                     "engine_warnings": rep.engine_warnings,
+                     "verdict": {"ok": ok, "failed": failed, **({"not_judged": skipped} if skipped else {}),
+                                 "message": verdict_message(failed, skipped)}}
         step.tables.append(tables.Table(f"{name}: MuJoCo against redkin", ["check", "value", "bound"], summary_rows(rep)))
         if not ok:
             step.text.append(f"{name}: the physics check FAILED: " + "; ".join(failed) + ".")
@@ -89,6 +94,8 @@ def physics_check(study, step, reports: dict | None = None):
         h = rep.hybrid
         worst = max(h["chains"].values(), key=lambda c: abs(c["simulated_over_predicted"] - 1))
         lin = max(c["max_rel_error_vs_linear"] for c in h["chains"].values())
+        if skipped:
+            step.text.append(f"{name}: the physics check {verdict_message(failed, skipped)}.")
         step.text.append(
             f"{name}: the linear error map behind LFNI (Eq. 25) predicted every simulated TCP error to "
             f"{lin:.1e} relative. E(h) (Eq. 34) predicted the simulated rms TCP error of every hybrid mode to within "

@@ -475,6 +475,27 @@ def ratio_judged(c: dict) -> bool:
         return False
 
 
+def not_judged(report) -> list[str]:
+    """The printed criteria of a report (:class:`PhysicsReport` or its dict form) that
+    :func:`verdict` did not judge: the simulated / predicted ratio bound of a hybrid mode with fewer
+    than :data:`RATIO_MIN_SAMPLES` valid draws (its row says "not judged"). A verdict that passes
+    says so next to "passed" (:func:`verdict_message`)."""
+    chains = _part(report, "hybrid").get("chains", {})
+    skipped = [name for name, c in chains.items() if not ratio_judged(c)]
+    if not skipped:
+        return []
+    where = "in every mode" if len(skipped) == len(chains) else "for " + ", ".join(skipped)
+    return [f"ratio bound not judged (fewer than {RATIO_MIN_SAMPLES} valid draws {where})"]
+
+
+def verdict_message(failed, skipped) -> str:
+    """One line for a verdict: "passed every printed bound", "passed the judged bounds; <what was not
+    judged>", or "FAILED: <the failed checks>"."""
+    if failed:
+        return "FAILED: " + "; ".join(failed)
+    return "passed the judged bounds; " + "; ".join(skipped) if skipped else "passed every printed bound"
+
+
 def _ratio_failures(chain: str, c: dict) -> list[str]:
     """|simulated / predicted - 1| <= RATIO_SE_BOUND standard errors (the bound the report prints);
     a NaN ratio or standard error of a judged mode fails."""

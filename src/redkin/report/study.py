@@ -604,12 +604,16 @@ def not_settling(failed) -> bool:
     return bool(settle) and all(f in settle or any(k in f for k in NO_SAMPLE) for f in failed)
 
 
-def judged_verdict(failed) -> dict:
+def judged_verdict(failed, skipped=()) -> dict:
     """The JSON verdict of a physics check from its failed checks (:func:`redkin.physics.verdict`):
-    ``ok`` True (every printed bound held), False (a disagreement), or None with ``reason`` when it
-    could not be judged (:func:`not_settling`: the engine did not bring the draws to rest)."""
-    failed = list(failed)
+    ``ok`` True (every judged bound held; ``not_judged`` and ``message`` name the printed criteria
+    that were not judged, :func:`redkin.physics.not_judged`), False (a disagreement), or None with
+    ``reason`` when it could not be judged (:func:`not_settling`: the engine did not bring the draws to rest)."""
+    failed, skipped = list(failed), list(skipped)
     if not failed:
+        if skipped:
+            return {"ok": True, "failed": [], "not_judged": skipped,
+                    "message": "passed the judged bounds; " + "; ".join(skipped)}
         return {"ok": True, "failed": []}
     if not_settling(failed):
         settle = [f for f in failed if any(k in f for k in NOT_SETTLING)]
@@ -631,7 +635,7 @@ def sim_extra_missing(exc: ImportError) -> bool:
 
 def step_physics(study: Study, step: Step):
     try:
-        from ..physics import physics_check_model, summary_rows, verdict  # optional extra redkin[sim]; needs mujoco
+        from ..physics import not_judged, physics_check_model, summary_rows, verdict  # optional extra redkin[sim]; needs mujoco
     except ImportError as exc:
         if not sim_extra_missing(exc):
             raise
@@ -650,13 +654,15 @@ def step_physics(study: Study, step: Step):
         rep = physics_check_model(model, seed=study.seed, kin_poses=s["physics_kin_poses"],
                                   hybrid_poses=s["physics_hybrid_poses"], draws=s["physics_draws"])
         ok, failed = verdict(rep)
+        skipped = not_judged(rep)
         step.results[name] = {"kind": getattr(rep, "kind", "distance"), "mobility": rep.mobility, "kinematics": rep.kinematics,
                               "hybrid": rep.hybrid, "seconds": rep.seconds, "engine_warnings": rep.engine_warnings,
-                              "verdict": judged_verdict(failed)}
+                              "verdict": judged_verdict(failed, skipped)}
         step.tables.append(tables.Table(f"{name}: MuJoCo against redkin", ["check", "value", "bound"], summary_rows(rep)))
         if ok:
             step.text.append(f"{name}: the physics check passed: MuJoCo agrees with redkin's mobility, kinematics and "
-                             f"hybrid-control predictions within the stated bounds.")
+                             f"hybrid-control predictions within the stated bounds" +
+                             (f" that were judged; {'; '.join(skipped)}." if skipped else "."))
         elif not_settling(failed):
             settle = [f for f in failed if any(k in f for k in NOT_SETTLING)]
             step.reasons[name] = (f"{name}: physics not settling: the engine did not bring every draw to rest without "
