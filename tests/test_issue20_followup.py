@@ -219,3 +219,25 @@ def test_cli_physics_passing_verdict_says_what_was_not_judged(monkeypatch, capsy
     out = capsys.readouterr().out
     assert "verdict: passed the judged bounds; ratio bound not judged (fewer than 8 valid draws in every mode)" in out
     assert "every check passed" not in out
+
+
+# --- b. wording: articles, plural agreement, the memory hint of each caller ------------------------
+
+def test_articles_and_memory_messages_read_right(monkeypatch):
+    import numpy as np
+    import redkin
+    from redkin import checks, errors
+    from redkin.errors import InputError
+    assert [checks.a_or_an(f"{n}-DOF") for n in (1, 3, 6, 8, 11, 18, 80)] == [
+        "a 1-DOF", "a 3-DOF", "a 6-DOF", "an 8-DOF", "an 11-DOF", "an 18-DOF", "an 80-DOF"]
+    B = redkin.load_model("B")
+    with pytest.raises(InputError, match=r"legs: 2 legs cannot fix a 3-DOF pose \(need at least 3\)"):
+        redkin.forward_kinematics(B, np.ones(2), legs=[0, 1])
+    with pytest.raises(errors.ResourceLimitError, match=r"^the 38760 counterparts \(x\) need about .*; use a model with fewer legs, or raise"):
+        errors.require_memory(1e12, "the 38760 counterparts (x)", 1000, hint="a model with fewer legs", plural=True)
+    with pytest.raises(errors.ResourceLimitError, match=r"^the grid needs about .*; use a coarser step or fewer samples, or raise"):
+        errors.require_memory(1e12, "the grid", 1000)
+    monkeypatch.setenv(errors.MEMORY_ENV, "1000")
+    with pytest.raises(errors.ResourceLimitError,
+                       match=r"^the 38760 counterparts \(every 6 of the 20 legs\) need about .*; use a model with fewer legs, or raise"):
+        redkin.counterpart_subsets(20, 6)

@@ -37,7 +37,7 @@ def _refused(argv, cwd, what, allowed="500.0 MiB", **env):
     lines = err.strip().splitlines()
     assert code == 2, (code, err[-2000:])
     assert len(lines) == 1 and f"more than the {allowed} allowed" in lines[0] and what in lines[0], lines
-    assert "needs about" in lines[0] and "--max-memory" in lines[0]
+    assert ("needs about" in lines[0] or "need about" in lines[0]) and "--max-memory" in lines[0]
     assert seconds < 15, seconds  # refused before the work, not after it
     return lines[0]
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections import abc
 import itertools
 import numbers
+import re
 
 import numpy as np
 
@@ -120,6 +121,13 @@ def _shown_legs(items: list, more: bool = False) -> str:
 def _shown_leg(i) -> str:
     """One leg index as the caller wrote it (a NumPy scalar without its ``np.float64(...)`` wrapper)."""
     return repr(i.item()) if isinstance(i, np.generic) else _short(i, 20)
+
+
+def a_or_an(word) -> str:
+    """``word`` with its indefinite article as spoken: 'a 3-DOF', 'a 6-DOF', 'an 8-DOF', 'an 11-DOF'."""
+    text = str(word)
+    spoken_vowel = re.match(r"8|1[18](?!\d)|[aeiouAEIOU]", text) is not None
+    return f"{'an' if spoken_vowel else 'a'} {text}"
 
 
 def legs_subset(legs, m: int, field: str = "legs", ordered: bool = True) -> tuple[int, ...]:

@@ -1861,7 +1861,7 @@ def _pareto_memory(args) -> None:
     P, G = int(args.population), int(args.generations)
     need = PARETO_BYTES_PER_PAIR * P * P + 8.0 * P * (G + 1) * (k + 4)
     require_memory(need, f"NSGA-II with a population of {P} over {G} generations (--population, --generations)",
-                   getattr(args, "max_memory", None))
+                   getattr(args, "max_memory", None), hint="a smaller --population or fewer --generations")
 
 
 def _command(args) -> str:

@@ -162,7 +162,7 @@ class DesignProblem:
         """
         lams = np.atleast_2d(np.asarray(lams, float))
         D, G = lams.shape[0], self._points.shape[0]
-        require_memory(design_bytes(D, G), f"the LFNI maps of {D} designs x {G} grid samples",
+        require_memory(design_bytes(D, G), f"the LFNI maps of {D} designs x {G} grid samples", plural=True,
                        limit=self.max_memory)
         if self._compiled_path():  # the fused value-only kernel (equal bit for bit, tested)
             return self._maps_compiled(lams)
@@ -208,7 +208,7 @@ class DesignProblem:
 
         model = self._template
         D, G = lams.shape[0], self._points.shape[0]
-        require_memory(design_bytes(D, G), f"the LFNI maps of {D} designs x {G} grid samples", limit=self.max_memory)
+        require_memory(design_bytes(D, G), f"the LFNI maps of {D} designs x {G} grid samples", plural=True, limit=self.max_memory)
         A, B = _family_points_fast(lams, self.l0)
         tables = _tables(model, counterpart_subsets(model.m, model.n))
         return distance_lfni_grid_T(model, self.grid.axes, A, B, tables).reshape((D,) + self.grid.shape)

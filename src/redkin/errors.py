@@ -73,12 +73,14 @@ def format_bytes(n: float) -> str:
     return f"{int(n)} B"
 
 
-def require_memory(nbytes: float, what: str, limit: int | str | None = None) -> None:
-    """Raise :class:`ResourceLimitError` when ``what`` needs more than :func:`memory_limit`."""
+def require_memory(nbytes: float, what: str, limit: int | str | None = None,
+                   hint: str = "a coarser step or fewer samples", plural: bool = False) -> None:
+    """Raise :class:`ResourceLimitError` when ``what`` needs more than :func:`memory_limit`; the message
+    says "use <hint>" (the caller's own way to ask for less) and "need" for a ``plural`` ``what``."""
     allowed = memory_limit(limit)
     if not nbytes <= allowed:
         raise ResourceLimitError(
-            f"{what} needs about {format_bytes(nbytes)} of memory, more than the {format_bytes(allowed)} allowed; "
-            f"use a coarser step or fewer samples, or raise the limit with {MEMORY_OPTION} SIZE "
+            f"{what} need{'' if plural else 's'} about {format_bytes(nbytes)} of memory, more than the "
+            f"{format_bytes(allowed)} allowed; use {hint}, or raise the limit with {MEMORY_OPTION} SIZE "
             f"(or ${MEMORY_ENV})"
         )

@@ -56,7 +56,8 @@ def counterpart_subsets(m: int, n: int) -> tuple[tuple[int, ...], ...]:
     n = checks.count(n, "n", 1, m)
     count = math.comb(m, n)
     if count > 1000:  # the shipped models have at most 70: no check on the hot path
-        require_memory(float(count) * counterpart_bytes(n), f"the {count} counterparts (every {n} of the {m} legs)")
+        require_memory(float(count) * counterpart_bytes(n), f"the {count} counterparts (every {n} of the {m} legs)",
+                       hint="a model with fewer legs", plural=True)
     return _counterpart_subsets(m, n)
 
 

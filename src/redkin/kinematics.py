@@ -600,7 +600,7 @@ def _forward(model, q, legs, start, tol, max_iter, fit: bool) -> FKSolution:
     legs = tuple(range(model.m)) if legs is None else checks.legs_subset(legs, model.m)
     n, k = model.n, len(legs)
     if k < n:
-        raise InputError(f"legs: {k} legs cannot fix an {n}-DOF pose (need at least {n})")
+        raise InputError(f"legs: {k} legs cannot fix {checks.a_or_an(f'{n}-DOF')} pose (need at least {n})")
     tol = checks.positive_number(tol, "tol", "m")
     max_iter = checks.count(max_iter, "max_iter", 0, 100_000)
     q = checks.finite_array(q, "q", k, f"(..., {k}) [m], the lengths of the 0-based legs {legs}")

@@ -830,7 +830,7 @@ class Manipulator:
             )
         n, m = self.parameterisation.n, len(legs)
         if m < n:
-            raise ModelError("legs", f"{m} legs cannot drive a {n}-DOF platform (need m >= n)")
+            raise ModelError("legs", f"{m} legs cannot drive {checks.a_or_an(f'{n}-DOF')} platform (need m >= n)")
         seen: dict[str, int] = {}
         for i, leg in enumerate(legs + self.passive_legs, start=1):
             if leg.name in seen:

@@ -317,7 +317,7 @@ def linear_rms(model: Manipulator, p, legs, errors: JointErrorModel) -> np.ndarr
     j's error in its own unit (m or rad; JointErrorModel.actuator_std)."""
     legs = list(checks.legs_subset(legs, model.m, "legs"))
     if len(legs) < model.n:
-        raise InputError(f"legs: {len(legs)} legs cannot fix an {model.n}-DOF pose (need at least {model.n})")
+        raise InputError(f"legs: {len(legs)} legs cannot fix {checks.a_or_an(f'{model.n}-DOF')} pose (need at least {model.n})")
     st = kinematic_state(model, p)
     if len(legs) == model.n:
         G, _ = tcp_error_gains(st.J_b, st.J_t, model.theta, (tuple(legs),))
@@ -335,7 +335,7 @@ def linear_rotation_rms(model: Manipulator, p, legs, errors: JointErrorModel) ->
     for more (least squares through all of them); s the unit standard deviation."""
     legs = list(checks.legs_subset(legs, model.m, "legs"))
     if len(legs) < model.n:
-        raise InputError(f"legs: {len(legs)} legs cannot fix an {model.n}-DOF pose (need at least {model.n})")
+        raise InputError(f"legs: {len(legs)} legs cannot fix {checks.a_or_an(f'{model.n}-DOF')} pose (need at least {model.n})")
     st = kinematic_state(model, p)
     if len(legs) == model.n:
         G, _ = tcp_error_gains(st.J_b, st.J_w, model.theta, (tuple(legs),))
