@@ -117,8 +117,20 @@ def _default_sigint():
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
+def _numpy_loading(pid: int) -> bool:
+    """Whether process ``pid`` has mapped NumPy's core extension (it is importing redkin's dependencies)."""
+    try:
+        with open(f"/proc/{pid}/maps") as fh:
+            return "_multiarray_umath" in fh.read()
+    except OSError:
+        return True  # ended already
+
+
+@pytest.mark.skipif(not Path("/proc/self/maps").exists(), reason="needs /proc to see the child's imports")
 @pytest.mark.parametrize("sig_name", ["SIGINT", "SIGTERM"])
 def test_a_signal_during_the_first_imports_is_one_line_not_a_traceback(tmp_path, sig_name):
+    """The signal lands once NumPy's extension is mapped (redkin's code is running its imports, not
+    the interpreter's own startup, which no program can guard), then 0.02 .. 0.3 s later."""
     import os
     import signal
     import subprocess
@@ -126,9 +138,12 @@ def test_a_signal_during_the_first_imports_is_one_line_not_a_traceback(tmp_path,
     sig = getattr(signal, sig_name)
     env = dict(os.environ, PYTHONPATH=str(Path(io.__file__).parents[1]))
     bad = []
-    for delay in (0.02, 0.04, 0.06, 0.08, 0.1, 0.12, 0.15, 0.2, 0.3):
+    for delay in (0.0, 0.0, 0.0, 0.01, 0.02, 0.04, 0.08, 0.15, 0.3):
         proc = subprocess.Popen([sys.executable, "-m", "redkin.cli", "models"], cwd=tmp_path, env=env, text=True,
                                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, preexec_fn=_default_sigint)
+        t0 = time.monotonic()
+        while not _numpy_loading(proc.pid) and time.monotonic() - t0 < 30:
+            time.sleep(0.001)
         time.sleep(delay)
         proc.send_signal(sig)
         _, err = proc.communicate(timeout=60)
