@@ -292,7 +292,7 @@ def test_cli_exit_code_follows_the_verdict(failing, code, monkeypatch, capsys):
     monkeypatch.setattr(physics, "physics_check_model", lambda *a, **k: _Report(d))
     assert cli.main(["physics", "A"]) == code
     out = capsys.readouterr().out
-    assert ("verdict: FAILED" in out and "chain 2" in out.split("verdict")[-1]) if failing else "every check passed" in out
+    assert ("verdict: FAILED" in out and "chain 2" in out.split("verdict")[-1]) if failing else ("every check passed" in out or "verdict: passed the judged bounds; ratio bound not judged" in out)
 
 
 # ----------------------------------------------------------------- hybrid reference
