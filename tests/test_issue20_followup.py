@@ -52,7 +52,7 @@ def test_nine_part_keys_and_headers_are_still_refused(tmp_path, line, shown):
 
 
 def test_the_key_scan_stays_linear_on_unclosed_strings():
-    for text in ['"""\\"' * 200_000, "'" * 900_000, '"' * 900_000, "a." * 400_000]:
+    for text in ['"""\\"' * 200_000, "'" * 900_000, '"' * 900_000, "a." * 400_000, 'x = [' + '"a",' * 250_000 + ']']:
         t0 = time.perf_counter()
         try:
             io.check_text_bounds(text, "x.toml")

@@ -83,47 +83,33 @@ _TABLE_HEADER = re.compile(rf"^[ \t]*+\[\[?+[ \t]*+{_BARE_OR_QUOTED}(?:[ \t]*+\.
 _LONG_DOTTED_KEY = re.compile(
     rf"(?:^|[{{,])[ \t]*+(?P<key>{_BARE_OR_QUOTED}(?:[ \t]*+\.[ \t]*+{_BARE_OR_QUOTED}){{{MAX_KEY_PARTS},}}+)(?=[ \t]*+=)"
     rf"|^[ \t]*+\[\[?+[ \t]*+(?P<header>{_BARE_OR_QUOTED}(?:[ \t]*+\.[ \t]*+{_BARE_OR_QUOTED}){{{MAX_KEY_PARTS},}}+)", re.M)
-_STRING_OR_COMMENT = re.compile(r'"""|' + r"'''" + r'''|["'#]''')
-_BASIC_BODY = re.compile(r'(?:[^"\\\n]|\\.)*+(?=")')
-_MULTILINE_BASIC_BODY = re.compile(r'(?:[^"\\]|\\.|"(?!""))*+(?=""")', re.S)
+#: a string or a comment; every alternative ends without failing (an unclosed string runs to the end of
+#: its line, a multi-line one to the end of the text), so that one pass is linear in the text's length
+_STRING_OR_COMMENT = re.compile(
+    r'"""(?:[^"\\]|\\(?s:.)?|"(?!""))*+(?:"""|\Z)'
+    r"|'''(?:[^']|'(?!''))*+(?:'''|\Z)"
+    r'|"(?:[^"\\\n]|\\.)*+"?'
+    r"|'[^'\n]*+'?"
+    r"|#[^\n]*+")
 _NOT_NEWLINE = re.compile(r"[^\n]")
+
+
+def _mask_token(match) -> str:
+    """A string or a comment with its contents replaced by '_' (its quotes and newlines kept)."""
+    t = match.group()
+    if t[0] == "#":
+        return "#" + "_" * (len(t) - 1)
+    q = 3 if t.startswith(('"""', "'''")) else 1
+    close = q if len(t) >= 2 * q and t.endswith(t[:q]) else 0
+    inner = t[q:len(t) - close]
+    return t[:q] + (_NOT_NEWLINE.sub("_", inner) if q == 3 else "_" * len(inner)) + t[len(t) - close:]
 
 
 def _masked(text: str) -> str:
     """``text`` of the same length with the contents of its strings and comments replaced by '_'
     (newlines kept): a key pattern then sees only keys, a quoted key stays one quoted part.
-    Linear time: one pass, each string closed by one possessive match (an unclosed multi-line
-    string masks the rest of the text; tomllib refuses it afterwards)."""
-    pieces, pos, n = [], 0, len(text)
-    while (m := _STRING_OR_COMMENT.search(text, pos)) is not None:
-        token, body = m.group(), m.end()
-        if token == '"""':
-            inner = _MULTILINE_BASIC_BODY.match(text, body)
-            stop = inner.end() if inner else n
-        elif token == "'''":
-            stop = text.find("'''", body)
-            stop = n if stop < 0 else stop
-        else:  # " ' #: at most to the end of the line
-            line_end = text.find("\n", body)
-            line_end = n if line_end < 0 else line_end
-            if token == '"':
-                inner = _BASIC_BODY.match(text, body, line_end + 1)
-                stop = inner.end() if inner else line_end
-            elif token == "'":
-                stop = text.find("'", body, line_end)
-                stop = line_end if stop < 0 else stop
-            else:
-                stop = line_end
-        if token in ('"""', "'''"):  # a closing run of up to 5 quotes: the last 3 close
-            run = stop
-            while run < n and run - stop < 5 and text[run] == token[0]:
-                run += 1
-            stop = max(stop, run - 3)
-        pieces += [text[pos:body], _NOT_NEWLINE.sub("_", text[body:stop])]
-        pos = stop + (len(token) if token != "#" and stop < n else 0)
-        pieces.append(text[stop:pos])
-    pieces.append(text[pos:])
-    return "".join(pieces)
+    One linear pass (an unclosed multi-line string masks the rest of the text; tomllib refuses it)."""
+    return _STRING_OR_COMMENT.sub(_mask_token, text)
 
 
 class ModelFileError(InputError):
