@@ -18,20 +18,25 @@ leaves the old result or nothing.
 
 from __future__ import annotations
 
-import argparse
-import atexit
-import contextlib
-import json
-import math
-import os
 import signal
 import sys
 
-import numpy as np
+from .interrupts import defer_while_loading, record_only
 
-from . import __version__
-from .errors import MEMORY_ENV, InputError, NoUsableDataError, parse_size
-from .outputs import (
+defer_while_loading()  # run as the program: a signal while NumPy and the rest load ends the run in main()
+
+import argparse  # noqa: E402
+import atexit  # noqa: E402
+import contextlib  # noqa: E402
+import json  # noqa: E402
+import math  # noqa: E402
+import os  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from . import __version__  # noqa: E402
+from .errors import MEMORY_ENV, InputError, NoUsableDataError, parse_size  # noqa: E402
+from .outputs import (  # noqa: E402
     OVERWRITE_OPTION,
     Terminated,
     atomic_directory,
@@ -1501,7 +1506,7 @@ def cmd_study(args) -> int:
 
 def cmd_physics(args) -> int:
     try:
-        from .physics import physics_check_model, run_size, summary_rows, verdict
+        from .physics import not_judged, physics_check_model, run_size, summary_rows, verdict
         from .physics.experiments import seed_value
     except ImportError as exc:
         from .report.study import sim_extra_missing
@@ -1529,14 +1534,14 @@ def cmd_physics(args) -> int:
     from .report.study import judged_verdict
 
     ok, failed = verdict(rep)  # every bound the table prints is one of its checks
-    judged = judged_verdict(failed)
+    judged = judged_verdict(failed, not_judged(rep))
     payload = {"model": model.name, "seed": seed, "export": getattr(rep, "kind", "distance"), "mobility": rep.mobility, "kinematics": rep.kinematics,
                "hybrid": rep.hybrid, "engine_warnings": rep.engine_warnings, "seconds": rep.seconds,
                "verdict": judged}
     table = tables.Table(f"{model.name}: MuJoCo against redkin (seed {seed}, {rep.seconds:.1f} s)",
                          ["check", "value", "bound"], summary_rows(rep))
     if ok:
-        text = "verdict: every check passed"
+        text = f"verdict: {judged['message']}" if "message" in judged else "verdict: every check passed"
     elif judged["ok"] is None:  # the engine did not settle: no pass, no fail
         text = f"verdict: {judged['reason']}\n" + "\n".join(f"  - {f}" for f in failed)
     else:
@@ -1856,7 +1861,7 @@ def _pareto_memory(args) -> None:
     P, G = int(args.population), int(args.generations)
     need = PARETO_BYTES_PER_PAIR * P * P + 8.0 * P * (G + 1) * (k + 4)
     require_memory(need, f"NSGA-II with a population of {P} over {G} generations (--population, --generations)",
-                   getattr(args, "max_memory", None))
+                   getattr(args, "max_memory", None), hint="a smaller --population or fewer --generations")
 
 
 def _command(args) -> str:
@@ -1889,8 +1894,9 @@ def _signals():
             return  # finaliser or a library's gc callback raised after it (distributed's) is its echo
         old_hook(info)
 
-    reset_signals()
     old = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    if old[signal.SIGINT] is not record_only:  # else the program's own record since it started loading
+        reset_signals()
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
     sys.unraisablehook = unraisable
@@ -1947,6 +1953,9 @@ def main(argv: list[str] | None = None) -> int:
     with _signals():  # from the start: a signal during the first imports is an interrupt too
         code, sig = None, None
         try:
+            early = received_signal()  # the program: a signal while it loaded (kept by _signals)
+            if early is not None:
+                raise Terminated() if early == signal.SIGTERM else KeyboardInterrupt()
             args = build_parser().parse_args(argv)
             from .kernels import set_backend, set_threads
 

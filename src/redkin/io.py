@@ -78,7 +78,38 @@ MAX_JOINTS = 32
 MAX_COUNTERPARTS = 100_000
 _BARE_OR_QUOTED = r"""(?:[A-Za-z0-9_-]++|"[^"\n]*+"|'[^'\n]*+')"""  # possessive: linear time
 _TABLE_HEADER = re.compile(rf"^[ \t]*+\[\[?+[ \t]*+{_BARE_OR_QUOTED}(?:[ \t]*+\.[ \t]*+{_BARE_OR_QUOTED})*+[ \t]*+\]", re.M)
-_LONG_DOTTED_KEY = re.compile(rf"(?<![A-Za-z0-9_-]){_BARE_OR_QUOTED}(?:[ \t]*\.[ \t]*{_BARE_OR_QUOTED}){{{MAX_KEY_PARTS},}}")
+#: a key of more than MAX_KEY_PARTS parts where TOML reads a key: before '=' at a line's start or after
+#: '{' / ',' of an inline table, or in a table header (searched in the text with strings and comments masked)
+_LONG_DOTTED_KEY = re.compile(
+    rf"(?:^|[{{,])[ \t]*+(?P<key>{_BARE_OR_QUOTED}(?:[ \t]*+\.[ \t]*+{_BARE_OR_QUOTED}){{{MAX_KEY_PARTS},}}+)(?=[ \t]*+=)"
+    rf"|^[ \t]*+\[\[?+[ \t]*+(?P<header>{_BARE_OR_QUOTED}(?:[ \t]*+\.[ \t]*+{_BARE_OR_QUOTED}){{{MAX_KEY_PARTS},}}+)", re.M)
+#: a string or a comment; every alternative ends without failing (an unclosed string runs to the end of
+#: its line, a multi-line one to the end of the text), so that one pass is linear in the text's length
+_STRING_OR_COMMENT = re.compile(
+    r'"""(?:[^"\\]|\\(?s:.)?|"(?!""))*+(?:"""|\Z)'
+    r"|'''(?:[^']|'(?!''))*+(?:'''|\Z)"
+    r'|"(?:[^"\\\n]|\\.)*+"?'
+    r"|'[^'\n]*+'?"
+    r"|#[^\n]*+")
+_NOT_NEWLINE = re.compile(r"[^\n]")
+
+
+def _mask_token(match) -> str:
+    """A string or a comment with its contents replaced by '_' (its quotes and newlines kept)."""
+    t = match.group()
+    if t[0] == "#":
+        return "#" + "_" * (len(t) - 1)
+    q = 3 if t.startswith(('"""', "'''")) else 1
+    close = q if len(t) >= 2 * q and t.endswith(t[:q]) else 0
+    inner = t[q:len(t) - close]
+    return t[:q] + (_NOT_NEWLINE.sub("_", inner) if q == 3 else "_" * len(inner)) + t[len(t) - close:]
+
+
+def _masked(text: str) -> str:
+    """``text`` of the same length with the contents of its strings and comments replaced by '_'
+    (newlines kept): a key pattern then sees only keys, a quoted key stays one quoted part.
+    One linear pass (an unclosed multi-line string masks the rest of the text; tomllib refuses it)."""
+    return _STRING_OR_COMMENT.sub(_mask_token, text)
 
 
 class ModelFileError(InputError):
@@ -158,16 +189,18 @@ def read_model_bytes(text: str, choices: str = "") -> bytes:
 
 def check_text_bounds(text: str, origin: str) -> None:
     """Refuse, before parsing, a text longer than :data:`MAX_FILE_BYTES` characters, with a dotted
-    key of more than :data:`MAX_KEY_PARTS` parts (an upper count: a dot inside a quoted part counts)
-    or more than :data:`MAX_KEYS` table headers. Linear time (possessive patterns)."""
+    key of more than :data:`MAX_KEY_PARTS` parts (a quoted part is one part; strings and comments
+    are masked first) or more than :data:`MAX_KEYS` table headers. Linear time (possessive patterns)."""
     if len(text) > MAX_FILE_BYTES:
         raise ModelFileError(f"{origin}: {len(text)} characters: a model file is at most {MAX_FILE_BYTES} (1 MiB)")
-    match = _LONG_DOTTED_KEY.search(text)
+    masked = _masked(text)
+    match = _LONG_DOTTED_KEY.search(masked)
     if match is not None:
-        line = text.count("\n", 0, match.start()) + 1
+        start, end = match.span(match.lastgroup)
+        line = text.count("\n", 0, start) + 1
         raise ModelFileError(f"{origin}: line {line}: a dotted key of more than {MAX_KEY_PARTS} parts "
-                             f"({show(match.group(), 40)}): at most {MAX_KEY_PARTS} in a model file")
-    headers = sum(1 for _ in _TABLE_HEADER.finditer(text))  # tomllib spends ~70 us on each (8 parts)
+                             f"({show(text[start:end], 40)}): at most {MAX_KEY_PARTS} in a model file")
+    headers = sum(1 for _ in _TABLE_HEADER.finditer(masked))  # tomllib spends ~70 us on each (8 parts)
     if headers > MAX_KEYS:
         raise ModelFileError(f"{origin}: {headers} table headers: at most {MAX_KEYS} in a model file")
 
