@@ -468,3 +468,82 @@ def test_sigterm_ends_a_big_sweep_within_seconds(tmp_path):
             p.wait()
     assert p.returncode == 143 and err.strip().endswith("redkin sweep: terminated"), err[-2000:]
     assert took < 10
+
+
+# ---------------------------------------------------------------- fresh-eyes cases 3-6, b: edited attributes
+
+
+def golden_copy(golden, tmp_path, name="c.zarr"):
+    """A copy of the golden store (no lock: the golden sweep released it)."""
+    import shutil
+
+    path = tmp_path / name
+    shutil.copytree(golden.store, path)
+    return path
+
+
+def test_null_attributes_are_one_line_naming_the_store(golden, engine, tmp_path, capsys):
+    path = golden_copy(golden, tmp_path)
+    meta = json.loads((path / "zarr.json").read_text())
+    meta["attributes"] = None
+    (path / "zarr.json").write_text(json.dumps(meta))
+    assert main(["atlas", str(path), "--out", str(tmp_path / "a")]) == 2
+    err = one_line(capsys)
+    assert str(path) in err and "not a readable redkin sweep store" in err and "attribute table" in err
+    assert not (tmp_path / "a").exists()
+    assert cli_sweep(engine, path, "--resume") == 2
+    err = one_line(capsys)
+    assert str(path) in err and "attribute table" in err and "is not empty" not in err
+
+
+@pytest.mark.parametrize("key, value", [("runs", "x"), ("runs", -1), ("runs", 1.5), ("every_chunk", False),
+                                        ("every_chunk", "yes"), ("field_fingerprints", [])])
+def test_every_store_attribute_is_validated_on_open(golden, engine, tmp_path, capsys, key, value):
+    path = golden_copy(golden, tmp_path)
+    edit_attrs(path, lambda a: a.update({key: value}))
+    assert main(["atlas", str(path), "--out", str(tmp_path / "a")]) == 2
+    err = one_line(capsys)
+    assert str(path) in err and f"attribute {key} is {value!r}" in err and not (tmp_path / "a").exists()
+    assert cli_sweep(engine, path, "--resume") == 2
+    err = one_line(capsys)
+    assert str(path) in err and f"attribute {key}" in err
+
+
+def test_an_ok_design_without_a_value_is_damage_never_a_result(B, golden, engine, tmp_path, capsys):
+    path = golden_copy(golden, tmp_path)
+    assert (golden.status[2:4] == OK).all()  # the batch whose chunk is lost
+    edit_attrs(path, lambda a: a.pop("every_chunk"))  # as an earlier redkin wrote it: a missing chunk is allowed
+    (path / "values" / "gfni" / "c" / "1").unlink()  # read as NaN, its status still ok
+    rc = main(["atlas", str(path), "--out", str(tmp_path / "a")])
+    err = one_line(capsys)
+    assert rc == 2 and "values/gfni of designs 3-4 is not finite although their status is ok" in err
+    assert not (tmp_path / "a").exists()
+    res = sweep(B, engine, path, resume=True)
+    assert res.batches == 1 and res.evaluations == BATCH  # that batch is pending again
+    assert np.array_equal(res.objectives["gfni"], serial_gfni(B, res.designs))
+
+
+@pytest.mark.parametrize("text, why", [("{not json", "zarr.json cannot be read"),
+                                       (None, "format is 'redkin-sweep/9'")])
+def test_resume_of_an_unreadable_store_says_why(golden, engine, tmp_path, capsys, text, why):
+    path = golden_copy(golden, tmp_path)
+    if text is None:
+        edit_attrs(path, lambda a: a.update(format="redkin-sweep/9"))
+    else:
+        (path / "zarr.json").write_text(text)
+    assert cli_sweep(engine, path, "--resume") == 2
+    err = one_line(capsys)
+    assert str(path) in err and "not a readable redkin sweep store" in err and why in err
+    assert "use --resume" not in err
+
+
+def test_store_messages_agree_in_number(golden, engine, tmp_path, capsys):
+    path = golden_copy(golden, tmp_path)
+    edit_attrs(path, lambda a: a["settings"].update(seed=7))
+    assert cli_sweep(engine, path, "--resume") == 2
+    assert "settings field seed no longer matches the fingerprint" in one_line(capsys)
+    edit_attrs(path, lambda a: a["settings"].update(seed=0))
+    (path / "values" / "gfni" / "c" / "1").unlink()
+    assert cli_sweep(engine, path, "--resume") == 0
+    out = capsys.readouterr().out
+    assert f"{BATCH} designs evaluated in 1 batch," in out

@@ -43,7 +43,8 @@ def cmd_sweep(args) -> int:
              f"({res.settings['sampler']}, seed {res.settings['seed']})",
              f"status     {counts['ok']} ok, {counts['infeasible']} infeasible, {counts['failed']} failed"
              + (f", {counts['pending']} pending" if counts["pending"] else ""),
-             f"this run   {res.evaluations} designs evaluated in {res.batches} batches, {res.wall_seconds:.1f} s"]
+             f"this run   {res.evaluations} design{'' if res.evaluations == 1 else 's'} evaluated in {res.batches} "
+             f"batch{'' if res.batches == 1 else 'es'}, {res.wall_seconds:.1f} s"]
     ok = res.feasible
     for name, values in res.objectives.items():
         v = np.where(ok, values, np.inf if OBJECTIVES[name].sense == "min" else -np.inf)

@@ -37,7 +37,7 @@ import numpy as np
 from .. import __version__
 from ..errors import InputError
 from ..outputs import MARKER, OVERWRITE_OPTION, check_directory, safe_component, show
-from .objectives import PENDING
+from .objectives import OK, PENDING
 
 FORMAT = "redkin-sweep/1"
 LOCK = "sweep.lock"
@@ -199,13 +199,26 @@ def release_lock(lock: Path) -> None:
 # ---------------------------------------------------------------- creating, opening, writing
 
 
-def is_store(path) -> bool:
+def unreadable_store(path) -> str | None:
+    """Why the directory ``path`` is not a readable redkin sweep store (None: it is one): its zarr.json
+    missing or not JSON, no attribute table, or another format."""
     p = Path(path)
     try:
         meta = json.loads((p / "zarr.json").read_text())
-    except (OSError, ValueError):
-        return False
-    return meta.get("attributes", {}).get("format") == FORMAT
+    except FileNotFoundError:
+        return "it has no zarr.json"
+    except (OSError, ValueError) as exc:
+        return f"its zarr.json cannot be read ({type(exc).__name__}: {' '.join(str(exc).split())[:80]})"
+    attrs = meta.get("attributes") if isinstance(meta, dict) else None
+    if not isinstance(attrs, dict):
+        return f"its zarr.json has no attribute table (attributes is {type(attrs).__name__})"
+    if attrs.get("format") != FORMAT:
+        return f"its format is {attrs.get('format')!r}, expected {FORMAT!r}"
+    return None
+
+
+def is_store(path) -> bool:
+    return unreadable_store(path) is None
 
 
 def _layout(group, D: int, k: int, n: int, batch: int, names) -> None:
@@ -319,8 +332,9 @@ def open_store(path, mode: str = "r", check: bool = False):
     p = Path(path)
     if not p.is_dir():
         raise StoreError(f"STORE: {show(p)} does not exist or is not a directory")
-    if not is_store(p):
-        raise StoreError(f"STORE: {show(p)} is not a redkin sweep store (no {FORMAT} zarr group)")
+    why = unreadable_store(p)
+    if why is not None:
+        raise StoreError(f"STORE: {show(p)} is not a readable redkin sweep store: {why}")
     try:
         group = zarr.open_group(str(p), mode=mode)
     except Exception as exc:  # metadata that zarr cannot read
@@ -432,7 +446,23 @@ def read_store(group, path) -> tuple[dict, dict]:
         data[name], bad = read_rows(group, path, name, done if every or name in _ALWAYS_STORED else ())
         for b, why in bad.items():
             damaged.setdefault(b, why)
+    for b, why in _ok_without_value(group, data, done, batch).items():  # a lost chunk read as its fill value
+        damaged.setdefault(b, why)
     return data, dict(sorted(damaged.items()))
+
+
+def _ok_without_value(group, data: dict, done, batch: int) -> dict:
+    """{batch: why} of the finished batches with a design whose status is ok but one of whose values is
+    not finite: never a result (an ok design has every value finite, objectives.evaluate_design), so
+    the value's chunk was lost or edited."""
+    D = data["status"].size
+    bad = {}
+    for name in group.attrs["value_names"]:
+        lost = (data["status"] == OK) & ~np.isfinite(data[f"values/{name}"])
+        for b in sorted(set((np.flatnonzero(lost) // batch).tolist()) & set(int(b) for b in done)):
+            bad.setdefault(b, f"values/{name} of {_batch_rows(b, batch, D)} is not finite although their "
+                              "status is ok (a chunk was lost or edited)")
+    return bad
 
 
 def damaged_batches(group, path) -> dict:
@@ -478,8 +508,9 @@ def check_store(group, path) -> None:
         kept = attrs.get("field_fingerprints")
         fields = sorted(k for k in set(settings) | set(kept) if kept.get(k) != field_fingerprints(settings).get(k)) \
             if isinstance(kept, dict) else []
-        raise _edited(path, (f"settings field {', '.join(fields)} " if fields else "its settings ")
-                      + "no longer match the fingerprint the sweep stored")
+        raise _edited(path, (f"settings field{'s' if len(fields) > 1 else ''} {', '.join(fields)} " if fields
+                             else "its settings ") + ("no longer matches" if len(fields) == 1 else "no longer match")
+                      + " the fingerprint the sweep stored")
     objectives, names = settings.get("objectives"), attrs.get("value_names")
     if not isinstance(objectives, list) or not objectives or any(o not in OBJECTIVES for o in objectives):
         raise _edited(path, f"settings field objectives is {objectives!r}, expected names from {', '.join(OBJECTIVES)}")
@@ -496,6 +527,15 @@ def check_store(group, path) -> None:
     batch = attrs.get("batch")
     if not isinstance(batch, int) or isinstance(batch, bool) or batch < 1:
         raise _edited(path, f"attribute batch is {batch!r}, expected a positive integer")
+    runs = attrs.get("runs", 0)
+    if not isinstance(runs, int) or isinstance(runs, bool) or not 0 <= runs < 2**15 - 1:
+        raise _edited(path, f"attribute runs is {runs!r}, expected an integer from 0 to {2**15 - 2}")
+    if EVERY_CHUNK in attrs and attrs[EVERY_CHUNK] is not True:  # written true; only an earlier store omits it
+        raise _edited(path, f"attribute {EVERY_CHUNK} is {attrs[EVERY_CHUNK]!r}, expected true")
+    if not isinstance(attrs.get("redkin", ""), str):
+        raise _edited(path, f"attribute redkin is {attrs.get('redkin')!r}, expected a version string")
+    if not isinstance(attrs.get("field_fingerprints", {}), dict):
+        raise _edited(path, f"attribute field_fingerprints is {attrs.get('field_fingerprints')!r}, expected a table")
     expected = {"x": (D, len(variables))}
     try:
         arrays = {n: group[n] for n in ["x"] + per_design_arrays(group)}

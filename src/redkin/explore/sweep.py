@@ -205,6 +205,10 @@ def run_sweep(model: Manipulator, store, designs=None, grid=None, sampler="sobol
     settings = sweep_settings(model, problem, objectives, sampler, seed, design_set, D)
     path = Path(store)
     resuming = resume and st.is_store(path)
+    if resume and not resuming and path.is_dir() and any(path.iterdir()):
+        raise st.StoreError(f"STORE: {st.show(path)} is not a readable redkin sweep store: "
+                            f"{st.unreadable_store(path)}; --resume continues only a store redkin sweep wrote "
+                            f"(start a new --out, or {st.OVERWRITE_OPTION})")
     lock = None
     if resuming:
         group = st.open_store(path, "r+", check=True)
@@ -334,7 +338,7 @@ def open_sweep(store) -> SweepResult:
     data, damaged = st.read_store(group, path)
     if damaged:
         b, why = next(iter(damaged.items()))
-        more = f" (and {len(damaged) - 1} more batches)" if len(damaged) > 1 else ""
+        more = f" (and {len(damaged) - 1} more batch{'es' if len(damaged) > 2 else ''})" if len(damaged) > 1 else ""
         raise st.StoreError(f"STORE: {st.show(path)}: {why}{more}; its batch holds no results: run the same "
                             "redkin sweep with --resume to evaluate it again")
     settings = dict(group.attrs["settings"])
