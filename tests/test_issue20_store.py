@@ -547,3 +547,35 @@ def test_store_messages_agree_in_number(golden, engine, tmp_path, capsys):
     assert cli_sweep(engine, path, "--resume") == 0
     out = capsys.readouterr().out
     assert f"{BATCH} designs evaluated in 1 batch," in out
+
+
+# ---------------------------------------------------------------- fresh-eyes case 11: Ctrl-C while the store is created
+
+
+def test_an_interrupt_while_the_store_is_created_leaves_no_temporary(B, tmp_path, monkeypatch):
+    import threading
+
+    import zarr.storage._local as local
+
+    put, write_x, calls = local._put, st.write_x, []
+
+    def slow_put(path, value, exclusive=False):
+        time.sleep(0.01)
+        return put(path, value, exclusive)
+
+    def interrupted_write_x(group, lo, X):  # the 2nd block: Ctrl-C while its chunk writes are in flight
+        calls.append(lo)
+        if len(calls) < 2:
+            return write_x(group, lo, X)
+        threading.Thread(target=write_x, args=(group, lo, X), daemon=True).start()
+        time.sleep(0.02)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(local, "_put", slow_put)
+    monkeypatch.setattr(st, "write_x", interrupted_write_x)
+    X = np.random.default_rng(0).random((2 * st.X_BLOCK * 2, 4))
+    settings = {"model": "B", "objectives": ["gfni"], "count": X.shape[0]}
+    with pytest.raises(KeyboardInterrupt):
+        st.create_store(tmp_path / "k.zarr", settings, X, 2, ["gfni"], 3)
+    time.sleep(1.5)  # every write that was in flight has ended
+    assert not list(tmp_path.iterdir())  # no store, no temporary

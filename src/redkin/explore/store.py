@@ -282,9 +282,9 @@ def create_store(path, settings: dict, X: np.ndarray, batch: int, names, n: int,
     p = check_new_store(path, overwrite)
     parent = p.resolve().parent if p.exists() else (p.parent if str(p.parent) else Path("."))
     old_lock = acquire_lock(p) if overwrite and is_store(p) else None  # never replace a store in use
-    tmp = Path(tempfile.mkdtemp(prefix=f".{safe_component(p.name)}.", suffix=".redkin-tmp", dir=parent))
-    swapped = False
-    try:
+    tmp, swapped = None, False
+    try:  # the temporary is removed however creation ends (also by Ctrl-C or SIGTERM mid-write)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{safe_component(p.name)}.", suffix=".redkin-tmp", dir=parent))
         try:
             group = zarr.open_group(str(tmp), mode="w")
             D, k = X.shape
@@ -317,7 +317,9 @@ def create_store(path, settings: dict, X: np.ndarray, batch: int, names, n: int,
                                  "write one store") from None
         swapped = True
     finally:
-        if tmp.exists():
+        if tmp is not None and not swapped:
+            _remove_tree(tmp)  # chunk writes zarr still had in flight may create it again meanwhile
+        elif tmp is not None and tmp.exists():
             shutil.rmtree(tmp, ignore_errors=True)
         if old_lock is not None and not swapped:
             release_lock(old_lock)
