@@ -579,3 +579,43 @@ def test_an_interrupt_while_the_store_is_created_leaves_no_temporary(B, tmp_path
         st.create_store(tmp_path / "k.zarr", settings, X, 2, ["gfni"], 3)
     time.sleep(1.5)  # every write that was in flight has ended
     assert not list(tmp_path.iterdir())  # no store, no temporary
+
+
+# ---------------------------------------------------------------- fresh-eyes case 7: the memory of an atlas
+
+
+def test_the_2d_front_is_the_brute_force_one_also_with_ties():
+    from redkin.explore.pareto import non_dominated_2d
+
+    rng = np.random.default_rng(3)
+    for N in (0, 1, 2, 7, 60, 300):
+        F = rng.integers(0, 6, size=(N, 2)).astype(float)  # many ties and duplicates
+        want = np.array([not any((F[i] <= F[j]).all() and (F[i] < F[j]).any() for i in range(N))
+                         for j in range(N)], bool).reshape(N)
+        assert np.array_equal(non_dominated_2d(F), want), F
+
+
+def test_an_atlas_over_max_memory_is_refused_before_the_store_is_read(golden, tmp_path, capsys, monkeypatch):
+    from redkin.explore import atlas
+
+    monkeypatch.setattr(st, "read_store", lambda *a: pytest.fail("the store was read"))
+    assert main(["atlas", str(golden.store), "--out", str(tmp_path / "a"), "--max-memory", "1M"]) == 2
+    err = one_line(capsys)
+    assert f"the atlas of {D} designs ('{golden.store}') needs about" in err and "1.0 MiB allowed" in err
+    monkeypatch.setenv("REDKIN_MAX_MEMORY", "2M")  # the default limit applies as well
+    assert main(["atlas", str(golden.store), "--out", str(tmp_path / "a")]) == 2
+    assert "2.0 MiB allowed" in one_line(capsys) and not (tmp_path / "a").exists()
+    # the estimate grows with the designs: 300000 designs of 4 variables hold at least their x and values
+    assert atlas.atlas_bytes(300_000, 4, 3, 2) >= 300_000 * (4 + 2 + 6) * 8 + atlas.FIGURE_BYTES
+
+
+def test_an_atlas_above_plot_points_draws_a_sample_and_keeps_the_whole_front(golden, tmp_path, monkeypatch):
+    from redkin.explore import atlas
+
+    full = atlas.write_atlas(golden.store, tmp_path / "full")
+    monkeypatch.setattr(atlas, "PLOT_POINTS", 3)
+    idx = atlas.plot_sample(D)
+    assert idx.size == 3 and np.array_equal(idx, np.unique(idx)) and idx.max() < D
+    sampled = atlas.write_atlas(golden.store, tmp_path / "sampled")
+    assert [p.name for p in sampled] == [p.name for p in full]
+    assert (tmp_path / "sampled" / "front.csv").read_text() == (tmp_path / "full" / "front.csv").read_text()

@@ -7,6 +7,11 @@ stored value: its pairwise projections over the design variables (ok designs, co
 the best drawn on top, so a projection shows the best over the hidden variables) and its 1-D slices
 (value against each variable); ``front.png``: the ok designs in the plane of the first two objectives,
 the non-dominated ones marked. ``front.csv`` / ``front.md``: the front as a table.
+
+Above :data:`PLOT_POINTS` designs, each scatter plot draws a sample of that many (the same for every
+figure, drawn with a fixed seed; the figure's title says so) and the front figure every non-dominated
+design; the counts, the front and its table use every design. The memory of an atlas is estimated
+from the store's design count before anything is read (:func:`atlas_bytes`, against --max-memory).
 """
 
 from __future__ import annotations
@@ -21,7 +26,32 @@ import numpy as np
 from ..errors import InputError
 from ..outputs import atomic_directory, write_text
 from .objectives import FAILED, INFEASIBLE, OBJECTIVES, OK
-from .pareto import minimised, non_dominated
+from .pareto import minimised, non_dominated_2d
+
+#: Designs drawn in a scatter plot at most (a sample above: see the module's docstring).
+PLOT_POINTS = 20_000
+#: Memory of the figures themselves (matplotlib, a few panels of at most PLOT_POINTS points) [B].
+FIGURE_BYTES = 300 * 2**20
+
+
+def atlas_bytes(D: int, k: int, n: int, values: int) -> float:
+    """Memory of the atlas of a sweep of D designs of k variables, n pose coordinates and ``values``
+    stored values [B]: every per-design array as read (x, values, windows, status, run, seconds, the
+    reason strings at about 64 B each), a few copies of the designs and values while plotting and
+    finding the front, and the figures."""
+    stored = 8.0 * (k + values + 2 * n + 1) + 1 + 2 + 64
+    working = 3 * 8.0 * (k + values) + 6 * 8.0
+    return D * (stored + working) + FIGURE_BYTES
+
+
+def plot_sample(D: int, limit: int | None = None) -> np.ndarray | None:
+    """Sorted indices of the designs a scatter plot draws (None: all D), a fixed-seed sample of ``limit``
+    (default :data:`PLOT_POINTS`)."""
+    limit = PLOT_POINTS if limit is None else limit
+    if D <= limit:
+        return None
+    return np.sort(np.random.default_rng(0).choice(D, size=limit, replace=False))
+
 
 STATUS_COLOURS = {OK: "#1b9e77", INFEASIBLE: "#bbbbbb", FAILED: "#c0392b"}
 
@@ -62,7 +92,7 @@ def status_figure(result, path) -> Path:
         ax.set_xlabel(names[i])
         ax.set_ylabel(names[j] if i != j else "")
     axes[0].legend(fontsize=7, loc="best")
-    fig.suptitle(f"{result.settings['model']}: design status ({status.size} designs)")
+    fig.suptitle(f"{result.settings['model']}: design status ({_shown(result, status.size)} designs)")
     return _save(fig, path)
 
 
@@ -91,8 +121,26 @@ def value_figure(result, name: str, values: np.ndarray, path) -> Path:
     if scatter is not None:
         fig.colorbar(scatter, ax=axes[:len(pairs)], shrink=0.8, label=f"{name} [{OBJECTIVES[name].unit}]")
     fig.suptitle(f"{result.settings['model']}: {name} ({OBJECTIVES[name].sense}imise; {OBJECTIVES[name].description}); "
-                 f"{int(ok.sum())} ok designs, grey: not ok", fontsize=9)
+                 f"{int(ok.sum())} ok designs, grey: not ok" + _sample_note(result), fontsize=9)
     return _save(fig, path)
+
+
+def _shown(result, size: int) -> str:
+    total = getattr(result, "total", None)
+    return f"a sample of {size} of {total}" if total else str(size)
+
+
+def _sample_note(result) -> str:
+    total = getattr(result, "total", None)
+    return f" (a sample of {result.status.size} of {total} designs)" if total else ""
+
+
+class _Sample:
+    """The designs a scatter plot draws: ``result`` at the indices ``idx`` (``total``: the design count)."""
+
+    def __init__(self, result, idx):
+        self.designs, self.names, self.status = result.designs[idx], result.names, result.status[idx]
+        self.settings, self.total = result.settings, result.status.size
 
 
 def sweep_front(result):
@@ -104,17 +152,20 @@ def sweep_front(result):
     ok = (result.status == OK) & np.isfinite(V).all(axis=1)
     mask = np.zeros(result.status.size, bool)
     if ok.any():
-        mask[np.flatnonzero(ok)[non_dominated(minimised(V[ok], objectives))]] = True
+        mask[np.flatnonzero(ok)[non_dominated_2d(minimised(V[ok], objectives))]] = True
     return objectives, mask
 
 
-def front_figure(objectives, V_all, ok, front, path, title: str) -> Path:
-    """The ok designs (grey) and the non-dominated ones (coloured) in the plane of two objectives."""
+def front_figure(objectives, V_all, ok, front, path, title: str, sample=None) -> Path:
+    """The ok designs (grey; only those of ``sample``, indices, when given) and the non-dominated ones
+    (coloured, every one) in the plane of two objectives."""
     from ..plot import _save
 
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6, 4.5))
-    ax.scatter(V_all[ok, 0], V_all[ok, 1], s=6, c="#bbbbbb", lw=0, label=f"ok designs ({int(ok.sum())})")
+    grey = ok if sample is None else ok & np.isin(np.arange(ok.size), sample)
+    ax.scatter(V_all[grey, 0], V_all[grey, 1], s=6, c="#bbbbbb", lw=0,
+               label=f"ok designs ({int(ok.sum())}" + (f"; {int(grey.sum())} drawn)" if sample is not None else ")"))
     F = V_all[front]
     order = np.argsort(F[:, 0])
     ax.plot(F[order, 0], F[order, 1], "o-", ms=4, c="#d95f02", label=f"non-dominated ({int(front.sum())})")
@@ -150,14 +201,34 @@ def _html_page(title: str, intro: str, settings: dict, counts: dict, figures: li
             "<p class='note'>Every value is in the sweep store; front.csv and front.md beside this page.</p></body></html>")
 
 
-def write_atlas(store_or_result, out, overwrite: bool = False) -> list[Path]:
+def require_atlas_memory(store, max_memory=None) -> None:
+    """ResourceLimitError (one line with the estimate) when the atlas of ``store`` needs more memory
+    than --max-memory allows; from the store's metadata only, before any array is read."""
+    from ..errors import require_memory
+    from . import store as st
+
+    group = st.open_store(store, "r", check=True)
+    settings = group.attrs["settings"]
+    D, k = int(settings["count"]), len(settings["variables"])
+    n = int(group["window_lower"].shape[1]) if len(group["window_lower"].shape) > 1 else 1
+    require_memory(atlas_bytes(D, k, n, len(group.attrs["value_names"])),
+                   f"the atlas of {D} designs ({st.show(store)})", max_memory)
+
+
+def write_atlas(store_or_result, out, overwrite: bool = False, max_memory=None) -> list[Path]:
     """Write the atlas of a sweep (a store path or a SweepResult) into the directory ``out``.
 
-    Returns the written files. NoUsableDataError (nothing is written) when no design is ok.
+    Returns the written files. NoUsableDataError (nothing is written) when no design is ok;
+    ResourceLimitError before the store is read when it would need more than ``max_memory``.
     """
     from .sweep import SweepResult, open_sweep, require_feasible
 
+    if not isinstance(store_or_result, SweepResult):
+        require_atlas_memory(store_or_result, max_memory)
     result = store_or_result if isinstance(store_or_result, SweepResult) else open_sweep(store_or_result)
+    sample = plot_sample(result.status.size)
+    shown = result if sample is None else _Sample(result, sample)
+    pick = (lambda v: v) if sample is None else (lambda v: v[sample])
     if result.designs.shape[0] == 0:
         raise InputError("atlas: the sweep holds no designs")
     require_feasible(result, "atlas")
@@ -165,16 +236,17 @@ def write_atlas(store_or_result, out, overwrite: bool = False) -> list[Path]:
     objectives, front = sweep_front(result)
     written = []
     with atomic_directory(out, "--out", overwrite, "atlas") as tmp:
-        figures = [("Design status over the design variables", status_figure(result, tmp / "status.png"))]
+        figures = [("Design status over the design variables", status_figure(shown, tmp / "status.png"))]
         for name, v in values.items():
-            figures.append((f"{name} over the design variables", value_figure(result, name, v, tmp / f"{name}.png")))
+            figures.append((f"{name} over the design variables",
+                            value_figure(shown, name, pick(v), tmp / f"{name}.png")))
         table = None
         if len(objectives) == 2:
             V = np.stack([result.objectives[o] for o in objectives], axis=1)
             ok = (result.status == OK) & np.isfinite(V).all(axis=1)
             figures.append(("Non-dominated designs of the sweep",
                             front_figure(objectives, V, ok, front, tmp / "front.png",
-                                         f"{result.settings['model']}: {objectives[0]} vs {objectives[1]}")))
+                                         f"{result.settings['model']}: {objectives[0]} vs {objectives[1]}", sample)))
             order = np.argsort(minimised(V[front], objectives)[:, 0], kind="stable")
             table = front_table(result.names, objectives, result.designs[front][order], V[front][order],
                                 f"Non-dominated designs of the sweep ({int(front.sum())})")

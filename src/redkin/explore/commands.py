@@ -123,7 +123,7 @@ def cmd_atlas(args) -> int:
     from .atlas import write_atlas
 
     out = _out_dir(args)
-    written = write_atlas(args.store, out, overwrite=args.overwrite)
+    written = write_atlas(args.store, out, overwrite=args.overwrite, max_memory=getattr(args, "max_memory", None))
     _emit(args, {"store": args.store, "written": [str(p) for p in written]},
           f"wrote      {len(written)} files into {out}: " + ", ".join(p.name for p in written))
     return 0
@@ -185,4 +185,5 @@ def add_explore_commands(add, overwrite_option, memory_option, seed_type, count_
     p.add_argument("store", metavar="STORE", help="a store written by redkin sweep")
     p.add_argument("--out", default="redkin-atlas", help="output directory (default redkin-atlas)")
     overwrite_option(p)
+    memory_option(p)
     p.add_argument("--json", action="store_true", help="print the written files as JSON")

@@ -44,6 +44,26 @@ def non_dominated(F: np.ndarray) -> np.ndarray:
     return ~dominated
 
 
+def non_dominated_2d(F: np.ndarray) -> np.ndarray:
+    """(N,) bool: :func:`non_dominated` for two objectives in O(N log N) time and O(N) memory (a sort
+    by the first, then the second objective: a row is dominated when an earlier group of equal first
+    values reaches its second value, or its own group a smaller one)."""
+    F = np.asarray(F, float)
+    N = F.shape[0]
+    if N == 0:
+        return np.zeros(0, bool)
+    order = np.lexsort((F[:, 1], F[:, 0]))
+    f0, f1 = F[order, 0], F[order, 1]
+    new = np.ones(N, bool)
+    new[1:] = f0[1:] != f0[:-1]
+    start = np.maximum.accumulate(np.where(new, np.arange(N), 0))  # first row of each row's group
+    before = np.concatenate([[np.inf], np.minimum.accumulate(f1)])[start]  # min f1 of the earlier groups
+    dominated = (before <= f1) | (f1 > f1[start])
+    out = np.empty(N, bool)
+    out[order] = ~dominated
+    return out
+
+
 def minimised(values: np.ndarray, objectives) -> np.ndarray:
     """values (N, m) in the objectives' units -> (N, m) all to minimise (a 'max' objective negated)."""
     sign = np.array([-1.0 if OBJECTIVES[o].sense == "max" else 1.0 for o in objectives])
