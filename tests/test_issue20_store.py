@@ -619,3 +619,47 @@ def test_an_atlas_above_plot_points_draws_a_sample_and_keeps_the_whole_front(gol
     sampled = atlas.write_atlas(golden.store, tmp_path / "sampled")
     assert [p.name for p in sampled] == [p.name for p in full]
     assert (tmp_path / "sampled" / "front.csv").read_text() == (tmp_path / "full" / "front.csv").read_text()
+
+
+# ---------------------------------------------------------------- fresh-eyes cases 10, 11: signals while starting
+
+
+def _signalled_sweeps(tmp_path, designs, offsets, sig):
+    """Start `redkin sweep` once per offset and send ``sig`` (to the process, as `kill` does) that many
+    seconds in: [(offset, return code, stderr, what is left beside the store)]."""
+    runs = []
+    for i, offset in enumerate(offsets):
+        d = tmp_path / f"run{i}"
+        d.mkdir()
+        p = _cli(["sweep", "B", "--out", str(d / "s.zarr"), "--designs", str(designs), "--workers", "1",
+                  "--max-memory", "2G"])
+        try:
+            time.sleep(offset)
+            p.send_signal(sig)
+            _, err = p.communicate(timeout=30)
+        finally:
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+        time.sleep(0.3)  # a write that was in flight has ended
+        runs.append((offset, p.returncode, err, sorted(q.name for q in d.iterdir() if q.name != "s.zarr")))
+    return runs
+
+
+def test_a_signal_while_the_local_cluster_starts_is_one_line(tmp_path):
+    import signal
+
+    runs = _signalled_sweeps(tmp_path, 4000, (0.5, 1.0, 1.5, 2.0, 2.5, 3.0), signal.SIGINT)
+    for offset, rc, err, left in runs:
+        assert rc == 130 and err.strip() == "redkin sweep: interrupted" and not left, (offset, err[-3000:], left)
+    term = tmp_path / "term"
+    term.mkdir()
+    for offset, rc, err, left in _signalled_sweeps(term, 4000, (1.5, 2.5), signal.SIGTERM):
+        assert rc == 143 and err.strip() == "redkin sweep: terminated" and not left, (offset, err[-3000:], left)
+
+
+def test_a_signal_while_a_big_store_is_created_leaves_no_temporary(tmp_path):
+    import signal
+
+    for offset, rc, err, left in _signalled_sweeps(tmp_path, 300_000, (0.9, 1.1, 1.3, 1.5), signal.SIGINT):
+        assert rc == 130 and not left, (offset, err[-3000:], left)

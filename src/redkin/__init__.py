@@ -9,6 +9,13 @@ Layers (each imports only those before it in this list):
 
 __version__ = "0.1.0"
 
+import sys as _sys  # noqa: E402
+
+if "--multiprocessing-fork" in getattr(_sys, "orig_argv", ()):  # a process a local Dask cluster spawns (it imports redkin first):
+    import signal as _signal  # a Ctrl-C at the terminal reaches it too; the client is the one to handle it
+
+    _signal.signal(_signal.SIGINT, _signal.SIG_IGN)
+
 from .model import JointAxis, Leg, Manipulator, WorkspaceSettings, from_design_vector  # noqa: E402
 from .pose import XYZFixedAngles, ZBetaGamma  # noqa: E402
 from .kinematics import (  # noqa: E402

@@ -17,6 +17,7 @@ import logging
 import re
 
 from ..errors import InputError, NoUsableDataError
+from ..outputs import received_signal
 from ..kernels.backend import available_cores
 
 #: Seconds to wait for a scheduler before saying that nobody answers.
@@ -143,13 +144,16 @@ def checked_workers(workers) -> int:
     return available_cores() if workers is None else count(workers, "workers", 1, 4096)
 
 
-def _forget_unstarted_clusters() -> None:
-    """Drop the clusters whose start never finished from distributed's close-at-exit registry (closing
-    one raises at exit); their processes end with this one."""
+def _forget_unstarted_clusters(before=()) -> None:
+    """Drop from distributed's close-at-exit registry the clusters whose start never finished: those
+    not running, and every one created since ``before`` (ids) (closing one at exit raises
+    ``AssertionError: Status.init``, a traceback after the interrupt's one line); their processes end
+    with this one."""
     from distributed.deploy.spec import SpecCluster
 
     for c in list(SpecCluster._instances):
-        if str(getattr(getattr(c, "status", None), "name", "")) == "init":
+        state = str(getattr(getattr(c, "status", None), "name", ""))
+        if state not in ("running", "closed") or id(c) not in before:
             SpecCluster._instances.discard(c)
 
 
@@ -198,8 +202,11 @@ def dask_client(scheduler=None, workers=None, timeout: float = CONNECT_TIMEOUT):
         yield scheduler
         return
     if scheduler is None:
+        from distributed.deploy.spec import SpecCluster
+
         n = checked_workers(workers)
         cluster = client = None
+        before = {id(c) for c in SpecCluster._instances}
         try:
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
                                    silence_logs=logging.CRITICAL, env={"REDKIN_THREADS": "1"},  # a task's error reaches the
@@ -214,11 +221,13 @@ def dask_client(scheduler=None, workers=None, timeout: float = CONNECT_TIMEOUT):
                 with contextlib.suppress(Exception):
                     if client is not None:
                         client.close()
-                with contextlib.suppress(Exception):
-                    if cluster is not None:
-                        cluster.close()
-                    else:  # its start was interrupted: no traceback at exit from closing a half-built one
-                        _forget_unstarted_clusters()
+                try:
+                    with contextlib.suppress(Exception):
+                        if cluster is not None:
+                            cluster.close()
+                finally:  # also when a 2nd signal ends the closing: no traceback at exit from closing
+                    if cluster is None or received_signal() is not None:  # a half-built (or closed) one again
+                        _forget_unstarted_clusters(before)
         return
     if workers is not None:
         raise InputError("--workers: only for the local cluster; an existing cluster (--scheduler) has its own workers")
