@@ -649,12 +649,12 @@ def _signalled_sweeps(tmp_path, designs, offsets, sig):
 def test_a_signal_while_the_local_cluster_starts_is_one_line(tmp_path):
     import signal
 
-    runs = _signalled_sweeps(tmp_path, 4000, (0.5, 1.0, 1.5, 2.0, 2.5, 3.0), signal.SIGINT)
+    runs = _signalled_sweeps(tmp_path, 40_000, (0.5, 1.0, 1.5, 2.0, 2.5, 3.0), signal.SIGINT)
     for offset, rc, err, left in runs:
         assert rc == 130 and err.strip() == "redkin sweep: interrupted" and not left, (offset, err[-3000:], left)
     term = tmp_path / "term"
     term.mkdir()
-    for offset, rc, err, left in _signalled_sweeps(term, 4000, (1.5, 2.5), signal.SIGTERM):
+    for offset, rc, err, left in _signalled_sweeps(term, 40_000, (1.5, 2.5), signal.SIGTERM):
         assert rc == 143 and err.strip() == "redkin sweep: terminated" and not left, (offset, err[-3000:], left)
 
 
