@@ -211,7 +211,8 @@ def unreadable_store(path) -> str | None:
         return f"its zarr.json cannot be read ({type(exc).__name__}: {' '.join(str(exc).split())[:80]})"
     attrs = meta.get("attributes") if isinstance(meta, dict) else None
     if not isinstance(attrs, dict):
-        return f"its zarr.json has no attribute table (attributes is {type(attrs).__name__})"
+        shown = json.dumps(attrs)[:40] if isinstance(meta, dict) else f"in a {type(meta).__name__}"
+        return f"its zarr.json has no attribute table (attributes is {shown})"
     if attrs.get("format") != FORMAT:
         return f"its format is {attrs.get('format')!r}, expected {FORMAT!r}"
     return None
