@@ -183,13 +183,35 @@ class _NoAllExit(logging.Filter):
         if exc is None and record.args and isinstance(record.args, dict):
             exc = record.args.get("exception")
         ctx = getattr(record, "msg", "")
+        if _SIGNALLED and "never retrieved" in str(ctx):  # a cluster start cut short by a signal: its echo
+            return False
         return not (type(exc).__name__ == "AllExit" or ("AllExit" in str(ctx) and "never retrieved" in str(ctx)))
+
+
+#: A signal ended a local cluster of this process (set by dask_client): asyncio's later "Task exception
+#: was never retrieved" for a worker that failed to start (collected at exit) is no news.
+_SIGNALLED = []
 
 
 def _drop_all_exit() -> None:
     log = logging.getLogger("asyncio")
     if not any(isinstance(f, _NoAllExit) for f in log.filters):
         log.addFilter(_NoAllExit())
+
+
+def _quiet_resource_tracker() -> None:
+    """Start multiprocessing's resource tracker (a process of its own, sharing stderr) with its
+    leaked-semaphore warning ignored: a cluster closed by Ctrl-C leaves its workers' semaphores to it,
+    and its warning at exit came after the interrupt's one line."""
+    import sys
+
+    from multiprocessing import resource_tracker
+
+    option = "ignore:resource_tracker:UserWarning"
+    if option not in sys.warnoptions:  # the tracker's command line repeats the interpreter's -W options
+        sys.warnoptions.append(option)
+    with contextlib.suppress(Exception):
+        resource_tracker.ensure_running()
 
 
 @contextlib.contextmanager
@@ -207,6 +229,7 @@ def dask_client(scheduler=None, workers=None, timeout: float = CONNECT_TIMEOUT):
         n = checked_workers(workers)
         cluster = client = None
         before = {id(c) for c in SpecCluster._instances}
+        _quiet_resource_tracker()
         try:
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
                                    silence_logs=logging.CRITICAL, env={"REDKIN_THREADS": "1"},  # a task's error reaches the
@@ -226,6 +249,8 @@ def dask_client(scheduler=None, workers=None, timeout: float = CONNECT_TIMEOUT):
                         if cluster is not None:
                             cluster.close()
                 finally:  # also when a 2nd signal ends the closing: no traceback at exit from closing
+                    if received_signal() is not None:
+                        _SIGNALLED.append(True)
                     if cluster is None or received_signal() is not None:  # a half-built (or closed) one again
                         _forget_unstarted_clusters(before)
         return
