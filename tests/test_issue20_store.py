@@ -468,3 +468,198 @@ def test_sigterm_ends_a_big_sweep_within_seconds(tmp_path):
             p.wait()
     assert p.returncode == 143 and err.strip().endswith("redkin sweep: terminated"), err[-2000:]
     assert took < 10
+
+
+# ---------------------------------------------------------------- fresh-eyes cases 3-6, b: edited attributes
+
+
+def golden_copy(golden, tmp_path, name="c.zarr"):
+    """A copy of the golden store (no lock: the golden sweep released it)."""
+    import shutil
+
+    path = tmp_path / name
+    shutil.copytree(golden.store, path)
+    return path
+
+
+def test_null_attributes_are_one_line_naming_the_store(golden, engine, tmp_path, capsys):
+    path = golden_copy(golden, tmp_path)
+    meta = json.loads((path / "zarr.json").read_text())
+    meta["attributes"] = None
+    (path / "zarr.json").write_text(json.dumps(meta))
+    assert main(["atlas", str(path), "--out", str(tmp_path / "a")]) == 2
+    err = one_line(capsys)
+    assert str(path) in err and "not a readable redkin sweep store" in err and "attribute table" in err
+    assert not (tmp_path / "a").exists()
+    assert cli_sweep(engine, path, "--resume") == 2
+    err = one_line(capsys)
+    assert str(path) in err and "attribute table" in err and "is not empty" not in err
+
+
+@pytest.mark.parametrize("key, value", [("runs", "x"), ("runs", -1), ("runs", 1.5), ("every_chunk", False),
+                                        ("every_chunk", "yes"), ("field_fingerprints", [])])
+def test_every_store_attribute_is_validated_on_open(golden, engine, tmp_path, capsys, key, value):
+    path = golden_copy(golden, tmp_path)
+    edit_attrs(path, lambda a: a.update({key: value}))
+    assert main(["atlas", str(path), "--out", str(tmp_path / "a")]) == 2
+    err = one_line(capsys)
+    assert str(path) in err and f"attribute {key} is {value!r}" in err and not (tmp_path / "a").exists()
+    assert cli_sweep(engine, path, "--resume") == 2
+    err = one_line(capsys)
+    assert str(path) in err and f"attribute {key}" in err
+
+
+def test_an_ok_design_without_a_value_is_damage_never_a_result(B, golden, engine, tmp_path, capsys):
+    path = golden_copy(golden, tmp_path)
+    assert (golden.status[2:4] == OK).all()  # the batch whose chunk is lost
+    edit_attrs(path, lambda a: a.pop("every_chunk"))  # as an earlier redkin wrote it: a missing chunk is allowed
+    (path / "values" / "gfni" / "c" / "1").unlink()  # read as NaN, its status still ok
+    rc = main(["atlas", str(path), "--out", str(tmp_path / "a")])
+    err = one_line(capsys)
+    assert rc == 2 and "values/gfni of designs 3-4 is not finite although their status is ok" in err
+    assert not (tmp_path / "a").exists()
+    res = sweep(B, engine, path, resume=True)
+    assert res.batches == 1 and res.evaluations == BATCH  # that batch is pending again
+    assert np.array_equal(res.objectives["gfni"], serial_gfni(B, res.designs))
+
+
+@pytest.mark.parametrize("text, why", [("{not json", "zarr.json cannot be read"),
+                                       (None, "format is 'redkin-sweep/9'")])
+def test_resume_of_an_unreadable_store_says_why(golden, engine, tmp_path, capsys, text, why):
+    path = golden_copy(golden, tmp_path)
+    if text is None:
+        edit_attrs(path, lambda a: a.update(format="redkin-sweep/9"))
+    else:
+        (path / "zarr.json").write_text(text)
+    assert cli_sweep(engine, path, "--resume") == 2
+    err = one_line(capsys)
+    assert str(path) in err and "not a readable redkin sweep store" in err and why in err
+    assert "use --resume" not in err
+
+
+def test_store_messages_agree_in_number(golden, engine, tmp_path, capsys):
+    path = golden_copy(golden, tmp_path)
+    edit_attrs(path, lambda a: a["settings"].update(seed=7))
+    assert cli_sweep(engine, path, "--resume") == 2
+    assert "settings field seed no longer matches the fingerprint" in one_line(capsys)
+    edit_attrs(path, lambda a: a["settings"].update(seed=0))
+    (path / "values" / "gfni" / "c" / "1").unlink()
+    assert cli_sweep(engine, path, "--resume") == 0
+    out = capsys.readouterr().out
+    assert f"{BATCH} designs evaluated in 1 batch," in out
+
+
+# ---------------------------------------------------------------- fresh-eyes case 11: Ctrl-C while the store is created
+
+
+def test_an_interrupt_while_the_store_is_created_leaves_no_temporary(B, tmp_path, monkeypatch):
+    import threading
+
+    import zarr.storage._local as local
+
+    put, write_x, calls = local._put, st.write_x, []
+
+    def slow_put(path, value, exclusive=False):
+        time.sleep(0.01)
+        return put(path, value, exclusive)
+
+    def interrupted_write_x(group, lo, X):  # the 2nd block: Ctrl-C while its chunk writes are in flight
+        calls.append(lo)
+        if len(calls) < 2:
+            return write_x(group, lo, X)
+        threading.Thread(target=write_x, args=(group, lo, X), daemon=True).start()
+        time.sleep(0.02)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(local, "_put", slow_put)
+    monkeypatch.setattr(st, "write_x", interrupted_write_x)
+    X = np.random.default_rng(0).random((2 * st.X_BLOCK * 2, 4))
+    settings = {"model": "B", "objectives": ["gfni"], "count": X.shape[0]}
+    with pytest.raises(KeyboardInterrupt):
+        st.create_store(tmp_path / "k.zarr", settings, X, 2, ["gfni"], 3)
+    time.sleep(1.5)  # every write that was in flight has ended
+    assert not list(tmp_path.iterdir())  # no store, no temporary
+
+
+# ---------------------------------------------------------------- fresh-eyes case 7: the memory of an atlas
+
+
+def test_the_2d_front_is_the_brute_force_one_also_with_ties():
+    from redkin.explore.pareto import non_dominated_2d
+
+    rng = np.random.default_rng(3)
+    for N in (0, 1, 2, 7, 60, 300):
+        F = rng.integers(0, 6, size=(N, 2)).astype(float)  # many ties and duplicates
+        want = np.array([not any((F[i] <= F[j]).all() and (F[i] < F[j]).any() for i in range(N))
+                         for j in range(N)], bool).reshape(N)
+        assert np.array_equal(non_dominated_2d(F), want), F
+
+
+def test_an_atlas_over_max_memory_is_refused_before_the_store_is_read(golden, tmp_path, capsys, monkeypatch):
+    from redkin.explore import atlas
+
+    monkeypatch.setattr(st, "read_store", lambda *a: pytest.fail("the store was read"))
+    assert main(["atlas", str(golden.store), "--out", str(tmp_path / "a"), "--max-memory", "1M"]) == 2
+    err = one_line(capsys)
+    assert f"the atlas of {D} designs ('{golden.store}') needs about" in err and "1.0 MiB allowed" in err
+    monkeypatch.setenv("REDKIN_MAX_MEMORY", "2M")  # the default limit applies as well
+    assert main(["atlas", str(golden.store), "--out", str(tmp_path / "a")]) == 2
+    assert "2.0 MiB allowed" in one_line(capsys) and not (tmp_path / "a").exists()
+    # the estimate grows with the designs: 300000 designs of 4 variables hold at least their x and values
+    assert atlas.atlas_bytes(300_000, 4, 3, 2) >= 300_000 * (4 + 2 + 6) * 8 + atlas.FIGURE_BYTES
+
+
+def test_an_atlas_above_plot_points_draws_a_sample_and_keeps_the_whole_front(golden, tmp_path, monkeypatch):
+    from redkin.explore import atlas
+
+    full = atlas.write_atlas(golden.store, tmp_path / "full")
+    monkeypatch.setattr(atlas, "PLOT_POINTS", 3)
+    idx = atlas.plot_sample(D)
+    assert idx.size == 3 and np.array_equal(idx, np.unique(idx)) and idx.max() < D
+    sampled = atlas.write_atlas(golden.store, tmp_path / "sampled")
+    assert [p.name for p in sampled] == [p.name for p in full]
+    assert (tmp_path / "sampled" / "front.csv").read_text() == (tmp_path / "full" / "front.csv").read_text()
+
+
+# ---------------------------------------------------------------- fresh-eyes cases 10, 11: signals while starting
+
+
+def _signalled_sweeps(tmp_path, designs, offsets, sig):
+    """Start `redkin sweep` once per offset and send ``sig`` (to the process, as `kill` does) that many
+    seconds in: [(offset, return code, stderr, what is left beside the store)]."""
+    runs = []
+    for i, offset in enumerate(offsets):
+        d = tmp_path / f"run{i}"
+        d.mkdir()
+        p = _cli(["sweep", "B", "--out", str(d / "s.zarr"), "--designs", str(designs), "--workers", "1",
+                  "--max-memory", "2G"])
+        try:
+            time.sleep(offset)
+            p.send_signal(sig)
+            _, err = p.communicate(timeout=30)
+        finally:
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+        time.sleep(0.3)  # a write that was in flight has ended
+        runs.append((offset, p.returncode, err, sorted(q.name for q in d.iterdir() if q.name != "s.zarr")))
+    return runs
+
+
+def test_a_signal_while_the_local_cluster_starts_is_one_line(tmp_path):
+    import signal
+
+    runs = _signalled_sweeps(tmp_path, 40_000, (0.5, 1.0, 1.5, 2.0, 2.5, 3.0), signal.SIGINT)
+    for offset, rc, err, left in runs:
+        assert rc == 130 and err.strip() == "redkin sweep: interrupted" and not left, (offset, err[-3000:], left)
+    term = tmp_path / "term"
+    term.mkdir()
+    for offset, rc, err, left in _signalled_sweeps(term, 40_000, (1.5, 2.5), signal.SIGTERM):
+        assert rc == 143 and err.strip() == "redkin sweep: terminated" and not left, (offset, err[-3000:], left)
+
+
+def test_a_signal_while_a_big_store_is_created_leaves_no_temporary(tmp_path):
+    import signal
+
+    for offset, rc, err, left in _signalled_sweeps(tmp_path, 300_000, (0.9, 1.1, 1.3, 1.5), signal.SIGINT):
+        assert rc == 130 and not left, (offset, err[-3000:], left)

@@ -19,6 +19,13 @@ __version__ = "0.1.0"
 
 _interrupts.defer_while_loading()  # only when this process is the redkin program (python -m redkin.cli)
 
+import sys as _sys  # noqa: E402
+
+if "--multiprocessing-fork" in getattr(_sys, "orig_argv", ()):  # a process a local Dask cluster spawns (it imports redkin first):
+    import signal as _signal  # a Ctrl-C at the terminal reaches it too; the client is the one to handle it
+
+    _signal.signal(_signal.SIGINT, _signal.SIG_IGN)
+
 #: public name -> the module that defines it
 _EXPORTS = {
     **dict.fromkeys(("JointAxis", "Leg", "Manipulator", "WorkspaceSettings", "from_design_vector"), "model"),
@@ -63,8 +70,6 @@ class _Package(types.ModuleType):
             return
         super().__setattr__(name, value)
 
-
-import sys as _sys  # noqa: E402
 
 _sys.modules[__name__].__class__ = _Package
 del _sys
