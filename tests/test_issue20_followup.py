@@ -256,3 +256,32 @@ def test_articles_and_memory_messages_read_right(monkeypatch):
     with pytest.raises(errors.ResourceLimitError,
                        match=r"^the 38760 counterparts \(every 6 of the 20 legs\) need about .*; use a model with fewer legs, or raise"):
         redkin.counterpart_subsets(20, 6)
+
+
+# ---------------------------------------------------------------- the bad-input suite's last findings
+
+
+def test_a_shipped_name_beside_a_toml_file_of_that_name_says_which_was_used(tmp_path, monkeypatch, capsys):
+    """`redkin info A` beside your own A.toml reads the shipped A (a command line means the same
+    everywhere) and says so; on main it said nothing."""
+    from redkin.cli import main
+
+    (tmp_path / "A.toml").write_text("name = 'mine'\n")
+    monkeypatch.chdir(tmp_path)
+    assert main(["info", "A"]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["redkin: note: 'A' is the shipped model A, not the file 'A.toml' in this directory "
+                   "(write ./A.toml for the file)"]
+
+
+@pytest.mark.parametrize("target", ["nowhere", "loop"])
+def test_an_out_directory_through_a_dangling_or_looping_link_is_refused_and_the_link_kept(tmp_path, target):
+    """A dangling link (or a loop) given as --out was replaced by the new directory (pareto) or
+    accepted (exit 0): refused in one line, before the work, and the link left as it was."""
+    from redkin.outputs import OutputPathError, check_directory
+
+    link = tmp_path / "out"
+    link.symlink_to(tmp_path / target if target == "nowhere" else link)
+    with pytest.raises(OutputPathError, match=r"--out: .* is a symbolic link to .*, which does not exist \(or loops\)"):
+        check_directory(link, "--out")
+    assert link.is_symlink()

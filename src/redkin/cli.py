@@ -130,9 +130,13 @@ def shadow_note(name: str) -> None:
     line means the same everywhere); say so on stderr when such a file exists."""
     from .io import shipped_models
 
-    if name in shipped_models() and os.path.lexists(name):
-        print(f"redkin: note: {name!r} is the shipped model {name}, not the file {name!r} in this directory "
-              f"(write ./{name} for the file)", file=sys.stderr)
+    if name not in shipped_models():
+        return
+    for file in (name, f"{name}.toml"):  # 'A' names the shipped A even beside your own A or A.toml
+        if os.path.lexists(file):
+            print(f"redkin: note: {name!r} is the shipped model {name}, not the file {file!r} in this directory "
+                  f"(write ./{file} for the file)", file=sys.stderr)
+            return
 
 
 def _model(name: str):

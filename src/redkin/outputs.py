@@ -185,6 +185,9 @@ def check_directory(path, option: str, overwrite: bool = False, kind: str = "out
     directory with ``overwrite``. The current directory and its parents are never replaced.
     """
     p = _nonempty_text(path, option)
+    if p.is_symlink() and not p.exists():  # replacing the link would lose where it points
+        raise OutputPathError(f"{option}: {show(p)} is a symbolic link to {show(os.readlink(p))}, which does not "
+                              "exist (or loops); give a new directory, or the directory it should point to")
     if p.exists() and not p.is_dir():
         raise OutputPathError(f"{option}: {show(p)} is a file; expected a directory")
     if p.exists():
