@@ -187,11 +187,15 @@ def test_the_worker_starts_when_a_core_is_idle(monkeypatch):
         background.parallel_default()
 
 
-def test_reproduce_physics_step_in_a_worker_gives_the_in_process_results(tmp_path):
+def test_reproduce_physics_step_in_a_worker_gives_the_in_process_results(tmp_path, monkeypatch):
     """The physics section of `reproduce --quick` (the step's results and tables) computed in worker
-    processes equals the one computed in process; its time is the workers'. The first run may take
-    one worker (an empty cache of the second, BackgroundMap), the second takes one per model."""
+    processes equals the one computed in process; its time is the workers'. The first run takes one
+    worker (empty worker caches of its own, BackgroundMap), the second one per model. The workers'
+    caches are the test's: those the suite's earlier studies left may agree yet lack kernels, so that
+    both workers compile and disagree afterwards (the next run then rightly takes one worker)."""
     from redkin.report import paper
+
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "numba"))  # read per run: worker_cache_dir
 
     runs = {}
     for run, parallel in (("first", True), ("second", True), ("serial", False)):  # one worker, then one per model
