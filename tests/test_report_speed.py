@@ -189,23 +189,24 @@ def test_the_worker_starts_when_a_core_is_idle(monkeypatch):
 
 def test_reproduce_physics_step_in_a_worker_gives_the_in_process_results(tmp_path, monkeypatch):
     """The physics section of `reproduce --quick` (the step's results and tables) computed in worker
-    processes equals the one computed in process; its time is the workers'. The first run takes one
-    worker (empty worker caches of its own, BackgroundMap), the second one per model. The workers'
-    caches are the test's: those the suite's earlier studies left may agree yet lack kernels, so that
-    both workers compile and disagree afterwards (the next run then rightly takes one worker)."""
-    from redkin.report import paper
+    processes equals the one computed in process; its time is the workers'. A run takes one worker per
+    model exactly when the worker caches agree at its start (BackgroundMap; the one-worker-then-seed
+    path and the agreeing path are tested on their own above). The workers' caches are the test's:
+    what the suite's earlier studies left there decided the worker count before (a CI failure)."""
+    from redkin.report import background, paper
 
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "numba"))  # read per run: worker_cache_dir
-
     runs = {}
-    for run, parallel in (("first", True), ("second", True), ("serial", False)):  # one worker, then one per model
+    for run, parallel in (("first", True), ("second", True), ("serial", False)):
+        agree = background.caches_agree(1)
         study, results, code = paper.run_study(tmp_path / run, quick=True, progress=False,
                                                steps={"physics"}, parallel=parallel)
         assert code == 0
         step = next(s for s in study.steps if s.name == "physics")
         assert bool(step.worker) is parallel and step.seconds > 0
+        if parallel:
+            assert ("2 worker processes (one per model)" in " ".join(step.text)) is agree, (agree, step.text)
         runs[run] = (step, results["steps"]["physics"]["results"])
-    assert "2 worker processes (one per model)" in " ".join(runs["second"][0].text)
 
     def strip(x):
         if isinstance(x, dict):
