@@ -28,3 +28,16 @@ def random_poses(model, rng, count):
     """Uniform poses in the model's workspace box."""
     ws = model.workspace
     return rng.uniform(ws.lower, ws.upper, size=(count, model.n))
+
+
+def on_backend(backend, fn):
+    """fn() with the kernels of ``backend`` ("numpy" or "numba", asserted in effect), then the default again."""
+    from redkin.kernels.backend import compiled, set_backend
+
+    set_backend(backend)
+    try:
+        if backend == "numba":
+            assert compiled(), "numba backend not in effect"
+        return fn()
+    finally:
+        set_backend(None)

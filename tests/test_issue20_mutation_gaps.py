@@ -17,7 +17,7 @@ from redkin.control import control_modes
 from redkin.errors import ResourceLimitError
 from redkin.indices import lfni
 from redkin.io import ModelFileError, design_problem, load_model, model_from_toml, model_to_toml
-from redkin.kernels.backend import compiled, set_backend
+from conftest import on_backend
 from redkin.kinematics import kinematic_state_T
 from redkin.pose import PARAMETERISATIONS
 from redkin.workspace import CHUNK, PoseGrid, evaluate_workspace, lfni_values_T
@@ -39,16 +39,6 @@ def _poses(model, count, seed):
     ws = model.workspace
     mid, half = (ws.lower + ws.upper) / 2, (ws.upper - ws.lower) / 2
     return np.random.default_rng(seed).uniform(mid - 0.8 * half, mid + 0.8 * half, (count, model.n))
-
-
-def _on(backend, fn):
-    set_backend(backend)
-    try:
-        if backend == "numba":
-            assert compiled(), "numba backend not in effect"
-        return fn()
-    finally:
-        set_backend(None)
 
 
 def _tcp(model, p):
@@ -93,7 +83,7 @@ def test_tcp_and_tcp_jacobian_with_a_sideways_tool_equal_central_differences(nam
     with the tool off the z axis (kills lfni.py's `tool[1] * R[2, 1]` -> `R[2, 0]`: 14 mm on hexa8)."""
     model = _sideways(name)
     P = _poses(model, 5, seed=20)
-    state = _on(backend, lambda: kinematic_state_T(model, P.T.copy()))
+    state = on_backend(backend, lambda: kinematic_state_T(model, P.T.copy()))
     for k, p in enumerate(P):
         np.testing.assert_allclose(state["tcp"][:, k], _tcp(model, p), rtol=0, atol=1e-12)
         np.testing.assert_allclose(state["J_t"][:, :, k], _central(lambda x: _tcp(model, x), p), rtol=0, atol=1e-8)
@@ -105,8 +95,8 @@ def test_lfni_with_a_sideways_tool_backends_agree_and_equal_central_differences(
     Jacobians (1e-6) at reachable poses."""
     model = _sideways(name)
     P = _poses(model, 40, seed=21)
-    fast = _on("numba", lambda: lfni(model, P))
-    ref = _on("numpy", lambda: lfni(model, P))
+    fast = on_backend("numba", lambda: lfni(model, P))
+    ref = on_backend("numpy", lambda: lfni(model, P))
     np.testing.assert_array_equal(np.isfinite(fast), np.isfinite(ref))
     keep = np.flatnonzero(np.isfinite(ref))[:6]
     assert keep.size == 6
@@ -131,12 +121,12 @@ def test_frames_array_kernel_with_platform_points_off_the_platform_plane(monkeyp
     model = B.replace(legs=tuple(dataclasses.replace(leg, platform_point=leg.platform_point + lift) for leg in B.legs))
     P = _poses(model, 40, seed=21)
     monkeypatch.setattr(indices, "fused_frames", lambda m: False)
-    new = _on("numba", lambda: indices.local_indices(model, P))
-    ref = _on("numpy", lambda: indices.local_indices(model, P))
+    new = on_backend("numba", lambda: indices.local_indices(model, P))
+    ref = on_backend("numpy", lambda: indices.local_indices(model, P))
     np.testing.assert_array_equal(new.reason_code, ref.reason_code)
     np.testing.assert_allclose(new.E, ref.E, rtol=1e-12)
     np.testing.assert_allclose(new.lfni, ref.lfni, rtol=1e-12)
-    values = _on("numba", lambda: lfni_values_T(model, P.T.copy()))  # the value-only kernel (distance_lfni_T)
+    values = on_backend("numba", lambda: lfni_values_T(model, P.T.copy()))  # the value-only kernel (distance_lfni_T)
     np.testing.assert_allclose(values, ref.lfni, rtol=1e-12)
     keep = np.flatnonzero(np.isfinite(ref.lfni))[:6]
     assert keep.size == 6

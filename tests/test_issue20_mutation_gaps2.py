@@ -12,20 +12,10 @@ import pytest
 from redkin.errors import ResourceLimitError
 from redkin.indices import counterpart_errors_T, local_indices
 from redkin.io import load_model
-from redkin.kernels.backend import compiled, set_backend
+from conftest import on_backend
 from redkin.simulation import EXCLUDED_FK, FK_CODE, exclusion_label, simulate_workspace
 from redkin.kinematics import FK_STATUS
 from redkin.workspace import lfni_values_T, workspace_bytes_per_sample
-
-
-def _on(backend, fn):
-    set_backend(backend)
-    try:
-        if backend == "numba":
-            assert compiled(), "numba backend not in effect"
-        return fn()
-    finally:
-        set_backend(None)
 
 
 # ---------------------------------------------------------------- simulation.exclusion_label: the code range
@@ -116,7 +106,7 @@ def test_counterpart_errors_n3_singularity_by_the_hadamard_bound_of_unequal_rows
                               [0.0, 0.1 * math.sqrt(1 - sine**2), 0.1 * sine]]))
     J_b = np.stack(mats, axis=-1)  # (3, 3, N)
     J_tN = np.repeat(J_t[:, :, None], J_b.shape[-1], axis=-1)
-    E, E_dir = _on("numba", lambda: counterpart_errors_T({"J_b": J_b, "J_t": J_tN}, np.ones(3), [(0, 1, 2)]))
+    E, E_dir = on_backend("numba", lambda: counterpart_errors_T({"J_b": J_b, "J_t": J_tN}, np.ones(3), [(0, 1, 2)]))
     for p, M in enumerate(mats):
         singular = not abs(np.linalg.det(M)) > 1e-10 * np.prod(np.linalg.norm(M, axis=1))
         if singular:
@@ -146,7 +136,7 @@ def test_distance_lfni_kernel_over_several_blocks_equals_the_numpy_path(monkeypa
     mid, half = (ws.lower + ws.upper) / 2, (ws.upper - ws.lower) / 2
     N = 2 * BLOCK + 3
     P = np.random.default_rng(11).uniform(mid - 0.8 * half, mid + 0.8 * half, (N, model.n))
-    ref = _on("numpy", lambda: lfni_values_T(model, P.T.copy()))
+    ref = on_backend("numpy", lambda: lfni_values_T(model, P.T.copy()))
     assert np.isfinite(ref).sum() > N // 4
 
     def compiled_values():
@@ -154,7 +144,7 @@ def test_distance_lfni_kernel_over_several_blocks_equals_the_numpy_path(monkeypa
         del junk
         return lfni_values_T(model, P.T.copy())
 
-    got = _on("numba", compiled_values)
+    got = on_backend("numba", compiled_values)
     np.testing.assert_array_equal(np.isfinite(got), np.isfinite(ref))
     np.testing.assert_allclose(got, ref, rtol=1e-12)
 
@@ -178,8 +168,8 @@ def test_frames_kernel_indices_with_a_translated_base_equal_the_numpy_path(monke
     ws = model.workspace
     mid, half = (ws.lower + ws.upper) / 2, (ws.upper - ws.lower) / 2
     P = np.random.default_rng(12).uniform(mid - 0.6 * half, mid + 0.6 * half, (40, model.n))
-    ref = _on("numpy", lambda: local_indices(model, P))
-    got = _on("numba", lambda: local_indices(model, P))
+    ref = on_backend("numpy", lambda: local_indices(model, P))
+    got = on_backend("numba", lambda: local_indices(model, P))
     assert np.isfinite(ref.lfni).sum() >= 10
     np.testing.assert_allclose(got.E, ref.E, rtol=1e-12)
     np.testing.assert_allclose(got.lfni, ref.lfni, rtol=1e-12)
