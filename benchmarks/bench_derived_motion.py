@@ -13,7 +13,7 @@ on the same three closures (with their analytic Jacobian), then J_r, J_w, J_b, J
 inverses in plain NumPy, written from docs/reference-machines.md (no redkin code); its LFNI checks redkin's.
 Also printed: the derived motion alone, and the general closure solve (every joint) on a subsample.
 
-Model level, same grid: ``redkin.workspace.evaluate_workspace(load_model("3-PRS-UPS"), grid)`` and
+Model level, same grid: ``redkin.analysis.workspace.evaluate_workspace(load_model("3-PRS-UPS"), grid)`` and
 ``redkin.local_indices(model, p)`` (kinematics.general_state_T takes its pose-last fast path: the same
 solve_T, closed-form actuator rows, blocks of 4096), each beside the same per-pose scipy loop; and the
 general model path (every joint value, ``fast_model`` off) for the before/after figure. ``--models``
@@ -29,12 +29,13 @@ import numpy as np
 from scipy.optimize import fsolve
 
 from _common import best_time, report
-from redkin import kinematics, load_model, local_indices
+from redkin.analysis import kinematics
+from redkin import load_model, local_indices
 from redkin.chains import examples
 from redkin.chains.motion import actuation_T
 from redkin.core.rotations import cross, rot_x, rot_y, rot_z
-from redkin.indices import counterpart_errors_T, counterpart_subsets
-from redkin.workspace import PoseGrid, evaluate_workspace, workspace_grid
+from redkin.analysis.indices import counterpart_errors_T, counterpart_subsets
+from redkin.analysis.workspace import PoseGrid, evaluate_workspace, workspace_grid
 
 TOOL = np.array([0.0, 0.0, 0.1])
 PHI = np.radians([90.0, 210.0, 330.0])

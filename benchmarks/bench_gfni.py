@@ -19,9 +19,9 @@ import numpy as np
 from _common import best_time, naive_lfni
 from redkin import load_model
 from redkin.design import LAMBDA0, DesignProblem, optimize_design
-from redkin.indices import counterpart_subsets
-from redkin.kinematics import inverse_kinematics
-from redkin.workspace import PoseGrid, gfni
+from redkin.analysis.indices import counterpart_subsets
+from redkin.analysis.kinematics import inverse_kinematics
+from redkin.analysis.workspace import PoseGrid, gfni
 
 
 def naive_gfni(model, grid, w, subsample=None):

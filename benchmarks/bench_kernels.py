@@ -31,11 +31,11 @@ import numpy as np
 from _common import best_time, wall_times
 
 from redkin import load_model
-from redkin import indices
-from redkin.indices import _kernel_tables, counterpart_subsets, local_indices
+from redkin.analysis import indices
+from redkin.analysis.indices import _kernel_tables, counterpart_subsets, local_indices
 from redkin.kernels import set_backend, set_threads
 from redkin.kernels.backend import threads
-from redkin.workspace import (PoseGrid, distance_lfni_values_T, gfni, gfni_stream_bytes, gfni_streaming, lfni_grid_T,
+from redkin.analysis.workspace import (PoseGrid, distance_lfni_values_T, gfni, gfni_stream_bytes, gfni_streaming, lfni_grid_T,
                               lfni_values_T)
 
 
@@ -70,7 +70,7 @@ def rates(model, N, rng):
     if indices.fused_frames(model):  # where the time goes: the kernel alone, outputs allocated and touched before
         from redkin.core.linalg import SINGULAR_RTOL
         from redkin.kernels.lfni_zbg import zbg_indices_T
-        from redkin.workspace import _distance_consts
+        from redkin.analysis.workspace import _distance_consts
 
         s = tables[-1].shape[0]
         outs = (np.zeros((N, s)), np.zeros((N, s, 3)), np.zeros(N), np.zeros(N, np.intp), np.zeros(N, np.int8))
@@ -134,7 +134,7 @@ def optimisation(quick):
 PEAK = r"""
 import json, time
 from redkin.cli import main
-from redkin.workspace import gfni, PoseGrid
+from redkin.analysis.workspace import gfni, PoseGrid
 from redkin import load_model
 mode, model, step, backend = {mode!r}, {model!r}, {step!r}, {backend!r}
 t0 = time.perf_counter()

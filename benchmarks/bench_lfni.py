@@ -14,7 +14,7 @@ import numpy as np
 
 from _common import best_time, naive_fk, naive_lfni, report
 from redkin import forward_kinematics, inverse_kinematics, load_model, local_indices
-from redkin.indices import counterpart_subsets
+from redkin.analysis.indices import counterpart_subsets
 
 
 def main():

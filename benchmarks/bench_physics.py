@@ -15,7 +15,7 @@ import time
 import numpy as np
 
 from redkin import load_model
-from redkin.kinematics import kinematic_state
+from redkin.analysis.kinematics import kinematic_state
 from redkin.physics import PhysicsModel
 from redkin.physics.experiments import go_to, sample_poses
 

@@ -16,13 +16,13 @@ import tracemalloc
 import numpy as np
 
 from redkin import load_model
-from redkin.control import control_bytes_per_sample, control_modes
+from redkin.analysis.control import control_bytes_per_sample, control_modes
 from redkin.design import DesignProblem, design_bytes
 from redkin.errors import ResourceLimitError
-from redkin.simulation import (
+from redkin.analysis.simulation import (
     monte_carlo_bytes, paper_strategies, paper_trajectory, simulate_trajectory, simulate_workspace, trajectory_bytes,
 )
-from redkin.workspace import GFNI_BYTES_PER_SAMPLE, PoseGrid, gfni, workspace_bytes
+from redkin.analysis.workspace import GFNI_BYTES_PER_SAMPLE, PoseGrid, gfni, workspace_bytes
 
 
 def peak(fn) -> int:
@@ -61,7 +61,7 @@ def main():
         lams = problem.lambda0 * np.random.default_rng(0).uniform(0.95, 1.05, (D, 4))
         row(f"design LFNI maps, {D} designs x {G} samples", design_bytes(D, G), peak(lambda: problem.lfni_maps(lams)))
     from redkin.kernels import set_backend
-    from redkin.workspace import gfni_stream_bytes, gfni_streaming
+    from redkin.analysis.workspace import gfni_stream_bytes, gfni_streaming
 
     for backend in ("numpy", "numba"):  # tracemalloc sees NumPy's buffers, not numba's own (bench_kernels: RSS)
         set_backend(backend)

@@ -99,16 +99,16 @@ SLOW_TESTS = ("test_cli.py", "test_reproduce.py")
 #: relevant, test files always run for it; the first is the primary file, run alone first: the
 #: fastest file that exercises the module most directly).
 TARGETS = {
-    "kinematics": ("src/redkin/kinematics.py", ("redkin.kinematics",),
+    "kinematics": ("src/redkin/analysis/kinematics.py", ("redkin.analysis.kinematics",),
                    ("test_kinematics.py", "test_indices.py", "test_workspace.py", "test_simulation.py",
                     "test_mobility.py")),
-    "indices": ("src/redkin/indices.py", ("redkin.indices",),
+    "indices": ("src/redkin/analysis/indices.py", ("redkin.analysis.indices",),
                 ("test_indices.py", "test_workspace.py", "test_simulation.py", "test_design.py")),
-    "workspace": ("src/redkin/workspace.py", ("redkin.workspace",),
+    "workspace": ("src/redkin/analysis/workspace.py", ("redkin.analysis.workspace",),
                   ("test_workspace.py", "test_indices.py", "test_simulation.py", "test_design.py")),
-    "simulation": ("src/redkin/simulation.py", ("redkin.simulation",),
+    "simulation": ("src/redkin/analysis/simulation.py", ("redkin.analysis.simulation",),
                    ("test_simulation.py", "test_independent_simulation.py", "test_trajectories.py")),
-    "control": ("src/redkin/control.py", ("redkin.control",),
+    "control": ("src/redkin/analysis/control.py", ("redkin.analysis.control",),
                 ("test_simulation.py", "test_control_schedule.py", "test_issue20_mutation_gaps.py")),
     "physics": ("src/redkin/physics/experiments.py", ("redkin.physics",), ("test_physics.py",)),
     "io": ("src/redkin/io.py", ("redkin.io",),
@@ -150,7 +150,7 @@ TARGETS = {
     "explore.objectives": ("src/redkin/explore/objectives.py", ("redkin.explore.objectives",), ("test_explore.py",)),
     "explore.batched": ("src/redkin/explore/batched.py", ("redkin.explore.batched",), ("test_explore.py",)),
     "explore.samplers": ("src/redkin/explore/samplers.py", ("redkin.explore.samplers",), ("test_explore.py",)),
-    "design": ("src/redkin/design.py", ("redkin.design",),
+    "design": ("src/redkin/design/problem.py", ("redkin.design",),
                ("test_design.py", "test_design_general.py", "test_design_rotate.py", "test_issue20_mutation_gaps.py")),
 }
 
@@ -335,13 +335,13 @@ def equivalent_reason(m: Mutant, table: list[dict]) -> str | None:
 def test_files(target: str, with_cli: bool) -> list[str]:
     _, names, fixed = TARGETS[target]
     files = [f for f in fixed if (TESTS / f).exists()]
-    pattern = re.compile("|".join(re.escape(n) + r"\b" for n in names) + "|from redkin import")
+    pattern = re.compile("|".join(re.escape(n) + r"\b" for n in names) + r"|from redkin(\.\w+)* import")
     for path in sorted(TESTS.glob("test_*.py")):
         if path.name in files or (path.name in SLOW_TESTS and not with_cli):
             continue
         text = path.read_text(errors="replace")
-        mod = names[0].split(".")[-1]
-        if pattern.search(text) and (names[0] in text or re.search(rf"from redkin import [^\n]*\b{mod}\b", text)):
+        parent, _, mod = names[0].rpartition(".")
+        if pattern.search(text) and (names[0] in text or re.search(rf"from {re.escape(parent)} import [^\n]*\b{mod}\b", text)):
             files.append(path.name)
     return files
 

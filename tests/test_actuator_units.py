@@ -18,9 +18,9 @@ import pytest
 from redkin import load_model
 from redkin.cli import main
 from redkin.errors import InputError
-from redkin.kinematics import inverse_kinematics, tcp_position
-from redkin.simulation import JointErrorModel, compare_modes, linear_rms, simulate_workspace
-from redkin.tables import gain_units, redundancy_table, unit_error_note
+from redkin.analysis.kinematics import inverse_kinematics, tcp_position
+from redkin.analysis.simulation import JointErrorModel, compare_modes, linear_rms, simulate_workspace
+from redkin.render.tables import gain_units, redundancy_table, unit_error_note
 
 ANGLE, LENGTH = 2e-3, 1e-4  # [rad], [m]: a factor 20 apart, so a mix-up cannot hide in the noise
 
@@ -30,7 +30,7 @@ def mixed_model():
     from redkin.chains import examples
     from redkin.chains.closed_forms import distance_leg
     from redkin.model import WorkspaceSettings, from_chains
-    from redkin.pose import XYPhi
+    from redkin.model.pose import XYPhi
 
     _, chains = examples.rrr4()
     Z = np.array([0.0, 0.0, 1.0])

@@ -10,12 +10,12 @@ import pytest
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-from redkin.control import control_bytes_per_sample, control_modes
+from redkin.analysis.control import control_bytes_per_sample, control_modes
 from redkin.design import DesignProblem, design_bytes, flatness, optimize_design
 from redkin.errors import InputError, NoUsableDataError, ResourceLimitError
-from redkin.kinematics import inverse_kinematics, kinematic_state
+from redkin.analysis.kinematics import inverse_kinematics, kinematic_state
 from redkin.model import from_design_vector
-from redkin.simulation import (
+from redkin.analysis.simulation import (
     EXCLUDED_COUNTERPART,
     EXCLUDED_STROKE,
     Strategy,
@@ -25,7 +25,7 @@ from redkin.simulation import (
     simulate_trajectory,
     simulate_workspace,
 )
-from redkin.workspace import (
+from redkin.analysis.workspace import (
     GFNI_BYTES_PER_SAMPLE,
     PoseGrid,
     evaluate_poses,
@@ -159,8 +159,8 @@ def test_singular_counterpart_sample_of_a_fixed_strategy_is_excluded(wide):
 def test_trajectory_sample_with_a_failed_solve_leaves_every_run(B, monkeypatch):
     """One run's exact FK fails at one sample: the sample leaves that strategy's statistics in every
     run (so every run averages the same samples), counted under the solver's status."""
-    import redkin.simulation as sim_mod
-    from redkin.kinematics import forward_kinematics as real_fk
+    import redkin.analysis.simulation as sim_mod
+    from redkin.analysis.kinematics import forward_kinematics as real_fk
 
     calls = []
 
@@ -207,8 +207,8 @@ def test_trajectory_partly_unreachable_statistics_over_valid_samples(B):
 def test_pose_with_a_failed_solve_is_excluded_not_averaged(A, monkeypatch):
     """One draw's exact FK fails: the pose leaves the statistics (a NaN-skipping mean would keep its
     other draws and bias its rms), counted under the solver's status."""
-    import redkin.simulation as sim_mod
-    from redkin.kinematics import forward_kinematics as real_fk
+    import redkin.analysis.simulation as sim_mod
+    from redkin.analysis.kinematics import forward_kinematics as real_fk
 
     def fk_failing_once(*args, **kwargs):
         sol = real_fk(*args, **kwargs)
@@ -358,7 +358,7 @@ def test_memory_estimates_bound_the_measured_peak(A, B):
 def test_population_is_streamed_in_batches(monkeypatch):
     """gfni_values of many designs never evaluates more than DESIGN_BATCH_SAMPLES samples at once,
     and gives the same values as one design at a time."""
-    import redkin.design as design
+    import redkin.design.problem as design
 
     problem = DesignProblem()
     G = problem._points.shape[0]
@@ -480,8 +480,8 @@ def test_perturbed_tcp_errors_keeps_its_tuple_form(A):
 def test_exclusion_reasons_by_priority():
     """Each excluded pose is counted once, under its first reason: stroke, joint limit, every
     counterpart singular, position counterpart singular, then the solver's status."""
-    from redkin.simulation import EXCLUDED_JOINT, EXCLUDED_SINGULAR, _counts, _exclusion, _fk_codes
-    from redkin.workspace import JOINT_LIMIT, SINGULAR, STROKE
+    from redkin.analysis.simulation import EXCLUDED_JOINT, EXCLUDED_SINGULAR, _counts, _exclusion, _fk_codes
+    from redkin.analysis.workspace import JOINT_LIMIT, SINGULAR, STROKE
 
     bits = np.array([0, STROKE, JOINT_LIMIT, SINGULAR, STROKE | JOINT_LIMIT | SINGULAR, 0, 0])
     counterpart = np.array([False, True, True, True, True, True, False])
@@ -495,8 +495,8 @@ def test_exclusion_reasons_by_priority():
 
 def test_solve_claiming_success_with_a_nan_pose_is_refused(A, monkeypatch):
     """A solver saying 'converged' with a NaN pose is not believed: that pose is excluded."""
-    import redkin.simulation as sim_mod
-    from redkin.kinematics import forward_kinematics as real_fk
+    import redkin.analysis.simulation as sim_mod
+    from redkin.analysis.kinematics import forward_kinematics as real_fk
 
     def fk_nan_success(*args, **kwargs):
         sol = real_fk(*args, **kwargs)
@@ -560,8 +560,8 @@ def test_bad_windows_name_window(A, window):
 
 def test_a_pose_that_does_not_close_is_excluded_under_its_own_reason():
     """A chain-model pose that only fails to close (reason bit CLOSURE) is never a valid sample."""
-    from redkin.simulation import _exclusion, exclusion_label
-    from redkin.workspace import CLOSURE, STROKE
+    from redkin.analysis.simulation import _exclusion, exclusion_label
+    from redkin.analysis.workspace import CLOSURE, STROKE
 
     codes = _exclusion(np.array([CLOSURE, STROKE, CLOSURE | STROKE, 0]), np.zeros(4, bool))
     assert codes[3] == 0 and (codes[:3] > 0).all()

@@ -6,7 +6,7 @@ import pytest
 from redkin.chains import actuated_joint_jacobian, actuation_wrench, examples, leg_ik
 from redkin.errors import InputError
 from redkin.io import load_model
-from redkin.kinematics import inverse_jacobian
+from redkin.analysis.kinematics import inverse_jacobian
 
 H = 1e-6
 

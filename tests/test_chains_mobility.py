@@ -7,7 +7,7 @@ from redkin.chains import examples
 from redkin.chains.mobility import platform_dof
 from redkin.core.rotations import rot_x, rot_y
 from redkin.io import load_model
-from redkin.mobility import mobility
+from redkin.analysis.mobility import mobility
 
 
 @pytest.mark.parametrize("pose", [(0.6, 0.1, -0.1), (0.6, 0.1, 0.0), (0.6, 0.0, 0.0), (0.8, -0.15, 0.12), (0.5, 0.05, 1e-3)])

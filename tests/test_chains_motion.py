@@ -7,8 +7,8 @@ from redkin.chains import DerivedMotion, XYZRxRyRz, examples
 from redkin.core.rotations import rot_x, rot_y
 from redkin.errors import InputError
 from redkin.io import load_model
-from redkin.mobility import mobility
-from redkin.pose import ZBetaGamma
+from redkin.analysis.mobility import mobility
+from redkin.model.pose import ZBetaGamma
 
 H = 1e-6
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from redkin.cli import main
-from redkin.kinematics import inverse_kinematics, tcp_position
+from redkin.analysis.kinematics import inverse_kinematics, tcp_position
 
 
 def run(capsys, *argv):
@@ -188,7 +188,7 @@ def test_optimize_json_and_model_file(capsys, tmp_path):
     from redkin.io import load_model
 
     model = load_model(tmp_path / "optimum.toml")
-    from redkin.workspace import gfni
+    from redkin.analysis.workspace import gfni
 
     assert gfni(model)[0].value == pytest.approx(doc["gfni"], rel=1e-12)
     assert (tmp_path / "convergence.png").stat().st_size > 1000

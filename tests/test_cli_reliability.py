@@ -316,14 +316,14 @@ def test_foreign_directory_refused_redkin_directory_replaced(capsys, tmp_path):
 
 def test_output_checked_before_any_computation(capsys, tmp_path, monkeypatch):
     import redkin.design
-    import redkin.workspace
+    import redkin.analysis.workspace
 
     def must_not_run(*a, **k):
         raise AssertionError("the computation ran before the output path was checked")
 
     monkeypatch.setattr(redkin.design, "optimize_design", must_not_run)
-    monkeypatch.setattr(redkin.workspace, "evaluate_workspace", must_not_run)
-    monkeypatch.setattr(redkin.workspace, "gfni", must_not_run)
+    monkeypatch.setattr(redkin.analysis.workspace, "evaluate_workspace", must_not_run)
+    monkeypatch.setattr(redkin.analysis.workspace, "gfni", must_not_run)
     (tmp_path / "f").write_text("x")
     for argv in (["optimize", "--out", str(tmp_path / "f")], ["optimize", "--out", str(tmp_path / "no" / "d")],
                  ["workspace", "A", "--out", str(tmp_path / "g.txt")], ["plot-lfni", "A", "B", "--out", str(tmp_path)]):
@@ -426,7 +426,7 @@ def test_signal_handlers_are_restored(capsys):
 
 
 def test_lfni_and_ik_flag_an_unreachable_pose(capsys, A):
-    from redkin.kinematics import kinematic_state
+    from redkin.analysis.kinematics import kinematic_state
 
     pose = [5.0, 0.0, -0.1]  # every leg about 5 m long, the stroke ends at 0.8 m
     q = kinematic_state(A, pose).q
@@ -460,7 +460,7 @@ def test_simulation_outside_the_reachable_space_is_no_usable_data(capsys, tmp_pa
 def test_simulation_states_what_was_excluded(capsys, tmp_path, A):
     import json
 
-    from redkin.kinematics import kinematic_state
+    from redkin.analysis.kinematics import kinematic_state
 
     # part of this window lies beyond the stroke (z up to 1.0 m, legs of at most 0.8 m)
     code, out, err = run(capsys, ["simulate", "workspace", "A", "--poses", "60", "--draws", "3", "--seed", "1",

@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 
 from redkin.cli import main
-from redkin.control import trajectory_schedule
+from redkin.analysis.control import trajectory_schedule
 from redkin.errors import InputError, NoUsableDataError
-from redkin.indices import force_legs, local_indices
+from redkin.analysis.indices import force_legs, local_indices
 from redkin.io import load_model, shipped_models
-from redkin.simulation import trajectory_samples
+from redkin.analysis.simulation import trajectory_samples
 
 #: A planar 4-RRR path in its own coordinates (x [m], y [m], phi [rad]); the last waypoint lies
 #: outside the workspace box (x = -0.3 < -0.2) and out of reach.
@@ -109,7 +109,7 @@ def test_bad_input_and_no_reachable_sample(rrr4, path):
 
 def test_paper_trajectory_matches_the_switching_strategy_of_simulate_trajectory():
     """Model A's Eq. (33): the schedule's chain = simulation's argmin-E strategy (Table 5's switching row)."""
-    from redkin.simulation import Strategy
+    from redkin.analysis.simulation import Strategy
 
     A = load_model("A")
     t, p = trajectory_samples(A, A.trajectories["paper"], 41)

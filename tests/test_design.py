@@ -5,7 +5,7 @@ import pytest
 
 from redkin.design import LAMBDA0, LAMBDA_PAPER, DesignProblem, optimize_design
 from redkin.model import from_design_vector
-from redkin.workspace import gfni
+from redkin.analysis.workspace import gfni
 
 
 @pytest.fixture(scope="module")

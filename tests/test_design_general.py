@@ -11,7 +11,7 @@ import pytest
 from redkin.design import DesignProblem, ModelDesignProblem, optimize_design
 from redkin.io import ModelFileError, design_problem, load_model, model_from_toml, model_to_toml
 from redkin.model import family_points
-from redkin.workspace import evaluate_workspace
+from redkin.analysis.workspace import evaluate_workspace
 
 
 @pytest.fixture(scope="module")
@@ -58,7 +58,7 @@ def test_chain_models_local_and_global_no_worse_than_start(name):
         assert res.gfni <= res.start_gfni + 1e-12
         assert ((res.lam >= P.lower) & (res.lam <= P.upper)).all()
         # the reported GFNI is the model's own GFNI at the written optimum (independent evaluation)
-        from redkin.workspace import gfni
+        from redkin.analysis.workspace import gfni
         assert gfni(P.model(res.lam))[0].value == pytest.approx(res.gfni, rel=1e-12)
     assert local.gfni < local.start_gfni  # the start is not optimal for either machine
 
@@ -73,7 +73,7 @@ def test_more_design_tables_local_and_global_no_worse_than_start(name):
     grid to stay fast: both methods (6-UPS+1: the local one) end inside the bounds no worse than the
     start, and the reported GFNI is the written optimum's own."""
     from redkin.model import WorkspaceSettings
-    from redkin.workspace import gfni
+    from redkin.analysis.workspace import gfni
 
     m = load_model(name)
     ws = m.workspace

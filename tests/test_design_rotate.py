@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from redkin.io import ModelFileError, design_problem, load_model, model_from_toml, model_to_toml, shipped_models
-from redkin.kinematics import inverse_kinematics
+from redkin.analysis.kinematics import inverse_kinematics
 
 
 def rz(a):

@@ -242,7 +242,7 @@ def test_every_tutorial_ran_or_says_plainly_why_not(site):
 
 def test_the_gallery_shows_every_library_model_with_its_drawing_dof_and_gfni(site):
     from redkin.io import load_model, shipped_models
-    from redkin.workspace import gfni
+    from redkin.analysis.workspace import gfni
 
     out, _ = site
     html = (out / "gallery.html").read_text()

@@ -12,7 +12,7 @@ import pytest
 
 from redkin.chains.joints import Prismatic
 from redkin.cli import main
-from redkin.drawing import draw_machine, machine_geometry
+from redkin.render.drawings import draw_machine, machine_geometry
 from redkin.io import load_model, shipped_models
 
 MODELS = shipped_models()

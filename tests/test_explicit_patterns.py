@@ -1,4 +1,4 @@
-"""Issue #10: every named explicit pattern of redkin.pose is an accelerator of the derived motion.
+"""Issue #10: every named explicit pattern of redkin.model.pose is an accelerator of the derived motion.
 
 For x-y-phi, xyz, xyz-phi (Schoenflies) and xyz-fixed-angles (6-DOF), legs that produce the motion
 are built with the public chain API; at seeded random poses the explicit pattern's r, R must equal
@@ -15,7 +15,7 @@ M = dp_d/dp so that J_derived(p_d) M is the pattern's Jacobian):
   -> (x, y, z, alpha, beta, gamma) with Rx(alpha) Ry(beta) Rz(gamma) = R: beta = asin R_02,
   alpha = atan2(-R_12, R_22), gamma = atan2(-R_01, R_00) (|beta| < pi/2 in the sampled box), and M
   from the derivatives of those three formulas with dR/dq built here from elementary rotations
-  (independent of both pose.py and chains.motion).
+  (independent of both model/pose.py and chains.motion).
 """
 
 import numpy as np
@@ -23,7 +23,7 @@ import pytest
 
 from redkin.chains import Chain, DerivedMotion, Prismatic, Revolute, Rigid, XYZRxRyRz, examples
 from redkin.chains.gallery import stewart_6ups
-from redkin.pose import XYZ, DerivedPose, Schoenflies, XYPhi, XYZFixedAngles
+from redkin.model.pose import XYZ, DerivedPose, Schoenflies, XYPhi, XYZFixedAngles
 
 N_POSES = 60
 X, Y, Z = np.eye(3)

@@ -1,7 +1,7 @@
 """Issue 13: design-space sweeps, Pareto fronts and atlases on Dask (redkin.explore).
 
 One LocalCluster of 2 worker processes serves the module; sweeps are a dozen designs of B.
-Golden values come from a serial loop of redkin.workspace.gfni over the stored designs (the
+Golden values come from a serial loop of redkin.analysis.workspace.gfni over the stored designs (the
 analysis API, outside the engine), never from the sweep's own code.
 """
 
@@ -30,7 +30,7 @@ from redkin.explore.objectives import OK, PENDING  # noqa: E402
 from redkin.explore.pareto import non_dominated  # noqa: E402
 from redkin.explore.samplers import grid_counts, grid_designs  # noqa: E402
 from redkin.io import design_problem  # noqa: E402
-from redkin.workspace import gfni  # noqa: E402
+from redkin.analysis.workspace import gfni  # noqa: E402
 
 D, BATCH = 12, 2
 OBJ = ("gfni", "reach", "mean_lfni")
@@ -271,7 +271,7 @@ def test_all_position_and_constraints_of_one_design(B):
     """design_values against the analysis API: the all-position mean from indices.all_position_indices,
     the feasible verdict from ModelDesignProblem.evaluate (the optimiser's rules), on B with constraints."""
     from redkin.explore.objectives import INFEASIBLE, design_values, value_names
-    from redkin.indices import all_position_indices
+    from redkin.analysis.indices import all_position_indices
 
     model = B.replace(design={**B.design, "constraints": {"min_reachable": 0.19, "max_travel": 0.3}})
     problem = design_problem(model)

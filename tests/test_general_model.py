@@ -7,15 +7,15 @@ the closed-form tricept motion of docs/reference-machines.md; each leg's own clo
 import numpy as np
 import pytest
 
-from redkin import kinematics as K
+from redkin.analysis import kinematics as K
 from redkin.chains.ik import frame_residual, leg_ik
 from redkin.core.rotations import rot_x, rot_y
-from redkin.indices import counterpart_subsets, local_indices
+from redkin.analysis.indices import counterpart_subsets, local_indices
 from redkin.io import ModelFileError, load_model, model_from_toml, model_to_dict, model_to_toml
-from redkin.mobility import mobility
+from redkin.analysis.mobility import mobility
 from redkin.model import Manipulator, from_chains
-from redkin.pose import ZBetaGamma
-from redkin.workspace import PoseGrid, evaluate_workspace, gfni
+from redkin.model.pose import ZBetaGamma
+from redkin.analysis.workspace import PoseGrid, evaluate_workspace, gfni
 
 LIBRARY = ("4-RRR", "3-PRS-UPS", "tricept-4UPS")
 ALL = LIBRARY + ("A", "B", "hexa8")
@@ -99,7 +99,7 @@ def test_jacobians_e_and_lfni_agree_with_central_differences(models, name):
     assert np.max(np.abs(st.J_b - J_b) / scale_b) < 1e-6
     assert np.max(np.abs(st.J_t - J_t) / scale_t) < 1e-6
     # E(S) and LFNI from the central-difference Jacobians (the indices' own kernel on the other input)
-    from redkin.indices import counterpart_errors_T
+    from redkin.analysis.indices import counterpart_errors_T
 
     subsets = counterpart_subsets(m.m, m.n)
     E_fd, _ = counterpart_errors_T({"J_b": np.ascontiguousarray(np.moveaxis(J_b, 0, -1)),
@@ -162,7 +162,7 @@ def test_paper_machines_as_chains_take_the_accelerator_path_with_identical_numbe
     assert again.is_explicit_distance and np.array_equal(again.platform_points, old.platform_points)
     # derived motion of the same legs: (z, alpha, beta) of xyz-RxRyRz = (z_p cos beta_p, beta_p, gamma_p)
     from redkin.chains import DerivedMotion, XYZRxRyRz
-    from redkin.pose import DerivedPose
+    from redkin.model.pose import DerivedPose
 
     der = DerivedPose(DerivedMotion(XYZRxRyRz(), ("z", "alpha", "beta"), tuple(chains), (0, 0, 0.6, 0, 0, 0)))
     p = np.array([[0.6, 0.05, -0.1], [0.55, -0.08, -0.15], [0.62, 0.02, 0.12]])

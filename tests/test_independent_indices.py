@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from conftest import random_poses
-from redkin.indices import counterpart_subsets, local_indices, tcp_error_gains
-from redkin.kinematics import kinematic_state
+from redkin.analysis.indices import counterpart_subsets, local_indices, tcp_error_gains
+from redkin.analysis.kinematics import kinematic_state
 
 
 def test_tcp_error_gains_batched_equals_explicit_inverse(B, rng):
@@ -57,7 +57,7 @@ def test_exact_tie_argmin_is_the_first_subset(A):
 def test_tie_tolerance_and_no_minimiser():
     """attains_minimum: within 1e-12 relative is a tie, 1e-10 apart is not; +inf never attains;
     first_minimiser follows the given order among tied entries and is -1 where all are +inf."""
-    from redkin.indices import attains_minimum, first_minimiser
+    from redkin.analysis.indices import attains_minimum, first_minimiser
 
     V = np.array([[1.0, 1.0 + 1e-13, 2.0, np.inf], [1.0 + 1e-10, 1.0, 3.0, 1.0], [np.inf] * 4])
     np.testing.assert_array_equal(attains_minimum(V), [[True, True, False, False], [False, True, False, True],
@@ -69,7 +69,7 @@ def test_tie_tolerance_and_no_minimiser():
 def test_classical_indices_weighted_and_batched(B, rng):
     """all_position = ||J_t J_b^+ Theta||_F with a non-uniform Theta; manipulability = prod sigma_i;
     leading axes (3, 4) kept."""
-    from redkin.indices import classical_indices
+    from redkin.analysis.indices import classical_indices
 
     theta = np.array([1.0, 2.0, 0.5, 1.5])
     W = B.replace(theta=theta)
@@ -90,7 +90,7 @@ def test_singularity_verdict_is_scale_free():
     """The verdict |det| <= 1e-10 prod ||rows|| does not change when one leg's row is scaled by 1e3 or
     1e-3 (a leg's units must not matter): rows r1, r2 and r3 = r1 + r2 + eps n with Hadamard ratio
     ~1e-9 are regular, with eps giving ~1e-11 singular, in both kernels (n = 3 and the general one)."""
-    from redkin.indices import counterpart_errors_T
+    from redkin.analysis.indices import counterpart_errors_T
 
     r1, r2, nrm = np.array([1.0, 0.2, 0.0]), np.array([0.3, 1.0, 0.1]), np.array([0.0, 0.0, 1.0])
     nrm = nrm - (nrm @ np.linalg.qr(np.stack((r1, r2), 1))[0]) @ np.linalg.qr(np.stack((r1, r2), 1))[0].T

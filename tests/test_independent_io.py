@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from redkin.io import model_from_dict, model_to_dict, save_workspace
-from redkin.workspace import PoseGrid, evaluate_workspace
+from redkin.analysis.workspace import PoseGrid, evaluate_workspace
 
 
 def test_workspace_csv_rows_are_the_evaluation(A, tmp_path):

@@ -3,7 +3,7 @@ status contract fixes: converged means the lengths are met, one bad pose never s
 
 import numpy as np
 
-from redkin.kinematics import forward_kinematics, inverse_kinematics, kinematic_state
+from redkin.analysis.kinematics import forward_kinematics, inverse_kinematics, kinematic_state
 
 
 def test_iteration_cap_reports_max_iterations(A):

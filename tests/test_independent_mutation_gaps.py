@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from redkin.errors import InputError, NoUsableDataError
-from redkin.simulation import paper_strategies, simulate_trajectory, simulate_workspace
+from redkin.analysis.simulation import paper_strategies, simulate_trajectory, simulate_workspace
 
 REACHABLE = ([0.5, -0.1, -0.15], [0.6, 0.0, -0.05])  # every q_i of A inside [0.48, 0.80] m here
 
@@ -35,8 +35,8 @@ def test_rms_of_a_single_draw_is_its_absolute_error(A):
 def test_every_solve_failing_does_not_blame_the_window(A, monkeypatch):
     """Reachable poses whose exact solves all fail: NoUsableDataError counting the failed solves, and
     no claim that the window lies outside the reachable space (it does not)."""
-    import redkin.simulation as sim_mod
-    from redkin.kinematics import forward_kinematics as real_fk
+    import redkin.analysis.simulation as sim_mod
+    from redkin.analysis.kinematics import forward_kinematics as real_fk
 
     def fk_failing(*args, **kwargs):
         sol = real_fk(*args, **kwargs)
@@ -106,7 +106,7 @@ def test_physics_poses_are_a_tour_sorted_by_z_then_beta_then_gamma(A):
 
 
 def test_counts_are_bounded_by_10_9_by_default():
-    from redkin.workspace import count
+    from redkin.analysis.workspace import count
 
     assert count(10**9, "poses") == 10**9
     with pytest.raises(InputError, match="^poses: expected a whole number from 1 to 1e\\+09"):
@@ -116,7 +116,7 @@ def test_counts_are_bounded_by_10_9_by_default():
 def test_workspace_npz_names_counterpart_legs_from_1(A, tmp_path):
     """The .npz file's subsets are the counterparts' legs counted from 1: all 3-subsets of 1..4."""
     from redkin.io import save_workspace
-    from redkin.workspace import PoseGrid, evaluate_workspace
+    from redkin.analysis.workspace import PoseGrid, evaluate_workspace
 
     wmap = evaluate_workspace(A, PoseGrid([0.55, -0.05, -0.05], [0.6, 0.0, 0.0], [0.05] * 3))
     path = save_workspace(wmap, tmp_path / "w.npz")

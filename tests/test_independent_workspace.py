@@ -4,8 +4,8 @@ import dataclasses
 
 import numpy as np
 
-from redkin.kinematics import kinematic_state
-from redkin.workspace import CLOSURE, JOINT_LIMIT, REASONS, SINGULAR, STROKE, PoseGrid, evaluate_poses, evaluate_workspace
+from redkin.analysis.kinematics import kinematic_state
+from redkin.analysis.workspace import CLOSURE, JOINT_LIMIT, REASONS, SINGULAR, STROKE, PoseGrid, evaluate_poses, evaluate_workspace
 
 
 def test_stroke_is_a_closed_interval(A):
@@ -52,7 +52,7 @@ def test_grid_alignment_only_when_the_box_straddles_zero():
 
 
 def test_no_finite_window_gives_empty_ties_of_the_right_shape():
-    from redkin.workspace import worst_best
+    from redkin.analysis.workspace import worst_best
 
     grid = PoseGrid([0, 0, 0], [0.1, 0.1, 0.1], [0.05] * 3)
     res = worst_best(np.full(grid.shape, np.inf), grid, (2, 2, 2))

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from conftest import random_poses
-from redkin.indices import classical_indices, counterpart_subsets, force_legs, local_indices, tcp_error_gains
-from redkin.kinematics import kinematic_state
+from redkin.analysis.indices import classical_indices, counterpart_subsets, force_legs, local_indices, tcp_error_gains
+from redkin.analysis.kinematics import kinematic_state
 from redkin.model import from_design_vector
 
 

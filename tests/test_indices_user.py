@@ -12,17 +12,17 @@ from typing import ClassVar
 import numpy as np
 import pytest
 
-from redkin import plot
+from redkin.render import plots
 from redkin.cli import main
 from redkin.core.rotations import matrix_T
-from redkin.indices import (
+from redkin.analysis.indices import (
     all_position_indices, characteristic_length, counterpart_subsets, error_directions, homogenised_indices,
     local_indices, nothing_to_choose, orientation_indices, redundancy_summary,
 )
-from redkin.kinematics import forward_kinematics, inverse_kinematics
+from redkin.analysis.kinematics import forward_kinematics, inverse_kinematics
 from redkin.model import Leg, Manipulator, WorkspaceSettings
-from redkin.pose import PoseParameterisation, XYPhi, ZBetaGamma
-from redkin.simulation import ALL_POSITION, BEST_HYBRID, JointErrorModel, compare_modes, rotation_vector, simulate_workspace
+from redkin.model.pose import PoseParameterisation, XYPhi, ZBetaGamma
+from redkin.analysis.simulation import ALL_POSITION, BEST_HYBRID, JointErrorModel, compare_modes, rotation_vector, simulate_workspace
 
 from conftest import random_poses
 
@@ -124,7 +124,7 @@ def test_orientation_error_matches_central_differences_of_the_composite_map(name
 
 def test_all_position_estimate_matches_least_squares_central_differences(A, rng):
     """||J_t J_b^+ Theta||_F against differences of q -> least-squares pose -> TCP / rotation (all m legs)."""
-    from redkin.kinematics import least_squares_pose
+    from redkin.analysis.kinematics import least_squares_pose
 
     model = A.replace(theta=[1.0, 2.0, 0.5, 1.5])
     h = 1e-6
@@ -289,7 +289,7 @@ def test_homogenised_indices_do_not_depend_on_the_length_unit(A, rng):
     np.testing.assert_allclose(h_mm.condition, h.condition, rtol=1e-9)
     np.testing.assert_allclose(h_mm.sigma_min, h.sigma_min, rtol=1e-9)
     np.testing.assert_allclose(h_mm.manipulability, h.manipulability, rtol=1e-9)
-    from redkin.indices import classical_indices
+    from redkin.analysis.indices import classical_indices
 
     raw, raw_mm = classical_indices(A, p).condition, classical_indices(mm, p_mm).condition
     assert np.all(np.abs(raw_mm / raw - 1) > 0.1)  # the raw index changes with the unit
@@ -301,14 +301,14 @@ def test_homogenised_indices_do_not_depend_on_the_length_unit(A, rng):
 
 @pytest.fixture
 def figures(monkeypatch):
-    """Every figure plot.py saves, kept open for inspection (its file is still written)."""
+    """Every figure render/plots.py saves, kept open for inspection (its file is still written)."""
     kept = []
 
     def keep(fig, path):  # the figure objects are what is checked; nothing is rendered to disk
         kept.append(fig)
         return path
 
-    monkeypatch.setattr(plot, "_save", keep)
+    monkeypatch.setattr(plots, "_save", keep)
     yield kept
     import matplotlib.pyplot as plt
 
@@ -321,16 +321,16 @@ def _labelled_axes(fig):
 
 
 def test_lfni_and_control_figures_name_the_models_coordinates(figures, tmp_path, A):
-    from redkin.control import control_modes
-    from redkin.workspace import PoseGrid, gfni
+    from redkin.analysis.control import control_modes
+    from redkin.analysis.workspace import PoseGrid, gfni
 
     planar = planar_machine()
     for model, expect in ((A, ("gamma [rad]", "beta [rad]", "z = ")), (planar, ("phi [rad]", "y [m]", "x = "))):
         res, wmap = gfni(model)
-        plot.lfni_slices({model.name: (wmap, res, model)}, tmp_path / f"lfni_{model.name}.png")
+        plots.lfni_slices({model.name: (wmap, res, model)}, tmp_path / f"lfni_{model.name}.png")
         ws = model.workspace
         cm = control_modes(model, PoseGrid(ws.lower, ws.upper, ws.step))
-        plot.control_mode_maps({model.name: (cm, float(np.median(cm.grid.axes[0])), model)}, tmp_path / f"cm_{model.name}.png")
+        plots.control_mode_maps({model.name: (cm, float(np.median(cm.grid.axes[0])), model)}, tmp_path / f"cm_{model.name}.png")
         for fig in figures[-2:]:
             axes = _labelled_axes(fig)
             assert axes
@@ -345,11 +345,11 @@ def test_lfni_and_control_figures_name_the_models_coordinates(figures, tmp_path,
 
 
 def test_six_dof_slices_name_every_coordinate(figures, tmp_path, hexa8):
-    from redkin.workspace import PoseGrid, gfni
+    from redkin.analysis.workspace import PoseGrid, gfni
 
     ws = hexa8.workspace
     res, wmap = gfni(hexa8, PoseGrid(ws.lower, ws.upper, 2 * ws.step))  # 3 samples per coordinate
-    plot.lfni_slices({"hexa8": (wmap, res, hexa8)}, tmp_path / "hexa8.png")
+    plots.lfni_slices({"hexa8": (wmap, res, hexa8)}, tmp_path / "hexa8.png")
     panels = [ax for ax in figures[-1].axes if ax.get_xlabel() and ax.get_title()]  # not the colour bar
     assert len(panels) == len(wmap.grid.axes[0])  # one panel per x sample
     assert {ax.get_xlabel() for ax in panels} == {"z [m]"} and {ax.get_ylabel() for ax in _labelled_axes(figures[-1])} == {"y [m]"}
@@ -390,14 +390,14 @@ class XYOnly(PoseParameterisation):
 
 
 def test_two_coordinate_machine_gets_one_map_named_x_y(figures, tmp_path):
-    from redkin.workspace import gfni
+    from redkin.analysis.workspace import gfni
 
     legs = tuple(Leg(f"leg {i + 1}", "RPR", [np.cos(u), np.sin(u), 0.0], [0.0, 0.0, 0.0], [0.2, 1.6])
                  for i, u in enumerate(np.linspace(0, 2 * np.pi, 3, endpoint=False)))
     ws = WorkspaceSettings([-0.2, -0.1], [0.2, 0.1], [0.05, 0.05], [0.1, 0.1])
     model = Manipulator("xy-3", legs, XYOnly(), workspace=ws, poses={"home": [0.0, 0.0]})
     res, wmap = gfni(model)
-    plot.lfni_slices({model.name: (wmap, res, model)}, tmp_path / "xy.png")
+    plots.lfni_slices({model.name: (wmap, res, model)}, tmp_path / "xy.png")
     panels = _labelled_axes(figures[-1])
     assert len(panels) == 1 and panels[0].get_xlabel() == "x [m]" and panels[0].get_ylabel() == "y [m]"
     mesh = panels[0].collections[0].get_array()
@@ -406,7 +406,7 @@ def test_two_coordinate_machine_gets_one_map_named_x_y(figures, tmp_path):
 
 
 def test_markdown_tables_escape_the_bars_of_a_length_header():
-    from redkin.tables import Table
+    from redkin.render.tables import Table
 
     md = Table("t", ["mode", "rms |e| [um]"], [["a", 1.0]]).markdown().splitlines()
     rows = [line for line in md if line.startswith("|")]
@@ -437,14 +437,14 @@ def test_cli_compare_with_m_equals_n_is_one_line(A, tmp_path, capsys):
 def test_models_sliced_along_different_coordinates_keep_their_own_slices(figures, tmp_path, A):
     """A (slices of z) and a planar machine (slices of x) in one figure: every panel of each row is a
     distinct slice of that model's own first coordinate, never the nearest to another model's values."""
-    from redkin.workspace import gfni
+    from redkin.analysis.workspace import gfni
 
     planar = planar_machine()
     maps = {}
     for model in (A, planar):
         res, wmap = gfni(model)
         maps[model.name] = (wmap, res, model)
-    plot.lfni_slices(maps, tmp_path / "two.png")
+    plots.lfni_slices(maps, tmp_path / "two.png")
     panels = [ax for ax in figures[-1].axes if ax.get_xlabel() and ax.get_title()]
     for model, prefix in ((A, "A: z = "), (planar, "planar-4: x = ")):
         titles = [ax.get_title() for ax in panels if ax.get_title().startswith(prefix)]

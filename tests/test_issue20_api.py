@@ -11,8 +11,8 @@ import pytest
 import redkin
 from redkin.cli import main
 from redkin.errors import InputError
-from redkin.indices import local_indices
-from redkin.kinematics import forward_kinematics, kinematic_state
+from redkin.analysis.indices import local_indices
+from redkin.analysis.kinematics import forward_kinematics, kinematic_state
 
 TRUE_POSE = np.array([0.6, 0.0, -0.15])  # z [m], beta, gamma [rad]: inside B's workspace
 
@@ -53,7 +53,7 @@ def test_argmin_legs_batch_and_none_where_unreachable(B):
 
 def test_control_schedule_legs_are_zero_based():
     model = redkin.load_model("4-RRR")
-    from redkin.control import trajectory_schedule
+    from redkin.analysis.control import trajectory_schedule
 
     t = np.linspace(0.0, 1.0, 9)
     poses = np.zeros((9, 3))
@@ -91,14 +91,14 @@ def test_forward_kinematics_refuses_bad_legs_naming_the_parameter(B, legs, what)
 
 @pytest.mark.parametrize("call, field", [
     (lambda B: local_indices(B, TRUE_POSE, subsets=[(1, 2, 4)]), "subsets[0]"),
-    (lambda B: redkin.workspace.evaluate_poses(B, TRUE_POSE, subsets=[(0, 1, 2), (1, 2, 4)]), "subsets[1]"),
-    (lambda B: redkin.simulation.simulate_workspace(B, B.windows["paper"], n_poses=2, n_draws=2, force_legs=(4,)), "force_legs"),
-    (lambda B: redkin.simulation.linear_rms(B, TRUE_POSE, (1, 2, 4), redkin.simulation.JointErrorModel()), "legs"),
-    (lambda B: redkin.simulation.perturbed_tcp_errors(B, TRUE_POSE[None], (1, 2, 4), np.zeros((1, 1, 3))), "legs"),
+    (lambda B: redkin.analysis.workspace.evaluate_poses(B, TRUE_POSE, subsets=[(0, 1, 2), (1, 2, 4)]), "subsets[1]"),
+    (lambda B: redkin.analysis.simulation.simulate_workspace(B, B.windows["paper"], n_poses=2, n_draws=2, force_legs=(4,)), "force_legs"),
+    (lambda B: redkin.analysis.simulation.linear_rms(B, TRUE_POSE, (1, 2, 4), redkin.analysis.simulation.JointErrorModel()), "legs"),
+    (lambda B: redkin.analysis.simulation.perturbed_tcp_errors(B, TRUE_POSE[None], (1, 2, 4), np.zeros((1, 1, 3))), "legs"),
 ])
 def test_every_leg_parameter_uses_the_one_validator(B, call, field):
-    import redkin.simulation  # noqa: F401
-    import redkin.workspace  # noqa: F401
+    import redkin.analysis.simulation  # noqa: F401
+    import redkin.analysis.workspace  # noqa: F401
 
     with pytest.raises(InputError) as e:
         call(B)
@@ -107,7 +107,7 @@ def test_every_leg_parameter_uses_the_one_validator(B, call, field):
 
 
 def test_strategy_subset_refused_in_0_based_terms(B):
-    from redkin.simulation import Strategy, simulate_trajectory
+    from redkin.analysis.simulation import Strategy, simulate_trajectory
 
     t = np.linspace(0, 1, 3)
     p = np.tile(TRUE_POSE, (3, 1))

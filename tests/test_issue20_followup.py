@@ -66,7 +66,7 @@ def test_the_key_scan_stays_linear_on_unclosed_strings():
 def test_unordered_legs_are_refused_and_arrays_accepted():
     import numpy as np
     import redkin
-    from redkin import checks
+    from redkin import validate
     from redkin.errors import InputError
     B = redkin.load_model("B")
     p = np.array([0.6, 0.05, 0.1])
@@ -80,11 +80,11 @@ def test_unordered_legs_are_refused_and_arrays_accepted():
         with pytest.raises(InputError, match=r"^legs: expected distinct 0-based leg indices in 0\.\.3 \(a list or tuple of integers"):
             redkin.forward_kinematics(B, q[legs], legs=unordered, start=p + 0.01)
         with pytest.raises(InputError, match="a list or tuple of integers"):
-            checks.legs_subset(unordered, 4)
-    assert checks.legs_subset(np.array(legs, dtype=np.int32), 4) == (2, 0, 3)
-    assert sorted(checks.legs_subset({2, 0}, 4, ordered=False)) == [0, 2]  # force legs: order means nothing
+            validate.legs_subset(unordered, 4)
+    assert validate.legs_subset(np.array(legs, dtype=np.int32), 4) == (2, 0, 3)
+    assert sorted(validate.legs_subset({2, 0}, 4, ordered=False)) == [0, 2]  # force legs: order means nothing
     with pytest.raises(InputError, match="no order"):
-        checks.legs_subset({2: 1}, 4, ordered=False)
+        validate.legs_subset({2: 1}, 4, ordered=False)
 
 
 # --- 12. study's optimum of a model named near the 64-character limit ------------------------------
@@ -158,10 +158,10 @@ def test_a_signal_during_the_first_imports_is_one_line_not_a_traceback(tmp_path,
 def test_import_redkin_is_light_and_its_public_names_load_on_use():
     import subprocess
     import sys
-    code = ("import sys, redkin; heavy = [m for m in ('numpy', 'redkin.model', 'redkin.kinematics') if m in sys.modules]; "
+    code = ("import sys, redkin; heavy = [m for m in ('numpy', 'redkin.model', 'redkin.analysis.kinematics') if m in sys.modules]; "
             "assert not heavy, heavy; from redkin import load_model, local_indices, mobility; "
-            "assert callable(redkin.mobility) and redkin.load_model is load_model; import redkin.mobility as m; "
-            "assert callable(m); assert set(redkin.__all__) <= set(dir(redkin)); assert redkin.io.load_model is load_model; "
+            "assert callable(redkin.mobility) and redkin.load_model is load_model; import redkin.analysis.mobility as m; "
+            "assert redkin.mobility is m.mobility; assert set(redkin.__all__) <= set(dir(redkin)); assert redkin.io.load_model is load_model; "
             "assert not hasattr(redkin, 'nope'); print('ok')")
     run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
                          env={**__import__("os").environ, "PYTHONPATH": str(Path(io.__file__).parents[1])})
@@ -241,9 +241,9 @@ def test_cli_physics_passing_verdict_says_what_was_not_judged(monkeypatch, capsy
 def test_articles_and_memory_messages_read_right(monkeypatch):
     import numpy as np
     import redkin
-    from redkin import checks, errors
+    from redkin import validate, errors
     from redkin.errors import InputError
-    assert [checks.a_or_an(f"{n}-DOF") for n in (1, 3, 6, 8, 11, 18, 80)] == [
+    assert [validate.a_or_an(f"{n}-DOF") for n in (1, 3, 6, 8, 11, 18, 80)] == [
         "a 1-DOF", "a 3-DOF", "a 6-DOF", "an 8-DOF", "an 11-DOF", "an 18-DOF", "an 80-DOF"]
     B = redkin.load_model("B")
     with pytest.raises(InputError, match=r"legs: 2 legs cannot fix a 3-DOF pose \(need at least 3\)"):

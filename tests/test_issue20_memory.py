@@ -115,7 +115,7 @@ def test_the_counterparts_of_a_many_legged_model_are_refused_over_the_limit(tmp_
 
 def test_counterpart_bytes_bound_a_many_legged_model():
     from redkin.errors import ResourceLimitError
-    from redkin.indices import counterpart_bytes, counterpart_subsets
+    from redkin.analysis.indices import counterpart_bytes, counterpart_subsets
 
     assert len(counterpart_subsets(24, 6)) == 134596  # C(24, 6), allowed under the default limit
     with pytest.raises(ResourceLimitError, match="the 134596 counterparts"):
@@ -156,7 +156,7 @@ def test_the_simulations_write_their_nan_outputs_in_pieces(monkeypatch):
     """No single np.full over a whole output (one C call: a signal waits for it to end; 11 s for the
     1.9 GB of `simulate trajectory B --runs 1000 --samples 10000` on a loaded machine); the pieces
     give the same NaN array."""
-    from redkin import simulation
+    from redkin.analysis import simulation
     from redkin.io import load_model
 
     big = 20_000  # elements: more in one call is what main does with the (S, runs, T, 3) output
@@ -217,7 +217,7 @@ def test_monte_carlo_estimate_bounds_a_run_of_many_poses():
     import tracemalloc
 
     from redkin.io import load_model
-    from redkin.simulation import monte_carlo_bytes, simulate_workspace
+    from redkin.analysis.simulation import monte_carlo_bytes, simulate_workspace
 
     B = load_model("B")
     window = ([0.55, -0.05, -0.15], [0.65, 0.05, -0.05])

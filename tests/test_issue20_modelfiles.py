@@ -169,7 +169,7 @@ def _with_rigid(after_actuator: bool) -> str:
 def test_a_rigid_link_first_or_after_the_actuator_changes_nothing(after_actuator):
     """A rigid link has no coordinate: the planar RRR closed form skips it (it read the joint's
     axis/point: AttributeError, exit 3), and the GFNI is the shipped 4-RRR's."""
-    from redkin.workspace import gfni
+    from redkin.analysis.workspace import gfni
 
     model = model_from_toml(_with_rigid(after_actuator), "rigid.toml")
     shipped = load_model("4-RRR")

@@ -13,14 +13,14 @@ import pytest
 
 from redkin.chains.joints import Cylindrical, Prismatic, Revolute, Rigid, Spherical, Universal
 from redkin.chains.motion import XYZRxRyRz
-from redkin.control import control_modes
+from redkin.analysis.control import control_modes
 from redkin.errors import ResourceLimitError
-from redkin.indices import lfni
+from redkin.analysis.indices import lfni
 from redkin.io import ModelFileError, design_problem, load_model, model_from_toml, model_to_toml
 from conftest import on_backend
-from redkin.kinematics import kinematic_state_T
-from redkin.pose import PARAMETERISATIONS
-from redkin.workspace import CHUNK, PoseGrid, evaluate_workspace, lfni_values_T
+from redkin.analysis.kinematics import kinematic_state_T
+from redkin.model.pose import PARAMETERISATIONS
+from redkin.analysis.workspace import CHUNK, PoseGrid, evaluate_workspace, lfni_values_T
 
 
 # ---------------------------------------------------------------- kernels/lfni.py: a sideways tool
@@ -42,7 +42,7 @@ def _poses(model, count, seed):
 
 
 def _tcp(model, p):
-    """TCP r + R tool (3,) at one pose p (n,) from the pose's frames (pose.py, NumPy), Eq. (16)."""
+    """TCP r + R tool (3,) at one pose p (n,) from the pose's frames (model/pose.py, NumPy), Eq. (16)."""
     r, R, _, _ = model.parameterisation.frames(p)
     return r + R @ model.tool
 
@@ -114,7 +114,7 @@ def test_frames_array_kernel_with_platform_points_off_the_platform_plane(monkeyp
     and its twin in _distance_value (the value-only kernel)."""
     import dataclasses
 
-    from redkin import indices
+    from redkin.analysis import indices
 
     B = _sideways("B")
     lift = np.array([0.01, -0.02, 0.03])
@@ -160,7 +160,7 @@ def test_general_n_error_kernels_equal_the_definition(n):
 
 
 def _reference_frames(code, p):
-    """(r, R, J_r, J_w) of parameterisation code ``code`` at p (n,): pose.py's patterns and
+    """(r, R, J_r, J_w) of parameterisation code ``code`` at p (n,): model/pose.py's patterns and
     chains.motion.XYZRxRyRz (code 5), NumPy."""
     from redkin.kernels.fk import FRAMES
 
@@ -173,7 +173,7 @@ N_OF = {0: 3, 1: 6, 2: 3, 3: 3, 4: 4, 5: 6}
 
 @pytest.mark.parametrize("code", sorted(N_OF))
 def test_frame_kernel_overwrites_nan_buffers_with_the_reference_frames(code):
-    """kernels.fk._frames into NaN-filled r, R, J_r, J_w gives pose.py's frames exactly and J_r, J_w
+    """kernels.fk._frames into NaN-filled r, R, J_r, J_w gives model/pose.py's frames exactly and J_r, J_w
     = the central differences of r and of R (omega x = dR R^T); kills dropping `Jw[:, :] = 0`
     (and `Jr[:, :] = 0`), which only failed by chance through uninitialised memory."""
     from redkin.kernels.fk import _frames
@@ -272,7 +272,7 @@ def test_rail_link_stack_equals_the_per_leg_constraints_and_their_differences():
             np.testing.assert_allclose(dg[k], _central(value, x), rtol=0, atol=1e-8)
 
 
-# ---------------------------------------------------------------- design.py: min_reachable at its boundary
+# ---------------------------------------------------------------- design/problem.py: min_reachable at its boundary
 
 
 def _with_constraints(model, constraints):
@@ -281,7 +281,7 @@ def _with_constraints(model, constraints):
 
 def test_min_reachable_equal_to_the_achieved_fraction_is_feasible():
     """Reachable fractions are k/N: min_reachable = k/N exactly (k, N counted here) is met, the
-    next float above is not (kills design.py's `>=` -> `>`)."""
+    next float above is not (kills design/problem.py's `>=` -> `>`)."""
     m = load_model("4-RRR")
     x = np.array([0.7, 1.12, 1.5])  # small base, large platform: part of the box is out of reach
     reachable = evaluate_workspace(design_problem(m).model(x)).reachable
@@ -303,14 +303,14 @@ def test_min_reachable_one_on_a_fully_reachable_model_is_feasible():
     assert report["reachable"] == 1.0 and report["feasible"] is True
 
 
-# ---------------------------------------------------------------- control.py: the memory estimate with m != n
+# ---------------------------------------------------------------- analysis/control.py: the memory estimate with m != n
 
 
 def test_control_modes_memory_refusal_threshold_with_more_legs_than_coordinates():
     """control_modes refuses exactly above the documented estimate, here for model A (m 4 != n 3,
     s 4): per sample 8 (2 (n + 4 s + m + 1) + 4) + 2 m + 8 (workspace) + 8 n + 4 (s + 8) + 2 s + 8
     (control) and 1400 B per sample of one chunk. The limit equal to it passes, one byte less is
-    refused (kills control.py's control_bytes_per_sample(m, n, s) called with m and n swapped: 8 B
+    refused (kills analysis/control.py's control_bytes_per_sample(m, n, s) called with m and n swapped: 8 B
     more per sample)."""
     model = load_model("A")
     grid = PoseGrid([0.5, -0.1, -0.1], [0.7, 0.1, 0.1], [0.1, 0.1, 0.1])

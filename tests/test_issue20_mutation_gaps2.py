@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 
 from redkin.errors import ResourceLimitError
-from redkin.indices import counterpart_errors_T, local_indices
+from redkin.analysis.indices import counterpart_errors_T, local_indices
 from redkin.io import load_model
 from conftest import on_backend
-from redkin.simulation import EXCLUDED_FK, FK_CODE, exclusion_label, simulate_workspace
-from redkin.kinematics import FK_STATUS
-from redkin.workspace import lfni_values_T, workspace_bytes_per_sample
+from redkin.analysis.simulation import EXCLUDED_FK, FK_CODE, exclusion_label, simulate_workspace
+from redkin.analysis.kinematics import FK_STATUS
+from redkin.analysis.workspace import lfni_values_T, workspace_bytes_per_sample
 
 
 # ---------------------------------------------------------------- simulation.exclusion_label: the code range
@@ -127,7 +127,7 @@ def test_distance_lfni_kernel_over_several_blocks_equals_the_numpy_path(monkeypa
     pose (1e-12: R A through BLAS in the reference; kills `min(N, (blk + 1) * BLOCK)` ->
     `(blk + 1) / BLOCK`: the poses left unwritten). Memory of the output's size is filled with
     NaN and freed just before, so that a value left unwritten cannot pass by chance."""
-    from redkin import indices
+    from redkin.analysis import indices
     from redkin.kernels.lfni import BLOCK
 
     model = load_model("A")
@@ -157,7 +157,7 @@ def test_frames_kernel_indices_with_a_translated_base_equal_the_numpy_path(monke
     z = 0, where B[i, 2] of d = r + R A - B enters as 0): the fused kernel's E(S), EX/EY/EZ, LFNI,
     arg-min and reason codes (kernels.lfni.distance_indices_T, the z-beta-gamma kernel turned off)
     equal the NumPy reference (kills `r[k] + a_k - B[i, k]` -> `+ B[i, k]` in any component)."""
-    from redkin import indices
+    from redkin.analysis import indices
 
     monkeypatch.setattr(indices, "fused_frames", lambda m: False)
     A = load_model("A")

@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 import redkin
-from redkin import tables
+from redkin.render import tables
 from redkin.report.html import write_report
 from redkin.report.study import Step, Study
 

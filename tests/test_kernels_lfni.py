@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import redkin
-from redkin import indices, kinematics, workspace
+from redkin.analysis import indices, kinematics, workspace
 from redkin.cli import main
 from redkin.kernels import backend, set_backend, set_threads
 from redkin.kernels.gfni import StreamingWorstBest
@@ -165,7 +165,7 @@ def test_lfni_values_with_reachability(name, rng):
     ok = np.isfinite(ref)
     np.testing.assert_allclose(new[ok], ref[ok], rtol=0 if model.n == 3 else 1e-12, atol=0)
     if model.is_explicit_distance and model.n == 3:
-        from redkin.indices import _kernel_tables
+        from redkin.analysis.indices import _kernel_tables
 
         lean = workspace.distance_lfni_values_T(model, pT, model.platform_points[None], model.base_points[None],
                                                 _kernel_tables(model.theta, indices.counterpart_subsets(4, 3)), lean=True)[0]
@@ -391,11 +391,11 @@ SIGNATURES = r"""
 import json, numpy as np
 from redkin import load_model
 from redkin.design import DesignProblem
-from redkin.indices import local_indices
+from redkin.analysis.indices import local_indices
 from redkin.kernels import fk, lfni_zbg, set_backend
-from redkin.kinematics import forward_kinematics, inverse_kinematics
-from redkin.simulation import simulate_workspace
-from redkin.workspace import PoseGrid, lfni_grid_T
+from redkin.analysis.kinematics import forward_kinematics, inverse_kinematics
+from redkin.analysis.simulation import simulate_workspace
+from redkin.analysis.workspace import PoseGrid, lfni_grid_T
 set_backend("numba")
 B = load_model("B")
 P = np.random.default_rng(0).uniform(B.workspace.lower, B.workspace.upper, size=(300, 3))

@@ -5,8 +5,8 @@ import pytest
 
 from conftest import random_poses
 from redkin.core.rotations import skew
-from redkin.indices import counterpart_subsets
-from redkin.kinematics import forward_kinematics, inverse_kinematics, kinematic_state, tcp_position
+from redkin.analysis.indices import counterpart_subsets
+from redkin.analysis.kinematics import forward_kinematics, inverse_kinematics, kinematic_state, tcp_position
 
 H = 1e-6
 
@@ -72,7 +72,7 @@ def test_fk_of_ik_returns_pose_for_every_counterpart(name, request):
 
 
 def test_fk_six_dof_round_trip(hexa8, rng):
-    from redkin.indices import local_indices
+    from redkin.analysis.indices import local_indices
 
     p = random_poses(hexa8, rng, 500)
     q = inverse_kinematics(hexa8, p)[0]
@@ -147,9 +147,9 @@ def test_pose_bad_input(A):
 
 
 def test_finite_check_sees_every_non_finite_entry_and_accepts_a_sum_that_overflows():
-    """checks.finite_array decides by the sum of the entries first: inf - inf (NaN), one NaN among
+    """validate.finite_array decides by the sum of the entries first: inf - inf (NaN), one NaN among
     large values, and finite values whose sum overflows to inf must each get the right answer."""
-    from redkin.checks import finite_array
+    from redkin.validate import finite_array
 
     big = np.full((4, 3), 1e308)  # finite; its sum is inf
     assert finite_array(big, "pose", 3, "(..., 3)") is not None

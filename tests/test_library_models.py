@@ -18,12 +18,12 @@ from itertools import combinations
 import numpy as np
 import pytest
 
-from redkin import kinematics as K
+from redkin.analysis import kinematics as K
 from redkin.chains.gallery import GALLERY
 from redkin.cli import main
-from redkin.indices import counterpart_subsets, local_indices
+from redkin.analysis.indices import counterpart_subsets, local_indices
 from redkin.io import ModelFileError, load_model, model_from_toml, shipped_models
-from redkin.workspace import PoseGrid
+from redkin.analysis.workspace import PoseGrid
 
 SHIPPED = shipped_models()
 #: The library issue #10 asks for (A, B of the paper; docs/reference-machines.md's three; the gallery; hexa8).

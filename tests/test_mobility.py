@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from redkin.core.screws import DELTA
-from redkin.mobility import chain_twists, mobility
+from redkin.analysis.mobility import chain_twists, mobility
 
 
 def paper_twists(model, pose):

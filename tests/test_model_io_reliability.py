@@ -32,7 +32,7 @@ from redkin.io import (
     shipped_models,
 )
 from redkin.model import JointAxis, Leg, Manipulator, ModelError, WorkspaceSettings
-from redkin.pose import PoseParameterisation, XYZFixedAngles, ZBetaGamma
+from redkin.model.pose import PoseParameterisation, XYZFixedAngles, ZBetaGamma
 
 # No shrink phase: a failure is reported at once with the example found (a mutation-testing run
 # over io.py must not wait minutes for hypothesis to shrink a large model).

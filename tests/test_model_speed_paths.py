@@ -1,6 +1,6 @@
 """The model path's accelerators (issue 10 speed) equal the general path.
 
-* 3-PRS-UPS: :func:`redkin.kinematics.fast_state_T` (pose-last Newton on the hinge-plane constraints,
+* 3-PRS-UPS: :func:`redkin.analysis.kinematics.fast_state_T` (pose-last Newton on the hinge-plane constraints,
   closed-form actuator rows, no joint values) against :func:`general_state_T` with every joint value
   (closed-form leg IK of every joint, J_b rows from the solved slider coordinates), on the workspace grid
   and on a box far beyond it where the motion or a leg does not close; J_b also against central
@@ -9,7 +9,7 @@
   Joshi-Tsai row (:func:`redkin.chains.actuation.actuated_joint_jacobian`, screw theory) and against
   central differences of the actuator angles; its fast path (the actuator angle and row in closed form,
   no other joint value) against the general path, on the grid and far beyond it.
-* tricept-4UPS: the closed-form motion of its central U-P leg (:func:`redkin.pose.central_up_motion_T`)
+* tricept-4UPS: the closed-form motion of its central U-P leg (:func:`redkin.model.pose.central_up_motion_T`)
   against the general closure solve on the grid, and against docs/reference-machines.md's R = Rx Ry, r = R (0, 0, s) with
   J_r, J_w by central differences (also far from the grid, where the general solve leaves the branch).
 * Reach codes of evaluate_workspace identical with the fast path switched off (3-PRS-UPS, tricept, 4-RRR).
@@ -21,10 +21,10 @@ import numpy as np
 import pytest
 
 from redkin import inverse_kinematics, kinematic_state, load_model
-from redkin import kinematics
+from redkin.analysis import kinematics
 from redkin.chains.actuation import actuated_joint_jacobian
-from redkin.kinematics import fast_model, general_state_T
-from redkin.workspace import PoseGrid, evaluate_workspace, workspace_grid
+from redkin.analysis.kinematics import fast_model, general_state_T
+from redkin.analysis.workspace import PoseGrid, evaluate_workspace, workspace_grid
 
 NAMES = ("3-PRS-UPS", "tricept-4UPS", "4-RRR")
 

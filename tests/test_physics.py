@@ -7,7 +7,7 @@ import pytest
 
 mujoco = pytest.importorskip("mujoco")
 
-from redkin.kinematics import kinematic_state  # noqa: E402
+from redkin.analysis.kinematics import kinematic_state  # noqa: E402
 from redkin.model import Leg  # noqa: E402
 from redkin.physics import PhysicsModel  # noqa: E402
 from redkin.physics.experiments import (  # noqa: E402

@@ -17,7 +17,7 @@ mujoco = pytest.importorskip("mujoco")
 
 from redkin import cli  # noqa: E402
 from redkin.errors import InputError, NoUsableDataError  # noqa: E402
-from redkin.kinematics import kinematic_state  # noqa: E402
+from redkin.analysis.kinematics import kinematic_state  # noqa: E402
 from redkin.model import Leg  # noqa: E402
 from redkin.physics import ExportSettings, PhysicsModel, engine_log, verdict  # noqa: E402
 from redkin.physics import experiments as ex  # noqa: E402

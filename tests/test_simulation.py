@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from redkin.control import CRITERIA, control_modes
-from redkin.indices import local_indices
-from redkin.kinematics import inverse_kinematics
-from redkin.simulation import (
+from redkin.analysis.control import CRITERIA, control_modes
+from redkin.analysis.indices import local_indices
+from redkin.analysis.kinematics import inverse_kinematics
+from redkin.analysis.simulation import (
     JointErrorModel,
     Strategy,
     linear_rms,
@@ -164,8 +164,8 @@ def test_unreachable_trajectory_samples_are_data(B):
 
 def test_non_finite_solve_does_not_stop_the_simulation(A, monkeypatch):
     """A solver returning NaN for one draw (status non_finite): counted, NaN, the rest goes on."""
-    import redkin.simulation as sim_mod
-    from redkin.kinematics import forward_kinematics as real_fk
+    import redkin.analysis.simulation as sim_mod
+    from redkin.analysis.kinematics import forward_kinematics as real_fk
 
     def fk_with_a_nan(*args, **kwargs):
         sol = real_fk(*args, **kwargs)

@@ -26,8 +26,8 @@ from redkin import (
     tcp_position,
 )
 from redkin.errors import InputError
-from redkin.kinematics import DIVERGE_FACTOR, FK_STATUS
-from redkin.workspace import evaluate_poses
+from redkin.analysis.kinematics import DIVERGE_FACTOR, FK_STATUS
+from redkin.analysis.workspace import evaluate_poses
 
 # ---------------------------------------------------------------- forward kinematics: leg order
 
@@ -354,7 +354,7 @@ def test_mobility_bad_arguments(A):
 
 def test_local_indices_know_the_models_leg_count_with_custom_subsets(A):
     """Subsets that leave out leg 4: the force legs still come from the model's m = 4."""
-    from redkin.indices import force_legs
+    from redkin.analysis.indices import force_legs
 
     li = local_indices(A, [0.6, 0.0, -0.1], subsets=[(0, 1, 2), (2, 1, 0)])
     assert li.m == 4 and li.subsets == ((0, 1, 2), (2, 1, 0))
@@ -364,7 +364,7 @@ def test_local_indices_know_the_models_leg_count_with_custom_subsets(A):
 
 def test_parameterisation_and_counterpart_arguments():
     from redkin import counterpart_subsets
-    from redkin.pose import ZBetaGamma, parameterisation_by_name
+    from redkin.model.pose import ZBetaGamma, parameterisation_by_name
 
     for bad in (["z-beta-gamma"], None, "xyz-euler"):
         with pytest.raises(InputError, match="parameterisation"):

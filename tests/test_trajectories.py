@@ -10,7 +10,7 @@ import pytest
 from redkin import cli
 from redkin.io import ModelFileError, load_model, model_from_toml, model_to_toml, read_trajectory_csv, write_trajectory_csv
 from redkin.model import ModelError, TrajectorySpec
-from redkin.simulation import (JointErrorModel, Strategy, interpolate_waypoints, linear_rms, paper_trajectory,
+from redkin.analysis.simulation import (JointErrorModel, Strategy, interpolate_waypoints, linear_rms, paper_trajectory,
                                simulate_trajectory, trajectory_samples)
 
 TK = np.array([0.0, 0.7, 1.5, 3.0])

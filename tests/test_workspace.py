@@ -5,9 +5,9 @@ import itertools
 import numpy as np
 import pytest
 
-from redkin.kinematics import inverse_kinematics, kinematic_state
-from redkin.indices import local_indices
-from redkin.workspace import JOINT_LIMIT, PoseGrid, STROKE, evaluate_poses, evaluate_workspace, gfni, worst_best
+from redkin.analysis.kinematics import inverse_kinematics, kinematic_state
+from redkin.analysis.indices import local_indices
+from redkin.analysis.workspace import JOINT_LIMIT, PoseGrid, STROKE, evaluate_poses, evaluate_workspace, gfni, worst_best
 
 
 def brute_force_gfni(values, w):

@@ -10,7 +10,7 @@ writes every one of these pages afresh.
   is skipped, with a visible note on its page, when a module is missing (set
   ``REDKIN_DOCS_REQUIRE_ALL=1`` to make that an error instead); a script that fails stops the build.
 - ``gallery.md``: every library model (``redkin.io.shipped_models``) drawn at its nominal pose
-  (``redkin.drawing``), with its source, DOF (screw check), actuators, GFNI and window, model file.
+  (``redkin.render.drawings``), with its source, DOF (screw check), actuators, GFNI and window, model file.
 - ``cli.md``: ``--help`` of every command and subcommand of ``redkin.cli.build_parser``.
 """
 
@@ -259,10 +259,10 @@ def gallery_page(config, files) -> str:
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from redkin.drawing import draw_machine
+    from redkin.render.drawings import draw_machine
     from redkin.io import load_model, model_to_toml, shipped_models
-    from redkin.mobility import mobility
-    from redkin.workspace import gfni
+    from redkin.analysis.mobility import mobility
+    from redkin.analysis.workspace import gfni
 
     names = shipped_models()
     out = ["# Model gallery\n",

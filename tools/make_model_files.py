@@ -21,7 +21,7 @@ from redkin.model import JointAxis, Leg, Manipulator, WorkspaceSettings, from_de
 from redkin.chains import DerivedMotion, examples  # noqa: E402
 from redkin.chains.gallery import GALLERY  # noqa: E402
 from redkin.model import from_chains  # noqa: E402
-from redkin.pose import LocalXYZRxRyRz, XYPhi, XYZFixedAngles  # noqa: E402
+from redkin.model.pose import LocalXYZRxRyRz, XYPhi, XYZFixedAngles  # noqa: E402
 
 HEADER = """redkin model file: SI units (m), angles in rad.
 {what}

@@ -13,12 +13,12 @@ smaller than the paper's so that the page builds in seconds; the settings are th
 import numpy as np
 
 import redkin
-from redkin import plot
-from redkin.control import control_modes
+from redkin.render import plots
+from redkin.analysis.control import control_modes
 from redkin.design import DesignProblem, optimize_design
-from redkin.mobility import describe_twist
-from redkin.simulation import paper_strategies, paper_trajectory, simulate_trajectory, simulate_workspace
-from redkin.workspace import PoseGrid, gfni
+from redkin.analysis.mobility import describe_twist
+from redkin.analysis.simulation import paper_strategies, paper_trajectory, simulate_trajectory, simulate_workspace
+from redkin.analysis.workspace import PoseGrid, gfni
 
 np.set_printoptions(precision=4, suppress=True)
 
@@ -89,7 +89,7 @@ for model in (A, B):
     print(f"{model.name}: GFNI = {res.value:.4f}, window {res.lower} .. {res.upper}, "
           f"{len(res.ties)} tied window(s), reachable {100 * wmap.reachable_fraction:.0f} % of the box, "
           f"mean LFNI (Eq. 27) {wmap.mean_lfni():.4f}")
-plot.lfni_slices(maps, "fig5_lfni.png")
+plots.lfni_slices(maps, "fig5_lfni.png")
 
 # %%
 # ## 6. The optimum design (Eq. 30)
@@ -116,7 +116,7 @@ for model in (A, B):
     s = sim.summary()["per_pose_rms"]["mean"]
     print(f"{model.name}: mean per-pose rms error [um]: x {1e6 * s['x']:.2f}, y {1e6 * s['y']:.2f}, "
           f"z {1e6 * s['z']:.2f}, length {1e6 * s['length']:.2f}; {sim.exclusion_text()}")
-plot.error_histograms(sims, "fig6_error_histograms.png")
+plots.error_histograms(sims, "fig6_error_histograms.png")
 
 # %%
 # ## 8. Along the trajectory of Eq. (33) (Algorithms 2-3, Tables 4-5)
@@ -130,7 +130,7 @@ print(f"{'strategy':12s} {'rms x':>8s} {'rms y':>8s} {'rms z':>8s} {'mean |e|':>
 for row in traj.table():
     print(f"{row['strategy']:12s} {1e6 * row['rms_x']:8.2f} {1e6 * row['rms_y']:8.2f} {1e6 * row['rms_z']:8.2f} "
           f"{1e6 * row['mean_length']:9.2f}")
-plot.chain_choice(traj, "fig10_chain_choice_B.png")
+plots.chain_choice(traj, "fig10_chain_choice_B.png")
 
 # %%
 # ## 9. Which chain in force control (Eq. 35, Fig. 9)
@@ -146,4 +146,4 @@ for criterion in ("E", "EX", "EY", "EZ"):
     c = summary[criterion]
     print(f"{criterion:2s}: samples per force chain {c['frequency']}, S_c {c['choice_set']}, recommended {c['recommended']}")
 lo, hi = B.windows["paper"]
-plot.control_mode_maps({"B": (cm, 0.5 * (lo[0] + hi[0]), B)}, "fig9_control_modes.png")
+plots.control_mode_maps({"B": (cm, 0.5 * (lo[0] + hi[0]), B)}, "fig9_control_modes.png")

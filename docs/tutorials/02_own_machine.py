@@ -135,7 +135,7 @@ run("simulate", "workspace", "my-4rrr.toml", "--errors", "uniform:1e-3rad", "--p
 
 # %%
 # The same through the Python API: the model is a plain immutable object, every function batched.
-from redkin.workspace import gfni  # noqa: E402
+from redkin.analysis.workspace import gfni  # noqa: E402
 
 model = redkin.load_model("my-4rrr.toml")
 res, wmap = gfni(model)

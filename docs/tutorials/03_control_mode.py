@@ -16,9 +16,9 @@ import sys
 import numpy as np
 
 import redkin
-from redkin import plot
-from redkin.control import control_modes, trajectory_schedule
-from redkin.simulation import Strategy, interpolate_waypoints, paper_trajectory, simulate_trajectory
+from redkin.render import plots
+from redkin.analysis.control import control_modes, trajectory_schedule
+from redkin.analysis.simulation import Strategy, interpolate_waypoints, paper_trajectory, simulate_trajectory
 
 
 def run(*args, expect=0):
@@ -69,7 +69,7 @@ for row, strategy, choice in zip(sim.table(), strategies, sim.choice):
     force = sorted({next(iter(set(range(B.m)) - set(sim.subsets[c]))) + 1 for c in choice if c >= 0})
     print(f"{strategy.name:26s} rms x {1e6 * row['rms_x']:6.2f}  rms y {1e6 * row['rms_y']:6.2f}  "
           f"mean |e| {1e6 * row['mean_length']:6.2f} um; chains in force control along the path: {force}")
-plot.chain_choice(sim, "chain_choice.png")
+plots.chain_choice(sim, "chain_choice.png")
 
 # %%
 # ## 4. Your own path: waypoints in a CSV file

@@ -1,17 +1,19 @@
 """redkin: kinematic performance evaluation, optimum design and control-mode planning
 of redundantly actuated parallel manipulators.
 
-Layers (each imports only those before it in this list):
-``core`` (array kernels) -> ``pose``, ``model`` (immutable data) -> ``kinematics`` ->
-``indices`` -> ``mobility`` / ``workspace`` -> ``design`` / ``simulation`` / ``control``
--> ``physics`` (optional, MuJoCo) -> outer shells ``io``, ``tables``, ``plot``, ``report``, ``cli``.
+Layers (each imports only the layers below it; bottom to top):
+``errors``, ``validate``, ``interrupts``, ``outputs`` (input checks, errors, atomic files) ->
+``core`` (array kernels) -> ``kernels`` (compiled hot paths) -> ``chains`` (joint chains, know no
+model) -> ``model`` (the immutable manipulator and its poses) -> ``analysis`` (kinematics, indices,
+mobility, workspace, simulation, control) and ``io`` (model files and outputs) -> ``design`` ->
+``render`` (plots, drawings, tables), ``physics`` (optional, MuJoCo), ``explore`` (design sweeps)
+-> ``report`` -> ``cli``.
 
 The public names below are imported on first use (PEP 562): ``import redkin`` itself imports
 nothing heavy (the command line installs its signal handlers before NumPy and the kernels load).
 """
 
 import importlib
-import types
 
 from . import interrupts as _interrupts
 
@@ -29,11 +31,11 @@ if "--multiprocessing-fork" in getattr(_sys, "orig_argv", ()):  # a process a lo
 #: public name -> the module that defines it
 _EXPORTS = {
     **dict.fromkeys(("JointAxis", "Leg", "Manipulator", "WorkspaceSettings", "from_design_vector"), "model"),
-    **dict.fromkeys(("XYZFixedAngles", "ZBetaGamma"), "pose"),
+    **dict.fromkeys(("XYZFixedAngles", "ZBetaGamma"), "model.pose"),
     **dict.fromkeys(("FK_STATUS", "FKSolution", "forward_kinematics", "inverse_jacobian", "inverse_kinematics",
-                     "kinematic_state", "least_squares_pose", "tcp_jacobian", "tcp_position"), "kinematics"),
-    **dict.fromkeys(("classical_indices", "counterpart_subsets", "lfni", "local_indices"), "indices"),
-    "mobility": "mobility",
+                     "kinematic_state", "least_squares_pose", "tcp_jacobian", "tcp_position"), "analysis.kinematics"),
+    **dict.fromkeys(("classical_indices", "counterpart_subsets", "lfni", "local_indices"), "analysis.indices"),
+    "mobility": "analysis.mobility",
     **dict.fromkeys(("load_model", "model_from_toml", "save_model"), "io"),
 }
 
@@ -43,7 +45,7 @@ __all__ = list(_EXPORTS)
 def __getattr__(name: str):
     """A public name, imported from its module on first use (then a plain attribute), or a submodule."""
     module = _EXPORTS.get(name)
-    if module is None:  # a submodule (``redkin.io``, ``redkin.kinematics``: loaded eagerly before)
+    if module is None:  # a submodule (``redkin.io``, ``redkin.analysis``: loaded eagerly before)
         if name.startswith("__"):
             raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
         try:
@@ -61,15 +63,4 @@ def __dir__() -> list[str]:
     return sorted(set(globals()) | set(__all__))
 
 
-class _Package(types.ModuleType):
-    """The package module: a public function named like its submodule (``redkin.mobility``) keeps
-    the name when the submodule is imported (the import system would set the module there)."""
-
-    def __setattr__(self, name, value):
-        if isinstance(value, types.ModuleType) and _EXPORTS.get(name) == name:  # not 'interrupts' & co.
-            return
-        super().__setattr__(name, value)
-
-
-_sys.modules[__name__].__class__ = _Package
 del _sys

@@ -223,7 +223,7 @@ def _out_dir(args) -> str | None:
 def _reachability(model, pose):
     """(reachable, reason text, stroke-violating legs 1-based) at one pose (workspace's rules:
     stroke, passive-joint cone limits, every counterpart singular)."""
-    from .workspace import REASONS, evaluate_poses
+    from .analysis.workspace import REASONS, evaluate_poses
 
     ev = evaluate_poses(model, pose)
     bits = int(ev.reason)
@@ -300,8 +300,8 @@ def cmd_pose(args) -> int:
     range, a passive-joint limit, every counterpart singular: lfni's rules, :func:`_reachability`) is
     flagged with lfni's words and exits 1, as a leg that does not close does."""
     from .chains.ik import leg_ik
-    from .kinematics import kinematic_state
-    from .workspace import REASONS, STROKE
+    from .analysis.kinematics import kinematic_state
+    from .analysis.workspace import REASONS, STROKE
 
     model = _model(args.model)
     pose = _pose(model, args.pose)
@@ -346,7 +346,7 @@ def cmd_pose(args) -> int:
 
 
 def cmd_draw(args) -> int:
-    from .drawing import save_drawing
+    from .render.drawings import save_drawing
 
     out = _out_file(args, (".png", ".pdf", ".svg"))  # checked before any work
     model = _model(args.model)
@@ -357,7 +357,7 @@ def cmd_draw(args) -> int:
 
 
 def cmd_info(args) -> int:
-    from .mobility import describe_twist, mobility
+    from .analysis.mobility import describe_twist, mobility
 
     model = _model(args.model)
     pose = model.nominal_pose() if args.pose is None else _pose(model, args.pose)
@@ -440,7 +440,7 @@ def cmd_info(args) -> int:
 
 
 def cmd_ik(args) -> int:
-    from .kinematics import kinematic_state
+    from .analysis.kinematics import kinematic_state
 
     model = _model(args.model)
     pose = _pose(model, args.pose)
@@ -469,7 +469,7 @@ def cmd_ik(args) -> int:
 def _fk_status(sol, model, q, legs, tol=FK_CHECK_TOL):
     """Status of a solve, checked independently: the lengths of the solution (inverse
     kinematics) must equal ``q`` within ``tol`` (FK_CHECK_TOL), whatever the solver said."""
-    from .kinematics import FK_STATUS, inverse_kinematics
+    from .analysis.kinematics import FK_STATUS, inverse_kinematics
 
     reason = str(sol.reason)
     p = np.asarray(sol.p, dtype=float)
@@ -486,7 +486,7 @@ def _fk_status(sol, model, q, legs, tol=FK_CHECK_TOL):
 
 
 def cmd_fk(args) -> int:
-    from .kinematics import forward_kinematics
+    from .analysis.kinematics import forward_kinematics
 
     model = _model(args.model)
     legs = _legs(args.legs, model.m)
@@ -555,7 +555,7 @@ def _length(text):
 
 
 def cmd_lfni(args) -> int:
-    from .indices import (
+    from .analysis.indices import (
         all_position_indices, classical_indices, error_directions, force_legs, homogenised_indices, local_indices,
         nothing_to_choose, orientation_indices,
     )
@@ -591,7 +591,7 @@ def cmd_lfni(args) -> int:
                      + "  ".join(f"{_fmt(float(v)):10s}" for v in values))
     if dirs.note():
         lines.append(dirs.note())
-    from .tables import unit_error_note
+    from .render.tables import unit_error_note
 
     per_unit = unit_error_note(model.actuator_units)
     lines.append(f"E(S), E_X.. [m] and E_R(S) [rad] per unit actuator error: {per_unit[len('a unit actuator error is '):]} "
@@ -667,7 +667,7 @@ def cmd_lfni(args) -> int:
 
 def _grid(model, step_text, args=None, streamed: bool = False):
     from .errors import require_memory
-    from .workspace import PoseGrid
+    from .analysis.workspace import PoseGrid
 
     if model.workspace is None:
         raise CLIError(f"model {model.name!r} has no [workspace] settings (pose box, step, window)")
@@ -728,7 +728,7 @@ def _window_text(model, lower, upper):
 
 def cmd_workspace(args) -> int:
     from .io import WORKSPACE_SUFFIXES, save_workspace
-    from .workspace import evaluate_workspace, worst_best
+    from .analysis.workspace import evaluate_workspace, worst_best
 
     out = _out_file(args, WORKSPACE_SUFFIXES)
     model = _model(args.model)
@@ -777,7 +777,7 @@ def _nothing_reachable(model, wmap) -> str:
 def cmd_gfni(args) -> int:
     from tqdm import tqdm
 
-    from .workspace import gfni_streaming
+    from .analysis.workspace import gfni_streaming
 
     model = _model(args.model)
     grid, window = _grid_and_window(model, args, streamed=True)
@@ -793,7 +793,7 @@ def cmd_gfni(args) -> int:
         text = f"GFNI({model.name}) = inf: every window holds an unreachable sample"
     _emit(args, payload, text)
     if not stream.reachable:
-        from .workspace import reason_counts_streaming
+        from .analysis.workspace import reason_counts_streaming
 
         reasons = ", ".join(f"{v} {k}" for k, v in reason_counts_streaming(model, grid).items() if v)
         raise NoUsableDataError(f"no sample of the grid of {model.name!r} is reachable ({reasons})")
@@ -850,14 +850,14 @@ def _optimize_model(args, out) -> int:
         "seed": args.seed if res.method == "global" else None, "message": res.message,
         "history": res.history, "model_file": str(out / "optimum.toml"),
     }
-    from . import plot
+    from .render import plots
 
     with atomic_directory(out, "--out", args.overwrite, _command(args)) as tmp:
         save_model(optimum, tmp / "optimum.toml",
                    header=f"GFNI-optimal design of {model.name} found by redkin optimize --method {args.method} "
                           f"(seed {args.seed})\nGFNI = {res.gfni:.6f}")
         write_text(tmp / "optimize.json", _json(payload))
-        plot.convergence({args.method: res}, tmp / "convergence.png")
+        plots.convergence({args.method: res}, tmp / "convergence.png")
     fmt = lambda x: ", ".join(f"{n} = {v:.4g}" for n, v in zip(problem.names, x))  # noqa: E731
     limits = ", ".join(f"{k} >= {v:g}" if k.startswith("min") else f"{k} <= {v:g}" for k, v in problem.constraints.items())
     text = "\n".join([
@@ -924,13 +924,13 @@ def cmd_optimize(args) -> int:
         "history": res.history,
         "model_file": str(out / "optimum.toml"),
     }
-    from . import plot
+    from .render import plots
 
     with atomic_directory(out, "--out", args.overwrite, _command(args)) as tmp:
         save_model(model, tmp / "optimum.toml",
                    header=f"GFNI-optimal design found by redkin optimize --method {args.method} (seed {args.seed})\nGFNI = {res.gfni:.6f}")
         write_text(tmp / "optimize.json", _json(payload))
-        plot.convergence({args.method: res}, tmp / "convergence.png", reference=paper.value)
+        plots.convergence({args.method: res}, tmp / "convergence.png", reference=paper.value)
     text = "\n".join([
         f"method     {res.method} (seed {args.seed}), {res.evaluations} GFNI evaluations in {res.seconds:.2f} s",
         f"start      lambda0 = {np.round(res.start, 4).tolist()}  GFNI {_fmt(res.start_gfni, 5)}",
@@ -948,8 +948,8 @@ PLOT_SUFFIXES = (".png", ".pdf", ".svg")
 
 
 def cmd_plot_lfni(args) -> int:
-    from . import plot
-    from .workspace import gfni
+    from .render import plots
+    from .analysis.workspace import gfni
 
     out = _out_file(args, PLOT_SUFFIXES)
     maps = {}
@@ -963,7 +963,7 @@ def cmd_plot_lfni(args) -> int:
         maps[model.name] = (wmap, res, model)  # the model names the axes
     if not any(np.asarray(wmap.reachable).any() for wmap, _, _ in maps.values()):
         raise NoUsableDataError(f"no model has a reachable sample on its grid ({', '.join(maps)}); nothing plotted")
-    print(f"wrote {plot.lfni_slices(maps, out)}")
+    print(f"wrote {plots.lfni_slices(maps, out)}")
     return 0
 
 
@@ -971,7 +971,7 @@ def _window(model, text):
     """--window: None -> the model's GFNI-optimal window; a name -> model.windows[name];
     'zmin:zmax,bmin:bmax,...' -> explicit ranges."""
     if text is None:
-        from .workspace import gfni
+        from .analysis.workspace import gfni
 
         if model.workspace is None:
             raise CLIError(f"--window: model {model.name!r} has no [workspace] settings to find its GFNI window; "
@@ -994,7 +994,7 @@ def _window(model, text):
 def _errors(text, models=()):
     """--errors -> JointErrorModel (default uniform:1e-4, a length bound [m]), checked against every
     model's actuator units (an R actuator needs an angle bound: no length is taken for an angle)."""
-    from .simulation import JointErrorModel
+    from .analysis.simulation import JointErrorModel
 
     if text is not None and not text.strip():
         raise CLIError("--errors: expected uniform:E or normal:SIGMA with units, e.g. uniform:1e-4 (all P actuators) "
@@ -1022,7 +1022,7 @@ def _um(d: dict) -> dict:
 
 
 def _write_tables(out, stem, tabs) -> list[str]:
-    from .tables import write_tables
+    from .render.tables import write_tables
 
     return [str(p) for p in write_tables(tabs, out, stem)]
 
@@ -1032,7 +1032,7 @@ def _excluded(model, sim) -> tuple[int, dict]:
     where it gives one, else reachability at its poses and the failed solves."""
     if hasattr(sim, "excluded") and hasattr(sim, "n_valid"):
         return int(sim.n_valid), {str(k): int(v) for k, v in dict(sim.excluded).items() if v}
-    from .workspace import REASONS, evaluate_poses
+    from .analysis.workspace import REASONS, evaluate_poses
 
     ev = evaluate_poses(model, sim.poses)
     counts = {text: int(np.count_nonzero(ev.reason & bit)) for bit, text in REASONS.items()}
@@ -1050,12 +1050,12 @@ def _rotation_stats(sim) -> dict:
 
 def _simulate_compare(args, models, errors, out) -> int:
     """simulate workspace --mode compare: the best hybrid mode against all-position control (Monte Carlo)."""
-    from . import tables
-    from .simulation import compare_modes
+    from .render import tables
+    from .analysis.simulation import compare_modes
 
     if args.force is not None:
         raise CLIError("--force: --mode compare chooses the counterpart per pose (LFNI); drop --force")
-    from .indices import nothing_to_choose
+    from .analysis.indices import nothing_to_choose
 
     comparisons, payload, lines = {}, {}, []
     for model in models:
@@ -1091,9 +1091,9 @@ def _simulate_compare(args, models, errors, out) -> int:
 def cmd_simulate_workspace(args) -> int:
     from tqdm import tqdm
 
-    from . import tables
+    from .render import tables
     from .errors import require_memory
-    from .simulation import simulate_workspace
+    from .analysis.simulation import simulate_workspace
 
     out = _out_dir(args)
     models = _models(args.models)
@@ -1149,7 +1149,7 @@ def cmd_simulate_workspace(args) -> int:
             "_sim": sim,
         }
         if mode == "all-position":
-            from .indices import redundancy_summary
+            from .analysis.indices import redundancy_summary
 
             redundancy[model.name] = redundancy_summary(model, sim.poses)
             results[model.name]["redundancy"] = redundancy[model.name]
@@ -1169,11 +1169,11 @@ def cmd_simulate_workspace(args) -> int:
                      + f"; {r['failed_solves']} failed FK solves; max |IK(p_r) - q_r| {r['fk_residual_max_m']:.1e} "
                        f"{_value_unit(r['actuator_units'])}; errors {r['errors']}; seed {args.seed}")
     if out:
-        from . import plot
+        from .render import plots
 
         with atomic_directory(out, "--out", args.overwrite, _command(args)) as tmp:
             _write_tables(tmp, "workspace_errors", tabs)
-            plot.error_histograms({n: r["_sim"] for n, r in results.items()}, tmp / "error_histograms.png")
+            plots.error_histograms({n: r["_sim"] for n, r in results.items()}, tmp / "error_histograms.png")
             for n, r in results.items():
                 sim = r["_sim"]
                 extra = {k: getattr(sim, k) for k in ("drawn", "exclusion") if getattr(sim, k, None) is not None}
@@ -1207,7 +1207,7 @@ def _trajectory(model, args):
     """--trajectory NAME|FILE.csv (default: Eq. (33) in --window, a z-beta-gamma model only) ->
     (t, poses, window dict, trajectory dict or None for the default)."""
     from .io import read_trajectory_csv
-    from .simulation import paper_trajectory, trajectory_samples
+    from .analysis.simulation import paper_trajectory, trajectory_samples
 
     text = args.trajectory
     if text is None:
@@ -1243,9 +1243,9 @@ def _trajectory(model, args):
 def cmd_simulate_trajectory(args) -> int:
     from tqdm import tqdm
 
-    from . import tables
+    from .render import tables
     from .errors import require_memory
-    from .simulation import paper_strategies, simulate_trajectory
+    from .analysis.simulation import paper_strategies, simulate_trajectory
 
     out = _out_dir(args)
     models = _models(args.models)
@@ -1301,20 +1301,20 @@ def cmd_simulate_trajectory(args) -> int:
         comparison = tables.comparison_table(chain1, "TCP tracking error with chain 1 in force control (Table 4 form)")
         lines.append(comparison.text())
     if out:
-        from . import plot
+        from .render import plots
 
         with atomic_directory(out, "--out", args.overwrite, _command(args)) as tmp:
             for n, r in results.items():
                 _write_tables(tmp, f"trajectory_{safe_component(n)}", [r["_table"]])
-                plot.chain_choice(r["_sim"], tmp / f"chain_choice_{safe_component(n)}.png")
+                plots.chain_choice(r["_sim"], tmp / f"chain_choice_{safe_component(n)}.png")
             sims = {n: r["_sim"] for n, r in results.items()}
-            plot.trajectories({n: s.tcp for n, s in sims.items()}, tmp / "trajectories.png")
+            plots.trajectories({n: s.tcp for n, s in sims.items()}, tmp / "trajectories.png")
             one_run = {n: (s.t, s.errors[0, 0]) for n, s in sims.items()}  # the first strategy ("chain 1"), run 0
             first = {s.strategies[0].name for s in sims.values()}
-            plot.tracking_errors(one_run, tmp / "tracking_errors.png",
+            plots.tracking_errors(one_run, tmp / "tracking_errors.png",
                                  "chain 1 in force control" if first == {"chain 1"} else "first strategy: " + ", ".join(sorted(first)))
             for n, r in results.items():
-                plot.trajectory_coordinates(r["_sim"].t, r["_sim"].poses, tmp / f"trajectory_pose_{safe_component(n)}.png",
+                plots.trajectory_coordinates(r["_sim"].t, r["_sim"].poses, tmp / f"trajectory_pose_{safe_component(n)}.png",
                                             r["_model"], f"{n}: commanded pose along the trajectory")
             if comparison is not None:
                 _write_tables(tmp, "trajectory_comparison", [comparison])
@@ -1327,8 +1327,8 @@ def cmd_simulate_trajectory(args) -> int:
 
 
 def cmd_control_mode(args) -> int:
-    from . import tables
-    from .control import control_modes
+    from .render import tables
+    from .analysis.control import control_modes
 
     out = _out_dir(args)
     model = _model(args.model)
@@ -1339,7 +1339,7 @@ def cmd_control_mode(args) -> int:
     if args.samples is not None:
         raise CLIError("--samples: only with --trajectory (time samples along the path)")
     if model.m == model.n:  # one counterpart, the machine itself: no chain to put in force control
-        from .indices import nothing_to_choose
+        from .analysis.indices import nothing_to_choose
 
         print(nothing_to_choose(model))
         return 0
@@ -1351,7 +1351,7 @@ def cmd_control_mode(args) -> int:
     if not np.asarray(cm.region).any():
         raise NoUsableDataError(f"no reachable grid sample of {model.name!r}"
                                 + (" inside the window" if window is not None else "") + "; nothing to decide")
-    from .indices import error_directions
+    from .analysis.indices import error_directions
 
     omit = tuple("E" + a.upper() for a in error_directions(model).omitted)  # a direction it cannot err in
     tab = tables.control_table(cm, model.name, omit)
@@ -1366,13 +1366,13 @@ def cmd_control_mode(args) -> int:
     }
     lines = [tab.text()]
     if out:
-        from . import plot
+        from .render import plots
 
         name = safe_component(model.name)
         z = 0.5 * (window[0][0] + window[1][0]) if window is not None else float(np.median(cm.grid.points()[cm.region][:, 0]))
         with atomic_directory(out, "--out", args.overwrite, _command(args)) as tmp:
             _write_tables(tmp, f"control_mode_{name}", [tab])
-            plot.control_mode_maps({model.name: (cm, z, model)}, tmp / f"control_mode_{name}.png")
+            plots.control_mode_maps({model.name: (cm, z, model)}, tmp / f"control_mode_{name}.png")
         lines.append(f"wrote {out}: control_mode_{name}.csv, .md, .png")
     _emit(args, payload, "\n".join(lines))
     return 0
@@ -1387,7 +1387,7 @@ SCHEDULE_BYTES_PER_SAMPLE = 700
 
 def _schedule_bytes(model, samples: int) -> float:
     """Estimated peak memory [bytes] of `control-mode MODEL --trajectory` over ``samples`` time samples."""
-    from .workspace import chunk_bytes, counterpart_subsets, workspace_bytes_per_sample
+    from .analysis.workspace import chunk_bytes, counterpart_subsets, workspace_bytes_per_sample
 
     per = workspace_bytes_per_sample(model.m, model.n, len(counterpart_subsets(model.m, model.n)))
     return float(samples) * (per + SCHEDULE_BYTES_PER_SAMPLE) + chunk_bytes(samples)
@@ -1401,11 +1401,11 @@ def _control_schedule(args, model, out) -> int:
     import itertools
     from types import SimpleNamespace
 
-    from . import tables
-    from .control import trajectory_schedule
+    from .render import tables
+    from .analysis.control import trajectory_schedule
     from .errors import require_memory
-    from .indices import force_label, nothing_to_choose
-    from .simulation import Strategy
+    from .analysis.indices import force_label, nothing_to_choose
+    from .analysis.simulation import Strategy
 
     t, poses, window, info = _trajectory(model, args)  # bad name / CSV: one line, exit 2, before any work
     if model.m == model.n:
@@ -1451,7 +1451,7 @@ def _control_schedule(args, model, out) -> int:
     payload = {**summary, "trajectory": info, "coordinates": list(sched.coordinates), "units": list(sched.units),
                "index_unit": unit, "t": sched.t, "chain": legs, "lfni": sched.lfni, "reachable": sched.reachable}
     if out:
-        from . import plot
+        from .render import plots
 
         name = safe_component(model.name)
         view = SimpleNamespace(model=model.name, t=sched.t, subsets=sched.subsets, choice=[sched.choice],
@@ -1460,7 +1460,7 @@ def _control_schedule(args, model, out) -> int:
             write_text(tmp / f"control_schedule_{name}.csv", csv_text())
             _write_tables(tmp, f"control_schedule_{name}_chains", [per_chain])
             write_text(tmp / f"control_schedule_{name}.json", _json(payload))
-            plot.chain_choice(view, tmp / f"control_schedule_{name}.png")
+            plots.chain_choice(view, tmp / f"control_schedule_{name}.png")
         lines.append(f"wrote {out}: control_schedule_{name}.csv (per sample), _chains.csv/.md, .json, .png")
     _emit(args, payload, "\n".join(lines))
     return 0
@@ -1518,7 +1518,7 @@ def cmd_physics(args) -> int:
         if not sim_extra_missing(exc):  # MuJoCo failing to initialise is no missing extra; an interrupt is raised again
             raise
         raise CLIError(f"the physics check needs MuJoCo: pip install 'redkin[sim]' ({exc})") from None
-    from . import tables
+    from .render import tables
     from .errors import NoUsableDataError
 
     from tqdm import tqdm

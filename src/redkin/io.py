@@ -43,8 +43,8 @@ from .errors import InputError
 from .chains import Chain, DerivedMotion
 from .chains.joints import Cylindrical, Prismatic, Revolute, Rigid, Spherical, Universal
 from .model import ChainLeg, JointAxis, Leg, Manipulator, ModelError, WorkspaceSettings, numbers, show
-from .pose import DESCRIPTIONS, PARAMETERISATIONS, DerivedPose
-from .workspace import PoseGrid
+from .model.pose import DESCRIPTIONS, PARAMETERISATIONS, DerivedPose
+from .analysis.workspace import PoseGrid
 
 TOP_KEYS = ("name", "description", "source", "parameterisation", "motion", "tool", "theta", "design", "workspace", "poses", "windows", "trajectories", "legs")
 LEG_KEYS = ("name", "label", "joints", "base", "platform", "stroke", "base_axes", "platform_axes", "base_cone_max", "platform_cone_max")
@@ -424,7 +424,7 @@ def _accelerated(leg, parameterisation, reference, doc, origin: str, i: int):
     """A chain leg X-P-Y actuated by its P along the line of the joint centres, under an explicit pattern and
     without joint limits or a named mode, as the distance :class:`Leg` it is (today's kernels, every number
     unchanged); its axes' frames (base or platform) read off the leg's IK on the motion. Else the chain leg."""
-    from .model import _axis_frames
+    from .model.manipulator import _axis_frames
 
     if not isinstance(leg, ChainLeg) or not leg.actuated or leg.mode is not None:
         return leg
@@ -508,7 +508,7 @@ def _trajectories(doc, origin: str) -> dict:
 
 
 def _check_grid(ws: WorkspaceSettings, origin: str):
-    """The workspace grid rule of :class:`redkin.workspace.PoseGrid` (steps divide the box and
+    """The workspace grid rule of :class:`redkin.analysis.workspace.PoseGrid` (steps divide the box and
     the window, 0 a sample where the box straddles it), applied at load time."""
     try:
         PoseGrid.from_settings(ws)

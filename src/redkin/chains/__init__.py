@@ -6,7 +6,10 @@ status per pose) -> :mod:`.ik` (leg IK), :mod:`.subproblems` and :mod:`.closed_f
 -> :mod:`.motion` (derived motion, implicit Jacobians) -> :mod:`.actuation` (J_b rows, Joshi-Tsai),
 :mod:`.mobility` (the platform's DOF from the same twists).
 :mod:`.examples` builds the reference machines. Layout: leading batch axes, twists (omega, v_O).
-Not yet wired into :mod:`redkin.model` or the command line.
+The model builds on it: a :class:`redkin.model.ChainLeg` is a chain, every leg's inverse
+kinematics and the screw check of a model run here, and a :class:`redkin.model.DerivedPose` is the
+:class:`DerivedMotion` of its legs. This package knows no model: it imports only ``errors``, ``core`` and
+``kernels``.
 
 Notation (Modern Robotics / Joshi-Tsai -> identifier -> shape -> unit):
 

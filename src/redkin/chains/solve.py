@@ -5,7 +5,7 @@ both hand :func:`gauss_newton` a residual e(x) with its Jacobian de/dx; every po
 batch runs in the same vectorised loop, with its own damping, and leaves the loop when it
 is decided. Nothing is raised for a bad pose: its status says what happened.
 
-Status codes (the forward-kinematics vocabulary of :mod:`redkin.kinematics`, same order):
+Status codes (the forward-kinematics vocabulary of :mod:`redkin.analysis.kinematics`, same order):
 converged=0 (max |e| <= tol), max_iterations=1, singular=2 (stalled where de/dx is rank
 deficient), non_finite=3, diverged=4 (an iterate left |x| <= x_max), unreachable=5 (a
 least-squares stationary point whose residual stays above tol).

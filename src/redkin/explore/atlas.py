@@ -57,7 +57,7 @@ STATUS_COLOURS = {OK: "#1b9e77", INFEASIBLE: "#bbbbbb", FAILED: "#c0392b"}
 
 
 def _plt():
-    from .. import plot  # noqa: F401  (selects the Agg backend)
+    from ..render import plots  # noqa: F401  (selects the Agg backend)
     import matplotlib.pyplot as plt
 
     return plt
@@ -78,7 +78,7 @@ def _grid_axes(plt, panels: int, size: float = 3.0):
 
 def status_figure(result, path) -> Path:
     """ok / infeasible / failed designs over every pair of variables (or the one variable)."""
-    from ..plot import _save
+    from ..render.plots import _save
 
     plt = _plt()
     X, names, status = result.designs, result.names, result.status
@@ -98,7 +98,7 @@ def status_figure(result, path) -> Path:
 
 def value_figure(result, name: str, values: np.ndarray, path) -> Path:
     """Pairwise projections and 1-D slices of one value over the design variables (ok designs)."""
-    from ..plot import _save
+    from ..render.plots import _save
 
     plt = _plt()
     X, names = result.designs, result.names
@@ -159,7 +159,7 @@ def sweep_front(result):
 def front_figure(objectives, V_all, ok, front, path, title: str, sample=None) -> Path:
     """The ok designs (grey; only those of ``sample``, indices, when given) and the non-dominated ones
     (coloured, every one) in the plane of two objectives."""
-    from ..plot import _save
+    from ..render.plots import _save
 
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6, 4.5))
@@ -178,7 +178,7 @@ def front_figure(objectives, V_all, ok, front, path, title: str, sample=None) ->
 
 def front_table(names, objectives, designs, values, title: str, exact: bool = False):
     """The front as a Table: 6 significant digits, or (``exact``, for CSV) every digit (repr)."""
-    from ..tables import Table
+    from ..render.tables import Table
 
     cell = (lambda v: repr(float(v))) if exact else (lambda v: f"{v:.6g}")
     rows = [[cell(v) for v in x] + [cell(v) for v in f] for x, f in zip(designs, values)]

@@ -12,10 +12,10 @@ in the same order and the same float operations, to arrays: the numbers equal th
 models bit for bit (tests/test_explore.py compares with design_builder on random designs of every
 shipped model with a [design] table). :class:`BatchEvaluator` (what
 :func:`redkin.explore.objectives.evaluate_batch` runs on a worker) then evaluates the batch in one call
-of the fused value-only LFNI kernel (:func:`redkin.workspace.distance_lfni_values_T`, equal bit for
+of the fused value-only LFNI kernel (:func:`redkin.analysis.workspace.distance_lfni_values_T`, equal bit for
 bit to the workspace evaluation) and takes GFNI (Eq. 29) with its window, the reachable fraction, the
 mean LFNI (Eq. 27) and the largest LFNI of each design from its map (:func:`map_values`), exactly as
-:func:`redkin.explore.objectives.design_values` does from :func:`redkin.workspace.gfni`.
+:func:`redkin.explore.objectives.design_values` does from :func:`redkin.analysis.workspace.gfni`.
 A design outside its bounds (which the built design table refuses) or of a non-finite geometry goes
 design by design, to be FAILED with the builder's reason. Anything else (rotations, other paths,
 joint chains, the NumPy backend, the objectives travel and all_position that need more than the map)
@@ -92,7 +92,7 @@ class BatchEvaluator:
     """The batched evaluation of one design problem (built once per worker process)."""
 
     def __init__(self, problem, points: DesignPoints):
-        from ..indices import _kernel_tables, counterpart_subsets
+        from ..analysis.indices import _kernel_tables, counterpart_subsets
 
         model = problem.base
         self.problem, self.points, self.model = problem, points, model
@@ -113,8 +113,8 @@ class BatchEvaluator:
     def maps(self, X) -> np.ndarray:
         """LFNI (D, G) of designs X (D, k) on the grid (+inf where unreachable); the z-beta-gamma pose
         from the grid axes (no trig per sample and batch)."""
-        from ..indices import fused_frames
-        from ..workspace import distance_lfni_grid_T, distance_lfni_values_T
+        from ..analysis.indices import fused_frames
+        from ..analysis.workspace import distance_lfni_grid_T, distance_lfni_values_T
 
         A, B = self.points(X)
         if fused_frames(self.model):
@@ -131,7 +131,7 @@ class BatchEvaluator:
 
 def map_values(problem, L, names) -> tuple[dict, np.ndarray, np.ndarray, int, str]:
     """design_values of one design from its LFNI map L (G,): GFNI, window, reach, mean / largest LFNI."""
-    from ..workspace import worst_best
+    from ..analysis.workspace import worst_best
     from .objectives import largest_lfni, verdict
 
     grid = problem.grid

@@ -139,7 +139,7 @@ def checked_address(address) -> str:
 
 
 def checked_workers(workers) -> int:
-    from ..workspace import count
+    from ..analysis.workspace import count
 
     return available_cores() if workers is None else count(workers, "workers", 1, 4096)
 

@@ -116,7 +116,7 @@ def violated(constraints: dict, values: dict) -> list[str]:
 def verdict(problem, values: dict, names, res) -> tuple[dict, np.ndarray, np.ndarray, int, str]:
     """(values for ``names``, window lower, upper, status, reason) of one evaluated design: INFEASIBLE when a
     [design.constraints] entry is violated or a value is not finite (GFNI: no fully reachable window), else OK.
-    ``res`` is the design's :class:`redkin.workspace.GFNIResult`."""
+    ``res`` is the design's :class:`redkin.analysis.workspace.GFNIResult`."""
     values = {k: float(values[k]) for k in names}
     broken = violated(problem.constraints, values)
     unusable = [k for k in names if not np.isfinite(values[k])]
@@ -131,10 +131,10 @@ def design_values(problem, x, objectives, names) -> tuple[dict, np.ndarray, np.n
     """Evaluate design x (k,) of ``problem`` (:class:`redkin.design.ModelDesignProblem`).
 
     Returns (values {name: float} for ``names``, window lower (n,), window upper (n,), status, reason).
-    GFNI and its window are those of :func:`redkin.workspace.gfni` on the model built from x.
+    GFNI and its window are those of :func:`redkin.analysis.workspace.gfni` on the model built from x.
     """
-    from ..indices import all_position_indices
-    from ..workspace import gfni
+    from ..analysis.indices import all_position_indices
+    from ..analysis.workspace import gfni
 
     n = problem.grid.n
     nan = np.full(n, np.nan)

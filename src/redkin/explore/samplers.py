@@ -14,7 +14,7 @@ import warnings
 import numpy as np
 
 from ..errors import InputError
-from ..workspace import count, seed_value
+from ..analysis.workspace import count, seed_value
 
 SAMPLERS = ("sobol", "grid", "random")
 #: Most designs one sweep may hold (a typo such as --designs 10^12 is refused at once).

@@ -25,7 +25,7 @@ from .. import __version__
 from ..errors import InputError, NoUsableDataError
 from ..kernels.backend import backend
 from ..model import Manipulator
-from ..workspace import count, seed_value
+from ..analysis.workspace import count, seed_value
 from . import store as st
 from .engine import checked_workers, dask_client, total_threads
 from .objectives import DEFAULT_OBJECTIVES, FAILED, INFEASIBLE, OK, PENDING, STATUS_NAMES, checked_objectives, value_names
@@ -189,7 +189,7 @@ def run_sweep(model: Manipulator, store, designs=None, grid=None, sampler="sobol
     from .engine import worker_timeout as checked_timeout
 
     timeout = checked_timeout(worker_timeout)
-    from ..workspace import GFNI_BYTES_PER_SAMPLE, workspace_bytes
+    from ..analysis.workspace import GFNI_BYTES_PER_SAMPLE, workspace_bytes
 
     problem.grid.require_memory(workspace_bytes(model, problem.grid, GFNI_BYTES_PER_SAMPLE) / problem.grid.size,
                                 "one design's workspace grid", max_memory)  # before any cluster starts

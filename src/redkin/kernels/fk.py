@@ -1,7 +1,7 @@
 """Compiled batched Newton forward kinematics of distance-leg models, and the fused Monte Carlo solve.
 
-The NumPy reference is :func:`redkin.kinematics._newton_T` (Eqs. 7-14, the square Newton of Eq. 20 and
-Gauss-Newton on the normal equations for k > n legs) and :func:`redkin.simulation.perturbed_tcp_solves`
+The NumPy reference is :func:`redkin.analysis.kinematics._newton_T` (Eqs. 7-14, the square Newton of Eq. 20 and
+Gauss-Newton on the normal equations for k > n legs) and :func:`redkin.analysis.simulation.perturbed_tcp_solves`
 (Algorithm 1, lines 6-9). These kernels run the same per-pose algorithm (same start, tolerances,
 iteration bound, decision order and FK_STATUS codes), one pose per iteration (or one lane of a
 lockstep pass) of a ``prange`` loop over blocks of poses with per-block scratch (no per-pose allocation,
@@ -53,7 +53,7 @@ BLOCK = 256
 
 @njit(cache=True, error_model="numpy")
 def _frames(code, p, r, R, Jr, Jw):
-    """r (3,), R (3, 3), J_r, J_w (3, n) at one pose p (n,), in the order of operations of pose.py."""
+    """r (3,), R (3, 3), J_r, J_w (3, n) at one pose p (n,), in the order of operations of model/pose.py."""
     Jr[:, :] = 0.0
     Jw[:, :] = 0.0
     if code == 0:  # z-beta-gamma, Eqs. (5), (6), (10), (12)
@@ -834,7 +834,7 @@ def perturbed_solves(code, A, B, zr, zw, tool, poses, q_nom, tcp_nom, dq, tol, m
     poses (N, n) nominal poses (each draw's start); q_nom (N, k) [m] their lengths of the legs (A, B);
     tcp_nom (N, 3) [m]; dq (N, D, k) [m] the errors; tool (3,) [m]; size [m], absolute, factor: each
     draw's divergence bound factor (size + max_j t_j), t its target lengths (|t_j| when absolute), as
-    :func:`redkin.kinematics.divergence_bound` (:func:`redkin.kinematics.divergence_size`). Per draw: Newton
+    :func:`redkin.analysis.kinematics.divergence_bound` (:func:`redkin.analysis.kinematics.divergence_size`). Per draw: Newton
     from the pose to q_nom + dq, then for a converged finite solve the check max_i |q_i(p_r) - q_r,i| (the
     IK of the returned pose: Newton's last evaluation), the TCP error tcp_nom - TCP(p_r) and the rotation
     vector of R(p_r) R(p)^T.

@@ -10,7 +10,7 @@ to the caller (``rest``), which runs the reference's damped Gauss-Newton on it. 
 order of operations are the reference's (c <= 3); tests hold the two equal within 1e-14.
 
 :func:`newton_prs3` is the forward kinematics of a model on the 3-PRS motion (3-PRS-UPS): the outer Newton
-of :func:`redkin.kinematics._newton_T` (general branch, square) per pose around the same motion Newton
+of :func:`redkin.analysis.kinematics._newton_T` (general branch, square) per pose around the same motion Newton
 (:func:`_motion_prs3_pose`), the sliders' closed form (:func:`_rail_link_actuation_pose`, as
 :func:`rail_link_actuation`) and the distance legs (Eqs. 7-9, 14), in the NumPy path's order of
 operations; a pose whose motion Newton does not settle at some iterate is handed back (``fallback``) to

@@ -73,7 +73,7 @@ def physics_check(study, step, reports: dict | None = None):
     """The report's "Physics check" section for models A and B; the step fails when the
     verdict of either model fails (the failed checks in its error). ``reports``: the
     :func:`physics_reports` of ``study.models`` when computed elsewhere (default: here)."""
-    from .. import tables
+    from ..render import tables
 
     out, failures = {}, []
     if reports is None:

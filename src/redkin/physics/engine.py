@@ -67,7 +67,7 @@ def raised(before: np.ndarray, after: np.ndarray) -> tuple[str, ...]:
 def pose_problem(model: Manipulator, pose) -> str | None:
     """Why ``pose`` (n,) cannot be a physics start pose (outside a leg's stroke, beyond a
     passive-joint limit, singular), legs counted from 1; None when it can."""
-    from ..workspace import JOINT_LIMIT, evaluate_poses
+    from ..analysis.workspace import JOINT_LIMIT, evaluate_poses
 
     ev = evaluate_poses(model, pose)
     q, (lo, hi) = np.asarray(ev.q), model.strokes.T
@@ -87,9 +87,9 @@ def pose_problem(model: Manipulator, pose) -> str | None:
 
 def require_start_pose(model: Manipulator, pose, field: str = "pose") -> np.ndarray:
     """``pose`` as (n,) float, or :class:`InputError` naming the pose and the leg (from 1)."""
-    from .. import checks
+    from .. import validate
 
-    p = checks.poses(pose, model.parameterisation, field)
+    p = validate.poses(pose, model.parameterisation, field)
     if p.shape != (model.n,):
         raise InputError(f"{field}: expected one pose of {model.n} coordinates, got shape {p.shape}")
     why = pose_problem(model, p)

@@ -26,11 +26,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InputError, NoUsableDataError
-from ..indices import force_label, force_legs, local_indices
-from ..kinematics import forward_kinematics, kinematic_state, legs_T, platform_points_in_base_T
-from ..mobility import mobility
+from ..analysis.indices import force_label, force_legs, local_indices
+from ..analysis.kinematics import forward_kinematics, kinematic_state, legs_T, platform_points_in_base_T
+from ..analysis.mobility import mobility
 from ..model import Manipulator
-from ..simulation import JointErrorModel
+from ..analysis.simulation import JointErrorModel
 from .chains_mjcf import POSITION_TOL as CHAIN_POSITION_TOL, ROTATION_TOL as CHAIN_ROTATION_TOL
 from .engine import DrawTally, PhysicsModel, hybrid_summary, require_start_pose
 
@@ -142,7 +142,7 @@ def sample_poses(model: Manipulator, count: int, seed: int, gamma_margin: float 
     At most ``max_batches`` x 4096 candidates are drawn: NoUsableDataError when they hold
     fewer than ``count`` reachable poses.
     """
-    from ..workspace import evaluate_poses
+    from ..analysis.workspace import evaluate_poses
 
     ws = model.workspace
     if ws is None:

@@ -34,7 +34,7 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from ..errors import InputError
-from ..kinematics import kinematic_state
+from ..analysis.kinematics import kinematic_state
 from ..model import Manipulator
 
 TIMESTEP = 1e-3

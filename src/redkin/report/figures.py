@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..plot import CHAIN_COLOURS, _empty, _save, plt
+from ..render.plots import CHAIN_COLOURS, _empty, _save, plt
 
 UM = 1e6  # m -> um, rad -> urad, for the reader
 
@@ -23,7 +23,7 @@ def mode_error_histograms(sims: dict, directions, path, title: str) -> "object":
     rotation angle |dtheta|, one colour per control mode.
 
     sims : mode label -> WorkspaceSimulation (rms (N, 4) [m]: e_x, e_y, e_z, |e|; rotation_rms (N,) [rad]).
-    directions : :class:`redkin.indices.ErrorDirections` of the model.
+    directions : :class:`redkin.analysis.indices.ErrorDirections` of the model.
     """
     sims = {k: s for k, s in sims.items() if s is not None}
     if not sims:

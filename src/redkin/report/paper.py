@@ -16,12 +16,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import tables
-from ..control import control_modes
+from ..render import tables
+from ..analysis.control import control_modes
 from ..design import LAMBDA0, DesignProblem, flatness, optimize_design
 from ..io import load_model
-from ..simulation import JointErrorModel, paper_strategies, paper_trajectory, simulate_trajectory, simulate_workspace
-from ..workspace import PoseGrid, gfni_streaming
+from ..analysis.simulation import JointErrorModel, paper_strategies, paper_trajectory, simulate_trajectory, simulate_workspace
+from ..analysis.workspace import PoseGrid, gfni_streaming
 from .study import (Step, Study, _bar, _fig, _window, each_model, fmt_window, gfni_result, mobility_result,
                     model_summary, orientation_result, redundancy_and_classical, run_steps, sim_extra_missing)
 
@@ -67,7 +67,7 @@ def settings(seed: int, quick: bool) -> dict:
 
 
 def step_models(study: Study, step: Step):
-    from ..drawing import save_drawing
+    from ..render.drawings import save_drawing
 
     for name in MODELS:
         study.models.setdefault(name, load_model(name))
@@ -92,7 +92,7 @@ def step_models(study: Study, step: Step):
 
 
 def step_mobility(study: Study, step: Step):
-    from ..mobility import mobility
+    from ..analysis.mobility import mobility
 
     for name, model in study.models.items():
         step.results[name] = {**mobility_result(model), "dof_at_gamma_0": mobility(model, (0.6, 0.0, 0.0)).dof}
@@ -107,7 +107,7 @@ def step_mobility(study: Study, step: Step):
 
 
 def step_gfni(study: Study, step: Step):
-    from .. import plot
+    from ..render import plots
 
     paper = paper_values()["gfni"]
     maps, rows, orient = {}, [], {}
@@ -137,7 +137,7 @@ def step_gfni(study: Study, step: Step):
         note="Windows as z [m] x beta [rad] x gamma [rad]. Tied windows are mirror images (conventions.md); the one "
              "with the lowest (z, beta, gamma) corner is shown. A's beta range differs from the paper's: the paper's "
              "exact workspace limits are unknown (conventions.md)."))
-    study.figure(step, "Fig. 5: LFNI distribution of A and B", plot.lfni_slices(maps, study.out / "fig5_lfni.png"))
+    study.figure(step, "Fig. 5: LFNI distribution of A and B", plots.lfni_slices(maps, study.out / "fig5_lfni.png"))
     step.tables.append(tables.redundancy_table(redundancy, {name: model.actuator_units for name, model in study.models.items()}))
     step.tables.append(tables.homogenised_table(
         classical, "Means over the reachable grid samples. Angles are turned into arcs at L (the platform radius "
@@ -149,7 +149,7 @@ def step_gfni(study: Study, step: Step):
 
 
 def step_optimize(study: Study, step: Step):
-    from .. import plot
+    from ..render import plots
 
     paper = np.array(paper_values()["lambda_star"]["value"])
     problem = DesignProblem()
@@ -181,13 +181,13 @@ def step_optimize(study: Study, step: Step):
          "seconds", "GFNI within +-1 % of lambda"], rows,
         note="Bounds 0.5 to 1.5 x lambda0; lambda1 and lambda2 end on their upper bounds, as in the paper."))
     study.figure(step, "GFNI optimisation: best value against evaluations",
-                 plot.convergence({labels[k]: r for k, r in runs.items()}, study.out / "optimisation_convergence.png",
+                 plots.convergence({labels[k]: r for k, r in runs.items()}, study.out / "optimisation_convergence.png",
                                   reference=paper_gfni))
     return step.results
 
 
 def step_workspace_mc(study: Study, step: Step):
-    from .. import plot
+    from ..render import plots
 
     s = study.settings
     sims, summaries = {}, {}
@@ -201,7 +201,7 @@ def step_workspace_mc(study: Study, step: Step):
                               "mc_over_linear_mean_ratio": np.nanmean(sim.rms / sim.predicted, axis=0)}
     for kind in ("per_pose_rms", "raw_samples", "predicted_rms"):
         step.tables.append(tables.workspace_table(summaries, kind))
-    from ..simulation import compare_modes  # issue #11: the best hybrid mode against all-position control
+    from ..analysis.simulation import compare_modes  # issue #11: the best hybrid mode against all-position control
 
     comparisons = {name: compare_modes(model, model.windows["paper"], min(s["workspace_poses"], 1000),
                                        min(s["workspace_draws"], 50), seed=study.seed) for name, model in study.models.items()}
@@ -216,12 +216,12 @@ def step_workspace_mc(study: Study, step: Step):
     failed = sum(r["failed_solves"] for r in step.results.values() if isinstance(r, dict))
     step.text.append(f"{s['workspace_poses']} poses x {s['workspace_draws']} draws per model, chain 1 in force control, "
                      f"exact forward kinematics of the perturbed lengths; {failed} failed solves; seed {study.seed}.")
-    study.figure(step, "Fig. 6: TCP error distribution in the workspace", plot.error_histograms(sims, study.out / "fig6_error_histograms.png"))
+    study.figure(step, "Fig. 6: TCP error distribution in the workspace", plots.error_histograms(sims, study.out / "fig6_error_histograms.png"))
     return step.results
 
 
 def step_trajectory(study: Study, step: Step):
-    from .. import plot
+    from ..render import plots
 
     s = study.settings
     chain1, sims = {}, {}
@@ -239,17 +239,17 @@ def step_trajectory(study: Study, step: Step):
     step.tables.insert(0, tables.comparison_table(chain1, "A vs B with chain 1 in force control (Table 4 form)"))
     step.results["reduction_B_vs_A_pct"] = {k: tables.reduction(chain1["A"][k], chain1["B"][k]) for k, _ in tables.TRAJECTORY_COLUMNS}
     study.figure(step, "Fig. 7: TCP trajectories of A and B",
-                 plot.trajectories({n: s.tcp for n, s in sims.items()}, study.out / "fig7_trajectories.png"))
+                 plots.trajectories({n: s.tcp for n, s in sims.items()}, study.out / "fig7_trajectories.png"))
     one_run = {n: (sims[n].t, sims[n].errors[0, 0]) for n in sims}  # strategy 0 = chain 1, run 0
-    study.figure(step, "Fig. 8: TCP error along the trajectory", plot.tracking_errors(one_run, study.out / "fig8_tracking_errors.png"))
+    study.figure(step, "Fig. 8: TCP error along the trajectory", plots.tracking_errors(one_run, study.out / "fig8_tracking_errors.png"))
     for n in sims:
         study.figure(step, f"Fig. 10: chain in force control along the trajectory ({n})",
-                     plot.chain_choice(sims[n], study.out / f"fig10_chain_choice_{n}.png"))
+                     plots.chain_choice(sims[n], study.out / f"fig10_chain_choice_{n}.png"))
     return step.results
 
 
 def step_control(study: Study, step: Step):
-    from .. import plot
+    from ..render import plots
 
     maps = {}
     for name, model in study.models.items():
@@ -260,7 +260,7 @@ def step_control(study: Study, step: Step):
         step.results[name] = cm.summary()
         step.tables.append(tables.control_table(cm, name))
     study.figure(step, "Fig. 9: chain in force control over the workspace",
-                 plot.control_mode_maps(maps, study.out / "fig9_control_modes.png"))
+                 plots.control_mode_maps(maps, study.out / "fig9_control_modes.png"))
     return step.results
 
 

@@ -20,7 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import __version__, tables
+from .. import __version__
+from ..render import tables
 from ..io import jsonable
 from ..outputs import raise_if_interrupted, safe_component
 
@@ -43,7 +44,7 @@ ERRORS_TEXT = "uniform:1e-4m,2e-4rad"
 
 
 def _default_errors():
-    from ..simulation import JointErrorModel
+    from ..analysis.simulation import JointErrorModel
 
     return JointErrorModel.parse(ERRORS_TEXT)
 
@@ -81,7 +82,7 @@ class Study:
     """
 
     def __init__(self, out: Path, seed: int, quick: bool, progress: bool = True, models=None, settings=None, errors=None):
-        from ..simulation import JointErrorModel
+        from ..analysis.simulation import JointErrorModel
 
         self.out, self.seed, self.quick, self.progress = out, seed, quick, progress
         self.models = dict(models or {})
@@ -197,7 +198,7 @@ def model_summary(model) -> dict:
 def mobility_result(model) -> dict:
     """The screw check at the nominal pose (Eqs. 1-4): DOF, whether the pose rates span the
     platform's twist system, the pose-rate twists named, the constraint wrenches per chain."""
-    from ..mobility import describe_twist, mobility
+    from ..analysis.mobility import describe_twist, mobility
 
     res = mobility(model)
     rate = res.pose_velocity_twists(model)
@@ -209,7 +210,7 @@ def mobility_result(model) -> dict:
 def gfni_result(model):
     """(results, WorkspaceMap, GFNIResult) on the model's own grid: GFNI (Eq. 29), its window,
     the reachable fraction and the LFNI statistics (Eq. 27)."""
-    from ..workspace import gfni
+    from ..analysis.workspace import gfni
 
     res, wmap = gfni(model)
     reach = np.asarray(wmap.lfni)[np.asarray(wmap.reachable)]
@@ -223,7 +224,7 @@ def gfni_result(model):
 def redundancy_and_classical(model, wmap) -> tuple[dict, dict]:
     """What redundancy buys over the grid (LFNI beside the all-position estimate) and the
     classical indices made unit-consistent (characteristic length stated), over the reachable samples."""
-    from ..indices import classical_indices, homogenised_indices, redundancy_summary, workspace_statistics
+    from ..analysis.indices import classical_indices, homogenised_indices, redundancy_summary, workspace_statistics
 
     redundancy = redundancy_summary(model, wmap.grid.points())
     pts, ok = wmap.grid.points()[wmap.reachable], wmap.lfni[wmap.reachable]
@@ -238,7 +239,7 @@ def redundancy_and_classical(model, wmap) -> tuple[dict, dict]:
 def orientation_result(model, wmap) -> dict | None:
     """E_R = min over the counterparts of ||J_w J_be^-1 Theta||_F [rad per unit actuator error] and
     the combined index over the reachable samples; None when the platform does not rotate."""
-    from ..indices import error_directions, orientation_indices, workspace_statistics
+    from ..analysis.indices import error_directions, orientation_indices, workspace_statistics
 
     if not any(error_directions(model).rotational):
         return None
@@ -279,7 +280,7 @@ def hybrid_force_legs(model) -> tuple[int, ...]:
 
 
 def step_models(study: Study, step: Step):
-    from ..drawing import save_drawing
+    from ..render.drawings import save_drawing
 
     rows = []
     for name, model in study.models.items():
@@ -312,7 +313,7 @@ def step_mobility(study: Study, step: Step):
 
 
 def step_gfni(study: Study, step: Step):
-    from .. import plot
+    from ..render import plots
 
     objects = study.data.setdefault("gfni_objects", {})
     redundancy, classical, orient = {}, {}, {}
@@ -323,7 +324,7 @@ def step_gfni(study: Study, step: Step):
         r, wmap, res = gfni_result(model)
         objects[name] = res
         study.figure(step, f"{name}: LFNI over its coordinates, GFNI window in red",
-                     plot.lfni_slices({name: (wmap, res, model)}, _fig(study, "lfni", name)))
+                     plots.lfni_slices({name: (wmap, res, model)}, _fig(study, "lfni", name)))
         redundancy[name], classical[name] = redundancy_and_classical(model, wmap)
         r["redundancy"], r["classical_unit_consistent_mean"] = redundancy[name], classical[name]
         o = orientation_result(model, wmap)
@@ -437,8 +438,8 @@ def _direction_table(title: str, rows_by_model: dict, directions: dict) -> table
 def workspace_models(study: Study, step: Step) -> tuple[dict, dict]:
     """Hybrid and all-position Monte Carlo of every model in its simulation window, and the best
     hybrid mode against all-position control; (simulations (name, mode) -> sim, comparisons)."""
-    from ..indices import error_directions, nothing_to_choose
-    from ..simulation import compare_modes, simulate_workspace
+    from ..analysis.indices import error_directions, nothing_to_choose
+    from ..analysis.simulation import compare_modes, simulate_workspace
 
     s = study.settings
     sims, comparisons, directions = {}, {}, {}
@@ -511,7 +512,7 @@ def step_workspace_mc(study: Study, step: Step):
 def trajectory_runs(study: Study, name: str, model, spec):
     """simulate_trajectory of one named trajectory of the model (samples of the settings, the
     model's own coordinates); returns (t, poses, sim)."""
-    from ..simulation import paper_strategies, simulate_trajectory, trajectory_samples
+    from ..analysis.simulation import paper_strategies, simulate_trajectory, trajectory_samples
 
     s = study.settings
     t, poses = trajectory_samples(model, spec, s["trajectory_samples"])
@@ -520,8 +521,8 @@ def trajectory_runs(study: Study, name: str, model, spec):
 
 
 def step_trajectory(study: Study, step: Step):
-    from .. import plot
-    from ..indices import error_directions
+    from ..render import plots
+    from ..analysis.indices import error_directions
     from .figures import tracking_errors
 
     def one(name, model):
@@ -539,12 +540,12 @@ def step_trajectory(study: Study, step: Step):
             step.tables.append(tables.trajectory_table(
                 rows, f"{name}, trajectory {tname!r}: average rms TCP error per strategy, {study.settings['trajectory_runs']} runs"))
             key = f"{name}_{tname}"
-            study.figure(step, f"{name}, {tname}: commanded pose", plot.trajectory_coordinates(
+            study.figure(step, f"{name}, {tname}: commanded pose", plots.trajectory_coordinates(
                 t, poses, _fig(study, "trajectory_pose", key), model, f"{name}, trajectory {tname!r}: commanded pose"))
             study.figure(step, f"{name}, {tname}: TCP tracking error",
                          tracking_errors(sim, dirs, _fig(study, "tracking_errors", key), f"{name}, {tname}: TCP error"))
             study.figure(step, f"{name}, {tname}: chain in force control",
-                         plot.chain_choice(sim, _fig(study, "chain_choice", key)))
+                         plots.chain_choice(sim, _fig(study, "chain_choice", key)))
 
     each_model(study, step, one)
     for reason in step.reasons.values():
@@ -563,10 +564,10 @@ def control_slice(study: Study, name: str, model, cm) -> float:
 
 
 def step_control(study: Study, step: Step):
-    from .. import plot
-    from ..control import control_modes
-    from ..indices import error_directions, nothing_to_choose
-    from ..workspace import PoseGrid
+    from ..render import plots
+    from ..analysis.control import control_modes
+    from ..analysis.indices import error_directions, nothing_to_choose
+    from ..analysis.workspace import PoseGrid
 
     def one(name, model):
         if model.m == model.n:
@@ -582,7 +583,7 @@ def step_control(study: Study, step: Step):
         step.results[name] = summary
         step.tables.append(tables.control_table(cm, name, omit))
         study.figure(step, f"{name}: chain in force control over its coordinates",
-                     plot.control_mode_maps({name: (cm, control_slice(study, name, model, cm), model)},
+                     plots.control_mode_maps({name: (cm, control_slice(study, name, model, cm), model)},
                                             _fig(study, "control_modes", name)))
 
     each_model(study, step, one)

@@ -12,12 +12,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import checks
-from .core.linalg import null_space
-from .core.screws import prismatic_twist, reciprocal_system, revolute_twist, screw_rank
-from .errors import InputError
+from .. import validate
+from ..core.linalg import null_space
+from ..core.screws import prismatic_twist, reciprocal_system, revolute_twist, screw_rank
+from ..errors import InputError
 from .kinematics import kinematic_state, require_model
-from .model import Manipulator
+from ..model import Manipulator
 
 
 @dataclass(frozen=True, eq=False)
@@ -66,7 +66,7 @@ def _axis_direction(axis, R):
 
 def chain_twists(model: Manipulator, pose) -> tuple[np.ndarray, ...]:
     """Unit twists (j, 6) of each chain's joints at one pose, base to platform."""
-    pose = checks.poses(pose, require_model(model).parameterisation)
+    pose = validate.poses(pose, require_model(model).parameterisation)
     if pose.shape != (model.n,):
         raise InputError(f"pose: the screw check takes one pose of shape ({model.n},), got {pose.shape}")
     st = kinematic_state(model, pose)
@@ -89,7 +89,7 @@ def chain_twists(model: Manipulator, pose) -> tuple[np.ndarray, ...]:
 def _chain_model_twists(model: Manipulator, st) -> tuple[np.ndarray, ...]:
     """Unit twists (k, 6) of every joint of every leg (actuated, then passive) of a chain model at one
     pose: the columns of each leg's space Jacobian at its inverse-kinematics solution."""
-    from .chains.ik import leg_ik
+    from ..chains.ik import leg_ik
 
     out = []
     for chain in model.chains():
@@ -108,8 +108,8 @@ def mobility(model: Manipulator, pose=None, rtol: float = 1e-9) -> MobilityResul
     undefined) the result is flagged instead of raised: ``dof = -1``, ``reason`` says which leg.
     """
     model = require_model(model)
-    pose = checks.poses(model.nominal_pose() if pose is None else pose, model.parameterisation)
-    rtol = checks.positive_number(rtol, "rtol")
+    pose = validate.poses(model.nominal_pose() if pose is None else pose, model.parameterisation)
+    rtol = validate.positive_number(rtol, "rtol")
     if pose.shape != (model.n,):
         raise InputError(f"pose: the screw check takes one pose of shape ({model.n},), got {pose.shape}")
     st = kinematic_state(model, pose)

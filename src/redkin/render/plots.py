@@ -15,7 +15,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.patches import Rectangle  # noqa: E402
 
-from .indices import force_label  # noqa: E402
+from ..analysis.indices import force_label  # noqa: E402
 
 #: One colour per chain / strategy across every figure.
 CHAIN_COLOURS = ["#1b9e77", "#d95f02", "#7570b3", "#e7298a", "#66a61e", "#e6ab02", "#a6761d", "#666666"]
@@ -24,7 +24,7 @@ MODEL_COLOURS = {"A": "#d95f02", "B": "#1b9e77"}
 
 def _save(fig, path) -> Path:
     """Save atomically (a temporary file beside ``path``, renamed when complete); always close."""
-    from .outputs import atomic_file
+    from ..outputs import atomic_file
 
     path = Path(path)
     try:
@@ -281,7 +281,7 @@ def control_mode_maps(maps: dict, path, criteria=("E", "EX", "EY", "EZ")) -> Pat
     from matplotlib.colors import ListedColormap
     from matplotlib.patches import Patch
 
-    from .indices import error_directions
+    from ..analysis.indices import error_directions
 
     names = list(maps)
     if not names:

@@ -25,12 +25,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import checks
-from .core.linalg import inverse_or_singular_T
-from .errors import InputError, NoUsableDataError, require_memory
+from .. import validate
+from ..core.linalg import inverse_or_singular_T
+from ..errors import InputError, NoUsableDataError, require_memory
 from .indices import counterpart_subsets, first_minimiser, force_label, force_legs, tcp_error_gains
 from .kinematics import FK_STATUS, compiled_fk_plan, DIVERGE_FACTOR, divergence_size, forward_kinematics, inverse_kinematics, kinematic_state, least_squares_pose, tcp_position
-from .model import Manipulator
+from ..model import Manipulator
 from .workspace import CLOSURE, JOINT_LIMIT, SINGULAR, STROKE, count, evaluate_poses, seed_value
 
 #: Why a drawn pose or a trajectory sample is left out of the statistics, by priority (the first
@@ -241,7 +241,7 @@ def _position_legs(m: int, n: int, force_legs) -> tuple[int, ...]:
     force_legs = () if force_legs is None else force_legs
     if np.ndim(force_legs) == 0 and not isinstance(force_legs, abc.Set):  # a set is 0-d to NumPy
         force_legs = (force_legs,)
-    force = set(checks.legs_subset(force_legs, m, "force_legs", ordered=False)) if len(force_legs) else set()
+    force = set(validate.legs_subset(force_legs, m, "force_legs", ordered=False)) if len(force_legs) else set()
     legs = tuple(i for i in range(m) if i not in force)
     if len(legs) < n:
         raise InputError(f"force_legs: with the 0-based legs {tuple(sorted(force))} in force control, "
@@ -253,7 +253,7 @@ def counterpart_singular(model: Manipulator, p, legs) -> np.ndarray:
     """(N,) True where the legs' rows J_b[legs] of J_b at poses p (N, n) have rank < n
     (the counterpart in position control cannot hold the pose; core.linalg's threshold);
     legs : distinct 0-based legs."""
-    legs = list(checks.legs_subset(legs, model.m, "legs"))
+    legs = list(validate.legs_subset(legs, model.m, "legs"))
     J = kinematic_state(model, p).J_b[..., legs, :]  # (N, k, n)
     M = J if len(legs) == model.n else np.swapaxes(J, -1, -2) @ J  # least squares: J^T J
     _, singular = inverse_or_singular_T(np.moveaxis(M, 0, -1))
@@ -315,9 +315,9 @@ def linear_rms(model: Manipulator, p, legs, errors: JointErrorModel) -> np.ndarr
     counterpart ``legs`` (n distinct 0-based legs; with more, the least-squares map J_t (J_S^T J_S)^-1 J_S^T):
     sqrt(sum_j G_kj^2 s_j^2) with G = J_t J_be^-1 Theta and s_j the standard deviation of actuator
     j's error in its own unit (m or rad; JointErrorModel.actuator_std)."""
-    legs = list(checks.legs_subset(legs, model.m, "legs"))
+    legs = list(validate.legs_subset(legs, model.m, "legs"))
     if len(legs) < model.n:
-        raise InputError(f"legs: {len(legs)} legs cannot fix {checks.a_or_an(f'{model.n}-DOF')} pose (need at least {model.n})")
+        raise InputError(f"legs: {len(legs)} legs cannot fix {validate.a_or_an(f'{model.n}-DOF')} pose (need at least {model.n})")
     st = kinematic_state(model, p)
     if len(legs) == model.n:
         G, _ = tcp_error_gains(st.J_b, st.J_t, model.theta, (tuple(legs),))
@@ -333,9 +333,9 @@ def linear_rotation_rms(model: Manipulator, p, legs, errors: JointErrorModel) ->
     """Predicted rms (...,) [rad] of the rotation-error angle |dtheta| for the position-controlled
     ``legs`` (0-based): ||J_w J_be^-1 Theta||_F s = E_R(S) s for n legs (issue #11), ||J_w J_S^+ Theta_S||_F s
     for more (least squares through all of them); s the unit standard deviation."""
-    legs = list(checks.legs_subset(legs, model.m, "legs"))
+    legs = list(validate.legs_subset(legs, model.m, "legs"))
     if len(legs) < model.n:
-        raise InputError(f"legs: {len(legs)} legs cannot fix {checks.a_or_an(f'{model.n}-DOF')} pose (need at least {model.n})")
+        raise InputError(f"legs: {len(legs)} legs cannot fix {validate.a_or_an(f'{model.n}-DOF')} pose (need at least {model.n})")
     st = kinematic_state(model, p)
     if len(legs) == model.n:
         G, _ = tcp_error_gains(st.J_b, st.J_w, model.theta, (tuple(legs),))
@@ -517,11 +517,11 @@ def perturbed_tcp_solves(model, poses, legs, dq, chunk: int | None = None, progr
     poses (N, n), dq (N, D, k) [m] or a :class:`StreamedErrors` of that shape. Solves ``chunk`` at a time (None: :data:`CHUNK`, or :data:`COMPILED_CHUNK`
     on the compiled path) from p itself, ``chunk // D`` poses per call of ``progress``; every accepted
     solve is checked independently (the IK of its pose against the lengths asked for). With the
-    compiled backend and distance legs (:func:`redkin.kinematics.compiled_fk_plan`) each chunk is one
+    compiled backend and distance legs (:func:`redkin.analysis.kinematics.compiled_fk_plan`) each chunk is one
     call of :func:`redkin.kernels.fk.perturbed_solves` (the same Newton, check, TCP and rotation
     errors, fused); a test holds the two paths equal. legs : k distinct 0-based legs (the columns of dq).
     """
-    legs = list(checks.legs_subset(legs, model.m, "legs"))
+    legs = list(validate.legs_subset(legs, model.m, "legs"))
     nominal = kinematic_state(model, poses)
     tcp, q = nominal.tcp, nominal.q[:, legs]
     N, D = dq.shape[:2]
@@ -534,9 +534,9 @@ def perturbed_tcp_solves(model, poses, legs, dq, chunk: int | None = None, progr
         chunk = CHUNK if plan is None else COMPILED_CHUNK
     per = max(1, chunk // max(D, 1))
     if plan is not None:
-        from .core.linalg import SINGULAR_RTOL
-        from .kernels import fk
-        from .kernels.backend import readonly
+        from ..core.linalg import SINGULAR_RTOL
+        from ..kernels import fk
+        from ..kernels.backend import readonly
 
         fk.use_threads(min(N * D, chunk))
         code_k, A_k, B_k, zr, zw = plan
@@ -598,10 +598,10 @@ def squared_norms(v: np.ndarray) -> np.ndarray:
 def _rms(e: np.ndarray, axis: int) -> np.ndarray:
     """rms of e_x, e_y, e_z and |e| along ``axis`` over the finite draws -> (..., 4) (NaN if none).
     (N, D, 3) along axis 1 with the compiled backend: :func:`redkin.kernels.fk.rms_over_draws`, equal."""
-    from .kernels import compiled
+    from ..kernels import compiled
 
     if e.ndim == 3 and axis == 1 and e.shape[0] * e.shape[1] >= 4096 and compiled():
-        from .kernels import fk
+        from ..kernels import fk
 
         fk.use_threads(e.shape[0] * e.shape[1])
         return fk.rms_over_draws(np.ascontiguousarray(e, dtype=float))
@@ -621,7 +621,7 @@ def monte_carlo_bytes(model: Manipulator, n_poses: int, n_draws: int, k: int, ch
     """Estimated peak memory [bytes] of :func:`simulate_workspace`: per draw the outputs (TCP and
     rotation errors, 3 + 3 floats), the statistics' temporaries (about k + 3 floats) and the
     exclusion code (the joint errors are drawn chunk by chunk, :class:`StreamedErrors`); per pose
-    the reachability evaluation (:func:`redkin.workspace.workspace_bytes_per_sample`) and about 120
+    the reachability evaluation (:func:`redkin.analysis.workspace.workspace_bytes_per_sample`) and about 120
     floats of kinematic state, linear predictions and statistics; one solver chunk (:func:`fk_chunk_bytes`).
     Model A, 3 legs in position control, 300 x 400 draws, chunk 8192: 182 B per draw in all against a
     tracemalloc peak of 130 B (NumPy path) and 98 B (compiled); model B, 100000 poses x 1 draw: a peak
@@ -667,7 +667,7 @@ def simulate_workspace(
     counted per reason (``excluded``). Raises NoUsableDataError when no pose is left.
     """
     lower, upper = _window_pair(window, f"two poses of {model.n} coordinates")
-    lower, upper = (checks.poses(w, model.parameterisation, "window") for w in (lower, upper))
+    lower, upper = (validate.poses(w, model.parameterisation, "window") for w in (lower, upper))
     if lower.shape != (model.n,) or upper.shape != (model.n,):
         raise InputError(f"window: expected (lower, upper), two poses of {model.n} coordinates, got shapes {lower.shape}, {upper.shape}")
     if (lower > upper).any():
@@ -741,7 +741,7 @@ def paper_trajectory(window, samples: int = 401, duration: float = 4.0) -> tuple
     t in [0, duration] s, ``samples`` uniform samples. Returns t (T,) [s], poses (T, 3).
     """
     lower, upper = _window_pair(window, "two (z, beta, gamma) poses")
-    lower, upper = (checks.finite_array(w, "window", 3, "(3,) (z, beta, gamma)") for w in (lower, upper))
+    lower, upper = (validate.finite_array(w, "window", 3, "(3,) (z, beta, gamma)") for w in (lower, upper))
     if lower.shape != (3,) or upper.shape != (3,):
         raise InputError(f"window: expected (lower, upper), two (z, beta, gamma) poses, got shapes {lower.shape}, {upper.shape}")
     samples = count(samples, "samples", 2, MAX_SAMPLES)
@@ -768,9 +768,9 @@ def interpolate_waypoints(t_knots, poses, t, method: str = "linear") -> np.ndarr
     in the model's own coordinates: "linear" piecewise linear in every coordinate (continuous, exact
     at the waypoints); "cubic" the natural cubic spline (C2, exact at the waypoints, zero second
     derivative at both ends). Times outside [t_0, t_K] are refused."""
-    tk = checks.finite_array(t_knots, "t_knots", None, "(K,) [s]")
-    pk = checks.finite_array(poses, "waypoints", None, "(K, n)")
-    t = checks.finite_array(t, "t", None, "(T,) [s]")
+    tk = validate.finite_array(t_knots, "t_knots", None, "(K,) [s]")
+    pk = validate.finite_array(poses, "waypoints", None, "(K, n)")
+    t = validate.finite_array(t, "t", None, "(T,) [s]")
     if tk.ndim != 1 or tk.size < 2 or pk.ndim != 2 or pk.shape[0] != tk.size or t.ndim != 1:
         raise InputError(f"waypoints: expected times (K,) with K >= 2 and poses (K, n), got shapes {tk.shape}, {pk.shape}")
     if not (np.diff(tk) > 0).all():
@@ -798,7 +798,7 @@ def trajectory_samples(model: Manipulator, spec, samples: int | None = None, win
     uniform times on [t_0, t_K] joined by the waypoints' own times (T >= samples; a grid time within
     1e-9 of the span of a waypoint's is replaced by it), so the sampled path passes every waypoint.
     """
-    from .model import TrajectorySpec
+    from ..model import TrajectorySpec
 
     if not isinstance(spec, TrajectorySpec):
         raise InputError(f"trajectory: expected a TrajectorySpec (one of model.trajectories), got {type(spec).__name__}")
@@ -937,7 +937,7 @@ def _strategies(model: Manipulator, strategies) -> tuple[Strategy, ...]:
         if not isinstance(s, Strategy):
             raise InputError(f"strategies: expected Strategy objects, got {type(s).__name__}")
         if s.subset is not None:
-            legs = tuple(sorted(checks.legs_subset(s.subset, model.m, f"strategy {s.name!r} subset", ordered=False)))  # a counterpart is a set
+            legs = tuple(sorted(validate.legs_subset(s.subset, model.m, f"strategy {s.name!r} subset", ordered=False)))  # a counterpart is a set
             if legs not in subsets:
                 raise InputError(f"strategy {s.name!r}: subset must be {model.n} distinct 0-based legs, got {legs}")
             s = Strategy(s.name, legs, s.direction)
@@ -984,7 +984,7 @@ def simulate_trajectory(
     whose exact solve fails in any run are data: NaN errors, left out of the statistics and
     counted. Raises NoUsableDataError when no sample is valid for any strategy.
     """
-    poses = checks.poses(poses, model.parameterisation, "trajectory")
+    poses = validate.poses(poses, model.parameterisation, "trajectory")
     if poses.ndim != 2 or poses.shape[0] < 1:
         raise InputError(f"trajectory: expected (T, {model.n}) poses with T >= 1, got shape {poses.shape}")
     runs = count(runs, "runs", 1, MAX_RUNS)
@@ -996,7 +996,7 @@ def simulate_trajectory(
     if t is None:
         t = np.arange(T, dtype=float)
     else:
-        t = checks.finite_array(t, "t", None, f"({T},) [s]")
+        t = validate.finite_array(t, "t", None, f"({T},) [s]")
         if t.shape != (T,):
             raise InputError(f"t: expected {T} times [s], one per trajectory sample, got shape {t.shape}")
     require_memory(trajectory_bytes(model, T, runs, len(strategies)),
@@ -1087,10 +1087,10 @@ def compare_modes(model: Manipulator, window, n_poses: int = 1000, n_draws: int 
     solves per batch (None: the solver path's own); the errors are drawn a block of poses at a time,
     the same numbers as one draw, so the results do not depend on it."""
     from .indices import nothing_to_choose
-    from .kernels import compiled
+    from ..kernels import compiled
 
     lower, upper = _window_pair(window, f"two poses of {model.n} coordinates")
-    lower, upper = (checks.poses(w, model.parameterisation, "window") for w in (lower, upper))
+    lower, upper = (validate.poses(w, model.parameterisation, "window") for w in (lower, upper))
     if lower.shape != (model.n,) or upper.shape != (model.n,) or (lower > upper).any():
         raise InputError(f"window: expected (lower, upper), two poses of {model.n} coordinates with lower <= upper")
     n_poses = count(n_poses, "n_poses (poses)", 1, MAX_POSES)

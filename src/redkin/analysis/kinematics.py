@@ -23,12 +23,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import checks
-from .errors import InputError
-from .core.linalg import inverse_or_singular_T
-from .core.rotations import cross
-from .kernels.backend import compiled, readonly
-from .model import Manipulator
+from .. import validate
+from ..errors import InputError
+from ..core.linalg import inverse_or_singular_T
+from ..core.rotations import cross
+from ..kernels.backend import compiled, readonly
+from ..model import Manipulator
 
 # ---------------------------------------------------------------- pose-last kernels
 
@@ -96,7 +96,7 @@ class KinematicState:
     Geometry only: q is what the legs would need, also beyond an actuator's range (motion_status
     and leg_status say only whether the motion and the legs close). Whether the machine can take
     the pose (ranges, passive-joint limits, a regular counterpart) is
-    :func:`redkin.workspace.evaluate_poses` (``reachable``, ``reason``, ``stroke_violated``) or
+    :func:`redkin.analysis.workspace.evaluate_poses` (``reachable``, ``reason``, ``stroke_violated``) or
     ``local_indices(...).reason``, as ``redkin lfni`` and ``redkin pose`` report it.
     """
 
@@ -145,8 +145,8 @@ def kinematic_state_T(model: Manipulator, pT: np.ndarray, A=None, B=None, joints
 
 def distance_state_compiled_T(model: Manipulator, pT, r, R, J_r, J_w, A, B) -> dict:
     """:func:`kinematic_state_T` of distance legs by the compiled kernel, from the frames at pT (n, N)."""
-    from .kernels.backend import apply_threads
-    from .kernels.lfni import distance_state_T
+    from ..kernels.backend import apply_threads
+    from ..kernels.lfni import distance_state_T
 
     apply_threads(pT.shape[1])
     zeros = model.parameterisation.structural_zeros
@@ -186,12 +186,12 @@ def planar_rr_rows_T(chain, theta, r, R, J_r, J_w) -> np.ndarray:
 def fast_model(model: Manipulator) -> bool:
     """Whether :func:`general_state_T` may take the pose-last fast path (:func:`fast_state_T`) for the model
     when no joint values are asked for: an explicit pattern or a derived motion with
-    :attr:`~redkin.pose.DerivedPose.fast` (every constraining leg a rail-link leg, one hinge-plane
+    :attr:`~redkin.model.pose.DerivedPose.fast` (every constraining leg a rail-link leg, one hinge-plane
     constraint each), every actuated leg a distance leg or a chain whose closed form computes its
     actuator row (``actuates``: a PRS slider, an X-P-Y leg along its joint centres, a planar RR leg
     driven at its base), every passive leg one of the motion's constraining legs (an explicit
     pattern: none), and no joint limits (their check needs every joint value)."""
-    from .pose import DerivedPose
+    from ..model.pose import DerivedPose
 
     par = model.parameterisation
     if not isinstance(par, DerivedPose):  # an explicit pattern: chain legs whose closed forms actuate
@@ -213,7 +213,7 @@ def fast_model(model: Manipulator) -> bool:
 
 def fast_state_T(model: Manipulator, pT: np.ndarray, block: int = 4096) -> dict:
     """:func:`general_state_T` of a :func:`fast_model` without joint values, pose-last, in blocks of ``block``
-    poses (a cache-sized working set): the motion by :meth:`~redkin.pose.DerivedPose.motion_T` (Newton
+    poses (a cache-sized working set): the motion by :meth:`~redkin.model.pose.DerivedPose.motion_T` (Newton
     on the hinge-plane constraints) or the explicit pattern's frames, each chain leg's actuator value and J_b row by its closed form
     (:func:`redkin.chains.motion.actuation_T`), distance legs by Eqs. (7)-(14). ``joints`` is a tuple
     of None. A test holds it equal to the general path (poses, J_b, J_t, reach codes) on the grids.
@@ -224,10 +224,10 @@ def fast_state_T(model: Manipulator, pT: np.ndarray, block: int = 4096) -> dict:
         out = {k: np.concatenate([q[k] for q in parts], axis=-1) for k in parts[0] if k != "joints"}
         out["joints"] = parts[0]["joints"]
         return out
-    from .chains.motion import actuation_T
-    from .chains.solve import CONVERGED, NON_FINITE, SINGULAR
+    from ..chains.motion import actuation_T
+    from ..chains.solve import CONVERGED, NON_FINITE, SINGULAR
 
-    from .pose import DerivedPose
+    from ..model.pose import DerivedPose
 
     par = model.parameterisation
     if isinstance(par, DerivedPose):
@@ -284,10 +284,10 @@ def general_state_T(model: Manipulator, pT: np.ndarray, joints: bool = True) -> 
     """
     if not joints and fast_model(model):
         return fast_state_T(model, pT)
-    from .chains.actuation import actuated_joint_jacobian
-    from .chains.closed_forms import PlanarRRIK, RailLinkIK
-    from .chains.ik import LegIKSolution, leg_ik
-    from .pose import DerivedPose
+    from ..chains.actuation import actuated_joint_jacobian
+    from ..chains.closed_forms import PlanarRRIK, RailLinkIK
+    from ..chains.ik import LegIKSolution, leg_ik
+    from ..model.pose import DerivedPose
 
     par = model.parameterisation
     N = pT.shape[1]
@@ -441,7 +441,7 @@ def require_model(model) -> Manipulator:
 
 def kinematic_state(model: Manipulator, p) -> KinematicState:
     """Inverse kinematics, J_b, TCP and J_t at poses p (..., n), in one pass."""
-    p = checks.poses(p, require_model(model).parameterisation)
+    p = validate.poses(p, require_model(model).parameterisation)
     batch = p.shape[:-1]
     state = kinematic_state_T(model, p.reshape(-1, model.n).T, joints=True)
     joints = state.pop("joints", None)
@@ -457,7 +457,7 @@ def inverse_kinematics(model: Manipulator, p) -> tuple[np.ndarray, np.ndarray]:
     w_i is NaN where q_i = 0 (the direction of a zero-length leg is undefined). For a chain leg q_i
     is its actuated joint value [m or rad] (NaN where the leg or the motion does not close) and w_i NaN.
     """
-    p = checks.poses(p, require_model(model).parameterisation)
+    p = validate.poses(p, require_model(model).parameterisation)
     batch = p.shape[:-1]
     if not model.is_explicit_distance:
         st = general_state_T(model, p.reshape(-1, model.n).T, joints=False)
@@ -474,7 +474,7 @@ def inverse_jacobian(model: Manipulator, p) -> np.ndarray:
 
 def tcp_position(model: Manipulator, p) -> np.ndarray:
     """TCP r_t = r + R tool (..., 3) [m] in the base frame."""
-    p = checks.poses(p, require_model(model).parameterisation)
+    p = validate.poses(p, require_model(model).parameterisation)
     r, R, _, _ = model.parameterisation.frames(p)
     return r + R @ model.tool
 
@@ -546,7 +546,7 @@ def forward_kinematics(
         direction): that pose is reported ``unreachable`` at the start pose, not raised,
         so one bad sample never stops a batch.
     legs : k distinct 0-based leg indices in any order (as every leg in the Python API, e.g.
-        :meth:`redkin.indices.LocalIndices.argmin_legs`; the command
+        :meth:`redkin.analysis.indices.LocalIndices.argmin_legs`; the command
         line's ``--legs`` counts from 1); ``q[..., j]`` is the length of leg ``legs[j]``. k = n: the non-redundant counterpart made of these legs (square Newton,
         Eq. 20). k > n: least squares over these legs (Gauss-Newton on the normal
         equations); for the best fit of lengths that no pose meets, see
@@ -597,16 +597,16 @@ def least_squares_pose(
 
 def _forward(model, q, legs, start, tol, max_iter, fit: bool) -> FKSolution:
     model = require_model(model)
-    legs = tuple(range(model.m)) if legs is None else checks.legs_subset(legs, model.m)
+    legs = tuple(range(model.m)) if legs is None else validate.legs_subset(legs, model.m)
     n, k = model.n, len(legs)
     if k < n:
-        raise InputError(f"legs: {k} legs cannot fix {checks.a_or_an(f'{n}-DOF')} pose (need at least {n})")
-    tol = checks.positive_number(tol, "tol", "m")
-    max_iter = checks.count(max_iter, "max_iter", 0, 100_000)
-    q = checks.finite_array(q, "q", k, f"(..., {k}) [m], the lengths of the 0-based legs {legs}")
+        raise InputError(f"legs: {k} legs cannot fix {validate.a_or_an(f'{n}-DOF')} pose (need at least {n})")
+    tol = validate.positive_number(tol, "tol", "m")
+    max_iter = validate.count(max_iter, "max_iter", 0, 100_000)
+    q = validate.finite_array(q, "q", k, f"(..., {k}) [m], the lengths of the 0-based legs {legs}")
     batch = q.shape[:-1]
     start = model.nominal_pose() if start is None else start
-    start = checks.poses(start, model.parameterisation, "start")
+    start = validate.poses(start, model.parameterisation, "start")
     try:
         start = np.broadcast_to(start, batch + (n,))
     except ValueError:
@@ -660,13 +660,13 @@ def compiled_fk_plan(model, legs):
     when the compiled backend is on (:func:`redkin.kernels.compiled`) and the model's legs ``legs`` are distance legs
     on a pose the kernels know: an explicit pattern of :data:`redkin.kernels.fk.FRAMES`, or a derived motion without
     constraining legs on the x-y-z-Rx-Ry-Rz description (x = p, the 6-UPS family); else None (the NumPy path)."""
-    from .kernels import compiled
+    from ..kernels import compiled
 
     if not compiled():
         return None
-    from .chains.motion import XYZRxRyRz
-    from .model import Leg
-    from .pose import DerivedPose, PARAMETERISATIONS
+    from ..chains.motion import XYZRxRyRz
+    from ..model import Leg
+    from ..model.pose import DerivedPose, PARAMETERISATIONS
 
     par = model.parameterisation
     if model.is_explicit_distance:
@@ -691,8 +691,8 @@ def _newton_distance_compiled(model, target_c, legs, P, tol, max_iter, fit, plan
     """:func:`_newton_T` by :func:`redkin.kernels.fk.newton_distance` (a :func:`compiled_fk_plan` model), pose-first:
     target_c (N, k) [m] C order, P (N, n) C order, overwritten with the solutions. Returns status,
     iterations, residual."""
-    from .core.linalg import SINGULAR_RTOL
-    from .kernels import fk
+    from ..core.linalg import SINGULAR_RTOL
+    from ..kernels import fk
 
     fk.use_threads(P.shape[0])
     met = target_c[:, 0] > 0  # a length <= 0 (or NaN) is never met (distance legs only here); column by column:
@@ -711,13 +711,13 @@ def compiled_prs3_plan(model, legs):
     three rail-link constraining legs; the 3-PRS-UPS family) whose chain legs are rail-link sliders, solved
     square (three legs); else None (the NumPy path). A tuple (motion, ref, tb, length, chain_geo, chain_sc,
     use, dist_A, dist_B) in the kernel's order."""
-    from .kernels import compiled
+    from ..kernels import compiled
 
     if not compiled() or model.is_explicit_distance or model.n != 3 or len(legs) != 3 or not fast_model(model):
         return None
-    from .chains.closed_forms import RailLinkIK
-    from .chains.motion import XYZRxRyRz
-    from .pose import DerivedPose
+    from ..chains.closed_forms import RailLinkIK
+    from ..chains.motion import XYZRxRyRz
+    from ..model.pose import DerivedPose
 
     par = model.parameterisation
     if type(par) is not DerivedPose:
@@ -751,10 +751,10 @@ def _newton_prs3_T(model, target, legs, p, tol, max_iter, plan):
     """:func:`_newton_T` of a :func:`compiled_prs3_plan` model by :func:`redkin.kernels.motion.newton_prs3`, in place
     on p (n, N); a pose whose motion Newton does not settle at some iterate (the damped Gauss-Newton's case)
     is solved again by the NumPy path from its start. Returns status, iterations, residual."""
-    from .chains.solve import RANK_RTOL
-    from .core.linalg import SINGULAR_RTOL
-    from .kernels import fk
-    from .kernels.motion import newton_prs3
+    from ..chains.solve import RANK_RTOL
+    from ..core.linalg import SINGULAR_RTOL
+    from ..kernels import fk
+    from ..kernels.motion import newton_prs3
 
     distance = np.array([not hasattr(model.kernel_legs[i], "chain") for i in legs])
     bound = divergence_bound(model, legs, target)

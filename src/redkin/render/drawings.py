@@ -23,9 +23,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .chains.joints import Prismatic  # noqa: E402
-from .chains.se3 import compose  # noqa: E402
-from .errors import NoUsableDataError  # noqa: E402
+from ..chains.joints import Prismatic  # noqa: E402
+from ..chains.se3 import compose  # noqa: E402
+from ..errors import NoUsableDataError  # noqa: E402
 
 #: Marker per joint type (actuated joints are drawn filled red, passive ones hollow).
 JOINT_MARKERS = {"R": "o", "P": "s", "U": "D", "S": "o", "C": "^"}
@@ -134,9 +134,9 @@ def machine_geometry(model, pose) -> MachineGeometry:
     """The machine ``model`` at ``pose`` (n,) in the model's coordinates: every leg (actuated, then
     passive) by its inverse kinematics; reachable False (with the reason) when the motion does not
     close, a leg's IK fails, or the workspace rules (stroke, joint cones, singular) reject the pose."""
-    from .chains.ik import leg_ik
-    from .kinematics import kinematic_state
-    from .workspace import REASONS, evaluate_poses
+    from ..chains.ik import leg_ik
+    from ..analysis.kinematics import kinematic_state
+    from ..analysis.workspace import REASONS, evaluate_poses
 
     pose = np.asarray(pose, dtype=float)
     st = kinematic_state(model, pose)
@@ -241,7 +241,7 @@ def draw_machine(model, pose=None):
 
 def save_drawing(model, pose, path, overwrite: bool = True) -> Path:
     """Draw ``model`` at ``pose`` and write the figure atomically to ``path`` (PNG, PDF or SVG)."""
-    from .outputs import atomic_file
+    from ..outputs import atomic_file
 
     fig = draw_machine(model, pose)
     try:

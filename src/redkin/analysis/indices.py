@@ -26,16 +26,16 @@ from itertools import combinations
 
 import numpy as np
 
-from . import checks
-from .core.linalg import SINGULAR_RTOL, frobenius, inverse_or_singular_T
-from .core.rotations import cross
-from .errors import InputError, require_memory
-from .kernels.backend import apply_threads, compiled, hot_path, readonly
+from .. import validate
+from ..core.linalg import SINGULAR_RTOL, frobenius, inverse_or_singular_T
+from ..core.rotations import cross
+from ..errors import InputError, require_memory
+from ..kernels.backend import apply_threads, compiled, hot_path, readonly
 from .kinematics import (
     REACH_SINGULAR, closure_failed_T, kinematic_state, kinematic_state_T, reachability_T, reason_code_T, reason_text, require_model,
 )
-from .model import Manipulator
-from .pose import ZBetaGamma
+from ..model import Manipulator
+from ..model.pose import ZBetaGamma
 
 #: Chunk of poses processed at once: keeps the (chunk, subsets, n, n) temporaries in cache.
 CHUNK = 8192
@@ -52,8 +52,8 @@ def counterpart_subsets(m: int, n: int) -> tuple[tuple[int, ...], ...]:
     """All n-subsets of the legs 0..m-1, lexicographic (C(m, n) of them); integers 1 <= n <= m.
     ResourceLimitError before the enumeration when C(m, n) counterparts need more memory than allowed
     (:func:`redkin.errors.memory_limit`; e.g. 40 legs and 6 DOF: 3838380 of them)."""
-    m = checks.count(m, "m", 1)
-    n = checks.count(n, "n", 1, m)
+    m = validate.count(m, "m", 1)
+    n = validate.count(n, "n", 1, m)
     count = math.comb(m, n)
     if count > 1000:  # the shipped models have at most 70: no check on the hot path
         require_memory(float(count) * counterpart_bytes(n), f"the {count} counterparts (every {n} of the {m} legs)",
@@ -118,7 +118,7 @@ class LocalIndices:
     lfni : (...,) min_S E(S) where the pose is reachable, +inf where it is not (stroke,
         passive-joint limit, every counterpart singular), as in the workspace map.
     argmin : (...,) int index into ``subsets`` of the best counterpart (-1 where unreachable).
-    reason_code : (...,) int8 bits :data:`~redkin.kinematics.REACH_STROKE` |
+    reason_code : (...,) int8 bits :data:`~redkin.analysis.kinematics.REACH_STROKE` |
         ``REACH_SINGULAR`` | ``REACH_JOINT_LIMIT``; 0 where reachable.
     leg_count : the model's m (subsets given by the caller may leave out its last legs).
     """
@@ -189,7 +189,7 @@ def _kernel_tables(theta, subsets):
 
 def _compiled_errors_T(J_b, J_t, theta, subsets):
     """E (s, N), E_dir (s, 3, N) by :mod:`redkin.kernels.lfni` (n = 3: the adjugate kernel)."""
-    from .kernels import lfni as K
+    from ..kernels import lfni as K
 
     J_b, J_t = np.ascontiguousarray(J_b, float), np.ascontiguousarray(J_t, float)
     tables = _kernel_tables(theta, subsets)
@@ -205,7 +205,7 @@ def lfni_value_T(J_b, J_t, theta, subsets, lean: bool = False) -> np.ndarray:
     kernels repeat the reference's operations (bit for bit for n <= 3); ``lean`` (n = 3) takes the
     lean form instead (min of E^2, one square root: 1e-14 relative, tested)."""
     if compiled():
-        from .kernels import lfni as K
+        from ..kernels import lfni as K
 
         J_b, J_t = np.ascontiguousarray(J_b, float), np.ascontiguousarray(J_t, float)
         tables = _kernel_tables(theta, subsets)
@@ -287,7 +287,7 @@ def local_indices(model: Manipulator, p, subsets=None) -> LocalIndices:
     still computed. Poses are processed in chunks of :data:`CHUNK` so that temporaries
     stay in cache.
     """
-    p = checks.poses(p, require_model(model).parameterisation)
+    p = validate.poses(p, require_model(model).parameterisation)
     subsets = counterpart_subsets(model.m, model.n) if subsets is None else checked_subsets(subsets, model.m, model.n)
     batch = p.shape[:-1]
     pT = p.reshape(-1, model.n).T
@@ -314,7 +314,7 @@ def _local_indices_fused(model: Manipulator, pT: np.ndarray, subsets, batch) -> 
     """:func:`local_indices` of a distance-leg model with n = 3 by the compiled kernels: the z-beta-gamma
     pose by :func:`redkin.kernels.lfni_zbg.zbg_indices_T` (vectorised, frames included), any other by
     :func:`redkin.kernels.lfni.distance_indices_T` from its frames."""
-    from .kernels.lfni import distance_indices_T
+    from ..kernels.lfni import distance_indices_T
 
     zeros = model.parameterisation.structural_zeros
     zr, zw = zeros if zeros is not None else (np.zeros((3, 3), bool),) * 2
@@ -329,7 +329,7 @@ def _local_indices_fused(model: Manipulator, pT: np.ndarray, subsets, batch) -> 
     lfni, argmin, code = np.empty(N), np.empty(N, np.intp), np.empty(N, np.int8)
     tables = _kernel_tables(model.theta, subsets)
     if fused_frames(model):
-        from .kernels.lfni_zbg import zbg_indices_T
+        from ..kernels.lfni_zbg import zbg_indices_T
 
         with hot_path(N):
             apply_threads(N)
@@ -354,7 +354,7 @@ def checked_subsets(subsets, m: int, n: int, field: str = "subsets") -> tuple[tu
     """A non-empty list of counterparts, each n distinct 0-based legs (InputError otherwise)."""
     if isinstance(subsets, (str, bytes)) or not np.iterable(subsets):
         raise InputError(f"{field}: expected a list of counterparts, each {n} 0-based leg indices, got {subsets!r}")
-    out = tuple(checks.legs_subset(S, m, f"{field}[{j}]") for j, S in enumerate(subsets))
+    out = tuple(validate.legs_subset(S, m, f"{field}[{j}]") for j, S in enumerate(subsets))
     if not out:
         raise InputError(f"{field}: expected at least one counterpart of {n} legs, got none")
     for j, S in enumerate(out):
@@ -366,7 +366,7 @@ def checked_subsets(subsets, m: int, n: int, field: str = "subsets") -> tuple[tu
 def indices_from_T(subsets, E: np.ndarray, E_dir: np.ndarray, batch: tuple, reason_code=None, m=None) -> LocalIndices:
     """LocalIndices, pose-first with leading shape ``batch``, from pose-last E (s, N), E_dir (s, 3, N).
 
-    ``reason_code`` (N,): the bits of :func:`~redkin.kinematics.reason_code_T`; by default only
+    ``reason_code`` (N,): the bits of :func:`~redkin.analysis.kinematics.reason_code_T`; by default only
     "every counterpart singular", from E. LFNI and argmin are +inf / -1 wherever the code is not 0.
     """
     s = len(subsets)
@@ -659,7 +659,7 @@ def orientation_indices(model: Manipulator, p, length=None, subsets=None) -> Ori
     length : L [m] (default :func:`characteristic_length`, the platform radius). Unreachable poses
     (stroke, passive-joint limit, every counterpart singular) have +inf minima, as LFNI does.
     """
-    p = checks.poses(p, require_model(model).parameterisation)
+    p = validate.poses(p, require_model(model).parameterisation)
     L, source = checked_length(length, model)
     subsets = counterpart_subsets(model.m, model.n) if subsets is None else checked_subsets(subsets, model.m, model.n)
     batch, pT = p.shape[:-1], p.reshape(-1, model.n).T
@@ -726,7 +726,7 @@ def all_position_gains(J_b, J_t, J_w, theta) -> tuple[np.ndarray, np.ndarray]:
 
 def all_position_indices(model: Manipulator, p) -> AllPositionIndices:
     """The all-position-controlled estimates beside LFNI at poses p (..., n); see :class:`AllPositionIndices`."""
-    p = checks.poses(p, require_model(model).parameterisation)
+    p = validate.poses(p, require_model(model).parameterisation)
     batch, flat = p.shape[:-1], p.reshape(-1, model.n)
     li = local_indices(model, flat)
     t, r = np.empty(flat.shape[0]), np.empty(flat.shape[0])

@@ -135,7 +135,7 @@ def legs_subset(legs, m: int, field: str = "legs", ordered: bool = True) -> tupl
 
     The one leg/actuator validator of the Python API (legs, force legs, counterpart subsets, strategy
     subsets): every public function takes and returns legs as 0-based indices, as NumPy and
-    :attr:`redkin.indices.LocalIndices.subsets` count them. Refused with one
+    :attr:`redkin.analysis.indices.LocalIndices.subsets` count them. Refused with one
     line naming ``field`` and the expected form, then what is wrong, e.g.
     ``legs: expected distinct 0-based leg indices in 0..3, got (1, 2, 4): 4 is out of range``:
     a float (also 1.0 and NumPy floats), a bool, a string, None, a duplicate, a negative index or

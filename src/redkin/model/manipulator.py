@@ -2,7 +2,7 @@
 
 A :class:`Manipulator` has m length-actuated legs (base joint - prismatic
 actuator - platform joint) driving an n-DOF platform described by a
-:class:`~redkin.pose.PoseParameterisation`. Algorithms never modify a model;
+:class:`~redkin.model.pose.PoseParameterisation`. Algorithms never modify a model;
 they return their own result objects (pinocchio's model/data split), so one
 model can serve a sweep, an optimiser and a Monte Carlo run at once.
 
@@ -25,12 +25,12 @@ from typing import Mapping
 
 import numpy as np
 
-from . import checks
-from .chains import Chain, platform_dof
-from .chains import closed_forms as _cf
-from .chains.ik import leg_ik
-from .chains.joints import Prismatic, Revolute, Spherical, Universal
-from .errors import InputError
+from .. import validate
+from ..chains import Chain, platform_dof
+from ..chains import closed_forms as _cf
+from ..chains.ik import leg_ik
+from ..chains.joints import Prismatic, Revolute, Spherical, Universal
+from ..errors import InputError
 from .pose import DerivedPose, PoseParameterisation, ZBetaGamma
 
 #: Axes per passive joint type.
@@ -480,7 +480,7 @@ class WorkspaceSettings:
         and no larger than the box.
 
     That the steps divide the box and the window (the grid rule) is checked by
-    :class:`redkin.workspace.PoseGrid`, which the model file loader builds from these settings.
+    :class:`redkin.analysis.workspace.PoseGrid`, which the model file loader builds from these settings.
     """
 
     lower: np.ndarray
@@ -519,7 +519,7 @@ class WorkspaceSettings:
             )
 
 
-#: Named trajectory generators a model file may use in [trajectories] (see redkin.simulation.GENERATORS).
+#: Named trajectory generators a model file may use in [trajectories] (see redkin.analysis.simulation.GENERATORS).
 TRAJECTORY_GENERATORS = {"paper-eq33": ("z", "beta", "gamma")}  # name -> the coordinates it moves
 #: Interpolations of waypoint trajectories, in the model's own coordinates.
 TRAJECTORY_INTERPOLATIONS = ("linear", "cubic")
@@ -772,8 +772,8 @@ class Manipulator:
         distinct. A :class:`Leg` is a distance leg (the accelerator form); a :class:`ChainLeg` any chain
         with one actuated P or R.
     parameterisation : PoseParameterisation, p (..., n) -> r, R, J_r, J_w: an explicit named pattern
-        (:data:`redkin.pose.PARAMETERISATIONS`) or the motion derived from the legs
-        (:class:`redkin.pose.DerivedPose`).
+        (:data:`redkin.model.pose.PARAMETERISATIONS`) or the motion derived from the legs
+        (:class:`redkin.model.pose.DerivedPose`).
     passive_legs : tuple[ChainLeg, ...], legs without an actuator; they only constrain the platform
         (not counted in m, no entry in q, J_b or theta).
     reference : (n,) pose at which the chain legs' joints are given (their reference configuration)
@@ -830,7 +830,7 @@ class Manipulator:
             )
         n, m = self.parameterisation.n, len(legs)
         if m < n:
-            raise ModelError("legs", f"{m} legs cannot drive {checks.a_or_an(f'{n}-DOF')} platform (need m >= n)")
+            raise ModelError("legs", f"{m} legs cannot drive {validate.a_or_an(f'{n}-DOF')} platform (need m >= n)")
         seen: dict[str, int] = {}
         for i, leg in enumerate(legs + self.passive_legs, start=1):
             if leg.name in seen:
@@ -1162,7 +1162,7 @@ def from_design_vector(
     R about X at B_i, U (X, then v) at A_i; chains 2 and 4: U (X, then v) at
     B_i, U (v, then u) at A_i (conventions.md, joint axes).
     """
-    lam = checks.finite_array(lam, "lambda", 4, "(4,) [|a1|, |a2|, |b1|, |b2|] / l0")
+    lam = validate.finite_array(lam, "lambda", 4, "(4,) [|a1|, |a2|, |b1|, |b2|] / l0")
     if lam.shape != (4,):
         raise InputError(f"lambda: expected shape (4,), got {lam.shape}")
     l0 = number(l0, "l0", "a positive length [m]")
@@ -1225,7 +1225,7 @@ def from_chains(
     limits, modes, labels : optional per-chain lists (None entries allowed).
     fields : the other :class:`Manipulator` fields (tool, theta, workspace, poses, windows, ...).
     """
-    from .chains import DerivedMotion
+    from ..chains import DerivedMotion
 
     chains = tuple(chains)
     ranges = list(ranges)

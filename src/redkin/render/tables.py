@@ -86,7 +86,7 @@ def write_tables(tables: list[Table], out, stem: str) -> list:
     """Write each table as STEM[_k].csv and STEM[_k].md into directory ``out``; returns the paths."""
     from pathlib import Path
 
-    from .outputs import write_text
+    from ..outputs import write_text
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -152,9 +152,9 @@ def control_table(cm, name: str, omit=()) -> Table:
     """Frequency of each chain attaining the minimum of E, EX, EY, EZ (Eq. 35).
 
     omit : criteria left out, e.g. ("EZ",) for a machine that cannot err along z (every chain would
-    "attain" the identically zero EZ everywhere); see :func:`redkin.indices.error_directions`."""
-    from .control import CRITERIA
-    from .indices import force_label
+    "attain" the identically zero EZ everywhere); see :func:`redkin.analysis.indices.error_directions`."""
+    from ..analysis.control import CRITERIA
+    from ..analysis.indices import force_label
 
     order = sorted(range(len(cm.force)), key=lambda k: cm.force[k])  # chain 1 first
     headers = ["criterion"] + [force_label(cm.force[k]) for k in order] + ["S_c", "recommended", "tied samples"]
@@ -170,7 +170,7 @@ def control_table(cm, name: str, omit=()) -> Table:
 def redundancy_table(summaries: dict, units: dict | None = None) -> Table:
     """What redundancy buys, per model (issue #11): LFNI (the best hybrid counterpart, Eq. 26) beside the
     all-position estimate ||J_t J_b^+ Theta||_F, mean / min / max over the reachable samples, and their
-    ratio. summaries : name -> :func:`redkin.indices.redundancy_summary`. A model with m = n gets its
+    ratio. summaries : name -> :func:`redkin.analysis.indices.redundancy_summary`. A model with m = n gets its
     one line in the note (nothing to choose), not a row of equal numbers. units : optional name ->
     the model's actuator units (model.actuator_units; default: every actuator a length [m]); the
     headers carry the index unit and the note says what a unit actuator error is per model."""
@@ -195,7 +195,7 @@ def redundancy_table(summaries: dict, units: dict | None = None) -> Table:
 
 
 def mode_comparison_table(comparisons: dict) -> Table:
-    """Monte Carlo of the best hybrid mode against all-position control (redkin.simulation.compare_modes),
+    """Monte Carlo of the best hybrid mode against all-position control (redkin.analysis.simulation.compare_modes),
     rms over every valid pose and draw [um, urad]; a reduction row per model in %."""
     headers = ["model", "mode", "rms |e| [um]", "predicted [um]", "rms |dtheta| [urad]", "predicted [urad]", "poses"]
     rows, notes = [], []

@@ -19,15 +19,16 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import differential_evolution, minimize
 
-from . import checks, indices
-from .errors import InputError, NoUsableDataError, require_memory
-from .indices import counterpart_subsets
-from .kernels.backend import compiled
-from .model import (
+from .. import validate
+from ..analysis import indices
+from ..errors import InputError, NoUsableDataError, require_memory
+from ..analysis.indices import counterpart_subsets
+from ..kernels.backend import compiled
+from ..model import (
     PAPER_L0, PAPER_STROKE, PAPER_TOOL_LENGTH, PAPER_WORKSPACE, Manipulator, WorkspaceSettings, family_points,
     from_design_vector,
 )
-from .workspace import (
+from ..analysis.workspace import (
     PoseGrid, chunk_bytes, count, evaluate_poses_T, pose_evaluation_from_T, seed_value, sliding_worst, workspace_bytes_per_sample,
     worst_best,
 )
@@ -82,8 +83,8 @@ def design_bytes(designs: int, samples: int) -> float:
     (the compiled path: the maps, the designs' joint centres, and the kernel's scratch per thread,
     ``kernels.lfni_zbg.task_scratch_bytes``)."""
     if compiled():
-        from .kernels.backend import threads
-        from .kernels.lfni_zbg import task_scratch_bytes
+        from ..kernels.backend import threads
+        from ..kernels.lfni_zbg import task_scratch_bytes
 
         return (float(designs) * samples * COMPILED_DESIGN_BYTES_PER_SAMPLE + 8.0 * 2 * 12 * designs
                 + COMPILED_DESIGN_OVERHEAD + threads() * task_scratch_bytes(4, 6))
@@ -118,11 +119,11 @@ class DesignProblem:
     max_memory: int | str | None = None
 
     def __post_init__(self):
-        lam0 = checks.finite_array(self.lambda0, "start", 4, "(4,) lambda")
+        lam0 = validate.finite_array(self.lambda0, "start", 4, "(4,) lambda")
         if lam0.shape != (4,) or (lam0 <= 0).any():
             raise InputError(f"start: lambda0 must be 4 positive ratios, got {lam0.tolist()}")
-        lo = 0.5 * lam0 if self.lower is None else checks.finite_array(self.lower, "bounds lower", 4, "(4,)")
-        hi = 1.5 * lam0 if self.upper is None else checks.finite_array(self.upper, "bounds upper", 4, "(4,)")
+        lo = 0.5 * lam0 if self.lower is None else validate.finite_array(self.lower, "bounds lower", 4, "(4,)")
+        hi = 1.5 * lam0 if self.upper is None else validate.finite_array(self.upper, "bounds upper", 4, "(4,)")
         if lo.shape != (4,) or hi.shape != (4,):
             raise InputError("bounds: expected 4 lower and 4 upper values")
         if (lo > hi).any():
@@ -186,7 +187,7 @@ class DesignProblem:
         compiled_path = self._compiled_path()
         for lo in range(0, lams.shape[0], per):
             if compiled_path:  # the compiled worst-best minimum of the maps (kernels.gfni_compiled; exact)
-                from .kernels.gfni_compiled import worst_best_min_3d
+                from ..kernels.gfni_compiled import worst_best_min_3d
 
                 out[lo:lo + per] = worst_best_min_3d(self.lfni_maps(lams[lo:lo + per]), *map(int, self.window_samples))
                 continue
@@ -204,7 +205,7 @@ class DesignProblem:
         """:meth:`lfni_maps` by the compiled kernels: the value-only LFNI of every design on the grid
         axes (``workspace.distance_lfni_grid_T``, the vectorised z-beta-gamma kernel, exact: the
         reference's operations); equal to the NumPy path bit for bit (tested)."""
-        from .workspace import _tables, distance_lfni_grid_T
+        from ..analysis.workspace import _tables, distance_lfni_grid_T
 
         model = self._template
         D, G = lams.shape[0], self._points.shape[0]
@@ -370,7 +371,7 @@ def flatness(problem: DesignProblem, lam, radius: float = 0.01, samples: int = 2
     """How flat GFNI is around lam: GFNI of random designs within +-radius (relative) of lam."""
     if not isinstance(problem, DesignProblem):
         raise InputError(f"problem: expected a DesignProblem, got {type(problem).__name__}")
-    lam = checks.finite_array(lam, "lambda", 4, "(4,) lambda")
+    lam = validate.finite_array(lam, "lambda", 4, "(4,) lambda")
     if lam.shape != (4,) or (lam <= 0).any():
         raise InputError(f"lambda: expected 4 positive ratios, got {lam.tolist()}")
     try:
@@ -453,7 +454,7 @@ class ModelDesignProblem:
 
     def evaluate(self, x):
         """(lfni map on the grid (+inf where unreachable or a constraint fails everywhere), constraint report)."""
-        from .workspace import evaluate_workspace
+        from ..analysis.workspace import evaluate_workspace
 
         try:
             wmap = evaluate_workspace(self.model(x), self.grid, self.max_memory)

@@ -21,12 +21,13 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
-from . import checks, indices
-from .errors import InputError, ResourceLimitError, require_memory
+from .. import validate
+from . import indices
+from ..errors import InputError, ResourceLimitError, require_memory
 from .indices import LocalIndices, checked_subsets, counterpart_errors_T, counterpart_subsets, indices_from_T
 from .kinematics import closure_failed_T, kinematic_state_T, reachability_T
-from .kernels.backend import compiled
-from .model import Manipulator, WorkspaceSettings
+from ..kernels.backend import compiled
+from ..model import Manipulator, WorkspaceSettings
 
 #: Reachability flags (bits of :attr:`WorkspaceMap.reason`).
 STROKE, SINGULAR, JOINT_LIMIT, CLOSURE = 1, 2, 4, 8
@@ -108,9 +109,9 @@ class PoseGrid:
     step: np.ndarray
 
     def __post_init__(self):
-        lo = checks.finite_array(self.lower, "grid lower", None, "(n,)")
-        hi = checks.finite_array(self.upper, "grid upper", None, "(n,)")
-        st = checks.finite_array(self.step, "grid step", None, "(n,)")
+        lo = validate.finite_array(self.lower, "grid lower", None, "(n,)")
+        hi = validate.finite_array(self.upper, "grid upper", None, "(n,)")
+        st = validate.finite_array(self.step, "grid step", None, "(n,)")
         if not (lo.ndim == hi.ndim == st.ndim == 1 and lo.shape == hi.shape == st.shape):
             raise InputError(f"grid: lower, upper and step must be lists of the same length n, got lengths {lo.size}, {hi.size}, {st.size}")
         if (st <= 0).any():
@@ -182,7 +183,7 @@ class PoseGrid:
         return w
 
     def _window_samples(self, size) -> np.ndarray:
-        size = checks.finite_array(size, "window", self.n, f"({self.n},) pose units")
+        size = validate.finite_array(size, "window", self.n, f"({self.n},) pose units")
         if (size < 0).any():
             raise InputError(f"window: sizes must be >= 0, got {size.tolist()}")
         w = _steps(size, self.step, "window") + 1
@@ -219,7 +220,7 @@ class PoseEvaluation:
 
 
 def _reachability_T(model: Manipulator, state: dict) -> tuple[np.ndarray, np.ndarray]:
-    """Stroke violations (m, N) and passive-joint limit violations (N,): :func:`redkin.kinematics.reachability_T`."""
+    """Stroke violations (m, N) and passive-joint limit violations (N,): :func:`redkin.analysis.kinematics.reachability_T`."""
     return reachability_T(model, state)
 
 
@@ -269,9 +270,9 @@ def evaluate_poses(model: Manipulator, p, subsets=None, max_memory=None) -> Pose
     """Local indices and reachability at poses p (..., n) (one batched call).
 
     subsets : counterparts, each n distinct 0-based legs (default: every n-subset, as
-    :func:`~redkin.indices.local_indices`). max_memory : as in :func:`evaluate_workspace` (the estimate is checked before the work).
+    :func:`~redkin.analysis.indices.local_indices`). max_memory : as in :func:`evaluate_workspace` (the estimate is checked before the work).
     """
-    p = checks.poses(p, model.parameterisation)
+    p = validate.poses(p, model.parameterisation)
     subsets = counterpart_subsets(model.m, model.n) if subsets is None else checked_subsets(subsets, model.m, model.n)
     batch = p.shape[:-1]
     N = math.prod(batch)
@@ -396,11 +397,11 @@ def worst_best(values: np.ndarray, grid: PoseGrid, window_samples) -> GFNIResult
     if w.shape != (grid.n,) or (w < 1).any() or (w > np.array(grid.shape)).any():
         raise InputError(f"window samples: expected {grid.n} counts from 1 to the grid shape {grid.shape}, got {w.tolist()}")
     if grid.n == 3 and compiled() and values.size <= SMALL_MAP:  # one call costs less than three
-        from .kernels.gfni_compiled import window_max_3d
+        from ..kernels.gfni_compiled import window_max_3d
 
         W = window_max_3d(np.ascontiguousarray(values), int(w[0]), int(w[1]), int(w[2]))
     elif compiled():  # van Herk per axis (NaN as +inf; maxima exact: the same values)
-        from .kernels.gfni_compiled import sliding_max
+        from ..kernels.gfni_compiled import sliding_max
 
         W = sliding_max(values, w)
     else:
@@ -497,7 +498,7 @@ def _distance_consts(model: Manipulator) -> tuple:
 
 
 def _tables(model: Manipulator, subsets) -> tuple:
-    """:func:`redkin.indices._kernel_tables` of the model's weights and ``subsets``, once per model."""
+    """:func:`redkin.analysis.indices._kernel_tables` of the model's weights and ``subsets``, once per model."""
     from .indices import _kernel_tables
 
     key = ("tables", tuple(map(tuple, subsets)))
@@ -511,18 +512,18 @@ def distance_lfni_values_T(model: Manipulator, pT: np.ndarray, A: np.ndarray, B:
                            lean: bool = False) -> np.ndarray:
     """LFNI (D, N) of D designs of the model's legs with joint centres A, B (D, m, 3) at pT (3, N), by the
     fused compiled kernels (the reference's operations; ``lean``: the lean form, 1e-14 relative);
-    ``tables`` from :func:`redkin.indices._kernel_tables` (n = 3). The z-beta-gamma pose: the
+    ``tables`` from :func:`redkin.analysis.indices._kernel_tables` (n = 3). The z-beta-gamma pose: the
     vectorised kernel :func:`redkin.kernels.lfni_zbg.zbg_lfni_T`, trig and frames included; any other
     pose its frames."""
-    from .core.linalg import SINGULAR_RTOL
-    from .kernels import lfni as K
-    from .kernels.backend import apply_threads, readonly
+    from ..core.linalg import SINGULAR_RTOL
+    from ..kernels import lfni as K
+    from ..kernels.backend import apply_threads, readonly
 
     _, _, tool, lo, hi, base, plat = _distance_consts(model)
     A, B = np.ascontiguousarray(A, float), np.ascontiguousarray(B, float)
     apply_threads(pT.shape[1] * A.shape[0])
     if indices.fused_frames(model):
-        from .kernels.lfni_zbg import zbg_lfni_T
+        from ..kernels.lfni_zbg import zbg_lfni_T
 
         return zbg_lfni_T(pT[0], pT[1], pT[1], pT[2], pT[2], False, A, B, tool, lo, hi, base, plat,  # angles: trig inside
                           *tables, SINGULAR_RTOL, not lean)
@@ -535,9 +536,9 @@ def distance_lfni_grid_T(model: Manipulator, axes, A: np.ndarray, B: np.ndarray,
     """LFNI (D, N) of D designs (joint centres A, B (D, m, 3)) of a z-beta-gamma model on the grid
     axes[0] x axes[1] x axes[2] in C order, by :func:`redkin.kernels.lfni_zbg.zbg_lfni_T` with the
     trig of the axes only (no pose array); equal to :func:`distance_lfni_values_T` of its meshgrid."""
-    from .core.linalg import SINGULAR_RTOL
-    from .kernels.backend import apply_threads
-    from .kernels.lfni_zbg import zbg_lfni_T
+    from ..core.linalg import SINGULAR_RTOL
+    from ..kernels.backend import apply_threads
+    from ..kernels.lfni_zbg import zbg_lfni_T
 
     _, _, tool, lo, hi, base, plat = _distance_consts(model)
     z, beta, gamma = (np.ascontiguousarray(a, float) for a in axes)
@@ -585,7 +586,7 @@ def _slab_rows(grid: PoseGrid) -> int:
 def gfni_stream_bytes(model: Manipulator, grid: PoseGrid, window_samples, keep_windows: bool) -> float:
     """Peak memory [bytes] of :func:`gfni_streaming`: the accumulator's reduced planes, one slab of
     LFNI values and its poses (n + 1 floats per pose), and the temporaries of one evaluation chunk."""
-    from .kernels.gfni import StreamingWorstBest
+    from ..kernels.gfni import StreamingWorstBest
 
     plane = max(1, math.prod(grid.shape[1:]))
     slab = min(grid.size, _slab_rows(grid) * plane)
@@ -604,8 +605,8 @@ def gfni_streaming(model: Manipulator, grid: PoseGrid | None = None, window=None
     progress : optional callable(poses) called after each slab. keep_windows : keep every window
     value (default: when at most KEEP_WINDOWS_MAX). max_memory : as :func:`evaluate_workspace`.
     """
-    from .kernels.backend import hot_path
-    from .kernels.gfni import StreamingWorstBest
+    from ..kernels.backend import hot_path
+    from ..kernels.gfni import StreamingWorstBest
 
     grid = workspace_grid(model, grid)
     if window is None:

@@ -17,10 +17,10 @@ from typing import ClassVar
 
 import numpy as np
 
-from . import checks
-from .core.rotations import matrix_T
-from .chains.motion import DerivedMotion, PoseDescription, XYZRxRyRz
-from .errors import InputError
+from .. import validate
+from ..core.rotations import matrix_T
+from ..chains.motion import DerivedMotion, PoseDescription, XYZRxRyRz
+from ..errors import InputError
 
 
 @dataclass(frozen=True)
@@ -48,7 +48,7 @@ class PoseParameterisation:
 
         InputError (naming ``pose``) unless p is finite numbers of shape (..., n).
         """
-        p = checks.poses(p, self)
+        p = validate.poses(p, self)
         batch = p.shape[:-1]
         r, R, J_r, J_w = self.frames_T(p.reshape(-1, self.n).T)
         return (
@@ -320,8 +320,8 @@ def central_up_motion_T(motion: DerivedMotion, p):
     J_r, J_w (3, n, N): d/ds (R e_z, 0), d/dalpha (X x r, X), d/dbeta (Rx(alpha) Y x r, Rx(alpha) Y), status (N,)
     int8: 0, singular where cos beta = 0 (the U joint's axes aligned: a constraint singularity, as the
     general path's rank test), non_finite where p is not finite. NaN where status != 0."""
-    from .chains.solve import NON_FINITE, SINGULAR
-    from .core.rotations import cross
+    from ..chains.solve import NON_FINITE, SINGULAR
+    from ..core.rotations import cross
 
     p = np.asarray(p, dtype=float)
     k = {name: motion.independent.index(name) for name in ("s", "alpha", "beta")}

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import checks
-from .errors import InputError, NoUsableDataError
+from .. import validate
+from ..errors import InputError, NoUsableDataError
 from .indices import TIE_RTOL, attains_minimum, counterpart_subsets, first_minimiser, force_legs  # noqa: F401 (TIE_RTOL documented here)
 from .workspace import REASONS, PoseGrid, evaluate_workspace, workspace_grid
 
@@ -89,7 +89,7 @@ def _window_region(grid: PoseGrid, window, points: np.ndarray | None) -> np.ndar
     """
     hint = f"(lower, upper), two poses of {grid.n} coordinates"
     try:
-        lo, hi = (checks.finite_array(w, "window", grid.n, f"({grid.n},)") for w in window)
+        lo, hi = (validate.finite_array(w, "window", grid.n, f"({grid.n},)") for w in window)
     except (TypeError, ValueError) as exc:
         raise InputError(f"window: expected {hint}" + (f" ({exc})" if isinstance(exc, ValueError) else "")) from None
     if lo.shape != (grid.n,) or hi.shape != (grid.n,):
@@ -124,7 +124,7 @@ def control_bytes_per_sample(m: int, n: int, s: int) -> int:
 def control_modes(model, grid: PoseGrid | None = None, window=None, max_memory=None) -> ControlModeMap:
     """Eq. (35) over the reachable grid samples (restricted to ``window`` = (lower, upper) if given).
 
-    max_memory : as in :func:`redkin.workspace.evaluate_workspace`, checked before any allocation.
+    max_memory : as in :func:`redkin.analysis.workspace.evaluate_workspace`, checked before any allocation.
     Raises InputError (naming ``window``) for a window outside the grid, NoUsableDataError when
     no reachable sample is counted.
     """
@@ -278,8 +278,8 @@ def trajectory_schedule(model, t, poses, criterion: str = "E") -> TrajectorySche
     if criterion not in CRITERIA:
         raise InputError(f"criterion: expected one of {', '.join(CRITERIA)}, got {criterion!r}")
     par = model.parameterisation
-    p = checks.poses(poses, par, "poses")
-    t = checks.finite_array(t, "t", None, "(T,) [s]")
+    p = validate.poses(poses, par, "poses")
+    t = validate.finite_array(t, "t", None, "(T,) [s]")
     if t.ndim != 1 or p.ndim != 2 or p.shape[0] != t.size:
         raise InputError(f"t, poses: expected t (T,) [s] and poses (T, {model.n}), got shapes {t.shape}, {p.shape}")
     if t.size < 1:
