@@ -58,7 +58,7 @@ class StreamingWorstBest:
 
     @staticmethod
     def bytes(shape, window_samples, keep_windows: bool = False) -> float:
-        """Memory [bytes] of the accumulator: (w0 + 1) reduced planes (+ every window value if kept)."""
+        """Memory [bytes] of the accumulator: (w0 + 1) reduced planes, one transient (+ every window value if kept)."""
         w = np.asarray(window_samples, int).reshape(-1)
         plane = float(np.prod([k - v + 1 for k, v in zip(shape[1:], w[1:])]))
         rows = shape[0] - w[0] + 1
