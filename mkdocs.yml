@@ -74,6 +74,7 @@ nav:
           - Workspace and GFNI: api/workspace.md
           - Design: api/design.md
           - Simulation and control: api/simulation.md
+          - The paper's machine: api/cases.md
           - Joint chains: api/chains.md
           - Design-space exploration: api/explore.md
           - Kernels: api/kernels.md

@@ -16,7 +16,8 @@ import numpy as np
 from scipy.optimize import fsolve
 
 from redkin import inverse_kinematics, load_model, tcp_position
-from redkin.analysis.simulation import JointErrorModel, paper_strategies, paper_trajectory, simulate_trajectory, simulate_workspace
+from redkin.analysis.simulation import JointErrorModel, simulate_trajectory, simulate_workspace
+from redkin.cases.paper import paper_strategies, paper_trajectory
 
 
 def naive_solve_seconds(model, poses, legs, dq):

@@ -14,17 +14,17 @@ from redkin.analysis.control import control_bytes_per_sample, control_modes
 from redkin.design import DesignProblem, design_bytes, flatness, optimize_design
 from redkin.errors import InputError, NoUsableDataError, ResourceLimitError
 from redkin.analysis.kinematics import inverse_kinematics, kinematic_state
-from redkin.model import from_design_vector
+from redkin.cases.paper import from_design_vector
 from redkin.analysis.simulation import (
     EXCLUDED_COUNTERPART,
     EXCLUDED_STROKE,
     Strategy,
     monte_carlo_bytes,
-    paper_trajectory,
     perturbed_tcp_errors,
     simulate_trajectory,
     simulate_workspace,
 )
+from redkin.cases.paper import paper_trajectory
 from redkin.analysis.workspace import (
     GFNI_BYTES_PER_SAMPLE,
     PoseGrid,

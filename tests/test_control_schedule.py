@@ -12,7 +12,7 @@ from redkin.analysis.control import trajectory_schedule
 from redkin.errors import InputError, NoUsableDataError
 from redkin.analysis.indices import force_legs, local_indices
 from redkin.io import load_model, shipped_models
-from redkin.analysis.simulation import trajectory_samples
+from redkin.cases import trajectory_samples
 
 #: A planar 4-RRR path in its own coordinates (x [m], y [m], phi [rad]); the last waypoint lies
 #: outside the workspace box (x = -0.3 < -0.2) and out of reach.

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from redkin.design import LAMBDA0, LAMBDA_PAPER, DesignProblem, optimize_design
-from redkin.model import from_design_vector
+from redkin.cases.paper import from_design_vector
 from redkin.analysis.workspace import gfni
 
 

@@ -10,7 +10,7 @@ import pytest
 
 from redkin.design import DesignProblem, ModelDesignProblem, optimize_design
 from redkin.io import ModelFileError, design_problem, load_model, model_from_toml, model_to_toml
-from redkin.model import family_points
+from redkin.cases.paper import family_points
 from redkin.analysis.workspace import evaluate_workspace
 
 

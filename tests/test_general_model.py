@@ -133,7 +133,7 @@ def test_writer_round_trip_keeps_every_field(models, name):
 def test_paper_machines_as_chains_take_the_accelerator_path_with_identical_numbers(models, name):
     """A, B re-described joint by joint (RPU, UPU, UPR, UPU, conventions' axes) with the explicit z-beta-gamma
     pattern load to today's kernels: every number bit-identical; the derived motion of the same legs equals it."""
-    from redkin.model import from_design_vector
+    from redkin.cases.paper import from_design_vector
     from test_model_io_reliability import assert_models_equal
 
     lam = {"A": [0.6, 0.4, 1.2, 0.7], "B": [0.90, 0.60, 1.54, 0.40]}[name]

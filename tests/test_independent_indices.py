@@ -26,7 +26,7 @@ def test_tcp_error_gains_batched_equals_explicit_inverse(B, rng):
 def test_argmin_legs_are_zero_based_and_none_where_unreachable(A, rng):
     """The best counterpart's legs, 0-based (issue #20: one numbering in the API); None where the pose
     is unreachable: a stroke violated (conventions: q_i in [0.48, 0.80] m) or every counterpart singular."""
-    from redkin.model import from_design_vector
+    from redkin.cases.paper import from_design_vector
 
     p = random_poses(A, rng, 6)
     li = local_indices(A, p)

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from redkin.errors import InputError, NoUsableDataError
-from redkin.analysis.simulation import paper_strategies, simulate_trajectory, simulate_workspace
+from redkin.analysis.simulation import simulate_trajectory, simulate_workspace
+from redkin.cases.paper import paper_strategies
 
 REACHABLE = ([0.5, -0.1, -0.15], [0.6, 0.0, -0.05])  # every q_i of A inside [0.48, 0.80] m here
 

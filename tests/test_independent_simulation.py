@@ -11,7 +11,8 @@ import pytest
 from redkin.analysis.control import control_modes
 from redkin.analysis.indices import counterpart_subsets, local_indices
 from redkin.analysis.kinematics import kinematic_state
-from redkin.analysis.simulation import JointErrorModel, Strategy, paper_strategies, paper_trajectory, simulate_workspace
+from redkin.analysis.simulation import JointErrorModel, Strategy, simulate_workspace
+from redkin.cases.paper import paper_strategies, paper_trajectory
 
 SUBSETS = counterpart_subsets(4, 3)
 FORCE = {s: ({0, 1, 2, 3} - set(s)).pop() + 1 for s in SUBSETS}  # 1-based force chain of each subset

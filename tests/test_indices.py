@@ -8,7 +8,7 @@ import pytest
 from conftest import random_poses
 from redkin.analysis.indices import classical_indices, counterpart_subsets, force_legs, local_indices, tcp_error_gains
 from redkin.analysis.kinematics import kinematic_state
-from redkin.model import from_design_vector
+from redkin.cases.paper import from_design_vector
 
 
 def test_E_matches_explicit_inverse(A, B, hexa8, rng):

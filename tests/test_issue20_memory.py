@@ -157,6 +157,7 @@ def test_the_simulations_write_their_nan_outputs_in_pieces(monkeypatch):
     1.9 GB of `simulate trajectory B --runs 1000 --samples 10000` on a loaded machine); the pieces
     give the same NaN array."""
     from redkin.analysis import simulation
+    from redkin.cases import paper
     from redkin.io import load_model
 
     big = 20_000  # elements: more in one call is what main does with the (S, runs, T, 3) output
@@ -168,7 +169,7 @@ def test_the_simulations_write_their_nan_outputs_in_pieces(monkeypatch):
 
     monkeypatch.setattr(simulation, "FILL_PIECE", 1000, raising=False)
     B = load_model("B")
-    t, poses = simulation.paper_trajectory(B.windows["paper"], 401)
+    t, poses = paper.paper_trajectory(B.windows["paper"], 401)
     monkeypatch.setattr(np, "full", guarded)
     sim = simulation.simulate_trajectory(B, poses, t, runs=3)  # out: 8 strategies x 3 runs x 401 x 3 = 28872
     monkeypatch.undo()

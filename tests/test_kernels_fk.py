@@ -15,7 +15,8 @@ import redkin
 from redkin.kernels import set_backend
 from redkin.kernels.backend import readonly
 from redkin.analysis.kinematics import FK_STATUS, forward_kinematics, inverse_kinematics, least_squares_pose
-from redkin.analysis.simulation import paper_strategies, paper_trajectory, simulate_trajectory, simulate_workspace
+from redkin.analysis.simulation import simulate_trajectory, simulate_workspace
+from redkin.cases.paper import paper_strategies, paper_trajectory
 
 
 @pytest.fixture(autouse=True)

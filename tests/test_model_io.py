@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from redkin.io import ModelFileError, load_model, model_from_toml, model_to_toml, shipped_models
-from redkin.model import Leg, Manipulator, design_vector, from_design_vector
+from redkin.model import Leg, Manipulator
+from redkin.cases.paper import design_vector, from_design_vector
 
 
 def test_shipped_models_match_the_design_vector_constructor(A, B):

@@ -558,7 +558,7 @@ def test_writer_escapes_text_and_keys(A):
 
 
 def test_design_vector_constructor_front_door():
-    from redkin.model import from_design_vector
+    from redkin.cases.paper import from_design_vector
 
     lam = [0.6, 0.4, 1.2, 0.7]
     for kw, message in [

@@ -10,12 +10,11 @@ from redkin.analysis.simulation import (
     JointErrorModel,
     Strategy,
     linear_rms,
-    paper_strategies,
-    paper_trajectory,
     perturbed_tcp_errors,
     simulate_trajectory,
     simulate_workspace,
 )
+from redkin.cases.paper import paper_strategies, paper_trajectory
 
 WINDOWS = {"A": ([0.5, -0.1, -0.15], [0.6, 0.0, -0.05]), "B": ([0.55, -0.05, -0.2], [0.65, 0.05, -0.1])}
 

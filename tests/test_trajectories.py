@@ -10,8 +10,9 @@ import pytest
 from redkin import cli
 from redkin.io import ModelFileError, load_model, model_from_toml, model_to_toml, read_trajectory_csv, write_trajectory_csv
 from redkin.model import ModelError, TrajectorySpec
-from redkin.analysis.simulation import (JointErrorModel, Strategy, interpolate_waypoints, linear_rms, paper_trajectory,
-                               simulate_trajectory, trajectory_samples)
+from redkin.analysis.simulation import JointErrorModel, Strategy, interpolate_waypoints, linear_rms, simulate_trajectory
+from redkin.cases.paper import paper_trajectory
+from redkin.cases import trajectory_samples
 
 TK = np.array([0.0, 0.7, 1.5, 3.0])
 PK = np.array([[0.0, 0.0, 0.0], [0.04, -0.02, 0.05], [0.01, 0.03, -0.04], [-0.03, 0.0, 0.02]])
@@ -79,6 +80,18 @@ def test_paper_eq33_generator_equals_the_old_paper_trajectory(name):
     eq33 = np.stack((lo[0] + 0.025 * t, 0.5 * (lo[1] + hi[1]) + 0.05 * np.sin(np.pi * t),
                      0.5 * (lo[2] + hi[2]) + 0.05 * np.cos(np.pi * t)), axis=-1)
     assert np.allclose(p, eq33, rtol=0, atol=1e-15) and t[-1] == 4.0
+
+
+def test_every_generator_a_model_file_may_name_has_its_function():
+    """The model layer checks the names (TRAJECTORY_GENERATORS), redkin.cases maps them to functions
+    (GENERATORS): the same names, and each function moves as many coordinates as the model layer says."""
+    from redkin.cases import GENERATORS
+    from redkin.model import TRAJECTORY_GENERATORS
+
+    assert set(GENERATORS) == set(TRAJECTORY_GENERATORS)
+    for name, coordinates in TRAJECTORY_GENERATORS.items():
+        t, p = GENERATORS[name](([0.5] + [-0.1] * (len(coordinates) - 1), [0.6] + [0.1] * (len(coordinates) - 1)), 5, 4.0)
+        assert t.shape == (5,) and p.shape == (5, len(coordinates))
 
 
 def test_named_trajectory_gives_the_numbers_of_the_default_eq33(capsys):

@@ -1,6 +1,6 @@
 """Regenerate the shipped model files (run from the repository root: python tools/make_model_files.py).
 
-A and B come from the design vectors of the paper through redkin.model.from_design_vector;
+A and B come from the design vectors of the paper through redkin.cases.paper.from_design_vector;
 hexa8 is an illustrative user-defined 6-DOF design. tests/test_model_io_reliability.py runs
 ``--check`` (compare only, exit 1 when a file differs from what this script writes), so a stale
 file fails the tests. The check compares every number to a relative 1e-12 (:data:`CHECK_RTOL`; an
@@ -17,7 +17,8 @@ import numpy as np
 sys.path.insert(0, "src")
 
 from redkin.io import load_model, model_to_toml  # noqa: E402
-from redkin.model import JointAxis, Leg, Manipulator, WorkspaceSettings, from_design_vector  # noqa: E402
+from redkin.model import JointAxis, Leg, Manipulator, WorkspaceSettings  # noqa: E402
+from redkin.cases.paper import from_design_vector  # noqa: E402
 from redkin.chains import DerivedMotion, examples  # noqa: E402
 from redkin.chains.gallery import GALLERY  # noqa: E402
 from redkin.model import from_chains  # noqa: E402
@@ -25,7 +26,7 @@ from redkin.model.pose import LocalXYZRxRyRz, XYPhi, XYZFixedAngles  # noqa: E40
 
 HEADER = """redkin model file: SI units (m), angles in rad.
 {what}
-Generated from the design vector with redkin.model.from_design_vector(lambda, l0=0.5);
+Generated from the design vector with redkin.cases.paper.from_design_vector(lambda, l0=0.5);
 tests/test_model_io.py checks that this file and the constructor agree.
 The legs are written as joint chains at the reference pose of [motion]; each is an X-P-Y leg
 actuated along the line of its joint centres, so it loads as the distance leg of the paper

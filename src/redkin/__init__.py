@@ -5,7 +5,8 @@ Layers (each imports only the layers below it; bottom to top):
 ``errors``, ``validate``, ``interrupts``, ``outputs`` (input checks, errors, atomic files) ->
 ``core`` (array kernels) -> ``kernels`` (compiled hot paths) -> ``chains`` (joint chains, know no
 model) -> ``model`` (the immutable manipulator and its poses) -> ``analysis`` (kinematics, indices,
-mobility, workspace, simulation, control) and ``io`` (model files and outputs) -> ``design`` ->
+mobility, workspace, simulation, control) -> ``cases`` (the paper's machine: its family, Eq. 33
+trajectory, Table 5 strategies) -> ``io`` (model files and outputs) -> ``design`` ->
 ``render`` (plots, drawings, tables), ``physics`` (optional, MuJoCo), ``explore`` (design sweeps)
 -> ``report`` -> ``cli``.
 
@@ -30,7 +31,8 @@ if "--multiprocessing-fork" in getattr(_sys, "orig_argv", ()):  # a process a lo
 
 #: public name -> the module that defines it
 _EXPORTS = {
-    **dict.fromkeys(("JointAxis", "Leg", "Manipulator", "WorkspaceSettings", "from_design_vector"), "model"),
+    **dict.fromkeys(("JointAxis", "Leg", "Manipulator", "WorkspaceSettings"), "model"),
+    "from_design_vector": "cases.paper",
     **dict.fromkeys(("XYZFixedAngles", "ZBetaGamma"), "model.pose"),
     **dict.fromkeys(("FK_STATUS", "FKSolution", "forward_kinematics", "inverse_jacobian", "inverse_kinematics",
                      "kinematic_state", "least_squares_pose", "tcp_jacobian", "tcp_position"), "analysis.kinematics"),

@@ -1207,7 +1207,8 @@ def _trajectory(model, args):
     """--trajectory NAME|FILE.csv (default: Eq. (33) in --window, a z-beta-gamma model only) ->
     (t, poses, window dict, trajectory dict or None for the default)."""
     from .io import read_trajectory_csv
-    from .analysis.simulation import paper_trajectory, trajectory_samples
+    from .cases import trajectory_samples
+    from .cases.paper import paper_trajectory
 
     text = args.trajectory
     if text is None:
@@ -1245,7 +1246,8 @@ def cmd_simulate_trajectory(args) -> int:
 
     from .render import tables
     from .errors import require_memory
-    from .analysis.simulation import paper_strategies, simulate_trajectory
+    from .analysis.simulation import simulate_trajectory
+    from .cases.paper import paper_strategies
 
     out = _out_dir(args)
     models = _models(args.models)

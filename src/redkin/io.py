@@ -424,7 +424,7 @@ def _accelerated(leg, parameterisation, reference, doc, origin: str, i: int):
     """A chain leg X-P-Y actuated by its P along the line of the joint centres, under an explicit pattern and
     without joint limits or a named mode, as the distance :class:`Leg` it is (today's kernels, every number
     unchanged); its axes' frames (base or platform) read off the leg's IK on the motion. Else the chain leg."""
-    from .model.manipulator import _axis_frames
+    from .model.forms import axis_frames as _axis_frames
 
     if not isinstance(leg, ChainLeg) or not leg.actuated or leg.mode is not None:
         return leg
@@ -1208,7 +1208,7 @@ def design_builder(model: Manipulator):
         if form == "distance" and model.reference is not None:
             built = built.replace(reference=model.reference)
         if built.design.get("family") == "rpu-upr-2upu" and "lambda" in built.design:
-            from .model import design_vector
+            from .cases.paper import design_vector
             built = built.replace(design={**built.design, "lambda": design_vector(built).tolist()})
         return built
 

@@ -295,7 +295,7 @@ def _fk_codes(status: np.ndarray, accepted: np.ndarray) -> np.ndarray:
     return np.where(accepted, 0, np.where(status > 0, FK_CODE + status, 5)).astype(np.int8)
 
 
-def _window_pair(window, what: str):
+def window_pair(window, what: str):
     """(lower, upper) from ``window``, or InputError naming ``window``."""
     try:
         pair = list(window)
@@ -666,7 +666,7 @@ def simulate_workspace(
     counterpart is singular, or where an exact solve fails, is left out of every statistic and
     counted per reason (``excluded``). Raises NoUsableDataError when no pose is left.
     """
-    lower, upper = _window_pair(window, f"two poses of {model.n} coordinates")
+    lower, upper = window_pair(window, f"two poses of {model.n} coordinates")
     lower, upper = (validate.poses(w, model.parameterisation, "window") for w in (lower, upper))
     if lower.shape != (model.n,) or upper.shape != (model.n,):
         raise InputError(f"window: expected (lower, upper), two poses of {model.n} coordinates, got shapes {lower.shape}, {upper.shape}")
@@ -731,36 +731,7 @@ def simulate_workspace(
                                force_legs=tuple(i for i in range(model.m) if i not in legs))
 
 
-# ---------------------------------------------------------------- Eq. (33): trajectory
-
-
-def paper_trajectory(window, samples: int = 401, duration: float = 4.0) -> tuple[np.ndarray, np.ndarray]:
-    """The trajectory of Eq. (33) in the window (lower, upper) of (z, beta, gamma).
-
-    z = z_min + 0.025 t, beta = mean(beta) + 0.05 sin(pi t), gamma = mean(gamma) + 0.05 cos(pi t),
-    t in [0, duration] s, ``samples`` uniform samples. Returns t (T,) [s], poses (T, 3).
-    """
-    lower, upper = _window_pair(window, "two (z, beta, gamma) poses")
-    lower, upper = (validate.finite_array(w, "window", 3, "(3,) (z, beta, gamma)") for w in (lower, upper))
-    if lower.shape != (3,) or upper.shape != (3,):
-        raise InputError(f"window: expected (lower, upper), two (z, beta, gamma) poses, got shapes {lower.shape}, {upper.shape}")
-    samples = count(samples, "samples", 2, MAX_SAMPLES)
-    try:
-        ok = not isinstance(duration, (bool, np.bool_)) and bool(np.isfinite(duration) and duration > 0)
-    except TypeError:
-        ok = False
-    if not ok:
-        raise InputError(f"duration: expected a positive finite time [s], got {duration!r}")
-    t = np.linspace(0.0, duration, samples)
-    p = np.stack(
-        (
-            lower[0] + 0.025 * t,
-            0.5 * (lower[1] + upper[1]) + 0.05 * np.sin(np.pi * t),
-            0.5 * (lower[2] + upper[2]) + 0.05 * np.cos(np.pi * t),
-        ),
-        axis=-1,
-    )
-    return t, p
+# ---------------------------------------------------------------- trajectories and strategies
 
 
 def interpolate_waypoints(t_knots, poses, t, method: str = "linear") -> np.ndarray:
@@ -784,35 +755,6 @@ def interpolate_waypoints(t_knots, poses, t, method: str = "linear") -> np.ndarr
 
         return CubicSpline(tk, pk, axis=0, bc_type="natural")(t)
     raise InputError(f"interpolation: expected 'linear' or 'cubic', got {method!r}")
-
-
-#: Named trajectory generators: name -> f(window, samples, duration) -> (t (T,), poses (T, n)).
-GENERATORS = {"paper-eq33": paper_trajectory}
-
-
-def trajectory_samples(model: Manipulator, spec, samples: int | None = None, window=None) -> tuple[np.ndarray, np.ndarray]:
-    """Times t (T,) [s] and poses (T, n) of a named trajectory (:class:`redkin.model.TrajectorySpec`).
-
-    samples : uniform time samples (default the spec's). window : (lower, upper) for a generator,
-    overriding the spec's named window (a generator without one needs it). Waypoints: ``samples``
-    uniform times on [t_0, t_K] joined by the waypoints' own times (T >= samples; a grid time within
-    1e-9 of the span of a waypoint's is replaced by it), so the sampled path passes every waypoint.
-    """
-    from ..model import TrajectorySpec
-
-    if not isinstance(spec, TrajectorySpec):
-        raise InputError(f"trajectory: expected a TrajectorySpec (one of model.trajectories), got {type(spec).__name__}")
-    samples = count(spec.samples if samples is None else samples, "samples", 2, MAX_SAMPLES)
-    if spec.generator is not None:
-        if window is None:
-            if spec.window is None:
-                raise InputError(f"trajectory {spec.name!r}: generator {spec.generator} needs a window (give one)")
-            window = model.windows[spec.window]
-        return GENERATORS[spec.generator](window, samples, spec.duration)
-    grid = np.linspace(spec.t[0], spec.t[-1], samples)
-    near = np.abs(grid[:, None] - spec.t[None, :]).min(axis=1) <= 1e-9 * (spec.t[-1] - spec.t[0])
-    t = np.union1d(grid[~near], spec.t)  # every waypoint is a sample (its exact time)
-    return t, interpolate_waypoints(spec.t, spec.poses, t, spec.interpolation)
 
 
 @dataclass(frozen=True)
@@ -841,9 +783,10 @@ class Strategy:
         return first_minimiser(V, sorted(range(len(force)), key=lambda k: force[k]))
 
 
-def paper_strategies(model: Manipulator) -> list[Strategy]:
-    """Table 5 rows: every fixed force chain (m - n = 1) or fixed counterpart, then the
-    switching strategies argmin E, EX, EY, EZ."""
+def all_strategies(model: Manipulator) -> list[Strategy]:
+    """Every strategy redkin compares (the default of :func:`simulate_trajectory`): every fixed force
+    chain (m - n = 1) or fixed counterpart, force chain 1 first, then the switching strategies argmin
+    E, EX, EY, EZ (Sec. 4.1; for the paper's machine the rows of its Table 5)."""
     subsets = counterpart_subsets(model.m, model.n)
     force = force_legs(subsets, model.m)
     rows = []
@@ -925,7 +868,7 @@ class TrajectorySimulation:
 def _strategies(model: Manipulator, strategies) -> tuple[Strategy, ...]:
     """Validated strategies (fixed subsets sorted, directions in 0..2), InputError otherwise."""
     subsets = counterpart_subsets(model.m, model.n)
-    strategies = paper_strategies(model) if strategies is None else strategies
+    strategies = all_strategies(model) if strategies is None else strategies
     try:
         strategies = tuple(strategies)
     except TypeError:
@@ -1089,7 +1032,7 @@ def compare_modes(model: Manipulator, window, n_poses: int = 1000, n_draws: int 
     from .indices import nothing_to_choose
     from ..kernels import compiled
 
-    lower, upper = _window_pair(window, f"two poses of {model.n} coordinates")
+    lower, upper = window_pair(window, f"two poses of {model.n} coordinates")
     lower, upper = (validate.poses(w, model.parameterisation, "window") for w in (lower, upper))
     if lower.shape != (model.n,) or upper.shape != (model.n,) or (lower > upper).any():
         raise InputError(f"window: expected (lower, upper), two poses of {model.n} coordinates with lower <= upper")

@@ -3,7 +3,7 @@
     min_lambda GFNI(lambda)   s.t.  lower <= lambda <= upper          Eq. (30)
 
 lambda = [|a1|, |a2|, |b1|, |b2|] / l0 of the symmetric RPU-UPR-2UPU family
-(:func:`redkin.model.family_points`); l0, l, Theta, stroke, grid and window
+(:func:`redkin.cases.paper.family_points`); l0, l, Theta, stroke, grid and window
 are settings of the :class:`DesignProblem` (Eq. 31). GFNI is piecewise smooth
 (a max over window samples, a min over windows), so the local method is
 derivative-free (Nelder-Mead within the bounds, started at lambda0 as the paper
@@ -24,10 +24,8 @@ from ..analysis import indices
 from ..errors import InputError, NoUsableDataError, require_memory
 from ..analysis.indices import counterpart_subsets
 from ..kernels.backend import compiled
-from ..model import (
-    PAPER_L0, PAPER_STROKE, PAPER_TOOL_LENGTH, PAPER_WORKSPACE, Manipulator, WorkspaceSettings, family_points,
-    from_design_vector,
-)
+from ..model import Manipulator, WorkspaceSettings
+from ..cases.paper import PAPER_L0, PAPER_STROKE, PAPER_TOOL_LENGTH, PAPER_WORKSPACE, family_points, from_design_vector
 from ..analysis.workspace import (
     PoseGrid, chunk_bytes, count, evaluate_poses_T, pose_evaluation_from_T, seed_value, sliding_worst, workspace_bytes_per_sample,
     worst_best,
@@ -92,7 +90,7 @@ def design_bytes(designs: int, samples: int) -> float:
 
 
 def _family_points_fast(lams: np.ndarray, l0: float) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`redkin.model.family_points` of lams (D, 4), the same numbers written in place (a hot path
+    """:func:`redkin.cases.paper.family_points` of lams (D, 4), the same numbers written in place (a hot path
     of the design search); bad input goes to family_points for its error."""
     if not (np.isfinite(lams).all() and (lams > 0).all()):
         return family_points(lams, l0)

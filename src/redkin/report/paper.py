@@ -20,7 +20,8 @@ from ..render import tables
 from ..analysis.control import control_modes
 from ..design import LAMBDA0, DesignProblem, flatness, optimize_design
 from ..io import load_model
-from ..analysis.simulation import JointErrorModel, paper_strategies, paper_trajectory, simulate_trajectory, simulate_workspace
+from ..analysis.simulation import JointErrorModel, simulate_trajectory, simulate_workspace
+from ..cases.paper import paper_strategies, paper_trajectory
 from ..analysis.workspace import PoseGrid, gfni_streaming
 from .study import (Step, Study, _bar, _fig, _window, each_model, fmt_window, gfni_result, mobility_result,
                     model_summary, orientation_result, redundancy_and_classical, run_steps, sim_extra_missing)

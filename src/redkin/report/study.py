@@ -512,11 +512,12 @@ def step_workspace_mc(study: Study, step: Step):
 def trajectory_runs(study: Study, name: str, model, spec):
     """simulate_trajectory of one named trajectory of the model (samples of the settings, the
     model's own coordinates); returns (t, poses, sim)."""
-    from ..analysis.simulation import paper_strategies, simulate_trajectory, trajectory_samples
+    from ..analysis.simulation import all_strategies, simulate_trajectory
+    from ..cases import trajectory_samples
 
     s = study.settings
     t, poses = trajectory_samples(model, spec, s["trajectory_samples"])
-    sim = simulate_trajectory(model, poses, t, paper_strategies(model), s["trajectory_runs"], study.errors, seed=study.seed)
+    sim = simulate_trajectory(model, poses, t, all_strategies(model), s["trajectory_runs"], study.errors, seed=study.seed)
     return t, poses, sim
 
 

@@ -1,0 +1,283 @@
+"""The legs of a model: :class:`Leg` (the distance form: base joint, prismatic actuator, platform
+joint, Sec. 2.1), :class:`ChainLeg` (any chain of joints with one actuated P or R, issue #10) and
+the passive joint axes :class:`JointAxis`. Data and field checks only; how one form converts into
+the other is :mod:`redkin.model.forms`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..chains import Chain
+from ..chains import closed_forms as _cf
+from . import forms
+from .fields import ModelError, frozen_array, implausible_range, is_numeric_tree, number, numbers, show, text
+
+#: Axes per passive joint type.
+JOINT_AXES = {"R": 1, "U": 2, "S": 3}
+AXIS_FRAMES = ("base", "platform")
+#: Two axes of one joint closer to parallel than this (|sin| of their angle) are one axis.
+PARALLEL_TOL = 1e-6
+
+
+@dataclass(frozen=True, eq=False)
+class JointAxis:
+    """A passive joint axis direction: fixed in the base frame or carried by the platform.
+
+    ``frame="base"``: the direction is ``vector`` in the base frame at every pose.
+    ``frame="platform"``: the direction is ``R @ vector`` (a platform-frame axis such as v).
+    ``vector`` (3,) is stored as a unit vector (a vector within a few ulp of unit length is
+    kept as given, so that writing and reading a model returns the same bits).
+    """
+
+    frame: str
+    vector: np.ndarray
+
+    def __post_init__(self):
+        if not isinstance(self.frame, str) or self.frame not in AXIS_FRAMES:
+            raise ModelError("frame", f"expected one of {list(AXIS_FRAMES)}, got {show(self.frame)}")
+        v = numbers(self.vector, "vector", (3,), "3 numbers (a direction)")
+        norm = float(np.linalg.norm(v))
+        if not norm > 1e-12:
+            raise ModelError("vector", f"expected a non-zero direction, got {show(self.vector)}")
+        if abs(norm - 1.0) > 4 * np.finfo(float).eps:
+            v = v / norm
+        object.__setattr__(self, "vector", frozen_array(v))
+
+
+_XYZ = (
+    JointAxis("base", [1, 0, 0]),
+    JointAxis("base", [0, 1, 0]),
+    JointAxis("base", [0, 0, 1]),
+)
+
+
+def _joint_axes(axes, side: str, letter: str, owner: str) -> tuple[JointAxis, ...]:
+    """The axes of one passive joint: none (unknown) or exactly JOINT_AXES[letter] of them."""
+    if isinstance(axes, JointAxis) or not isinstance(axes, (list, tuple)) or not all(
+        isinstance(a, JointAxis) for a in axes
+    ):
+        raise ModelError(side, f"expected a list of JointAxis, got {show(axes)}", owner)
+    axes = tuple(axes)
+    if not axes and letter == "S":
+        axes = _XYZ
+    if axes and len(axes) != JOINT_AXES[letter]:
+        raise ModelError(side, f"a {letter} joint has {JOINT_AXES[letter]} axis(es), got {len(axes)}", owner)
+    for k in range(len(axes)):
+        for j in range(k):
+            a, b = axes[j], axes[k]
+            if a.frame == b.frame and 1.0 - abs(float(a.vector @ b.vector)) < 0.5 * PARALLEL_TOL**2:  # |sin| < tol
+                raise ModelError(
+                    side, f"axes {j + 1} and {k + 1} of the {letter} joint are parallel ({show(a.vector)})", owner
+                )
+    return axes
+
+
+@dataclass(frozen=True, eq=False)
+class Leg:
+    """One chain B_i - A_i with a prismatic actuator between two passive joints.
+
+    Attributes
+    ----------
+    name : str, one line, unique within a model.
+    joints : str, three letters read from the base to the platform, e.g. "RPU", "UPU",
+        "UPS": base joint (R/U/S), the actuated P, platform joint (R/U/S).
+    base_point : (3,) [m] B_i in the base frame.
+    platform_point : (3,) [m] A_i in the platform frame (a_i = R A_i, Eq. 7).
+    stroke : (2,) [m] actuator length limits [q_min, q_max], 0 < q_min < q_max.
+    base_axes, platform_axes : JointAxis tuples, one per joint axis (1 for R, 2 for U,
+        3 for S; S defaults to the base x, y, z), or empty when unknown. Used by the screw
+        mobility check only. Two axes of one joint in one frame must not be parallel.
+    label : str or None, the name a publication gives the chain (e.g. "UPR"); "" means None.
+    base_cone_max, platform_cone_max : float or None [rad], in (0, pi]; passive-joint limits:
+        the largest angle between the leg axis w_i and the base z axis (at B_i), resp. the
+        platform w axis (at A_i).
+    """
+
+    name: str
+    joints: str
+    base_point: np.ndarray
+    platform_point: np.ndarray
+    stroke: np.ndarray
+    base_axes: tuple[JointAxis, ...] = ()
+    platform_axes: tuple[JointAxis, ...] = ()
+    label: str | None = None
+    base_cone_max: float | None = None
+    platform_cone_max: float | None = None
+
+    def __post_init__(self):
+        text(self.name, "name", empty=False, one_line=True)
+        where = f"leg {self.name!r}"
+        if not isinstance(self.joints, str) or not (
+            len(self.joints) == 3 and self.joints[1].upper() == "P"
+            and self.joints[0].upper() in JOINT_AXES and self.joints[2].upper() in JOINT_AXES
+        ):
+            raise ModelError(
+                "joints",
+                "expected three letters base-P-platform with R, U or S at the ends "
+                f"(e.g. 'RPU', 'UPU', 'UPS'), got {show(self.joints)}",
+                where,
+            )
+        j = self.joints.upper()
+        object.__setattr__(self, "joints", j)
+        object.__setattr__(self, "base_point", frozen_array(numbers(self.base_point, "base", (3,), "3 numbers [m]", where)))
+        object.__setattr__(
+            self, "platform_point", frozen_array(numbers(self.platform_point, "platform", (3,), "3 numbers [m]", where))
+        )
+        stroke = numbers(self.stroke, "stroke", (2,), "[lo, hi] with 0 < lo < hi [m]", where)
+        if not 0 < stroke[0] < stroke[1]:
+            raise ModelError("stroke", f"expected [lo, hi] with 0 < lo < hi [m], got {show(stroke)}", where)
+        implausible_range(stroke, "m", self.stroke, "stroke", where)
+        object.__setattr__(self, "stroke", frozen_array(stroke))
+        for side, letter in (("base_axes", j[0]), ("platform_axes", j[2])):
+            object.__setattr__(self, side, _joint_axes(getattr(self, side), side, letter, where))
+        if self.label is not None:
+            label = text(self.label, "label", where, one_line=True)
+            object.__setattr__(self, "label", label or None)
+        for lim in ("base_cone_max", "platform_cone_max"):
+            value = getattr(self, lim)
+            if value is not None:
+                angle = number(value, lim, "an angle in (0, pi] [rad]", where)
+                if not 0 < angle <= np.pi:
+                    raise ModelError(lim, f"expected an angle in (0, pi] [rad], got {show(value)}", where)
+                object.__setattr__(self, lim, angle)
+
+    @property
+    def has_axes(self) -> bool:
+        """Whether every passive joint axis is given (needed by the screw check)."""
+        return bool(self.base_axes) and bool(self.platform_axes)
+
+    def to_chain(self, home_R, home_r) -> Chain:
+        """The equivalent joint chain (base joint, P along B A, platform joint) with the platform at
+        (home_R, home_r) as its reference configuration; the P coordinate's value is the length q [m].
+
+        InputError when the joint axes are not given (they are needed to write the chain);
+        :func:`redkin.model.forms.leg_chain`.
+        """
+        return forms.leg_chain(self, home_R, home_r)
+
+    @property
+    def actuator_unit(self) -> str:
+        """The actuator's unit: a distance leg's actuator is a length [m]."""
+        return "m"
+
+
+#: The joint letters of a chain leg's joints (rigid links are "rigid").
+CHAIN_JOINT_TYPES = ("R", "P", "U", "S", "C", "rigid")
+
+
+def _coordinate_joints(chain: Chain) -> list[int]:
+    """0-based joint index of every coordinate of ``chain``."""
+    return [j for j, joint in enumerate(chain.joints) for _ in range(joint.n_coords)]
+
+
+@dataclass(frozen=True, eq=False)
+class ChainLeg:
+    """A leg written as a chain of joints from the base to the platform (issue #10).
+
+    Attributes
+    ----------
+    name : str, one line, unique within a model.
+    chain : :class:`redkin.chains.Chain`, joints at the reference configuration (the platform at the
+        model's reference pose), ``actuated`` the coordinate of its actuated joint (a P or an R), or
+        None for a passive leg that only constrains the platform. A closed-form IK is attached
+        when the joints form a leg class that has one (:func:`redkin.chains.with_closed_form`).
+    range : (2,) [m for a P actuator, rad for an R actuator] actuator range [lo, hi], lo < hi; None
+        for a passive leg.
+    limits : (k, 2) [m or rad] or None, limits [lo, hi] of every joint value (the actuated one
+        included; +-inf where a coordinate has none).
+    mode : str or None, the working mode's name (e.g. "elbow up"); the branch itself is the one
+        through the reference configuration, and IK stays on it.
+    label : str or None, the name a publication gives the chain.
+    """
+
+    name: str
+    chain: Chain
+    range: np.ndarray | None = None
+    limits: np.ndarray | None = None
+    mode: str | None = None
+    label: str | None = None
+
+    def __post_init__(self):
+        text(self.name, "name", empty=False, one_line=True)
+        where = f"leg {self.name!r}"
+        if not isinstance(self.chain, Chain):
+            raise ModelError("joints", f"expected a joint chain (redkin.chains.Chain), got {show(self.chain)}", where)
+        chain = _cf.with_closed_form(self.chain)
+        object.__setattr__(self, "chain", chain)
+        if not [j for j in chain.joints if j.n_coords]:
+            raise ModelError("joints", "expected at least one joint with a coordinate between the base and the platform", where)
+        k = chain.n_coords
+        if chain.actuated is None:
+            if self.range is not None:
+                raise ModelError("range", f"a passive leg (no actuated joint) has no actuator range, got {show(self.range)}", where)
+        else:
+            joint = chain.joints[_coordinate_joints(chain)[chain.actuated]]
+            if joint.letter not in ("P", "R"):
+                raise ModelError(
+                    f"joints[{_coordinate_joints(chain)[chain.actuated] + 1}].actuated",
+                    f"the actuated joint must be a P or an R, got a {joint.letter}", where,
+                )
+            unit = self.actuator_unit
+            rng = numbers(self.range, "range", (2,), f"[lo, hi] with lo < hi [{unit}]", where)
+            if not rng[0] < rng[1]:
+                raise ModelError("range", f"expected [lo, hi] with lo < hi [{unit}], got {show(rng)}", where)
+            implausible_range(rng, unit, self.range, "range", where)
+            # A slider's value is a position on its axis (any sign); the P of a distance leg is the
+            # distance of the joint centres (q = |r + R A - B|), a length: 0 < lo.
+            cf = chain.closed_form
+            if isinstance(cf, _cf.DistanceIK) and chain.actuated == len(cf.base_axes) and not rng[0] > 0:
+                raise ModelError("range", f"the actuated P of this {chain.letters} leg is the distance of its joint centres: "
+                                 f"expected [lo, hi] with 0 < lo < hi [m], got {show(rng)}", where)
+            object.__setattr__(self, "range", frozen_array(rng))
+        if self.limits is not None:
+            lim = np.array(self.limits, dtype=float) if is_numeric_tree(self.limits) else None
+            if lim is None or lim.shape != (k, 2) or np.isnan(lim).any() or not (lim[:, 0] <= lim[:, 1]).all():
+                raise ModelError("limits", f"expected {k} pairs [lo, hi] with lo <= hi (one per joint coordinate), got {show(self.limits)}", where)
+            object.__setattr__(self, "limits", frozen_array(lim))
+        for key in ("mode", "label"):
+            value = getattr(self, key)
+            if value is not None:
+                object.__setattr__(self, key, text(value, key, where, one_line=True) or None)
+
+    @property
+    def actuated(self) -> bool:
+        """Whether the leg has an actuator (False: a passive, constraining leg)."""
+        return self.chain.actuated is not None
+
+    @property
+    def actuator_kind(self) -> str | None:
+        """'P' or 'R' (None for a passive leg)."""
+        return None if self.chain.actuated is None else self.chain.primitives[self.chain.actuated].letter
+
+    @property
+    def actuator_unit(self) -> str | None:
+        """'m' for a P actuator, 'rad' for an R actuator (None for a passive leg)."""
+        return {"P": "m", "R": "rad", None: None}[self.actuator_kind]
+
+    @property
+    def joints(self) -> str:
+        """The chain as a publication writes it (e.g. 'PRS', 'UPS')."""
+        return self.chain.letters
+
+    @property
+    def constrains(self) -> bool:
+        """Whether the leg, its actuator free, constrains the platform (fewer than 6 coordinates)."""
+        return self.chain.n_coords < 6
+
+    def distance_form(self, axis_frames) -> "Leg | None":
+        """The equivalent distance :class:`Leg` (the accelerator) when this is an X-P-Y leg actuated by its P
+        along the line of the joint centres with a range 0 < lo < hi and no joint limits, else None
+        (:func:`redkin.model.forms.distance_fields`).
+
+        axis_frames : the frame ('base' or 'platform') of each passive axis, base then platform joint, or
+        None when some axis is carried by neither (then the Leg has no axes: no screw check by the Leg).
+        """
+        fields = forms.distance_fields(self, axis_frames)
+        if fields is None:
+            return None
+        for side in ("base_axes", "platform_axes"):
+            fields[side] = tuple(JointAxis(frame, vector) for frame, vector in fields[side])
+        return Leg(**fields)
