@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..core.frozen import Frozen
 from ..errors import InputError
 from .joints import Joint
 from .se3 import adjoint, compose
@@ -40,7 +41,7 @@ def _home_frame(R, r, where: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 @dataclass(frozen=True, eq=False)
-class Chain:
+class Chain(Frozen):
     """One leg: joints from the base to the platform, the home frame M and the actuated coordinate.
 
     Attributes

@@ -21,6 +21,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from ..core.frozen import Frozen
 from ..core.rotations import cross
 from ..errors import InputError
 from .se3 import compose, rodrigues
@@ -49,7 +50,7 @@ def _unit(value, what: str) -> np.ndarray:
     return v
 
 
-class Joint:
+class Joint(Frozen):
     """Interface of every joint type (see the module docstring)."""
 
     letter: ClassVar[str]

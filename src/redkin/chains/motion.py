@@ -43,6 +43,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from ..core.frozen import Frozen
 from ..core.linalg import inverse_or_singular_T
 from ..core.rotations import rot_x, rot_y, rot_z
 from ..errors import InputError
@@ -195,7 +196,7 @@ class MotionSolution:
 
 
 @dataclass(frozen=True, eq=False)
-class DerivedMotion:
+class DerivedMotion(Frozen):
     """The motion of a platform constrained by legs, parameterised by named coordinates.
 
     description : the 6-D :class:`PoseDescription`; independent : the n names of p, in order;

@@ -10,7 +10,9 @@ Modules, each importing only the ones above it in this list (and the layers belo
 - ``settings``: :class:`WorkspaceSettings`, named trajectories (:class:`TrajectorySpec`), the design table.
 - ``manipulator``: :class:`Manipulator`, its checks, :func:`from_chains`.
 
-A model is built, and checked, once: every invariant holds in memory. Algorithms never modify a model; they live in :mod:`redkin.analysis` and above. This layer imports
+A model is built, and checked, once: every invariant holds in memory, and a copy for another process
+(pickle, Dask) restores the checked state without checking again (:class:`redkin.core.frozen.Frozen`).
+Algorithms never modify a model; they live in :mod:`redkin.analysis` and above. This layer imports
 only the layers below it: ``errors``, ``validate``, ``core``, ``kernels`` and ``chains``. The public
 names of the modules are re-exported here (``from redkin.model import Manipulator, ZBetaGamma``).
 The paper's machine family (``from_design_vector``, ``PAPER_*``) is :mod:`redkin.cases.paper`.

@@ -7,7 +7,8 @@ from 1) and whose ``detail`` says the rule and the value given (:func:`show` wri
 file would). Numbers must be real numbers: booleans, strings and None are refused, never coerced.
 
 A model's objects are checked once, by their constructors, and stored normalised (read-only arrays
-and mappings, tuples): no other path makes one.
+and mappings, tuples): no other path makes one. A copy for another process restores that checked
+state without checking again (:class:`redkin.core.frozen.Frozen`, the base of every model dataclass).
 """
 
 from __future__ import annotations

@@ -12,6 +12,7 @@ import numpy as np
 
 from ..chains import Chain
 from ..chains import closed_forms as _cf
+from ..core.frozen import Frozen
 from . import forms
 from .fields import ModelError, frozen_array, implausible_range, is_numeric_tree, number, numbers, show, text
 
@@ -23,7 +24,7 @@ PARALLEL_TOL = 1e-6
 
 
 @dataclass(frozen=True, eq=False)
-class JointAxis:
+class JointAxis(Frozen):
     """A passive joint axis direction: fixed in the base frame or carried by the platform.
 
     ``frame="base"``: the direction is ``vector`` in the base frame at every pose.
@@ -76,7 +77,7 @@ def _joint_axes(axes, side: str, letter: str, owner: str) -> tuple[JointAxis, ..
 
 
 @dataclass(frozen=True, eq=False)
-class Leg:
+class Leg(Frozen):
     """One chain B_i - A_i with a prismatic actuator between two passive joints.
 
     Attributes
@@ -174,7 +175,7 @@ def _coordinate_joints(chain: Chain) -> list[int]:
 
 
 @dataclass(frozen=True, eq=False)
-class ChainLeg:
+class ChainLeg(Frozen):
     """A leg written as a chain of joints from the base to the platform (issue #10).
 
     Attributes

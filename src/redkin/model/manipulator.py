@@ -10,7 +10,8 @@ Every invariant of a model is checked when it is built (here, not in the file lo
 breaks one cannot exist in memory: a violation raises :class:`~redkin.model.fields.ModelError` naming
 the field. Beyond the field checks, building a model with chain legs, passive legs or a derived motion
 computes (once) what the analyses rely on: the legs' kernel forms (:mod:`redkin.model.forms`), that the
-motion and every leg close at the nominal pose, and the screw check's DOF.
+motion and every leg close at the nominal pose, and the screw check's DOF. A copy for another process
+(pickle, Dask) restores that checked state without computing it again (:class:`~redkin.core.frozen.Frozen`).
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from .. import validate
 from ..chains import Chain, DerivedMotion, platform_dof
 from ..chains import closed_forms as _cf
 from ..chains.ik import leg_ik
+from ..core.frozen import Frozen
 from ..errors import InputError
 from . import forms
 from .fields import ModelError, as_table, frozen_array, numbers, safe_name, show, text
@@ -34,7 +36,7 @@ from .settings import WorkspaceSettings, design_table, trajectory_spec
 
 
 @dataclass(frozen=True, eq=False)
-class Manipulator:
+class Manipulator(Frozen):
     """A redundantly actuated parallel manipulator (immutable; every invariant checked here).
 
     Attributes
@@ -63,6 +65,10 @@ class Manipulator:
     design : mapping, optional provenance: family (str), lambda (tuple of ratios), l0 [m].
     trajectories : mapping name -> :class:`TrajectorySpec` (or its [trajectories.NAME] table): named
         trajectories, a generator such as "paper-eq33" (Eq. 33) or waypoints with times.
+
+    Only the constructor makes a model (:meth:`replace` calls it too), so every model in memory passed
+    every check. A pickle or a deep copy restores the checked state, derived fields included (kernel
+    forms, DOF), without running the checks again (:class:`~redkin.core.frozen.Frozen`).
     """
 
     name: str
@@ -241,14 +247,6 @@ class Manipulator:
             return 0.5 * (self.workspace.lower + self.workspace.upper)
         raise InputError(f"model {self.name!r}: no named pose and no workspace to start from")
 
-    def __reduce__(self):  # picklable (the mapping fields are read-only proxies): rebuilt, hence re-checked
-        from dataclasses import fields
-
-        kw = {f.name: getattr(self, f.name) for f in fields(self) if f.init}
-        for key in ("poses", "windows", "design", "trajectories"):
-            kw[key] = dict(kw[key])
-        return (_rebuild_manipulator, (kw,))
-
     def replace(self, **changes) -> "Manipulator":
         """A new model with some fields changed (this one is left as is).
 
@@ -264,10 +262,6 @@ class Manipulator:
             changes["trajectories"] = {k: (spec if spec.window is None or spec.window in changes["windows"]
                                            else replace(spec, window=None)) for k, spec in self.trajectories.items()}
         return replace(self, **changes)
-
-
-def _rebuild_manipulator(kw: dict) -> Manipulator:
-    return Manipulator(**kw)
 
 
 def _general_checks(model: Manipulator) -> None:

@@ -10,6 +10,7 @@ from typing import Mapping
 
 import numpy as np
 
+from ..core.frozen import Frozen
 from .fields import ModelError, as_table, frozen_array, number, numbers, safe_name, show, text
 from .pose import PoseParameterisation
 
@@ -26,7 +27,7 @@ DESIGN_CONSTRAINTS = ("min_reachable", "max_travel", "max_lfni")
 
 
 @dataclass(frozen=True, eq=False)
-class WorkspaceSettings:
+class WorkspaceSettings(Frozen):
     """Study settings of the reachable-space grid (Sec. 2.3, 3.1; conventions.md).
 
     lower, upper : (n,) pose box in pose units [m or rad], lower <= upper.
@@ -84,7 +85,7 @@ MAX_TRAJECTORY_SAMPLES = 1_000_000
 
 
 @dataclass(frozen=True, eq=False)
-class TrajectorySpec:
+class TrajectorySpec(Frozen):
     """One named trajectory of a model ([trajectories.NAME]), validated against the model.
 
     Either a generator: ``generator`` (a name of :data:`TRAJECTORY_GENERATORS`, e.g. "paper-eq33",
