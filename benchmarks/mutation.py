@@ -111,8 +111,11 @@ TARGETS = {
     "control": ("src/redkin/control.py", ("redkin.control",),
                 ("test_simulation.py", "test_control_schedule.py", "test_issue20_mutation_gaps.py")),
     "physics": ("src/redkin/physics/experiments.py", ("redkin.physics",), ("test_physics.py",)),
-    "io": ("src/redkin/io.py", ("redkin.io",),
-           ("test_model_io.py", "test_model_io_reliability.py", "test_design_general.py", "test_issue20_mutation_gaps.py")),
+    "io.toml_read": ("src/redkin/io/toml_read.py", ("redkin.io",),
+                     ("test_model_io.py", "test_model_io_reliability.py", "test_design_general.py", "test_issue20_mutation_gaps.py")),
+    "io.toml_write": ("src/redkin/io/toml_write.py", ("redkin.io",), ("test_model_io.py", "test_model_io_reliability.py")),
+    "io.bounds": ("src/redkin/io/bounds.py", ("redkin.io",), ("test_issue20_modelfiles.py", "test_model_io_reliability.py")),
+    "io.trajectory_csv": ("src/redkin/io/trajectory_csv.py", ("redkin.io",), ("test_issue20_csv.py", "test_trajectories.py")),
     # ---- the newer modules (issue 20): chains/, kernels/, explore/, design
     "chains.joints": ("src/redkin/chains/joints.py", ("redkin.chains.joints",),
                       ("test_chains_joints.py", "test_issue20_mutation_gaps.py", "test_chains_recognise.py",
@@ -157,8 +160,9 @@ TARGETS = {
 #: --modules shortcuts: the modules of issue 9 and the newer ones of issue 20 (with control, io, simulation).
 GROUPS = {
     "all": tuple(TARGETS),
-    "older": ("kinematics", "indices", "workspace", "simulation", "control", "physics", "io"),
-    "newer": tuple(t for t in TARGETS if "." in t) + ("design", "control", "io", "simulation"),
+    "older": ("kinematics", "indices", "workspace", "simulation", "control", "physics", "io.toml_read", "io.toml_write",
+              "io.bounds", "io.trajectory_csv"),
+    "newer": tuple(t for t in TARGETS if "." in t) + ("design", "control", "simulation"),
 }
 
 BINOP = {ast.Add: ast.Sub, ast.Sub: ast.Add, ast.Mult: ast.Div, ast.Div: ast.Mult, ast.FloorDiv: ast.Div,

@@ -10,7 +10,7 @@ import sys
 
 import pytest
 
-import redkin.io as rio
+import redkin.io.trajectory_csv as rio  # the module that reads the bounds (monkeypatched below)
 from redkin.io import ModelFileError, load_model, model_from_toml, model_to_toml, read_trajectory_csv
 
 GOOD = "t,x,y,gamma\n0,0,0,0\n1,0.01,0,0\n"

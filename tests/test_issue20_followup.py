@@ -6,10 +6,11 @@ from pathlib import Path
 
 import pytest
 
+import redkin
 from redkin import io
 from redkin.io import ModelFileError, load_model
 
-SHIPPED = Path(io.__file__).parent / "models"
+SHIPPED = Path(redkin.__file__).parent / "models"
 
 
 def _with_source(tmp_path, line, name="m.toml"):
@@ -93,7 +94,7 @@ def _rk(*args, cwd, timeout=120, **kw):
     import os
     import subprocess
     import sys
-    env = dict(os.environ, PYTHONPATH=str(Path(io.__file__).parents[1]))
+    env = dict(os.environ, PYTHONPATH=str(Path(redkin.__file__).parents[1]))
     return subprocess.run([sys.executable, "-m", "redkin.cli", *args], cwd=cwd, env=env, capture_output=True,
                           text=True, timeout=timeout, **kw)
 
@@ -136,7 +137,7 @@ def test_a_signal_during_the_first_imports_is_one_line_not_a_traceback(tmp_path,
     import subprocess
     import sys
     sig = getattr(signal, sig_name)
-    env = dict(os.environ, PYTHONPATH=str(Path(io.__file__).parents[1]))
+    env = dict(os.environ, PYTHONPATH=str(Path(redkin.__file__).parents[1]))
     bad = []
     for delay in (0.0, 0.0, 0.0, 0.01, 0.02, 0.04, 0.08, 0.15, 0.3):
         proc = subprocess.Popen([sys.executable, "-m", "redkin.cli", "models"], cwd=tmp_path, env=env, text=True,
@@ -164,7 +165,7 @@ def test_import_redkin_is_light_and_its_public_names_load_on_use():
             "assert callable(m); assert set(redkin.__all__) <= set(dir(redkin)); assert redkin.io.load_model is load_model; "
             "assert not hasattr(redkin, 'nope'); print('ok')")
     run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
-                         env={**__import__("os").environ, "PYTHONPATH": str(Path(io.__file__).parents[1])})
+                         env={**__import__("os").environ, "PYTHONPATH": str(Path(redkin.__file__).parents[1])})
     assert run.stdout.strip() == "ok", run.stderr
 
 

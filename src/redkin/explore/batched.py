@@ -45,7 +45,8 @@ class DesignPoints:
     @classmethod
     def of(cls, model):
         from ..errors import InputError
-        from ..io import _path_targets, design_form, model_to_dict
+        from ..io import design_form, model_to_dict
+        from ..io.design_variables import _path_targets
 
         variables = dict(model.design.get("variables") or {})
         if not variables or not model.is_explicit_distance or design_form(model) != "distance":

@@ -1,0 +1,484 @@
+"""Model files: a manipulator as a TOML file (SI units, radians); every field in docs/model-files.md.
+
+Layout (see ``redkin/models/A.toml``, ``3-PRS-UPS.toml``)::
+
+    name = "A"                       # required; A-Z a-z 0-9 . _ + - (it goes into file names)
+    description = "..."; source = "..."   # the publication
+    parameterisation = "z-beta-gamma"     # an explicit pattern, or instead:
+    [motion]    pattern = "..." + reference = [...]  |  description = "xyz-RxRyRz" + independent + reference
+    tool = [0, 0, 0.2]               # [m] platform frame
+    theta = [1, 1, 1, 1]             # optional, Eq. (23), one positive weight per leg
+    [design]    family / lambda / l0 (optional provenance)
+    [workspace] lower / upper / step / window   (optional, pose units; the steps divide the box)
+    [poses]     home = [...]         # named nominal poses
+    [windows]   paper = { lower = [...], upper = [...] }   # named pose windows inside the box
+    [trajectories] paper = { generator = "paper-eq33", window = "paper" }  |  NAME = { t = [...],
+                poses = [[...], ...], interpolation = "linear" | "cubic", samples = 401 }
+    [[legs]]    name, joints ("RPU"), base [m], platform [m], stroke [m] (0 < lo < hi),
+                label, base_axes / platform_axes = [{frame, vector}],
+                base_cone_max / platform_cone_max [rad] in (0, pi]
+                -- or a chain: name, label, mode, range, platform, joints = [{type, point, axis(es),
+                value, actuated, limits}, ...] base to platform (a passive leg has no actuated joint)
+
+Every field is validated on loading, before any work: numbers must be numbers (never a
+string or a boolean), of the right count and finite. An error is one :class:`ModelFileError`
+line naming the file and the field path, legs and list entries counted from 1, e.g.
+``A.toml: legs[2].base: expected 3 numbers [m], got [false, true, false]``.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import tomllib
+from importlib import resources
+
+import numpy as np
+
+from ..errors import InputError
+from ..chains import Chain, DerivedMotion
+from ..chains.joints import Cylindrical, Prismatic, Revolute, Rigid, Spherical, Universal
+from ..model import ChainLeg, JointAxis, Leg, Manipulator, ModelError, WorkspaceSettings, numbers, show
+from ..pose import DESCRIPTIONS, PARAMETERISATIONS, DerivedPose
+from ..workspace import PoseGrid
+from .bounds import check_counterparts, check_document_bounds, check_text_bounds, read_model_bytes
+from .files import ModelFileError
+
+TOP_KEYS = ("name", "description", "source", "parameterisation", "motion", "tool", "theta", "design", "workspace", "poses", "windows", "trajectories", "legs")
+LEG_KEYS = ("name", "label", "joints", "base", "platform", "stroke", "base_axes", "platform_axes", "base_cone_max", "platform_cone_max")
+CHAIN_LEG_KEYS = ("name", "label", "mode", "range", "platform", "joints")
+JOINT_KEYS = {
+    "R": ("type", "point", "axis", "value", "actuated", "limits"),
+    "P": ("type", "axis", "value", "actuated", "limits"),
+    "U": ("type", "point", "axes", "value", "limits"),
+    "S": ("type", "point", "axes", "value", "limits"),
+    "C": ("type", "point", "axis", "value", "limits"),
+    "rigid": ("type",),
+}
+MOTION_KEYS = ("pattern", "reference", "description", "independent")
+LEG_REQUIRED = ("joints", "base", "platform", "stroke")
+WORKSPACE_KEYS = ("lower", "upper", "step", "window")
+WINDOW_KEYS = ("lower", "upper")
+AXIS_KEYS = ("frame", "vector")
+
+
+def shipped_models() -> list[str]:
+    """Names of the models bundled with redkin (``A``, ``B``, ...)."""
+    return sorted(p.name[:-5] for p in resources.files("redkin.models").iterdir() if p.name.endswith(".toml"))
+
+
+def load_model(name_or_path: str | os.PathLike) -> Manipulator:
+    """A shipped model by name (``"A"``, ``"B"``) or a model file by path.
+
+    Raises :class:`ModelFileError` (a ``ValueError``) naming the file and the field for anything
+    that is not a valid model file (missing, a directory, unreadable, not UTF-8 TOML, bad field).
+    """
+    choices = ", ".join(shipped_models())
+    if isinstance(name_or_path, os.PathLike):
+        name_or_path = os.fspath(name_or_path)
+    if not isinstance(name_or_path, str):
+        raise ModelFileError(f"model: expected a shipped model name ({choices}) or a file path, got {show(name_or_path)}")
+    text = name_or_path
+    if not text.strip():
+        raise ModelFileError(f"model: expected a shipped model name ({choices}) or a file path, got an empty name")
+    if text in shipped_models():
+        resource = resources.files("redkin.models") / f"{text}.toml"
+        return model_from_toml(resource.read_text(encoding="utf-8"), origin=f"shipped model {text}")
+    data = read_model_bytes(text, choices)
+    try:
+        body = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ModelFileError(f"{text}: not a UTF-8 text file (byte {exc.start}); a model file is TOML text") from None
+    return model_from_toml(body, origin=text)
+
+
+def _key(k) -> str:
+    """A table key as it may appear in a field path (quoted when it is not a plain name)."""
+    return k if isinstance(k, str) and re.fullmatch(r"[A-Za-z0-9_+.-]{1,64}", k) else show(k, 40)
+
+
+def _fail(origin: str, field: str, detail: str):
+    raise ModelFileError(f"{origin}: {field}: {detail}")
+
+
+def _require(table: dict, key: str, origin: str, where: str):
+    if key not in table:
+        _fail(origin, where, f"missing required field '{key}'")
+    return table[key]
+
+
+def _table(value, origin: str, where: str, expected: str) -> dict:
+    if not isinstance(value, dict):
+        _fail(origin, where, f"expected {expected}, got {show(value)}")
+    return value
+
+
+def _unknown(table: dict, allowed, origin: str, where: str):
+    extra = sorted((k for k in table if k not in allowed), key=str)
+    if extra:
+        _fail(origin, where, f"unknown field(s) {extra}; allowed: {list(allowed)}")
+
+
+def _relabel(origin: str, prefix: str, exc: ModelError):
+    """A ModelError of a part (leg, axis) as a file error at ``prefix.field``."""
+    raise ModelFileError(f"{origin}: {prefix}.{exc.field}: {exc.detail}") from None
+
+
+def _axes(value, origin: str, where: str) -> tuple[JointAxis, ...]:
+    form = "a list of {frame = 'base'|'platform', vector = [x, y, z]}"
+    if not isinstance(value, list):
+        _fail(origin, where, f"expected {form}, got {show(value)}")
+    out = []
+    for k, axis in enumerate(value, start=1):
+        at = f"{where}[{k}]"
+        _table(axis, origin, at, "{frame = 'base'|'platform', vector = [x, y, z]}")
+        _unknown(axis, AXIS_KEYS, origin, at)
+        for key in AXIS_KEYS:
+            _require(axis, key, origin, at)
+        try:
+            out.append(JointAxis(axis["frame"], axis["vector"]))
+        except ModelError as exc:
+            _relabel(origin, at, exc)
+    return tuple(out)
+
+
+def _leg(doc, i: int, origin: str) -> Leg:
+    where = f"legs[{i}]"
+    _table(doc, origin, where, "a [[legs]] table")
+    _unknown(doc, LEG_KEYS, origin, where)
+    for key in LEG_REQUIRED:
+        _require(doc, key, origin, where)
+    axes = {side: _axes(doc.get(side, []), origin, f"{where}.{side}") for side in ("base_axes", "platform_axes")}
+    try:
+        return Leg(
+            name=doc.get("name", f"chain {i}"),
+            joints=doc["joints"],
+            base_point=doc["base"],
+            platform_point=doc["platform"],
+            stroke=doc["stroke"],
+            label=doc.get("label"),
+            base_cone_max=doc.get("base_cone_max"),
+            platform_cone_max=doc.get("platform_cone_max"),
+            **axes,
+        )
+    except ModelError as exc:
+        _relabel(origin, where, exc)
+
+
+def _joint(doc, origin: str, where: str):
+    """One joint table -> (Joint, values (k,), actuated bool, limits (k, 2) or None)."""
+    _table(doc, origin, where, "a joint table {type = 'R'|'P'|'U'|'S'|'C'|'rigid', ...}")
+    kind = _require(doc, "type", origin, where)
+    if not isinstance(kind, str) or kind not in JOINT_KEYS:
+        _fail(origin, f"{where}.type", f"unknown joint type {show(kind)}; expected one of {list(JOINT_KEYS)}")
+    if "actuated" in doc and kind not in ("R", "P"):
+        _fail(origin, f"{where}.actuated", f"only an R or a P joint can be actuated, not a {'rigid link' if kind == 'rigid' else kind}")
+    _unknown(doc, JOINT_KEYS[kind], origin, where)
+    for key in ("axis",):  # a zero direction, named here rather than by the joint type
+        if key in doc:
+            try:
+                v = numbers(doc[key], key, (3,), "3 numbers (a direction)")
+            except ModelError as exc:
+                _fail(origin, f"{where}.{key}", exc.detail)
+            if not np.linalg.norm(v) > 0:
+                _fail(origin, f"{where}.{key}", f"expected a non-zero direction, got {show(doc[key])}")
+    try:
+        if kind == "R":
+            joint = Revolute(numbers(_require(doc, "point", origin, where), "point", (3,), "3 numbers [m]"),
+                             numbers(_require(doc, "axis", origin, where), "axis", (3,), "3 numbers (a direction)"))
+        elif kind == "P":
+            joint = Prismatic(numbers(_require(doc, "axis", origin, where), "axis", (3,), "3 numbers (a direction)"))
+        elif kind == "C":
+            joint = Cylindrical(numbers(_require(doc, "point", origin, where), "point", (3,), "3 numbers [m]"),
+                                numbers(_require(doc, "axis", origin, where), "axis", (3,), "3 numbers (a direction)"))
+        elif kind == "U":
+            joint = Universal(numbers(_require(doc, "point", origin, where), "point", (3,), "3 numbers [m]"),
+                              tuple(numbers(_require(doc, "axes", origin, where), "axes", (2, 3), "2 directions [[x, y, z], [x, y, z]]")))
+        elif kind == "S":
+            point = numbers(_require(doc, "point", origin, where), "point", (3,), "3 numbers [m]")
+            joint = Spherical(point, tuple(numbers(doc["axes"], "axes", (3, 3), "3 directions"))) if "axes" in doc else Spherical(point)
+        else:
+            joint = Rigid()
+        k = joint.n_coords
+        if "value" in doc:
+            shape = () if k == 1 else (k,)
+            values = numbers(doc["value"], "value", shape, "a number [m or rad]" if k == 1 else f"{k} numbers [m or rad]").reshape(k)
+        else:
+            values = np.zeros(k)
+        limits = None
+        if "limits" in doc:
+            lim = doc["limits"]
+            arr = np.array(lim, dtype=float) if isinstance(lim, list) and all(isinstance(x, (int, float, list)) and not isinstance(x, bool) for x in lim) else None
+            if arr is not None and k == 1 and arr.shape == (2,):
+                arr = arr[None]
+            if arr is None or arr.shape != (k, 2) or np.isnan(arr).any() or not (arr[:, 0] <= arr[:, 1]).all():
+                raise ModelError("limits", f"expected [lo, hi] per coordinate ({k}) with lo <= hi [m or rad], got {show(lim)}")
+            limits = arr
+        actuated = doc.get("actuated", False)
+        if not isinstance(actuated, bool):
+            raise ModelError("actuated", f"expected true or false, got {show(actuated)}")
+    except ModelError as exc:
+        _fail(origin, f"{where}.{exc.field}", exc.detail)
+    except InputError as exc:  # inconsistent axes (zero, parallel, coplanar) from the joint types
+        _fail(origin, where, str(exc).split(": ", 1)[-1] if ": " in str(exc) else str(exc))
+    return joint, values, actuated, limits
+
+
+def _chain_leg(doc, i: int, origin: str, home) -> ChainLeg:
+    """A [[legs]] table whose ``joints`` is a list of joint tables (base to platform)."""
+    where = f"legs[{i}]"
+    _unknown(doc, CHAIN_LEG_KEYS, origin, where)
+    name = doc.get("name", f"leg {i}")
+    joints_doc = doc["joints"]
+    if not joints_doc:
+        _fail(origin, f"{where}.joints", "expected one or more joint tables from the base to the platform")
+    parts = [_joint(j, origin, f"{where}.joints[{k}]") for k, j in enumerate(joints_doc, start=1)]
+    joints = tuple(p[0] for p in parts)
+    actuated = [k for k, p in enumerate(parts) if p[2]]
+    if len(actuated) > 1:
+        _fail(origin, f"{where}.joints", f"expected at most one actuated joint, got {len(actuated)} (joints {[k + 1 for k in actuated]})")
+    offsets = np.cumsum([0] + [j.n_coords for j in joints])
+    coord = int(offsets[actuated[0]]) if actuated else None
+    home_R, home_r = home
+    last = joints[-1]
+    if last.letter != "-":
+        point = getattr(last, "point", None)
+        if point is None:
+            _fail(origin, f"{where}.joints", "the chain does not reach the platform: it ends with a P joint; "
+                  "end it with {type = 'rigid'} (the platform fixed to the slider) or a joint at the platform point")
+        if "platform" not in doc:
+            _fail(origin, where, "missing required field 'platform' (the platform point [m], platform frame, where the "
+                  "last joint sits), or end the chain with {type = 'rigid'}")
+        try:
+            A = numbers(doc["platform"], "platform", (3,), "3 numbers [m]")
+        except ModelError as exc:
+            _fail(origin, f"{where}.platform", exc.detail)
+        a0 = home_r + home_R @ A
+        gap = float(np.linalg.norm(a0 - point))
+        if gap > 1e-9:
+            _fail(origin, f"{where}.joints", f"the chain does not reach the platform: its last joint at {show(point.tolist())} "
+                  f"is {gap:.6g} m from the platform point {show(a0.tolist())} at the reference configuration")
+    limits = None
+    if any(p[3] is not None for p in parts):
+        limits = np.concatenate([p[3] if p[3] is not None else np.tile([-np.inf, np.inf], (j.n_coords, 1))
+                                 for p, j in zip(parts, joints)], axis=0)
+    try:
+        chain = Chain(joints, home_R, home_r, name=name if isinstance(name, str) else "leg", actuated=coord,
+                      home_values=np.concatenate([p[1] for p in parts]))
+        return ChainLeg(name, chain, doc.get("range"), limits, doc.get("mode"), doc.get("label"))
+    except ModelError as exc:
+        _relabel(origin, where, exc)
+    except InputError as exc:
+        _fail(origin, f"{where}.joints", str(exc))
+
+
+def _accelerated(leg, parameterisation, reference, doc, origin: str, i: int):
+    """A chain leg X-P-Y actuated by its P along the line of the joint centres, under an explicit pattern and
+    without joint limits or a named mode, as the distance :class:`Leg` it is (today's kernels, every number
+    unchanged); its axes' frames (base or platform) read off the leg's IK on the motion. Else the chain leg."""
+    from ..model import _axis_frames
+
+    if not isinstance(leg, ChainLeg) or not leg.actuated or leg.mode is not None:
+        return leg
+    from ..chains.closed_forms import DistanceIK
+
+    if not isinstance(leg.chain.closed_form, DistanceIK):
+        return leg
+    poses = [np.asarray(reference, float)]
+    for key in ("poses",):
+        for v in (doc.get(key) or {}).values() if isinstance(doc.get(key), dict) else ():
+            try:
+                poses.append(numbers(v, key, (parameterisation.n,), "pose"))
+            except ModelError:
+                pass
+    ws = doc.get("workspace")
+    if isinstance(ws, dict):
+        try:
+            lo = numbers(ws.get("lower"), "lower", (parameterisation.n,), "pose")
+            hi = numbers(ws.get("upper"), "upper", (parameterisation.n,), "pose")
+            poses += [lo + 0.3 * (hi - lo), lo + 0.8 * (hi - lo)]
+        except ModelError:
+            pass
+    frames = _axis_frames(leg, parameterisation, np.array(poses))
+    try:
+        return leg.distance_form(frames) or leg if frames is not None else leg
+    except ModelError as exc:
+        _relabel(origin, f"legs[{i}]", exc)
+
+
+def _motion(doc, origin: str):
+    """[motion] -> ('pattern', parameterisation, reference or None) or ('derived', description, independent, reference)."""
+    _table(doc, origin, "motion", "a table: { pattern = '...', reference = [...] } or "
+           "{ description = 'xyz-RxRyRz', independent = [...], reference = [6 numbers] }")
+    _unknown(doc, MOTION_KEYS, origin, "motion")
+    if "pattern" in doc:
+        if "description" in doc or "independent" in doc:
+            _fail(origin, "motion", "give either pattern (an explicit motion) or description + independent (a derived one), not both")
+        pat = doc["pattern"]
+        if not isinstance(pat, str) or pat not in PARAMETERISATIONS:
+            _fail(origin, "motion.pattern", f"unknown name {show(pat)}; expected one of {sorted(PARAMETERISATIONS)}")
+        par = PARAMETERISATIONS[pat]()
+        ref = doc.get("reference")
+        return par, ref
+    desc = _require(doc, "description", origin, "motion")
+    if not isinstance(desc, str) or desc not in DESCRIPTIONS:
+        _fail(origin, "motion.description", f"unknown pose description {show(desc)}; expected one of {sorted(DESCRIPTIONS)}")
+    description = DESCRIPTIONS[desc]()
+    ind = _require(doc, "independent", origin, "motion")
+    names = description.coordinates
+    if not isinstance(ind, list) or not 1 <= len(ind) <= 6 or not all(isinstance(c, str) and c in names for c in ind) or len(set(ind)) != len(ind):
+        _fail(origin, "motion.independent", f"expected 1 to 6 distinct names of {list(names)}, got {show(ind)}")
+    try:
+        ref = numbers(_require(doc, "reference", origin, "motion"), "reference", (6,), f"6 numbers {list(names)}")
+    except ModelError as exc:
+        _fail(origin, "motion.reference", exc.detail)
+    return (description, tuple(ind)), ref
+
+
+def _workspace(doc, origin: str) -> WorkspaceSettings:
+    _table(doc, origin, "workspace", "a table with " + ", ".join(WORKSPACE_KEYS))
+    _unknown(doc, WORKSPACE_KEYS, origin, "workspace")
+    return WorkspaceSettings(**{k: _require(doc, k, origin, "workspace") for k in WORKSPACE_KEYS})
+
+
+def _windows(doc, origin: str) -> dict:
+    _table(doc, origin, "windows", "a table of name = { lower = [...], upper = [...] }")
+    out = {}
+    for key, w in doc.items():
+        at = f"windows.{_key(key)}"
+        _table(w, origin, at, "{ lower = [...], upper = [...] }")
+        _unknown(w, WINDOW_KEYS, origin, at)
+        out[key] = tuple(_require(w, k, origin, at) for k in WINDOW_KEYS)
+    return out
+
+
+def _trajectories(doc, origin: str) -> dict:
+    _table(doc, origin, "trajectories", "a table of name = { generator = ... } or { t = [...], poses = [[...], ...] }")
+    for key, w in doc.items():
+        _table(w, origin, f"trajectories.{_key(key)}", "{ generator = ..., window = ... } or { t = [...], poses = [[...], ...] }")
+    return dict(doc)
+
+
+def _check_grid(ws: WorkspaceSettings, origin: str):
+    """The workspace grid rule of :class:`redkin.workspace.PoseGrid` (steps divide the box and
+    the window, 0 a sample where the box straddles it), applied at load time."""
+    try:
+        PoseGrid.from_settings(ws)
+    except ValueError as exc:
+        _fail(origin, "workspace.step", str(exc))
+    try:
+        PoseGrid.from_settings(ws).window_samples(ws.window)
+    except ValueError as exc:
+        _fail(origin, "workspace.window", str(exc))
+
+
+def model_from_toml(text: str, origin: str = "<string>") -> Manipulator:
+    """Parse a model file's text; errors name ``origin`` and the field."""
+    if not isinstance(text, str):
+        raise ModelFileError(f"{origin}: expected the TOML text of a model file, got {show(text)}")
+    check_text_bounds(text, origin)
+    try:
+        doc = tomllib.loads(text)
+    except (tomllib.TOMLDecodeError, ValueError) as exc:  # ValueError: an integer of > 4300 digits
+        raise ModelFileError(f"{origin}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ModelFileError(f"{origin}: not valid TOML: arrays or tables nested too deeply") from None
+    return model_from_dict(doc, origin)
+
+
+def model_from_dict(doc: dict, origin: str = "<dict>") -> Manipulator:
+    """Build a model from the parsed TOML structure; errors name ``origin`` and the field path."""
+    if not isinstance(doc, dict):
+        raise ModelFileError(f"{origin}: expected a table of model fields, got {show(doc)}")
+    check_document_bounds(doc, origin)
+    _unknown(doc, TOP_KEYS, origin, "model")
+    name = _require(doc, "name", origin, "model")
+    legs_doc = _require(doc, "legs", origin, "model")
+    if not isinstance(legs_doc, list) or not legs_doc:
+        _fail(origin, "legs", f"expected one or more [[legs]] tables, got {show(legs_doc)}")
+    reference = None
+    derived = None
+    if "motion" in doc:
+        if "parameterisation" in doc:
+            _fail(origin, "motion", "give either parameterisation (the old name of an explicit pattern) or [motion], not both")
+        par, reference = _motion(doc["motion"], origin)
+        if isinstance(par, tuple):
+            derived, reference = par, reference
+            r, R, _, _ = derived[0].frames(reference)
+            home = (R, r)
+        else:
+            parameterisation = par
+    else:
+        name_ = doc.get("parameterisation", "z-beta-gamma")
+        if not isinstance(name_, str) or name_ not in PARAMETERISATIONS:
+            _fail(origin, "parameterisation", f"unknown name {show(name_)}; expected one of {sorted(PARAMETERISATIONS)}")
+        parameterisation = PARAMETERISATIONS[name_]()
+    if derived is None:
+        if reference is not None:
+            try:
+                ref = numbers(reference, "reference", (parameterisation.n,), f"{parameterisation.n} numbers ({parameterisation.describe()})")
+            except ModelError as exc:
+                _fail(origin, "motion.reference", exc.detail)
+            r, R, _, _ = parameterisation.frames(ref)
+            home = (R, r)
+        else:
+            home = None
+    legs_all = []
+    for i, leg in enumerate(legs_doc, start=1):
+        joints = leg.get("joints") if isinstance(leg, dict) else None
+        if isinstance(joints, list) and joints and all(isinstance(j, dict) for j in joints):  # a chain of joint tables
+            if home is None:
+                _fail(origin, "motion.reference", "chain legs need the pose of their reference configuration: "
+                      "[motion] pattern = '...', reference = [...]")
+            legs_all.append(_chain_leg(leg, i, origin, home))
+        else:
+            legs_all.append(_leg(leg, i, origin))
+    if derived is None and home is not None:
+        legs_all = [_accelerated(leg, parameterisation, reference, doc, origin, i) for i, leg in enumerate(legs_all, start=1)]
+    legs = tuple(leg for leg in legs_all if not (isinstance(leg, ChainLeg) and not leg.actuated))
+    passive = tuple(leg for leg in legs_all if isinstance(leg, ChainLeg) and not leg.actuated)
+    if derived is not None:
+        R0, r0 = home
+        try:
+            chains = [leg.chain if isinstance(leg, ChainLeg) else leg.to_chain(R0, r0) for leg in legs_all]
+            constraining = tuple(c for c in chains if c.n_coords < 6)
+            if not constraining and len(derived[1]) < 6:
+                _fail(origin, "motion", f"no leg constrains the platform (every leg has 6 or more joint coordinates), so it has "
+                      f"6 DOF, not the {len(derived[1])} independent coordinates named: add the constraining legs, or use "
+                      "pattern = 'xyz-fixed-angles'")
+            parameterisation = DerivedPose(DerivedMotion(derived[0], derived[1], constraining, reference))
+        except ModelFileError:
+            raise
+        except InputError as exc:
+            _fail(origin, "motion", str(exc).removeprefix("motion: "))
+        reference = None
+    check_counterparts(len(legs), parameterisation.n, origin)
+    try:
+        workspace = _workspace(doc["workspace"], origin) if "workspace" in doc else None
+        model = Manipulator(
+            name=name,
+            legs=legs,
+            passive_legs=passive,
+            reference=reference,
+            parameterisation=parameterisation,
+            tool=doc.get("tool", [0.0, 0.0, 0.0]),
+            theta=doc.get("theta"),
+            workspace=workspace,
+            poses=_table(doc.get("poses", {}), origin, "poses", "a table of name = [pose coordinates]"),
+            windows=_windows(doc.get("windows", {}), origin),
+            trajectories=_trajectories(doc.get("trajectories", {}), origin),
+            description=doc.get("description", ""),
+            source=doc.get("source", ""),
+            design=_table(doc.get("design", {}), origin, "design", "a table with family, lambda, l0"),
+        )
+    except ModelError as exc:
+        field = exc.field
+        if exc.owner.startswith("leg ") and not field.startswith("legs["):  # a field of one leg: name the leg
+            names = [leg.name for leg in legs_all]
+            leg_name = exc.owner[5:-1]
+            if leg_name in names:
+                field = f"legs[{names.index(leg_name) + 1}].{field}"
+        raise ModelFileError(f"{origin}: {field}: {exc.detail}") from None
+    if model.workspace is not None:
+        _check_grid(model.workspace, origin)
+    return model
