@@ -11,7 +11,7 @@ import numpy as np
 from ..errors import InputError
 from ..model import ChainLeg, Manipulator
 from ..outputs import write_text
-from ..pose import DerivedPose
+from ..model.pose import DerivedPose
 from .toml_read import WORKSPACE_KEYS
 
 
