@@ -1,8 +1,8 @@
 """Sweep speed (issue 13): designs per second for B on its paper grid (15 x 9 x 9 poses per design).
 
 Run:  python benchmarks/bench_sweep.py [--designs 4096] [--large 100000] [--workers 2]
-1. serial: objectives.evaluate_batch in this process, no Dask: design by design (batched=False, each
-   design built by io.design_builder: the baseline) and batched (explore.batched: one kernel call a batch);
+1. serial: objectives.evaluate_batch in this process, no Dask: design by design (batched=False, each design
+   built by design.DesignVariables: the baseline) and batched (explore.batched: one kernel call a batch);
 2. a LocalCluster of --workers processes (1 thread each): run_sweep into a zarr store, ratio to serial;
 3. the scheduling overhead per batch, measured two ways: a no-op task round trip through the scheduler
    (client.map / gather of 400 no-op tasks), and the client's store write of one batch (write_batch);
@@ -42,7 +42,8 @@ def main():
     from redkin.explore import store as st
     from redkin.explore.objectives import evaluate_batch, value_names
     from redkin.explore.samplers import sample_designs
-    from redkin.io import design_problem, load_model
+    from redkin.design import design_problem
+    from redkin.io import load_model
 
     B = load_model("B")
     problem = design_problem(B)
@@ -55,7 +56,7 @@ def main():
     evaluate_batch("bench", B, X[:4], objectives, names)  # warm-up (imports, caches, compiled kernels)
     evaluate_batch("bench", B, X[:4], objectives, names, batched=False)
     t0 = time.perf_counter()
-    Xn = X[:512]  # the baseline: design by design, each built by io.design_builder (512 designs at most)
+    Xn = X[:512]  # the baseline: design by design, each built by DesignVariables (512 designs at most)
     for lo in range(0, len(Xn), args.batch):
         evaluate_batch("bench", B, Xn[lo:lo + args.batch], objectives, names, batched=False)
     t_naive = time.perf_counter() - t0

@@ -155,6 +155,8 @@ TARGETS = {
     "explore.samplers": ("src/redkin/explore/samplers.py", ("redkin.explore.samplers",), ("test_explore.py",)),
     "design": ("src/redkin/design/problem.py", ("redkin.design",),
                ("test_design.py", "test_design_general.py", "test_design_rotate.py", "test_issue20_mutation_gaps.py")),
+    "design.variables": ("src/redkin/design/variables.py", ("redkin.design",),
+                         ("test_design_variables.py", "test_design_rotate.py", "test_design_general.py", "test_explore.py")),
 }
 
 #: --modules shortcuts: the modules of issue 9 and the newer ones of issue 20 (with control, io, simulation).

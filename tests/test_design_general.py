@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from redkin.design import DesignProblem, ModelDesignProblem, optimize_design
-from redkin.io import ModelFileError, design_problem, load_model, model_from_toml, model_to_toml
+from redkin.design import design_problem
+from redkin.io import ModelFileError, load_model, model_from_toml, model_to_toml
 from redkin.model import family_points
 from redkin.analysis.workspace import evaluate_workspace
 

@@ -5,7 +5,8 @@ import json
 import numpy as np
 import pytest
 
-from redkin.io import ModelFileError, design_problem, load_model, model_from_toml, model_to_toml, shipped_models
+from redkin.design import design_problem
+from redkin.io import ModelFileError, load_model, model_from_toml, model_to_toml, shipped_models
 from redkin.analysis.kinematics import inverse_kinematics
 
 

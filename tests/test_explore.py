@@ -29,7 +29,7 @@ from redkin.explore import store as st  # noqa: E402
 from redkin.explore.objectives import OK, PENDING  # noqa: E402
 from redkin.explore.pareto import non_dominated  # noqa: E402
 from redkin.explore.samplers import grid_counts, grid_designs  # noqa: E402
-from redkin.io import design_problem  # noqa: E402
+from redkin.design import design_problem  # noqa: E402
 from redkin.analysis.workspace import gfni  # noqa: E402
 
 D, BATCH = 12, 2
@@ -296,30 +296,39 @@ def test_all_position_and_constraints_of_one_design(B):
     assert statuses == [OK, INFEASIBLE]  # lambda* travels 0.298 m, the other design 0.307 m
 
 
-def test_design_points_equal_the_design_builder():
-    """explore.batched.DesignPoints against io.design_builder on random designs of every shipped model
-    with a [design] table: the joint centres bit for bit where it applies (A, B), None where it does not."""
-    from redkin.explore.batched import DesignPoints
+def test_batched_design_points_equal_the_built_models():
+    """DesignVariables' two implementations of one resolution: the batched joint centres (D, m, 3) against
+    each design's model built object by object, bit for bit, on random designs of every shipped model with
+    a [design] table (A, B: where the batched path applies; the joint-chain models refuse it), and on a
+    table of A's that scales and offsets one number twice and every leg through legs[*]."""
     from redkin.io import load_model, shipped_models
+    from redkin.design.variables import DesignVariables
 
     applied = []
     rng = np.random.default_rng(11)
-    for name in shipped_models():
-        model = load_model(name)
+    models = [load_model(name) for name in shipped_models()]
+    A = load_model("A")
+    models.append(A.replace(design={**A.design, "variables": {
+        "r": {"default": 1.0, "lower": 0.8, "upper": 1.2, "scale": ["legs[*].platform[1]", "legs[2].base"]},
+        "s": {"default": 0.0, "lower": -0.01, "upper": 0.01, "offset": ["legs[1].platform[2]", "legs[1].platform[2]"]},
+        "t": {"default": 2.0, "lower": 1.0, "upper": 3.0, "scale": ["legs[1].platform[2]", "legs[3].base[1]"]}}}))
+    for model in models:
         if not model.design.get("variables"):
             continue
-        points = DesignPoints.of(model)
-        if points is None:
+        variables = DesignVariables(model)
+        if not variables.batched:
+            with pytest.raises(InputError, match="change more than base / platform points"):
+                variables.points(variables.defaults)
             continue
-        applied.append(name)
+        applied.append(model.name)
         problem = design_problem(model)
         X = problem.lower + rng.random((16, problem.lower.size)) * (problem.upper - problem.lower)
         X[0] = problem.lambda0
-        A, Bp = points(X)
+        A, Bp = variables.points(X)
         for x, a, b in zip(X, A, Bp):
-            built = problem.build(x)
-            assert np.array_equal(a, built.platform_points) and np.array_equal(b, built.base_points), name
-    assert applied == ["A", "B"]  # the joint-chain models keep design_builder (rotations, joint points)
+            built = variables.model(x)
+            assert np.array_equal(a, built.platform_points) and np.array_equal(b, built.base_points), model.name
+    assert applied == ["A", "B", "A"]  # the joint-chain models build design by design (rotations, joint points)
 
 
 def test_a_batched_batch_equals_gfni_design_by_design(B):

@@ -16,7 +16,8 @@ from redkin.chains.motion import XYZRxRyRz
 from redkin.analysis.control import control_modes
 from redkin.errors import ResourceLimitError
 from redkin.analysis.indices import lfni
-from redkin.io import ModelFileError, design_problem, load_model, model_from_toml, model_to_toml
+from redkin.design import design_problem
+from redkin.io import ModelFileError, load_model, model_from_toml, model_to_toml
 from conftest import on_backend
 from redkin.analysis.kinematics import kinematic_state_T
 from redkin.model.pose import PARAMETERISATIONS
@@ -324,7 +325,7 @@ def test_control_modes_memory_refusal_threshold_with_more_legs_than_coordinates(
         control_modes(model, grid, max_memory=threshold - 1)
 
 
-# ---------------------------------------------------------------- io.py: a component index one past the end
+# ---------------------------------------------------------------- design.variables: a component index one past the end
 
 
 def _with_variable(model, path):
@@ -336,7 +337,7 @@ def _with_variable(model, path):
 
 def test_design_path_component_index_one_past_the_end_is_a_model_file_error():
     """A 4-RRR platform point has 3 numbers: platform[3] is the last, platform[4] (one past the
-    end, 0-based 3 = len) is refused with the model-file error, not an IndexError (kills io.py's
+    end, 0-based 3 = len) is refused with the model-file error, not an IndexError (kills design.variables.path_targets'
     `0 <= i < len(node)` -> `<=`); the list index legs[4] / legs[5] likewise."""
     m = load_model("4-RRR")
     assert [len(leg["platform"]) for leg in tomllib.loads(model_to_toml(m))["legs"]] == [3] * 4

@@ -103,7 +103,7 @@ from redkin.cli import main  # noqa: E402
 from redkin.explore import open_sweep, run_sweep  # noqa: E402
 from redkin.errors import NoUsableDataError  # noqa: E402
 from redkin.explore.objectives import OK, PENDING, evaluate_batch  # noqa: E402
-from redkin.io import design_problem  # noqa: E402
+from redkin.design import design_problem  # noqa: E402
 from redkin.analysis.workspace import gfni  # noqa: E402
 
 D, BATCH = 6, 2

@@ -35,7 +35,7 @@ from redkin.model import JointAxis, Leg, Manipulator, ModelError, WorkspaceSetti
 from redkin.model.pose import PoseParameterisation, XYZFixedAngles, ZBetaGamma
 
 # No shrink phase: a failure is reported at once with the example found (a mutation-testing run
-# over io.py must not wait minutes for hypothesis to shrink a large model).
+# over redkin.io must not wait minutes for hypothesis to shrink a large model).
 NO_SHRINK = [Phase.explicit, Phase.reuse, Phase.generate]
 SETTINGS = settings(max_examples=40, deadline=None, derandomize=True, phases=NO_SHRINK,
                     suppress_health_check=[HealthCheck.too_slow])

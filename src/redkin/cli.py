@@ -819,7 +819,8 @@ def _optimize_model(args, out) -> int:
     from tqdm import tqdm
 
     from .design import derived_name, optimize_design
-    from .io import design_problem, save_model
+    from .design import design_problem
+    from .io import save_model
 
     model = _model(args.model)
     if args.start is not None or args.bounds is not None:

@@ -32,6 +32,7 @@ from ..analysis.workspace import (
     PoseGrid, chunk_bytes, count, evaluate_poses_T, pose_evaluation_from_T, seed_value, sliding_worst, workspace_bytes_per_sample,
     worst_best,
 )
+from .variables import DesignVariables
 
 LAMBDA0 = np.array([0.6, 0.4, 1.2, 0.7])  # initial design, the paper's Ref. [16]
 LAMBDA_PAPER = np.array([0.90, 0.60, 1.54, 0.40])  # the optimum the paper reports, Eq. (32)
@@ -404,7 +405,7 @@ class ModelDesignProblem:
 
     model : the Manipulator whose ``design["variables"]`` name the variables x (k,) (defaults, bounds);
     build : callable x (k,) -> Manipulator, the model with the variables applied
-        (:func:`redkin.io.design_builder`: it edits the model-file numbers the variables name);
+        (:class:`redkin.design.variables.DesignVariables`: it edits the model objects the variables name);
         a geometry it refuses (InputError) is an infeasible design (GFNI = +inf), never a stop.
     Each design is evaluated on the model's whole grid in one vectorised call; a population
     goes through design by design (every design is a different model).
@@ -549,3 +550,9 @@ class ModelDesignProblem:
         tol = rtol * (self.upper - self.lower)
         out = [f"{n} at its lower bound {lo:g}" for n, v, lo, t in zip(self.names, x, self.lower, tol) if v - lo <= t]
         return out + [f"{n} at its upper bound {hi:g}" for n, v, hi, t in zip(self.names, x, self.upper, tol) if hi - v <= t]
+
+
+def design_problem(model: Manipulator, max_memory=None) -> ModelDesignProblem:
+    """The :class:`ModelDesignProblem` of a model's [design] table, each design built by
+    :class:`redkin.design.variables.DesignVariables` (its paths resolved once, here)."""
+    return ModelDesignProblem(model, DesignVariables(model), max_memory)

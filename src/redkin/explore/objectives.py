@@ -1,6 +1,6 @@
 """The objectives of one design of a model's [design] table (issue 13): pure functions, no engine.
 
-Every design x (k,) of :func:`redkin.io.design_problem` is evaluated on the model's whole workspace
+Every design x (k,) of :func:`redkin.design.design_problem` is evaluated on the model's whole workspace
 grid (one vectorised call) and yields
 
     gfni               GFNI, Eq. (29), with its window (lower, upper (n,) pose units)   [m / unit error]
@@ -168,7 +168,7 @@ _PROBLEMS: dict = {}
 def _problem(key: str, model):
     """The design problem of ``model``, built once per process (a worker serves many batches)."""
     if key not in _PROBLEMS:
-        from ..io import design_problem
+        from ..design import design_problem
 
         _PROBLEMS.clear()
         _PROBLEMS[key] = design_problem(model)

@@ -164,7 +164,7 @@ def pareto_front(model: Manipulator, objectives=("gfni", "reach"), seed: int = 0
     from pymoo.core.problem import Problem
     from pymoo.optimize import minimize
 
-    from ..io import design_problem
+    from ..design import design_problem
     from .sweep import sweep_settings
 
     t0 = time.perf_counter()

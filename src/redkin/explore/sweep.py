@@ -170,7 +170,7 @@ def run_sweep(model: Manipulator, store, designs=None, grid=None, sampler="sobol
         ``$REDKIN_WORKER_TIMEOUT``, else :data:`redkin.explore.engine.WORKER_TIMEOUT`).
     Returns the :class:`SweepResult` of the store; ``evaluations`` counts the designs this run evaluated.
     """
-    from ..io import design_problem
+    from ..design import design_problem
 
     t0 = time.perf_counter()
     if not isinstance(model, Manipulator):

@@ -10,8 +10,6 @@
 - :mod:`.trajectory_csv`: waypoints as CSV (:func:`read_trajectory_csv`, :func:`write_trajectory_csv`)
 - :mod:`.results`: result files (:func:`jsonable`, :func:`save_workspace` as .npz or .csv)
 - :mod:`.files`: bounded reading of an input file, and :class:`ModelFileError`
-- :mod:`.design_variables`: a model's [design.variables] applied to its model-file structure (it leaves
-  io for :mod:`redkin.design` in issue 21)
 
 The public names are re-exported here; a private helper is imported from the module that defines it.
 """
@@ -29,7 +27,6 @@ from .bounds import (
     check_text_bounds,
     read_model_bytes,
 )
-from .design_variables import ALONG_LINE_TOL, design_builder, design_form, design_problem, rotation_about
 from .files import ModelFileError, read_input_text
 from .results import WORKSPACE_SUFFIXES, jsonable, save_workspace
 from .toml_read import (
@@ -54,7 +51,6 @@ __all__ = [
     "ModelFileError", "shipped_models", "load_model", "model_from_toml", "model_from_dict", "read_model_bytes",
     "check_text_bounds", "check_document_bounds", "check_counterparts", "model_to_dict", "model_to_toml", "save_model",
     "read_input_text", "read_trajectory_csv", "write_trajectory_csv", "jsonable", "save_workspace", "WORKSPACE_SUFFIXES",
-    "design_form", "design_builder", "design_problem", "rotation_about", "ALONG_LINE_TOL",
     "TOP_KEYS", "LEG_KEYS", "CHAIN_LEG_KEYS", "JOINT_KEYS", "MOTION_KEYS", "LEG_REQUIRED", "WORKSPACE_KEYS",
     "WINDOW_KEYS", "AXIS_KEYS", "MAX_FILE_BYTES", "MAX_KEY_PARTS", "MAX_KEYS", "MAX_DEPTH", "MAX_LEGS", "MAX_JOINTS",
     "MAX_COUNTERPARTS", "MAX_TRAJECTORY_ROWS", "MAX_TRAJECTORY_BYTES", "MAX_CSV_FIELD",

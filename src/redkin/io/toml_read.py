@@ -31,6 +31,7 @@ from __future__ import annotations
 import os
 import re
 import tomllib
+from collections.abc import Mapping
 from importlib import resources
 
 import numpy as np
@@ -174,47 +175,55 @@ def _joint(doc, origin: str, where: str):
     if "actuated" in doc and kind not in ("R", "P"):
         _fail(origin, f"{where}.actuated", f"only an R or a P joint can be actuated, not a {'rigid link' if kind == 'rigid' else kind}")
     _unknown(doc, JOINT_KEYS[kind], origin, where)
+    return make_joint(kind, doc, origin, where)
+
+
+def make_joint(kind: str, fields, origin: str, where: str):
+    """A joint of type ``kind`` ('R', 'P', 'U', 'S', 'C', 'rigid') from its fields as a model file names them
+    (point [m], axis, axes, value [m or rad], limits, actuated; the joint tables of docs/model-files.md)
+    -> (Joint, values (k,), actuated bool, limits (k, 2) or None). Every field is checked: a ModelFileError
+    names ``where`` and the field. The design variables rebuild an edited joint through here."""
     for key in ("axis",):  # a zero direction, named here rather than by the joint type
-        if key in doc:
+        if key in fields:
             try:
-                v = numbers(doc[key], key, (3,), "3 numbers (a direction)")
+                v = numbers(fields[key], key, (3,), "3 numbers (a direction)")
             except ModelError as exc:
                 _fail(origin, f"{where}.{key}", exc.detail)
             if not np.linalg.norm(v) > 0:
-                _fail(origin, f"{where}.{key}", f"expected a non-zero direction, got {show(doc[key])}")
+                _fail(origin, f"{where}.{key}", f"expected a non-zero direction, got {show(fields[key])}")
     try:
         if kind == "R":
-            joint = Revolute(numbers(_require(doc, "point", origin, where), "point", (3,), "3 numbers [m]"),
-                             numbers(_require(doc, "axis", origin, where), "axis", (3,), "3 numbers (a direction)"))
+            joint = Revolute(numbers(_require(fields, "point", origin, where), "point", (3,), "3 numbers [m]"),
+                             numbers(_require(fields, "axis", origin, where), "axis", (3,), "3 numbers (a direction)"))
         elif kind == "P":
-            joint = Prismatic(numbers(_require(doc, "axis", origin, where), "axis", (3,), "3 numbers (a direction)"))
+            joint = Prismatic(numbers(_require(fields, "axis", origin, where), "axis", (3,), "3 numbers (a direction)"))
         elif kind == "C":
-            joint = Cylindrical(numbers(_require(doc, "point", origin, where), "point", (3,), "3 numbers [m]"),
-                                numbers(_require(doc, "axis", origin, where), "axis", (3,), "3 numbers (a direction)"))
+            joint = Cylindrical(numbers(_require(fields, "point", origin, where), "point", (3,), "3 numbers [m]"),
+                                numbers(_require(fields, "axis", origin, where), "axis", (3,), "3 numbers (a direction)"))
         elif kind == "U":
-            joint = Universal(numbers(_require(doc, "point", origin, where), "point", (3,), "3 numbers [m]"),
-                              tuple(numbers(_require(doc, "axes", origin, where), "axes", (2, 3), "2 directions [[x, y, z], [x, y, z]]")))
+            joint = Universal(numbers(_require(fields, "point", origin, where), "point", (3,), "3 numbers [m]"),
+                              tuple(numbers(_require(fields, "axes", origin, where), "axes", (2, 3), "2 directions [[x, y, z], [x, y, z]]")))
         elif kind == "S":
-            point = numbers(_require(doc, "point", origin, where), "point", (3,), "3 numbers [m]")
-            joint = Spherical(point, tuple(numbers(doc["axes"], "axes", (3, 3), "3 directions"))) if "axes" in doc else Spherical(point)
+            point = numbers(_require(fields, "point", origin, where), "point", (3,), "3 numbers [m]")
+            joint = Spherical(point, tuple(numbers(fields["axes"], "axes", (3, 3), "3 directions"))) if "axes" in fields else Spherical(point)
         else:
             joint = Rigid()
         k = joint.n_coords
-        if "value" in doc:
+        if "value" in fields:
             shape = () if k == 1 else (k,)
-            values = numbers(doc["value"], "value", shape, "a number [m or rad]" if k == 1 else f"{k} numbers [m or rad]").reshape(k)
+            values = numbers(fields["value"], "value", shape, "a number [m or rad]" if k == 1 else f"{k} numbers [m or rad]").reshape(k)
         else:
             values = np.zeros(k)
         limits = None
-        if "limits" in doc:
-            lim = doc["limits"]
+        if "limits" in fields:
+            lim = fields["limits"]
             arr = np.array(lim, dtype=float) if isinstance(lim, list) and all(isinstance(x, (int, float, list)) and not isinstance(x, bool) for x in lim) else None
             if arr is not None and k == 1 and arr.shape == (2,):
                 arr = arr[None]
             if arr is None or arr.shape != (k, 2) or np.isnan(arr).any() or not (arr[:, 0] <= arr[:, 1]).all():
                 raise ModelError("limits", f"expected [lo, hi] per coordinate ({k}) with lo <= hi [m or rad], got {show(lim)}")
             limits = arr
-        actuated = doc.get("actuated", False)
+        actuated = fields.get("actuated", False)
         if not isinstance(actuated, bool):
             raise ModelError("actuated", f"expected true or false, got {show(actuated)}")
     except ModelError as exc:
@@ -237,20 +246,33 @@ def _chain_leg(doc, i: int, origin: str, home) -> ChainLeg:
     actuated = [k for k, p in enumerate(parts) if p[2]]
     if len(actuated) > 1:
         _fail(origin, f"{where}.joints", f"expected at most one actuated joint, got {len(actuated)} (joints {[k + 1 for k in actuated]})")
-    offsets = np.cumsum([0] + [j.n_coords for j in joints])
-    coord = int(offsets[actuated[0]]) if actuated else None
-    home_R, home_r = home
     last = joints[-1]
     if last.letter != "-":
-        point = getattr(last, "point", None)
-        if point is None:
+        if getattr(last, "point", None) is None:
             _fail(origin, f"{where}.joints", "the chain does not reach the platform: it ends with a P joint; "
                   "end it with {type = 'rigid'} (the platform fixed to the slider) or a joint at the platform point")
         if "platform" not in doc:
             _fail(origin, where, "missing required field 'platform' (the platform point [m], platform frame, where the "
                   "last joint sits), or end the chain with {type = 'rigid'}")
+    return chain_leg(name, parts, doc.get("platform"), doc.get("range"), doc.get("mode"), doc.get("label"), home, origin, i)
+
+
+def chain_leg(name, parts, platform, rng, mode, label, home, origin: str, i: int) -> ChainLeg:
+    """Leg i (from 1) as a :class:`ChainLeg` from its joints ``parts`` [(Joint, values (k,), actuated, limits
+    (k, 2) or None), base to platform] at the reference configuration ``home`` = (R (3, 3), r (3,)): the
+    last joint must sit at the ``platform`` point (3,) [m, platform frame] there (within 1e-9 m). Errors as
+    ModelFileError at legs[i]; the design variables rebuild an edited leg through here."""
+    where = f"legs[{i}]"
+    joints = tuple(p[0] for p in parts)
+    actuated = [k for k, p in enumerate(parts) if p[2]]
+    offsets = np.cumsum([0] + [j.n_coords for j in joints])
+    coord = int(offsets[actuated[0]]) if actuated else None
+    home_R, home_r = home
+    last = joints[-1]
+    if last.letter != "-":
+        point = last.point
         try:
-            A = numbers(doc["platform"], "platform", (3,), "3 numbers [m]")
+            A = numbers(platform, "platform", (3,), "3 numbers [m]")
         except ModelError as exc:
             _fail(origin, f"{where}.platform", exc.detail)
         a0 = home_r + home_R @ A
@@ -265,17 +287,38 @@ def _chain_leg(doc, i: int, origin: str, home) -> ChainLeg:
     try:
         chain = Chain(joints, home_R, home_r, name=name if isinstance(name, str) else "leg", actuated=coord,
                       home_values=np.concatenate([p[1] for p in parts]))
-        return ChainLeg(name, chain, doc.get("range"), limits, doc.get("mode"), doc.get("label"))
+        return ChainLeg(name, chain, rng, limits, mode, label)
     except ModelError as exc:
         _relabel(origin, where, exc)
     except InputError as exc:
         _fail(origin, f"{where}.joints", str(exc))
 
 
-def _accelerated(leg, parameterisation, reference, doc, origin: str, i: int):
+def probe_poses(parameterisation, reference, poses, workspace) -> np.ndarray:
+    """(k, n) poses where a chain leg's axis frames are read (:func:`accelerated`): the ``reference`` (n,),
+    the named ``poses`` (a mapping name -> (n,)) and two poses of the ``workspace`` box (a mapping with lower,
+    upper (n,)), those of them that are valid."""
+    out = [np.asarray(reference, float)]
+    for v in poses.values() if isinstance(poses, Mapping) else ():
+        try:
+            out.append(numbers(v, "poses", (parameterisation.n,), "pose"))
+        except ModelError:
+            pass
+    if isinstance(workspace, Mapping):
+        try:
+            lo = numbers(workspace.get("lower"), "lower", (parameterisation.n,), "pose")
+            hi = numbers(workspace.get("upper"), "upper", (parameterisation.n,), "pose")
+            out += [lo + 0.3 * (hi - lo), lo + 0.8 * (hi - lo)]
+        except ModelError:
+            pass
+    return np.array(out)
+
+
+def accelerated(leg, parameterisation, probes: np.ndarray, origin: str, i: int):
     """A chain leg X-P-Y actuated by its P along the line of the joint centres, under an explicit pattern and
     without joint limits or a named mode, as the distance :class:`Leg` it is (today's kernels, every number
-    unchanged); its axes' frames (base or platform) read off the leg's IK on the motion. Else the chain leg."""
+    unchanged); its axes' frames (base or platform) read off the leg's IK on the motion at ``probes`` (k, n).
+    Else the chain leg. Errors as ModelFileError at legs[i] (i from 1)."""
     from ..model.manipulator import _axis_frames
 
     if not isinstance(leg, ChainLeg) or not leg.actuated or leg.mode is not None:
@@ -284,22 +327,7 @@ def _accelerated(leg, parameterisation, reference, doc, origin: str, i: int):
 
     if not isinstance(leg.chain.closed_form, DistanceIK):
         return leg
-    poses = [np.asarray(reference, float)]
-    for key in ("poses",):
-        for v in (doc.get(key) or {}).values() if isinstance(doc.get(key), dict) else ():
-            try:
-                poses.append(numbers(v, key, (parameterisation.n,), "pose"))
-            except ModelError:
-                pass
-    ws = doc.get("workspace")
-    if isinstance(ws, dict):
-        try:
-            lo = numbers(ws.get("lower"), "lower", (parameterisation.n,), "pose")
-            hi = numbers(ws.get("upper"), "upper", (parameterisation.n,), "pose")
-            poses += [lo + 0.3 * (hi - lo), lo + 0.8 * (hi - lo)]
-        except ModelError:
-            pass
-    frames = _axis_frames(leg, parameterisation, np.array(poses))
+    frames = _axis_frames(leg, parameterisation, probes)
     try:
         return leg.distance_form(frames) or leg if frames is not None else leg
     except ModelError as exc:
@@ -359,7 +387,7 @@ def _trajectories(doc, origin: str) -> dict:
     return dict(doc)
 
 
-def _check_grid(ws: WorkspaceSettings, origin: str):
+def check_grid(ws: WorkspaceSettings, origin: str) -> None:
     """The workspace grid rule of :class:`redkin.analysis.workspace.PoseGrid` (steps divide the box and
     the window, 0 a sample where the box straddles it), applied at load time."""
     try:
@@ -370,6 +398,18 @@ def _check_grid(ws: WorkspaceSettings, origin: str):
         PoseGrid.from_settings(ws).window_samples(ws.window)
     except ValueError as exc:
         _fail(origin, "workspace.window", str(exc))
+
+
+def file_error(exc: ModelError, origin: str, legs) -> ModelFileError:
+    """A Manipulator's ModelError as the model file's error: a field of one leg named legs[i] (i from 1 in
+    ``legs``, the file's order: actuated and passive legs as written)."""
+    field = exc.field
+    if exc.owner.startswith("leg ") and not field.startswith("legs["):  # a field of one leg: name the leg
+        names = [leg.name for leg in legs]
+        leg_name = exc.owner[5:-1]
+        if leg_name in names:
+            field = f"legs[{names.index(leg_name) + 1}].{field}"
+    return ModelFileError(f"{origin}: {field}: {exc.detail}")
 
 
 def model_from_toml(text: str, origin: str = "<string>") -> Manipulator:
@@ -434,7 +474,8 @@ def model_from_dict(doc: dict, origin: str = "<dict>") -> Manipulator:
         else:
             legs_all.append(_leg(leg, i, origin))
     if derived is None and home is not None:
-        legs_all = [_accelerated(leg, parameterisation, reference, doc, origin, i) for i, leg in enumerate(legs_all, start=1)]
+        probes = probe_poses(parameterisation, reference, doc.get("poses"), doc.get("workspace"))
+        legs_all = [accelerated(leg, parameterisation, probes, origin, i) for i, leg in enumerate(legs_all, start=1)]
     legs = tuple(leg for leg in legs_all if not (isinstance(leg, ChainLeg) and not leg.actuated))
     passive = tuple(leg for leg in legs_all if isinstance(leg, ChainLeg) and not leg.actuated)
     if derived is not None:
@@ -472,13 +513,7 @@ def model_from_dict(doc: dict, origin: str = "<dict>") -> Manipulator:
             design=_table(doc.get("design", {}), origin, "design", "a table with family, lambda, l0"),
         )
     except ModelError as exc:
-        field = exc.field
-        if exc.owner.startswith("leg ") and not field.startswith("legs["):  # a field of one leg: name the leg
-            names = [leg.name for leg in legs_all]
-            leg_name = exc.owner[5:-1]
-            if leg_name in names:
-                field = f"legs[{names.index(leg_name) + 1}].{field}"
-        raise ModelFileError(f"{origin}: {field}: {exc.detail}") from None
+        raise file_error(exc, origin, legs_all) from None
     if model.workspace is not None:
-        _check_grid(model.workspace, origin)
+        check_grid(model.workspace, origin)
     return model

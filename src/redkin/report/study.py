@@ -360,7 +360,8 @@ def step_gfni(study: Study, step: Step):
 def step_optimize(study: Study, step: Step):
     from ..design import derived_name, optimize_design
     from .figures import design_convergence
-    from ..io import design_problem, save_model
+    from ..design import design_problem
+    from ..io import save_model
 
     s = study.settings
 
