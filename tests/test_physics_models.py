@@ -15,6 +15,7 @@ import pytest
 
 mujoco = pytest.importorskip("mujoco")
 
+import redkin  # noqa: E402
 from redkin import cli  # noqa: E402
 from redkin.io import load_model  # noqa: E402
 from redkin.physics import verdict  # noqa: E402
@@ -26,7 +27,7 @@ from redkin.physics.chain_models import (  # noqa: E402
 from redkin.physics.chains_mjcf import rotation_error  # noqa: E402
 from redkin.physics.experiments import sample_poses  # noqa: E402
 
-MODELS = pathlib.Path(load_model.__code__.co_filename).parent / "models"
+MODELS = pathlib.Path(redkin.__file__).parent / "models"  # the shipped model files (src/redkin/models)
 SMALL = ["--poses", "3", "--hybrid-poses", "1", "--draws", "2"]
 
 
