@@ -345,7 +345,7 @@ def test_a_batch_with_one_usable_design_reports_the_whole_batch_time(B, monkeypa
     from types import SimpleNamespace
 
     import redkin.explore.objectives as objectives
-    from redkin.io import design_problem
+    from redkin.design import design_problem
 
     problem = design_problem(B)
     names = objectives.value_names(("gfni",), problem.constraints)

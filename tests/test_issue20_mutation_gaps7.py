@@ -14,7 +14,7 @@ from redkin.chains.joints import Prismatic, Revolute
 from redkin.design import problem as design_problem_module
 from redkin.errors import InputError, ResourceLimitError
 from redkin.explore import objectives, samplers
-from redkin.io import design_problem
+from redkin.design import design_problem
 
 # ---------------------------------------------------------------- chains/motion.py: the square implicit derivative
 
