@@ -19,6 +19,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from redkin import cli
+from redkin.cli import kinematics as cli_kinematics
+from redkin.cli import options
+from redkin.cli import values as cli_values
 from redkin.cli import main
 from redkin.outputs import MARKER, OutputPathError, atomic_directory, check_directory, check_file
 
@@ -197,7 +200,7 @@ numberish = st.lists(st.one_of(st.floats(allow_nan=True, allow_infinity=True).ma
 @given(s=st.one_of(text, numberish), count=st.one_of(st.none(), st.integers(1, 6)))
 def test_floats_parser_only_raises_cli_error(s, count):
     try:
-        values = cli._floats(s, "--pose", count)
+        values = cli_values.parse_floats(s, "--pose", count)
     except cli.CLIError as exc:
         assert "--pose" in str(exc) and "\n" not in str(exc)
         return
@@ -208,7 +211,7 @@ def test_floats_parser_only_raises_cli_error(s, count):
 @given(s=st.one_of(text, numberish), m=st.integers(1, 8))
 def test_legs_parser(s, m):
     try:
-        legs = cli._legs(s, m, "--force")
+        legs = cli_values.parse_legs(s, m, "--force")
     except cli.CLIError as exc:
         assert str(exc).startswith("--force:")
         return
@@ -221,12 +224,12 @@ def test_legs_parser(s, m):
     lambda ps: ",".join(f"{a}:{b}" for a, b in ps))))
 def test_ranges_and_errors_parsers(s):
     try:
-        lo, hi = cli._ranges(s, "--bounds", 4, "0.3:0.9,...")
+        lo, hi = cli_values.parse_ranges(s, "--bounds", 4, "0.3:0.9,...")
         assert lo.shape == hi.shape == (4,) and np.isfinite(lo).all() and np.isfinite(hi).all()
     except cli.CLIError as exc:
         assert str(exc).startswith("--bounds")
     try:
-        model = cli._errors(s)
+        model = cli_values.parse_errors(s)
         assert model.scale > 0 and np.isfinite(model.scale)
     except cli.CLIError as exc:
         assert str(exc).startswith("--errors")
@@ -235,7 +238,7 @@ def test_ranges_and_errors_parsers(s):
 @HYPO
 @given(s=text)
 def test_count_seed_size_parsers(s):
-    for parse, name in ((cli._count("--poses", 1000), "count"), (cli._seed, "seed"), (cli._size, "size")):
+    for parse, name in ((options.count_type("--poses", 1000), "count"), (options.seed_type, "seed"), (options.size_type, "size")):
         try:
             value = parse(s)
         except argparse.ArgumentTypeError as exc:
@@ -402,13 +405,13 @@ def test_every_exception_is_one_line(capsys, monkeypatch, exc, code, match):
     def raiser(args):
         raise exc
 
-    monkeypatch.setattr(cli, "cmd_info", raiser)
+    monkeypatch.setattr(cli_kinematics, "cmd_info", raiser)
     got, _, err = run(capsys, ["info", "A"])
     assert_one_line_error(got, err, expected_code=code, match=match)
 
 
 def test_debug_shows_the_traceback(monkeypatch):
-    monkeypatch.setattr(cli, "cmd_info", lambda args: 1 / 0)
+    monkeypatch.setattr(cli_kinematics, "cmd_info", lambda args: 1 / 0)
     monkeypatch.setenv("REDKIN_DEBUG", "1")
     with pytest.raises(ZeroDivisionError):
         main(["info", "A"])

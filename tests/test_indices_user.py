@@ -253,10 +253,10 @@ def test_structural_directions_agree_with_sampled_ones(A, hexa8):
 def test_cli_lfni_omits_ez_of_a_planar_machine(monkeypatch, capsys):
     """No planar model file can be written on this branch (its parameterisation is the test's own):
     the command runs on the Python model through a monkeypatched loader."""
-    import redkin.cli as cli
+    import redkin.cli.indices as cli_indices
 
     model = planar_machine()
-    monkeypatch.setattr(cli, "_model", lambda name: model)
+    monkeypatch.setattr(cli_indices, "read_model", lambda name: model)
     assert main(["lfni", "planar", "--pose", "0.01,0.02,0.05", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert main(["lfni", "planar", "--pose", "0.01,0.02,0.05"]) == 0

@@ -75,15 +75,15 @@ def test_pareto_population_over_the_limit_is_refused(tmp_path):
 
 
 def test_pareto_estimate_counts_the_population_squared():
-    from redkin.cli import PARETO_BYTES_PER_PAIR, _pareto_memory, build_parser
     from redkin.errors import ResourceLimitError
+    from redkin.explore.pareto import PARETO_BYTES_PER_PAIR, require_pareto_memory
+    from redkin.io import load_model
 
-    args = build_parser().parse_args(["pareto", "B", "--population", "4000", "--generations", "1"])
-    args.max_memory = int(PARETO_BYTES_PER_PAIR * 4000**2)  # the distance matrices alone: over it by the rest
+    model = load_model("B")
+    limit = int(PARETO_BYTES_PER_PAIR * 4000**2)  # the distance matrices alone: over it by the rest
     with pytest.raises(ResourceLimitError, match="population of 4000"):
-        _pareto_memory(args)
-    args.max_memory = int(PARETO_BYTES_PER_PAIR * 4000**2 + 8 * 4000 * 2 * (4 + 4)) + 1  # B: 4 variables
-    _pareto_memory(args)
+        require_pareto_memory(model, 4000, 1, limit)
+    require_pareto_memory(model, 4000, 1, int(PARETO_BYTES_PER_PAIR * 4000**2 + 8 * 4000 * 2 * (4 + 4)) + 1)  # B: 4 variables
 
 
 def _many_legs(path, m: int):
@@ -133,6 +133,7 @@ def test_an_interrupt_inside_a_compiled_call_is_an_interrupt(monkeypatch, capsys
     """A signal handled while a numba kernel runs comes back as SystemError('CPUDispatcher(...) returned
     a result with an exception set') from Terminated: on main 'internal error', exit 3."""
     from redkin import cli
+    from redkin.cli import kinematics
 
     def kernel(signum):
         def command(args):  # the handler's exception set while "compiled code" runs, then numba's SystemError
@@ -144,10 +145,10 @@ def test_an_interrupt_inside_a_compiled_call_is_an_interrupt(monkeypatch, capsys
             pytest.fail("the signal was not delivered")
         return command
 
-    monkeypatch.setattr(cli, "cmd_info", kernel(signal.SIGTERM))
+    monkeypatch.setattr(kinematics, "cmd_info", kernel(signal.SIGTERM))
     assert cli.main(["info", "A"]) == 143
     assert capsys.readouterr().err.strip().splitlines() == ["redkin info: terminated"]
-    monkeypatch.setattr(cli, "cmd_info", kernel(signal.SIGINT))
+    monkeypatch.setattr(kinematics, "cmd_info", kernel(signal.SIGINT))
     assert cli.main(["info", "A"]) == 130
     assert capsys.readouterr().err.strip().splitlines() == ["redkin info: interrupted"]
 

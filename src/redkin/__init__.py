@@ -3,7 +3,7 @@ of redundantly actuated parallel manipulators.
 
 Layers (each imports only those before it in this list):
 ``core`` (array kernels) -> ``pose``, ``model`` (immutable data) -> ``kinematics`` ->
-``indices`` -> ``mobility`` / ``workspace`` -> ``design`` / ``simulation`` / ``control``
+``indices`` -> ``mobility`` / ``workspace`` -> ``pose_analysis`` / ``design`` / ``simulation`` / ``control``
 -> ``physics`` (optional, MuJoCo) -> outer shells ``io``, ``tables``, ``plot``, ``report``, ``cli``.
 
 The public names below are imported on first use (PEP 562): ``import redkin`` itself imports
@@ -17,7 +17,7 @@ from . import interrupts as _interrupts
 
 __version__ = "0.1.0"
 
-_interrupts.defer_while_loading()  # only when this process is the redkin program (python -m redkin.cli)
+_interrupts.defer_while_loading()  # only when this process is the redkin program (python -m redkin[.cli])
 
 import sys as _sys  # noqa: E402
 

@@ -39,12 +39,13 @@ def record_only(signum, frame) -> None:
 
 
 def is_program(argv0: str, orig_argv: list[str]) -> bool:
-    """Whether this process is the redkin program: ``python [options] -m redkin.cli ...`` or the
-    ``redkin`` script (not a test or a library that imports redkin)."""
+    """Whether this process is the redkin program: ``python [options] -m redkin.cli ...``,
+    ``python -m redkin ...`` or the ``redkin`` script (not a test or a library that imports redkin)."""
     if os.path.basename(argv0) == "redkin":
         return True
     args = list(orig_argv[1:])
-    return any(a == "-m" and args[i + 1:i + 2] == ["redkin.cli"] for i, a in enumerate(args)) or "-mredkin.cli" in args
+    return any((a == "-m" and args[i + 1:i + 2] in (["redkin.cli"], ["redkin"])) or a in ("-mredkin.cli", "-mredkin")
+               for i, a in enumerate(args))
 
 
 def defer_while_loading() -> None:

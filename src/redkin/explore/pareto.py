@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InputError, NoUsableDataError
+from ..errors import InputError, NoUsableDataError, require_memory
 from ..kernels.backend import backend
 from ..model import Manipulator
 from ..workspace import count, seed_value
@@ -145,6 +145,23 @@ class _Engine:
         self.values.append(out["values"])
         self.status.append(out["status"])
         return out
+
+
+#: pymoo's NSGA-II holds two population x population distance matrices of float64 (its duplicate
+#: elimination: offspring against themselves and against the population) [bytes per pair]; measured:
+#: B, population 6000, 2 generations, 510 MB above the interpreter's RSS (16 B x 6000^2 = 576 MB).
+PARETO_BYTES_PER_PAIR = 16.0
+
+
+def require_pareto_memory(model: Manipulator, population: int, generations: int, max_memory=None) -> None:
+    """ResourceLimitError before any work when NSGA-II over ``model``'s k design variables needs more than
+    the memory limit: the population's distance matrices and every evaluated design (designs, values,
+    status: 8 B each) [bytes]; ``max_memory`` as in :func:`redkin.errors.require_memory`."""
+    k = len(model.design.get("variables") or ()) or 1
+    P, G = int(population), int(generations)
+    need = PARETO_BYTES_PER_PAIR * P * P + 8.0 * P * (G + 1) * (k + 4)
+    require_memory(need, f"NSGA-II with a population of {P} over {G} generations (--population, --generations)",
+                   max_memory, hint="a smaller --population or fewer --generations")
 
 
 def pareto_front(model: Manipulator, objectives=("gfni", "reach"), seed: int = 0, scheduler=None,

@@ -1,0 +1,334 @@
+"""The commands about one machine at one pose: ``models``, ``info``, ``pose``, ``draw``, ``ik``, ``fk``.
+
+Each command reads its arguments, calls the library (:mod:`redkin.pose_analysis` gives the verdict on
+whether the machine can take a pose), and a ``*_output`` function turns the result into the JSON
+payload and the text; an unreachable pose or an unverified solve exits 1.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..model import ChainLeg
+from ..outputs import show
+from ..pose_analysis import FK_CHECK_TOL, pose_joints, pose_reachability, verified_forward_kinematics
+from .common import CLIError, emit, fmt, out_file, read_model, value_unit
+from .options import POSE_HELP, add_command, json_option, model_argument, overwrite_option, tolerance_type
+from .values import parse_floats, parse_legs, parse_pose
+
+
+def add_commands(sub) -> None:
+    p = add_command(sub, "info", cmd_info, "legs, stroke and the screw-theory DOF of a model")
+    model_argument(p)
+    p.add_argument("--pose", help="pose for the screw check (default: the model's nominal pose)")
+    json_option(p)
+
+    p = add_command(sub, "models", cmd_models, "the shipped models: name, n, m, actuator kinds, motion, source")
+    json_option(p)
+
+    p = add_command(sub, "pose", cmd_pose, "the full pose (r, R) and every joint value of every leg at a pose "
+                    "(parasitic motion, passive joints)")
+    model_argument(p)
+    p.add_argument("--pose", required=True, help=POSE_HELP)
+    json_option(p)
+
+    p = add_command(sub, "draw", cmd_draw, "a 3-D drawing of the machine at a pose: base, legs and joints, platform, tool, TCP")
+    model_argument(p)
+    p.add_argument("--pose", help="the model's independent coordinates, comma-separated (default: its nominal pose)")
+    p.add_argument("--out", default="machine.png", help="PNG (or PDF, SVG) file (default machine.png)")
+    overwrite_option(p)
+
+    p = add_command(sub, "ik", cmd_ik, "inverse kinematics: leg lengths at a pose (Eqs. 7-9)")
+    model_argument(p)
+    p.add_argument("--pose", required=True, help="e.g. 0.6,0.05,-0.1 for (z [m], beta [rad], gamma [rad])")
+    json_option(p)
+
+    p = add_command(sub, "fk", cmd_fk, "forward kinematics by Newton from actuator values (lengths [m], angles [rad])")
+    model_argument(p)
+    p.add_argument("--lengths", required=True, help="actuator values of the legs used, comma-separated, each in its "
+                                                    "unit: a length [m] for a P actuator, an angle [rad] for an R one")
+    p.add_argument("--legs", help="1-based legs the lengths belong to, in the same order (default: all, least squares)")
+    p.add_argument("--start", help="start pose (default: the model's nominal pose)")
+    p.add_argument("--tol", type=tolerance_type, default=FK_CHECK_TOL,
+                   help=f"converged when every actuator value is met within TOL, in its unit (default {FK_CHECK_TOL:g})")
+    json_option(p)
+
+
+# ----------------------------------------------------------------- models
+
+
+def _legs_without_ranges(model) -> list:
+    """The model's legs as its file writes them (actuated then passive), actuator ranges left out."""
+    from ..io import model_to_dict
+
+    return [{k: v for k, v in leg.items() if k != "range"} for leg in model_to_dict(model)["legs"]]
+
+
+def _extends(model, others) -> tuple:
+    """(name, extra legs 1-based) of the non-redundant model (m = n) among ``others`` that ``model`` is
+    with extra legs: the same motion, tool and passive legs, and every one of its legs (joints and
+    geometry, ranges aside) a leg of ``model``; (None, ()) when there is none."""
+    from ..io import model_to_dict
+
+    legs = _legs_without_ranges(model)
+    motion = model_to_dict(model).get("motion")
+    for other in others:
+        if other.name == model.name or other.m != other.n or other.n != model.n or other.m >= model.m:
+            continue
+        if model_to_dict(other).get("motion") != motion or not np.array_equal(other.tool, model.tool):
+            continue
+        small = _legs_without_ranges(other)
+        if all(leg in legs for leg in small):
+            return other.name, tuple(i + 1 for i, leg in enumerate(legs) if leg not in small)
+    return None, ()
+
+
+def cmd_models(args) -> int:
+    from ..io import load_model, shipped_models
+
+    models = [load_model(name) for name in shipped_models()]
+    rows = []
+    for m in models:
+        extends, extra = _extends(m, models)
+        rows.append({"name": m.name, "n": m.n, "m": m.m, "actuators": list(m.actuator_kinds),
+                     "passive_legs": len(m.passive_legs), "motion": m.motion_name, "extends": extends,
+                     "extra_legs": list(extra), "source": m.source})
+    kinds = lambda r: "".join(sorted(set(r["actuators"])))  # noqa: E731
+    ext = lambda r: "" if r["extends"] is None else f"{r['extends']} +{','.join(map(str, r['extra_legs']))}"  # noqa: E731
+    lines = [f"{'name':13s} {'n':>2s} {'m':>2s}  {'act.':4s}  {'motion':50s}  {'extends (+legs)':15s}  source"]
+    for r in rows:
+        lines.append(f"{r['name']:13s} {r['n']:2d} {r['m']:2d}  {kinds(r):4s}  {r['motion']:50s}  {ext(r):15s}  {r['source']}")
+    emit(args, {"models": rows}, "\n".join(lines))
+    return 0
+
+
+# ----------------------------------------------------------------- info
+
+
+def cmd_info(args) -> int:
+    from ..mobility import mobility
+
+    model = read_model(args.model)
+    pose = model.nominal_pose() if args.pose is None else parse_pose(model, args.pose)
+    reach = pose_reachability(model, pose)
+    # the screw check needs every leg's joint axes (a chain leg has them; its distance form too)
+    checked = not model.is_explicit_distance or all(leg.has_axes for leg in model.kernel_legs)
+    emit(args, *info_output(model, pose, reach, mobility(model, pose) if checked else None))
+    return 0
+
+
+def _leg_line(i, leg) -> str:
+    if isinstance(leg, ChainLeg):
+        scale, shown = (1e3, "mm") if leg.actuator_unit == "m" else (1.0, "rad")
+        return (f"           {i + 1}  {leg.label or leg.joints:6s}  {leg.actuator_kind} joint {leg.chain.actuated + 1} of "
+                f"{leg.joints:14s} {leg.range[0] * scale:.4g} .. {leg.range[1] * scale:.4g} {shown}"
+                + (f"  mode: {leg.mode}" if leg.mode else ""))
+    return (f"           {i + 1}  {leg.label or leg.joints:6s}  "
+            f"{str(np.round(leg.base_point * 1e3, 2).tolist()):28s} "
+            f"{str(np.round(leg.platform_point * 1e3, 2).tolist()):28s} "
+            f"{leg.stroke[0] * 1e3:.1f} .. {leg.stroke[1] * 1e3:.1f}")
+
+
+def info_output(model, pose, reach, mob) -> tuple[dict, str]:
+    """(payload, text) of `redkin info`; ``mob`` the screw check's result, None where it cannot run."""
+    from ..mobility import describe_twist
+
+    par = model.parameterisation
+    if model.is_explicit_distance:
+        lines = [f"model      {model.name}: {model.topology}",
+                 f"           {model.description}" if model.description else "",
+                 f"source     {model.source}" if model.source else "",
+                 f"pose       {par.name}: {par.describe()}",
+                 f"tool       {np.round(model.tool * 1e3, 3).tolist()} mm (platform frame)",
+                 "legs       #  joints  base B_i [mm]                platform A_i [mm]            stroke [mm]"]
+    else:
+        passive = f" + passive {'-'.join(leg.label or leg.joints for leg in model.passive_legs)}" if model.passive_legs else ""
+        lines = [f"model      {model.name}: {model.topology}" + passive,
+                 f"           {model.description}" if model.description else "",
+                 f"source     {model.source}" if model.source else "",
+                 f"motion     {model.motion_name}: {par.describe()}",
+                 f"tool       {np.round(model.tool * 1e3, 3).tolist()} mm (platform frame)",
+                 "legs       #  joints  actuator                     range"]
+    lines += [_leg_line(i, leg) for i, leg in enumerate(model.legs)]
+    lines += [f"           -  {leg.label or leg.joints:6s}  passive (constrains the platform)" for leg in model.passive_legs]
+    payload = {
+        "name": model.name,
+        "topology": model.topology,
+        "m": model.m,
+        "n": model.n,
+        "parameterisation": par.name,
+        "coordinates": list(par.coordinates),
+        "range": model.strokes.tolist(),  # per actuator, in its unit (actuator_units)
+        "motion": model.motion_name,
+        "actuator_kinds": list(model.actuator_kinds),
+        "actuator_units": list(model.actuator_units),
+        "passive_legs": [leg.name for leg in model.passive_legs],
+        "source": model.source,
+        "pose": pose.tolist(),
+        "pose_reachable": reach.reachable,
+        "pose_unreachable_reason": reach.reason or None,
+    }
+    if all(u == "m" for u in model.actuator_units):
+        payload["stroke_m"] = model.strokes.tolist()
+    if not reach.reachable:
+        lines.append(f"pose       {pose.tolist()} is UNREACHABLE: {reach.reason}")
+    if mob is None:
+        lines.append("mobility   not checked: some legs have no joint axes in the model file")
+    else:
+        rate_twists = mob.pose_velocity_twists(model)
+        lines.append(f"mobility   {mob.dof} DOF at pose {pose.tolist()} (screw check, Eqs. 1-4)")
+        if mob.dof != model.n:
+            lines.append(f"           {mob.dof} != {model.n} pose coordinates: a constraint singularity at this pose")
+        for name, tw in zip(par.coordinates, rate_twists):
+            lines.append(f"           {name}': {describe_twist(tw)}")
+        spans = mob.spans(rate_twists)
+        lines.append(f"           twist system spanned by the pose rates: {'yes' if spans else 'NO'}")
+        payload["mobility"] = {"pose": pose.tolist(), "dof": mob.dof, "twist_basis": mob.twists.tolist(),
+                               "pose_rate_twists": rate_twists.tolist(), "spanned_by_pose_rates": bool(spans)}
+    return payload, "\n".join(line for line in lines if line)
+
+
+# ----------------------------------------------------------------- pose, draw
+
+
+def cmd_pose(args) -> int:
+    """Every joint value of every leg at a pose; a pose the machine cannot take is flagged with lfni's
+    words and exits 1, as a leg that does not close does."""
+    model = read_model(args.model)
+    res = pose_joints(model, parse_pose(model, args.pose))
+    emit(args, *pose_output(model, res))
+    return 0 if res.ok else 1
+
+
+def _joint_text(joint, values) -> str:
+    """One joint's values for people, each with its unit: "P 0.25 m", "S 0.1, 0, 0 rad", "C 0.1 rad, 0.2 m"."""
+    from ..chains.joints import Prismatic
+
+    units = ["m" if isinstance(prim, Prismatic) else "rad" for prim in joint.primitives]
+    shown = [fmt(v, 6) if np.isfinite(v) else "nan" for v in values]
+    if len(set(units)) == 1:
+        return f"{joint.letter} {', '.join(shown)} {units[0]}"
+    return f"{joint.letter} " + ", ".join(f"{v} {u}" for v, u in zip(shown, units))
+
+
+def pose_output(model, res) -> tuple[dict, str]:
+    """(payload, text) of `redkin pose` from :func:`redkin.pose_analysis.pose_joints`."""
+    reach = res.reachability
+    legs = [{"name": leg.name, "actuated": leg.actuated, "status": leg.status,
+             "joints": [{"type": joint.letter, "values": values.tolist()} for joint, values in leg.joints]}
+            for leg in res.legs]
+    payload = {"model": model.name, "pose": res.pose.tolist(), "coordinates": list(model.parameterisation.coordinates),
+               "motion": model.motion_name, "r": res.r.tolist(), "R": res.R.tolist(), "legs": legs,
+               "reachable": res.reachable, "unreachable_reason": reach.reason or None}
+    if not res.closed:
+        payload["reason"] = "the motion does not close at this pose (off the motion manifold or singular)"
+    lines = [f"pose       {model.parameterisation.describe()} = {res.pose.tolist()}  ({model.motion_name})"]
+    if res.closed:
+        lines.append(f"r [m]      {np.round(res.r, 9).tolist()}")
+        lines += [f"R          {np.round(row, 9).tolist()}" for row in res.R]
+    else:
+        lines.append("r, R       undefined: the motion does not close at this pose")
+    for leg in res.legs:
+        values = "  ".join(_joint_text(joint, v) for joint, v in leg.joints)
+        lines.append(f"leg {leg.name!r}{' (passive)' if not leg.actuated else ''}: {values}"
+                     + ("" if leg.status == "converged" else f"  [{leg.status}]"))
+    if res.closed and not reach.reachable:
+        lines.append(f"UNREACHABLE: {reach.reason}")
+    return payload, "\n".join(lines)
+
+
+def cmd_draw(args) -> int:
+    from ..drawing import save_drawing
+
+    out = out_file(args, (".png", ".pdf", ".svg"))  # checked before any work
+    model = read_model(args.model)
+    pose = model.nominal_pose() if args.pose is None else parse_pose(model, args.pose)
+    path = save_drawing(model, pose, out, overwrite=True)  # unreachable: NoUsableDataError, exit 1 (as `pose`)
+    print(f"{model.name} at {pose.tolist()} ({model.parameterisation.describe()}): {show(path)}")
+    return 0
+
+
+# ----------------------------------------------------------------- ik, fk
+
+
+def cmd_ik(args) -> int:
+    from ..kinematics import kinematic_state
+
+    model = read_model(args.model)
+    pose = parse_pose(model, args.pose)
+    st = kinematic_state(model, pose)
+    reach = pose_reachability(model, pose)
+    emit(args, *ik_output(model, st, reach))
+    return 0 if reach.reachable else 1  # the lengths of a pose the machine cannot take are flagged, as lfni and pose do
+
+
+def ik_output(model, st, reach) -> tuple[dict, str]:
+    """(payload, text) of `redkin ik` from the kinematic state and the verdict at the pose."""
+    within = (st.q >= model.strokes[:, 0]) & (st.q <= model.strokes[:, 1])
+    units = model.actuator_units
+    lengths = all(u == "m" for u in units)  # else R actuators: angles in rad, lengths in mm, each row says its unit
+    lines = [f"pose {st.p.tolist()}  TCP {np.round(st.tcp * 1e3, 6).tolist()} mm",
+             "leg  q [mm]        stroke [mm]" if lengths else "leg  q             range"]
+    for i in range(model.m):
+        scale, shown = (1e3, "mm") if units[i] == "m" else (1.0, "rad")
+        lo, hi = model.strokes[i] * scale
+        digits = 1 if scale > 1 else 4
+        lines.append(f"{i + 1:3d}  {st.q[i] * scale:12.6f}  {lo:.{digits}f} .. {hi:.{digits}f}{'' if lengths else ' ' + shown}"
+                     f"  {'ok' if within[i] else 'VIOLATED'}")
+    lines.append("reachable" if reach.reachable else f"UNREACHABLE: {reach.reason}")
+    payload = {"pose": st.p, "q": st.q, "actuator_units": list(units), "w": st.w, "within_stroke": within,
+               "reachable": reach.reachable, "unreachable_reason": reach.reason or None, "tcp_m": st.tcp,
+               "J_b": st.J_b, "J_t": st.J_t}
+    if lengths:
+        payload["q_m"] = st.q
+    return payload, "\n".join(lines)
+
+
+def cmd_fk(args) -> int:
+    model = read_model(args.model)
+    legs = parse_legs(args.legs, model.m)
+    k = model.m if legs is None else len(legs)
+    if k < model.n:
+        raise CLIError(f"--legs: {k} legs cannot fix the {model.n} pose coordinates; give at least {model.n}")
+    used = list(range(model.m)) if legs is None else list(legs)
+    units = [model.actuator_units[i] for i in used]
+    q = parse_floats(args.lengths, "--lengths", k, " [m], one per leg used" if set(units) == {"m"} else
+                     f" [{', '.join(units)}], one actuator value per leg used")
+    distance = np.array([not hasattr(model.kernel_legs[i], "chain") for i in used])
+    if (q[distance] <= 0).any():
+        raise CLIError(f"--lengths: every length of a distance leg must be > 0 [m], got {args.lengths!r}")
+    start = None if args.start is None else parse_pose(model, args.start, "--start")
+    res = verified_forward_kinematics(model, q, used, start, args.tol)
+    emit(args, *fk_output(model, res, units))
+    return 0 if res.reachable else 1
+
+
+def fk_output(model, res, units) -> tuple[dict, str]:
+    """(payload, text) of `redkin fk` from :func:`redkin.pose_analysis.verified_forward_kinematics`."""
+    shown = [i + 1 for i in res.legs]
+    ok = res.converged
+    text = (
+        f"legs {shown}  pose {np.round(res.pose, 12).tolist()}  ({model.parameterisation.describe()})\n"
+        f"{res.status}{'' if ok else ' (NOT converged: the pose above does not meet the lengths)'} after "
+        f"{res.iterations} iteration(s), residual max |q_i(p) - q_i| = {res.residual:.3e} {value_unit(units)}"
+    )
+    if not ok and res.status == "unreachable" and res.residual < 1e-4:
+        text += f"\n(lengths inconsistent by {res.residual:.1e}: rounded input? --tol sets the tolerance)"
+    why = ""
+    if ok:
+        why = "; ".join(x for x in (res.reachability.reason, "" if res.inside_box else "outside the model's workspace "
+                                    "box (another assembly mode? try --start)") if x)
+        if not res.reachable:
+            text += f"\nUNREACHABLE for the machine: {why}"
+    payload = {
+        "legs": shown,
+        "pose": res.pose,
+        "success": ok,
+        "status": res.status,
+        "reason": res.status,
+        "iterations": res.iterations,
+        "residual_m": res.residual,
+        "residual": res.residual, "residual_unit": value_unit(units), "actuator_units": units,
+        "reachable": res.reachable, "unreachable_reason": why or None,
+    }
+    return payload, text
