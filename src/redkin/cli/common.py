@@ -109,7 +109,7 @@ def window_text(model, lower, upper) -> str:
 
 
 def write_tables(out, stem, tabs) -> list[str]:
-    from ..tables import write_tables as write
+    from ..render.tables import write_tables as write
 
     return [str(p) for p in write(tabs, out, stem)]
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import NoUsableDataError, require_memory
-from ..indices import error_directions, nothing_to_choose
+from ..analysis.indices import error_directions, nothing_to_choose
 from ..outputs import atomic_directory, safe_component, write_text
 from .common import CLIError, command_name, emit, fmt, out_dir, read_model, to_json, with_memory, write_tables
 from .options import STEP_HELP, TRAJECTORY_HELP, add_command, count_type, json_option, model_argument, overwrite_option
@@ -37,8 +37,8 @@ def add_commands(sub) -> None:
 
 
 def cmd_control_mode(args) -> int:
-    from .. import tables
-    from ..control import control_modes
+    from ..render import tables
+    from ..analysis.control import control_modes
 
     out = out_dir(args)
     model = read_model(args.model)
@@ -73,13 +73,13 @@ def cmd_control_mode(args) -> int:
     }
     lines = [tab.text()]
     if out:
-        from .. import plot
+        from ..render import plots
 
         name = safe_component(model.name)
         z = 0.5 * (window[0][0] + window[1][0]) if window is not None else float(np.median(cm.grid.points()[cm.region][:, 0]))
         with atomic_directory(out, "--out", args.overwrite, command_name(args)) as tmp:
             write_tables(tmp, f"control_mode_{name}", [tab])
-            plot.control_mode_maps({model.name: (cm, z, model)}, tmp / f"control_mode_{name}.png")
+            plots.control_mode_maps({model.name: (cm, z, model)}, tmp / f"control_mode_{name}.png")
         lines.append(f"wrote {out}: control_mode_{name}.csv, .md, .png")
     emit(args, payload, "\n".join(lines))
     return 0
@@ -87,7 +87,7 @@ def cmd_control_mode(args) -> int:
 
 def _schedule_bytes(model, samples: int) -> float:
     """Estimated peak memory [bytes] of `control-mode MODEL --trajectory` over ``samples`` time samples."""
-    from ..workspace import chunk_bytes, counterpart_subsets, workspace_bytes_per_sample
+    from ..analysis.workspace import chunk_bytes, counterpart_subsets, workspace_bytes_per_sample
 
     per = workspace_bytes_per_sample(model.m, model.n, len(counterpart_subsets(model.m, model.n)))
     return float(samples) * (per + SCHEDULE_BYTES_PER_SAMPLE) + chunk_bytes(samples)
@@ -114,10 +114,10 @@ def _control_schedule(args, model, out) -> int:
     switching instants and the best fixed chain against the switching schedule, in the model's coordinates."""
     from types import SimpleNamespace
 
-    from .. import tables
-    from ..control import trajectory_schedule
-    from ..indices import force_label
-    from ..simulation import Strategy
+    from ..render import tables
+    from ..analysis.control import trajectory_schedule
+    from ..analysis.indices import force_label
+    from ..analysis.simulation import Strategy
 
     t, poses, window, info = parse_trajectory(model, args)  # bad name / CSV: one line, exit 2, before any work
     if model.m == model.n:
@@ -154,7 +154,7 @@ def _control_schedule(args, model, out) -> int:
     payload = {**summary, "trajectory": info, "coordinates": list(sched.coordinates), "units": list(sched.units),
                "index_unit": unit, "t": sched.t, "chain": legs, "lfni": sched.lfni, "reachable": sched.reachable}
     if out:
-        from .. import plot
+        from ..render import plots
 
         name = safe_component(model.name)
         view = SimpleNamespace(model=model.name, t=sched.t, subsets=sched.subsets, choice=[sched.choice],
@@ -163,7 +163,7 @@ def _control_schedule(args, model, out) -> int:
             write_text(tmp / f"control_schedule_{name}.csv", _schedule_csv(sched, headers, legs, order))
             write_tables(tmp, f"control_schedule_{name}_chains", [per_chain])
             write_text(tmp / f"control_schedule_{name}.json", to_json(payload))
-            plot.chain_choice(view, tmp / f"control_schedule_{name}.png")
+            plots.chain_choice(view, tmp / f"control_schedule_{name}.png")
         lines.append(f"wrote {out}: control_schedule_{name}.csv (per sample), _chains.csv/.md, .json, .png")
     emit(args, payload, "\n".join(lines))
     return 0

@@ -46,13 +46,13 @@ def _progress(desc: str):
 
 def _write(args, out, model, header: str, payload: dict, res, reference=None) -> None:
     """optimum.toml, optimize.json and convergence.png into --out (all or nothing)."""
-    from .. import plot
+    from ..render import plots
     from ..io import save_model
 
     with atomic_directory(out, "--out", args.overwrite, command_name(args)) as tmp:
         save_model(model, tmp / "optimum.toml", header=header)
         write_text(tmp / "optimize.json", to_json(payload))
-        plot.convergence({args.method: res}, tmp / "convergence.png", **({} if reference is None else {"reference": reference}))
+        plots.convergence({args.method: res}, tmp / "convergence.png", **({} if reference is None else {"reference": reference}))
 
 
 def cmd_optimize(args) -> int:

@@ -8,8 +8,8 @@ import sys
 import numpy as np
 
 from ..errors import NoUsableDataError
-from ..indices import nothing_to_choose
-from ..pose_analysis import pose_indices
+from ..analysis.indices import nothing_to_choose
+from ..analysis.single_pose import pose_indices
 from .common import CLIError, emit, finite_or_none, fmt, out_file, read_model, read_models, window_json, window_text, with_memory
 from .options import PLOT_HELP, POSE_HELP, add_command, grid_options, json_option, model_argument, models_argument, overwrite_option
 from .values import parse_grid_and_window, parse_length, parse_pose
@@ -57,8 +57,8 @@ def cmd_lfni(args) -> int:
 
 
 def lfni_output(model, pose, res) -> tuple[dict, str]:
-    """(payload, text) of `redkin lfni` from :func:`redkin.pose_analysis.pose_indices`."""
-    from ..tables import unit_error_note
+    """(payload, text) of `redkin lfni` from :func:`redkin.analysis.single_pose.pose_indices`."""
+    from ..render.tables import unit_error_note
 
     li, ci, oi, ap, hi, dirs = res.local, res.classical, res.orientation, res.all_position, res.homogenised, res.directions
     legs_of = lambda k: None if res.counterpart(k) is None else [i + 1 for i in res.counterpart(k)]  # noqa: E731
@@ -145,7 +145,7 @@ def lfni_output(model, pose, res) -> tuple[dict, str]:
 
 
 def gfni_payload(res) -> dict:
-    """The JSON of a :class:`redkin.workspace.GFNIResult`: value, window, tied windows, window samples."""
+    """The JSON of a :class:`redkin.analysis.workspace.GFNIResult`: value, window, tied windows, window samples."""
     return {
         "gfni": finite_or_none(res.value),
         "window": window_json(res.lower, res.upper) if res.finite else None,
@@ -161,7 +161,7 @@ def _nothing_reachable(model, reason_counts) -> str:
 
 def cmd_workspace(args) -> int:
     from ..io import WORKSPACE_SUFFIXES, save_workspace
-    from ..workspace import evaluate_workspace, worst_best
+    from ..analysis.workspace import evaluate_workspace, worst_best
 
     out = out_file(args, WORKSPACE_SUFFIXES)
     model = read_model(args.model)
@@ -213,7 +213,7 @@ def workspace_output(model, grid, wmap, res) -> tuple[dict, str]:
 def cmd_gfni(args) -> int:
     from tqdm import tqdm
 
-    from ..workspace import gfni_streaming, reason_counts_streaming
+    from ..analysis.workspace import gfni_streaming, reason_counts_streaming
 
     model = read_model(args.model)
     grid, window = parse_grid_and_window(model, args, streamed=True)
@@ -227,7 +227,7 @@ def cmd_gfni(args) -> int:
 
 
 def gfni_output(model, res) -> tuple[dict, str]:
-    """(payload, text) of `redkin gfni` from a :class:`redkin.workspace.GFNIResult`."""
+    """(payload, text) of `redkin gfni` from a :class:`redkin.analysis.workspace.GFNIResult`."""
     if res.finite:
         text = f"GFNI({model.name}) = {res.value:.4f}  window {window_text(model, res.lower, res.upper)}"
         text += "".join(f"\n  tied: {window_text(model, lo, hi)}" for lo, hi in res.ties[1:])
@@ -237,8 +237,8 @@ def gfni_output(model, res) -> tuple[dict, str]:
 
 
 def cmd_plot_lfni(args) -> int:
-    from .. import plot
-    from ..workspace import gfni
+    from ..render import plots
+    from ..analysis.workspace import gfni
 
     out = out_file(args, PLOT_SUFFIXES)
     maps = {}
@@ -252,5 +252,5 @@ def cmd_plot_lfni(args) -> int:
         maps[model.name] = (wmap, res, model)  # the model names the axes
     if not any(np.asarray(wmap.reachable).any() for wmap, _, _ in maps.values()):
         raise NoUsableDataError(f"no model has a reachable sample on its grid ({', '.join(maps)}); nothing plotted")
-    print(f"wrote {plot.lfni_slices(maps, out)}")
+    print(f"wrote {plots.lfni_slices(maps, out)}")
     return 0

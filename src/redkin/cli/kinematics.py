@@ -1,6 +1,6 @@
 """The commands about one machine at one pose: ``models``, ``info``, ``pose``, ``draw``, ``ik``, ``fk``.
 
-Each command reads its arguments, calls the library (:mod:`redkin.pose_analysis` gives the verdict on
+Each command reads its arguments, calls the library (:mod:`redkin.analysis.single_pose` gives the verdict on
 whether the machine can take a pose), and a ``*_output`` function turns the result into the JSON
 payload and the text; an unreachable pose or an unverified solve exits 1.
 """
@@ -11,7 +11,7 @@ import numpy as np
 
 from ..model import ChainLeg
 from ..outputs import show
-from ..pose_analysis import FK_CHECK_TOL, pose_joints, pose_reachability, verified_forward_kinematics
+from ..analysis.single_pose import FK_CHECK_TOL, pose_joints, pose_reachability, verified_forward_kinematics
 from .common import CLIError, emit, fmt, out_file, read_model, value_unit
 from .options import POSE_HELP, add_command, json_option, model_argument, overwrite_option, tolerance_type
 from .values import parse_floats, parse_legs, parse_pose
@@ -106,7 +106,7 @@ def cmd_models(args) -> int:
 
 
 def cmd_info(args) -> int:
-    from ..mobility import mobility
+    from ..analysis.mobility import mobility
 
     model = read_model(args.model)
     pose = model.nominal_pose() if args.pose is None else parse_pose(model, args.pose)
@@ -131,7 +131,7 @@ def _leg_line(i, leg) -> str:
 
 def info_output(model, pose, reach, mob) -> tuple[dict, str]:
     """(payload, text) of `redkin info`; ``mob`` the screw check's result, None where it cannot run."""
-    from ..mobility import describe_twist
+    from ..analysis.mobility import describe_twist
 
     par = model.parameterisation
     if model.is_explicit_distance:
@@ -212,7 +212,7 @@ def _joint_text(joint, values) -> str:
 
 
 def pose_output(model, res) -> tuple[dict, str]:
-    """(payload, text) of `redkin pose` from :func:`redkin.pose_analysis.pose_joints`."""
+    """(payload, text) of `redkin pose` from :func:`redkin.analysis.single_pose.pose_joints`."""
     reach = res.reachability
     legs = [{"name": leg.name, "actuated": leg.actuated, "status": leg.status,
              "joints": [{"type": joint.letter, "values": values.tolist()} for joint, values in leg.joints]}
@@ -238,7 +238,7 @@ def pose_output(model, res) -> tuple[dict, str]:
 
 
 def cmd_draw(args) -> int:
-    from ..drawing import save_drawing
+    from ..render.drawings import save_drawing
 
     out = out_file(args, (".png", ".pdf", ".svg"))  # checked before any work
     model = read_model(args.model)
@@ -252,7 +252,7 @@ def cmd_draw(args) -> int:
 
 
 def cmd_ik(args) -> int:
-    from ..kinematics import kinematic_state
+    from ..analysis.kinematics import kinematic_state
 
     model = read_model(args.model)
     pose = parse_pose(model, args.pose)
@@ -304,7 +304,7 @@ def cmd_fk(args) -> int:
 
 
 def fk_output(model, res, units) -> tuple[dict, str]:
-    """(payload, text) of `redkin fk` from :func:`redkin.pose_analysis.verified_forward_kinematics`."""
+    """(payload, text) of `redkin fk` from :func:`redkin.analysis.single_pose.verified_forward_kinematics`."""
     shown = [i + 1 for i in res.legs]
     ok = res.converged
     text = (

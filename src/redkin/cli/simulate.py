@@ -84,7 +84,7 @@ def _one_or_all(payload: dict) -> dict:
 def cmd_simulate_workspace(args) -> int:
     from tqdm import tqdm
 
-    from ..simulation import simulate_workspace
+    from ..analysis.simulation import simulate_workspace
 
     out = out_dir(args)
     models = read_models(args.models)
@@ -123,11 +123,11 @@ def cmd_simulate_workspace(args) -> int:
         results[model.name] = (model, sim, {"lower": lo, "upper": hi, "origin": origin}, excluded)
     payload, lines, tabs = simulate_workspace_output(args, errors, results)
     if out:
-        from .. import plot
+        from ..render import plots
 
         with atomic_directory(out, "--out", args.overwrite, command_name(args)) as tmp:
             write_tables(tmp, "workspace_errors", tabs)
-            plot.error_histograms({n: sim for n, (_, sim, _, _) in results.items()}, tmp / "error_histograms.png")
+            plots.error_histograms({n: sim for n, (_, sim, _, _) in results.items()}, tmp / "error_histograms.png")
             for n, (_, sim, _, _) in results.items():
                 extra = {k: getattr(sim, k) for k in ("drawn", "exclusion") if getattr(sim, k, None) is not None}
                 np.savez_compressed(tmp / f"workspace_sim_{safe_component(n)}.npz", poses=sim.poses, rms=sim.rms,
@@ -139,8 +139,8 @@ def cmd_simulate_workspace(args) -> int:
 
 def simulate_workspace_output(args, errors, results) -> tuple[dict, list, list]:
     """(payload, text lines, tables) of `simulate workspace` from {name: (model, simulation, window, excluded)}."""
-    from .. import tables
-    from ..indices import redundancy_summary
+    from ..render import tables
+    from ..analysis.indices import redundancy_summary
 
     rows, summaries, redundancy = {}, {}, {}
     for name, (model, sim, window, excluded) in results.items():
@@ -185,9 +185,9 @@ def simulate_workspace_output(args, errors, results) -> tuple[dict, list, list]:
 
 def _simulate_compare(args, models, errors, out) -> int:
     """simulate workspace --mode compare: the best hybrid mode against all-position control (Monte Carlo)."""
-    from .. import tables
-    from ..indices import nothing_to_choose
-    from ..simulation import compare_modes
+    from ..render import tables
+    from ..analysis.indices import nothing_to_choose
+    from ..analysis.simulation import compare_modes
 
     if args.force is not None:
         raise CLIError("--force: --mode compare chooses the counterpart per pose (LFNI); drop --force")
@@ -237,8 +237,8 @@ def _row_json(r) -> dict:
 def cmd_simulate_trajectory(args) -> int:
     from tqdm import tqdm
 
-    from .. import tables
-    from ..simulation import paper_strategies, simulate_trajectory
+    from ..render import tables
+    from ..analysis.simulation import paper_strategies, simulate_trajectory
 
     out = out_dir(args)
     models = read_models(args.models)
@@ -305,20 +305,20 @@ def cmd_simulate_trajectory(args) -> int:
 
 def _write_trajectory_outputs(args, out, results, comparison) -> None:
     """Tables and figures of `simulate trajectory --out` (all or nothing)."""
-    from .. import plot
+    from ..render import plots
 
     with atomic_directory(out, "--out", args.overwrite, command_name(args)) as tmp:
         for n, r in results.items():
             write_tables(tmp, f"trajectory_{safe_component(n)}", [r["_table"]])
-            plot.chain_choice(r["_sim"], tmp / f"chain_choice_{safe_component(n)}.png")
+            plots.chain_choice(r["_sim"], tmp / f"chain_choice_{safe_component(n)}.png")
         sims = {n: r["_sim"] for n, r in results.items()}
-        plot.trajectories({n: s.tcp for n, s in sims.items()}, tmp / "trajectories.png")
+        plots.trajectories({n: s.tcp for n, s in sims.items()}, tmp / "trajectories.png")
         one_run = {n: (s.t, s.errors[0, 0]) for n, s in sims.items()}  # the first strategy ("chain 1"), run 0
         first = {s.strategies[0].name for s in sims.values()}
-        plot.tracking_errors(one_run, tmp / "tracking_errors.png",
+        plots.tracking_errors(one_run, tmp / "tracking_errors.png",
                              "chain 1 in force control" if first == {"chain 1"} else "first strategy: " + ", ".join(sorted(first)))
         for n, r in results.items():
-            plot.trajectory_coordinates(r["_sim"].t, r["_sim"].poses, tmp / f"trajectory_pose_{safe_component(n)}.png",
+            plots.trajectory_coordinates(r["_sim"].t, r["_sim"].poses, tmp / f"trajectory_pose_{safe_component(n)}.png",
                                         r["_model"], f"{n}: commanded pose along the trajectory")
         if comparison is not None:
             write_tables(tmp, "trajectory_comparison", [comparison])

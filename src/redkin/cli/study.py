@@ -103,7 +103,7 @@ def cmd_physics(args) -> int:
         raise CLIError(f"the physics check needs MuJoCo: pip install 'redkin[sim]' ({exc})") from None
     from tqdm import tqdm
 
-    from .. import tables
+    from ..render import tables
     from ..report.study import judged_verdict
 
     seed = seed_value(args.seed, "--seed")

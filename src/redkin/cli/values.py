@@ -10,7 +10,7 @@ import os
 import numpy as np
 
 from ..errors import require_memory
-from ..workspace import PoseGrid
+from ..analysis.workspace import PoseGrid
 from .common import CLIError
 
 
@@ -120,7 +120,7 @@ def parse_window(model, text):
     """--window as pose ranges -> (lower (n,), upper (n,), where they come from): None -> the model's
     GFNI-optimal window; a name -> model.windows[name]; 'zmin:zmax,bmin:bmax,...' -> the ranges."""
     if text is None:
-        from ..workspace import gfni
+        from ..analysis.workspace import gfni
 
         if model.workspace is None:
             raise CLIError(f"--window: model {model.name!r} has no [workspace] settings to find its GFNI window; "
@@ -143,7 +143,7 @@ def parse_window(model, text):
 def parse_errors(text, models=()):
     """--errors -> JointErrorModel (default uniform:1e-4, a length bound [m]), checked against every
     model's actuator units (an R actuator needs an angle bound: no length is taken for an angle)."""
-    from ..simulation import JointErrorModel
+    from ..analysis.simulation import JointErrorModel
 
     if text is not None and not text.strip():
         raise CLIError("--errors: expected uniform:E or normal:SIGMA with units, e.g. uniform:1e-4 (all P actuators) "
@@ -164,7 +164,7 @@ def parse_trajectory(model, args):
     """--trajectory NAME|FILE.csv (default: Eq. (33) in --window, a z-beta-gamma model only) ->
     (t (k,) [s], poses (k, n), window dict, trajectory dict or None for the default)."""
     from ..io import read_trajectory_csv
-    from ..simulation import paper_trajectory, trajectory_samples
+    from ..analysis.simulation import paper_trajectory, trajectory_samples
 
     text = args.trajectory
     if text is None:

@@ -1,6 +1,6 @@
 """What the machine does at one pose, with the workspace's verdict on whether it can be there.
 
-A pose is *reachable* under the rules of the workspace map (:func:`redkin.workspace.evaluate_poses`):
+A pose is *reachable* under the rules of the workspace map (:func:`redkin.analysis.workspace.evaluate_poses`):
 every actuator within its range, every passive joint within its limit, the motion and every leg
 closing, and some non-redundant counterpart regular. Each function returns a frozen result with
 that verdict beside the values, so a caller (the command line, a report) only reads it:
@@ -22,14 +22,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .chains.ik import leg_ik
+from ..chains.ik import leg_ik
 from .indices import (
     AllPositionIndices, ClassicalIndices, ErrorDirections, HomogenisedIndices, LocalIndices, OrientationIndices,
     all_position_indices, classical_indices, error_directions, force_legs, homogenised_indices, local_indices,
     orientation_indices,
 )
 from .kinematics import forward_kinematics, inverse_kinematics, kinematic_state
-from .model import Manipulator
+from ..model import Manipulator
 from .workspace import REASONS, STROKE, evaluate_poses
 
 #: Forward kinematics is verified when the lengths of its solution (inverse kinematics) match the
@@ -54,7 +54,7 @@ class PoseReachability:
 
 def pose_reachability(model: Manipulator, pose) -> PoseReachability:
     """Whether ``model`` can take ``pose`` (n,): stroke, passive-joint cone limits, closure, every
-    counterpart singular (the rules of :func:`redkin.workspace.evaluate_poses`)."""
+    counterpart singular (the rules of :func:`redkin.analysis.workspace.evaluate_poses`)."""
     ev = evaluate_poses(model, pose)
     bits = int(ev.reason)
     legs = tuple(int(i) for i in np.flatnonzero(ev.stroke_violated))
@@ -136,7 +136,7 @@ def pose_joints(model: Manipulator, pose) -> PoseJoints:
 class PoseIndices:
     """Every index at one pose, and whether it is attainable.
 
-    local, classical, orientation, all_position, homogenised : the indices of :mod:`redkin.indices`
+    local, classical, orientation, all_position, homogenised : the indices of :mod:`redkin.analysis.indices`
     (E(S) and E_R(S) per counterpart, whatever the verdict: the values the geometry gives);
     directions : the directions the machine can err in; force : per counterpart, its force-controlled
     legs (0-based); reachable, reason : the verdict of the workspace and of the indices together.
@@ -189,7 +189,7 @@ class VerifiedFK:
 
     pose (n,); legs : the 0-based legs used, in the caller's order; converged : the lengths of ``pose``
     (inverse kinematics) meet the given values within the tolerance, whatever Newton said;
-    status : "converged" or Newton's reason (see :data:`redkin.kinematics.FK_STATUS`); iterations;
+    status : "converged" or Newton's reason (see :data:`redkin.analysis.kinematics.FK_STATUS`); iterations;
     residual : max |q_i(pose) - q_i| [m or rad, per actuator]; reachability : the workspace's verdict
     at ``pose`` (None unless converged); inside_box : ``pose`` within the model's workspace box
     (True where the model has none).

@@ -1,4 +1,4 @@
-"""One-pose verdicts (redkin.pose_analysis) against independent computations: explicit inverses for
+"""One-pose verdicts (redkin.analysis.single_pose) against independent computations: explicit inverses for
 E(S), the inverse kinematics for the stroke verdict and for forward kinematics."""
 
 import math
@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from redkin.kinematics import inverse_kinematics, kinematic_state
-from redkin.pose_analysis import pose_indices, pose_joints, pose_reachability, verified_forward_kinematics
+from redkin.analysis.kinematics import inverse_kinematics, kinematic_state
+from redkin.analysis.single_pose import pose_indices, pose_joints, pose_reachability, verified_forward_kinematics
 
 POSE = np.array([0.6, 0.05, -0.1])  # inside A's workspace, every leg within its stroke
 
