@@ -5,7 +5,7 @@ import os
 import pytest
 
 from redkin.cli import build_parser, main
-from redkin.cli import kinematics as cli_kinematics
+from redkin.cli import machine as cli_machine
 from redkin.errors import MEMORY_ENV
 from redkin.kernels import backend as kernels
 
@@ -21,7 +21,7 @@ def settings(monkeypatch):
         seen.append((kernels.backend(), kernels.threads(), os.environ.get(MEMORY_ENV)))
         return 0
 
-    monkeypatch.setattr(cli_kinematics, "cmd_models", spy)
+    monkeypatch.setattr(cli_machine, "cmd_models", spy)
     monkeypatch.delenv("REDKIN_BACKEND", raising=False)
     monkeypatch.delenv("REDKIN_THREADS", raising=False)
     monkeypatch.delenv(MEMORY_ENV, raising=False)

@@ -19,7 +19,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from redkin import cli
-from redkin.cli import kinematics as cli_kinematics
+from redkin.cli import machine as cli_machine
 from redkin.cli import options
 from redkin.cli import values as cli_values
 from redkin.cli import main
@@ -405,13 +405,13 @@ def test_every_exception_is_one_line(capsys, monkeypatch, exc, code, match):
     def raiser(args):
         raise exc
 
-    monkeypatch.setattr(cli_kinematics, "cmd_info", raiser)
+    monkeypatch.setattr(cli_machine, "cmd_info", raiser)
     got, _, err = run(capsys, ["info", "A"])
     assert_one_line_error(got, err, expected_code=code, match=match)
 
 
 def test_debug_shows_the_traceback(monkeypatch):
-    monkeypatch.setattr(cli_kinematics, "cmd_info", lambda args: 1 / 0)
+    monkeypatch.setattr(cli_machine, "cmd_info", lambda args: 1 / 0)
     monkeypatch.setenv("REDKIN_DEBUG", "1")
     with pytest.raises(ZeroDivisionError):
         main(["info", "A"])

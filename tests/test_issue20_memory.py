@@ -133,7 +133,7 @@ def test_an_interrupt_inside_a_compiled_call_is_an_interrupt(monkeypatch, capsys
     """A signal handled while a numba kernel runs comes back as SystemError('CPUDispatcher(...) returned
     a result with an exception set') from Terminated: on main 'internal error', exit 3."""
     from redkin import cli
-    from redkin.cli import kinematics
+    from redkin.cli import machine
 
     def kernel(signum):
         def command(args):  # the handler's exception set while "compiled code" runs, then numba's SystemError
@@ -145,10 +145,10 @@ def test_an_interrupt_inside_a_compiled_call_is_an_interrupt(monkeypatch, capsys
             pytest.fail("the signal was not delivered")
         return command
 
-    monkeypatch.setattr(kinematics, "cmd_info", kernel(signal.SIGTERM))
+    monkeypatch.setattr(machine, "cmd_info", kernel(signal.SIGTERM))
     assert cli.main(["info", "A"]) == 143
     assert capsys.readouterr().err.strip().splitlines() == ["redkin info: terminated"]
-    monkeypatch.setattr(kinematics, "cmd_info", kernel(signal.SIGINT))
+    monkeypatch.setattr(machine, "cmd_info", kernel(signal.SIGINT))
     assert cli.main(["info", "A"]) == 130
     assert capsys.readouterr().err.strip().splitlines() == ["redkin info: interrupted"]
 

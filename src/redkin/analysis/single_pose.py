@@ -23,13 +23,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..chains.ik import leg_ik
+from ..model import Manipulator
 from .indices import (
     AllPositionIndices, ClassicalIndices, ErrorDirections, HomogenisedIndices, LocalIndices, OrientationIndices,
     all_position_indices, classical_indices, error_directions, force_legs, homogenised_indices, local_indices,
     orientation_indices,
 )
 from .kinematics import forward_kinematics, inverse_kinematics, kinematic_state
-from ..model import Manipulator
 from .workspace import REASONS, STROKE, evaluate_poses
 
 #: Forward kinematics is verified when the lengths of its solution (inverse kinematics) match the

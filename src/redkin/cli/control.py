@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import NoUsableDataError, require_memory
 from ..analysis.indices import error_directions, nothing_to_choose
+from ..errors import NoUsableDataError, require_memory
 from ..outputs import atomic_directory, safe_component, write_text
 from .common import CLIError, command_name, emit, fmt, out_dir, read_model, to_json, with_memory, write_tables
 from .options import STEP_HELP, TRAJECTORY_HELP, add_command, count_type, json_option, model_argument, overwrite_option

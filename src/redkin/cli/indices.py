@@ -7,9 +7,9 @@ import sys
 
 import numpy as np
 
-from ..errors import NoUsableDataError
 from ..analysis.indices import nothing_to_choose
 from ..analysis.single_pose import pose_indices
+from ..errors import NoUsableDataError
 from .common import CLIError, emit, finite_or_none, fmt, out_file, read_model, read_models, window_json, window_text, with_memory
 from .options import PLOT_HELP, POSE_HELP, add_command, grid_options, json_option, model_argument, models_argument, overwrite_option
 from .values import parse_grid_and_window, parse_length, parse_pose

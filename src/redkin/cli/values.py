@@ -9,8 +9,8 @@ import os
 
 import numpy as np
 
-from ..errors import require_memory
 from ..analysis.workspace import PoseGrid
+from ..errors import require_memory
 from .common import CLIError
 
 

@@ -1,0 +1,156 @@
+"""The commands about a machine itself: ``info`` (its legs, ranges and the screw-theory DOF at a pose)
+and ``models`` (the shipped models, and which one each extends by extra legs)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..analysis.single_pose import pose_reachability
+from ..model import ChainLeg
+from .common import emit, read_model
+from .options import add_command, json_option, model_argument
+from .values import parse_pose
+
+
+def add_commands(sub) -> None:
+    p = add_command(sub, "info", cmd_info, "legs, stroke and the screw-theory DOF of a model")
+    model_argument(p)
+    p.add_argument("--pose", help="pose for the screw check (default: the model's nominal pose)")
+    json_option(p)
+
+    p = add_command(sub, "models", cmd_models, "the shipped models: name, n, m, actuator kinds, motion, source")
+    json_option(p)
+
+
+# ----------------------------------------------------------------- models
+
+
+def _legs_without_ranges(model) -> list:
+    """The model's legs as its file writes them (actuated then passive), actuator ranges left out."""
+    from ..io import model_to_dict
+
+    return [{k: v for k, v in leg.items() if k != "range"} for leg in model_to_dict(model)["legs"]]
+
+
+def _extends(model, others) -> tuple:
+    """(name, extra legs 1-based) of the non-redundant model (m = n) among ``others`` that ``model`` is
+    with extra legs: the same motion, tool and passive legs, and every one of its legs (joints and
+    geometry, ranges aside) a leg of ``model``; (None, ()) when there is none."""
+    from ..io import model_to_dict
+
+    legs = _legs_without_ranges(model)
+    motion = model_to_dict(model).get("motion")
+    for other in others:
+        if other.name == model.name or other.m != other.n or other.n != model.n or other.m >= model.m:
+            continue
+        if model_to_dict(other).get("motion") != motion or not np.array_equal(other.tool, model.tool):
+            continue
+        small = _legs_without_ranges(other)
+        if all(leg in legs for leg in small):
+            return other.name, tuple(i + 1 for i, leg in enumerate(legs) if leg not in small)
+    return None, ()
+
+
+def cmd_models(args) -> int:
+    from ..io import load_model, shipped_models
+
+    models = [load_model(name) for name in shipped_models()]
+    rows = []
+    for m in models:
+        extends, extra = _extends(m, models)
+        rows.append({"name": m.name, "n": m.n, "m": m.m, "actuators": list(m.actuator_kinds),
+                     "passive_legs": len(m.passive_legs), "motion": m.motion_name, "extends": extends,
+                     "extra_legs": list(extra), "source": m.source})
+    kinds = lambda r: "".join(sorted(set(r["actuators"])))  # noqa: E731
+    ext = lambda r: "" if r["extends"] is None else f"{r['extends']} +{','.join(map(str, r['extra_legs']))}"  # noqa: E731
+    lines = [f"{'name':13s} {'n':>2s} {'m':>2s}  {'act.':4s}  {'motion':50s}  {'extends (+legs)':15s}  source"]
+    for r in rows:
+        lines.append(f"{r['name']:13s} {r['n']:2d} {r['m']:2d}  {kinds(r):4s}  {r['motion']:50s}  {ext(r):15s}  {r['source']}")
+    emit(args, {"models": rows}, "\n".join(lines))
+    return 0
+
+
+# ----------------------------------------------------------------- info
+
+
+def cmd_info(args) -> int:
+    from ..analysis.mobility import mobility
+
+    model = read_model(args.model)
+    pose = model.nominal_pose() if args.pose is None else parse_pose(model, args.pose)
+    reach = pose_reachability(model, pose)
+    # the screw check needs every leg's joint axes (a chain leg has them; its distance form too)
+    checked = not model.is_explicit_distance or all(leg.has_axes for leg in model.kernel_legs)
+    emit(args, *info_output(model, pose, reach, mobility(model, pose) if checked else None))
+    return 0
+
+
+def _leg_line(i, leg) -> str:
+    if isinstance(leg, ChainLeg):
+        scale, shown = (1e3, "mm") if leg.actuator_unit == "m" else (1.0, "rad")
+        return (f"           {i + 1}  {leg.label or leg.joints:6s}  {leg.actuator_kind} joint {leg.chain.actuated + 1} of "
+                f"{leg.joints:14s} {leg.range[0] * scale:.4g} .. {leg.range[1] * scale:.4g} {shown}"
+                + (f"  mode: {leg.mode}" if leg.mode else ""))
+    return (f"           {i + 1}  {leg.label or leg.joints:6s}  "
+            f"{str(np.round(leg.base_point * 1e3, 2).tolist()):28s} "
+            f"{str(np.round(leg.platform_point * 1e3, 2).tolist()):28s} "
+            f"{leg.stroke[0] * 1e3:.1f} .. {leg.stroke[1] * 1e3:.1f}")
+
+
+def info_output(model, pose, reach, mob) -> tuple[dict, str]:
+    """(payload, text) of `redkin info`; ``mob`` the screw check's result, None where it cannot run."""
+    from ..analysis.mobility import describe_twist
+
+    par = model.parameterisation
+    if model.is_explicit_distance:
+        lines = [f"model      {model.name}: {model.topology}",
+                 f"           {model.description}" if model.description else "",
+                 f"source     {model.source}" if model.source else "",
+                 f"pose       {par.name}: {par.describe()}",
+                 f"tool       {np.round(model.tool * 1e3, 3).tolist()} mm (platform frame)",
+                 "legs       #  joints  base B_i [mm]                platform A_i [mm]            stroke [mm]"]
+    else:
+        passive = f" + passive {'-'.join(leg.label or leg.joints for leg in model.passive_legs)}" if model.passive_legs else ""
+        lines = [f"model      {model.name}: {model.topology}" + passive,
+                 f"           {model.description}" if model.description else "",
+                 f"source     {model.source}" if model.source else "",
+                 f"motion     {model.motion_name}: {par.describe()}",
+                 f"tool       {np.round(model.tool * 1e3, 3).tolist()} mm (platform frame)",
+                 "legs       #  joints  actuator                     range"]
+    lines += [_leg_line(i, leg) for i, leg in enumerate(model.legs)]
+    lines += [f"           -  {leg.label or leg.joints:6s}  passive (constrains the platform)" for leg in model.passive_legs]
+    payload = {
+        "name": model.name,
+        "topology": model.topology,
+        "m": model.m,
+        "n": model.n,
+        "parameterisation": par.name,
+        "coordinates": list(par.coordinates),
+        "range": model.strokes.tolist(),  # per actuator, in its unit (actuator_units)
+        "motion": model.motion_name,
+        "actuator_kinds": list(model.actuator_kinds),
+        "actuator_units": list(model.actuator_units),
+        "passive_legs": [leg.name for leg in model.passive_legs],
+        "source": model.source,
+        "pose": pose.tolist(),
+        "pose_reachable": reach.reachable,
+        "pose_unreachable_reason": reach.reason or None,
+    }
+    if all(u == "m" for u in model.actuator_units):
+        payload["stroke_m"] = model.strokes.tolist()
+    if not reach.reachable:
+        lines.append(f"pose       {pose.tolist()} is UNREACHABLE: {reach.reason}")
+    if mob is None:
+        lines.append("mobility   not checked: some legs have no joint axes in the model file")
+    else:
+        rate_twists = mob.pose_velocity_twists(model)
+        lines.append(f"mobility   {mob.dof} DOF at pose {pose.tolist()} (screw check, Eqs. 1-4)")
+        if mob.dof != model.n:
+            lines.append(f"           {mob.dof} != {model.n} pose coordinates: a constraint singularity at this pose")
+        for name, tw in zip(par.coordinates, rate_twists):
+            lines.append(f"           {name}': {describe_twist(tw)}")
+        spans = mob.spans(rate_twists)
+        lines.append(f"           twist system spanned by the pose rates: {'yes' if spans else 'NO'}")
+        payload["mobility"] = {"pose": pose.tolist(), "dof": mob.dof, "twist_basis": mob.twists.tolist(),
+                               "pose_rate_twists": rate_twists.tolist(), "spanned_by_pose_rates": bool(spans)}
+    return payload, "\n".join(line for line in lines if line)
