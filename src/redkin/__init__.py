@@ -5,7 +5,7 @@ Layers (each imports only the layers below it; bottom to top):
 ``errors``, ``validate``, ``interrupts``, ``outputs`` (input checks, errors, atomic files) ->
 ``core`` (array kernels) -> ``kernels`` (compiled hot paths) -> ``chains`` (joint chains, know no
 model) -> ``model`` (the immutable manipulator and its poses) -> ``analysis`` (kinematics, indices,
-mobility, workspace, simulation, control) -> ``cases`` (the paper's machine: its family, Eq. 33
+mobility, workspace, single_pose, simulation, control) -> ``cases`` (the paper's machine: its family, Eq. 33
 trajectory, Table 5 strategies) -> ``io`` (model files and outputs) -> ``design`` ->
 ``render`` (plots, drawings, tables), ``physics`` (optional, MuJoCo), ``explore`` (design sweeps)
 -> ``report`` -> ``cli``.
@@ -20,7 +20,7 @@ from . import interrupts as _interrupts
 
 __version__ = "0.1.0"
 
-_interrupts.defer_while_loading()  # only when this process is the redkin program (python -m redkin.cli)
+_interrupts.defer_while_loading()  # only when this process is the redkin program (python -m redkin[.cli])
 
 import sys as _sys  # noqa: E402
 
