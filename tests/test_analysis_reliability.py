@@ -436,8 +436,7 @@ def test_counts_are_validated_by_name(A, B, bad):
 @given(value=st.one_of(st.integers(-10**12, 10**12), st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=5),
                        st.booleans(), st.none()))
 def test_any_count_is_accepted_or_refused_by_name(A, value):
-    ok = isinstance(value, int) and not isinstance(value, bool) and 1 <= value <= 10**7
-    ok |= isinstance(value, float) and value.is_integer() and 1 <= value <= 10**7
+    ok = isinstance(value, int) and not isinstance(value, bool) and 1 <= value <= 10**7  # 3.0 too is refused (validate.count)
     try:
         t, p = paper_trajectory(WINDOW_A, samples=2)
         simulate_trajectory(A, p[:1], t[:1], strategies=[Strategy("argmin E")], runs=value if not ok else 1)

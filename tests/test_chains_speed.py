@@ -179,7 +179,7 @@ def test_bad_input_is_one_clear_error(prs):
     motion, legs = prs
     with pytest.raises(InputError, match=r"motion: p_T: expected \(3, N\) values of \['z', 'alpha', 'beta'\]"):
         motion.solve_T(np.zeros((5, 3)))
-    with pytest.raises(InputError, match="motion: block: expected a positive integer"):
+    with pytest.raises(InputError, match="motion: block: expected an integer >= 1, got 0"):
         motion.solve_T(np.zeros((3, 5)), block=0)
     with pytest.raises(InputError, match="motion: method: expected"):
         motion.solve_T(np.zeros((3, 5)), method="fast")

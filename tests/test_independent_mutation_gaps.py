@@ -62,13 +62,15 @@ def test_strategy_names_of_a_doubly_redundant_model_list_its_position_legs(hexa8
     assert names == expected + ["argmin E", "argmin EX", "argmin EY", "argmin EZ"]
 
 
-def test_physics_seed_range_is_0_to_2_63_minus_1():
-    from redkin.physics.experiments import seed_value
+def test_seed_range_is_0_to_2_63_minus_1():
+    from redkin.validate import seed_text, seed_value
 
-    assert seed_value(2**63 - 1) == 2**63 - 1 and seed_value(str(2**63 - 1)) == 2**63 - 1
+    assert seed_value(2**63 - 1) == 2**63 - 1 and seed_text(str(2**63 - 1)) == 2**63 - 1
     for bad in (2**63, 3**62, -1):
-        with pytest.raises(InputError, match="^seed: expected a whole number in 0..2\\*\\*63-1"):
+        with pytest.raises(InputError, match="^seed: expected an integer in 0..2\\*\\*63-1"):
             seed_value(bad)
+        with pytest.raises(InputError, match="^--seed: expected an integer in 0..2\\*\\*63-1"):
+            seed_text(str(bad))
 
 
 def test_a_model_file_of_a_few_hundred_kilobytes_loads(tmp_path):
@@ -106,10 +108,10 @@ def test_physics_poses_are_a_tour_sorted_by_z_then_beta_then_gamma(A):
 
 
 def test_counts_are_bounded_by_10_9_by_default():
-    from redkin.analysis.workspace import count
+    from redkin.validate import count
 
     assert count(10**9, "poses") == 10**9
-    with pytest.raises(InputError, match="^poses: expected a whole number from 1 to 1e\\+09"):
+    with pytest.raises(InputError, match="^poses: expected an integer in 1..10\\*\\*9, got 1000000001$"):
         count(10**9 + 1, "poses")
 
 

@@ -160,19 +160,16 @@ def test_settle_estimate_counts_every_counterpart(hexa8):
 
 @settings(max_examples=40, deadline=None, derandomize=True)
 @given(st.one_of(st.integers(-10**20, 10**20), st.text(max_size=12), st.floats(allow_nan=True), st.booleans(), st.none()))
-def test_count_accepts_exactly_whole_numbers_in_range(value):
+def test_count_accepts_exactly_whole_numbers_in_range(A, value):
+    """run_size's counts are validate.count's: integers in 1..MAX_COUNT; a string (also "3"), a float
+    (also 3.0), a bool and None are refused, naming the field (the CLI reads its text with count_text)."""
     try:
-        n = ex.count(value, "--draws")
+        n = ex.run_size(A, 1, 1, value, names=("--poses", "--hybrid-poses", "--draws"))[2]
     except InputError as exc:
-        assert str(exc).startswith("--draws: expected a whole number in 1..10000")
-        try:
-            expected = int(value.strip()) if isinstance(value, str) else value
-            ok = isinstance(expected, int) and not isinstance(value, bool) and 1 <= expected <= ex.MAX_COUNT
-        except ValueError:
-            ok = False
-        assert not ok
+        assert str(exc).startswith("--draws: expected an integer in 1..10000, got ")
+        assert not (type(value) is int and 1 <= value <= ex.MAX_COUNT)
     else:
-        assert 1 <= n <= ex.MAX_COUNT and not isinstance(value, (bool, float))
+        assert type(value) is int and n == value and 1 <= n <= ex.MAX_COUNT
         assert n == (int(value.strip()) if isinstance(value, str) else value)
 
 

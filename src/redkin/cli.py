@@ -34,7 +34,7 @@ import os  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from . import __version__  # noqa: E402
+from . import __version__, validate  # noqa: E402
 from .errors import MEMORY_ENV, InputError, NoUsableDataError, parse_size  # noqa: E402
 from .outputs import (  # noqa: E402
     OVERWRITE_OPTION,
@@ -1511,7 +1511,6 @@ def cmd_study(args) -> int:
 def cmd_physics(args) -> int:
     try:
         from .physics import not_judged, physics_check_model, run_size, summary_rows, verdict
-        from .physics.experiments import seed_value
     except ImportError as exc:
         from .report.study import sim_extra_missing
 
@@ -1523,10 +1522,11 @@ def cmd_physics(args) -> int:
 
     from tqdm import tqdm
 
-    seed = seed_value(args.seed, "--seed")
+    seed = validate.seed_text(args.seed, "--seed")  # read here, after the extra's check: one line, exit 2
     model = _model(args.model)
-    poses, hybrid_poses, draws = run_size(model, args.poses, args.hybrid_poses, args.draws,
-                                          names=("--poses", "--hybrid-poses", "--draws"))
+    names = ("--poses", "--hybrid-poses", "--draws")
+    counts = (validate.count_text(text, option, 1, None) for text, option in zip((args.poses, args.hybrid_poses, args.draws), names))
+    poses, hybrid_poses, draws = run_size(model, *counts, names=names)
     try:
         with tqdm(total=1, desc=f"physics {model.name}", disable=None, file=sys.stderr, bar_format="{desc}: {elapsed}") as bar:
             rep = physics_check_model(model, seed=seed, kin_poses=poses, hybrid_poses=hybrid_poses, draws=draws,
@@ -1567,41 +1567,33 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
-def _tolerance(text: str) -> float:
-    """An argparse type: a tolerance, a finite number > 0 (at most 1e-2)."""
-    try:
-        value = float(text)
-    except ValueError:
-        value = float("nan")
-    if not (math.isfinite(value) and 0 < value <= 1e-2):
-        raise argparse.ArgumentTypeError(f"expected a tolerance 0 < TOL <= 1e-2, got {text!r}")
-    return value
+def _argument(parse, option: str):
+    """An argparse type from a check of :mod:`redkin.validate`: its InputError as argparse's one line
+    (``argument --poses: expected an integer in 1..10**7, got '3.0'``)."""
 
-
-def _count(option: str, maximum: int):
-    """An argparse type: a whole number in 1..maximum for ``option``."""
-
-    def parse(text: str) -> int:
+    def typed(text: str):
         try:
-            value = int(str(text).strip().replace("_", ""))
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a whole number in 1..{maximum}, got {text!r}") from None
-        if not 1 <= value <= maximum:
-            raise argparse.ArgumentTypeError(f"expected a whole number in 1..{maximum}, got {text!r}")
-        return value
+            return parse(text)
+        except InputError as exc:
+            raise argparse.ArgumentTypeError(str(exc).removeprefix(f"{option}: ")) from None
 
-    parse.__name__ = option
-    return parse
+    typed.__name__ = option
+    return typed
 
 
-def _seed(text: str) -> int:
-    try:
-        value = int(str(text).strip())
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}") from None
-    if not 0 <= value < 2**63:
-        raise argparse.ArgumentTypeError(f"expected a whole number in 0..2^63-1, got {text!r}")
-    return value
+#: --tol: a tolerance [m], a finite number in (0, 1e-2].
+_tolerance = _argument(lambda text: validate.positive_number(validate.number_text(text, "--tol", "m"), "--tol", "m", 1e-2),
+                       "--tol")
+
+
+def _count(option: str, maximum: int | None = None):
+    """An argparse type: a count in 1..maximum for ``option`` (:func:`redkin.validate.count_text`; None:
+    the bound is the library's, checked where the value is used)."""
+    return _argument(lambda text: validate.count_text(text, option, 1, maximum), option)
+
+
+#: --seed: a seed in 0..2**63-1 (:func:`redkin.validate.seed_text`).
+_seed = _argument(lambda text: validate.seed_text(text, "--seed"), "--seed")
 
 
 def _size(text: str) -> int:
@@ -1611,15 +1603,8 @@ def _size(text: str) -> int:
         raise argparse.ArgumentTypeError(str(exc).removeprefix("--max-memory: ")) from None
 
 
-def _thread_count(text: str) -> int:
-    """--threads: a whole number >= 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number of threads >= 1, got {text!r}")
-    return value
+#: --threads: a thread count >= 1.
+_thread_count = _argument(lambda text: validate.count_text(text, "--threads", 1, None), "--threads")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -1725,7 +1710,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = add("optimize", cmd_optimize, "GFNI-optimal design: the variables of MODEL's [design] table, or (no MODEL) "
             "the design vector lambda of the RPU-UPR-2UPU family (Eq. 30)")
     p.add_argument("model", nargs="?", default=None, help="a model with a [design] table (default: the lambda family)")
-    p.add_argument("--maxiter", type=int, default=None,
+    p.add_argument("--maxiter", type=_count("--maxiter"), default=None,
                    help="Nelder-Mead iterations per restart (local: up to 6 restarts from the best point, so the "
                         f"evaluations exceed it) or generations (global; with MODEL default {MODEL_GLOBAL_GENERATIONS})")
     p.add_argument("--start", help="lambda0 (default 0.6,0.4,1.2,0.7)")

@@ -1,9 +1,26 @@
-"""Input checks that turn bad input into errors naming the field and the expected form.
+"""One check per kind of input, with one meaning everywhere (issue 21).
 
 Every check raises :class:`redkin.errors.InputError` (a ``ValueError``) with one line that
-names the field, says what form was expected and shows what was given. The Python API
-counts legs and actuators from 0 (:func:`legs_subset`), and its messages show the
-caller's 0-based indices as given; the command line and model files count from 1.
+names the field, says what form was expected and shows what was given. The Python API, the model
+files and the command line use the same checks, so a value gets the same answer on every path:
+
+- a **count** (:func:`count`: poses, draws, runs, samples, iterations, designs, workers, threads)
+  and a **seed** (:func:`seed_value`) are integers: a Python ``int`` or a NumPy integer. A float is
+  refused even when integral (``3.0``, as ``range`` and NumPy's shapes refuse it), and so are a
+  bool, a string (``"3"``) and None. Text (a command-line option, an environment variable, a
+  grid SPEC) is read by :func:`count_text` / :func:`seed_text`: the digits of an integer, then
+  the same bounds, so ``--poses 3.0`` is refused as ``count=3.0`` and ``samples = 3.0`` are.
+- a **real number** (:func:`positive_number`, :func:`number_text`), a **vector** (:func:`vector3`,
+  :func:`direction`), **poses** (:func:`poses`), an **interval** (:func:`interval`) and arrays
+  (:func:`finite_array`): finite floats of the stated shape; strings, booleans and complex
+  numbers are refused.
+- **leg indices** (:func:`legs_subset`): the Python API counts legs and actuators from 0, and its
+  messages show the caller's 0-based indices as given; the command line and model files count
+  from 1.
+
+Output paths are checked by :func:`redkin.outputs.check_file` and
+:func:`redkin.outputs.check_directory` (they look at the file system). Model files name their
+fields with the file and the field path (:class:`redkin.model.ModelError`), from the same rules.
 """
 
 from __future__ import annotations
@@ -78,11 +95,25 @@ def poses(p, parameterisation, field: str = "pose") -> np.ndarray:
     return finite_array(p, field, parameterisation.n, hint)
 
 
-def vector3(value, field: str) -> np.ndarray:
-    arr = finite_array(value, field, 3, "(3,) [m]")
+def vector3(value, field: str, unit: str = "m") -> np.ndarray:
+    """A 3-vector (3,) of finite numbers [unit], as a new read-only array (the caller's is never frozen)."""
+    arr = finite_array(value, field, 3, f"(3,) [{unit}]")
     if arr.shape != (3,):
-        raise InputError(f"{field}: expected shape (3,) [m], got shape {arr.shape}")
+        raise InputError(f"{field}: expected shape (3,) [{unit}], got shape {arr.shape}")
+    arr = np.array(arr)
+    arr.setflags(write=False)
     return arr
+
+
+def direction(value, field: str) -> np.ndarray:
+    """A direction: a non-zero 3-vector, returned as a new read-only unit vector (3,) [-]."""
+    v = vector3(value, field, "-")
+    norm = float(np.linalg.norm(v))
+    if norm == 0.0:
+        raise InputError(f"{field}: expected a non-zero direction, got {_short(value)}")
+    v = v / norm
+    v.setflags(write=False)
+    return v
 
 
 def interval(value, field: str, unit: str) -> np.ndarray:
@@ -95,20 +126,90 @@ def interval(value, field: str, unit: str) -> np.ndarray:
     return arr
 
 
-def positive_number(value, field: str, unit: str = "") -> float:
-    """A finite real number > 0 (not a bool, not a string)."""
-    if not _is_real_number(value) or not (np.isfinite(value) and value > 0):
-        raise InputError(f"{field}: expected a finite number > 0{f' [{unit}]' if unit else ''}, got {_short(value)}")
+def positive_number(value, field: str, unit: str = "", upper: float | None = None) -> float:
+    """A finite real number > 0 and <= ``upper`` if given (not a bool, not a string): a tolerance,
+    a step, a time. Text goes through :func:`number_text` first."""
+    if not _is_real_number(value) or not (np.isfinite(value) and value > 0 and (upper is None or value <= upper)):
+        span = "> 0" if upper is None else f"in (0, {upper:g}]"
+        raise InputError(f"{field}: expected a finite number {span}{f' [{unit}]' if unit else ''}, got {_short(value)}")
     return float(value)
 
 
-def count(value, field: str, minimum: int = 0, maximum: int | None = None) -> int:
-    """An integer in [minimum, maximum] (not a bool, not a float)."""
-    ok = isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
-    if not ok or value < minimum or (maximum is not None and value > maximum):
-        upper = "" if maximum is None else f" and <= {maximum}"
-        raise InputError(f"{field}: expected an integer >= {minimum}{upper}, got {_short(value)}")
+def number_text(text: str, field: str, unit: str = "") -> float:
+    """A real number written as text (``0.5``, ``1e-9``, as Python's ``float`` reads it); the range is
+    the caller's check (:func:`positive_number`, ...). NaN and infinities are refused here."""
+    try:
+        value = float(text)
+    except (TypeError, ValueError):
+        value = float("nan")
+    if not np.isfinite(value):
+        raise InputError(f"{field}: expected a finite number{f' [{unit}]' if unit else ''}, got {_short(text)}")
+    return value
+
+
+#: The largest count accepted unless the caller bounds it otherwise: beyond 10**9 of anything (poses,
+#: draws, samples, designs) no run finishes, and the index tables of the kernels would overflow.
+MAX_COUNT = 10**9
+#: Seeds of NumPy's Generator are read as 64-bit signed integers here: 0..2**63 - 1.
+MAX_SEED = 2**63 - 1
+
+_INTEGER_TEXT = re.compile(r"[+-]?[0-9]+(?:_[0-9]+)*", re.ASCII)
+
+
+def _bound(n: int) -> str:
+    """An integer bound as a message shows it: 10**9 and 2**63-1 by their form, others in digits."""
+    if n == MAX_SEED:
+        return "2**63-1"
+    k = len(str(n)) - 1
+    return f"10**{k}" if k >= 6 and n == 10**k else str(n)
+
+
+def _expected_integer(field: str, lower: int, upper: int | None, got: str) -> InputError:
+    span = f">= {lower}" if upper is None else f"in {lower}..{_bound(upper)}"
+    return InputError(f"{field}: expected an integer {span}, got {got}")
+
+
+def is_integer(value) -> bool:
+    """True for an integer value: a Python ``int`` or a NumPy integer scalar; never a bool, a float
+    (not even 3.0: a count is written as an integer, as ``range`` and NumPy's shapes want it), a
+    string or an array."""
+    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+
+
+def count(value, field: str, lower: int = 1, upper: int | None = MAX_COUNT) -> int:
+    """``value`` as an ``int`` in [lower, upper] (upper None: no bound), or InputError naming ``field``.
+
+    The one rule for every count of the Python API and the model files (poses, draws, runs, samples,
+    iterations, designs, workers, threads, ...): :func:`is_integer` (so ``3`` and ``np.int64(3)``
+    pass; ``3.0``, ``"3"``, ``True`` and ``None`` are refused), within the bounds. Text from a
+    command line or the environment goes through :func:`count_text`, which applies the same rule.
+    """
+    if not is_integer(value) or value < lower or (upper is not None and value > upper):
+        raise _expected_integer(field, lower, upper, _short(value))
     return int(value)
+
+
+def seed_value(value, field: str = "seed") -> int:
+    """A seed of NumPy's random Generator: a :func:`count` in 0..2**63-1."""
+    return count(value, field, 0, MAX_SEED)
+
+
+def count_text(text: str, field: str, lower: int = 1, upper: int | None = MAX_COUNT) -> int:
+    """A count written as text (a command-line option, an environment variable, a grid SPEC): the
+    digits of an integer (a sign, surrounding blanks and Python's ``_`` digit separators allowed),
+    then :func:`count`'s bounds. ``"3.0"`` and ``"1e3"`` are refused, as 3.0 and 1000.0 are by
+    :func:`count`: the command line and the API give every value the same answer."""
+    if not isinstance(text, str) or not _INTEGER_TEXT.fullmatch(text.strip()):
+        raise _expected_integer(field, lower, upper, _short(text))
+    value = int(text.strip())
+    if value < lower or (upper is not None and value > upper):
+        raise _expected_integer(field, lower, upper, _short(text))
+    return value
+
+
+def seed_text(text: str, field: str = "--seed") -> int:
+    """A seed written as text: :func:`count_text` in 0..2**63-1."""
+    return count_text(text, field, 0, MAX_SEED)
 
 
 def _shown_legs(items: list, more: bool = False) -> str:

@@ -31,7 +31,8 @@ from ..errors import InputError, NoUsableDataError, require_memory
 from .indices import counterpart_subsets, first_minimiser, force_label, force_legs, tcp_error_gains
 from .kinematics import FK_STATUS, compiled_fk_plan, DIVERGE_FACTOR, divergence_size, forward_kinematics, inverse_kinematics, kinematic_state, least_squares_pose, tcp_position
 from ..model import Manipulator
-from .workspace import CLOSURE, JOINT_LIMIT, SINGULAR, STROKE, count, evaluate_poses, seed_value
+from ..validate import count, seed_value
+from .workspace import CLOSURE, JOINT_LIMIT, SINGULAR, STROKE, evaluate_poses
 
 #: Why a drawn pose or a trajectory sample is left out of the statistics, by priority (the first
 #: that applies is counted): the pose itself, then the counterpart in position control, then the

@@ -14,7 +14,6 @@ every window holding it +inf.
 from __future__ import annotations
 
 import math
-import numbers
 import weakref
 from dataclasses import dataclass
 
@@ -62,22 +61,6 @@ def chunk_bytes(samples: int) -> float:
 
 #: Extra bytes per sample of the worst-best subsampling (the sliding maxima along each axis).
 GFNI_BYTES_PER_SAMPLE = 8 * 3
-
-
-def count(value, field: str, lower: int = 1, upper: int = 10**9) -> int:
-    """A whole number lower <= value <= upper (a count of poses, draws, runs, samples, ...),
-    or InputError naming ``field``; booleans and non-integral floats are refused."""
-    ok = isinstance(value, numbers.Integral) and not isinstance(value, (bool, np.bool_))
-    if not ok and isinstance(value, (float, np.floating)) and float(value).is_integer():
-        value, ok = int(value), True
-    if not ok or not lower <= int(value) <= upper:
-        raise InputError(f"{field}: expected a whole number from {lower} to {upper:g}, got {value!r}")
-    return int(value)
-
-
-def seed_value(seed, field: str = "seed") -> int:
-    """A seed for numpy's Generator: a whole number >= 0."""
-    return count(seed, field, 0, 2**63 - 1)
 
 
 def _steps(span: np.ndarray, step: np.ndarray, field: str) -> np.ndarray:

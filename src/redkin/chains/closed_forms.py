@@ -16,11 +16,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import validate
 from ..core.rotations import cross
 from ..errors import InputError
 from .chain import Chain
 from .ik import LegIKSolution, frame_residual, platform_frames
-from .joints import Prismatic, Revolute, Spherical, Universal, _unit, _vector
+from .joints import Prismatic, Revolute, Spherical, Universal
 from .se3 import rodrigues
 from .solve import CONVERGED, NON_FINITE, RANK_RTOL, SINGULAR, UNREACHABLE
 from .subproblems import rotate_onto, rotate_onto_two, rotation_angles
@@ -160,9 +161,9 @@ def distance_leg(
     The prismatic joint runs along B A0 (A0 = home_r + home_R A); its value is the length q [m].
     """
     where = f"leg {name!r}"
-    B = _vector(base_point, f"{where}: base point")
-    A = _vector(platform_point, f"{where}: platform point")
-    home_R, home_r = np.asarray(home_R, float), _vector(home_r, f"{where}: home position")
+    B = validate.vector3(base_point, f"{where}: base point")
+    A = validate.vector3(platform_point, f"{where}: platform point")
+    home_R, home_r = np.asarray(home_R, float), validate.vector3(home_r, f"{where}: home position")
     A0 = home_r + home_R @ A
     L0 = float(np.linalg.norm(A0 - B))
     if L0 == 0.0:
@@ -282,9 +283,9 @@ def planar_rr_leg(name: str, base_point, l1: float, l2: float, platform_point, h
     minus distal direction) [rad]. mode : +1 / -1 working mode (elbow counter-clockwise / clockwise).
     """
     where = f"leg {name!r}"
-    B = _vector(base_point, f"{where}: base point")
-    A = _vector(platform_point, f"{where}: platform point")
-    home_R, home_r = np.asarray(home_R, float), _vector(home_r, f"{where}: home position")
+    B = validate.vector3(base_point, f"{where}: base point")
+    A = validate.vector3(platform_point, f"{where}: platform point")
+    home_R, home_r = np.asarray(home_R, float), validate.vector3(home_r, f"{where}: home position")
     if not (l1 > 0 and l2 > 0):
         raise InputError(f"{where}: link lengths: expected l1, l2 > 0 m, got {l1!r}, {l2!r}")
     if mode not in (1, -1):
@@ -456,11 +457,11 @@ def rail_link_leg(name: str, base_point, rail, hinge, length: float, platform_po
     reference [rad], the spherical joint's three angles about X, Y, Z [rad].
     """
     where = f"leg {name!r}"
-    B = _vector(base_point, f"{where}: base point")
-    e = _unit(rail, f"{where}: rail")
-    t = _unit(hinge, f"{where}: hinge axis")
-    A = _vector(platform_point, f"{where}: platform point")
-    home_R, home_r = np.asarray(home_R, float), _vector(home_r, f"{where}: home position")
+    B = validate.vector3(base_point, f"{where}: base point")
+    e = validate.direction(rail, f"{where}: rail")
+    t = validate.direction(hinge, f"{where}: hinge axis")
+    A = validate.vector3(platform_point, f"{where}: platform point")
+    home_R, home_r = np.asarray(home_R, float), validate.vector3(home_r, f"{where}: home position")
     if abs(np.dot(e, t)) > 1e-9:
         raise InputError(f"{where}: hinge axis: expected normal to the rail, got rail . hinge = {np.dot(e, t):.3g}")
     if not length > 0:

@@ -21,32 +21,12 @@ from typing import ClassVar
 
 import numpy as np
 
+from .. import validate
 from ..core.rotations import cross
 from ..errors import InputError
 from .se3 import compose, rodrigues
 
 _AXIS_PARALLEL_SINE = 1e-6
-
-
-def _vector(value, what: str) -> np.ndarray:
-    try:
-        v = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError(f"{what}: expected 3 finite numbers, got {value!r}") from None
-    if v.shape != (3,) or not np.isfinite(v).all():
-        raise InputError(f"{what}: expected 3 finite numbers, got {value!r}")
-    v.setflags(write=False)
-    return v
-
-
-def _unit(value, what: str) -> np.ndarray:
-    v = _vector(value, what)
-    norm = float(np.linalg.norm(v))
-    if norm == 0.0:
-        raise InputError(f"{what}: expected a non-zero direction, got {value!r}")
-    v = v / norm
-    v.setflags(write=False)
-    return v
 
 
 class Joint:
@@ -88,8 +68,8 @@ class Revolute(Joint):
     letter: ClassVar[str] = "R"
 
     def __post_init__(self):
-        object.__setattr__(self, "point", _vector(self.point, "revolute joint: point"))
-        object.__setattr__(self, "axis", _unit(self.axis, "revolute joint: axis"))
+        object.__setattr__(self, "point", validate.vector3(self.point, "revolute joint: point"))
+        object.__setattr__(self, "axis", validate.direction(self.axis, "revolute joint: axis"))
 
     @property
     def primitives(self):
@@ -114,7 +94,7 @@ class Prismatic(Joint):
     letter: ClassVar[str] = "P"
 
     def __post_init__(self):
-        object.__setattr__(self, "direction", _unit(self.direction, "prismatic joint: direction"))
+        object.__setattr__(self, "direction", validate.direction(self.direction, "prismatic joint: direction"))
 
     @property
     def primitives(self):
@@ -134,7 +114,7 @@ class Prismatic(Joint):
 def _independent_axes(axes: tuple, what: str, count: int) -> tuple[np.ndarray, ...]:
     if len(axes) != count:
         raise InputError(f"{what}: expected {count} axes, got {len(axes)}")
-    units = tuple(_unit(a, f"{what}: axis {i + 1}") for i, a in enumerate(axes))
+    units = tuple(validate.direction(a, f"{what}: axis {i + 1}") for i, a in enumerate(axes))
     for i in range(count - 1):
         if np.linalg.norm(np.cross(units[i], units[i + 1])) < _AXIS_PARALLEL_SINE:
             raise InputError(f"{what}: axes {i + 1} and {i + 2} are parallel; expected distinct directions")
@@ -155,7 +135,7 @@ class Universal(Joint):
     letter: ClassVar[str] = "U"
 
     def __post_init__(self):
-        object.__setattr__(self, "point", _vector(self.point, "universal joint: point"))
+        object.__setattr__(self, "point", validate.vector3(self.point, "universal joint: point"))
         object.__setattr__(self, "axes", _independent_axes(tuple(self.axes), "universal joint", 2))
 
     @property
@@ -172,7 +152,7 @@ class Spherical(Joint):
     letter: ClassVar[str] = "S"
 
     def __post_init__(self):
-        object.__setattr__(self, "point", _vector(self.point, "spherical joint: point"))
+        object.__setattr__(self, "point", validate.vector3(self.point, "spherical joint: point"))
         object.__setattr__(self, "axes", _independent_axes(tuple(self.axes), "spherical joint", 3))
 
     @property
@@ -189,8 +169,8 @@ class Cylindrical(Joint):
     letter: ClassVar[str] = "C"
 
     def __post_init__(self):
-        object.__setattr__(self, "point", _vector(self.point, "cylindrical joint: point"))
-        object.__setattr__(self, "axis", _unit(self.axis, "cylindrical joint: axis"))
+        object.__setattr__(self, "point", validate.vector3(self.point, "cylindrical joint: point"))
+        object.__setattr__(self, "axis", validate.direction(self.axis, "cylindrical joint: axis"))
 
     @property
     def primitives(self):

@@ -43,6 +43,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from .. import validate
 from ..core.linalg import inverse_or_singular_T
 from ..core.rotations import rot_x, rot_y, rot_z
 from ..errors import InputError
@@ -344,9 +345,7 @@ class DerivedMotion:
                 J_r=np.moveaxis(sol.J_r, 0, -1).copy(), J_w=np.moveaxis(sol.J_w, 0, -1).copy(),
                 status=sol.status, iterations=sol.iterations, residual=sol.residual,
             )
-        if isinstance(block, bool) or not (isinstance(block, (int, np.integer)) and block >= 1):
-            raise InputError(f"motion: block: expected a positive integer, got {block!r}")
-        return self._solve_fast_blocks_T(p_T, tol, max_iter, int(block))
+        return self._solve_fast_blocks_T(p_T, tol, max_iter, validate.count(block, "motion: block", 1, None))
 
     def _solve_fast_blocks_T(self, p_T, tol, max_iter, block: int = 4096) -> PoseLastMotion:
         N = p_T.shape[1]

@@ -29,7 +29,7 @@ from ..model import (
     from_design_vector,
 )
 from ..analysis.workspace import (
-    PoseGrid, chunk_bytes, count, evaluate_poses_T, pose_evaluation_from_T, seed_value, sliding_worst, workspace_bytes_per_sample,
+    PoseGrid, chunk_bytes, evaluate_poses_T, pose_evaluation_from_T, sliding_worst, workspace_bytes_per_sample,
     worst_best,
 )
 
@@ -289,10 +289,10 @@ def optimize_design(
     if not isinstance(method, str) or method not in ("local", "global"):
         raise InputError(f"method: expected 'local' or 'global', got {method!r}")
     if maxiter is not None:
-        maxiter = count(maxiter, "maxiter", 1, MAX_ITERATIONS)
+        maxiter = validate.count(maxiter, "maxiter", 1, MAX_ITERATIONS)
     if seed is not None:
-        seed = seed_value(seed)
-    polish = count(polish, "polish", 1, MAX_ITERATIONS)
+        seed = validate.seed_value(seed)
+    polish = validate.count(polish, "polish", 1, MAX_ITERATIONS)
     rec = _Recorder(problem, progress)
     bounds = list(zip(problem.lower, problem.upper))
     t0 = time.perf_counter()
@@ -344,7 +344,7 @@ def optimize_design(
 
         res = differential_evolution(
             population, bounds, vectorized=True, updating="deferred", seed=np.random.default_rng(seed),
-            maxiter=maxiter or 200, popsize=count(popsize, "popsize", 1, 1000), tol=1e-8, atol=0, polish=False, x0=problem.lambda0,
+            maxiter=maxiter or 200, popsize=validate.count(popsize, "popsize", 1, 1000), tol=1e-8, atol=0, polish=False, x0=problem.lambda0,
         )
         if rec.best_lam is None:
             why = ("every window holds an unreachable sample" if not isinstance(problem, ModelDesignProblem) else
@@ -380,8 +380,8 @@ def flatness(problem: DesignProblem, lam, radius: float = 0.01, samples: int = 2
         ok = False
     if not ok:
         raise InputError(f"radius: expected a relative radius in (0, 1), got {radius!r}")
-    samples = count(samples, "samples", 1, 10**6)
-    rng = np.random.default_rng(seed_value(seed))
+    samples = validate.count(samples, "samples", 1, 10**6)
+    rng = np.random.default_rng(validate.seed_value(seed))
     pert = lam * (1 + rng.uniform(-radius, radius, size=(samples, 4)))
     pert = np.clip(pert, problem.lower, problem.upper)
     v = problem.gfni_values(pert)

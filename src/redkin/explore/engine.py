@@ -139,7 +139,7 @@ def checked_address(address) -> str:
 
 
 def checked_workers(workers) -> int:
-    from ..analysis.workspace import count
+    from ..validate import count
 
     return available_cores() if workers is None else count(workers, "workers", 1, 4096)
 

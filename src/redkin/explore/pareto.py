@@ -24,7 +24,7 @@ import numpy as np
 from ..errors import InputError, NoUsableDataError
 from ..kernels.backend import backend
 from ..model import Manipulator
-from ..analysis.workspace import count, seed_value
+from ..validate import count, seed_value
 from . import store as st
 from .engine import NoWorkers, dask_client, gather, total_threads
 from .engine import worker_timeout as worker_timeout_of

@@ -14,7 +14,7 @@ import warnings
 import numpy as np
 
 from ..errors import InputError
-from ..analysis.workspace import count, seed_value
+from ..validate import count, count_text, is_integer, seed_value
 
 SAMPLERS = ("sobol", "grid", "random")
 #: Most designs one sweep may hold (a typo such as --designs 10^12 is refused at once).
@@ -25,22 +25,26 @@ def grid_counts(spec, names) -> tuple[int, ...]:
     """Values per variable from SPEC: one count for every variable ('5'), one per variable ('5,5,3,3'),
     or name=count pairs ('lambda1=5,lambda3=9'; the others take 1: their default)."""
     k = len(names)
-    if isinstance(spec, (int, np.integer)) and not isinstance(spec, bool):
-        parts = [str(int(spec))]
+
+    def one(value, field: str) -> int:  # text (the CLI's SPEC) is read by the same rule as a number
+        return (count_text if isinstance(value, str) else count)(value, field, 1, 10**6)
+
+    if is_integer(spec):
+        parts = [spec]
     elif isinstance(spec, str):
         parts = [p.strip() for p in spec.split(",") if p.strip()]
     else:
-        parts = [str(p) for p in spec]
+        parts = list(spec) if np.iterable(spec) else [spec]
     hint = f"one count, {k} counts ({', '.join(names)}) or name=count pairs, e.g. 5 or {names[0]}=5"
     try:
-        if parts and all("=" in p for p in parts):
+        if parts and all(isinstance(p, str) and "=" in p for p in parts):
             pairs = dict((a.strip(), b) for a, b in (p.split("=", 1) for p in parts))
             unknown = sorted(set(pairs) - set(names))
             if unknown:
                 raise InputError(f"grid: unknown variable(s) {unknown}; the model's: {', '.join(names)}")
-            counts = [count(int(pairs.get(n, "1")), f"grid ({n})", 1, 10**6) for n in names]
+            counts = [one(pairs.get(n, "1"), f"grid ({n})") for n in names]
         elif len(parts) in (1, k):
-            counts = [count(int(p), "grid", 1, 10**6) for p in parts] * (k if len(parts) == 1 else 1)
+            counts = [one(p, "grid") for p in parts] * (k if len(parts) == 1 else 1)
         else:
             raise ValueError
     except (ValueError, TypeError) as exc:

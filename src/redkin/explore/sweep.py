@@ -25,7 +25,7 @@ from .. import __version__
 from ..errors import InputError, NoUsableDataError
 from ..kernels.backend import backend
 from ..model import Manipulator
-from ..analysis.workspace import count, seed_value
+from ..validate import count, seed_value
 from . import store as st
 from .engine import checked_workers, dask_client, total_threads
 from .objectives import DEFAULT_OBJECTIVES, FAILED, INFEASIBLE, OK, PENDING, STATUS_NAMES, checked_objectives, value_names

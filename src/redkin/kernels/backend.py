@@ -14,6 +14,7 @@ import warnings
 
 import numpy as np
 
+from .. import validate
 from ..errors import InputError
 
 BACKENDS = ("numba", "numpy")
@@ -64,9 +65,7 @@ def available_cores() -> int:
 
 def set_threads(count: int | None) -> None:
     """Worker threads of the compiled kernels (None: $REDKIN_THREADS, else every available core)."""
-    if count is not None and (isinstance(count, bool) or not isinstance(count, int) or count < 1):
-        raise InputError(f"threads: expected a positive integer, got {count!r}")
-    _state["threads"] = count
+    _state["threads"] = None if count is None else validate.count(count, "threads", 1, None)
 
 
 def threads() -> int:
@@ -75,12 +74,7 @@ def threads() -> int:
     if count is None:
         text = os.environ.get("REDKIN_THREADS", "").strip()
         if text:
-            try:
-                count = int(text)
-            except ValueError:
-                raise InputError(f"REDKIN_THREADS: expected a positive integer, got {text!r}") from None
-            if count < 1:
-                raise InputError(f"REDKIN_THREADS: expected a positive integer, got {text!r}")
+            count = validate.count_text(text, "REDKIN_THREADS", 1, None)
     return min(count or available_cores(), available_cores())
 
 

@@ -579,10 +579,10 @@ def trajectory_spec(name: str, value, par: PoseParameterisation, windows: Mappin
     if extra:
         raise ModelError(at, f"unknown field(s) {extra}; allowed: {list(TRAJECTORY_KEYS)}")
     description = text(doc.get("description", ""), f"{at}.description", one_line=True)
-    samples = doc.get("samples", 401)
-    if not (isinstance(samples, (int, np.integer)) and not isinstance(samples, bool) and 2 <= samples <= MAX_TRAJECTORY_SAMPLES):
-        raise ModelError(f"{at}.samples", f"expected an integer in [2, {MAX_TRAJECTORY_SAMPLES}], got {show(samples)}")
-    samples = int(samples)
+    try:  # a count, as everywhere (validate.count: 3.0 and "3" are refused)
+        samples = validate.count(doc.get("samples", 401), f"{at}.samples", 2, MAX_TRAJECTORY_SAMPLES)
+    except InputError as exc:
+        raise ModelError(f"{at}.samples", str(exc).removeprefix(f"{at}.samples: ")) from None
     if "generator" in doc:
         for k in ("t", "poses", "interpolation"):
             if k in doc:

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InputError, NoUsableDataError
+from ..validate import count, seed_value
 from ..analysis.indices import force_label, force_legs, local_indices
 from ..analysis.kinematics import forward_kinematics, kinematic_state, legs_T, platform_points_in_base_T
 from ..analysis.mobility import mobility
@@ -60,32 +61,6 @@ RATIO_SE_BOUND = 3.0
 RATIO_MIN_SAMPLES = 8
 
 
-def count(value, field: str, maximum: int = MAX_COUNT) -> int:
-    """A count in 1..maximum from an int or a decimal string; InputError naming ``field``."""
-    if isinstance(value, bool):
-        raise InputError(f"{field}: expected a whole number in 1..{maximum}, got {value!r}")
-    try:
-        number = int(str(value).strip()) if isinstance(value, str) else value
-    except ValueError:
-        number = None
-    if not isinstance(number, (int, np.integer)) or not 1 <= number <= maximum:
-        raise InputError(f"{field}: expected a whole number in 1..{maximum}, got {value!r}")
-    return int(number)
-
-
-def seed_value(value, field: str = "seed") -> int:
-    """A seed in 0..2**63 - 1 from an int or a decimal string."""
-    if isinstance(value, bool):
-        raise InputError(f"{field}: expected a whole number >= 0, got {value!r}")
-    try:
-        number = int(str(value).strip()) if isinstance(value, str) else value
-    except ValueError:
-        number = None
-    if not isinstance(number, (int, np.integer)) or not 0 <= number < 2**63:
-        raise InputError(f"{field}: expected a whole number in 0..2**63-1, got {value!r}")
-    return int(number)
-
-
 def settles_needed(model: Manipulator, kin_poses: int, hybrid_poses: int, draws: int) -> int:
     """Settles of one :func:`physics_check_model` run: 2 per kinematic pose (gravity off, on),
     per hybrid pose and draw 2 per counterpart and 1 with every chain servoed."""
@@ -97,7 +72,7 @@ def run_size(model: Manipulator, kin_poses, hybrid_poses, draws,
              names=("kin_poses", "hybrid_poses", "draws")) -> tuple[int, int, int]:
     """Validated counts (InputError names the field, ``names`` in the caller's terms) whose run
     stays within :data:`MAX_SETTLES` settles."""
-    k, h, d = (count(v, f) for v, f in zip((kin_poses, hybrid_poses, draws), names))
+    k, h, d = (count(v, f, 1, MAX_COUNT) for v, f in zip((kin_poses, hybrid_poses, draws), names))
     need = settles_needed(model, k, h, d)
     if need > MAX_SETTLES:
         raise InputError(f"{names[1]} x {names[2]}: {h} x {d} asks for {need} MuJoCo settles (about "
