@@ -424,7 +424,7 @@ def _accelerated(leg, parameterisation, reference, doc, origin: str, i: int):
     """A chain leg X-P-Y actuated by its P along the line of the joint centres, under an explicit pattern and
     without joint limits or a named mode, as the distance :class:`Leg` it is (today's kernels, every number
     unchanged); its axes' frames (base or platform) read off the leg's IK on the motion. Else the chain leg."""
-    from .model.manipulator import _axis_frames
+    from .model.manipulator import axis_frames
 
     if not isinstance(leg, ChainLeg) or not leg.actuated or leg.mode is not None:
         return leg
@@ -447,7 +447,7 @@ def _accelerated(leg, parameterisation, reference, doc, origin: str, i: int):
             poses += [lo + 0.3 * (hi - lo), lo + 0.8 * (hi - lo)]
         except ModelError:
             pass
-    frames = _axis_frames(leg, parameterisation, np.array(poses))
+    frames = axis_frames(leg, parameterisation, np.array(poses))
     try:
         return leg.distance_form(frames) or leg if frames is not None else leg
     except ModelError as exc:

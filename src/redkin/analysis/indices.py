@@ -31,6 +31,7 @@ from ..core.linalg import SINGULAR_RTOL, frobenius, inverse_or_singular_T
 from ..core.rotations import cross
 from ..errors import InputError, require_memory
 from ..kernels.backend import apply_threads, compiled, hot_path, readonly
+from ..kernels.tables import kernel_tables, pair_tables
 from .kinematics import (
     REACH_SINGULAR, closure_failed_T, kinematic_state, kinematic_state_T, reachability_T, reason_code_T, reason_text, require_model,
 )
@@ -175,24 +176,12 @@ def counterpart_errors_T(state: dict, theta, subsets) -> tuple[np.ndarray, np.nd
     return _finish(E2, np.where(singular, 0.0, 1.0))
 
 
-def _kernel_tables(theta, subsets):
-    """The compiled kernels' integer tables: (w2, unweighted, pairs, columns, legs) for n = 3
-    (:func:`_pair_tables`), (theta, legs) otherwise."""
-    theta = np.ascontiguousarray(theta, float)
-    legs = np.ascontiguousarray(subsets, np.int64)
-    if legs.shape[1] != 3:
-        return theta, legs
-    pairs, columns, legs = _pair_tables(tuple(map(tuple, subsets)))
-    w2 = theta[legs] ** 2
-    return w2, bool(np.all(w2 == 1.0)), pairs.astype(np.int64), columns.astype(np.int64), legs.astype(np.int64)
-
-
 def _compiled_errors_T(J_b, J_t, theta, subsets):
     """E (s, N), E_dir (s, 3, N) by :mod:`redkin.kernels.lfni` (n = 3: the adjugate kernel)."""
     from ..kernels import lfni as K
 
     J_b, J_t = np.ascontiguousarray(J_b, float), np.ascontiguousarray(J_t, float)
-    tables = _kernel_tables(theta, subsets)
+    tables = kernel_tables(theta, subsets)
     apply_threads(J_b.shape[2])
     if J_b.shape[1] == 3:
         return K.counterpart_errors_n3_T(*readonly(J_b, J_t, *tables, SINGULAR_RTOL))
@@ -208,7 +197,7 @@ def lfni_value_T(J_b, J_t, theta, subsets, lean: bool = False) -> np.ndarray:
         from ..kernels import lfni as K
 
         J_b, J_t = np.ascontiguousarray(J_b, float), np.ascontiguousarray(J_t, float)
-        tables = _kernel_tables(theta, subsets)
+        tables = kernel_tables(theta, subsets)
         apply_threads(J_b.shape[2])
         if J_b.shape[1] == 3:
             return K.lfni_value_n3_T(*readonly(J_b, J_t, *tables, SINGULAR_RTOL, not lean))
@@ -231,17 +220,6 @@ def _finish(E2: np.ndarray, scale: np.ndarray):
     return E, E_dir
 
 
-@lru_cache(maxsize=None)
-def _pair_tables(subsets: tuple[tuple[int, ...], ...]):
-    """For n = 3: the leg pairs used by the subsets and, per subset (i, j, k), the pair that
-    forms each adjugate column (jk, ik, ij), the leg weighting that column (i, j, k), and
-    the pair jk of the determinant r_i . (r_j x r_k)."""
-    pairs = sorted({p for i, j, k in subsets for p in ((j, k), (i, k), (i, j))})
-    where = {p: c for c, p in enumerate(pairs)}
-    columns = np.array([[where[(j, k)], where[(i, k)], where[(i, j)]] for i, j, k in subsets])
-    return np.array(pairs), columns, np.array(subsets)
-
-
 def _counterpart_errors_n3_T(J_b, J_t, theta, subsets, rtol: float = SINGULAR_RTOL):
     """E and EX, EY, EZ for n = 3 from the adjugate: J_be^-1 = [r_j x r_k, r_k x r_i, r_i x r_j] / det.
 
@@ -249,7 +227,7 @@ def _counterpart_errors_n3_T(J_b, J_t, theta, subsets, rtol: float = SINGULAR_RT
     products instead of 12), and ||Lambda_a J_t J_be^-1 Theta||^2 =
     sum_c theta_c^2 (J_t col_c)_a^2 / det^2. J_b (m, 3, N), J_t (3, 3, N).
     """
-    pairs, columns, legs = _pair_tables(tuple(subsets))
+    pairs, columns, legs = pair_tables(tuple(subsets))
     N = J_b.shape[2]
     X = np.empty((len(pairs), 3, N))
     Y = np.empty((len(pairs), 3, N))
@@ -327,7 +305,7 @@ def _local_indices_fused(model: Manipulator, pT: np.ndarray, subsets, batch) -> 
     s, N = len(subsets), pT.shape[1]
     E, E_dir = np.empty((N, s)), np.empty((N, s, 3))
     lfni, argmin, code = np.empty(N), np.empty(N, np.intp), np.empty(N, np.int8)
-    tables = _kernel_tables(model.theta, subsets)
+    tables = kernel_tables(model.theta, subsets)
     if fused_frames(model):
         from ..kernels.lfni_zbg import zbg_indices_T
 

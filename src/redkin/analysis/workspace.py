@@ -26,6 +26,7 @@ from ..errors import InputError, ResourceLimitError, require_memory
 from .indices import LocalIndices, checked_subsets, counterpart_errors_T, counterpart_subsets, indices_from_T
 from .kinematics import closure_failed_T, kinematic_state_T, reachability_T
 from ..kernels.backend import compiled
+from ..kernels.tables import kernel_tables
 from ..model import Manipulator, WorkspaceSettings
 
 #: Reachability flags (bits of :attr:`WorkspaceMap.reason`).
@@ -440,10 +441,10 @@ def lfni_values_T(model: Manipulator, pT: np.ndarray, subsets=None) -> np.ndarra
     if not compiled():
         out = evaluate_poses_T(model, pT, subsets)
         return pose_evaluation_from_T(subsets, *out, (pT.shape[1],)).lfni
-    from .indices import _kernel_tables, lfni_value_T
+    from .indices import lfni_value_T
     if indices.fused_frames(model):  # no temporary per pose: one call
         c = _distance_consts(model)
-        return distance_lfni_values_T(model, pT, c[0], c[1], _tables(model, subsets))[0]
+        return distance_lfni_values_T(model, pT, c[0], c[1], model_kernel_tables(model, subsets))[0]
     N = pT.shape[1]
     out = np.empty(N)
     step = STREAM_CHUNK if model.is_explicit_distance else CHUNK  # chain states: cache-sized, no concatenation
@@ -451,7 +452,7 @@ def lfni_values_T(model: Manipulator, pT: np.ndarray, subsets=None) -> np.ndarra
         sl = slice(lo, lo + step)
         if model.is_explicit_distance and model.n == 3:
             out[sl] = distance_lfni_values_T(model, pT[:, sl], model.platform_points[None], model.base_points[None],
-                                             _kernel_tables(model.theta, subsets))[0]
+                                             kernel_tables(model.theta, subsets))[0]
             continue
         state = kinematic_state_T(model, pT[:, sl])
         v = lfni_value_T(state["J_b"], state["J_t"], model.theta, subsets)
@@ -480,14 +481,13 @@ def _distance_consts(model: Manipulator) -> tuple:
     return entry["consts"]
 
 
-def _tables(model: Manipulator, subsets) -> tuple:
-    """:func:`redkin.analysis.indices._kernel_tables` of the model's weights and ``subsets``, once per model."""
-    from .indices import _kernel_tables
-
+def model_kernel_tables(model: Manipulator, subsets) -> tuple:
+    """:func:`redkin.kernels.tables.kernel_tables` of the model's weights and ``subsets`` (s, n), built
+    once per model (kept beside the model's other kernel arguments while the model lives)."""
     key = ("tables", tuple(map(tuple, subsets)))
     entry = _KERNEL_ARGS.setdefault(model, {})
     if key not in entry:
-        entry[key] = _kernel_tables(model.theta, subsets)
+        entry[key] = kernel_tables(model.theta, subsets)
     return entry[key]
 
 
@@ -495,7 +495,7 @@ def distance_lfni_values_T(model: Manipulator, pT: np.ndarray, A: np.ndarray, B:
                            lean: bool = False) -> np.ndarray:
     """LFNI (D, N) of D designs of the model's legs with joint centres A, B (D, m, 3) at pT (3, N), by the
     fused compiled kernels (the reference's operations; ``lean``: the lean form, 1e-14 relative);
-    ``tables`` from :func:`redkin.analysis.indices._kernel_tables` (n = 3). The z-beta-gamma pose: the
+    ``tables`` from :func:`redkin.kernels.tables.kernel_tables` (n = 3). The z-beta-gamma pose: the
     vectorised kernel :func:`redkin.kernels.lfni_zbg.zbg_lfni_T`, trig and frames included; any other
     pose its frames."""
     from ..core.linalg import SINGULAR_RTOL
@@ -538,7 +538,7 @@ def lfni_grid_T(model: Manipulator, axes, subsets=None) -> np.ndarray:
     subsets = counterpart_subsets(model.m, model.n) if subsets is None else subsets
     if compiled() and indices.fused_frames(model):
         A, B = _distance_consts(model)[:2]
-        return distance_lfni_grid_T(model, axes, A, B, _tables(model, subsets))[0]
+        return distance_lfni_grid_T(model, axes, A, B, model_kernel_tables(model, subsets))[0]
     pts = np.stack(np.meshgrid(*axes, indexing="ij"), axis=0).reshape(len(axes), -1)
     return lfni_values_T(model, pts, subsets)
 

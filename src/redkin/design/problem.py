@@ -205,13 +205,13 @@ class DesignProblem:
         """:meth:`lfni_maps` by the compiled kernels: the value-only LFNI of every design on the grid
         axes (``workspace.distance_lfni_grid_T``, the vectorised z-beta-gamma kernel, exact: the
         reference's operations); equal to the NumPy path bit for bit (tested)."""
-        from ..analysis.workspace import _tables, distance_lfni_grid_T
+        from ..analysis.workspace import distance_lfni_grid_T, model_kernel_tables
 
         model = self._template
         D, G = lams.shape[0], self._points.shape[0]
         require_memory(design_bytes(D, G), f"the LFNI maps of {D} designs x {G} grid samples", plural=True, limit=self.max_memory)
         A, B = _family_points_fast(lams, self.l0)
-        tables = _tables(model, counterpart_subsets(model.m, model.n))
+        tables = model_kernel_tables(model, counterpart_subsets(model.m, model.n))
         return distance_lfni_grid_T(model, self.grid.axes, A, B, tables).reshape((D,) + self.grid.shape)
 
     def gfni(self, lam):

@@ -78,7 +78,7 @@ def _grid_axes(plt, panels: int, size: float = 3.0):
 
 def status_figure(result, path) -> Path:
     """ok / infeasible / failed designs over every pair of variables (or the one variable)."""
-    from ..render.plots import _save
+    from ..render.plots import save
 
     plt = _plt()
     X, names, status = result.designs, result.names, result.status
@@ -93,12 +93,12 @@ def status_figure(result, path) -> Path:
         ax.set_ylabel(names[j] if i != j else "")
     axes[0].legend(fontsize=7, loc="best")
     fig.suptitle(f"{result.settings['model']}: design status ({_shown(result, status.size)} designs)")
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def value_figure(result, name: str, values: np.ndarray, path) -> Path:
     """Pairwise projections and 1-D slices of one value over the design variables (ok designs)."""
-    from ..render.plots import _save
+    from ..render.plots import save
 
     plt = _plt()
     X, names = result.designs, result.names
@@ -122,7 +122,7 @@ def value_figure(result, name: str, values: np.ndarray, path) -> Path:
         fig.colorbar(scatter, ax=axes[:len(pairs)], shrink=0.8, label=f"{name} [{OBJECTIVES[name].unit}]")
     fig.suptitle(f"{result.settings['model']}: {name} ({OBJECTIVES[name].sense}imise; {OBJECTIVES[name].description}); "
                  f"{int(ok.sum())} ok designs, grey: not ok" + _sample_note(result), fontsize=9)
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def _shown(result, size: int) -> str:
@@ -159,7 +159,7 @@ def sweep_front(result):
 def front_figure(objectives, V_all, ok, front, path, title: str, sample=None) -> Path:
     """The ok designs (grey; only those of ``sample``, indices, when given) and the non-dominated ones
     (coloured, every one) in the plane of two objectives."""
-    from ..render.plots import _save
+    from ..render.plots import save
 
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6, 4.5))
@@ -173,7 +173,7 @@ def front_figure(objectives, V_all, ok, front, path, title: str, sample=None) ->
     ax.set_ylabel(f"{objectives[1]} [{OBJECTIVES[objectives[1]].unit}] ({OBJECTIVES[objectives[1]].sense})")
     ax.legend(fontsize=8)
     ax.set_title(title, fontsize=9)
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def front_table(names, objectives, designs, values, title: str, exact: bool = False):
@@ -186,13 +186,13 @@ def front_table(names, objectives, designs, values, title: str, exact: bool = Fa
 
 
 def _html_page(title: str, intro: str, settings: dict, counts: dict, figures: list, table) -> str:
-    from ..report.html import CSS, _img
+    from ..render.html import CSS, image_tag
 
     esc = html.escape
     meta = "".join(f"<tr><td>{esc(str(k))}</td><td>{esc(v if isinstance(v, str) else json.dumps(v))}</td></tr>"
                    for k, v in settings.items())
     cnt = "".join(f"<tr><td>{esc(k)}</td><td>{v}</td></tr>" for k, v in counts.items())
-    figs = "".join(f"<figure>{_img(p)}<figcaption>{esc(c)} ({esc(p.name)})</figcaption></figure>" for c, p in figures)
+    figs = "".join(f"<figure>{image_tag(p)}<figcaption>{esc(c)} ({esc(p.name)})</figcaption></figure>" for c, p in figures)
     return (f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>{esc(title)}</title>"
             f"<style>{CSS}</style></head><body><h1>{esc(title)}</h1><p>{esc(intro)}</p>"
             f"<h2>Designs</h2><table class='meta'><tbody>{cnt}</tbody></table>"

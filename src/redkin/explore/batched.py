@@ -92,11 +92,12 @@ class BatchEvaluator:
     """The batched evaluation of one design problem (built once per worker process)."""
 
     def __init__(self, problem, points: DesignPoints):
-        from ..analysis.indices import _kernel_tables, counterpart_subsets
+        from ..analysis.indices import counterpart_subsets
+        from ..kernels.tables import kernel_tables
 
         model = problem.base
         self.problem, self.points, self.model = problem, points, model
-        self.tables = _kernel_tables(model.theta, counterpart_subsets(model.m, model.n))
+        self.tables = kernel_tables(model.theta, counterpart_subsets(model.m, model.n))
         self.pT = np.ascontiguousarray(problem.grid.points().reshape(-1, problem.grid.n).T)
 
     @classmethod
@@ -132,7 +133,7 @@ class BatchEvaluator:
 def map_values(problem, L, names) -> tuple[dict, np.ndarray, np.ndarray, int, str]:
     """design_values of one design from its LFNI map L (G,): GFNI, window, reach, mean / largest LFNI."""
     from ..analysis.workspace import worst_best
-    from .objectives import largest_lfni, verdict
+    from .values import largest_lfni, verdict
 
     grid = problem.grid
     res = worst_best(L.reshape(grid.shape), grid, problem.window_samples)

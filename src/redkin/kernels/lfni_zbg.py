@@ -21,7 +21,7 @@ sg unused): the kernel takes their cos and sin (libm's: NumPy's float64 values, 
 loop); ``grid`` True, the grid z (k0,) x beta (k1,) x gamma (k2,) in C order (N = k0 k1 k2) with
 cb, sb = cos, sin beta (k1,) and cg, sg (k2,): the trig of the axes only (NumPy's). Joint centres A, B (D, m, 3) [m] of D designs (D = 1: one model); tool (3,) [m]; strokes
 lo, hi (m,) [m]; base_cos, platform_cos (m,) cosines of the passive-joint cone limits (< -2: none);
-w2, unweighted, pairs, columns, legs: ``indices._kernel_tables``; rtol the singularity tolerance.
+w2, unweighted, pairs, columns, legs: ``redkin.kernels.tables.kernel_tables``; rtol the singularity tolerance.
 """
 
 from __future__ import annotations

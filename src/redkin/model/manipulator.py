@@ -998,7 +998,7 @@ def _rebuild_manipulator(kw: dict) -> Manipulator:
     return Manipulator(**kw)
 
 
-def _axis_frames(leg: ChainLeg, par: PoseParameterisation, poses: np.ndarray):
+def axis_frames(leg: ChainLeg, par: PoseParameterisation, poses: np.ndarray):
     """The frame of each passive axis of an X-P-Y chain leg ('base' if it stays fixed, 'platform' if the
     platform carries it) found from the leg's IK at ``poses`` (k, n) on the motion; None if neither."""
     cf = leg.chain.closed_form
@@ -1077,7 +1077,7 @@ def _general_checks(model: Manipulator) -> None:
     kernels = []
     for leg in legs:
         if isinstance(leg, ChainLeg) and not derived and isinstance(leg.chain.closed_form, _cf.DistanceIK):
-            kernels.append(leg.distance_form(_axis_frames(leg, par, probes)) or leg)
+            kernels.append(leg.distance_form(axis_frames(leg, par, probes)) or leg)
         elif isinstance(leg, ChainLeg) and derived and isinstance(leg.chain.closed_form, _cf.DistanceIK) and not leg.constrains:
             kernels.append(leg.distance_form(None) or leg)  # a UPS-like leg: q = |r + R A - B| whatever the motion
         else:

@@ -56,6 +56,7 @@ from .chains_mjcf import (
     rotation_error,
 )
 from .engine import SETTLE_STEPS, DrawTally, hybrid_summary
+from .results import PhysicsReport, fmt, hybrid_rows
 
 
 @dataclass(frozen=True)
@@ -221,10 +222,8 @@ def physics_check_chain_model(model: Manipulator, start, kin: np.ndarray, hyb: n
                               settings: ChainExportSettings = ChainExportSettings(), pm: ChainPhysicsModel | None = None):
     """The three checks of a chain model from the reachable start pose (n,) over the kinematic poses
     ``kin`` (N, n) and the hybrid poses ``hyb`` (H, n); returns a
-    :class:`.experiments.PhysicsReport` with ``kind = "chains"`` (judge it with :func:`.experiments.verdict`).
+    :class:`.results.PhysicsReport` with ``kind = "chains"`` (judge it with :func:`.experiments.verdict`).
     ``pm`` overrides the engine (a model of other geometry must fail the verdict)."""
-    from .experiments import PhysicsReport
-
     t0 = time.perf_counter()
     motion = model_motion(model)
     pm = pm or chain_physics_model(model, start, settings)
@@ -289,8 +288,6 @@ def _le(x, tol: float) -> bool:
 
 def chain_summary_rows(rep) -> list[list]:
     """Rows (label, value, bound) of the agreement figures of a chain report (kind "chains")."""
-    from .experiments import fmt, hybrid_rows
-
     mob, h = rep.mobility, rep.hybrid
     off, on = rep.kinematics["gravity_off"], rep.kinematics["gravity_on"]
     warnings = ", ".join(f"{k} x{v}" for k, v in sorted(rep.engine_warnings.items())) or "none"

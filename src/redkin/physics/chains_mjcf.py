@@ -77,7 +77,7 @@ from ..chains.se3 import compose
 from ..core.screws import screw_rank
 from ..errors import InputError
 from .engine import EngineModel, SETTLE_STEPS
-from .mjcf import _inertial, _quat, _vec, mjcf_document
+from .mjcf import inertial_element, mjcf_document, mjcf_vector, quaternion
 
 TIMESTEP = 1e-3
 #: Gravity off: settled platform position [m] / rotation [rad] against the commanded pose.
@@ -207,7 +207,7 @@ class ChainExport:
 
 
 def _joint_xml(name: str, kind: str, axis, value: float, damping: float) -> str:
-    return (f'<joint name="{name}" type="{kind}" pos="0 0 0" axis="{_vec(axis)}" ref="{value:.17g}" '
+    return (f'<joint name="{name}" type="{kind}" pos="0 0 0" axis="{mjcf_vector(axis)}" ref="{value:.17g}" '
             f'damping="{damping:.6g}"/>')
 
 
@@ -261,15 +261,15 @@ def chain_export(chains, R, r, tool=(0.0, 0.0, 0.0), settings: ChainExportSettin
     anchors = [pj[g].point for pj, cl in zip(placed, closures) if cl and cl[0] != "weld" for g in (cl[1],)]
     spacing = settings.closure_spacing or max([0.05] + [float(np.linalg.norm(a - r)) for a in anchors])
     st = settings
-    platform = [f'<body name="platform" pos="{{pos}}" quat="{_vec(_quat(R))}">',
+    platform = [f'<body name="platform" pos="{{pos}}" quat="{mjcf_vector(quaternion(R))}">',
                 *(['<freejoint name="platform_free"/>'] if carrier is None else []),
-                _inertial(st.platform_mass, spacing),
+                inertial_element(st.platform_mass, spacing),
                 f'<geom type="cylinder" size="{spacing:.6g} 0.01" rgba="0.2 0.6 0.8 0.6"/>',
-                f'<site name="tcp" pos="{_vec(tool)}" size="0.01"/>', "</body>"]
+                f'<site name="tcp" pos="{mjcf_vector(tool)}" size="0.01"/>', "</body>"]
     bodies, equalities, actuators, sensors = [], [], [], []
     act_joints, act_kinds, kp, act_chain = [], [], [], []
     if carrier is None:
-        bodies += [platform[0].format(pos=_vec(r)), *platform[1:]]
+        bodies += [platform[0].format(pos=mjcf_vector(r)), *platform[1:]]
     for i, (c, pj, cl) in enumerate(zip(chains, placed, closures)):
         origins = _origins(pj, r)
         keep = len(pj) if cl is None or cl[0] == "weld" else cl[1] + 1  # joints with a body
@@ -283,7 +283,7 @@ def chain_export(chains, R, r, tool=(0.0, 0.0, 0.0), settings: ChainExportSettin
                 break
             body = f"chain{i}_b{g}"
             nxt = origins[g + 1] if g + 1 < len(origins) else r
-            xml.append(f'<body name="{body}" pos="{_vec(origin - parent)}">')
+            xml.append(f'<body name="{body}" pos="{mjcf_vector(origin - parent)}">')
             coords = joint.coords[:-1] if drop_last_hinge else joint.coords
             if joint.letter == "S" and c.actuated not in joint.coords:
                 xml.append(f'<joint name="chain{i}_ball{joint.coords[0]}" type="ball" pos="0 0 0" damping="{st.passive_damping:.6g}"/>')
@@ -295,13 +295,13 @@ def chain_export(chains, R, r, tool=(0.0, 0.0, 0.0), settings: ChainExportSettin
                     else:
                         damping = st.passive_damping
                     xml.append(_joint_xml(f"chain{i}_q{j}", kind, joint.axes[n], joint.values[n], damping))
-            xml.append(_inertial(st.link_mass, max(0.05, float(np.linalg.norm(nxt - origin)))))
+            xml.append(inertial_element(st.link_mass, max(0.05, float(np.linalg.norm(nxt - origin)))))
             if np.linalg.norm(nxt - origin) > 1e-6:
-                xml.append(f'<geom type="capsule" fromto="0 0 0 {_vec(nxt - origin)}" size="0.01" rgba="0.6 0.5 0.4 1"/>')
+                xml.append(f'<geom type="capsule" fromto="0 0 0 {mjcf_vector(nxt - origin)}" size="0.01" rgba="0.6 0.5 0.4 1"/>')
             parent, parent_name = origin, body
         depth = sum(1 for line in xml if line.startswith("<body"))
         if cl is None:  # the carrier: the platform hangs on its last body
-            xml += [platform[0].format(pos=_vec(r - parent)), *platform[1:]]
+            xml += [platform[0].format(pos=mjcf_vector(r - parent)), *platform[1:]]
         elif cl[0] == "weld":
             equalities.append(f'<weld name="close{i}" body1="{parent_name}" body2="platform"/>')
         else:
@@ -313,7 +313,7 @@ def chain_export(chains, R, r, tool=(0.0, 0.0, 0.0), settings: ChainExportSettin
                 points = [joint.point + 0.5 * spacing * a, joint.point - 0.5 * spacing * a]
             for k, point in enumerate(points):
                 equalities.append(f'<connect name="close{i}_{k}" body1="{parent_name}" body2="platform" '
-                                  f'anchor="{_vec(point - parent)}"/>')
+                                  f'anchor="{mjcf_vector(point - parent)}"/>')
         bodies += xml + ["</body>"] * depth
         if c.actuated is not None:
             k = len(act_joints)

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -32,8 +31,11 @@ from ..analysis.kinematics import forward_kinematics, kinematic_state, legs_T, p
 from ..analysis.mobility import mobility
 from ..model import Manipulator
 from ..analysis.simulation import JointErrorModel
-from .chains_mjcf import POSITION_TOL as CHAIN_POSITION_TOL, ROTATION_TOL as CHAIN_ROTATION_TOL
 from .engine import DrawTally, PhysicsModel, hybrid_summary, require_start_pose
+from .results import (  # noqa: F401 (re-exported: the thresholds and the report are part of this module's API)
+    CLOSURE_TOL, FK_REL_TOL, IK_LENGTH_TOL, LEAST_SQUARES_REL_TOL, POSE_TOL, RATIO_MIN_SAMPLES, RATIO_SE_BOUND,
+    PhysicsReport, fmt, hybrid_rows, ratio_judged,
+)
 
 # ----------------------------------------------------------------- bounds and thresholds
 
@@ -44,21 +46,6 @@ MAX_SETTLES = 200_000
 #: Candidate poses drawn per batch by :func:`sample_poses`, and the number of batches at most.
 SAMPLE_BATCH, MAX_SAMPLE_BATCHES = 4096, 64
 
-#: Gravity off: simulated platform position [m] / rotation [rad] against redkin's r(p), R(p).
-POSE_TOL = 1e-9
-#: Gravity off: MuJoCo's rod ends against redkin's platform points [m].
-CLOSURE_TOL = 1e-9
-#: Gravity on: |IK(simulated frame) - simulated lengths| [m].
-IK_LENGTH_TOL = 1e-6
-#: Hybrid: max |e_sim - e_FK| / |e_FK| (exact FK of the simulated lengths of the servoed legs).
-FK_REL_TOL = 1e-6
-#: All chains servoed: max |e_sim - J_t J_b^+ dq| / |J_t J_b^+ dq| (closures comply a little).
-LEAST_SQUARES_REL_TOL = 0.25
-#: Hybrid: the simulated rms TCP error over the LFNI-predicted one, E(h) e/sqrt(3), must be 1 within
-#: this many of its standard errors (sampling only: a normal estimate is outside 3 s.e. 0.3 % of the time) ...
-RATIO_SE_BOUND = 3.0
-#: ... judged with at least this many valid draws of the mode (fewer: the row says "not judged").
-RATIO_MIN_SAMPLES = 8
 
 
 def settles_needed(model: Manipulator, kin_poses: int, hybrid_poses: int, draws: int) -> int:
@@ -146,21 +133,6 @@ def sample_poses(model: Manipulator, count: int, seed: int, gamma_margin: float 
 
 
 # ----------------------------------------------------------------- the checks
-
-
-@dataclass
-class PhysicsReport:
-    """Figures of the three checks (SI units); see :func:`physics_check_model` and :func:`verdict`."""
-
-    model: str
-    seed: int
-    mobility: dict = field(default_factory=dict)
-    kinematics: dict = field(default_factory=dict)
-    hybrid: dict = field(default_factory=dict)
-    seconds: float = 0.0
-    engine_warnings: dict = field(default_factory=dict)
-    #: "distance" (:mod:`.mjcf`, distance legs with an explicit pattern) or "chains" (:mod:`.chain_models`).
-    kind: str = "distance"
 
 
 def check_mobility(model: Manipulator, pm: PhysicsModel | None = None) -> dict:
@@ -442,14 +414,6 @@ def _hybrid_failures(hyb: dict, checks: list, failed: list) -> None:
         failed.append(f"hybrid: redkin's FK of the simulated lengths did not converge in {hyb.get('fk_failures')} draw(s)")
 
 
-def ratio_judged(c: dict) -> bool:
-    """Whether the simulated / predicted rms ratio of a hybrid mode is judged (enough valid draws)."""
-    try:
-        return int(c.get("samples") or 0) >= RATIO_MIN_SAMPLES
-    except (TypeError, ValueError):
-        return False
-
-
 def not_judged(report) -> list[str]:
     """The printed criteria of a report (:class:`PhysicsReport` or its dict form) that
     :func:`verdict` did not judge: the simulated / predicted ratio bound of a hybrid mode with fewer
@@ -487,44 +451,3 @@ def _ratio_failures(chain: str, c: dict) -> list[str]:
         return []
     away = abs(ratio - 1.0) / se if se > 0 else math.inf
     return [f"{label} = {ratio:.3f} +- {se:.3f} (1 s.e.): 1 is {away:.1f} s.e. away, more than {RATIO_SE_BOUND:g}"]
-
-
-def fmt(x, spec=".2e") -> str:
-    """A figure for a report row; "n/a" where there is none."""
-    try:
-        return format(float(x), spec)
-    except (TypeError, ValueError):
-        return "n/a"
-
-
-def hybrid_rows(h: dict, frame_rows: bool, left_out: list, least_squares: str, force_unit: str) -> list[list]:
-    """Report rows (label, value, bound) of a hybrid experiment's figures (:func:`.engine.hybrid_summary`),
-    shared by both exports: per force chain, then the all-position mode. ``frame_rows``: add the
-    simulated-frame-vs-FK row (chain export); ``left_out``: the row that counts what was left out;
-    ``least_squares``: the all-position reference map's name; ``force_unit``: "N" or "N or N m"."""
-    rows = []
-    for chain, c in h["chains"].items():
-        rows.append([f"hybrid, {chain} in force control: max rel. |e_sim - e_exact FK|",
-                     fmt(c["max_rel_error_vs_exact_fk"], ".1e"), f"<= {FK_REL_TOL:g}"])
-        if frame_rows:
-            rows.append([f"hybrid, {chain}: simulated frame vs exact FK's, position [m] / rotation [rad]",
-                         f"{fmt(c['max_position_error_m'])} / {fmt(c['max_rotation_error_rad'])}",
-                         f"<= {CHAIN_POSITION_TOL:g} / {CHAIN_ROTATION_TOL:g}"])
-        rows.append([f"hybrid, {chain}: max rel. |e_sim - J_t J_be^-1 dq| (Eq. 25)",
-                     fmt(c["max_rel_error_vs_linear"], ".1e"), "(linearisation)"])
-        rows.append([f"hybrid, {chain}: simulated rms |e| / LFNI-predicted E(h) e/sqrt(3)",
-                     f"{fmt(c['rms_length_m'] * 1e6, '.1f')} um / {fmt(c['lfni_predicted_rms_length_m'] * 1e6, '.1f')} um "
-                     f"= {fmt(c['simulated_over_predicted'], '.3f')} +- {fmt(c['sampling_rel_se'], '.3f')} (1 s.e.)",
-                     f"1 within {RATIO_SE_BOUND:g} s.e." if ratio_judged(c) else
-                     f"(not judged: fewer than {RATIO_MIN_SAMPLES} valid draws)"])
-    a = h["all_position"]
-    return rows + [
-        left_out,
-        ["all chains in position control: rms |e| [um]", fmt(a["rms_length_m"] * 1e6, ".1f"), ""],
-        [f"all chains: max rel. |e_sim - {least_squares}|", fmt(a["max_rel_error_vs_least_squares"], ".1e"),
-         f"<= {LEAST_SQUARES_REL_TOL:g} (closure compliance)"],
-        [f"all chains: internal force rms / max [{force_unit}]",
-         f"{fmt(a['internal_force_rms_N'], '.2f')} / {fmt(a['internal_force_max_N'], '.2f')}", ""],
-        ["best force chain: simulated / by LFNI", f"{h['best_hybrid_chain_simulated']} / {h['best_hybrid_chain_by_lfni']}", ""],
-        ["mode with the smaller TCP error", h["winner"] or "n/a", ""],
-    ]

@@ -69,12 +69,14 @@ class ExportSettings:
             raise InputError(f"ExportSettings.closure_spacing: expected None or a positive length [m], got {s!r}")
 
 
-def _vec(v) -> str:
+def mjcf_vector(v) -> str:
+    """The numbers of ``v`` as MJCF writes a vector: separated by spaces, 17 significant digits
+    (every float64 read back exactly)."""
     return " ".join(f"{float(x):.17g}" for x in v)
 
 
-def _quat(R: np.ndarray) -> np.ndarray:
-    """Unit quaternion (w, x, y, z) of a rotation matrix."""
+def quaternion(R: np.ndarray) -> np.ndarray:
+    """The unit quaternion (4,) (w, x, y, z), MJCF's order, of the rotation matrix R (3, 3)."""
     w = np.sqrt(max(0.0, 1 + R[0, 0] + R[1, 1] + R[2, 2])) / 2
     x = np.sqrt(max(0.0, 1 + R[0, 0] - R[1, 1] - R[2, 2])) / 2
     y = np.sqrt(max(0.0, 1 - R[0, 0] + R[1, 1] - R[2, 2])) / 2
@@ -90,7 +92,9 @@ def _axes(leg_axes, R) -> list[np.ndarray]:
     return [ax.vector if ax.frame == "base" else R @ ax.vector for ax in leg_axes]
 
 
-def _inertial(mass: float, size: float) -> str:
+def inertial_element(mass: float, size: float) -> str:
+    """An MJCF <inertial> of ``mass`` [kg] at the body's origin with the diagonal inertia of a cube of
+    side ``size`` [m], mass size^2 / 6 [kg m^2]."""
     I = mass * size**2 / 6
     return f'<inertial pos="0 0 0" mass="{mass:.6g}" diaginertia="{I:.6g} {I:.6g} {I:.6g}"/>'
 
@@ -98,8 +102,8 @@ def _inertial(mass: float, size: float) -> str:
 def _rotational_joints(prefix, letter, axes, pos_local, to_local, damping) -> list[str]:
     """Hinges (R, U: in order, each later axis carried by the earlier) or a ball (S)."""
     if letter == "S":
-        return [f'<joint name="{prefix}_ball" type="ball" pos="{_vec(pos_local)}" damping="{damping}"/>']
-    return [f'<joint name="{prefix}_h{k}" type="hinge" pos="{_vec(pos_local)}" axis="{_vec(to_local @ a)}" damping="{damping}"/>'
+        return [f'<joint name="{prefix}_ball" type="ball" pos="{mjcf_vector(pos_local)}" damping="{damping}"/>']
+    return [f'<joint name="{prefix}_h{k}" type="hinge" pos="{mjcf_vector(pos_local)}" axis="{mjcf_vector(to_local @ a)}" damping="{damping}"/>'
             for k, a in enumerate(axes)]
 
 
@@ -130,21 +134,21 @@ def to_mjcf(model: Manipulator, pose=None, settings: ExportSettings = ExportSett
         base_axes = _axes(leg.base_axes, R)
         plat_axes = _axes(leg.platform_axes, R)
         base_joints = _rotational_joints(f"leg{i}_base", leg.joints[0], base_axes, [0, 0, 0], I3, settings.hinge_damping)
-        slide = (f'<joint name="leg{i}_slide" type="slide" axis="{_vec(w[i])}" ref="{q[i]:.17g}" '
+        slide = (f'<joint name="leg{i}_slide" type="slide" axis="{mjcf_vector(w[i])}" ref="{q[i]:.17g}" '
                  f'damping="{settings.slide_damping}"/>')
         size = q[i]
-        xml = [f'<body name="leg{i}_cyl" pos="{_vec(B)}">', *base_joints, _inertial(settings.leg_mass, size),
-               f'<geom type="capsule" fromto="0 0 0 {_vec(0.5 * (A_world[i] - B))}" size="0.015" rgba="0.5 0.5 0.6 1"/>',
-               f'<body name="leg{i}_rod" pos="{_vec(A_world[i] - B)}">', slide, _inertial(settings.leg_mass, size),
-               f'<geom type="capsule" fromto="{_vec(-0.5 * (A_world[i] - B))} 0 0 0" size="0.01" rgba="0.8 0.4 0.2 1"/>']
+        xml = [f'<body name="leg{i}_cyl" pos="{mjcf_vector(B)}">', *base_joints, inertial_element(settings.leg_mass, size),
+               f'<geom type="capsule" fromto="0 0 0 {mjcf_vector(0.5 * (A_world[i] - B))}" size="0.015" rgba="0.5 0.5 0.6 1"/>',
+               f'<body name="leg{i}_rod" pos="{mjcf_vector(A_world[i] - B)}">', slide, inertial_element(settings.leg_mass, size),
+               f'<geom type="capsule" fromto="{mjcf_vector(-0.5 * (A_world[i] - B))} 0 0 0" size="0.01" rgba="0.8 0.4 0.2 1"/>']
         letter = leg.joints[2]
         if i == c:  # the platform hangs on this chain
             R_T = R.T
             joints = _rotational_joints(f"leg{i}_plat", letter, plat_axes, model.platform_points[i], R_T, settings.hinge_damping)
-            xml += [f'<body name="platform" pos="{_vec(r - A_world[i])}" quat="{_vec(_quat(R))}">', *joints,
-                    _inertial(settings.platform_mass, spacing),
+            xml += [f'<body name="platform" pos="{mjcf_vector(r - A_world[i])}" quat="{mjcf_vector(quaternion(R))}">', *joints,
+                    inertial_element(settings.platform_mass, spacing),
                     f'<geom type="cylinder" size="{spacing:.6g} 0.01" rgba="0.2 0.6 0.8 0.6"/>',
-                    f'<site name="tcp" pos="{_vec(model.tool)}" size="0.01"/>', "</body>"]
+                    f'<site name="tcp" pos="{mjcf_vector(model.tool)}" size="0.01"/>', "</body>"]
             closes, close_axis = None, None
         elif letter == "S":
             closes, close_axis = f"leg{i}_rod", None
@@ -153,14 +157,14 @@ def to_mjcf(model: Manipulator, pose=None, settings: ExportSettings = ExportSett
         else:  # U: first axis a hinge in the chain, second axis closed at the platform
             xml += [f'<body name="leg{i}_tip" pos="0 0 0">',
                     *_rotational_joints(f"leg{i}_plat", "R", plat_axes[:1], [0, 0, 0], I3, settings.hinge_damping),
-                    _inertial(0.05, 0.05), "</body>"]
+                    inertial_element(0.05, 0.05), "</body>"]
             closes, close_axis = f"leg{i}_tip", plat_axes[1]
         xml += ["</body>", "</body>"]
         bodies += xml
         if closes is not None:  # anchors in the closing body's frame (origin A_i, identity orientation)
             anchors = [np.zeros(3)] if close_axis is None else [0.5 * spacing * close_axis, -0.5 * spacing * close_axis]
             for k, anchor in enumerate(anchors):
-                equalities.append(f'<connect name="close{i}_{k}" body1="{closes}" body2="platform" anchor="{_vec(anchor)}"/>')
+                equalities.append(f'<connect name="close{i}_{k}" body1="{closes}" body2="platform" anchor="{mjcf_vector(anchor)}"/>')
         lo, hi = leg.stroke
         actuators.append(f'<position name="servo{i}" joint="leg{i}_slide" kp="{settings.kp}" ctrlrange="{lo - 0.1:.6g} {hi + 0.1:.6g}" ctrllimited="true"/>')
         actuators.append(f'<motor name="force{i}" joint="leg{i}_slide" gear="1"/>')

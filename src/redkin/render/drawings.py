@@ -241,12 +241,6 @@ def draw_machine(model, pose=None):
 
 def save_drawing(model, pose, path, overwrite: bool = True) -> Path:
     """Draw ``model`` at ``pose`` and write the figure atomically to ``path`` (PNG, PDF or SVG)."""
-    from ..outputs import atomic_file
+    from .plots import save
 
-    fig = draw_machine(model, pose)
-    try:
-        with atomic_file(path, "--out", (".png", ".pdf", ".svg"), overwrite=overwrite) as tmp:
-            fig.savefig(tmp, dpi=110, bbox_inches="tight")
-    finally:
-        plt.close(fig)
-    return Path(path)
+    return save(draw_machine(model, pose), path, "--out", (".png", ".pdf", ".svg"), overwrite)

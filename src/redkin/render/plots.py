@@ -22,26 +22,29 @@ CHAIN_COLOURS = ["#1b9e77", "#d95f02", "#7570b3", "#e7298a", "#66a61e", "#e6ab02
 MODEL_COLOURS = {"A": "#d95f02", "B": "#1b9e77"}
 
 
-def _save(fig, path) -> Path:
-    """Save atomically (a temporary file beside ``path``, renamed when complete); always close."""
+def save(fig, path, option: str = "figure", suffixes=None, overwrite: bool = True) -> Path:
+    """Write the matplotlib figure ``fig`` to ``path`` atomically (a temporary file beside it, renamed when
+    complete: an interrupt never leaves half a file) at 110 dpi, and close it whatever happens. The one
+    way redkin writes a figure (plots, drawings, report and atlas figures). ``option``, ``suffixes``,
+    ``overwrite``: as :func:`redkin.outputs.atomic_file` checks the path (the option names it in errors)."""
     from ..outputs import atomic_file
 
     path = Path(path)
     try:
-        with atomic_file(path, option="figure") as tmp:
+        with atomic_file(path, option, suffixes, overwrite) as tmp:
             fig.savefig(tmp, dpi=110, bbox_inches="tight")
     finally:
         plt.close(fig)
     return path
 
 
-def _empty(path, title: str, message: str) -> Path:
-    """A figure that says plainly that there is nothing to plot (never a crash on empty data)."""
+def empty_figure(path, title: str, message: str) -> Path:
+    """Write a figure that says plainly that there is nothing to plot (never a crash on empty data)."""
     fig, ax = plt.subplots(figsize=(6, 2.5))
     ax.axis("off")
     ax.text(0.5, 0.5, message, ha="center", va="center", fontsize=10, wrap=True)
     ax.set_title(title, fontsize=10)
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def coordinate_labels(source, n: int) -> tuple[tuple[str, ...], tuple[str, ...]]:
@@ -108,9 +111,9 @@ def lfni_slices(maps: dict, path, z_values=None) -> Path:
     names = list(maps)
     split = {name: _split(maps[name], 2) for name in names}
     if not names:
-        return _empty(path, "LFNI over the reachable workspace", "no model: nothing to plot")
+        return empty_figure(path, "LFNI over the reachable workspace", "no model: nothing to plot")
     if any(split[name][0][0].grid.n < 2 for name in names):
-        return _empty(path, "LFNI over the reachable workspace", "a model with one coordinate: nothing to slice")
+        return empty_figure(path, "LFNI over the reachable workspace", "a model with one coordinate: nothing to slice")
     sliced = [name for name in names if split[name][0][0].grid.n >= 3]
     first = lambda name: tuple(c[0] for c in coordinate_labels(split[name][1], split[name][0][0].grid.n))  # noqa: E731
 
@@ -127,7 +130,7 @@ def lfni_slices(maps: dict, path, z_values=None) -> Path:
         slices = {name: sorted(reached(name)) for name in sliced}
     cols = max([len(v) for v in slices.values()] + [1])
     if not any(np.asarray(split[name][0][0].reachable).any() for name in names) or (sliced and not any(slices.values())):
-        return _empty(path, "LFNI over the reachable workspace", "no reachable sample: nothing to plot")
+        return empty_figure(path, "LFNI over the reachable workspace", "no reachable sample: nothing to plot")
     fig, axes = plt.subplots(len(names), cols, figsize=(2.2 * cols + 1.2, 2.5 * len(names)), squeeze=False,
                              constrained_layout=True)
     for r, name in enumerate(names):
@@ -172,14 +175,14 @@ def lfni_slices(maps: dict, path, z_values=None) -> Path:
         label = f"LFNI of {name} [-]" + (f"; GFNI {res.value:.4f}" if res.finite else "")
         fig.colorbar(im, ax=axes[r, :], shrink=0.9, label=label)
     fig.suptitle("LFNI over the reachable workspace (white: unreachable); red: the GFNI-optimal window", fontsize=10)
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def convergence(results: dict, path, reference: float | None = None) -> Path:
     """Best GFNI so far against evaluations, one line per optimiser run."""
     histories = {label: np.asarray(res.history, dtype=float).reshape(-1, 2) for label, res in results.items()}
     if not any(np.isfinite(h[:, 1]).any() for h in histories.values()):
-        return _empty(path, "GFNI optimisation", "no design with a finite GFNI was found: nothing to plot")
+        return empty_figure(path, "GFNI optimisation", "no design with a finite GFNI was found: nothing to plot")
     fig, ax = plt.subplots(figsize=(6, 3.5))
     for label, res in results.items():
         h = histories[label]
@@ -192,7 +195,7 @@ def convergence(results: dict, path, reference: float | None = None) -> Path:
     ax.set_ylabel("best GFNI [-]")
     ax.legend(fontsize=8)
     ax.set_title("GFNI optimisation from lambda0")
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def _chain_colour(force) -> str:
@@ -217,7 +220,7 @@ def error_histograms(sims: dict, path) -> Path:
     for ax in axes:
         ax.legend(fontsize=7)
     fig.suptitle("TCP error distribution in the workspace (per-pose rms over the error draws)", fontsize=10)
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def trajectories(trajs: dict, path) -> Path:
@@ -236,7 +239,7 @@ def trajectories(trajs: dict, path) -> Path:
     ax.set_zlabel("z [mm]")
     ax.legend()
     ax.set_title("TCP trajectories (centres shifted to the origin)", fontsize=10)
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def trajectory_coordinates(t, poses, path, model=None, title: str = "") -> Path:
@@ -251,7 +254,7 @@ def trajectory_coordinates(t, poses, path, model=None, title: str = "") -> Path:
         ax.set_ylabel(axis_label(names, units, k), fontsize=8)
     axes[-1, 0].set_xlabel("t [s]")
     fig.suptitle(title or "commanded pose along the trajectory", fontsize=10)
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def tracking_errors(trajs: dict, path, strategy: str = "chain 1 in force control") -> Path:
@@ -267,7 +270,7 @@ def tracking_errors(trajs: dict, path, strategy: str = "chain 1 in force control
     axes[0].legend(fontsize=8)
     axes[-1].set_xlabel("t [s]")
     fig.suptitle(f"TCP tracking error along the trajectory (one run, {strategy})", fontsize=10)
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def control_mode_maps(maps: dict, path, criteria=("E", "EX", "EY", "EZ")) -> Path:
@@ -285,7 +288,7 @@ def control_mode_maps(maps: dict, path, criteria=("E", "EX", "EY", "EZ")) -> Pat
 
     names = list(maps)
     if not names:
-        return _empty(path, "Chain in force control", "no model: nothing to plot")
+        return empty_figure(path, "Chain in force control", "no model: nothing to plot")
     split = {name: _split(maps[name], 2) for name in names}
     criteria = list(criteria)
     for name in names:
@@ -294,7 +297,7 @@ def control_mode_maps(maps: dict, path, criteria=("E", "EX", "EY", "EZ")) -> Pat
             dirs = error_directions(model)
             criteria = [c for c in criteria if not (len(c) == 2 and c[1] in "XYZ" and not dirs.translational["XYZ".index(c[1])])]
     if any(split[name][0][0].grid.n < 2 for name in names):
-        return _empty(path, "Chain in force control", "a model with one coordinate: nothing to map")
+        return empty_figure(path, "Chain in force control", "a model with one coordinate: nothing to map")
     fig, axes = plt.subplots(len(names), len(criteria), figsize=(3 * len(criteria), 2.9 * len(names)),
                              squeeze=False, constrained_layout=True)
     any_map = split[names[0]][0][0]
@@ -327,14 +330,14 @@ def control_mode_maps(maps: dict, path, criteria=("E", "EX", "EY", "EZ")) -> Pat
     handles.append(Patch(color="#bbbbbb", label="tie"))
     fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=8)
     fig.suptitle("Chain in force control that attains the minimum (white: unreachable)", fontsize=10)
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def chain_choice(sim, path) -> Path:
     """The force-controlled chain chosen along the trajectory by each switching strategy (Fig. 10)."""
     rows = [k for k, st in enumerate(sim.strategies) if st.subset is None]
     if not rows or not len(sim.subsets):
-        return _empty(path, f"{sim.model}: chain in force control", "no switching strategy: nothing to plot")
+        return empty_figure(path, f"{sim.model}: chain in force control", "no switching strategy: nothing to plot")
     fig, axes = plt.subplots(len(rows), 1, figsize=(7, 1.3 * len(rows) + 0.6), sharex=True, squeeze=False,
                              constrained_layout=True)
     m = 1 + max(max(x) for x in sim.subsets)
@@ -356,4 +359,4 @@ def chain_choice(sim, path) -> Path:
         ax.set_title(sim.strategies[k].name, fontsize=8, loc="left")
     axes[-1, 0].set_xlabel("t [s]")
     fig.suptitle(f"{sim.model}: chain in force control along the trajectory", fontsize=10)
-    return _save(fig, path)
+    return save(fig, path)

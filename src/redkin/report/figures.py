@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..render.plots import CHAIN_COLOURS, _empty, _save, plt
+from ..render.plots import CHAIN_COLOURS, empty_figure, plt, save
 
 UM = 1e6  # m -> um, rad -> urad, for the reader
 
@@ -27,7 +27,7 @@ def mode_error_histograms(sims: dict, directions, path, title: str) -> "object":
     """
     sims = {k: s for k, s in sims.items() if s is not None}
     if not sims:
-        return _empty(path, title, "no Monte Carlo result: nothing to plot")
+        return empty_figure(path, title, "no Monte Carlo result: nothing to plot")
     panels = _panels(directions)
     rotates = any(directions.rotational)
     cols = len(panels) + (1 if rotates else 0)
@@ -53,7 +53,7 @@ def mode_error_histograms(sims: dict, directions, path, title: str) -> "object":
         ax.tick_params(labelsize=7)
     fig.legend(loc="lower center", ncol=len(sims), fontsize=7, bbox_to_anchor=(0.5, 0.88))
     fig.suptitle(title + " (means in the order of the legend)", fontsize=10, y=1.0)
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def tracking_errors(sim, directions, path, title: str, strategy: int = 0, run: int = 0) -> "object":
@@ -63,14 +63,14 @@ def tracking_errors(sim, directions, path, title: str, strategy: int = 0, run: i
     panels = [p for p in _panels(directions) if p[1] is not None]
     e = np.asarray(sim.errors)[strategy, run]
     if not panels or not np.isfinite(e).any():
-        return _empty(path, title, "no valid sample: nothing to plot")
+        return empty_figure(path, title, "no valid sample: nothing to plot")
     fig, axes = plt.subplots(len(panels), 1, figsize=(7, 1.7 * len(panels) + 0.8), sharex=True, squeeze=False)
     for ax, (label, k) in zip(axes[:, 0], panels):
         ax.plot(sim.t, e[:, k] * UM, lw=0.8, color=CHAIN_COLOURS[0])
         ax.set_ylabel(f"{label} [um]", fontsize=8)
     axes[-1, 0].set_xlabel("t [s]")
     fig.suptitle(f"{title} (run {run + 1}, {sim.strategies[strategy].name})", fontsize=10)
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def design_convergence(runs: dict, path, title: str, start_gfni: float) -> "object":
@@ -78,7 +78,7 @@ def design_convergence(runs: dict, path, title: str, start_gfni: float) -> "obje
     history (k, 2): evaluations, best GFNI), the start design's GFNI dashed."""
     histories = {label: np.asarray(res.history, dtype=float).reshape(-1, 2) for label, res in runs.items()}
     if not any(np.isfinite(h[:, 1]).any() for h in histories.values()):
-        return _empty(path, title, "no design with a finite GFNI was found: nothing to plot")
+        return empty_figure(path, title, "no design with a finite GFNI was found: nothing to plot")
     fig, ax = plt.subplots(figsize=(6, 3.5))
     for c, (label, res) in enumerate(runs.items()):
         h = histories[label]
@@ -91,4 +91,4 @@ def design_convergence(runs: dict, path, title: str, start_gfni: float) -> "obje
     ax.set_ylabel("best GFNI [-]")
     ax.legend(fontsize=8)
     ax.set_title(title, fontsize=10)
-    return _save(fig, path)
+    return save(fig, path)

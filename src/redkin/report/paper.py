@@ -22,8 +22,9 @@ from ..design import LAMBDA0, DesignProblem, flatness, optimize_design
 from ..io import load_model
 from ..analysis.simulation import JointErrorModel, paper_strategies, paper_trajectory, simulate_trajectory, simulate_workspace
 from ..analysis.workspace import PoseGrid, gfni_streaming
-from .study import (Step, Study, _bar, _fig, _window, each_model, fmt_window, gfni_result, mobility_result,
-                    model_summary, orientation_result, redundancy_and_classical, run_steps, sim_extra_missing)
+from .study import (Step, Study, each_model, figure_path, fmt_window, gfni_result, mobility_result,
+                    model_summary, orientation_result, progress_bar, redundancy_and_classical, run_steps,
+                    sim_extra_missing, window_dict)
 
 MODELS = ("A", "B")
 _fmt_window = fmt_window
@@ -85,7 +86,7 @@ def step_models(study: Study, step: Step):
 
     def draw(name, model):
         study.figure(step, f"{name} at its nominal pose {np.round(model.nominal_pose(), 4).tolist()}",
-                     save_drawing(model, None, _fig(study, "machine", name)))
+                     save_drawing(model, None, figure_path(study, "machine", name)))
 
     each_model(study, step, draw)
     return True
@@ -119,8 +120,8 @@ def step_gfni(study: Study, step: Step):
         dense = gfni_streaming(model, PoseGrid(model.workspace.lower, model.workspace.upper, [0.01] * 3)).result
         p = paper[name]
         step.results[name] = {
-            **r, "gfni_dense_grid_step_0.01": dense.value, "window_dense_grid": _window(dense.lower, dense.upper),
-            "paper": {"gfni": p["value"], "window": _window(p["window_lower"], p["window_upper"]), "where": p["where"]},
+            **r, "gfni_dense_grid_step_0.01": dense.value, "window_dense_grid": window_dict(dense.lower, dense.upper),
+            "paper": {"gfni": p["value"], "window": window_dict(p["window_lower"], p["window_upper"]), "where": p["where"]},
             "difference_pct": 100 * (res.value / p["value"] - 1),
         }
         rows.append([name, f"{res.value:.4f}", f"{p['value']:.4f}", 100 * (res.value / p["value"] - 1),
@@ -164,7 +165,7 @@ def step_optimize(study: Study, step: Step):
         label = labels[key]
         flat = flatness(problem, res.lam, seed=study.seed)
         step.results[key] = {"method": label,
-            "lambda": res.lam, "gfni": res.gfni, "window": _window(res.lower, res.upper), "evaluations": res.evaluations,
+            "lambda": res.lam, "gfni": res.gfni, "window": window_dict(res.lower, res.upper), "evaluations": res.evaluations,
             "seconds": res.seconds, "seed": res.seed, "message": res.message, "flatness_1pct": flat,
             "lambda_minus_paper": res.lam - paper,
         }
@@ -192,12 +193,12 @@ def step_workspace_mc(study: Study, step: Step):
     s = study.settings
     sims, summaries = {}, {}
     for name, model in study.models.items():
-        with _bar(study, s["workspace_poses"], f"workspace Monte Carlo {name}") as bar:
+        with progress_bar(study, s["workspace_poses"], f"workspace Monte Carlo {name}") as bar:
             sim = simulate_workspace(model, model.windows["paper"], s["workspace_poses"], s["workspace_draws"],
                                      seed=study.seed, progress=lambda d: bar.update(d - bar.n))
         sims[name], summaries[name] = sim, sim.summary()
         step.results[name] = {**summaries[name], "failed_solves": sim.failed_solves, "fk_residual_max_m": sim.fk_residual_max,
-                              "window": _window(*model.windows["paper"]),
+                              "window": window_dict(*model.windows["paper"]),
                               "mc_over_linear_mean_ratio": np.nanmean(sim.rms / sim.predicted, axis=0)}
     for kind in ("per_pose_rms", "raw_samples", "predicted_rms"):
         step.tables.append(tables.workspace_table(summaries, kind))
@@ -232,7 +233,7 @@ def step_trajectory(study: Study, step: Step):
         rows = sim.table()
         sims[name] = sim
         chain1[name] = next(r for r in rows if r["strategy"] == "chain 1")
-        step.results[name] = {"rows": rows, "failed_solves": sim.failed_solves, "window": _window(*model.windows["paper"])}
+        step.results[name] = {"rows": rows, "failed_solves": sim.failed_solves, "window": window_dict(*model.windows["paper"])}
         step.tables.append(tables.trajectory_table(
             rows, f"{name}: average rms TCP error along the trajectory of Eq. (33) (Table 5 form), "
                   f"{s['trajectory_runs']} runs"))

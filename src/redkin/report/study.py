@@ -160,7 +160,8 @@ def study_settings(seed: int, quick: bool, models: dict, errors) -> dict:
             "control_map_grid": "the model's workspace grid", "models": per_model}
 
 
-def _window(lo, hi):
+def window_dict(lo, hi):
+    """A window (lower, upper) (n,) [pose units] as the results' JSON form {"lower": [...], "upper": [...]}."""
     return {"lower": np.asarray(lo, float).tolist(), "upper": np.asarray(hi, float).tolist()}
 
 
@@ -172,11 +173,13 @@ def fmt_window(lo, hi, model=None):
     return " x ".join(f"{c} [{a:.3g}, {b:.3g}] {u}" for c, u, a, b in zip(par.coordinates, par.units, lo, hi))
 
 
-def _fig(study: Study, stem: str, name: str, suffix: str = "") -> Path:
+def figure_path(study: Study, stem: str, name: str, suffix: str = "") -> Path:
+    """The path of a study's figure: ``<out>/<stem>_<name><suffix>.png`` (the name made safe for a file)."""
     return study.out / f"{stem}_{safe_component(name)}{suffix}.png"
 
 
-def _bar(study, total, desc):
+def progress_bar(study, total, desc):
+    """A tqdm bar over ``total`` poses on stderr, shown only when the study reports progress."""
     from tqdm import tqdm
 
     return tqdm(total=total, desc=desc, unit="pose", leave=False, disable=None if study.progress else True, file=sys.stderr)
@@ -214,7 +217,7 @@ def gfni_result(model):
 
     res, wmap = gfni(model)
     reach = np.asarray(wmap.lfni)[np.asarray(wmap.reachable)]
-    out = {"gfni": res.value, "window": _window(res.lower, res.upper), "ties": [_window(a, b) for a, b in res.ties],
+    out = {"gfni": res.value, "window": window_dict(res.lower, res.upper), "ties": [window_dict(a, b) for a, b in res.ties],
            "reachable_fraction": wmap.reachable_fraction, "mean_lfni_eq27": wmap.mean_lfni(),
            "lfni_min": float(np.min(reach)) if reach.size else float("nan"),
            "lfni_max": float(np.max(reach)) if reach.size else float("nan")}
@@ -294,7 +297,7 @@ def step_models(study: Study, step: Step):
                                     note=" ".join(f"{n}: {m.source}." for n, m in study.models.items() if m.source)))
 
     def draw(name, model):
-        path = save_drawing(model, None, _fig(study, "machine", name))
+        path = save_drawing(model, None, figure_path(study, "machine", name))
         study.figure(step, f"{name} at its nominal pose {np.round(model.nominal_pose(), 4).tolist()}", path)
 
     each_model(study, step, draw)
@@ -324,7 +327,7 @@ def step_gfni(study: Study, step: Step):
         r, wmap, res = gfni_result(model)
         objects[name] = res
         study.figure(step, f"{name}: LFNI over its coordinates, GFNI window in red",
-                     plots.lfni_slices({name: (wmap, res, model)}, _fig(study, "lfni", name)))
+                     plots.lfni_slices({name: (wmap, res, model)}, figure_path(study, "lfni", name)))
         redundancy[name], classical[name] = redundancy_and_classical(model, wmap)
         r["redundancy"], r["classical_unit_consistent_mean"] = redundancy[name], classical[name]
         o = orientation_result(model, wmap)
@@ -382,7 +385,7 @@ def step_optimize(study: Study, step: Step):
         rows = []
         for key, res in runs.items():
             active = problem.active_bounds(res.lam) if np.isfinite(res.gfni) else []
-            out[key] = {"x": res.lam, "gfni": res.gfni, "window": _window(res.lower, res.upper), "active_bounds": active,
+            out[key] = {"x": res.lam, "gfni": res.gfni, "window": window_dict(res.lower, res.upper), "active_bounds": active,
                         "evaluations": res.evaluations, "seconds": res.seconds, "seed": res.seed, "message": res.message,
                         "no_worse_than_start": bool(res.gfni <= res.start_gfni + 1e-12)}
             rows.append([name, key + (f" (seed {study.seed})" if key == "global" else ""),
@@ -390,7 +393,7 @@ def step_optimize(study: Study, step: Step):
                          f"{res.gfni:.5f}", "; ".join(active) or "none", res.evaluations, res.seconds])
         best = min(runs.values(), key=lambda r: r.gfni)
         if np.isfinite(best.gfni):
-            path = save_model(problem.model(best.lam, name=derived_name(model.name, "-optimum")), _fig(study, "optimum", name).with_suffix(".toml"),
+            path = save_model(problem.model(best.lam, name=derived_name(model.name, "-optimum")), figure_path(study, "optimum", name).with_suffix(".toml"),
                               header=f"GFNI-optimal design of {model.name} found by redkin study (seed {study.seed})\n"
                                      f"GFNI = {best.gfni:.6f}")
             out["optimum_file"] = path.name
@@ -405,7 +408,7 @@ def step_optimize(study: Study, step: Step):
                           f"{len(problem.names)}) + Nelder-Mead polish ({s['de_polish']} iterations per restart)"
                           if "global" in runs else "") + "."))
         study.figure(step, f"{name}: GFNI optimisation, best value against evaluations",
-                     design_convergence(runs, _fig(study, "optimisation", name),
+                     design_convergence(runs, figure_path(study, "optimisation", name),
                                         f"{name}: GFNI optimisation from the [design] defaults", out["start_gfni"]))
 
     each_model(study, step, one)
@@ -451,9 +454,9 @@ def workspace_models(study: Study, step: Step) -> tuple[dict, dict]:
         directions[name] = error_directions(model)
         force = hybrid_force_legs(model)
         modes = {"hybrid": force} if model.m == model.n else {"hybrid": force, "all-position": ()}
-        res = {"window": {**_window(lo, hi), "origin": origin}, "force_legs": [i + 1 for i in force]}
+        res = {"window": {**window_dict(lo, hi), "origin": origin}, "force_legs": [i + 1 for i in force]}
         for mode, legs in modes.items():
-            with _bar(study, s["workspace_poses"], f"workspace Monte Carlo {name} ({mode})") as bar:
+            with progress_bar(study, s["workspace_poses"], f"workspace Monte Carlo {name} ({mode})") as bar:
                 sim = simulate_workspace(model, (lo, hi), s["workspace_poses"], s["workspace_draws"], legs, study.errors,
                                          seed=study.seed, progress=lambda d: bar.update(d - bar.n),
                                          mode="all-position" if mode == "all-position" else "hybrid")
@@ -504,7 +507,7 @@ def step_workspace_mc(study: Study, step: Step):
         hybrid = f"hybrid, leg {legs} in force control" if legs else "every actuator in position control (m = n)"
         by_mode = {hybrid: sims.get((name, "hybrid")), "all-position": sims.get((name, "all-position"))}
         study.figure(step, f"{name}: TCP and rotation error in the workspace, hybrid and all-position",
-                     mode_error_histograms(by_mode, directions[name], _fig(study, "workspace_errors", name),
+                     mode_error_histograms(by_mode, directions[name], figure_path(study, "workspace_errors", name),
                                            f"{name}: per-pose rms error over the draws"))
     return step.results
 
@@ -541,11 +544,11 @@ def step_trajectory(study: Study, step: Step):
                 rows, f"{name}, trajectory {tname!r}: average rms TCP error per strategy, {study.settings['trajectory_runs']} runs"))
             key = f"{name}_{tname}"
             study.figure(step, f"{name}, {tname}: commanded pose", plots.trajectory_coordinates(
-                t, poses, _fig(study, "trajectory_pose", key), model, f"{name}, trajectory {tname!r}: commanded pose"))
+                t, poses, figure_path(study, "trajectory_pose", key), model, f"{name}, trajectory {tname!r}: commanded pose"))
             study.figure(step, f"{name}, {tname}: TCP tracking error",
-                         tracking_errors(sim, dirs, _fig(study, "tracking_errors", key), f"{name}, {tname}: TCP error"))
+                         tracking_errors(sim, dirs, figure_path(study, "tracking_errors", key), f"{name}, {tname}: TCP error"))
             study.figure(step, f"{name}, {tname}: chain in force control",
-                         plots.chain_choice(sim, _fig(study, "chain_choice", key)))
+                         plots.chain_choice(sim, figure_path(study, "chain_choice", key)))
 
     each_model(study, step, one)
     for reason in step.reasons.values():
@@ -584,7 +587,7 @@ def step_control(study: Study, step: Step):
         step.tables.append(tables.control_table(cm, name, omit))
         study.figure(step, f"{name}: chain in force control over its coordinates",
                      plots.control_mode_maps({name: (cm, control_slice(study, name, model, cm), model)},
-                                            _fig(study, "control_modes", name)))
+                                            figure_path(study, "control_modes", name)))
 
     each_model(study, step, one)
     for reason in step.reasons.values():

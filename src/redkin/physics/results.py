@@ -1,0 +1,94 @@
+"""The report of a physics check and how it reads: the thresholds every check is judged by, the
+:class:`PhysicsReport` both exports fill, and the report rows they share.
+
+:mod:`.experiments` (the distance-leg export and the verdict) and :mod:`.chain_models` (the chain
+export) both import these from here; experiments dispatches to chain_models, which never imports
+experiments back (no import circle).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from .chains_mjcf import POSITION_TOL as CHAIN_POSITION_TOL, ROTATION_TOL as CHAIN_ROTATION_TOL
+
+#: Gravity off: simulated platform position [m] / rotation [rad] against redkin's r(p), R(p).
+POSE_TOL = 1e-9
+#: Gravity off: MuJoCo's rod ends against redkin's platform points [m].
+CLOSURE_TOL = 1e-9
+#: Gravity on: |IK(simulated frame) - simulated lengths| [m].
+IK_LENGTH_TOL = 1e-6
+#: Hybrid: max |e_sim - e_FK| / |e_FK| (exact FK of the simulated lengths of the servoed legs).
+FK_REL_TOL = 1e-6
+#: All chains servoed: max |e_sim - J_t J_b^+ dq| / |J_t J_b^+ dq| (closures comply a little).
+LEAST_SQUARES_REL_TOL = 0.25
+#: Hybrid: the simulated rms TCP error over the LFNI-predicted one, E(h) e/sqrt(3), must be 1 within
+#: this many of its standard errors (sampling only: a normal estimate is outside 3 s.e. 0.3 % of the time) ...
+RATIO_SE_BOUND = 3.0
+#: ... judged with at least this many valid draws of the mode (fewer: the row says "not judged").
+RATIO_MIN_SAMPLES = 8
+
+
+@dataclass
+class PhysicsReport:
+    """Figures of the three checks (SI units); see :func:`.experiments.physics_check_model` and
+    :func:`.experiments.verdict`."""
+
+    model: str
+    seed: int
+    mobility: dict = field(default_factory=dict)
+    kinematics: dict = field(default_factory=dict)
+    hybrid: dict = field(default_factory=dict)
+    seconds: float = 0.0
+    engine_warnings: dict = field(default_factory=dict)
+    #: "distance" (:mod:`.mjcf`, distance legs with an explicit pattern) or "chains" (:mod:`.chain_models`).
+    kind: str = "distance"
+
+
+def ratio_judged(c: dict) -> bool:
+    """Whether the simulated / predicted rms ratio of a hybrid mode is judged (enough valid draws)."""
+    try:
+        return int(c.get("samples") or 0) >= RATIO_MIN_SAMPLES
+    except (TypeError, ValueError):
+        return False
+
+
+def fmt(x, spec=".2e") -> str:
+    """A figure for a report row; "n/a" where there is none."""
+    try:
+        return format(float(x), spec)
+    except (TypeError, ValueError):
+        return "n/a"
+
+
+def hybrid_rows(h: dict, frame_rows: bool, left_out: list, least_squares: str, force_unit: str) -> list[list]:
+    """Report rows (label, value, bound) of a hybrid experiment's figures (:func:`.engine.hybrid_summary`),
+    shared by both exports: per force chain, then the all-position mode. ``frame_rows``: add the
+    simulated-frame-vs-FK row (chain export); ``left_out``: the row that counts what was left out;
+    ``least_squares``: the all-position reference map's name; ``force_unit``: "N" or "N or N m"."""
+    rows = []
+    for chain, c in h["chains"].items():
+        rows.append([f"hybrid, {chain} in force control: max rel. |e_sim - e_exact FK|",
+                     fmt(c["max_rel_error_vs_exact_fk"], ".1e"), f"<= {FK_REL_TOL:g}"])
+        if frame_rows:
+            rows.append([f"hybrid, {chain}: simulated frame vs exact FK's, position [m] / rotation [rad]",
+                         f"{fmt(c['max_position_error_m'])} / {fmt(c['max_rotation_error_rad'])}",
+                         f"<= {CHAIN_POSITION_TOL:g} / {CHAIN_ROTATION_TOL:g}"])
+        rows.append([f"hybrid, {chain}: max rel. |e_sim - J_t J_be^-1 dq| (Eq. 25)",
+                     fmt(c["max_rel_error_vs_linear"], ".1e"), "(linearisation)"])
+        rows.append([f"hybrid, {chain}: simulated rms |e| / LFNI-predicted E(h) e/sqrt(3)",
+                     f"{fmt(c['rms_length_m'] * 1e6, '.1f')} um / {fmt(c['lfni_predicted_rms_length_m'] * 1e6, '.1f')} um "
+                     f"= {fmt(c['simulated_over_predicted'], '.3f')} +- {fmt(c['sampling_rel_se'], '.3f')} (1 s.e.)",
+                     f"1 within {RATIO_SE_BOUND:g} s.e." if ratio_judged(c) else
+                     f"(not judged: fewer than {RATIO_MIN_SAMPLES} valid draws)"])
+    a = h["all_position"]
+    return rows + [
+        left_out,
+        ["all chains in position control: rms |e| [um]", fmt(a["rms_length_m"] * 1e6, ".1f"), ""],
+        [f"all chains: max rel. |e_sim - {least_squares}|", fmt(a["max_rel_error_vs_least_squares"], ".1e"),
+         f"<= {LEAST_SQUARES_REL_TOL:g} (closure compliance)"],
+        [f"all chains: internal force rms / max [{force_unit}]",
+         f"{fmt(a['internal_force_rms_N'], '.2f')} / {fmt(a['internal_force_max_N'], '.2f')}", ""],
+        ["best force chain: simulated / by LFNI", f"{h['best_hybrid_chain_simulated']} / {h['best_hybrid_chain_by_lfni']}", ""],
+        ["mode with the smaller TCP error", h["winner"] or "n/a", ""],
+    ]
