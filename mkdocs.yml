@@ -65,6 +65,7 @@ nav:
       - Design sweeps on Dask: sweeps.md
       - Conventions: conventions.md
       - Method and equations: method.md
+      - Architecture: architecture.md
       - Command line: cli.md
       - Python API:
           - Overview: api/index.md
