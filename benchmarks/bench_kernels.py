@@ -32,7 +32,8 @@ from _common import best_time, wall_times
 
 from redkin import load_model
 from redkin.analysis import indices
-from redkin.analysis.indices import _kernel_tables, counterpart_subsets, local_indices
+from redkin.analysis.indices import counterpart_subsets, local_indices
+from redkin.kernels.tables import kernel_tables
 from redkin.kernels import set_backend, set_threads
 from redkin.kernels.backend import threads
 from redkin.analysis.workspace import (PoseGrid, distance_lfni_values_T, gfni, gfni_stream_bytes, gfni_streaming, lfni_grid_T,
@@ -59,7 +60,7 @@ def on(backend, fn):
 def rates(model, N, rng):
     P = rng.uniform(model.workspace.lower, model.workspace.upper, size=(N, model.n))
     pT = np.ascontiguousarray(P.T)
-    tables = _kernel_tables(model.theta, counterpart_subsets(model.m, model.n))
+    tables = kernel_tables(model.theta, counterpart_subsets(model.m, model.n))
     on("numba", lambda: (local_indices(model, P[:1000]), lfni_values_T(model, pT[:, :1000])))  # compile / load
     calls = on("numba", lambda: wall_times(lambda: local_indices(model, P), 9))
     full = N / calls.min()

@@ -16,6 +16,7 @@ from redkin.analysis import indices, kinematics, workspace
 from redkin.cli import main
 from redkin.kernels import backend, set_backend, set_threads
 from redkin.kernels.gfni import StreamingWorstBest
+from redkin.kernels.tables import kernel_tables
 
 pytest.importorskip("numba")
 
@@ -165,10 +166,8 @@ def test_lfni_values_with_reachability(name, rng):
     ok = np.isfinite(ref)
     np.testing.assert_allclose(new[ok], ref[ok], rtol=0 if model.n == 3 else 1e-12, atol=0)
     if model.is_explicit_distance and model.n == 3:
-        from redkin.analysis.indices import _kernel_tables
-
         lean = workspace.distance_lfni_values_T(model, pT, model.platform_points[None], model.base_points[None],
-                                                _kernel_tables(model.theta, indices.counterpart_subsets(4, 3)), lean=True)[0]
+                                                kernel_tables(model.theta, indices.counterpart_subsets(4, 3)), lean=True)[0]
         assert np.array_equal(np.isinf(ref), np.isinf(lean))
         np.testing.assert_allclose(lean[ok], ref[ok], rtol=1e-14, atol=0)
 
@@ -340,7 +339,7 @@ def test_vectorised_blocks(rng):
     P[2 * BLOCK:2 * BLOCK + 40] = inside[1:41]  # a mixed block
     P[-1] = inside[41]  # the partial last block (and task)
     pT = P.T.copy()
-    tables = indices._kernel_tables(model.theta, indices.counterpart_subsets(4, 3))
+    tables = kernel_tables(model.theta, indices.counterpart_subsets(4, 3))
     far = model.base_points + [0.0, 0.0, -5.0]  # a design no pose reaches
     A = np.stack([model.platform_points] * 3)
     B = np.stack([model.base_points, far, model.base_points])
