@@ -301,14 +301,14 @@ def test_homogenised_indices_do_not_depend_on_the_length_unit(A, rng):
 
 @pytest.fixture
 def figures(monkeypatch):
-    """Every figure render/plots.py saves, kept open for inspection (its file is still written)."""
+    """Every figure render/plots.py saves (plots.save), kept open for inspection (its file is still written)."""
     kept = []
 
     def keep(fig, path):  # the figure objects are what is checked; nothing is rendered to disk
         kept.append(fig)
         return path
 
-    monkeypatch.setattr(plots, "_save", keep)
+    monkeypatch.setattr(plots, "save", keep)
     yield kept
     import matplotlib.pyplot as plt
 
