@@ -19,7 +19,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from redkin import cli, validate
-from redkin.analysis.simulation import paper_trajectory, simulate_workspace, trajectory_samples
+from redkin.analysis.simulation import simulate_workspace
+from redkin.cases import trajectory_samples
+from redkin.cases.paper import paper_trajectory
 from redkin.errors import InputError
 from redkin.io import ModelFileError, load_model
 

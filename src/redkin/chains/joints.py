@@ -22,6 +22,7 @@ from typing import ClassVar
 import numpy as np
 
 from .. import validate
+from ..core.frozen import Frozen
 from ..core.rotations import cross
 from ..errors import InputError
 from .se3 import compose, rodrigues
@@ -29,7 +30,7 @@ from .se3 import compose, rodrigues
 _AXIS_PARALLEL_SINE = 1e-6
 
 
-class Joint:
+class Joint(Frozen):
     """Interface of every joint type (see the module docstring)."""
 
     letter: ClassVar[str]
