@@ -5,8 +5,8 @@ Layers (each imports only the layers below it; bottom to top):
 ``errors``, ``validate``, ``interrupts``, ``outputs`` (input checks, errors, atomic files) ->
 ``core`` (array kernels) -> ``kernels`` (compiled hot paths) -> ``chains`` (joint chains, know no
 model) -> ``model`` (the immutable manipulator and its poses) -> ``analysis`` (kinematics, indices,
-mobility, workspace, single_pose, simulation, control) -> ``cases`` (the paper's machine: its family, Eq. 33
-trajectory, Table 5 strategies) -> ``io`` (model files and outputs) -> ``design`` ->
+mobility, workspace, single_pose, simulation, control) -> ``io`` (model files and outputs) -> ``cases``
+(the paper's machine: its family, Eq. 33 trajectory, Table 5 strategies) -> ``design`` ->
 ``render`` (plots, drawings, tables), ``physics`` (optional, MuJoCo), ``explore`` (design sweeps)
 -> ``report`` -> ``cli``.
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..analysis.simulation import MAX_SAMPLES, interpolate_waypoints
-from ..analysis.workspace import count
+from ..validate import count
 from ..errors import InputError
 from ..model import Manipulator, TrajectorySpec
 from .paper import paper_trajectory

@@ -14,7 +14,7 @@ import numpy as np
 
 from .. import validate
 from ..analysis.simulation import MAX_SAMPLES, Strategy, all_strategies, window_pair
-from ..analysis.workspace import count
+from ..validate import count
 from ..errors import InputError
 from ..model import JointAxis, Leg, Manipulator, WorkspaceSettings, ZBetaGamma
 from ..model.fields import is_number, number

@@ -11,7 +11,7 @@ import numpy as np
 from ..errors import NoUsableDataError
 from ..outputs import atomic_directory, write_text
 from .common import CLIError, command_name, emit, finite_or_none, fmt, out_dir, read_model, to_json, window_json, window_text, with_memory
-from .options import add_command, json_option, overwrite_option, seed_option
+from .options import add_command, count_type, json_option, overwrite_option, seed_option
 from .values import parse_floats, parse_ranges
 
 #: Generations of differential evolution for `redkin optimize MODEL --method global` unless --maxiter.
@@ -22,7 +22,7 @@ def add_commands(sub) -> None:
     p = add_command(sub, "optimize", cmd_optimize, "GFNI-optimal design: the variables of MODEL's [design] table, or "
                     "(no MODEL) the design vector lambda of the RPU-UPR-2UPU family (Eq. 30)")
     p.add_argument("model", nargs="?", default=None, help="a model with a [design] table (default: the lambda family)")
-    p.add_argument("--maxiter", type=int, default=None,
+    p.add_argument("--maxiter", type=count_type("--maxiter"), default=None,
                    help="Nelder-Mead iterations per restart (local: up to 6 restarts from the best point, so the "
                         f"evaluations exceed it) or generations (global; with MODEL default {MODEL_GLOBAL_GENERATIONS})")
     p.add_argument("--start", help="lambda0 (default 0.6,0.4,1.2,0.7)")

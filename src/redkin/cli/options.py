@@ -10,9 +10,9 @@ given before it and an absent one leaves it alone.
 from __future__ import annotations
 
 import argparse
-import math
 
-from ..errors import MEMORY_ENV, MEMORY_OPTION, parse_size
+from .. import validate
+from ..errors import MEMORY_ENV, MEMORY_OPTION, InputError, parse_size
 from ..outputs import OVERWRITE_OPTION
 
 MODEL_HELP = "a shipped model name (redkin models lists them) or a TOML model file"
@@ -39,42 +39,33 @@ class Parser(argparse.ArgumentParser):
 # ----------------------------------------------------------------- value types
 
 
-def tolerance_type(text: str) -> float:
-    """A tolerance, a finite number > 0 (at most 1e-2)."""
-    try:
-        value = float(text)
-    except ValueError:
-        value = float("nan")
-    if not (math.isfinite(value) and 0 < value <= 1e-2):
-        raise argparse.ArgumentTypeError(f"expected a tolerance 0 < TOL <= 1e-2, got {text!r}")
-    return value
+def validated(parse, option: str):
+    """An argparse type from a check of :mod:`redkin.validate`: its InputError as argparse's one line
+    (``argument --poses: expected an integer in 1..10**7, got '3.0'``)."""
 
-
-def count_type(option: str, maximum: int):
-    """The type of ``option``: a whole number in 1..maximum."""
-
-    def parse(text: str) -> int:
+    def typed(text: str):
         try:
-            value = int(str(text).strip().replace("_", ""))
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a whole number in 1..{maximum}, got {text!r}") from None
-        if not 1 <= value <= maximum:
-            raise argparse.ArgumentTypeError(f"expected a whole number in 1..{maximum}, got {text!r}")
-        return value
+            return parse(text)
+        except InputError as exc:
+            raise argparse.ArgumentTypeError(str(exc).removeprefix(f"{option}: ")) from None
 
-    parse.__name__ = option  # argparse names the type in its "invalid ... value" message
-    return parse
+    typed.__name__ = option  # argparse names the type in its "invalid ... value" message
+    return typed
 
 
-def seed_type(text: str) -> int:
-    """A random seed, a whole number in 0..2^63-1."""
-    try:
-        value = int(str(text).strip())
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}") from None
-    if not 0 <= value < 2**63:
-        raise argparse.ArgumentTypeError(f"expected a whole number in 0..2^63-1, got {text!r}")
-    return value
+#: --tol: a tolerance [m], a finite number in (0, 1e-2].
+tolerance_type = validated(
+    lambda text: validate.positive_number(validate.number_text(text, "--tol", "m"), "--tol", "m", 1e-2), "--tol")
+
+
+def count_type(option: str, maximum: int | None = None):
+    """The type of ``option``: a count in 1..maximum (:func:`redkin.validate.count_text`; None: the
+    bound is the library's, checked where the value is used)."""
+    return validated(lambda text: validate.count_text(text, option, 1, maximum), option)
+
+
+#: --seed: a seed in 0..2**63-1 (:func:`redkin.validate.seed_text`).
+seed_type = validated(lambda text: validate.seed_text(text, "--seed"), "--seed")
 
 
 def size_type(text: str) -> int:
@@ -85,15 +76,8 @@ def size_type(text: str) -> int:
         raise argparse.ArgumentTypeError(str(exc).removeprefix(f"{MEMORY_OPTION}: ")) from None
 
 
-def thread_count_type(text: str) -> int:
-    """A number of threads, a whole number >= 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number of threads >= 1, got {text!r}")
-    return value
+#: --threads: a thread count >= 1.
+thread_count_type = validated(lambda text: validate.count_text(text, "--threads", 1, None), "--threads")
 
 
 # ----------------------------------------------------------------- shared options

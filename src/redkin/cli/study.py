@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import sys
 
+from .. import validate
 from ..errors import NoUsableDataError
 from .common import CLIError, command_name, emit, out_dir, read_model, read_models
 from .options import add_command, json_option, model_argument, models_argument, overwrite_option, seed_option
@@ -94,7 +95,6 @@ def cmd_study(args) -> int:
 def cmd_physics(args) -> int:
     try:
         from ..physics import not_judged, physics_check_model, run_size, summary_rows, verdict
-        from ..physics.experiments import seed_value
     except ImportError as exc:
         from ..report.study import sim_extra_missing
 
@@ -106,10 +106,11 @@ def cmd_physics(args) -> int:
     from ..render import tables
     from ..report.study import judged_verdict
 
-    seed = seed_value(args.seed, "--seed")
+    seed = validate.seed_text(args.seed, "--seed")  # read here, after the extra's check: one line, exit 2
     model = read_model(args.model)
-    poses, hybrid_poses, draws = run_size(model, args.poses, args.hybrid_poses, args.draws,
-                                          names=("--poses", "--hybrid-poses", "--draws"))
+    names = ("--poses", "--hybrid-poses", "--draws")
+    counts = (validate.count_text(text, option, 1, None) for text, option in zip((args.poses, args.hybrid_poses, args.draws), names))
+    poses, hybrid_poses, draws = run_size(model, *counts, names=names)
     try:
         with tqdm(total=1, desc=f"physics {model.name}", disable=None, file=sys.stderr, bar_format="{desc}: {elapsed}") as bar:
             rep = physics_check_model(model, seed=seed, kin_poses=poses, hybrid_poses=hybrid_poses, draws=draws,

@@ -27,7 +27,7 @@ from ..kernels.backend import compiled
 from ..model import Manipulator, WorkspaceSettings
 from ..cases.paper import PAPER_L0, PAPER_STROKE, PAPER_TOOL_LENGTH, PAPER_WORKSPACE, family_points, from_design_vector
 from ..analysis.workspace import (
-    PoseGrid, chunk_bytes, count, evaluate_poses_T, pose_evaluation_from_T, seed_value, sliding_worst, workspace_bytes_per_sample,
+    PoseGrid, chunk_bytes, evaluate_poses_T, pose_evaluation_from_T, sliding_worst, workspace_bytes_per_sample,
     worst_best,
 )
 from .variables import DesignVariables
@@ -204,13 +204,13 @@ class DesignProblem:
         """:meth:`lfni_maps` by the compiled kernels: the value-only LFNI of every design on the grid
         axes (``workspace.distance_lfni_grid_T``, the vectorised z-beta-gamma kernel, exact: the
         reference's operations); equal to the NumPy path bit for bit (tested)."""
-        from ..analysis.workspace import _tables, distance_lfni_grid_T
+        from ..analysis.workspace import distance_lfni_grid_T, model_kernel_tables
 
         model = self._template
         D, G = lams.shape[0], self._points.shape[0]
         require_memory(design_bytes(D, G), f"the LFNI maps of {D} designs x {G} grid samples", plural=True, limit=self.max_memory)
         A, B = _family_points_fast(lams, self.l0)
-        tables = _tables(model, counterpart_subsets(model.m, model.n))
+        tables = model_kernel_tables(model, counterpart_subsets(model.m, model.n))
         return distance_lfni_grid_T(model, self.grid.axes, A, B, tables).reshape((D,) + self.grid.shape)
 
     def gfni(self, lam):
@@ -288,10 +288,10 @@ def optimize_design(
     if not isinstance(method, str) or method not in ("local", "global"):
         raise InputError(f"method: expected 'local' or 'global', got {method!r}")
     if maxiter is not None:
-        maxiter = count(maxiter, "maxiter", 1, MAX_ITERATIONS)
+        maxiter = validate.count(maxiter, "maxiter", 1, MAX_ITERATIONS)
     if seed is not None:
-        seed = seed_value(seed)
-    polish = count(polish, "polish", 1, MAX_ITERATIONS)
+        seed = validate.seed_value(seed)
+    polish = validate.count(polish, "polish", 1, MAX_ITERATIONS)
     rec = _Recorder(problem, progress)
     bounds = list(zip(problem.lower, problem.upper))
     t0 = time.perf_counter()
@@ -343,7 +343,7 @@ def optimize_design(
 
         res = differential_evolution(
             population, bounds, vectorized=True, updating="deferred", seed=np.random.default_rng(seed),
-            maxiter=maxiter or 200, popsize=count(popsize, "popsize", 1, 1000), tol=1e-8, atol=0, polish=False, x0=problem.lambda0,
+            maxiter=maxiter or 200, popsize=validate.count(popsize, "popsize", 1, 1000), tol=1e-8, atol=0, polish=False, x0=problem.lambda0,
         )
         if rec.best_lam is None:
             why = ("every window holds an unreachable sample" if not isinstance(problem, ModelDesignProblem) else
@@ -379,8 +379,8 @@ def flatness(problem: DesignProblem, lam, radius: float = 0.01, samples: int = 2
         ok = False
     if not ok:
         raise InputError(f"radius: expected a relative radius in (0, 1), got {radius!r}")
-    samples = count(samples, "samples", 1, 10**6)
-    rng = np.random.default_rng(seed_value(seed))
+    samples = validate.count(samples, "samples", 1, 10**6)
+    rng = np.random.default_rng(validate.seed_value(seed))
     pert = lam * (1 + rng.uniform(-radius, radius, size=(samples, 4)))
     pert = np.clip(pert, problem.lower, problem.upper)
     v = problem.gfni_values(pert)
