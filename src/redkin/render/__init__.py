@@ -1,5 +1,6 @@
-"""What a person reads: figures (``plots``), machine drawings (``drawings``) and text/HTML tables
-(``tables``), drawn from the result objects of :mod:`redkin.analysis` and :mod:`redkin.design`.
+"""What a person reads: figures (``plots``; the study's error figures, ``study_figures``), machine
+drawings (``drawings``), text/HTML tables (``tables``) and the pieces every HTML page shares
+(``html``), drawn from the result objects of :mod:`redkin.analysis` and :mod:`redkin.design`.
 
 Matplotlib is imported here and in the layers above only (never by a computing module). This
 layer imports the analyses, ``model``, ``outputs`` and the layers below; ``report``, ``explore``,

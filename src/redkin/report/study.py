@@ -362,7 +362,7 @@ def step_gfni(study: Study, step: Step):
 
 def step_optimize(study: Study, step: Step):
     from ..design import derived_name, optimize_design
-    from .figures import design_convergence
+    from ..render.study_figures import design_convergence
     from ..design import design_problem
     from ..io import save_model
 
@@ -489,7 +489,7 @@ def workspace_models(study: Study, step: Step) -> tuple[dict, dict]:
 
 
 def step_workspace_mc(study: Study, step: Step):
-    from .figures import mode_error_histograms
+    from ..render.study_figures import mode_error_histograms
 
     sims, comparisons = workspace_models(study, step)
     directions = study.data["error_directions"]
@@ -528,7 +528,7 @@ def trajectory_runs(study: Study, name: str, model, spec):
 def step_trajectory(study: Study, step: Step):
     from ..render import plots
     from ..analysis.indices import error_directions
-    from .figures import tracking_errors
+    from ..render.study_figures import tracking_errors
 
     def one(name, model):
         if not model.trajectories:

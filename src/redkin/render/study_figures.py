@@ -1,4 +1,4 @@
-"""Figures of the generic study that the shared plot module does not draw: the TCP and rotation
+"""Figures of the generic study (redkin.report) that render.plots does not draw: the TCP and rotation
 error of the workspace Monte Carlo and the tracking error along a trajectory, one panel per
 direction the machine can err in (a planar machine gets no e_z panel). Outer shell (matplotlib).
 """
