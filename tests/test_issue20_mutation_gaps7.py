@@ -178,7 +178,7 @@ def test_failed_reason_is_cut_to_400_characters(B, monkeypatch):
 def test_grid_count_bound_is_one_million_per_variable():
     names = ("lambda1", "lambda2", "lambda3", "lambda4")
     assert samplers.grid_counts("1000000,1,1,1", names) == (10**6, 1, 1, 1)
-    with pytest.raises(InputError, match=r"^grid: expected a whole number from 1 to 1e\+06, got 1000001$"):
+    with pytest.raises(InputError, match=r"^grid: expected an integer in 1\.\.10\*\*6, got '1000001'$"):
         samplers.grid_counts("1000001,1,1,1", names)
 
 
