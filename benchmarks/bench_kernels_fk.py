@@ -35,7 +35,7 @@ from numba import njit, prange
 from _common import best_time
 from redkin import load_model
 from redkin.kernels import set_backend, set_threads, threads
-from redkin.kernels.fk import _newton_zbg3
+from redkin.kernels.fk_zbg import newton_zbg3
 from redkin.analysis.kinematics import forward_kinematics, general_state_T, inverse_kinematics
 from redkin.analysis.simulation import simulate_workspace
 
@@ -83,7 +83,7 @@ def _roofline_trig(x, passes):
 def _roofline_simd(x, units):
     """The square roots and divisions of the B solve alone, in the lockstep's form (a straight-line loop over
     128 lanes, SIMD): per solve ``units`` times 3 sqrt and 9 divisions (a decision pass of
-    kernels.fk._zbg3_lockstep is one unit, a step pass another), each depending on the last. (N,) out."""
+    kernels.fk_zbg._zbg3_lockstep is one unit, a step pass another), each depending on the last. (N,) out."""
     N = x.shape[0]
     out = np.empty(N)
     for b in prange((N + 127) // 128):
@@ -124,10 +124,10 @@ def vectorised():
     """Which vector instructions the lockstep Newton compiled to (numba's inspect_asm of the FK kernel)."""
     import re
 
-    from redkin.kernels import fk
+    from redkin.kernels import fk_zbg
 
-    W, A = np.zeros(fk._ROWS * fk.LANES), np.zeros((3, 3))
-    fresh = njit(error_model="numpy")(fk._zbg3_lockstep.py_func)  # numba does not inspect cached code: compile a copy
+    W, A = np.zeros(fk_zbg.ROWS * fk_zbg.LANES), np.zeros((3, 3))
+    fresh = njit(error_model="numpy")(fk_zbg._zbg3_lockstep.py_func)  # numba does not inspect cached code: compile a copy
     fresh(W, A, A.copy(), 1e-12, 30, 1e-10, 0)
     asm = "".join(fresh.inspect_asm().values())
     count = {k: len(re.findall(k, asm)) for k in (r"vsqrtpd\s+%ymm", r"vsqrtpd\s+%zmm", r"vdivpd\s+%ymm", r"vdivpd\s+%zmm",
@@ -137,12 +137,12 @@ def vectorised():
 
 @njit(parallel=True, error_model="numpy", cache=True)
 def _scalar_fk(A, B, target, P, tol, max_iter, bound, rtol):
-    """The per-pose scalar Newton (kernels.fk._newton_zbg3, round 4's kernel) over the batch: the lockstep's
+    """The per-pose scalar Newton (kernels.fk_zbg.newton_zbg3, round 4's kernel) over the batch: the lockstep's
     baseline in the same run. Returns the iterations (N,)."""
     N = P.shape[0]
     it = np.empty(N, np.int32)
     for s in prange(N):
-        st, it[s], rs, P[s, 0], P[s, 1], P[s, 2] = _newton_zbg3(A, B, target[s, 0], target[s, 1], target[s, 2], P[s, 0], P[s, 1],
+        st, it[s], rs, P[s, 0], P[s, 1], P[s, 2] = newton_zbg3(A, B, target[s, 0], target[s, 1], target[s, 2], P[s, 0], P[s, 1],
                                                                 P[s, 2], tol, max_iter, bound[s], False, rtol)
     return it
 

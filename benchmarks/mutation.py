@@ -48,7 +48,7 @@ the run's own NUMBA_CACHE_DIR inside the temporary copy (the user's caches never
 kernel; the baseline fills it cold), with REDKIN_BACKEND unset (the compiled path is the one
 tested). Numba checks only the cached function's own source file (its mtime and size), so a
 mutant of a module that kernels see (:func:`numba_dependents`: the module itself if it has
-kernels, and every kernel module importing it, e.g. small3 -> fk, lfni, lfni_zbg, motion) runs on
+kernels, and every kernel module importing it, e.g. small3 -> fk_newton, fk_zbg, fk, lfni, lfni_zbg, motion) runs on
 a private hard-linked copy of the run's cache without those modules' entries, discarded after;
 the unmutated text is put back with its original stamp, so the baseline's kernels stay valid
 for every other mutant. Such a mutant's timeout gets --compile-allowance (300 s) on top. The
@@ -140,7 +140,12 @@ TARGETS = {
     "kernels.lfni_zbg": ("src/redkin/kernels/lfni_zbg.py", ("redkin.kernels.lfni_zbg",),
                          ("test_kernels_lfni.py", "test_issue20_mutation_gaps.py", "test_workspace.py", "test_design.py")),
     "kernels.fk": ("src/redkin/kernels/fk.py", ("redkin.kernels.fk",),
-                   ("test_kernels_fk.py", "test_issue20_mutation_gaps.py", "test_kinematics.py", "test_simulation.py")),
+                   ("test_kernels_fk.py", "test_kinematics.py", "test_simulation.py")),
+    "kernels.fk_newton": ("src/redkin/kernels/fk_newton.py", ("redkin.kernels.fk_newton",),
+                          ("test_kernels_fk.py", "test_issue20_mutation_gaps.py", "test_issue20_mutation_gaps3.py",
+                           "test_issue20_mutation_gaps6.py", "test_kinematics.py", "test_simulation.py")),
+    "kernels.fk_zbg": ("src/redkin/kernels/fk_zbg.py", ("redkin.kernels.fk_zbg",),
+                       ("test_kernels_fk.py", "test_kinematics.py", "test_simulation.py")),
     "kernels.motion": ("src/redkin/kernels/motion.py", ("redkin.kernels.motion",),
                        ("test_kernels_fk.py", "test_chains_speed.py", "test_chains_motion.py")),
     "kernels.gfni": ("src/redkin/kernels/gfni.py", ("redkin.kernels.gfni",), ("test_kernels_lfni.py", "test_workspace.py")),

@@ -157,13 +157,13 @@ def test_general_n_error_kernels_equal_the_definition(n):
         assert value[p] == pytest.approx(min(np.linalg.norm(g) for g in G), rel=1e-10)
 
 
-# ---------------------------------------------------------------- kernels/fk.py: the frame kernel's buffers
+# ---------------------------------------------------------------- kernels/fk_newton.py: the frame kernel's buffers
 
 
 def _reference_frames(code, p):
     """(r, R, J_r, J_w) of parameterisation code ``code`` at p (n,): model/pose.py's patterns and
     chains.motion.XYZRxRyRz (code 5), NumPy."""
-    from redkin.kernels.fk import FRAMES
+    from redkin.kernels.fk_newton import FRAMES
 
     par = XYZRxRyRz() if FRAMES[code] == "xyz-RxRyRz" else PARAMETERISATIONS[FRAMES[code]]()
     return par.frames(p)
@@ -174,15 +174,15 @@ N_OF = {0: 3, 1: 6, 2: 3, 3: 3, 4: 4, 5: 6}
 
 @pytest.mark.parametrize("code", sorted(N_OF))
 def test_frame_kernel_overwrites_nan_buffers_with_the_reference_frames(code):
-    """kernels.fk._frames into NaN-filled r, R, J_r, J_w gives model/pose.py's frames exactly and J_r, J_w
+    """kernels.fk_newton.frames into NaN-filled r, R, J_r, J_w gives model/pose.py's frames exactly and J_r, J_w
     = the central differences of r and of R (omega x = dR R^T); kills dropping `Jw[:, :] = 0`
     (and `Jr[:, :] = 0`), which only failed by chance through uninitialised memory."""
-    from redkin.kernels.fk import _frames
+    from redkin.kernels.fk_newton import frames
 
     n = N_OF[code]
     p = np.random.default_rng(code).uniform(-0.4, 0.4, n) + np.array([0.0, 0.0, 0.5] + [0.0] * (n - 3))
     r, R, Jr, Jw = np.full(3, np.nan), np.full((3, 3), np.nan), np.full((3, n), np.nan), np.full((3, n), np.nan)
-    _frames(code, p, r, R, Jr, Jw)
+    frames(code, p, r, R, Jr, Jw)
     ref = _reference_frames(code, p)
     for got, want in zip((r, R, Jr, Jw), ref):
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-15)

@@ -1,7 +1,7 @@
 """Issue #20, mutation survivors in kernels/fk.py (third sample): the 2x2 Newton step.
 
 The step of a 2-unknown Newton (2-DOF models, x-y planar) is the adjugate solve of
-kernels.fk._solve. A wrong sign or a ``/`` turned into ``*`` there still converges from a near
+kernels.fk_newton.solve. A wrong sign or a ``/`` turned into ``*`` there still converges from a near
 start (more slowly, or along a different path), so the FK tests see nothing; here the step is
 checked against np.linalg.solve directly. The other survivors of that sample are declared
 equivalent in benchmarks/mutation_equivalent.toml, with their reasons.
@@ -9,14 +9,14 @@ equivalent in benchmarks/mutation_equivalent.toml, with their reasons.
 
 import numpy as np
 
-from redkin.kernels import fk
+from redkin.kernels import fk_newton
 
 
 def _step(M, rhs, rtol=1e-12):
-    """(singular, step) of kernels.fk._solve for one square M."""
+    """(singular, step) of kernels.fk_newton.solve for one square M."""
     n = M.shape[0]
     step, work = np.full(n, np.nan), np.empty((n, n + 1))
-    singular = fk._solve(np.ascontiguousarray(M), np.ascontiguousarray(rhs), step, work, rtol)
+    singular = fk_newton.solve(np.ascontiguousarray(M), np.ascontiguousarray(rhs), step, work, rtol)
     return bool(singular), step
 
 

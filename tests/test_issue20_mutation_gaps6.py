@@ -1,6 +1,6 @@
 """Issue 20: the numba-kernel survivors of a self-chosen mutation sample (benchmarks/mutation.py, seed 11).
 
-Each test reaches a branch the shipped models leave untested: a 2 x 2 Newton solve in kernels.fk,
+Each test reaches a branch the shipped models leave untested: a 2 x 2 Newton solve in kernels.fk_newton,
 hinges with a vertical component (rail-link legs whose hinge is twisted about a tilted rail) in
 kernels.motion, and a weighted Theta (Eq. 23) in the z-beta-gamma LFNI map of kernels.lfni_zbg. The
 compiled kernels are compared with the NumPy path bit for bit (where the project promises it) or
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import redkin
-import redkin.kernels.fk as kfk
+import redkin.kernels.fk_newton as kfkn
 import redkin.kernels.lfni as klfni
 import redkin.kernels.lfni_zbg as kzbg
 import redkin.kernels.motion as km
@@ -27,11 +27,11 @@ pytest.importorskip("numba")
 X, Y, Z = np.eye(3)
 
 
-# ---------------------------------------------------------------- kernels/fk.py: _solve, n = 2
+# ---------------------------------------------------------------- kernels/fk_newton.py: solve, n = 2
 
 
 def test_two_by_two_newton_step_is_numpys_solve():
-    """fk._solve (the Newton step of a 2-DOF pose) for non-symmetric M with det != 1: step = -M^-1 rhs
+    """fk_newton.solve (the Newton step of a 2-DOF pose) for non-symmetric M with det != 1: step = -M^-1 rhs
     (numpy.linalg.solve) within round-off, and a singular M flagged."""
     rng = np.random.default_rng(5)
     step, work = np.empty(2), np.empty((2, 3))
@@ -39,9 +39,9 @@ def test_two_by_two_newton_step_is_numpys_solve():
         M = rng.uniform(-2.0, 2.0, (2, 2)) + np.diag([3.0, -2.5])
         rhs = rng.uniform(-1.0, 1.0, 2)
         assert abs(np.linalg.det(M) - 1.0) > 0.1
-        assert not kfk._solve(M, rhs, step, work, 1e-12)
+        assert not kfkn.solve(M, rhs, step, work, 1e-12)
         np.testing.assert_allclose(step, -np.linalg.solve(M, rhs), rtol=1e-12, atol=1e-15)
-    assert kfk._solve(np.array([[1.0, 2.0], [2.0, 4.0]]), np.ones(2), step, work, 1e-12)
+    assert kfkn.solve(np.array([[1.0, 2.0], [2.0, 4.0]]), np.ones(2), step, work, 1e-12)
 
 
 # ---------------------------------------------------------------- kernels/motion.py: hinges off the horizontal

@@ -1,4 +1,4 @@
-"""The compiled FK / Monte Carlo kernels (kernels.fk, issue 12) against the NumPy reference path.
+"""The compiled FK / Monte Carlo kernels (kernels.fk, fk_newton, fk_zbg; issue 12) against the NumPy reference path.
 
 Both backends run the same algorithm; on the paper family (A, B: each platform point has one non-zero
 coordinate, so the reference's BLAS products are exact) every iterate is the same double, so poses,
@@ -253,11 +253,11 @@ def test_derived_motion_in_another_coordinate_order_equal():
 @pytest.mark.parametrize("max_iter", [0, 1, 2, 30])
 def test_monte_carlo_shared_first_pass_is_the_plain_newton(max_iter):
     """The fused Monte Carlo computes a pose's first Newton pass once for all its draws
-    (kernels.fk._zbg3_start); from there every draw must give the doubles of the plain scalar Newton
+    (kernels.fk_zbg.zbg3_start); from there every draw must give the doubles of the plain scalar Newton
     from that pose: after 0, 1 and 2 iterations (the first step exposed) and at convergence, with a
     singular start (z = 0) and a length <= 0 among the draws."""
     from redkin.core.linalg import SINGULAR_RTOL
-    from redkin.kernels import fk
+    from redkin.kernels import fk_zbg
 
     B = redkin.load_model("B")
     A, Bp = (np.ascontiguousarray(x[1:], float) for x in (B.platform_points, B.base_points))
@@ -266,14 +266,14 @@ def test_monte_carlo_shared_first_pass_is_the_plain_newton(max_iter):
     poses[0] = [0.0, 0.0, 0.0]  # J_b singular at the start
     q = inverse_kinematics(B, poses)[0][:, 1:]
     for i, p in enumerate(poses):
-        start = fk._zbg3_start(*readonly(A, Bp), p[0], p[1], p[2], SINGULAR_RTOL)
+        start = fk_zbg.zbg3_start(*readonly(A, Bp), p[0], p[1], p[2], SINGULAR_RTOL)
         for d in range(8):
             t = q[i] + rng.uniform(-1e-3, 1e-3, 3)
             if d == 7:
                 t[1] = -0.01
             args = (t[0], t[1], t[2], p[0], p[1], p[2], 1e-12, max_iter, 1e3, not (t > 0).all())
-            plain = fk._newton_zbg3(*readonly(A, Bp), *args, SINGULAR_RTOL, 0)  # the API's argument types (readonly)
-            shared = fk._newton_zbg3_shared(*readonly(A, Bp), *args, SINGULAR_RTOL, start)
+            plain = fk_zbg.newton_zbg3(*readonly(A, Bp), *args, SINGULAR_RTOL, 0)  # the API's argument types (readonly)
+            shared = fk_zbg.newton_zbg3_shared(*readonly(A, Bp), *args, SINGULAR_RTOL, start)
             assert plain[:2] == shared[:2]
             np.testing.assert_array_equal(plain[2:], shared[2:])
 
@@ -325,18 +325,18 @@ def test_divergence_bound_counts_the_target_lengths_in_the_kernels():
 
 
 def test_lockstep_lanes_that_stop_at_different_passes_are_the_scalar_newton():
-    """The lockstep Newton (kernels.fk._zbg3_lockstep: LANES poses per straight-line pass, a mask for the
-    decided ones) against the scalar per-pose Newton (_newton_zbg3) and the NumPy path: in every block,
+    """The lockstep Newton (kernels.fk_zbg._zbg3_lockstep: LANES poses per straight-line pass, a mask for the
+    decided ones) against the scalar per-pose Newton (newton_zbg3) and the NumPy path: in every block,
     lanes that converge at the start, after 1, 2 .. several passes, hit the cap, start singular, overflow,
     run away or are unreachable sit side by side (shuffled), and the last block is partial. Every lane
     must stop where its own Newton stops and keep its doubles from then on."""
     from redkin.core.linalg import SINGULAR_RTOL
-    from redkin.kernels import fk
+    from redkin.kernels import fk, fk_zbg
     from redkin.analysis.kinematics import DIVERGE_FACTOR, compiled_fk_plan, divergence_size
 
     B = redkin.load_model("B")
     rng = np.random.default_rng(12)
-    N = 2 * fk.LANES + 37
+    N = 2 * fk_zbg.LANES + 37
     P = rng.uniform(*B.windows["paper"], size=(N, 3))
     q = inverse_kinematics(B, P)[0][:, 1:]
     start = P.copy()
@@ -358,12 +358,12 @@ def test_lockstep_lanes_that_stop_at_different_passes_are_the_scalar_newton():
                                                               absolute, DIVERGE_FACTOR, *readonly(impossible), SINGULAR_RTOL)
             for j in range(N):
                 big = max(0.0, *q[j]) if not absolute else max(0.0, *np.abs(q[j]))
-                want = fk._newton_zbg3(*readonly(A, Bp), *q[j], *start[j], 1e-12, max_iter, DIVERGE_FACTOR * (size + big),
+                want = fk_zbg.newton_zbg3(*readonly(A, Bp), *q[j], *start[j], 1e-12, max_iter, DIVERGE_FACTOR * (size + big),
                                        impossible[j], SINGULAR_RTOL, 0)
                 assert (status[j], iterations[j]) == want[:2], j
                 np.testing.assert_array_equal([residual[j], *got[j]], want[2:], err_msg=str(j))
-        for lo in range(0, N, fk.LANES):  # each block mixes lanes that stop at different passes
-            assert len(set(iterations[lo:lo + fk.LANES].tolist())) >= 4
+        for lo in range(0, N, fk_zbg.LANES):  # each block mixes lanes that stop at different passes
+            assert len(set(iterations[lo:lo + fk_zbg.LANES].tolist())) >= 4
         assert {FK_STATUS[c] for c in status} >= {"converged", "singular", "unreachable", "non_finite", "diverged"}
         if max_iter == 4:
             assert "max_iterations" in {FK_STATUS[c] for c in status}
@@ -376,12 +376,12 @@ def test_lockstep_lanes_that_stop_at_different_passes_are_the_scalar_newton():
 def test_monte_carlo_lockstep_is_the_scalar_path_draw_by_draw(max_iter):
     """The fused Monte Carlo runs the draws of a block of poses, flattened, in LANES-wide lockstep Newton
     runs (a run holds draws of several poses; 7 draws per pose do not divide LANES). Each draw must give
-    what the scalar path gives it (_newton_zbg3_shared from its pose's _zbg3_start, then _zbg_errors):
+    what the scalar path gives it (newton_zbg3_shared from its pose's zbg3_start, then zbg_errors):
     status, the NaN rows of the rejected, TCP and rotation errors and the per-pose check, bit for bit;
     draws of errors from 1e-13 m (converged at the start) to 3 cm (several passes), lengths <= 0 and a
     singular pose (z = 0) among them."""
     from redkin.core.linalg import SINGULAR_RTOL
-    from redkin.kernels import fk
+    from redkin.kernels import fk, fk_zbg
     from redkin.analysis.kinematics import DIVERGE_FACTOR, divergence_size
 
     B = redkin.load_model("B")
@@ -407,13 +407,13 @@ def test_monte_carlo_lockstep_is_the_scalar_path_draw_by_draw(max_iter):
                             DIVERGE_FACTOR, SINGULAR_RTOL, status, ok, e, rot, check)
     seen = set()
     for i in range(N):
-        start = fk._zbg3_start(*readonly(A, Bp), *poses[i], SINGULAR_RTOL)
-        frame = fk._zbg_frame(*poses[i])
+        start = fk_zbg.zbg3_start(*readonly(A, Bp), *poses[i], SINGULAR_RTOL)
+        frame = fk_zbg._zbg_frame(*poses[i])
         worst = 0.0
         for d in range(D):
             t = q[i] + dq[i, d]
             bound = DIVERGE_FACTOR * (size + max(0.0, *(np.abs(t) if absolute else t)))
-            st, it, chk, *p = fk._newton_zbg3_shared(*readonly(A, Bp), *t, *poses[i], 1e-12, max_iter, bound, not (t > 0).all(),
+            st, it, chk, *p = fk_zbg.newton_zbg3_shared(*readonly(A, Bp), *t, *poses[i], 1e-12, max_iter, bound, not (t > 0).all(),
                                                     SINGULAR_RTOL, start)
             seen.add((FK_STATUS[st], it))
             assert status[i, d] == st, (i, d)
@@ -423,7 +423,7 @@ def test_monte_carlo_lockstep_is_the_scalar_path_draw_by_draw(max_iter):
                 assert np.isnan(e[i, d]).all() and np.isnan(rot[i, d]).all()
                 continue
             worst = max(worst, chk)
-            want = fk._zbg_errors(*p, tool, tcp[i], np.array(frame[2:]))
+            want = fk_zbg.zbg_errors(*p, tool, tcp[i], np.array(frame[2:]))
             np.testing.assert_array_equal(np.concatenate((e[i, d], rot[i, d])), want, err_msg=str((i, d)))
         assert check[i] == worst
     statuses = {s for s, _ in seen}
