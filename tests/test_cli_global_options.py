@@ -70,7 +70,7 @@ def test_a_bad_value_after_the_command_names_the_command(capsys):
         main(["models", "--threads", "0"])
     assert exit_.value.code == 2
     err = capsys.readouterr().err
-    assert err.startswith("redkin models: error: argument --threads: expected a whole number of threads >= 1")
+    assert err.startswith("redkin models: error: argument --threads: expected an integer >= 1, got '0'")
 
 
 @pytest.mark.parametrize("argv", [["--help"], ["gfni", "--help"], ["simulate", "workspace", "--help"], ["models", "--help"]])
