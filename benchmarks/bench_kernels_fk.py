@@ -36,8 +36,9 @@ from _common import best_time
 from redkin import load_model
 from redkin.kernels import set_backend, set_threads, threads
 from redkin.kernels.fk import _newton_zbg3
-from redkin.analysis.kinematics import forward_kinematics, general_state_T, inverse_kinematics
-from redkin.analysis.simulation import simulate_workspace
+from redkin.analysis.forward import forward_kinematics
+from redkin.analysis.kinematics import general_state_T, inverse_kinematics
+from redkin.analysis.monte_carlo import simulate_workspace
 
 
 def line(label, unit, count, t_fast, t_ref, goal=None):
@@ -154,7 +155,7 @@ def fk_kernel_figures(N):
 
     from redkin.core.linalg import SINGULAR_RTOL
     from redkin.kernels import fk
-    from redkin.analysis.kinematics import DIVERGE_FACTOR, compiled_fk_plan, divergence_size
+    from redkin.analysis.forward import DIVERGE_FACTOR, compiled_fk_plan, divergence_size
 
     B = load_model("B")
     rng = np.random.default_rng(0)
@@ -238,8 +239,9 @@ import time
 t = time.perf_counter()
 import numpy as np
 from redkin import load_model
-from redkin.analysis.kinematics import forward_kinematics, inverse_kinematics
-from redkin.analysis.simulation import simulate_workspace
+from redkin.analysis.forward import forward_kinematics
+from redkin.analysis.kinematics import inverse_kinematics
+from redkin.analysis.monte_carlo import simulate_workspace
 B = load_model("B"); q = inverse_kinematics(B, B.nominal_pose())[0][1:] + 1e-5
 forward_kinematics(B, q, legs=(1, 2, 3))
 simulate_workspace(B, B.windows["paper"], 5, 2, seed=0)

@@ -16,7 +16,9 @@ import numpy as np
 from scipy.optimize import fsolve
 
 from redkin import inverse_kinematics, load_model, tcp_position
-from redkin.analysis.simulation import JointErrorModel, simulate_trajectory, simulate_workspace
+from redkin.analysis.joint_errors import JointErrorModel
+from redkin.analysis.monte_carlo import simulate_workspace
+from redkin.analysis.trajectory import simulate_trajectory
 from redkin.cases.paper import paper_strategies, paper_trajectory
 
 

@@ -19,7 +19,8 @@ from redkin import load_model
 from redkin.analysis.control import control_bytes_per_sample, control_modes
 from redkin.design import DesignProblem, design_bytes
 from redkin.errors import ResourceLimitError
-from redkin.analysis.simulation import monte_carlo_bytes, simulate_trajectory, simulate_workspace, trajectory_bytes
+from redkin.analysis.monte_carlo import monte_carlo_bytes, simulate_workspace
+from redkin.analysis.trajectory import simulate_trajectory, trajectory_bytes
 from redkin.cases.paper import paper_strategies, paper_trajectory
 from redkin.analysis.workspace import GFNI_BYTES_PER_SAMPLE, PoseGrid, gfni, workspace_bytes
 

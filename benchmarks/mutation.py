@@ -9,7 +9,7 @@ Run (from the repository root, one core, ~20-30 min for --sample 500 over the ol
     python benchmarks/mutation.py --modules kernels.small3 --only "small3.py:40:"   # chosen mutants
 
 The blind sample over the newer modules (issue 20: chains/, kernels/, explore/, design, control,
-io, simulation; ``--modules newer``, 24 targets, ~8000 sites). Freeze the tests first, then pick
+io, the simulations; ``--modules newer``, 24 targets, ~8000 sites). Freeze the tests first, then pick
 the seed (e.g. from the clock, ``date +%s``) so that nobody could have tuned tests to it, and
 write it down with the result:
 
@@ -26,7 +26,7 @@ mutant on average: 12-90 s for a killed kernel mutant (its module recompiles), 5
 kernel survivor (every test file), 14 s for a pure-Python survivor. The baseline of
 ``--modules newer`` runs the union of the 24 targets' test files (~30-40 min); budget ~2 h for 60.
 
-What it does. Every target module (``TARGETS``: kinematics, indices, workspace, simulation,
+What it does. Every target module (``TARGETS``: kinematics, forward, indices, workspace, the simulations,
 control, the physics verdict, the model I/O, and the newer chains/, kernels/, explore/ modules
 and design; ``GROUPS`` names the older and newer sets) is parsed, and each mutation site becomes
 one mutant: an arithmetic operator swapped (+ -, * /, ** *), a comparison loosened or
@@ -102,12 +102,20 @@ TARGETS = {
     "kinematics": ("src/redkin/analysis/kinematics.py", ("redkin.analysis.kinematics",),
                    ("test_kinematics.py", "test_indices.py", "test_workspace.py", "test_simulation.py",
                     "test_mobility.py")),
+    "forward": ("src/redkin/analysis/forward.py", ("redkin.analysis.forward",),
+                ("test_kinematics.py", "test_solvers_reliability.py", "test_independent_kinematics.py", "test_simulation.py")),
     "indices": ("src/redkin/analysis/indices.py", ("redkin.analysis.indices",),
                 ("test_indices.py", "test_workspace.py", "test_simulation.py", "test_design.py")),
     "workspace": ("src/redkin/analysis/workspace.py", ("redkin.analysis.workspace",),
                   ("test_workspace.py", "test_indices.py", "test_simulation.py", "test_design.py")),
-    "simulation": ("src/redkin/analysis/simulation.py", ("redkin.analysis.simulation",),
-                   ("test_simulation.py", "test_independent_simulation.py", "test_trajectories.py")),
+    "joint_errors": ("src/redkin/analysis/joint_errors.py", ("redkin.analysis.joint_errors",),
+                     ("test_simulation.py", "test_actuator_units.py", "test_independent_simulation.py")),
+    "monte_carlo": ("src/redkin/analysis/monte_carlo.py", ("redkin.analysis.monte_carlo",),
+                    ("test_simulation.py", "test_independent_simulation.py", "test_trajectories.py")),
+    "trajectory": ("src/redkin/analysis/trajectory.py", ("redkin.analysis.trajectory",),
+                   ("test_trajectories.py", "test_simulation.py", "test_independent_simulation.py")),
+    "mode_comparison": ("src/redkin/analysis/mode_comparison.py", ("redkin.analysis.mode_comparison",),
+                        ("test_indices_user.py", "test_actuator_units.py", "test_kernels_fk.py")),
     "control": ("src/redkin/analysis/control.py", ("redkin.analysis.control",),
                 ("test_simulation.py", "test_control_schedule.py", "test_issue20_mutation_gaps.py")),
     "physics": ("src/redkin/physics/experiments.py", ("redkin.physics",), ("test_physics.py",)),
@@ -159,12 +167,12 @@ TARGETS = {
                          ("test_design_variables.py", "test_design_rotate.py", "test_design_general.py", "test_explore.py")),
 }
 
-#: --modules shortcuts: the modules of issue 9 and the newer ones of issue 20 (with control, io, simulation).
+#: --modules shortcuts: the modules of issue 9 and the newer ones of issue 20 (with control, io and the simulations).
 GROUPS = {
     "all": tuple(TARGETS),
-    "older": ("kinematics", "indices", "workspace", "simulation", "control", "physics", "io.toml_read", "io.toml_write",
-              "io.bounds", "io.trajectory_csv"),
-    "newer": tuple(t for t in TARGETS if "." in t) + ("design", "control", "simulation"),
+    "older": ("kinematics", "forward", "indices", "workspace", "joint_errors", "monte_carlo", "trajectory", "mode_comparison", "control", "physics",
+              "io.toml_read", "io.toml_write", "io.bounds", "io.trajectory_csv"),
+    "newer": tuple(t for t in TARGETS if "." in t) + ("design", "control", "joint_errors", "monte_carlo", "trajectory", "mode_comparison"),
 }
 
 BINOP = {ast.Add: ast.Sub, ast.Sub: ast.Add, ast.Mult: ast.Div, ast.Div: ast.Mult, ast.FloorDiv: ast.Div,

@@ -19,7 +19,9 @@ from redkin import load_model
 from redkin.cli import main
 from redkin.errors import InputError
 from redkin.analysis.kinematics import inverse_kinematics, tcp_position
-from redkin.analysis.simulation import JointErrorModel, compare_modes, linear_rms, simulate_workspace
+from redkin.analysis.joint_errors import JointErrorModel
+from redkin.analysis.mode_comparison import compare_modes
+from redkin.analysis.monte_carlo import linear_rms, simulate_workspace
 from redkin.render.tables import gain_units, redundancy_table, unit_error_note
 
 ANGLE, LENGTH = 2e-3, 1e-4  # [rad], [m]: a factor 20 apart, so a mix-up cannot hide in the noise

@@ -15,15 +15,14 @@ from redkin.design import DesignProblem, design_bytes, flatness, optimize_design
 from redkin.errors import InputError, NoUsableDataError, ResourceLimitError
 from redkin.analysis.kinematics import inverse_kinematics, kinematic_state
 from redkin.cases.paper import from_design_vector
-from redkin.analysis.simulation import (
+from redkin.analysis.monte_carlo import (
     EXCLUDED_COUNTERPART,
     EXCLUDED_STROKE,
-    Strategy,
     monte_carlo_bytes,
     perturbed_tcp_errors,
-    simulate_trajectory,
     simulate_workspace,
 )
+from redkin.analysis.trajectory import Strategy, simulate_trajectory
 from redkin.cases.paper import paper_trajectory
 from redkin.analysis.workspace import (
     GFNI_BYTES_PER_SAMPLE,
@@ -159,8 +158,8 @@ def test_singular_counterpart_sample_of_a_fixed_strategy_is_excluded(wide):
 def test_trajectory_sample_with_a_failed_solve_leaves_every_run(B, monkeypatch):
     """One run's exact FK fails at one sample: the sample leaves that strategy's statistics in every
     run (so every run averages the same samples), counted under the solver's status."""
-    import redkin.analysis.simulation as sim_mod
-    from redkin.analysis.kinematics import forward_kinematics as real_fk
+    import redkin.analysis.monte_carlo as sim_mod
+    from redkin.analysis.forward import forward_kinematics as real_fk
 
     calls = []
 
@@ -207,8 +206,8 @@ def test_trajectory_partly_unreachable_statistics_over_valid_samples(B):
 def test_pose_with_a_failed_solve_is_excluded_not_averaged(A, monkeypatch):
     """One draw's exact FK fails: the pose leaves the statistics (a NaN-skipping mean would keep its
     other draws and bias its rms), counted under the solver's status."""
-    import redkin.analysis.simulation as sim_mod
-    from redkin.analysis.kinematics import forward_kinematics as real_fk
+    import redkin.analysis.monte_carlo as sim_mod
+    from redkin.analysis.forward import forward_kinematics as real_fk
 
     def fk_failing_once(*args, **kwargs):
         sol = real_fk(*args, **kwargs)
@@ -479,23 +478,23 @@ def test_perturbed_tcp_errors_keeps_its_tuple_form(A):
 def test_exclusion_reasons_by_priority():
     """Each excluded pose is counted once, under its first reason: stroke, joint limit, every
     counterpart singular, position counterpart singular, then the solver's status."""
-    from redkin.analysis.simulation import EXCLUDED_JOINT, EXCLUDED_SINGULAR, _counts, _exclusion, _fk_codes
+    from redkin.analysis.monte_carlo import EXCLUDED_JOINT, EXCLUDED_SINGULAR, exclusion_counts, exclusion_codes, _fk_codes
     from redkin.analysis.workspace import JOINT_LIMIT, SINGULAR, STROKE
 
     bits = np.array([0, STROKE, JOINT_LIMIT, SINGULAR, STROKE | JOINT_LIMIT | SINGULAR, 0, 0])
     counterpart = np.array([False, True, True, True, True, True, False])
-    code = _exclusion(bits, counterpart)
-    assert _counts(code) == {EXCLUDED_STROKE: 2, EXCLUDED_JOINT: 1, EXCLUDED_SINGULAR: 1, EXCLUDED_COUNTERPART: 1}
+    code = exclusion_codes(bits, counterpart)
+    assert exclusion_counts(code) == {EXCLUDED_STROKE: 2, EXCLUDED_JOINT: 1, EXCLUDED_SINGULAR: 1, EXCLUDED_COUNTERPART: 1}
     assert code[0] == code[6] == 0
     fk = _fk_codes(np.array([0, 1, 2, 3, 0]), np.array([True, False, False, False, False]))
-    assert _counts(fk) == {"forward kinematics failed": 1, "forward kinematics failed: max_iterations": 1,
+    assert exclusion_counts(fk) == {"forward kinematics failed": 1, "forward kinematics failed: max_iterations": 1,
                            "forward kinematics failed: singular": 1, "forward kinematics failed: non_finite": 1}
 
 
 def test_solve_claiming_success_with_a_nan_pose_is_refused(A, monkeypatch):
     """A solver saying 'converged' with a NaN pose is not believed: that pose is excluded."""
-    import redkin.analysis.simulation as sim_mod
-    from redkin.analysis.kinematics import forward_kinematics as real_fk
+    import redkin.analysis.monte_carlo as sim_mod
+    from redkin.analysis.forward import forward_kinematics as real_fk
 
     def fk_nan_success(*args, **kwargs):
         sol = real_fk(*args, **kwargs)
@@ -559,10 +558,10 @@ def test_bad_windows_name_window(A, window):
 
 def test_a_pose_that_does_not_close_is_excluded_under_its_own_reason():
     """A chain-model pose that only fails to close (reason bit CLOSURE) is never a valid sample."""
-    from redkin.analysis.simulation import _exclusion, exclusion_label
+    from redkin.analysis.monte_carlo import exclusion_codes, exclusion_label
     from redkin.analysis.workspace import CLOSURE, STROKE
 
-    codes = _exclusion(np.array([CLOSURE, STROKE, CLOSURE | STROKE, 0]), np.zeros(4, bool))
+    codes = exclusion_codes(np.array([CLOSURE, STROKE, CLOSURE | STROKE, 0]), np.zeros(4, bool))
     assert codes[3] == 0 and (codes[:3] > 0).all()
     assert exclusion_label(codes[0]) == exclusion_label(codes[2]) == "the motion or a leg does not close"
     assert "stroke" in exclusion_label(codes[1])

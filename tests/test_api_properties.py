@@ -26,7 +26,7 @@ from redkin import (
     tcp_position,
 )
 from redkin.validate import legs_subset
-from redkin.analysis.kinematics import FK_STATUS
+from redkin.analysis.forward import FK_STATUS
 
 MODELS = {name: load_model(name) for name in ("A", "B", "hexa8")}
 SETTINGS = dict(derandomize=True, deadline=None, suppress_health_check=[HealthCheck.too_slow])

@@ -178,7 +178,7 @@ def test_bad_frames_and_starts_name_the_field():
 
 
 def test_status_vocabulary_is_the_forward_kinematics_one():
-    from redkin.analysis.kinematics import FK_STATUS
+    from redkin.analysis.forward import FK_STATUS
 
     assert STATUS[: len(FK_STATUS)] == tuple(FK_STATUS)
     assert STATUS == ("converged", "max_iterations", "singular", "non_finite", "diverged", "unreachable")

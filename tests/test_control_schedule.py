@@ -109,7 +109,7 @@ def test_bad_input_and_no_reachable_sample(rrr4, path):
 
 def test_paper_trajectory_matches_the_switching_strategy_of_simulate_trajectory():
     """Model A's Eq. (33): the schedule's chain = simulation's argmin-E strategy (Table 5's switching row)."""
-    from redkin.analysis.simulation import Strategy
+    from redkin.analysis.trajectory import Strategy
 
     A = load_model("A")
     t, p = trajectory_samples(A, A.trajectories["paper"], 41)

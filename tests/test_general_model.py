@@ -7,6 +7,7 @@ the closed-form tricept motion of docs/reference-machines.md; each leg's own clo
 import numpy as np
 import pytest
 
+from redkin.analysis import forward as F
 from redkin.analysis import kinematics as K
 from redkin.chains.ik import frame_residual, leg_ik
 from redkin.core.rotations import rot_x, rot_y
@@ -49,7 +50,7 @@ def test_ik_fk_round_trip_on_the_whole_workspace_grid(models, name):
     st = K.kinematic_state(m, pts)
     ok = np.isfinite(st.q).all(axis=-1)
     assert ok.mean() > (0.95 if name in LIBRARY else 0.5)  # the library boxes are all reachable
-    fk = K.forward_kinematics(m, st.q[ok], start=np.broadcast_to(m.nominal_pose(), pts[ok].shape), max_iter=40)
+    fk = F.forward_kinematics(m, st.q[ok], start=np.broadcast_to(m.nominal_pose(), pts[ok].shape), max_iter=40)
     assert fk.success.all()
     assert np.max(np.abs(fk.p - pts[ok])) < 1e-10
 
@@ -242,7 +243,7 @@ def test_unreachable_pose_of_a_derived_motion_is_data_not_an_exception(models):
     m = models["3-PRS-UPS"]
     li = local_indices(m, [[0.45, 0.0, 0.0], [2.0, 0.0, 0.0]])
     assert np.isfinite(li.lfni[0]) and np.isinf(li.lfni[1]) and li.reason_code[1] != 0
-    fk = K.forward_kinematics(m, [[0.0, 0.0, 0.0, 5.0]])
+    fk = F.forward_kinematics(m, [[0.0, 0.0, 0.0, 5.0]])
     assert not fk.success[0]
 
 

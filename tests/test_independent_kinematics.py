@@ -3,7 +3,8 @@ status contract fixes: converged means the lengths are met, one bad pose never s
 
 import numpy as np
 
-from redkin.analysis.kinematics import forward_kinematics, inverse_kinematics, kinematic_state
+from redkin.analysis.forward import forward_kinematics
+from redkin.analysis.kinematics import inverse_kinematics, kinematic_state
 
 
 def test_iteration_cap_reports_max_iterations(A):

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from redkin.errors import InputError, NoUsableDataError
-from redkin.analysis.simulation import simulate_trajectory, simulate_workspace
+from redkin.analysis.monte_carlo import simulate_workspace
+from redkin.analysis.trajectory import simulate_trajectory
 from redkin.cases.paper import paper_strategies
 
 REACHABLE = ([0.5, -0.1, -0.15], [0.6, 0.0, -0.05])  # every q_i of A inside [0.48, 0.80] m here
@@ -36,8 +37,8 @@ def test_rms_of_a_single_draw_is_its_absolute_error(A):
 def test_every_solve_failing_does_not_blame_the_window(A, monkeypatch):
     """Reachable poses whose exact solves all fail: NoUsableDataError counting the failed solves, and
     no claim that the window lies outside the reachable space (it does not)."""
-    import redkin.analysis.simulation as sim_mod
-    from redkin.analysis.kinematics import forward_kinematics as real_fk
+    import redkin.analysis.monte_carlo as sim_mod
+    from redkin.analysis.forward import forward_kinematics as real_fk
 
     def fk_failing(*args, **kwargs):
         sol = real_fk(*args, **kwargs)

@@ -11,7 +11,9 @@ import pytest
 from redkin.analysis.control import control_modes
 from redkin.analysis.indices import counterpart_subsets, local_indices
 from redkin.analysis.kinematics import kinematic_state
-from redkin.analysis.simulation import JointErrorModel, Strategy, simulate_workspace
+from redkin.analysis.joint_errors import JointErrorModel
+from redkin.analysis.monte_carlo import simulate_workspace
+from redkin.analysis.trajectory import Strategy
 from redkin.cases.paper import paper_strategies, paper_trajectory
 
 SUBSETS = counterpart_subsets(4, 3)
@@ -221,7 +223,7 @@ def test_error_model_kinds_scale_and_description():
 def test_linear_rms_least_squares_over_all_legs(B):
     """With all four legs in position control the prediction is the least-squares map
     J_t (J_b^T J_b)^-1 J_b^T Theta (rows' norms times the unit std), from an explicit inverse."""
-    from redkin.analysis.simulation import linear_rms
+    from redkin.analysis.monte_carlo import linear_rms
 
     theta = np.array([1.0, 2.0, 0.5, 1.5])
     W = B.replace(theta=theta)
@@ -238,7 +240,7 @@ def test_linear_rms_least_squares_over_all_legs(B):
 def test_exact_fk_error_per_draw_is_the_linear_map_to_first_order(A):
     """e = TCP(p) - TCP(p_r), p_r = FK(q(p)[legs] + dq) (conventions): to first order
     e = -J_t J_be^-1 dq, per draw and with its sign; the remainder is second order in |dq|."""
-    from redkin.analysis.simulation import perturbed_tcp_errors
+    from redkin.analysis.monte_carlo import perturbed_tcp_errors
 
     rng = np.random.default_rng(2)
     p = rng.uniform([0.5, -0.1, -0.15], [0.6, 0.0, -0.05], size=(5, 3))
@@ -269,7 +271,7 @@ def test_workspace_rms_and_defaults(A):
 def test_trajectory_minimal_sizes_progress_and_table(B):
     """Two time samples and one run are enough; progress is called once per strategy with 1..S; the
     table is recomputed from the raw errors (rms over time per run, then the mean over runs)."""
-    from redkin.analysis.simulation import simulate_trajectory
+    from redkin.analysis.trajectory import simulate_trajectory
 
     t, p = paper_trajectory(([0.55, -0.05, -0.2], [0.65, 0.05, -0.1]), samples=2)
     assert p.shape == (2, 3)
@@ -325,9 +327,9 @@ def test_trajectory_counts_failed_solves_and_two_runs_have_a_standard_error(B, m
     call's first sample) and its sample is left NaN in every run (a sample failing in one run would
     bias the others' rms), nothing else is; with two runs the standard error over runs is defined
     (std with ddof = 1 over sqrt(2))."""
-    import redkin.analysis.simulation as sim_mod
-    from redkin.analysis.kinematics import forward_kinematics as real_fk
-    from redkin.analysis.simulation import simulate_trajectory
+    import redkin.analysis.monte_carlo as sim_mod
+    from redkin.analysis.forward import forward_kinematics as real_fk
+    from redkin.analysis.trajectory import simulate_trajectory
 
     calls = []
 

@@ -19,10 +19,13 @@ from redkin.analysis.indices import (
     all_position_indices, characteristic_length, counterpart_subsets, error_directions, homogenised_indices,
     local_indices, nothing_to_choose, orientation_indices, redundancy_summary,
 )
-from redkin.analysis.kinematics import forward_kinematics, inverse_kinematics
+from redkin.analysis.forward import forward_kinematics
+from redkin.analysis.kinematics import inverse_kinematics
 from redkin.model import Leg, Manipulator, WorkspaceSettings
 from redkin.model.pose import PoseParameterisation, XYPhi, ZBetaGamma
-from redkin.analysis.simulation import ALL_POSITION, BEST_HYBRID, JointErrorModel, compare_modes, rotation_vector, simulate_workspace
+from redkin.analysis.joint_errors import JointErrorModel
+from redkin.analysis.mode_comparison import ALL_POSITION, BEST_HYBRID, compare_modes
+from redkin.analysis.monte_carlo import rotation_vector, simulate_workspace
 
 from conftest import random_poses
 
@@ -124,7 +127,7 @@ def test_orientation_error_matches_central_differences_of_the_composite_map(name
 
 def test_all_position_estimate_matches_least_squares_central_differences(A, rng):
     """||J_t J_b^+ Theta||_F against differences of q -> least-squares pose -> TCP / rotation (all m legs)."""
-    from redkin.analysis.kinematics import least_squares_pose
+    from redkin.analysis.forward import least_squares_pose
 
     model = A.replace(theta=[1.0, 2.0, 0.5, 1.5])
     h = 1e-6

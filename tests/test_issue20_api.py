@@ -12,7 +12,8 @@ import redkin
 from redkin.cli import main
 from redkin.errors import InputError
 from redkin.analysis.indices import local_indices
-from redkin.analysis.kinematics import forward_kinematics, kinematic_state
+from redkin.analysis.forward import forward_kinematics
+from redkin.analysis.kinematics import kinematic_state
 
 TRUE_POSE = np.array([0.6, 0.0, -0.15])  # z [m], beta, gamma [rad]: inside B's workspace
 
@@ -92,12 +93,13 @@ def test_forward_kinematics_refuses_bad_legs_naming_the_parameter(B, legs, what)
 @pytest.mark.parametrize("call, field", [
     (lambda B: local_indices(B, TRUE_POSE, subsets=[(1, 2, 4)]), "subsets[0]"),
     (lambda B: redkin.analysis.workspace.evaluate_poses(B, TRUE_POSE, subsets=[(0, 1, 2), (1, 2, 4)]), "subsets[1]"),
-    (lambda B: redkin.analysis.simulation.simulate_workspace(B, B.windows["paper"], n_poses=2, n_draws=2, force_legs=(4,)), "force_legs"),
-    (lambda B: redkin.analysis.simulation.linear_rms(B, TRUE_POSE, (1, 2, 4), redkin.analysis.simulation.JointErrorModel()), "legs"),
-    (lambda B: redkin.analysis.simulation.perturbed_tcp_errors(B, TRUE_POSE[None], (1, 2, 4), np.zeros((1, 1, 3))), "legs"),
+    (lambda B: redkin.analysis.monte_carlo.simulate_workspace(B, B.windows["paper"], n_poses=2, n_draws=2, force_legs=(4,)), "force_legs"),
+    (lambda B: redkin.analysis.monte_carlo.linear_rms(B, TRUE_POSE, (1, 2, 4), redkin.analysis.joint_errors.JointErrorModel()), "legs"),
+    (lambda B: redkin.analysis.monte_carlo.perturbed_tcp_errors(B, TRUE_POSE[None], (1, 2, 4), np.zeros((1, 1, 3))), "legs"),
 ])
 def test_every_leg_parameter_uses_the_one_validator(B, call, field):
-    import redkin.analysis.simulation  # noqa: F401
+    import redkin.analysis.joint_errors  # noqa: F401
+    import redkin.analysis.monte_carlo  # noqa: F401
     import redkin.analysis.workspace  # noqa: F401
 
     with pytest.raises(InputError) as e:
@@ -107,7 +109,7 @@ def test_every_leg_parameter_uses_the_one_validator(B, call, field):
 
 
 def test_strategy_subset_refused_in_0_based_terms(B):
-    from redkin.analysis.simulation import Strategy, simulate_trajectory
+    from redkin.analysis.trajectory import Strategy, simulate_trajectory
 
     t = np.linspace(0, 1, 3)
     p = np.tile(TRUE_POSE, (3, 1))

@@ -157,7 +157,7 @@ def test_the_simulations_write_their_nan_outputs_in_pieces(monkeypatch):
     """No single np.full over a whole output (one C call: a signal waits for it to end; 11 s for the
     1.9 GB of `simulate trajectory B --runs 1000 --samples 10000` on a loaded machine); the pieces
     give the same NaN array."""
-    from redkin.analysis import simulation
+    from redkin.analysis import monte_carlo, trajectory
     from redkin.cases import paper
     from redkin.io import load_model
 
@@ -168,14 +168,14 @@ def test_the_simulations_write_their_nan_outputs_in_pieces(monkeypatch):
         assert int(np.prod(shape)) <= big, f"np.full of {shape}: one uninterruptible call"
         return full(shape, fill_value, *args, **kwargs)
 
-    monkeypatch.setattr(simulation, "FILL_PIECE", 1000, raising=False)
+    monkeypatch.setattr(monte_carlo, "FILL_PIECE", 1000, raising=False)
     B = load_model("B")
     t, poses = paper.paper_trajectory(B.windows["paper"], 401)
     monkeypatch.setattr(np, "full", guarded)
-    sim = simulation.simulate_trajectory(B, poses, t, runs=3)  # out: 8 strategies x 3 runs x 401 x 3 = 28872
+    sim = trajectory.simulate_trajectory(B, poses, t, runs=3)  # out: 8 strategies x 3 runs x 401 x 3 = 28872
     monkeypatch.undo()
     assert sim.errors.shape[:3] == (8, 3, 401) and np.isfinite(sim.errors).any()
-    a = simulation.nan_array((3, 5, 2))
+    a = monte_carlo.nan_array((3, 5, 2))
     assert a.shape == (3, 5, 2) and np.isnan(a).all()
 
 
@@ -219,7 +219,7 @@ def test_monte_carlo_estimate_bounds_a_run_of_many_poses():
     import tracemalloc
 
     from redkin.io import load_model
-    from redkin.analysis.simulation import monte_carlo_bytes, simulate_workspace
+    from redkin.analysis.monte_carlo import monte_carlo_bytes, simulate_workspace
 
     B = load_model("B")
     window = ([0.55, -0.05, -0.15], [0.65, 0.05, -0.05])

@@ -13,12 +13,12 @@ from redkin.errors import ResourceLimitError
 from redkin.analysis.indices import counterpart_errors_T, local_indices
 from redkin.io import load_model
 from conftest import on_backend
-from redkin.analysis.simulation import EXCLUDED_FK, FK_CODE, exclusion_label, simulate_workspace
-from redkin.analysis.kinematics import FK_STATUS
+from redkin.analysis.monte_carlo import EXCLUDED_FK, FK_CODE, exclusion_label, simulate_workspace
+from redkin.analysis.forward import FK_STATUS
 from redkin.analysis.workspace import lfni_values_T, workspace_bytes_per_sample
 
 
-# ---------------------------------------------------------------- simulation.exclusion_label: the code range
+# ---------------------------------------------------------------- monte_carlo.exclusion_label: the code range
 
 
 def test_exclusion_label_of_the_codes_just_outside_the_fk_status_range():
@@ -31,7 +31,7 @@ def test_exclusion_label_of_the_codes_just_outside_the_fk_status_range():
     assert exclusion_label(FK_CODE + len(FK_STATUS)) == EXCLUDED_FK
 
 
-# ---------------------------------------------------------------- simulation.monte_carlo_bytes: the FK chunk
+# ---------------------------------------------------------------- monte_carlo.monte_carlo_bytes: the FK chunk
 
 
 def test_simulate_workspace_memory_refusal_threshold():

@@ -239,7 +239,8 @@ def test_fk_of_a_tilted_prs_ups_model_equals_the_numpy_path():
     UPS leg, on three blocks of poses, and the model's state (motion, slider and UPS rows, TCP and J_t
     of a sideways tool): bit for bit with the NumPy path (the UPS leg's platform point has one non-zero
     coordinate: the reference's products are exact)."""
-    from redkin.analysis.kinematics import compiled_prs3_plan, forward_kinematics, general_state_T, inverse_kinematics
+    from redkin.analysis.forward import compiled_prs3_plan, forward_kinematics
+    from redkin.analysis.kinematics import general_state_T, inverse_kinematics
     from redkin.model import WorkspaceSettings, from_chains
 
     legs, home_r = tilted_legs((90.0, 200.0, 335.0))

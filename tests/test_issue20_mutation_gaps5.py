@@ -9,9 +9,9 @@ from redkin.io import load_model, model_from_toml, model_to_toml
 
 
 def test_simulate_workspace_refuses_an_unknown_mode_string():
-    # simulation.simulate_workspace: `not isinstance(mode, str) or mode not in MODES` ('or' -> 'and'
+    # monte_carlo.simulate_workspace: `not isinstance(mode, str) or mode not in MODES` ('or' -> 'and'
     # lets any string through and the run goes on as the default mode)
-    from redkin.analysis.simulation import simulate_workspace
+    from redkin.analysis.monte_carlo import simulate_workspace
 
     B = load_model("B")
     window = (B.workspace.lower, B.workspace.upper)

@@ -96,7 +96,8 @@ def test_fk_of_a_twisted_prs_ups_model_equals_the_numpy_path():
     against the hinge plane, |t . c| <= tol, in _rail_link_actuation_pose) on the twisted machine with a UPS
     leg: every solve converges, p, status and iterations bit for bit with the NumPy path, and the solved
     poses reproduce the lengths."""
-    from redkin.analysis.kinematics import compiled_prs3_plan, forward_kinematics, inverse_kinematics
+    from redkin.analysis.forward import compiled_prs3_plan, forward_kinematics
+    from redkin.analysis.kinematics import inverse_kinematics
     from redkin.chains.closed_forms import distance_leg
     from redkin.model import WorkspaceSettings, from_chains
 

@@ -14,8 +14,10 @@ import pytest
 import redkin
 from redkin.kernels import set_backend
 from redkin.kernels.backend import readonly
-from redkin.analysis.kinematics import FK_STATUS, forward_kinematics, inverse_kinematics, least_squares_pose
-from redkin.analysis.simulation import simulate_trajectory, simulate_workspace
+from redkin.analysis.forward import FK_STATUS, forward_kinematics, least_squares_pose
+from redkin.analysis.kinematics import inverse_kinematics
+from redkin.analysis.monte_carlo import simulate_workspace
+from redkin.analysis.trajectory import simulate_trajectory
 from redkin.cases.paper import paper_strategies, paper_trajectory
 
 
@@ -180,7 +182,7 @@ def test_fk_of_a_derived_motion_model_equal():
 
 @pytest.mark.parametrize("kind", ["uniform", "normal"])
 def test_streamed_errors_are_the_one_shot_draw(kind):
-    from redkin.analysis.simulation import JointErrorModel, StreamedErrors
+    from redkin.analysis.joint_errors import JointErrorModel, StreamedErrors
 
     B = redkin.load_model("B")
     errors = JointErrorModel(kind)
@@ -194,7 +196,8 @@ def test_streamed_errors_are_the_one_shot_draw(kind):
 def test_workspace_simulation_draws_as_one_shot():
     """simulate_workspace draws its errors chunk by chunk; the errors are those of the one-shot draw of
     Algorithm 1 (poses, then every pose's errors) solved directly."""
-    from redkin.analysis.simulation import JointErrorModel, perturbed_tcp_solves
+    from redkin.analysis.joint_errors import JointErrorModel
+    from redkin.analysis.monte_carlo import perturbed_tcp_solves
 
     A = redkin.load_model("A")
     window = ([0.3, -0.2, -0.2], [0.6, 0.2, 0.2])  # partly unreachable: the excluded poses' draws are skipped over
@@ -212,7 +215,7 @@ def test_a_nan_leg_length_is_non_finite_whichever_leg():
     """One leg's NaN residual (a NaN target is refused, so a NaN base point of the model's geometry is
     emulated by the kernel directly) is not hidden by the other legs' finite ones: non_finite."""
     from redkin.kernels import fk
-    from redkin.analysis.kinematics import compiled_fk_plan
+    from redkin.analysis.forward import compiled_fk_plan
 
     set_backend("numba")
     B = redkin.load_model("B")
@@ -284,7 +287,7 @@ def test_trajectory_and_mode_comparison_stream_their_draws(backend):
     time: the same numbers as one draw (a Generator fills requests in C order), so a chunk that splits the
     runs (5 runs of 21 samples, 2 per block) or the poses (3 per block) gives every figure of the one-block
     run exactly, the failed and excluded counts included."""
-    from redkin.analysis.simulation import compare_modes
+    from redkin.analysis.mode_comparison import compare_modes
 
     set_backend(backend)
     B = redkin.load_model("B")
@@ -305,11 +308,11 @@ def test_trajectory_and_mode_comparison_stream_their_draws(backend):
 
 
 def test_divergence_bound_counts_the_target_lengths_in_the_kernels():
-    """The compiled kernels form kinematics.divergence_bound per solve: 1e3 (size + the largest target
+    """The compiled kernels form forward.divergence_bound per solve: 1e3 (size + the largest target
     length). Lengths of 5 km from the nominal start give a residual of ~5e3 m, beyond 1e3 x size but
     inside the bound: not diverged at the start, the same statuses and iterations as the NumPy path
     (FK and the fused Monte Carlo alike)."""
-    from redkin.analysis.simulation import perturbed_tcp_solves
+    from redkin.analysis.monte_carlo import perturbed_tcp_solves
 
     B = redkin.load_model("B")
     q = np.array([[5e3, 5e3, 5e3], [5e3, 5e3 + 1.0, 5e3 - 1.0]])
@@ -332,7 +335,7 @@ def test_lockstep_lanes_that_stop_at_different_passes_are_the_scalar_newton():
     must stop where its own Newton stops and keep its doubles from then on."""
     from redkin.core.linalg import SINGULAR_RTOL
     from redkin.kernels import fk
-    from redkin.analysis.kinematics import DIVERGE_FACTOR, compiled_fk_plan, divergence_size
+    from redkin.analysis.forward import DIVERGE_FACTOR, compiled_fk_plan, divergence_size
 
     B = redkin.load_model("B")
     rng = np.random.default_rng(12)
@@ -382,7 +385,7 @@ def test_monte_carlo_lockstep_is_the_scalar_path_draw_by_draw(max_iter):
     singular pose (z = 0) among them."""
     from redkin.core.linalg import SINGULAR_RTOL
     from redkin.kernels import fk
-    from redkin.analysis.kinematics import DIVERGE_FACTOR, divergence_size
+    from redkin.analysis.forward import DIVERGE_FACTOR, divergence_size
 
     B = redkin.load_model("B")
     A, Bp = (np.ascontiguousarray(x[1:], float) for x in (B.platform_points, B.base_points))
@@ -467,9 +470,9 @@ def test_derived_motion_fk_compiled_outer_newton_equal_with_every_status(monkeyp
 
 
 def test_squared_norms_are_numpys_sum_bit_for_bit():
-    """simulation.squared_norms (the Monte Carlo's rotation rms) gives the doubles of np.sum(v * v, axis=-1):
+    """monte_carlo.squared_norms (the Monte Carlo's rotation rms) gives the doubles of np.sum(v * v, axis=-1):
     values over 40 decades, NaN and inf among them."""
-    from redkin.analysis.simulation import squared_norms
+    from redkin.analysis.monte_carlo import squared_norms
 
     rng = np.random.default_rng(9)
     v = rng.standard_normal((20000, 7, 3)) * 10.0 ** rng.uniform(-20, 20, (20000, 7, 3))

@@ -392,8 +392,9 @@ from redkin import load_model
 from redkin.design import DesignProblem
 from redkin.analysis.indices import local_indices
 from redkin.kernels import fk, lfni_zbg, set_backend
-from redkin.analysis.kinematics import forward_kinematics, inverse_kinematics
-from redkin.analysis.simulation import simulate_workspace
+from redkin.analysis.forward import forward_kinematics
+from redkin.analysis.kinematics import inverse_kinematics
+from redkin.analysis.monte_carlo import simulate_workspace
 from redkin.analysis.workspace import PoseGrid, lfni_grid_T
 set_backend("numba")
 B = load_model("B")

@@ -6,7 +6,8 @@ import pytest
 from conftest import random_poses
 from redkin.core.rotations import skew
 from redkin.analysis.indices import counterpart_subsets
-from redkin.analysis.kinematics import forward_kinematics, inverse_kinematics, kinematic_state, tcp_position
+from redkin.analysis.forward import forward_kinematics
+from redkin.analysis.kinematics import inverse_kinematics, kinematic_state, tcp_position
 
 H = 1e-6
 

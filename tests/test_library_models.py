@@ -18,6 +18,7 @@ from itertools import combinations
 import numpy as np
 import pytest
 
+from redkin.analysis import forward as F
 from redkin.analysis import kinematics as K
 from redkin.chains.gallery import GALLERY
 from redkin.cli import main
@@ -96,7 +97,7 @@ def test_ik_fk_round_trip_at_every_sample_of_the_workspace_grid(models, name):
     st = K.kinematic_state(m, pts)
     ok = np.isfinite(st.q).all(axis=-1)
     assert ok.all(), f"{(~ok).sum()} grid samples without finite actuator values"
-    fk = K.forward_kinematics(m, st.q, start=np.broadcast_to(m.nominal_pose(), pts.shape), max_iter=40)
+    fk = F.forward_kinematics(m, st.q, start=np.broadcast_to(m.nominal_pose(), pts.shape), max_iter=40)
     assert fk.success.all(), dict(zip(*np.unique(fk.status, return_counts=True)))
     err = np.max(np.abs(fk.p - pts), axis=-1)
     assert err.max() < 1e-10, (pts[np.argmax(err)], err.max())

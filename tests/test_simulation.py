@@ -6,14 +6,9 @@ import pytest
 from redkin.analysis.control import CRITERIA, control_modes
 from redkin.analysis.indices import local_indices
 from redkin.analysis.kinematics import inverse_kinematics
-from redkin.analysis.simulation import (
-    JointErrorModel,
-    Strategy,
-    linear_rms,
-    perturbed_tcp_errors,
-    simulate_trajectory,
-    simulate_workspace,
-)
+from redkin.analysis.joint_errors import JointErrorModel
+from redkin.analysis.monte_carlo import linear_rms, perturbed_tcp_errors, simulate_workspace
+from redkin.analysis.trajectory import Strategy, simulate_trajectory
 from redkin.cases.paper import paper_strategies, paper_trajectory
 
 WINDOWS = {"A": ([0.5, -0.1, -0.15], [0.6, 0.0, -0.05]), "B": ([0.55, -0.05, -0.2], [0.65, 0.05, -0.1])}
@@ -163,8 +158,8 @@ def test_unreachable_trajectory_samples_are_data(B):
 
 def test_non_finite_solve_does_not_stop_the_simulation(A, monkeypatch):
     """A solver returning NaN for one draw (status non_finite): counted, NaN, the rest goes on."""
-    import redkin.analysis.simulation as sim_mod
-    from redkin.analysis.kinematics import forward_kinematics as real_fk
+    import redkin.analysis.monte_carlo as sim_mod
+    from redkin.analysis.forward import forward_kinematics as real_fk
 
     def fk_with_a_nan(*args, **kwargs):
         sol = real_fk(*args, **kwargs)

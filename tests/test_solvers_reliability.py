@@ -26,7 +26,7 @@ from redkin import (
     tcp_position,
 )
 from redkin.errors import InputError
-from redkin.analysis.kinematics import DIVERGE_FACTOR, FK_STATUS
+from redkin.analysis.forward import DIVERGE_FACTOR, FK_STATUS
 from redkin.analysis.workspace import evaluate_poses
 
 # ---------------------------------------------------------------- forward kinematics: leg order

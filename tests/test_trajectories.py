@@ -10,7 +10,9 @@ import pytest
 from redkin import cli
 from redkin.io import ModelFileError, load_model, model_from_toml, model_to_toml, read_trajectory_csv, write_trajectory_csv
 from redkin.model import ModelError, TrajectorySpec
-from redkin.analysis.simulation import JointErrorModel, Strategy, interpolate_waypoints, linear_rms, simulate_trajectory
+from redkin.analysis.joint_errors import JointErrorModel
+from redkin.analysis.monte_carlo import linear_rms
+from redkin.analysis.trajectory import Strategy, interpolate_waypoints, simulate_trajectory
 from redkin.cases.paper import paper_trajectory
 from redkin.cases import trajectory_samples
 

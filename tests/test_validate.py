@@ -19,7 +19,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from redkin import cli, validate
-from redkin.analysis.simulation import simulate_workspace
+from redkin.analysis.monte_carlo import simulate_workspace
 from redkin.cases import trajectory_samples
 from redkin.cases.paper import paper_trajectory
 from redkin.errors import InputError

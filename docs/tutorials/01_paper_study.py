@@ -17,7 +17,8 @@ from redkin.render import plots
 from redkin.analysis.control import control_modes
 from redkin.design import DesignProblem, optimize_design
 from redkin.analysis.mobility import describe_twist
-from redkin.analysis.simulation import simulate_trajectory, simulate_workspace
+from redkin.analysis.monte_carlo import simulate_workspace
+from redkin.analysis.trajectory import simulate_trajectory
 from redkin.cases.paper import paper_strategies, paper_trajectory
 from redkin.analysis.workspace import PoseGrid, gfni
 

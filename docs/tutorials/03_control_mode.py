@@ -18,7 +18,7 @@ import numpy as np
 import redkin
 from redkin.render import plots
 from redkin.analysis.control import control_modes, trajectory_schedule
-from redkin.analysis.simulation import Strategy, interpolate_waypoints, simulate_trajectory
+from redkin.analysis.trajectory import Strategy, interpolate_waypoints, simulate_trajectory
 from redkin.cases.paper import paper_trajectory
 
 

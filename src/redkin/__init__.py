@@ -4,8 +4,8 @@ of redundantly actuated parallel manipulators.
 Layers (each imports only the layers below it; bottom to top):
 ``errors``, ``validate``, ``interrupts``, ``outputs`` (input checks, errors, atomic files) ->
 ``core`` (array kernels) -> ``kernels`` (compiled hot paths) -> ``chains`` (joint chains, know no
-model) -> ``model`` (the immutable manipulator and its poses) -> ``analysis`` (kinematics, indices,
-mobility, workspace, single_pose, simulation, control) -> ``io`` (model files and outputs) -> ``cases``
+model) -> ``model`` (the immutable manipulator and its poses) -> ``analysis`` (kinematics, forward,
+indices, mobility, workspace, single_pose, the simulations, control) -> ``io`` (model files and outputs) -> ``cases``
 (the paper's machine: its family, Eq. 33 trajectory, Table 5 strategies) -> ``design`` ->
 ``render`` (plots, drawings, tables), ``physics`` (optional, MuJoCo), ``explore`` (design sweeps)
 -> ``report`` -> ``cli``.
@@ -34,8 +34,9 @@ _EXPORTS = {
     **dict.fromkeys(("JointAxis", "Leg", "Manipulator", "WorkspaceSettings"), "model"),
     "from_design_vector": "cases.paper",
     **dict.fromkeys(("XYZFixedAngles", "ZBetaGamma"), "model.pose"),
-    **dict.fromkeys(("FK_STATUS", "FKSolution", "forward_kinematics", "inverse_jacobian", "inverse_kinematics",
-                     "kinematic_state", "least_squares_pose", "tcp_jacobian", "tcp_position"), "analysis.kinematics"),
+    **dict.fromkeys(("FK_STATUS", "FKSolution", "forward_kinematics", "least_squares_pose"), "analysis.forward"),
+    **dict.fromkeys(("inverse_jacobian", "inverse_kinematics", "kinematic_state", "tcp_jacobian", "tcp_position"),
+                    "analysis.kinematics"),
     **dict.fromkeys(("classical_indices", "counterpart_subsets", "lfni", "local_indices"), "analysis.indices"),
     "mobility": "analysis.mobility",
     **dict.fromkeys(("load_model", "model_from_toml", "save_model"), "io"),

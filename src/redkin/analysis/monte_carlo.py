@@ -1,7 +1,7 @@
-"""Monte Carlo TCP-error simulation (paper Sec. 3.2, 3.3, 4.2; Algorithms 1-3).
+"""Monte Carlo TCP-error simulation over a workspace window (paper Sec. 3.2, 3.3; Algorithm 1).
 
-Joint errors act on the position-controlled chains only; the force-controlled
-chain contributes none. The perturbed pose is the EXACT forward kinematics of
+Joint errors (:mod:`redkin.analysis.joint_errors`) act on the position-controlled chains only; the
+force-controlled chain contributes none. The perturbed pose is the EXACT forward kinematics of
 the perturbed lengths of the position-controlled chains (Algorithm 1, line 8),
 solved by batched Newton and checked per solve; the TCP error is
 e = TCP(p) - TCP(p_r) [m] in the base frame. The linear map of Eq. (25)
@@ -9,12 +9,8 @@ gives the prediction the simulation is compared with:
 
     rms(e_k) ~= sqrt(sum_j (Lambda_k J_t J_be^-1)_kj^2 s_j^2),   s_j = std of leg j's error.
 
-Every actuator's error is drawn in its own unit (issue #10): a length [m] for a P actuator, an
-angle [rad] for an R one (model.actuator_units); JointErrorModel holds a bound per unit (or per
-actuator) and refuses a model whose units it has no bound for, so a length bound is never taken for
-an angle. Theta (Eq. 23) stays a dimensionless relative weight: s_j = theta_j bound_j / sqrt(3)
-(uniform) or theta_j sigma_j (normal), in actuator j's unit.
-
+The same perturbed solves serve the trajectories (:mod:`redkin.analysis.trajectory`) and the
+comparison of the best hybrid mode with all-position control (:func:`compare_modes`, issue #11).
 Statistics follow conventions.md ("Error simulations").
 """
 
@@ -28,8 +24,10 @@ import numpy as np
 from .. import validate
 from ..core.linalg import inverse_or_singular_T
 from ..errors import InputError, NoUsableDataError, require_memory
-from .indices import counterpart_subsets, first_minimiser, force_label, force_legs, tcp_error_gains
-from .kinematics import FK_STATUS, compiled_fk_plan, DIVERGE_FACTOR, divergence_size, forward_kinematics, inverse_kinematics, kinematic_state, least_squares_pose, tcp_position
+from .forward import FK_STATUS, compiled_fk_plan, DIVERGE_FACTOR, divergence_size, forward_kinematics, least_squares_pose
+from .indices import counterpart_subsets, tcp_error_gains
+from .joint_errors import JointErrorModel, StreamedErrors
+from .kinematics import inverse_kinematics, kinematic_state, tcp_position
 from ..model import Manipulator
 from ..validate import count, seed_value
 from .workspace import CLOSURE, JOINT_LIMIT, SINGULAR, STROKE, evaluate_poses
@@ -45,196 +43,7 @@ EXCLUDED_FK = "forward kinematics failed"
 EXCLUDED_CLOSURE = "the motion or a leg does not close"
 
 #: Upper bounds of the counts (the memory estimate usually refuses far less).
-MAX_POSES, MAX_DRAWS, MAX_RUNS, MAX_SAMPLES = 10**9, 10**7, 10**7, 10**8
-
-# ---------------------------------------------------------------- joint errors
-
-
-#: Units an actuator error may be written in: suffix -> (SI unit of the actuator, factor to SI).
-#: A P actuator's value is a length [m]; an R actuator's an angle [rad] (model.actuator_units).
-ERROR_UNITS = {"m": ("m", 1.0), "mm": ("m", 1e-3), "um": ("m", 1e-6),
-               "rad": ("rad", 1.0), "mrad": ("rad", 1e-3), "urad": ("rad", 1e-6), "deg": ("rad", np.pi / 180.0)}
-#: How people read each SI actuator unit in tables and lines: (unit shown, factor from SI).
-SHOWN_UNIT = {"m": ("mm", 1e3), "rad": ("mrad", 1e3)}
-ERRORS_FORM = ("KIND:SPEC with KIND uniform (bound) or normal (sigma); SPEC a length bound in m for "
-               "models whose actuators are all lengths (uniform:1e-4), one bound per unit "
-               "(uniform:1e-4m,2e-4rad), or one per actuator (uniform:1e-4,1e-4,2e-4rad; a bare number is in m); "
-               "units m, mm, um, rad, mrad, urad, deg")
-
-
-def _positive(value, what: str) -> float:
-    try:
-        ok = not isinstance(value, (bool, np.bool_)) and bool(np.isfinite(value) and value > 0)
-    except TypeError:
-        ok = False
-    if not ok:
-        raise InputError(f"errors: {what} must be a positive finite number, got {value!r}")
-    return float(value)
-
-
-def _legs_text(legs) -> str:
-    return ",".join(str(i + 1) for i in legs)
-
-
-@dataclass(frozen=True)
-class JointErrorModel:
-    """Independent actuator errors of the position-controlled chains, each in its actuator's unit.
-
-    kind : "uniform" (on [-bound, bound]) or "normal" (sigma = bound).
-    scale : [m] the bound of a length (P) actuator, 1e-4 m (0.1 mm) by default, the paper's (Sec. 3.2);
-        None: not given (then the model must have no P actuator).
-    angle_scale : [rad] the bound of an angle (R) actuator; None (default): not given, and a model
-        with an R actuator is refused (:meth:`actuator_scales`) rather than given a length as an angle.
-    per_actuator : optional ((value, unit), ...), one per actuator in leg order, value in SI of its
-        unit ("m" or "rad"); overrides scale and angle_scale and must match the model's actuator units.
-    The error of actuator i is bound_i * theta_i * u, u uniform on [-1, 1] or standard normal: the
-    Theta weights (Eq. 23) are dimensionless relative weights, the bound carries the unit.
-    """
-
-    kind: str = "uniform"
-    scale: float | None = 1e-4
-    angle_scale: float | None = None
-    per_actuator: tuple | None = None
-
-    def __post_init__(self):
-        if not isinstance(self.kind, str) or self.kind not in ("uniform", "normal"):
-            raise InputError(f"errors: kind must be 'uniform' or 'normal', got {self.kind!r}")
-        if self.scale is not None:
-            try:
-                ok = not isinstance(self.scale, (bool, np.bool_)) and bool(np.isfinite(self.scale) and self.scale > 0)
-            except TypeError:
-                ok = False
-            if not ok:
-                raise InputError(f"errors: scale must be a positive finite length [m], got {self.scale!r}")
-        if self.angle_scale is not None:
-            _positive(self.angle_scale, "angle_scale (an angle [rad])")
-        if self.per_actuator is not None:
-            try:
-                pairs = tuple((_positive(v, f"the bound of actuator {i + 1}"), u)
-                              for i, (v, u) in enumerate(self.per_actuator))
-            except (TypeError, ValueError) as exc:
-                if isinstance(exc, InputError):
-                    raise
-                raise InputError(f"errors: per_actuator must be ((value, 'm' or 'rad'), ...), got {self.per_actuator!r}") from None
-            if not pairs or any(u not in ("m", "rad") for _, u in pairs):
-                raise InputError(f"errors: per_actuator must be ((value, 'm' or 'rad'), ...), got {self.per_actuator!r}")
-            object.__setattr__(self, "per_actuator", pairs)
-        elif self.scale is None and self.angle_scale is None:
-            raise InputError("errors: give a length bound (scale [m]), an angle bound (angle_scale [rad]) or per_actuator")
-
-    @classmethod
-    def parse(cls, text: str) -> "JointErrorModel":
-        """The error model of ``text`` (the CLI's --errors form, :data:`ERRORS_FORM`), InputError otherwise.
-
-        uniform:1e-4 -> scale 1e-4 m; uniform:1e-4m,2e-4rad (or 0.1mm,0.2mrad) -> a bound per unit;
-        uniform:1e-4,1e-4,2e-4rad -> a bound per actuator (a bare number is a length in m)."""
-        if not isinstance(text, str) or not text.strip():
-            raise InputError(f"errors: expected {ERRORS_FORM}, got {text!r}")
-        kind, colon, spec = text.strip().partition(":")
-        if not colon or not spec.strip():
-            raise InputError(f"errors: expected {ERRORS_FORM}, got {text!r}")
-        items = []
-        for item in spec.split(","):
-            item = item.strip().lower()
-            number = item.rstrip("abcdefghijklmnopqrstuvwxyz")
-            suffix = item[len(number):]
-            if suffix and suffix not in ERROR_UNITS:
-                raise InputError(f"errors: unknown unit {suffix!r} in {text!r}; expected {ERRORS_FORM}")
-            try:
-                value = float(number)
-            except ValueError:
-                raise InputError(f"errors: {item!r} is not a number with an optional unit; expected {ERRORS_FORM}") from None
-            if not (np.isfinite(value) and value > 0):
-                raise InputError(f"errors: every bound must be a finite number > 0, got {item!r} in {text!r}")
-            unit, factor = ERROR_UNITS[suffix or "m"]
-            items.append((value * factor, unit, bool(suffix)))
-        units = [u for _, u, _ in items]
-        if len(items) == 1 and not items[0][2]:
-            return cls(kind, items[0][0])  # a bare number: the length bound [m]
-        if all(tagged for *_, tagged in items) and len(set(units)) == len(units):  # one bound per unit
-            by = {u: v for v, u, _ in items}
-            return cls(kind, by.get("m"), by.get("rad"))
-        return cls(kind, None, None, tuple((v, u) for v, u, _ in items))
-
-    def actuator_scales(self, model) -> np.ndarray:
-        """(m,) the bound (uniform) or sigma (normal) of every actuator of ``model``, each in its unit
-        (model.actuator_units: m or rad). InputError (naming errors and the model's units) when a
-        unit has no bound or a per-actuator list does not match."""
-        units = tuple(getattr(model, "actuator_units", ("m",) * model.m))
-        shown = f"model {model.name!r} has actuator units [{', '.join(units)}] (legs 1..{len(units)})"
-        if self.per_actuator is not None:
-            if len(self.per_actuator) != len(units):
-                raise InputError(f"errors: {len(self.per_actuator)} per-actuator bounds given; {shown}, one bound each")
-            wrong = [i for i, ((_, u), mu) in enumerate(zip(self.per_actuator, units)) if u != mu]
-            if wrong:
-                i = wrong[0]
-                raise InputError(f"errors: the bound of actuator {i + 1} is in {self.per_actuator[i][1]} but {shown} "
-                                 f"(a bare number is in m; write e.g. 2e-4rad for an angle)")
-            return np.array([v for v, _ in self.per_actuator])
-        by = {"m": self.scale, "rad": self.angle_scale}
-        missing = sorted({u for u in units if by.get(u) is None})
-        if missing:
-            legs = [i for i, u in enumerate(units) if u in missing]
-            what = {"rad": "an angle bound (e.g. uniform:1e-4m,2e-4rad or uniform:2e-4rad)",
-                    "m": "a length bound (e.g. uniform:1e-4m,2e-4rad)"}
-            raise InputError(f"errors: no bound in {' or '.join(missing)} for legs {_legs_text(legs)}: {shown}; give "
-                             + " and ".join(what[u] for u in missing))
-        return np.array([by[u] for u in units], float)
-
-    def actuator_std(self, model) -> np.ndarray:
-        """(m,) standard deviation of every actuator's error with theta = 1, in its unit [m or rad]."""
-        s = self.actuator_scales(model)
-        return s / np.sqrt(3.0) if self.kind == "uniform" else s
-
-    @property
-    def unit_std(self) -> float:
-        """Standard deviation [m] of a length (P) actuator with theta = 1: bound / sqrt(3) (uniform) or sigma."""
-        if self.scale is None:
-            raise InputError("errors: no length bound [m] given (this error model has angle bounds only)")
-        return self.scale / np.sqrt(3.0) if self.kind == "uniform" else self.scale
-
-    def sample(self, rng: np.random.Generator, shape: tuple, theta, scales=None) -> np.ndarray:
-        """Errors (*shape, m) for actuators weighted by theta (m,), each scaled by its bound
-        ``scales`` (m,) in its unit [m or rad] (None: the length bound for every actuator)."""
-        theta = np.asarray(theta, float)
-        if scales is None:
-            self.unit_std  # noqa: B018 (InputError when there is no length bound)
-            scales = self.scale
-        scales = np.asarray(scales, float)
-        if self.kind == "uniform":
-            unit = rng.uniform(-1.0, 1.0, size=tuple(shape) + theta.shape)
-        else:
-            unit = rng.standard_normal(size=tuple(shape) + theta.shape)
-        return scales * theta * unit
-
-    def draw(self, model, rng: np.random.Generator, shape: tuple) -> np.ndarray:
-        """Errors (*shape, m) of ``model``'s actuators, each in its unit [m or rad] (theta-weighted)."""
-        return self.sample(rng, shape, model.theta, self.actuator_scales(model))
-
-    @staticmethod
-    def _one(kind: str, value: float, unit: str) -> str:
-        name, factor = SHOWN_UNIT[unit]
-        v = value * factor
-        return f"uniform on [-{v:g}, {v:g}] {name}" if kind == "uniform" else f"normal, sigma {v:g} {name}"
-
-    def describe(self, model=None) -> str:
-        """One line: the distribution and its bound per unit (or per actuator); with ``model``, the
-        legs each bound applies to. ``uniform on [-0.1, 0.1] mm`` for the paper's default."""
-        if self.per_actuator is not None:
-            return f"{self.kind}, per actuator: " + ", ".join(
-                f"leg {i + 1} " + self._one(self.kind, v, u).split(" on ")[-1].split(", ")[-1]
-                for i, (v, u) in enumerate(self.per_actuator))
-        parts = [(u, s) for u, s in (("m", self.scale), ("rad", self.angle_scale)) if s is not None]
-        units = tuple(getattr(model, "actuator_units", ("m",) * model.m)) if model is not None else ()
-        used = [(u, s) for u, s in parts if u in units]
-        if used:  # with a model: the bounds it uses, and the legs they apply to
-            if len(used) == 1 and len(set(units)) == 1:
-                return self._one(self.kind, used[0][1], used[0][0]) + f" ({'P' if used[0][0] == 'm' else 'R'} actuators)"
-            return "; ".join(self._one(self.kind, s, u) + f" ({'P' if u == 'm' else 'R'} actuators, legs "
-                             f"{_legs_text(i for i, x in enumerate(units) if x == u)})" for u, s in used)
-        if parts == [("m", self.scale)]:
-            return self._one(self.kind, self.scale, "m")
-        return "; ".join(self._one(self.kind, s, u) + (" (P actuators)" if u == "m" else " (R actuators)") for u, s in parts)
+MAX_POSES, MAX_DRAWS = 10**9, 10**7
 
 
 def _position_legs(m: int, n: int, force_legs) -> tuple[int, ...]:
@@ -267,7 +76,7 @@ _LABELS = {1: EXCLUDED_STROKE, 2: EXCLUDED_JOINT, 3: EXCLUDED_SINGULAR, 4: EXCLU
 FK_CODE = 8
 
 
-def _exclusion(reason_bits: np.ndarray, singular_counterpart: np.ndarray) -> np.ndarray:
+def exclusion_codes(reason_bits: np.ndarray, singular_counterpart: np.ndarray) -> np.ndarray:
     """Exclusion code (N,) int8 (0 = valid) from workspace reason bits, by priority."""
     code = np.zeros(reason_bits.shape, np.int8)
     for mask, c in ((singular_counterpart, 4), ((reason_bits & SINGULAR) > 0, 3),
@@ -284,7 +93,7 @@ def exclusion_label(code: int) -> str:
     return _LABELS.get(int(code), EXCLUDED_FK if code else "")
 
 
-def _counts(codes: np.ndarray) -> dict[str, int]:
+def exclusion_counts(codes: np.ndarray) -> dict[str, int]:
     """{reason: count} of the excluded entries (code > 0), in priority order."""
     tally = np.bincount(np.asarray(codes, np.int64).ravel(), minlength=1)
     return {exclusion_label(c): int(tally[c]) for c in range(1, tally.size) if tally[c]}
@@ -307,7 +116,8 @@ def window_pair(window, what: str):
     return pair
 
 
-def _describe(excluded: dict) -> str:
+def describe_exclusions(excluded: dict) -> str:
+    """One line of {reason: count} (:func:`exclusion_counts`): "120 stroke limit violated, ..." or "none excluded"."""
     return ", ".join(f"{v} {k}" for k, v in excluded.items()) or "none excluded"
 
 
@@ -406,7 +216,7 @@ class WorkspaceSimulation:
     def exclusion_text(self) -> str:
         """One line for people: "300 poses drawn, 180 in the statistics; excluded: 120 stroke limit violated"."""
         return (f"{self.n_requested} poses drawn, {self.n_valid} in the statistics"
-                + (f"; excluded: {_describe(self.excluded)}" if self.excluded else ""))
+                + (f"; excluded: {describe_exclusions(self.excluded)}" if self.excluded else ""))
 
     def summary(self) -> dict:
         """Table 3 form [m]: statistics of the per-pose rms values, and of the raw samples |e_k|, |e|,
@@ -491,34 +301,13 @@ def nan_array(shape) -> np.ndarray:
         flat[lo:lo + FILL_PIECE] = np.nan
     return out
 
-
-class StreamedErrors:
-    """Joint errors of the poses ``at`` (sorted indices into n_poses drawn poses) drawn on demand, in pose
-    order, from ``rng``: ``errors.draw(model, rng, (n_poses, n_draws))[at][..., legs]`` number for number (a
-    Generator fills a request in C order, so consecutive requests continue one stream), without holding
-    the (n_poses, n_draws, m) array. shape (len(at), n_draws, len(legs)); :meth:`rows` in increasing order."""
-
-    def __init__(self, errors, model, rng, n_poses: int, n_draws: int, at, legs):
-        self.errors, self.model, self.rng, self.at, self.legs = errors, model, rng, np.asarray(at), list(legs)
-        self.shape = (self.at.size, int(n_draws), len(self.legs))
-        self.done = 0  # poses whose errors have been drawn
-
-    def rows(self, lo: int, hi: int) -> np.ndarray:
-        """(hi - lo, n_draws, k) errors of the poses at[lo:hi] (after those of at[:lo])."""
-        upto = int(self.at[hi - 1]) + 1 if hi > lo else self.done
-        block = self.errors.draw(self.model, self.rng, (upto - self.done, self.shape[1]))
-        out = block[self.at[lo:hi] - self.done][..., self.legs]
-        self.done = upto
-        return out
-
-
 def perturbed_tcp_solves(model, poses, legs, dq, chunk: int | None = None, progress=None) -> PerturbedSolves:
     """Exact FK of the lengths q(p)[legs] + dq for every draw (Algorithm 1, lines 6-9).
 
     poses (N, n), dq (N, D, k) [m] or a :class:`StreamedErrors` of that shape. Solves ``chunk`` at a time (None: :data:`CHUNK`, or :data:`COMPILED_CHUNK`
     on the compiled path) from p itself, ``chunk // D`` poses per call of ``progress``; every accepted
     solve is checked independently (the IK of its pose against the lengths asked for). With the
-    compiled backend and distance legs (:func:`redkin.analysis.kinematics.compiled_fk_plan`) each chunk is one
+    compiled backend and distance legs (:func:`redkin.analysis.forward.compiled_fk_plan`) each chunk is one
     call of :func:`redkin.kernels.fk.perturbed_solves` (the same Newton, check, TCP and rotation
     errors, fused); a test holds the two paths equal. legs : k distinct 0-based legs (the columns of dq).
     """
@@ -596,7 +385,7 @@ def squared_norms(v: np.ndarray) -> np.ndarray:
     return x * x + y * y + z * z
 
 
-def _rms(e: np.ndarray, axis: int) -> np.ndarray:
+def error_rms(e: np.ndarray, axis: int) -> np.ndarray:
     """rms of e_x, e_y, e_z and |e| along ``axis`` over the finite draws -> (..., 4) (NaN if none).
     (N, D, 3) along axis 1 with the compiled backend: :func:`redkin.kernels.fk.rms_over_draws`, equal."""
     from ..kernels import compiled
@@ -654,7 +443,7 @@ def simulate_workspace(
     force_legs : 0-based legs in force control (default chain 1); the others get errors.
     mode : "hybrid" (``force_legs`` in force control) or "all-position" (every actuator in position
         control with its error, the pose the least-squares fit of all m lengths,
-        kinematics.least_squares_pose; ``force_legs`` ignored). The rotation error of every draw
+        forward.least_squares_pose; ``force_legs`` ignored). The rotation error of every draw
         (:func:`rotation_error`) is kept beside the TCP error (``rotation_rms``).
     chunk : solves per batch (default :data:`AUTO`: :data:`CHUNK` on the NumPy path,
         :data:`COMPILED_CHUNK` on the compiled one); the statistics do not depend on it.
@@ -689,7 +478,7 @@ def simulate_workspace(
     errors.actuator_scales(model)  # line 7's bounds, checked before anything is solved (InputError)
     # reachability first: an unreachable pose (or a singular position counterpart) is data, not a sample
     ev = evaluate_poses(model, drawn, max_memory=max_memory)
-    code = _exclusion(np.asarray(ev.reason), counterpart_singular(model, drawn, legs) & ev.reachable)
+    code = exclusion_codes(np.asarray(ev.reason), counterpart_singular(model, drawn, legs) & ev.reachable)
     at = np.flatnonzero(code == 0)
     # poses done = the excluded ones (done once classified) + those solved so far: one call per chunk
     # of solves, the last one n_poses; a single call n_poses when nothing is left to solve
@@ -703,7 +492,7 @@ def simulate_workspace(
     code[at[failed]] = first[failed]
     if progress is not None and at.size == 0:
         progress(n_poses)
-    excluded = _counts(code)
+    excluded = exclusion_counts(code)
     keep = at[~failed]
     if keep.size == 0:
         lo, hi = np.round(lower, 6).tolist(), np.round(upper, 6).tolist()
@@ -716,11 +505,11 @@ def simulate_workspace(
             why = ""
         raise NoUsableDataError(
             f"simulate workspace ({model.name}): none of the {n_poses} poses drawn in the window {lo} .. {hi} "
-            f"is usable ({_describe(excluded)}){why}"
+            f"is usable ({describe_exclusions(excluded)}){why}"
         )
     whole = not failed.any()  # then the outputs are the solves' own arrays (no (N, D, 3) copies)
     poses, e = drawn[keep], (solves.e if whole else solves.e[~failed])
-    rms = _rms(e, axis=1)
+    rms = error_rms(e, axis=1)
     lin = linear_rms(model, poses, legs, errors)
     predicted = np.concatenate((lin, np.linalg.norm(lin, axis=-1, keepdims=True)), axis=-1)
     rot = solves.rotation if whole else solves.rotation[~failed]
@@ -733,368 +522,3 @@ def simulate_workspace(
 
 
 # ---------------------------------------------------------------- trajectories and strategies
-
-
-def interpolate_waypoints(t_knots, poses, t, method: str = "linear") -> np.ndarray:
-    """Poses (T, n) at times t (T,) [s] from waypoints (t_knots (K,) strictly increasing, poses (K, n)),
-    in the model's own coordinates: "linear" piecewise linear in every coordinate (continuous, exact
-    at the waypoints); "cubic" the natural cubic spline (C2, exact at the waypoints, zero second
-    derivative at both ends). Times outside [t_0, t_K] are refused."""
-    tk = validate.finite_array(t_knots, "t_knots", None, "(K,) [s]")
-    pk = validate.finite_array(poses, "waypoints", None, "(K, n)")
-    t = validate.finite_array(t, "t", None, "(T,) [s]")
-    if tk.ndim != 1 or tk.size < 2 or pk.ndim != 2 or pk.shape[0] != tk.size or t.ndim != 1:
-        raise InputError(f"waypoints: expected times (K,) with K >= 2 and poses (K, n), got shapes {tk.shape}, {pk.shape}")
-    if not (np.diff(tk) > 0).all():
-        raise InputError("t_knots: expected strictly increasing times [s]")
-    if t.size and (t.min() < tk[0] or t.max() > tk[-1]):
-        raise InputError(f"t: expected times inside the waypoints' [{tk[0]!r}, {tk[-1]!r}] s")
-    if method == "linear":
-        return np.stack([np.interp(t, tk, pk[:, k]) for k in range(pk.shape[1])], axis=-1).reshape(t.size, pk.shape[1])
-    if method == "cubic":
-        from scipy.interpolate import CubicSpline
-
-        return CubicSpline(tk, pk, axis=0, bc_type="natural")(t)
-    raise InputError(f"interpolation: expected 'linear' or 'cubic', got {method!r}")
-
-
-@dataclass(frozen=True)
-class Strategy:
-    """Which counterpart runs in position control at each time sample (Sec. 4.1).
-
-    name : row label. subset : fixed 0-based position legs, or None to switch per sample to
-    the counterpart minimising E(S) (direction None) or EX / EY / EZ (direction 0 / 1 / 2).
-    """
-
-    name: str
-    subset: tuple[int, ...] | None = None
-    direction: int | None = None
-
-    def choose(self, indices) -> np.ndarray:
-        """Subset index (T,) into indices.subsets at every time sample; exact ties (the
-        mirror-symmetric designs tie chains 1 and 3 in EX) go to the lowest force chain."""
-        if self.subset is not None:
-            subset = tuple(sorted(self.subset))
-            if subset not in indices.subsets:
-                raise InputError(f"strategy {self.name!r}: subset {subset} (0-based legs) is not a counterpart; "
-                                 f"expected one of {list(indices.subsets)}")
-            return np.full(indices.E.shape[0], indices.subsets.index(subset))
-        V = indices.E if self.direction is None else indices.E_dir[..., self.direction]
-        force = force_legs(indices.subsets, indices.m)
-        return first_minimiser(V, sorted(range(len(force)), key=lambda k: force[k]))
-
-
-def all_strategies(model: Manipulator) -> list[Strategy]:
-    """Every strategy redkin compares (the default of :func:`simulate_trajectory`): every fixed force
-    chain (m - n = 1) or fixed counterpart, force chain 1 first, then the switching strategies argmin
-    E, EX, EY, EZ (Sec. 4.1; for the paper's machine the rows of its Table 5)."""
-    subsets = counterpart_subsets(model.m, model.n)
-    force = force_legs(subsets, model.m)
-    rows = []
-    for k in sorted(range(len(subsets)), key=lambda k: force[k]):  # chain 1 first
-        name = force_label(force[k]) if len(force[k]) == 1 else "legs " + ",".join(str(i + 1) for i in subsets[k])
-        rows.append(Strategy(name, subsets[k]))
-    rows.append(Strategy("argmin E"))
-    return rows + [Strategy(f"argmin E{axis}", direction=k) for k, axis in enumerate("XYZ")]
-
-
-@dataclass(frozen=True, eq=False)
-class TrajectorySimulation:
-    """Algorithms 2-3 output.
-
-    t (T,) [s]; poses (T, n); strategies; choice (S, T) subset index per strategy and time
-    (-1 where the sample is unreachable or the strategy's counterpart is singular there);
-    errors (S, R, T, 3) [m] TCP errors of every run, NaN wherever ``valid`` is False;
-    valid (S, T): the samples that enter strategy S's statistics (reachable, counterpart
-    regular, the exact solve accepted in every run, so every run averages the same samples);
-    unreachable_samples: samples that violate a stroke or joint limit or have no regular
-    counterpart; excluded : {reason: samples} of those; strategy_excluded : per strategy,
-    {reason: samples} of the further samples left out (counterpart singular, FK failed).
-    """
-
-    model: str
-    t: np.ndarray
-    poses: np.ndarray
-    strategies: tuple[Strategy, ...]
-    subsets: tuple[tuple[int, ...], ...]
-    choice: np.ndarray
-    errors: np.ndarray
-    failed_solves: int
-    fk_residual_max: float
-    error_model: JointErrorModel
-    seed: int
-    runs: int
-    unreachable_samples: int = 0
-    tcp: np.ndarray | None = None  # (T, 3) [m] the nominal TCP path
-    valid: np.ndarray | None = None
-    excluded: dict = field(default_factory=dict)
-    strategy_excluded: tuple = ()
-
-    def exclusion_text(self) -> str:
-        """One line for people: samples, unreachable ones by reason, and per strategy the further
-        samples left out."""
-        T = self.poses.shape[0]
-        text = f"{T} time samples, {T - self.unreachable_samples} reachable"
-        if self.excluded:
-            text += f" (unreachable: {_describe(self.excluded)})"
-        extra = [f"{s.name}: {_describe(c)}" for s, c in zip(self.strategies, self.strategy_excluded) if c]
-        return text + (f"; also left out: {'; '.join(extra)}" if extra else "")
-
-    def table(self) -> list[dict]:
-        """Per strategy [m]: E(rms e_x), E(rms e_y), E(rms e_z) (mean over runs of the rms over time),
-        mean |e| over all samples, E(rms |e|); and the standard errors over runs; over the
-        strategy's valid samples only (``valid_samples``; NaN statistics where there are none)."""
-        rows = []
-        for k, strat in enumerate(self.strategies):
-            e = self.errors[k]  # (R, T, 3)
-            n_valid = int(np.count_nonzero(self.valid[k])) if self.valid is not None else int(e.shape[1])
-            per_run = _rms(e, axis=1)  # (R, 4), NaN if the strategy has no valid sample
-            length = np.linalg.norm(e, axis=-1)
-            usable = n_valid > 0
-            mean = lambda x: float(np.mean(x[np.isfinite(x)])) if usable and np.isfinite(x).any() else float("nan")  # noqa: E731
-            finite_runs = per_run[np.isfinite(per_run[:, 3]), 3]
-            rows.append({
-                "strategy": strat.name,
-                "rms_x": mean(per_run[:, 0]),
-                "rms_y": mean(per_run[:, 1]),
-                "rms_z": mean(per_run[:, 2]),
-                "mean_length": mean(length),
-                "rms_length": mean(per_run[:, 3]),
-                "se_rms_length": float(np.std(finite_runs, ddof=1) / np.sqrt(finite_runs.size)) if finite_runs.size > 1 else float("nan"),
-                "valid_samples": n_valid,
-            })
-        return rows
-
-
-def _strategies(model: Manipulator, strategies) -> tuple[Strategy, ...]:
-    """Validated strategies (fixed subsets sorted, directions in 0..2), InputError otherwise."""
-    subsets = counterpart_subsets(model.m, model.n)
-    strategies = all_strategies(model) if strategies is None else strategies
-    try:
-        strategies = tuple(strategies)
-    except TypeError:
-        raise InputError(f"strategies: expected a list of Strategy, got {type(strategies).__name__}") from None
-    if not strategies:
-        raise InputError("strategies: expected at least one strategy")
-    out = []
-    for s in strategies:
-        if not isinstance(s, Strategy):
-            raise InputError(f"strategies: expected Strategy objects, got {type(s).__name__}")
-        if s.subset is not None:
-            legs = tuple(sorted(validate.legs_subset(s.subset, model.m, f"strategy {s.name!r} subset", ordered=False)))  # a counterpart is a set
-            if legs not in subsets:
-                raise InputError(f"strategy {s.name!r}: subset must be {model.n} distinct 0-based legs, got {legs}")
-            s = Strategy(s.name, legs, s.direction)
-        elif s.direction not in (None, 0, 1, 2) or isinstance(s.direction, bool):
-            raise InputError(f"strategy {s.name!r}: direction must be None (E) or 0, 1, 2 (EX, EY, EZ), got {s.direction!r}")
-        out.append(s)
-    return tuple(out)
-
-
-def trajectory_bytes(model: Manipulator, T: int, runs: int, S: int, chunk: int = CHUNK) -> float:
-    """Estimated peak memory [bytes] of :func:`simulate_trajectory`: per (run, sample) the joint
-    errors (R, T, m), the TCP errors of every strategy (S, R, T, 3), one strategy's copies of its
-    errors and the table's temporaries (about m + 8 floats); one solver chunk
-    (:func:`fk_chunk_bytes`); about 80 floats per sample and strategy. Model B, 8 strategies:
-    320 B per (run, sample) + 1248 B per chunk draw against a tracemalloc peak of 311 B + 1055 B."""
-    draws = float(T) * float(runs)
-    per = 8 * (2 * model.m + 3 * S + 8)
-    return draws * per + min(draws, float(max(chunk, runs))) * fk_chunk_bytes(model.n, model.m) + float(T) * 8 * 80 * S
-
-
-def simulate_trajectory(
-    model: Manipulator,
-    poses,
-    t=None,
-    strategies=None,
-    runs: int = 100,
-    errors: JointErrorModel = JointErrorModel(),
-    seed: int = 0,
-    progress=None,
-    max_memory=None,
-    chunk: int | None = None,
-) -> TrajectorySimulation:
-    """Tracking errors along ``poses`` (T, n) for every strategy, ``runs`` runs with fresh errors
-    at every time sample (Algorithms 2 and 3).
-
-    Common random numbers: one error draw per (run, time, leg) serves every strategy (a leg in
-    force control simply ignores its draw), so rows differ by the strategy, not by the luck
-    of the draw. progress : optional callable(strategies_done). max_memory : as in
-    :func:`simulate_workspace`. chunk : about this many (run, sample) draws at a time (None:
-    :data:`CHUNK`); the errors are drawn a block of runs at a time, the same numbers as one draw, so
-    the results do not depend on it.
-
-    An unreachable sample, a sample where the strategy's counterpart is singular, and a sample
-    whose exact solve fails in any run are data: NaN errors, left out of the statistics and
-    counted. Raises NoUsableDataError when no sample is valid for any strategy.
-    """
-    poses = validate.poses(poses, model.parameterisation, "trajectory")
-    if poses.ndim != 2 or poses.shape[0] < 1:
-        raise InputError(f"trajectory: expected (T, {model.n}) poses with T >= 1, got shape {poses.shape}")
-    runs = count(runs, "runs", 1, MAX_RUNS)
-    seed = seed_value(seed)
-    if not isinstance(errors, JointErrorModel):
-        raise InputError(f"errors: expected a JointErrorModel, got {type(errors).__name__}")
-    strategies = _strategies(model, strategies)
-    T = poses.shape[0]
-    if t is None:
-        t = np.arange(T, dtype=float)
-    else:
-        t = validate.finite_array(t, "t", None, f"({T},) [s]")
-        if t.shape != (T,):
-            raise InputError(f"t: expected {T} times [s], one per trajectory sample, got shape {t.shape}")
-    require_memory(trajectory_bytes(model, T, runs, len(strategies)),
-                   f"the trajectory simulation of {T} samples x {runs} runs x {len(strategies)} strategies", limit=max_memory)
-    ev = evaluate_poses(model, poses, max_memory=max_memory)  # an unreachable sample is data: NaN errors, counted
-    li = ev.indices
-    reach_code = _exclusion(np.asarray(ev.reason), np.zeros(T, bool))
-    excluded = _counts(reach_code)
-    if not ev.reachable.any():
-        raise NoUsableDataError(f"simulate trajectory ({model.name}): none of the {T} samples is reachable "
-                                f"({_describe(excluded)}); the trajectory lies outside the reachable space")
-    rng = np.random.default_rng(seed)
-    choice = np.stack([s.choose(li) for s in strategies])  # (S, T)
-    regular = np.isfinite(np.take_along_axis(li.E.T, np.clip(choice, 0, None), axis=0)) & (choice >= 0)
-    code = np.where(ev.reachable[None], np.where(regular, 0, 4), 0).astype(np.int8)  # 4: counterpart singular
-    choice[~(regular & ev.reachable[None])] = -1
-    S = len(strategies)
-    out = nan_array((S, runs, T, 3))
-    first = np.zeros((S, T), np.int8)  # the code of a sample's first failing run (0: none yet)
-    failures, worst = 0, 0.0
-    # the errors (R, T, m) are drawn a block of runs at a time: the C-order stream of one draw of them all,
-    # so the same numbers (common random numbers: one draw per run, sample and actuator serves every strategy)
-    per = max(1, (chunk if chunk is not None else CHUNK) // T)
-    for r0 in range(0, runs, per):
-        r1 = min(runs, r0 + per)
-        dq = errors.draw(model, rng, (r1 - r0, T))  # (runs r0..r1-1, T, m), each actuator in its unit [m or rad]
-        for k in range(S):
-            for j in np.unique(choice[k][choice[k] >= 0]):  # one batched exact-FK call per counterpart used
-                legs = li.subsets[j]
-                at = np.flatnonzero(choice[k] == j)
-                sol = perturbed_tcp_solves(model, poses[at], legs, np.swapaxes(dq[:, at][..., list(legs)], 0, 1))
-                out[k][r0:r1, at] = np.swapaxes(sol.e, 0, 1)  # (runs, T_at, 3)
-                new = (first[k, at] == 0) & sol.code.any(axis=1)  # a first failing run in this block
-                first[k, at[new]] = sol.code[new][np.arange(int(new.sum())), np.argmax(sol.code[new] != 0, axis=1)]
-                failures, worst = failures + sol.failures, max(worst, sol.fk_residual_max)
-            if progress is not None and r1 == runs:
-                progress(k + 1)
-    bad = first != 0  # (S, T): a sample failing in any run leaves every run
-    out[np.broadcast_to(bad[:, None, :], out.shape[:3])] = np.nan
-    code[bad] = first[bad]
-    valid = ev.reachable[None] & (code == 0)
-    if not valid.any():
-        raise NoUsableDataError(f"simulate trajectory ({model.name}): no sample is usable for any strategy "
-                                f"({_describe(_counts(code))} beyond {_describe(excluded)})")
-    return TrajectorySimulation(model.name, t, poses, strategies, li.subsets, choice, out, failures, worst, errors, seed,
-                                runs, int(np.count_nonzero(~ev.reachable)), kinematic_state(model, poses).tcp,
-                                valid=valid, excluded=excluded, strategy_excluded=tuple(_counts(c) for c in code))
-
-
-# ---------------------------------------------------------------- issue #11: what redundancy buys
-
-BEST_HYBRID = "best hybrid (per pose the LFNI counterpart, m - n chains in force control)"
-ALL_POSITION = "all-position (every actuator in position control, least-squares pose)"
-
-
-@dataclass(frozen=True, eq=False)
-class ModeComparison:
-    """The best hybrid mode against all-position control on common poses and common error draws.
-
-    rows : mode label -> {"rms_length", "rms_rotation", "predicted_length", "predicted_rotation"}
-        [m, rad]: the root mean square over every valid pose and draw of |e| and |dtheta|, and the
-        linear predictions (LFNI s and ||J_t J_b^+ Theta||_F s; E_R, ||J_w J_b^+ Theta||_F s).
-    reduction_pct : 100 (1 - all-position / best hybrid) of each quantity (> 0: redundancy pays).
-    poses : (N_c, n) the valid poses (reachable, both modes solved in every draw); excluded :
-        {reason: poses}; n_requested : poses drawn; seed; error_model.
-    note : the one line for m = n ("" otherwise).
-    """
-
-    model: str
-    rows: dict
-    reduction_pct: dict
-    poses: np.ndarray
-    excluded: dict
-    n_requested: int
-    seed: int
-    error_model: JointErrorModel
-    note: str = ""
-
-
-def compare_modes(model: Manipulator, window, n_poses: int = 1000, n_draws: int = 50,
-                  errors: JointErrorModel = JointErrorModel(), seed: int = 0, max_memory=None,
-                  chunk: int | None = None) -> ModeComparison:
-    """Monte Carlo of the best hybrid mode (at each pose the counterpart attaining LFNI, Eq. 26,
-    exact forward kinematics of its n perturbed lengths) against every actuator in position
-    control (:func:`kinematics.least_squares_pose` of all m perturbed lengths), with one error draw
-    per (pose, draw, actuator) serving both modes. A pose is kept only where both modes solve
-    every draw. With m = n the two modes coincide and ``note`` says so. chunk : about this many
-    solves per batch (None: the solver path's own); the errors are drawn a block of poses at a time,
-    the same numbers as one draw, so the results do not depend on it."""
-    from .indices import nothing_to_choose
-    from ..kernels import compiled
-
-    lower, upper = window_pair(window, f"two poses of {model.n} coordinates")
-    lower, upper = (validate.poses(w, model.parameterisation, "window") for w in (lower, upper))
-    if lower.shape != (model.n,) or upper.shape != (model.n,) or (lower > upper).any():
-        raise InputError(f"window: expected (lower, upper), two poses of {model.n} coordinates with lower <= upper")
-    n_poses = count(n_poses, "n_poses (poses)", 1, MAX_POSES)
-    n_draws = count(n_draws, "n_draws (draws)", 1, MAX_DRAWS)
-    seed = seed_value(seed)
-    if not isinstance(errors, JointErrorModel):
-        raise InputError(f"errors: expected a JointErrorModel, got {type(errors).__name__}")
-    require_memory(2 * monte_carlo_bytes(model, n_poses, n_draws, model.m),
-                   f"the mode comparison of {n_poses} poses x {n_draws} draws", limit=max_memory)
-    rng = np.random.default_rng(seed)
-    drawn = rng.uniform(lower, upper, size=(n_poses, model.n))
-    ev = evaluate_poses(model, drawn, max_memory=max_memory)
-    code = _exclusion(np.asarray(ev.reason), np.zeros(n_poses, bool))
-    at = np.flatnonzero(code == 0)
-    everyone = tuple(range(model.m))
-    # each actuator in its unit [m or rad], drawn a block of poses at a time (StreamedErrors: the numbers of
-    # one draw of (n_poses, n_draws, m)); per draw only |e| and |dtheta| of each mode are kept
-    dq = StreamedErrors(errors, model, rng, n_poses, n_draws, at, everyone)
-    size = {k: nan_array((at.size, n_draws)) for k in ("best", "rot best", "all", "rot all")}
-    bad = np.zeros(at.size, np.int8)
-    best = np.asarray(ev.indices.argmin)[at]
-    per = max(1, (chunk if chunk is not None else COMPILED_CHUNK if compiled() else CHUNK) // n_draws)
-    for lo in range(0, at.size, per):
-        hi = min(at.size, lo + per)
-        dq_c = dq.rows(lo, hi)  # (hi - lo, D, m)
-        for j in np.unique(best[lo:hi]):
-            legs = ev.indices.subsets[j]
-            k = np.flatnonzero(best[lo:hi] == j)
-            sol = perturbed_tcp_solves(model, drawn[at[lo + k]], legs, dq_c[k][..., list(legs)])
-            size["best"][lo + k], size["rot best"][lo + k] = np.linalg.norm(sol.e, axis=-1), np.linalg.norm(sol.rotation, axis=-1)
-            bad[lo + k] = np.where(sol.code.any(axis=1), sol.code.max(axis=1), bad[lo + k])
-        sol = perturbed_tcp_solves(model, drawn[at[lo:hi]], everyone, dq_c)
-        size["all"][lo:hi], size["rot all"][lo:hi] = np.linalg.norm(sol.e, axis=-1), np.linalg.norm(sol.rotation, axis=-1)
-        bad[lo:hi] = np.where((bad[lo:hi] == 0) & sol.code.any(axis=1), sol.code.max(axis=1), bad[lo:hi])
-    code[at] = bad
-    keep = bad == 0
-    if not keep.any():
-        raise NoUsableDataError(f"compare modes ({model.name}): none of the {n_poses} poses drawn is usable "
-                                f"({_describe(_counts(code))})")
-    poses = drawn[at[keep]]
-    # linear predictions, each actuator's standard deviation in its own unit (m or rad): for the
-    # best counterpart sqrt(sum_j (J_t J_be^-1 Theta)_kj^2 s_j^2) (= LFNI s when every s_j = s), for
-    # all-position the same with J_b^+
-    kept = best[keep]
-    pred_len, pred_rot = np.empty(poses.shape[0]), np.empty(poses.shape[0])
-    for j in np.unique(kept):
-        k = np.flatnonzero(kept == j)
-        pred_len[k] = np.linalg.norm(linear_rms(model, poses[k], ev.indices.subsets[j], errors), axis=-1)
-        pred_rot[k] = linear_rotation_rms(model, poses[k], ev.indices.subsets[j], errors)
-    all_len = np.linalg.norm(linear_rms(model, poses, everyone, errors), axis=-1)
-    all_rot = linear_rotation_rms(model, poses, everyone, errors)
-    rms = lambda x: float(np.sqrt(np.mean(x * x)))  # noqa: E731
-    rows = {
-        BEST_HYBRID: {"rms_length": rms(size["best"][keep]),
-                      "rms_rotation": rms(size["rot best"][keep]),
-                      "predicted_length": rms(pred_len), "predicted_rotation": rms(pred_rot)},
-        ALL_POSITION: {"rms_length": rms(size["all"][keep]),
-                       "rms_rotation": rms(size["rot all"][keep]),
-                       "predicted_length": rms(all_len), "predicted_rotation": rms(all_rot)},
-    }
-    a, b = rows[BEST_HYBRID], rows[ALL_POSITION]
-    reduction = {k: 100.0 * (1.0 - b[k] / a[k]) if a[k] else float("nan") for k in a}
-    return ModeComparison(model.name, rows, reduction, poses, _counts(code), n_poses, seed, errors, nothing_to_choose(model))

@@ -29,7 +29,8 @@ from .indices import (
     all_position_indices, classical_indices, error_directions, force_legs, homogenised_indices, local_indices,
     orientation_indices,
 )
-from .kinematics import forward_kinematics, inverse_kinematics, kinematic_state
+from .forward import forward_kinematics
+from .kinematics import inverse_kinematics, kinematic_state
 from .workspace import REASONS, STROKE, evaluate_poses
 
 #: Forward kinematics is verified when the lengths of its solution (inverse kinematics) match the
@@ -189,7 +190,7 @@ class VerifiedFK:
 
     pose (n,); legs : the 0-based legs used, in the caller's order; converged : the lengths of ``pose``
     (inverse kinematics) meet the given values within the tolerance, whatever Newton said;
-    status : "converged" or Newton's reason (see :data:`redkin.analysis.kinematics.FK_STATUS`); iterations;
+    status : "converged" or Newton's reason (see :data:`redkin.analysis.forward.FK_STATUS`); iterations;
     residual : max |q_i(pose) - q_i| [m or rad, per actuator]; reachability : the workspace's verdict
     at ``pose`` (None unless converged); inside_box : ``pose`` within the model's workspace box
     (True where the model has none).

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..analysis.simulation import MAX_SAMPLES, interpolate_waypoints
+from ..analysis.trajectory import MAX_SAMPLES, interpolate_waypoints
 from ..validate import count
 from ..errors import InputError
 from ..model import Manipulator, TrajectorySpec

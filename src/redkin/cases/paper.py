@@ -13,7 +13,8 @@ from __future__ import annotations
 import numpy as np
 
 from .. import validate
-from ..analysis.simulation import MAX_SAMPLES, Strategy, all_strategies, window_pair
+from ..analysis.monte_carlo import window_pair
+from ..analysis.trajectory import MAX_SAMPLES, Strategy, all_strategies
 from ..validate import count
 from ..errors import InputError
 from ..model import JointAxis, Leg, Manipulator, WorkspaceSettings, ZBetaGamma
@@ -153,6 +154,6 @@ def paper_trajectory(window, samples: int = 401, duration: float = 4.0) -> tuple
 def paper_strategies(model: Manipulator) -> list[Strategy]:
     """The rows of Table 5 for ``model``: every fixed force chain (m - n = 1; chain 1 first) or fixed
     counterpart, then the switching strategies argmin E, EX, EY, EZ. These are all the strategies
-    redkin compares (:func:`redkin.analysis.simulation.all_strategies`, the default of
-    :func:`~redkin.analysis.simulation.simulate_trajectory`), in the table's order."""
+    redkin compares (:func:`redkin.analysis.trajectory.all_strategies`, the default of
+    :func:`~redkin.analysis.trajectory.simulate_trajectory`), in the table's order."""
     return all_strategies(model)

@@ -117,7 +117,7 @@ def _control_schedule(args, model, out) -> int:
     from ..render import tables
     from ..analysis.control import trajectory_schedule
     from ..analysis.indices import force_label
-    from ..analysis.simulation import Strategy
+    from ..analysis.trajectory import Strategy
 
     t, poses, window, info = parse_trajectory(model, args)  # bad name / CSV: one line, exit 2, before any work
     if model.m == model.n:

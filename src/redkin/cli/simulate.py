@@ -84,7 +84,7 @@ def _one_or_all(payload: dict) -> dict:
 def cmd_simulate_workspace(args) -> int:
     from tqdm import tqdm
 
-    from ..analysis.simulation import simulate_workspace
+    from ..analysis.monte_carlo import simulate_workspace
 
     out = out_dir(args)
     models = read_models(args.models)
@@ -187,7 +187,7 @@ def _simulate_compare(args, models, errors, out) -> int:
     """simulate workspace --mode compare: the best hybrid mode against all-position control (Monte Carlo)."""
     from ..render import tables
     from ..analysis.indices import nothing_to_choose
-    from ..analysis.simulation import compare_modes
+    from ..analysis.mode_comparison import compare_modes
 
     if args.force is not None:
         raise CLIError("--force: --mode compare chooses the counterpart per pose (LFNI); drop --force")
@@ -238,7 +238,7 @@ def cmd_simulate_trajectory(args) -> int:
     from tqdm import tqdm
 
     from ..render import tables
-    from ..analysis.simulation import all_strategies, simulate_trajectory
+    from ..analysis.trajectory import all_strategies, simulate_trajectory
 
     out = out_dir(args)
     models = read_models(args.models)

@@ -143,7 +143,7 @@ def parse_window(model, text):
 def parse_errors(text, models=()):
     """--errors -> JointErrorModel (default uniform:1e-4, a length bound [m]), checked against every
     model's actuator units (an R actuator needs an angle bound: no length is taken for an angle)."""
-    from ..analysis.simulation import JointErrorModel
+    from ..analysis.joint_errors import JointErrorModel
 
     if text is not None and not text.strip():
         raise CLIError("--errors: expected uniform:E or normal:SIGMA with units, e.g. uniform:1e-4 (all P actuators) "

@@ -1,7 +1,7 @@
 """Array kernels of the hot paths, compiled with numba, and the switch that selects them.
 
 The kernels know no model: they take arrays (geometry, poses, Jacobians) and return arrays. The
-NumPy implementations in ``kinematics``, ``indices``, ``workspace`` and ``simulation`` stay the
+NumPy implementations in ``kinematics``, ``forward``, ``indices``, ``workspace`` and ``monte_carlo`` stay the
 reference; tests hold the two equal. ``backend.py`` decides which one runs.
 """
 

@@ -1,7 +1,7 @@
 """Compiled batched Newton forward kinematics of distance-leg models, and the fused Monte Carlo solve.
 
-The NumPy reference is :func:`redkin.analysis.kinematics._newton_T` (Eqs. 7-14, the square Newton of Eq. 20 and
-Gauss-Newton on the normal equations for k > n legs) and :func:`redkin.analysis.simulation.perturbed_tcp_solves`
+The NumPy reference is :func:`redkin.analysis.forward._newton_T` (Eqs. 7-14, the square Newton of Eq. 20 and
+Gauss-Newton on the normal equations for k > n legs) and :func:`redkin.analysis.monte_carlo.perturbed_tcp_solves`
 (Algorithm 1, lines 6-9). These kernels run the same per-pose algorithm (same start, tolerances,
 iteration bound, decision order and FK_STATUS codes), one pose per iteration (or one lane of a
 lockstep pass) of a ``prange`` loop over blocks of poses with per-block scratch (no per-pose allocation,
@@ -43,7 +43,7 @@ from numba import njit, prange
 
 from .small3 import adjugate3, leg_row_entry, leg_vector, zbg_leg_row
 
-#: Status codes, as kinematics.FK_STATUS (converged, max_iterations, singular, non_finite, diverged, unreachable).
+#: Status codes, as forward.FK_STATUS (converged, max_iterations, singular, non_finite, diverged, unreachable).
 CONVERGED, MAX_ITERATIONS, SINGULAR, NON_FINITE, DIVERGED, UNREACHABLE = 0, 1, 2, 3, 4, 5
 #: Parameterisation codes of the kernels.
 FRAMES = ("z-beta-gamma", "xyz-fixed-angles", "x-y-phi", "xyz", "xyz-phi", "xyz-RxRyRz")
@@ -232,7 +232,7 @@ def _solve(M, rhs, step, work, rtol):
 
 @njit(inline="always", error_model="numpy")
 def _pass_status(res_max, bound, tol, impossible, stalled, fit):
-    """Status of a Newton pass from its largest residual res_max [m], kinematics._newton_T's tests in its
+    """Status of a Newton pass from its largest residual res_max [m], forward._newton_T's tests in its
     order: max_iterations unless non-finite, diverged past ``bound``, converged within ``tol``, a
     stalled Gauss-Newton step (``stalled``: converged if ``fit``, else unreachable), unreachable by the
     length test (``impossible``)."""
@@ -255,7 +255,7 @@ def _pass_status(res_max, bound, tol, impossible, stalled, fit):
 @njit(cache=True, inline="always", error_model="numpy")
 def _newton_one(code, A, B, zr, zw, target, p, tol, max_iter, fit, bound, impossible, rtol,
                 r, R, Jr, Jw, a, w, q, res, J, M, g, step, work):
-    """Newton / Gauss-Newton of kinematics._newton_T for one pose, in place on p (n,);
+    """Newton / Gauss-Newton of forward._newton_T for one pose, in place on p (n,);
     returns (status, iterations, residual at the returned p)."""
     k, n = J.shape
     square = k == n
@@ -338,7 +338,7 @@ def _zbg_errors_frame(frame, tool, tcp, Q):
     M20 = R20 * Q[0] + R21 * Q[1] + R22 * Q[2]
     M12 = R10 * Q[6] + R11 * Q[7] + R12 * Q[8]
     M21 = R20 * Q[3] + R21 * Q[4] + R22 * Q[5]
-    v0, v1, v2 = 0.5 * (M21 - M12), 0.5 * (M02 - M20), 0.5 * (M10 - M01)  # simulation.rotation_vector
+    v0, v1, v2 = 0.5 * (M21 - M12), 0.5 * (M02 - M20), 0.5 * (M10 - M01)  # monte_carlo.rotation_vector
     sn = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
     angle = math.atan2(sn, 0.5 * ((M00 + M11 + M22) - 1.0))
     factor = angle / sn if sn > 1e-300 else 1.0
@@ -564,7 +564,7 @@ def _zbg3_fk_lanes(lo, hi, A, B, target, P, tol, max_iter, size, absolute, facto
     for s in range(L):
         j = lo + s
         if j < hi:
-            big = 0.0  # np.max(target, initial=0.0) of kinematics.divergence_bound (of |target| when absolute)
+            big = 0.0  # np.max(target, initial=0.0) of forward.divergence_bound (of |target| when absolute)
             for k in range(3):
                 v = abs(target[j, k]) if absolute else target[j, k]
                 if v > big or math.isnan(v):
@@ -597,7 +597,7 @@ def _newton_block(lo, hi, code, A, B, zr, zw, target, P, tol, max_iter, fit, siz
     J, M, g, step, work = np.empty((k, n)), np.empty((n, n)), np.empty(n), np.empty(n), np.empty((n, n + 1))
     zbg3 = code == 0 and k == 3 and n == 3
     for s in range(lo, hi):
-        big = 0.0  # np.max(target, initial=0.0) of kinematics.divergence_bound (of |target| when absolute)
+        big = 0.0  # np.max(target, initial=0.0) of forward.divergence_bound (of |target| when absolute)
         for j in range(k):
             v = abs(target[s, j]) if absolute else target[s, j]
             if v > big or math.isnan(v):
@@ -620,8 +620,8 @@ def newton_distance(code, A, B, zr, zw, target, P, tol, max_iter, fit, size, abs
     points in the caller's order; zr, zw (3, n) bool structural zeros of J_r, J_w; target (N, k) [m];
     P (N, n) start poses, overwritten with the solutions; tol [m]; max_iter; fit (least-squares
     stationary point counts as converged); size [m], absolute, factor: the divergence bound of each solve,
-    factor (size + max_j t_j) over its targets t (|t_j| when absolute), as kinematics.divergence_bound
-    (kinematics.divergence_size; computed here: a strided reduction over the batch cost 15 % of a call); impossible (N,) bool
+    factor (size + max_j t_j) over its targets t (|t_j| when absolute), as forward.divergence_bound
+    (forward.divergence_size; computed here: a strided reduction over the batch cost 15 % of a call); impossible (N,) bool
     (a length <= 0); rtol the singularity threshold. Returns status (N,) int8, iterations (N,) int32,
     residual (N,) [m] max_i |q_i(p) - q_i| at the returned pose.
     """
@@ -644,7 +644,7 @@ def newton_distance(code, A, B, zr, zw, target, P, tol, max_iter, fit, size, abs
 
 @njit(cache=True, error_model="numpy")
 def _rotation_vector(M, out):
-    """simulation.rotation_vector of one rotation M (3, 3) into out (3,) [rad]."""
+    """monte_carlo.rotation_vector of one rotation M (3, 3) into out (3,) [rad]."""
     v0 = 0.5 * (M[2, 1] - M[1, 2])
     v1 = 0.5 * (M[0, 2] - M[2, 0])
     v2 = 0.5 * (M[1, 0] - M[0, 1])
@@ -681,7 +681,7 @@ def _perturbed_block(lo, hi, code, A, B, zr, zw, tool, poses, q_nom, tcp_nom, dq
             start = (0.0, 0.0, 0.0, True, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         for d in range(D):
             impossible = np.bool_(False)  # not a literal: one compiled callee (see module docstring)
-            big = 0.0  # np.max(target, initial=0.0) of kinematics.divergence_bound (of |target| when absolute)
+            big = 0.0  # np.max(target, initial=0.0) of forward.divergence_bound (of |target| when absolute)
             for j in range(k):
                 target[j] = q_nom[i, j] + dq[i, d, j]
                 impossible = impossible or not target[j] > 0.0  # a length <= 0 is never met
@@ -771,7 +771,7 @@ def _perturbed_zbg3_block(lo, hi, A, B, tool, poses, q_nom, tcp_nom, dq, tol, ma
             ii = f // D
             i, d = lo + ii, f - ii * D
             impossible = np.bool_(False)  # not a literal: one compiled callee (see module docstring)
-            big = 0.0  # np.max(target, initial=0.0) of kinematics.divergence_bound (of |target| when absolute)
+            big = 0.0  # np.max(target, initial=0.0) of forward.divergence_bound (of |target| when absolute)
             t0, t1, t2 = q_nom[i, 0] + dq[i, d, 0], q_nom[i, 1] + dq[i, d, 1], q_nom[i, 2] + dq[i, d, 2]
             for t in (t0, t1, t2):
                 impossible = impossible or not t > 0.0  # a length <= 0 is never met
@@ -829,12 +829,12 @@ def _perturbed_zbg3_block(lo, hi, A, B, tool, poses, q_nom, tcp_nom, dq, tol, ma
 @njit(cache=True, parallel=True, error_model="numpy")
 def perturbed_solves(code, A, B, zr, zw, tool, poses, q_nom, tcp_nom, dq, tol, max_iter, fit, size, absolute, factor, rtol,
                      status, accepted, e, rot, check):
-    """Exact FK of perturbed lengths (simulation.perturbed_tcp_solves, Algorithm 1 lines 6-9), fused.
+    """Exact FK of perturbed lengths (monte_carlo.perturbed_tcp_solves, Algorithm 1 lines 6-9), fused.
 
     poses (N, n) nominal poses (each draw's start); q_nom (N, k) [m] their lengths of the legs (A, B);
     tcp_nom (N, 3) [m]; dq (N, D, k) [m] the errors; tool (3,) [m]; size [m], absolute, factor: each
     draw's divergence bound factor (size + max_j t_j), t its target lengths (|t_j| when absolute), as
-    :func:`redkin.analysis.kinematics.divergence_bound` (:func:`redkin.analysis.kinematics.divergence_size`). Per draw: Newton
+    :func:`redkin.analysis.forward.divergence_bound` (:func:`redkin.analysis.forward.divergence_size`). Per draw: Newton
     from the pose to q_nom + dq, then for a converged finite solve the check max_i |q_i(p_r) - q_r,i| (the
     IK of the returned pose: Newton's last evaluation), the TCP error tcp_nom - TCP(p_r) and the rotation
     vector of R(p_r) R(p)^T.
@@ -874,7 +874,7 @@ def use_threads(work: int | None = None) -> None:
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def rms_over_draws(e):
-    """simulation._rms(e, axis=1) of e (N, D, 3): (N, 4) rms of e_x, e_y, e_z and |e| over the finite
+    """monte_carlo.error_rms(e, axis=1) of e (N, D, 3): (N, 4) rms of e_x, e_y, e_z and |e| over the finite
     draws (NaN where none), summed over the draws in order as the reference's reduction."""
     N, D = e.shape[0], e.shape[1]
     out = np.empty((N, 4))

@@ -10,7 +10,7 @@ to the caller (``rest``), which runs the reference's damped Gauss-Newton on it. 
 order of operations are the reference's (c <= 3); tests hold the two equal within 1e-14.
 
 :func:`newton_prs3` is the forward kinematics of a model on the 3-PRS motion (3-PRS-UPS): the outer Newton
-of :func:`redkin.analysis.kinematics._newton_T` (general branch, square) per pose around the same motion Newton
+of :func:`redkin.analysis.forward._newton_T` (general branch, square) per pose around the same motion Newton
 (:func:`_motion_prs3_pose`), the sliders' closed form (:func:`_rail_link_actuation_pose`, as
 :func:`rail_link_actuation`) and the distance legs (Eqs. 7-9, 14), in the NumPy path's order of
 operations; a pose whose motion Newton does not settle at some iterate is handed back (``fallback``) to
@@ -524,7 +524,7 @@ def _prs3_state(z, al, be, motion, ref, tb, length, steps, rtol, chain_geo, chai
 @njit(cache=True, error_model="numpy")
 def _newton_prs3_pose(p, t, bound, impossible, tol, max_iter, max_halvings, motion, ref, tb, length, steps, rtol, chain_geo,
                       chain_sc, act_tol, rank_rtol, use, dist_A, dist_B, X, o, row, q, J, last):
-    """kinematics._newton_T's general branch (square, k = n = 3) for one pose, in place on p (3,): each pass the
+    """forward._newton_T's general branch (square, k = n = 3) for one pose, in place on p (3,): each pass the
     state (:func:`_prs3_state`), the residual and decision (an iterate off the closure halves its last step,
     at most max_halvings times, and takes no step), then J_b^-1 by the adjugate (core.linalg) and the step.
     Returns (status, iterations, residual, fallback): fallback where the motion's Newton did not settle at
@@ -590,11 +590,11 @@ def _newton_prs3_pose(p, t, bound, impossible, tol, max_iter, max_halvings, moti
 def newton_prs3(P, target, bound, impossible, tol, max_iter, max_halvings, motion, ref, tb, length, steps, rtol, chain_geo, chain_sc,
                 act_tol, rank_rtol, use, dist_A, dist_B):
     """Compiled FK of a model on the 3-PRS derived motion (p = (z, alpha, beta); the 3-PRS-UPS family): the
-    outer Newton of kinematics._newton_T (general branch, square) with the motion's hinge-plane Newton
+    outer Newton of forward._newton_T (general branch, square) with the motion's hinge-plane Newton
     (:func:`_motion_prs3_pose`), the sliders' closed form and the distance legs per pose, pose-first.
 
-    P (N, 3) starts, overwritten; target (N, 3) [m]; bound (N,) [m] (kinematics.divergence_bound); impossible
-    (N,) bool; tol [m], max_iter, max_halvings (kinematics.MAX_HALVINGS) of the outer Newton; motion
+    P (N, 3) starts, overwritten; target (N, 3) [m]; bound (N,) [m] (forward.divergence_bound); impossible
+    (N,) bool; tol [m], max_iter, max_halvings (forward.MAX_HALVINGS) of the outer Newton; motion
     (4, 3, 3) the constraining legs' base, hinge, platform, rail rows; ref (3,) the dependent coordinates'
     reference; tb (3,) t_l . B_l; length (3,) their links; steps the motion's Newton steps; rtol the
     singularity threshold; chain_geo (C, 4, 3), chain_sc (C, 6) every chain leg's slider geometry

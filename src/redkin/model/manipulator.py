@@ -54,7 +54,7 @@ class Manipulator(Frozen):
         for an explicit pattern; None for a derived motion (its own reference) or distance legs only.
     tool : (3,) [m] tool vector in the platform frame; TCP = r + R tool (Eq. 16).
     theta : (m,) diagonal of the joint-error weighting Theta (Eq. 23), positive, dimensionless relative
-        weights; 1 = iid errors. The unit is carried by the error bound (simulation.JointErrorModel:
+        weights; 1 = iid errors. The unit is carried by the error bound (joint_errors.JointErrorModel:
         a length [m] for a P actuator, an angle [rad] for an R one), so actuator i's error is
         theta_i times its unit's bound; E(S) and LFNI are per unit actuator error (1 m or 1 rad).
     workspace : WorkspaceSettings or None, the default grid of global studies (n coordinates).

@@ -17,8 +17,8 @@ Three checks, as for distance legs (:mod:`.experiments`):
 3. hybrid control (:func:`chain_hybrid_experiment`): for every non-redundant counterpart S, the legs
    outside S in force control (a motor at 0 N / 0 N m: gravity is off, so the redundant leg carries
    nothing), the legs of S servoed at q + dq with the joint errors of
-   :class:`~redkin.analysis.simulation.JointErrorModel` (an R actuator's error in rad, a P actuator's in m).
-   The reference is redkin's exact :func:`~redkin.analysis.kinematics.forward_kinematics` of the simulated
+   :class:`~redkin.analysis.joint_errors.JointErrorModel` (an R actuator's error in rad, a P actuator's in m).
+   The reference is redkin's exact :func:`~redkin.analysis.forward.forward_kinematics` of the simulated
    actuator values of S (not of the commands): the simulated TCP error must equal the FK's to
    :data:`.experiments.FK_REL_TOL` relative, and the simulated platform frame the FK's frame to
    the kinematic tolerances. And every leg servoed (the legs fight): the equilibrium is
@@ -40,10 +40,11 @@ import numpy as np
 from ..chains import platform_dof
 from ..errors import InputError
 from ..analysis.indices import force_label, force_legs, local_indices
-from ..analysis.kinematics import forward_kinematics, kinematic_state
+from ..analysis.forward import forward_kinematics
+from ..analysis.kinematics import kinematic_state
 from ..model import Manipulator
 from ..model.pose import DerivedPose
-from ..analysis.simulation import JointErrorModel
+from ..analysis.joint_errors import JointErrorModel
 from .chains_mjcf import (
     IK_VALUE_TOL,
     POSITION_TOL,

@@ -27,10 +27,11 @@ import numpy as np
 from ..errors import InputError, NoUsableDataError
 from ..validate import count, seed_value
 from ..analysis.indices import force_label, force_legs, local_indices
-from ..analysis.kinematics import forward_kinematics, kinematic_state, legs_T, platform_points_in_base_T
+from ..analysis.forward import forward_kinematics
+from ..analysis.kinematics import kinematic_state, legs_T, platform_points_in_base_T
 from ..analysis.mobility import mobility
 from ..model import Manipulator
-from ..analysis.simulation import JointErrorModel
+from ..analysis.joint_errors import JointErrorModel
 from .engine import DrawTally, PhysicsModel, hybrid_summary, require_start_pose
 from .results import (  # noqa: F401 (re-exported: the thresholds and the report are part of this module's API)
     CLOSURE_TOL, FK_REL_TOL, IK_LENGTH_TOL, LEAST_SQUARES_REL_TOL, POSE_TOL, RATIO_MIN_SAMPLES, RATIO_SE_BOUND,

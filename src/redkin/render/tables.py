@@ -195,7 +195,7 @@ def redundancy_table(summaries: dict, units: dict | None = None) -> Table:
 
 
 def mode_comparison_table(comparisons: dict) -> Table:
-    """Monte Carlo of the best hybrid mode against all-position control (redkin.analysis.simulation.compare_modes),
+    """Monte Carlo of the best hybrid mode against all-position control (redkin.analysis.mode_comparison.compare_modes),
     rms over every valid pose and draw [um, urad]; a reduction row per model in %."""
     headers = ["model", "mode", "rms |e| [um]", "predicted [um]", "rms |dtheta| [urad]", "predicted [urad]", "poses"]
     rows, notes = [], []

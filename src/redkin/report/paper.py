@@ -20,7 +20,9 @@ from ..render import tables
 from ..analysis.control import control_modes
 from ..design import LAMBDA0, DesignProblem, flatness, optimize_design
 from ..io import load_model
-from ..analysis.simulation import JointErrorModel, simulate_trajectory, simulate_workspace
+from ..analysis.joint_errors import JointErrorModel
+from ..analysis.monte_carlo import simulate_workspace
+from ..analysis.trajectory import simulate_trajectory
 from ..cases.paper import paper_strategies, paper_trajectory
 from ..analysis.workspace import PoseGrid, gfni_streaming
 from .study import (Step, Study, each_model, figure_path, fmt_window, gfni_result, mobility_result,
@@ -203,7 +205,7 @@ def step_workspace_mc(study: Study, step: Step):
                               "mc_over_linear_mean_ratio": np.nanmean(sim.rms / sim.predicted, axis=0)}
     for kind in ("per_pose_rms", "raw_samples", "predicted_rms"):
         step.tables.append(tables.workspace_table(summaries, kind))
-    from ..analysis.simulation import compare_modes  # issue #11: the best hybrid mode against all-position control
+    from ..analysis.mode_comparison import compare_modes  # issue #11: the best hybrid mode against all-position control
 
     comparisons = {name: compare_modes(model, model.windows["paper"], min(s["workspace_poses"], 1000),
                                        min(s["workspace_draws"], 50), seed=study.seed) for name, model in study.models.items()}

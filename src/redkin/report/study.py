@@ -44,7 +44,7 @@ ERRORS_TEXT = "uniform:1e-4m,2e-4rad"
 
 
 def _default_errors():
-    from ..analysis.simulation import JointErrorModel
+    from ..analysis.joint_errors import JointErrorModel
 
     return JointErrorModel.parse(ERRORS_TEXT)
 
@@ -82,7 +82,7 @@ class Study:
     """
 
     def __init__(self, out: Path, seed: int, quick: bool, progress: bool = True, models=None, settings=None, errors=None):
-        from ..analysis.simulation import JointErrorModel
+        from ..analysis.joint_errors import JointErrorModel
 
         self.out, self.seed, self.quick, self.progress = out, seed, quick, progress
         self.models = dict(models or {})
@@ -443,7 +443,8 @@ def workspace_models(study: Study, step: Step) -> tuple[dict, dict]:
     """Hybrid and all-position Monte Carlo of every model in its simulation window, and the best
     hybrid mode against all-position control; (simulations (name, mode) -> sim, comparisons)."""
     from ..analysis.indices import error_directions, nothing_to_choose
-    from ..analysis.simulation import compare_modes, simulate_workspace
+    from ..analysis.mode_comparison import compare_modes
+    from ..analysis.monte_carlo import simulate_workspace
 
     s = study.settings
     sims, comparisons, directions = {}, {}, {}
@@ -516,7 +517,7 @@ def step_workspace_mc(study: Study, step: Step):
 def trajectory_runs(study: Study, name: str, model, spec):
     """simulate_trajectory of one named trajectory of the model (samples of the settings, the
     model's own coordinates); returns (t, poses, sim)."""
-    from ..analysis.simulation import all_strategies, simulate_trajectory
+    from ..analysis.trajectory import all_strategies, simulate_trajectory
     from ..cases import trajectory_samples
 
     s = study.settings
