@@ -1,6 +1,6 @@
 """Compiled Newton forward kinematics of one pose of a distance-leg model, and its small solvers.
 
-The per-pose algorithm of :func:`redkin.analysis.kinematics._newton_T` (Eqs. 7-14, the square Newton of
+The per-pose algorithm of :func:`redkin.analysis.forward._newton_T` (Eqs. 7-14, the square Newton of
 Eq. 20 and Gauss-Newton on the normal equations for k > n legs): the same start, tolerances, iteration
 bound, decision order and FK_STATUS codes, on scratch arrays the caller allocates once per block of
 poses (no per-pose allocation, no BLAS call). The batched entry points that run it over a ``prange``
