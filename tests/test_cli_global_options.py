@@ -82,3 +82,12 @@ def test_help_lists_each_global_option_once(capsys, argv):
     for option in GLOBAL:
         assert listed.count(option) == 1, (option, text)
     assert "global options (before or after COMMAND):" in text
+
+
+def test_a_value_that_starts_with_a_dash_is_shown_with_its_own_option(capsys):
+    # argparse reads '-5G' as an option; the hint names the option the user typed, not --pose
+    with pytest.raises(SystemExit) as exit_:
+        main(["--max-memory", "-5G", "gfni", "B"])
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err
+    assert "argument --max-memory: expected one argument" in err and "e.g. --max-memory=-0.1 " in err

@@ -7,8 +7,8 @@ Layers (each imports only the layers below it; bottom to top):
 model) -> ``model`` (the immutable manipulator and its poses) -> ``analysis`` (kinematics, forward,
 indices, mobility, workspace, single_pose, the simulations, control) -> ``io`` (model files and outputs) -> ``cases``
 (the paper's machine: its family, Eq. 33 trajectory, Table 5 strategies) -> ``design`` ->
-``render`` (plots, drawings, tables), ``physics`` (optional, MuJoCo), ``explore`` (design sweeps)
--> ``report`` -> ``cli``.
+``render`` (plots, drawings, tables) -> ``physics`` (optional, MuJoCo) beside ``explore`` (design
+sweeps) -> ``report`` -> ``cli``; docs/architecture.md draws it (tests/test_architecture.py holds it).
 
 The public names below are imported on first use (PEP 562): ``import redkin`` itself imports
 nothing heavy (the command line installs its signal handlers before NumPy and the kernels load).

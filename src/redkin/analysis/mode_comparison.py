@@ -55,7 +55,7 @@ def compare_modes(model: Manipulator, window, n_poses: int = 1000, n_draws: int 
                   chunk: int | None = None) -> ModeComparison:
     """Monte Carlo of the best hybrid mode (at each pose the counterpart attaining LFNI, Eq. 26,
     exact forward kinematics of its n perturbed lengths) against every actuator in position
-    control (:func:`kinematics.least_squares_pose` of all m perturbed lengths), with one error draw
+    control (:func:`redkin.analysis.forward.least_squares_pose` of all m perturbed lengths), with one error draw
     per (pose, draw, actuator) serving both modes. A pose is kept only where both modes solve
     every draw. With m = n the two modes coincide and ``note`` says so. chunk : about this many
     solves per batch (None: the solver path's own); the errors are drawn a block of poses at a time,

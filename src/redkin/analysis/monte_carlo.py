@@ -10,7 +10,7 @@ gives the prediction the simulation is compared with:
     rms(e_k) ~= sqrt(sum_j (Lambda_k J_t J_be^-1)_kj^2 s_j^2),   s_j = std of leg j's error.
 
 The same perturbed solves serve the trajectories (:mod:`redkin.analysis.trajectory`) and the
-comparison of the best hybrid mode with all-position control (:func:`compare_modes`, issue #11).
+comparison of the best hybrid mode with all-position control (:func:`redkin.analysis.mode_comparison.compare_modes`, issue #11).
 Statistics follow conventions.md ("Error simulations").
 """
 

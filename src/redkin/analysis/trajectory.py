@@ -212,7 +212,7 @@ def simulate_trajectory(
     Common random numbers: one error draw per (run, time, leg) serves every strategy (a leg in
     force control simply ignores its draw), so rows differ by the strategy, not by the luck
     of the draw. progress : optional callable(strategies_done). max_memory : as in
-    :func:`simulate_workspace`. chunk : about this many (run, sample) draws at a time (None:
+    :func:`redkin.analysis.monte_carlo.simulate_workspace`. chunk : about this many (run, sample) draws at a time (None:
     :data:`CHUNK`); the errors are drawn a block of runs at a time, the same numbers as one draw, so
     the results do not depend on it.
 

@@ -8,8 +8,8 @@
   :data:`redkin.model.TRAJECTORY_GENERATORS` (the model layer checks them when a model is built); a test
   holds the two tables to the same names.
 
-This layer sits above ``analysis`` (it uses the simulation's strategies) and below ``design``, ``io``,
-``report`` and ``cli``, which use it.
+This layer sits above ``analysis`` and ``io`` (it uses the trajectory simulation's strategies,
+:mod:`redkin.analysis.trajectory`) and below ``design``, ``report`` and ``cli``, which use it.
 """
 
 from __future__ import annotations

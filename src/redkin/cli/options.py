@@ -10,6 +10,7 @@ given before it and an absent one leaves it alone.
 from __future__ import annotations
 
 import argparse
+import re
 
 from .. import validate
 from ..errors import MEMORY_ENV, MEMORY_OPTION, InputError, parse_size
@@ -32,7 +33,9 @@ class Parser(argparse.ArgumentParser):
     def error(self, message):
         message = " ".join(str(message).split())
         if message.endswith("expected one argument"):  # argparse took '-0.1,...' for an option
-            message += "; a value that starts with '-' is written with '=', e.g. --pose=-0.1,0,0"
+            option = re.match(r"argument (--[\w-]+)", message)
+            option = option.group(1) if option else "--pose"
+            message += f"; a value that starts with '-' is written with '=', e.g. {option}=-0.1" + (",0,0" if option == "--pose" else "")
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 

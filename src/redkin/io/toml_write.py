@@ -20,7 +20,7 @@ def _list(a) -> list:
 
 
 def model_to_dict(model: Manipulator, legs_as: str = "auto") -> dict:
-    """The TOML structure of a model (inverse of :func:`model_from_dict`: every field is kept).
+    """The TOML structure of a model (inverse of :func:`redkin.io.toml_read.model_from_dict`: every field is kept).
 
     legs_as : "auto" writes a distance :class:`Leg` as a joint chain when the model states its reference
         pose (``model.reference``), else in the three-letter form; "distance" writes the three-letter form

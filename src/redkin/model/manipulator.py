@@ -39,6 +39,9 @@ from .settings import WorkspaceSettings, design_table, trajectory_spec
 class Manipulator(Frozen):
     """A redundantly actuated parallel manipulator (immutable; every invariant checked here).
 
+    Models compare by identity (``==`` is ``is``): two loads of one file, or a pickled copy, are
+    equal in every field and every result but are different objects.
+
     Attributes
     ----------
     name : str, :data:`NAME_PATTERN` (it goes into output file names).

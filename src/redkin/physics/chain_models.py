@@ -26,7 +26,7 @@ Three checks, as for distance legs (:mod:`.experiments`):
    equal gains J_t J_b^+ dq), to :data:`.experiments.LEAST_SQUARES_REL_TOL` (closures comply).
 
 Failure as data: a pose whose path does not solve, a settle with an engine warning or not at rest,
-an FK that does not converge, is counted and never averaged in; :func:`chain_model_verdict` fails on
+an FK that does not converge, is counted and never averaged in; :func:`redkin.physics.chains_mjcf.chain_verdict` fails on
 any of them, on any engine warning, and on a missing or NaN figure.
 """
 
