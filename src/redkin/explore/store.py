@@ -164,7 +164,8 @@ def _take_over(lock: Path, identity) -> None:
 
 def acquire_lock(store: Path) -> Path:
     """Take ``store/sweep.lock`` (an atomic, exclusive create); a stale lock (its process gone, this
-    host) is taken over by exactly one contender (:func:`_take_over`). StoreError when it is held."""
+    host) is taken over by exactly one contender (:func:`_take_over`). StoreError when it is held, or
+    when 50 attempts have not taken it (a stale lock that other sweeps keep taking over)."""
     import time
 
     lock = Path(store) / LOCK
