@@ -87,7 +87,10 @@ def exclusion_codes(reason_bits: np.ndarray, singular_counterpart: np.ndarray) -
 
 
 def exclusion_label(code: int) -> str:
-    """The reason behind exclusion code ``code`` ("" for a valid pose or sample)."""
+    """The reason behind exclusion code ``code`` ("" for a valid pose or sample). The table (the
+    numbers ``exclusion`` arrays and the npz files of `simulate workspace --out` hold): 1 stroke,
+    2 joint limit, 3 singular, 4 counterpart singular, 5 exact FK refused by the check, 6 closure,
+    FK_CODE (8) + the FK status: 9 max_iterations, 10 singular, 11 non_finite, 12 diverged, 13 unreachable."""
     if code >= FK_CODE and 0 < code - FK_CODE < len(FK_STATUS):
         return f"{EXCLUDED_FK}: {FK_STATUS[code - FK_CODE]}"
     return _LABELS.get(int(code), EXCLUDED_FK if code else "")
