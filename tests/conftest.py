@@ -1,3 +1,5 @@
+import tracemalloc
+
 import numpy as np
 import pytest
 
@@ -41,3 +43,13 @@ def on_backend(backend, fn):
         return fn()
     finally:
         set_backend(None)
+
+
+def tracemalloc_peak(fn) -> int:
+    """The tracemalloc peak [bytes] of fn() (what the memory estimates are held against)."""
+    tracemalloc.start()
+    try:
+        fn()
+        return tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()

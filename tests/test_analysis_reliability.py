@@ -3,10 +3,11 @@ average, plot or optimise an invalid pose, refuse what cannot fit in memory befo
 say plainly when nothing usable is left, and validate every count."""
 
 import time
-import tracemalloc
 
 import numpy as np
 import pytest
+
+from conftest import tracemalloc_peak
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
@@ -322,15 +323,6 @@ def test_monte_carlo_and_trajectory_refused_before_drawing(A, B):
     assert time.perf_counter() - t0 < 2.0
 
 
-def _peak(fn):
-    tracemalloc.start()
-    try:
-        fn()
-        return tracemalloc.get_traced_memory()[1]
-    finally:
-        tracemalloc.stop()
-
-
 def test_memory_estimates_bound_the_measured_peak(A, B):
     """Each estimate is an upper bound of the tracemalloc peak, and not a wild one (< 2x): an
     estimate that drops an array, or a change that allocates more, fails here."""
@@ -339,17 +331,17 @@ def test_memory_estimates_bound_the_measured_peak(A, B):
     # per process, no per-sample cost): the estimates bound the calls after it
     problem = DesignProblem()
     gfni(A, PoseGrid(A.workspace.lower, A.workspace.upper, [0.05] * 3)), problem.lfni_maps(problem.lambda0)
-    peak = _peak(lambda: gfni(A, grid))
+    peak = tracemalloc_peak(lambda: gfni(A, grid))
     est = workspace_bytes(A, grid, GFNI_BYTES_PER_SAMPLE)
     assert peak <= est <= 2 * peak
-    peak = _peak(lambda: control_modes(A, grid))
+    peak = tracemalloc_peak(lambda: control_modes(A, grid))
     est = workspace_bytes(A, grid, control_bytes_per_sample(4, 3, 4))
     assert peak <= est <= 2 * peak
-    peak = _peak(lambda: simulate_workspace(A, WINDOW_A, 300, 400).summary())
+    peak = tracemalloc_peak(lambda: simulate_workspace(A, WINDOW_A, 300, 400).summary())
     est = monte_carlo_bytes(A, 300, 400, 3)
     assert peak <= est <= 2 * peak
     lams = problem.lambda0 * np.array([[1.0, 1, 1, 1], [1.05, 1, 1, 1], [1, 0.95, 1, 1]])
-    peak = _peak(lambda: problem.lfni_maps(lams))
+    peak = tracemalloc_peak(lambda: problem.lfni_maps(lams))
     est = design_bytes(3, problem._points.shape[0])
     assert peak <= est <= 2 * peak
 

@@ -2,7 +2,6 @@
 issue 20): the exclusion code table, the trajectory memory estimate against tracemalloc, the closed
 window of control_modes, a distance leg of exactly 1 m, and the tool Jacobian of the frames kernel."""
 
-import tracemalloc
 
 import numpy as np
 import pytest
@@ -12,7 +11,7 @@ import redkin.analysis.forward as forward
 import redkin.analysis.monte_carlo as monte_carlo
 import redkin.analysis.trajectory as trajectory
 import redkin.analysis.workspace as workspace
-from conftest import on_backend
+from conftest import on_backend, tracemalloc_peak
 from redkin.cases.paper import paper_trajectory
 from redkin.chains import Chain, Rigid, Spherical, Universal, Prismatic, solve_leg_ik
 from redkin.chains.closed_forms import DistanceIK, with_closed_form
@@ -38,15 +37,6 @@ def test_exclusion_code_table():
 # ---------------------------------------------------------------- trajectory memory estimate
 
 
-def _peak(fn):
-    tracemalloc.start()
-    try:
-        fn()
-        return tracemalloc.get_traced_memory()[1]
-    finally:
-        tracemalloc.stop()
-
-
 @pytest.mark.parametrize("samples, runs, factor", [
     (100, 6000, 2.0),  # many runs: the per-(run, sample) term dominates (~240 B measured of 320 B)
     (20000, 1, 6.0),  # one long run: the per-sample term (80 floats per sample and strategy, generous) dominates
@@ -58,7 +48,7 @@ def test_trajectory_estimate_bounds_the_measured_peak(B, samples, runs, factor):
     t, p = paper_trajectory(window, samples=50)
     trajectory.simulate_trajectory(B, p, t, runs=20).table()  # the kernels' first load is not per sample
     t, p = paper_trajectory(window, samples=samples)
-    peak = _peak(lambda: trajectory.simulate_trajectory(B, p, t, runs=runs).table())
+    peak = tracemalloc_peak(lambda: trajectory.simulate_trajectory(B, p, t, runs=runs).table())
     est = trajectory.trajectory_bytes(B, samples, runs, len(trajectory.all_strategies(B)))
     assert peak <= est <= factor * peak, (peak, est)
 
