@@ -1,0 +1,149 @@
+"""Contracts of the I/O, design and simulation modules that the blind mutation samples of issue 20 found
+unpinned: every documented cap exactly at its boundary, every written field read back, every memory
+estimate against the measured peak, every step direction of a search."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import redkin
+import redkin.design.problem as design
+import redkin.io.bounds as bounds
+import redkin.io.trajectory_csv as rio
+from redkin.analysis.workspace import evaluate_workspace
+from redkin.design import DesignProblem, design_problem
+from redkin.io import ModelFileError, load_model, model_from_toml, model_to_toml, read_trajectory_csv
+from redkin.kernels.backend import set_backend
+
+from conftest import tracemalloc_peak
+
+SHIPPED = Path(redkin.__file__).parent / "models"
+
+
+# ----------------------------------------------------------------- io.toml_write: joint limits
+
+
+def _limited_prs_ups() -> str:
+    """3-PRS-UPS with limits on one R joint (k = 1 coordinate) and on the U joint (k = 2) of its UPS leg."""
+    lines = (SHIPPED / "3-PRS-UPS.toml").read_text().splitlines(keepends=True)
+    r, u = lines.index(next(s for s in lines if '{ type = "R"' in s)), lines.index(next(s for s in lines if '{ type = "U"' in s))
+    lines[r] = lines[r].replace("value = 0.0 }", "value = 0.0, limits = [-1.0, 1.0] }")
+    lines[u] = lines[u].replace("value = [0.0, 0.0] }", "value = [0.0, 0.0], limits = [[-1.25, 1.25], [-0.75, 0.5]] }")
+    return "".join(lines)
+
+
+def test_joint_limits_are_written_as_read_one_pair_per_coordinate():
+    """A 1-coordinate joint writes limits = [lo, hi], a 2-coordinate one [[lo, hi], [lo, hi]], a joint
+    without limits none; reading the text back gives the same (k, 2) limits in every leg."""
+    m = model_from_toml(_limited_prs_ups(), "lim.toml")
+    inf = [-np.inf, np.inf]
+    assert np.array_equal(m.legs[0].limits, [inf, [-1.0, 1.0], inf, inf, inf])
+    assert np.array_equal(m.legs[3].limits, [[-1.25, 1.25], [-0.75, 0.5], inf, inf, inf, inf])
+    text = model_to_toml(m)
+    written = [line.strip() for line in text.splitlines() if "limits =" in line]
+    assert len(written) == 2
+    assert written[0].startswith('{ type = "R"') and written[0].endswith("limits = [-1.0, 1.0] },")
+    assert written[1].startswith('{ type = "U"') and written[1].endswith("limits = [[-1.25, 1.25], [-0.75, 0.5]] },")
+    back = model_from_toml(text, "back.toml")
+    for a, b in zip(m.legs, back.legs):
+        assert (a.limits is None) == (b.limits is None)
+        if a.limits is not None:
+            assert np.array_equal(a.limits, b.limits)
+
+
+# ----------------------------------------------------------------- io.bounds: C(m, n)
+
+
+def test_counterpart_count_is_the_binomial_coefficient_at_every_n(monkeypatch):
+    """check_counterparts counts C(m, n) n-leg subsets (Eq. 26; C(m, 0) = 1, C(m, n > m) = 0), refused
+    only above MAX_COUNTERPARTS: held at a cap of 0, 1 and C(5, 2) = 10 exactly."""
+    monkeypatch.setattr(bounds, "MAX_COUNTERPARTS", 0)
+    with pytest.raises(ModelFileError, match=r"^o: legs: 3 actuated legs for n = 0 pose coordinates give 1 counterparts"):
+        bounds.check_counterparts(3, 0, "o")
+    with pytest.raises(ModelFileError, match=r"n = 3 pose coordinates give 1 counterparts"):
+        bounds.check_counterparts(3, 3, "o")
+    bounds.check_counterparts(2, 3, "o")  # no 3-leg subset of 2 legs
+    monkeypatch.setattr(bounds, "MAX_COUNTERPARTS", 1)
+    bounds.check_counterparts(3, 0, "o")
+    bounds.check_counterparts(3, 3, "o")
+    monkeypatch.setattr(bounds, "MAX_COUNTERPARTS", math.comb(5, 2))
+    bounds.check_counterparts(5, 2, "o")
+    bounds.check_counterparts(5, 3, "o")
+    with pytest.raises(ModelFileError, match=r"give 15 counterparts"):
+        bounds.check_counterparts(6, 2, "o")
+
+
+# ----------------------------------------------------------------- io.trajectory_csv: the row cap
+
+
+def test_rows_stop_being_read_exactly_past_the_cap(tmp_path, monkeypatch):
+    """The reader stops after the header + MAX_TRAJECTORY_ROWS + 1 rows (one too many is enough to
+    refuse): a broken row right after that one is never parsed; one row earlier it is."""
+    rpr = load_model("4-RPR")
+    monkeypatch.setattr(rio, "MAX_TRAJECTORY_ROWS", 3)
+    bad = "9," + "1" * 200_000 + ",0,0\n"  # longer than the csv module's field limit
+    path = tmp_path / "cap.csv"
+    path.write_text("t,x,y,gamma\n" + "".join(f"{k},0,0,0\n" for k in range(4)) + bad)
+    with pytest.raises(ModelFileError, match=r"^cap.csv: expected at most 3 waypoints$"):
+        read_trajectory_csv(path, rpr)
+    path.write_text("t,x,y,gamma\n" + "".join(f"{k},0,0,0\n" for k in range(3)) + bad)
+    with pytest.raises(ModelFileError, match=r"^cap.csv: row 5: a field longer than"):
+        read_trajectory_csv(path, rpr)
+    path.write_text("t,x,y,gamma\n" + "".join(f"{k},0,0,0\n" for k in range(3)))
+    assert read_trajectory_csv(path, rpr).t.tolist() == [0.0, 1.0, 2.0]
+
+
+# ----------------------------------------------------------------- design: memory and active constraints
+
+
+@pytest.fixture
+def numpy_backend():
+    set_backend("numpy")
+    yield
+    set_backend(None)
+
+
+def test_numpy_design_memory_estimate_is_the_documented_one_and_bounds_the_peak(numpy_backend):
+    """NumPy path: 648 B per design x grid sample for the paper family (the workspace evaluation + the
+    joint centres A, B, 2 x 3 m floats, + the tiled poses, n floats), and design_bytes bounds the
+    tracemalloc peak of lfni_maps of 100 designs (12 150 samples a design: the per-sample term dominates)."""
+    assert design.design_bytes_per_sample() == design.design_bytes_per_sample(4, 3) == 648
+    for m, n in ((4, 3), (5, 3), (6, 2)):
+        s = math.comb(m, n)
+        assert design.design_bytes_per_sample(m, n) - design.workspace_bytes_per_sample(m, n, s) == 8 * (6 * m + n)
+    problem = DesignProblem()
+    G = problem._points.shape[0]
+    problem.lfni_maps(problem.lambda0[None])
+    lams = problem.lambda0 * np.random.default_rng(0).uniform(0.95, 1.05, (100, 4))
+    peak = tracemalloc_peak(lambda: problem.lfni_maps(lams))
+    est = design.design_bytes(100, G)
+    assert est == 100 * G * 648 + design.chunk_bytes(100 * G)
+    assert peak <= est <= 2 * peak
+
+
+def _travel(model) -> float:
+    """The largest joint travel [m or rad] over the reachable grid poses of model (max_travel's quantity)."""
+    wmap = evaluate_workspace(model)
+    q = wmap.q[wmap.reachable]
+    return float((q.max(axis=0) - q.min(axis=0)).max())
+
+
+@pytest.mark.parametrize("x, limit, k, sign", [((1.0, 1.0, 1.0), 1.27, 0, 1.0), ((1.3, 1.0, 1.0), 0.85, 0, -1.0)])
+def test_the_active_constraint_names_the_step_that_breaks_it_and_its_value(x, limit, k, sign):
+    """4-RRR with max_travel = limit: the first step of 1 % of a variable's range (inside the bounds; at
+    base 1.3 = its upper bound only the step down exists) that breaks the limit is named with its sign and
+    the travel it gives, both evaluated independently here."""
+    m = load_model("4-RRR")
+    P = design_problem(m.replace(design={**m.design, "constraints": {"max_travel": limit}}))
+    x = np.array(x)
+    y = x.copy()
+    y[k] = min(max(x[k] + sign * 0.01 * (P.upper[k] - P.lower[k]), P.lower[k]), P.upper[k])
+    here, there = _travel(P.model(x)), _travel(P.model(y))
+    assert here <= limit < there
+    name = P.names[k]
+    assert P.active_constraints(x) == [f"max_travel ({here:.4g} at the optimum; {name} {'+' if sign > 0 else '-'} "
+                                       f"1 % of its range gives {there:.4g}, limit {limit:g})"]
