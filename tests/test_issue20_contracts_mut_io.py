@@ -147,3 +147,55 @@ def test_the_active_constraint_names_the_step_that_breaks_it_and_its_value(x, li
     name = P.names[k]
     assert P.active_constraints(x) == [f"max_travel ({here:.4g} at the optimum; {name} {'+' if sign > 0 else '-'} "
                                        f"1 % of its range gives {there:.4g}, limit {limit:g})"]
+
+
+# ----------------------------------------------------------------- explore.samplers
+
+
+def test_grid_counts_caps_exactly_at_their_bounds():
+    """Each count in 1..10**6, their product at most MAX_DESIGNS = 10**8 (both accepted exactly at the
+    bound, refused one above); name=count pairs leave the other variables at 1."""
+    from redkin.errors import InputError
+    from redkin.explore import samplers
+
+    names = ("a", "b", "c")
+    assert samplers.MAX_DESIGNS == 10**8
+    assert samplers.grid_counts("10000,10000,1", names) == (10_000, 10_000, 1)
+    assert samplers.grid_counts([100, 1000, 1000], names) == (100, 1000, 1000)
+    with pytest.raises(InputError, match=r"^grid: 10000 x 10001 x 1 = 1e\+08 designs, more than 1e\+08"):
+        samplers.grid_counts("10000,10001,1", names)
+    assert samplers.grid_counts("b=1000000", names) == (1, 10**6, 1)
+    assert samplers.grid_counts(3, names) == samplers.grid_counts("3", names) == (3, 3, 3)
+    for bad in ("b=1000001", "0", "1,2", "d=2", [1, 2, 3, 4]):
+        with pytest.raises(InputError):
+            samplers.grid_counts(bad, names)
+
+
+def test_grid_and_random_designs_are_the_independent_constructions():
+    """grid: itertools.product of np.linspace axes, the last variable fastest, a count of 1 the default;
+    random: lower + Generator(seed).random((D, k)) (upper - lower); sobol: scipy's scrambled Sobol'
+    points of the same seed, scaled; every point within the bounds."""
+    import itertools
+    import warnings
+
+    from scipy.stats import qmc
+
+    from redkin.explore import samplers
+
+    lo, hi, d = np.array([0.5, -1.0, 2.0]), np.array([1.5, 1.0, 4.0]), np.array([1.0, 0.25, 3.0])
+    got = samplers.grid_designs(lo, hi, d, (3, 1, 2))
+    want = list(itertools.product(np.linspace(0.5, 1.5, 3), [0.25], np.linspace(2.0, 4.0, 2)))
+    assert np.array_equal(got, np.array(want))
+    r = samplers.sample_designs("random", 7, lo, hi, 11)
+    assert np.array_equal(r, lo + np.random.default_rng(11).random((7, 3)) * (hi - lo))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        u = qmc.Sobol(3, scramble=True, rng=np.random.default_rng(11)).random(5)
+    s = samplers.sample_designs("sobol", 5, lo, hi, 11)
+    assert np.array_equal(s, lo + u * (hi - lo)) and ((s >= lo) & (s <= hi)).all()
+    assert samplers.sample_designs("random", 1, lo, hi, 0).shape == (1, 3)
+    from redkin.errors import InputError
+
+    for bad in (("grid", 3), ("random", 0), ("random", 10**8 + 1)):
+        with pytest.raises(InputError):
+            samplers.sample_designs(bad[0], bad[1], lo, hi, 0)
