@@ -199,3 +199,43 @@ def test_grid_and_random_designs_are_the_independent_constructions():
     for bad in (("grid", 3), ("random", 0), ("random", 10**8 + 1)):
         with pytest.raises(InputError):
             samplers.sample_designs(bad[0], bad[1], lo, hi, 0)
+
+
+# ----------------------------------------------------------------- explore.batched: values from a map
+
+
+def _brute_gfni(L: np.ndarray, grid, window) -> tuple[float, list, list]:
+    """GFNI (Eq. 29) by brute force: the least, over every window position, of the largest LFNI in it."""
+    import itertools
+
+    best, arg = np.inf, None
+    for s in itertools.product(*(range(n - k + 1) for n, k in zip(L.shape, window))):
+        v = L[tuple(slice(a, a + k) for a, k in zip(s, window))].max()
+        if v < best:
+            best, arg = v, s
+    return best, [grid.axes[d][arg[d]] for d in range(L.ndim)], [grid.axes[d][arg[d] + window[d] - 1] for d in range(L.ndim)]
+
+
+@pytest.mark.parametrize("rows_out, status", [(2, 1), (0, 0)])
+def test_map_values_are_the_brute_force_statistics_of_the_map(rows_out, status):
+    """map_values of an LFNI map of 4-RRR's grid (9 x 9 x 13, window 3 x 3 x 3): GFNI and its window by
+    brute force, reach = the finite fraction, mean and largest LFNI over the finite samples, the verdict
+    INFEASIBLE (min_reachable 0.9 broken: 7 of 9 x-rows reachable) or OK (all but one sample reachable)."""
+    from redkin.explore.batched import map_values
+
+    P = design_problem(load_model("4-RRR"))
+    L = np.random.default_rng(3).uniform(0.5, 2.0, P.grid.shape)
+    L[:rows_out] = np.inf
+    L[-1, -1, -1] = np.inf
+    gfni, lower, upper = _brute_gfni(L, P.grid, P.window_samples)
+    finite = L[np.isfinite(L)]
+    values, lo, hi, code, reason = map_values(P, L.ravel(), ("gfni", "reach", "mean_lfni", "max_lfni"))
+    assert values["gfni"] == gfni and np.allclose(lo, lower) and np.allclose(hi, upper)
+    assert values["reach"] == pytest.approx(finite.size / L.size, abs=1e-15)
+    assert values["mean_lfni"] == pytest.approx(finite.mean(), rel=1e-14)
+    assert values["max_lfni"] == finite.max()
+    assert code == status
+    assert reason == ("" if status == 0 else f"reach {finite.size / L.size:.6g} < 0.9 (min_reachable)")
+    assert set(map_values(P, L.ravel(), ("gfni", "reach"))[0]) == {"gfni", "reach"}
+    empty = map_values(P, np.full(L.size, np.inf), ("reach", "mean_lfni", "max_lfni"))[0]
+    assert empty == {"reach": 0.0, "mean_lfni": np.inf, "max_lfni": np.inf}
