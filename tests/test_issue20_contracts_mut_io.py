@@ -239,3 +239,36 @@ def test_map_values_are_the_brute_force_statistics_of_the_map(rows_out, status):
     assert set(map_values(P, L.ravel(), ("gfni", "reach"))[0]) == {"gfni", "reach"}
     empty = map_values(P, np.full(L.size, np.inf), ("reach", "mean_lfni", "max_lfni"))[0]
     assert empty == {"reach": 0.0, "mean_lfni": np.inf, "max_lfni": np.inf}
+
+
+# ----------------------------------------------------------------- mode_comparison: every row
+
+
+def test_mode_comparison_rows_are_the_independent_linear_estimates_and_their_monte_carlo():
+    """Model A, its paper window, 12 poses x 100 uniform draws of +-0.1 mm (sigma = 1e-4 / sqrt 3 m):
+    the predicted lengths are the rms over the poses of LFNI sigma (best hybrid, Eq. 26) and of
+    ||J_t J_b^+ Theta||_F sigma (all-position), the predicted all-position rotation of ||J_w J_b^+ Theta||_F
+    sigma (indices.all_position_indices, computed here); the simulated rms lengths agree with them
+    within 10 % (linear regime); every reduction is 100 (1 - all / best) of its row."""
+    from redkin.analysis.indices import all_position_indices
+    from redkin.analysis.mode_comparison import ALL_POSITION, BEST_HYBRID, compare_modes
+
+    A = load_model("A")
+    lo, hi = (np.asarray(w, float) for w in A.windows["paper"])
+    c = compare_modes(A, (lo, hi), 12, 100, seed=4)
+    assert c.poses.shape == (12, 3) and c.excluded == {} and c.n_requested == 12 and c.seed == 4 and c.note == ""
+    assert ((c.poses >= lo) & (c.poses <= hi)).all()
+    sigma = 1e-4 / np.sqrt(3.0)
+    ap = all_position_indices(A, c.poses)
+    rms = lambda x: float(np.sqrt(np.mean(np.square(x))))  # noqa: E731
+    best, every = c.rows[BEST_HYBRID], c.rows[ALL_POSITION]
+    assert best["predicted_length"] == pytest.approx(rms(ap.lfni * sigma), rel=1e-9)
+    assert every["predicted_length"] == pytest.approx(rms(ap.all_position * sigma), rel=1e-9)
+    assert every["predicted_rotation"] == pytest.approx(rms(ap.all_position_R * sigma), rel=1e-9)
+    for row in (best, every):
+        assert row["rms_length"] == pytest.approx(row["predicted_length"], rel=0.1)
+        assert row["rms_rotation"] == pytest.approx(row["predicted_rotation"], rel=0.1)
+    assert set(c.reduction_pct) == set(best)
+    for k, v in c.reduction_pct.items():
+        assert v == pytest.approx(100.0 * (1.0 - every[k] / best[k]), rel=1e-12)
+    assert c.reduction_pct["predicted_length"] > 20.0  # redundancy pays on model A
