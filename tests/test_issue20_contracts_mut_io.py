@@ -272,3 +272,50 @@ def test_mode_comparison_rows_are_the_independent_linear_estimates_and_their_mon
     for k, v in c.reduction_pct.items():
         assert v == pytest.approx(100.0 * (1.0 - every[k] / best[k]), rel=1e-12)
     assert c.reduction_pct["predicted_length"] > 20.0  # redundancy pays on model A
+
+
+# ----------------------------------------------------------------- trajectory: the table's statistics
+
+
+def test_trajectory_table_is_the_numpy_statistics_of_its_errors():
+    """TrajectoryResult.table() of hand-made errors (S, R, T, 3) with NaN samples (and one run of one
+    strategy entirely NaN): per strategy the mean over runs of the rms over time of e_x, e_y, e_z and
+    |e|, the mean |e| over every finite sample, the standard error std(ddof=1) / sqrt(runs) of the
+    per-run rms |e|, and the valid sample count; computed here with nan-aware numpy."""
+    import dataclasses
+
+    from redkin.analysis.trajectory import simulate_trajectory
+    from redkin.cases.paper import paper_strategies, paper_trajectory
+
+    B = load_model("B")
+    t, p = paper_trajectory(B.windows["paper"], 11)
+    res = simulate_trajectory(B, p, t, paper_strategies(B), runs=2, seed=1)
+    S, R, T = len(res.strategies), 5, p.shape[0]
+    e = np.random.default_rng(9).normal(0.0, 1e-4, (S, R, T, 3))
+    e[:, :, 3] = np.nan  # a sample no strategy solved
+    e[0, 2] = np.nan  # a whole run of strategy 0
+    valid = np.ones((S, T), bool)
+    valid[:, 3] = False
+    valid[1, :5] = False
+    table = dataclasses.replace(res, errors=e, valid=valid, runs=R).table()
+    assert [row["strategy"] for row in table] == [s.name for s in res.strategies]
+    for k, row in enumerate(table):
+        ek = e[k]
+        runs = [r for r in range(R) if np.isfinite(ek[r]).any()]
+        per_run = np.array([np.sqrt(np.nanmean(np.concatenate((ek[r] ** 2, (ek[r] ** 2).sum(-1, keepdims=True)), -1), axis=0))
+                            for r in runs])  # (runs, 4)
+        for c, name in enumerate(("rms_x", "rms_y", "rms_z", "rms_length")):
+            assert row[name] == pytest.approx(per_run[:, c].mean(), rel=1e-12)
+        lengths = np.linalg.norm(ek, axis=-1)
+        assert row["mean_length"] == pytest.approx(np.nanmean(lengths), rel=1e-12)
+        assert row["se_rms_length"] == pytest.approx(per_run[:, 3].std(ddof=1) / np.sqrt(len(runs)), rel=1e-12)
+        assert row["valid_samples"] == valid[k].sum()
+    one = dataclasses.replace(res, errors=e[:, :1], valid=valid, runs=1).table()
+    assert all(np.isnan(row["se_rms_length"]) for row in one)
+    two = dataclasses.replace(res, errors=e[:, :2], valid=valid, runs=2).table()
+    assert all(np.isfinite(row["se_rms_length"]) and row["se_rms_length"] > 0 for row in two)
+    none = dataclasses.replace(res, errors=np.full_like(e, np.nan), valid=np.zeros_like(valid), runs=R).table()
+    assert all(np.isnan(row[c]) for row in none for c in ("rms_x", "rms_length", "mean_length", "se_rms_length"))
+    assert all(row["valid_samples"] == 0 for row in none)
+    unused = dataclasses.replace(res, errors=e, valid=np.zeros_like(valid), runs=R).table()  # no valid sample
+    assert all(np.isnan(row[c]) for row in unused for c in ("rms_x", "rms_z", "rms_length", "mean_length"))
