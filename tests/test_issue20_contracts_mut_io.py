@@ -319,3 +319,55 @@ def test_trajectory_table_is_the_numpy_statistics_of_its_errors():
     assert all(row["valid_samples"] == 0 for row in none)
     unused = dataclasses.replace(res, errors=e, valid=np.zeros_like(valid), runs=R).table()  # no valid sample
     assert all(np.isnan(row[c]) for row in unused for c in ("rms_x", "rms_z", "rms_length", "mean_length"))
+
+
+# ----------------------------------------------------------------- joint_errors: forms, draws, streams
+
+
+def test_error_model_forms_scales_and_draws():
+    """The --errors forms (a bare length, one bound per unit, one per actuator, with unit factors);
+    actuator_std = bound / sqrt 3 (uniform) or sigma (normal); draw = bound theta u with u of a
+    Generator of the same seed (uniform on [-1, 1] or standard normal)."""
+    from redkin.analysis.joint_errors import JointErrorModel
+    from redkin.errors import InputError
+
+    assert JointErrorModel.parse("uniform:1e-4") == JointErrorModel("uniform", 1e-4)
+    both = JointErrorModel.parse("normal:0.1mm,2mrad")
+    assert (both.kind, both.per_actuator) == ("normal", None)
+    assert both.scale == pytest.approx(1e-4, rel=1e-15) and both.angle_scale == pytest.approx(2e-3, rel=1e-15)
+    per = JointErrorModel.parse("uniform:1e-4,3um,2deg")
+    assert [u for _, u in per.per_actuator] == ["m", "m", "rad"] and per.scale is None
+    assert np.allclose([v for v, _ in per.per_actuator], [1e-4, 3e-6, 2 * np.pi / 180], rtol=1e-15, atol=0)
+    for bad in ("uniform:", "uniform:1e-4xx", "uniform:-1", "uniform:0", "cauchy:1e-4", "uniform:abc"):
+        with pytest.raises(InputError):
+            JointErrorModel.parse(bad)
+    A = load_model("A")
+    uni, nor = JointErrorModel("uniform", 2e-4), JointErrorModel("normal", 2e-4)
+    assert np.array_equal(uni.actuator_scales(A), np.full(A.m, 2e-4))
+    assert np.allclose(uni.actuator_std(A), 2e-4 / np.sqrt(3.0), rtol=1e-15) and np.array_equal(nor.actuator_std(A), np.full(A.m, 2e-4))
+    assert uni.unit_std == pytest.approx(2e-4 / np.sqrt(3.0), rel=1e-15) and nor.unit_std == 2e-4
+    theta = np.asarray(A.theta, float)
+    got = uni.draw(A, np.random.default_rng(5), (4, 3))
+    assert got.shape == (4, 3, A.m)
+    assert np.array_equal(got, 2e-4 * theta * np.random.default_rng(5).uniform(-1.0, 1.0, (4, 3, A.m)))
+    assert np.array_equal(nor.draw(A, np.random.default_rng(5), (2,)), 2e-4 * theta * np.random.default_rng(5).standard_normal((2, A.m)))
+    assert np.abs(got).max() <= 2e-4 * theta.max()
+    with pytest.raises(InputError):
+        JointErrorModel("uniform", None, 1e-3).actuator_scales(A)  # a length actuator with only an angle bound
+    assert uni.describe() == "uniform on [-0.2, 0.2] mm" and nor.describe(A) == "normal, sigma 0.2 mm (P actuators)"
+
+
+def test_streamed_errors_are_the_one_draw_number_for_number():
+    """StreamedErrors.rows over consecutive blocks (two of them empty, one before any pose) = draw(model, rng, (N, D))[at][..., legs]."""
+    from redkin.analysis.joint_errors import JointErrorModel, StreamedErrors
+
+    A = load_model("A")
+    errors = JointErrorModel("uniform", 1e-4)
+    at, legs = np.array([1, 4, 5, 9]), (0, 2)
+    whole = errors.draw(A, np.random.default_rng(8), (11, 3))[at][..., list(legs)]
+    s = StreamedErrors(errors, A, np.random.default_rng(8), 11, 3, at, legs)
+    assert s.shape == (4, 3, 2)
+    parts = [s.rows(0, 0), s.rows(0, 1), s.rows(1, 1), s.rows(1, 3), s.rows(3, 4)]
+    assert [p.shape[0] for p in parts] == [0, 1, 0, 2, 1]
+    assert np.array_equal(np.concatenate(parts), whole)
+    assert s.done == 10
