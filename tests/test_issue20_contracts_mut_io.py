@@ -371,3 +371,42 @@ def test_streamed_errors_are_the_one_draw_number_for_number():
     assert [p.shape[0] for p in parts] == [0, 1, 0, 2, 1]
     assert np.array_equal(np.concatenate(parts), whole)
     assert s.done == 10
+
+
+# ----------------------------------------------------------------- explore.objectives: one design's values
+
+
+def test_design_values_are_the_independent_statistics_of_the_design_workspace():
+    """Every value of one 4-RRR design (per-design path): GFNI by brute force over its LFNI map (and its window's largest LFNI), reach,
+    mean and largest LFNI and travel over the reachable samples, all_position and its gain as means of
+    indices.all_position_indices over the reachable samples; a wrong-sized or non-finite x is FAILED."""
+    from redkin.analysis.indices import all_position_indices
+    from redkin.explore import objectives as obj
+
+    m = load_model("4-RRR")
+    P = design_problem(m.replace(design={**m.design, "constraints": {"min_reachable": 0.5, "max_travel": 10.0}}))
+    names = obj.value_names(("gfni", "mean_lfni", "all_position", "all_position_gain"), P.constraints)
+    assert names == ("gfni", "mean_lfni", "all_position", "all_position_gain", "reach", "travel")
+    names += ("max_lfni",)
+    x = np.array([1.1, 1.0, 0.9])
+    values, lo, hi, status, reason = obj.design_values(P, x, None, names)
+    wmap = evaluate_workspace(P.model(x))
+    L, ok = wmap.lfni.reshape(P.grid.shape), wmap.reachable
+    gfni = _brute_gfni(L, P.grid, P.window_samples)[0]
+    assert values["gfni"] == pytest.approx(gfni, rel=1e-12)
+    pts = P.grid.points()  # the window returned: a box of window samples whose largest LFNI is GFNI (ties allowed)
+    box = ((pts >= lo - 1e-12) & (pts <= hi + 1e-12)).all(axis=-1)
+    assert box.sum() == np.prod(P.window_samples) and L[box].max() == pytest.approx(gfni, rel=1e-12)
+    assert values["reach"] == pytest.approx(ok.mean(), abs=1e-15)
+    assert values["mean_lfni"] == pytest.approx(wmap.lfni[ok].mean(), rel=1e-12)
+    assert values["max_lfni"] == pytest.approx(wmap.lfni[ok].max(), rel=1e-12)
+    assert values["travel"] == pytest.approx(_travel(P.model(x)), rel=1e-12)
+    ap = all_position_indices(P.model(x), P.grid.points())
+    assert values["all_position"] == pytest.approx(ap.all_position.reshape(-1)[ok.reshape(-1)].mean(), rel=1e-12)
+    gain_ok = ok.reshape(-1) & np.isfinite(ap.gain.reshape(-1))
+    assert values["all_position_gain"] == pytest.approx(ap.gain.reshape(-1)[gain_ok].mean(), rel=1e-12)
+    assert (status, reason) == (obj.OK, "")
+    for bad in (x[:2], np.array([1.1, np.nan, 0.9])):
+        v, lo, hi, status, reason = obj.design_values(P, bad, None, names)
+        assert status == obj.FAILED and reason.startswith("geometry refused: design: expected 3 finite values")
+        assert all(np.isinf(v[k]) for k in names) and np.isnan(lo).all() and np.isnan(hi).all()
