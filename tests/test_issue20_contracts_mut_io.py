@@ -410,3 +410,49 @@ def test_design_values_are_the_independent_statistics_of_the_design_workspace():
         v, lo, hi, status, reason = obj.design_values(P, bad, None, names)
         assert status == obj.FAILED and reason.startswith("geometry refused: design: expected 3 finite values")
         assert all(np.isinf(v[k]) for k in names) and np.isnan(lo).all() and np.isnan(hi).all()
+
+
+# ----------------------------------------------------------------- monte_carlo: summary and rotation vector
+
+
+def test_workspace_simulation_summary_is_the_numpy_statistics():
+    """summary() of hand-made per-pose rms, predictions and raw errors (one raw sample NaN, left out):
+    min / mean / max over poses of each column, and of |e_x|, |e_y|, |e_z|, |e| over the finite samples;
+    mode and exclusion_text from the force legs and the counts."""
+    import dataclasses
+
+    from redkin.analysis.monte_carlo import simulate_workspace
+
+    A = load_model("A")
+    sim = simulate_workspace(A, A.windows["paper"], 4, 3, seed=2)
+    rng = np.random.default_rng(1)
+    rms, pred, e = rng.uniform(0, 1, (6, 4)), rng.uniform(0, 1, (6, 4)), rng.normal(0, 1, (6, 5, 3))
+    e[2, 1, 0] = np.nan
+    s = dataclasses.replace(sim, rms=rms, predicted=pred, errors=e).summary()
+    keys = ("x", "y", "z", "length")
+    raw = np.concatenate((np.abs(e), np.linalg.norm(e, axis=-1, keepdims=True)), -1).reshape(-1, 4)
+    raw = np.delete(raw, 5 * 2 + 1, axis=0)
+    for name, X in (("per_pose_rms", rms), ("raw_samples", raw), ("predicted_rms", pred)):
+        for stat, f in (("min", np.min), ("mean", np.mean), ("max", np.max)):
+            assert s[name][stat] == pytest.approx(dict(zip(keys, f(X, axis=0))), rel=1e-14)
+    assert sim.mode == ("hybrid" if sim.force_legs else "all-position")
+    assert dataclasses.replace(sim, force_legs=(1,)).mode == "hybrid" and dataclasses.replace(sim, force_legs=()).mode == "all-position"
+    text = dataclasses.replace(sim, n_requested=9, excluded={"stroke limit violated": 5}).exclusion_text()
+    assert text == f"9 poses drawn, {sim.n_valid} in the statistics; excluded: 5 stroke limit violated"
+    assert dataclasses.replace(sim, n_requested=9, excluded={}).exclusion_text() == f"9 poses drawn, {sim.n_valid} in the statistics"
+
+
+def test_rotation_vector_is_scipys_rotvec():
+    """rotation_vector of random rotations (angles up to 3 rad), of tiny ones (1e-9 rad) and of the
+    identity equals scipy's Rotation.as_rotvec, for any leading shape."""
+    from scipy.spatial.transform import Rotation
+
+    from redkin.analysis.monte_carlo import rotation_vector
+
+    rng = np.random.default_rng(4)
+    axes = rng.normal(size=(20, 3))
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    rv = axes * np.concatenate((rng.uniform(0.0, 3.0, 17), [1e-9, 1e-12, 0.0]))[:, None]
+    R = Rotation.from_rotvec(rv).as_matrix()
+    np.testing.assert_allclose(rotation_vector(R), Rotation.from_matrix(R).as_rotvec(), rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(rotation_vector(R[:4].reshape(2, 2, 3, 3)), rv[:4].reshape(2, 2, 3), rtol=1e-9, atol=1e-15)
