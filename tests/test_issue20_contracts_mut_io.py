@@ -443,7 +443,7 @@ def test_workspace_simulation_summary_is_the_numpy_statistics():
 
 
 def test_rotation_vector_is_scipys_rotvec():
-    """rotation_vector of random rotations (angles up to 3 rad), of tiny ones (1e-9 rad) and of the
+    """rotation_vector of random rotations (angles up to 3 rad), of tiny ones (1e-9 and 1e-298 rad) and of the
     identity equals scipy's Rotation.as_rotvec, for any leading shape."""
     from scipy.spatial.transform import Rotation
 
@@ -452,7 +452,8 @@ def test_rotation_vector_is_scipys_rotvec():
     rng = np.random.default_rng(4)
     axes = rng.normal(size=(20, 3))
     axes /= np.linalg.norm(axes, axis=1, keepdims=True)
-    rv = axes * np.concatenate((rng.uniform(0.0, 3.0, 17), [1e-9, 1e-12, 0.0]))[:, None]
+    rv = axes * np.concatenate((rng.uniform(0.0, 3.0, 17), [1e-9, 1e-298, 0.0]))[:, None]
     R = Rotation.from_rotvec(rv).as_matrix()
     np.testing.assert_allclose(rotation_vector(R), Rotation.from_matrix(R).as_rotvec(), rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(rotation_vector(R[17:19]), rv[17:19], rtol=1e-9, atol=0)  # tiny angles: relative
     np.testing.assert_allclose(rotation_vector(R[:4].reshape(2, 2, 3, 3)), rv[:4].reshape(2, 2, 3), rtol=1e-9, atol=1e-15)
