@@ -457,3 +457,54 @@ def test_rotation_vector_is_scipys_rotvec():
     np.testing.assert_allclose(rotation_vector(R), Rotation.from_matrix(R).as_rotvec(), rtol=1e-9, atol=1e-15)
     np.testing.assert_allclose(rotation_vector(R[17:19]), rv[17:19], rtol=1e-9, atol=0)  # tiny angles: relative
     np.testing.assert_allclose(rotation_vector(R[:4].reshape(2, 2, 3, 3)), rv[:4].reshape(2, 2, 3), rtol=1e-9, atol=1e-15)
+
+
+# ----------------------------------------------------------------- io.bounds: every cap at n and n + 1
+
+
+def _nested(d: int) -> dict:
+    """d tables nested in one another (the document itself the first)."""
+    doc = {"a": 1}
+    for _ in range(d - 1):
+        doc = {"a": doc}
+    return doc
+
+
+def test_every_model_file_cap_holds_exactly_at_its_bound(tmp_path):
+    """Text: MAX_FILE_BYTES characters, a dotted key of MAX_KEY_PARTS parts, MAX_KEYS table headers are
+    accepted, one more refused; parsed: MAX_DEPTH nested tables, MAX_KEYS keys, MAX_LEGS legs,
+    MAX_JOINTS joints (a list or a letter string) likewise; a file of MAX_FILE_BYTES bytes is read, one
+    byte more refused before reading."""
+    B = bounds
+    assert (B.MAX_FILE_BYTES, B.MAX_KEY_PARTS, B.MAX_KEYS, B.MAX_DEPTH, B.MAX_LEGS, B.MAX_JOINTS) == (1024**2, 8, 10_000, 16, 64, 32)
+    B.check_text_bounds("#" * B.MAX_FILE_BYTES, "t")
+    with pytest.raises(ModelFileError, match=r"^t: 1048577 characters: a model file is at most 1048576"):
+        B.check_text_bounds("#" * (B.MAX_FILE_BYTES + 1), "t")
+    B.check_text_bounds("x = 1\n" + ".".join(["a"] * 8) + " = 1\n[" + ".".join(["b"] * 8) + "]\n", "t")
+    with pytest.raises(ModelFileError, match=r"^t: line 2: a dotted key of more than 8 parts"):
+        B.check_text_bounds("x = 1\n" + ".".join(["a"] * 9) + " = 1\n", "t")
+    with pytest.raises(ModelFileError, match=r"^t: line 3: a dotted key of more than 8 parts"):
+        B.check_text_bounds("x = 1\n\n[[" + ".".join(["b"] * 9) + "]]\n", "t")
+    B.check_text_bounds("".join(f"[t{i}]\n" for i in range(B.MAX_KEYS)), "t")
+    with pytest.raises(ModelFileError, match=r"^t: 10001 table headers: at most 10000"):
+        B.check_text_bounds("".join(f"[t{i}]\n" for i in range(B.MAX_KEYS + 1)), "t")
+    B.check_document_bounds(_nested(B.MAX_DEPTH), "d")
+    with pytest.raises(ModelFileError, match=r"^d: tables and arrays nested more than 16 deep"):
+        B.check_document_bounds(_nested(B.MAX_DEPTH + 1), "d")
+    B.check_document_bounds({f"k{i}": 1 for i in range(B.MAX_KEYS)}, "d")
+    with pytest.raises(ModelFileError, match=r"^d: .*10000"):
+        B.check_document_bounds({f"k{i}": 1 for i in range(B.MAX_KEYS + 1)}, "d")
+    B.check_document_bounds({"legs": [{} for _ in range(B.MAX_LEGS)]}, "d")
+    with pytest.raises(ModelFileError, match=r"^d: legs: 65 legs: at most 64 in a model file$"):
+        B.check_document_bounds({"legs": [{} for _ in range(B.MAX_LEGS + 1)]}, "d")
+    for joints in ([0] * B.MAX_JOINTS, "R" * B.MAX_JOINTS):
+        B.check_document_bounds({"legs": [{}, {"joints": joints}]}, "d")
+    for joints in ([0] * (B.MAX_JOINTS + 1), "R" * (B.MAX_JOINTS + 1)):
+        with pytest.raises(ModelFileError, match=r"^d: legs\[2\]\.joints: 33 joints: at most 32 in a leg$"):
+            B.check_document_bounds({"legs": [{}, {"joints": joints}]}, "d")
+    path = tmp_path / "big.toml"
+    path.write_bytes(b"#" * B.MAX_FILE_BYTES)
+    assert len(B.read_model_bytes(str(path))) == B.MAX_FILE_BYTES
+    path.write_bytes(b"#" * (B.MAX_FILE_BYTES + 1))
+    with pytest.raises(ModelFileError, match=r"big.toml: 1048577 bytes: a model file is at most 1048576 bytes"):
+        B.read_model_bytes(str(path))
