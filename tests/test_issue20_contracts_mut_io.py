@@ -508,3 +508,33 @@ def test_every_model_file_cap_holds_exactly_at_its_bound(tmp_path):
     path.write_bytes(b"#" * (B.MAX_FILE_BYTES + 1))
     with pytest.raises(ModelFileError, match=r"big.toml: 1048577 bytes: a model file is at most 1048576 bytes"):
         B.read_model_bytes(str(path))
+
+
+# ----------------------------------------------------------------- control: the choice set and its summary
+
+
+def test_control_mode_map_choice_set_recommendation_ties_and_summary():
+    """A hand-made map of 4 subsets on 6 samples (region: 5 of them): S_c = the subsets of positive
+    frequency, recommended = the most frequent (both of a tie; none when nothing counts), tied samples
+    = region samples where more than one subset attains the minimum; the summary writes legs from 1."""
+    from redkin.analysis.control import CRITERIA, ControlModeMap
+    from redkin.errors import InputError
+
+    force = ((3,), (0,), (2,), (1,))
+    attains = np.array([[1, 0, 0, 0], [1, 1, 0, 0], [0, 1, 0, 0], [0, 0, 0, 1], [1, 1, 0, 1], [0, 0, 1, 1]], bool)
+    region = np.array([1, 1, 1, 1, 1, 0], bool)
+    freq = attains[region].sum(axis=0)  # (3, 3, 0, 2)
+    zero = np.zeros(4, int)
+    cm = ControlModeMap(None, force, ((0, 1, 2),) * 4, {c: attains for c in CRITERIA}, {c: None for c in CRITERIA},
+                        {"E": freq, "EX": np.array([0, 2, 2, 5]), "EY": zero, "EZ": np.array([0, 0, 1, 0])}, region)
+    assert cm.choice_set("E") == [(0,), (1,), (3,)] and cm.recommended("E") == [(0,), (3,)]
+    assert cm.recommended("EX") == [(1,)] and cm.choice_set("EX") == [(0,), (1,), (2,)]
+    assert cm.choice_set("EY") == [] and cm.recommended("EY") == [] and cm.recommended("EZ") == [(2,)]
+    assert cm.ties("E") == 2  # samples 2 and 5 (sample 6 has two but lies outside the region)
+    s = cm.summary()
+    assert s["samples"] == 5
+    assert s["E"] == {"frequency": {"1": 3, "2": 2, "3": 0, "4": 3}, "choice_set": [[1], [2], [4]],
+                      "recommended": [[1], [4]], "tied_samples": 2}
+    assert s["EX"]["recommended"] == [[2]] and s["EY"]["recommended"] == [] and s["EY"]["choice_set"] == []
+    with pytest.raises(InputError):
+        cm.choice_set("EW")
