@@ -538,3 +538,34 @@ def test_control_mode_map_choice_set_recommendation_ties_and_summary():
     assert s["EX"]["recommended"] == [[2]] and s["EY"]["recommended"] == [] and s["EY"]["choice_set"] == []
     with pytest.raises(InputError):
         cm.choice_set("EW")
+
+
+def test_control_modes_are_the_minimisers_of_the_workspace_values_in_the_window():
+    """control_modes of model A on a coarse grid with a window: region = reachable and inside the
+    window; per criterion attains = the subsets within 1e-12 (relative) of the least value there, the
+    frequency their counts over the region, choice the minimiser whose force leg is lowest (-1 outside)."""
+    from redkin.analysis.control import control_modes
+    from redkin.analysis.indices import force_legs
+    from redkin.analysis.workspace import PoseGrid
+
+    A = load_model("A")
+    lo, hi = np.asarray(A.workspace.lower, float), np.asarray(A.workspace.upper, float)
+    grid = PoseGrid(lo, hi, (hi - lo) / 4)
+    window = (lo + (hi - lo) / 4, hi)
+    cm = control_modes(A, grid, window)
+    wmap = evaluate_workspace(A, grid)
+    ev = wmap.evaluation
+    pts = wmap.grid.points()
+    inside = ((pts >= window[0] - 1e-9) & (pts <= window[1] + 1e-9)).all(axis=-1)
+    region = ev.reachable & inside
+    assert np.array_equal(cm.region, region) and 0 < region.sum() < region.size
+    force = force_legs(ev.subsets, A.m)
+    for name, V in (("E", ev.E), ("EX", ev.E_dir[..., 0]), ("EY", ev.E_dir[..., 1]), ("EZ", ev.E_dir[..., 2])):
+        least = V.min(axis=-1, keepdims=True)
+        att = (V <= least + 1e-12 * np.abs(least)) & region[..., None]
+        assert np.array_equal(cm.attains[name], att)
+        assert np.array_equal(cm.frequency[name], att[region].sum(axis=0))
+        lowest = np.full(region.shape, -1)
+        for idx in zip(*np.nonzero(region)):
+            lowest[idx] = min(np.flatnonzero(att[idx]), key=lambda k: force[k])
+        assert np.array_equal(cm.choice[name], lowest)
