@@ -19,6 +19,8 @@ from redkin.design import DesignProblem, design_problem
 from redkin.io import ModelFileError, load_model, model_from_toml, model_to_toml, read_trajectory_csv
 from redkin.kernels.backend import set_backend
 
+from dataclasses import replace as dataclass_replace
+
 from conftest import tracemalloc_peak
 
 SHIPPED = Path(redkin.__file__).parent / "models"
@@ -569,3 +571,40 @@ def test_control_modes_are_the_minimisers_of_the_workspace_values_in_the_window(
         for idx in zip(*np.nonzero(region)):
             lowest[idx] = min(np.flatnonzero(att[idx]), key=lambda k: force[k])
         assert np.array_equal(cm.choice[name], lowest)
+
+
+def test_trajectory_schedule_switches_fixed_chain_and_summary_of_a_hand_made_schedule():
+    """A hand-made schedule of 6 samples and 3 counterparts (sample 3 unreachable): switches skip the
+    unreachable sample, the fixed chain has the least worst value over the reachable samples (criterion EY:
+    the middle column of E_dir), the schedule's worst is the largest chosen value; legs from 1 in summary."""
+    from redkin.analysis.control import TrajectorySchedule
+
+    E_dir = np.zeros((6, 3, 3))
+    EY = np.array([[1.0, 2.0, 3.0], [2.0, 1.0, 3.0], [9.0, 9.0, 9.0], [2.5, 1.5, 2.0], [4.0, 5.0, 1.0], [1.8, 1.9, 2.5]])
+    E_dir[..., 1] = EY
+    E_dir[..., 0] = -1.0  # never the criterion
+    reachable = np.array([1, 1, 0, 1, 1, 1], bool)
+    choice = np.array([0, 1, -1, 1, 2, 0])
+    force = ((2,), (0,), (1,))  # chain order: subsets 1, 2, 0
+    sch = TrajectorySchedule("M", ("x", "y", "z"), ("m",) * 3, np.arange(6.0) * 0.5, np.zeros((6, 3)),
+                             ((0, 1), (1, 2), (0, 2)), force, "EY", np.zeros((6, 3)), E_dir, np.zeros(6),
+                             reachable, np.array([""] * 6), choice)
+    assert sch.redundant and np.array_equal(sch.values, EY) and sch.chain_order() == [1, 2, 0]
+    assert sch.switches() == [{"sample": 1, "time": 0.5, "from": [2], "to": [0]},
+                              {"sample": 4, "time": 2.0, "from": [0], "to": [1]},
+                              {"sample": 5, "time": 2.5, "from": [1], "to": [2]}]
+    assert np.array_equal(sch.fixed_worst(), EY[reachable].max(axis=0))  # (4, 5, 3)
+    assert sch.fixed() == 2 and sch.schedule_worst() == 1.8  # chosen values 1, 1, 1.5, 1, 1.8
+    assert sch.chosen_legs() == [[2], [0], [], [0], [1], [2]]
+    s = sch.summary()
+    assert (s["samples"], s["reachable_samples"], s["unreachable_samples"]) == (6, 5, 1)
+    assert s["switches"][0] == {"sample": 1, "time": 0.5, "from": [3], "to": [1]}
+    assert s["fixed_chain"] == [2] and s["fixed_chain_worst"] == 3.0 and s["schedule_worst"] == 1.8
+    assert list(s["fixed_worst"].items()) == [("1", 5.0), ("2", 3.0), ("3", 4.0)]
+    assert s["samples_per_chain"] == {"1": 2, "2": 1, "3": 2}
+    tie = dataclass_replace(sch, E_dir=np.full_like(E_dir, 4.0))  # every worst equal
+    assert tie.fixed() == 1  # ties to the lowest force chain (leg 1)
+    none = dataclass_replace(sch, reachable=np.zeros(6, bool), choice=np.full(6, -1))
+    assert none.schedule_worst() == np.inf and np.isinf(none.fixed_worst()).all() and none.switches() == []
+    assert none.summary()["fixed_chain"] == [] and none.summary()["fixed_chain_worst"] == np.inf
+    assert not dataclass_replace(sch, subsets=((0, 1),)).redundant
