@@ -604,6 +604,10 @@ def test_trajectory_schedule_switches_fixed_chain_and_summary_of_a_hand_made_sch
     assert s["samples_per_chain"] == {"1": 2, "2": 1, "3": 2}
     tie = dataclass_replace(sch, E_dir=np.full_like(E_dir, 4.0))  # every worst equal
     assert tie.fixed() == 1  # ties to the lowest force chain (leg 1)
+    low = E_dir.copy()
+    low[:, 0, 1] = 0.5  # subset 0 (force leg 3) now has the least worst value
+    first = dataclass_replace(sch, E_dir=low)
+    assert first.fixed() == 0 and first.summary()["fixed_chain"] == [3] and first.summary()["fixed_chain_worst"] == 0.5
     none = dataclass_replace(sch, reachable=np.zeros(6, bool), choice=np.full(6, -1))
     assert none.schedule_worst() == np.inf and np.isinf(none.fixed_worst()).all() and none.switches() == []
     assert none.summary()["fixed_chain"] == [] and none.summary()["fixed_chain_worst"] == np.inf
