@@ -612,3 +612,29 @@ def test_trajectory_schedule_switches_fixed_chain_and_summary_of_a_hand_made_sch
     assert none.schedule_worst() == np.inf and np.isinf(none.fixed_worst()).all() and none.switches() == []
     assert none.summary()["fixed_chain"] == [] and none.summary()["fixed_chain_worst"] == np.inf
     assert not dataclass_replace(sch, subsets=((0, 1),)).redundant
+
+
+# ----------------------------------------------------------------- design.variables: paths and rotations
+
+
+def test_design_paths_count_from_one_exactly_to_the_length_and_rotations_are_scipys():
+    """path_targets: list indices 1..len (0 and len + 1 refused) and a last component index 1..len of its
+    vector; [*] every entry; a whole vector names every component. rotation_about = scipy's rotvec."""
+    from scipy.spatial.transform import Rotation
+
+    from redkin.design.variables import path_targets, rotate_targets, rotation_about
+
+    doc = {"legs": [{"base": [1.0, 2.0, 3.0]}, {"base": [4.0, 5.0, 6.0]}], "flag": [True]}
+    assert [(c[i]) for c, i in path_targets(doc, "legs[2].base[3]", "w")] == [6.0]
+    assert [(c[i]) for c, i in path_targets(doc, "legs[1].base[1]", "w")] == [1.0]
+    assert [(c[i]) for c, i in path_targets(doc, "legs[*].base[2]", "w")] == [2.0, 5.0]
+    assert [(c[i]) for c, i in path_targets(doc, "legs[2].base", "w")] == [4.0, 5.0, 6.0]
+    for bad in ("legs[0].base", "legs[3].base", "legs[1].base[0]", "legs[1].base[4]", "legs[1].tip", "flag", "legs[1].base[x]"):
+        with pytest.raises(ModelFileError, match=r"^w: "):
+            path_targets(doc, bad, "w")
+    assert [v for v in rotate_targets(doc, "legs[*].base", "w")] == [[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]]
+    with pytest.raises(ModelFileError, match="rotate needs whole 3-vectors"):
+        rotate_targets(doc, "legs[1].base[2]", "w")
+    axis = np.array([1.0, -2.0, 0.5]) / np.linalg.norm([1.0, -2.0, 0.5])
+    for angle in (0.0, 0.3, -1.2, 3.0):
+        np.testing.assert_allclose(rotation_about(axis, angle), Rotation.from_rotvec(axis * angle).as_matrix(), atol=1e-15)
