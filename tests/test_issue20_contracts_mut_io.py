@@ -638,3 +638,14 @@ def test_design_paths_count_from_one_exactly_to_the_length_and_rotations_are_sci
     axis = np.array([1.0, -2.0, 0.5]) / np.linalg.norm([1.0, -2.0, 0.5])
     for angle in (0.0, 0.3, -1.2, 3.0):
         np.testing.assert_allclose(rotation_about(axis, angle), Rotation.from_rotvec(axis * angle).as_matrix(), atol=1e-15)
+
+
+def test_mode_comparison_defaults_are_its_signatures():
+    """compare_modes without n_draws runs 50 draws per pose (its signature's default, the API's contract):
+    the same rows as n_draws = 50, not 51."""
+    from redkin.analysis.mode_comparison import compare_modes
+
+    A = load_model("A")
+    window = A.windows["paper"]
+    default = compare_modes(A, window, n_poses=3, seed=1)
+    assert default.rows == compare_modes(A, window, 3, 50, seed=1).rows != compare_modes(A, window, 3, 51, seed=1).rows
