@@ -274,3 +274,50 @@ def test_damping_schedule_of_the_solver_on_an_ill_conditioned_linear_residual():
     np.testing.assert_allclose(sol.residual, [err.max()], rtol=1e-6)
     capped = gauss_newton(residual_and_jacobian, np.zeros((1, 2)), tol=tol, max_iter=it - 1)
     assert capped.status.tolist() == [redkin.chains.solve.MAX_ITERATIONS] and capped.iterations.tolist() == [it - 1]
+    # the reported residual is max |e| at the returned x (also when the cap stops the loop)
+    e, _ = residual_and_jacobian(capped.x, np.arange(1))
+    assert capped.residual.tolist() == [np.max(np.abs(e))]
+
+
+def test_rank_deficiency_is_sigma_min_over_sigma_max_below_rank_rtol_or_wide():
+    from redkin.chains.solve import rank_deficient
+
+    assert rank_deficient(np.ones((4, 2, 3))).tolist() == [True] * 4  # M < K
+    assert rank_deficient(np.ones((1, 3, 3))).tolist() == [True]
+    J = np.zeros((3, 3, 2))
+    J[:, 0, 0], J[:, 1, 1] = 4.0, [4e-11, 5e-10, 4.0]  # ratios 1e-11, 1.25e-10, 1
+    assert rank_deficient(J).tolist() == [True, False, False]
+
+
+def test_stall_where_de_dx_is_rank_deficient_is_singular_unless_classify_is_off():
+    """e = (0.5, f(x0)), de/dx = [[0, 0], [0, 1]] in x = (x1, x0) (x1 has no effect): after the first step the
+    residual 0.5 is normal to the range of J, a stationary point with J of rank 1 < 2."""
+
+    def residual_and_jacobian(x, index):
+        f = np.where(x[:, 1] > 0.1, x[:, 1], 0.0)
+        e = np.stack((np.full(x.shape[0], 0.5), f), axis=1)
+        return e, np.broadcast_to(np.array([[0.0, 0.0], [0.0, 1.0]]), (x.shape[0], 2, 2)).copy()
+
+    on = gauss_newton(residual_and_jacobian, np.ones((2, 2)))
+    off = gauss_newton(residual_and_jacobian, np.ones((2, 2)), classify=False)
+    assert on.status.tolist() == [redkin.chains.solve.SINGULAR] * 2 and off.status.tolist() == [UNREACHABLE] * 2
+    assert on.iterations.tolist() == [1, 1] and on.residual.tolist() == [0.5, 0.5]
+
+
+def test_solver_defaults_and_non_finite_jacobian():
+    """Defaults tol 1e-13, max_iter 60, x_max 1e3; a finite residual with a NaN Jacobian is non_finite."""
+
+    def line(target, jac=1.0):
+        return lambda x, index: (x - target[index], np.full((x.shape[0], 1, 1), jac))
+
+    far = gauss_newton(line(np.array([[1500.0], [900.0]])), np.zeros((2, 1)))
+    assert far.status.tolist() == [redkin.chains.solve.DIVERGED, CONVERGED] and far.iterations.tolist() == [1, 2]
+    # a residual floor of 1e-12 (above the default tol): e = (x, 1e-12) stalls unreachable
+    floor = gauss_newton(lambda x, i: (np.c_[x, np.full(len(x), 1e-12)], np.tile([[[1.0], [0.0]]], (len(x), 1, 1))), np.ones((1, 1)))
+    assert floor.status.tolist() == [UNREACHABLE]
+    # a Jacobian 100 times too large: every step is accepted and removes 1 % of e, so the default cap of 60 stops it
+    slow = gauss_newton(line(np.array([[1.0]]), jac=100.0), np.zeros((1, 1)))
+    assert slow.status.tolist() == [redkin.chains.solve.MAX_ITERATIONS] and slow.iterations.tolist() == [60]
+    np.testing.assert_allclose(slow.residual, [0.99**60], rtol=1e-6)
+    nan_jac = gauss_newton(line(np.array([[1.0]]), jac=np.nan), np.zeros((1, 1)))
+    assert nan_jac.status.tolist() == [redkin.chains.solve.NON_FINITE] and nan_jac.iterations.tolist() == [0]
