@@ -252,12 +252,13 @@ def test_passive_twists_count_as_dependent_below_rank_rtol_of_the_largest_singul
         np.testing.assert_allclose(row, [1.0, 0.0, 0.0], atol=1e-6)
 
 
-def test_damping_schedule_of_the_solver_on_an_ill_conditioned_linear_residual():
-    """e(x) = diag(1, s) x - b: every step is accepted and decouples per component, error_i *= mu / (s_i^2 + mu)
-    (scale max diag J^T J = 1), mu = max(1e-8 / 3^k, 1e-16) after k accepted steps (the documented schedule).
-    The iteration count and final residual follow from that scalar recursion alone."""
-    sigma = np.array([1.0, 1e-6])
-    b = np.array([0.3, -0.7e-6])
+@pytest.mark.parametrize("size", [1.0, 0.5])
+def test_damping_schedule_of_the_solver_on_an_ill_conditioned_linear_residual(size):
+    """e(x) = diag(s_1, s_2) x - b: every step is accepted and decouples per component,
+    error_i *= mu c / (s_i^2 + mu c) with c = max diag J^T J = s_1^2, mu = max(1e-8 / 3^k, 1e-16) after k accepted
+    steps (the documented schedule). The iteration count and final residual follow from that scalar recursion alone."""
+    sigma = size * np.array([1.0, 1e-6])
+    b = size * np.array([0.3, -0.7e-6])
     tol = 1e-13
 
     def residual_and_jacobian(x, index):
@@ -266,7 +267,7 @@ def test_damping_schedule_of_the_solver_on_an_ill_conditioned_linear_residual():
     err = np.abs(np.zeros(2) * sigma - b)  # |e| from x0 = 0
     mu, it = 1e-8, 0
     while err.max() > tol:
-        err = err * mu / (sigma**2 + mu)
+        err = err * mu * sigma[0] ** 2 / (sigma**2 + mu * sigma[0] ** 2)
         mu, it = max(mu / 3.0, 1e-16), it + 1
     sol = gauss_newton(residual_and_jacobian, np.zeros((1, 2)), tol=tol, max_iter=200)
     assert sol.status.tolist() == [CONVERGED]
@@ -282,8 +283,9 @@ def test_damping_schedule_of_the_solver_on_an_ill_conditioned_linear_residual():
 def test_rank_deficiency_is_sigma_min_over_sigma_max_below_rank_rtol_or_wide():
     from redkin.chains.solve import rank_deficient
 
-    assert rank_deficient(np.ones((4, 2, 3))).tolist() == [True] * 4  # M < K
-    assert rank_deficient(np.ones((1, 3, 3))).tolist() == [True]
+    wide = np.broadcast_to(np.eye(3)[:2], (4, 2, 3))  # full row rank, yet M < K: x is not determined
+    assert rank_deficient(wide).tolist() == [True] * 4
+    assert rank_deficient(np.eye(3)[None]).tolist() == [False] and rank_deficient(np.ones((1, 3, 3))).tolist() == [True]
     J = np.zeros((3, 3, 2))
     J[:, 0, 0], J[:, 1, 1] = 4.0, [4e-11, 5e-10, 4.0]  # ratios 1e-11, 1.25e-10, 1
     assert rank_deficient(J).tolist() == [True, False, False]
@@ -321,3 +323,11 @@ def test_solver_defaults_and_non_finite_jacobian():
     np.testing.assert_allclose(slow.residual, [0.99**60], rtol=1e-6)
     nan_jac = gauss_newton(line(np.array([[1.0]]), jac=np.nan), np.zeros((1, 1)))
     assert nan_jac.status.tolist() == [redkin.chains.solve.NON_FINITE] and nan_jac.iterations.tolist() == [0]
+
+
+def test_rejected_steps_raise_the_damping_tenfold_until_it_passes_its_cap():
+    """A Jacobian of the wrong sign: every step raises |e| and is rejected, mu = 1e-8 * 10^k passes 1e8 after
+    k = 17 rejections; the pose then stalls (unreachable: J has full rank) at x0 with its residual."""
+    sol = gauss_newton(lambda x, i: (x - 2.0, -np.ones((x.shape[0], 1, 1))), np.zeros((1, 1)))
+    assert sol.status.tolist() == [UNREACHABLE] and sol.iterations.tolist() == [17]
+    assert sol.x.tolist() == [[0.0]] and sol.residual.tolist() == [2.0]
