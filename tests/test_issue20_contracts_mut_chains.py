@@ -331,3 +331,37 @@ def test_rejected_steps_raise_the_damping_tenfold_until_it_passes_its_cap():
     sol = gauss_newton(lambda x, i: (x - 2.0, -np.ones((x.shape[0], 1, 1))), np.zeros((1, 1)))
     assert sol.status.tolist() == [UNREACHABLE] and sol.iterations.tolist() == [17]
     assert sol.x.tolist() == [[0.0]] and sol.residual.tolist() == [2.0]
+
+
+def test_planar_rr_actuation_closed_form_equals_the_screw_row_and_pins_its_status():
+    """PlanarRRIK.actuation_T against the general route (leg IK + Joshi-Tsai, the same chain without its closed
+    form) for p = (x, y, phi), and its status: in reach, out of reach, off the plane by tol and 2 tol [m] (exact
+    binary numbers), tilted by 1 - cos = tol and 2 tol, stretched elbow (singular), NaN (non_finite)."""
+    from redkin.chains import planar_rr_leg
+    from redkin.chains.motion import actuation_T
+    from redkin.core.rotations import rot_z
+
+    tol = 2.0**-40
+    leg = planar_rr_leg("RRR", (0.0, 0.0, 0.0), 0.5, 0.5, (0.0, 0.0, 0.0), np.eye(3), (0.6, 0.0, 0.0))
+    general = Chain(leg.joints, leg.home_R, leg.home_r, leg.name, leg.actuated, leg.home_values)
+    phi = np.array([0.1, -0.2, 0.3, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    R = rot_z(phi)
+    r = np.array([[0.6, 0.1, 0.0], [0.5, -0.2, 0.0], [0.3, 0.4, 0.0], [1.2, 0.0, 0.0], [0.6, 0.0, tol], [0.6, 0.0, 2 * tol],
+                  [0.6, 0.0, 0.0], [0.6, 0.0, 0.0], [1.0, 0.0, 0.0], [np.nan, 0.0, 0.0]])
+    for k, c in ((6, 1.0 - tol), (7, 1.0 - 2 * tol)):  # tilt about X with cos = c exactly
+        s = np.sqrt(1.0 - c * c)
+        R[k] = [[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]]
+    J_r = np.broadcast_to(np.array([[1.0, 0, 0], [0, 1.0, 0], [0, 0, 0]])[:, :, None], (3, 3, 10))
+    J_w = np.broadcast_to(np.array([[0.0, 0, 0], [0, 0, 0], [0, 0, 1.0]])[:, :, None], (3, 3, 10))
+    rT, RT = r.T.copy(), np.moveaxis(R, 0, -1).copy()
+    with np.errstate(invalid="ignore"):
+        value, row, status = leg.closed_form.actuation_T(leg, rT, RT, J_r, J_w, tol=tol)
+    assert status.tolist() == [0, 0, 0, UNREACHABLE, 0, UNREACHABLE, 0, UNREACHABLE, redkin.chains.solve.SINGULAR, 3]
+    ok = status == 0
+    assert np.isnan(value[~ok & (status != 2)]).all() and np.isnan(row[:, ~ok]).all() and np.isfinite(row[:, ok]).all()
+    gv, grow, gst = actuation_T(general, rT[:, :3], RT[..., :3], J_r[..., :3], J_w[..., :3])
+    assert (gst == 0).all()
+    np.testing.assert_allclose(value[:3], gv, atol=1e-12)
+    np.testing.assert_allclose(row[:, :3], grow, atol=1e-9)
+    # the in-plane pose of the boundary cases: the base angle of the elbow-up branch, a = (0.6, 0): acos(0.6)
+    np.testing.assert_allclose(value[4], np.arccos(0.6), atol=1e-12)
