@@ -342,15 +342,17 @@ def test_planar_rr_actuation_closed_form_equals_the_screw_row_and_pins_its_statu
     from redkin.core.rotations import rot_z
 
     tol = 2.0**-40
-    leg = planar_rr_leg("RRR", (0.0, 0.0, 0.0), 0.5, 0.5, (0.0, 0.0, 0.0), np.eye(3), (0.6, 0.0, 0.0))
+    B, A = np.array([0.25, 0.5, 0.0]), np.array([0.125, -0.25, 0.0])  # exact in binary
+    leg = planar_rr_leg("RRR", B, 0.5, 0.5, A, np.eye(3), B + [0.6, 0.0, 0.0] - A)
     general = Chain(leg.joints, leg.home_R, leg.home_r, leg.name, leg.actuated, leg.home_values)
     phi = np.array([0.1, -0.2, 0.3, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
     R = rot_z(phi)
-    r = np.array([[0.6, 0.1, 0.0], [0.5, -0.2, 0.0], [0.3, 0.4, 0.0], [1.2, 0.0, 0.0], [0.6, 0.0, tol], [0.6, 0.0, 2 * tol],
-                  [0.6, 0.0, 0.0], [0.6, 0.0, 0.0], [1.0, 0.0, 0.0], [np.nan, 0.0, 0.0]])
+    a = B + np.array([[0.6, 0.1, 0.0], [0.5, -0.2, 0.0], [0.3, 0.4, 0.0], [1.2, 0.0, 0.0], [0.6, 0.0, tol], [0.6, 0.0, 2 * tol],
+                      [0.6, 0.0, 0.0], [0.6, 0.0, 0.0], [1.0, 0.0, 0.0], [np.nan, 0.0, 0.0]])  # the platform point
     for k, c in ((6, 1.0 - tol), (7, 1.0 - 2 * tol)):  # tilt about X with cos = c exactly
         s = np.sqrt(1.0 - c * c)
         R[k] = [[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]]
+    r = a - R @ A
     J_r = np.broadcast_to(np.array([[1.0, 0, 0], [0, 1.0, 0], [0, 0, 0]])[:, :, None], (3, 3, 10))
     J_w = np.broadcast_to(np.array([[0.0, 0, 0], [0, 0, 0], [0, 0, 1.0]])[:, :, None], (3, 3, 10))
     rT, RT = r.T.copy(), np.moveaxis(R, 0, -1).copy()
