@@ -416,3 +416,26 @@ def test_limits_hold_exactly_at_their_boundary(mode, monkeypatch):
         ref = on_backend("numpy", lambda: indices.local_indices(edge, p))
         assert ref.reason_code.tolist() == [0]
         np.testing.assert_array_equal(got.lfni, ref.lfni)
+
+
+# ---------------------------------------------------------------- the state of six-DOF distance legs (hexa8)
+
+
+def test_six_dof_distance_state_equals_the_numpy_path():
+    """kernels.lfni.distance_state_T for the xyz-fixed-angles pose (n = 6, J_r = I and J_w's structural
+    zeros skipped) with a sideways tool and joint centres off their planes, poses inside and beyond the
+    box: a, q, w, J_b, t, TCP and J_t equal the NumPy reference (1e-13 relative, 1e-15 absolute: the
+    reference forms R A_i by BLAS); then E(S) of every 6-subset (Gauss-Jordan against LAPACK, 1e-10)."""
+    model = load_model("hexa8")
+    legs = tuple(dataclasses.replace(leg, platform_point=leg.platform_point + [0.01, -0.02, 0.015 * (-1) ** i],
+                                     base_point=leg.base_point + [-0.01, 0.005, 0.02 * (-1) ** i])
+                 for i, leg in enumerate(model.legs))
+    model = model.replace(legs=legs, tool=[0.03, -0.04, 0.1])
+    P = _poses(model, 60, seed=13, spread=1.3)
+    ref, new = (on_backend(b, lambda: kinematics.kinematic_state_T(model, P.T.copy())) for b in ("numpy", "numba"))
+    for key in ("a", "q", "w", "J_b", "t", "tcp", "J_t"):
+        np.testing.assert_allclose(new[key], ref[key], rtol=1e-13, atol=1e-15, err_msg=key)
+    subsets = indices.counterpart_subsets(model.m, model.n)
+    (E0, D0), (E1, D1) = (on_backend(b, lambda: indices.counterpart_errors_T(ref, model.theta, subsets))
+                          for b in ("numpy", "numba"))
+    assert_errors(E1, D1, E0, D0)
