@@ -439,3 +439,28 @@ def test_six_dof_distance_state_equals_the_numpy_path():
     (E0, D0), (E1, D1) = (on_backend(b, lambda: indices.counterpart_errors_T(ref, model.theta, subsets))
                           for b in ("numpy", "numba"))
     assert_errors(E1, D1, E0, D0)
+
+
+# ---------------------------------------------------------------- the first minimiser among exact ties
+
+
+@pytest.mark.parametrize("mode", ["zbg", "frames-array"])
+def test_argmin_is_the_first_of_exactly_tied_subsets(mode, monkeypatch):
+    """Model B at gamma = 0 (its mirror subsets give equal E(S), often to the last bit): argmin is the
+    first minimising subset, as the reference's min_and_argmin (a strict `<` running minimum), on the
+    z-beta-gamma and the frames-array kernels. Ties must occur (else the test could not fail)."""
+    model = load_model("B")
+    if mode != "zbg":
+        monkeypatch.setattr(indices, "fused_frames", lambda m: False)
+    ws = model.workspace
+    z, beta = np.meshgrid(np.linspace(ws.lower[0], ws.upper[0], 9), np.linspace(ws.lower[1], ws.upper[1], 7))
+    P = np.stack([z.ravel(), beta.ravel(), np.zeros(z.size)], axis=1)
+    ref = on_backend("numpy", lambda: indices.local_indices(model, P))
+    got = on_backend("numba", lambda: indices.local_indices(model, P))
+    E = np.asarray(got.E)
+    ok = np.isfinite(got.lfni)
+    ties = [(E[k] == got.lfni[k]).sum() > 1 for k in np.flatnonzero(ok)]
+    assert sum(ties) >= 5
+    np.testing.assert_array_equal(got.argmin, ref.argmin)
+    first = np.argmax(E == np.asarray(got.lfni)[:, None], axis=1)
+    np.testing.assert_array_equal(np.asarray(got.argmin)[ok], first[ok])
