@@ -148,8 +148,9 @@ def test_general_n_kernels_singular_exactly_below_rtol_times_the_row_norms(n):
 def test_gauss_jordan_pivots_on_permuted_matrices(n):
     """Gauss-Jordan (n >= 4) on permutation matrices with scaled rows, a zero on every diagonal entry
     met (the pivot must come from a row below, any of them), and one with an exactly zero column
-    (singular): E = ||J_t P^-1 Theta||_F by np.linalg.inv, +inf for the singular one. Kills a pivot
-    search that skips a candidate row, compares the wrong way or does not swap."""
+    (singular), and a shear whose elimination factors are exactly 1: E = ||J_t P^-1 Theta||_F by
+    np.linalg.inv, +inf for the singular one. Kills a pivot search that skips a candidate row, compares
+    the wrong way or does not swap, and an elimination skipped for some factor."""
     rng = np.random.default_rng(n)
     mats = []
     for shift in range(1, n):  # row i holds its entry in column (i + shift) % n: no diagonal entry
@@ -159,6 +160,9 @@ def test_gauss_jordan_pivots_on_permuted_matrices(n):
     rev = np.zeros((n, n))
     rev[np.arange(n), np.arange(n)[::-1]] = np.arange(1.0, n + 1)  # the pivot of column 0 is the last row
     mats.append(rev)
+    shear = np.eye(n)
+    shear[1:, 0] = 1.0  # an elimination factor of exactly 1.0 in every row below the first pivot
+    mats.append(shear)
     dense = rng.normal(size=(n, n))
     dense[:, 2] = 0.0
     mats.append(dense)
