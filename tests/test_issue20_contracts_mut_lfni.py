@@ -468,3 +468,47 @@ def test_argmin_is_the_first_of_exactly_tied_subsets(mode, monkeypatch):
     np.testing.assert_array_equal(got.argmin, ref.argmin)
     first = np.argmax(E == np.asarray(got.lfni)[:, None], axis=1)
     np.testing.assert_array_equal(np.asarray(got.argmin)[ok], first[ok])
+
+
+# ---------------------------------------------------------------- NaN gains: +inf, argmin -1, not "singular"
+
+
+def _fused_call(model, P, tool):
+    """distance_indices_T and zbg_indices_T of model B's legs at poses P (N, 3) with ``tool`` (3,) passed
+    to the kernels as is (the model refuses a NaN tool): (E, E_dir, lfni, argmin, code) of each."""
+    subsets = indices.counterpart_subsets(model.m, model.n)
+    tables = kernel_tables(model.theta, subsets)
+    A, B = np.ascontiguousarray(model.platform_points), np.ascontiguousarray(model.base_points)
+    lo, hi = np.ascontiguousarray(model.strokes[:, 0]), np.ascontiguousarray(model.strokes[:, 1])
+    none = np.full(model.m, -3.0)  # no cone limit
+    pT = np.ascontiguousarray(P.T)
+    zr, zw = model.parameterisation.structural_zeros
+    r, R, J_r, J_w = model.parameterisation.frames_T(pT)
+    frames = klfni.distance_indices_T(*readonly(r, R, J_r, J_w, A, B, tool, np.asarray(zr, bool), np.asarray(zw, bool),
+                                                lo, hi, none, none, *tables, 1e-10))
+    N, s = P.shape[0], len(subsets)
+    out = (np.empty((N, s)), np.empty((N, s, 3)), np.empty(N), np.empty(N, np.intp), np.empty(N, np.int8))
+    kzbg.zbg_indices_T(pT[0], pT[1], pT[1], pT[2], pT[2], False, A[None], B[None], tool, lo, hi, none, none, *tables,
+                       1e-10, *out)
+    return frames, out
+
+
+def test_nan_gains_give_inf_and_no_minimiser_but_no_singular_bit():
+    """A NaN tool makes every regular subset's E(S) NaN (J_t = J_r + (J_w e_j) x R tool): the reference
+    counts NaN as +inf in the minimum (LFNI +inf, argmin -1, ``indices.min_and_argmin``) but sets the
+    'every subset singular' bit only where every E(S) is +inf (isinf(E).all()), so the code is 0 at a
+    pose within its strokes. Both fused kernels, against the NumPy reference's rules applied to the
+    kernels' own E (NaN where regular, +inf where singular)."""
+    model = load_model("B")
+    P = _poses(model, 40, seed=4, spread=0.5)
+    P = P[np.asarray(on_backend("numpy", lambda: indices.local_indices(model, P)).reason_code) == 0]
+    assert len(P) >= 15
+    for E, E_dir, lfni, argmin, code in _fused_call(model, P, np.array([np.nan, 0.0, 0.2])):
+        assert np.isnan(E).all() and np.isnan(E_dir).all()
+        np.testing.assert_array_equal(code, 0)
+        assert np.isinf(lfni).all() and (np.asarray(argmin) == -1).all()
+    for E, E_dir, lfni, argmin, code in _fused_call(model, P, np.array([0.01, 0.0, 0.2])):  # the same call, finite
+        ref = on_backend("numpy", lambda: indices.local_indices(model.replace(tool=[0.01, 0.0, 0.2]), P))
+        np.testing.assert_array_equal(code, ref.reason_code)
+        np.testing.assert_array_equal(argmin, ref.argmin)
+        np.testing.assert_allclose(lfni, ref.lfni, rtol=1e-12)
