@@ -360,17 +360,27 @@ def test_worst_best_min_3d_counts_nan_as_inf():
 
 def test_streaming_worst_best_drops_stale_ties_and_keeps_exact_ones():
     """StreamingWorstBest: ties found early that a later, better window outdoes are dropped, exact
-    ties across planes are all kept, in lexicographic order (np.argwhere of the direct window values)."""
+    ties across planes are all kept, and a window exactly tie_atol above the best is a tie (closed
+    interval), in lexicographic order (np.argwhere of the direct window values)."""
     values = np.full((6, 4), 5.0)
-    values[0, :2] = 3.0  # an early best, later beaten
-    values[4:, 1:3] = 1.0  # two windows of value 1.0 (rows 4-5, columns 1-2)
+    values[0:2, :2] = 3.0  # an early best (window (0, 0)), later beaten
+    values[2:4, 2:4] = 1.0  # window (2, 2) of value 1.0 ...
+    values[4:, 1:3] = 1.0  # ... and window (4, 1), an exact tie two planes later
     w = (2, 2)
     acc = kgfni.StreamingWorstBest(values.shape, w, tie_atol=0.0)
     acc.push(values)
     best, ties, _ = acc.result()
     direct = np.array([[values[i:i + 2, j:j + 2].max() for j in range(3)] for i in range(5)])
-    assert best == direct.min() == 1.0
+    assert best == direct.min() == 1.0 and len(ties) == 2
     np.testing.assert_array_equal(ties, np.argwhere(direct == best))
+    values[0:2, :2] = 1.5  # now the early best lies exactly tie_atol above the final one: kept
+    acc = kgfni.StreamingWorstBest(values.shape, w, tie_atol=0.5)
+    acc.push(values[:3])  # in slabs
+    acc.push(values[3:])
+    best, ties, _ = acc.result()
+    direct = np.array([[values[i:i + 2, j:j + 2].max() for j in range(3)] for i in range(5)])
+    assert best == 1.0 and len(ties) == 3
+    np.testing.assert_array_equal(ties, np.argwhere(direct <= best + 0.5))
 
 
 # ---------------------------------------------------------------- limits exactly at the boundary (inclusive)
