@@ -522,3 +522,25 @@ def test_nan_gains_give_inf_and_no_minimiser_but_no_singular_bit():
         np.testing.assert_array_equal(code, ref.reason_code)
         np.testing.assert_array_equal(argmin, ref.argmin)
         np.testing.assert_allclose(lfni, ref.lfni, rtol=1e-12)
+
+
+def test_streaming_worst_best_keeps_no_ties_while_nothing_is_reachable():
+    """An unreachable grid (every LFNI +inf) streamed plane by plane: no ties, best +inf, and the
+    accumulator's memory stays within a small multiple of StreamingWorstBest.bytes (measured 2.25x:
+    the per-plane temporaries); storing every +inf window as a tie would take 16 bytes per window
+    (1.5 MB here, 20x the estimate)."""
+    from conftest import tracemalloc_peak
+
+    values = np.full((40, 50, 50), np.inf)
+    result = {}
+
+    def run():
+        acc = kgfni.StreamingWorstBest(values.shape, (2, 2, 2), tie_atol=0.0)
+        acc.push(values)
+        result["out"] = acc.result()
+
+    run()  # the first call loads the compiled sliding max (numba's own allocations are not the accumulator's)
+    peak = tracemalloc_peak(run)
+    best, ties, _ = result["out"]
+    assert best == np.inf and ties.shape == (0, 3)
+    assert peak < 4 * kgfni.StreamingWorstBest.bytes(values.shape, (2, 2, 2))
