@@ -483,13 +483,15 @@ def test_argmin_is_the_first_of_exactly_tied_subsets(mode, monkeypatch):
 # ---------------------------------------------------------------- NaN gains: +inf, argmin -1, not "singular"
 
 
-def _fused_call(model, P, tool):
-    """distance_indices_T and zbg_indices_T of model B's legs at poses P (N, 3) with ``tool`` (3,) passed
-    to the kernels as is (the model refuses a NaN tool): (E, E_dir, lfni, argmin, code) of each."""
+def _fused_call(model, P, tool, lo=None):
+    """distance_indices_T and zbg_indices_T of model B's legs at poses P (N, 3) with ``tool`` (3,) and the
+    strokes' lower ends ``lo`` (m,) passed to the kernels as they are (the model refuses a NaN tool and
+    q_min <= 0): (E, E_dir, lfni, argmin, code) of each."""
     subsets = indices.counterpart_subsets(model.m, model.n)
     tables = kernel_tables(model.theta, subsets)
     A, B = np.ascontiguousarray(model.platform_points), np.ascontiguousarray(model.base_points)
-    lo, hi = np.ascontiguousarray(model.strokes[:, 0]), np.ascontiguousarray(model.strokes[:, 1])
+    lo = np.ascontiguousarray(model.strokes[:, 0] if lo is None else lo, float)
+    hi = np.ascontiguousarray(model.strokes[:, 1])
     none = np.full(model.m, -3.0)  # no cone limit
     pT = np.ascontiguousarray(P.T)
     zr, zw = model.parameterisation.structural_zeros
@@ -544,3 +546,18 @@ def test_streaming_worst_best_keeps_no_ties_while_nothing_is_reachable():
     best, ties, _ = result["out"]
     assert best == np.inf and ties.shape == (0, 3)
     assert peak < 4 * kgfni.StreamingWorstBest.bytes(values.shape, (2, 2, 2))
+
+
+def test_a_leg_of_length_zero_is_out_of_stroke_even_from_q_min_zero():
+    """The kernels' stroke test is q_min <= q <= q_max and q > 0 (a leg of length 0 has no direction):
+    with q_min = 0 passed to the kernels directly, leg 1 of length exactly 0 still sets the stroke bit
+    (code 1: the other three legs are regular) and LFNI is +inf, on both fused kernels, while a pose
+    where that leg is short but not 0 is reachable (q_min = 0 is in effect)."""
+    model = _degenerate_b()
+    P = np.array([[0.7, 0.0, 0.0], [0.7, 0.05, -0.03]])
+    lo = np.array([0.0] + list(model.strokes[1:, 0]))
+    q = on_backend("numpy", lambda: kinematics.kinematic_state_T(model, P.T.copy()))["q"]
+    assert q[0, 0] == 0.0 and 0.0 < q[0, 1] < model.strokes[0, 0]  # pose 2: reachable only from q_min = 0
+    for E, E_dir, lfni, argmin, code in _fused_call(model, P, np.asarray(model.tool, float), lo):
+        assert code[0] == 1 and lfni[0] == np.inf and argmin[0] == -1
+        assert code[1] == 0 and np.isfinite(lfni[1]) and argmin[1] >= 0
