@@ -92,6 +92,7 @@ def assert_errors(E, E_dir, E0, D0, rtol=1e-10):
 
 
 def minimum(E0):
+    """min_S E(S) (N,) of E0 (s, N): LFNI, Eq. (26)."""
     return np.min(E0, axis=0)
 
 
@@ -236,7 +237,8 @@ def test_fused_kernels_singular_exactly_below_a_chosen_rtol(frames, monkeypatch)
         tables = kernel_tables(model.theta, subsets)
         A, B = model.platform_points[None], model.base_points[None]
         for lean in (False, True):
-            value = on_backend("numba", lambda: workspace.distance_lfni_values_T(model, P.T.copy(), A, B, tables, lean))[0]
+            pT = P.T.copy()
+            value = on_backend("numba", lambda: workspace.distance_lfni_values_T(model, pT, A, B, tables, lean))[0]
             np.testing.assert_array_equal(np.isinf(value), np.isinf(want))
             np.testing.assert_allclose(value[np.isfinite(want)], want[np.isfinite(want)], rtol=1e-10)
     assert all_singular >= 10
