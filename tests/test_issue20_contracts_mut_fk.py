@@ -444,3 +444,19 @@ def test_divergence_bound_decides_exactly_at_factor_size_plus_the_largest_target
                     assert i >= 1 and s == st[0], (code, t, factor)
             if diverged:
                 assert res[0] == pytest.approx(res0, rel=1e-12)
+
+
+def test_use_threads_runs_one_thread_below_parallel_min_and_the_pool_from_it():
+    import numba
+
+    from redkin.kernels.backend import threads
+
+    before = numba.get_num_threads()
+    pool = max(1, min(threads(), numba.config.NUMBA_NUM_THREADS))
+    try:
+        for work, want in ((0, 1), (fk.PARALLEL_MIN - 1, 1), (fk.PARALLEL_MIN, pool), (None, pool)):
+            numba.set_num_threads(numba.config.NUMBA_NUM_THREADS if want == 1 else 1)  # the call must change it
+            fk.use_threads(work)
+            assert numba.get_num_threads() == want, work
+    finally:
+        numba.set_num_threads(before)
