@@ -460,3 +460,68 @@ def test_use_threads_runs_one_thread_below_parallel_min_and_the_pool_from_it():
             assert numba.get_num_threads() == want, work
     finally:
         numba.set_num_threads(before)
+
+
+# ---------------------------------------------------------------- tol and rtol, exactly at their thresholds
+
+
+def _start_jacobian_ratio(code, A, B, p):
+    """|det J_b| / prod_i |row_i of J_b| at p (Eq. 14: rows w_i^T J_r + (a_i x w_i)^T J_w), from the NumPy parameterisation."""
+    par = PARAMETERISATIONS[fk_newton.FRAMES[code]]()
+    r, R, Jr, Jw = (np.asarray(x)[..., 0] for x in par.frames_T(np.asarray(p, float)[:, None]))
+    a = A @ R.T
+    d = r + a - B
+    w = d / np.linalg.norm(d, axis=1)[:, None]
+    J = w @ Jr + np.cross(a, w) @ Jw
+    return abs(np.linalg.det(J)) / np.prod(np.linalg.norm(J, axis=1))
+
+
+def _every_kernel(code, A, B, t, p, tol, max_iter, rtol):
+    """[(status, iterations or None)] of one solve by every kernel that runs it (code 0: lockstep FK, block
+    kernel, scalar, shared first pass, both Monte Carlo paths; code 3: generic FK and Monte Carlo)."""
+    z3 = np.zeros((3, 3), bool)
+    t2, p2 = np.array([t]), np.array([p], float)
+    st, it, _ = fk.newton_distance(*readonly(code, A, B, z3, z3, t2), p2.copy(), tol, max_iter, False, 1.3, False, DIVERGE_FACTOR,
+                                   *readonly(np.zeros(1, bool)), rtol)
+    out = [(st[0], it[0])]
+    if code == 0:
+        s2, i2, r2 = np.empty(1, np.int8), np.empty(1, np.int32), np.empty(1)
+        fk._newton_block(0, 1, 0, *readonly(A, B, z3, z3, t2), p2.copy(), tol, max_iter, False, 1.3, False, DIVERGE_FACTOR,
+                         *readonly(np.zeros(1, bool)), rtol, s2, i2, r2)
+        out.append((s2[0], i2[0]))
+        args = (*t, *p, tol, max_iter, 1e300, False, rtol)
+        out.append(fk_zbg.newton_zbg3(*readonly(A, B), *args, 0)[:2])
+        out.append(fk_zbg.newton_zbg3_shared(*readonly(A, B), *args, fk_zbg.zbg3_start(*readonly(A, B), *p, rtol))[:2])
+    kernels = (fk.perturbed_solves, lambda *a: fk._perturbed_block(0, 1, *a)) if code == 0 else (fk.perturbed_solves,)
+    for kernel in kernels:
+        status, ok, check = np.empty((1, 1), np.int8), np.empty((1, 1), bool), np.empty(1)
+        e, rot = np.empty((1, 1, 3)), np.empty((1, 1, 3))
+        kernel(*readonly(code, A, B, z3, z3, np.zeros(3), p2, t2, np.zeros((1, 3)), np.zeros((1, 1, 3))), tol, max_iter, False, 1.3,
+               False, DIVERGE_FACTOR, rtol, status, ok, e, rot, check)
+        out.append((status[0, 0], None))
+    return out
+
+
+@pytest.mark.parametrize("code,p", [(0, [0.9, 0.15, -0.1]), (3, [0.05, -0.04, 0.8])])
+def test_tol_and_rtol_decide_exactly_at_their_thresholds_in_every_kernel(code, p):
+    """Converged means max_i |q_i - t_i| <= tol (tol = the start's residual: converged after 0 iterations; the
+    double below it: not); singular means |det J_b| <= rtol prod_i |row_i| (rtol a hair above the start's
+    ratio: singular after 0 iterations; a hair below: Newton steps)."""
+    A, B = _skew_plan()
+    p = np.array(p)
+    t = np.array([0.95, 1.02, 0.99]) * np.sqrt(3.0)  # lengths near the start's
+    res0 = _start_residual(code, A, B, t, p)
+    rtol0 = _start_jacobian_ratio(code, A, B, p)
+    assert 1e-3 < res0 < 1.0 and 1e-3 < rtol0 < 1.0
+    for s, i in _every_kernel(code, A, B, t, p, res0 * (1 + 1e-12), 0, SINGULAR_RTOL):
+        assert s == fk_newton.CONVERGED and i in (0, None)
+    z3 = np.zeros((3, 3), bool)
+    r0 = fk.newton_distance(*readonly(code, A, B, z3, z3, t[None]), p[None].copy(), 1e-12, 0, False, 1.3, False, DIVERGE_FACTOR,
+                            *readonly(np.zeros(1, bool)), SINGULAR_RTOL)[2][0]
+    assert r0 == pytest.approx(res0, rel=1e-14)  # every kernel computes this double (bit for bit, test_kernels_fk)
+    assert all(s == fk_newton.CONVERGED for s, _ in _every_kernel(code, A, B, t, p, r0, 0, SINGULAR_RTOL))
+    assert all(s == fk_newton.MAX_ITERATIONS for s, _ in _every_kernel(code, A, B, t, p, np.nextafter(r0, 0.0), 0, SINGULAR_RTOL))
+    for s, i in _every_kernel(code, A, B, t, p, 1e-12, 1, rtol0 * (1 + 1e-9)):
+        assert s == fk_newton.SINGULAR and i in (0, None)
+    for s, i in _every_kernel(code, A, B, t, p, 1e-12, 1, rtol0 * (1 - 1e-9)):  # one step, then the cap
+        assert s == fk_newton.MAX_ITERATIONS and i in (1, None)
