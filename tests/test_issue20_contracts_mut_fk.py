@@ -215,7 +215,9 @@ def test_perturbed_solves_of_generic_codes_equal_the_numpy_path(par, k):
     dq[1, 2, 0] = -10.0
     dq[2, 1] = HUGE
     dq[3, 0] = 0.0
+    dq[4, 3, 1] = -inverse_kinematics(model, poses[4])[0][1]  # a length of exactly 0: unreachable
     a, b = both(lambda: perturbed_tcp_solves(model, poses, tuple(range(k)), dq))
+    assert a.code[4, 3] == b.code[4, 3] != 0
     assert a.code.tolist() == b.code.tolist()
     assert len(set(a.code.ravel().tolist())) >= 2 and (a.code == 0).sum() >= 20
     np.testing.assert_allclose(b.e, a.e, rtol=0, atol=1e-13)
@@ -248,7 +250,9 @@ def test_fk_and_monte_carlo_of_a_skewed_paper_machine_equal_the_numpy_path():
     dq[1, 2, 0] = -10.0
     dq[2, 1] = HUGE
     dq[3, 0] = 0.0
+    dq[4, 3, 2] = -inverse_kinematics(model, poses[4])[0][legs[2]]  # a length of exactly 0: unreachable
     a, b = both(lambda: perturbed_tcp_solves(model, poses, legs, dq))
+    assert a.code[4, 3] == b.code[4, 3] != 0
     assert a.code.tolist() == b.code.tolist()
     np.testing.assert_allclose(b.e, a.e, rtol=0, atol=1e-13)
     np.testing.assert_allclose(b.rotation, a.rotation, rtol=0, atol=1e-12)
