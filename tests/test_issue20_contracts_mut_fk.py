@@ -80,7 +80,7 @@ def skew_B():
     dA, dB = skew_points(len(B.legs), 11)
     legs = tuple(Leg(l.name, l.joints, l.base_point + 0.1 * dB[i], l.platform_point + 0.1 * dA[i], l.stroke, l.base_axes,
                      l.platform_axes, l.label) for i, l in enumerate(B.legs))
-    return B.replace(legs=legs)
+    return B.replace(legs=legs, tool=np.array([0.04, -0.03, 0.12]))  # a tool offset along every axis
 
 
 def assert_close_solutions(a, b):
@@ -529,3 +529,53 @@ def test_tol_and_rtol_decide_exactly_at_their_thresholds_in_every_kernel(code, p
         assert s == fk_newton.SINGULAR and i in (0, None)
     for s, i in _every_kernel(code, A, B, t, p, 1e-12, 1, rtol0 * (1 - 1e-9)):  # one step, then the cap
         assert s == fk_newton.MAX_ITERATIONS and i in (1, None)
+
+
+# ---------------------------------------------------------------- batches one past a block
+
+
+def test_batches_one_past_a_block_solve_every_pose():
+    """N = LANES + 1 (lockstep FK), BLOCK + 1 (generic FK) and per + 1 poses (per the poses of a block of
+    the fused Monte Carlo, lockstep and generic): the last pose is solved as if alone (P updated, every
+    output written, preset sentinels gone)."""
+    A, B = _skew_plan()
+    z3 = np.zeros((3, 3), bool)
+    rng = np.random.default_rng(13)
+    for code, N in ((0, fk_zbg.LANES + 1), (3, fk.BLOCK + 1)):
+        p0 = np.array([0.9, 0.15, -0.1]) if code == 0 else np.array([0.05, -0.04, 0.8])
+        P = p0 + rng.uniform(-0.02, 0.02, (N, 3))
+        t = np.array([_lengths(code, A, B, p) for p in P])
+        start = P + 1e-3
+        out = fk.newton_distance(*readonly(code, A, B, z3, z3, t), start.copy(), 1e-12, 30, False, 1.3, False, DIVERGE_FACTOR,
+                                 *readonly(np.zeros(N, bool)), SINGULAR_RTOL)
+        last = start[-1:].copy()
+        alone = fk.newton_distance(*readonly(code, A, B, z3, z3, t[-1:]), last, 1e-12, 30, False, 1.3, False, DIVERGE_FACTOR,
+                                   *readonly(np.zeros(1, bool)), SINGULAR_RTOL)
+        for x, y in zip(out, alone):
+            assert x[-1] == y[0]
+        P_out = start.copy()
+        fk.newton_distance(*readonly(code, A, B, z3, z3, t), P_out, 1e-12, 30, False, 1.3, False, DIVERGE_FACTOR,
+                           *readonly(np.zeros(N, bool)), SINGULAR_RTOL)
+        np.testing.assert_array_equal(P_out[-1], last[0])
+        np.testing.assert_allclose(P_out[-1], P[-1], atol=1e-10)
+        # the fused Monte Carlo: D draws per pose make blocks of 2 poses (4 LANES // D, resp. BLOCK // D); 3 poses
+        D = 4 * fk_zbg.LANES // 2 if code == 0 else fk.BLOCK // 2
+        poses = P[:3]
+        dq = rng.uniform(-1e-6, 1e-6, (3, D, 3))
+        res = []
+        for rows in (slice(0, 3), slice(2, 3)):
+            status, ok, check = np.full((3, D), -7, np.int8), np.zeros((3, D), bool), np.full(3, -7.0)
+            e, rot = np.full((3, D, 3), -7.0), np.full((3, D, 3), -7.0)
+            n = rows.stop - rows.start
+            fk.perturbed_solves(*readonly(code, A, B, z3, z3, np.zeros(3), poses[rows], t[:3][rows], np.zeros((n, 3)), dq[rows]), 1e-12,
+                                30, False, 1.3, False, DIVERGE_FACTOR, SINGULAR_RTOL, status[:n], ok[:n], e[:n], rot[:n], check[:n])
+            res.append((status[n - 1], ok[n - 1], check[n - 1], e[n - 1], rot[n - 1]))
+        for x, y in zip(*res):
+            np.testing.assert_array_equal(x, y)
+        assert res[0][1].all() and res[0][2] > -1.0
+
+
+def _lengths(code, A, B, p):
+    par = PARAMETERISATIONS[fk_newton.FRAMES[code]]()
+    r, R = (np.asarray(x)[..., 0] for x in par.frames_T(np.asarray(p, float)[:, None])[:2])
+    return np.linalg.norm(r + A @ R.T - B, axis=1)
