@@ -287,7 +287,7 @@ def _zbg_cases(A, B, rng, N):
 def test_lockstep_scalar_and_generic_newton_agree_on_skewed_geometry():
     """On A, B with every coordinate non-zero (views of NaN-padded storage): the lockstep FK
     (fk.newton_distance), the scalar Newton (fk_zbg.newton_zbg3) and the generic per-pose Newton of code 0
-    (fk_newton.newton_one) agree on every field; lockstep and scalar bit for bit, and the block kernel's
+    (fk_newton.newton_one) agree on every field, bit for bit, and the block kernel's
     z-beta-gamma branch (fk._newton_block, which newton_distance never sends this case to) too."""
     A, B = _skew_plan()
     rng = np.random.default_rng(2)
@@ -318,10 +318,8 @@ def test_lockstep_scalar_and_generic_newton_agree_on_skewed_geometry():
             p = start[j].copy()
             other = fk_newton.newton_one(0, *readonly(A, B, zr, zw), q[j], p, 1e-12, max_iter, False, bound, impossible[j],
                                          SINGULAR_RTOL, *scratch)
-            assert other[:2] == want[:2], j
-            if np.isfinite(want[2]):
-                assert other[2] == pytest.approx(want[2], rel=1e-6, abs=1e-12)
-                np.testing.assert_allclose(p, want[3:], rtol=1e-9, atol=1e-12)
+            assert other[:2] == want[:2], j  # newton_zbg3 is newton_one(code 0) written out: the same doubles
+            np.testing.assert_array_equal([other[2], *p], want[2:], err_msg=str(j))
         codes = {FK_STATUS[s] for s in status}
         assert {"non_finite", "diverged", "unreachable", "converged"} <= codes
         assert max_iter == 30 or "max_iterations" in codes
