@@ -111,19 +111,21 @@ def test_fk_on_the_3prs_motion_decides_every_failure_as_the_numpy_path(prs_ups, 
         assert ((status == DIVERGED) & (iterations > forward.MAX_HALVINGS)).any()  # the halvings ran out
 
 
-def test_fk_on_the_3prs_motion_singular_and_handed_back_as_the_numpy_path(prs_ups, monkeypatch):
-    """With the singularity threshold raised to 1e-3 (in both paths: core.linalg.SINGULAR_RTOL, read by the
+@pytest.mark.parametrize("rtol", [1e-3, 1e-2])
+def test_fk_on_the_3prs_motion_singular_and_handed_back_as_the_numpy_path(prs_ups, rtol, monkeypatch):
+    """With the singularity threshold raised to 1e-3 or 1e-2 (in both paths: core.linalg.SINGULAR_RTOL, read by the
     kernels' callers, and inverse_or_singular_T's default), J_b is singular at some iterates and the
     motion's Newton leaves some iterates to the damped Gauss-Newton (the kernel hands those poses back):
     every status, bit for bit with the NumPy path; a singular pose stopped before the cap."""
     model, q, start = prs_ups
-    monkeypatch.setattr(linalg, "SINGULAR_RTOL", 1e-3)
-    monkeypatch.setattr(linalg.inverse_or_singular_T, "__defaults__", (1e-3,))
+    monkeypatch.setattr(linalg, "SINGULAR_RTOL", rtol)
+    monkeypatch.setattr(linalg.inverse_or_singular_T, "__defaults__", (rtol,))
     a = solve(model, q, start, (1, 2, 3), 30, "numpy", monkeypatch)
     b = solve(model, q, start, (1, 2, 3), 30, "numba", monkeypatch)
     assert_same(a, b)
     status, iterations = b[1], b[2]
-    assert {CONVERGED, MAX_ITERATIONS, SINGULAR, NON_FINITE, DIVERGED, UNREACHABLE} <= set(status.tolist())
+    assert {CONVERGED, SINGULAR, NON_FINITE, DIVERGED, UNREACHABLE} <= set(status.tolist())
+    assert MAX_ITERATIONS in status or rtol > 1e-3
     assert 0 < b[4] < N // 4
     assert (iterations[status == SINGULAR] < 30).all()
 
@@ -149,22 +151,116 @@ def test_fk_on_the_3prs_motion_diverges_beyond_the_bound_as_the_numpy_path(prs_u
     assert (b[1][~far] != DIVERGED).any() and (b[1] == CONVERGED).sum() >= 5
 
 
+def test_fk_with_a_general_ups_leg_reproduces_the_lengths_over_one_block_and_one_pose(monkeypatch):
+    """newton_prs3 with a UPS leg whose platform and base points have three non-zero coordinates (every term
+    of a = R A and d = r + a - B counts; the NumPy path then agrees within rounding, not bit for bit), on
+    km.BLOCK + 1 poses (a second block of one pose): the statuses of the NumPy path, the same poses within
+    1e-12, and every converged pose reproduces its lengths (inverse_kinematics)."""
+    from redkin.analysis.kinematics import inverse_kinematics
+    from redkin.chains.closed_forms import distance_leg
+    from redkin.chains.motion import DerivedMotion, XYZRxRyRz
+    from redkin.model import WorkspaceSettings, from_chains
+
+    legs, home_r = tilted_legs((90.0, 200.0, 335.0))
+    mo = DerivedMotion(XYZRxRyRz(), ("z", "alpha", "beta"), legs, tuple(home_r) + (0.0, 0.0, 0.0))
+    ups = distance_leg("UPS 4", "U", SHIFT + (0.06, -0.4, 0.05), (X, Y), "S", (0.05, -0.12, 0.03), (), np.eye(3), home_r)
+    box = WorkspaceSettings([0.35, -0.25, -0.25], [0.55, 0.25, 0.25], [0.05, 0.05, 0.05], [0.1, 0.1, 0.1])
+    model = from_chains("general-3-PRS-UPS", legs + (ups,), mo, [[-0.5, 0.8]] * 3 + [[0.1, 1.2]], tool=[0.03, -0.02, 0.1],
+                        workspace=box)
+    n_poses = km.BLOCK + 1
+    rng = np.random.default_rng(25)
+    P = rng.uniform([0.35, -0.3, -0.3], [0.55, 0.3, 0.3], (n_poses, 3))
+    q = inverse_kinematics(model, P)[0] * rng.uniform(0.97, 1.03, (n_poses, 4))
+    start = P + rng.uniform(-0.03, 0.03, P.shape)
+    a = solve(model, q, start, (1, 2, 3), 30, "numpy", monkeypatch)
+    b = solve(model, q, start, (1, 2, 3), 30, "numba", monkeypatch)
+    np.testing.assert_array_equal(a[1], b[1])
+    done = b[1] == CONVERGED
+    assert done.sum() >= n_poses // 2 and done[-1]
+    np.testing.assert_allclose(b[0][done], a[0][done], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(inverse_kinematics(model, b[0][done])[0][:, 1:], q[done][:, 1:], rtol=0, atol=1e-10)
+
+
+@pytest.mark.parametrize("independent", [("z", "alpha", "beta"), ("beta", "z", "alpha"), ("x", "z", "alpha", "beta")])
+def test_motion_newton_settles_within_its_step_cap_else_hands_the_pose_on(independent):
+    """rail_link_motion runs at most steps = min(12, max_iter) Newton steps (steps + 1 evaluations); a pose
+    not settled by then goes to the damped Gauss-Newton. With max_iter 1..3 (the scalar 3-PRS kernel, the
+    array kernel on the same motion, a 2 x 2 one) on km.BLOCK + 1 poses far from the reference: bit for bit with the
+    NumPy path; a settled pose took at most max_iter iterations, some exactly max_iter, and (max_iter < 3)
+    some are not settled in time (max_iterations, from the Gauss-Newton)."""
+    from test_issue20_mutation_gaps4 import assert_same_motion, tilted_motion
+
+    mo = tilted_motion(independent, (90.0, 200.0, 335.0) if len(independent) == 3 else (30.0, 160.0))
+    lo = {"x": -0.1, "z": 0.3, "alpha": -0.6, "beta": -0.6}
+    hi = {"x": 0.2, "z": 0.7, "alpha": 0.6, "beta": 0.6}
+    P = np.random.default_rng(24).uniform([lo[c] for c in independent], [hi[c] for c in independent], (km.BLOCK + 1, len(independent)))  # a last block of one pose
+    for max_iter in (1, 2, 3):
+        with np.errstate(invalid="ignore"):
+            a, b = (on_backend(k, lambda: mo.solve_T(P.T, max_iter=max_iter)) for k in ("numpy", "numba"))
+        assert_same_motion(a, b)
+        done = b.status == CONVERGED
+        assert (b.iterations[done] <= max_iter).all() and (done.any() or max_iter == 1)
+        assert (b.iterations[done] == max_iter).any() or max_iter == 1  # settled at the cap
+        assert (b.status == MAX_ITERATIONS).any() or max_iter == 3  # a pose the Newton did not settle in time
+
+
+@pytest.mark.parametrize("independent", [("z", "alpha", "beta"), ("beta", "z", "alpha")])
+def test_motion_newton_keeps_a_pose_with_max_abs_y_exactly_y_max(independent):
+    """rail_link_motion leaves a pose to the damped Gauss-Newton where max |y| > y_max (running away), not
+    where it equals y_max: at the reference pose the Newton starts on the solution (y = ref, every step
+    zero), so with y_max = max |ref| it settles at iteration 0, with the next float below it is left
+    (both kernels: the scalar 3-PRS one and the array one)."""
+    from test_issue20_mutation_gaps4 import tilted_motion
+
+    mo = tilted_motion(independent, (90.0, 200.0, 335.0))
+    st = mo._stack
+    ref = np.ascontiguousarray(mo.reference[mo.index_dependent], float)
+    pT = np.ascontiguousarray(np.repeat(mo.reference[mo.index_independent][:, None], 3, axis=1))
+    tb = np.sum(st.hinge * st.base, axis=1)
+    y_max = np.abs(ref).max()
+    assert y_max > 0
+    for bound, left in ((y_max, False), (np.nextafter(y_max, 0.0), True)):
+        out = km.rail_link_motion(pT, np.array(mo.index_independent, np.int64), np.array(mo.index_dependent, np.int64), ref,
+                                  st.base, st.hinge, st.platform, st.rail, st.length, tb, 1e-13, 12, 1e-14, bound, 1e-10)
+        assert out[-1].tolist() == [left] * 3
+        if not left:
+            assert out[5].tolist() == [CONVERGED] * 3 and out[6].tolist() == [0] * 3
+
+
+def test_fk_on_the_3prs_motion_diverges_strictly_beyond_the_bound(prs_ups, monkeypatch):
+    """diverged where the residual > the bound, not where it equals it: the bound set to each pose's own
+    residual at the start (from a run with max_iter 0) leaves every pose undecided there (max_iterations
+    at max_iter 0), the next float below it makes every finite, closed one diverged; as the NumPy path."""
+    model, q, start = prs_ups
+    legs = (1, 2, 3)
+    base = solve(model, q, start, legs, 0, "numba", monkeypatch)
+    residual = base[3]
+    test = np.flatnonzero(np.isfinite(residual) & (base[1] == MAX_ITERATIONS))
+    assert test.size >= 20
+    for bound, expected in ((residual[test], MAX_ITERATIONS), (np.nextafter(residual[test], 0.0), DIVERGED)):
+        monkeypatch.setattr(forward, "divergence_bound", lambda model, legs, target, b=bound: b)
+        a, b = (solve(model, q[test], start[test], legs, 0, k, monkeypatch) for k in ("numpy", "numba"))
+        assert_same(a, b)
+        assert (b[1] == expected).all()
+
+
 def test_slider_closes_only_in_its_hinge_plane_and_is_non_finite_on_non_finite_frames():
     """rail_link_actuation at frames built for the purpose (R a rotation about the hinge axis, J_r = I,
     J_w random): the spherical centre c = rho n + h e + off t (n = t x e in the hinge plane, normal to the
     rail). In the plane within tol (|off| <= 1e-12) the slider is s = h + mode sqrt(L^2 - rho^2) for both
     modes, value = home0 + s - slider0, row = (l^T J_r - (l x R A)^T J_w) / (l . e) with l = c - s e;
-    off the plane by 2 tol: unreachable (5), a NaN value; NaN or infinite frames: non_finite (3)."""
+    off the plane by 2 tol or in it beyond the link's reach (rho > L): unreachable (5), a NaN value; NaN or infinite frames: non_finite (3). The
+    per-pose form (_rail_link_actuation_pose, newton_prs3's) gives the same value, row and status."""
     e = np.array([0.3, -0.2, 0.9])
     e /= np.linalg.norm(e)
     t = np.cross(e, [1.0, 0.0, 0.0])
     t /= np.linalg.norm(t)
     n = np.cross(t, e)
     B, A, L, home0, slider0, tol = np.array([0.05, -0.02, 0.01]), np.array([0.1, -0.04, 0.03]), 0.4, 0.25, 0.07, 1e-12
-    rho = np.array([0.1, 0.3, 0.39, 0.2, 0.2, 0.2, 0.2, 0.2])
-    h = np.array([0.2, 0.3, 0.25, 0.1, 0.1, 0.1, 0.3, 0.3])
-    off = np.array([0.0, 0.5e-12, -0.5e-12, 2e-12, -2e-12, 0.0, 0.0, 0.0])
-    angle = np.linspace(-0.5, 0.5, 8)
+    rho = np.array([0.1, 0.3, 0.39, 0.2, 0.2, 0.2, 0.2, 0.2, 0.45])
+    h = np.array([0.2, 0.3, 0.25, 0.1, 0.1, 0.1, 0.3, 0.3, 0.2])
+    off = np.array([0.0, 0.5e-12, -0.5e-12, 2e-12, -2e-12, 0.0, 0.0, 0.0, 0.0])
+    angle = np.linspace(-0.5, 0.5, 9)
     N = rho.size
     R = np.empty((3, 3, N))
     for s, a in enumerate(angle):  # Rodrigues about t
@@ -178,15 +274,24 @@ def test_slider_closes_only_in_its_hinge_plane_and_is_non_finite_on_non_finite_f
     J_w = np.random.default_rng(23).normal(size=(3, 3, N))
     for mode in (-1.0, 1.0):
         value, row, status = km.rail_link_actuation(r, R, J_r, J_w, B, e, t, A, L, L * L, mode, home0, slider0, tol, RANK_RTOL)
-        assert status.tolist() == [0, 0, 0, 5, 5, 0, 3, 3]
+        assert status.tolist() == [0, 0, 0, 5, 5, 0, 3, 3, 5]
         ok = status == 0
-        s = h + mode * np.sqrt(L * L - rho * rho)
+        with np.errstate(invalid="ignore"):
+            s = h + mode * np.sqrt(L * L - rho * rho)
         np.testing.assert_allclose(value[ok], (home0 + s - slider0)[ok], rtol=0, atol=1e-14)
         assert np.isnan(value[~ok]).all()
         for k in np.flatnonzero(ok):
             link = c[:, k] - s[k] * e
             want = (link @ J_r[..., k] - np.cross(link, RA[:, k]) @ J_w[..., k]) / (link @ e)
             np.testing.assert_allclose(row[:, k], want, rtol=1e-11, atol=1e-13)
+        # the per-pose form inside newton_prs3 (the motion's out layout: r, R, J_r, J_w row-major): the same
+        geo, sc = np.array([B, e, t, A]), np.array([L, L * L, mode, home0, slider0, 0.0])
+        for k in range(N):
+            o = np.concatenate((np.zeros(6), r[:, k], R[..., k].ravel(), J_r[..., k].ravel(), J_w[..., k].ravel()))
+            row_k = np.empty(3)
+            value_k, status_k = km._rail_link_actuation_pose(o, geo, sc, tol, RANK_RTOL, row_k)
+            assert status_k == status[k]
+            np.testing.assert_array_equal([value_k, *row_k], [value[k], *row[:, k]])
 
 
 # ---------------------------------------------------------------- kernels/small3.py, called directly
