@@ -244,6 +244,22 @@ def test_fk_on_the_3prs_motion_diverges_strictly_beyond_the_bound(prs_ups, monke
         assert (b[1] == expected).all()
 
 
+def test_array_motion_kernel_with_twisted_hinges_equals_the_numpy_path_and_central_differences():
+    """The array motion kernel (_motion_block, _constraints: the 3-PRS motion with its coordinates named in
+    another order) with hinges that have a z component (gaps6's twisted machine: t_z != 0, which the
+    tilted machines lack, so the t_z terms of g and dG/dx count): bit for bit with the NumPy path, the
+    frames in every hinge plane, J_r, J_w central differences (gaps4's check_motion)."""
+    from redkin.chains.motion import DerivedMotion
+    from test_issue20_mutation_gaps4 import check_motion
+    from test_issue20_mutation_gaps6 import twisted_motion
+
+    tw = twisted_motion()
+    mo = DerivedMotion(tw.description, ("beta", "z", "alpha"), tw.chains, tuple(tw.reference))
+    assert all(abs(leg.closed_form.hinge[2]) > 0.1 for leg in mo.chains)
+    P = np.random.default_rng(26).uniform([-0.6, 0.3, -0.6], [0.6, 1.0, 0.6], (500, 3))
+    check_motion(mo, P)
+
+
 def test_slider_closes_only_in_its_hinge_plane_and_is_non_finite_on_non_finite_frames():
     """rail_link_actuation at frames built for the purpose (R a rotation about the hinge axis, J_r = I,
     J_w random): the spherical centre c = rho n + h e + off t (n = t x e in the hinge plane, normal to the
