@@ -181,6 +181,33 @@ def test_fk_with_a_general_ups_leg_reproduces_the_lengths_over_one_block_and_one
     np.testing.assert_allclose(inverse_kinematics(model, b[0][done])[0][:, 1:], q[done][:, 1:], rtol=0, atol=1e-10)
 
 
+def test_fk_with_two_ups_legs_takes_each_its_own_points(monkeypatch):
+    """newton_prs3 with two distance legs among the three solved (use = (chain 1, -1, -2)): each row is its
+    own leg's (dist_A, dist_B row -1 - code): bit for bit with the NumPy path (platform points with one
+    non-zero coordinate), and the converged poses reproduce both UPS lengths."""
+    from redkin.analysis.kinematics import inverse_kinematics
+    from redkin.chains.closed_forms import distance_leg
+    from redkin.chains.motion import DerivedMotion, XYZRxRyRz
+    from redkin.model import WorkspaceSettings, from_chains
+
+    legs, home_r = tilted_legs((90.0, 200.0, 335.0))
+    mo = DerivedMotion(XYZRxRyRz(), ("z", "alpha", "beta"), legs, tuple(home_r) + (0.0, 0.0, 0.0))
+    ups = (distance_leg("UPS 4", "U", SHIFT + (0.0, -0.4, 0.0), (X, Y), "S", (0.0, -0.12, 0.0), (), np.eye(3), home_r),
+           distance_leg("UPS 5", "U", SHIFT + (0.4, 0.0, 0.0), (X, Y), "S", (0.12, 0.0, 0.0), (), np.eye(3), home_r))
+    box = WorkspaceSettings([0.35, -0.25, -0.25], [0.55, 0.25, 0.25], [0.05, 0.05, 0.05], [0.1, 0.1, 0.1])
+    model = from_chains("3-PRS-2UPS", legs + ups, mo, [[-0.5, 0.8]] * 3 + [[0.1, 1.2]] * 2, tool=[0.03, -0.02, 0.1], workspace=box)
+    rng = np.random.default_rng(27)
+    P = rng.uniform([0.4, -0.25, -0.25], [0.5, 0.25, 0.25], (40, 3))
+    q = inverse_kinematics(model, P)[0] * rng.uniform(0.99, 1.01, (40, 5))
+    start = P + rng.uniform(-0.02, 0.02, P.shape)
+    a = solve(model, q, start, (1, 3, 4), 30, "numpy", monkeypatch)
+    b = solve(model, q, start, (1, 3, 4), 30, "numba", monkeypatch)
+    assert_same(a, b)
+    done = b[1] == CONVERGED
+    assert done.sum() >= 30
+    np.testing.assert_allclose(inverse_kinematics(model, b[0][done])[0][:, [1, 3, 4]], q[done][:, [1, 3, 4]], rtol=0, atol=1e-10)
+
+
 @pytest.mark.parametrize("independent", [("z", "alpha", "beta"), ("beta", "z", "alpha"), ("x", "z", "alpha", "beta")])
 def test_motion_newton_settles_within_its_step_cap_else_hands_the_pose_on(independent):
     """rail_link_motion runs at most steps = min(12, max_iter) Newton steps (steps + 1 evaluations); a pose
