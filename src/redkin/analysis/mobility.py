@@ -70,14 +70,12 @@ def chain_twists(model: Manipulator, pose) -> tuple[np.ndarray, ...]:
     if pose.shape != (model.n,):
         raise InputError(f"pose: the screw check takes one pose of shape ({model.n},), got {pose.shape}")
     st = kinematic_state(model, pose)
-    if not model.is_explicit_distance:
+    if not model.is_explicit_distance or not all(leg.has_axes for leg in model.kernel_legs):
+        # a chain leg's own joints: its distance form has no axes where one turns with the leg (a Tsai
+        # UPU's middle axes); a distance leg without axes cannot be written as a chain (InputError)
         return _chain_model_twists(model, st)
     out = []
-    for i, leg in enumerate(model.kernel_legs):  # a chain leg with a distance form (a mode, limits): that form
-        if not leg.has_axes:
-            raise InputError(
-                f"leg {leg.name!r}: base_axes and platform_axes are needed for the screw check"
-            )
+    for i, leg in enumerate(model.kernel_legs):
         B, A = model.base_points[i], st.r + st.a[i]
         twists = [revolute_twist(_axis_direction(ax, st.R), B) for ax in leg.base_axes]
         twists.append(prismatic_twist(st.w[i]))

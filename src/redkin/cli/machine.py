@@ -1,14 +1,17 @@
-"""The commands about a machine itself: ``info`` (its legs, ranges and the screw-theory DOF at a pose)
-and ``models`` (the shipped models, and which one each extends by extra legs)."""
+"""The commands about a machine itself: ``info`` (its legs, ranges and the screw-theory DOF at a pose),
+``models`` (the shipped models, and which one each extends by extra legs) and ``export`` (the model
+as a MuJoCo MJCF file or as a redkin model file)."""
 
 from __future__ import annotations
+
+import sys
 
 import numpy as np
 
 from ..analysis.single_pose import pose_reachability
 from ..model import ChainLeg
-from .common import emit, read_model
-from .options import add_command, json_option, model_argument
+from .common import CLIError, emit, out_file, read_model
+from .options import add_command, json_option, model_argument, overwrite_option
 from .values import parse_pose
 
 
@@ -20,6 +23,16 @@ def add_commands(sub) -> None:
 
     p = add_command(sub, "models", cmd_models, "the shipped models: name, n, m, actuator kinds, motion, source")
     json_option(p)
+
+    p = add_command(sub, "export", cmd_export, "write a model as MuJoCo MJCF (extra redkin[sim]; every leg as its "
+                    "joint chain, what redkin physics --chains simulates) or as a redkin model file (TOML)")
+    model_argument(p)
+    p.add_argument("--format", choices=EXPORT_FORMATS, required=True,
+                   help="mjcf: MuJoCo XML built at --pose (servo{k} and force{k} drive actuator k + 1, site tcp the "
+                        "tool); toml: the model file redkin reads back to the same model")
+    p.add_argument("--pose", help="the pose the MJCF is built at (default: the model's nominal pose)")
+    p.add_argument("--out", help="output file (default: standard output)")
+    overwrite_option(p)
 
 
 # ----------------------------------------------------------------- models
@@ -70,6 +83,41 @@ def cmd_models(args) -> int:
     return 0
 
 
+# ----------------------------------------------------------------- export
+
+#: ``redkin export --format`` choices and the file suffix each writes.
+EXPORT_FORMATS = {"mjcf": (".xml", ".mjcf"), "toml": (".toml",)}
+
+
+def cmd_export(args) -> int:
+    from ..outputs import write_text
+
+    if args.format == "toml" and args.pose is not None:
+        raise CLIError("--pose: only --format mjcf is built at a pose")
+    path = out_file(args, EXPORT_FORMATS[args.format])  # checked before any work
+    model = read_model(args.model)
+    if args.format == "toml":
+        from ..io import model_to_toml
+
+        text = model_to_toml(model, header="# redkin model file: SI units (m), angles in rad. Written by redkin export.")
+    else:
+        try:
+            from ..physics import model_mjcf
+        except ImportError as exc:
+            from ..report.study import sim_extra_missing
+
+            if not sim_extra_missing(exc):
+                raise
+            raise CLIError(f"--format mjcf needs MuJoCo: pip install 'redkin[sim]' ({exc})") from None
+        text = model_mjcf(model, None if args.pose is None else parse_pose(model, args.pose))
+    if path is None:
+        sys.stdout.write(text if text.endswith("\n") else text + "\n")
+    else:
+        write_text(path, text if text.endswith("\n") else text + "\n", overwrite=args.overwrite)
+        print(f"wrote {path} ({args.format}, model {model.name})", file=sys.stderr)
+    return 0
+
+
 # ----------------------------------------------------------------- info
 
 
@@ -79,8 +127,8 @@ def cmd_info(args) -> int:
     model = read_model(args.model)
     pose = model.nominal_pose() if args.pose is None else parse_pose(model, args.pose)
     reach = pose_reachability(model, pose)
-    # the screw check needs every leg's joint axes (a chain leg has them; its distance form too)
-    checked = not model.is_explicit_distance or all(leg.has_axes for leg in model.kernel_legs)
+    # the screw check needs every leg's joint axes: a chain leg has them, a distance leg may not
+    checked = all(isinstance(leg, ChainLeg) or leg.has_axes for leg in model.legs)
     emit(args, *info_output(model, pose, reach, mobility(model, pose) if checked else None))
     return 0
 
@@ -88,7 +136,7 @@ def cmd_info(args) -> int:
 def _leg_line(i, leg) -> str:
     if isinstance(leg, ChainLeg):
         scale, shown = (1e3, "mm") if leg.actuator_unit == "m" else (1.0, "rad")
-        return (f"           {i + 1}  {leg.label or leg.joints:6s}  {leg.actuator_kind} joint {leg.chain.actuated + 1} of "
+        return (f"           {i + 1}  {leg.label or leg.joints:6s}  {leg.actuator_kind} joint {leg.actuated_joint + 1} of "
                 f"{leg.joints:14s} {leg.range[0] * scale:.4g} .. {leg.range[1] * scale:.4g} {shown}"
                 + (f"  mode: {leg.mode}" if leg.mode else ""))
     return (f"           {i + 1}  {leg.label or leg.joints:6s}  "
@@ -107,16 +155,17 @@ def info_output(model, pose, reach, mob) -> tuple[dict, str]:
                  f"           {model.description}" if model.description else "",
                  f"source     {model.source}" if model.source else "",
                  f"pose       {par.name}: {par.describe()}",
-                 f"tool       {np.round(model.tool * 1e3, 3).tolist()} mm (platform frame)",
-                 "legs       #  joints  base B_i [mm]                platform A_i [mm]            stroke [mm]"]
+                 f"tool       {np.round(model.tool * 1e3, 3).tolist()} mm (platform frame)"]
     else:
         passive = f" + passive {'-'.join(leg.label or leg.joints for leg in model.passive_legs)}" if model.passive_legs else ""
         lines = [f"model      {model.name}: {model.topology}" + passive,
                  f"           {model.description}" if model.description else "",
                  f"source     {model.source}" if model.source else "",
                  f"motion     {model.motion_name}: {par.describe()}",
-                 f"tool       {np.round(model.tool * 1e3, 3).tolist()} mm (platform frame)",
-                 "legs       #  joints  actuator                     range"]
+                 f"tool       {np.round(model.tool * 1e3, 3).tolist()} mm (platform frame)"]
+    # the header of the columns _leg_line writes: a model file's chain legs name their actuated joint
+    lines.append("legs       #  joints  actuator                     range" if any(isinstance(leg, ChainLeg) for leg in model.legs)
+                 else "legs       #  joints  base B_i [mm]                platform A_i [mm]            stroke [mm]")
     lines += [_leg_line(i, leg) for i, leg in enumerate(model.legs)]
     lines += [f"           -  {leg.label or leg.joints:6s}  passive (constrains the platform)" for leg in model.passive_legs]
     payload = {

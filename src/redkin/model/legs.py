@@ -215,10 +215,10 @@ class ChainLeg(Frozen):
             if self.range is not None:
                 raise ModelError("range", f"a passive leg (no actuated joint) has no actuator range, got {show(self.range)}", where)
         else:
-            joint = chain.joints[_coordinate_joints(chain)[chain.actuated]]
+            joint = chain.joints[self.actuated_joint]
             if joint.letter not in ("P", "R"):
                 raise ModelError(
-                    f"joints[{_coordinate_joints(chain)[chain.actuated] + 1}].actuated",
+                    f"joints[{self.actuated_joint + 1}].actuated",
                     f"the actuated joint must be a P or an R, got a {joint.letter}", where,
                 )
             unit = self.actuator_unit
@@ -252,6 +252,12 @@ class ChainLeg(Frozen):
     def actuator_kind(self) -> str | None:
         """'P' or 'R' (None for a passive leg)."""
         return None if self.chain.actuated is None else self.chain.primitives[self.chain.actuated].letter
+
+    @property
+    def actuated_joint(self) -> int | None:
+        """0-based index in ``chain.joints`` of the actuated joint (None for a passive leg); ``chain.actuated``
+        counts coordinates (a U before it has two)."""
+        return None if self.chain.actuated is None else _coordinate_joints(self.chain)[self.chain.actuated]
 
     @property
     def actuator_unit(self) -> str | None:

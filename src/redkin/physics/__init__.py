@@ -26,6 +26,7 @@ from .experiments import (  # noqa: E402,F401
     verdict,
     verdict_message,
 )
+from .chain_models import model_mjcf  # noqa: E402,F401
 from .mjcf import ExportSettings, to_mjcf  # noqa: E402,F401
 
 

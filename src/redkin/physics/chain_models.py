@@ -42,6 +42,7 @@ from ..errors import InputError
 from ..analysis.indices import force_label, force_legs, local_indices
 from ..analysis.forward import forward_kinematics
 from ..analysis.kinematics import kinematic_state
+from ..analysis.single_pose import pose_reachability
 from ..model import Manipulator
 from ..model.pose import DerivedPose
 from ..analysis.joint_errors import JointErrorModel
@@ -55,6 +56,7 @@ from .chains_mjcf import (
     check_chain_mobility,
     check_chain_poses,
     rotation_error,
+    to_mjcf_chains,
 )
 from .engine import SETTLE_STEPS, DrawTally, hybrid_summary
 from .results import PhysicsReport, fmt, hybrid_rows
@@ -99,6 +101,29 @@ def chain_physics_model(model: Manipulator, pose, settings: ChainExportSettings 
         coords = ", ".join(f"{x:.6g}" for x in np.ravel(pose))
         raise InputError(f"physics check: pose ({coords}) of model {model.name!r}: the motion does not solve there")
     return ChainPhysicsModel(model.chains(), sol.R, sol.r, model.tool, settings, name=model.name)
+
+
+def model_mjcf(model: Manipulator, pose=None, settings: ChainExportSettings = ChainExportSettings()) -> str:
+    """MJCF text of any model (``redkin export --format mjcf``): its legs as joint chains
+    (:meth:`~redkin.model.Manipulator.chains`, actuated legs in model order, then the passive ones; what
+    ``redkin physics --chains`` simulates), built at ``pose`` (n,) in the model's coordinates (default
+    its nominal pose). Actuator k (``servo{k}`` a position servo, ``force{k}`` a motor on the same
+    joint) is the model's actuated leg k + 1; the site ``tcp`` is the tool point.
+
+    InputError (one line) where ``pose`` is not reachable (:func:`~redkin.analysis.single_pose.pose_reachability`:
+    a range, a cone limit, the motion or a leg that does not close, every counterpart singular), or a distance leg has no joint axes (they are needed to write it as a chain).
+    """
+    from .. import validate
+
+    pose = validate.poses(model.nominal_pose() if pose is None else pose, model.parameterisation)
+    if pose.shape != (model.n,):
+        raise InputError(f"pose: the export takes one pose of shape ({model.n},), got {pose.shape}")
+    reach = pose_reachability(model, pose)  # a build pose outside a range would start the servos out of it
+    if not reach.reachable:
+        coords = ", ".join(f"{x:.6g}" for x in pose)
+        raise InputError(f"MJCF export: pose ({coords}) of model {model.name!r} is not reachable: {reach.reason}")
+    sol = model_motion(model).solve(pose)
+    return to_mjcf_chains(model.chains(), sol.R, sol.r, model.tool, settings, name=model.name)
 
 
 #: [rad] bound of an R actuator's error in the physics check when the error model gives none (the
