@@ -67,7 +67,7 @@ stroke = [0.3, 0.9]
         (GOOD.replace('joints = "UPS"', 'joints = "UXS"'), r"test.toml: legs\[1\]\.joints: expected three letters"),
         (GOOD.replace("base = [0.5, 0, 0]", "base = [0.5, 0]"), r"test.toml: legs\[1\]\.base: expected 3 numbers \[m\], got \[0.5, 0\]"),
         (GOOD.replace("stroke = [0.3, 0.9]", "stroke = [0.9, 0.3]"), r"legs\[1\]\.stroke: expected \[lo, hi\] with 0 < lo < hi \[m\], got \[0.9, 0.3\]"),
-        (GOOD.replace("stroke = [0.3, 0.9]", 'stroke = "long"'), r"legs\[1\]\.stroke: expected .* got \"long\""),
+        (GOOD.replace("stroke = [0.3, 0.9]", 'stroke = "long"'), r"legs\[1\]\.stroke: unknown name 'long'"),  # an expression
         (GOOD + "colour = 1\n", r"legs\[1\]: unknown field\(s\) \['colour'\]; allowed: \['name'"),
         ('parameterisation = "euler"\n' + GOOD, "parameterisation: unknown name"),
         (GOOD.replace('joints = "UPS"', 'joints = "UPU"\nplatform_axes = [{ frame = "base", vector = [1, 0, 0] }]'),

@@ -325,14 +325,14 @@ STROKE = "stroke = [0.48, 0.8]"
     [
         # numbers are numbers: no bools, no strings, right count, finite
         (BASE2, "base = [false, true, false]", "A.toml: legs[2].base: expected 3 numbers [m], got [false, true, false]"),
-        (BASE2, 'base = ["-0.35", "0", "0"]', 'A.toml: legs[2].base: expected 3 numbers [m], got ["-0.35", "0", "0"]'),
+        (BASE2, 'base = ["-0.35", "0", "zero"]', "A.toml: legs[2].base[3]: unknown name 'zero'"),  # strings are expressions
         (BASE2, "base = [-0.35, 0.0]", "A.toml: legs[2].base: expected 3 numbers [m], got [-0.35, 0.0]"),
         (BASE2, "base = [[-0.35, 0.0, 0.0]]", "A.toml: legs[2].base: expected 3 numbers [m], got [[-0.35, 0.0, 0.0]]"),
         (BASE2, "base = [nan, 0.0, 0.0]", "A.toml: legs[2].base: expected 3 numbers [m], all finite, got [nan, 0.0, 0.0]"),
         (BASE2, "base = [1e300, 0.0, 0.0]", "A.toml: legs[2].base: expected 3 numbers [m] of magnitude <= 1e+06"),
         (BASE2, "base = [1" + "0" * 400 + ", 0, 0]", "A.toml: legs[2].base: expected 3 numbers [m], got [<an integer"),
         ("tool = [0.0, 0.0, 0.2]", "tool = true", "A.toml: tool: expected 3 numbers [m], got true"),
-        ("theta = [1.0, 1.0, 1.0, 1.0]", 'theta = [1, "1", 1, 1]', "A.toml: theta: expected 4 positive weights"),
+        ("theta = [1.0, 1.0, 1.0, 1.0]", 'theta = [1, "one", 1, 1]', "A.toml: theta[2]: unknown name 'one'"),
         # strokes 0 < lo < hi
         (STROKE, "stroke = [0.0, 0.8]", "A.toml: legs[1].stroke: expected [lo, hi] with 0 < lo < hi [m], got [0.0, 0.8]"),
         (STROKE, "stroke = [-0.1, 0.8]", "A.toml: legs[1].stroke: expected [lo, hi] with 0 < lo < hi"),
@@ -348,7 +348,7 @@ STROKE = "stroke = [0.48, 0.8]"
         ("step = [0.05, 0.05, 0.05]", "step = [0.03, 0.05, 0.05]", "A.toml: workspace.step: grid step: step 0.03 does not divide"),
         ("step = [0.05, 0.05, 0.05]", "step = [0.05, 0.0, 0.05]", "A.toml: workspace.step: expected every step > 0"),
         ("step = [0.05, 0.05, 0.05]", "step = [1e-300, 0.05, 0.05]", "A.toml: workspace.step: step 1e-300 makes more than 1e+09 samples"),
-        ("step = [0.05, 0.05, 0.05]", 'step = ["0.05", 0.05, 0.05]', "A.toml: workspace.step: expected 3 numbers (one per pose coordinate)"),
+        ("step = [0.05, 0.05, 0.05]", 'step = ["0.05 m", 0.05, 0.05]', "A.toml: workspace.step[1]: not a number or an arithmetic expression"),
         ("lower = [0.3, -0.2, -0.2]\nupper = [1.0, 0.2, 0.2]", "lower = [0.3, -0.175, -0.2]\nupper = [1.0, 0.225, 0.2]",
          "A.toml: workspace.step: grid alignment (0 must be a sample)"),
         ("window = [0.1, 0.1, 0.1]", "window = [0.1, 0.12, 0.1]", "A.toml: workspace.window: window: step 0.05 does not divide 0.12"),

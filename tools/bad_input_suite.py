@@ -57,7 +57,7 @@ BAD_MODEL_TEXT = {
     "bools.toml": None,        # A with base = [false, true, false]
     "lohi.toml": None,         # A with workspace lower > upper
     "name.toml": None,         # A with name = "../../x"
-    "strings.toml": None,      # A with tool = ["0", "0", "0.2"]
+    "strings.toml": None,      # A with tool = ["zero", "0", "0.2"] (quoted numbers are expressions)
     "step.toml": None,         # A with a step that does not divide the span
     "legs.toml": None,         # A with two legs only
 }
@@ -93,7 +93,7 @@ def _model_files(d: Path) -> None:
     texts["bools.toml"] = a.replace("base = [", "base = [false, true, false] #", 1)
     texts["lohi.toml"] = _swap_workspace(a)
     texts["name.toml"] = a.replace('name = "A"', 'name = "../../x"', 1)
-    texts["strings.toml"] = a.replace("tool = [", 'tool = ["0", "0", "0.2"] #', 1)
+    texts["strings.toml"] = a.replace("tool = [", 'tool = ["zero", "0", "0.2"] #', 1)
     texts["step.toml"] = _bad_step(a)
     texts["legs.toml"] = a[: a.index("[[legs]]", a.index("[[legs]]") + 1)]  # only the first leg kept
     texts["legs.toml"] = texts["legs.toml"] if "[[legs]]" in texts["legs.toml"] else a

@@ -42,10 +42,11 @@ from ..chains.joints import Cylindrical, Prismatic, Revolute, Rigid, Spherical, 
 from ..model import ChainLeg, JointAxis, Leg, Manipulator, ModelError, WorkspaceSettings, numbers, show
 from ..model.pose import DESCRIPTIONS, PARAMETERISATIONS, DerivedPose
 from ..analysis.workspace import PoseGrid
+from .expressions import expand_document
 from .bounds import check_counterparts, check_document_bounds, check_text_bounds, read_model_bytes
 from .files import ModelFileError
 
-TOP_KEYS = ("name", "description", "source", "parameterisation", "motion", "tool", "theta", "design", "workspace", "poses", "windows", "trajectories", "legs")
+TOP_KEYS = ("name", "description", "source", "parameters", "parameterisation", "motion", "tool", "theta", "design", "workspace", "poses", "windows", "trajectories", "legs")
 LEG_KEYS = ("name", "label", "joints", "base", "platform", "stroke", "base_axes", "platform_axes", "base_cone_max", "platform_cone_max")
 CHAIN_LEG_KEYS = ("name", "label", "mode", "range", "platform", "joints")
 JOINT_KEYS = {
@@ -431,6 +432,10 @@ def model_from_dict(doc: dict, origin: str = "<dict>") -> Manipulator:
     if not isinstance(doc, dict):
         raise ModelFileError(f"{origin}: expected a table of model fields, got {show(doc)}")
     check_document_bounds(doc, origin)
+    expanded = expand_document(doc, origin)  # parameters, expressions, repeated legs
+    if expanded is not doc:
+        doc = expanded
+        check_document_bounds(doc, origin)  # repeated legs count too
     _unknown(doc, TOP_KEYS, origin, "model")
     name = _require(doc, "name", origin, "model")
     legs_doc = _require(doc, "legs", origin, "model")
