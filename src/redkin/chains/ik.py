@@ -87,6 +87,20 @@ def frame_residual(chain: Chain, theta, R, r) -> np.ndarray:
     return np.max(np.abs(frame_error(R_l, r_l, R, r)), axis=-1)
 
 
+def helical_turns(chain: Chain, theta, R, r, helical: list) -> np.ndarray:
+    """theta (N, k) with each helical coordinate in ``helical`` moved by the whole turns 2 pi n that best
+    remove the position error along its axis (n = round(-(r_leg - r) . axis / (2 pi pitch))); where the
+    wrapped rotation error has already closed, only the translation pitch x 2 pi n is left."""
+    theta = np.array(theta, float)
+    R_l, r_l, J_s = chain.forward_with_jacobian(theta)
+    miss = r - r_l  # (N, 3)
+    for c in helical:
+        pitch = chain.primitives[c].pitch
+        turns = np.rint(np.einsum("ni,ni->n", miss, J_s[:, :3, c]) / (2.0 * np.pi * pitch))
+        theta[:, c] += 2.0 * np.pi * turns
+    return theta
+
+
 def solve_leg_ik(chain: Chain, R, r, start=None, tol: float = 1e-13, max_iter: int = 60) -> LegIKSolution:
     """General leg inverse kinematics by batched damped Newton (:func:`~redkin.chains.solve.gauss_newton`).
 
@@ -111,6 +125,15 @@ def solve_leg_ik(chain: Chain, R, r, start=None, tol: float = 1e-13, max_iter: i
         return closure_residual(chain, theta, Rf[index], rf[index])
 
     sol = gauss_newton(residual_and_jacobian, x0, tol=tol, max_iter=max_iter)
+    helical = [c for c, p in enumerate(chain.primitives) if p.letter == "H" and p.pitch != 0.0]
+    failed = np.flatnonzero(sol.status != 0)
+    if helical and failed.size:  # the rotation error is wrapped to (-pi, pi]: a screw more than half a turn away
+        x1 = helical_turns(chain, sol.x[failed], Rf[failed], rf[failed], helical)  # lands a whole turn short
+        again = gauss_newton(lambda theta, index: closure_residual(chain, theta, Rf[failed][index], rf[failed][index]),
+                             x1, tol=tol, max_iter=max_iter)
+        better = again.status == 0
+        for name in ("x", "status", "iterations", "residual"):
+            getattr(sol, name)[failed[better]] = getattr(again, name)[better]
     return LegIKSolution(
         theta=sol.x.reshape(batch + (k,)),
         status=sol.status.reshape(batch),

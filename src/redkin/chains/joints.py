@@ -1,11 +1,13 @@
-"""Joint types: one small interface, primitives R and P, composites U, S, C and rigid links.
+"""Joint types: one small interface, primitives R, P and H, composites U, S, C and rigid links.
 
 Every joint is given at the chain's reference configuration (all joint coordinates 0) in
 the base frame, and knows
 
-- ``n_coords``: its number of coordinates (R, P: 1; U, C: 2; S: 3; rigid: 0);
-- ``primitives``: the R and P joints it is made of, in chain order (U = R R about two
+- ``n_coords``: its number of coordinates (R, P, H: 1; U, C: 2; S: 3; rigid: 0);
+- ``primitives``: the R, P and H joints it is made of, in chain order (U = R R about two
   axes through one centre, S = R R R, C = R then P on one axis);
+- ``units``: the unit of each coordinate ("rad" for R and H, "m" for P);
+- ``fields()``: its geometry as a model file writes it (docs/model-files.md's joint tables);
 - ``screws``: (n_coords, 6) its screw axes S_i = (omega_i, v_i) in the base frame at the
   reference configuration (Modern Robotics' space-frame screw axes);
 - ``exp(theta)``: the frame (R, r) of exp([S_1] theta_1) ... exp([S_j] theta_j).
@@ -50,6 +52,25 @@ class Joint(Frozen):
             return np.zeros((0, 6))
         return np.stack([j.screw for j in self.primitives])
 
+    @property
+    def units(self) -> tuple[str, ...]:
+        """The unit of each coordinate: "m" (a P primitive) or "rad" (R, H)."""
+        return tuple(p.unit for p in self.primitives)
+
+    def fields(self) -> dict:
+        """The joint's geometry as a model file writes it: ``point`` [m], ``axis`` or ``axes`` (directions),
+        ``pitch`` [m/rad] (values, limits and ``actuated`` belong to the chain)."""
+        out = {"point": self.point.tolist()} if hasattr(self, "point") else {}
+        if hasattr(self, "axis"):
+            out["axis"] = np.asarray(self.axis).tolist()
+        elif hasattr(self, "direction"):
+            out["axis"] = np.asarray(self.direction).tolist()
+        elif hasattr(self, "axes"):
+            out["axes"] = [np.asarray(a).tolist() for a in self.axes]
+        if hasattr(self, "pitch"):
+            out["pitch"] = float(self.pitch)
+        return out
+
     def exp(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Frame (R (..., 3, 3), r (..., 3)) of the product of exponentials at theta (..., n_coords)."""
         theta = np.asarray(theta, float)
@@ -67,6 +88,7 @@ class Revolute(Joint):
     point: np.ndarray
     axis: np.ndarray
     letter: ClassVar[str] = "R"
+    unit: ClassVar[str] = "rad"
 
     def __post_init__(self):
         object.__setattr__(self, "point", validate.vector3(self.point, "revolute joint: point"))
@@ -93,6 +115,7 @@ class Prismatic(Joint):
 
     direction: np.ndarray
     letter: ClassVar[str] = "P"
+    unit: ClassVar[str] = "m"
 
     def __post_init__(self):
         object.__setattr__(self, "direction", validate.direction(self.direction, "prismatic joint: direction"))
@@ -110,6 +133,41 @@ class Prismatic(Joint):
         """exp([S] theta): R = I, r = direction theta. theta (..., 1) [m]."""
         theta = np.asarray(theta, float)
         return np.broadcast_to(np.eye(3), theta.shape[:-1] + (3, 3)), theta * self.direction
+
+
+@dataclass(frozen=True, eq=False)
+class Helical(Joint):
+    """Helical (screw) joint: rotation theta [rad] about the unit ``axis`` through ``point`` [m] with the
+    translation ``pitch`` theta [m] along it (``pitch`` [m/rad], any sign; 0 is a revolute joint)."""
+
+    point: np.ndarray
+    axis: np.ndarray
+    pitch: float
+    letter: ClassVar[str] = "H"
+    unit: ClassVar[str] = "rad"
+
+    def __post_init__(self):
+        object.__setattr__(self, "point", validate.vector3(self.point, "helical joint: point"))
+        object.__setattr__(self, "axis", validate.direction(self.axis, "helical joint: axis"))
+        pitch = self.pitch
+        if isinstance(pitch, bool) or not isinstance(pitch, (int, float, np.integer, np.floating)) or not np.isfinite(pitch):
+            raise InputError(f"helical joint: pitch: expected a finite number [m/rad], got {pitch!r}")
+        object.__setattr__(self, "pitch", float(pitch))
+
+    @property
+    def primitives(self):
+        return (self,)
+
+    @property
+    def screw(self) -> np.ndarray:
+        """(6,) S = (omega, point x omega + pitch omega), MR Eq. 3.69 with pitch h."""
+        return np.concatenate((self.axis, cross(self.point, self.axis) + self.pitch * self.axis))
+
+    def exp(self, theta):
+        """exp([S] theta): R = Rot(omega, theta), r = (I - R) point + pitch theta omega. theta (..., 1) [rad]."""
+        theta = np.asarray(theta, float)
+        R = rodrigues(self.axis, theta[..., 0])
+        return R, self.point - np.einsum("...ij,j->...i", R, self.point) + self.pitch * theta * self.axis
 
 
 def _independent_axes(axes: tuple, what: str, count: int) -> tuple[np.ndarray, ...]:
@@ -190,5 +248,5 @@ class Rigid(Joint):
 
 
 JOINT_TYPES: dict[str, type[Joint]] = {
-    cls.letter: cls for cls in (Revolute, Prismatic, Universal, Spherical, Cylindrical, Rigid)
+    cls.letter: cls for cls in (Revolute, Prismatic, Helical, Universal, Spherical, Cylindrical, Rigid)
 }

@@ -58,10 +58,8 @@ def cmd_pose(args) -> int:
 
 
 def _joint_text(joint, values) -> str:
-    """One joint's values for people, each with its unit: "P 0.25 m", "S 0.1, 0, 0 rad", "C 0.1 rad, 0.2 m"."""
-    from ..chains.joints import Prismatic
-
-    units = ["m" if isinstance(prim, Prismatic) else "rad" for prim in joint.primitives]
+    """One joint's values for people, each with its unit: "P 0.25 m", "S 0.1, 0, 0 rad", "C 0.1 rad, 0.2 m", "H 0.3 rad"."""
+    units = joint.units
     shown = [fmt(v, 6) if np.isfinite(v) else "nan" for v in values]
     if len(set(units)) == 1:
         return f"{joint.letter} {', '.join(shown)} {units[0]}"

@@ -144,15 +144,7 @@ def _vectors(doc, path=()) -> dict:
 def _joint_fields(joint, values, limits, actuated: bool) -> dict:
     """A joint's fields as a model file names them (what :func:`redkin.io.toml_read.make_joint` checks)."""
     k = joint.n_coords
-    fields = {}
-    if hasattr(joint, "point"):
-        fields["point"] = joint.point.tolist()
-    if joint.letter in ("R", "C"):
-        fields["axis"] = joint.axis.tolist()
-    elif joint.letter == "P":
-        fields["axis"] = joint.direction.tolist()
-    elif joint.letter in ("U", "S"):
-        fields["axes"] = [np.asarray(a).tolist() for a in joint.axes]
+    fields = joint.fields()
     if k:
         fields["value"] = float(values[0]) if k == 1 else values.tolist()
     if limits is not None:

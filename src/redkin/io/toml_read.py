@@ -38,8 +38,8 @@ import numpy as np
 
 from ..errors import InputError
 from ..chains import Chain, DerivedMotion
-from ..chains.joints import Cylindrical, Prismatic, Revolute, Rigid, Spherical, Universal
-from ..model import ChainLeg, JointAxis, Leg, Manipulator, ModelError, WorkspaceSettings, numbers, show
+from ..chains.joints import Cylindrical, Helical, Prismatic, Revolute, Rigid, Spherical, Universal
+from ..model import ChainLeg, JointAxis, Leg, Manipulator, ModelError, WorkspaceSettings, number, numbers, show
 from ..model.pose import DESCRIPTIONS, PARAMETERISATIONS, DerivedPose
 from ..analysis.workspace import PoseGrid
 from .expressions import expand_document
@@ -52,11 +52,14 @@ CHAIN_LEG_KEYS = ("name", "label", "mode", "range", "platform", "joints")
 JOINT_KEYS = {
     "R": ("type", "point", "axis", "value", "actuated", "limits"),
     "P": ("type", "axis", "value", "actuated", "limits"),
+    "H": ("type", "point", "axis", "pitch", "value", "actuated", "limits"),
     "U": ("type", "point", "axes", "value", "limits"),
     "S": ("type", "point", "axes", "value", "limits"),
     "C": ("type", "point", "axis", "value", "limits"),
     "rigid": ("type",),
 }
+#: Joint types that may carry an actuator.
+ACTUATED_TYPES = ("R", "P", "H")
 MOTION_KEYS = ("pattern", "reference", "description", "independent")
 LEG_REQUIRED = ("joints", "base", "platform", "stroke")
 WORKSPACE_KEYS = ("lower", "upper", "step", "window")
@@ -173,15 +176,15 @@ def _joint(doc, origin: str, where: str):
     kind = _require(doc, "type", origin, where)
     if not isinstance(kind, str) or kind not in JOINT_KEYS:
         _fail(origin, f"{where}.type", f"unknown joint type {show(kind)}; expected one of {list(JOINT_KEYS)}")
-    if "actuated" in doc and kind not in ("R", "P"):
-        _fail(origin, f"{where}.actuated", f"only an R or a P joint can be actuated, not a {'rigid link' if kind == 'rigid' else kind}")
+    if "actuated" in doc and kind not in ACTUATED_TYPES:
+        _fail(origin, f"{where}.actuated", f"only an R, a P or an H joint can be actuated, not a {'rigid link' if kind == 'rigid' else kind}")
     _unknown(doc, JOINT_KEYS[kind], origin, where)
     return make_joint(kind, doc, origin, where)
 
 
 def make_joint(kind: str, fields, origin: str, where: str):
-    """A joint of type ``kind`` ('R', 'P', 'U', 'S', 'C', 'rigid') from its fields as a model file names them
-    (point [m], axis, axes, value [m or rad], limits, actuated; the joint tables of docs/model-files.md)
+    """A joint of type ``kind`` ('R', 'P', 'H', 'U', 'S', 'C', 'rigid') from its fields as a model file names them
+    (point [m], axis, axes, pitch [m/rad], value [m or rad], limits, actuated; the joint tables of docs/model-files.md)
     -> (Joint, values (k,), actuated bool, limits (k, 2) or None). Every field is checked: a ModelFileError
     names ``where`` and the field. The design variables rebuild an edited joint through here."""
     for key in ("axis",):  # a zero direction, named here rather than by the joint type
@@ -198,6 +201,10 @@ def make_joint(kind: str, fields, origin: str, where: str):
                              numbers(_require(fields, "axis", origin, where), "axis", (3,), "3 numbers (a direction)"))
         elif kind == "P":
             joint = Prismatic(numbers(_require(fields, "axis", origin, where), "axis", (3,), "3 numbers (a direction)"))
+        elif kind == "H":
+            joint = Helical(numbers(_require(fields, "point", origin, where), "point", (3,), "3 numbers [m]"),
+                            numbers(_require(fields, "axis", origin, where), "axis", (3,), "3 numbers (a direction)"),
+                            number(_require(fields, "pitch", origin, where), "pitch", "a number [m/rad]"))
         elif kind == "C":
             joint = Cylindrical(numbers(_require(fields, "point", origin, where), "point", (3,), "3 numbers [m]"),
                                 numbers(_require(fields, "axis", origin, where), "axis", (3,), "3 numbers (a direction)"))

@@ -99,15 +99,7 @@ def _chain_leg_dict(leg: ChainLeg) -> dict:
     joints, start = [], 0
     for joint in chain.joints:
         k = joint.n_coords
-        j = {"type": "rigid" if joint.letter == "-" else joint.letter}
-        if hasattr(joint, "point"):
-            j["point"] = _list(joint.point)
-        if joint.letter in ("R", "C"):
-            j["axis"] = _list(joint.axis)
-        elif joint.letter == "P":
-            j["axis"] = _list(joint.direction)
-        elif joint.letter in ("U", "S"):
-            j["axes"] = [_list(a) for a in joint.axes]
+        j = {"type": "rigid" if joint.letter == "-" else joint.letter, **joint.fields()}
         if k:
             values = chain.home_values[start : start + k]
             j["value"] = float(values[0]) if k == 1 else _list(values)

@@ -51,7 +51,9 @@ _PLAIN_KEY = re.compile(r"[A-Za-z0-9_.+-]{1,64}")
 #: within one turn either way (a range in degrees, [-90, 90], is refused, not read as 90 rad), a
 #: prismatic actuator's positions or lengths [m] within 100 m (a range in millimetres is refused).
 PLAUSIBLE_RANGE = {"rad": (2 * np.pi, "radians within [-2 pi, 2 pi] (revolute actuator)", "degrees?"),
-                   "m": (100.0, "metres within [-100, 100] (prismatic actuator)", "millimetres?")}
+                   "m": (100.0, "metres within [-100, 100] (prismatic actuator)", "millimetres?"),
+                   # a lead screw turns many times: its range is bounded in turns, not in one turn
+                   "helical": (2e4 * np.pi, "radians within [-2 pi 10^4, 2 pi 10^4] (helical actuator: 10^4 turns)", "degrees?")}
 
 
 def implausible_range(rng, unit: str, given, field: str, where: str) -> None:

@@ -166,7 +166,7 @@ class Leg(Frozen):
 
 
 #: The joint letters of a chain leg's joints (rigid links are "rigid").
-CHAIN_JOINT_TYPES = ("R", "P", "U", "S", "C", "rigid")
+CHAIN_JOINT_TYPES = ("R", "P", "H", "U", "S", "C", "rigid")
 
 
 def _coordinate_joints(chain: Chain) -> list[int]:
@@ -216,16 +216,16 @@ class ChainLeg(Frozen):
                 raise ModelError("range", f"a passive leg (no actuated joint) has no actuator range, got {show(self.range)}", where)
         else:
             joint = chain.joints[self.actuated_joint]
-            if joint.letter not in ("P", "R"):
+            if joint.letter not in ("P", "R", "H"):
                 raise ModelError(
                     f"joints[{self.actuated_joint + 1}].actuated",
-                    f"the actuated joint must be a P or an R, got a {joint.letter}", where,
+                    f"the actuated joint must be a P, an R or an H, got a {joint.letter}", where,
                 )
             unit = self.actuator_unit
             rng = numbers(self.range, "range", (2,), f"[lo, hi] with lo < hi [{unit}]", where)
             if not rng[0] < rng[1]:
                 raise ModelError("range", f"expected [lo, hi] with lo < hi [{unit}], got {show(rng)}", where)
-            implausible_range(rng, unit, self.range, "range", where)
+            implausible_range(rng, "helical" if joint.letter == "H" else unit, self.range, "range", where)
             # A slider's value is a position on its axis (any sign); the P of a distance leg is the
             # distance of the joint centres (q = |r + R A - B|), a length: 0 < lo.
             cf = chain.closed_form
@@ -250,7 +250,7 @@ class ChainLeg(Frozen):
 
     @property
     def actuator_kind(self) -> str | None:
-        """'P' or 'R' (None for a passive leg)."""
+        """'P', 'R' or 'H' (None for a passive leg)."""
         return None if self.chain.actuated is None else self.chain.primitives[self.chain.actuated].letter
 
     @property
@@ -261,8 +261,8 @@ class ChainLeg(Frozen):
 
     @property
     def actuator_unit(self) -> str | None:
-        """'m' for a P actuator, 'rad' for an R actuator (None for a passive leg)."""
-        return {"P": "m", "R": "rad", None: None}[self.actuator_kind]
+        """'m' for a P actuator, 'rad' for an R or H actuator (None for a passive leg)."""
+        return None if self.chain.actuated is None else self.chain.primitives[self.chain.actuated].unit
 
     @property
     def joints(self) -> str:

@@ -129,9 +129,10 @@ class ChainExportSettings:
 class PlacedJoint:
     """One joint of a chain at the build pose (base frame).
 
-    letter : 'R', 'P', 'U', 'S' or 'C'; coords : its coordinate indices in the chain;
-    kinds : per coordinate 'hinge' or 'slide'; axes : (len(coords), 3) current axes (unit);
-    point : (3,) [m] its centre (None for P); values : (len(coords),) joint values [rad or m].
+    letter : 'R', 'P', 'H', 'U', 'S' or 'C'; coords : its coordinate indices in the chain;
+    kinds : per coordinate 'hinge', 'slide' or 'helical'; axes : (len(coords), 3) current axes (unit);
+    point : (3,) [m] its centre (None for P); values : (len(coords),) joint values [rad or m];
+    pitches : per coordinate [m/rad], 0 but for a helical one.
     """
 
     letter: str
@@ -140,6 +141,7 @@ class PlacedJoint:
     axes: np.ndarray
     point: np.ndarray | None
     values: np.ndarray
+    pitches: tuple = ()
 
 
 def placed_joints(chain: Chain, theta) -> list[PlacedJoint]:
@@ -155,10 +157,11 @@ def placed_joints(chain: Chain, theta) -> list[PlacedJoint]:
         if k == 0:
             continue
         coords = tuple(range(j, j + k))
-        kinds = tuple("slide" if isinstance(p, Prismatic) else "hinge" for p in joint.primitives)
+        kinds = tuple(MJCF_KINDS[p.letter] for p in joint.primitives)
         axes = np.array([J_s[3:, c] if kind == "slide" else J_s[:3, c] for c, kind in zip(coords, kinds)])
         point = None if isinstance(joint, Prismatic) else R @ joint.point + r
-        out.append(PlacedJoint(joint.letter, coords, kinds, axes, point, values[list(coords)]))
+        pitches = tuple(float(getattr(p, "pitch", 0.0)) for p in joint.primitives)
+        out.append(PlacedJoint(joint.letter, coords, kinds, axes, point, values[list(coords)], pitches))
         for c, p in zip(coords, joint.primitives):
             R, r = compose(R, r, *p.exp(theta[c : c + 1]))
         j += k
@@ -206,9 +209,21 @@ class ChainExport:
     theta: tuple
 
 
+#: MuJoCo joint type of each primitive; a helical joint is a hinge and a slide on one axis, coupled.
+MJCF_KINDS = {"R": "hinge", "P": "slide", "H": "helical"}
+
+
 def _joint_xml(name: str, kind: str, axis, value: float, damping: float) -> str:
     return (f'<joint name="{name}" type="{kind}" pos="0 0 0" axis="{mjcf_vector(axis)}" ref="{value:.17g}" '
             f'damping="{damping:.6g}"/>')
+
+
+def _helical_xml(name: str, axis, value: float, pitch: float, damping: float) -> tuple[str, str, str]:
+    """(hinge, slide, equality) of a helical joint: the hinge ``name`` is its coordinate [rad], the
+    slide ``name_lead`` [m] is held at pitch x the hinge's travel from the reference (MuJoCo's joint
+    equality y - y0 = pitch (x - x0))."""
+    return (_joint_xml(name, "hinge", axis, value, damping), _joint_xml(f"{name}_lead", "slide", axis, pitch * value, damping),
+            f'<joint name="{name}_pitch" joint1="{name}_lead" joint2="{name}" polycoef="0 {pitch:.17g} 0 0 0"/>')
 
 
 def _chain_ik(chains, R, r, thetas) -> tuple:
@@ -294,7 +309,13 @@ def chain_export(chains, R, r, tool=(0.0, 0.0, 0.0), settings: ChainExportSettin
                         damping = st.slide_damping if kind == "slide" else st.hinge_damping
                     else:
                         damping = st.passive_damping
-                    xml.append(_joint_xml(f"chain{i}_q{j}", kind, joint.axes[n], joint.values[n], damping))
+                    if kind == "helical":
+                        hinge, slide, coupling = _helical_xml(f"chain{i}_q{j}", joint.axes[n], joint.values[n],
+                                                              joint.pitches[n], damping)
+                        xml += [hinge, slide]
+                        equalities.append(coupling)
+                    else:
+                        xml.append(_joint_xml(f"chain{i}_q{j}", kind, joint.axes[n], joint.values[n], damping))
             xml.append(inertial_element(st.link_mass, max(0.05, float(np.linalg.norm(nxt - origin)))))
             if np.linalg.norm(nxt - origin) > 1e-6:
                 xml.append(f'<geom type="capsule" fromto="0 0 0 {mjcf_vector(nxt - origin)}" size="0.01" rgba="0.6 0.5 0.4 1"/>')
@@ -320,7 +341,7 @@ def chain_export(chains, R, r, tool=(0.0, 0.0, 0.0), settings: ChainExportSettin
             g = next(g for g, q in enumerate(pj) if c.actuated in q.coords)
             kind = pj[g].kinds[pj[g].coords.index(c.actuated)]
             joint_name = f"chain{i}_q{c.actuated}"
-            gain = st.kp_slide if kind == "slide" else st.kp_hinge
+            gain = st.kp_slide if kind == "slide" else st.kp_hinge  # a helical actuator is driven at its hinge
             act_joints.append(joint_name)
             act_kinds.append(kind)
             kp.append(gain)
