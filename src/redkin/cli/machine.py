@@ -99,7 +99,7 @@ def cmd_export(args) -> int:
     if args.format == "toml":
         from ..io import model_to_toml
 
-        text = model_to_toml(model, header="# redkin model file: SI units (m), angles in rad. Written by redkin export.")
+        text = model_to_toml(model, header=f"redkin model file: SI units (m), angles in rad.\nWritten by redkin export from {args.model}.")
     else:
         try:
             from ..physics import model_mjcf
