@@ -204,6 +204,17 @@ def test_bad_parameters_and_repeats_name_the_field(change, says):
         model_from_toml(change(planar(POLAR)), origin="my.toml")
 
 
+def test_a_bad_vector_in_a_repeated_leg_is_named_not_turned():
+    text = planar(POLAR).replace('point = ["bx", "by", 0.0]', 'point = ["bx", "by"]')
+    with pytest.raises(ModelFileError, match=re.escape("legs[1].joints[1].point: expected 3 numbers")):
+        model_from_toml(text)
+
+
+def test_deeply_nested_expressions_within_the_length_bound_evaluate():
+    assert evaluate("+" * 499 + "1", {}, "f", "o") == 1.0
+    assert evaluate("(" * 249 + "1" + ")" * 249, {}, "f", "o") == 1.0
+
+
 def test_repeated_legs_count_against_the_leg_bound():
     from redkin.io.bounds import MAX_LEGS
 

@@ -67,7 +67,7 @@ def evaluate(text: str, names: dict, field: str, origin: str) -> float:
                              f"got {len(text)}")
     try:
         tree = ast.parse(text.strip(), mode="eval")
-    except (SyntaxError, ValueError):
+    except (SyntaxError, ValueError, RecursionError, MemoryError):
         fail("not a number or an arithmetic expression (numbers, parameters, + - * / **, functions)")
 
     def value(node):
@@ -98,6 +98,8 @@ def evaluate(text: str, names: dict, field: str, origin: str) -> float:
         fail("division by zero")
     except (ValueError, OverflowError, TypeError) as exc:  # math domain, overflow, wrong argument count
         fail(str(exc))
+    except RecursionError:
+        fail("nested too deeply")
     if isinstance(out, complex) or not math.isfinite(out):  # (-1) ** 0.5 is complex
         fail(f"not a finite real number ({out})")
     return float(out)
@@ -153,8 +155,13 @@ def _rotation(axis, angle: float) -> np.ndarray:
 
 
 def _turned(leg: dict, R: np.ndarray) -> dict:
-    """A copy of the leg table with every point and direction turned by R (3, 3)."""
-    turn = lambda v: (R @ np.asarray(v, float)).tolist()  # noqa: E731
+    """A copy of the leg table with every point and direction turned by R (3, 3); a value that is not
+    3 numbers is left as it is, for the field checks to name."""
+
+    def turn(v):
+        ok = isinstance(v, list) and len(v) == 3 and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v)
+        return (R @ np.asarray(v, float)).tolist() if ok else v
+
     out = dict(leg)
     for key in ("base", "platform"):
         if key in out:
