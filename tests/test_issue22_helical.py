@@ -79,10 +79,24 @@ def test_chain_jacobian_of_a_helical_joint_is_the_central_difference():
         np.testing.assert_allclose(J[3:, i], v_O, atol=1e-8)
 
 
-@pytest.mark.parametrize("pitch", [True, float("nan"), float("inf"), "0.01", None])
+@pytest.mark.parametrize("pitch", [True, float("nan"), float("inf"), "0.01", None, 0.0])
 def test_a_bad_pitch_is_named(pitch):
-    with pytest.raises(InputError, match="helical joint: pitch: expected a finite number"):
+    with pytest.raises(InputError, match="helical joint: pitch: expected a (finite|non-zero)"):
         Helical([0.0, 0.0, 0.0], [0.0, 0.0, 1.0], pitch)
+
+
+def test_file_errors_of_a_helical_joint_name_the_field_once():
+    with pytest.raises(Exception, match=r"^<string>: legs\[1\]\.joints\[1\]: missing required field 'pitch'$"):
+        model_from_toml(SCREW.replace(f", pitch = {PITCH}", ""))
+    with pytest.raises(Exception, match=r"legs\[1\]\.joints\[1\]: .*pitch 0 is an R joint"):
+        model_from_toml(SCREW.replace(f"pitch = {PITCH}", "pitch = 0.0"))
+
+
+def test_lfni_names_the_helical_actuators():
+    from redkin.render.tables import unit_error_note
+
+    assert unit_error_note(("rad", "rad"), kinds=("H", "R")) == "a unit actuator error is 1 rad for the R/H actuators (legs 1,2)"
+    assert unit_error_note(("m", "rad")) == "a unit actuator error is 1 m for the P actuators (legs 1) and 1 rad for the R actuators (legs 2)"
 
 
 def test_leg_ik_of_a_screw_beyond_half_a_turn():

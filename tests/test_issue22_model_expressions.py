@@ -59,7 +59,7 @@ def test_expressions_equal_python_math(text, want):
     ("(lambda: 1)()", "not allowed"),
     ("1 if r else 2", "not allowed"),
     ("[1, 2][0]", "not allowed"),
-    ("open('x')", "not allowed"),
+    ("open('x')", "unknown function 'open'"),
     ("sin(x=1)", "not allowed"),
     ("q + 1", "unknown name 'q'"),
     ("2 ** 65", "exponent"),
@@ -189,7 +189,8 @@ def test_a_file_without_expressions_is_read_as_it_is():
     (lambda t: t.replace("rb = 0.6", "pi = 0.6"), "parameters.pi: expected a name"),
     (lambda t: t.replace("rb = 0.6", "k = 0.6\nrb = 0.6"), "parameters.k: k is the copy number"),
     (lambda t: t.replace("rb = 0.6", "rb = true"), "parameters.rb: expected a number"),
-    (lambda t: t.replace("rb = 0.6", 'rb = "rp * 3"'), "parameters.rb: unknown name 'rp'"),  # used before it is given
+    (lambda t: t.replace("rb = 0.6", 'rb = "rp * 3"'), "parameters.rb: 'rp' is given after this parameter"),
+    (lambda t: t.replace("rb = 0.6", 'rb = "norm(1, 2)"'), "parameters.rb: unknown function 'norm'"),
     (lambda t: t.replace("count = 3,", "count = 1,"), "repeat.count: expected a whole number 2..64"),
     (lambda t: t.replace("count = 3,", f"count = {MAX_REPEAT + 1},"), "repeat.count"),
     (lambda t: t.replace("count = 3,", "count = 3.0,"), "repeat.count"),

@@ -138,7 +138,8 @@ class Prismatic(Joint):
 @dataclass(frozen=True, eq=False)
 class Helical(Joint):
     """Helical (screw) joint: rotation theta [rad] about the unit ``axis`` through ``point`` [m] with the
-    translation ``pitch`` theta [m] along it (``pitch`` [m/rad], any sign; 0 is a revolute joint)."""
+    translation ``pitch`` theta [m] along it (``pitch`` [m/rad], non-zero, any sign: a right- or left-hand
+    thread; a lead of l per turn is l / (2 pi))."""
 
     point: np.ndarray
     axis: np.ndarray
@@ -152,6 +153,8 @@ class Helical(Joint):
         pitch = self.pitch
         if isinstance(pitch, bool) or not isinstance(pitch, (int, float, np.integer, np.floating)) or not np.isfinite(pitch):
             raise InputError(f"helical joint: pitch: expected a finite number [m/rad], got {pitch!r}")
+        if pitch == 0:
+            raise InputError("helical joint: pitch: expected a non-zero pitch [m/rad] (pitch 0 is an R joint)")
         object.__setattr__(self, "pitch", float(pitch))
 
     @property

@@ -79,7 +79,7 @@ def lfni_output(model, pose, res) -> tuple[dict, str]:
                      + "  ".join(f"{fmt(float(v)):10s}" for v in values))
     if dirs.note():
         lines.append(dirs.note())
-    per_unit = unit_error_note(model.actuator_units)
+    per_unit = unit_error_note(model.actuator_units, kinds=model.actuator_kinds)
     lines.append(f"E(S), E_X.. [m] and E_R(S) [rad] per unit actuator error: {per_unit[len('a unit actuator error is '):]} "
                  "(theta weights dimensionless)")
     argmin = None if res.best_legs is None else [i + 1 for i in res.best_legs]

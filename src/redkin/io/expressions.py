@@ -55,9 +55,10 @@ _BINARY = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul,
 _UNARY = {ast.UAdd: operator.pos, ast.USub: operator.neg}
 
 
-def evaluate(text: str, names: dict, field: str, origin: str) -> float:
+def evaluate(text: str, names: dict, field: str, origin: str, later=()) -> float:
     """The value of the expression ``text`` with the parameters ``names`` (name -> float); ModelFileError
-    naming ``field`` for anything but a finite number from the allowed syntax."""
+    naming ``field`` for anything but a finite number from the allowed syntax (``later``: the names of
+    parameters given after the one being read, named as such when used)."""
 
     def fail(detail):
         raise ModelFileError(f"{origin}: {field}: {detail} in the expression {show(text, 80)}")
@@ -78,6 +79,8 @@ def evaluate(text: str, names: dict, field: str, origin: str) -> float:
                 return names[node.id]
             if node.id in CONSTANTS:
                 return CONSTANTS[node.id]
+            if node.id in later:
+                fail(f"{node.id!r} is given after this parameter: a parameter may use only the ones before it")
             fail(f"unknown name {node.id!r} (parameters: {sorted(names) or 'none'}; constants: pi, e)")
         if isinstance(node, ast.UnaryOp) and type(node.op) in _UNARY:
             return _UNARY[type(node.op)](value(node.operand))
@@ -88,6 +91,8 @@ def evaluate(text: str, names: dict, field: str, origin: str) -> float:
             return _BINARY[type(node.op)](left, right)
         if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id in FUNCTIONS and not node.keywords:
             return FUNCTIONS[node.func.id](*(value(a) for a in node.args))
+        if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id not in FUNCTIONS:
+            fail(f"unknown function {node.func.id!r} (functions: {', '.join(FUNCTIONS)})")
         fail(f"{type(node).__name__} not allowed (numbers, parameters, + - * / **, parentheses, {', '.join(FUNCTIONS)})")
 
     try:
@@ -129,7 +134,8 @@ def parameters(doc: dict, origin: str) -> dict:
                                  f"digit) other than {', '.join([*CONSTANTS, *FUNCTIONS])}")
         if isinstance(value, bool) or not isinstance(value, (int, float, str)):
             raise ModelFileError(f"{origin}: {where}: expected a number or an \"expression\", got {show(value)}")
-        names[key] = evaluate(value, names, where, origin) if isinstance(value, str) else float(value)
+        later = list(table)[len(names) + 1:]
+        names[key] = evaluate(value, names, where, origin, later) if isinstance(value, str) else float(value)
         if not math.isfinite(names[key]):
             raise ModelFileError(f"{origin}: {where}: expected a finite number, got {show(value)}")
     return names

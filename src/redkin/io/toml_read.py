@@ -236,6 +236,8 @@ def make_joint(kind: str, fields, origin: str, where: str):
             raise ModelError("actuated", f"expected true or false, got {show(actuated)}")
     except ModelError as exc:
         _fail(origin, f"{where}.{exc.field}", exc.detail)
+    except ModelFileError:  # a missing field, already named
+        raise
     except InputError as exc:  # inconsistent axes (zero, parallel, coplanar) from the joint types
         _fail(origin, where, str(exc).split(": ", 1)[-1] if ": " in str(exc) else str(exc))
     return joint, values, actuated, limits

@@ -60,12 +60,18 @@ def _legs(indices) -> str:
     return ",".join(str(i + 1) for i in indices)
 
 
-def unit_error_note(units, name: str = "") -> str:
+def unit_error_note(units, name: str = "", kinds=None) -> str:
     """What "per unit actuator error" means for a model with actuator ``units`` ('m' / 'rad' per
     actuator): "a unit actuator error is 1 m for the P actuators (legs 1-4)", or 1 rad for R
-    actuators, both named for a mixed model. Theta (Eq. 23) weights stay dimensionless."""
+    actuators, both named for a mixed model; ``kinds`` (the joint letter per actuator, default P for
+    m and R for rad) names helical ones ("R/H actuators"). Theta (Eq. 23) weights stay dimensionless."""
     units = tuple(units)
-    parts = [f"1 {u} for the {'P' if u == 'm' else 'R'} actuators (legs {_legs(i for i, x in enumerate(units) if x == u)})"
+    kinds = tuple(kinds) if kinds is not None else tuple("P" if u == "m" else "R" for u in units)
+
+    def label(u):
+        return "/".join(sorted({k for k, x in zip(kinds, units) if x == u}, key="PRH".index))
+
+    parts = [f"1 {u} for the {label(u)} actuators (legs {_legs(i for i, x in enumerate(units) if x == u)})"
              for u in ("m", "rad") if u in units]
     return (f"{name}: " if name else "") + "a unit actuator error is " + " and ".join(parts)
 
