@@ -29,13 +29,13 @@ from .actuation import actuated_joint_jacobian, actuation_wrench, platform_twist
 from .chain import Chain
 from .closed_forms import distance_leg, planar_rr_leg, rail_link_leg, with_closed_form
 from .ik import LegIKSolution, leg_ik, solve_leg_ik
-from .joints import JOINT_TYPES, Cylindrical, Helical, Joint, Prismatic, Revolute, Rigid, Spherical, Universal
+from .joints import JOINT_TYPES, Cylindrical, Helical, Joint, Parallelogram, Prismatic, Revolute, Rigid, Spherical, Universal
 from .mobility import MobilityCheck, platform_dof
 from .motion import DerivedMotion, MotionSolution, PoseDescription, XYZRxRyRz
 from .solve import STATUS, SolveResult, gauss_newton
 
 __all__ = [
-    "Chain", "Joint", "Revolute", "Prismatic", "Helical", "Universal", "Spherical", "Cylindrical", "Rigid", "JOINT_TYPES",
+    "Chain", "Joint", "Revolute", "Prismatic", "Helical", "Parallelogram", "Universal", "Spherical", "Cylindrical", "Rigid", "JOINT_TYPES",
     "LegIKSolution", "leg_ik", "solve_leg_ik", "distance_leg", "planar_rr_leg", "rail_link_leg", "with_closed_form",
     "DerivedMotion", "MotionSolution", "PoseDescription", "XYZRxRyRz",
     "MobilityCheck", "platform_dof",

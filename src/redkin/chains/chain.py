@@ -154,8 +154,9 @@ class Chain(Frozen):
         frames = self._products(theta)
         theta = np.asarray(theta, float)
         J = np.empty(theta.shape[:-1] + (6, self.n_coords))
-        for i in range(self.n_coords):
-            J[..., :, i] = adjoint(*frames[i], self._screws[i])
+        for i, p in enumerate(self._primitives):
+            S = p.screw_at(theta[..., i]) if getattr(p, "varying_screw", False) else self._screws[i]
+            J[..., :, i] = adjoint(*frames[i], S)
         R, r = compose(*frames[-1], self.home_R, self.home_r)
         return R, r, J
 

@@ -1,9 +1,9 @@
-"""Joint types: one small interface, primitives R, P and H, composites U, S, C and rigid links.
+"""Joint types: one small interface, primitives R, P, H and Pa, composites U, S, C and rigid links.
 
 Every joint is given at the chain's reference configuration (all joint coordinates 0) in
 the base frame, and knows
 
-- ``n_coords``: its number of coordinates (R, P, H: 1; U, C: 2; S: 3; rigid: 0);
+- ``n_coords``: its number of coordinates (R, P, H, Pa: 1; U, C: 2; S: 3; rigid: 0);
 - ``primitives``: the R, P and H joints it is made of, in chain order (U = R R about two
   axes through one centre, S = R R R, C = R then P on one axis);
 - ``units``: the unit of each coordinate ("rad" for R and H, "m" for P);
@@ -173,6 +173,61 @@ class Helical(Joint):
         return R, self.point - np.einsum("...ij,j->...i", R, self.point) + self.pitch * theta * self.axis
 
 
+@dataclass(frozen=True, eq=False)
+class Parallelogram(Joint):
+    """Planar parallelogram Pa: hinges about ``axis`` at ``point`` and at ``point + link`` [m] (the far
+    link's, at the reference) and two parallel bars; the far link translates on the circle of radius
+    |link| about the first hinge without turning. Coordinate theta [rad]: the bars' angle from the
+    reference. ``link`` must be normal to ``axis`` (the parallelogram's plane).
+
+    Not a product of exponentials: its twist (0, axis x Rot(axis, theta) link) turns with theta
+    (:meth:`screw_at`); it equals R(point, theta) R(point + link, -theta).
+    """
+
+    point: np.ndarray
+    axis: np.ndarray
+    link: np.ndarray
+    letter: ClassVar[str] = "Pa"
+    unit: ClassVar[str] = "rad"
+    #: the screw depends on the coordinate: the chain asks :meth:`screw_at`
+    varying_screw: ClassVar[bool] = True
+
+    def __post_init__(self):
+        object.__setattr__(self, "point", validate.vector3(self.point, "parallelogram joint: point"))
+        object.__setattr__(self, "axis", validate.direction(self.axis, "parallelogram joint: axis"))
+        link = validate.vector3(self.link, "parallelogram joint: link")
+        length = float(np.linalg.norm(link))
+        if not length > 0 or abs(float(link @ self.axis)) > _AXIS_PARALLEL_SINE * length:
+            raise InputError("parallelogram joint: link: expected a non-zero vector [m] normal to the axis "
+                             f"(the bars' direction in the parallelogram's plane), got {link.tolist()}")
+        object.__setattr__(self, "link", link)
+
+    @property
+    def primitives(self):
+        return (self,)
+
+    @property
+    def screw(self) -> np.ndarray:
+        """(6,) the twist at theta = 0: a translation (0, axis x link)."""
+        return self.screw_at(np.zeros(()))
+
+    def screw_at(self, theta) -> np.ndarray:
+        """(..., 6) the joint's twist (0, axis x Rot(axis, theta) link) at theta (...) [rad], reference frame."""
+        R = rodrigues(self.axis, np.asarray(theta, float))
+        turned = np.einsum("...ij,j->...i", R, self.link)
+        v = cross(np.broadcast_to(self.axis, turned.shape), turned)
+        return np.concatenate((np.zeros(v.shape), v), axis=-1)
+
+    def fields(self) -> dict:
+        return {"point": self.point.tolist(), "axis": self.axis.tolist(), "link": self.link.tolist()}
+
+    def exp(self, theta):
+        """R = I, r = Rot(axis, theta) link - link. theta (..., 1) [rad]."""
+        R = rodrigues(self.axis, np.asarray(theta, float)[..., 0])
+        shift = np.einsum("...ij,j->...i", R, self.link) - self.link
+        return np.broadcast_to(np.eye(3), shift.shape[:-1] + (3, 3)), shift
+
+
 def _independent_axes(axes: tuple, what: str, count: int) -> tuple[np.ndarray, ...]:
     if len(axes) != count:
         raise InputError(f"{what}: expected {count} axes, got {len(axes)}")
@@ -251,5 +306,5 @@ class Rigid(Joint):
 
 
 JOINT_TYPES: dict[str, type[Joint]] = {
-    cls.letter: cls for cls in (Revolute, Prismatic, Helical, Universal, Spherical, Cylindrical, Rigid)
+    cls.letter: cls for cls in (Revolute, Prismatic, Helical, Parallelogram, Universal, Spherical, Cylindrical, Rigid)
 }

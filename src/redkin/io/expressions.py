@@ -39,7 +39,7 @@ CONSTANTS = {"pi": math.pi, "e": math.e}
 NUMERIC_KEYS = frozenset({
     "tool", "theta", "reference", "lower", "upper", "step", "window", "default",
     "base", "platform", "stroke", "range", "base_cone_max", "platform_cone_max", "vector",
-    "point", "axis", "axes", "pitch", "value", "limits", "lambda", "l0",
+    "point", "axis", "axes", "pitch", "link", "value", "limits", "lambda", "l0",
 })
 #: Tables whose every value is numeric (the named poses).
 NUMERIC_TABLES = frozenset({"poses"})
@@ -180,7 +180,7 @@ def _turned(leg: dict, R: np.ndarray) -> dict:
         for j in out["joints"]:
             if isinstance(j, dict):
                 j = dict(j)
-                for key in ("point", "axis"):
+                for key in ("point", "axis", "link"):
                     if key in j:
                         j[key] = turn(j[key])
                 if isinstance(j.get("axes"), list):

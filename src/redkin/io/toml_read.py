@@ -38,7 +38,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..chains import Chain, DerivedMotion
-from ..chains.joints import Cylindrical, Helical, Prismatic, Revolute, Rigid, Spherical, Universal
+from ..chains.joints import Cylindrical, Helical, Parallelogram, Prismatic, Revolute, Rigid, Spherical, Universal
 from ..model import ChainLeg, JointAxis, Leg, Manipulator, ModelError, WorkspaceSettings, number, numbers, show
 from ..model.pose import DESCRIPTIONS, PARAMETERISATIONS, DerivedPose
 from ..analysis.workspace import PoseGrid
@@ -53,6 +53,7 @@ JOINT_KEYS = {
     "R": ("type", "point", "axis", "value", "actuated", "limits"),
     "P": ("type", "axis", "value", "actuated", "limits"),
     "H": ("type", "point", "axis", "pitch", "value", "actuated", "limits"),
+    "Pa": ("type", "point", "axis", "link", "value", "limits"),
     "U": ("type", "point", "axes", "value", "limits"),
     "S": ("type", "point", "axes", "value", "limits"),
     "C": ("type", "point", "axis", "value", "limits"),
@@ -183,8 +184,8 @@ def _joint(doc, origin: str, where: str):
 
 
 def make_joint(kind: str, fields, origin: str, where: str):
-    """A joint of type ``kind`` ('R', 'P', 'H', 'U', 'S', 'C', 'rigid') from its fields as a model file names them
-    (point [m], axis, axes, pitch [m/rad], value [m or rad], limits, actuated; the joint tables of docs/model-files.md)
+    """A joint of type ``kind`` ('R', 'P', 'H', 'Pa', 'U', 'S', 'C', 'rigid') from its fields as a model file names them
+    (point [m], axis, axes, pitch [m/rad], link [m], value [m or rad], limits, actuated; the joint tables of docs/model-files.md)
     -> (Joint, values (k,), actuated bool, limits (k, 2) or None). Every field is checked: a ModelFileError
     names ``where`` and the field. The design variables rebuild an edited joint through here."""
     for key in ("axis",):  # a zero direction, named here rather than by the joint type
@@ -201,6 +202,10 @@ def make_joint(kind: str, fields, origin: str, where: str):
                              numbers(_require(fields, "axis", origin, where), "axis", (3,), "3 numbers (a direction)"))
         elif kind == "P":
             joint = Prismatic(numbers(_require(fields, "axis", origin, where), "axis", (3,), "3 numbers (a direction)"))
+        elif kind == "Pa":
+            joint = Parallelogram(numbers(_require(fields, "point", origin, where), "point", (3,), "3 numbers [m]"),
+                                  numbers(_require(fields, "axis", origin, where), "axis", (3,), "3 numbers (a direction)"),
+                                  numbers(_require(fields, "link", origin, where), "link", (3,), "3 numbers [m]"))
         elif kind == "H":
             joint = Helical(numbers(_require(fields, "point", origin, where), "point", (3,), "3 numbers [m]"),
                             numbers(_require(fields, "axis", origin, where), "axis", (3,), "3 numbers (a direction)"),

@@ -166,7 +166,7 @@ class Leg(Frozen):
 
 
 #: The joint letters of a chain leg's joints (rigid links are "rigid").
-CHAIN_JOINT_TYPES = ("R", "P", "H", "U", "S", "C", "rigid")
+CHAIN_JOINT_TYPES = ("R", "P", "H", "Pa", "U", "S", "C", "rigid")
 
 
 def _coordinate_joints(chain: Chain) -> list[int]:

@@ -73,7 +73,7 @@ import numpy as np
 
 from ..chains import Chain, Prismatic, leg_ik, platform_dof
 from ..chains.actuation import platform_twist_jacobian
-from ..chains.se3 import compose
+from ..chains.se3 import compose, rodrigues
 from ..core.screws import screw_rank
 from ..errors import InputError
 from .engine import EngineModel, SETTLE_STEPS
@@ -132,7 +132,8 @@ class PlacedJoint:
     letter : 'R', 'P', 'H', 'U', 'S' or 'C'; coords : its coordinate indices in the chain;
     kinds : per coordinate 'hinge', 'slide' or 'helical'; axes : (len(coords), 3) current axes (unit);
     point : (3,) [m] its centre (None for P); values : (len(coords),) joint values [rad or m];
-    pitches : per coordinate [m/rad], 0 but for a helical one.
+    pitches : per coordinate [m/rad], 0 but for a helical one; link : (3,) [m] a parallelogram's far
+    hinge from its first at the build pose (None for any other joint).
     """
 
     letter: str
@@ -142,6 +143,7 @@ class PlacedJoint:
     point: np.ndarray | None
     values: np.ndarray
     pitches: tuple = ()
+    link: np.ndarray | None = None
 
 
 def placed_joints(chain: Chain, theta) -> list[PlacedJoint]:
@@ -158,10 +160,14 @@ def placed_joints(chain: Chain, theta) -> list[PlacedJoint]:
             continue
         coords = tuple(range(j, j + k))
         kinds = tuple(MJCF_KINDS[p.letter] for p in joint.primitives)
-        axes = np.array([J_s[3:, c] if kind == "slide" else J_s[:3, c] for c, kind in zip(coords, kinds)])
+        axes = np.array([J_s[3:, c] if kind == "slide" else R @ p.axis if kind == "parallelogram" else J_s[:3, c]
+                         for c, kind, p in zip(coords, kinds, joint.primitives)])
         point = None if isinstance(joint, Prismatic) else R @ joint.point + r
         pitches = tuple(float(getattr(p, "pitch", 0.0)) for p in joint.primitives)
-        out.append(PlacedJoint(joint.letter, coords, kinds, axes, point, values[list(coords)], pitches))
+        link = None
+        if kinds == ("parallelogram",):  # the far hinge: the link turned by the bars' angle, then by the prefix
+            link = R @ (rodrigues(joint.axis, theta[j]) @ joint.link)
+        out.append(PlacedJoint(joint.letter, coords, kinds, axes, point, values[list(coords)], pitches, link))
         for c, p in zip(coords, joint.primitives):
             R, r = compose(R, r, *p.exp(theta[c : c + 1]))
         j += k
@@ -209,8 +215,9 @@ class ChainExport:
     theta: tuple
 
 
-#: MuJoCo joint type of each primitive; a helical joint is a hinge and a slide on one axis, coupled.
-MJCF_KINDS = {"R": "hinge", "P": "slide", "H": "helical"}
+#: MuJoCo joint type of each primitive; a helical joint is a hinge and a slide on one axis, coupled; a
+#: parallelogram is a hinge and, on a child body at the far link, a hinge turning back by as much.
+MJCF_KINDS = {"R": "hinge", "P": "slide", "H": "helical", "Pa": "parallelogram"}
 
 
 def _joint_xml(name: str, kind: str, axis, value: float, damping: float) -> str:
@@ -302,6 +309,18 @@ def chain_export(chains, R, r, tool=(0.0, 0.0, 0.0), settings: ChainExportSettin
             coords = joint.coords[:-1] if drop_last_hinge else joint.coords
             if joint.letter == "S" and c.actuated not in joint.coords:
                 xml.append(f'<joint name="chain{i}_ball{joint.coords[0]}" type="ball" pos="0 0 0" damping="{st.passive_damping:.6g}"/>')
+            elif joint.kinds == ("parallelogram",):
+                j = joint.coords[0]
+                damping = st.hinge_damping if j == c.actuated else st.passive_damping
+                far = joint.link
+                xml += [_joint_xml(f"chain{i}_q{j}", "hinge", joint.axes[0], joint.values[0], damping),
+                        inertial_element(st.link_mass, max(0.05, float(np.linalg.norm(far)))),
+                        f'<geom type="capsule" fromto="0 0 0 {mjcf_vector(far)}" size="0.01" rgba="0.6 0.5 0.4 1"/>',
+                        f'<body name="{body}_far" pos="{mjcf_vector(far)}">',
+                        _joint_xml(f"chain{i}_q{j}_far", "hinge", joint.axes[0], 0.0, st.passive_damping)]
+                equalities.append(f'<joint name="chain{i}_q{j}_bars" joint1="chain{i}_q{j}_far" joint2="chain{i}_q{j}" '
+                                  'polycoef="0 -1 0 0 0"/>')
+                origin, body = origin + far, f"{body}_far"  # the next joints hang on the far link
             else:
                 for n, j in enumerate(coords):
                     kind = joint.kinds[n]
