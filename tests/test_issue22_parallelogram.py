@@ -145,3 +145,32 @@ def test_orthoglide_exports_to_mujoco_with_the_bars_coupled():
     assert np.max(np.abs(data.efc_pos[: data.ne])) < 1e-12
     q = np.array([data.sensor(f"q{k}").data[0] for k in range(model.m)])
     np.testing.assert_allclose(q, st.q, atol=1e-12)
+
+
+def test_delta_4_matches_its_closed_form_ik_and_is_a_translator():
+    """Arm i in its own plane: the elbow E(theta) = B + Rot_t(theta) (E0 - B) at the forearm length from
+    A = r + rp u_i, i.e. a cos theta + b sin theta = K, on the branch through the reference (theta = 0)."""
+    from redkin.io import load_model
+
+    model = load_model("delta-4")
+    rb, rp, l1, down, h = 0.2, 0.05, 0.25, np.radians(30.0), 0.4
+    assert model.m == 4 and model.n == 3 and [leg.joints for leg in model.legs] == ["RRPaR"] * 4
+    rng = np.random.default_rng(13)
+    p = rng.uniform([-0.05, -0.05, -0.45], [0.05, 0.05, -0.35], size=(50, 3))
+    st = kinematic_state(model, p)
+    B = np.array([rb, 0.0, 0.0])
+    v = np.array([l1 * np.cos(down), 0.0, -l1 * np.sin(down)])  # E0 - B, the upper arm at the reference
+    L2 = np.linalg.norm(np.array([rp, 0.0, -h]) - (B + v))
+    for i, phi in enumerate(np.radians([0.0, 90.0, 180.0, 270.0])):
+        c, s = np.cos(phi), np.sin(phi)
+        local = np.stack([c * p[:, 0] + s * p[:, 1], -s * p[:, 0] + c * p[:, 1], p[:, 2]], axis=1)  # Rz(-phi) p
+        w = local + [rp, 0.0, 0.0] - B
+        a, b = w[:, 0] * v[0] + w[:, 2] * v[2], w[:, 0] * v[2] - w[:, 2] * v[0]
+        K = (np.sum(w * w, axis=1) + l1**2 - L2**2) / 2
+        base, spread = np.arctan2(b, a), np.arccos(K / np.hypot(a, b))
+        both = np.stack([base + spread, base - spread], axis=1)
+        both = (both + np.pi) % (2 * np.pi) - np.pi
+        want = both[np.arange(len(p)), np.argmin(np.abs(both), axis=1)]
+        np.testing.assert_allclose(st.q[:, i], want, atol=1e-11)
+    res = mobility(model, [0.02, -0.03, -0.38])
+    assert res.dof == 3 and res.spans(np.hstack((np.zeros((3, 3)), np.eye(3))))
