@@ -267,3 +267,13 @@ def test_the_docs_3rrr_matches_its_closed_form_ik():
             E = B + along * u + side0 * math.sqrt(l1**2 - along**2) * np.array([-u[1], u[0]])
             angle = math.atan2(*(E - B)[::-1]) - math.atan2(*(E0 - B)[::-1])
             assert abs((angle - q + math.pi) % (2 * math.pi) - math.pi) < 1e-12
+
+
+def test_angles_written_in_degrees_are_refused_not_read_as_turns():
+    text = planar(POLAR)
+    with pytest.raises(ModelFileError, match=r"workspace.lower: coordinate 3 \(phi \[rad\]\) = -20.0 is outside \[-2 pi, 2 pi\]: degrees\?"):
+        model_from_toml(text.replace("lower = [-0.05, -0.05, -0.1]", "lower = [-0.05, -0.05, -20.0]"))
+    with pytest.raises(ModelFileError, match=r"poses.tilted: coordinate 3 \(phi \[rad\]\) = 10.0"):
+        model_from_toml(text.replace("[workspace]", "[poses]\ntilted = [0.0, 0.0, 10.0]\n[workspace]"))
+    model = model_from_toml(text.replace("[workspace]", '[poses]\nturned = [0.0, 0.0, "2 * pi"]\n[workspace]'))
+    assert model.poses["turned"][2] == 2 * math.pi  # a whole turn is still an angle

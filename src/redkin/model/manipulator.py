@@ -35,6 +35,15 @@ from .pose import DerivedPose, PoseParameterisation, ZBetaGamma
 from .settings import WorkspaceSettings, design_table, trajectory_spec
 
 
+def _angles_in_radians(values, par, field: str) -> None:
+    """ModelError when an angle coordinate of ``values`` (n,) leaves [-2 pi, 2 pi]: a box or pose
+    written in degrees would otherwise be read, silently, as many turns."""
+    for k, (v, unit) in enumerate(zip(values, par.units)):
+        if unit == "rad" and abs(float(v)) > 2 * np.pi:
+            raise ModelError(field, f"coordinate {k + 1} ({par.coordinates[k]} [rad]) = {float(v)!r} is outside "
+                             "[-2 pi, 2 pi]: degrees? (angles are in radians)")
+
+
 @dataclass(frozen=True, eq=False)
 class Manipulator(Frozen):
     """A redundantly actuated parallel manipulator (immutable; every invariant checked here).
@@ -134,11 +143,14 @@ class Manipulator(Frozen):
                     "workspace", f"expected {n} coordinates per entry ({self.parameterisation.describe()}), "
                     f"got {len(ws.lower)}"
                 )
+            for side in ("lower", "upper"):
+                _angles_in_radians(getattr(ws, side), self.parameterisation, f"workspace.{side}")
         pose_form = f"{n} numbers ({self.parameterisation.describe()})"
         poses = {}
         for key, value in as_table(self.poses, "poses").items():
             safe_name(key, "poses")
             poses[key] = frozen_array(numbers(value, f"poses.{key}", (n,), pose_form))
+            _angles_in_radians(poses[key], self.parameterisation, f"poses.{key}")
         object.__setattr__(self, "poses", MappingProxyType(poses))
         windows = {}
         for key, value in as_table(self.windows, "windows").items():
