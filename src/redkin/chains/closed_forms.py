@@ -390,7 +390,7 @@ class RailLinkIK:
         u = c - h * e[:, None]
         rho2 = self.length**2 - np.sum(u * u, axis=0)
         off_plane = np.abs(np.sum(c * self.hinge[:, None], axis=0))
-        finite = np.isfinite(rho2) & np.isfinite(off_plane)
+        finite = np.isfinite(c).all(axis=0) & np.isfinite(R).all(axis=(0, 1))  # the input's (a far pose is unreachable)
         closed = finite & (rho2 >= 0) & (off_plane <= tol)
         with np.errstate(invalid="ignore"):
             s = h + self.mode * np.sqrt(np.where(closed, rho2, np.nan))
