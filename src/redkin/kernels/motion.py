@@ -535,9 +535,8 @@ def _newton_prs3_pose(p, t, bound, impossible, tol, max_iter, max_halvings, moti
     for it in range(max_iter + 1):
         rest, off = _prs3_state(p[0], p[1], p[2], motion, ref, tb, length, steps, rtol, chain_geo, chain_sc, act_tol, rank_rtol,
                                 use, dist_A, dist_B, X, o, row, q, J)
-        if rest:
+        if rest:  # a non-finite p never gets here: the motion's first residual is non-finite, so it rests
             return status, iterations, residual, True
-        off = off and math.isfinite(p[0]) and math.isfinite(p[1]) and math.isfinite(p[2])
         e0, e1, e2 = q[0] - t[0], q[1] - t[1], q[2] - t[2]
         res_max = max(abs(e0), abs(e1), abs(e2))
         if math.isnan(e0) or math.isnan(e1) or math.isnan(e2):  # NaN propagates, as np.max
