@@ -240,6 +240,31 @@ def test_edited_settings_are_one_line_naming_the_field(B, engine, tmp_path, caps
         open_sweep(path)
 
 
+def test_edited_value_names_are_refused_each_way(B, engine, tmp_path):
+    """Any one of the three faults is enough (blind sample seed 1798089889: 'or' -> 'and' survived)."""
+    path = tmp_path / "n.zarr"
+    sweep(B, engine, path)
+    meta = json.loads((path / "zarr.json").read_text())
+    names = meta["attributes"]["value_names"]
+    for bad in ("gfni", [*names, "bogus"], list(reversed(names))):  # not a list; an unknown name; out of order
+        edit_attrs(path, lambda a, bad=bad: a.update(value_names=bad))
+        with pytest.raises(st.StoreError, match="attribute value_names is"):
+            open_sweep(path)
+    edit_attrs(path, lambda a: a.update(value_names=names))
+    assert open_sweep(path) is not None
+
+
+def test_default_batch_of_a_batched_model_is_capped_at_1024(B, engine, tmp_path):
+    """docs/sweeps.md: about D / (4 x worker threads), at most 1024 where a batch is one kernel call
+    (B's gfni and reach are). One thread and D = 4097: D / 4 = 1024.25 -> 1025, capped to 1024."""
+    from redkin.explore.sweep import DEFAULT_MAX_BATCH_BATCHED
+
+    path = tmp_path / "cap.zarr"
+    res = run_sweep(B, path, designs=4097, objectives=OBJ, scheduler=engine, progress=False)
+    assert DEFAULT_MAX_BATCH_BATCHED == 1024 and st.open_store(path).attrs["batch"] == 1024
+    assert res.batches == 5 and res.complete  # 4 x 1024 + 1
+
+
 def test_the_store_names_the_redkin_that_wrote_it_and_a_newer_one_is_refused(B, engine, golden, tmp_path, capsys):
     assert st.open_store(golden.store).attrs["redkin"] == __version__
     path = tmp_path / "v.zarr"
