@@ -62,3 +62,32 @@ def test_rail_link_status_far_away_is_unreachable_and_nan_is_non_finite():
     _, _, status = cf.actuation_T(leg, r, R, J, J)
     names = [STATUS[s] for s in status]
     assert names[1] == "unreachable" and names[2] == "non_finite"
+
+
+def test_compiled_design_memory_estimate_bounds_the_peak_where_the_designs_dominate():
+    """design/problem.py:88 ('+' -> '-' survived): with a one-sample grid the designs' joint centres
+    (A, B: 2 x 12 floats a design) are most of the peak, which the estimate must still bound."""
+    from conftest import tracemalloc_peak
+    from redkin.analysis.workspace import PoseGrid
+    from redkin.design import problem as design
+    from redkin.kernels.backend import compiled
+
+    if not compiled():
+        pytest.skip("the compiled path's estimate")
+    problem = design.DesignProblem(grid=PoseGrid([0.6, -0.05, -0.1], [0.6, -0.05, -0.1], [0.05, 0.05, 0.05]),
+                                   window=np.zeros(3))
+    D = 20_000
+    lams = problem.lambda0 * np.random.default_rng(1).uniform(0.95, 1.05, (D, 4))
+    problem.lfni_maps(lams[:2])  # compile and warm outside the measurement
+    peak = tracemalloc_peak(lambda: problem.lfni_maps(lams))
+    est = design.design_bytes(D, 1)
+    assert 2 * 12 * 8 * D <= peak <= est <= 3 * peak
+
+
+def test_a_derived_motion_without_constraining_legs_needs_all_six_coordinates():
+    """The model loader refused it; the API raised an IndexError from inside the solve."""
+    with pytest.raises(Exception, match="no leg constrains the platform, so it has 6 DOF, not the 3"):
+        chain_motion.DerivedMotion(chain_motion.XYZRxRyRz(), ("x", "y", "z"), (), np.zeros(6))
+    six = chain_motion.DerivedMotion(chain_motion.XYZRxRyRz(), ("x", "y", "z", "alpha", "beta", "gamma"), (), np.zeros(6))
+    sol = six.solve(np.array([[0.1, 0.2, 0.3, 0.0, 0.1, 0.0]]))
+    assert (sol.status == 0).all() and np.allclose(sol.r, [[0.1, 0.2, 0.3]])

@@ -222,6 +222,9 @@ class DerivedMotion(Frozen):
         chains = tuple(self.chains)
         if not all(isinstance(c, Chain) for c in chains):
             raise InputError("motion: chains: expected Chain objects")
+        if not chains and len(ind) < 6:  # nothing would fix the dependent coordinates
+            raise InputError(f"motion: chains: no leg constrains the platform, so it has 6 DOF, not the {len(ind)} "
+                             "independent coordinates named: give the constraining legs, or all 6 coordinates")
         object.__setattr__(self, "chains", chains)
         ref = np.array(self.reference, dtype=float)
         if ref.shape != (6,) or not np.isfinite(ref).all():

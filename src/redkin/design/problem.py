@@ -79,13 +79,14 @@ def design_bytes_per_sample(m: int = 4, n: int = 3) -> int:
 
 def design_bytes(designs: int, samples: int) -> float:
     """Estimated peak memory [bytes] of the LFNI maps of ``designs`` designs on ``samples`` grid samples
-    (the compiled path: the maps, the designs' joint centres, and the kernel's scratch per thread,
-    ``kernels.lfni_zbg.task_scratch_bytes``)."""
+    (the compiled path: the maps; per design its joint centres A, B (2 x 12 floats), its scaled lambdas
+    (4) and 2 floats of temporaries, 240 B against a tracemalloc peak of 240 B on a one-sample grid; and
+    the kernel's scratch per thread, ``kernels.lfni_zbg.task_scratch_bytes``)."""
     if compiled():
         from ..kernels.backend import threads
         from ..kernels.lfni_zbg import task_scratch_bytes
 
-        return (float(designs) * samples * COMPILED_DESIGN_BYTES_PER_SAMPLE + 8.0 * 2 * 12 * designs
+        return (float(designs) * samples * COMPILED_DESIGN_BYTES_PER_SAMPLE + 8.0 * (2 * 12 + 4 + 2) * designs
                 + COMPILED_DESIGN_OVERHEAD + threads() * task_scratch_bytes(4, 6))
     return float(designs) * samples * design_bytes_per_sample() + chunk_bytes(designs * samples)
 
