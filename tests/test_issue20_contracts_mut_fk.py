@@ -16,6 +16,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from conftest import on_backend
+
 import redkin
 from redkin.kernels import fk, fk_newton, fk_zbg, set_backend
 from redkin.kernels.backend import readonly
@@ -38,13 +40,9 @@ def _backend_from_environment():
 
 
 def both(call):
-    out = []
-    for name in ("numpy", "numba"):
-        set_backend(name)
-        with np.errstate(all="ignore"):
-            out.append(call())
-    set_backend(None)
-    return out
+    """call() under the NumPy reference, then under the compiled backend (overflow warnings silenced)."""
+    with np.errstate(all="ignore"):
+        return [on_backend(name, call) for name in ("numpy", "numba")]
 
 
 def padded(X):

@@ -24,7 +24,7 @@ from conftest import on_backend
 from redkin.analysis import forward
 from redkin.analysis.forward import CONVERGED, DIVERGED, MAX_ITERATIONS, NON_FINITE, SINGULAR, UNREACHABLE
 from redkin.chains.solve import RANK_RTOL
-from test_issue20_mutation_gaps4 import SHIFT, X, Y, tilted_legs
+from test_issue20_mutation_gaps4 import SHIFT, X, Y, tilted_legs, tilted_prs_ups
 
 N = 60
 #: Rows of the batch with a chosen failure: lengths out of reach, a NaN and an infinite target, a UPS
@@ -37,16 +37,8 @@ def prs_ups():
     """The tilted, shifted 3-PRS-UPS model (test_issue20_mutation_gaps4) and a batch (target q (N, 4), start
     (N, 3)) with every failure of :data:`FAR` .. :data:`OFF`, the rest lengths within 10 % of a pose's."""
     from redkin.analysis.kinematics import inverse_kinematics
-    from redkin.chains.closed_forms import distance_leg
-    from redkin.chains.motion import DerivedMotion, XYZRxRyRz
-    from redkin.model import WorkspaceSettings, from_chains
 
-    legs, home_r = tilted_legs((90.0, 200.0, 335.0))
-    mo = DerivedMotion(XYZRxRyRz(), ("z", "alpha", "beta"), legs, tuple(home_r) + (0.0, 0.0, 0.0))
-    ups = distance_leg("UPS 4", "U", SHIFT + (0.0, -0.4, 0.0), (X, Y), "S", (0.0, -0.12, 0.0), (), np.eye(3), home_r)
-    box = WorkspaceSettings([0.35, -0.25, -0.25], [0.55, 0.25, 0.25], [0.05, 0.05, 0.05], [0.1, 0.1, 0.1])
-    model = from_chains("tilted-3-PRS-UPS", legs + (ups,), mo, [[-0.5, 0.8]] * 3 + [[0.1, 1.2]], tool=[0.03, -0.02, 0.1],
-                        workspace=box)
+    model = tilted_prs_ups()
     rng = np.random.default_rng(3)
     P = rng.uniform([0.35, -0.3, -0.3], [0.55, 0.3, 0.3], (N, 3))
     q0 = inverse_kinematics(model, P)[0]
@@ -157,16 +149,8 @@ def test_fk_with_a_general_ups_leg_reproduces_the_lengths_over_one_block_and_one
     km.BLOCK + 1 poses (a second block of one pose): the statuses of the NumPy path, the same poses within
     1e-12, and every converged pose reproduces its lengths (inverse_kinematics)."""
     from redkin.analysis.kinematics import inverse_kinematics
-    from redkin.chains.closed_forms import distance_leg
-    from redkin.chains.motion import DerivedMotion, XYZRxRyRz
-    from redkin.model import WorkspaceSettings, from_chains
 
-    legs, home_r = tilted_legs((90.0, 200.0, 335.0))
-    mo = DerivedMotion(XYZRxRyRz(), ("z", "alpha", "beta"), legs, tuple(home_r) + (0.0, 0.0, 0.0))
-    ups = distance_leg("UPS 4", "U", SHIFT + (0.06, -0.4, 0.05), (X, Y), "S", (0.05, -0.12, 0.03), (), np.eye(3), home_r)
-    box = WorkspaceSettings([0.35, -0.25, -0.25], [0.55, 0.25, 0.25], [0.05, 0.05, 0.05], [0.1, 0.1, 0.1])
-    model = from_chains("general-3-PRS-UPS", legs + (ups,), mo, [[-0.5, 0.8]] * 3 + [[0.1, 1.2]], tool=[0.03, -0.02, 0.1],
-                        workspace=box)
+    model = tilted_prs_ups("general-3-PRS-UPS", (0.06, -0.4, 0.05), (0.05, -0.12, 0.03))
     n_poses = km.BLOCK + 1
     rng = np.random.default_rng(25)
     P = rng.uniform([0.35, -0.3, -0.3], [0.55, 0.3, 0.3], (n_poses, 3))

@@ -46,6 +46,20 @@ def tilted_legs(angles, tilt=np.radians(20.0), z0=0.45, lift=(0.03, -0.02, 0.01)
     return tuple(legs), home_r
 
 
+def tilted_prs_ups(name="tilted-3-PRS-UPS", ups_base=(0.0, -0.4, 0.0), ups_platform=(0.0, -0.12, 0.0)):
+    """The tilted, shifted 3-PRS motion of :func:`tilted_legs` with a UPS leg 4 (base point SHIFT + ups_base,
+    platform point ups_platform [m]), the box z in [0.35, 0.55] m, alpha, beta in [-0.25, 0.25] rad and a
+    sideways tool."""
+    from redkin.model import WorkspaceSettings, from_chains
+
+    legs, home_r = tilted_legs((90.0, 200.0, 335.0))
+    mo = DerivedMotion(XYZRxRyRz(), ("z", "alpha", "beta"), legs, tuple(home_r) + (0.0, 0.0, 0.0))
+    ups = distance_leg("UPS 4", "U", SHIFT + ups_base, (X, Y), "S", ups_platform, (), np.eye(3), home_r)
+    box = WorkspaceSettings([0.35, -0.25, -0.25], [0.55, 0.25, 0.25], [0.05, 0.05, 0.05], [0.1, 0.1, 0.1])
+    return from_chains(name, legs + (ups,), mo, [[-0.5, 0.8]] * 3 + [[0.1, 1.2]], tool=[0.03, -0.02, 0.1], workspace=box)
+
+
+
 def tilted_motion(independent, angles):
     legs, home_r = tilted_legs(angles)
     return DerivedMotion(XYZRxRyRz(), independent, legs, tuple(home_r) + (0.0, 0.0, 0.0))
@@ -241,14 +255,8 @@ def test_fk_of_a_tilted_prs_ups_model_equals_the_numpy_path():
     coordinate: the reference's products are exact)."""
     from redkin.analysis.forward import compiled_prs3_plan, forward_kinematics
     from redkin.analysis.kinematics import general_state_T, inverse_kinematics
-    from redkin.model import WorkspaceSettings, from_chains
 
-    legs, home_r = tilted_legs((90.0, 200.0, 335.0))
-    mo = DerivedMotion(XYZRxRyRz(), ("z", "alpha", "beta"), legs, tuple(home_r) + (0.0, 0.0, 0.0))
-    ups = distance_leg("UPS 4", "U", SHIFT + (0.0, -0.4, 0.0), (X, Y), "S", (0.0, -0.12, 0.0), (), np.eye(3), home_r)
-    box = WorkspaceSettings([0.35, -0.25, -0.25], [0.55, 0.25, 0.25], [0.05, 0.05, 0.05], [0.1, 0.1, 0.1])
-    model = from_chains("tilted-3-PRS-UPS", legs + (ups,), mo, [[-0.5, 0.8]] * 3 + [[0.1, 1.2]], tool=[0.03, -0.02, 0.1],
-                        workspace=box)
+    model = tilted_prs_ups()
     assert on_backend("numba", lambda: compiled_prs3_plan(model, (0, 1, 2))) is not None
     rng = np.random.default_rng(5)
     P = rng.uniform([0.35, -0.3, -0.3], [0.55, 0.3, 0.3], (N_POSES, 3))
