@@ -47,7 +47,7 @@ FRAME_ROWS = 15
 def task_scratch_bytes(m: int, pairs: int) -> int:
     """Scratch [bytes] of one running task of the value-only kernel (:func:`_value_blocks`) for m legs
     and ``pairs`` leg pairs: Z, F, G, J_b, norms, X, Y and four per-pose rows, BLOCK floats each
-    (178 kB for four legs, six pairs); every thread holds one while it runs, whatever N."""
+    (89 kB for four legs); every thread holds one while it runs, whatever N."""
     return 8 * BLOCK * (1 + 2 * FRAME_ROWS + 4 * m + 6 * pairs + 4)
 
 
