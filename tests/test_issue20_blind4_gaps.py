@@ -105,3 +105,16 @@ def test_value_only_lfni_n3_computes_the_pose_past_the_last_full_block():
     for lean in (False, True):
         got = on_backend("numba", lambda: indices.lfni_value_T(J_b, J_t, theta, subsets, lean=lean))
         np.testing.assert_allclose(got, want, rtol=1e-13)
+
+
+def test_value_kernel_scratch_is_the_sum_of_its_arrays():
+    """kernels/lfni_zbg.py:51 ('*' -> '/' survived): one task of _value_blocks allocates Z (BLOCK), F and G
+    (15 x BLOCK each), J_b (m x 3 x BLOCK), norms (m x BLOCK), X and Y (P x 3 x BLOCK each) and four rows of
+    BLOCK: 8 bytes each. Four legs, six pairs: 89 088 B (the docstring's 89 kB)."""
+    from redkin.kernels import lfni_zbg
+
+    B = lfni_zbg.BLOCK
+    for m, P in ((4, 6), (5, 10), (3, 3)):
+        floats = B * (1 + 2 * 15 + 3 * m + m + 2 * 3 * P + 4)
+        assert lfni_zbg.task_scratch_bytes(m, P) == 8 * floats
+    assert lfni_zbg.task_scratch_bytes(4, 6) == 89_088
