@@ -118,3 +118,20 @@ def test_value_kernel_scratch_is_the_sum_of_its_arrays():
         floats = B * (1 + 2 * 15 + 3 * m + m + 2 * 3 * P + 4)
         assert lfni_zbg.task_scratch_bytes(m, P) == 8 * floats
     assert lfni_zbg.task_scratch_bytes(4, 6) == 89_088
+
+
+def test_sliding_max_equals_the_direct_scan_for_every_window_length():
+    """kernels/gfni_compiled.py:80 (the suffix blocks' end test (i + 1) % w -> (i - 1) % w survived: the
+    same for w = 2, wrong from w = 3): Van Herk / Gil-Werman against the direct scan, NaN as +inf, both
+    the parallel and the serial kernel, lengths that are and are not multiples of w."""
+    from redkin.kernels import gfni_compiled as gc
+
+    rng = np.random.default_rng(6)
+    for k in (7, 9, 12):
+        x = rng.normal(size=(k, 5))
+        x[rng.random(x.shape) < 0.1] = np.nan
+        scan = np.where(np.isnan(x), np.inf, x)
+        for w in range(1, 6):
+            want = np.stack([scan[i : i + w].max(axis=0) for i in range(k - w + 1)])
+            np.testing.assert_array_equal(gc.sliding_max_axis0(x, w), want)
+            np.testing.assert_array_equal(gc.sliding_max_axis0_serial(x, w), want)
