@@ -265,6 +265,18 @@ def test_default_batch_of_a_batched_model_is_capped_at_1024(B, engine, tmp_path)
     assert res.batches == 5 and res.complete  # 4 x 1024 + 1
 
 
+def test_resume_progress_counts_a_pending_partial_last_batch_by_its_own_size(B, engine, tmp_path):
+    """explore/sweep.py:292 ('-' -> '+' survived): 5 designs in batches of 2 (2, 2, 1); with only the last,
+    one-design batch pending, the resumed run starts at 4 stored and ends at 5 of 5."""
+    path = tmp_path / "p.zarr"
+    sweep(B, engine, path, designs=5, batch=2)
+    (path / "values" / "gfni" / "c" / "2").unlink()
+    calls = []
+    res = sweep(B, engine, path, designs=5, batch=2, resume=True, progress=lambda done, total: calls.append((done, total)))
+    assert res.batches == 1 and res.complete
+    assert calls[-1] == (5, 5) and all(total == 5 for _, total in calls)
+
+
 def test_the_store_names_the_redkin_that_wrote_it_and_a_newer_one_is_refused(B, engine, golden, tmp_path, capsys):
     assert st.open_store(golden.store).attrs["redkin"] == __version__
     path = tmp_path / "v.zarr"
