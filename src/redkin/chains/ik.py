@@ -125,10 +125,10 @@ def solve_leg_ik(chain: Chain, R, r, start=None, tol: float = 1e-13, max_iter: i
         return closure_residual(chain, theta, Rf[index], rf[index])
 
     sol = gauss_newton(residual_and_jacobian, x0, tol=tol, max_iter=max_iter)
-    helical = [c for c, p in enumerate(chain.primitives) if p.letter == "H" and p.pitch != 0.0]
+    helical = [c for c, p in enumerate(chain.primitives) if p.letter == "H"]
     failed = np.flatnonzero(sol.status != 0)
-    if helical and failed.size:  # the rotation error is wrapped to (-pi, pi]: a screw more than half a turn away
-        x1 = helical_turns(chain, sol.x[failed], Rf[failed], rf[failed], helical)  # lands a whole turn short
+    if helical and failed.size:  # the rotation error wraps at pi: past half a turn, Newton stops whole turns short
+        x1 = helical_turns(chain, sol.x[failed], Rf[failed], rf[failed], helical)
         again = gauss_newton(lambda theta, index: closure_residual(chain, theta, Rf[failed][index], rf[failed][index]),
                              x1, tol=tol, max_iter=max_iter)
         better = again.status == 0
