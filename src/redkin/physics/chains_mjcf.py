@@ -129,8 +129,8 @@ class ChainExportSettings:
 class PlacedJoint:
     """One joint of a chain at the build pose (base frame).
 
-    letter : 'R', 'P', 'H', 'U', 'S' or 'C'; coords : its coordinate indices in the chain;
-    kinds : per coordinate 'hinge', 'slide' or 'helical'; axes : (len(coords), 3) current axes (unit);
+    letter : 'R', 'P', 'H', 'Pa', 'U', 'S' or 'C'; coords : its coordinate indices in the chain;
+    kinds : per coordinate 'hinge', 'slide', 'helical' or 'parallelogram'; axes : (len(coords), 3) current axes (unit);
     point : (3,) [m] its centre (None for P); values : (len(coords),) joint values [rad or m];
     pitches : per coordinate [m/rad], 0 but for a helical one; link : (3,) [m] a parallelogram's far
     hinge from its first at the build pose (None for any other joint).
