@@ -135,3 +135,21 @@ def test_sliding_max_equals_the_direct_scan_for_every_window_length():
             want = np.stack([scan[i : i + w].max(axis=0) for i in range(k - w + 1)])
             np.testing.assert_array_equal(gc.sliding_max_axis0(x, w), want)
             np.testing.assert_array_equal(gc.sliding_max_axis0_serial(x, w), want)
+
+
+def test_trajectory_table_with_exactly_one_valid_sample_has_statistics():
+    """trajectory.py:145 (n_valid > 0 -> > 1 survived, seed 1798093577): one valid sample is enough for
+    the means over it (the standard error over runs needs two runs, not two samples)."""
+    rng = np.random.default_rng(5)
+    R, T = 4, 3
+    errors = np.full((1, R, T, 3), np.nan)
+    errors[0, :, 1] = rng.normal(scale=1e-4, size=(R, 3))  # only sample 2 is valid
+    valid = np.array([[False, True, False]])
+    res = trajectory.TrajectorySimulation(
+        model="B", t=np.linspace(0.0, 1.0, T), poses=np.zeros((T, 3)), strategies=(trajectory.Strategy("legs 1,2,3", subset=(0, 1, 2)),),
+        subsets=((0, 1, 2),), choice=np.zeros((1, T), int), errors=errors, failed_solves=0, fk_residual_max=0.0,
+        error_model=JointErrorModel(), seed=0, runs=R, valid=valid)
+    row = res.table()[0]
+    assert row["valid_samples"] == 1
+    np.testing.assert_allclose(row["rms_x"], np.mean(np.abs(errors[0, :, 1, 0])), rtol=1e-12)  # rms of one sample
+    np.testing.assert_allclose(row["mean_length"], np.mean(np.linalg.norm(errors[0, :, 1], axis=-1)), rtol=1e-12)
