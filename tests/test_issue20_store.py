@@ -277,6 +277,24 @@ def test_resume_progress_counts_a_pending_partial_last_batch_by_its_own_size(B, 
     assert calls[-1] == (5, 5) and all(total == 5 for _, total in calls)
 
 
+def test_a_missing_designs_chunk_past_the_first_is_rewritten_and_evaluated_again(B, engine, tmp_path):
+    """A designs chunk past the first (batch 1 of 2, 2, 1) is lost:
+    of (2, 2, 1) loses its designs chunk; a resume writes it back, marks it pending, evaluates it again, and
+    the values equal the first run's. The run's wall time is its own (sweep.py:246)."""
+    import time
+
+    path = tmp_path / "x.zarr"
+    first = sweep(B, engine, path, designs=5, batch=2)
+    (path / "x" / "c" / "1" / "0").unlink()
+    t0 = time.perf_counter()
+    again = sweep(B, engine, path, designs=5, batch=2, resume=True)
+    elapsed = time.perf_counter() - t0
+    assert again.batches == 1 and again.complete
+    np.testing.assert_array_equal(again.objectives["gfni"], first.objectives["gfni"])
+    np.testing.assert_array_equal(again.designs, first.designs)
+    assert 0.0 <= again.wall_seconds <= elapsed
+
+
 def test_the_store_names_the_redkin_that_wrote_it_and_a_newer_one_is_refused(B, engine, golden, tmp_path, capsys):
     assert st.open_store(golden.store).attrs["redkin"] == __version__
     path = tmp_path / "v.zarr"
