@@ -278,9 +278,9 @@ def test_resume_progress_counts_a_pending_partial_last_batch_by_its_own_size(B, 
 
 
 def test_a_missing_designs_chunk_past_the_first_is_rewritten_and_evaluated_again(B, engine, tmp_path):
-    """A designs chunk past the first (batch 1 of 2, 2, 1) is lost:
-    of (2, 2, 1) loses its designs chunk; a resume writes it back, marks it pending, evaluates it again, and
-    the values equal the first run's. The run's wall time is its own (sweep.py:246)."""
+    """Batch 1 of (2, 2, 1) loses its designs chunk (write_pending past the first batch, seed 1798093577): a
+    resume writes it back, marks it pending, evaluates it again, and the values equal the first run's. The
+    run's wall time is its own (sweep.py:246: '-' -> '+' survived)."""
     import time
 
     path = tmp_path / "x.zarr"
