@@ -153,3 +153,19 @@ def test_trajectory_table_with_exactly_one_valid_sample_has_statistics():
     assert row["valid_samples"] == 1
     np.testing.assert_allclose(row["rms_x"], np.mean(np.abs(errors[0, :, 1, 0])), rtol=1e-12)  # rms of one sample
     np.testing.assert_allclose(row["mean_length"], np.mean(np.linalg.norm(errors[0, :, 1], axis=-1)), rtol=1e-12)
+
+
+def test_compiled_design_maps_refuse_a_non_positive_ratio_like_the_reference():
+    """design/problem.py:97 ('and' -> 'or' survived, seed 1798093577): a finite but non-positive lambda
+    must leave the fast joint-centre path for family_points' error, on the compiled path too."""
+    import pytest
+
+    from conftest import on_backend
+    from redkin.design.problem import DesignProblem
+
+    problem = DesignProblem()
+    bad = problem.lambda0.copy()
+    bad[2] = -0.3
+    for backend in ("numpy", "numba"):
+        with pytest.raises(ValueError, match="lambda"):
+            on_backend(backend, lambda: problem.lfni_maps(bad[None]))
