@@ -28,7 +28,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .small3 import adjugate3, leg_row_entry
+from .small3 import adjugate3, leg_row_entry, row_norm_product
 
 #: Status codes, as kinematics.FK_STATUS (converged, max_iterations, singular, non_finite, diverged, unreachable).
 CONVERGED, MAX_ITERATIONS, SINGULAR, NON_FINITE, DIVERGED, UNREACHABLE = 0, 1, 2, 3, 4, 5
@@ -151,12 +151,7 @@ def solve(M, rhs, step, work, rtol):
     |det M| <= rtol prod_i ||row_i||, or a non-finite step). n <= 3: the adjugate of
     inverse_or_singular_T in its order of operations; n > 3: elimination with partial pivoting."""
     n = M.shape[0]
-    had = 1.0
-    for i in range(n):
-        s = 0.0
-        for j in range(n):
-            s += M[i, j] * M[i, j]
-        had = had * math.sqrt(s) if i else math.sqrt(s)
+    had = row_norm_product(M)
     if n == 3:
         _, det, a00, a01, a02, a10, a11, a12, a20, a21, a22 = adjugate3(
             M[0, 0], M[0, 1], M[0, 2], M[1, 0], M[1, 1], M[1, 2], M[2, 0], M[2, 1], M[2, 2])

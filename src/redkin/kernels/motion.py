@@ -25,7 +25,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .small3 import adjugate3
+from .small3 import adjugate3, row_norm_product
 
 CONVERGED, MAX_ITERATIONS, UNREACHABLE = 0, 1, 5
 BLOCK = 256
@@ -86,12 +86,7 @@ def _constraints(x, base, hinge, platform, tb, R, Jw6, RA, G, dG, c0, c1, c2):
 def _inverse(M, inv, rtol):
     """inv = M^{-1} (d x d, d <= 3) by the adjugate of core.linalg.inverse_or_singular_T; True where singular."""
     d = M.shape[0]
-    had = 1.0
-    for i in range(d):
-        s = 0.0
-        for j in range(d):
-            s += M[i, j] * M[i, j]
-        had = had * math.sqrt(s) if i else math.sqrt(s)
+    had = row_norm_product(M)
     if d == 3:
         _, det, inv[0, 0], inv[0, 1], inv[0, 2], inv[1, 0], inv[1, 1], inv[1, 2], inv[2, 0], inv[2, 1], inv[2, 2] = \
             adjugate3(M[0, 0], M[0, 1], M[0, 2], M[1, 0], M[1, 1], M[1, 2], M[2, 0], M[2, 1], M[2, 2])

@@ -24,6 +24,19 @@ def adjugate3(a, b, c, d, e, f, g, h, i_):
 
 
 @njit(inline="always", error_model="numpy")
+def row_norm_product(M):
+    """prod_i ||row_i|| of a square M (d, d), d >= 1: the scale of core.linalg's singularity test
+    |det M| <= rtol prod_i ||row_i|| (Hadamard's bound), each row's sum of squares from 0.0, left to right."""
+    had = 1.0
+    for i in range(M.shape[0]):
+        s = 0.0
+        for j in range(M.shape[1]):
+            s += M[i, j] * M[i, j]
+        had = had * math.sqrt(s) if i else math.sqrt(s)
+    return had
+
+
+@njit(inline="always", error_model="numpy")
 def leg_row_entry(zr, zw, j, w0, w1, w2, c0, c1, c2, r0, r1, r2, s0, s1, s2):
     """Entry j of the row J_b,i = w^T J_r + (a x w)^T J_w (Eq. 14) of a distance leg: w (unit vector,
     Eq. 9), c = a x w, column j of J_r (r0, r1, r2) and of J_w (s0, s1, s2); the structural zeros
