@@ -110,10 +110,11 @@ def cmd_export(args) -> int:
                 raise
             raise CLIError(f"--format mjcf needs MuJoCo: pip install 'redkin[sim]' ({exc})") from None
         text = model_mjcf(model, None if args.pose is None else parse_pose(model, args.pose))
+    text = text if text.endswith("\n") else text + "\n"
     if path is None:
-        sys.stdout.write(text if text.endswith("\n") else text + "\n")
+        sys.stdout.write(text)
     else:
-        write_text(path, text if text.endswith("\n") else text + "\n", overwrite=args.overwrite)
+        write_text(path, text, overwrite=args.overwrite)
         print(f"wrote {path} ({args.format}, model {model.name})", file=sys.stderr)
     return 0
 
