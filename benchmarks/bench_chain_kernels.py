@@ -31,7 +31,7 @@ import redkin
 from redkin.kernels import set_backend, set_threads
 
 GOAL = 5e6  # poses/s, full output, 2 threads, 2^20 poses (issue 23)
-MODELS = ("tricept-4UPS", "3-PRS-UPS", "4-RRR")
+MODELS = ("tricept-4UPS", "3-PRS-UPS", "4-RRR", "delta-4", "orthoglide-3PRPaR")
 CYCLES = {"sqrt": 2.2, "div": 1.3, "trig": 40.0, "hypot": 30.0, "simd": 5.0, "flop": 0.25}
 
 
@@ -73,8 +73,8 @@ def operations(model, P) -> dict | None:
     other flops (adds, multiplies, fmas), from its structure; None where the kernel does not serve the model."""
     try:
         from redkin.analysis.fused import chain_plan
-        from redkin.kernels.lfni_chain import CENTRAL_UP, DISTANCE, PLANAR_RR, PRS3, RAIL_LINK, XY_PHI
-    except ImportError:  # the code before the fused kernel
+        from redkin.kernels.lfni_chain import ARM_PARALLELOGRAM, CENTRAL_UP, DISTANCE, PLANAR_RR, PRS3, RAIL_LINK, XY_PHI, XYZ
+    except ImportError:  # the code before the fused kernel (or before its parallelogram arms)
         return None
     plan = chain_plan(model)
     if plan is None:
@@ -91,8 +91,10 @@ def operations(model, P) -> dict | None:
         ops["trig"] += 4 + 2 * it
         ops["div"] += 9 * it
         ops["flop"] += 170 * it + 80
+    elif motion == XYZ:  # r = p, R = I: copies only
+        pass
     kinds = plan["kind"]
-    for k in kinds:
+    for i, k in enumerate(kinds):
         if k == DISTANCE:  # R A, d, q, w, a x w, the row (Eq. 14)
             ops["sqrt"] += 1
             ops["div"] += 3
@@ -107,6 +109,12 @@ def operations(model, P) -> dict | None:
             ops["div"] += 5
             ops["trig"] += 2
             ops["flop"] += 95
+        elif k == ARM_PARALLELOGRAM:  # R A, w, the shoulder's equation (cos t, sin t or the slider), d, E_t, the
+            # closure test, d x R A, the row, the stroke's arc test (no libm call: SIMD over the block)
+            slider = plan["pa_f"][i, 0] != 0.0
+            ops["sqrt"] += 1
+            ops["div"] += 3 if slider else 5
+            ops["flop"] += 117 if slider else 153
     subsets = redkin.analysis.indices.counterpart_subsets(model.m, model.n)
     m, s = len(kinds), len(subsets)
     pairs = len({p for i, j, k in subsets for p in ((j, k), (i, k), (i, j))})

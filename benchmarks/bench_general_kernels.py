@@ -1,13 +1,15 @@
 """LFNI full output of the general models (issue 23): numba on 1 and 2 threads beside the NumPy path.
 
 Run:  python benchmarks/bench_general_kernels.py [--poses LOG2] [--numpy-poses LOG2] [MODEL ...]
-      (default: 2^20 poses for numba, 2^16 for the NumPy path; 6-UPS+1 delta-4 hexa8)
+      (default: 2^20 poses for numba, 2^16 for the NumPy path; 6-UPS+1 hexa8)
 
 Per model: ``redkin.local_indices(load_model(name), P)``, P uniform in model.workspace.lower/upper
 (seed 0), best of ``--repeat`` calls: poses/s wall and poses per CPU-second (process time: the
 machine is shared, so CPU time is the steadier figure), then the ratio to the NumPy path measured in
 the same run (its rate per pose; a smaller N, as that path is slow). Goals: 6-UPS+1 >= 1 M poses/s on 2
-threads at 2^20, delta-4 >= 5 M poses/s.
+threads at 2^20, delta-4 and orthoglide-3PRPaR >= 5 M poses/s (their arms have a closed form and run in the
+fused chain kernel: benchmarks/bench_chain_kernels.py measures them with its arithmetic counts; they may
+still be named here).
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ import numpy as np
 import redkin
 from redkin.kernels import set_backend, set_threads
 
-GOALS = {"6-UPS+1": 1e6, "delta-4": 5e6}
+GOALS = {"6-UPS+1": 1e6, "delta-4": 5e6, "orthoglide-3PRPaR": 5e6}
 
 
 def timed(fn, repeat: int) -> tuple[float, float]:
@@ -36,7 +38,7 @@ def timed(fn, repeat: int) -> tuple[float, float]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("models", nargs="*", default=["6-UPS+1", "delta-4", "hexa8"])
+    ap.add_argument("models", nargs="*", default=["6-UPS+1", "hexa8"])
     ap.add_argument("--poses", type=int, default=20, help="log2 of the poses of the numba runs (default 20)")
     ap.add_argument("--numpy-poses", type=int, default=16, help="log2 of the poses of the NumPy runs (default 16)")
     ap.add_argument("--repeat", type=int, default=2)

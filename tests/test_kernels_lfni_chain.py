@@ -73,7 +73,7 @@ def spy(monkeypatch):
 def test_plan_covers_the_closed_form_models():
     for name in CHAIN_MODELS:
         assert fused.chain_plan(redkin.load_model(name)) is not None, name
-    for name in ("A", "6-UPS+1", "orthoglide-3PRPaR"):  # distance-leg kernels, n = 6, other leg types
+    for name in ("A", "6-UPS+1"):  # distance-leg kernels, n = 6 (the parallelogram arms: test_kernels_arm_parallelogram.py)
         assert fused.chain_plan(redkin.load_model(name)) is None, name
 
 

@@ -5,7 +5,8 @@
 repeats, and gives its arrays (the kernel knows no model); :func:`chain_local_indices` runs it. The
 models: a tricept's central U-P motion, the 3-PRS hinge-plane motion and the x-y-phi pattern with
 distance legs, rail-link (PRS) sliders and planar RR legs driven at the base (tricept-4UPS, 3-PRS-UPS,
-4-RRR and their designs). Equal to the NumPy reference bit for bit (tests/test_kernels_lfni_chain.py).
+4-RRR and their designs), and the x-y-z pattern with arms whose forearms are parallelograms (delta-4,
+orthoglide-3PRPaR). Equal to the NumPy reference bit for bit (tests/test_kernels_lfni_chain.py).
 """
 
 from __future__ import annotations
@@ -36,13 +37,15 @@ def fused_frames(model) -> bool:
 def _motion_arrays(model):
     """(code, mo_k, mo_geo, mo_f, mo_s) of the model's motion for the kernel, or None."""
     from ..chains.motion import XYZRxRyRz
-    from ..kernels.lfni_chain import CENTRAL_UP, PRS3, XY_PHI
-    from ..model.pose import DerivedPose, XYPhi, central_up_leg
+    from ..kernels.lfni_chain import CENTRAL_UP, PRS3, XY_PHI, XYZ as XYZ_MOTION
+    from ..model.pose import XYZ, DerivedPose, XYPhi, central_up_leg
 
     par = model.parameterisation
     dummy = (np.zeros(3, np.int64), np.zeros((4, 3, 3)), np.zeros(5), np.zeros((3, 3)))
     if type(par) is XYPhi:
         return (XY_PHI, *dummy)
+    if type(par) is XYZ:
+        return (XYZ_MOTION, *dummy)
     if type(par) is not DerivedPose:
         return None
     mo = par.motion
@@ -72,9 +75,12 @@ def cached_chain_plan(model):
 def chain_plan(model):
     """The kernel's arguments for the model (a dict), or None where the fused kernel does not repeat its
     fast path: n = 3, :func:`~redkin.analysis.kinematics.fast_model`, a motion of :mod:`redkin.kernels.lfni_chain`
-    and every actuated leg a distance leg, a rail-link slider or (x-y-phi only) a planar RR leg at its base."""
+    and every actuated leg a distance leg, a rail-link slider, (x-y-phi only) a planar RR leg at its base or
+    an arm with a parallelogram forearm at its shoulder."""
     from ..chains.closed_forms import PlanarRRIK, RailLinkIK
-    from ..kernels.lfni_chain import DISTANCE, PLANAR_RR, RAIL_LINK, XY_PHI
+    from ..chains.parallelogram_forms import ArmParallelogramIK
+    from ..kernels.arm_parallelogram import stroke_arc
+    from ..kernels.lfni_chain import ARM_PARALLELOGRAM, DISTANCE, PLANAR_RR, RAIL_LINK, XY_PHI
     from .kinematics import fast_model
 
     if model.n != 3 or model.is_explicit_distance or not fast_model(model):
@@ -90,6 +96,7 @@ def chain_plan(model):
     rl_geo, rl_sc = np.zeros((m, 4, 3)), np.zeros((m, 6))
     rr_v, rr_f, rr_l = np.zeros((m, 6, 3)), np.zeros((m, 5)), np.ones((m, 3))
     mode = np.zeros(m)
+    pa_v, pa_f = np.zeros((m, 8, 3)), np.zeros((m, 11))
     base_cos, platform_cos = np.full(m, -3.0), np.full(m, -3.0)
     for i, leg in enumerate(model.kernel_legs):
         if model.distance_actuators[i]:
@@ -115,13 +122,21 @@ def chain_plan(model):
             rr_f[i] = (float(z @ e0), chain.home_values[0], 1e-12 * cf.l1 * cf.l2, ACTUATION_TOL, cf.reference_angles[0])
             rr_l[i] = (cf.l1**2, cf.l2**2, 2.0 * cf.l1)
             mode[i] = cf.mode
+        elif type(cf) is ArmParallelogramIK and cf.actuates(chain):
+            arc = (1.0, 0.0, -2.0) if cf.slider else stroke_arc(*model.strokes[i], chain.home_values[0])
+            if arc is None:  # an R shoulder's range past +-pi: no arc test
+                return None
+            kind[i] = ARM_PARALLELOGRAM
+            pa_v[i] = (cf.base_point, cf.axis, cf.u_par, cf.u_perp, cf.omega_u, cf.platform_point, cf.hinge, cf.hinge_home)
+            pa_f[i] = (float(cf.slider), cf.mode, cf.length, cf.length**2, cf.half_u2_minus_l2, chain.home_values[0],
+                       ACTUATION_TOL, cf.singular_power, *arc)
         else:
             return None
     c = np.ascontiguousarray
     return dict(motion=motion, kind=kind, A=c(A), B=c(B), ra_fma=int(np.sum(kind == DISTANCE)) >= 2, rl_geo=rl_geo,
                 rl_sc=rl_sc, rr_v=rr_v, rr_f=rr_f, rr_l=rr_l, mode=mode, planar=bool(np.any(kind == PLANAR_RR)),
                 lo=c(model.strokes[:, 0], float), hi=c(model.strokes[:, 1], float), base_cos=base_cos,
-                platform_cos=platform_cos, tool=c(model.tool, float))
+                platform_cos=platform_cos, tool=c(model.tool, float), pa_v=pa_v, pa_f=pa_f)
 
 
 def _planar_angles(plan, pT) -> np.ndarray:
@@ -153,7 +168,7 @@ def chain_local_indices(model, pT: np.ndarray, subsets, plan, full: bool = True)
         theta1 = _planar_angles(plan, pT) if plan["planar"] else np.zeros((model.m, 1))
         E, E_dir, lfni, argmin, code, rest = chain_indices_T(*readonly(
             pT, *plan["motion"], plan["kind"], plan["A"], plan["B"], plan["ra_fma"], plan["rl_geo"], plan["rl_sc"],
-            ACTUATION_TOL, RANK_RTOL, plan["rr_v"], plan["rr_f"], theta1, plan["lo"], plan["hi"], plan["base_cos"],
+            ACTUATION_TOL, RANK_RTOL, plan["rr_v"], plan["rr_f"], theta1, plan["pa_v"], plan["pa_f"], plan["lo"], plan["hi"], plan["base_cos"],
             plan["platform_cos"], plan["tool"], *tables, SINGULAR_RTOL, bool(full)))
     return E, E_dir, lfni, argmin, code, np.flatnonzero(rest)
 

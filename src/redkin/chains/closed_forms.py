@@ -21,8 +21,9 @@ from ..core.frozen import restore
 from ..core.rotations import cross
 from ..errors import InputError
 from .chain import Chain
-from .ik import LegIKSolution, frame_residual, platform_frames
+from .ik import LegIKSolution, platform_frames, verified as _verified
 from .joints import Prismatic, Revolute, Spherical, Universal
+from .parallelogram_forms import recognise_arm_parallelogram
 from .se3 import rodrigues
 from .solve import CONVERGED, NON_FINITE, RANK_RTOL, SINGULAR, UNREACHABLE
 from .subproblems import rotate_onto, rotate_onto_two, rotation_angles
@@ -50,16 +51,6 @@ def _actuator_status(closed, finite_in, singular):
     platform), unreachable (the leg does not close on the pose) or non_finite (NaN/inf input)."""
     status = np.where(closed, np.where(singular, SINGULAR, CONVERGED), np.where(finite_in, UNREACHABLE, NON_FINITE))
     return status.astype(np.int8)
-
-
-def _verified(chain: Chain, theta, R, r, tol: float) -> LegIKSolution:
-    """Status of a closed-form result by forward kinematics of the leg."""
-    residual = frame_residual(chain, np.nan_to_num(theta, nan=0.0), R, r)
-    finite_in = np.isfinite(R).all(axis=(-2, -1)) & np.isfinite(r).all(axis=-1)
-    ok = np.isfinite(theta).all(axis=-1) & (residual <= tol)
-    status = np.where(ok, CONVERGED, np.where(finite_in, UNREACHABLE, NON_FINITE)).astype(np.int8)
-    residual = np.where(np.isfinite(theta).all(axis=-1), residual, np.inf)
-    return LegIKSolution(theta=theta, status=status, iterations=np.zeros(status.shape, np.int32), residual=residual)
 
 
 def _joint_group(letter: str, point, axes, where: str):
@@ -552,13 +543,13 @@ def _recognise_planar_rr(chain, joints, A_of):
 
 
 #: Closed-form accelerators, tried in order on a chain written joint by joint.
-RECOGNISERS = (_recognise_distance, _recognise_rail_link, _recognise_planar_rr)
+RECOGNISERS = (_recognise_distance, _recognise_rail_link, _recognise_planar_rr, recognise_arm_parallelogram)
 
 
 def with_closed_form(chain: Chain) -> Chain:
-    """The chain with a closed-form IK attached when its joints form one of the three leg classes
+    """The chain with a closed-form IK attached when its joints form one of the leg classes
     (X-P-Y along the line of the joint centres, P-R-S with the link normal to the hinge, planar RRR
-    about base Z); otherwise the chain unchanged (the general Newton then solves it).
+    about base Z, an R-R-Pa-R or P-R-Pa-R arm with a parallelogram forearm); otherwise the chain unchanged (the general Newton then solves it).
     The working mode is read off the reference configuration.
     """
     if chain.closed_form is not None:

@@ -15,7 +15,7 @@ import numpy as np
 from ..errors import InputError
 from .chain import Chain
 from .se3 import frame_error, point_jacobian
-from .solve import CONVERGED, STATUS, gauss_newton
+from .solve import CONVERGED, NON_FINITE, STATUS, UNREACHABLE, gauss_newton
 
 
 @dataclass(frozen=True, eq=False)
@@ -85,6 +85,18 @@ def frame_residual(chain: Chain, theta, R, r) -> np.ndarray:
     """max |e| (...) of the frame error of T(theta) against (R, r) (rotation [rad], position [m])."""
     R_l, r_l = chain.forward(theta)
     return np.max(np.abs(frame_error(R_l, r_l, R, r)), axis=-1)
+
+
+def verified(chain: Chain, theta, R, r, tol: float) -> LegIKSolution:
+    """A closed form's coordinates theta (..., k) at frames R (..., 3, 3), r (..., 3) [m] with their status by
+    forward kinematics of the leg: converged where the frame error is <= ``tol``, else unreachable (or
+    non_finite for NaN/inf input); residual +inf where theta is not finite."""
+    residual = frame_residual(chain, np.nan_to_num(theta, nan=0.0), R, r)
+    finite_in = np.isfinite(R).all(axis=(-2, -1)) & np.isfinite(r).all(axis=-1)
+    ok = np.isfinite(theta).all(axis=-1) & (residual <= tol)
+    status = np.where(ok, CONVERGED, np.where(finite_in, UNREACHABLE, NON_FINITE)).astype(np.int8)
+    residual = np.where(np.isfinite(theta).all(axis=-1), residual, np.inf)
+    return LegIKSolution(theta=theta, status=status, iterations=np.zeros(status.shape, np.int32), residual=residual)
 
 
 def helical_turns(chain: Chain, theta, R, r, helical: list) -> np.ndarray:

@@ -7,10 +7,13 @@ at every step:
 
 * the motion (``motion`` code): 0 a tricept's central U-P leg (``pose.central_up_motion_T``: R = Rx(alpha)
   Ry(beta), r = s R e_z), 1 the explicit x-y-phi pattern (``pose.XYPhi.frames_T``), 2 the 3-PRS hinge-plane
-  Newton (:func:`redkin.kernels.motion.motion_prs3_pose`, p = (z, alpha, beta));
+  Newton (:func:`redkin.kernels.motion.motion_prs3_pose`, p = (z, alpha, beta)), 3 the explicit x-y-z
+  pattern (``pose.XYZ.frames_T``: r = p, R = I);
 * each actuated leg (``kind``): 0 a distance leg (Eqs. 7-9, 14), 1 a rail-link (PRS) slider
   (:func:`redkin.kernels.motion.rail_link_actuation_pose`), 2 a planar RR leg driven at its base revolute
-  (``closed_forms.PlanarRRIK.actuation_T``);
+  (``closed_forms.PlanarRRIK.actuation_T``), 3 an arm with a parallelogram forearm driven at its shoulder
+  (R-R-Pa-R, P-R-Pa-R: :func:`redkin.kernels.arm_parallelogram.arm_parallelogram_block`, vectorised; a pose
+  whose shoulder angle lies within ~1e-9 rad of a stroke end is left to the caller);
 * then J_t (Eq. 16), the adjugate counterparts of ``indices._counterpart_errors_n3_T`` and the reason bits
   of ``kinematics.reachability_T`` / ``closure_failed_T`` (1 a stroke, 2 every counterpart singular,
   4 a passive-joint cone, 8 the motion or a leg does not close).
@@ -40,13 +43,14 @@ from llvmlite import ir
 from numba import njit, prange, types
 from numba.extending import intrinsic
 
+from .arm_parallelogram import arm_parallelogram_block
 from .motion import motion_prs3_pose, rail_link_actuation_pose
 
 INF = np.inf
 BLOCK = 128
 #: Motion codes and leg kinds (see the module docstring).
-CENTRAL_UP, XY_PHI, PRS3 = 0, 1, 2
-DISTANCE, RAIL_LINK, PLANAR_RR = 0, 1, 2
+CENTRAL_UP, XY_PHI, PRS3, XYZ = 0, 1, 2, 3
+DISTANCE, RAIL_LINK, PLANAR_RR, ARM_PARALLELOGRAM = 0, 1, 2, 3
 
 
 @intrinsic
@@ -84,6 +88,12 @@ def _frames(motion, pT, p, mo_k, mo_geo, mo_f, mo_s, X, o):
         o[9], o[10], o[11], o[12], o[13], o[14], o[15], o[16], o[17] = c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0
         o[18], o[22], o[35] = 1.0, 1.0, 1.0
         st = 0 if math.isfinite(pT[0, p]) and math.isfinite(pT[1, p]) else 3
+        return False, st
+    if motion == XYZ:  # XYZ.frames_T
+        o[6], o[7], o[8] = pT[0, p], pT[1, p], pT[2, p]
+        o[9], o[10], o[11], o[12], o[13], o[14], o[15], o[16], o[17] = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
+        o[18], o[22], o[26] = 1.0, 1.0, 1.0
+        st = 0 if math.isfinite(pT[0, p]) and math.isfinite(pT[1, p]) and math.isfinite(pT[2, p]) else 3
         return False, st
     ks, ka, kb = mo_k[0], mo_k[1], mo_k[2]  # central_up_motion_T
     s_, a_, b_ = pT[ks, p], pT[ka, p], pT[kb, p]
@@ -169,14 +179,14 @@ def _chain_blocks(b0, b1, N, pT, mot, geo, lim, tab, E, E_dir, lfni, argmin, cod
     tab: the arguments of :func:`chain_indices_T` as it groups them; the outputs as arguments of their own
     (numba's parallel loop lost the writes to outputs passed in a tuple). Scratch: X6 (6, 3), o (36,), row
     (3,), O (36, BLOCK) the frames (rows as o), Jb (m, 3, BLOCK), Jt (9, BLOCK), norms (m, BLOCK), Xp, Yp
-    (P, 3, BLOCK), bits, arg (BLOCK,) int64, best (BLOCK,), allinf (BLOCK,) bool, Eb (s, BLOCK), Ed (s, 3, BLOCK)."""
+    (P, 3, BLOCK), bits, arg (BLOCK,) int64, best (BLOCK,), allinf, near (BLOCK,) bool, Eb (s, BLOCK), Ed (s, 3, BLOCK)."""
     m, P, s = geo[0].shape[0], tab[2].shape[0], tab[4].shape[0]
     X6, o, row, O, Jb, Jt = np.empty((6, 3)), np.empty(36), np.empty(3), np.empty((36, BLOCK)), np.empty((m, 3, BLOCK)), np.empty((9, BLOCK))
     norms, Xp, Yp = np.empty((m, BLOCK)), np.empty((P, 3, BLOCK)), np.empty((P, 3, BLOCK))
     bits, arg, best, allinf = np.empty(BLOCK, np.int64), np.empty(BLOCK, np.int64), np.empty(BLOCK), np.empty(BLOCK, np.bool_)
-    Eb, Ed = np.empty((s, BLOCK)), np.empty((s, 3, BLOCK))
+    Eb, Ed, near = np.empty((s, BLOCK)), np.empty((s, 3, BLOCK)), np.empty(BLOCK, np.bool_)
     motion, mo_k, mo_geo, mo_f, mo_s = mot
-    kind, A, B, ra_fma, rl_geo, rl_sc, rl_tol, rank_rtol, rr_v, rr_f, theta1 = geo
+    kind, A, B, ra_fma, rl_geo, rl_sc, rl_tol, rank_rtol, rr_v, rr_f, theta1, pa_v, pa_f = geo
     lo, hi, base_cos, platform_cos, tool = lim
     w2, unweighted, pairs, columns, legs, rtol, full = tab
     for blk in range(b0, b1):
@@ -211,6 +221,10 @@ def _chain_blocks(b0, b1, N, pT, mot, geo, lim, tab, E, E_dir, lfni, argmin, cod
                     for k in range(3):
                         Jb[i, k, j] = 0.0 + w0 * O[18 + k, j] + c0 * O[27 + k, j] + w1 * O[21 + k, j] + c1 * O[30 + k, j] \
                             + w2_ * O[24 + k, j] + c2 * O[33 + k, j]
+            elif kind[i] == ARM_PARALLELOGRAM:  # vectorised over the block
+                arm_parallelogram_block(O, nb, pa_v[i], pa_f[i], lo[i], hi[i], Jb[i], bits, near)
+                for j in range(nb):
+                    rest[p0 + j] |= near[j]  # the stroke test at a range's end: the reference's
             else:  # a chain leg's closed form, pose by pose
                 for j in range(nb):
                     for c in range(6, 36):
@@ -292,23 +306,26 @@ def _chain_blocks(b0, b1, N, pT, mot, geo, lim, tab, E, E_dir, lfni, argmin, cod
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def chain_indices_T(pT, motion, mo_k, mo_geo, mo_f, mo_s, kind, A, B, ra_fma, rl_geo, rl_sc, rl_tol, rank_rtol,
-                    rr_v, rr_f, theta1, lo, hi, base_cos, platform_cos, tool, w2, unweighted, pairs, columns, legs, rtol, full):
+                    rr_v, rr_f, theta1, pa_v, pa_f, lo, hi, base_cos, platform_cos, tool, w2, unweighted, pairs, columns,
+                    legs, rtol, full):
     """E (N, s), EX/EY/EZ (N, s, 3), LFNI (N,), argmin (N,), reason bits (N,) int8 and rest (N,) bool of a
     chain model with n = 3 from its poses pT (3, N), fused (see the module docstring).
 
-    motion : CENTRAL_UP, XY_PHI or PRS3; mo_k (3,) int64: the places of s, alpha, beta in p (CENTRAL_UP);
+    motion : CENTRAL_UP, XY_PHI, PRS3 or XYZ; mo_k (3,) int64: the places of s, alpha, beta in p (CENTRAL_UP);
     PRS3: mo_geo (4, 3, 3) the constraining legs' base, hinge, platform, rail rows; mo_s (3, 3): the
     dependent coordinates' reference, the link lengths [m], t_l . B_l [m]; mo_f (5,): tol [m], Newton steps,
     step_tol, y_max, rtol (others: any arrays of these shapes).
-    kind (m,) int64 per actuated leg (DISTANCE, RAIL_LINK, PLANAR_RR); A, B (m, 3) [m] the distance legs'
+    kind (m,) int64 per actuated leg (DISTANCE, RAIL_LINK, PLANAR_RR, ARM_PARALLELOGRAM); A, B (m, 3) [m] the distance legs'
     joint centres; ra_fma: R A as a dgemm (two or more distance legs) or a dgemv (one); rl_geo (m, 4, 3),
     rl_sc (m, 6) the sliders (:func:`~redkin.kernels.motion.rail_link_actuation_pose`), rl_tol [m] their
     hinge-plane tolerance, rank_rtol their singularity threshold; rr_v (m, 6, 3), rr_f (m, 5) the planar RR
-    legs (:func:`_planar_rr_row`), theta1 (m, N) their base angles [rad] (arctan2 + mode arccos); lo, hi (m,)
+    legs (:func:`_planar_rr_row`), theta1 (m, N) their base angles [rad] (arctan2 + mode arccos); pa_v (m, 8, 3),
+    pa_f (m, 11) the parallelogram arms (:func:`~redkin.kernels.arm_parallelogram.arm_parallelogram_block`); lo, hi (m,)
     strokes [m or rad]; base_cos, platform_cos (m,) cone cosines (< -2: none); tool (3,) [m]; w2, unweighted,
     pairs, columns, legs: ``kernels.tables.kernel_tables``; rtol the singularity tolerance; full False: LFNI,
     argmin and codes only (E, E_dir not written; returned with one row: the value path of the GFNI).
-    rest: poses left to the caller (the 3-PRS Newton did not settle; their other outputs are placeholders).
+    rest: poses left to the caller (the 3-PRS Newton did not settle, an arm's angle at a stroke end; their other
+    outputs are placeholders).
     """
     N, s = pT.shape[1], legs.shape[0]
     E = np.empty((N if full else 1, s))
@@ -318,7 +335,7 @@ def chain_indices_T(pT, motion, mo_k, mo_geo, mo_f, mo_s, kind, A, B, ra_fma, rl
     code = np.empty(N, np.int8)
     rest = np.empty(N, np.bool_)
     mot = (motion, mo_k, mo_geo, mo_f, mo_s)
-    geo = (kind, A, B, ra_fma, rl_geo, rl_sc, rl_tol, rank_rtol, rr_v, rr_f, theta1)
+    geo = (kind, A, B, ra_fma, rl_geo, rl_sc, rl_tol, rank_rtol, rr_v, rr_f, theta1, pa_v, pa_f)
     lim = (lo, hi, base_cos, platform_cos, tool)
     tab = (w2, unweighted, pairs, columns, legs, rtol, full)
     blocks = (N + BLOCK - 1) // BLOCK
