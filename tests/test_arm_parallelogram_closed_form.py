@@ -149,3 +149,22 @@ def test_recogniser_declines_other_legs():
                    (good[0], good[1], Parallelogram(E0, z, 0.9 * link), good[3]),  # bars short of the hinge
                    (Revolute([0.5, 0, 0], z), good[1], good[2], good[3])):  # shoulder axis not the hinges'
         assert with_closed_form(Chain(joints, np.eye(3), np.zeros(3), actuated=0)).closed_form is None
+
+
+def test_a_platform_turned_off_the_hinge_axis_does_not_close():
+    """The arm lets the platform turn about its hinges' axis only: turned about it (0.1 rad) the closed form
+    closes as Newton does, with the same value and row; turned about another axis neither closes."""
+    from scipy.spatial.transform import Rotation
+
+    model = redkin.load_model("delta-4")
+    leg = model.legs[0]  # hinges along y
+    r = np.array([[0.01], [0.02], [-0.4]])
+    J_r, J_w = np.eye(3)[..., None], np.zeros((3, 3, 1))
+    for axis, closes in (((0.0, 1.0, 0.0), True), ((1.0, 0.0, 0.0), False), ((0.0, 0.0, 1.0), False)):
+        R = Rotation.from_rotvec(0.1 * np.array(axis)).as_matrix()[..., None]
+        value, row, status = leg.chain.closed_form.actuation_T(leg.chain, r, R, J_r, J_w)
+        v_ref, row_ref, st_ref = chain_motion.actuation_T(newton(leg.chain), r, R, J_r, J_w)
+        assert (status[0] == 0) == closes and (st_ref[0] == 0) == closes, axis
+        if closes:
+            np.testing.assert_allclose(value, v_ref, rtol=0, atol=1e-11)
+            np.testing.assert_allclose(row, row_ref, rtol=0, atol=1e-10)

@@ -99,14 +99,15 @@ def _at_stroke_end(model, target):
 
 def test_stroke_end_is_the_references():
     """At a stroke end (1.2 rad, the two poses either side of it in the last bit) the kernel's arc test
-    is ambiguous: it leaves the poses to the reference, whose codes (one in stroke, one not) come out."""
+    is ambiguous: it leaves the poses to the reference, whose codes (one in stroke, one not) come out; the
+    kernel's own test decides angles 1e-7 .. 1e-2 rad either side of the end."""
     model = redkin.load_model("delta-4")
-    P = np.concatenate((_at_stroke_end(model, 1.2), hard_poses(model, np.random.default_rng(5), 60)))
-    set_backend("numpy")
+    near = [_at_stroke_end(model, 1.2 + d)[1] for d in (1e-7, 1e-4, 1e-2, -1e-7, -1e-4, -1e-2)]
+    P = np.concatenate((_at_stroke_end(model, 1.2), near, hard_poses(model, np.random.default_rng(5), 60)))
     ref, got = both(model, P)
     for field in FIELDS:
         assert equal(getattr(ref, field), getattr(got, field)), field
-    assert ref.reason_code[0] == 0 and ref.reason_code[1] == 1  # below and above the end
+    assert ref.reason_code[:8].tolist() == [0, 1, 1, 1, 1, 0, 0, 0]  # below and above the end
     set_backend("numba")
     rest = fused.chain_local_indices(model, P.T, indices.counterpart_subsets(4, 3), fused.chain_plan(model))[-1]
     assert rest.tolist() == [0, 1]
