@@ -168,8 +168,8 @@ def chain_local_indices(model, pT: np.ndarray, subsets, plan, full: bool = True)
         theta1 = _planar_angles(plan, pT) if plan["planar"] else np.zeros((model.m, 1))
         E, E_dir, lfni, argmin, code, rest = chain_indices_T(*readonly(
             pT, *plan["motion"], plan["kind"], plan["A"], plan["B"], plan["ra_fma"], plan["rl_geo"], plan["rl_sc"],
-            ACTUATION_TOL, RANK_RTOL, plan["rr_v"], plan["rr_f"], theta1, plan["pa_v"], plan["pa_f"], plan["lo"], plan["hi"], plan["base_cos"],
-            plan["platform_cos"], plan["tool"], *tables, SINGULAR_RTOL, bool(full)))
+            ACTUATION_TOL, RANK_RTOL, plan["rr_v"], plan["rr_f"], theta1, plan["pa_v"], plan["pa_f"], plan["lo"], plan["hi"],
+            plan["base_cos"], plan["platform_cos"], plan["tool"], *tables, SINGULAR_RTOL, bool(full)))
     return E, E_dir, lfni, argmin, code, np.flatnonzero(rest)
 
 

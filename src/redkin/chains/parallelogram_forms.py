@@ -46,19 +46,18 @@ def _dot3(x, y):
 class ArmParallelogramIK:
     """Closed form of X (R shoulder or P slider, coordinate 0) - R (elbow) - Pa - R (platform), see the module.
 
-    slider : True for a P shoulder. base_point : (3,) [m] S on the shoulder axis (R) or E0 (P).
-    axis : (3,) unit omega (R) or e (P). elbow0 : (3,) [m] E0. u_par, u_perp, omega_u : (3,) [m] the parts
-    of u = E0 - S along omega and normal to it, omega x u (R; zeros for P). platform_point : (3,) [m] A in the
-    platform frame. length : L [m]. mode : +1 / -1. hinge : (3,) unit, the platform revolute's axis (the
-    revolutes' common direction); hinge_home :
-    home_R^T hinge (the platform closes where R hinge_home = hinge). elbow_axis, pa_axis : (3,) unit, and
-    link : (3,) [m] the parallelogram's bars at the reference (for the passive joints).
+    slider : True for a P shoulder. base_point : (3,) [m] S on the shoulder axis (R) or E0, the elbow at
+    the reference (P). axis : (3,) unit omega (R) or e (P). u_par, u_perp, omega_u : (3,) [m] the parts of
+    u = E0 - S along omega and normal to it, and omega x u (R; zeros for P). platform_point : (3,) [m] A in
+    the platform frame. length : L [m]. mode : +1 / -1. hinge : (3,) unit, the platform revolute's axis (the
+    revolutes' common direction); hinge_home : home_R^T hinge (the platform closes where R hinge_home =
+    hinge). elbow_axis, pa_axis : (3,) unit, and link : (3,) [m] the parallelogram's bars at the reference
+    (for the passive joints).
     """
 
     slider: bool
     base_point: np.ndarray
     axis: np.ndarray
-    elbow0: np.ndarray
     u_par: np.ndarray
     u_perp: np.ndarray
     omega_u: np.ndarray
@@ -200,5 +199,5 @@ def recognise_arm_parallelogram(chain, joints, A_of):
         along = float((W0 - S) @ omega_u)  # b at the reference
     if abs(along) <= 1e-9 * L * (1.0 if slider else float(np.linalg.norm(u_perp))):
         return None
-    return ArmParallelogramIK(slider, S, axis, E0, u_par, u_perp, omega_u, A_of(W0), L, -1.0 if along > 0 else 1.0,
+    return ArmParallelogramIK(slider, S, axis, u_par, u_perp, omega_u, A_of(W0), L, -1.0 if along > 0 else 1.0,
                               last.axis, chain.home_R.T @ last.axis, hinge, pa.axis, pa.link)
