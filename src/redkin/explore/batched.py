@@ -30,7 +30,8 @@ MAP_VALUES = frozenset({"gfni", "reach", "mean_lfni", "max_lfni"})
 
 
 class BatchEvaluator:
-    """The batched evaluation of one design problem (built once per worker process)."""
+    """The batched evaluation of one design problem (built once per worker process): a distance-leg model's
+    here, a chain model's by :class:`ChainBatchEvaluator` (:meth:`of` chooses)."""
 
     def __init__(self, problem, points):
         from ..analysis.indices import counterpart_subsets
@@ -48,12 +49,23 @@ class BatchEvaluator:
         from ..kernels.backend import compiled
 
         model = problem.base
-        if not compiled() or not set(names) <= MAP_VALUES or not model.is_explicit_distance or model.n != 3:
+        if not compiled() or not set(names) <= MAP_VALUES or model.n != 3:
             return None
+        if not model.is_explicit_distance:
+            return ChainBatchEvaluator.of(problem)
         from ..design.variables import DesignVariables
 
         variables = problem.build if isinstance(problem.build, DesignVariables) else DesignVariables(model)
         return cls(problem, variables.points) if variables.batched else None
+
+    def batch(self, X) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(ok (D,) bool: the designs of X (D, k) this path evaluates, LFNI (K, G) and straddle (K, *window
+        positions) of those K designs (:meth:`usable_rows`, :meth:`maps_and_straddles`)); the others go
+        design by design."""
+        ok = self.usable_rows(X)
+        if not ok.any():
+            return ok, np.empty((0, self.pT.shape[1])), None
+        return (ok, *self.maps_and_straddles(X[ok]))
 
     def maps(self, X) -> np.ndarray:
         """LFNI (D, G) of designs X (D, k) on the grid (+inf where unreachable); the z-beta-gamma pose
@@ -90,6 +102,58 @@ class BatchEvaluator:
         A, B = self.points(X)
         inside = ((X >= self.problem.lower) & (X <= self.problem.upper)).all(axis=1)
         return inside & np.isfinite(A).all(axis=(1, 2)) & np.isfinite(B).all(axis=(1, 2))
+
+
+class ChainBatchEvaluator:
+    """The evaluation of a chain model's designs from their arrays (:class:`redkin.design.chain_form.ChainDesignForm`):
+    per design its plan, then in one pass of the fused kernel its LFNI on the grid (value only) and the determinant
+    signs of its J_b (:func:`redkin.design.chain_form.lfni_signs_T`) for the windows that straddle a singularity crossing,
+    the values of ``workspace.gfni`` on the built design bit for bit. A design without a plan (the form
+    cannot vouch for the build's checks) or with a pose the kernel leaves to the reference goes design by design."""
+
+    def __init__(self, problem, form):
+        from ..analysis.indices import counterpart_subsets
+
+        model = problem.base
+        self.problem, self.form, self.model = problem, form, model
+        self.subsets = counterpart_subsets(model.m, model.n)
+        self.pT = np.ascontiguousarray(problem.grid.points().reshape(-1, problem.grid.n).T)
+
+    @classmethod
+    def of(cls, problem):
+        """The evaluator, or None where the chain form does not serve the model's variables."""
+        from ..design.chain_form import ChainDesignForm
+        from ..design.variables import DesignVariables
+
+        variables = problem.build if isinstance(problem.build, DesignVariables) else DesignVariables(problem.base)
+        form = ChainDesignForm.of(variables)
+        return None if form is None else cls(problem, form)
+
+    def design(self, x) -> tuple[np.ndarray, np.ndarray] | None:
+        """(LFNI (G,) +inf where unreachable, signs (s, G) int8 of det J_be(S)) of design x (k,) on the grid,
+        or None (no plan, or poses left to the reference)."""
+        from ..design.chain_form import lfni_signs_T
+
+        plan = self.form.plan(x)
+        if plan is None:
+            return None
+        lfni, _, rest, signs = lfni_signs_T(plan, self.model.theta, self.pT, self.subsets)
+        return None if rest.any() else (lfni, signs)
+
+    def batch(self, X) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """As :meth:`BatchEvaluator.batch`: (ok (D,), LFNI (K, G), straddle (K, *window positions))."""
+        from ..analysis.crossing import straddling_of_signs
+
+        grid = self.problem.grid
+        inside = ((X >= self.problem.lower) & (X <= self.problem.upper)).all(axis=1)
+        done = [self.design(x) if inside[d] else None for d, x in enumerate(X)]
+        ok = np.array([r is not None for r in done], bool)
+        kept = [r for r in done if r is not None]
+        if not kept:
+            return ok, np.empty((0, grid.size)), None
+        L = np.stack([r[0] for r in kept])
+        signs = np.stack([r[1] for r in kept])
+        return ok, L, straddling_of_signs(signs, grid.shape, self.problem.window_samples, lead=1)
 
 
 def map_values(problem, L, names, straddle=None) -> tuple[dict, np.ndarray, np.ndarray, int, str]:

@@ -178,10 +178,11 @@ def evaluate_batch(key: str, model, X, objectives, names, batched: bool = True, 
         from .batched import batch_map_values
 
         t0 = time.perf_counter()
-        ok = fast.usable_rows(X)  # a design the builder refuses goes the per-design way (FAILED, its reason)
+        # a design the builder refuses goes the per-design way (FAILED, its reason); the windows across a
+        # singularity crossing (straddle) are left out
+        ok, L, straddle = fast.batch(X)
         if ok.any():
             rows = np.flatnonzero(ok)
-            L, straddle = fast.maps_and_straddles(X[ok])  # the windows across a singularity crossing: left out
             (out["values"][rows], out["lower"][rows], out["upper"][rows], out["status"][rows],
              out["reason"][rows]) = batch_map_values(problem, L, tuple(names), straddle)
         out["seconds"][ok] = (time.perf_counter() - t0) / max(1, int(ok.sum()))  # the batch's time, shared evenly

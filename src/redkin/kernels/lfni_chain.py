@@ -171,7 +171,7 @@ def _planar_rr_row(o, i, rr_v, rr_f, theta1, p, row):
 
 
 @njit(cache=True, error_model="numpy")
-def _chain_blocks(b0, b1, N, pT, mot, geo, lim, tab, E, E_dir, lfni, argmin, code, rest):
+def _chain_blocks(b0, b1, N, pT, mot, geo, lim, tab, E, E_dir, lfni, argmin, code, rest, sg):
     """Blocks b0 .. b1 - 1 of :func:`chain_indices_T`, stage by stage over each block of BLOCK poses (structure
     of arrays: the distance legs, J_t, the pair products and the counterparts are straight-line loops over
     the block that LLVM turns into SIMD; the motion and the chain legs pose by pose), the scratch allocated
@@ -179,7 +179,9 @@ def _chain_blocks(b0, b1, N, pT, mot, geo, lim, tab, E, E_dir, lfni, argmin, cod
     tab: the arguments of :func:`chain_indices_T` as it groups them; the outputs as arguments of their own
     (numba's parallel loop lost the writes to outputs passed in a tuple). Scratch: X6 (6, 3), o (36,), row
     (3,), O (36, BLOCK) the frames (rows as o), Jb (m, 3, BLOCK), Jt (9, BLOCK), norms (m, BLOCK), Xp, Yp
-    (P, 3, BLOCK), bits, arg (BLOCK,) int64, best (BLOCK,), allinf, near (BLOCK,) bool, Eb (s, BLOCK), Ed (s, 3, BLOCK)."""
+    (P, 3, BLOCK), bits, arg (BLOCK,) int64, best (BLOCK,), allinf, near (BLOCK,) bool, Eb (s, BLOCK), Ed (s, 3, BLOCK).
+    sg (s, N) int8, unless of size 0: the signs of det J_be(S) (+1, -1, 0 singular by the same test), which are
+    ``crossing_compiled.counterpart_signs_T``'s of J_b (its det and bound are these operations; kernels.chain_signs)."""
     m, P, s = geo[0].shape[0], tab[2].shape[0], tab[4].shape[0]
     X6, o, row, O, Jb, Jt = np.empty((6, 3)), np.empty(36), np.empty(3), np.empty((36, BLOCK)), np.empty((m, 3, BLOCK)), np.empty((9, BLOCK))
     norms, Xp, Yp = np.empty((m, BLOCK)), np.empty((P, 3, BLOCK)), np.empty((P, 3, BLOCK))
@@ -272,6 +274,8 @@ def _chain_blocks(b0, b1, N, pT, mot, geo, lim, tab, E, E_dir, lfni, argmin, cod
             for j in range(nb):
                 det = Jb[l0, 0, j] * Xp[c0, 0, j] + Jb[l0, 1, j] * Xp[c0, 1, j] + Jb[l0, 2, j] * Xp[c0, 2, j]
                 ok = abs(det) > rtol * (norms[l0, j] * norms[l1, j] * norms[l2, j])
+                if sg.shape[0]:
+                    sg[u, p0 + j] = (1 if det > 0.0 else -1) if ok else 0
                 inv = 1.0 / abs(det)
                 if unweighted:
                     e0 = Yp[c0, 0, j] + Yp[c1, 0, j] + Yp[c2, 0, j]
@@ -341,7 +345,8 @@ def chain_indices_T(pT, motion, mo_k, mo_geo, mo_f, mo_s, kind, A, B, ra_fma, rl
     blocks = (N + BLOCK - 1) // BLOCK
     per = max(1, min(16, blocks // 8))  # blocks per task: at least 8 tasks when there are 8 blocks
     for t in prange((blocks + per - 1) // per):
-        _chain_blocks(t * per, min(blocks, (t + 1) * per), N, pT, mot, geo, lim, tab, E, E_dir, lfni, argmin, code, rest)
+        _chain_blocks(t * per, min(blocks, (t + 1) * per), N, pT, mot, geo, lim, tab, E, E_dir, lfni, argmin, code, rest,
+                      np.empty((0, 0), np.int8))
     return E, E_dir, lfni, argmin, code, rest
 
 

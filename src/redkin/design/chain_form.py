@@ -1,0 +1,234 @@
+"""A design of a chain model as array edits of its compiled form (issue 23: design evaluation without a rebuild).
+
+The fused chain kernel (:mod:`redkin.kernels.lfni_chain`) needs only the arrays of
+:func:`redkin.analysis.fused.chain_plan`. For design variables that scale or offset joint points and
+platform points of rail-link (PRS) or planar RR legs, :meth:`ChainDesignForm.plan` computes the arrays of
+design x directly: the edited vectors (:meth:`DesignVariables.edited`), each edited leg's closed form by
+the recogniser the model build runs (``closed_forms.RECOGNISERS`` on the edited joints), and the rows of
+``chain_plan`` from it, the same float operations as ``chain_plan(DesignVariables.model(x))``, so the
+same arrays bit for bit (tests/test_chain_design_form.py).
+
+What the build checks, and how a plan stands for it (None: the caller builds the design; the build then
+gives the status and the reason, so a refused design is refused with the build's own words):
+
+- the fields of an edited leg (``toml_read.chain_leg``, ``ChainLeg``): finite joint points, the last joint
+  at the platform point within 1e-9 m, the closed form recognised again as the same class, and its working
+  mode the leg's named one: the same tests on the same numbers;
+- what stays as it was: joint axes, values, limits, strokes, the other legs, the motion's description,
+  independent coordinates and reference, the home frames (the paths edit points only), so the home-frame
+  checks of the motion and the model pass as they did;
+- the invariants at the nominal pose (``manipulator._general_checks``: the motion and every leg close, the
+  screw check finds DOF = n). The form serves only a model whose nominal pose is the reference
+  configuration, where every chain closes by construction (joints given there, the last one at the
+  platform point); it then asks, with a margin of ``GUARD`` (1e-6) against the checks' 1e-9..1e-12
+  thresholds, that the closure is far from degenerate there: every counterpart's det J_be(S) at least
+  GUARD x Hadamard's bound (:func:`lfni_signs_T` with rtol = GUARD), each rail-link
+  leg's link off the normal of its rail (|l . e| >= GUARD L: the leg's twists of rank 5) and the three
+  hinge-plane constraints of a 3-PRS motion of full rank (smallest singular value of their 3 x 6
+  Jacobian and of its dependent block >= GUARD x the largest), each planar RR leg's joints off one line
+  (|sin| of the elbow angle >= GUARD: rank 3). Where these hold, the closures have unique, regular
+  solutions at the reference and the platform's DOF is n; a design near a degenerate geometry gets None
+  (the build decides).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..chains import closed_forms as _cf
+from ..chains.chain import _home_frame
+from ..core.linalg import SINGULAR_RTOL
+
+#: Relative margin of the nominal-pose guard (module docstring).
+GUARD = 1e-6
+
+
+class _Moved:
+    """A joint with its point moved (what ``dataclasses.replace(joint, point=...)`` gives the recognisers:
+    they read the letter, point, axis / direction / axes)."""
+
+    def __init__(self, joint, point):
+        self._joint, self.point = joint, point
+
+    def __getattr__(self, name):
+        return getattr(self._joint, name)
+
+
+class ChainDesignForm:
+    """Design x (k,) -> the fused chain kernel's arrays of the built design, or None (module docstring).
+
+    ``of(variables)``: the form of a :class:`~redkin.design.variables.DesignVariables`, or None where it does
+    not serve (another kind of edit, leg or motion, a nominal pose off the reference, the NumPy backend).
+    """
+
+    def __init__(self, variables, base_plan, legs: dict, stack_rows: dict, p0: np.ndarray, frames6):
+        self.variables, self.base_plan, self.legs, self.stack_rows = variables, base_plan, legs, stack_rows
+        self.p0, self.frames6 = p0, frames6
+        from ..analysis.indices import counterpart_subsets
+
+        self.subsets = counterpart_subsets(variables.base.m, variables.base.n)
+        # each edited leg's home frame as the rebuilt Chain holds it (chain.chain._home_frame of the same numbers)
+        self.homes = {i: _home_frame(variables.base.legs[i].chain.home_R, variables.base.legs[i].chain.home_r, "")
+                      for i in legs}
+
+    @classmethod
+    def of(cls, variables):
+        from ..analysis.fused import chain_plan
+        from ..kernels.backend import compiled
+        from ..kernels.lfni_chain import PLANAR_RR, PRS3, RAIL_LINK, XY_PHI
+        from ..model.pose import DerivedPose
+
+        m = variables.base
+        if not compiled() or variables.turns or not variables.ops or variables.form != "auto" or m.passive_legs:
+            return None
+        plan = chain_plan(m)
+        if plan is None or plan["motion"][0] not in (PRS3, XY_PHI) or not m.one_actuator_per_leg:
+            return None
+        legs = {}
+        for key, *_ in variables.ops:
+            ok = key[0] == "legs" and (key[2:] == ("platform",) or (len(key) == 5 and key[2] == "joints" and key[4] == "point"))
+            if not ok or key[1] >= len(m.legs) or variables.three_letter[key[1]]:
+                return None
+            i = key[1]
+            if plan["kind"][i] not in (RAIL_LINK, PLANAR_RR) or len(m.legs[i].actuators) != 1:
+                return None
+            legs.setdefault(i, plan["kind"][i])
+        par = m.parameterisation
+        if isinstance(par, DerivedPose):
+            ref = np.asarray(par.motion.reference, float)
+            p0 = ref[list(par.motion.index_independent)]
+            rows = {id(c): k for k, c in enumerate(par.motion.chains)}
+            stack_rows = {i: rows.get(id(m.legs[i].chain)) for i in legs}
+            frames6 = par.motion.description.frames(ref)
+        else:
+            p0, stack_rows, frames6 = (None if m.reference is None else np.asarray(m.reference, float)), {}, None
+        if p0 is None or not np.array_equal(np.asarray(m.nominal_pose(), float), p0):
+            return None
+        return cls(variables, plan, legs, stack_rows, p0, frames6)
+
+    def plan(self, x):
+        """The kernel's arrays (a dict as ``chain_plan``) of design x (k,), or None: build it (module docstring)."""
+        from ..kernels.lfni_chain import RAIL_LINK
+
+        m = self.variables.base
+        edited = self.variables.edited(x)
+        out = {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in self.base_plan.items()}
+        geo, sc = out["motion"][2].copy(), out["motion"][4].copy()
+        cfs = {}
+        for i, kind in self.legs.items():
+            leg, chain = m.legs[i], m.legs[i].chain
+            joints = []
+            for k, joint in enumerate(chain.joints):
+                p = edited.get(("legs", i, "joints", k, "point"))
+                if p is not None and not np.isfinite(p).all():
+                    return None
+                joints.append(joint if p is None else _Moved(joint, p))
+            home_R, home_r = self.homes[i]
+            A = np.array(edited[("legs", i, "platform")] if ("legs", i, "platform") in edited
+                         else self.variables.platforms[i], float)
+            if not np.isfinite(A).all() or float(np.linalg.norm(home_r + home_R @ A - joints[-1].point)) > 1e-9:
+                return None  # toml_read.chain_leg: the chain does not reach the platform
+            cf = _recognised([j for j in joints if j.n_coords], home_R, home_r)
+            if type(cf) is not type(chain.closed_form) or (leg.mode is not None and cf.branch != leg.mode):
+                return None
+            cfs[i] = cf
+            if kind == RAIL_LINK:
+                out["rl_geo"][i] = (cf.base_point, cf.rail, cf.hinge, cf.platform_point)
+                out["rl_sc"][i] = (cf.length, cf.length**2, cf.mode, chain.home_values[0], cf.slider0, 0.0)
+                if not abs(float(cf.link0 @ cf.rail)) >= GUARD:  # the leg's twists of rank 5 (|l . e| / L)
+                    return None
+                row = self.stack_rows.get(i)
+                if row is not None:
+                    geo[:, row] = (cf.base_point, cf.hinge, cf.platform_point, cf.rail)
+                continue
+            base, elbow = [j for j in joints if j.n_coords][:2]  # as chain_plan (PlanarRRIK.actuator_row_T)
+            e0 = elbow.point - cf.base_point
+            z = np.asarray(base.axis, float)
+            out["rr_v"][i, :5] = (cf.base_point, cf.platform_point, e0, np.cross(z, e0), z)
+            out["rr_f"][i] = (float(z @ e0), chain.home_values[0], 1e-12 * cf.l1 * cf.l2, out["rr_f"][i, 3], cf.reference_angles[0])
+            out["rr_l"][i] = (cf.l1**2, cf.l2**2, 2.0 * cf.l1)
+            out["mode"][i] = cf.mode
+            c, e = (cf.platform_point - cf.base_point)[:2], e0[:2]  # the joints off one line at the reference
+            if not abs(c[0] * e[1] - c[1] * e[0]) >= GUARD * np.hypot(*c) * np.hypot(*e):
+                return None
+        if any(r is not None for r in self.stack_rows.values()):
+            sc = self._stack_scalars(geo, sc, cfs)
+            if sc is None:
+                return None
+            out["motion"] = (*out["motion"][:2], np.ascontiguousarray(geo), out["motion"][3], np.ascontiguousarray(sc))
+        return out if self._regular_at_reference(out) else None
+
+    def _stack_scalars(self, geo, sc, cfs):
+        """The 3-PRS motion's (reference, length, t . B) rows (chain_plan's mo_s) with the edited legs, or None
+        where its hinge-plane constraints lose rank at the reference (module docstring)."""
+        par = self.variables.base.parameterisation
+        length = np.array([c.closed_form.length for c in par.motion.chains], float)
+        for i, row in self.stack_rows.items():
+            if row is not None:
+                length[row] = cfs[i].length
+        base, hinge, platform, rail = geo
+        out = np.stack((sc[0], length, np.sum(hinge * base, axis=1)))
+        stack = _cf.RailLinkStack(base, hinge, platform, rail, length)
+        dG = _constraint_rows(stack, *self.frames6)
+        dep = list(par.motion.index_dependent)
+        for M in (dG, dG[:, dep]):
+            s = np.linalg.svd(M, compute_uv=False)
+            if not s[-1] >= GUARD * s[0]:
+                return None
+        return out
+
+    def _regular_at_reference(self, plan) -> bool:
+        """Every counterpart's |det J_be(S)| at the reference > GUARD x Hadamard's bound, the motion and the legs
+        closed there (module docstring)."""
+        m = self.variables.base
+        _, code, rest, sg = lfni_signs_T(plan, m.theta, self.p0[:, None], self.subsets, GUARD)
+        return not rest[0] and not code[0] & 8 and bool((sg != 0).all())
+
+
+def lfni_signs_T(plan, theta, pT, subsets, rtol: float = SINGULAR_RTOL) -> tuple:
+    """LFNI (N,) (+inf where unreachable), reason bits (N,) int8, rest (N,) bool (poses the kernel leaves to the
+    reference: their other outputs are placeholders) and the signs (s, N) int8 of det J_be(S) (0: |det| <= rtol x
+    Hadamard's bound) at poses pT (3, N) of the model whose kernel arrays are ``plan`` (``analysis.fused.chain_plan``),
+    theta (m,) its weights: :func:`redkin.kernels.chain_signs.chain_lfni_signs_T`, the planar legs' base angles as
+    ``fused.chain_local_indices`` gives them."""
+    from ..analysis.fused import ACTUATION_TOL, _planar_angles
+    from ..chains.solve import RANK_RTOL
+    from ..kernels.backend import apply_threads, hot_path, readonly
+    from ..kernels.chain_signs import chain_lfni_signs_T
+    from ..kernels.tables import kernel_tables
+
+    pT = np.ascontiguousarray(pT, float)
+    N = pT.shape[1]
+    with hot_path(N):
+        apply_threads(N)
+        theta1 = _planar_angles(plan, pT) if plan["planar"] else np.zeros((len(theta), 1))
+        return chain_lfni_signs_T(*readonly(
+            pT, *plan["motion"], plan["kind"], plan["A"], plan["B"], plan["ra_fma"], plan["rl_geo"], plan["rl_sc"],
+            ACTUATION_TOL, RANK_RTOL, plan["rr_v"], plan["rr_f"], theta1, plan["lo"], plan["hi"], plan["base_cos"],
+            plan["platform_cos"], plan["tool"], *kernel_tables(theta, subsets), rtol))
+
+
+def _recognised(joints, home_R, home_r):
+    """The closed form ``closed_forms.with_closed_form`` attaches to a chain of these joints (with
+    coordinates) at the home frame, or None."""
+    A_of = lambda a0: home_R.T @ (np.asarray(a0) - home_r)  # noqa: E731  as with_closed_form's
+    chain = _Frame(home_R)
+    for recognise in _cf.RECOGNISERS:
+        solver = recognise(chain, joints, A_of)
+        if solver is not None:
+            return solver
+    return None
+
+
+class _Frame:
+    """What the recognisers read of a chain: its home rotation."""
+
+    def __init__(self, home_R):
+        self.home_R = home_R
+
+
+def _constraint_rows(stack, r, R, J_r6, J_w6) -> np.ndarray:
+    """(L, 6) Jacobian of the hinge-plane constraints t_l . (r + R A_l - B_l) at one pose of the description
+    (RailLinkStack.pose_constraints_T of that pose)."""
+    T = lambda v: np.asarray(v, float)[..., None]  # noqa: E731  one pose, pose-last
+    return stack.pose_constraints_T(T(r), T(R), T(J_r6), T(J_w6))[1][..., 0]
