@@ -173,3 +173,22 @@ def test_the_guard_asks_every_counterparts_determinant_at_the_reference_off_its_
     assert form.plan(x) is not None
     monkeypatch.setattr(chain_form, "GUARD", 1.01 * rho)
     assert form.plan(x) is None
+
+
+def test_a_design_with_a_pose_the_kernel_leaves_to_the_reference_takes_the_build():
+    """A pose whose 3-PRS Newton does not settle (the kernel's ``rest``: its outputs placeholders) makes the
+    array path give the design back to the build (found among poses far out of the box)."""
+    from redkin.design.chain_form import lfni_signs_T
+    from redkin.explore.batched import ChainBatchEvaluator
+
+    model = load_model("3-PRS-UPS")
+    problem = design_problem(model)
+    ev = ChainBatchEvaluator.of(problem)
+    grid = problem.grid.points().reshape(-1, 3)
+    far = 0.5 * (grid.max(axis=0) + grid.min(axis=0)) + 4.0 * (grid.max(axis=0) - grid.min(axis=0)) * \
+        np.random.default_rng(3).uniform(-1, 1, (600, 3))
+    rest = lfni_signs_T(ev.form.plan(problem.lambda0), model.theta, far.T, ev.subsets)[2]
+    assert rest.any()
+    assert ev.design(problem.lambda0) is not None
+    ev.pT = np.ascontiguousarray(np.vstack([grid, far[rest][:1]]).T)
+    assert ev.design(problem.lambda0) is None

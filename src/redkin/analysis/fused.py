@@ -139,7 +139,7 @@ def chain_plan(model):
                 platform_cos=platform_cos, tool=c(model.tool, float), pa_v=pa_v, pa_f=pa_f)
 
 
-def _planar_angles(plan, pT) -> np.ndarray:
+def planar_angles(plan, pT) -> np.ndarray:
     """arctan2(c_y, c_x) + mode arccos(cos_in) (m, N) [rad] of the planar RR legs (PlanarRRIK.proximal_T before
     the wrap): the arguments compiled, NumPy's arctan2 and arccos (their values are NumPy's, not libm's), in place."""
     from ..kernels.lfni_chain import planar_rr_inputs_T
@@ -165,7 +165,7 @@ def chain_local_indices(model, pT: np.ndarray, subsets, plan, full: bool = True)
     tables = kernel_tables(model.theta, subsets)
     with hot_path(N):
         apply_threads(N)
-        theta1 = _planar_angles(plan, pT) if plan["planar"] else np.zeros((model.m, 1))
+        theta1 = planar_angles(plan, pT) if plan["planar"] else np.zeros((model.m, 1))
         E, E_dir, lfni, argmin, code, rest = chain_indices_T(*readonly(
             pT, *plan["motion"], plan["kind"], plan["A"], plan["B"], plan["ra_fma"], plan["rl_geo"], plan["rl_sc"],
             ACTUATION_TOL, RANK_RTOL, plan["rr_v"], plan["rr_f"], theta1, plan["pa_v"], plan["pa_f"], plan["lo"], plan["hi"],

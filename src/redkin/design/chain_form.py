@@ -36,7 +36,6 @@ from __future__ import annotations
 import numpy as np
 
 from ..chains import closed_forms as _cf
-from ..chains.chain import _home_frame
 from ..core.linalg import SINGULAR_RTOL
 
 #: Relative margin of the nominal-pose guard (module docstring).
@@ -67,9 +66,6 @@ class ChainDesignForm:
         from ..analysis.indices import counterpart_subsets
 
         self.subsets = counterpart_subsets(variables.base.m, variables.base.n)
-        # each edited leg's home frame as the rebuilt Chain holds it (chain.chain._home_frame of the same numbers)
-        self.homes = {i: _home_frame(variables.base.legs[i].chain.home_R, variables.base.legs[i].chain.home_r, "")
-                      for i in legs}
 
     @classmethod
     def of(cls, variables):
@@ -123,7 +119,7 @@ class ChainDesignForm:
                 if p is not None and not np.isfinite(p).all():
                     return None
                 joints.append(joint if p is None else _Moved(joint, p))
-            home_R, home_r = self.homes[i]
+            home_R, home_r = chain.home_R, chain.home_r  # the rebuilt chain's: copies of the same numbers
             A = np.array(edited[("legs", i, "platform")] if ("legs", i, "platform") in edited
                          else self.variables.platforms[i], float)
             if not np.isfinite(A).all() or float(np.linalg.norm(home_r + home_R @ A - joints[-1].point)) > 1e-9:
@@ -189,19 +185,19 @@ def lfni_signs_T(plan, theta, pT, subsets, rtol: float = SINGULAR_RTOL) -> tuple
     """LFNI (N,) (+inf where unreachable), reason bits (N,) int8, rest (N,) bool (poses the kernel leaves to the
     reference: their other outputs are placeholders) and the signs (s, N) int8 of det J_be(S) (0: |det| <= rtol x
     Hadamard's bound) at poses pT (3, N) of the model whose kernel arrays are ``plan`` (``analysis.fused.chain_plan``),
-    theta (m,) its weights: :func:`redkin.kernels.chain_signs.chain_lfni_signs_T`, the planar legs' base angles as
+    theta (m,) its weights: :func:`redkin.kernels.lfni_chain.chain_lfni_signs_T`, the planar legs' base angles as
     ``fused.chain_local_indices`` gives them."""
-    from ..analysis.fused import ACTUATION_TOL, _planar_angles
+    from ..analysis.fused import ACTUATION_TOL, planar_angles
     from ..chains.solve import RANK_RTOL
     from ..kernels.backend import apply_threads, hot_path, readonly
-    from ..kernels.chain_signs import chain_lfni_signs_T
+    from ..kernels.lfni_chain import chain_lfni_signs_T
     from ..kernels.tables import kernel_tables
 
     pT = np.ascontiguousarray(pT, float)
     N = pT.shape[1]
     with hot_path(N):
         apply_threads(N)
-        theta1 = _planar_angles(plan, pT) if plan["planar"] else np.zeros((len(theta), 1))
+        theta1 = planar_angles(plan, pT) if plan["planar"] else np.zeros((len(theta), 1))
         return chain_lfni_signs_T(*readonly(
             pT, *plan["motion"], plan["kind"], plan["A"], plan["B"], plan["ra_fma"], plan["rl_geo"], plan["rl_sc"],
             ACTUATION_TOL, RANK_RTOL, plan["rr_v"], plan["rr_f"], theta1, plan["lo"], plan["hi"], plan["base_cos"],

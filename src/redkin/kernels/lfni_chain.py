@@ -181,7 +181,7 @@ def _chain_blocks(b0, b1, N, pT, mot, geo, lim, tab, E, E_dir, lfni, argmin, cod
     (3,), O (36, BLOCK) the frames (rows as o), Jb (m, 3, BLOCK), Jt (9, BLOCK), norms (m, BLOCK), Xp, Yp
     (P, 3, BLOCK), bits, arg (BLOCK,) int64, best (BLOCK,), allinf, near (BLOCK,) bool, Eb (s, BLOCK), Ed (s, 3, BLOCK).
     sg (s, N) int8, unless of size 0: the signs of det J_be(S) (+1, -1, 0 singular by the same test), which are
-    ``crossing_compiled.counterpart_signs_T``'s of J_b (its det and bound are these operations; kernels.chain_signs)."""
+    ``crossing_compiled.counterpart_signs_T``'s of J_b (its det and bound are these operations: chain_lfni_signs_T)."""
     m, P, s = geo[0].shape[0], tab[2].shape[0], tab[4].shape[0]
     X6, o, row, O, Jb, Jt = np.empty((6, 3)), np.empty(36), np.empty(3), np.empty((36, BLOCK)), np.empty((m, 3, BLOCK)), np.empty((9, BLOCK))
     norms, Xp, Yp = np.empty((m, BLOCK)), np.empty((P, 3, BLOCK)), np.empty((P, 3, BLOCK))
@@ -348,6 +348,32 @@ def chain_indices_T(pT, motion, mo_k, mo_geo, mo_f, mo_s, kind, A, B, ra_fma, rl
         _chain_blocks(t * per, min(blocks, (t + 1) * per), N, pT, mot, geo, lim, tab, E, E_dir, lfni, argmin, code, rest,
                       np.empty((0, 0), np.int8))
     return E, E_dir, lfni, argmin, code, rest
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def chain_lfni_signs_T(pT, motion, mo_k, mo_geo, mo_f, mo_s, kind, A, B, ra_fma, rl_geo, rl_sc, rl_tol, rank_rtol,
+                       rr_v, rr_f, theta1, lo, hi, base_cos, platform_cos, tool, w2, unweighted, pairs, columns, legs, rtol):
+    """LFNI (N,), reason bits (N,) int8, rest (N,) bool and the signs (s, N) int8 of det J_be(S) (+1, -1, 0 where
+    |det| <= rtol x Hadamard's bound or NaN) at poses pT (3, N), in one pass (issue 23: a chain model's design
+    evaluated from its arrays, its GFNI windows checked for singularity crossings). The arguments as
+    :func:`chain_indices_T` takes them (without ``full``: value only); rtol is both the LFNI's singularity
+    tolerance and the signs'. The det (row l0 . (row l1 x row l2)) and its bound (the row norms' product) are
+    the operations of ``crossing_compiled.counterpart_signs_T`` (``small3.adjugate3``, ``row_norm_product``) on
+    the same J_b: with rtol = SINGULAR_RTOL the signs of ``crossing.jacobian_signs_T`` of the reference's J_b,
+    bit for bit (tests/test_chain_design_form.py). A pose's outputs where ``rest`` are placeholders."""
+    N, s = pT.shape[1], legs.shape[0]
+    E, E_dir = np.empty((1, s)), np.empty((1, s, 3))
+    lfni, argmin, code = np.empty(N), np.empty(N, np.int64), np.empty(N, np.int8)
+    rest, sg = np.empty(N, np.bool_), np.empty((s, N), np.int8)
+    mot = (motion, mo_k, mo_geo, mo_f, mo_s)
+    geo = (kind, A, B, ra_fma, rl_geo, rl_sc, rl_tol, rank_rtol, rr_v, rr_f, theta1)
+    lim = (lo, hi, base_cos, platform_cos, tool)
+    tab = (w2, unweighted, pairs, columns, legs, rtol, False)
+    blocks = (N + BLOCK - 1) // BLOCK
+    per = max(1, min(16, blocks // 8))
+    for t in prange((blocks + per - 1) // per):
+        _chain_blocks(t * per, min(blocks, (t + 1) * per), N, pT, mot, geo, lim, tab, E, E_dir, lfni, argmin, code, rest, sg)
+    return lfni, code, rest, sg
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
