@@ -7,9 +7,11 @@ Each model sweeps its [design] variables on its own workspace grid (objectives g
 ``redkin.kernels.set_threads(1)``: one core) in a child process per source tree (PYTHONPATH = this
 tree's src, or --baseline), the trees alternating ``--repeat`` times (the machine is shared: the best
 CPU time of each is kept). A child first sweeps 8 designs (imports and kernel loads outside the timing).
-Each row: designs/s by CPU time and by wall time, and for a model whose designs are built one by one
-(a chain model) the split of a design's CPU time into its build (``problem.build``: the variables
-applied and the model checked) and its evaluation (``analysis.workspace.gfni``) over 24 designs.
+Each row: designs/s by CPU time and by wall time, and for a chain model the split of a design's CPU time
+into its build (``problem.build``: the variables applied and the model checked) and its evaluation
+(``analysis.workspace.gfni``) over 24 designs (the per-design path), and where the tree evaluates the
+model's designs from array edits (``redkin.design.chain_form``) the CPU of a design's arrays (plan, with
+the guard) and of its kernel pass (LFNI and determinant signs) over the same designs.
 The last lines: new / old per model, and the time per design of each chain model against B's.
 Both trees' stores must hold the same values and statuses bit for bit (checked, printed).
 """
@@ -49,8 +51,22 @@ for x in X:
     a = time.process_time(); m = problem.build(x); b = time.process_time()
     gfni(m, problem.grid, model.workspace.window); c = time.process_time()
     build += b - a; evaluate += c - b
+plan_ms = kernel_ms = None
+try:  # the array-edit path of a chain design (issue 23), where this tree has it and it serves the model
+    from redkin.explore.batched import ChainBatchEvaluator
+    from redkin.design.chain_form import lfni_signs_T
+    ev = ChainBatchEvaluator.of(problem) if not model.is_explicit_distance else None
+except ImportError:
+    ev = None
+if ev is not None:
+    a = time.process_time(); plans = [ev.form.plan(x) for x in X]; b = time.process_time()
+    for p in plans:
+        lfni_signs_T(p, model.theta, ev.pT, ev.subsets)
+    c = time.process_time()
+    plan_ms, kernel_ms = 1e3 * (b - a) / len(X), 1e3 * (c - b) / len(X)
 print(json.dumps({"cpu": cpu, "wall": wall, "designs": D, "grid": problem.grid.size,
                   "build_ms": 1e3 * build / len(X), "evaluate_ms": 1e3 * evaluate / len(X),
+                  "plan_ms": plan_ms, "kernel_ms": kernel_ms,
                   "counts": res.counts(), "gfni": res.objectives["gfni"].tobytes().hex(),
                   "status": res.status.tobytes().hex()}))
 """
@@ -86,6 +102,8 @@ def main():
             r = best[name, label]
             split = (f"   per design: build {r['build_ms']:7.3f} ms, evaluation {r['evaluate_ms']:7.3f} ms CPU "
                      f"(build {r['build_ms'] / (r['build_ms'] + r['evaluate_ms']):4.0%})" if name != "B" else "")
+            if r.get("plan_ms") is not None:
+                split += f"; from its arrays: plan {r['plan_ms']:6.3f} ms, kernel {r['kernel_ms']:6.3f} ms"
             print(f"{name:>10} {label}: {D:5d} designs on {r['grid']} poses: {D / r['cpu']:9.1f} designs/CPU-s "
                   f"{D / r['wall']:9.1f} designs/s wall ({1e3 * r['cpu'] / D:8.3f} ms CPU per design){split}", flush=True)
         print(f"{name:>10} new / old: {old['cpu'] / new['cpu']:5.2f}x; stores equal bit for bit: {same} {new['counts']}", flush=True)
