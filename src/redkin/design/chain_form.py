@@ -88,6 +88,10 @@ class ChainDesignForm:
             i = key[1]
             if plan["kind"][i] not in (RAIL_LINK, PLANAR_RR) or len(m.legs[i].actuators) != 1:
                 return None
+            joints = m.legs[i].chain.joints
+            if joints[-1].letter == "-" or any(j.letter == "P" and 0 < k < len(joints) - 1 and getattr(joints[k - 1], "point", None) is not None
+                   and getattr(joints[k + 1], "point", None) is not None for k, j in enumerate(joints)):
+                return None  # a rigid end (no platform joint), or a P the build may re-aim (variables._reaimed)
             legs.setdefault(i, plan["kind"][i])
         par = m.parameterisation
         if isinstance(par, DerivedPose):
@@ -137,14 +141,14 @@ class ChainDesignForm:
                 if row is not None:
                     geo[:, row] = (cf.base_point, cf.hinge, cf.platform_point, cf.rail)
                 continue
-            base, elbow = [j for j in joints if j.n_coords][:2]  # as chain_plan (PlanarRRIK.actuator_row_T)
+            base, elbow, last = [j for j in joints if j.n_coords][:3]  # as chain_plan (PlanarRRIK.actuator_row_T)
             e0 = elbow.point - cf.base_point
             z = np.asarray(base.axis, float)
             out["rr_v"][i, :5] = (cf.base_point, cf.platform_point, e0, np.cross(z, e0), z)
             out["rr_f"][i] = (float(z @ e0), chain.home_values[0], 1e-12 * cf.l1 * cf.l2, out["rr_f"][i, 3], cf.reference_angles[0])
             out["rr_l"][i] = (cf.l1**2, cf.l2**2, 2.0 * cf.l1)
             out["mode"][i] = cf.mode
-            c, e = (cf.platform_point - cf.base_point)[:2], e0[:2]  # the joints off one line at the reference
+            c, e = (last.point - cf.base_point)[:2], e0[:2]  # the joints off one line at the reference
             if not abs(c[0] * e[1] - c[1] * e[0]) >= GUARD * np.hypot(*c) * np.hypot(*e):
                 return None
         if any(r is not None for r in self.stack_rows.values()):
