@@ -204,8 +204,8 @@ def lfni_signs_T(plan, theta, pT, subsets, rtol: float = SINGULAR_RTOL) -> tuple
         theta1 = planar_angles(plan, pT) if plan["planar"] else np.zeros((len(theta), 1))
         return chain_lfni_signs_T(*readonly(
             pT, *plan["motion"], plan["kind"], plan["A"], plan["B"], plan["ra_fma"], plan["rl_geo"], plan["rl_sc"],
-            ACTUATION_TOL, RANK_RTOL, plan["rr_v"], plan["rr_f"], theta1, plan["lo"], plan["hi"], plan["base_cos"],
-            plan["platform_cos"], plan["tool"], *kernel_tables(theta, subsets), rtol))
+            ACTUATION_TOL, RANK_RTOL, plan["rr_v"], plan["rr_f"], theta1, plan["pa_v"], plan["pa_f"], plan["lo"], plan["hi"],
+            plan["base_cos"], plan["platform_cos"], plan["tool"], *kernel_tables(theta, subsets), rtol))
 
 
 def _recognised(joints, home_R, home_r):

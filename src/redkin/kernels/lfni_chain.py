@@ -352,7 +352,8 @@ def chain_indices_T(pT, motion, mo_k, mo_geo, mo_f, mo_s, kind, A, B, ra_fma, rl
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def chain_lfni_signs_T(pT, motion, mo_k, mo_geo, mo_f, mo_s, kind, A, B, ra_fma, rl_geo, rl_sc, rl_tol, rank_rtol,
-                       rr_v, rr_f, theta1, lo, hi, base_cos, platform_cos, tool, w2, unweighted, pairs, columns, legs, rtol):
+                       rr_v, rr_f, theta1, pa_v, pa_f, lo, hi, base_cos, platform_cos, tool, w2, unweighted, pairs, columns,
+                       legs, rtol):
     """LFNI (N,), reason bits (N,) int8, rest (N,) bool and the signs (s, N) int8 of det J_be(S) (+1, -1, 0 where
     |det| <= rtol x Hadamard's bound or NaN) at poses pT (3, N), in one pass (issue 23: a chain model's design
     evaluated from its arrays, its GFNI windows checked for singularity crossings). The arguments as
@@ -366,7 +367,7 @@ def chain_lfni_signs_T(pT, motion, mo_k, mo_geo, mo_f, mo_s, kind, A, B, ra_fma,
     lfni, argmin, code = np.empty(N), np.empty(N, np.int64), np.empty(N, np.int8)
     rest, sg = np.empty(N, np.bool_), np.empty((s, N), np.int8)
     mot = (motion, mo_k, mo_geo, mo_f, mo_s)
-    geo = (kind, A, B, ra_fma, rl_geo, rl_sc, rl_tol, rank_rtol, rr_v, rr_f, theta1)
+    geo = (kind, A, B, ra_fma, rl_geo, rl_sc, rl_tol, rank_rtol, rr_v, rr_f, theta1, pa_v, pa_f)
     lim = (lo, hi, base_cos, platform_cos, tool)
     tab = (w2, unweighted, pairs, columns, legs, rtol, False)
     blocks = (N + BLOCK - 1) // BLOCK
