@@ -227,7 +227,9 @@ def run_sweep(model: Manipulator, store, designs=None, grid=None, sampler="sobol
     local = in_process(scheduler, workers)
     try:
         if not resuming and scheduler is None:  # the store exists before a local cluster starts
-            batch = _default_batch(batch, problem, names, D, checked_workers(workers))
+            # in this process the batches run one after another (the kernels use the threads): a
+            # quarter of the designs each, not a share per worker (each batch costs a store write)
+            batch = _default_batch(batch, problem, names, D, 1 if local else checked_workers(workers))
             lock = st.create_store(path, settings, X, batch, names, problem.grid.n, overwrite)
             group = st.open_store(path, "r+")
         with contextlib.nullcontext() if local else dask_client(scheduler, workers, connect_timeout) as client:
@@ -253,7 +255,8 @@ def run_sweep(model: Manipulator, store, designs=None, grid=None, sampler="sobol
 
 
 def _default_batch(batch, problem, names, D: int, threads: int) -> int:
-    """``batch``, or about D / (4 x worker threads), at most DEFAULT_MAX_BATCH(_BATCHED)."""
+    """``batch``, or about D / (4 x threads), at most DEFAULT_MAX_BATCH(_BATCHED); threads: the cluster's
+    worker threads, 1 in this process."""
     if batch is not None:
         return batch
     from .batched import BatchEvaluator
