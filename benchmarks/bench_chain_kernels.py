@@ -31,7 +31,7 @@ import redkin
 from redkin.kernels import set_backend, set_threads
 
 GOAL = 5e6  # poses/s, full output, 2 threads, 2^20 poses (issue 23)
-MODELS = ("tricept-4UPS", "3-PRS-UPS", "4-RRR")
+MODELS = ("tricept-4UPS", "3-PRS-UPS", "4-RRR", "3-RPR", "4-RPR", "xy-2RR", "xy-3RR")
 CYCLES = {"sqrt": 2.2, "div": 1.3, "trig": 40.0, "hypot": 30.0, "simd": 5.0, "flop": 0.25}
 
 
@@ -78,7 +78,7 @@ def operations(model, P) -> dict | None:
         return None
     plan = chain_plan(model)
     if plan is None:
-        return None
+        return planar_operations(model)
     ops = dict.fromkeys(CYCLES, 0.0)
     motion = plan["motion"][0]
     if motion == CENTRAL_UP:
@@ -113,6 +113,41 @@ def operations(model, P) -> dict | None:
     ops["sqrt"] += m + 4 * s  # row norms; E, EX, EY, EZ per counterpart
     ops["div"] += s  # 1 / |det|
     ops["flop"] += 30 + 2 * m * 3 + pairs * 27 + s * 24  # J_t, norms, pair crosses and J_t products, dets and sums
+    return ops
+
+
+def planar_operations(model) -> dict | None:
+    """:func:`operations` of the x-y machines' kernel (kernels/lfni_planar.py), None where it does not serve the model."""
+    try:
+        from redkin.analysis.fused_planar import planar_plan
+        from redkin.kernels.lfni_planar import ARM
+    except ImportError:  # the code before the planar kernel
+        return None
+    plan = planar_plan(model)
+    if plan is None:
+        return None
+    ops = dict.fromkeys(CYCLES, 0.0)
+    reach = plan["reach"].shape[0]
+    ops["sqrt"] += 3  # the arm's |c|, sin_in, the distal vector's norm
+    ops["div"] += 8
+    ops["hypot"] += reach
+    ops["flop"] += 45 + 20 * reach
+    for k in plan["kind"]:
+        ops["simd"] += 1  # arctan2
+        if k == ARM:  # c, |c|, wrap, the row
+            ops["sqrt"] += 1
+            ops["div"] += 2
+            ops["flop"] += 40
+        else:  # arguments (hypot, cos_in), arccos, wrap, Rodrigues, the row
+            ops["hypot"] += 1
+            ops["simd"] += 1
+            ops["div"] += 3
+            ops["trig"] += 2
+            ops["flop"] += 70
+    s = len(redkin.analysis.indices.counterpart_subsets(model.m, model.n))
+    ops["sqrt"] += 6 * s  # row norms, E, EX, EY, EZ per counterpart
+    ops["div"] += 4 * s  # the adjugate over det
+    ops["flop"] += 20 + 30 * s  # J_t, det, the gains and their squares
     return ops
 
 

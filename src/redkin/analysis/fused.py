@@ -46,6 +46,9 @@ def _motion_arrays(model):
     if type(par) is not DerivedPose:
         return None
     mo = par.motion
+    pm = None if mo.fast else par.planar
+    if pm is not None and pm.explicit and (pm.kx, pm.ky, pm.kg) == (0, 1, 2) and pm.z0 == 0.0:  # planar_motion_T: XYPhi's frames
+        return (XY_PHI, *dummy)
     if not mo.fast and central_up_leg(mo) is not None:  # DerivedPose.motion_T's closed form
         k = np.array([mo.independent.index(c) for c in ("s", "alpha", "beta")], np.int64)
         return (CENTRAL_UP, k, *dummy[1:])

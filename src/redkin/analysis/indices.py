@@ -33,6 +33,7 @@ from ..errors import InputError, require_memory
 from ..kernels.backend import apply_threads, compiled, compiled_for, hot_path, readonly
 from ..kernels.tables import kernel_tables, pair_tables
 from .fused import cached_chain_plan, chain_indices, fused_frames
+from .fused_planar import cached_planar_plan, planar_indices
 from .general_indices import counterpart_errors_gj_T, local_indices_general
 from .kinematics import (
     REACH_SINGULAR, closure_failed_T, kinematic_state, kinematic_state_T, reachability_T, reason_code_T, reason_text, require_model,
@@ -275,6 +276,8 @@ def local_indices(model: Manipulator, p, subsets=None) -> LocalIndices:
     if model.n == 3 and pT.shape[1] > 1 and compiled_for(pT.shape[1]) and cached_chain_plan(model) is not None:  # the same
         # for closed-form chain legs (a single pose not: the reference rounds it apart from a batch, measured)
         return LocalIndices(subsets, *chain_indices(model, pT, subsets, batch), leg_count=model.m)
+    if model.n == 2 and pT.shape[1] > 1 and compiled_for(pT.shape[1]) and cached_planar_plan(model) is not None:  # x-y machines
+        return LocalIndices(subsets, *planar_indices(model, pT, subsets, batch), leg_count=model.m)  # (bit for bit, tested)
     if model.n >= 4 and compiled_for(pT.shape[1]):  # the counterparts in one parallel pass (bit for bit, tested)
         return LocalIndices(subsets, *local_indices_general(model, pT, subsets, batch), leg_count=model.m)
     N, s = pT.shape[1], len(subsets)

@@ -208,7 +208,7 @@ def fast_model(model: Manipulator) -> bool:
     """Whether :func:`general_state_T` may take the pose-last fast path (:func:`fast_state_T`) for the model
     when no joint values are asked for: an explicit pattern or a derived motion with
     :attr:`~redkin.model.pose.DerivedPose.fast` (every constraining leg a rail-link leg, one hinge-plane
-    constraint each), every actuated leg a distance leg or a chain whose closed form computes its
+    constraint each; a tricept's central U-P leg; a planar motion, ``chains.planar``), every actuated leg a distance leg or a chain whose closed form computes its
     actuator row (``actuates``: a PRS slider, an X-P-Y leg along its joint centres, a planar RR leg
     driven at its base), every passive leg one of the motion's constraining legs (an explicit
     pattern: none), and no joint limits (their check needs every joint value)."""

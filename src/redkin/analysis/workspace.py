@@ -496,6 +496,12 @@ def lfni_values_T(model: Manipulator, pT: np.ndarray, subsets=None, signs=None) 
         out = chain_lfni_values(model, pT, subsets)
         if out is not None:
             return out
+    if signs is None and model.n == 2 and pT.shape[1] > 1:  # the x-y machines' fused kernel (bit for bit, tested)
+        from .fused_planar import planar_lfni_values
+
+        out = planar_lfni_values(model, pT, subsets)
+        if out is not None:
+            return out
     N = pT.shape[1]
     out = np.empty(N)
     step = STREAM_CHUNK if model.is_explicit_distance else CHUNK  # chain states: cache-sized, no concatenation

@@ -551,14 +551,83 @@ def _recognise_planar_rr(chain, joints, A_of):
     return PlanarRRIK(B, A_of(a0), l1, l2, 1.0 if side > 0 else -1.0, reference)
 
 
+# ---------------------------------------------------------------- an R-R arm carrying the platform
+
+#: |omega_x|, |omega_y|, |v_z| of a screw axis (an arm's axes off Z) below this count as zero (a planar twist).
+PLANAR_TOL = 1e-12
+
+
+@dataclass(frozen=True, eq=False)
+class PlanarArmIK:
+    """Closed form of R(B) - link l1 - R(A) with axes along base Z, the platform fixed to the distal link
+    (the x-y machine's arm 1: A the elbow, a point of the platform).
+
+    With c = r + R A - B: theta_1 = atan2(c_y, c_x) (minus its reference value), closed where |c| = l1 and
+    the pose is planar; the elbow takes the rest of the platform's turn about Z.
+    """
+
+    base_point: np.ndarray
+    platform_point: np.ndarray  # the elbow A, platform frame
+    l1: float
+    reference: float  # atan2 of E_0 - B [rad]: the base joint's angle at the reference configuration
+
+    def solve(self, chain: Chain, R, r, tol: float = 1e-13):
+        """The arm's coordinates theta (..., 2) [rad] at platform frames R (..., 3, 3), r (..., 3) [m]
+        (a :class:`~redkin.chains.ik.LegIKSolution`, verified by forward kinematics to ``tol``)."""
+        R, r, _ = platform_frames(R, r)
+        c = r + np.einsum("...ij,j->...i", R, self.platform_point) - self.base_point
+        Rrel = R @ chain.home_R.T
+        theta_1 = _wrap(np.arctan2(c[..., 1], c[..., 0]) - self.reference)
+        turn = np.arctan2(Rrel[..., 1, 0], Rrel[..., 0, 0])
+        return _verified(chain, np.stack((theta_1, _wrap(turn - theta_1)), axis=-1), R, r, tol)
+
+    def actuates(self, chain: Chain) -> bool:
+        """True when :meth:`actuation_T` holds for the chain: its base revolute is the actuator."""
+        return chain.actuated == 0
+
+    def actuation_T(self, chain: Chain, r, R, J_r, J_w, tol: float = 1e-12):
+        """Actuator value (N,) [rad], J_b row (n, N) and status (N,) of the arm, pose-last, in closed form.
+
+        r (3, N) [m], R (3, 3, N), J_r, J_w (3, n, N) of the platform motion. The base joint turns the
+        link c = r + R A - B of fixed length about Z, so c' = theta_1' Z x c and theta_1' = (Z x c)^T
+        (J_r - [R A x] J_w) p' / (c . c). Unreachable where the link's length is off l1 by more than
+        ``tol`` [m] or the pose leaves the plane (c_z, the tilt of R's z axis, as PlanarRRIK.actuation_T).
+        """
+        RA = _platform_vector_T(R, self.platform_point)
+        c = r + RA - self.base_point[:, None]
+        finite = np.isfinite(c).all(axis=0) & np.isfinite(R).all(axis=(0, 1))
+        length = np.sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2])
+        closed = finite & (np.abs(length - self.l1) <= tol) & (np.abs(c[2]) <= tol) & (np.abs(R[2, 2] - 1.0) <= tol)
+        theta_1 = _wrap(np.arctan2(c[1], c[0]) - self.reference)
+        t0, t1 = -c[1], c[0]  # Z x c (its z entry 0)
+        m0, m1, m2 = -RA[2] * t1, RA[2] * t0, RA[0] * t1 - RA[1] * t0  # R A x (Z x c)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            row = (t0 * J_r[0] + t1 * J_r[1] + (m0 * J_w[0] + m1 * J_w[1] + m2 * J_w[2])) / (c[0] * c[0] + c[1] * c[1])
+        row[:, ~closed] = np.nan
+        value = np.where(closed, chain.home_values[0] + theta_1, np.nan)
+        return value, row, _actuator_status(closed, finite, np.zeros_like(closed))
+
+
+def _recognise_planar_arm(chain, joints, A_of):
+    """A :class:`PlanarArmIK` for a chain of two revolutes about base Z (an arm ending in the platform), else None."""
+    if [j.letter for j in joints] != ["R", "R"] or not all(np.allclose(j.axis, (0, 0, 1), rtol=0, atol=PLANAR_TOL) for j in joints):
+        return None
+    B, E0 = joints[0].point, joints[1].point
+    l1 = float(np.hypot(*(E0 - B)[:2]))
+    if l1 == 0.0 or abs(E0[2] - B[2]) > PLANAR_TOL:
+        return None
+    return PlanarArmIK(B, A_of(E0), l1, float(np.arctan2(E0[1] - B[1], E0[0] - B[0])))
+
+
 #: Closed-form accelerators, tried in order on a chain written joint by joint.
-RECOGNISERS = (_recognise_distance, _recognise_rail_link, _recognise_planar_rr)
+RECOGNISERS = (_recognise_distance, _recognise_rail_link, _recognise_planar_rr, _recognise_planar_arm)
 
 
 def with_closed_form(chain: Chain) -> Chain:
     """The chain with a closed-form IK attached when its joints form one of the three leg classes
     (X-P-Y along the line of the joint centres, P-R-S with the link normal to the hinge, planar RRR
-    about base Z); otherwise the chain unchanged (the general Newton then solves it).
+    about base Z) or an R-R arm about base Z carrying the platform (:class:`~redkin.chains.planar.PlanarArmIK`);
+    otherwise the chain unchanged (the general Newton then solves it).
     The working mode is read off the reference configuration.
     """
     if chain.closed_form is not None:

@@ -383,8 +383,10 @@ def _general_checks(model: Manipulator) -> None:
             kernels.append(leg.distance)
         elif not derived and distance_ik:
             kernels.append(leg.distance_form(forms.axis_frames(leg, par, probes)) or leg)
-        elif derived and distance_ik and not leg.constrains:
-            kernels.append(leg.distance_form(None) or leg)  # a UPS-like leg: q = |r + R A - B| whatever the motion
+        elif derived and distance_ik and (not leg.constrains or par.planar is not None):
+            # a UPS-like leg: q = |r + R A - B| whatever the motion; an R-P-R leg of a planar motion
+            # (chains.planar): closed wherever its joint centres differ
+            kernels.append(leg.distance_form(None) or leg)
         else:
             kernels.append(leg)
     object.__setattr__(model, "kernel_legs", tuple(kernels))

@@ -13,12 +13,14 @@ Jacobian of redkin uses the velocity order of p.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import ClassVar
 
 import numpy as np
 
 from .. import validate
 from ..core.rotations import matrix_T
+from ..chains import planar as planar_forms
 from ..chains.motion import DerivedMotion, PoseDescription, XYZRxRyRz
 from ..errors import InputError
 
@@ -274,15 +276,25 @@ class DerivedPose(PoseParameterisation):
     @property
     def fast(self) -> bool:
         """Whether :meth:`motion_T` has a pose-last accelerator: the Newton of :attr:`DerivedMotion.fast`
-        (rail-link legs) or the closed form of a tricept's central U-P leg (:func:`central_up_leg`)."""
-        return self.motion.fast or central_up_leg(self.motion) is not None
+        (rail-link legs), the closed form of a tricept's central U-P leg (:func:`central_up_leg`) or of a
+        planar motion (:attr:`planar`)."""
+        return self.motion.fast or central_up_leg(self.motion) is not None or self.planar is not None
+
+    @cached_property
+    def planar(self):
+        """The closed form of a planar motion (:func:`~redkin.chains.planar.planar_motion`: every chain's twists in
+        the X-Y plane, so z, alpha, beta stay at the reference), or None; found once."""
+        return planar_forms.planar_motion(self.motion)
 
     def motion_T(self, p):
         """The pose alone, pose-last, without joint values: the accelerator of :meth:`solve_T`
-        (:meth:`DerivedMotion.solve_T`, or :func:`central_up_motion_T` for a tricept's U-P leg):
+        (:meth:`DerivedMotion.solve_T`, :func:`central_up_motion_T` for a tricept's U-P leg, or
+        :func:`~redkin.chains.planar.planar_motion_T` for a planar motion):
         p (n, N) -> r (3, N), R (3, 3, N), J_r, J_w (3, n, N) (NaN where status != 0), status (N,) int8."""
         if not self.motion.fast and central_up_leg(self.motion) is not None:
             return central_up_motion_T(self.motion, p)
+        if not self.motion.fast and self.planar is not None:
+            return planar_forms.planar_motion_T(self.planar, p)
         st = self.motion.solve_T(p)
         status = np.asarray(st.status, dtype=np.int8)
         bad = status != 0

@@ -1,0 +1,253 @@
+"""Fused LFNI full output of planar x-y machines (n = 2; paper Eqs. 24-26, Sec. 4.1): the x-y machine
+whose pin turns with arm 1 (``chains.planar``: p = (x, y), gamma from arm 1's two-link problem).
+
+Two parallel passes over the poses, the NumPy arctan2 / arccos between them (their NumPy SIMD values
+differ from libm's in the last bit; cos, sin and hypot are libm's in both):
+
+* :func:`planar_inputs_T`: the motion (``chains.planar.planar_motion_T``: the elbow of arm 1, the turn of
+  its distal link, d gamma / dp, the reach of the R-R-R chains, the status) and each leg's arctan2 /
+  arccos arguments (``PlanarArmIK.actuation_T``, ``PlanarRRIK.proximal_T``);
+* :func:`planar_indices_T`: from the motion and each leg's base angle, the legs' values, rows and
+  closure (``PlanarArmIK.actuation_T``, ``PlanarRRIK.actuation_T``), J_t (Eq. 16), the 2 x 2
+  counterparts by the adjugate (``indices.tcp_error_gains_T``: E, EX, EY, EZ), the first minimiser and
+  the reason bits (1 a stroke, 2 every counterpart singular, 8 the motion or a leg does not close).
+
+Every step repeats the NumPy reference's operations in its order (``REDKIN_BACKEND=numpy``): equal bit for
+bit (tests/test_kernels_lfni_planar.py). Layout: p (2, N) pose-last in, outputs pose-first as
+``LocalIndices`` holds them; ``prange`` over poses; ``fastmath`` off; ``cache=True``.
+Importing this module compiles nothing.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+INF = np.inf
+BLOCK = 256
+#: Leg kinds: the arm carrying the platform (``PlanarArmIK``), a planar R-R-R leg (``PlanarRRIK``).
+ARM, PLANAR_RR = 0, 1
+
+
+@njit(inline="always", error_model="numpy")
+def wrap(angle):
+    """closed_forms._wrap, -np.remainder(pi - angle, 2 pi) + pi, bit for bit (as ``lfni_chain``'s: fmod by
+    Sterbenz's lemma below 4 pi, Python's float % beyond and for NaN, which numba compiles as NumPy's remainder)."""
+    two_pi = 2.0 * np.pi
+    x = np.pi - angle
+    ax = abs(x)
+    if not ax < 2.0 * two_pi:
+        return -(x % two_pi) + np.pi
+    mod = x if ax < two_pi else (x - two_pi if x > 0.0 else x + two_pi)
+    if mod < 0.0:  # (a zero's sign, which NumPy sets to the divisor's, is lost in -mod + pi)
+        mod += two_pi
+    return -mod + np.pi
+
+
+@njit(inline="always", error_model="numpy")
+def _motion(x, y, mo, reach, o):
+    """planar_motion_T at one pose into o (5,): cos gamma, sin gamma, d gamma / dx, d gamma / dy, status.
+    mo (16,): B_x, B_y, l1, l2, mode, u0_x, u0_y, l1 l1, l2 l2, 2 l1, |u0|^2, RANK_RTOL l1 l2, cos gamma0,
+    sin gamma0, z0, -; reach (c, 9): an R-R-R chain's B, A (platform frame) [m], l1^2, l2^2 [m^2], 2 l1 [m]."""
+    st = 0 if math.isfinite(x) and math.isfinite(y) else 3
+    cx, cy = x - mo[0], y - mo[1]
+    d2 = cx * cx + cy * cy
+    dist = math.sqrt(d2)
+    l1, mode, u0x, u0y = mo[2], mo[4], mo[5], mo[6]
+    cos_in = (mo[7] + d2 - mo[8]) / (mo[9] * dist)
+    sin_in = mode * math.sqrt(1.0 - cos_in * cos_in)
+    ux, uy = cx / dist, cy / dist
+    ex, ey = l1 * (cos_in * ux - sin_in * uy), l1 * (cos_in * uy + sin_in * ux)
+    dx, dy = cx - ex, cy - ey
+    norm = math.sqrt(mo[10] * (dx * dx + dy * dy))
+    ct, s_t = (u0x * dx + u0y * dy) / norm, (u0x * dy - u0y * dx) / norm
+    cross = dx * ey - dy * ex
+    c, s = ct * mo[12] - s_t * mo[13], s_t * mo[12] + ct * mo[13]
+    if st == 0 and not abs(cos_in) <= 1.0:
+        st = 5
+    if st == 0 and not abs(cross) > mo[11]:
+        st = 2
+    for k in range(reach.shape[0]):  # an R-R-R chain's reach (PlanarRRIK.proximal_T's test)
+        A0, A1, A2 = reach[k, 3], reach[k, 4], reach[k, 5]
+        v0 = x + ((c * A0 + -s * A1) + 0.0 * A2) - reach[k, 0]
+        v1 = y + ((s * A0 + c * A1) + 0.0 * A2) - reach[k, 1]
+        d = math.hypot(v0, v1)
+        ci = (reach[k, 6] + d * d - reach[k, 7]) / (reach[k, 8] * d)
+        if st == 0 and not abs(ci) <= 1.0:
+            st = 5
+    o[0], o[1], o[2], o[3], o[4] = c, s, ex / cross, ey / cross, st
+
+
+@njit(inline="always", error_model="numpy")
+def _frames(x, y, z0, F, p, kx, ky, o):
+    """The motion's frames at pose p from F (5, N) into o (24,): r 0..2, R 3..11, J_r 12..17, J_w 18..23
+    (row-major (3, 3) and (3, 2)); NaN throughout where the motion's status is not 0."""
+    for k in range(12, 24):
+        o[k] = 0.0
+    c, s = F[0, p], F[1, p]
+    o[0], o[1], o[2] = x, y, z0
+    o[3], o[4], o[5], o[6], o[7], o[8], o[9], o[10], o[11] = c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0
+    o[12 + kx], o[14 + ky] = 1.0, 1.0
+    o[22 + kx], o[22 + ky] = F[2, p], F[3, p]
+    if F[4, p] != 0:
+        for k in range(24):
+            o[k] = np.nan
+
+
+@njit(inline="always", error_model="numpy")
+def _leg_point(o, B, A):
+    """R A (plain sums, ``closed_forms._platform_vector_T``) and c = r + R A - B at the frames o."""
+    RA0 = (o[3] * A[0] + o[4] * A[1]) + o[5] * A[2]
+    RA1 = (o[6] * A[0] + o[7] * A[1]) + o[8] * A[2]
+    RA2 = (o[9] * A[0] + o[10] * A[1]) + o[11] * A[2]
+    return RA0, RA1, RA2, (o[0] + RA0) - B[0], (o[1] + RA1) - B[1], (o[2] + RA2) - B[2]
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def planar_inputs_T(pT, kx, ky, mo, reach, kind, geo):
+    """The motion F (5, N) (:func:`_motion`) and each leg's arctan2 arguments c_y, c_x and arccos argument
+    (m, N) (NaN outside [-1, 1]; 1 for an arm, which has none) at poses pT (2, N) [m].
+    geo (m, 4, 3): B, A, (l1^2, l2^2, 2 l1), - per leg."""
+    N, m = pT.shape[1], kind.shape[0]
+    F, cy, cx, cos_in = np.empty((5, N)), np.empty((m, N)), np.empty((m, N)), np.empty((m, N))
+    for blk in prange((N + BLOCK - 1) // BLOCK):  # scratch once per block of poses
+        o, f = np.empty(24), np.empty(5)
+        for p in range(blk * BLOCK, min(N, (blk + 1) * BLOCK)):
+            x, y = pT[kx, p], pT[ky, p]
+            _motion(x, y, mo, reach, f)
+            for c in range(5):
+                F[c, p] = f[c]
+            _frames(x, y, mo[14], F, p, kx, ky, o)
+            for i in range(m):
+                _, _, _, c0, c1, _ = _leg_point(o, geo[i, 0], geo[i, 1])
+                cy[i, p], cx[i, p] = c1, c0
+                ci = 1.0
+                if kind[i] == PLANAR_RR:
+                    d = math.hypot(c0, c1)
+                    ci = (geo[i, 2, 0] + d * d - geo[i, 2, 1]) / (geo[i, 2, 2] * d)
+                    ci = ci if abs(ci) <= 1.0 else np.nan
+                cos_in[i, p] = ci
+    return F, cy, cx, cos_in
+
+
+@njit(inline="always", error_model="numpy")
+def _arm_row(o, B, A, sc, theta1, row):
+    """PlanarArmIK.actuation_T at the frames o from its arctan2 theta1 [rad]: row (2,), (value, closed).
+    sc: l1 [m], home value, reference angle [rad], closure tol [m]."""
+    RA0, RA1, RA2, c0, c1, c2 = _leg_point(o, B, A)
+    finite = math.isfinite(c0) and math.isfinite(c1) and math.isfinite(c2)
+    for k in range(3, 12):
+        if not math.isfinite(o[k]):
+            finite = False
+    tol = sc[3]
+    length = math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+    closed = finite and abs(length - sc[0]) <= tol and abs(c2) <= tol and abs(o[11] - 1.0) <= tol
+    th = wrap(theta1 - sc[2])
+    t0, t1 = -c1, c0  # Z x c
+    m0, m1, m2 = -RA2 * t1, RA2 * t0, RA0 * t1 - RA1 * t0  # R A x (Z x c)
+    den = c0 * c0 + c1 * c1
+    for j in range(2):
+        v = (t0 * o[12 + j] + t1 * o[14 + j]) + ((m0 * o[18 + j] + m1 * o[20 + j]) + m2 * o[22 + j])
+        row[j] = v / den if closed else np.nan
+    return (sc[1] + th if closed else np.nan), closed
+
+
+@njit(inline="always", error_model="numpy")
+def _planar_rr_row(o, B, A, v, sc, theta1, row):
+    """PlanarRRIK.actuation_T at the frames o from its base angle theta1 (arctan2 + mode arccos) [rad]:
+    row (2,), (value, closed). v (3, 3): E0 - B, z x (E0 - B), z; sc: z . (E0 - B), home value,
+    1e-12 l1 l2, the closure tol [m], the reference angle [rad] (as ``lfni_chain._planar_rr_row``)."""
+    RA0, RA1, RA2, c0, c1, c2 = _leg_point(o, B, A)
+    finite = math.isfinite(c0) and math.isfinite(c1) and math.isfinite(c2)
+    for k in range(3, 12):
+        if not math.isfinite(o[k]):
+            finite = False
+    th = wrap(theta1 - sc[4])
+    tol = sc[3]
+    closed = finite and math.isfinite(th) and abs(c2) <= tol and abs(o[11] - 1.0) <= tol
+    if not closed:
+        th = 0.0
+    e0, ze0, z = v[0], v[1], v[2]
+    cc, ss = math.cos(th), math.sin(th)
+    k = (1.0 - cc) * sc[0]
+    e_0 = cc * e0[0] + ss * ze0[0] + k * z[0]  # Rodrigues
+    e_1 = cc * e0[1] + ss * ze0[1] + k * z[1]
+    e_2 = cc * e0[2] + ss * ze0[2] + k * z[2]
+    d0, d1, d2 = o[0] + RA0 - B[0] - e_0, o[1] + RA1 - B[1] - e_1, o[2] + RA2 - B[2] - e_2
+    zx0, zx1, zx2 = z[1] * e_2 - z[2] * e_1, z[2] * e_0 - z[0] * e_2, z[0] * e_1 - z[1] * e_0
+    power = d0 * zx0 + d1 * zx1 + d2 * zx2
+    x0, x1, x2 = RA1 * d2 - RA2 * d1, RA2 * d0 - RA0 * d2, RA0 * d1 - RA1 * d0  # R A x d
+    regular = abs(power) > sc[2]
+    for j in range(2):  # the einsums over k (one entry of each J_r, J_w column nonzero: exact in any order)
+        w = (d0 * o[12 + j] + d1 * o[14 + j] + d2 * o[16 + j]) + (x0 * o[18 + j] + x1 * o[20 + j] + x2 * o[22 + j])
+        row[j] = (w / power if regular else np.nan) if closed else np.nan
+    return (sc[1] + th if closed else np.nan), closed
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def planar_indices_T(pT, kx, ky, z0, F, theta1, kind, geo, rr_v, sc, lo, hi, tool, theta, legs, rtol, full):
+    """E (N, s), EX/EY/EZ (N, s, 3), LFNI (N,), argmin (N,) and reason bits (N,) int8 of a planar x-y machine
+    at poses pT (2, N) [m] from its motion F (5, N) and the legs' base angles theta1 (m, N) [rad]
+    (:func:`planar_inputs_T`, then NumPy's arctan2 + mode arccos).
+
+    kind (m,) ARM or PLANAR_RR; geo (m, 4, 3) as :func:`planar_inputs_T`; rr_v (m, 3, 3) the R-R-R legs'
+    E0 - B, z x (E0 - B), z; sc (m, 5): an arm's l1, home value, reference angle, tol; an R-R-R leg's as
+    :func:`_planar_rr_row`; lo, hi (m,) strokes [rad]; tool (3,) [m]; theta (m,) the weights; legs (s, 2)
+    the counterparts; rtol the singularity tolerance; full False: E, E_dir not written (one row)."""
+    N, m, s = pT.shape[1], kind.shape[0], legs.shape[0]
+    E = np.empty((N if full else 1, s))
+    E_dir = np.empty((N if full else 1, s, 3))
+    lfni, argmin, code = np.empty(N), np.empty(N, np.int64), np.empty(N, np.int8)
+    for blk in prange((N + BLOCK - 1) // BLOCK):  # scratch once per block of poses
+        o, row, Jb, Jt, e = np.empty(24), np.empty(2), np.empty((m, 2)), np.empty((3, 2)), np.empty(3)
+        for p in range(blk * BLOCK, min(N, (blk + 1) * BLOCK)):
+            _frames(pT[kx, p], pT[ky, p], z0, F, p, kx, ky, o)
+            bits = 8 if F[4, p] != 0 else 0
+            for i in range(m):
+                if kind[i] == ARM:
+                    value, closed = _arm_row(o, geo[i, 0], geo[i, 1], sc[i], theta1[i, p], row)
+                else:
+                    value, closed = _planar_rr_row(o, geo[i, 0], geo[i, 1], rr_v[i], sc[i], theta1[i, p], row)
+                if not closed:
+                    bits |= 8
+                if math.isfinite(value) and not (value >= lo[i] and value <= hi[i]):
+                    bits |= 1
+                Jb[i, 0], Jb[i, 1] = row[0], row[1]
+            t0 = (tool[0] * o[3] + tool[1] * o[4]) + tool[2] * o[5]  # t = R tool (a dgemv: the plain sum)
+            t1 = (tool[0] * o[6] + tool[1] * o[7]) + tool[2] * o[8]
+            t2 = (tool[0] * o[9] + tool[1] * o[10]) + tool[2] * o[11]
+            for j in range(2):  # J_t = J_r + J_w x t (Eq. 16)
+                wx, wy, wz = o[18 + j], o[20 + j], o[22 + j]
+                Jt[0, j] = o[12 + j] + (wy * t2 - wz * t1)
+                Jt[1, j] = o[14 + j] + (wz * t0 - wx * t2)
+                Jt[2, j] = o[16 + j] + (wx * t1 - wy * t0)
+            best, arg, allinf = INF, 0, True
+            for u in range(s):  # indices.tcp_error_gains_T: the 2 x 2 adjugate over det, then _finish
+                i, k = legs[u, 0], legs[u, 1]
+                a, b, c, d = Jb[i, 0], Jb[i, 1], Jb[k, 0], Jb[k, 1]
+                hadamard = math.sqrt(a * a + b * b) * math.sqrt(c * c + d * d)
+                det = a * d - b * c
+                Eu, e0, e1, e2 = INF, INF, INF, INF
+                if abs(det) > rtol * hadamard:
+                    inv00, inv01, inv10, inv11 = d / det, -b / det, -c / det, a / det
+                    w0, w1 = theta[i], theta[k]
+                    for r in range(3):
+                        g0 = (Jt[r, 0] * inv00 + Jt[r, 1] * inv10) * w0
+                        g1 = (Jt[r, 0] * inv01 + Jt[r, 1] * inv11) * w1
+                        e[r] = g0 * g0 + g1 * g1
+                    Eu = math.sqrt(e[0] + e[1] + e[2]) * 1.0  # _finish: times 1 / |scale|, scale 1
+                    e0, e1, e2 = math.sqrt(e[0]) * 1.0, math.sqrt(e[1]) * 1.0, math.sqrt(e[2]) * 1.0
+                if full:
+                    E[p, u] = Eu
+                    E_dir[p, u, 0], E_dir[p, u, 1], E_dir[p, u, 2] = e0, e1, e2
+                if Eu < best:  # indices.min_and_argmin: the first minimiser
+                    best, arg = Eu, u
+                allinf = allinf and Eu == INF
+            b_ = bits | (2 if allinf else 0)
+            code[p] = b_
+            bad = b_ != 0 or not best < INF
+            lfni[p] = INF if bad else best
+            argmin[p] = -1 if bad else arg
+    return E, E_dir, lfni, argmin, code
