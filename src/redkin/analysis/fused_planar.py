@@ -66,10 +66,12 @@ def planar_plan(model):
     bx, by, l1, l2, arm_mode, u0x, u0y = pm.arm
     mo = np.array([bx, by, l1, l2, arm_mode, u0x, u0y, l1 * l1, l2 * l2, 2.0 * l1, u0x * u0x + u0y * u0y,
                    RANK_RTOL * l1 * l2, np.cos(pm.gamma0), np.sin(pm.gamma0), pm.z0, 0.0])  # planar_motion_T's scalars
-    reach = np.array([[*cf.base_point, *cf.platform_point, cf.l1**2, cf.l2**2, 2.0 * cf.l1] for cf in pm.reach], float).reshape(-1, 9)
+    leg_of = {id(leg.chain.closed_form): i for i, leg in enumerate(model.kernel_legs)}  # a chain that is a leg: its test once
+    reach = np.array([[*cf.base_point, *cf.platform_point, cf.l1**2, cf.l2**2, 2.0 * cf.l1, leg_of.get(id(cf), -1)]
+                      for cf in pm.reach], float).reshape(-1, 10)
     c = np.ascontiguousarray
     return dict(kx=pm.kx, ky=pm.ky, z0=pm.z0, mo=mo, reach=c(reach), kind=kind, geo=geo, rr_v=rr_v, sc=sc, mode=mode,
-                rr=kind == PLANAR_RR, lo=c(model.strokes[:, 0], float), hi=c(model.strokes[:, 1], float), tool=c(model.tool, float),
+                lo=c(model.strokes[:, 0], float), hi=c(model.strokes[:, 1], float), tool=c(model.tool, float),
                 theta=c(model.theta, float))
 
 
@@ -84,11 +86,11 @@ def planar_local_indices(model, pT: np.ndarray, subsets, plan, full: bool = True
     with hot_path(N):
         apply_threads(N)
         F, theta1, cx, cos_in = planar_inputs_T(*readonly(pT, plan["kx"], plan["ky"], plan["mo"], plan["reach"], plan["kind"], plan["geo"]))
-        with np.errstate(invalid="ignore", divide="ignore"):  # PlanarArmIK / PlanarRRIK: NumPy's arctan2 and arccos
-            np.arctan2(theta1, cx, out=theta1)
-            rr = plan["rr"]
-            if rr.any():
-                theta1[rr] += plan["mode"][rr, None] * np.arccos(cos_in[rr])
+        with np.errstate(invalid="ignore", divide="ignore"):  # PlanarArmIK / PlanarRRIK: NumPy's arctan2 and arccos,
+            np.arctan2(theta1, cx, out=theta1)  # in place (an arm's row adds mode 0 x arccos(1) = +0: its wrap is the same)
+            np.arccos(cos_in, out=cos_in)
+            cos_in *= plan["mode"][:, None]
+            theta1 += cos_in
         return planar_indices_T(*readonly(pT, plan["kx"], plan["ky"], plan["z0"], F, theta1, plan["kind"], plan["geo"],
                                           plan["rr_v"], plan["sc"], plan["lo"], plan["hi"], plan["tool"], plan["theta"], legs,
                                           SINGULAR_RTOL, bool(full)))

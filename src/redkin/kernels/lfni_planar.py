@@ -47,10 +47,10 @@ def wrap(angle):
 
 
 @njit(inline="always", error_model="numpy")
-def _motion(x, y, mo, reach, o):
-    """planar_motion_T at one pose into o (5,): cos gamma, sin gamma, d gamma / dx, d gamma / dy, status.
-    mo (16,): B_x, B_y, l1, l2, mode, u0_x, u0_y, l1 l1, l2 l2, 2 l1, |u0|^2, RANK_RTOL l1 l2, cos gamma0,
-    sin gamma0, z0, -; reach (c, 9): an R-R-R chain's B, A (platform frame) [m], l1^2, l2^2 [m^2], 2 l1 [m]."""
+def _arm_motion(x, y, mo, o):
+    """planar_motion_T's arm at one pose into o (5,): cos gamma, sin gamma, d gamma / dx, d gamma / dy and the
+    status before the R-R-R chains' reach. mo (16,): B_x, B_y, l1, l2, mode, u0_x, u0_y, l1 l1, l2 l2, 2 l1,
+    |u0|^2, RANK_RTOL l1 l2, cos gamma0, sin gamma0, z0, - (planar._arm_turn_T's order of operations)."""
     st = 0 if math.isfinite(x) and math.isfinite(y) else 3
     cx, cy = x - mo[0], y - mo[1]
     d2 = cx * cx + cy * cy
@@ -64,34 +64,24 @@ def _motion(x, y, mo, reach, o):
     norm = math.sqrt(mo[10] * (dx * dx + dy * dy))
     ct, s_t = (u0x * dx + u0y * dy) / norm, (u0x * dy - u0y * dx) / norm
     cross = dx * ey - dy * ex
-    c, s = ct * mo[12] - s_t * mo[13], s_t * mo[12] + ct * mo[13]
     if st == 0 and not abs(cos_in) <= 1.0:
         st = 5
     if st == 0 and not abs(cross) > mo[11]:
         st = 2
-    for k in range(reach.shape[0]):  # an R-R-R chain's reach (PlanarRRIK.proximal_T's test)
-        A0, A1, A2 = reach[k, 3], reach[k, 4], reach[k, 5]
-        v0 = x + ((c * A0 + -s * A1) + 0.0 * A2) - reach[k, 0]
-        v1 = y + ((s * A0 + c * A1) + 0.0 * A2) - reach[k, 1]
-        d = math.hypot(v0, v1)
-        ci = (reach[k, 6] + d * d - reach[k, 7]) / (reach[k, 8] * d)
-        if st == 0 and not abs(ci) <= 1.0:
-            st = 5
-    o[0], o[1], o[2], o[3], o[4] = c, s, ex / cross, ey / cross, st
+    o[0], o[1], o[2], o[3], o[4] = ct * mo[12] - s_t * mo[13], s_t * mo[12] + ct * mo[13], ex / cross, ey / cross, st
 
 
 @njit(inline="always", error_model="numpy")
-def _frames(x, y, z0, F, p, kx, ky, o):
-    """The motion's frames at pose p from F (5, N) into o (24,): r 0..2, R 3..11, J_r 12..17, J_w 18..23
-    (row-major (3, 3) and (3, 2)); NaN throughout where the motion's status is not 0."""
+def _frames(x, y, z0, c, s, g_x, g_y, st, kx, ky, o):
+    """The motion's frames into o (24,): r 0..2, R 3..11, J_r 12..17, J_w 18..23 (row-major (3, 3) and (3, 2))
+    from cos, sin gamma and d gamma / dp; NaN throughout where the status st is not 0."""
     for k in range(12, 24):
         o[k] = 0.0
-    c, s = F[0, p], F[1, p]
     o[0], o[1], o[2] = x, y, z0
     o[3], o[4], o[5], o[6], o[7], o[8], o[9], o[10], o[11] = c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0
     o[12 + kx], o[14 + ky] = 1.0, 1.0
-    o[22 + kx], o[22 + ky] = F[2, p], F[3, p]
-    if F[4, p] != 0:
+    o[22 + kx], o[22 + ky] = g_x, g_y
+    if st != 0:
         for k in range(24):
             o[k] = np.nan
 
@@ -107,28 +97,46 @@ def _leg_point(o, B, A):
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def planar_inputs_T(pT, kx, ky, mo, reach, kind, geo):
-    """The motion F (5, N) (:func:`_motion`) and each leg's arctan2 arguments c_y, c_x and arccos argument
-    (m, N) (NaN outside [-1, 1]; 1 for an arm, which has none) at poses pT (2, N) [m].
-    geo (m, 4, 3): B, A, (l1^2, l2^2, 2 l1), - per leg."""
+    """The motion F (5, N) (cos gamma, sin gamma, d gamma / dx, d gamma / dy, status) and each leg's arctan2
+    arguments c_y, c_x and arccos argument (m, N) (NaN outside [-1, 1]; 1 for an arm, which has none) at poses
+    pT (2, N) [m]. mo (16,) as :func:`_arm_motion`; reach (c, 10): an R-R-R chain's B, A (platform frame) [m],
+    l1^2, l2^2 [m^2], 2 l1 [m] and the leg it is (-1: none; then its arccos argument is that leg's, the same
+    operations); geo (m, 4, 3): B, A, (l1^2, l2^2, 2 l1), - per leg."""
     N, m = pT.shape[1], kind.shape[0]
     F, cy, cx, cos_in = np.empty((5, N)), np.empty((m, N)), np.empty((m, N)), np.empty((m, N))
     for blk in prange((N + BLOCK - 1) // BLOCK):  # scratch once per block of poses
-        o, f = np.empty(24), np.empty(5)
+        o, f, lc = np.empty(24), np.empty(5), np.empty((m, 3))
         for p in range(blk * BLOCK, min(N, (blk + 1) * BLOCK)):
             x, y = pT[kx, p], pT[ky, p]
-            _motion(x, y, mo, reach, f)
-            for c in range(5):
-                F[c, p] = f[c]
-            _frames(x, y, mo[14], F, p, kx, ky, o)
+            _arm_motion(x, y, mo, f)
+            _frames(x, y, mo[14], f[0], f[1], f[2], f[3], 0, kx, ky, o)  # (the frames before the status)
             for i in range(m):
                 _, _, _, c0, c1, _ = _leg_point(o, geo[i, 0], geo[i, 1])
-                cy[i, p], cx[i, p] = c1, c0
                 ci = 1.0
                 if kind[i] == PLANAR_RR:
                     d = math.hypot(c0, c1)
                     ci = (geo[i, 2, 0] + d * d - geo[i, 2, 1]) / (geo[i, 2, 2] * d)
                     ci = ci if abs(ci) <= 1.0 else np.nan
-                cos_in[i, p] = ci
+                lc[i, 0], lc[i, 1], lc[i, 2] = c1, c0, ci
+            st = f[4]
+            for k in range(reach.shape[0]):  # an R-R-R chain's reach (PlanarRRIK.proximal_T's test)
+                leg = np.int64(reach[k, 9])
+                if leg >= 0:
+                    ci = lc[leg, 2]
+                else:
+                    A0, A1, A2 = reach[k, 3], reach[k, 4], reach[k, 5]
+                    v0 = x + ((f[0] * A0 + -f[1] * A1) + 0.0 * A2) - reach[k, 0]
+                    v1 = y + ((f[1] * A0 + f[0] * A1) + 0.0 * A2) - reach[k, 1]
+                    d = math.hypot(v0, v1)
+                    ci = (reach[k, 6] + d * d - reach[k, 7]) / (reach[k, 8] * d)
+                if st == 0 and not abs(ci) <= 1.0:
+                    st = 5
+            F[0, p], F[1, p], F[2, p], F[3, p], F[4, p] = f[0], f[1], f[2], f[3], st
+            for i in range(m):  # the legs see the motion's NaN frames where it does not close
+                closed = st == 0
+                cy[i, p] = lc[i, 0] if closed else np.nan
+                cx[i, p] = lc[i, 1] if closed else np.nan
+                cos_in[i, p] = lc[i, 2] if closed or kind[i] != PLANAR_RR else np.nan
     return F, cy, cx, cos_in
 
 
@@ -203,7 +211,7 @@ def planar_indices_T(pT, kx, ky, z0, F, theta1, kind, geo, rr_v, sc, lo, hi, too
     for blk in prange((N + BLOCK - 1) // BLOCK):  # scratch once per block of poses
         o, row, Jb, Jt, e = np.empty(24), np.empty(2), np.empty((m, 2)), np.empty((3, 2)), np.empty(3)
         for p in range(blk * BLOCK, min(N, (blk + 1) * BLOCK)):
-            _frames(pT[kx, p], pT[ky, p], z0, F, p, kx, ky, o)
+            _frames(pT[kx, p], pT[ky, p], z0, F[0, p], F[1, p], F[2, p], F[3, p], F[4, p], kx, ky, o)
             bits = 8 if F[4, p] != 0 else 0
             for i in range(m):
                 if kind[i] == ARM:
