@@ -127,7 +127,7 @@ def planar_operations(model) -> dict | None:
     if plan is None:
         return None
     ops = dict.fromkeys(CYCLES, 0.0)
-    reach = plan["reach"].shape[0]
+    reach = int(np.sum(plan["reach"][:, 9] < 0))  # an R-R-R chain that is no leg: its reach test of its own
     ops["sqrt"] += 3  # the arm's |c|, sin_in, the distal vector's norm
     ops["div"] += 8
     ops["hypot"] += reach
