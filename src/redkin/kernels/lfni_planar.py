@@ -47,31 +47,6 @@ def wrap(angle):
 
 
 @njit(inline="always", error_model="numpy")
-def _arm_motion(x, y, mo, o):
-    """planar_motion_T's arm at one pose into o (5,): cos gamma, sin gamma, d gamma / dx, d gamma / dy and the
-    status before the R-R-R chains' reach. mo (16,): B_x, B_y, l1, l2, mode, u0_x, u0_y, l1 l1, l2 l2, 2 l1,
-    |u0|^2, RANK_RTOL l1 l2, cos gamma0, sin gamma0, z0, - (planar._arm_turn_T's order of operations)."""
-    st = 0 if math.isfinite(x) and math.isfinite(y) else 3
-    cx, cy = x - mo[0], y - mo[1]
-    d2 = cx * cx + cy * cy
-    dist = math.sqrt(d2)
-    l1, mode, u0x, u0y = mo[2], mo[4], mo[5], mo[6]
-    cos_in = (mo[7] + d2 - mo[8]) / (mo[9] * dist)
-    sin_in = mode * math.sqrt(1.0 - cos_in * cos_in)
-    ux, uy = cx / dist, cy / dist
-    ex, ey = l1 * (cos_in * ux - sin_in * uy), l1 * (cos_in * uy + sin_in * ux)
-    dx, dy = cx - ex, cy - ey
-    norm = math.sqrt(mo[10] * (dx * dx + dy * dy))
-    ct, s_t = (u0x * dx + u0y * dy) / norm, (u0x * dy - u0y * dx) / norm
-    cross = dx * ey - dy * ex
-    if st == 0 and not abs(cos_in) <= 1.0:
-        st = 5
-    if st == 0 and not abs(cross) > mo[11]:
-        st = 2
-    o[0], o[1], o[2], o[3], o[4] = ct * mo[12] - s_t * mo[13], s_t * mo[12] + ct * mo[13], ex / cross, ey / cross, st
-
-
-@njit(inline="always", error_model="numpy")
 def _frames(x, y, z0, c, s, g_x, g_y, st, kx, ky, o):
     """The motion's frames into o (24,): r 0..2, R 3..11, J_r 12..17, J_w 18..23 (row-major (3, 3) and (3, 2))
     from cos, sin gamma and d gamma / dp; NaN throughout where the status st is not 0."""
@@ -99,17 +74,38 @@ def _leg_point(o, B, A):
 def planar_inputs_T(pT, kx, ky, mo, reach, kind, geo):
     """The motion F (5, N) (cos gamma, sin gamma, d gamma / dx, d gamma / dy, status) and each leg's arctan2
     arguments c_y, c_x and arccos argument (m, N) (NaN outside [-1, 1]; 1 for an arm, which has none) at poses
-    pT (2, N) [m]. mo (16,) as :func:`_arm_motion`; reach (c, 10): an R-R-R chain's B, A (platform frame) [m],
+    pT (2, N) [m]. mo (16,): B_x, B_y, l1, l2, mode, u0_x, u0_y, l1 l1, l2 l2, 2 l1, |u0|^2, RANK_RTOL l1 l2,
+    cos gamma0, sin gamma0, z0, - of the arm (planar._arm_turn_T); reach (c, 10): an R-R-R chain's B, A (platform frame) [m],
     l1^2, l2^2 [m^2], 2 l1 [m] and the leg it is (-1: none; then its arccos argument is that leg's, the same
     operations); geo (m, 4, 3): B, A, (l1^2, l2^2, 2 l1), - per leg."""
     N, m = pT.shape[1], kind.shape[0]
     F, cy, cx, cos_in = np.empty((5, N)), np.empty((m, N)), np.empty((m, N)), np.empty((m, N))
+    bx, by, l1, mode, u0x, u0y, l1l1, l2l2, two_l1, u0n, rank_l1l2, cg, sg = (
+        mo[0], mo[1], mo[2], mo[4], mo[5], mo[6], mo[7], mo[8], mo[9], mo[10], mo[11], mo[12], mo[13])
     for blk in prange((N + BLOCK - 1) // BLOCK):  # scratch once per block of poses
-        o, f, lc = np.empty(24), np.empty(5), np.empty((m, 3))
-        for p in range(blk * BLOCK, min(N, (blk + 1) * BLOCK)):
+        o, lc = np.empty(24), np.empty((m, 3))
+        p0, p1 = blk * BLOCK, min(N, (blk + 1) * BLOCK)
+        for p in range(p0, p1):  # the arm (planar._arm_turn_T, its order of operations): no libm call, SIMD
             x, y = pT[kx, p], pT[ky, p]
-            _arm_motion(x, y, mo, f)
-            _frames(x, y, mo[14], f[0], f[1], f[2], f[3], 0, kx, ky, o)  # (the frames before the status)
+            cx_, cy_ = x - bx, y - by
+            d2 = cx_ * cx_ + cy_ * cy_
+            dist = math.sqrt(d2)
+            ci = (l1l1 + d2 - l2l2) / (two_l1 * dist)
+            sin_in = mode * math.sqrt(1.0 - ci * ci)
+            ux, uy = cx_ / dist, cy_ / dist
+            ex, ey = l1 * (ci * ux - sin_in * uy), l1 * (ci * uy + sin_in * ux)
+            dx, dy = cx_ - ex, cy_ - ey
+            norm = math.sqrt(u0n * (dx * dx + dy * dy))
+            ct, s_t = (u0x * dx + u0y * dy) / norm, (u0x * dy - u0y * dx) / norm
+            cross = dx * ey - dy * ex
+            st = 0.0 if math.isfinite(x) & math.isfinite(y) else 3.0
+            st = 5.0 if (st == 0.0) & ~(abs(ci) <= 1.0) else st
+            st = 2.0 if (st == 0.0) & ~(abs(cross) > rank_l1l2) else st
+            F[0, p], F[1, p], F[2, p], F[3, p], F[4, p] = ct * cg - s_t * sg, s_t * cg + ct * sg, ex / cross, ey / cross, st
+        for p in range(p0, p1):  # the legs' arguments and the R-R-R chains' reach, pose by pose (hypot)
+            x, y = pT[kx, p], pT[ky, p]
+            f0, f1 = F[0, p], F[1, p]
+            _frames(x, y, mo[14], f0, f1, F[2, p], F[3, p], 0, kx, ky, o)  # (the frames before the status)
             for i in range(m):
                 _, _, _, c0, c1, _ = _leg_point(o, geo[i, 0], geo[i, 1])
                 ci = 1.0
@@ -118,20 +114,20 @@ def planar_inputs_T(pT, kx, ky, mo, reach, kind, geo):
                     ci = (geo[i, 2, 0] + d * d - geo[i, 2, 1]) / (geo[i, 2, 2] * d)
                     ci = ci if abs(ci) <= 1.0 else np.nan
                 lc[i, 0], lc[i, 1], lc[i, 2] = c1, c0, ci
-            st = f[4]
+            st = F[4, p]
             for k in range(reach.shape[0]):  # an R-R-R chain's reach (PlanarRRIK.proximal_T's test)
                 leg = np.int64(reach[k, 9])
                 if leg >= 0:
                     ci = lc[leg, 2]
                 else:
                     A0, A1, A2 = reach[k, 3], reach[k, 4], reach[k, 5]
-                    v0 = x + ((f[0] * A0 + -f[1] * A1) + 0.0 * A2) - reach[k, 0]
-                    v1 = y + ((f[1] * A0 + f[0] * A1) + 0.0 * A2) - reach[k, 1]
+                    v0 = x + ((f0 * A0 + -f1 * A1) + 0.0 * A2) - reach[k, 0]
+                    v1 = y + ((f1 * A0 + f0 * A1) + 0.0 * A2) - reach[k, 1]
                     d = math.hypot(v0, v1)
                     ci = (reach[k, 6] + d * d - reach[k, 7]) / (reach[k, 8] * d)
                 if st == 0 and not abs(ci) <= 1.0:
-                    st = 5
-            F[0, p], F[1, p], F[2, p], F[3, p], F[4, p] = f[0], f[1], f[2], f[3], st
+                    st = 5.0
+            F[4, p] = st
             for i in range(m):  # the legs see the motion's NaN frames where it does not close
                 closed = st == 0
                 cy[i, p] = lc[i, 0] if closed else np.nan
@@ -194,6 +190,82 @@ def _planar_rr_row(o, B, A, v, sc, theta1, row):
     return (sc[1] + th if closed else np.nan), closed
 
 
+@njit(cache=True, error_model="numpy")
+def _planar_block(blk, N, pT, kx, ky, z0, F, theta1, kind, geo, rr_v, sc, lo, hi, tool, theta, legs, rtol, full,
+                  E, E_dir, lfni, argmin, code):
+    """Block blk (BLOCK poses) of :func:`planar_indices_T`, stage by stage: the frames, legs and J_t pose by pose,
+    then each counterpart as a straight-line loop over the block (SIMD), the scratch allocated once here:
+    o (24,), row (2,), Jb (m, 2, BLOCK), Jt (6, BLOCK) row-major (3, 2), bits, arg (BLOCK,) int64, best (BLOCK,),
+    allinf (BLOCK,) bool, Eb (s, BLOCK), Ed (s, 3, BLOCK)."""
+    m, s = kind.shape[0], legs.shape[0]
+    o, row, Jb, Jt = np.empty(24), np.empty(2), np.empty((m, 2, BLOCK)), np.empty((6, BLOCK))
+    bits, arg, best, allinf = np.empty(BLOCK, np.int64), np.empty(BLOCK, np.int64), np.empty(BLOCK), np.empty(BLOCK, np.bool_)
+    Eb, Ed = np.empty((s, BLOCK)), np.empty((s, 3, BLOCK))
+    p0 = blk * BLOCK
+    nb = min(N, p0 + BLOCK) - p0
+    for j in range(nb):
+        p = p0 + j
+        _frames(pT[kx, p], pT[ky, p], z0, F[0, p], F[1, p], F[2, p], F[3, p], F[4, p], kx, ky, o)
+        b_ = 8 if F[4, p] != 0 else 0
+        for i in range(m):
+            if kind[i] == ARM:
+                value, closed = _arm_row(o, geo[i, 0], geo[i, 1], sc[i], theta1[i, p], row)
+            else:
+                value, closed = _planar_rr_row(o, geo[i, 0], geo[i, 1], rr_v[i], sc[i], theta1[i, p], row)
+            if not closed:
+                b_ |= 8
+            if math.isfinite(value) and not (value >= lo[i] and value <= hi[i]):
+                b_ |= 1
+            Jb[i, 0, j], Jb[i, 1, j] = row[0], row[1]
+        bits[j] = b_
+        t0 = (tool[0] * o[3] + tool[1] * o[4]) + tool[2] * o[5]  # t = R tool (a dgemv: the plain sum)
+        t1 = (tool[0] * o[6] + tool[1] * o[7]) + tool[2] * o[8]
+        t2 = (tool[0] * o[9] + tool[1] * o[10]) + tool[2] * o[11]
+        for c in range(2):  # J_t = J_r + J_w x t (Eq. 16)
+            wx, wy, wz = o[18 + c], o[20 + c], o[22 + c]
+            Jt[c, j] = o[12 + c] + (wy * t2 - wz * t1)
+            Jt[2 + c, j] = o[14 + c] + (wz * t0 - wx * t2)
+            Jt[4 + c, j] = o[16 + c] + (wx * t1 - wy * t0)
+        best[j], arg[j], allinf[j] = INF, 0, True
+    for u in range(s):  # indices.tcp_error_gains_T: the 2 x 2 adjugate over det, then _finish; vectorised
+        i, k = legs[u, 0], legs[u, 1]
+        w0, w1 = theta[i], theta[k]
+        for j in range(nb):
+            a, b, c, d = Jb[i, 0, j], Jb[i, 1, j], Jb[k, 0, j], Jb[k, 1, j]
+            hadamard = math.sqrt(a * a + b * b) * math.sqrt(c * c + d * d)
+            det = a * d - b * c
+            ok = abs(det) > rtol * hadamard
+            inv00, inv01, inv10, inv11 = d / det, -b / det, -c / det, a / det
+            g0, g1 = (Jt[0, j] * inv00 + Jt[1, j] * inv10) * w0, (Jt[0, j] * inv01 + Jt[1, j] * inv11) * w1
+            e0 = g0 * g0 + g1 * g1
+            g0, g1 = (Jt[2, j] * inv00 + Jt[3, j] * inv10) * w0, (Jt[2, j] * inv01 + Jt[3, j] * inv11) * w1
+            e1 = g0 * g0 + g1 * g1
+            g0, g1 = (Jt[4, j] * inv00 + Jt[5, j] * inv10) * w0, (Jt[4, j] * inv01 + Jt[5, j] * inv11) * w1
+            e2 = g0 * g0 + g1 * g1
+            Eu = math.sqrt(e0 + e1 + e2) * 1.0  # _finish: times 1 / |scale|, scale 1
+            Eu = Eu if ok else INF
+            if full:
+                Eb[u, j] = Eu
+                Ed[u, 0, j] = math.sqrt(e0) * 1.0 if ok else INF
+                Ed[u, 1, j] = math.sqrt(e1) * 1.0 if ok else INF
+                Ed[u, 2, j] = math.sqrt(e2) * 1.0 if ok else INF
+            better = ok & (Eu < best[j])  # indices.min_and_argmin: the first minimiser
+            best[j] = Eu if better else best[j]
+            arg[j] = u if better else arg[j]
+            allinf[j] = allinf[j] & ~(ok & (Eu != INF))  # isinf(E).all(): a NaN is not +inf
+    if full:  # pose-first, as LocalIndices holds them
+        for j in range(nb):
+            for u in range(s):
+                E[p0 + j, u] = Eb[u, j]
+                E_dir[p0 + j, u, 0], E_dir[p0 + j, u, 1], E_dir[p0 + j, u, 2] = Ed[u, 0, j], Ed[u, 1, j], Ed[u, 2, j]
+    for j in range(nb):
+        b_ = bits[j] | (2 if allinf[j] else 0)
+        code[p0 + j] = b_
+        bad = (b_ != 0) | ~(best[j] < INF)
+        lfni[p0 + j] = INF if bad else best[j]
+        argmin[p0 + j] = -1 if bad else arg[j]
+
+
 @njit(cache=True, parallel=True, error_model="numpy")
 def planar_indices_T(pT, kx, ky, z0, F, theta1, kind, geo, rr_v, sc, lo, hi, tool, theta, legs, rtol, full):
     """E (N, s), EX/EY/EZ (N, s, 3), LFNI (N,), argmin (N,) and reason bits (N,) int8 of a planar x-y machine
@@ -204,58 +276,11 @@ def planar_indices_T(pT, kx, ky, z0, F, theta1, kind, geo, rr_v, sc, lo, hi, too
     E0 - B, z x (E0 - B), z; sc (m, 5): an arm's l1, home value, reference angle, tol; an R-R-R leg's as
     :func:`_planar_rr_row`; lo, hi (m,) strokes [rad]; tool (3,) [m]; theta (m,) the weights; legs (s, 2)
     the counterparts; rtol the singularity tolerance; full False: E, E_dir not written (one row)."""
-    N, m, s = pT.shape[1], kind.shape[0], legs.shape[0]
+    N, s = pT.shape[1], legs.shape[0]
     E = np.empty((N if full else 1, s))
     E_dir = np.empty((N if full else 1, s, 3))
     lfni, argmin, code = np.empty(N), np.empty(N, np.int64), np.empty(N, np.int8)
-    for blk in prange((N + BLOCK - 1) // BLOCK):  # scratch once per block of poses
-        o, row, Jb, Jt, e = np.empty(24), np.empty(2), np.empty((m, 2)), np.empty((3, 2)), np.empty(3)
-        for p in range(blk * BLOCK, min(N, (blk + 1) * BLOCK)):
-            _frames(pT[kx, p], pT[ky, p], z0, F[0, p], F[1, p], F[2, p], F[3, p], F[4, p], kx, ky, o)
-            bits = 8 if F[4, p] != 0 else 0
-            for i in range(m):
-                if kind[i] == ARM:
-                    value, closed = _arm_row(o, geo[i, 0], geo[i, 1], sc[i], theta1[i, p], row)
-                else:
-                    value, closed = _planar_rr_row(o, geo[i, 0], geo[i, 1], rr_v[i], sc[i], theta1[i, p], row)
-                if not closed:
-                    bits |= 8
-                if math.isfinite(value) and not (value >= lo[i] and value <= hi[i]):
-                    bits |= 1
-                Jb[i, 0], Jb[i, 1] = row[0], row[1]
-            t0 = (tool[0] * o[3] + tool[1] * o[4]) + tool[2] * o[5]  # t = R tool (a dgemv: the plain sum)
-            t1 = (tool[0] * o[6] + tool[1] * o[7]) + tool[2] * o[8]
-            t2 = (tool[0] * o[9] + tool[1] * o[10]) + tool[2] * o[11]
-            for j in range(2):  # J_t = J_r + J_w x t (Eq. 16)
-                wx, wy, wz = o[18 + j], o[20 + j], o[22 + j]
-                Jt[0, j] = o[12 + j] + (wy * t2 - wz * t1)
-                Jt[1, j] = o[14 + j] + (wz * t0 - wx * t2)
-                Jt[2, j] = o[16 + j] + (wx * t1 - wy * t0)
-            best, arg, allinf = INF, 0, True
-            for u in range(s):  # indices.tcp_error_gains_T: the 2 x 2 adjugate over det, then _finish
-                i, k = legs[u, 0], legs[u, 1]
-                a, b, c, d = Jb[i, 0], Jb[i, 1], Jb[k, 0], Jb[k, 1]
-                hadamard = math.sqrt(a * a + b * b) * math.sqrt(c * c + d * d)
-                det = a * d - b * c
-                Eu, e0, e1, e2 = INF, INF, INF, INF
-                if abs(det) > rtol * hadamard:
-                    inv00, inv01, inv10, inv11 = d / det, -b / det, -c / det, a / det
-                    w0, w1 = theta[i], theta[k]
-                    for r in range(3):
-                        g0 = (Jt[r, 0] * inv00 + Jt[r, 1] * inv10) * w0
-                        g1 = (Jt[r, 0] * inv01 + Jt[r, 1] * inv11) * w1
-                        e[r] = g0 * g0 + g1 * g1
-                    Eu = math.sqrt(e[0] + e[1] + e[2]) * 1.0  # _finish: times 1 / |scale|, scale 1
-                    e0, e1, e2 = math.sqrt(e[0]) * 1.0, math.sqrt(e[1]) * 1.0, math.sqrt(e[2]) * 1.0
-                if full:
-                    E[p, u] = Eu
-                    E_dir[p, u, 0], E_dir[p, u, 1], E_dir[p, u, 2] = e0, e1, e2
-                if Eu < best:  # indices.min_and_argmin: the first minimiser
-                    best, arg = Eu, u
-                allinf = allinf and Eu == INF
-            b_ = bits | (2 if allinf else 0)
-            code[p] = b_
-            bad = b_ != 0 or not best < INF
-            lfni[p] = INF if bad else best
-            argmin[p] = -1 if bad else arg
+    for blk in prange((N + BLOCK - 1) // BLOCK):
+        _planar_block(blk, N, pT, kx, ky, z0, F, theta1, kind, geo, rr_v, sc, lo, hi, tool, theta, legs, rtol, full,
+                      E, E_dir, lfni, argmin, code)
     return E, E_dir, lfni, argmin, code
