@@ -105,15 +105,16 @@ def test_value_only_lfni_bit_for_bit(name, rng, monkeypatch):
 
 
 def test_weights_subsets_and_threads(rng):
-    """Non-unit actuator weights, a caller's counterparts, and one thread against two above the parallel
-    threshold, on the x-y kernel."""
+    """Non-unit actuator weights, a caller's counterparts (a pair and its reverse: equal E bit for bit, a tie
+    that the first minimiser breaks), and one thread against two above the parallel threshold, on the x-y kernel."""
     model = redkin.load_model("xy-3RR")
     weighted = dataclasses.replace(model, theta=np.array([1.0, 2.0, 0.5]))
     P = hard_poses(model, rng, 300)
-    for m, kw in ((weighted, {}), (model, {"subsets": [(2, 0), (1, 2)]})):
+    for m, kw in ((weighted, {}), (model, {"subsets": [(2, 0), (1, 2)]}), (model, {"subsets": [(1, 2), (2, 1), (0, 1)]})):
         ref, got = both(m, P, **kw)
         for field in FIELDS:
             assert equal(getattr(ref, field), getattr(got, field)), field
+    assert equal(ref.E[:, 0], ref.E[:, 1]) and (ref.argmin == 0).any() and not (ref.argmin == 1).any()
     P = hard_poses(model, rng, 70000)
     set_backend("numba")
     out = []
