@@ -20,6 +20,7 @@ import pytest
 import redkin.core.linalg as linalg
 import redkin.kernels.motion as km
 import redkin.kernels.small3 as small3
+from redkin.kernels.backend import readonly
 from conftest import on_backend
 from redkin.analysis import forward
 from redkin.analysis.forward import CONVERGED, DIVERGED, MAX_ITERATIONS, NON_FINITE, SINGULAR, UNREACHABLE
@@ -231,8 +232,9 @@ def test_motion_newton_keeps_a_pose_with_max_abs_y_exactly_y_max(independent):
     y_max = np.abs(ref).max()
     assert y_max > 0
     for bound, left in ((y_max, False), (np.nextafter(y_max, 0.0), True)):
-        out = km.rail_link_motion(pT, np.array(mo.index_independent, np.int64), np.array(mo.index_dependent, np.int64), ref,
-                                  st.base, st.hinge, st.platform, st.rail, st.length, tb, 1e-13, 12, 1e-14, bound, 1e-10)
+        out = km.rail_link_motion(*readonly(pT, np.array(mo.index_independent, np.int64), np.array(mo.index_dependent, np.int64),
+                                            ref, st.base, st.hinge, st.platform, st.rail, st.length, tb),
+                                  1e-13, 12, 1e-14, bound, 1e-10)  # readonly: the drivers' signature, compiled once
         assert out[-1].tolist() == [left] * 3
         if not left:
             assert out[5].tolist() == [CONVERGED] * 3 and out[6].tolist() == [0] * 3
@@ -300,7 +302,8 @@ def test_slider_closes_only_in_its_hinge_plane_and_is_non_finite_on_non_finite_f
     J_r = np.repeat(np.eye(3)[:, :, None], N, axis=2)
     J_w = np.random.default_rng(23).normal(size=(3, 3, N))
     for mode in (-1.0, 1.0):
-        value, row, status = km.rail_link_actuation(r, R, J_r, J_w, B, e, t, A, L, L * L, mode, home0, slider0, tol, RANK_RTOL)
+        value, row, status = km.rail_link_actuation(*readonly(r, R, J_r, J_w, B, e, t, A), L, L * L, mode, home0, slider0, tol,
+                                                    RANK_RTOL)
         assert status.tolist() == [0, 0, 0, 5, 5, 0, 3, 3, 5]
         ok = status == 0
         with np.errstate(invalid="ignore"):
@@ -316,7 +319,7 @@ def test_slider_closes_only_in_its_hinge_plane_and_is_non_finite_on_non_finite_f
         for k in range(N):
             o = np.concatenate((np.zeros(6), r[:, k], R[..., k].ravel(), J_r[..., k].ravel(), J_w[..., k].ravel()))
             row_k = np.empty(3)
-            value_k, status_k = km.rail_link_actuation_pose(o, geo, sc, tol, RANK_RTOL, row_k)
+            value_k, status_k = km.rail_link_actuation_pose(o, *readonly(geo, sc), tol, RANK_RTOL, row_k)
             assert status_k == status[k]
             np.testing.assert_array_equal([value_k, *row_k], [value[k], *row[:, k]])
 

@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 import redkin.kernels.motion as km
+from redkin.kernels.backend import readonly
 from conftest import on_backend
 from redkin.chains.closed_forms import distance_leg, rail_link_leg
 from redkin.chains.motion import DerivedMotion, XYZRxRyRz, actuation_T
@@ -232,7 +233,7 @@ def test_slider_on_a_tilted_rail_is_singular_where_the_link_is_normal_to_it():
     N = r.shape[1]
     R = np.repeat(np.eye(3)[:, :, None], N, axis=2)
     J_r, J_w = R.copy(), np.zeros((3, 3, N))
-    value, row, status = km.rail_link_actuation(r, R, J_r, J_w, B, e, t, A, L, L * L, mode, 0.0, 0.0, 1e-12, RANK_RTOL)
+    value, row, status = km.rail_link_actuation(*readonly(r, R, J_r, J_w, B, e, t, A), L, L * L, mode, 0.0, 0.0, 1e-12, RANK_RTOL)
     # independently: rho2 = L^2 - |u|^2 from the frames as given; closed where rho2 >= 0
     cc = r + A[:, None] - B[:, None]
     h = e[0] * cc[0] + e[1] * cc[1] + e[2] * cc[2]

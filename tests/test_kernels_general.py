@@ -17,6 +17,7 @@ import redkin
 from redkin.analysis import general_indices, indices, kinematics
 from redkin.core.linalg import SINGULAR_RTOL
 from redkin.kernels import set_backend, set_threads
+from redkin.kernels.backend import readonly
 from redkin.kernels.tables import kernel_tables
 
 pytest.importorskip("numba")
@@ -56,8 +57,7 @@ def kernel(J_b, J_t, theta, subsets, known=None):
     N, s = J_b.shape[2], len(subsets)
     out = (np.empty((N, s)), np.empty((N, s, 3)), np.empty(N), np.empty(N, np.intp), np.empty(N, np.int8))
     known = np.zeros(N, np.int8) if known is None else known
-    counterpart_indices_T(np.ascontiguousarray(J_b), np.ascontiguousarray(J_t), *kernel_tables(theta, subsets),
-                          SINGULAR_RTOL, known, *out)
+    counterpart_indices_T(*readonly(J_b, J_t, *kernel_tables(theta, subsets), SINGULAR_RTOL, known), *out)  # the drivers' signature
     return out
 
 
@@ -104,7 +104,7 @@ def test_elimination_bit_for_bit(name, rng):
     known = np.zeros(J_b.shape[2], np.int8)
     known[5] = 1
     E, E_dir, lfni, argmin, code = kernel(J_b, J_t, theta, subsets, known)
-    E0, D0 = K.counterpart_errors_T(np.ascontiguousarray(J_b), J_t, *kernel_tables(theta, subsets), SINGULAR_RTOL)
+    E0, D0 = K.counterpart_errors_T(*readonly(J_b, J_t, *kernel_tables(theta, subsets), SINGULAR_RTOL))
     E1, D1 = general_indices.counterpart_errors_gj_T(J_b, J_t, theta, subsets)
     assert equal(E, E0.T) and equal(E_dir, np.moveaxis(D0, -1, 0)) and equal(E, E1.T) and equal(E_dir, np.moveaxis(D1, -1, 0))
     ref = indices.indices_from_T(subsets, E1, D1, (J_b.shape[2],), known | np.where(np.isinf(E1).all(axis=0), 2, 0))
@@ -122,7 +122,7 @@ def test_elimination_any_n(n, rng):
     subsets = indices.counterpart_subsets(n + 2, n)
     theta = np.linspace(0.5, 2.0, n + 2)
     E, E_dir = kernel(J_b, J_t, theta, subsets)[:2]
-    E0, D0 = K.counterpart_errors_T(np.ascontiguousarray(J_b), J_t, *kernel_tables(theta, subsets), SINGULAR_RTOL)
+    E0, D0 = K.counterpart_errors_T(*readonly(J_b, J_t, *kernel_tables(theta, subsets), SINGULAR_RTOL))
     E1, D1 = general_indices.counterpart_errors_gj_T(J_b, J_t, theta, subsets)
     assert equal(E, E0.T) and equal(E_dir, np.moveaxis(D0, -1, 0)) and equal(E, E1.T) and equal(E_dir, np.moveaxis(D1, -1, 0))
     assert np.isinf(E[4]).all() and np.isfinite(E[50:]).all()
@@ -169,7 +169,7 @@ def test_distance_legs_bit_for_bit(rng):
     r[:, 1] = np.nan
     q0, w0 = kinematics.legs_T(r, a, B)
     J0 = kinematics.inverse_jacobian_T(w0, a, J_r, J_w)
-    q1, w1, J1 = distance_legs_T(r, a, B, np.ascontiguousarray(J_r), np.ascontiguousarray(J_w))
+    q1, w1, J1 = distance_legs_T(*readonly(r, a, B, J_r, J_w))  # the driver's signature (r may come F-ordered)
     assert q0[2, 0] == 0.0 and np.isnan(w1[2, :, 0]).all() and np.isnan(q1[:, 1]).all()
     assert equal(q0, q1) and equal(w0, w1) and equal(J0, J1)
 
@@ -187,3 +187,31 @@ def test_platform_without_constraining_legs(rng):
     assert np.array_equal(sol.status == 0, ok) and sol.status[3] != 0 and (sol.iterations == 0).all()
     assert np.array_equal(sol.r[ok], r[ok]) and np.array_equal(sol.R[ok], R[ok])
     assert np.array_equal(sol.J_r[ok], J_r6[ok]) and np.array_equal(sol.J_w[ok], J_w6[ok])
+
+
+def test_the_call_boundary_compiles_a_kernel_once_for_every_layout(rng):
+    """kernels.backend.readonly (the drivers' call boundary): writable, F-ordered and strided inputs become
+    read-only C arrays of the same values (a copy only where strided), a broadcast one stays a view (no
+    copy of a zero stride), the caller's array keeps its flags; a kernel called through it with each
+    form compiles one signature (numba types layout and writability apart)."""
+    from redkin.kernels.lfni_general import distance_legs_T
+
+    base = rng.normal(size=(3, 6, 40))
+    forms = {"C": base.copy(), "F": np.asfortranarray(base), "strided": rng.normal(size=(3, 6, 80))[..., ::2],
+             "broadcast": np.broadcast_to(base[..., :1], base.shape)}
+    for name, a in forms.items():
+        (v,) = readonly(a)
+        assert not v.flags.writeable and equal(v, a), name
+        assert v.flags.c_contiguous == (name != "broadcast") and np.shares_memory(v, a) == (name in ("C", "broadcast")), name
+    assert forms["C"].flags.writeable and forms["F"].flags.writeable
+    N = 40
+    r, a, B = rng.normal(size=(3, N)), rng.normal(size=(6, 3, N)), rng.normal(size=(6, 3))
+    J_r, J_w = rng.normal(size=(2, 3, 6, N))
+    before = len(distance_legs_T.signatures)
+    want = distance_legs_T(*readonly(r, a, B, J_r, J_w))
+    once = len(distance_legs_T.signatures)
+    strided = lambda x: np.repeat(x, 2, axis=-1)[..., ::2]  # noqa: E731  the same values, every other element
+    for args in ((np.asfortranarray(r), a, B, J_r, J_w), (strided(r), strided(a), B.T.copy().T, np.asfortranarray(J_r), strided(J_w))):
+        got = distance_legs_T(*readonly(*args))
+        assert all(equal(x, y) for x, y in zip(want, got))
+    assert once - before <= 1 and len(distance_legs_T.signatures) == once

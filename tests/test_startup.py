@@ -132,6 +132,19 @@ def test_a_model_with_n_6_answers_one_pose_without_numba():
     assert reference["text"] == kernels["text"] and "E(S)" in reference["text"]
 
 
+@pytest.mark.parametrize("name", ["3-PRS-UPS", "A"])
+def test_a_first_gfni_of_a_small_grid_imports_no_numba_and_prints_what_the_kernels_print(name):
+    """`redkin gfni` of a model with n <= 3 on its own grid (1215 / 1331 poses): the LFNI, the determinant
+    signs of the crossing check and the window maxima equal the kernels' bit for bit, so the first run
+    takes the reference (a cold 3-PRS-UPS compiled ~10 s for it) and its JSON is the kernels' byte for byte."""
+    code = ("import contextlib, io, json, sys\n{pre}from redkin.cli import main\nout = io.StringIO()\n"
+            f"with contextlib.redirect_stdout(out):\n    assert main(['gfni', {name!r}, '--json']) == 0\n"
+            "print(json.dumps({{'numba': 'numba' in sys.modules, 'text': out.getvalue()}}))")
+    reference, kernels = run(code.format(pre="")), run(code.format(pre="import numba\n"))
+    assert not reference["numba"] and kernels["numba"]
+    assert reference["text"] == kernels["text"] and json.loads(reference["text"])["gfni"] > 0
+
+
 def test_a_large_call_loads_the_kernels_and_the_budget_ends_the_reference_path():
     loaded = run("import numpy as np\nfrom redkin import load_model\nfrom redkin.analysis.indices import local_indices\n"
                  "from redkin.kernels import backend\nB = load_model('B')\n"

@@ -31,7 +31,7 @@ from .. import validate
 from ..core.linalg import SINGULAR_RTOL, determinant_or_singular_T
 from ..errors import InputError
 from ..kernels import crossing as K
-from ..kernels.backend import compiled
+from ..kernels.backend import compiled, compiled_for
 from ..model import Manipulator
 from .indices import counterpart_subsets, fused_frames
 from .kinematics import inverse_jacobian_T, kinematic_state_T, legs_T, platform_points_in_base_T
@@ -61,7 +61,8 @@ def inverse_jacobian_only_T(model: Manipulator, pT: np.ndarray, A=None, B=None) 
 
 def jacobian_signs_T(J_b: np.ndarray, subsets) -> np.ndarray:
     """Signs (s, N) int8 of det J_be(S) from J_b (m, n, N): the compiled kernel or the reference."""
-    if compiled():
+    n, N = J_b.shape[1:]  # n <= 3: the same cofactor expansion and bound (bit for bit), so a small batch may take the reference
+    if compiled_for(N) if n <= 3 else compiled():
         from ..kernels.crossing_compiled import counterpart_signs_T
         from ..kernels.backend import apply_threads, readonly
 

@@ -153,7 +153,8 @@ def _forward(model, q, legs, start, tol, max_iter, fit: bool) -> FKSolution:
         ) from None
     plan = compiled_fk_plan(model, legs)
     if plan is not None:  # pose-first straight into the kernel (no transposed copies of the batch)
-        P = np.array(start.reshape(-1, n), dtype=float)  # (N, n), C order, overwritten with the solutions
+        # (N, n), C order (an F-ordered start would compile the kernel again), overwritten with the solutions
+        P = np.array(start.reshape(-1, n), dtype=float, order="C")
         status, iterations, residual = _newton_distance_compiled(model, np.ascontiguousarray(q.reshape(-1, k), dtype=float), legs, P,
                                                                  tol, max_iter, fit, plan)
         pose = P.reshape(batch + (n,))

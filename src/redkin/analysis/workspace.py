@@ -26,7 +26,7 @@ from .crossing import CrossingMap, crossing_map, determinant_signs_T, grid_signs
 from ..errors import InputError, ResourceLimitError, require_memory
 from .indices import LocalIndices, checked_subsets, counterpart_errors_T, counterpart_subsets, indices_from_T
 from .kinematics import closure_failed_T, kinematic_state_T, reachability_T
-from ..kernels.backend import compiled
+from ..kernels.backend import compiled, compiled_for
 from ..kernels.tables import kernel_tables
 from ..model import Manipulator, WorkspaceSettings
 
@@ -411,11 +411,13 @@ def worst_best(values: np.ndarray, grid: PoseGrid, window_samples, straddle=None
         raise InputError(f"values: expected the grid's shape {grid.shape}, got {values.shape}")
     if w.shape != (grid.n,) or (w < 1).any() or (w > np.array(grid.shape)).any():
         raise InputError(f"window samples: expected {grid.n} counts from 1 to the grid shape {grid.shape}, got {w.tolist()}")
-    if grid.n == 3 and compiled() and values.size <= SMALL_MAP:  # one call costs less than three
+    # the maxima are exact (the same values on either path), so a small map may take the reference
+    fast = compiled_for(values.size)
+    if grid.n == 3 and fast and values.size <= SMALL_MAP:  # one call costs less than three
         from ..kernels.gfni_compiled import window_max_3d
 
         W = window_max_3d(np.ascontiguousarray(values), int(w[0]), int(w[1]), int(w[2]))
-    elif compiled():  # van Herk per axis (NaN as +inf; maxima exact: the same values)
+    elif fast:  # van Herk per axis (NaN as +inf; maxima exact: the same values)
         from ..kernels.gfni_compiled import sliding_max
 
         W = sliding_max(values, w)
@@ -467,6 +469,14 @@ STREAM_CHUNK = 1 << 16
 KEEP_WINDOWS_MAX = 1 << 22
 
 
+def _compiled_values(model: Manipulator, poses: int) -> bool:
+    """Whether the value-only LFNI of ``poses`` poses runs compiled: n <= 3 repeats the reference bit
+    for bit (tested), so a small grid may take it while numba is not loaded (a first ``redkin gfni``
+    of a chain model compiled ~10 s for 1331 poses the reference evaluates in 0.1 s); n >= 4 is
+    equal to 1e-12 only, so always the backend's."""
+    return compiled_for(poses) if model.n <= 3 else compiled()
+
+
 def lfni_values_T(model: Manipulator, pT: np.ndarray, subsets=None, signs=None) -> np.ndarray:
     """LFNI (N,) at pT (n, N), value only: min_S E(S) (Eq. 26), +inf where the pose is unreachable
     (stroke, passive-joint limit, closure, every counterpart singular), as ``evaluate_workspace``'s map.
@@ -480,7 +490,7 @@ def lfni_values_T(model: Manipulator, pT: np.ndarray, subsets=None, signs=None) 
     same kinematic state where one is computed.
     """
     subsets = counterpart_subsets(model.m, model.n) if subsets is None else subsets
-    if not compiled():
+    if not _compiled_values(model, pT.shape[1]):
         out = evaluate_poses_T(model, pT, subsets, signs=signs)
         return pose_evaluation_from_T(subsets, *out, (pT.shape[1],)).lfni
     from .indices import lfni_value_T
@@ -600,7 +610,7 @@ def lfni_grid_T(model: Manipulator, axes, subsets=None, signs=None) -> np.ndarra
     meshgrid): the z-beta-gamma kernel takes the axes themselves (trig of the axes only, no pose
     array); any other model its meshgrid's poses. signs : as :func:`lfni_values_T`."""
     subsets = counterpart_subsets(model.m, model.n) if subsets is None else subsets
-    if compiled() and indices.fused_frames(model):
+    if indices.fused_frames(model) and _compiled_values(model, math.prod(len(a) for a in axes)):
         A, B = _distance_consts(model)[:2]
         if signs is not None:
             signs[:] = grid_signs_T(model, axes, subsets)

@@ -144,15 +144,22 @@ def apply_threads(poses: int | None = None) -> int:
 
 
 def readonly(*args) -> tuple:
-    """The input arguments of a kernel call, each array as a read-only view (no copy; other values as
+    """The input arguments of a kernel call, each array read-only and C-contiguous (other values as
     they are): numba compiles a kernel once per argument type and types a read-only array apart from
-    a writable one, so without this the model's read-only geometry and a design's or a user's
-    writable arrays would compile each kernel twice. Never for an array the kernel writes."""
+    a writable one and a C- from an F- or A-layout one, so without this the model's read-only
+    geometry and a design's or a user's writable arrays, a transposed pose array or a strided slice
+    would compile each kernel again (a third of the suite's compiled signatures were such variants).
+    A contiguous array is viewed (no copy); a strided one is copied (the same values: no result bit
+    changes), except a broadcast one (a zero stride: a copy would multiply its memory, which no
+    estimate counts). Never for an array the kernel writes."""
     out = []
     for a in args:
-        if isinstance(a, np.ndarray) and a.flags.writeable:
-            a = a.view()
-            a.flags.writeable = False
+        if isinstance(a, np.ndarray):
+            if not a.flags.c_contiguous and 0 not in a.strides:
+                a = np.ascontiguousarray(a)
+            if a.flags.writeable:
+                a = a.view()
+                a.flags.writeable = False
         out.append(a)
     return tuple(out)
 
@@ -183,7 +190,8 @@ class hot_path:
         self.poses, self._limit = poses, None
 
     def __enter__(self):
-        if compiled():
+        # a small batch does not import numba for this: its calls may take the reference (compiled_for)
+        if ("numba" in sys.modules or self.poses >= SMALL_POSES) and compiled():
             apply_threads(self.poses)
         if self.poses >= BLAS_LIMIT_POSES:
             controller = _blas_controller()

@@ -381,8 +381,8 @@ def _motion_outputs(n, N):
 @njit(cache=True, parallel=True, error_model="numpy")
 def rail_link_motion_prs3(pT, ref, base, hinge, platform, rail, length, tb, tol, steps, step_tol, y_max, rtol):
     """:func:`rail_link_motion` of the 3-PRS family, p = (z, alpha, beta): the same Newton in scalars."""
-    N = pT.shape[1]
-    x, r, R, J_r, J_w, status, iterations, residual, rest = _motion_outputs(3, N)
+    n, N = pT.shape  # n = 3, not the literal: a literal 3 compiled _motion_outputs a second time
+    x, r, R, J_r, J_w, status, iterations, residual, rest = _motion_outputs(n, N)
     for b in prange((N + BLOCK - 1) // BLOCK):
         _motion_prs3_block(b * BLOCK, min(N, (b + 1) * BLOCK), pT, ref, base, hinge, platform, rail, length, tb, tol,
                            steps, step_tol, y_max, rtol, x, r, R, J_r, J_w, status, iterations, residual, rest)
