@@ -38,7 +38,8 @@ COMMANDS = (
 )
 
 #: the commands also timed cold (each cold run compiles what it needs: seconds to a minute)
-COLD = (("info", "A"), ("lfni", "A", "--pose", "0.6,0.01,-0.1"), ("info", "3-PRS-UPS"), ("gfni", "B"))
+COLD = (("info", "A"), ("lfni", "A", "--pose", "0.6,0.01,-0.1"), ("info", "3-PRS-UPS"), ("gfni", "B"), ("gfni", "3-PRS-UPS"),
+        ("gfni", "6-UPS"))
 
 
 def run(src: str, argv, cache: str) -> tuple[float, float]:
