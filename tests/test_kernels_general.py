@@ -76,6 +76,24 @@ def test_local_indices_bit_for_bit(name, rng):
     assert (ref.reason_code != 0).any() and (ref.reason_code == 0).any()
 
 
+
+def test_blocks_shared_among_threads_bit_for_bit(rng, monkeypatch):
+    """6-UPS+1 in blocks (the last one short) shared between two threads, each its NumPy state and compiled
+    counterparts: the reference's full output, unreachable poses among them."""
+    monkeypatch.setattr(general_indices, "GENERAL_BLOCK", 256)
+    monkeypatch.setattr(general_indices, "PARALLEL_MIN_POSES", 512)
+    model = redkin.load_model("6-UPS+1")
+    P = poses(model, rng, 2501)
+    set_threads(2)
+    out = []
+    for backend in ("numpy", "numba"):
+        set_backend(backend)
+        out.append(redkin.local_indices(model, P))
+    ref, new = out
+    for key in ("E", "E_dir", "lfni", "argmin", "reason_code"):
+        assert equal(getattr(ref, key), getattr(new, key)), key
+    assert (ref.reason_code != 0).any() and (ref.reason_code == 0).any()
+
 def test_explicit_distance_state_bit_for_bit(rng):
     """hexa8 (n = 6, distance legs): the reference's R A and R tool in the compiled kernel's order."""
     model = redkin.load_model("hexa8")

@@ -208,3 +208,16 @@ def test_wrap_is_numpys_remainder(rng):
                         [1e300, -1e17, np.nan]])
     with np.errstate(invalid="ignore"):
         assert equal(_wrap(x), wrap(x))
+
+
+def test_planar_angles_in_chunks_on_threads(rng, monkeypatch):
+    """4-RRR's planar-leg angles (compiled arguments, NumPy's arctan2 / arccos chunk by chunk, the chunks shared
+    between two threads, a short last chunk) give the reference's indices bit for bit."""
+    monkeypatch.setattr(fused, "PLANAR_CHUNK", 512)
+    monkeypatch.setattr(fused, "PARALLEL_MIN_POSES", 1024)
+    model = redkin.load_model("4-RRR")
+    P = hard_poses(model, rng, 5001)
+    set_threads(2)
+    ref, got = both(model, P)
+    for field in FIELDS:
+        assert equal(getattr(ref, field), getattr(got, field)), field

@@ -15,7 +15,7 @@ import weakref
 import numpy as np
 
 from ..core.linalg import SINGULAR_RTOL
-from ..kernels.backend import apply_threads, hot_path, readonly
+from ..kernels.backend import PARALLEL_MIN_POSES, apply_threads, hot_path, readonly, share_among_threads, threads
 from ..kernels.tables import kernel_tables
 from ..model.pose import ZBetaGamma
 
@@ -124,18 +124,37 @@ def chain_plan(model):
                 platform_cos=platform_cos, tool=c(model.tool, float))
 
 
+#: Poses per chunk of :func:`_planar_angles`: its three (m, chunk) arguments stay in cache (4 legs: 384 KiB).
+PLANAR_CHUNK = 4096
+
+
 def _planar_angles(plan, pT) -> np.ndarray:
     """arctan2(c_y, c_x) + mode arccos(cos_in) (m, N) [rad] of the planar RR legs (PlanarRRIK.proximal_T before
-    the wrap): the arguments compiled, NumPy's arctan2 and arccos (their values are NumPy's, not libm's), in place."""
+    the wrap): the arguments compiled (:func:`~redkin.kernels.lfni_chain.planar_rr_inputs_T`), NumPy's arctan2
+    and arccos (their values are NumPy's, not libm's), chunk by chunk of :data:`PLANAR_CHUNK` poses, the chunks
+    shared among the kernels' threads (both release the GIL): a serial pass here kept two threads at 1.7x."""
     from ..kernels.lfni_chain import planar_rr_inputs_T
 
-    cy, cx, cos_in = planar_rr_inputs_T(*readonly(pT, plan["rr_v"], plan["rr_l"]))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        np.arctan2(cy, cx, out=cy)
-        np.arccos(cos_in, out=cos_in)
-        cos_in *= plan["mode"][:, None]
-        cy += cos_in
-    return cy
+    N, m = pT.shape[1], plan["mode"].shape[0]
+    theta = np.empty((m, N))
+    pT, rr_v, rr_l = readonly(pT, plan["rr_v"], plan["rr_l"])
+    mode = plan["mode"][:, None]
+    C = min(N, PLANAR_CHUNK)
+
+    def work(starts) -> None:
+        cy, cx, cos_in = np.empty((m, C)), np.empty((m, C)), np.empty((m, C))
+        for lo in starts:
+            hi = min(N, lo + C)
+            planar_rr_inputs_T(pT, lo, hi, rr_v, rr_l, cy, cx, cos_in)
+            k, out = hi - lo, theta[:, lo:hi]
+            with np.errstate(invalid="ignore", divide="ignore"):
+                np.arctan2(cy[:, :k], cx[:, :k], out=out)
+                ci = np.arccos(cos_in[:, :k], out=cos_in[:, :k])
+                ci *= mode
+                out += ci
+
+    share_among_threads(work, range(0, N, C), min(threads(), -(-N // C)) if N >= PARALLEL_MIN_POSES else 1)
+    return theta
 
 
 def chain_local_indices(model, pT: np.ndarray, subsets, plan, full: bool = True) -> tuple:

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..core.linalg import SINGULAR_RTOL
-from ..kernels.backend import apply_threads, hot_path, readonly
+from ..kernels.backend import PARALLEL_MIN_POSES, hot_path, readonly, share_among_threads, threads
 from ..kernels.tables import kernel_tables
 from .kinematics import closure_failed_T, kinematic_state_T, reachability_T, reason_code_T
 
@@ -76,8 +76,7 @@ def counterpart_errors_gj_T(J_b, J_t, theta, subsets, rtol: float = SINGULAR_RTO
 
 
 #: Poses per state block of :func:`local_indices_general`: the NumPy state's temporaries stay in cache
-#: (6-UPS+1: 0.7 us of CPU per pose at 2048, 1.2 us at 8192, 2.0 us at 65536); the kernel still runs
-#: every thread over each block (its work items are 256 poses).
+#: (6-UPS+1: 0.7 us of CPU per pose at 2048, 1.2 us at 8192, 2.0 us at 65536).
 GENERAL_BLOCK = 4096
 
 
@@ -85,20 +84,26 @@ def local_indices_general(model, pT: np.ndarray, subsets, batch) -> tuple:
     """The fields E (batch + (s,)), E_dir (batch + (s, 3)), lfni, argmin, reason_code (batch) of
     :func:`~redkin.analysis.indices.local_indices` for n >= 4 at poses pT (n, N), by
     :func:`redkin.kernels.lfni_general.counterpart_indices_T`: per block of :data:`GENERAL_BLOCK` poses the
-    state, then the counterparts on every thread (the reference's values bit for bit: its elimination,
-    :func:`counterpart_errors_gj_T`)."""
+    state, then the counterparts (the reference's values bit for bit: its elimination,
+    :func:`counterpart_errors_gj_T`). The blocks are shared among the kernels' threads, each running a
+    block's NumPy state and its compiled counterparts (both release the GIL): the state, 45 % of the CPU
+    of 6-UPS+1, was a serial part beside the parallel counterparts (2 threads gave 1.27x)."""
     from ..kernels.lfni_general import counterpart_indices_T
 
     s, N = len(subsets), pT.shape[1]
     E, E_dir = np.empty((N, s)), np.empty((N, s, 3))
     lfni, argmin, code = np.empty(N), np.empty(N, np.intp), np.empty(N, np.int8)
     theta, legs = kernel_tables(model.theta, subsets)
-    with hot_path(N):
-        for lo in range(0, N, GENERAL_BLOCK):
+
+    def work(starts) -> None:
+        for lo in starts:
             sl = slice(lo, lo + GENERAL_BLOCK)
             state = kinematic_state_T(model, pT[:, sl])
             known = reason_code_T(*reachability_T(model, state), None, closure_failed_T(state))
-            apply_threads(N)  # the whole batch's thread count, not the block's
             counterpart_indices_T(*readonly(np.ascontiguousarray(state["J_b"], float), np.ascontiguousarray(state["J_t"], float),
                                             theta, legs, SINGULAR_RTOL, known), E[sl], E_dir[sl], lfni[sl], argmin[sl], code[sl])
+
+    with hot_path(N):
+        blocks = range(0, N, GENERAL_BLOCK)
+        share_among_threads(work, blocks, min(threads(), len(blocks)) if N >= PARALLEL_MIN_POSES else 1)
     return E.reshape(batch + (s,)), E_dir.reshape(batch + (s, 3)), lfni.reshape(batch), argmin.reshape(batch), code.reshape(batch)

@@ -14,8 +14,10 @@ the first time after an install), and its numbers are the same.
 
 from __future__ import annotations
 
+import contextvars
 import os
 import sys
+import threading
 import warnings
 
 import numpy as np
@@ -119,7 +121,8 @@ def threads() -> int:
     return min(count or available_cores(), available_cores())
 
 
-_applied = {"threads": None}
+#: The count last given to numba per calling thread (numba keeps one per thread: a new thread starts at all cores).
+_applied = threading.local()
 
 #: Poses below which a hot path does not bother limiting BLAS (threadpoolctl's own cost, ~0.1 ms).
 BLAS_LIMIT_POSES = 1 << 16
@@ -135,12 +138,34 @@ def apply_threads(poses: int | None = None) -> int:
     :data:`PARALLEL_MIN_POSES`; returns the count."""
     count = threads()  # validated ($REDKIN_THREADS) even where one thread will do
     count = count if poses is None or poses >= PARALLEL_MIN_POSES else 1
-    if _applied["threads"] != count:
+    if getattr(_applied, "threads", None) != count:
         import numba
 
         numba.set_num_threads(min(count, numba.config.NUMBA_NUM_THREADS))
-        _applied["threads"] = count
+        _applied.threads = count
     return count
+
+
+def share_among_threads(work, items, workers: int) -> None:
+    """work(it) on ``workers`` Python threads at once, ``it`` one iterator over ``items`` that they share (a
+    thread takes the next item when it is free: a core that another process holds takes fewer), each thread
+    in a copy of the caller's context (NumPy's errstate) with numba's threads 1 for its own calls; one
+    worker: work(iter(items)) here. For passes whose steps release the GIL (NumPy's ufuncs, kernels
+    compiled ``nogil``), so that a NumPy part runs on every core beside the compiled one."""
+    it = iter(items)
+    if workers <= 1:
+        work(it)
+        return
+    from concurrent.futures import ThreadPoolExecutor
+
+    def run():
+        if "numba" in sys.modules:
+            apply_threads(1)
+        work(it)
+
+    with ThreadPoolExecutor(workers) as pool:
+        for f in [pool.submit(contextvars.copy_context().run, run) for _ in range(workers)]:
+            f.result()
 
 
 def readonly(*args) -> tuple:

@@ -328,22 +328,23 @@ def chain_indices_T(pT, motion, mo_k, mo_geo, mo_f, mo_s, kind, A, B, ra_fma, rl
     return E, E_dir, lfni, argmin, code, rest
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
-def planar_rr_inputs_T(pT, rr_v, rr_l):
-    """The arguments of a planar RR leg's arctan2 and arccos at x-y-phi poses pT (3, N) (PlanarRRIK.proximal_T):
-    c = r + R A - B, returned as c_y, c_x (m, N) [m] and cos_in = (l1^2 + d^2 - l2^2) / (2 l1 d) with
-    d = hypot(c_x, c_y), NaN where |cos_in| > 1 (m, N). rr_v (m, 6, 3) as :func:`chain_indices_T`;
-    rr_l (m, 3): l1^2, l2^2, 2 l1 [m^2, m^2, m]."""
-    m, N = rr_v.shape[0], pT.shape[1]
-    cy, cx, cos_in = np.empty((m, N)), np.empty((m, N)), np.empty((m, N))
-    for p in prange(N):
+@njit(cache=True, nogil=True, error_model="numpy")
+def planar_rr_inputs_T(pT, lo, hi, rr_v, rr_l, cy, cx, cos_in):
+    """The arguments of a planar RR leg's arctan2 and arccos at the x-y-phi poses lo .. hi - 1 of pT (3, N)
+    (PlanarRRIK.proximal_T), into columns 0 .. hi - lo - 1 of cy, cx, cos_in (m, C), C >= hi - lo: c = r + R A - B
+    as c_y, c_x [m] and cos_in = (l1^2 + d^2 - l2^2) / (2 l1 d) with d = hypot(c_x, c_y), NaN where
+    |cos_in| > 1. rr_v (m, 6, 3) as :func:`chain_indices_T`; rr_l (m, 3): l1^2, l2^2, 2 l1 [m^2, m^2, m].
+    Serial and without the GIL: the caller runs chunks of poses on its own threads, each chunk's NumPy
+    arctan2 and arccos beside it (they are NumPy's own, and the chunk's arrays stay in cache)."""
+    m = rr_v.shape[0]
+    for p in range(lo, hi):
         c, s = math.cos(pT[2, p]), math.sin(pT[2, p])
+        j = p - lo
         for i in range(m):
             B, A = rr_v[i, 0], rr_v[i, 1]
             c0 = pT[0, p] + (c * A[0] + -s * A[1] + 0.0 * A[2]) - B[0]
             c1 = pT[1, p] + (s * A[0] + c * A[1] + 0.0 * A[2]) - B[1]
             d = math.hypot(c0, c1)
             ci = (rr_l[i, 0] + d * d - rr_l[i, 1]) / (rr_l[i, 2] * d)  # IEEE: NumPy's errstate-silenced division
-            cy[i, p], cx[i, p] = c1, c0
-            cos_in[i, p] = ci if abs(ci) <= 1.0 else np.nan
-    return cy, cx, cos_in
+            cy[i, j], cx[i, j] = c1, c0
+            cos_in[i, j] = ci if abs(ci) <= 1.0 else np.nan

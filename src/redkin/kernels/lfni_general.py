@@ -16,7 +16,8 @@ which performs the same elimination on arrays.
 ``inverse_jacobian_T`` without structural zeros) from a = R A as the caller computed it (BLAS's tensordot).
 
 Layout: pose-last inputs, pose-first E (N, s) and E_dir (N, s, 3) as LocalIndices holds them;
-``fastmath`` off; ``cache=True``; nothing compiles at import.
+``fastmath`` off; ``cache=True``; ``nogil`` (the caller runs blocks of poses on threads of its own, each
+block's NumPy state beside another's kernel); nothing compiles at import.
 """
 
 from __future__ import annotations
@@ -111,7 +112,7 @@ def _row_norm2(Jt, inv, theta, legs, u, n, k):
     return acc
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
+@njit(cache=True, parallel=True, nogil=True, error_model="numpy")
 def counterpart_indices_T(J_b, J_t, theta, legs, rtol, code_in, E, E_dir, lfni, argmin, code):
     """E (N, s), EX/EY/EZ (N, s, 3), LFNI (N,), argmin (N,) int64 and reason bits (N,) int8 for any n,
     written into the arrays given (views of the caller's full batch: no copy).
@@ -167,7 +168,7 @@ def counterpart_indices_T(J_b, J_t, theta, legs, rtol, code_in, E, E_dir, lfni, 
             close_pose(p, code_in[p], all_inf, best, arg, code, lfni, argmin)
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
+@njit(cache=True, parallel=True, nogil=True, error_model="numpy")
 def distance_legs_T(r, a, B, J_r, J_w):
     """q (k, N) [m], w (k, 3, N) and J_b rows (k, n, N) of k distance legs from r (3, N), a = R A (k, 3, N)
     [m], B (k, 3) [m], J_r, J_w (3, n, N): d = r + a - B, q = |d|, w = d / q (Eqs. 7-9), the row
