@@ -124,19 +124,22 @@ def test_fk_on_the_3prs_motion_singular_and_handed_back_as_the_numpy_path(prs_up
 
 def test_fk_on_the_3prs_motion_diverges_beyond_the_bound_as_the_numpy_path(prs_ups, monkeypatch):
     """A residual beyond forward.divergence_bound is diverged. No iterate of a closed 3-PRS motion comes
-    near the real bound (1e3 x the model's size), so both paths get a bound of 5 cm: bit for bit with the
-    NumPy path, and a pose whose start is closed with max |q(start) - q| > 5 cm is diverged at iteration 0
-    with the start kept (q(start) from inverse_kinematics)."""
+    near the real bound (1e3 x the model's size), so both paths get a factor that makes it about 5 cm
+    (the kernel computes the bound per solve, the NumPy path by divergence_bound): bit for bit with the
+    NumPy path, and a pose whose start is closed with max |q(start) - q| beyond its bound is diverged at
+    iteration 0 with the start kept (q(start) from inverse_kinematics)."""
     from redkin.analysis.kinematics import inverse_kinematics
 
     model, q, start = prs_ups
-    monkeypatch.setattr(forward, "divergence_bound", lambda model, legs, target: np.full(target.shape[1], 0.05))
     legs = [1, 2, 3]
+    size, _ = forward.divergence_size(model, legs)
+    monkeypatch.setattr(forward, "DIVERGE_FACTOR", 0.05 / (size + 0.5))
     a = solve(model, q, start, tuple(legs), 30, "numpy", monkeypatch)
     b = solve(model, q, start, tuple(legs), 30, "numba", monkeypatch)
     assert_same(a, b)
     with np.errstate(invalid="ignore"):
-        far = np.abs(inverse_kinematics(model, start)[0][:, legs] - q[:, legs]).max(axis=1) > 0.05  # NaN: False
+        bound = forward.divergence_bound(model, legs, q[:, legs].T)
+        far = np.abs(inverse_kinematics(model, start)[0][:, legs] - q[:, legs]).max(axis=1) > bound  # NaN: False
     far &= (q[:, 3] > 0) & np.isfinite(q).all(axis=1)
     assert far.sum() >= 5 and (b[1][far] == DIVERGED).all() and (b[2][far] == 0).all()
     np.testing.assert_array_equal(b[0][far], start[far])
@@ -239,20 +242,31 @@ def test_motion_newton_keeps_a_pose_with_max_abs_y_exactly_y_max(independent):
 
 
 def test_fk_on_the_3prs_motion_diverges_strictly_beyond_the_bound(prs_ups, monkeypatch):
-    """diverged where the residual > the bound, not where it equals it: the bound set to each pose's own
-    residual at the start (from a run with max_iter 0) leaves every pose undecided there (max_iterations
-    at max_iter 0), the next float below it makes every finite, closed one diverged; as the NumPy path."""
+    """diverged where the residual > the bound, not where it equals it: per pose, the factor that makes the
+    bound (factor (size + max_j |t_j|), formed per solve in the kernel) exactly the pose's own residual at the
+    start (from a run with max_iter 0) leaves it undecided there (max_iterations at max_iter 0), the largest
+    factor whose bound is below it makes it diverged; as the NumPy path."""
     model, q, start = prs_ups
     legs = (1, 2, 3)
     base = solve(model, q, start, legs, 0, "numba", monkeypatch)
     residual = base[3]
     test = np.flatnonzero(np.isfinite(residual) & (base[1] == MAX_ITERATIONS))
     assert test.size >= 20
-    for bound, expected in ((residual[test], MAX_ITERATIONS), (np.nextafter(residual[test], 0.0), DIVERGED)):
-        monkeypatch.setattr(forward, "divergence_bound", lambda model, legs, target, b=bound: b)
-        a, b = (solve(model, q[test], start[test], legs, 0, k, monkeypatch) for k in ("numpy", "numba"))
-        assert_same(a, b)
-        assert (b[1] == expected).all()
+    size, _ = forward.divergence_size(model, legs)
+    for i in test[:12]:
+        span = size + np.max(np.abs(q[i, list(legs)]))
+        f = residual[i] / span
+        for _ in range(8):  # to the factor whose bound is the residual, then below it
+            f = np.nextafter(f, np.inf) if f * span < residual[i] else f
+        below = f
+        for _ in range(8):
+            below = np.nextafter(below, 0.0) if below * span >= residual[i] else below
+        assert below * span < residual[i] <= f * span
+        for factor, expected in ((f, MAX_ITERATIONS), (below, DIVERGED)):
+            monkeypatch.setattr(forward, "DIVERGE_FACTOR", factor)
+            a, b = (solve(model, q[i:i + 1], start[i:i + 1], legs, 0, k, monkeypatch) for k in ("numpy", "numba"))
+            assert_same(a, b)
+            assert b[1][0] == expected, (i, factor)
 
 
 def test_array_motion_kernel_with_twisted_hinges_equals_the_numpy_path_and_central_differences():

@@ -292,17 +292,16 @@ def _newton_prs3_T(model, target, legs, p, tol, max_iter, plan):
     from ..kernels import fk
     from ..kernels.motion import newton_prs3
 
-    distance = np.array([not hasattr(model.kernel_legs[i], "chain") for i in legs])
-    bound = divergence_bound(model, legs, target)
-    impossible = ~(target[distance] > 0).all(axis=0)
     motion, ref, tb, length, geo, sc, use, dist_A, dist_B = plan
+    size, absolute = divergence_size(model, legs)
     fk.use_threads(target.shape[1])
-    P = np.ascontiguousarray(p.T)
+    P = np.ascontiguousarray(p.T)  # (a view of p where p is the transpose of a C-order array)
     start = P.copy()
     # the motion as DerivedPose.motion_T solves it (solve_T: tol 1e-13, 60 iterations -> 12 Newton steps, step_tol
-    # 1e-14, y_max 1e3); the sliders as fast_state_T (actuation_T: tol 1e-12)
+    # 1e-14, y_max 1e3); the sliders as fast_state_T (actuation_T: tol 1e-12); the divergence bound and the
+    # impossible lengths (divergence_bound, target <= 0 of a distance leg) per solve in the kernel
     status, iterations, residual, again = newton_prs3(
-        P, *readonly(np.ascontiguousarray(target.T), np.ascontiguousarray(bound, float), impossible), float(tol), int(max_iter),
+        P, *readonly(np.ascontiguousarray(target.T)), float(size), bool(absolute), DIVERGE_FACTOR, float(tol), int(max_iter),
         MAX_HALVINGS, *readonly(motion, ref, tb, length), 12, SINGULAR_RTOL,
         *readonly(geo, sc, np.array([1e-12, 1e-13, 1e-14, 1e3])), RANK_RTOL, *readonly(use, dist_A, dist_B))  # P: in and out
     p[...] = P.T

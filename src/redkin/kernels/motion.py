@@ -444,13 +444,11 @@ def rail_link_actuation(r, R, J_r, J_w, base, rail, hinge, platform, length, len
     return value, row, status
 
 
-@njit(cache=True, error_model="numpy")
-def rail_link_actuation_pose(o, geo, sc, tol, rank_rtol, row):
-    """:func:`rail_link_actuation` at one pose whose motion is o (36,) (:func:`motion_prs3_pose`'s out:
-    r at 6..8, R at 9..17, J_r at 18..26, J_w at 27..35, row-major), the same operations. geo (4, 3): base B,
-    rail e, hinge t, platform A; sc (6,): length, length**2, mode, home0, slider0. Writes row (3,);
-    returns (value [m], status)."""
-    length, length2, mode, home0, slider0 = sc[0], sc[1], sc[2], sc[3], sc[4]
+@njit(inline="always", error_model="numpy")
+def _rail_link_closure(o, geo, sc, tol):
+    """The closure of a rail-link leg at one pose (:func:`rail_link_actuation_pose`'s first steps): R A (3),
+    c = r + R A - B (3), h = c . e, rho2 = L^2 - |c - h e|^2, whether they are finite and whether the leg
+    closes (rho2 >= 0 and |c . t| <= tol)."""
     RA0 = o[9] * geo[3, 0] + o[10] * geo[3, 1] + o[11] * geo[3, 2]
     RA1 = o[12] * geo[3, 0] + o[13] * geo[3, 1] + o[14] * geo[3, 2]
     RA2 = o[15] * geo[3, 0] + o[16] * geo[3, 1] + o[17] * geo[3, 2]
@@ -460,10 +458,21 @@ def rail_link_actuation_pose(o, geo, sc, tol, rank_rtol, row):
     e0, e1, e2 = geo[1, 0], geo[1, 1], geo[1, 2]
     h = e0 * c0 + e1 * c1 + e2 * c2
     u0, u1, u2 = c0 - h * e0, c1 - h * e1, c2 - h * e2
-    rho2 = length2 - (u0 * u0 + u1 * u1 + u2 * u2)
+    rho2 = sc[1] - (u0 * u0 + u1 * u1 + u2 * u2)
     off_plane = abs(c0 * geo[2, 0] + c1 * geo[2, 1] + c2 * geo[2, 2])
     finite = math.isfinite(rho2) and math.isfinite(off_plane)
-    closed = finite and rho2 >= 0 and off_plane <= tol
+    return RA0, RA1, RA2, c0, c1, c2, h, rho2, finite, finite and rho2 >= 0 and off_plane <= tol
+
+
+@njit(cache=True, error_model="numpy")
+def rail_link_actuation_pose(o, geo, sc, tol, rank_rtol, row):
+    """:func:`rail_link_actuation` at one pose whose motion is o (36,) (:func:`motion_prs3_pose`'s out:
+    r at 6..8, R at 9..17, J_r at 18..26, J_w at 27..35, row-major), the same operations. geo (4, 3): base B,
+    rail e, hinge t, platform A; sc (6,): length, length**2, mode, home0, slider0. Writes row (3,);
+    returns (value [m], status)."""
+    length, mode, home0, slider0 = sc[0], sc[2], sc[3], sc[4]
+    RA0, RA1, RA2, c0, c1, c2, h, rho2, finite, closed = _rail_link_closure(o, geo, sc, tol)
+    e0, e1, e2 = geo[1, 0], geo[1, 1], geo[1, 2]
     sl = h + mode * math.sqrt(rho2) if closed else np.nan
     l0, l1, l2 = c0 - sl * e0, c1 - sl * e1, c2 - sl * e2
     power = l0 * e0 + l1 * e1 + l2 * e2
@@ -498,6 +507,13 @@ def _prs3_state(z, al, be, motion, ref, tb, length, steps, rtol, chain_geo, chai
             o[c] = np.nan
     off = mst != 0
     for c in range(chain_geo.shape[0]):  # every chain leg: its closure counts (fast_state_T's leg_status)
+        used = False
+        for i in range(use.shape[0]):
+            used = used or use[i] == c
+        if not used:  # its closure alone (its value and row are not solved for)
+            if mst != 0 or not _rail_link_closure(o, chain_geo[c], chain_sc[c], act_tol[0])[9]:
+                off = True
+            continue
         value, st = rail_link_actuation_pose(o, chain_geo[c], chain_sc[c], act_tol[0], rank_rtol, row)
         closed = st == 0 or st == 2
         if mst != 0 or not closed:
@@ -598,14 +614,16 @@ def _newton_prs3_pose(p, t, bound, impossible, tol, max_iter, max_halvings, moti
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def newton_prs3(P, target, bound, impossible, tol, max_iter, max_halvings, motion, ref, tb, length, steps, rtol, chain_geo, chain_sc,
-                act_tol, rank_rtol, use, dist_A, dist_B):
+def newton_prs3(P, target, size, absolute, factor, tol, max_iter, max_halvings, motion, ref, tb, length, steps, rtol, chain_geo,
+                chain_sc, act_tol, rank_rtol, use, dist_A, dist_B):
     """Compiled FK of a model on the 3-PRS derived motion (p = (z, alpha, beta); the 3-PRS-UPS family): the
     outer Newton of forward._newton_T (general branch, square) with the motion's hinge-plane Newton
     (:func:`motion_prs3_pose`), the sliders' closed form and the distance legs per pose, pose-first.
 
-    P (N, 3) starts, overwritten; target (N, 3) [m]; bound (N,) [m] (forward.divergence_bound); impossible
-    (N,) bool; tol [m], max_iter, max_halvings (forward.MAX_HALVINGS) of the outer Newton; motion
+    P (N, 3) starts, overwritten; target (N, 3) [m]; size [m], absolute, factor: each solve's divergence bound
+    factor (size + max_j t_j) (|t_j| when absolute), as forward.divergence_bound, and a distance leg's
+    length <= 0 makes it impossible, as forward._newton_prs3_T did (computed here: two strided reductions
+    over the batch were serial beside the parallel kernel); tol [m], max_iter, max_halvings (forward.MAX_HALVINGS) of the outer Newton; motion
     (4, 3, 3) the constraining legs' base, hinge, platform, rail rows; ref (3,) the dependent coordinates'
     reference; tb (3,) t_l . B_l; length (3,) their links; steps the motion's Newton steps; rtol the
     singularity threshold; chain_geo (C, 4, 3), chain_sc (C, 6) every chain leg's slider geometry
@@ -622,7 +640,14 @@ def newton_prs3(P, target, bound, impossible, tol, max_iter, max_halvings, motio
     for b in prange((N + BLOCK - 1) // BLOCK):
         X, o, row, q, J, last = np.empty((6, 3)), np.empty(36), np.empty(3), np.empty(3), np.empty((3, 3)), np.empty(3)
         for s in range(b * BLOCK, min(N, (b + 1) * BLOCK)):
-            st, it, rs, fb = _newton_prs3_pose(P[s], target[s], bound[s], impossible[s], tol, max_iter, max_halvings, motion, ref, tb,
+            big, impossible = 0.0, False
+            for j in range(use.shape[0]):
+                v = abs(target[s, j]) if absolute else target[s, j]
+                if v > big or math.isnan(v):  # np.max(..., initial=0.0): NaN propagates
+                    big = v
+                if use[j] < 0 and not target[s, j] > 0.0:  # ~(target[distance] > 0).all()
+                    impossible = True
+            st, it, rs, fb = _newton_prs3_pose(P[s], target[s], factor * (size + big), impossible, tol, max_iter, max_halvings, motion, ref, tb,
                                                length, steps, rtol, chain_geo, chain_sc, act_tol, rank_rtol, use, dist_A, dist_B,
                                                X, o, row, q, J, last)
             status[s], iterations[s], residual[s], fallback[s] = st, it, rs, fb
