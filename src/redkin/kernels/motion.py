@@ -211,7 +211,8 @@ def _dG(t0, t1, t2, W0, W1, W2, jr0, jr1, jr2, jw0, jw1, jw2):
 
 @njit(cache=True, error_model="numpy")
 def _leg_rows(l, base, hinge, platform, tb, x0, x1, x2, R00, R01, R02, R10, R11, R12, R20, R21, R22, c10, c11, c12, c20, c21, c22):
-    """g_l and its dG/dx entries (columns 0..5) for the x-y-z-Rx-Ry-Rz description, as scalars."""
+    """g_l, its dG/dx entries in the dependent columns 0, 1, 5 (x, y, gamma: the Newton's G_y) for the
+    x-y-z-Rx-Ry-Rz description, and W = R A_l x t_l (:func:`_leg_columns_p` the other columns), as scalars."""
     A0, A1, A2 = platform[l, 0], platform[l, 1], platform[l, 2]
     RA0 = A0 * R00 + A1 * R01 + A2 * R02
     RA1 = A0 * R10 + A1 * R11 + A2 * R12
@@ -222,10 +223,17 @@ def _leg_rows(l, base, hinge, platform, tb, x0, x1, x2, R00, R01, R02, R10, R11,
     return (g,
             _dG(t0, t1, t2, W0, W1, W2, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0),
             _dG(t0, t1, t2, W0, W1, W2, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0),
-            _dG(t0, t1, t2, W0, W1, W2, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0),
+            _dG(t0, t1, t2, W0, W1, W2, 0.0, 0.0, 0.0, c20, c21, c22), W0, W1, W2)
+
+
+@njit(cache=True, error_model="numpy")
+def _leg_columns_p(l, hinge, W0, W1, W2, c10, c11, c12):
+    """The dG/dx entries of g_l in the independent columns 2, 3, 4 (z, alpha, beta) from W = R A_l x t_l of
+    :func:`_leg_rows` (only a settled pose needs them: dx/dp)."""
+    t0, t1, t2 = hinge[l, 0], hinge[l, 1], hinge[l, 2]
+    return (_dG(t0, t1, t2, W0, W1, W2, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0),
             _dG(t0, t1, t2, W0, W1, W2, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0),
-            _dG(t0, t1, t2, W0, W1, W2, 0.0, 0.0, 0.0, c10, c11, c12),
-            _dG(t0, t1, t2, W0, W1, W2, 0.0, 0.0, 0.0, c20, c21, c22))
+            _dG(t0, t1, t2, W0, W1, W2, 0.0, 0.0, 0.0, c10, c11, c12))
 
 
 @njit(cache=True, error_model="numpy")
@@ -253,9 +261,9 @@ def motion_prs3_pose(z, al, be, ref, base, hinge, platform, rail, length, tb, to
         R00, R10, R20 = cg * c00 + sg * c10, cg * c01 + sg * c11, cg * c02 + sg * c12
         R01, R11, R21 = cg * c10 - sg * c00, cg * c11 - sg * c01, cg * c12 - sg * c02
         R02, R12, R22 = c20, c21, c22
-        g0, a00, a01, a02, a03, a04, a05 = _leg_rows(np.int64(0), base, hinge, platform, tb, y0, y1, z, R00, R01, R02, R10, R11, R12, R20, R21, R22, c10, c11, c12, c20, c21, c22)
-        g1, a10, a11, a12, a13, a14, a15 = _leg_rows(np.int64(1), base, hinge, platform, tb, y0, y1, z, R00, R01, R02, R10, R11, R12, R20, R21, R22, c10, c11, c12, c20, c21, c22)
-        g2, a20, a21, a22, a23, a24, a25 = _leg_rows(np.int64(2), base, hinge, platform, tb, y0, y1, z, R00, R01, R02, R10, R11, R12, R20, R21, R22, c10, c11, c12, c20, c21, c22)
+        g0, a00, a01, a05, W00, W01, W02 = _leg_rows(np.int64(0), base, hinge, platform, tb, y0, y1, z, R00, R01, R02, R10, R11, R12, R20, R21, R22, c10, c11, c12, c20, c21, c22)
+        g1, a10, a11, a15, W10, W11, W12 = _leg_rows(np.int64(1), base, hinge, platform, tb, y0, y1, z, R00, R01, R02, R10, R11, R12, R20, R21, R22, c10, c11, c12, c20, c21, c22)
+        g2, a20, a21, a25, W20, W21, W22 = _leg_rows(np.int64(2), base, hinge, platform, tb, y0, y1, z, R00, R01, R02, R10, R11, R12, R20, R21, R22, c10, c11, c12, c20, c21, c22)
         res = _nanmax3(abs(g0), abs(g1), abs(g2))
         # G_y = dG[:, (0, 1, 5)], inverse by the adjugate (core.linalg.inverse_or_singular_T)
         a, b, c, d, e, f, g, h, i_ = a00, a01, a05, a10, a11, a15, a20, a21, a25
@@ -272,6 +280,9 @@ def motion_prs3_pose(z, al, be, ref, base, hinge, platform, rail, length, tb, to
             break
         if res <= tol and size <= step_tol:
             status, iterations, residual = CONVERGED, it, res
+            a02, a03, a04 = _leg_columns_p(np.int64(0), hinge, W00, W01, W02, c10, c11, c12)
+            a12, a13, a14 = _leg_columns_p(np.int64(1), hinge, W10, W11, W12, c10, c11, c12)
+            a22, a23, a24 = _leg_columns_p(np.int64(2), hinge, W20, W21, W22, c10, c11, c12)
             # dx/dp: rows x, y, gamma = -G_y^{-1} G_p (G_p = dG[:, (2, 3, 4)]); rows z, alpha, beta the identity
             for j in range(3):
                 p0 = a02 if j == 0 else (a03 if j == 1 else a04)
