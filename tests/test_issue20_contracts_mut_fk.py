@@ -462,6 +462,38 @@ def test_use_threads_runs_one_thread_below_parallel_min_and_the_pool_from_it():
         numba.set_num_threads(before)
 
 
+
+def test_apply_threads_reads_numbas_count_back_per_thread():
+    """backend.apply_threads sets what numba has for the calling thread, whoever set it last (fk.use_threads,
+    numba itself): after a one-thread call behind its back a large call gets the pool again; a worker
+    thread of share_among_threads runs one thread while the caller keeps its count."""
+    import threading
+
+    import numba
+
+    from redkin.kernels.backend import PARALLEL_MIN_POSES, apply_threads, share_among_threads, threads
+
+    before = numba.get_num_threads()
+    pool = max(1, min(threads(), numba.config.NUMBA_NUM_THREADS))
+    try:
+        apply_threads(PARALLEL_MIN_POSES)
+        numba.set_num_threads(1)
+        assert apply_threads(PARALLEL_MIN_POSES) == pool and numba.get_num_threads() == pool
+        fk.use_threads(0)
+        apply_threads(PARALLEL_MIN_POSES)
+        assert numba.get_num_threads() == pool
+        seen, lock = [], threading.Lock()
+
+        def work(items):
+            for _ in items:
+                with lock:
+                    seen.append((threading.get_ident(), numba.get_num_threads()))
+
+        share_among_threads(work, range(8), 2)
+        assert len(seen) == 8 and {k for _, k in seen} == {1} and numba.get_num_threads() == pool
+    finally:
+        numba.set_num_threads(before)
+
 # ---------------------------------------------------------------- tol and rtol, exactly at their thresholds
 
 

@@ -17,7 +17,6 @@ from __future__ import annotations
 import contextvars
 import os
 import sys
-import threading
 import warnings
 
 import numpy as np
@@ -121,9 +120,6 @@ def threads() -> int:
     return min(count or available_cores(), available_cores())
 
 
-#: The count last given to numba per calling thread (numba keeps one per thread: a new thread starts at all cores).
-_applied = threading.local()
-
 #: Poses below which a hot path does not bother limiting BLAS (threadpoolctl's own cost, ~0.1 ms).
 BLAS_LIMIT_POSES = 1 << 16
 
@@ -138,12 +134,18 @@ def apply_threads(poses: int | None = None) -> int:
     :data:`PARALLEL_MIN_POSES`; returns the count."""
     count = threads()  # validated ($REDKIN_THREADS) even where one thread will do
     count = count if poses is None or poses >= PARALLEL_MIN_POSES else 1
-    if getattr(_applied, "threads", None) != count:
-        import numba
-
-        numba.set_num_threads(min(count, numba.config.NUMBA_NUM_THREADS))
-        _applied.threads = count
+    set_numba_threads(count)
     return count
+
+
+def set_numba_threads(count: int) -> None:
+    """numba's worker threads for the calling thread's next kernel calls: ``count``, at most numba's pool.
+    numba keeps the count per thread (a new thread starts at the whole pool): it is read back, not cached."""
+    import numba
+
+    count = max(1, min(count, numba.config.NUMBA_NUM_THREADS))
+    if numba.get_num_threads() != count:
+        numba.set_num_threads(count)
 
 
 def share_among_threads(work, items, workers: int) -> None:

@@ -219,12 +219,9 @@ PARALLEL_MIN = 8192
 def use_threads(work: int | None = None) -> None:
     """numba's worker threads for a call of ``work`` solves: :func:`redkin.kernels.backend.threads` (at most
     numba's pool), one below :data:`PARALLEL_MIN`."""
-    import numba
+    from .backend import set_numba_threads, threads
 
-    from .backend import threads
-
-    count = 1 if work is not None and work < PARALLEL_MIN else threads()
-    numba.set_num_threads(max(1, min(count, numba.config.NUMBA_NUM_THREADS)))
+    set_numba_threads(1 if work is not None and work < PARALLEL_MIN else threads())
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
