@@ -14,6 +14,7 @@ the first time after an install), and its numbers are the same.
 
 from __future__ import annotations
 
+import contextvars
 import os
 import sys
 import warnings
@@ -119,8 +120,6 @@ def threads() -> int:
     return min(count or available_cores(), available_cores())
 
 
-_applied = {"threads": None}
-
 #: Poses below which a hot path does not bother limiting BLAS (threadpoolctl's own cost, ~0.1 ms).
 BLAS_LIMIT_POSES = 1 << 16
 
@@ -135,12 +134,40 @@ def apply_threads(poses: int | None = None) -> int:
     :data:`PARALLEL_MIN_POSES`; returns the count."""
     count = threads()  # validated ($REDKIN_THREADS) even where one thread will do
     count = count if poses is None or poses >= PARALLEL_MIN_POSES else 1
-    if _applied["threads"] != count:
-        import numba
-
-        numba.set_num_threads(min(count, numba.config.NUMBA_NUM_THREADS))
-        _applied["threads"] = count
+    set_numba_threads(count)
     return count
+
+
+def set_numba_threads(count: int) -> None:
+    """numba's worker threads for the calling thread's next kernel calls: ``count``, at most numba's pool.
+    numba keeps the count per thread (a new thread starts at the whole pool): it is read back, not cached."""
+    import numba
+
+    count = max(1, min(count, numba.config.NUMBA_NUM_THREADS))
+    if numba.get_num_threads() != count:
+        numba.set_num_threads(count)
+
+
+def share_among_threads(work, items, workers: int) -> None:
+    """work(it) on ``workers`` Python threads at once, ``it`` one iterator over ``items`` that they share (a
+    thread takes the next item when it is free: a core that another process holds takes fewer), each thread
+    in a copy of the caller's context (NumPy's errstate) with numba's threads 1 for its own calls; one
+    worker: work(iter(items)) here. For passes whose steps release the GIL (NumPy's ufuncs, kernels
+    compiled ``nogil``), so that a NumPy part runs on every core beside the compiled one."""
+    it = iter(items)
+    if workers <= 1:
+        work(it)
+        return
+    from concurrent.futures import ThreadPoolExecutor
+
+    def run():
+        if "numba" in sys.modules:
+            apply_threads(1)
+        work(it)
+
+    with ThreadPoolExecutor(workers) as pool:
+        for f in [pool.submit(contextvars.copy_context().run, run) for _ in range(workers)]:
+            f.result()
 
 
 def readonly(*args) -> tuple:
