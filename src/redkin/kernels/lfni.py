@@ -538,6 +538,19 @@ def close_pose(p, bits, all_inf, best, arg, code, lfni, argmin):
         lfni[p], argmin[p] = best, arg
 
 
+
+@njit(inline="always", error_model="numpy")
+def close_block(p0, nb, full, Eb, Ed, bits, all_inf, best, arg, E, E_dir, code, lfni, argmin):
+    """A block of nb poses from p0 closed (:func:`close_pose` each), and where ``full`` its E(S) Eb (s, BLOCK)
+    and EX/EY/EZ Ed (s, 3, BLOCK) stored pose-first in E (N, s), E_dir (N, s, 3), as LocalIndices holds them."""
+    if full:
+        for j in range(nb):
+            for u in range(Eb.shape[0]):
+                E[p0 + j, u] = Eb[u, j]
+                E_dir[p0 + j, u, 0], E_dir[p0 + j, u, 1], E_dir[p0 + j, u, 2] = Ed[u, 0, j], Ed[u, 1, j], Ed[u, 2, j]
+    for j in range(nb):
+        close_pose(p0 + j, bits[j], all_inf[j], best[j], arg[j], code, lfni, argmin)
+
 @njit(cache=True, parallel=True, error_model="numpy")
 def distance_indices_T(r, R, J_r, J_w, A, B, tool, zr, zw, lo, hi, base_cos, platform_cos,
                        w2, unweighted, pairs, columns, legs, rtol):

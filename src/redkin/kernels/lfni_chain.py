@@ -44,6 +44,7 @@ from numba import njit, prange, types
 from numba.extending import intrinsic
 
 from .arm_parallelogram import arm_parallelogram_block
+from .lfni import close_block
 from .motion import motion_prs3_pose, rail_link_actuation_pose
 
 INF = np.inf
@@ -295,17 +296,7 @@ def _chain_blocks(b0, b1, N, pT, mot, geo, lim, tab, E, E_dir, lfni, argmin, cod
                 best[j] = Eu if better else best[j]
                 arg[j] = u if better else arg[j]
                 allinf[j] = allinf[j] & ~(ok & (Eu != INF))  # isinf(E).all(): a NaN is not +inf
-        if full:  # pose-first, as LocalIndices holds them
-            for j in range(nb):
-                for u in range(s):
-                    E[p0 + j, u] = Eb[u, j]
-                    E_dir[p0 + j, u, 0], E_dir[p0 + j, u, 1], E_dir[p0 + j, u, 2] = Ed[u, 0, j], Ed[u, 1, j], Ed[u, 2, j]
-        for j in range(nb):
-            b = bits[j] | (2 if allinf[j] else 0)
-            code[p0 + j] = b
-            bad = (b != 0) | ~(best[j] < INF)
-            lfni[p0 + j] = INF if bad else best[j]
-            argmin[p0 + j] = -1 if bad else arg[j]
+        close_block(p0, nb, full, Eb, Ed, bits, allinf, best, arg, E, E_dir, code, lfni, argmin)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")

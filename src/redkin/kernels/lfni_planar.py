@@ -25,6 +25,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from .lfni import close_block
+
 INF = np.inf
 BLOCK = 256
 #: Leg kinds: the arm carrying the platform (``PlanarArmIK``), a planar R-R-R leg (``PlanarRRIK``).
@@ -253,17 +255,7 @@ def _planar_block(blk, N, pT, kx, ky, z0, F, theta1, kind, geo, rr_v, sc, lo, hi
             best[j] = Eu if better else best[j]
             arg[j] = u if better else arg[j]
             allinf[j] = allinf[j] & ~(ok & (Eu != INF))  # isinf(E).all(): a NaN is not +inf
-    if full:  # pose-first, as LocalIndices holds them
-        for j in range(nb):
-            for u in range(s):
-                E[p0 + j, u] = Eb[u, j]
-                E_dir[p0 + j, u, 0], E_dir[p0 + j, u, 1], E_dir[p0 + j, u, 2] = Ed[u, 0, j], Ed[u, 1, j], Ed[u, 2, j]
-    for j in range(nb):
-        b_ = bits[j] | (2 if allinf[j] else 0)
-        code[p0 + j] = b_
-        bad = (b_ != 0) | ~(best[j] < INF)
-        lfni[p0 + j] = INF if bad else best[j]
-        argmin[p0 + j] = -1 if bad else arg[j]
+    close_block(p0, nb, full, Eb, Ed, bits, allinf, best, arg, E, E_dir, code, lfni, argmin)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
