@@ -65,7 +65,11 @@ def kernel(J_b, J_t, theta, subsets, known=None):
 def test_local_indices_bit_for_bit(name, rng):
     """The full output of both backends, unreachable poses (stroke) among them."""
     model = redkin.load_model(name)
-    P = poses(model, rng)
+    assert_backends_agree(model, poses(model, rng))
+
+
+def assert_backends_agree(model, P):
+    """local_indices of both backends bit for bit, at poses P that include unreachable ones."""
     out = []
     for backend in ("numpy", "numba"):
         set_backend(backend)
@@ -74,7 +78,6 @@ def test_local_indices_bit_for_bit(name, rng):
     for key in ("E", "E_dir", "lfni", "argmin", "reason_code"):
         assert equal(getattr(ref, key), getattr(new, key)), key
     assert (ref.reason_code != 0).any() and (ref.reason_code == 0).any()
-
 
 
 def test_blocks_shared_among_threads_bit_for_bit(rng, monkeypatch):
@@ -83,16 +86,9 @@ def test_blocks_shared_among_threads_bit_for_bit(rng, monkeypatch):
     monkeypatch.setattr(general_indices, "GENERAL_BLOCK", 256)
     monkeypatch.setattr(general_indices, "PARALLEL_MIN_POSES", 512)
     model = redkin.load_model("6-UPS+1")
-    P = poses(model, rng, 2501)
     set_threads(2)
-    out = []
-    for backend in ("numpy", "numba"):
-        set_backend(backend)
-        out.append(redkin.local_indices(model, P))
-    ref, new = out
-    for key in ("E", "E_dir", "lfni", "argmin", "reason_code"):
-        assert equal(getattr(ref, key), getattr(new, key)), key
-    assert (ref.reason_code != 0).any() and (ref.reason_code == 0).any()
+    assert_backends_agree(model, poses(model, rng, 2501))
+
 
 def test_explicit_distance_state_bit_for_bit(rng):
     """hexa8 (n = 6, distance legs): the reference's R A and R tool in the compiled kernel's order."""
