@@ -15,3 +15,19 @@ def bit_equal(a, b) -> bool:
         return a.dtype == b.dtype and np.array_equal(a, b)
     number = ~np.isnan(a)
     return np.array_equal(a, b, equal_nan=True) and np.array_equal(np.signbit(a[number]), np.signbit(b[number]))
+
+
+#: The fields of ``indices.LocalIndices`` the compiled kernels fill.
+FIELDS = ["E", "E_dir", "lfni", "argmin", "reason_code"]
+
+
+def both(model, P, **kw):
+    """``indices.local_indices(model, P, **kw)`` on the NumPy reference path and on the compiled backend."""
+    from redkin.analysis import indices
+    from redkin.kernels import set_backend
+
+    out = {}
+    for name in ("numpy", "numba"):
+        set_backend(name)
+        out[name] = indices.local_indices(model, P, **kw)
+    return out["numpy"], out["numba"]

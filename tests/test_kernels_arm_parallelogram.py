@@ -8,7 +8,7 @@ and two threads.
 import numpy as np
 import pytest
 
-from bitwise import bit_equal as equal
+from bitwise import FIELDS, both, bit_equal as equal
 
 import redkin
 from redkin.analysis import fused, indices
@@ -18,7 +18,6 @@ from redkin.kernels import set_backend, set_threads
 pytest.importorskip("numba")
 
 MODELS = ["delta-4", "orthoglide-3PRPaR"]
-FIELDS = ["E", "E_dir", "lfni", "argmin", "reason_code"]
 
 
 @pytest.fixture(autouse=True)
@@ -37,14 +36,6 @@ def hard_poses(model, rng, count=600):
     P[: count // 5] = rng.uniform(lo - 6 * span, hi + 6 * span, size=(count // 5, 3))
     P[-1] = model.nominal_pose()
     return P
-
-
-def both(model, P, **kw):
-    out = {}
-    for name in ("numpy", "numba"):
-        set_backend(name)
-        out[name] = indices.local_indices(model, P, **kw)
-    return out["numpy"], out["numba"]
 
 
 def test_plan_serves_the_arms():

@@ -11,7 +11,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from bitwise import bit_equal as equal
+from bitwise import FIELDS, both, bit_equal as equal
 
 import redkin
 from redkin.analysis import fused, indices
@@ -21,7 +21,6 @@ from redkin.kernels import set_backend, set_threads
 pytest.importorskip("numba")
 
 CHAIN_MODELS = ["tricept-4UPS", "3-PRS-UPS", "3-PRS", "4-RRR"]
-FIELDS = ["E", "E_dir", "lfni", "argmin", "reason_code"]
 
 
 @pytest.fixture(autouse=True)
@@ -47,14 +46,6 @@ def hard_poses(model, rng, count=600):
     else:
         P[3:9] = rng.uniform([0.0, -1.5, -1.5], [1.2, 1.5, 1.5], size=(6, 3))
     return P
-
-
-def both(model, P, **kw):
-    out = {}
-    for name in ("numpy", "numba"):
-        set_backend(name)
-        out[name] = indices.local_indices(model, P, **kw)
-    return out["numpy"], out["numba"]
 
 
 def spy(monkeypatch):

@@ -9,7 +9,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from bitwise import bit_equal as equal
+from bitwise import FIELDS, both, bit_equal as equal
 
 import redkin
 from redkin.analysis import fused, fused_planar, indices
@@ -18,7 +18,6 @@ from redkin.kernels import set_backend, set_threads
 
 pytest.importorskip("numba")
 
-FIELDS = ["E", "E_dir", "lfni", "argmin", "reason_code"]
 DRIVER = {"3-RPR": (fused, "chain_local_indices"), "4-RPR": (fused, "chain_local_indices"),
           "xy-2RR": (fused_planar, "planar_local_indices"), "xy-3RR": (fused_planar, "planar_local_indices")}
 
@@ -40,14 +39,6 @@ def hard_poses(model, rng, count=600):
     if model.n == 2:
         P[3:6] = ((0.0, -0.3), (0.45, 0.3), (-0.45, 0.3))
     return P
-
-
-def both(model, P, **kw):
-    out = {}
-    for name in ("numpy", "numba"):
-        set_backend(name)
-        out[name] = indices.local_indices(model, P, **kw)
-    return out["numpy"], out["numba"]
 
 
 def spy(monkeypatch, name):
