@@ -31,7 +31,7 @@ import numpy as np
 from _common import best_time, wall_times
 
 from redkin import load_model
-from redkin.analysis import indices
+from redkin.analysis import fused
 from redkin.analysis.indices import counterpart_subsets, local_indices
 from redkin.kernels.tables import kernel_tables
 from redkin.kernels import set_backend, set_threads
@@ -68,7 +68,7 @@ def rates(model, N, rng):
     line(f"{model.name}: LFNI full output, {N:.0e} poses", full / 1e6, "M/s", full_np / 1e6, 15)
     print(f"{'':44s} the 9 calls (fresh outputs each): median {N / np.median(calls) / 1e6:.3g}, "
           f"slowest {N / calls.max() / 1e6:.3g} M/s", flush=True)
-    if indices.fused_frames(model):  # where the time goes: the kernel alone, outputs allocated and touched before
+    if fused.fused_frames(model):  # where the time goes: the kernel alone, outputs allocated and touched before
         from redkin.core.linalg import SINGULAR_RTOL
         from redkin.kernels.lfni_zbg import zbg_indices_T
         from redkin.analysis.workspace import _distance_consts

@@ -28,7 +28,7 @@ import redkin.kernels.gfni_compiled as kgc
 import redkin.kernels.lfni as klfni
 import redkin.kernels.lfni_zbg as kzbg
 from conftest import on_backend
-from redkin.analysis import indices, kinematics, workspace
+from redkin.analysis import fused, indices, kinematics, workspace
 from redkin.io import load_model
 from redkin.kernels.backend import readonly
 from redkin.kernels.tables import kernel_tables
@@ -210,7 +210,7 @@ def test_fused_kernels_singular_exactly_below_a_chosen_rtol(frames, monkeypatch)
 
     model = _general_b()
     if frames != "zbg":
-        monkeypatch.setattr(indices, "fused_frames", lambda m: False)
+        monkeypatch.setattr(fused, "fused_frames", lambda m: False)
     P = _poses(model, 60, seed=5)
     subsets = indices.counterpart_subsets(model.m, model.n)
     st = on_backend("numpy", lambda: kinematics.kinematic_state_T(model, P.T.copy()))
@@ -225,6 +225,7 @@ def test_fused_kernels_singular_exactly_below_a_chosen_rtol(frames, monkeypatch)
         assert 0.2 < np.isinf(E0).mean() < 0.9 and np.isfinite(want).any()
         all_singular += (code & 2).astype(bool).sum()
         monkeypatch.setattr(indices, "SINGULAR_RTOL", rtol)
+        monkeypatch.setattr(fused, "SINGULAR_RTOL", rtol)  # the distance-leg driver (analysis.fused)
         monkeypatch.setattr(linalg, "SINGULAR_RTOL", rtol)
         got = on_backend("numba", lambda: indices.local_indices(model, P))
         assert_errors(got.E.T, np.moveaxis(got.E_dir, 0, -1), E0, D0)
@@ -275,7 +276,7 @@ def test_frames_array_kernels_with_cone_limits_equal_the_numpy_path(which, monke
     for mode in ("zbg", "frames-array"):
         with monkeypatch.context() as mp:
             if mode != "zbg":
-                mp.setattr(indices, "fused_frames", lambda m: False)
+                mp.setattr(fused, "fused_frames", lambda m: False)
             got = on_backend("numba", lambda: indices.local_indices(limited, P))
             for key in ("reason_code", "argmin"):
                 np.testing.assert_array_equal(getattr(got, key), getattr(ref, key), err_msg=f"{mode} {key}")
@@ -328,7 +329,7 @@ def test_zero_length_legs_state_and_reason_codes(monkeypatch):
     for mode in ("zbg", "frames-array"):
         with monkeypatch.context() as mp:
             if mode != "zbg":
-                mp.setattr(indices, "fused_frames", lambda m: False)
+                mp.setattr(fused, "fused_frames", lambda m: False)
             got = on_backend("numba", lambda: indices.local_indices(model, P))
             np.testing.assert_array_equal(got.reason_code, want.reason_code, err_msg=mode)
             np.testing.assert_array_equal(got.argmin, want.argmin, err_msg=mode)
@@ -404,7 +405,7 @@ def test_limits_hold_exactly_at_their_boundary(mode, monkeypatch):
     kernels, which repeat its operations). Kills `>=` -> `>` / `<=` -> `<` in any limit test."""
     model = _general_b() if mode == "frames-array" else load_model("B")
     if mode != "zbg":
-        monkeypatch.setattr(indices, "fused_frames", lambda m: False)
+        monkeypatch.setattr(fused, "fused_frames", lambda m: False)
     source = "numba" if mode == "frames-array" else "numpy"
     P = _poses(model, 200, seed=9, spread=0.5)
     st = on_backend(source, lambda: kinematics.kinematic_state_T(model, P.T.copy()))
@@ -467,7 +468,7 @@ def test_argmin_is_the_first_of_exactly_tied_subsets(mode, monkeypatch):
     z-beta-gamma and the frames-array kernels. Ties must occur (else the test could not fail)."""
     model = load_model("B")
     if mode != "zbg":
-        monkeypatch.setattr(indices, "fused_frames", lambda m: False)
+        monkeypatch.setattr(fused, "fused_frames", lambda m: False)
     ws = model.workspace
     z, beta = np.meshgrid(np.linspace(ws.lower[0], ws.upper[0], 9), np.linspace(ws.lower[1], ws.upper[1], 7))
     P = np.stack([z.ravel(), beta.ravel(), np.zeros(z.size)], axis=1)

@@ -115,13 +115,13 @@ def test_frames_array_kernel_with_platform_points_off_the_platform_plane(monkeyp
     and its twin in _distance_value (the value-only kernel)."""
     import dataclasses
 
-    from redkin.analysis import indices
+    from redkin.analysis import fused, indices
 
     B = _sideways("B")
     lift = np.array([0.01, -0.02, 0.03])
     model = B.replace(legs=tuple(dataclasses.replace(leg, platform_point=leg.platform_point + lift) for leg in B.distance_legs))
     P = _poses(model, 40, seed=21)
-    monkeypatch.setattr(indices, "fused_frames", lambda m: False)
+    monkeypatch.setattr(fused, "fused_frames", lambda m: False)
     new = on_backend("numba", lambda: indices.local_indices(model, P))
     ref = on_backend("numpy", lambda: indices.local_indices(model, P))
     np.testing.assert_array_equal(new.reason_code, ref.reason_code)

@@ -127,11 +127,11 @@ def test_distance_lfni_kernel_over_several_blocks_equals_the_numpy_path(monkeypa
     pose (1e-12: R A through BLAS in the reference; kills `min(N, (blk + 1) * BLOCK)` ->
     `(blk + 1) / BLOCK`: the poses left unwritten). Memory of the output's size is filled with
     NaN and freed just before, so that a value left unwritten cannot pass by chance."""
-    from redkin.analysis import indices
+    from redkin.analysis import fused
     from redkin.kernels.lfni import BLOCK
 
     model = load_model("A")
-    monkeypatch.setattr(indices, "fused_frames", lambda m: False)
+    monkeypatch.setattr(fused, "fused_frames", lambda m: False)
     ws = model.workspace
     mid, half = (ws.lower + ws.upper) / 2, (ws.upper - ws.lower) / 2
     N = 2 * BLOCK + 3
@@ -157,9 +157,9 @@ def test_frames_kernel_indices_with_a_translated_base_equal_the_numpy_path(monke
     z = 0, where B[i, 2] of d = r + R A - B enters as 0): the fused kernel's E(S), EX/EY/EZ, LFNI,
     arg-min and reason codes (kernels.lfni.distance_indices_T, the z-beta-gamma kernel turned off)
     equal the NumPy reference (kills `r[k] + a_k - B[i, k]` -> `+ B[i, k]` in any component)."""
-    from redkin.analysis import indices
+    from redkin.analysis import fused
 
-    monkeypatch.setattr(indices, "fused_frames", lambda m: False)
+    monkeypatch.setattr(fused, "fused_frames", lambda m: False)
     A = load_model("A")
     shift = np.array([0.01, -0.02, 0.015])
     legs = tuple(dataclasses.replace(leg, base_point=leg.base_point + shift) for leg in A.distance_legs)

@@ -173,10 +173,10 @@ def test_local_indices_from_planar_frames_equal_the_numpy_path(monkeypatch):
     with phi up to 0.6 rad, some out of stroke: the reason code and argmin equal to the NumPy path's, E,
     E_dir and LFNI within 1e-12 (frames_T and the reference sum R A in other orders: a few ulps apart),
     where R_01 A_y is ~0.1 m of the platform points' R A rows."""
-    from redkin.analysis import indices
+    from redkin.analysis import fused, indices
 
     model = planar_machine()
-    assert model.is_explicit_distance and not indices.fused_frames(model)
+    assert model.is_explicit_distance and not fused.fused_frames(model)
     P = np.random.default_rng(8).uniform([-0.3, -0.3, -0.6], [0.3, 0.3, 0.6], (300, 3))
     calls, kernel = [], klfni.distance_indices_T
     monkeypatch.setattr(klfni, "distance_indices_T", lambda *a: calls.append(1) or kernel(*a))

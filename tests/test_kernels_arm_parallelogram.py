@@ -111,11 +111,11 @@ def test_nan_poses_are_closure_failures(name, rng):
     P[7], P[8, 2] = np.nan, np.inf
     subsets = indices.counterpart_subsets(model.m, model.n)
     set_backend("numpy")
-    ref = fused._reference_T(model, P.T.copy(), subsets)
+    ref = indices.reference_indices_T(model, P.T.copy(), subsets)
     set_backend("numba")
     out = fused.chain_local_indices(model, P.T, subsets, fused.chain_plan(model))
     assert out[-1].size == 0
-    for field, a, b in zip(FIELDS, ref, out[:5]):
+    for field, a, b in zip(FIELDS, (getattr(ref, f) for f in FIELDS), out[:5]):
         assert equal(a, b), field
     assert out[4][7] & 8 and out[4][8] & 8 and out[2][7] == np.inf and out[3][8] == -1
 

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import redkin
-from redkin.analysis import indices, kinematics, workspace
+from redkin.analysis import fused as analysis_fused, indices, kinematics, workspace
 from redkin.cli import main
 from redkin.kernels import backend, set_backend, set_threads
 from redkin.kernels.gfni import StreamingWorstBest
@@ -196,12 +196,12 @@ def test_frames_array_kernels_still_equal(name, rng, monkeypatch):
     model = redkin.load_model(name)
     P = poses_with_failures(model, rng, 200)
     set_backend("numba")
-    fused = indices.local_indices(model, P), workspace.lfni_values_T(model, P.T.copy())
-    monkeypatch.setattr(indices, "fused_frames", lambda m: False)
+    fused_out = indices.local_indices(model, P), workspace.lfni_values_T(model, P.T.copy())
+    monkeypatch.setattr(analysis_fused, "fused_frames", lambda m: False)
     frames = indices.local_indices(model, P), workspace.lfni_values_T(model, P.T.copy())
     for key in ("E", "E_dir", "lfni", "argmin", "reason_code"):
-        assert equal(getattr(fused[0], key), getattr(frames[0], key)), key
-    assert equal(fused[1], frames[1]) and np.isinf(fused[1]).any()
+        assert equal(getattr(fused_out[0], key), getattr(frames[0], key)), key
+    assert equal(fused_out[1], frames[1]) and np.isinf(fused_out[1]).any()
 
 
 def reference_worst_best(values, w):

@@ -141,11 +141,11 @@ def test_nan_poses(name, rng):
         indices.local_indices(model, P)
     subsets = indices.counterpart_subsets(model.m, model.n)
     set_backend("numpy")
-    ref = fused._reference_T(model, P.T.copy(), subsets)  # the state's path, as the rest poses take it
+    ref = indices.reference_indices_T(model, P.T.copy(), subsets)  # the state's path, as the rest poses take it
     set_backend("numba")
     E, E_dir, lfni, argmin, code, rest = fused.chain_local_indices(model, P.T, subsets, fused.chain_plan(model))
     keep = np.setdiff1d(np.arange(len(P)), rest)
-    for field, a, b in zip(FIELDS, ref, (E, E_dir, lfni, argmin, code)):
+    for field, a, b in zip(FIELDS, (getattr(ref, f) for f in FIELDS), (E, E_dir, lfni, argmin, code)):
         assert equal(a[keep], b[keep]), field
     if name == "3-PRS-UPS":
         assert {7, 8} <= set(rest.tolist())

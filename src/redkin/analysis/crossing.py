@@ -33,7 +33,8 @@ from ..errors import InputError
 from ..kernels import crossing as K
 from ..kernels.backend import compiled, compiled_for
 from ..model import Manipulator
-from .indices import counterpart_subsets, fused_frames
+from .fused import fused_frames
+from .indices import counterpart_subsets
 from .kinematics import inverse_jacobian_T, kinematic_state_T, legs_T, platform_points_in_base_T
 
 CHUNK = 8192

@@ -195,43 +195,66 @@ def chain_local_indices(model, pT: np.ndarray, subsets, plan, full: bool = True)
     return E, E_dir, lfni, argmin, code, np.flatnonzero(rest)
 
 
-def _reference_T(model, pT: np.ndarray, subsets) -> tuple:
-    """E (K, s), E_dir (K, s, 3), lfni, argmin, reason code (K,) at poses pT (3, K) by the reference path:
-    ``kinematics.kinematic_state_T`` (the motion's damped Gauss-Newton where its Newton does not settle), the
-    counterparts as ``indices.counterpart_errors_T`` (its compiled kernel, equal to the NumPy path), the codes
-    and the first minimiser as ``indices.local_indices`` forms them."""
-    from ..kernels.lfni import counterpart_errors_n3_T
-    from .kinematics import closure_failed_T, kinematic_state_T, reachability_T, reason_code_T
-
-    state = kinematic_state_T(model, pT)
-    J_b, J_t = np.ascontiguousarray(state["J_b"], float), np.ascontiguousarray(state["J_t"], float)
-    E, E_dir = counterpart_errors_n3_T(*readonly(J_b, J_t, *kernel_tables(model.theta, subsets), SINGULAR_RTOL))
-    code = reason_code_T(*reachability_T(model, state), np.isinf(E).all(axis=0), closure_failed_T(state))
-    V = np.where(np.isnan(E), np.inf, E)  # indices.min_and_argmin: NaN counts as +inf, the first minimiser
-    argmin = np.argmin(V, axis=0)
-    lfni = V[argmin, np.arange(V.shape[1])]
-    bad = (code != 0) | ~np.isfinite(lfni)
-    return E.T, np.moveaxis(E_dir, -1, 0), np.where(bad, np.inf, lfni), np.where(bad, -1, argmin), code
-
-
-def chain_indices(model, pT: np.ndarray, subsets, batch: tuple) -> tuple:
+def distance_indices(model, pT: np.ndarray, subsets, batch: tuple) -> tuple:
     """E (..., s), E_dir (..., s, 3), lfni, argmin, reason code (...,) int8 (leading shape ``batch``) of a
-    :func:`chain_plan` model at poses pT (3, N): the fused kernel, the poses it leaves by the reference
-    (:func:`_reference_T`); the fields of ``indices.LocalIndices`` in its order."""
+    distance-leg model with n = 3 at poses pT (3, N) by the compiled kernels: the z-beta-gamma pose by
+    :func:`redkin.kernels.lfni_zbg.zbg_indices_T` (vectorised, frames included), any other by
+    :func:`redkin.kernels.lfni.distance_indices_T` from its frames; the fields of ``indices.LocalIndices``
+    in its order."""
+    from ..kernels.lfni import distance_indices_T
+
+    zeros = model.parameterisation.structural_zeros
+    zr, zw = zeros if zeros is not None else (np.zeros((3, 3), bool),) * 2
+    cone = lambda x: -3.0 if x is None else float(np.cos(x))  # noqa: E731  (-3: no limit)
+    legs = model.kernel_legs
+    A, B = np.ascontiguousarray(model.platform_points, float), np.ascontiguousarray(model.base_points, float)
+    tool = np.asarray(model.tool, float)
+    limits = (np.ascontiguousarray(model.strokes[:, 0], float), np.ascontiguousarray(model.strokes[:, 1], float),
+              np.array([cone(g.base_cone_max) for g in legs]), np.array([cone(g.platform_cone_max) for g in legs]))
+    s, N = len(subsets), pT.shape[1]
+    E, E_dir = np.empty((N, s)), np.empty((N, s, 3))
+    lfni, argmin, code = np.empty(N), np.empty(N, np.intp), np.empty(N, np.int8)
+    tables = kernel_tables(model.theta, subsets)
+    if fused_frames(model):
+        from ..kernels.lfni_zbg import zbg_indices_T
+
+        with hot_path(N):
+            apply_threads(N)
+            zbg_indices_T(pT[0], pT[1], pT[1], pT[2], pT[2], False, A[None], B[None], tool, *limits,  # angles: trig in the kernel
+                          *tables, SINGULAR_RTOL, E, E_dir, lfni, argmin, code)
+    else:
+        with hot_path(N):
+            for lo in range(0, N, 1 << 18):  # one chunk's frames (pose-last) at a time
+                sl = slice(lo, lo + (1 << 18))
+                r, R, J_r, J_w = model.parameterisation.frames_T(np.ascontiguousarray(pT[:, sl]))  # contiguous: SIMD trig
+                apply_threads(r.shape[1])
+                e, ed, lfni[sl], argmin[sl], code[sl] = distance_indices_T(*readonly(
+                    r, R, J_r, J_w, A, B, tool, np.asarray(zr, bool), np.asarray(zw, bool), *limits, *tables, SINGULAR_RTOL))
+                E[sl], E_dir[sl] = e, ed
+    return E.reshape(batch + (s,)), E_dir.reshape(batch + (s, 3)), lfni.reshape(batch), argmin.reshape(batch), code.reshape(batch)
+
+
+def chain_indices(model, pT: np.ndarray, subsets, batch: tuple, reference) -> tuple:
+    """E (..., s), E_dir (..., s, 3), lfni, argmin, reason code (...,) int8 (leading shape ``batch``) of a
+    :func:`chain_plan` model at poses pT (3, N): the fused kernel, the poses it leaves (a 3-PRS Newton that did
+    not settle, an arm at a stroke end) by ``reference`` (``indices.reference_indices_T``); the fields of
+    ``indices.LocalIndices`` in its order."""
     E, E_dir, lfni, argmin, code, rest = chain_local_indices(model, pT, subsets, cached_chain_plan(model))
     if rest.size:
-        E[rest], E_dir[rest], lfni[rest], argmin[rest], code[rest] = _reference_T(model, np.ascontiguousarray(pT[:, rest]), subsets)
+        ref = reference(model, np.ascontiguousarray(pT[:, rest]), subsets)
+        E[rest], E_dir[rest], lfni[rest], argmin[rest], code[rest] = ref.E, ref.E_dir, ref.lfni, ref.argmin, ref.reason_code
     s = len(subsets)
     return E.reshape(batch + (s,)), E_dir.reshape(batch + (s, 3)), lfni.reshape(batch), argmin.reshape(batch), code.reshape(batch)
 
 
-def chain_lfni_values(model, pT: np.ndarray, subsets) -> np.ndarray | None:
+def chain_lfni_values(model, pT: np.ndarray, subsets, reference) -> np.ndarray | None:
     """LFNI (N,) at poses pT (3, N), +inf where unreachable (``workspace.lfni_values_T``), by the fused kernel
-    without E(S); None where :func:`chain_plan` does not serve the model."""
+    without E(S), the poses it leaves by ``reference`` (as :func:`chain_indices`); None where :func:`chain_plan`
+    does not serve the model."""
     plan = cached_chain_plan(model)
     if plan is None:
         return None
     _, _, lfni, _, _, rest = chain_local_indices(model, pT, subsets, plan, full=False)
     if rest.size:  # the reference's value there, as lfni_values_T's
-        lfni[rest] = _reference_T(model, np.ascontiguousarray(pT[:, rest]), subsets)[2]
+        lfni[rest] = reference(model, np.ascontiguousarray(pT[:, rest]), subsets).lfni
     return lfni

@@ -30,9 +30,9 @@ from .. import validate
 from ..core.linalg import SINGULAR_RTOL, frobenius, inverse_or_singular_T
 from ..core.rotations import cross
 from ..errors import InputError, require_memory
-from ..kernels.backend import apply_threads, compiled, compiled_for, hot_path, readonly
+from ..kernels.backend import apply_threads, compiled, compiled_for, readonly
 from ..kernels.tables import kernel_tables, pair_tables
-from .fused import cached_chain_plan, chain_indices, fused_frames
+from .fused import cached_chain_plan, chain_indices, distance_indices
 from .fused_planar import cached_planar_plan, planar_indices
 from .general_indices import counterpart_errors_gj_T, local_indices_general
 from .kinematics import (
@@ -272,14 +272,21 @@ def local_indices(model: Manipulator, p, subsets=None) -> LocalIndices:
     subsets = counterpart_subsets(model.m, model.n) if subsets is None else checked_subsets(subsets, model.m, model.n)
     batch, pT = p.shape[:-1], p.reshape(-1, model.n).T
     if model.is_explicit_distance and model.n == 3 and compiled_for(pT.shape[1]):  # one fused kernel (bit for bit, tested)
-        return _local_indices_fused(model, pT, subsets, batch)
+        return LocalIndices(subsets, *distance_indices(model, pT, subsets, batch), leg_count=model.m)
     if model.n == 3 and pT.shape[1] > 1 and compiled_for(pT.shape[1]) and cached_chain_plan(model) is not None:  # the same
         # for closed-form chain legs (a single pose not: the reference rounds it apart from a batch, measured)
-        return LocalIndices(subsets, *chain_indices(model, pT, subsets, batch), leg_count=model.m)
+        return LocalIndices(subsets, *chain_indices(model, pT, subsets, batch, reference_indices_T), leg_count=model.m)
     if model.n == 2 and pT.shape[1] > 1 and compiled_for(pT.shape[1]) and cached_planar_plan(model) is not None:  # x-y machines
         return LocalIndices(subsets, *planar_indices(model, pT, subsets, batch), leg_count=model.m)  # (bit for bit, tested)
     if model.n >= 4 and compiled_for(pT.shape[1]):  # the counterparts in one parallel pass (bit for bit, tested)
         return LocalIndices(subsets, *local_indices_general(model, pT, subsets, batch), leg_count=model.m)
+    return reference_indices_T(model, pT, subsets, batch)
+
+
+def reference_indices_T(model: Manipulator, pT: np.ndarray, subsets, batch: tuple | None = None) -> LocalIndices:
+    """:func:`local_indices` at poses pT (n, N) by the reference path, CHUNK poses at a time: the kinematic
+    state, the counterparts' errors, the reason codes; leading shape ``batch`` (default (N,)). Also where a
+    fused kernel leaves a pose to the reference (``fused.chain_indices``)."""
     N, s = pT.shape[1], len(subsets)
     E, E_dir, code = np.empty((s, N)), np.empty((s, 3, N)), np.empty(N, np.int8)
     for lo in range(0, N, CHUNK):
@@ -287,47 +294,7 @@ def local_indices(model: Manipulator, p, subsets=None) -> LocalIndices:
         state = kinematic_state_T(model, pT[:, sl])
         E[:, sl], E_dir[..., sl] = counterpart_errors_T(state, model.theta, subsets)
         code[sl] = reason_code_T(*reachability_T(model, state), np.isinf(E[:, sl]).all(axis=0), closure_failed_T(state))
-    return indices_from_T(subsets, E, E_dir, batch, code, model.m)
-
-
-def _local_indices_fused(model: Manipulator, pT: np.ndarray, subsets, batch) -> LocalIndices:
-    """:func:`local_indices` of a distance-leg model with n = 3 by the compiled kernels: the z-beta-gamma
-    pose by :func:`redkin.kernels.lfni_zbg.zbg_indices_T` (vectorised, frames included), any other by
-    :func:`redkin.kernels.lfni.distance_indices_T` from its frames."""
-    from ..kernels.lfni import distance_indices_T
-
-    zeros = model.parameterisation.structural_zeros
-    zr, zw = zeros if zeros is not None else (np.zeros((3, 3), bool),) * 2
-    cone = lambda x: -3.0 if x is None else float(np.cos(x))  # noqa: E731  (-3: no limit)
-    legs = model.kernel_legs
-    A, B = np.ascontiguousarray(model.platform_points, float), np.ascontiguousarray(model.base_points, float)
-    tool = np.asarray(model.tool, float)
-    limits = (np.ascontiguousarray(model.strokes[:, 0], float), np.ascontiguousarray(model.strokes[:, 1], float),
-              np.array([cone(g.base_cone_max) for g in legs]), np.array([cone(g.platform_cone_max) for g in legs]))
-    s, N = len(subsets), pT.shape[1]
-    E, E_dir = np.empty((N, s)), np.empty((N, s, 3))
-    lfni, argmin, code = np.empty(N), np.empty(N, np.intp), np.empty(N, np.int8)
-    tables = kernel_tables(model.theta, subsets)
-    if fused_frames(model):
-        from ..kernels.lfni_zbg import zbg_indices_T
-
-        with hot_path(N):
-            apply_threads(N)
-            zbg_indices_T(pT[0], pT[1], pT[1], pT[2], pT[2], False, A[None], B[None], tool, *limits,  # angles: trig in the kernel
-                          *tables, SINGULAR_RTOL, E, E_dir, lfni, argmin, code)
-        return LocalIndices(subsets=subsets, E=E.reshape(batch + (s,)), E_dir=E_dir.reshape(batch + (s, 3)),
-                            lfni=lfni.reshape(batch), argmin=argmin.reshape(batch), reason_code=code.reshape(batch),
-                            leg_count=model.m)
-    with hot_path(N):
-        for lo in range(0, N, 1 << 18):  # one chunk's frames (pose-last) at a time
-            sl = slice(lo, lo + (1 << 18))
-            r, R, J_r, J_w = model.parameterisation.frames_T(np.ascontiguousarray(pT[:, sl]))  # contiguous: SIMD trig
-            apply_threads(r.shape[1])
-            e, ed, lfni[sl], argmin[sl], code[sl] = distance_indices_T(*readonly(
-                r, R, J_r, J_w, A, B, tool, np.asarray(zr, bool), np.asarray(zw, bool), *limits, *tables, SINGULAR_RTOL))
-            E[sl], E_dir[sl] = e, ed
-    return LocalIndices(subsets=subsets, E=E.reshape(batch + (s,)), E_dir=E_dir.reshape(batch + (s, 3)),
-                        lfni=lfni.reshape(batch), argmin=argmin.reshape(batch), reason_code=code.reshape(batch), leg_count=model.m)
+    return indices_from_T(subsets, E, E_dir, (N,) if batch is None else batch, code, model.m)
 
 
 def checked_subsets(subsets, m: int, n: int, field: str = "subsets") -> tuple[tuple[int, ...], ...]:

@@ -22,6 +22,7 @@ from numpy.lib.stride_tricks import sliding_window_view
 
 from .. import validate
 from . import indices
+from . import fused
 from .crossing import CrossingMap, crossing_map, determinant_signs_T, grid_signs_T, jacobian_signs_T
 from ..errors import InputError, ResourceLimitError, require_memory
 from .indices import LocalIndices, checked_subsets, counterpart_errors_T, counterpart_subsets, indices_from_T
@@ -494,16 +495,14 @@ def lfni_values_T(model: Manipulator, pT: np.ndarray, subsets=None, signs=None) 
         out = evaluate_poses_T(model, pT, subsets, signs=signs)
         return pose_evaluation_from_T(subsets, *out, (pT.shape[1],)).lfni
     from .indices import lfni_value_T
-    if indices.fused_frames(model):  # no temporary per pose: one call
+    if fused.fused_frames(model):  # no temporary per pose: one call
         c = _distance_consts(model)
         if signs is not None:
             signs[:] = determinant_signs_T(model, pT, subsets)
         return distance_lfni_values_T(model, pT, c[0], c[1], model_kernel_tables(model, subsets))[0]
     if signs is None and model.n == 3 and not model.is_explicit_distance and pT.shape[1] > 1:  # closed-form chain legs:
         # fused (bit for bit, tested; a single pose is not: the reference rounds it apart from a batch, measured)
-        from .fused import chain_lfni_values
-
-        out = chain_lfni_values(model, pT, subsets)
+        out = fused.chain_lfni_values(model, pT, subsets, indices.reference_indices_T)
         if out is not None:
             return out
     if signs is None and model.n == 2 and pT.shape[1] > 1:  # the x-y machines' fused kernel (bit for bit, tested)
@@ -576,7 +575,7 @@ def distance_lfni_values_T(model: Manipulator, pT: np.ndarray, A: np.ndarray, B:
     _, _, tool, lo, hi, base, plat = _distance_consts(model)
     A, B = np.ascontiguousarray(A, float), np.ascontiguousarray(B, float)
     apply_threads(pT.shape[1] * A.shape[0])
-    if indices.fused_frames(model):
+    if fused.fused_frames(model):
         from ..kernels.lfni_zbg import zbg_lfni_T
 
         return zbg_lfni_T(pT[0], pT[1], pT[1], pT[2], pT[2], False, A, B, tool, lo, hi, base, plat,  # angles: trig inside
@@ -616,7 +615,7 @@ def lfni_grid_T(model: Manipulator, axes, subsets=None, signs=None) -> np.ndarra
     meshgrid): the z-beta-gamma kernel takes the axes themselves (trig of the axes only, no pose
     array); any other model its meshgrid's poses. signs : as :func:`lfni_values_T`."""
     subsets = counterpart_subsets(model.m, model.n) if subsets is None else subsets
-    if indices.fused_frames(model) and _compiled_values(model, math.prod(len(a) for a in axes)):
+    if fused.fused_frames(model) and _compiled_values(model, math.prod(len(a) for a in axes)):
         A, B = _distance_consts(model)[:2]
         if signs is not None:
             signs[:] = grid_signs_T(model, axes, subsets)

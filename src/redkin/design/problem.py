@@ -20,8 +20,8 @@ import numpy as np
 from scipy.optimize import differential_evolution, minimize
 
 from .. import validate
-from ..analysis import indices
 from ..errors import InputError, NoUsableDataError, require_memory
+from ..analysis.fused import fused_frames
 from ..analysis.indices import counterpart_subsets
 from ..kernels.backend import compiled
 from ..model import Manipulator, WorkspaceSettings
@@ -227,7 +227,7 @@ class DesignProblem:
 
     def _compiled_path(self) -> bool:
         model = self._template
-        return compiled() and indices.fused_frames(model)
+        return compiled() and fused_frames(model)
 
     def _maps_compiled(self, A, B, subsets, signs: bool):
         """(LFNI (D, *grid.shape), sign bits (D, s) or None) by the compiled kernels from the designs'

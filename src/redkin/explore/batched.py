@@ -70,7 +70,7 @@ class BatchEvaluator:
     def maps(self, X) -> np.ndarray:
         """LFNI (D, G) of designs X (D, k) on the grid (+inf where unreachable); the z-beta-gamma pose
         from the grid axes (no trig per sample and batch)."""
-        from ..analysis.indices import fused_frames
+        from ..analysis.fused import fused_frames
         from ..analysis.workspace import distance_lfni_grid_T, distance_lfni_values_T
 
         A, B = self.points(X)
@@ -85,7 +85,7 @@ class BatchEvaluator:
         determinant signs occur at each design's reachable poses in the LFNI's own pass, so only a
         design whose every counterpart changes sign there needs the signs on the grid."""
         from ..analysis.crossing import design_straddles
-        from ..analysis.indices import fused_frames
+        from ..analysis.fused import fused_frames
         from ..analysis.workspace import distance_lfni_grid_T
 
         grid = self.problem.grid
