@@ -230,6 +230,31 @@ def test_resume_after_an_interrupted_in_process_run(B, cluster_store, tmp_path, 
     assert np.array_equal(res.objectives["gfni"], arrays(cluster_store)["values/gfni"])
 
 
+def test_a_signal_whose_interrupt_was_swallowed_ends_the_run_after_its_batch(B, tmp_path, monkeypatch):
+    """SIGINT recorded by the command line's handler while its KeyboardInterrupt was lost (a Cython noexcept
+    function, numcodecs writing a batch, prints and swallows it): the in-process run stops after that batch,
+    the batches before it kept, the lock released (the flake of test_ctrl_c_of_an_in_process_sweep_...)."""
+    import signal
+
+    from redkin import interrupts
+
+    no_cluster(monkeypatch)
+    path = tmp_path / "s.zarr"
+
+    def swallowed(done, total):
+        if done == 2 * BATCH:
+            interrupts._RECEIVED.append(int(signal.SIGINT))  # as on_signal records it; the exception lost
+
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            run_sweep(B, path, designs=D, batch=BATCH, objectives=OBJ, progress=swallowed)
+    finally:
+        interrupts.reset_signals()
+    assert not (path / st.LOCK).exists()
+    kept = open_sweep(path)
+    assert (kept.status[:2 * BATCH] != PENDING).all() and (kept.status[2 * BATCH:] == PENDING).all()
+
+
 def test_the_lock_is_refused_to_a_second_in_process_run(B, tmp_path, monkeypatch):
     """While a run holds the store (here: inside its progress callback), a second run of the same store
     is refused, and the first one finishes."""

@@ -29,6 +29,7 @@ from .. import __version__
 from ..errors import InputError, NoUsableDataError
 from ..kernels.backend import backend
 from ..model import Manipulator
+from ..outputs import raise_if_interrupted
 from ..validate import count, seed_value
 from . import store as st
 from .engine import checked_workers, dask_client, in_process, total_threads
@@ -333,6 +334,9 @@ def _evaluate(client, group, path, model, settings, objectives, names, X, todo, 
         if client is None:
             for b in todo:
                 stored(b, evaluate_batch(key, model, X[b * batch:(b + 1) * batch], objectives, names))
+                # a signal whose KeyboardInterrupt a C extension swallowed (a Cython noexcept function:
+                # numcodecs while a batch is written) still ends the run after the batch it landed in
+                raise_if_interrupted()
             return evaluations
         holder = st.lock_text(path) if WORKERS_WRITE else None
         where = str(Path(path).resolve())
