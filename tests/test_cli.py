@@ -194,6 +194,23 @@ def test_optimize_json_and_model_file(capsys, tmp_path):
     assert (tmp_path / "convergence.png").stat().st_size > 1000
 
 
+def test_lfni_names_the_counterparts_tied_with_the_best(capsys):
+    """delta-4 on its axis: the four arms at 90 deg make the four counterparts equal (a quarter turn maps
+    one onto the next), so the best one is named with the three it ties; B off its symmetry plane has
+    distinct E(S) (relative gaps far above TIE_RTOL: checked) and names no tie."""
+    code, out, _ = run(capsys, "lfni", "delta-4", "--pose", "0,0,-0.4")
+    assert code == 0
+    line = next(t for t in out.splitlines() if t.startswith("LFNI ="))
+    assert "tied within 1e-12 relative with" in line and line.count("[") == 4
+    code, out, _ = run(capsys, "lfni", "delta-4", "--pose", "0,0,-0.4", "--json")
+    doc = json.loads(out)
+    assert sorted([doc["argmin"], *doc["tied_with_argmin"]]) == [[1, 2, 3], [1, 2, 4], [1, 3, 4], [2, 3, 4]]
+    code, out, _ = run(capsys, "lfni", "B", "--pose", "0.6,0.02,-0.15", "--json")
+    doc = json.loads(out)
+    E = sorted(e["value"] for e in doc["E"])
+    assert (E[1] - E[0]) / E[0] > 1e-6 and doc["tied_with_argmin"] == []
+
+
 def test_plot_lfni(capsys, tmp_path):
     code, out, _ = run(capsys, "plot-lfni", "A", "B", "--out", str(tmp_path / "f.png"))
     assert code == 0 and (tmp_path / "f.png").read_bytes()[:4] == b"\x89PNG"

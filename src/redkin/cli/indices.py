@@ -58,7 +58,7 @@ def cmd_lfni(args) -> int:
 
 def lfni_output(model, pose, res) -> tuple[dict, str]:
     """(payload, text) of `redkin lfni` from :func:`redkin.analysis.single_pose.pose_indices`."""
-    from ..analysis.indices import nothing_to_choose
+    from ..analysis.indices import TIE_RTOL, attains_minimum, nothing_to_choose
     from ..render.tables import actuator_legend, unit_error_note
 
     li, ci, oi, ap, hi, dirs = res.local, res.classical, res.orientation, res.all_position, res.homogenised, res.directions
@@ -90,8 +90,11 @@ def lfni_output(model, pose, res) -> tuple[dict, str]:
     lines.append(f"E(S), E_X.. [m] and E_R(S) [rad] per unit actuator error: {per_unit[len('a unit actuator error is '):]} "
                  "(theta weights dimensionless)")
     argmin = None if res.best_legs is None else [i + 1 for i in res.best_legs]
+    tied = [[i + 1 for i in li.subsets[j]] for j in np.flatnonzero(attains_minimum(np.asarray(li.E, float)))]
     if res.reachable:
         best = str(argmin) if argmin else "none (every counterpart is singular)"
+        if argmin and len(tied) > 1:  # equal to the rounding (a symmetric machine): the first is not better
+            best += f" (tied within {TIE_RTOL:g} relative with {', '.join(str(t) for t in tied if t != argmin)})"
         lines.append(f"LFNI = {fmt(res.lfni)}  (Eq. 26), best counterpart {legs_word} {best}")
         lines.append(f"orientation: min E_R = {fmt(float(oi.min_E_R))} rad per unit actuator error ({legs_word} "
                      f"{legs_of(oi.argmin_E_R)}); combined min sqrt(E^2 + (L E_R)^2) = {fmt(float(oi.min_combined))} "
@@ -119,6 +122,7 @@ def lfni_output(model, pose, res) -> tuple[dict, str]:
         "unreachable_reason": res.reason or None,
         "lfni": finite_or_none(res.lfni),
         "argmin": argmin,
+        "tied_with_argmin": [t for t in tied if t != argmin] if res.reachable and argmin else [],  # within TIE_RTOL
         "actuator_units": list(model.actuator_units),
         "actuator_names": list(model.actuator_names),
         "unit_actuator_error": per_unit,
