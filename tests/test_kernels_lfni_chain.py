@@ -185,13 +185,13 @@ def test_value_only_lfni_bit_for_bit(name, rng, monkeypatch):
 
 
 def test_wrap_is_numpys_remainder(rng):
-    """The kernel's wrap (fmod by Sterbenz's lemma below 4 pi, Python's % beyond) equals closed_forms._wrap
-    (np.remainder) bit for bit: at the branch edges (0, +-pi, +-2 pi, +-4 pi and their neighbours), random
-    angles over +-5 pi, huge ones and NaN."""
+    """The kernels' wrap (the chain and the x-y kernels; fmod by Sterbenz's lemma below 4 pi, Python's %
+    beyond) equals closed_forms._wrap (np.remainder) bit for bit: at the branch edges (0, +-pi, +-2 pi,
+    +-4 pi and their neighbours), random angles over +-5 pi, huge ones and NaN."""
     from numba import njit
 
     from redkin.chains.closed_forms import _wrap
-    from redkin.kernels.lfni_chain import _wrap as kernel_wrap
+    from redkin.kernels.lfni_chain import wrap as kernel_wrap
 
     wrap = njit(lambda a: np.array([kernel_wrap(v) for v in a]))
     edges = np.array([0.0, -0.0, np.pi, -np.pi, 2 * np.pi, -2 * np.pi, 3 * np.pi, -3 * np.pi, 4 * np.pi, -4 * np.pi])

@@ -114,19 +114,3 @@ def test_weights_subsets_and_threads(rng):
         out.append(indices.local_indices(model, P))
     for field in FIELDS:
         assert equal(getattr(out[0], field), getattr(out[1], field)), field
-
-
-def test_wrap_is_numpys_remainder(rng):
-    """The planar kernel's wrap equals closed_forms._wrap (np.remainder) bit for bit: at the branch edges
-    (0, +-pi, ..., +-4 pi and their neighbours), random angles over +-5 pi, huge ones and NaN."""
-    from numba import njit
-
-    from redkin.chains.closed_forms import _wrap
-    from redkin.kernels.lfni_planar import wrap as kernel_wrap
-
-    wrap = njit(lambda a: np.array([kernel_wrap(v) for v in a]))
-    edges = np.array([0.0, -0.0, np.pi, -np.pi, 2 * np.pi, -2 * np.pi, 3 * np.pi, -3 * np.pi, 4 * np.pi, -4 * np.pi])
-    x = np.concatenate([edges, np.nextafter(edges, np.inf), np.nextafter(edges, -np.inf), rng.uniform(-5 * np.pi, 5 * np.pi, 4000),
-                        [1e300, -1e17, np.nan]])
-    with np.errstate(invalid="ignore"):
-        assert equal(_wrap(x), wrap(x))

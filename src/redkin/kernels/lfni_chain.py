@@ -119,7 +119,7 @@ def _frames(motion, pT, p, mo_k, mo_geo, mo_f, mo_s, X, o):
 
 
 @njit(inline="always", error_model="numpy")
-def _wrap(angle):
+def wrap(angle):
     """closed_forms._wrap: -np.remainder(pi - angle, 2 pi) + pi. NumPy's remainder is fmod (exact) moved to the
     divisor's sign; for |x| < 4 pi (every planar leg's angle) fmod(x, 2 pi) is x or x -+ 2 pi, exact by
     Sterbenz's lemma, without libm's fmod; beyond (and NaN) Python's float %, as numba compiles it, which
@@ -150,7 +150,7 @@ def _planar_rr_row(o, i, rr_v, rr_f, theta1, p, row):
     for c in range(9, 18):
         if not math.isfinite(o[c]):
             finite = False
-    th = _wrap(theta1[i, p] - rr_f[i, 4])
+    th = wrap(theta1[i, p] - rr_f[i, 4])
     tol = rr_f[i, 3]
     closed = finite and math.isfinite(th) and abs(c2) <= tol and abs(o[17] - 1.0) <= tol
     if not closed:

@@ -26,26 +26,12 @@ import numpy as np
 from numba import njit, prange
 
 from .lfni import close_block
+from .lfni_chain import wrap
 
 INF = np.inf
 BLOCK = 256
 #: Leg kinds: the arm carrying the platform (``PlanarArmIK``), a planar R-R-R leg (``PlanarRRIK``).
 ARM, PLANAR_RR = 0, 1
-
-
-@njit(inline="always", error_model="numpy")
-def wrap(angle):
-    """closed_forms._wrap, -np.remainder(pi - angle, 2 pi) + pi, bit for bit (as ``lfni_chain``'s: fmod by
-    Sterbenz's lemma below 4 pi, Python's float % beyond and for NaN, which numba compiles as NumPy's remainder)."""
-    two_pi = 2.0 * np.pi
-    x = np.pi - angle
-    ax = abs(x)
-    if not ax < 2.0 * two_pi:
-        return -(x % two_pi) + np.pi
-    mod = x if ax < two_pi else (x - two_pi if x > 0.0 else x + two_pi)
-    if mod < 0.0:  # (a zero's sign, which NumPy sets to the divisor's, is lost in -mod + pi)
-        mod += two_pi
-    return -mod + np.pi
 
 
 @njit(inline="always", error_model="numpy")
