@@ -136,6 +136,23 @@ def wrap(angle):
 
 
 @njit(inline="always", error_model="numpy")
+def planar_rr_forearm(th, z_e0, e0, ze0, z, RA0, RA1, RA2, c0, c1, c2):
+    """A planar RR leg's forearm at base angle th [rad] (``PlanarRRIK.actuation_T``): the elbow E - B by
+    Rodrigues from e0 = E0 - B, ze0 = z x e0 and z_e0 = z . e0 (z the base axis); d = c - (E - B), the
+    forearm from the elbow to the platform joint (c = r + R A - B [m]); R A x d; and the power
+    d . (z x (E - B)), the row's denominator. Returns (d0, d1, d2, x0, x1, x2, power)."""
+    cc, ss = math.cos(th), math.sin(th)
+    k = (1.0 - cc) * z_e0
+    e_0 = cc * e0[0] + ss * ze0[0] + k * z[0]
+    e_1 = cc * e0[1] + ss * ze0[1] + k * z[1]
+    e_2 = cc * e0[2] + ss * ze0[2] + k * z[2]
+    d0, d1, d2 = c0 - e_0, c1 - e_1, c2 - e_2
+    zx0, zx1, zx2 = z[1] * e_2 - z[2] * e_1, z[2] * e_0 - z[0] * e_2, z[0] * e_1 - z[1] * e_0
+    power = d0 * zx0 + d1 * zx1 + d2 * zx2
+    return d0, d1, d2, RA1 * d2 - RA2 * d1, RA2 * d0 - RA0 * d2, RA0 * d1 - RA1 * d0, power
+
+
+@njit(inline="always", error_model="numpy")
 def _planar_rr_row(o, i, rr_v, rr_f, theta1, p, row):
     """PlanarRRIK.actuation_T of leg i at pose p from its base angle theta1[i, p] (arctan2 + mode arccos,
     before the reference angle is taken off and the result wrapped): writes row (3,) (NaN where the leg
@@ -155,15 +172,7 @@ def _planar_rr_row(o, i, rr_v, rr_f, theta1, p, row):
     closed = finite and math.isfinite(th) and abs(c2) <= tol and abs(o[17] - 1.0) <= tol
     if not closed:
         th = 0.0
-    cc, ss = math.cos(th), math.sin(th)
-    k = (1.0 - cc) * rr_f[i, 0]
-    e_0 = cc * e0[0] + ss * ze0[0] + k * z[0]  # Rodrigues
-    e_1 = cc * e0[1] + ss * ze0[1] + k * z[1]
-    e_2 = cc * e0[2] + ss * ze0[2] + k * z[2]
-    d0, d1, d2 = o[6] + RA0 - B[0] - e_0, o[7] + RA1 - B[1] - e_1, o[8] + RA2 - B[2] - e_2
-    zx0, zx1, zx2 = z[1] * e_2 - z[2] * e_1, z[2] * e_0 - z[0] * e_2, z[0] * e_1 - z[1] * e_0
-    power = d0 * zx0 + d1 * zx1 + d2 * zx2
-    x0, x1, x2 = RA1 * d2 - RA2 * d1, RA2 * d0 - RA0 * d2, RA0 * d1 - RA1 * d0  # R A x d
+    d0, d1, d2, x0, x1, x2, power = planar_rr_forearm(th, rr_f[i, 0], e0, ze0, z, RA0, RA1, RA2, c0, c1, c2)
     regular = abs(power) > rr_f[i, 2]
     for j in range(3):  # einsum over k in order (x-y-phi: entries 0 and 1, exact in any order)
         v = (d0 * o[18 + j] + d1 * o[21 + j] + d2 * o[24 + j]) + (x0 * o[27 + j] + x1 * o[30 + j] + x2 * o[33 + j])

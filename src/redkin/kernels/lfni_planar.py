@@ -26,7 +26,7 @@ import numpy as np
 from numba import njit, prange
 
 from .lfni import close_block
-from .lfni_chain import wrap
+from .lfni_chain import planar_rr_forearm, wrap
 
 INF = np.inf
 BLOCK = 256
@@ -161,16 +161,7 @@ def _planar_rr_row(o, B, A, v, sc, theta1, row):
     closed = finite and math.isfinite(th) and abs(c2) <= tol and abs(o[11] - 1.0) <= tol
     if not closed:
         th = 0.0
-    e0, ze0, z = v[0], v[1], v[2]
-    cc, ss = math.cos(th), math.sin(th)
-    k = (1.0 - cc) * sc[0]
-    e_0 = cc * e0[0] + ss * ze0[0] + k * z[0]  # Rodrigues
-    e_1 = cc * e0[1] + ss * ze0[1] + k * z[1]
-    e_2 = cc * e0[2] + ss * ze0[2] + k * z[2]
-    d0, d1, d2 = o[0] + RA0 - B[0] - e_0, o[1] + RA1 - B[1] - e_1, o[2] + RA2 - B[2] - e_2
-    zx0, zx1, zx2 = z[1] * e_2 - z[2] * e_1, z[2] * e_0 - z[0] * e_2, z[0] * e_1 - z[1] * e_0
-    power = d0 * zx0 + d1 * zx1 + d2 * zx2
-    x0, x1, x2 = RA1 * d2 - RA2 * d1, RA2 * d0 - RA0 * d2, RA0 * d1 - RA1 * d0  # R A x d
+    d0, d1, d2, x0, x1, x2, power = planar_rr_forearm(th, sc[0], v[0], v[1], v[2], RA0, RA1, RA2, c0, c1, c2)
     regular = abs(power) > sc[2]
     for j in range(2):  # the einsums over k (one entry of each J_r, J_w column nonzero: exact in any order)
         w = (d0 * o[12 + j] + d1 * o[14 + j] + d2 * o[16 + j]) + (x0 * o[18 + j] + x1 * o[20 + j] + x2 * o[22 + j])
