@@ -31,3 +31,18 @@ def both(model, P, **kw):
         set_backend(name)
         out[name] = indices.local_indices(model, P, **kw)
     return out["numpy"], out["numba"]
+
+
+def assert_threads_agree(model, P) -> None:
+    """``indices.local_indices(model, P)`` on the compiled backend with one thread and with two, every field
+    bit for bit (P above ``PARALLEL_MIN_POSES``: a parallel call)."""
+    from redkin.analysis import indices
+    from redkin.kernels import set_backend, set_threads
+
+    set_backend("numba")
+    out = []
+    for k in (1, 2):
+        set_threads(k)
+        out.append(indices.local_indices(model, P))
+    for field in FIELDS:
+        assert bit_equal(getattr(out[0], field), getattr(out[1], field)), field

@@ -8,7 +8,7 @@ and two threads.
 import numpy as np
 import pytest
 
-from bitwise import FIELDS, both, bit_equal as equal
+from bitwise import FIELDS, assert_threads_agree, both, bit_equal as equal
 
 import redkin
 from redkin.analysis import fused, indices
@@ -123,10 +123,4 @@ def test_nan_poses_are_closure_failures(name, rng):
 def test_two_threads_equal_one(rng):
     model = redkin.load_model("delta-4")
     P = hard_poses(model, rng, 70000)  # above PARALLEL_MIN_POSES: a parallel call
-    set_backend("numba")
-    out = []
-    for k in (1, 2):
-        set_threads(k)
-        out.append(indices.local_indices(model, P))
-    for field in FIELDS:
-        assert equal(getattr(out[0], field), getattr(out[1], field)), field
+    assert_threads_agree(model, P)

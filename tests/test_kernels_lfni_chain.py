@@ -11,7 +11,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from bitwise import FIELDS, both, bit_equal as equal
+from bitwise import FIELDS, assert_threads_agree, both, bit_equal as equal
 
 import redkin
 from redkin.analysis import fused, indices
@@ -156,13 +156,7 @@ def test_nan_poses(name, rng):
 def test_two_threads_equal_one(rng):
     model = redkin.load_model("tricept-4UPS")
     P = hard_poses(model, rng, 70000)  # above PARALLEL_MIN_POSES: a parallel call
-    set_backend("numba")
-    out = []
-    for k in (1, 2):
-        set_threads(k)
-        out.append(indices.local_indices(model, P))
-    for field in FIELDS:
-        assert equal(getattr(out[0], field), getattr(out[1], field)), field
+    assert_threads_agree(model, P)
 
 
 @pytest.mark.parametrize("name", CHAIN_MODELS)

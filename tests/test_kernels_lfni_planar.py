@@ -9,10 +9,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from bitwise import FIELDS, both, bit_equal as equal
+from bitwise import FIELDS, assert_threads_agree, both, bit_equal as equal
 
 import redkin
-from redkin.analysis import fused, fused_planar, indices
+from redkin.analysis import fused, fused_planar
 from redkin.analysis.workspace import lfni_values_T
 from redkin.kernels import set_backend, set_threads
 
@@ -107,10 +107,4 @@ def test_weights_subsets_and_threads(rng):
             assert equal(getattr(ref, field), getattr(got, field)), field
     assert equal(ref.E[:, 0], ref.E[:, 1]) and (ref.argmin == 0).any() and not (ref.argmin == 1).any()
     P = hard_poses(model, rng, 70000)
-    set_backend("numba")
-    out = []
-    for k in (1, 2):
-        set_threads(k)
-        out.append(indices.local_indices(model, P))
-    for field in FIELDS:
-        assert equal(getattr(out[0], field), getattr(out[1], field)), field
+    assert_threads_agree(model, P)
