@@ -305,3 +305,81 @@ def test_control_mode_named_window_and_lfni_with_no_counterpart(capsys):
     code, out, _ = run(capsys, "lfni", "A", "--pose", "0,0,0", "--json")
     doc = json.loads(out)  # no usable LFNI at an unreachable pose: flagged, exit 1
     assert code == 1 and doc["lfni"] is None and doc["argmin"] is None and doc["reachable"] is False
+
+
+def test_an_unreachable_pose_names_the_legs_that_do_not_close(capsys):
+    """4-RRR at x = 0.9 m: a leg closes iff its platform pin is within l1 + l2 of its base pin (the
+    triangle inequality, computed here from the legs' geometry); `lfni` and `info` name exactly the legs
+    that cannot, counted from 1, with their names."""
+    from redkin import load_model
+
+    model = load_model("4-RRR")
+    pose = np.array([0.9, 0.0, 0.0])
+    far = []
+    for i, leg in enumerate(model.legs):
+        rr = leg.chain.closed_form
+        c, s = np.cos(pose[2]), np.sin(pose[2])
+        pin = pose[:2] + np.array([[c, -s], [s, c]]) @ rr.platform_point[:2]
+        if np.linalg.norm(pin - rr.base_point[:2]) > rr.l1 + rr.l2:
+            far.append(i)
+    assert far and len(far) < model.m  # some legs close, some do not: the message must tell which
+    said = "legs " + ", ".join(str(i + 1) for i in far) + " do not close (" + ", ".join(model.legs[i].name for i in far)
+    code, out, _ = run(capsys, "lfni", "4-RRR", "--pose", "0.9,0,0")
+    assert code == 1 and said in out
+    code, out, _ = run(capsys, "info", "4-RRR", "--pose", "0.9,0,0", "--json")
+    assert code == 0 and said in json.loads(out)["pose_unreachable_reason"]
+
+
+def test_info_where_the_motion_does_not_close_says_so_instead_of_failing(capsys):
+    """3-PRS at alpha = 2.7 rad, beta = -2.14 rad: its derived motion has no solution (the motion's own
+    status says so); `info` names the motion, flags the screw check as not run and exits 0 (it used to
+    stop on "SVD did not converge")."""
+    from redkin import load_model
+    from redkin.analysis.kinematics import kinematic_state
+
+    pose = "0.07,2.7,-2.14"
+    state = kinematic_state(load_model("3-PRS"), np.array([0.07, 2.7, -2.14]))
+    assert state.motion_status != 0
+    code, out, err = run(capsys, "info", "3-PRS", "--pose", pose)
+    assert code == 0 and err == ""
+    assert "the motion does not close" in out and "mobility   not checked" in out
+    code, out, _ = run(capsys, "info", "3-PRS", "--pose", pose, "--json")
+    assert json.loads(out)["mobility"]["dof"] is None
+
+
+def test_a_translational_machine_prints_no_orientation_columns(capsys):
+    """delta-4's platform only translates: J_w = 0 at sampled poses (checked here), so `lfni` prints no
+    E_R(S) / E_L(S) columns and says why; its JSON keeps E_R = 0 per counterpart. 3-PRS's platform
+    turns (J_w != 0), and keeps both columns."""
+    from redkin import load_model
+    from redkin.analysis.kinematics import kinematic_state
+
+    for name, pose, turns in (("delta-4", "0,0,-0.4", False), ("3-PRS", "0.5,0,0", True)):
+        model = load_model(name)
+        J_w = kinematic_state(model, np.array([float(v) for v in pose.split(",")])).J_w
+        assert (np.abs(J_w).max() > 1e-9) == turns
+        code, out, _ = run(capsys, "lfni", name, "--pose", pose)
+        head = out.splitlines()[0]
+        assert code == 0 and ("E_R(S)" in head) == turns and ("E_L(S)" in head) == turns
+        assert ("only translates" in out) != turns
+        code, out, _ = run(capsys, "lfni", name, "--pose", pose, "--json")
+        rows = json.loads(out)["E"]
+        assert all(("E_R" in row) for row in rows)
+        if not turns:
+            assert all(row["E_R"] == 0.0 for row in rows)
+
+
+def test_info_where_a_legs_chain_does_not_close_flags_the_screw_check(capsys):
+    """6-UPS far outside its box: every closed-form length exists (a stroke violation), but the joint
+    chain of UPS 4 has no inverse kinematics there (`pose_joints`, the chains' own solver, says so); the
+    screw check is then undefined: `info` says which leg and exits 0 instead of stopping."""
+    from redkin import load_model
+    from redkin.analysis.single_pose import pose_joints
+
+    pose = [-2.772, 2.257, -0.194, 0.286, -1.067, 1.508]
+    legs = pose_joints(load_model("6-UPS"), np.array(pose)).legs
+    open_legs = [leg.name for leg in legs if leg.status != "converged" and not leg.status.startswith("stroke")]
+    assert open_legs == ["UPS 4"]
+    code, out, err = run(capsys, "info", "6-UPS", "--pose=" + ",".join(map(str, pose)), "--json")
+    doc = json.loads(out)
+    assert code == 0 and err == "" and doc["mobility"]["dof"] is None and "leg UPS 4 " in doc["mobility"]["reason"]

@@ -99,8 +99,9 @@ def mobility(model: Manipulator, pose=None, rtol: float = 1e-9) -> MobilityResul
     """Platform DOF and twist basis at ``pose`` (default: the model's nominal pose): the screw check
     :func:`redkin.chains.mobility.screw_check` (Eqs. 1-4) on the model's legs at the pose's frame.
 
-    At a pose where a leg has length 0 (its direction, hence its prismatic twist, is
-    undefined) the result is flagged instead of raised: ``dof = -1``, ``reason`` says which leg.
+    At a pose where a leg has length 0 (its direction, hence its prismatic twist, is undefined), or
+    where the motion or a leg's joint chain does not close, the result is flagged instead of raised:
+    ``dof = -1``, ``reason`` says which leg.
     """
     from ..chains.mobility import screw_check
 
@@ -125,7 +126,8 @@ def mobility(model: Manipulator, pose=None, rtol: float = 1e-9) -> MobilityResul
     check = screw_check(chains, st.R, st.r, rtol)
     if check.dof < 0:
         bad = ", ".join(c.name for c, s in zip(chains, check.leg_status) if s)
-        raise InputError(f"leg {bad}: does not close at this pose")
+        return MobilityResult(pose=pose, dof=-1, twists=empty, wrenches=empty, chain_twists=(), chain_wrenches=(),
+                              reason=f"the joint chain of leg {bad} does not close at this pose: its screws are undefined")
     return MobilityResult(pose=pose, dof=check.dof, twists=check.twists, wrenches=check.wrenches,
                           chain_twists=check.chain_twists, chain_wrenches=check.chain_wrenches)
 

@@ -31,7 +31,7 @@ from .indices import (
 )
 from .forward import forward_kinematics
 from .kinematics import inverse_kinematics, kinematic_state
-from .workspace import REASONS, STROKE, evaluate_poses
+from .workspace import CLOSURE, REASONS, STROKE, evaluate_poses
 
 #: Forward kinematics is verified when the lengths of its solution (inverse kinematics) match the
 #: given ones within this, each in its actuator's unit [m or rad] (Newton's own test is tighter).
@@ -59,9 +59,27 @@ def pose_reachability(model: Manipulator, pose) -> PoseReachability:
     ev = evaluate_poses(model, pose)
     bits = int(ev.reason)
     legs = tuple(int(i) for i in np.flatnonzero(ev.stroke_violated))
-    reasons = [f"{text} ({actuator_list(model, legs)})" if bit == STROKE and legs else text
-               for bit, text in REASONS.items() if bits & bit]
-    return PoseReachability(bool(ev.reachable), "; ".join(reasons), legs)
+    stroke = f"{REASONS[STROKE]} ({actuator_list(model, legs)})" if legs else REASONS[STROKE]
+    texts = {**REASONS, STROKE: stroke, CLOSURE: (bits & CLOSURE and closure_failures(model, pose)) or REASONS[CLOSURE]}
+    return PoseReachability(bool(ev.reachable), "; ".join(text for bit, text in texts.items() if bits & bit), legs)
+
+
+def closure_failures(model: Manipulator, pose) -> str:
+    """What does not close at ``pose`` (n,), for people: "the motion does not close (...)" where its
+    Newton or pattern has no solution, else the legs whose inverse kinematics has none, e.g. "legs 1, 3
+    do not close (arm 1, arm 3: out of reach or singular)"; "" when neither can be told (no chain legs)."""
+    state = kinematic_state(model, pose)
+    if state.leg_status is None:
+        return ""
+    if np.any(state.motion_status != 0):
+        return "the motion does not close (off its manifold or singular)"
+    failed = np.flatnonzero(np.asarray(state.leg_status) != 0)
+    if failed.size == 0:
+        return ""
+    chains = model.legs + model.passive_legs
+    names = ", ".join(chains[i].name + (" (passive)" if i >= len(model.legs) else "") for i in failed)
+    legs = ", ".join(str(i + 1) for i in failed)
+    return (f"legs {legs} do not close" if failed.size > 1 else f"leg {legs} does not close") + f" ({names}: out of reach or singular)"
 
 
 def actuator_list(model: Manipulator, actuators) -> str:

@@ -119,6 +119,7 @@ def sweep_output(model, res) -> tuple[dict, str]:
                        f"({res.settings['sampler']}, seed {res.settings['seed']})"),
              ("status", f"{counts['ok']} ok, {counts['infeasible']} infeasible, {counts['failed']} failed"
                         + (f", {counts['pending']} pending" if counts["pending"] else "")),
+             *design_variable_lines(model, res.names),
              ("this run", f"{res.evaluations} design{'' if res.evaluations == 1 else 's'} evaluated in {res.batches} "
                           f"batch{'' if res.batches == 1 else 'es'}, {res.wall_seconds:.1f} s")]
     ok = res.feasible
@@ -131,6 +132,21 @@ def sweep_output(model, res) -> tuple[dict, str]:
             lines.append((f"best {name}", f"{_fmt(values[i])} at {_named(res.names, res.designs[i])}"))
     lines.append(("wrote", str(res.store)))
     return payload, _aligned(lines)
+
+
+def design_variable_lines(model, names) -> list[tuple[str, str]]:
+    """One (label, text) per design variable: what its value is (a scale factor, an angle [rad], ...),
+    its bounds and the model file's description, so that "x = 1.12" can be read."""
+    from ..design.variables import variable_meaning
+
+    variables = model.design.get("variables") or {}
+    rows = []
+    for name in names:
+        var = variables.get(name, {})
+        bounds = f", {float(var['lower']):g} .. {float(var['upper']):g}" if "lower" in var and "upper" in var else ""
+        about = f": {var['description']}" if var.get("description") else ""
+        rows.append(("variable" if not rows else "", f"{name}: {variable_meaning(var)}{bounds}{about}"))
+    return rows
 
 
 def cmd_pareto(args) -> int:
@@ -162,6 +178,7 @@ def cmd_pareto(args) -> int:
     text = _aligned([
         ("model", f"{model.name}: NSGA-II over {', '.join(res.names)}, population {res.population}, "
                   f"{res.generations} generations (seed {res.seed}){injected}"),
+        *design_variable_lines(model, res.names),
         ("objectives", ", ".join(f"{o} ({OBJECTIVES[o].sense})" for o in res.objectives)),
         ("evaluated", f"{res.evaluations} designs in {res.seconds:.1f} s; front: {len(res.designs)} designs"),
         *[(f"best {o}", f"{_fmt(res.best(o)[1][j])} at {_named(res.names, res.best(o)[0])}")

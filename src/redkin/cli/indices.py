@@ -64,8 +64,9 @@ def lfni_output(model, pose, res) -> tuple[dict, str]:
     li, ci, oi, ap, hi, dirs = res.local, res.classical, res.orientation, res.all_position, res.homogenised, res.directions
     legs_of = lambda k: None if res.counterpart(k) is None else [i + 1 for i in res.counterpart(k)]  # noqa: E731
     shown = [k for k in range(3) if dirs.translational[k]]  # EZ of a planar machine is omitted
+    turns = any(dirs.rotational)  # a translational machine has E_R = 0 and E_L = E(S): not shown
     rows = []
-    head = ["E(S)"] + ["E" + "XYZ"[k] for k in shown] + ["E_R(S)", "E_L(S)"]
+    head = ["E(S)"] + ["E" + "XYZ"[k] for k in shown] + (["E_R(S)", "E_L(S)"] if turns else [])
     # a leg with several actuators: the subsets are of actuators, and the header says so
     single = model.one_actuator_per_leg  # the numbers count legs, else actuators
     who = "counterpart legs   force legs   " if single else "counterpart act.   force act.   "
@@ -79,7 +80,7 @@ def lfni_output(model, pose, res) -> tuple[dict, str]:
         row["E_R"] = finite_or_none(oi.E_R[j])
         row["combined"] = finite_or_none(oi.combined[j])
         rows.append(row)
-        values = (value, *(li.E_dir[j, k] for k in shown), oi.E_R[j], oi.combined[j])
+        values = (value, *(li.E_dir[j, k] for k in shown), *((oi.E_R[j], oi.combined[j]) if turns else ()))
         lines.append(f"{str([i + 1 for i in legs]):18s} {str([i + 1 for i in res.force[j]]):12s} "
                      + "  ".join(f"{fmt(float(v)):10s}" for v in values))
     if dirs.note():
@@ -87,8 +88,8 @@ def lfni_output(model, pose, res) -> tuple[dict, str]:
     if actuator_legend(model):
         lines.append(actuator_legend(model) + " (the numbers above count actuators)")
     per_unit = unit_error_note(model.actuator_units, kinds=model.actuator_kinds, word=legs_word)
-    lines.append(f"E(S), E_X.. [m] and E_R(S) [rad] per unit actuator error: {per_unit[len('a unit actuator error is '):]} "
-                 "(theta weights dimensionless)")
+    lines.append(f"E(S), E_X.. [m]{' and E_R(S) [rad]' if turns else ''} per unit actuator error: "
+                 f"{per_unit[len('a unit actuator error is '):]} (theta weights dimensionless)")
     argmin = None if res.best_legs is None else [i + 1 for i in res.best_legs]
     tied = [[i + 1 for i in li.subsets[j]] for j in np.flatnonzero(attains_minimum(np.asarray(li.E, float)))]
     if res.reachable:
@@ -96,12 +97,17 @@ def lfni_output(model, pose, res) -> tuple[dict, str]:
         if argmin and len(tied) > 1:  # equal to the rounding (a symmetric machine): the first is not better
             best += f" (tied within {TIE_RTOL:g} relative with {', '.join(str(t) for t in tied if t != argmin)})"
         lines.append(f"LFNI = {fmt(res.lfni)}  (Eq. 26), best counterpart {legs_word} {best}")
-        lines.append(f"orientation: min E_R = {fmt(float(oi.min_E_R))} rad per unit actuator error ({legs_word} "
-                     f"{legs_of(oi.argmin_E_R)}); combined min sqrt(E^2 + (L E_R)^2) = {fmt(float(oi.min_combined))} "
-                     f"({legs_word} {legs_of(oi.argmin_combined)}), L = {oi.length:g} m ({oi.length_source})")
+        if turns:
+            lines.append(f"orientation: min E_R = {fmt(float(oi.min_E_R))} rad per unit actuator error ({legs_word} "
+                         f"{legs_of(oi.argmin_E_R)}); combined min sqrt(E^2 + (L E_R)^2) = {fmt(float(oi.min_combined))} "
+                         f"({legs_word} {legs_of(oi.argmin_combined)}), L = {oi.length:g} m ({oi.length_source})")
+        else:
+            lines.append(f"orientation: none, the platform only translates (J_w identically zero, {dirs.how}): "
+                         "E_R(S) = 0 and the combined index equals E(S)")
         if ap.redundant:
             lines.append(f"all actuators in position control (least squares, J_b^+): ||J_t J_b^+ Theta||_F = "
-                         f"{fmt(float(ap.all_position))}, ||J_w J_b^+ Theta||_F = {fmt(float(ap.all_position_R))} rad; "
+                         f"{fmt(float(ap.all_position))}"
+                         + (f", ||J_w J_b^+ Theta||_F = {fmt(float(ap.all_position_R))} rad" if turns else "") + "; "
                          f"LFNI / all-position = {fmt(float(ap.gain), 3)}")
         else:
             lines.append(nothing_to_choose(model))

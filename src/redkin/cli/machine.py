@@ -175,6 +175,9 @@ def info_output(model, pose, reach, mob) -> tuple[dict, str]:
         lines.append(f"pose       {pose.tolist()} is UNREACHABLE: {reach.reason}")
     if mob is None:
         lines.append("mobility   not checked: some legs have no joint axes in the model file")
+    elif mob.dof < 0:  # flagged, not raised: the pose's frame or a leg's screws are undefined
+        lines.append(f"mobility   not checked at pose {pose.tolist()}: {mob.reason}")
+        payload["mobility"] = {"pose": pose.tolist(), "dof": None, "reason": mob.reason}
     else:
         rate_twists = mob.pose_velocity_twists(model)
         lines.append(f"mobility   {mob.dof} DOF at pose {pose.tolist()} (screw check, Eqs. 1-4)")

@@ -120,6 +120,19 @@ def rotation_about(axis, angle: float) -> np.ndarray:
 ALONG_LINE_TOL = 1e-9
 
 
+def variable_meaning(variable: dict) -> str:
+    """What the value x of a ``[design.variables]`` entry is, for people: "dimensionless (its numbers
+    times x / 1; 1 as in the file)" where it scales, "angle [rad]" where it turns, "offset [m]" where it
+    moves points, joined where it does several (docs/model-files.md: a scale is dimensionless, an
+    offset has the unit of the numbers it moves, a rotation is in rad)."""
+    kinds = [k for k in ("scale", "offset", "rotate") if variable.get(k)]
+    points = all(re.search(r"(point|platform|base|tool)(\[[0-9*]+\])?$", path) for path in variable.get("offset", ()))
+    default = f"{float(variable.get('default', 1.0)):g}"
+    said = {"scale": f"dimensionless (its numbers times x / {default}; {default} as in the file)",
+            "offset": "offset [m]" if points else "offset [m or rad, as the numbers it moves]", "rotate": "angle [rad]"}
+    return " and ".join(said[k] for k in kinds)
+
+
 def design_form(model: Manipulator) -> str:
     """How design paths address the model: 'distance' (legs[i].base / .platform, three-letter legs)
     for a model of distance legs with an explicit pattern, else 'auto' (the file's joint chains)."""
