@@ -35,11 +35,15 @@ COMMANDS = (
     ("lfni", "4-RRR", "--pose", "0.02,-0.01,0.1"),
     ("lfni", "6-UPS", "--pose", "0.01,0.02,0.16,0.01,0.02,0.03"),
     ("gfni", "B"),
+    ("gfni", "6-UPS+1"),
+    ("gfni", "6-UPS+2"),
+    ("workspace", "hexa8"),
 )
 
 #: the commands also timed cold (each cold run compiles what it needs: seconds to a minute)
 COLD = (("info", "A"), ("lfni", "A", "--pose", "0.6,0.01,-0.1"), ("info", "3-PRS-UPS"), ("gfni", "B"), ("gfni", "3-PRS-UPS"),
-        ("gfni", "6-UPS"))
+        ("gfni", "6-UPS"), ("gfni", "6-UPS+1"), ("gfni", "6-UPS+2"), ("gfni", "hexa8"), ("workspace", "6-UPS+2"),
+        ("workspace", "hexa8"))
 
 
 def run(src: str, argv, cache: str) -> tuple[float, float]:

@@ -4,9 +4,8 @@ A small call on a path whose compiled kernel repeats the NumPy reference's opera
 while numba is not loaded (:func:`redkin.kernels.backend.compiled_for`), so ``redkin info`` and ``redkin
 lfni`` answer without numba's import and cache load. That is only sound where the two paths agree bit
 for bit: the tests below hold them equal on every shipped model whose small calls are routed (n <= 3:
-the kinematic state, E(S) and LFNI, reachability), at poses inside the box, beyond it and at NaN; a model
-on which they differ stays on the kernels (n = 6: hexa8's distance-leg state differs in the last bit,
-its E(S) by Gauss-Jordan against LAPACK). Structural
+the kinematic state, E(S) and LFNI, reachability), at poses inside the box, beyond it and at NaN (the n = 6
+models' small grids: tests/test_first_run.py). Structural
 facts are checked in fresh processes: the parser and ``--help`` import no numba, SciPy or model, a
 one-pose ``info`` / ``lfni`` of A or 3-PRS-UPS imports no numba, a large call does.
 """

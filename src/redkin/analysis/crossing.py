@@ -61,15 +61,19 @@ def inverse_jacobian_only_T(model: Manipulator, pT: np.ndarray, A=None, B=None) 
 
 
 def jacobian_signs_T(J_b: np.ndarray, subsets) -> np.ndarray:
-    """Signs (s, N) int8 of det J_be(S) from J_b (m, n, N): the compiled kernel or the reference."""
-    n, N = J_b.shape[1:]  # n <= 3: the same cofactor expansion and bound (bit for bit), so a small batch may take the reference
-    if compiled_for(N) if n <= 3 else compiled():
+    """Signs (s, N) int8 of det J_be(S) from J_b (m, n, N): the compiled kernel or the reference, which
+    performs its operations (n <= 3 the cofactor expansion, n >= 4 kernels.crossing.elimination_signs):
+    equal bit for bit (tested), so a small batch may take the reference."""
+    n, N = J_b.shape[1:]
+    if compiled_for(N):
         from ..kernels.crossing_compiled import counterpart_signs_T
         from ..kernels.backend import apply_threads, readonly
 
         apply_threads(J_b.shape[2])
         legs = np.ascontiguousarray(np.asarray(subsets, np.int64).reshape(len(subsets), J_b.shape[1]))
         return counterpart_signs_T(*readonly(np.ascontiguousarray(J_b, float), legs, SINGULAR_RTOL))
+    if n >= 4:
+        return K.elimination_signs(np.moveaxis(J_b[np.asarray(subsets)], 0, 2), SINGULAR_RTOL)
     return K.determinant_signs(counterpart_determinants_T(J_b, subsets))
 
 
@@ -176,9 +180,8 @@ def determinant_signs_T(model: Manipulator, pT: np.ndarray, subsets) -> np.ndarr
     """Signs (s, N) int8 of det J_be(S) at poses pT (n, N): +1, -1, 0 singular (or no Jacobian).
 
     Compiled backend: the z-beta-gamma distance-leg models by kernels.lfni_zbg.zbg_signs_T (the fused
-    LFNI path's rows, no J_b stored), any other model from its J_b by
-    kernels.crossing_compiled.counterpart_signs_T; equal to this NumPy reference away from the singular
-    threshold (tested)."""
+    LFNI path's rows, no J_b stored), equal to this NumPy reference away from the singular threshold
+    (tested); any other model from its J_b by :func:`jacobian_signs_T` (bit for bit)."""
     if compiled() and fused_frames(model):
         return _zbg_signs(model, subsets, pT[0], pT[1], pT[2], False)[0]
     out = np.empty((len(subsets), pT.shape[1]), np.int8)

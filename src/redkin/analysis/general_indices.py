@@ -17,14 +17,34 @@ from ..kernels.tables import kernel_tables
 from .kinematics import closure_failed_T, kinematic_state_T, reachability_T, reason_code_T
 
 
+#: Matrices (counterparts x poses) per block of :func:`counterpart_errors_gj_T`: bounds its temporaries
+#: (the augmented matrices, n x 2n floats each: 2.4 MB for n = 6).
+GJ_LANES = 4096
+
+
 def counterpart_errors_gj_T(J_b, J_t, theta, subsets, rtol: float = SINGULAR_RTOL):
     """E (s, N) and EX, EY, EZ (s, 3, N) for n >= 4, J_be(S)^-1 by Gauss-Jordan elimination with partial
     pivoting: the compiled kernels' operations (:mod:`redkin.kernels.lfni`, :mod:`redkin.kernels.lfni_general`)
     entry by entry in their order, on arrays, so that both backends give the same bits (LAPACK's
     inverse differs in the last bits). +inf where J_be(S) is singular (a zero pivot, |det| <= rtol
-    prod_i |row_i|) or not finite. J_b (m, n, N); J_t (3, n, N); theta (m,)."""
-    n = J_b.shape[1]
+    prod_i |row_i|) or not finite. J_b (m, n, N); J_t (3, n, N); theta (m,). In blocks of about
+    :data:`GJ_LANES` matrices (each matrix's values are its own: the blocks change no bit)."""
     idx = np.asarray(subsets)  # (s, n)
+    s, N = idx.shape[0], J_b.shape[2]
+    E, E_dir = np.empty((s, N)), np.empty((s, 3, N))
+    step = max(1, GJ_LANES // s)
+    for lo in range(0, N, step):
+        sl = slice(lo, lo + step)
+        E[:, sl], E_dir[..., sl] = _gauss_jordan_errors(J_b[..., sl], J_t[..., sl], theta, idx, rtol)
+    return E, E_dir
+
+
+def _gauss_jordan_errors(J_b, J_t, theta, idx, rtol):
+    """:func:`counterpart_errors_gj_T` of one block. Each step updates the columns right of the pivot
+    column only: those left of it and the pivot's own are exact 0 and 1 off and on the pivot row (x - f * 0,
+    x / pv of 0) and are never read again, so leaving them out changes no value the inverse holds (the
+    written-out kernel, :mod:`redkin.kernels.gauss_jordan6`, leaves out these and more)."""
+    n = J_b.shape[1]
     M = np.moveaxis(J_b[idx], 0, 2)  # (n, n, s, N): row i of subset u is leg idx[u, i]
     singular = ~np.isfinite(M).all(axis=(0, 1))
     M = np.where(singular, 0.0, M)
@@ -39,22 +59,27 @@ def counterpart_errors_gj_T(J_b, J_t, theta, subsets, rtol: float = SINGULAR_RTO
     for i in range(n):
         W[i, n + i] = 1.0
     det = np.ones(M.shape[2:])
+    f = np.empty((2 * n,) + M.shape[2:])
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         for col in range(n):
-            a = np.abs(W[col:, col])
-            piv = col + np.argmax(a, axis=0)  # the first largest, as the kernels' strict >
-            singular |= ~(np.max(a, axis=0) > 0.0)
-            det = np.where(piv != col, -det, det)
-            top = W[col].copy()
-            W[col] = np.take_along_axis(W, piv[None, None], axis=0)[0]
-            np.put_along_axis(W, piv[None, None], top[None], axis=0)
+            live = slice(col + 1, 2 * n)  # the columns the step changes
+            piv = col + np.argmax(np.abs(W[col:, col]), axis=0)  # the first largest, as the kernels' strict >
+            for i in range(col + 1, n):  # swap rows col and piv (each matrix one row at most)
+                swap = piv == i
+                if swap.any():
+                    top = W[col].copy()
+                    np.copyto(W[col], W[i], where=swap)
+                    np.copyto(W[i], top, where=swap)
             pv = W[col, col].copy()
-            det = det * pv
-            W[col] = W[col] / pv
+            singular |= ~(np.abs(pv) > 0.0)
+            det = np.where(piv != col, -det, det) * pv
+            np.divide(W[col, live], pv, out=W[col, live])
             for i in range(n):
                 if i != col:
-                    f = W[i, col].copy()
-                    W[i] = np.where(f != 0.0, W[i] - f * W[col], W[i])  # the kernels skip f = 0
+                    g = W[i, col]
+                    update = f[live]
+                    np.multiply(g, W[col, live], out=update)
+                    np.subtract(W[i, live], update, out=W[i, live], where=g != 0.0)  # the kernels skip f = 0
         singular |= ~(np.abs(det) > rtol * hadamard)
         inv = W[:, n:]
         w = np.asarray(theta, float)[idx]  # (s, n)

@@ -193,7 +193,7 @@ def _compiled_errors_T(J_b, J_t, theta, subsets):
 def lfni_value_T(J_b, J_t, theta, subsets, lean: bool = False) -> np.ndarray:
     """min_S E(S) (N,) from J_b (m, n, N), J_t (3, n, N), pose-last: the value only (no E_dir, no
     argmin), +inf where every counterpart is singular; reachability is the caller's. The compiled
-    kernels repeat the reference's operations (bit for bit for n <= 3); ``lean`` (n = 3) takes the
+    kernels repeat the reference's operations (bit for bit); ``lean`` (n = 3) takes the
     lean form instead (min of E^2, one square root: 1e-14 relative, tested)."""
     if compiled():
         from ..kernels import lfni as K

@@ -13,6 +13,7 @@ every window holding it +inf.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import weakref
 from dataclasses import dataclass
@@ -27,7 +28,7 @@ from .crossing import CrossingMap, crossing_map, determinant_signs_T, grid_signs
 from ..errors import InputError, ResourceLimitError, require_memory
 from .indices import LocalIndices, checked_subsets, counterpart_errors_T, counterpart_subsets, indices_from_T
 from .kinematics import closure_failed_T, kinematic_state_T, reachability_T
-from ..kernels.backend import compiled, compiled_for
+from ..kernels.backend import SMALL_REQUEST_POSES, compiled_for, reference_while_small
 from ..kernels.tables import kernel_tables
 from ..model import Manipulator, WorkspaceSettings
 
@@ -343,11 +344,22 @@ def evaluate_workspace(model: Manipulator, grid: PoseGrid | None = None, max_mem
     s = len(counterpart_subsets(model.m, model.n))
     grid.require_memory(workspace_bytes_per_sample(model.m, model.n, s) + extra_bytes_per_sample
                         + chunk_bytes(grid.size) / max(grid.size, 1), what, max_memory)
-    if not crossing:
-        return WorkspaceMap(grid, evaluate_poses(model, grid.points(), max_memory=max_memory))
-    signs = np.empty((s, grid.size), np.int8)
-    ev = evaluate_poses(model, grid.points(), max_memory=max_memory, signs=signs)
-    return WorkspaceMap(grid, ev, crossing_map(model, grid, max_memory=max_memory, sign=signs))
+    with small_request(model, grid.size):
+        if not crossing:
+            return WorkspaceMap(grid, evaluate_poses(model, grid.points(), max_memory=max_memory))
+        signs = np.empty((s, grid.size), np.int8)
+        ev = evaluate_poses(model, grid.points(), max_memory=max_memory, signs=signs)
+        return WorkspaceMap(grid, ev, crossing_map(model, grid, max_memory=max_memory, sign=signs))
+
+
+def small_request(model: Manipulator, poses: int):
+    """The context of a grid request over ``poses`` poses: for n >= 4 :func:`redkin.kernels.backend.
+    reference_while_small` (a small grid on the reference throughout: its kernels would compile for
+    10-16 s at a first run), for every step of the request equals the kernels bit for bit: the kinematic
+    state, E(S) and the value-only LFNI by the kernels' Gauss-Jordan (general_indices.counterpart_errors_gj_T),
+    the determinant signs by their elimination (kernels.crossing.elimination_signs), the window maxima
+    (exact); n <= 3 decides call by call (compiled_for, whose small calls cost less)."""
+    return reference_while_small(poses) if model.n >= 4 else contextlib.nullcontext()
 
 
 # ---------------------------------------------------------------- worst-best subsampling
@@ -412,8 +424,9 @@ def worst_best(values: np.ndarray, grid: PoseGrid, window_samples, straddle=None
         raise InputError(f"values: expected the grid's shape {grid.shape}, got {values.shape}")
     if w.shape != (grid.n,) or (w < 1).any() or (w > np.array(grid.shape)).any():
         raise InputError(f"window samples: expected {grid.n} counts from 1 to the grid shape {grid.shape}, got {w.tolist()}")
-    # the maxima are exact (the same values on either path), so a small map may take the reference
-    fast = compiled_for(values.size)
+    # the maxima are exact (the same values on either path), so a small map may take the reference (a
+    # few comparisons per value: a 6-DOF model's 15625-sample map in ~2 ms, its kernel compiles ~1 s)
+    fast = compiled_for(values.size, SMALL_REQUEST_POSES)
     if grid.n == 3 and fast and values.size <= SMALL_MAP:  # one call costs less than three
         from ..kernels.gfni_compiled import window_max_3d
 
@@ -458,8 +471,9 @@ def gfni(model: Manipulator, grid: PoseGrid | None = None, window=None, max_memo
     """
     grid = workspace_grid(model, grid)
     w = grid.window_samples(window_size(model, window))  # checked before the grid is evaluated
-    wmap = evaluate_workspace(model, grid, max_memory, GFNI_BYTES_PER_SAMPLE, "the GFNI grid")
-    return worst_best(wmap.lfni, wmap.grid, w, wmap.crossing.straddling(w)), wmap
+    with small_request(model, grid.size):
+        wmap = evaluate_workspace(model, grid, max_memory, GFNI_BYTES_PER_SAMPLE, "the GFNI grid")
+        return worst_best(wmap.lfni, wmap.grid, w, wmap.crossing.straddling(w)), wmap
 
 
 # ---------------------------------------------------------------- streamed GFNI (value-only kernels)
@@ -471,11 +485,11 @@ KEEP_WINDOWS_MAX = 1 << 22
 
 
 def _compiled_values(model: Manipulator, poses: int) -> bool:
-    """Whether the value-only LFNI of ``poses`` poses runs compiled: n <= 3 repeats the reference bit
-    for bit (tested), so a small grid may take it while numba is not loaded (a first ``redkin gfni``
-    of a chain model compiled ~10 s for 1331 poses the reference evaluates in 0.1 s); n >= 4 is
-    equal to 1e-12 only, so always the backend's."""
-    return compiled_for(poses) if model.n <= 3 else compiled()
+    """Whether the value-only LFNI of ``poses`` poses runs compiled: it repeats the reference bit for bit
+    (tested; n >= 4 by the reference's Gauss-Jordan), so a small grid may take the reference while numba
+    is not loaded (a first ``redkin gfni`` of a chain model compiled ~10 s for 1331 poses the reference
+    evaluates in 0.1 s)."""
+    return compiled_for(poses)
 
 
 def lfni_values_T(model: Manipulator, pT: np.ndarray, subsets=None, signs=None) -> np.ndarray:
@@ -486,7 +500,8 @@ def lfni_values_T(model: Manipulator, pT: np.ndarray, subsets=None, signs=None) 
     :func:`redkin.kernels.lfni_zbg.zbg_lfni_T`, trig -> frames -> legs -> J_b, J_t -> LFNI; any other
     pose: :func:`redkin.kernels.lfni.distance_lfni_T` from its frames); any other model its kinematic
     state and the model-free value kernel. NumPy: the reference (:func:`evaluate_poses_T`). Equal bit
-    for bit for n <= 3 (1e-12 relative for n >= 4: the elimination), +inf at the same poses (tested).
+    for bit (n >= 4: the kernels' Gauss-Jordan, which the reference performs on arrays), +inf at the same
+    poses (tested).
     signs : optional (s, N) int8, filled with the signs of det J_be(S) (analysis.crossing), from the
     same kinematic state where one is computed.
     """
@@ -669,8 +684,8 @@ def gfni_streaming(model: Manipulator, grid: PoseGrid | None = None, window=None
     """GFNI (Eq. 29) of a model on a grid of any size: the grid is evaluated in slabs of planes along
     its first axis by the value-only LFNI (:func:`lfni_values_T`), and the worst-best subsampling runs
     as the slabs arrive (:class:`redkin.kernels.gfni.StreamingWorstBest`), so the memory holds one slab
-    and w0 + 1 reduced planes, never the map. Value, window and ties equal :func:`gfni`'s (tested; n >= 4
-    on the compiled backend: the value to 1e-12, see :func:`lfni_values_T`).
+    and w0 + 1 reduced planes, never the map. Value, window and ties equal :func:`gfni`'s (tested). A
+    grid of one slab is one request (:func:`small_request`).
 
     progress : optional callable(poses) called after each slab. keep_windows : keep every window
     value (default: when at most KEEP_WINDOWS_MAX). max_memory : as :func:`evaluate_workspace`.
@@ -693,19 +708,20 @@ def gfni_streaming(model: Manipulator, grid: PoseGrid | None = None, window=None
     axes, rows = grid.axes, _slab_rows(grid)
     s = len(subsets)
     if rows >= grid.shape[0] and keep:  # one slab holds the grid: the in-memory worst-best itself
-        sg = np.empty((s, grid.size), np.int8) if crossing else None  # det J_be(S) signs (analysis.crossing)
-        with hot_path(grid.size):
-            L = lfni_grid_T(model, axes, subsets, sg)
-        if progress is not None:
-            progress(L.size)
-        ok = np.isfinite(L)
-        Lr = L[ok]
-        nan = float("nan")
-        stats = (float(Lr.min()), float(Lr.mean()), float(Lr.max())) if Lr.size else (nan, nan, nan)
-        cuts = common_cuts(sign_cuts(sg.reshape((s,) + grid.shape), grid.n)) if crossing else None
-        straddle = None if cuts is None else straddling_windows(cuts, grid.shape, w)
-        return GFNIStream(worst_best(L.reshape(grid.shape), grid, w, straddle), grid.size, int(Lr.size), *stats, need,
-                          None if cuts is None else int(sum(int(c.sum()) for c in cuts)))
+        with small_request(model, grid.size):
+            sg = np.empty((s, grid.size), np.int8) if crossing else None  # det J_be(S) signs (analysis.crossing)
+            with hot_path(grid.size):
+                L = lfni_grid_T(model, axes, subsets, sg)
+            if progress is not None:
+                progress(L.size)
+            ok = np.isfinite(L)
+            Lr = L[ok]
+            nan = float("nan")
+            stats = (float(Lr.min()), float(Lr.mean()), float(Lr.max())) if Lr.size else (nan, nan, nan)
+            cuts = common_cuts(sign_cuts(sg.reshape((s,) + grid.shape), grid.n)) if crossing else None
+            straddle = None if cuts is None else straddling_windows(cuts, grid.shape, w)
+            return GFNIStream(worst_best(L.reshape(grid.shape), grid, w, straddle), grid.size, int(Lr.size), *stats,
+                              need, None if cuts is None else int(sum(int(c.sum()) for c in cuts)))
     acc = StreamingWorstBest(grid.shape, w, TIE_ATOL, keep)
     guard = StreamingStraddle(grid.shape, w) if crossing else None
     reachable, total, low, high = 0, 0.0, np.inf, -np.inf

@@ -211,9 +211,11 @@ def main(argv: list[str] | None = None) -> int:
                 raise Terminated() if early == signal.SIGTERM else KeyboardInterrupt()
             args = build_parser().parse_args(argv)
             from ..kernels import set_backend, set_threads
+            from ..kernels.backend import announce_compiles
 
             set_backend(args.backend)  # None: $REDKIN_BACKEND, else numba
             set_threads(args.threads)  # None: $REDKIN_THREADS, else every core
+            announce_compiles(sys.stderr if sys.stderr.isatty() else None)  # a person waits: say why
             name = command_name(args)
             code = _handled(args, fail, debug)
         except KeyboardInterrupt as exc:  # before the command ran, or while a handler below was reporting

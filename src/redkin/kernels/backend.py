@@ -9,11 +9,14 @@ the cores this process may run on).
 Small calls on the paths whose compiled kernels equal the NumPy reference bit for bit (:func:`compiled_for`)
 run the reference while numba is not loaded yet: a command over a few poses (``redkin info``, ``redkin
 lfni``) then answers without numba's import and first cache load (about 1 CPU-s warm, several seconds
-the first time after an install), and its numbers are the same.
+the first time after an install), and its numbers are the same. A whole request whose every step is such
+a path (a 6-DOF model's grid, :func:`reference_while_small`) takes the reference throughout below
+:data:`SMALL_REQUEST_POSES`, where its kernels would compile for 10-16 s at the first run.
 """
 
 from __future__ import annotations
 
+import contextlib
 import contextvars
 import os
 import sys
@@ -49,13 +52,55 @@ SMALL_POSES = 4096
 SMALL_BUDGET = 1 << 16
 SMALL_CALL_POSES = 64
 
+#: Poses below which a whole request of an n >= 4 model takes the reference while numba is not loaded
+#: (:func:`reference_while_small`): its kernels compile for 10-16 s at the first run after an install
+#: (lfni_value_T, counterpart_signs_T, counterpart_indices_T, distance_legs_T; a warm cache loads in
+#: ~1.5 s), the reference evaluates the 15625 poses of a shipped 6-DOF model's grid in 0.3-1.5 s.
+SMALL_REQUEST_POSES = 1 << 14
+
+#: True inside :func:`reference_while_small`'s small request: every hot path takes the reference.
+_reference = contextvars.ContextVar("redkin_reference", default=False)
+
 
 def _numba_available() -> bool:
     try:
         import numba  # noqa: F401
     except Exception:  # an absent or broken numba: the reference path still works
         return False
+    if _notice["stream"] is not None and not _notice["listening"]:
+        _listen_for_compiles()
     return True
+
+
+#: The line :func:`announce_compiles` prints before numba's first compile in a process.
+COMPILE_NOTICE = "redkin: compiling numba kernels (the first run after an install only; up to a minute) ..."
+_notice = {"stream": None, "listening": False, "shown": False}
+
+
+def announce_compiles(stream) -> None:
+    """Print :data:`COMPILE_NOTICE` on ``stream`` once, when numba first compiles a kernel in this process:
+    numba's ``numba:compile`` event, which fires on a miss of its on-disk cache only (a kernel loaded from the
+    cache is silent), so a command that compiles for seconds says why and a warm one prints nothing. None:
+    no notice. The command line passes stderr where it is a terminal."""
+    _notice["stream"] = stream
+    if stream is not None and "numba" in sys.modules and not _notice["listening"]:
+        _listen_for_compiles()
+
+
+def _listen_for_compiles() -> None:
+    from numba.core import event
+
+    class FirstCompile(event.Listener):
+        def on_start(self, ev):
+            if _notice["stream"] is not None and not _notice["shown"]:
+                _notice["shown"] = True
+                print(COMPILE_NOTICE, file=_notice["stream"], flush=True)
+
+        def on_end(self, ev):
+            pass
+
+    event.register("numba:compile", FirstCompile())
+    _notice["listening"] = True
 
 
 def set_backend(name: str | None) -> None:
@@ -75,7 +120,7 @@ def backend() -> str:
 
 def compiled() -> bool:
     """True when the hot paths should run the compiled kernels."""
-    if backend() != "numba":
+    if backend() != "numba" or _reference.get():
         return False
     if _numba_available():
         return True
@@ -85,17 +130,35 @@ def compiled() -> bool:
     return False
 
 
-def compiled_for(poses: int) -> bool:
+def compiled_for(poses: int, small: int = SMALL_POSES) -> bool:
     """:func:`compiled` for a call over ``poses`` poses on a path whose compiled kernel repeats the NumPy
     reference's operations (equal bit for bit, tested: the caller says so at the call): False below
-    :data:`SMALL_POSES` while numba is not imported and the process's :data:`SMALL_BUDGET` lasts (the
+    ``small`` poses while numba is not imported and the process's :data:`SMALL_BUDGET` lasts (the
     reference is then cheaper than loading numba; the numbers are the same either way)."""
-    if backend() != "numba":
+    if backend() != "numba" or _reference.get():
         return False
-    if "numba" not in sys.modules and poses < SMALL_POSES and _state["small"] < SMALL_BUDGET:
+    if "numba" not in sys.modules and poses < small and _state["small"] < SMALL_BUDGET:
         _state["small"] += max(int(poses), SMALL_CALL_POSES)
         return False
     return compiled()
+
+
+@contextlib.contextmanager
+def reference_while_small(poses: int, small: int = SMALL_REQUEST_POSES):
+    """Run a request over ``poses`` poses on the NumPy reference throughout (:func:`compiled` and
+    :func:`compiled_for` False inside, in this context and the threads that copy it) where
+    :func:`compiled_for` (``poses``, ``small``) says the reference, counted against the budget once;
+    else change nothing. Only around a request whose every hot path equals the reference bit for bit
+    (the caller says so; the command line's JSON of both backends is compared byte for byte, tested):
+    a first command of a 6-DOF model then answers without compiling its kernels."""
+    if _reference.get() or compiled_for(poses, small):
+        yield
+        return
+    token = _reference.set(True)
+    try:
+        yield
+    finally:
+        _reference.reset(token)
 
 
 def available_cores() -> int:

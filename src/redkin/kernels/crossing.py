@@ -31,6 +31,46 @@ def determinant_signs(det, ndim: int | None = None) -> np.ndarray:
     return np.sign(np.nan_to_num(det, nan=0.0, posinf=0.0, neginf=0.0)).astype(np.int8)
 
 
+def elimination_signs(M: np.ndarray, rtol: float) -> np.ndarray:
+    """Sign of det M, int8 +1 / -1 / 0 singular, of each square matrix M (n, n, ...) (matrix axes first),
+    by Gaussian elimination with partial pivoting: ``crossing_compiled._sign``'s operations for n >= 4 on
+    every matrix at once, in its order, so the signs are the kernel's bit for bit (the LU of LAPACK's
+    slogdet rounds apart near the threshold). det = +- prod of the pivots; 0 where |det| <= rtol
+    prod_i ||row_i|| (Hadamard's bound, each row's sum of squares left to right) or NaN.
+
+    The kernel stops at a pivot 0 or not finite; here the elimination runs on, which changes no sign: det
+    becomes 0 or NaN (0 then), or +-inf where the bound is +inf or NaN too (an entry +-inf: 0 then; finite
+    entries whose squares do not overflow cannot grow to inf in n <= 6 steps of partial pivoting)."""
+    W = np.array(M, float)  # a copy: eliminated in place
+    n = W.shape[0]
+    scale = None
+    for i in range(n):  # small3.row_norm_product
+        ss = W[i, 0] * W[i, 0]
+        for j in range(1, n):
+            ss = ss + W[i, j] * W[i, j]
+        scale = np.sqrt(ss) if scale is None else scale * np.sqrt(ss)
+    det = np.ones(W.shape[2:])
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        for k in range(n):
+            piv, best = np.full(W.shape[2:], k), np.abs(W[k, k])
+            for i in range(k + 1, n):  # the first largest |W[i, k]|, a strict > (NaN never wins)
+                better = np.abs(W[i, k]) > best
+                piv, best = np.where(better, i, piv), np.where(better, np.abs(W[i, k]), best)
+            for i in range(k + 1, n):  # swap rows k and piv where piv != k
+                swap = piv == i
+                if swap.any():  # each matrix swaps with one row at most
+                    top = W[k].copy()
+                    np.copyto(W[k], W[i], where=swap)
+                    np.copyto(W[i], top, where=swap)
+            det = np.where(piv != k, -det, det) * W[k, k]
+            update = np.empty_like(W[k, k:])
+            for i in range(k + 1, n):
+                f = W[i, k] / W[k, k]
+                np.subtract(W[i, k:], np.multiply(f, W[k, k:], out=update), out=W[i, k:])
+    sign = np.where(det > 0.0, 1, -1).astype(np.int8)
+    return np.where(np.abs(det) > rtol * scale, sign, np.int8(0))
+
+
 def sign_cuts(sign: np.ndarray, ndim: int | None = None) -> tuple[np.ndarray, ...]:
     """Cut edges of signs (..., *shape) (int +1 / -1 / 0 singular, :func:`determinant_signs`), ``ndim``
     grid axes last: one bool array per grid axis a, (..., *shape) with k_a - 1 along a."""

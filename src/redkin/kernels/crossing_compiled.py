@@ -1,9 +1,10 @@
 """Compiled signs of the counterparts' Jacobian determinants (issue 22's singularity-crossing check).
 
-The NumPy reference is ``analysis.crossing.determinant_signs_T`` (core.linalg.determinant_or_singular_T
-and kernels.crossing.determinant_signs): sign of det J_be(S), 0 where |det| <= rtol prod_i ||row_i||
-(Hadamard's bound) or NaN. Equal to it wherever |det| is not within rounding of the threshold (tested);
-n >= 4 by Gaussian elimination with partial pivoting where the reference calls LAPACK's slogdet.
+The NumPy reference is ``analysis.crossing.jacobian_signs_T``: sign of det J_be(S), 0 where |det| <=
+rtol prod_i ||row_i|| (Hadamard's bound) or NaN; n <= 3 by the cofactor expansion of
+core.linalg.determinant_or_singular_T, n >= 4 by Gaussian elimination with partial pivoting, which
+``kernels.crossing.elimination_signs`` performs on arrays in this kernel's order. Equal bit for bit
+(tests/test_first_run.py), so a small batch may take the reference.
 Layout and compilation as :mod:`redkin.kernels.lfni` (pose-last, prange over blocks, cache=True).
 """
 

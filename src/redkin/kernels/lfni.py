@@ -6,8 +6,8 @@ same order, so the full outputs are equal bit for bit (tests/test_kernels_lfni.p
 each tested to the tolerance named:
 
 * n >= 4: J_be(S)^-1 by Gauss-Jordan elimination with partial pivoting, which the full-output reference
-  (``general_indices.counterpart_errors_gj_T``) performs on arrays (bit for bit); ``tcp_error_gains_T`` and
-  the determinant tests elsewhere call LAPACK (``np.linalg.inv`` / ``slogdet``): 1e-12 relative.
+  (``general_indices.counterpart_errors_gj_T``) performs on arrays (bit for bit, the value-only
+  :func:`lfni_value_T` too); ``tcp_error_gains_T`` calls LAPACK's ``np.linalg.inv``: 1e-12 relative.
 * the value-only LFNI (:func:`lfni_value_n3_T`, the fused :func:`distance_lfni_T`) is exact by
   default (the same operations: the GFNI and the design search give the reference's numbers);
   ``exact=False`` is the lean form, min_S of E(S)^2 = sum (J_t adj)^2 / det^2 with one square
@@ -426,7 +426,7 @@ def distance_lfni_T(r, R, J_r, J_w, A, B, tool, lo, hi, base_cos, platform_cos, 
 @njit(cache=True, parallel=True, error_model="numpy")
 def lfni_value_T(J_b, J_t, theta, legs, rtol):
     """min_S E(S) (N,) for any n, value only: the minimum of :func:`counterpart_errors_T`'s E, the same
-    operations (bit for bit for n <= 3)."""
+    operations (bit for bit; n >= 4 the reference's elimination, tests/test_first_run.py)."""
     n, N = J_b.shape[1], J_b.shape[2]
     s = legs.shape[0]
     out = np.empty(N)
