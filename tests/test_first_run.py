@@ -100,9 +100,13 @@ def test_determinant_signs_at_the_threshold_are_the_kernels(n, rng, monkeypatch)
     assert lapack_apart > 0
 
 
-def test_elimination_signs_of_singular_and_undefined_matrices(rng):
+def test_elimination_signs_of_singular_and_undefined_matrices(rng, monkeypatch):
     """Batches of 6 x 6 and 5 x 5 matrices with exact zeros, repeated and zero rows, NaN and inf entries,
-    integer entries (exact cancellations): the kernel's signs bit for bit; away from the threshold LAPACK's."""
+    integer entries (exact cancellations): the kernel's signs bit for bit (in blocks of 37 matrices, the
+    last one short); away from the threshold LAPACK's."""
+    from redkin.kernels import crossing
+
+    monkeypatch.setattr(crossing, "SIGN_LANES", 37)
     for n in (5, 6):
         M = rng.normal(size=(n, n, 500))
         M[:, 0, 0:20] = 0.0

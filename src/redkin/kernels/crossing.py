@@ -40,7 +40,23 @@ def elimination_signs(M: np.ndarray, rtol: float) -> np.ndarray:
 
     The kernel stops at a pivot 0 or not finite; here the elimination runs on, which changes no sign: det
     becomes 0 or NaN (0 then), or +-inf where the bound is +inf or NaN too (an entry +-inf: 0 then; finite
-    entries whose squares do not overflow cannot grow to inf in n <= 6 steps of partial pivoting)."""
+    entries whose squares do not overflow cannot grow to inf in n <= 6 steps of partial pivoting). In blocks
+    of :data:`SIGN_LANES` matrices (each matrix's sign is its own: the blocks change no bit; the block's
+    arrays stay in the cache between the steps: 6-UPS+2's grid, 28 x 15625 matrices, 0.8 s against 3.1 s at once)."""
+    M = np.asarray(M, float)
+    flat = M.reshape(M.shape[:2] + (-1,))
+    out = np.empty(flat.shape[2], np.int8)
+    for lo in range(0, flat.shape[2], SIGN_LANES):
+        out[lo:lo + SIGN_LANES] = _elimination_signs(flat[:, :, lo:lo + SIGN_LANES], rtol)
+    return out.reshape(M.shape[2:])
+
+
+#: Matrices per block of :func:`elimination_signs`.
+SIGN_LANES = 4096
+
+
+def _elimination_signs(M: np.ndarray, rtol: float) -> np.ndarray:
+    """:func:`elimination_signs` of one block M (n, n, L)."""
     W = np.array(M, float)  # a copy: eliminated in place
     n = W.shape[0]
     scale = None
