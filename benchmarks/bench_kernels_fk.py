@@ -1,12 +1,14 @@
 """Compiled FK / Monte Carlo / derived-motion kernels against the NumPy reference (issue 12 goals).
 
-Run:  python benchmarks/bench_kernels_fk.py [--solves 200000] [--cold]
+Run:  python benchmarks/bench_kernels_fk.py [--solves 200000] [--cold] [--fk [MODEL ...]]
 
 Every figure is measured beside the plain batched NumPy implementation (today's code, REDKIN_BACKEND=numpy)
 in the same run, and printed with the ratio; both give the same results (tests/test_kernels_fk.py).
 1. FK solves/s of B (legs 2, 3, 4, lengths of random poses of the paper window + 0.1 mm) and of chain
-   models (6-UPS: x-y-z-Rx-Ry-Rz, 6 UPS legs; 3-PRS-UPS: the derived motion, legs 2-4, its outer Newton
-   compiled: kernels.motion.newton_prs3), one thread and every thread (goal >= 10 M/s on B);
+   models (6-UPS: x-y-z-Rx-Ry-Rz, 6 UPS legs; 3-PRS-UPS: the derived motion, each of its four counterparts, its
+   outer Newton compiled in lockstep: kernels.motion.newton_prs3), one thread and every thread, with the CPU
+   time per solve (goal >= 10 M/s on B, >= 2 M/s on 2 threads for each 3-PRS-UPS counterpart); ``--fk``
+   runs this figure alone (for runs paired against another worktree: it uses only the public API);
 2. 10^6 exact FK Monte Carlo: simulate_workspace(B, paper window, 10^4 poses x 100 draws) (goal <= 0.3 s);
 3. derived-motion poses/s: DerivedMotion.solve_T of 3-PRS-UPS and 3-PRS (hinge-plane Newton) on the
    docs/reference-machines.md box, and the model-level state kinematics.general_state_T of 3-PRS-UPS;
@@ -41,11 +43,13 @@ from redkin.analysis.kinematics import general_state_T, inverse_kinematics
 from redkin.analysis.monte_carlo import simulate_workspace
 
 
-def line(label, unit, count, t_fast, t_ref, goal=None):
-    """One figure: the compiled rate, the NumPy path's of the same run, the ratio, and the goal (a rate) met or not."""
+def line(label, unit, count, t_fast, t_ref, goal=None, cpu_us=None):
+    """One figure: the compiled rate, the NumPy path's of the same run, the ratio, the compiled CPU time per item
+    [us] (every thread) when given, and the goal (a rate) met or not."""
     verdict = "" if goal is None else f"(goal >= {goal / 1e6:g} M: {'met' if count / t_fast >= goal else 'NOT met'})"
+    cpu = "" if cpu_us is None else f"cpu {cpu_us:6.3f} us   "
     print(f"{label:44s} compiled {count / t_fast:14,.0f} {unit}   numpy {count / t_ref:12,.0f} {unit}   "
-          f"ratio {t_ref / t_fast:6.1f}x {verdict}", flush=True)
+          f"ratio {t_ref / t_fast:6.1f}x   {cpu}{verdict}", flush=True)
 
 
 REPEAT = 5  #: best of this many calls per figure (--repeat)
@@ -189,9 +193,26 @@ def fk_kernel_figures(N):
     return passes
 
 
-def fk_figures(N):
+def timed_cpu(backend, fn, thread_count=None):
+    """(best wall time [s], CPU time [s] per call over the timed calls: every thread of the process) of ``fn``."""
+    set_backend(backend)
+    set_threads(thread_count)
+    fn()
+    c0 = time.process_time()
+    t = best_time(fn, REPEAT)
+    return t, (time.process_time() - c0) / REPEAT
+
+
+#: The counterparts of 3-PRS-UPS (every set of three of its four legs, 0-based): the FK goal holds for each.
+PRS3_COUNTERPARTS = ((1, 2, 3), (0, 2, 3), (0, 1, 3), (0, 1, 2))
+
+
+def fk_figures(N, models=("B", "6-UPS", "3-PRS-UPS")):
+    """FK solves/s through forward_kinematics, compiled on 1 and every thread beside the NumPy path of the same
+    run; 3-PRS-UPS (its compiled outer Newton: kernels.motion.newton_prs3) for each counterpart, with the CPU
+    time per solve (goal >= 2 M/s on 2 threads)."""
     rng = np.random.default_rng(0)
-    for name, legs in (("B", (1, 2, 3)), ("6-UPS", tuple(range(6))), ("3-PRS-UPS", (1, 2, 3))):
+    for name in models:
         m = load_model(name)
         if name == "B":
             P = rng.uniform(*m.windows["paper"], size=(N, m.n))
@@ -199,13 +220,16 @@ def fk_figures(N):
             P = rng.uniform(m.workspace.lower, m.workspace.upper, (N, m.n))
         else:
             P = m.nominal_pose() + rng.uniform(-0.02, 0.02, (N, m.n))
-        q = inverse_kinematics(m, P)[0][:, list(legs)] + rng.uniform(-1e-4, 1e-4, (N, len(legs)))
-        solve = lambda: forward_kinematics(m, q, legs=legs, start=P)  # noqa: E731
-        t_ref = timed("numpy", solve, repeat=2 if name != "B" else None)
-        for th in sorted({1, threads()}):
-            t_fast = timed("numba", solve, thread_count=th)
-            line(f"FK {name}, legs {','.join(str(i + 1) for i in legs)}, {th} thread(s)", "solves/s", N, t_fast, t_ref,
-                 10e6 if name == "B" else None)
+        q_all = inverse_kinematics(m, P)[0]
+        for legs in PRS3_COUNTERPARTS if name == "3-PRS-UPS" else ({"B": (1, 2, 3), "6-UPS": tuple(range(6))}[name],):
+            q = q_all[:, list(legs)] + rng.uniform(-1e-4, 1e-4, (N, len(legs)))
+            solve = lambda: forward_kinematics(m, q, legs=legs, start=P)  # noqa: E731
+            t_ref = timed("numpy", solve, repeat=2 if name != "B" else None)
+            for th in sorted({1, threads()}):
+                t_fast, cpu = timed_cpu("numba", solve, thread_count=th)
+                goal = 10e6 if name == "B" else (2e6 if name == "3-PRS-UPS" and th == 2 else None)
+                line(f"FK {name}, legs {','.join(str(i + 1) for i in legs)}, {th} thread(s)", "solves/s", N, t_fast, t_ref, goal,
+                     cpu_us=1e6 * cpu / N)
 
 
 def monte_carlo_figures():
@@ -274,11 +298,16 @@ def main():
     ap.add_argument("--solves", type=int, default=200_000, help="FK solves per timing (default 200000)")
     ap.add_argument("--cold", action="store_true", help="also measure the cold compile (a fresh numba cache, slow)")
     ap.add_argument("--repeat", type=int, default=5, help="best of this many calls per figure (default 5)")
+    ap.add_argument("--fk", nargs="*", metavar="MODEL", help="only the FK solves/s (figure 1) of these models (default: all three)")
     args = ap.parse_args()
     global REPEAT
     REPEAT = max(1, args.repeat)
     print(f"threads available: {threads()}; the machine is shared: ratios are within one run", flush=True)
     print(f"load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f}", flush=True)
+    if args.fk is not None:
+        fk_figures(args.solves, tuple(args.fk) or ("B", "6-UPS", "3-PRS-UPS"))
+        print(f"load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f}", flush=True)
+        return
     passes = fk_kernel_figures(args.solves)
     vectorised()
     roofline_figures(args.solves, max(1, round(passes)))

@@ -67,14 +67,14 @@ def _fma(typingctx, a, b, c):
 
 
 @njit(inline="always", error_model="numpy")
-def _frames(motion, pT, p, mo_k, mo_geo, mo_f, mo_s, X, o):
+def _frames(motion, pT, p, mo_k, mo_geo, mo_f, mo_s, o):
     """The motion at pose p into o (36,): r at 6..8, R at 9..17, J_r at 18..26, J_w at 27..35 (row-major
     (3, 3), NaN where the motion does not close). Returns (rest, status): rest where the 3-PRS Newton does
     not settle (o not set), status the motion's (0 closed)."""
     if motion == PRS3:
         rest, st, _, _ = motion_prs3_pose(pT[0, p], pT[1, p], pT[2, p], mo_s[0], mo_geo[0], mo_geo[1], mo_geo[2],
                                            mo_geo[3], mo_s[1], mo_s[2], mo_f[0], np.int64(mo_f[1]), mo_f[2], mo_f[3],
-                                           mo_f[4], X, o)
+                                           mo_f[4], o)
         if rest:
             return True, 1
         if st != 0:  # DerivedPose.motion_T: NaN frames where the motion does not close
@@ -187,13 +187,13 @@ def _chain_blocks(b0, b1, N, pT, mot, geo, lim, tab, E, E_dir, lfni, argmin, cod
     the block that LLVM turns into SIMD; the motion and the chain legs pose by pose), the scratch allocated
     once here (a function of its own: LLVM then knows the scratch apart from the outputs). mot, geo, lim,
     tab: the arguments of :func:`chain_indices_T` as it groups them; the outputs as arguments of their own
-    (numba's parallel loop lost the writes to outputs passed in a tuple). Scratch: X6 (6, 3), o (36,), row
+    (numba's parallel loop lost the writes to outputs passed in a tuple). Scratch: o (36,), row
     (3,), O (36, BLOCK) the frames (rows as o), Jb (m, 3, BLOCK), Jt (9, BLOCK), norms (m, BLOCK), Xp, Yp
     (P, 3, BLOCK), bits, arg (BLOCK,) int64, best (BLOCK,), allinf, near (BLOCK,) bool, Eb (s, BLOCK), Ed (s, 3, BLOCK).
     sg (s, N) int8, unless of size 0: the signs of det J_be(S) (+1, -1, 0 singular by the same test), which are
     ``crossing_compiled.counterpart_signs_T``'s of J_b (its det and bound are these operations: chain_lfni_signs_T)."""
     m, P, s = geo[0].shape[0], tab[2].shape[0], tab[4].shape[0]
-    X6, o, row, O, Jb, Jt = np.empty((6, 3)), np.empty(36), np.empty(3), np.empty((36, BLOCK)), np.empty((m, 3, BLOCK)), np.empty((9, BLOCK))
+    o, row, O, Jb, Jt = np.empty(36), np.empty(3), np.empty((36, BLOCK)), np.empty((m, 3, BLOCK)), np.empty((9, BLOCK))
     norms, Xp, Yp = np.empty((m, BLOCK)), np.empty((P, 3, BLOCK)), np.empty((P, 3, BLOCK))
     bits, arg, best, allinf = np.empty(BLOCK, np.int64), np.empty(BLOCK, np.int64), np.empty(BLOCK), np.empty(BLOCK, np.bool_)
     Eb, Ed, near = np.empty((s, BLOCK)), np.empty((s, 3, BLOCK)), np.empty(BLOCK, np.bool_)
@@ -205,7 +205,7 @@ def _chain_blocks(b0, b1, N, pT, mot, geo, lim, tab, E, E_dir, lfni, argmin, cod
         p0 = blk * BLOCK
         nb = min(N, p0 + BLOCK) - p0
         for j in range(nb):  # the motion, pose by pose (trig, the 3-PRS Newton)
-            left, mst = _frames(motion, pT, p0 + j, mo_k, mo_geo, mo_f, mo_s, X6, o)
+            left, mst = _frames(motion, pT, p0 + j, mo_k, mo_geo, mo_f, mo_s, o)
             rest[p0 + j] = left
             bits[j] = 8 if mst != 0 else 0
             for c in range(6, 36):

@@ -10,12 +10,19 @@ to the caller (``rest``), which runs the reference's damped Gauss-Newton on it. 
 order of operations are the reference's (c <= 3); tests hold the two equal within 1e-14.
 
 :func:`newton_prs3` is the forward kinematics of a model on the 3-PRS motion (3-PRS-UPS): the outer Newton
-of :func:`redkin.analysis.forward._newton_T` (general branch, square) per pose around the same motion Newton
-(:func:`motion_prs3_pose`), the sliders' closed form (:func:`rail_link_actuation_pose`, as
-:func:`rail_link_actuation`) and the distance legs (Eqs. 7-9, 14), in the NumPy path's order of
-operations; a pose whose motion Newton does not settle at some iterate is handed back (``fallback``) to
-the NumPy path. Bit for bit with it where each distance leg's platform point has at most one non-zero
-coordinate (the reference's R A_i is a BLAS tensordot: exact then; else within rounding), tested.
+of :func:`redkin.analysis.forward._newton_T` (general branch, square) around the same motion Newton
+(:func:`motion_prs3_pose`'s passes, :func:`_prs3_pass` and :func:`_prs3_settled`), the sliders' closed form
+(:func:`_closure`, :func:`_slider`, as :func:`rail_link_actuation`) and the distance legs (Eqs. 7-9, 14),
+in the NumPy path's order of operations, run in lockstep over blocks of :data:`PRS3_LANES` solves
+(:func:`_prs3_lockstep`: every stage one loop over the lanes, the trig calls in loops of their own, the
+rest straight-line code that LLVM turns into SIMD, ~3x the per-pose form per CPU-second); a pose whose
+motion Newton does not settle at some iterate is handed back (``fallback``) to the NumPy path. Bit for
+bit with it where each distance leg's platform point has at most one non-zero coordinate (the
+reference's R A_i is a BLAS tensordot: exact then; else within rounding), tested.
+
+Inside the lockstep's lane loops flags combine with ``&`` / ``|``, not ``and`` / ``or``: a short-circuit
+is a branch, and enough of them in one loop keep LLVM from vectorising it (the same values either way).
+Helpers inlined into them take at most 30 arguments (numba's inliner refuses more: geometry in tuples).
 """
 
 from __future__ import annotations
@@ -209,16 +216,15 @@ def _dG(t0, t1, t2, W0, W1, W2, jr0, jr1, jr2, jw0, jw1, jw2):
     return v
 
 
-@njit(cache=True, error_model="numpy")
-def _leg_rows(l, base, hinge, platform, tb, x0, x1, x2, R00, R01, R02, R10, R11, R12, R20, R21, R22, c10, c11, c12, c20, c21, c22):
-    """g_l, its dG/dx entries in the dependent columns 0, 1, 5 (x, y, gamma: the Newton's G_y) for the
-    x-y-z-Rx-Ry-Rz description, and W = R A_l x t_l (:func:`_leg_columns_p` the other columns), as scalars."""
-    A0, A1, A2 = platform[l, 0], platform[l, 1], platform[l, 2]
+@njit(inline="always", error_model="numpy")
+def _leg_rows(A0, A1, A2, t0, t1, t2, tbl, x0, x1, x2, R00, R01, R02, R10, R11, R12, R20, R21, R22, c20, c21, c22):
+    """g_l of the leg with platform point A and hinge normal t (tbl = t . B_l), its dG/dx entries in the
+    dependent columns 0, 1, 5 (x, y, gamma: the Newton's G_y) for the x-y-z-Rx-Ry-Rz description, and
+    W = R A_l x t_l (:func:`_leg_columns_p` the other columns), as scalars."""
     RA0 = A0 * R00 + A1 * R01 + A2 * R02
     RA1 = A0 * R10 + A1 * R11 + A2 * R12
     RA2 = A0 * R20 + A1 * R21 + A2 * R22
-    t0, t1, t2 = hinge[l, 0], hinge[l, 1], hinge[l, 2]
-    g = (t0 * (RA0 + x0) + t1 * (RA1 + x1) + t2 * (RA2 + x2)) - tb[l]
+    g = (t0 * (RA0 + x0) + t1 * (RA1 + x1) + t2 * (RA2 + x2)) - tbl
     W0, W1, W2 = RA1 * t2 - RA2 * t1, RA2 * t0 - RA0 * t2, RA0 * t1 - RA1 * t0
     return (g,
             _dG(t0, t1, t2, W0, W1, W2, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0),
@@ -226,110 +232,159 @@ def _leg_rows(l, base, hinge, platform, tb, x0, x1, x2, R00, R01, R02, R10, R11,
             _dG(t0, t1, t2, W0, W1, W2, 0.0, 0.0, 0.0, c20, c21, c22), W0, W1, W2)
 
 
-@njit(cache=True, error_model="numpy")
-def _leg_columns_p(l, hinge, W0, W1, W2, c10, c11, c12):
+@njit(inline="always", error_model="numpy")
+def _leg_columns_p(t0, t1, t2, W0, W1, W2, c10, c11, c12):
     """The dG/dx entries of g_l in the independent columns 2, 3, 4 (z, alpha, beta) from W = R A_l x t_l of
     :func:`_leg_rows` (only a settled pose needs them: dx/dp)."""
-    t0, t1, t2 = hinge[l, 0], hinge[l, 1], hinge[l, 2]
     return (_dG(t0, t1, t2, W0, W1, W2, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0),
             _dG(t0, t1, t2, W0, W1, W2, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0),
             _dG(t0, t1, t2, W0, W1, W2, 0.0, 0.0, 0.0, c10, c11, c12))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(inline="always", error_model="numpy")
 def _nanmax3(a, b, c):
-    if math.isnan(a) or math.isnan(b) or math.isnan(c):
-        return np.nan
-    return max(a, b, c)
+    m = max(a, b, c)
+    return np.nan if math.isnan(a) | math.isnan(b) | math.isnan(c) else m
+
+
+@njit(inline="always", error_model="numpy")
+def _prs3_geometry(base, hinge, platform, rail, length, tb):
+    """The three rail-link legs' B_l, t_l, A_l, e_l (row-major 9-tuples), link lengths and t_l . B_l
+    (3-tuples) as values: the compiled loops keep them in registers (no loads that could alias a store)."""
+    return ((base[0, 0], base[0, 1], base[0, 2], base[1, 0], base[1, 1], base[1, 2], base[2, 0], base[2, 1], base[2, 2]),
+            (hinge[0, 0], hinge[0, 1], hinge[0, 2], hinge[1, 0], hinge[1, 1], hinge[1, 2], hinge[2, 0], hinge[2, 1], hinge[2, 2]),
+            (platform[0, 0], platform[0, 1], platform[0, 2], platform[1, 0], platform[1, 1], platform[1, 2], platform[2, 0],
+             platform[2, 1], platform[2, 2]),
+            (rail[0, 0], rail[0, 1], rail[0, 2], rail[1, 0], rail[1, 1], rail[1, 2], rail[2, 0], rail[2, 1], rail[2, 2]),
+            (length[0], length[1], length[2]), (tb[0], tb[1], tb[2]))
+
+
+@njit(inline="always", error_model="numpy")
+def _rx_ry(ca, sa, cb, sb):
+    """The columns c0, c1, c2 of Rx(alpha) Ry(beta) (J_w6's columns 3..5 are e_x, c1, c2), from cos/sin of
+    alpha and beta: (c00, c01, c02, c10, c11, c12, c20, c21, c22)."""
+    return cb, sa * sb, -ca * sb, 0.0, ca, sa, sb, -sa * cb, ca * cb
+
+
+@njit(inline="always", error_model="numpy")
+def _prs3_pass(z, y0, y1, y2, cg, sg, c00, c01, c02, c10, c11, c12, c20, c21, c22, H, A, TB, rtol):
+    """One pass of the 3-PRS motion's Newton at x = (y0, y1, z, alpha, beta, y2) (cg, sg = cos, sin y2; c the
+    columns of :func:`_rx_ry`; H, A, TB of :func:`_prs3_geometry`): (R (9-tuple, row-major), the largest
+    |g_l| of the constraints (NaN if any is NaN), singular (G_y = dG[:, (0, 1, 5)] by core.linalg's test),
+    its inverse by the adjugate (9-tuple), the step -G_y^{-1} g (3), its largest |entry|, W = R A_l x t_l
+    (9-tuple, leg by leg))."""
+    R00, R10, R20 = cg * c00 + sg * c10, cg * c01 + sg * c11, cg * c02 + sg * c12
+    R01, R11, R21 = cg * c10 - sg * c00, cg * c11 - sg * c01, cg * c12 - sg * c02
+    R02, R12, R22 = c20, c21, c22
+    g0, a00, a01, a05, W00, W01, W02 = _leg_rows(A[0], A[1], A[2], H[0], H[1], H[2], TB[0], y0, y1, z, R00, R01, R02, R10, R11, R12,
+                                                 R20, R21, R22, c20, c21, c22)
+    g1, a10, a11, a15, W10, W11, W12 = _leg_rows(A[3], A[4], A[5], H[3], H[4], H[5], TB[1], y0, y1, z, R00, R01, R02, R10, R11, R12,
+                                                 R20, R21, R22, c20, c21, c22)
+    g2, a20, a21, a25, W20, W21, W22 = _leg_rows(A[6], A[7], A[8], H[6], H[7], H[8], TB[2], y0, y1, z, R00, R01, R02, R10, R11, R12,
+                                                 R20, R21, R22, c20, c21, c22)
+    res = _nanmax3(abs(g0), abs(g1), abs(g2))
+    had, det, i00, i01, i02, i10, i11, i12, i20, i21, i22 = adjugate3(a00, a01, a05, a10, a11, a15, a20, a21, a25)
+    singular = not abs(det) > rtol * had
+    i00, i01, i02, i10, i11, i12, i20, i21, i22 = i00 / det, i01 / det, i02 / det, i10 / det, i11 / det, i12 / det, i20 / det, i21 / det, i22 / det
+    s0 = -(i00 * g0 + i01 * g1 + i02 * g2)
+    s1 = -(i10 * g0 + i11 * g1 + i12 * g2)
+    s2 = -(i20 * g0 + i21 * g1 + i22 * g2)
+    size = _nanmax3(abs(s0), abs(s1), abs(s2))
+    return ((R00, R01, R02, R10, R11, R12, R20, R21, R22), res, singular, (i00, i01, i02, i10, i11, i12, i20, i21, i22), s0, s1, s2, size,
+            (W00, W01, W02, W10, W11, W12, W20, W21, W22))
+
+
+@njit(inline="always", error_model="numpy")
+def _jac_entry(e0, e1, e2, w3, w4, w5, x0, x1, x2, x3, x4, x5):
+    """Entry (i, j) of J_r = J_r6 dx/dp and J_w = J_w6 dx/dp (J_r6 = [I 0]: row i is e = e_i; J_w6's row i
+    is (0, 0, 0, w3, w4, w5)), x column j of dx/dp, summed over the six coordinates in order."""
+    vr = e0 * x0
+    vr = vr + e1 * x1
+    vr = vr + e2 * x2
+    vr = vr + 0.0 * x3
+    vr = vr + 0.0 * x4
+    vr = vr + 0.0 * x5
+    vw = 0.0 * x0
+    vw = vw + 0.0 * x1
+    vw = vw + 0.0 * x2
+    vw = vw + w3 * x3
+    vw = vw + w4 * x4
+    vw = vw + w5 * x5
+    return vr, vw
+
+
+@njit(inline="always", error_model="numpy")
+def _jac_column(x0, x1, x5, j3, j4, j5, c10, c11, c12, c20, c21, c22):
+    """Column j of J_r and J_w (3 + 3) from column j of dx/dp: rows x, y, gamma (x0, x1, x5) and the identity
+    rows z, alpha, beta (j3, j4, j5 = its entries 1.0 or 0.0)."""
+    r0, w0 = _jac_entry(1.0, 0.0, 0.0, 1.0, c10, c20, x0, x1, j3, j4, j5, x5)
+    r1, w1 = _jac_entry(0.0, 1.0, 0.0, 0.0, c11, c21, x0, x1, j3, j4, j5, x5)
+    r2, w2 = _jac_entry(0.0, 0.0, 1.0, 0.0, c12, c22, x0, x1, j3, j4, j5, x5)
+    return r0, r1, r2, w0, w1, w2
+
+
+@njit(inline="always", error_model="numpy")
+def _reaches(P0, P1, P2, e0, e1, e2, B0, B1, B2, length, r0, r1, r2, R):
+    """Whether the link (length) of the rail-link leg with platform point P, rail e and base B reaches its
+    rail at the pose r, R (9-tuple, row-major): |c - (c . e) e| <= length, c = R P + r - B (RailLinkStack.reaches_T)."""
+    cc0 = (P0 * R[0] + P1 * R[1] + P2 * R[2]) + (r0 - B0)
+    cc1 = (P0 * R[3] + P1 * R[4] + P2 * R[5]) + (r1 - B1)
+    cc2 = (P0 * R[6] + P1 * R[7] + P2 * R[8]) + (r2 - B2)
+    hh = cc0 * e0 + cc1 * e1 + cc2 * e2
+    u0, u1, u2 = cc0 - hh * e0, cc1 - hh * e1, cc2 - hh * e2
+    return u0 * u0 + u1 * u1 + u2 * u2 <= length * length
+
+
+@njit(inline="always", error_model="numpy")
+def _prs3_settled(z, y0, y1, R, I, Wl, c10, c11, c12, c20, c21, c22, B, H, A, E, Lk):
+    """The outputs of a settled 3-PRS pass (:func:`_prs3_pass`'s R, G_y^{-1} and W; B, H, A, E, Lk of
+    :func:`_prs3_geometry`): dx/dp = -G_y^{-1} G_p in rows x, y, gamma (G_p = dG[:, (2, 3, 4)]), the identity
+    in rows z, alpha, beta; whether every link reaches its rail (RailLinkStack.reaches_T); and the motion's
+    out[6:36] (r, R, J_r, J_w row-major; J_r, J_w NaN where a link does not reach) as a 30-tuple."""
+    R00, R01, R02, R10, R11, R12, R20, R21, R22 = R
+    i00, i01, i02, i10, i11, i12, i20, i21, i22 = I
+    W00, W01, W02, W10, W11, W12, W20, W21, W22 = Wl
+    a02, a03, a04 = _leg_columns_p(H[0], H[1], H[2], W00, W01, W02, c10, c11, c12)
+    a12, a13, a14 = _leg_columns_p(H[3], H[4], H[5], W10, W11, W12, c10, c11, c12)
+    a22, a23, a24 = _leg_columns_p(H[6], H[7], H[8], W20, W21, W22, c10, c11, c12)
+    X00, X10, X50 = -(i00 * a02 + i01 * a12 + i02 * a22), -(i10 * a02 + i11 * a12 + i12 * a22), -(i20 * a02 + i21 * a12 + i22 * a22)
+    X01, X11, X51 = -(i00 * a03 + i01 * a13 + i02 * a23), -(i10 * a03 + i11 * a13 + i12 * a23), -(i20 * a03 + i21 * a13 + i22 * a23)
+    X02, X12, X52 = -(i00 * a04 + i01 * a14 + i02 * a24), -(i10 * a04 + i11 * a14 + i12 * a24), -(i20 * a04 + i21 * a14 + i22 * a24)
+    reach = (_reaches(A[0], A[1], A[2], E[0], E[1], E[2], B[0], B[1], B[2], Lk[0], y0, y1, z, R)  # RailLinkStack.reaches_T
+             & _reaches(A[3], A[4], A[5], E[3], E[4], E[5], B[3], B[4], B[5], Lk[1], y0, y1, z, R)
+             & _reaches(A[6], A[7], A[8], E[6], E[7], E[8], B[6], B[7], B[8], Lk[2], y0, y1, z, R))
+    r00, r10, r20, w00, w10, w20 = _jac_column(X00, X10, X50, 1.0, 0.0, 0.0, c10, c11, c12, c20, c21, c22)
+    r01, r11, r21, w01, w11, w21 = _jac_column(X01, X11, X51, 0.0, 1.0, 0.0, c10, c11, c12, c20, c21, c22)
+    r02, r12, r22, w02, w12, w22 = _jac_column(X02, X12, X52, 0.0, 0.0, 1.0, c10, c11, c12, c20, c21, c22)
+    if not reach:
+        r00 = r01 = r02 = r10 = r11 = r12 = r20 = r21 = r22 = np.nan
+        w00 = w01 = w02 = w10 = w11 = w12 = w20 = w21 = w22 = np.nan
+    return reach, (y0, y1, z, R00, R01, R02, R10, R11, R12, R20, R21, R22, r00, r01, r02, r10, r11, r12, r20, r21, r22,
+                   w00, w01, w02, w10, w11, w12, w20, w21, w22)
 
 
 @njit(cache=True, error_model="numpy")
-def motion_prs3_pose(z, al, be, ref, base, hinge, platform, rail, length, tb, tol, steps, step_tol, y_max, rtol, X, out):
+def motion_prs3_pose(z, al, be, ref, base, hinge, platform, rail, length, tb, tol, steps, step_tol, y_max, rtol, out):
     """The hinge-plane Newton of :func:`_motion_block` for one pose p = (z, alpha, beta) of the 3-PRS family
-    (three rail-link legs, y = (x, y, gamma)), in scalars. X (6, 3) scratch. Returns (rest, status,
-    iterations, residual): rest True where Newton does not settle (left to the damped Gauss-Newton; out
-    not set); else out (36,) holds x (6), r (3) [m], R (9, row-major), J_r (9), J_w (9) (row-major
-    (3, 3); NaN where unreachable)."""
+    (three rail-link legs, y = (x, y, gamma)), in scalars. Returns (rest, status, iterations, residual):
+    rest True where Newton does not settle (left to the damped Gauss-Newton; out not set); else out (36,)
+    holds x (6), r (3) [m], R (9, row-major), J_r (9), J_w (9) (row-major (3, 3); NaN where unreachable)."""
+    B, H, A, E, Lk, TB = _prs3_geometry(base, hinge, platform, rail, length, tb)
     y0, y1, y2 = ref[0], ref[1], ref[2]
-    ca, sa = math.cos(al), math.sin(al)
-    cb, sb = math.cos(be), math.sin(be)
-    c00, c01, c02 = cb, sa * sb, -ca * sb
-    c10, c11, c12 = 0.0, ca, sa
-    c20, c21, c22 = sb, -sa * cb, ca * cb
+    c00, c01, c02, c10, c11, c12, c20, c21, c22 = _rx_ry(math.cos(al), math.sin(al), math.cos(be), math.sin(be))
     for it in range(steps + 1):
-        cg, sg = math.cos(y2), math.sin(y2)
-        R00, R10, R20 = cg * c00 + sg * c10, cg * c01 + sg * c11, cg * c02 + sg * c12
-        R01, R11, R21 = cg * c10 - sg * c00, cg * c11 - sg * c01, cg * c12 - sg * c02
-        R02, R12, R22 = c20, c21, c22
-        g0, a00, a01, a05, W00, W01, W02 = _leg_rows(np.int64(0), base, hinge, platform, tb, y0, y1, z, R00, R01, R02, R10, R11, R12, R20, R21, R22, c10, c11, c12, c20, c21, c22)
-        g1, a10, a11, a15, W10, W11, W12 = _leg_rows(np.int64(1), base, hinge, platform, tb, y0, y1, z, R00, R01, R02, R10, R11, R12, R20, R21, R22, c10, c11, c12, c20, c21, c22)
-        g2, a20, a21, a25, W20, W21, W22 = _leg_rows(np.int64(2), base, hinge, platform, tb, y0, y1, z, R00, R01, R02, R10, R11, R12, R20, R21, R22, c10, c11, c12, c20, c21, c22)
-        res = _nanmax3(abs(g0), abs(g1), abs(g2))
-        # G_y = dG[:, (0, 1, 5)], inverse by the adjugate (core.linalg.inverse_or_singular_T)
-        a, b, c, d, e, f, g, h, i_ = a00, a01, a05, a10, a11, a15, a20, a21, a25
-        had, det, i00, i01, i02, i10, i11, i12, i20, i21, i22 = adjugate3(a, b, c, d, e, f, g, h, i_)
-        singular = not abs(det) > rtol * had
-        i00, i01, i02, i10, i11, i12, i20, i21, i22 = i00 / det, i01 / det, i02 / det, i10 / det, i11 / det, i12 / det, i20 / det, i21 / det, i22 / det
-        s0 = -(i00 * g0 + i01 * g1 + i02 * g2)
-        s1 = -(i10 * g0 + i11 * g1 + i12 * g2)
-        s2 = -(i20 * g0 + i21 * g1 + i22 * g2)
-        size = _nanmax3(abs(s0), abs(s1), abs(s2))
+        R, res, singular, I, s0, s1, s2, size, Wl = _prs3_pass(z, y0, y1, y2, math.cos(y2), math.sin(y2), c00, c01, c02, c10, c11, c12,
+                                                                c20, c21, c22, H, A, TB, rtol)
         ybig = _nanmax3(abs(y0), abs(y1), abs(y2))
         ok = math.isfinite(res) and not singular and math.isfinite(size) and ybig <= y_max
         if not ok:
             break
         if res <= tol and size <= step_tol:
-            status, iterations, residual = CONVERGED, it, res
-            a02, a03, a04 = _leg_columns_p(np.int64(0), hinge, W00, W01, W02, c10, c11, c12)
-            a12, a13, a14 = _leg_columns_p(np.int64(1), hinge, W10, W11, W12, c10, c11, c12)
-            a22, a23, a24 = _leg_columns_p(np.int64(2), hinge, W20, W21, W22, c10, c11, c12)
-            # dx/dp: rows x, y, gamma = -G_y^{-1} G_p (G_p = dG[:, (2, 3, 4)]); rows z, alpha, beta the identity
-            for j in range(3):
-                p0 = a02 if j == 0 else (a03 if j == 1 else a04)
-                p1 = a12 if j == 0 else (a13 if j == 1 else a14)
-                p2 = a22 if j == 0 else (a23 if j == 1 else a24)
-                X[0, j] = -(i00 * p0 + i01 * p1 + i02 * p2)
-                X[1, j] = -(i10 * p0 + i11 * p1 + i12 * p2)
-                X[5, j] = -(i20 * p0 + i21 * p1 + i22 * p2)
-                X[2, j], X[3, j], X[4, j] = (1.0 if j == 0 else 0.0), (1.0 if j == 1 else 0.0), (1.0 if j == 2 else 0.0)
+            reach, o = _prs3_settled(z, y0, y1, R, I, Wl, c10, c11, c12, c20, c21, c22, B, H, A, E, Lk)
             out[0], out[1], out[2], out[3], out[4], out[5] = y0, y1, z, al, be, y2
-            out[6], out[7], out[8] = y0, y1, z
-            out[9], out[10], out[11] = R00, R01, R02
-            out[12], out[13], out[14] = R10, R11, R12
-            out[15], out[16], out[17] = R20, R21, R22
-            reach = True
-            for l in range(3):  # RailLinkStack.reaches_T
-                cc0 = (platform[l, 0] * R00 + platform[l, 1] * R01 + platform[l, 2] * R02) + (y0 - base[l, 0])
-                cc1 = (platform[l, 0] * R10 + platform[l, 1] * R11 + platform[l, 2] * R12) + (y1 - base[l, 1])
-                cc2 = (platform[l, 0] * R20 + platform[l, 1] * R21 + platform[l, 2] * R22) + (z - base[l, 2])
-                hh = cc0 * rail[l, 0] + cc1 * rail[l, 1] + cc2 * rail[l, 2]
-                u0, u1, u2 = cc0 - hh * rail[l, 0], cc1 - hh * rail[l, 1], cc2 - hh * rail[l, 2]
-                if not u0 * u0 + u1 * u1 + u2 * u2 <= length[l] * length[l]:
-                    reach = False
-            if not reach:
-                status = UNREACHABLE
-            for ii in range(3):
-                w3, w4, w5 = (1.0, c10, c20) if ii == 0 else ((0.0, c11, c21) if ii == 1 else (0.0, c12, c22))
-                for j in range(3):
-                    if reach:  # J_r6 = [I 0], J_w6 = [0 | X, Rx(alpha) Y, Rx(alpha) Ry(beta) Z], sums over k in order
-                        vr = (1.0 if ii == 0 else 0.0) * X[0, j]
-                        vr = vr + (1.0 if ii == 1 else 0.0) * X[1, j]
-                        vr = vr + (1.0 if ii == 2 else 0.0) * X[2, j]
-                        vr = vr + 0.0 * X[3, j]
-                        vr = vr + 0.0 * X[4, j]
-                        vr = vr + 0.0 * X[5, j]
-                        vw = 0.0 * X[0, j]
-                        vw = vw + 0.0 * X[1, j]
-                        vw = vw + 0.0 * X[2, j]
-                        vw = vw + w3 * X[3, j]
-                        vw = vw + w4 * X[4, j]
-                        vw = vw + w5 * X[5, j]
-                    else:
-                        vr = np.nan
-                        vw = np.nan
-                    out[18 + 3 * ii + j] = vr
-                    out[27 + 3 * ii + j] = vw
-            return False, status, iterations, residual
+            for c in range(30):
+                out[6 + c] = o[c]
+            return False, CONVERGED if reach else UNREACHABLE, it, res
         if it == steps:
             break
         y0, y1, y2 = y0 + s0, y1 + s1, y2 + s2
@@ -341,11 +396,10 @@ def _motion_prs3_block(lo, hi, pT, ref, base, hinge, platform, rail, length, tb,
                        x, r, R, J_r, J_w, status, iterations, residual, rest):
     """:func:`_motion_block` in scalars for three rail-link legs with p = (z, alpha, beta), y = (x, y, gamma)
     (the 3-PRS family): the same operations in the same order (:func:`motion_prs3_pose`)."""
-    X = np.empty((6, 3))
     out = np.empty(36)
     for s in range(lo, hi):
         left, st, it, res = motion_prs3_pose(pT[0, s], pT[1, s], pT[2, s], ref, base, hinge, platform, rail, length, tb, tol,
-                                              steps, step_tol, y_max, rtol, X, out)
+                                              steps, step_tol, y_max, rtol, out)
         rest[s] = left
         if left:
             continue
@@ -456,23 +510,59 @@ def rail_link_actuation(r, R, J_r, J_w, base, rail, hinge, platform, length, len
 
 
 @njit(inline="always", error_model="numpy")
-def _rail_link_closure(o, geo, sc, tol):
-    """The closure of a rail-link leg at one pose (:func:`rail_link_actuation_pose`'s first steps): R A (3),
-    c = r + R A - B (3), h = c . e, rho2 = L^2 - |c - h e|^2, whether they are finite and whether the leg
-    closes (rho2 >= 0 and |c . t| <= tol)."""
-    RA0 = o[9] * geo[3, 0] + o[10] * geo[3, 1] + o[11] * geo[3, 2]
-    RA1 = o[12] * geo[3, 0] + o[13] * geo[3, 1] + o[14] * geo[3, 2]
-    RA2 = o[15] * geo[3, 0] + o[16] * geo[3, 1] + o[17] * geo[3, 2]
-    c0 = o[6] + RA0 - geo[0, 0]
-    c1 = o[7] + RA1 - geo[0, 1]
-    c2 = o[8] + RA2 - geo[0, 2]
-    e0, e1, e2 = geo[1, 0], geo[1, 1], geo[1, 2]
+def _geo12(geo):
+    """A rail-link slider's geometry geo (4, 3) (base B, rail e, hinge t, platform A) as a row-major 12-tuple."""
+    return (geo[0, 0], geo[0, 1], geo[0, 2], geo[1, 0], geo[1, 1], geo[1, 2], geo[2, 0], geo[2, 1], geo[2, 2], geo[3, 0], geo[3, 1],
+            geo[3, 2])
+
+
+@njit(inline="always", error_model="numpy")
+def _closure(r0, r1, r2, R00, R01, R02, R10, R11, R12, R20, R21, R22, G, L2, tol):
+    """The closure of a rail-link leg (G of :func:`_geo12`, L2 its link length squared) at the pose r, R:
+    R A (3), c = r + R A - B (3), h = c . e, rho2 = L^2 - |c - h e|^2, whether they are finite and whether
+    the leg closes (rho2 >= 0 and |c . t| <= tol)."""
+    RA0 = R00 * G[9] + R01 * G[10] + R02 * G[11]
+    RA1 = R10 * G[9] + R11 * G[10] + R12 * G[11]
+    RA2 = R20 * G[9] + R21 * G[10] + R22 * G[11]
+    c0 = r0 + RA0 - G[0]
+    c1 = r1 + RA1 - G[1]
+    c2 = r2 + RA2 - G[2]
+    e0, e1, e2 = G[3], G[4], G[5]
     h = e0 * c0 + e1 * c1 + e2 * c2
     u0, u1, u2 = c0 - h * e0, c1 - h * e1, c2 - h * e2
-    rho2 = sc[1] - (u0 * u0 + u1 * u1 + u2 * u2)
-    off_plane = abs(c0 * geo[2, 0] + c1 * geo[2, 1] + c2 * geo[2, 2])
-    finite = math.isfinite(rho2) and math.isfinite(off_plane)
-    return RA0, RA1, RA2, c0, c1, c2, h, rho2, finite, finite and rho2 >= 0 and off_plane <= tol
+    rho2 = L2 - (u0 * u0 + u1 * u1 + u2 * u2)
+    off_plane = abs(c0 * G[6] + c1 * G[7] + c2 * G[8])
+    finite = math.isfinite(rho2) & math.isfinite(off_plane)
+    return RA0, RA1, RA2, c0, c1, c2, h, rho2, finite, finite & (rho2 >= 0) & (off_plane <= tol)
+
+
+@njit(inline="always", error_model="numpy")
+def _slider(RA0, RA1, RA2, c0, c1, c2, h, rho2, closed, e0, e1, e2, length, mode, rank_rtol, Jr, Jw):
+    """The slider of a rail-link leg from its :func:`_closure` (rail e, link length, mode +-1) and its J_b row
+    at the motion's J_r, J_w (row-major 9-tuples): s = h + mode sqrt(rho2) (NaN where the leg does not
+    close), link l = c - s e, row = l^T (J_r - [R A x] J_w) / (l . e) (NaN where singular: |l . e| <=
+    rank_rtol L). Returns (s [m], row (3), singular)."""
+    sl = h + mode * math.sqrt(rho2) if closed else np.nan
+    l0, l1, l2 = c0 - sl * e0, c1 - sl * e1, c2 - sl * e2
+    power = l0 * e0 + l1 * e1 + l2 * e2
+    singular = closed & (not abs(power) > rank_rtol * length)
+    x0 = l1 * RA2 - l2 * RA1  # l x R A
+    x1 = l2 * RA0 - l0 * RA2
+    x2 = l0 * RA1 - l1 * RA0
+    v0 = (l0 * Jr[0] - x0 * Jw[0]) + (l1 * Jr[3] - x1 * Jw[3])
+    v0 = v0 + (l2 * Jr[6] - x2 * Jw[6])
+    v1 = (l0 * Jr[1] - x0 * Jw[1]) + (l1 * Jr[4] - x1 * Jw[4])
+    v1 = v1 + (l2 * Jr[7] - x2 * Jw[7])
+    v2 = (l0 * Jr[2] - x0 * Jw[2]) + (l1 * Jr[5] - x1 * Jw[5])
+    v2 = v2 + (l2 * Jr[8] - x2 * Jw[8])
+    return (sl, np.nan if singular else v0 / power, np.nan if singular else v1 / power, np.nan if singular else v2 / power,
+            singular)
+
+
+@njit(inline="always", error_model="numpy")
+def _rail_link_closure(o, geo, sc, tol):
+    """:func:`_closure` at the pose of a motion out o (36,) (:func:`motion_prs3_pose`)."""
+    return _closure(o[6], o[7], o[8], o[9], o[10], o[11], o[12], o[13], o[14], o[15], o[16], o[17], _geo12(geo), sc[1], tol)
 
 
 @njit(cache=True, error_model="numpy")
@@ -481,147 +571,276 @@ def rail_link_actuation_pose(o, geo, sc, tol, rank_rtol, row):
     r at 6..8, R at 9..17, J_r at 18..26, J_w at 27..35, row-major), the same operations. geo (4, 3): base B,
     rail e, hinge t, platform A; sc (6,): length, length**2, mode, home0, slider0. Writes row (3,);
     returns (value [m], status)."""
-    length, mode, home0, slider0 = sc[0], sc[2], sc[3], sc[4]
     RA0, RA1, RA2, c0, c1, c2, h, rho2, finite, closed = _rail_link_closure(o, geo, sc, tol)
-    e0, e1, e2 = geo[1, 0], geo[1, 1], geo[1, 2]
-    sl = h + mode * math.sqrt(rho2) if closed else np.nan
-    l0, l1, l2 = c0 - sl * e0, c1 - sl * e1, c2 - sl * e2
-    power = l0 * e0 + l1 * e1 + l2 * e2
-    singular = closed and not abs(power) > rank_rtol * length
-    x0 = l1 * RA2 - l2 * RA1  # l x R A
-    x1 = l2 * RA0 - l0 * RA2
-    x2 = l0 * RA1 - l1 * RA0
-    for j in range(3):
-        v = (l0 * o[18 + j] - x0 * o[27 + j]) + (l1 * o[21 + j] - x1 * o[30 + j])
-        v = v + (l2 * o[24 + j] - x2 * o[33 + j])
-        row[j] = np.nan if singular else v / power
+    sl, row[0], row[1], row[2], singular = _slider(
+        RA0, RA1, RA2, c0, c1, c2, h, rho2, closed, geo[1, 0], geo[1, 1], geo[1, 2], sc[0], sc[2], rank_rtol,
+        (o[18], o[19], o[20], o[21], o[22], o[23], o[24], o[25], o[26]), (o[27], o[28], o[29], o[30], o[31], o[32], o[33], o[34], o[35]))
     status = (2 if singular else 0) if closed else (5 if finite else 3)
-    return home0 + sl - slider0, status
+    return sc[3] + sl - sc[4], status
+
+
+#: Lanes of the lockstep FK (:func:`_prs3_lockstep`): the solves one pass of each stage runs over.
+PRS3_LANES = 64
+#: Rows of its structure-of-arrays scratch (PRS3_ROWS x PRS3_LANES, flattened): per lane the outer Newton's
+#: iterate (_P0.._P2), targets, divergence bound, impossible flag, status, iterations, residual, fallback,
+#: halvings, last step, active mask, backtracked flag and residuals (_E0.._E2); the motion's cos/sin of
+#: alpha, beta and gamma, its iterate y (_Y0.._Y2), active mask, rest and settled flags; the state's
+#: off-closure flag, lengths (_Q0.._Q2), J_b rows (_J: 9 rows, row-major) and the motion's out[6:36] (_O:
+#: 30 rows: r, R, J_r, J_w). Codes, counts and flags as floats (exact).
+(_P0, _P1, _P2, _T0, _T1, _T2, _BOUND, _IMP, _ST, _IT, _RES, _FB, _HALV, _L0, _L1, _L2, _ACT, _BACK, _E0, _E1, _E2,
+ _CA, _SA, _CB, _SB, _CG, _SG, _Y0, _Y1, _Y2, _MACT, _REST, _SET, _OFF, _Q0, _Q1, _Q2) = range(37)
+_J, _O, PRS3_ROWS = 37, 46, 76
+
+
+@njit(inline="always", error_model="numpy")
+def _lane_o(W, s):
+    """The motion's out[6:36] of lane s (W's 30 rows from _O: r, R, J_r, J_w) as a 30-tuple."""
+    L = PRS3_LANES
+    return (W[_O * L + s], W[(_O + 1) * L + s], W[(_O + 2) * L + s], W[(_O + 3) * L + s], W[(_O + 4) * L + s], W[(_O + 5) * L + s], W[(_O + 6) * L + s], W[(_O + 7) * L + s], W[(_O + 8) * L + s], W[(_O + 9) * L + s], W[(_O + 10) * L + s], W[(_O + 11) * L + s], W[(_O + 12) * L + s], W[(_O + 13) * L + s], W[(_O + 14) * L + s], W[(_O + 15) * L + s], W[(_O + 16) * L + s], W[(_O + 17) * L + s], W[(_O + 18) * L + s], W[(_O + 19) * L + s], W[(_O + 20) * L + s], W[(_O + 21) * L + s], W[(_O + 22) * L + s], W[(_O + 23) * L + s], W[(_O + 24) * L + s], W[(_O + 25) * L + s], W[(_O + 26) * L + s], W[(_O + 27) * L + s], W[(_O + 28) * L + s], W[(_O + 29) * L + s])
+
+
+@njit(inline="always", error_model="numpy")
+def _distance_entry(w0, w1, w2, x0, x1, x2, r0, s0, r1, s1, r2, s2):
+    """Entry j of a distance leg's J_b row: w^T J_r + (a x w)^T J_w (inverse_jacobian_T, term by term), w its
+    unit vector, x = a x w, r = J_r[:, j], s = J_w[:, j]."""
+    v = 0.0 + w0 * r0
+    v = v + x0 * s0
+    v = v + w1 * r1
+    v = v + x1 * s1
+    v = v + w2 * r2
+    v = v + x2 * s2
+    return v
 
 
 @njit(cache=True, error_model="numpy")
-def _prs3_state(z, al, be, motion, ref, tb, length, steps, rtol, chain_geo, chain_sc, act_tol, rank_rtol, use, dist_A, dist_B,
-                X, o, row, q, J):
-    """kinematics.fast_state_T at one pose of a 3-PRS-motion model, for the legs ``use`` (k,): code >= 0 the
-    chain leg chain_geo[code] (a rail-link slider, :func:`rail_link_actuation_pose`), code < 0 the distance
-    leg -1 - code (A, B rows of dist_A, dist_B: Eqs. 7-9, 14). motion (4, 3, 3)... see :func:`newton_prs3`.
-    Writes q (k,) and the J_b rows J (k, 3) (NaN where the motion or that leg does not close). Returns
-    (rest, off): rest where the motion's Newton does not settle (the damped Gauss-Newton's case, not done
-    here), off where the motion or any chain leg (used or not) does not close (closure_failed_T)."""
-    base, hinge, platform, rail = motion[0], motion[1], motion[2], motion[3]
-    rest, mst, _, _ = motion_prs3_pose(z, al, be, ref, base, hinge, platform, rail, length, tb, act_tol[1], steps, act_tol[2],
-                                        act_tol[3], rtol, X, o)
-    if rest:
-        return True, True
-    if mst != 0:  # DerivedPose.motion_T: the frames are NaN where the motion does not close
-        for c in range(6, 36):
-            o[c] = np.nan
-    off = mst != 0
-    for c in range(chain_geo.shape[0]):  # every chain leg: its closure counts (fast_state_T's leg_status)
-        used = False
-        for i in range(use.shape[0]):
-            used = used or use[i] == c
-        if not used:  # its closure alone (its value and row are not solved for)
-            if mst != 0 or not _rail_link_closure(o, chain_geo[c], chain_sc[c], act_tol[0])[9]:
-                off = True
-            continue
-        value, st = rail_link_actuation_pose(o, chain_geo[c], chain_sc[c], act_tol[0], rank_rtol, row)
-        closed = st == 0 or st == 2
-        if mst != 0 or not closed:
-            off = True
-        for i in range(use.shape[0]):
-            if use[i] == c:
-                q[i] = value if closed else np.nan
-                for j in range(3):
-                    J[i, j] = row[j] if closed else np.nan
-    for i in range(use.shape[0]):
-        if use[i] >= 0:
-            continue
-        d_ = -1 - use[i]
-        A0, A1, A2 = dist_A[d_, 0], dist_A[d_, 1], dist_A[d_, 2]
-        a0 = A0 * o[9] + A1 * o[10] + A2 * o[11]  # a = R A (platform_points_in_base_T)
-        a1 = A0 * o[12] + A1 * o[13] + A2 * o[14]
-        a2 = A0 * o[15] + A1 * o[16] + A2 * o[17]
-        d0 = o[6] + a0 - dist_B[d_, 0]  # legs_T: d = r + a - B, q = |d|, w = d / q
-        d1 = o[7] + a1 - dist_B[d_, 1]
-        d2 = o[8] + a2 - dist_B[d_, 2]
-        qi = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-        w0, w1, w2 = d0 / qi, d1 / qi, d2 / qi
-        c0, c1, c2 = a1 * w2 - a2 * w1, a2 * w0 - a0 * w2, a0 * w1 - a1 * w0  # a x w
-        q[i] = qi
-        for j in range(3):  # inverse_jacobian_T, entry by entry
-            v = 0.0 + w0 * o[18 + j]
-            v = v + c0 * o[27 + j]
-            v = v + w1 * o[21 + j]
-            v = v + c1 * o[30 + j]
-            v = v + w2 * o[24 + j]
-            v = v + c2 * o[33 + j]
-            J[i, j] = v
-    return False, off
+def _prs3_lockstep(W, motion, length, tb, ref0, ref1, ref2, tol, max_iter, max_halvings, steps, rtol, chain_geo, chain_sc, act_tol,
+                   rank_rtol, use, dist_A, dist_B):
+    """The outer Newton of forward._newton_T (general branch, square) over PRS3_LANES solves at once, in
+    lockstep, on the structure-of-arrays scratch W (:data:`PRS3_ROWS` x :data:`PRS3_LANES`).
 
-
-@njit(cache=True, error_model="numpy")
-def _newton_prs3_pose(p, t, bound, impossible, tol, max_iter, max_halvings, motion, ref, tb, length, steps, rtol, chain_geo,
-                      chain_sc, act_tol, rank_rtol, use, dist_A, dist_B, X, o, row, q, J, last):
-    """forward._newton_T's general branch (square, k = n = 3) for one pose, in place on p (3,): each pass the
-    state (:func:`_prs3_state`), the residual and decision (an iterate off the closure halves its last step,
-    at most max_halvings times, and takes no step), then J_b^-1 by the adjugate (core.linalg) and the step.
-    Returns (status, iterations, residual, fallback): fallback where the motion's Newton did not settle at
-    some iterate (the caller's NumPy path solves that pose again)."""
-    status, iterations, residual = 1, 0, np.inf
-    halvings = 0
-    last[0], last[1], last[2] = 0.0, 0.0, 0.0
+    Each outer pass: the trig of alpha, beta (calls: a scalar loop of its own); the motion's hinge-plane
+    Newton (:func:`motion_prs3_pose`) for every lane at once, each of its passes the trig of gamma and one
+    straight-line loop (:func:`_prs3_pass`, the settle / rest decision, the update of y); one
+    straight-line loop of the settled lanes' outputs (:func:`_prs3_settled`, their pass recomputed from the
+    stored y, cos and sin: the same doubles); per chain leg a loop of its closure or slider and row
+    (:func:`_closure`, :func:`_slider`), per distance leg one of Eqs. 7-9, 14; the decision (halving an
+    iterate off the closure, as forward._newton_T) and the step (J_b^-1 by the adjugate). Branches are
+    selects and the masks replace the scalar loops' breaks, so LLVM turns the loops into SIMD over the
+    lanes; every lane runs exactly the operations of the per-pose Newton in its order (IEEE, no
+    contraction): the same doubles, statuses and iteration counts. A lane whose motion Newton rests
+    (not settled: the damped Gauss-Newton's case) is flagged _FB and left (the caller's NumPy path)."""
+    L = PRS3_LANES
+    B, H, A, E, Lk, TB = _prs3_geometry(motion[0], motion[1], motion[2], motion[3], length, tb)
+    mtol, step_tol, y_max = act_tol[1], act_tol[2], act_tol[3]
+    k = use.shape[0]
     for it in range(max_iter + 1):
-        rest, off = _prs3_state(p[0], p[1], p[2], motion, ref, tb, length, steps, rtol, chain_geo, chain_sc, act_tol, rank_rtol,
-                                use, dist_A, dist_B, X, o, row, q, J)
-        if rest:  # a non-finite p never gets here: the motion's first residual is non-finite, so it rests
-            return status, iterations, residual, True
-        e0, e1, e2 = q[0] - t[0], q[1] - t[1], q[2] - t[2]
-        res_max = max(abs(e0), abs(e1), abs(e2))
-        if math.isnan(e0) or math.isnan(e1) or math.isnan(e2):  # NaN propagates, as np.max
-            res_max = np.nan
-        residual, iterations = res_max, it
-        decided = 1
-        finite = math.isfinite(res_max)
-        if not finite:
-            decided = 3
-        back = off and halvings < max_halvings and it > 0
-        if off and not back:
-            decided = 4
-        if back:  # half the last step back
+        for s in range(L):  # cos, sin of alpha, beta (calls)
+            if W[_ACT * L + s] != 0.0:
+                al, be = W[_P1 * L + s], W[_P2 * L + s]
+                W[_CA * L + s], W[_SA * L + s], W[_CB * L + s], W[_SB * L + s] = math.cos(al), math.sin(al), math.cos(be), math.sin(be)
+        for s in range(L):  # the motion's Newton starts at the reference
+            W[_Y0 * L + s], W[_Y1 * L + s], W[_Y2 * L + s] = ref0, ref1, ref2
+            W[_MACT * L + s] = W[_ACT * L + s]
+            W[_REST * L + s], W[_SET * L + s] = 0.0, 0.0
+        for mit in range(steps + 1):
+            for s in range(L):  # cos, sin of gamma (calls)
+                if W[_MACT * L + s] != 0.0:
+                    y2 = W[_Y2 * L + s]
+                    W[_CG * L + s], W[_SG * L + s] = math.cos(y2), math.sin(y2)
+            going = 0
+            for s in range(L):  # one pass of the motion's Newton (straight line)
+                mact = W[_MACT * L + s] != 0.0
+                z, y0, y1, y2 = W[_P0 * L + s], W[_Y0 * L + s], W[_Y1 * L + s], W[_Y2 * L + s]
+                c00, c01, c02, c10, c11, c12, c20, c21, c22 = _rx_ry(W[_CA * L + s], W[_SA * L + s], W[_CB * L + s], W[_SB * L + s])
+                _, res, singular, _, s0, s1, s2, size, _ = _prs3_pass(z, y0, y1, y2, W[_CG * L + s], W[_SG * L + s], c00, c01, c02, c10, c11,
+                                                                      c12, c20, c21, c22, H, A, TB, rtol)
+                ybig = _nanmax3(abs(y0), abs(y1), abs(y2))
+                ok = math.isfinite(res) & (not singular) & math.isfinite(size) & (ybig <= y_max)
+                settled = ok & (res <= mtol) & (size <= step_tol)
+                go = mact & ok & (not settled) & (mit != steps)
+                W[_SET * L + s] = 1.0 if mact & settled else W[_SET * L + s]
+                W[_REST * L + s] = 1.0 if mact & (not settled) & (not go) else W[_REST * L + s]
+                W[_Y0 * L + s] = y0 + s0 if go else y0
+                W[_Y1 * L + s] = y1 + s1 if go else y1
+                W[_Y2 * L + s] = y2 + s2 if go else y2
+                W[_MACT * L + s] = 1.0 if go else 0.0
+                going += 1 if go else 0
+            if going == 0:
+                break
+        for s in range(L):  # the settled lanes' outputs (the others' rows are not read)
+            z, y0, y1, y2 = W[_P0 * L + s], W[_Y0 * L + s], W[_Y1 * L + s], W[_Y2 * L + s]
+            c00, c01, c02, c10, c11, c12, c20, c21, c22 = _rx_ry(W[_CA * L + s], W[_SA * L + s], W[_CB * L + s], W[_SB * L + s])
+            R, _, _, I, _, _, _, _, Wl = _prs3_pass(z, y0, y1, y2, W[_CG * L + s], W[_SG * L + s], c00, c01, c02, c10, c11, c12, c20, c21,
+                                                    c22, H, A, TB, rtol)
+            reach, o = _prs3_settled(z, y0, y1, R, I, Wl, c10, c11, c12, c20, c21, c22, B, H, A, E, Lk)
+            # DerivedPose.motion_T: the frames are NaN where the motion does not close
+            W[_O * L + s] = o[0] if reach else np.nan
+            W[(_O + 1) * L + s] = o[1] if reach else np.nan
+            W[(_O + 2) * L + s] = o[2] if reach else np.nan
+            W[(_O + 3) * L + s] = o[3] if reach else np.nan
+            W[(_O + 4) * L + s] = o[4] if reach else np.nan
+            W[(_O + 5) * L + s] = o[5] if reach else np.nan
+            W[(_O + 6) * L + s] = o[6] if reach else np.nan
+            W[(_O + 7) * L + s] = o[7] if reach else np.nan
+            W[(_O + 8) * L + s] = o[8] if reach else np.nan
+            W[(_O + 9) * L + s] = o[9] if reach else np.nan
+            W[(_O + 10) * L + s] = o[10] if reach else np.nan
+            W[(_O + 11) * L + s] = o[11] if reach else np.nan
+            W[(_O + 12) * L + s] = o[12] if reach else np.nan
+            W[(_O + 13) * L + s] = o[13] if reach else np.nan
+            W[(_O + 14) * L + s] = o[14] if reach else np.nan
+            W[(_O + 15) * L + s] = o[15] if reach else np.nan
+            W[(_O + 16) * L + s] = o[16] if reach else np.nan
+            W[(_O + 17) * L + s] = o[17] if reach else np.nan
+            W[(_O + 18) * L + s] = o[18] if reach else np.nan
+            W[(_O + 19) * L + s] = o[19] if reach else np.nan
+            W[(_O + 20) * L + s] = o[20] if reach else np.nan
+            W[(_O + 21) * L + s] = o[21] if reach else np.nan
+            W[(_O + 22) * L + s] = o[22] if reach else np.nan
+            W[(_O + 23) * L + s] = o[23] if reach else np.nan
+            W[(_O + 24) * L + s] = o[24] if reach else np.nan
+            W[(_O + 25) * L + s] = o[25] if reach else np.nan
+            W[(_O + 26) * L + s] = o[26] if reach else np.nan
+            W[(_O + 27) * L + s] = o[27] if reach else np.nan
+            W[(_O + 28) * L + s] = o[28] if reach else np.nan
+            W[(_O + 29) * L + s] = o[29] if reach else np.nan
+            W[_OFF * L + s] = 0.0 if reach else 1.0
+        for c in range(chain_geo.shape[0]):  # every chain leg: its closure counts (fast_state_T's leg_status)
+            G = _geo12(chain_geo[c])
+            length, L2, mode, home0, slider0 = chain_sc[c, 0], chain_sc[c, 1], chain_sc[c, 2], chain_sc[c, 3], chain_sc[c, 4]
+            i_c = -1  # the solved leg it is (the legs are distinct), or -1: its closure alone
+            for i in range(k):
+                if use[i] == c:
+                    i_c = i
+            if i_c < 0:
+                for s in range(L):
+                    o = _lane_o(W, s)
+                    closed = _closure(o[0], o[1], o[2], o[3], o[4], o[5], o[6], o[7], o[8], o[9], o[10], o[11], G, L2, act_tol[0])[9]
+                    W[_OFF * L + s] = W[_OFF * L + s] if closed else 1.0
+                continue
+            for s in range(L):
+                o = _lane_o(W, s)
+                RA0, RA1, RA2, c0, c1, c2, h, rho2, finite, closed = _closure(o[0], o[1], o[2], o[3], o[4], o[5], o[6], o[7], o[8], o[9],
+                                                                              o[10], o[11], G, L2, act_tol[0])
+                sl, r0, r1, r2, singular = _slider(RA0, RA1, RA2, c0, c1, c2, h, rho2, closed, G[3], G[4], G[5], length, mode, rank_rtol,
+                                                   (o[12], o[13], o[14], o[15], o[16], o[17], o[18], o[19], o[20]),
+                                                   (o[21], o[22], o[23], o[24], o[25], o[26], o[27], o[28], o[29]))
+                W[_OFF * L + s] = W[_OFF * L + s] if closed else 1.0
+                W[(_Q0 + i_c) * L + s] = home0 + sl - slider0 if closed else np.nan
+                W[(_J + 3 * i_c) * L + s] = r0 if closed else np.nan
+                W[(_J + 3 * i_c + 1) * L + s] = r1 if closed else np.nan
+                W[(_J + 3 * i_c + 2) * L + s] = r2 if closed else np.nan
+        for i in range(k):  # the distance legs: legs_T (d = r + R A - B, q = |d|, w = d / q), inverse_jacobian_T
+            if use[i] >= 0:
+                continue
+            A0, A1, A2 = dist_A[-1 - use[i], 0], dist_A[-1 - use[i], 1], dist_A[-1 - use[i], 2]
+            B0, B1, B2 = dist_B[-1 - use[i], 0], dist_B[-1 - use[i], 1], dist_B[-1 - use[i], 2]
+            for s in range(L):
+                o = _lane_o(W, s)
+                a0 = A0 * o[3] + A1 * o[4] + A2 * o[5]
+                a1 = A0 * o[6] + A1 * o[7] + A2 * o[8]
+                a2 = A0 * o[9] + A1 * o[10] + A2 * o[11]
+                d0, d1, d2 = o[0] + a0 - B0, o[1] + a1 - B1, o[2] + a2 - B2
+                qi = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+                w0, w1, w2 = d0 / qi, d1 / qi, d2 / qi
+                x0, x1, x2 = a1 * w2 - a2 * w1, a2 * w0 - a0 * w2, a0 * w1 - a1 * w0  # a x w
+                W[(_Q0 + i) * L + s] = qi
+                W[(_J + 3 * i) * L + s] = _distance_entry(w0, w1, w2, x0, x1, x2, o[12], o[21], o[15], o[24], o[18], o[27])
+                W[(_J + 3 * i + 1) * L + s] = _distance_entry(w0, w1, w2, x0, x1, x2, o[13], o[22], o[16], o[25], o[19], o[28])
+                W[(_J + 3 * i + 2) * L + s] = _distance_entry(w0, w1, w2, x0, x1, x2, o[14], o[23], o[17], o[26], o[20], o[29])
+        going = 0
+        for s in range(L):  # the residual and the decision (straight line)
+            act = W[_ACT * L + s] != 0.0
+            rest = W[_REST * L + s] != 0.0  # a non-finite p rests: the motion's first residual is non-finite
+            live = act & (not rest)
+            W[_FB * L + s] = 1.0 if act & rest else W[_FB * L + s]
+            e0, e1, e2 = W[_Q0 * L + s] - W[_T0 * L + s], W[_Q1 * L + s] - W[_T1 * L + s], W[_Q2 * L + s] - W[_T2 * L + s]
+            res_max = max(abs(e0), abs(e1), abs(e2))
+            if math.isnan(e0) | math.isnan(e1) | math.isnan(e2):  # NaN propagates, as np.max
+                res_max = np.nan
+            decided = 1.0
+            finite = math.isfinite(res_max)
+            if not finite:
+                decided = 3.0
+            off = W[_OFF * L + s] != 0.0
+            halvings = W[_HALV * L + s]
+            back = off & (halvings < max_halvings) & (it > 0)
+            if off & (not back):
+                decided = 4.0
+            if back:
+                decided = 1.0
+            if finite & (res_max > W[_BOUND * L + s]):
+                decided = 4.0
+            if res_max <= tol:
+                decided = 0.0
+            if W[_IMP * L + s] != 0.0:
+                decided = 5.0
+            halve = live & back  # half the last step back
             for j in range(3):
-                last[j] *= 0.5
-                p[j] -= last[j]
-            halvings += 1
-            decided = 1
-        if finite and res_max > bound:
-            decided = 4
-        if res_max <= tol:
-            decided = 0
-        if impossible:
-            decided = 5
-        status = decided
-        if decided != 1 or it == max_iter:
+                last = W[(_L0 + j) * L + s] * 0.5 if halve else W[(_L0 + j) * L + s]
+                W[(_L0 + j) * L + s] = last
+                W[(_P0 + j) * L + s] = W[(_P0 + j) * L + s] - last if halve else W[(_P0 + j) * L + s]
+            W[_HALV * L + s] = halvings + 1.0 if halve else halvings
+            W[_RES * L + s] = res_max if live else W[_RES * L + s]
+            W[_IT * L + s] = float(it) if live else W[_IT * L + s]
+            W[_ST * L + s] = decided if live else W[_ST * L + s]
+            go = live & (decided == 1.0) & (it != max_iter)
+            W[_ACT * L + s] = 1.0 if go else 0.0
+            W[_BACK * L + s] = 1.0 if back else 0.0
+            W[_E0 * L + s], W[_E1 * L + s], W[_E2 * L + s] = e0, e1, e2
+            going += 1 if go else 0
+        if going == 0:
             break
-        if back:  # held: J = I, residual 0 (a zero step)
-            for i in range(3):
-                for j in range(3):
-                    J[i, j] = 1.0 if i == j else 0.0
-            e0, e1, e2 = 0.0, 0.0, 0.0
-        a, b, c = J[0, 0], J[0, 1], J[0, 2]
-        d, e, f = J[1, 0], J[1, 1], J[1, 2]
-        g, h, i_ = J[2, 0], J[2, 1], J[2, 2]
-        had, det, a00, a01, a02, a10, a11, a12, a20, a21, a22 = adjugate3(a, b, c, d, e, f, g, h, i_)
-        s0 = -((a00 / det) * e0 + (a01 / det) * e1 + (a02 / det) * e2)
-        s1 = -((a10 / det) * e0 + (a11 / det) * e1 + (a12 / det) * e2)
-        s2 = -((a20 / det) * e0 + (a21 / det) * e1 + (a22 / det) * e2)
-        if not (abs(det) > rtol * had and math.isfinite(s0) and math.isfinite(s1) and math.isfinite(s2)):
-            status = 2
-            break
-        p[0], p[1], p[2] = p[0] + s0, p[1] + s1, p[2] + s2
-        if not back:
-            last[0], last[1], last[2] = s0, s1, s2
-    return status, iterations, residual, False
+        for s in range(L):  # J_b^-1 by the adjugate (core.linalg) and the step (straight line)
+            act = W[_ACT * L + s] != 0.0
+            held = W[_BACK * L + s] != 0.0  # a backtracked iterate: J = I, residual 0 (a zero step)
+            a, b, c = W[_J * L + s], W[(_J + 1) * L + s], W[(_J + 2) * L + s]
+            d, e, f = W[(_J + 3) * L + s], W[(_J + 4) * L + s], W[(_J + 5) * L + s]
+            g, h, i_ = W[(_J + 6) * L + s], W[(_J + 7) * L + s], W[(_J + 8) * L + s]
+            e0, e1, e2 = W[_E0 * L + s], W[_E1 * L + s], W[_E2 * L + s]
+            if held:
+                a, b, c, d, e, f, g, h, i_ = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
+                e0, e1, e2 = 0.0, 0.0, 0.0
+            had, det, a00, a01, a02, a10, a11, a12, a20, a21, a22 = adjugate3(a, b, c, d, e, f, g, h, i_)
+            s0 = -((a00 / det) * e0 + (a01 / det) * e1 + (a02 / det) * e2)
+            s1 = -((a10 / det) * e0 + (a11 / det) * e1 + (a12 / det) * e2)
+            s2 = -((a20 / det) * e0 + (a21 / det) * e1 + (a22 / det) * e2)
+            ok = (abs(det) > rtol * had) & math.isfinite(s0) & math.isfinite(s1) & math.isfinite(s2)
+            step = act & ok
+            keep = step & (not held)
+            W[_ST * L + s] = 2.0 if act & (not ok) else W[_ST * L + s]
+            W[_P0 * L + s] = W[_P0 * L + s] + s0 if step else W[_P0 * L + s]
+            W[_P1 * L + s] = W[_P1 * L + s] + s1 if step else W[_P1 * L + s]
+            W[_P2 * L + s] = W[_P2 * L + s] + s2 if step else W[_P2 * L + s]
+            W[_L0 * L + s] = s0 if keep else W[_L0 * L + s]
+            W[_L1 * L + s] = s1 if keep else W[_L1 * L + s]
+            W[_L2 * L + s] = s2 if keep else W[_L2 * L + s]
+            W[_ACT * L + s] = 1.0 if step else 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def _prs3_lanes(lo, hi, P, target, size, absolute, factor, W, status, iterations, residual, fallback, use):
+    """Solves lo..hi-1 (at most PRS3_LANES) of :func:`newton_prs3` into the lanes of W (lanes past hi - lo:
+    padding, inactive, zeros); returns after :func:`_prs3_lockstep` through :func:`_prs3_unload`."""
+    L = PRS3_LANES
+    for s in range(L * PRS3_ROWS):
+        W[s] = 0.0  # no stale bits (denormals) in masked lanes
+    for s in range(hi - lo):
+        j = lo + s
+        big, impossible = 0.0, False
+        for i in range(use.shape[0]):
+            v = abs(target[j, i]) if absolute else target[j, i]
+            if v > big or math.isnan(v):  # np.max(..., initial=0.0): NaN propagates
+                big = v
+            if use[i] < 0 and not target[j, i] > 0.0:  # ~(target[distance] > 0).all()
+                impossible = True
+        W[_BOUND * L + s] = factor * (size + big)
+        W[_IMP * L + s] = 1.0 if impossible else 0.0
+        W[_T0 * L + s], W[_T1 * L + s], W[_T2 * L + s] = target[j, 0], target[j, 1], target[j, 2]
+        W[_P0 * L + s], W[_P1 * L + s], W[_P2 * L + s] = P[j, 0], P[j, 1], P[j, 2]
+        W[_ACT * L + s] = 1.0
+    for s in range(L):
+        W[_ST * L + s], W[_RES * L + s] = 1.0, np.inf
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
@@ -629,7 +848,8 @@ def newton_prs3(P, target, size, absolute, factor, tol, max_iter, max_halvings, 
                 chain_sc, act_tol, rank_rtol, use, dist_A, dist_B):
     """Compiled FK of a model on the 3-PRS derived motion (p = (z, alpha, beta); the 3-PRS-UPS family): the
     outer Newton of forward._newton_T (general branch, square) with the motion's hinge-plane Newton
-    (:func:`motion_prs3_pose`), the sliders' closed form and the distance legs per pose, pose-first.
+    (:func:`motion_prs3_pose`), the sliders' closed form and the distance legs per pose, pose-first, in
+    lockstep over :data:`PRS3_LANES` solves (:func:`_prs3_lockstep`).
 
     P (N, 3) starts, overwritten; target (N, 3) [m]; size [m], absolute, factor: each solve's divergence bound
     factor (size + max_j t_j) (|t_j| when absolute), as forward.divergence_bound, and a distance leg's
@@ -639,27 +859,25 @@ def newton_prs3(P, target, size, absolute, factor, tol, max_iter, max_halvings, 
     reference; tb (3,) t_l . B_l; length (3,) their links; steps the motion's Newton steps; rtol the
     singularity threshold; chain_geo (C, 4, 3), chain_sc (C, 6) every chain leg's slider geometry
     (:func:`rail_link_actuation_pose`); act_tol (4,): the sliders' hinge-plane tol, the motion's tol,
-    step_tol, y_max; rank_rtol; use (3,) the legs solved for (chain index, or -1 - distance index);
+    step_tol, y_max; rank_rtol; use (3,) the legs solved for (distinct: chain index, or -1 - distance index);
     dist_A, dist_B (D, 3) the distance legs. Returns status (N,) int8, iterations (N,) int32, residual (N,)
     [m], fallback (N,) bool (to be solved by the NumPy path: the motion's Newton did not settle).
     """
     N = P.shape[0]
+    L = PRS3_LANES
     status = np.empty(N, np.int8)
     iterations = np.empty(N, np.int32)
     residual = np.empty(N)
     fallback = np.empty(N, np.bool_)
-    for b in prange((N + BLOCK - 1) // BLOCK):
-        X, o, row, q, J, last = np.empty((6, 3)), np.empty(36), np.empty(3), np.empty(3), np.empty((3, 3)), np.empty(3)
-        for s in range(b * BLOCK, min(N, (b + 1) * BLOCK)):
-            big, impossible = 0.0, False
-            for j in range(use.shape[0]):
-                v = abs(target[s, j]) if absolute else target[s, j]
-                if v > big or math.isnan(v):  # np.max(..., initial=0.0): NaN propagates
-                    big = v
-                if use[j] < 0 and not target[s, j] > 0.0:  # ~(target[distance] > 0).all()
-                    impossible = True
-            st, it, rs, fb = _newton_prs3_pose(P[s], target[s], factor * (size + big), impossible, tol, max_iter, max_halvings, motion, ref, tb,
-                                               length, steps, rtol, chain_geo, chain_sc, act_tol, rank_rtol, use, dist_A, dist_B,
-                                               X, o, row, q, J, last)
-            status[s], iterations[s], residual[s], fallback[s] = st, it, rs, fb
+    for b in prange((N + L - 1) // L):
+        lo, hi = b * L, min(N, (b + 1) * L)
+        W = np.empty(PRS3_ROWS * L)
+        _prs3_lanes(lo, hi, P, target, size, absolute, factor, W, status, iterations, residual, fallback, use)
+        _prs3_lockstep(W, motion, length, tb, ref[0], ref[1], ref[2], tol, max_iter, max_halvings, steps, rtol, chain_geo, chain_sc, act_tol,
+                       rank_rtol, use, dist_A, dist_B)
+        for s in range(hi - lo):
+            j = lo + s
+            P[j, 0], P[j, 1], P[j, 2] = W[_P0 * L + s], W[_P1 * L + s], W[_P2 * L + s]
+            status[j], iterations[j], residual[j] = np.int8(W[_ST * L + s]), np.int32(W[_IT * L + s]), W[_RES * L + s]
+            fallback[j] = W[_FB * L + s] != 0.0
     return status, iterations, residual, fallback
