@@ -137,3 +137,21 @@ def test_lockstep_fk_one_thread_two_threads_and_the_numpy_path_agree(model):
     two = solve(model, q, start, legs, "numba", threads=2)
     assert_bit_equal(one, two)
     assert_bit_equal(solve(model, q, start, legs, "numpy"), two)
+
+
+def test_lockstep_fk_streamed_lanes_decided_by_the_bound_equal_the_numpy_path(model, monkeypatch):
+    """Solves streamed through the lanes (a lane takes the next solve once its own is decided: here more than
+    PRS3_CHUNK solves, so several chunks and many reloaded lanes) with a divergence factor that makes the bound
+    about 5 cm (forward.DIVERGE_FACTOR, read by both paths), so that the bound decides many of them (at
+    iterations 0 and 1), the reloaded lanes among them: bit for bit with the NumPy path."""
+    legs = (1, 2, 3)
+    size, _ = forward.divergence_size(model, legs)
+    monkeypatch.setattr(forward, "DIVERGE_FACTOR", 0.05 / (size + 0.5))
+    N = km.PRS3_CHUNK + 2 * km.PRS3_LANES + 3
+    q, start = hard_batch(model, legs, N, seed=8)
+    ref = solve(model, q, start, legs, "numpy")
+    got = solve(model, q, start, legs, "numba")
+    assert_bit_equal(ref, got)
+    diverged = got["status"] == FK_STATUS.index("diverged")
+    assert diverged[km.PRS3_LANES:].sum() >= 100 and set(got["iterations"][diverged].tolist()) >= {0, 1}
+    assert (got["status"] == FK_STATUS.index("converged")).sum() >= 100

@@ -15,7 +15,8 @@ of :func:`redkin.analysis.forward._newton_T` (general branch, square) around the
 (:func:`_closure`, :func:`_slider`, as :func:`rail_link_actuation`) and the distance legs (Eqs. 7-9, 14),
 in the NumPy path's order of operations, run in lockstep over blocks of :data:`PRS3_LANES` solves
 (:func:`_prs3_lockstep`: every stage one loop over the lanes, the trig calls in loops of their own, the
-rest straight-line code that LLVM turns into SIMD, ~3x the per-pose form per CPU-second); a pose whose
+rest straight-line code that LLVM turns into SIMD, ~3x the per-pose form per CPU-second; chunks of
+:data:`PRS3_CHUNK` solves stream through the lanes, a decided solve's lane taking the next); a pose whose
 motion Newton does not settle at some iterate is handed back (``fallback``) to the NumPy path. Bit for
 bit with it where each distance leg's platform point has at most one non-zero coordinate (the
 reference's R A_i is a BLAS tensordot: exact then; else within rounding), tested.
@@ -583,20 +584,30 @@ def rail_link_actuation_pose(o, geo, sc, tol, rank_rtol, row):
 PRS3_LANES = 64
 #: Rows of its structure-of-arrays scratch (PRS3_ROWS x PRS3_LANES, flattened): per lane the outer Newton's
 #: iterate (_P0.._P2), targets, divergence bound, impossible flag, status, iterations, residual, fallback,
-#: halvings, last step, active mask, backtracked flag and residuals (_E0.._E2); the motion's cos/sin of
+#: halvings, last step, active mask, backtracked flag and residuals (_E0.._E2), the lane's outer iteration
+#: (_ITER) and solve (_IDX, -1: none); the motion's cos/sin of
 #: alpha, beta and gamma, its iterate y (_Y0.._Y2), active mask, rest and settled flags; the state's
 #: off-closure flag, lengths (_Q0.._Q2), J_b rows (_J: 9 rows, row-major) and the motion's out[6:36] (_O:
 #: 30 rows: r, R, J_r, J_w). Codes, counts and flags as floats (exact).
 (_P0, _P1, _P2, _T0, _T1, _T2, _BOUND, _IMP, _ST, _IT, _RES, _FB, _HALV, _L0, _L1, _L2, _ACT, _BACK, _E0, _E1, _E2,
- _CA, _SA, _CB, _SB, _CG, _SG, _Y0, _Y1, _Y2, _MACT, _REST, _SET, _OFF, _Q0, _Q1, _Q2) = range(37)
-_J, _O, PRS3_ROWS = 37, 46, 76
+ _CA, _SA, _CB, _SB, _CG, _SG, _Y0, _Y1, _Y2, _MACT, _REST, _SET, _OFF, _Q0, _Q1, _Q2, _ITER, _IDX) = range(39)
+_J, _O, PRS3_ROWS = 39, 48, 78
+#: Solves per chunk of newton_prs3's prange loop: they stream through one set of lanes, a lane taking the next
+#: solve as soon as its own is decided (the lanes stay full; a block in plain lockstep ran every pass for its
+#: slowest solve).
+PRS3_CHUNK = 16 * PRS3_LANES
 
 
 @njit(inline="always", error_model="numpy")
 def _lane_o(W, s):
     """The motion's out[6:36] of lane s (W's 30 rows from _O: r, R, J_r, J_w) as a 30-tuple."""
     L = PRS3_LANES
-    return (W[_O * L + s], W[(_O + 1) * L + s], W[(_O + 2) * L + s], W[(_O + 3) * L + s], W[(_O + 4) * L + s], W[(_O + 5) * L + s], W[(_O + 6) * L + s], W[(_O + 7) * L + s], W[(_O + 8) * L + s], W[(_O + 9) * L + s], W[(_O + 10) * L + s], W[(_O + 11) * L + s], W[(_O + 12) * L + s], W[(_O + 13) * L + s], W[(_O + 14) * L + s], W[(_O + 15) * L + s], W[(_O + 16) * L + s], W[(_O + 17) * L + s], W[(_O + 18) * L + s], W[(_O + 19) * L + s], W[(_O + 20) * L + s], W[(_O + 21) * L + s], W[(_O + 22) * L + s], W[(_O + 23) * L + s], W[(_O + 24) * L + s], W[(_O + 25) * L + s], W[(_O + 26) * L + s], W[(_O + 27) * L + s], W[(_O + 28) * L + s], W[(_O + 29) * L + s])
+    return (W[_O * L + s], W[(_O + 1) * L + s], W[(_O + 2) * L + s], W[(_O + 3) * L + s], W[(_O + 4) * L + s],
+            W[(_O + 5) * L + s], W[(_O + 6) * L + s], W[(_O + 7) * L + s], W[(_O + 8) * L + s], W[(_O + 9) * L + s],
+            W[(_O + 10) * L + s], W[(_O + 11) * L + s], W[(_O + 12) * L + s], W[(_O + 13) * L + s], W[(_O + 14) * L + s],
+            W[(_O + 15) * L + s], W[(_O + 16) * L + s], W[(_O + 17) * L + s], W[(_O + 18) * L + s], W[(_O + 19) * L + s],
+            W[(_O + 20) * L + s], W[(_O + 21) * L + s], W[(_O + 22) * L + s], W[(_O + 23) * L + s], W[(_O + 24) * L + s],
+            W[(_O + 25) * L + s], W[(_O + 26) * L + s], W[(_O + 27) * L + s], W[(_O + 28) * L + s], W[(_O + 29) * L + s])
 
 
 @njit(inline="always", error_model="numpy")
@@ -613,13 +624,14 @@ def _distance_entry(w0, w1, w2, x0, x1, x2, r0, s0, r1, s1, r2, s2):
 
 
 @njit(cache=True, error_model="numpy")
-def _prs3_lockstep(W, motion, length, tb, ref0, ref1, ref2, tol, max_iter, max_halvings, steps, rtol, chain_geo, chain_sc, act_tol,
-                   rank_rtol, use, dist_A, dist_B):
-    """The outer Newton of forward._newton_T (general branch, square) over PRS3_LANES solves at once, in
-    lockstep, on the structure-of-arrays scratch W (:data:`PRS3_ROWS` x :data:`PRS3_LANES`).
-
-    Each outer pass: the trig of alpha, beta (calls: a scalar loop of its own); the motion's hinge-plane
-    Newton (:func:`motion_prs3_pose`) for every lane at once, each of its passes the trig of gamma and one
+def _prs3_lockstep(W, lo, hi, P, target, size, absolute, factor, status, iterations, residual, fallback, motion, length, tb, ref,
+                   tol, max_iter, max_halvings, steps, rtol, chain_geo, chain_sc, act_tol, rank_rtol, use, dist_A, dist_B):
+    """Solves lo..hi-1 of :func:`newton_prs3` (the outer Newton of forward._newton_T, general branch, square)
+    streamed through PRS3_LANES lanes in lockstep, on the structure-of-arrays scratch W (:data:`PRS3_ROWS` x
+    :data:`PRS3_LANES`): before each outer pass a lane whose solve is decided writes it out (P, status,
+    iterations, residual, fallback) and takes the next one (:func:`_prs3_load`); each lane counts its own
+    outer iterations. Each outer pass: the trig of alpha, beta (calls: a scalar loop of its own); the motion's
+    hinge-plane Newton (:func:`motion_prs3_pose`) for every lane at once, each of its passes the trig of gamma and one
     straight-line loop (:func:`_prs3_pass`, the settle / rest decision, the update of y); one
     straight-line loop of the settled lanes' outputs (:func:`_prs3_settled`, their pass recomputed from the
     stored y, cos and sin: the same doubles); per chain leg a loop of its closure or slider and row
@@ -628,12 +640,34 @@ def _prs3_lockstep(W, motion, length, tb, ref0, ref1, ref2, tol, max_iter, max_h
     selects and the masks replace the scalar loops' breaks, so LLVM turns the loops into SIMD over the
     lanes; every lane runs exactly the operations of the per-pose Newton in its order (IEEE, no
     contraction): the same doubles, statuses and iteration counts. A lane whose motion Newton rests
-    (not settled: the damped Gauss-Newton's case) is flagged _FB and left (the caller's NumPy path)."""
+    (not settled: the damped Gauss-Newton's case) is flagged _FB and left (the caller's NumPy path).
+    No local here takes an argument's name: the loads read the arguments to the end (a motion step size once
+    named ``size`` made every reloaded lane's divergence bound wrong)."""
     L = PRS3_LANES
     B, H, A, E, Lk, TB = _prs3_geometry(motion[0], motion[1], motion[2], motion[3], length, tb)
+    ref0, ref1, ref2 = ref[0], ref[1], ref[2]
     mtol, step_tol, y_max = act_tol[1], act_tol[2], act_tol[3]
     k = use.shape[0]
-    for it in range(max_iter + 1):
+    for s in range(L * PRS3_ROWS):
+        W[s] = 0.0  # no stale bits (denormals) in idle lanes
+    for s in range(L):
+        W[_IDX * L + s] = -1.0
+    nxt = lo
+    for _ in range((hi - lo) * (max_iter + 1) + 1):  # a pass advances every busy lane: bounded
+        busy = 0
+        for s in range(L):  # decided lanes out, the next solves in
+            if W[_ACT * L + s] == 0.0 and W[_IDX * L + s] >= 0.0:
+                j = np.int64(W[_IDX * L + s])
+                P[j, 0], P[j, 1], P[j, 2] = W[_P0 * L + s], W[_P1 * L + s], W[_P2 * L + s]
+                status[j], iterations[j], residual[j] = np.int8(W[_ST * L + s]), np.int32(W[_IT * L + s]), W[_RES * L + s]
+                fallback[j] = W[_FB * L + s] != 0.0
+                W[_IDX * L + s] = -1.0
+            if W[_IDX * L + s] < 0.0 and nxt < hi:
+                _prs3_load(W, s, nxt, P, target, size, absolute, factor, use)
+                nxt += 1
+            busy += 1 if W[_ACT * L + s] != 0.0 else 0
+        if busy == 0:
+            break
         for s in range(L):  # cos, sin of alpha, beta (calls)
             if W[_ACT * L + s] != 0.0:
                 al, be = W[_P1 * L + s], W[_P2 * L + s]
@@ -652,11 +686,11 @@ def _prs3_lockstep(W, motion, length, tb, ref0, ref1, ref2, tol, max_iter, max_h
                 mact = W[_MACT * L + s] != 0.0
                 z, y0, y1, y2 = W[_P0 * L + s], W[_Y0 * L + s], W[_Y1 * L + s], W[_Y2 * L + s]
                 c00, c01, c02, c10, c11, c12, c20, c21, c22 = _rx_ry(W[_CA * L + s], W[_SA * L + s], W[_CB * L + s], W[_SB * L + s])
-                _, res, singular, _, s0, s1, s2, size, _ = _prs3_pass(z, y0, y1, y2, W[_CG * L + s], W[_SG * L + s], c00, c01, c02, c10, c11,
+                _, res, singular, _, s0, s1, s2, big_step, _ = _prs3_pass(z, y0, y1, y2, W[_CG * L + s], W[_SG * L + s], c00, c01, c02, c10, c11,
                                                                       c12, c20, c21, c22, H, A, TB, rtol)
                 ybig = _nanmax3(abs(y0), abs(y1), abs(y2))
-                ok = math.isfinite(res) & (not singular) & math.isfinite(size) & (ybig <= y_max)
-                settled = ok & (res <= mtol) & (size <= step_tol)
+                ok = math.isfinite(res) & (not singular) & math.isfinite(big_step) & (ybig <= y_max)
+                settled = ok & (res <= mtol) & (big_step <= step_tol)
                 go = mact & ok & (not settled) & (mit != steps)
                 W[_SET * L + s] = 1.0 if mact & settled else W[_SET * L + s]
                 W[_REST * L + s] = 1.0 if mact & (not settled) & (not go) else W[_REST * L + s]
@@ -707,7 +741,7 @@ def _prs3_lockstep(W, motion, length, tb, ref0, ref1, ref2, tol, max_iter, max_h
             W[_OFF * L + s] = 0.0 if reach else 1.0
         for c in range(chain_geo.shape[0]):  # every chain leg: its closure counts (fast_state_T's leg_status)
             G = _geo12(chain_geo[c])
-            length, L2, mode, home0, slider0 = chain_sc[c, 0], chain_sc[c, 1], chain_sc[c, 2], chain_sc[c, 3], chain_sc[c, 4]
+            link, L2, mode, home0, slider0 = chain_sc[c, 0], chain_sc[c, 1], chain_sc[c, 2], chain_sc[c, 3], chain_sc[c, 4]
             i_c = -1  # the solved leg it is (the legs are distinct), or -1: its closure alone
             for i in range(k):
                 if use[i] == c:
@@ -722,7 +756,7 @@ def _prs3_lockstep(W, motion, length, tb, ref0, ref1, ref2, tol, max_iter, max_h
                 o = _lane_o(W, s)
                 RA0, RA1, RA2, c0, c1, c2, h, rho2, finite, closed = _closure(o[0], o[1], o[2], o[3], o[4], o[5], o[6], o[7], o[8], o[9],
                                                                               o[10], o[11], G, L2, act_tol[0])
-                sl, r0, r1, r2, singular = _slider(RA0, RA1, RA2, c0, c1, c2, h, rho2, closed, G[3], G[4], G[5], length, mode, rank_rtol,
+                sl, r0, r1, r2, singular = _slider(RA0, RA1, RA2, c0, c1, c2, h, rho2, closed, G[3], G[4], G[5], link, mode, rank_rtol,
                                                    (o[12], o[13], o[14], o[15], o[16], o[17], o[18], o[19], o[20]),
                                                    (o[21], o[22], o[23], o[24], o[25], o[26], o[27], o[28], o[29]))
                 W[_OFF * L + s] = W[_OFF * L + s] if closed else 1.0
@@ -764,7 +798,8 @@ def _prs3_lockstep(W, motion, length, tb, ref0, ref1, ref2, tol, max_iter, max_h
                 decided = 3.0
             off = W[_OFF * L + s] != 0.0
             halvings = W[_HALV * L + s]
-            back = off & (halvings < max_halvings) & (it > 0)
+            it = W[_ITER * L + s]
+            back = off & (halvings < max_halvings) & (it > 0.0)
             if off & (not back):
                 decided = 4.0
             if back:
@@ -782,15 +817,16 @@ def _prs3_lockstep(W, motion, length, tb, ref0, ref1, ref2, tol, max_iter, max_h
                 W[(_P0 + j) * L + s] = W[(_P0 + j) * L + s] - last if halve else W[(_P0 + j) * L + s]
             W[_HALV * L + s] = halvings + 1.0 if halve else halvings
             W[_RES * L + s] = res_max if live else W[_RES * L + s]
-            W[_IT * L + s] = float(it) if live else W[_IT * L + s]
+            W[_IT * L + s] = it if live else W[_IT * L + s]
             W[_ST * L + s] = decided if live else W[_ST * L + s]
             go = live & (decided == 1.0) & (it != max_iter)
+            W[_ITER * L + s] = it + 1.0 if go else it
             W[_ACT * L + s] = 1.0 if go else 0.0
             W[_BACK * L + s] = 1.0 if back else 0.0
             W[_E0 * L + s], W[_E1 * L + s], W[_E2 * L + s] = e0, e1, e2
             going += 1 if go else 0
         if going == 0:
-            break
+            continue
         for s in range(L):  # J_b^-1 by the adjugate (core.linalg) and the step (straight line)
             act = W[_ACT * L + s] != 0.0
             held = W[_BACK * L + s] != 0.0  # a backtracked iterate: J = I, residual 0 (a zero step)
@@ -818,29 +854,26 @@ def _prs3_lockstep(W, motion, length, tb, ref0, ref1, ref2, tol, max_iter, max_h
             W[_ACT * L + s] = 1.0 if step else 0.0
 
 
-@njit(cache=True, error_model="numpy")
-def _prs3_lanes(lo, hi, P, target, size, absolute, factor, W, status, iterations, residual, fallback, use):
-    """Solves lo..hi-1 (at most PRS3_LANES) of :func:`newton_prs3` into the lanes of W (lanes past hi - lo:
-    padding, inactive, zeros); returns after :func:`_prs3_lockstep` through :func:`_prs3_unload`."""
+@njit(inline="always", error_model="numpy")
+def _prs3_load(W, s, j, P, target, size, absolute, factor, use):
+    """Solve j of :func:`newton_prs3` into lane s of W: its start, targets, divergence bound factor (size +
+    max_i t_i) (|t_i| when absolute: forward.divergence_bound), impossible where a distance leg's length is
+    <= 0 (or NaN), status max_iterations, residual inf, no halvings, iteration 0, active."""
     L = PRS3_LANES
-    for s in range(L * PRS3_ROWS):
-        W[s] = 0.0  # no stale bits (denormals) in masked lanes
-    for s in range(hi - lo):
-        j = lo + s
-        big, impossible = 0.0, False
-        for i in range(use.shape[0]):
-            v = abs(target[j, i]) if absolute else target[j, i]
-            if v > big or math.isnan(v):  # np.max(..., initial=0.0): NaN propagates
-                big = v
-            if use[i] < 0 and not target[j, i] > 0.0:  # ~(target[distance] > 0).all()
-                impossible = True
-        W[_BOUND * L + s] = factor * (size + big)
-        W[_IMP * L + s] = 1.0 if impossible else 0.0
-        W[_T0 * L + s], W[_T1 * L + s], W[_T2 * L + s] = target[j, 0], target[j, 1], target[j, 2]
-        W[_P0 * L + s], W[_P1 * L + s], W[_P2 * L + s] = P[j, 0], P[j, 1], P[j, 2]
-        W[_ACT * L + s] = 1.0
-    for s in range(L):
-        W[_ST * L + s], W[_RES * L + s] = 1.0, np.inf
+    big, impossible = 0.0, False
+    for i in range(use.shape[0]):
+        v = abs(target[j, i]) if absolute else target[j, i]
+        if v > big or math.isnan(v):  # np.max(..., initial=0.0): NaN propagates
+            big = v
+        if use[i] < 0 and not target[j, i] > 0.0:  # ~(target[distance] > 0).all()
+            impossible = True
+    W[_BOUND * L + s] = factor * (size + big)
+    W[_IMP * L + s] = 1.0 if impossible else 0.0
+    W[_T0 * L + s], W[_T1 * L + s], W[_T2 * L + s] = target[j, 0], target[j, 1], target[j, 2]
+    W[_P0 * L + s], W[_P1 * L + s], W[_P2 * L + s] = P[j, 0], P[j, 1], P[j, 2]
+    W[_ST * L + s], W[_IT * L + s], W[_RES * L + s], W[_FB * L + s] = 1.0, 0.0, np.inf, 0.0
+    W[_HALV * L + s], W[_L0 * L + s], W[_L1 * L + s], W[_L2 * L + s] = 0.0, 0.0, 0.0, 0.0
+    W[_ITER * L + s], W[_IDX * L + s], W[_ACT * L + s] = 0.0, float(j), 1.0
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
@@ -849,7 +882,8 @@ def newton_prs3(P, target, size, absolute, factor, tol, max_iter, max_halvings, 
     """Compiled FK of a model on the 3-PRS derived motion (p = (z, alpha, beta); the 3-PRS-UPS family): the
     outer Newton of forward._newton_T (general branch, square) with the motion's hinge-plane Newton
     (:func:`motion_prs3_pose`), the sliders' closed form and the distance legs per pose, pose-first, in
-    lockstep over :data:`PRS3_LANES` solves (:func:`_prs3_lockstep`).
+    lockstep over :data:`PRS3_LANES` lanes, chunks of :data:`PRS3_CHUNK` solves streaming through them
+    (:func:`_prs3_lockstep`).
 
     P (N, 3) starts, overwritten; target (N, 3) [m]; size [m], absolute, factor: each solve's divergence bound
     factor (size + max_j t_j) (|t_j| when absolute), as forward.divergence_bound, and a distance leg's
@@ -864,20 +898,14 @@ def newton_prs3(P, target, size, absolute, factor, tol, max_iter, max_halvings, 
     [m], fallback (N,) bool (to be solved by the NumPy path: the motion's Newton did not settle).
     """
     N = P.shape[0]
-    L = PRS3_LANES
+    C = PRS3_CHUNK
     status = np.empty(N, np.int8)
     iterations = np.empty(N, np.int32)
     residual = np.empty(N)
     fallback = np.empty(N, np.bool_)
-    for b in prange((N + L - 1) // L):
-        lo, hi = b * L, min(N, (b + 1) * L)
-        W = np.empty(PRS3_ROWS * L)
-        _prs3_lanes(lo, hi, P, target, size, absolute, factor, W, status, iterations, residual, fallback, use)
-        _prs3_lockstep(W, motion, length, tb, ref[0], ref[1], ref[2], tol, max_iter, max_halvings, steps, rtol, chain_geo, chain_sc, act_tol,
-                       rank_rtol, use, dist_A, dist_B)
-        for s in range(hi - lo):
-            j = lo + s
-            P[j, 0], P[j, 1], P[j, 2] = W[_P0 * L + s], W[_P1 * L + s], W[_P2 * L + s]
-            status[j], iterations[j], residual[j] = np.int8(W[_ST * L + s]), np.int32(W[_IT * L + s]), W[_RES * L + s]
-            fallback[j] = W[_FB * L + s] != 0.0
+    for b in prange((N + C - 1) // C):
+        W = np.empty(PRS3_ROWS * PRS3_LANES)
+        _prs3_lockstep(W, b * C, min(N, (b + 1) * C), P, target, size, absolute, factor, status, iterations, residual, fallback,
+                       motion, length, tb, ref, tol, max_iter, max_halvings, steps, rtol, chain_geo, chain_sc, act_tol, rank_rtol, use,
+                       dist_A, dist_B)
     return status, iterations, residual, fallback
