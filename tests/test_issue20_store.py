@@ -441,8 +441,13 @@ def test_ctrl_c_of_a_sweep_is_one_line(tmp_path):
                           "--batch", "4", "--workers", "2"], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                          text=True, start_new_session=True)
     try:
-        time.sleep(6.0)  # the cluster is up, its workers busy with the first batches
-        assert p.poll() is None
+        # the cluster is up, its workers busy with the first batches: 6 s in and two batches on disk (on a
+        # loaded machine, or beside another test worker, 6 s alone can still be the workers' imports)
+        t0, chunks = time.monotonic(), out / "status" / "c"
+        while p.poll() is None and time.monotonic() - t0 < 120 and not (
+                time.monotonic() - t0 >= 6.0 and chunks.is_dir() and len(list(chunks.iterdir())) >= 2):
+            time.sleep(0.05)
+        assert p.poll() is None, p.communicate()
         os.killpg(p.pid, signal.SIGINT)  # as a terminal does: the whole process group
         _, err = p.communicate(timeout=60)
     finally:
