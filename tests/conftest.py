@@ -7,6 +7,7 @@ import pytest
 from redkin.io import load_model
 
 
+@pytest.hookimpl(optionalhook=True)  # a hook of pytest-xdist: without it (`-o addopts=`) not an error
 def pytest_xdist_auto_num_workers(config):
     """`-n auto` (pyproject's addopts): one worker per core this process may run on, at most 4 (more
     would each compile the same kernels and start the same clusters); none (in process) on one core or
