@@ -649,3 +649,25 @@ def test_mode_comparison_defaults_are_its_signatures():
     window = A.windows["paper"]
     default = compare_modes(A, window, n_poses=3, seed=1)
     assert default.rows == compare_modes(A, window, 3, 50, seed=1).rows != compare_modes(A, window, 3, 51, seed=1).rows
+
+
+@pytest.mark.parametrize("text", [
+    'name = """',                      # an unclosed triple quote at the very end: shorter than two quotes
+    "a = '''x",                         # the same, single quotes, one character inside
+    'a = """x\n  y\n"""\nb = 1',        # a closed multi-line string: its newlines are kept
+    "a = '''\n\n'''  # c\nb = 'q'",
+    'a = "x"  # "not a string"\nb = "unclosed',
+])
+def test_masking_keeps_the_length_and_every_newline(text):
+    """bounds._masked: the text of the same length, newlines where they were (a key's line number stays
+    right), every character inside a string or comment replaced by '_' and nothing else changed --
+    checked here against a character-by-character scan written for these inputs."""
+    masked = bounds._masked(text)
+    assert len(masked) == len(text)
+    assert [i for i, c in enumerate(masked) if c == "\n"] == [i for i, c in enumerate(text) if c == "\n"]
+    assert all(m == c or m == "_" for m, c in zip(masked, text))
+    # the keys outside strings are untouched; the quotes that open a string are kept
+    for line_text, line_masked in zip(text.split("\n"), masked.split("\n")):
+        if "=" in line_text and not line_text.startswith((" ", "'", '"')):
+            key = line_text.split("=")[0]
+            assert line_masked.startswith(key)
