@@ -156,6 +156,8 @@ TARGETS = {
                        ("test_kernels_fk.py", "test_kinematics.py", "test_simulation.py")),
     "kernels.motion": ("src/redkin/kernels/motion.py", ("redkin.kernels.motion",),
                        ("test_kernels_fk.py", "test_chains_speed.py", "test_chains_motion.py")),
+    "kernels.rail_link": ("src/redkin/kernels/rail_link.py", ("redkin.kernels.rail_link",),
+                          ("test_kernels_fk.py", "test_chains_speed.py", "test_chains_motion.py")),
     "kernels.gfni": ("src/redkin/kernels/gfni.py", ("redkin.kernels.gfni",), ("test_kernels_lfni.py", "test_workspace.py")),
     "kernels.gfni_compiled": ("src/redkin/kernels/gfni_compiled.py", ("redkin.kernels.gfni_compiled",),
                               ("test_kernels_lfni.py", "test_workspace.py")),

@@ -19,6 +19,7 @@ import pytest
 
 import redkin.core.linalg as linalg
 import redkin.kernels.motion as km
+import redkin.kernels.rail_link as krl
 import redkin.kernels.small3 as small3
 from redkin.kernels.backend import readonly
 from conftest import on_backend
@@ -316,7 +317,7 @@ def test_slider_closes_only_in_its_hinge_plane_and_is_non_finite_on_non_finite_f
     J_r = np.repeat(np.eye(3)[:, :, None], N, axis=2)
     J_w = np.random.default_rng(23).normal(size=(3, 3, N))
     for mode in (-1.0, 1.0):
-        value, row, status = km.rail_link_actuation(*readonly(r, R, J_r, J_w, B, e, t, A), L, L * L, mode, home0, slider0, tol,
+        value, row, status = krl.rail_link_actuation(*readonly(r, R, J_r, J_w, B, e, t, A), L, L * L, mode, home0, slider0, tol,
                                                     RANK_RTOL)
         assert status.tolist() == [0, 0, 0, 5, 5, 0, 3, 3, 5]
         ok = status == 0
@@ -333,7 +334,7 @@ def test_slider_closes_only_in_its_hinge_plane_and_is_non_finite_on_non_finite_f
         for k in range(N):
             o = np.concatenate((np.zeros(6), r[:, k], R[..., k].ravel(), J_r[..., k].ravel(), J_w[..., k].ravel()))
             row_k = np.empty(3)
-            value_k, status_k = km.rail_link_actuation_pose(o, *readonly(geo, sc), tol, RANK_RTOL, row_k)
+            value_k, status_k = krl.rail_link_actuation_pose(o, *readonly(geo, sc), tol, RANK_RTOL, row_k)
             assert status_k == status[k]
             np.testing.assert_array_equal([value_k, *row_k], [value[k], *row[:, k]])
 

@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 import redkin.kernels.motion as km
+import redkin.kernels.rail_link as krl
 from redkin.kernels.backend import readonly
 from conftest import on_backend
 from redkin.chains.closed_forms import distance_leg, rail_link_leg
@@ -179,7 +180,7 @@ def test_3prs_family_with_tilted_rails_and_a_shifted_base_equals_the_numpy_path(
     check_motion(mo, P)
 
 
-# ---------------------------------------------------------------- kernels/motion.py: rail_link_actuation
+# ---------------------------------------------------------------- kernels/rail_link.py: rail_link_actuation
 
 
 def slider_value(cf, r, R):
@@ -191,7 +192,7 @@ def slider_value(cf, r, R):
 
 
 def test_slider_rows_on_tilted_rails_equal_the_numpy_path_and_the_derivative_of_the_slider():
-    """The compiled slider rows (kernels.motion.rail_link_actuation) of the tilted 3-PRS: bit for bit with
+    """The compiled slider rows (kernels.rail_link.rail_link_actuation) of the tilted 3-PRS: bit for bit with
     RailLinkIK.actuation_T (NumPy), and the row is the derivative of the slider position along the
     motion (central differences of the quadratic's root): the power l . e divides every row."""
     mo = tilted_motion(("z", "alpha", "beta"), (90.0, 200.0, 335.0))
@@ -233,7 +234,7 @@ def test_slider_on_a_tilted_rail_is_singular_where_the_link_is_normal_to_it():
     N = r.shape[1]
     R = np.repeat(np.eye(3)[:, :, None], N, axis=2)
     J_r, J_w = R.copy(), np.zeros((3, 3, N))
-    value, row, status = km.rail_link_actuation(*readonly(r, R, J_r, J_w, B, e, t, A), L, L * L, mode, 0.0, 0.0, 1e-12, RANK_RTOL)
+    value, row, status = krl.rail_link_actuation(*readonly(r, R, J_r, J_w, B, e, t, A), L, L * L, mode, 0.0, 0.0, 1e-12, RANK_RTOL)
     # independently: rho2 = L^2 - |u|^2 from the frames as given; closed where rho2 >= 0
     cc = r + A[:, None] - B[:, None]
     h = e[0] * cc[0] + e[1] * cc[1] + e[2] * cc[2]

@@ -76,7 +76,7 @@ def test_3prs_with_twisted_hinges_equals_the_numpy_path_and_central_differences(
 
 def test_slider_rows_with_twisted_hinges_equal_the_numpy_path():
     """rail_link_actuation with t_z != 0 and c_z != 0 (the off-plane test t . c of
-    kernels.motion.rail_link_actuation_pose and its array form): bit for bit with RailLinkIK.actuation_T,
+    kernels.rail_link.rail_link_actuation_pose and its array form): bit for bit with RailLinkIK.actuation_T,
     every pose in its hinge plane (status 0)."""
     mo = twisted_motion()
     P = np.random.default_rng(7).uniform([0.4, -0.3, -0.3], [0.55, 0.3, 0.3], (200, 3))

@@ -331,9 +331,12 @@ def test_sweep_summary_columns_align():
         feasible=np.array([True, True, True, False]), designs=np.arange(8.0).reshape(4, 2),
         objectives={"gfni": np.array([1.45169, 1.6, 1.7, 1.0]), "reach": np.array([0.5, 0.9, 0.2, 1.0]),
                     "mean_lfni": np.array([1.2, 1.1, 1.3, 1.0])})  # a label longer than the others
-    _, text = sweep_output(SimpleNamespace(name="B"), res)
+    variables = {"a": {"default": 1.0, "lower": 0.5, "upper": 2.0, "scale": ["tool"]},
+                 "b": {"default": 0.0, "lower": -1.0, "upper": 1.0, "rotate": [{"axis": [0, 0, 1], "paths": ["tool"]}]}}
+    _, text = sweep_output(SimpleNamespace(name="B", design={"variables": variables}), res)
     lines = text.splitlines()
-    starts = {re.match(r"(\S+( \S+)?)\s+", line).end() for line in lines}
+    assert sum(line.startswith(" ") for line in lines) == 1  # the second variable's line: no label of its own
+    starts = {re.match(r"(\S+( \S+)?)?\s+", line).end() for line in lines}
     assert len(starts) == 1, text
     assert re.search(r"^best gfni +1\.45169 at a = 0\.00000, b = 1\.00000$", text, re.M), text
 

@@ -619,7 +619,7 @@ def actuation_T(chain: Chain, r, R, J_r, J_w, tol: float = 1e-12) -> tuple[np.nd
     if type(cf) is RailLinkIK and cf.actuates(chain) and _compiled(r.shape[-1]):  # the compiled closed form (equal, tested)
         from ..kernels import fk as _fk
         from ..kernels.backend import readonly
-        from ..kernels.motion import rail_link_actuation
+        from ..kernels.rail_link import rail_link_actuation
 
         _fk.use_threads(r.shape[-1])
         f = lambda v: np.ascontiguousarray(v, dtype=float)  # noqa: E731

@@ -10,7 +10,7 @@ at every step:
   Newton (:func:`redkin.kernels.motion.motion_prs3_pose`, p = (z, alpha, beta)), 3 the explicit x-y-z
   pattern (``pose.XYZ.frames_T``: r = p, R = I);
 * each actuated leg (``kind``): 0 a distance leg (Eqs. 7-9, 14), 1 a rail-link (PRS) slider
-  (:func:`redkin.kernels.motion.rail_link_actuation_pose`), 2 a planar RR leg driven at its base revolute
+  (:func:`redkin.kernels.rail_link.rail_link_actuation_pose`), 2 a planar RR leg driven at its base revolute
   (``closed_forms.PlanarRRIK.actuation_T``), 3 an arm with a parallelogram forearm driven at its shoulder
   (R-R-Pa-R, P-R-Pa-R: :func:`redkin.kernels.arm_parallelogram.arm_parallelogram_block`, vectorised; a pose
   whose shoulder angle lies within ~1e-9 rad of a stroke end is left to the caller);
@@ -45,7 +45,8 @@ from numba.extending import intrinsic
 
 from .arm_parallelogram import arm_parallelogram_block
 from .lfni import close_block
-from .motion import motion_prs3_pose, rail_link_actuation_pose
+from .motion import motion_prs3_pose
+from .rail_link import rail_link_actuation_pose
 
 INF = np.inf
 BLOCK = 128
@@ -321,7 +322,7 @@ def chain_indices_T(pT, motion, mo_k, mo_geo, mo_f, mo_s, kind, A, B, ra_fma, rl
     step_tol, y_max, rtol (others: any arrays of these shapes).
     kind (m,) int64 per actuated leg (DISTANCE, RAIL_LINK, PLANAR_RR, ARM_PARALLELOGRAM); A, B (m, 3) [m] the distance legs'
     joint centres; ra_fma: R A as a dgemm (two or more distance legs) or a dgemv (one); rl_geo (m, 4, 3),
-    rl_sc (m, 6) the sliders (:func:`~redkin.kernels.motion.rail_link_actuation_pose`), rl_tol [m] their
+    rl_sc (m, 6) the sliders (:func:`~redkin.kernels.rail_link.rail_link_actuation_pose`), rl_tol [m] their
     hinge-plane tolerance, rank_rtol their singularity threshold; rr_v (m, 6, 3), rr_f (m, 5) the planar RR
     legs (:func:`_planar_rr_row`), theta1 (m, N) their base angles [rad] (arctan2 + mode arccos); pa_v (m, 8, 3),
     pa_f (m, 11) the parallelogram arms (:func:`~redkin.kernels.arm_parallelogram.arm_parallelogram_block`); lo, hi (m,)

@@ -12,10 +12,10 @@ order of operations are the reference's (c <= 3); tests hold the two equal withi
 :func:`newton_prs3` is the forward kinematics of a model on the 3-PRS motion (3-PRS-UPS): the outer Newton
 of :func:`redkin.analysis.forward._newton_T` (general branch, square) around the same motion Newton
 (:func:`motion_prs3_pose`'s passes, :func:`_prs3_pass` and :func:`_prs3_settled`), the sliders' closed form
-(:func:`_closure`, :func:`_slider`, as :func:`rail_link_actuation`) and the distance legs (Eqs. 7-9, 14),
-in the NumPy path's order of operations, run in lockstep over blocks of :data:`PRS3_LANES` solves
-(:func:`_prs3_lockstep`: every stage one loop over the lanes, the trig calls in loops of their own, the
-rest straight-line code that LLVM turns into SIMD, ~3x the per-pose form per CPU-second; chunks of
+(:mod:`redkin.kernels.rail_link`: :func:`closure`, :func:`slider`, as its :func:`rail_link_actuation`) and the
+distance legs (Eqs. 7-9, 14), in the NumPy path's order of operations, run in lockstep over blocks of
+:data:`PRS3_LANES` solves (:func:`_prs3_lockstep`: every stage one loop over the lanes, the trig calls in loops
+of their own, the rest straight-line code that LLVM turns into SIMD, ~3x the per-pose form per CPU-second; chunks of
 :data:`PRS3_CHUNK` solves stream through the lanes, a decided solve's lane taking the next); a pose whose
 motion Newton does not settle at some iterate is handed back (``fallback``) to the NumPy path. Bit for
 bit with it where each distance leg's platform point has at most one non-zero coordinate (the
@@ -33,6 +33,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from .rail_link import closure, geometry12, slider
 from .small3 import adjugate3, row_norm_product
 
 CONVERGED, MAX_ITERATIONS, UNREACHABLE = 0, 1, 5
@@ -466,120 +467,6 @@ def rail_link_motion_array(pT, ind, dep, ref, base, hinge, platform, rail, lengt
     return x, r, R, J_r, J_w, status, iterations, residual, rest
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
-def rail_link_actuation(r, R, J_r, J_w, base, rail, hinge, platform, length, length2, mode, home0, slider0, tol, rank_rtol):
-    """Slider value, J_b row and status of one rail-link (PRS) leg, pose-last: RailLinkIK.actuation_T.
-
-    r (3, N) [m], R (3, 3, N), J_r, J_w (3, n, N) of the platform motion; base B, rail e, hinge t,
-    platform A (3,) [m] of the leg; length L, length2 = L**2, mode (+-1), home0 the slider's home value,
-    slider0 its reference position [m]; tol [m] the hinge-plane tolerance; rank_rtol the singularity
-    threshold. With c = r + R A - B, h = c . e, u = c - h e: s = h + mode sqrt(L^2 - |u|^2), link l = c - s e,
-    row = l^T (J_r - [R A x] J_w) / (l . e). Returns value (N,) [m], row (n, N), status (N,) int8
-    (0 converged, 2 singular, 3 non_finite, 5 unreachable), in the reference's order of operations.
-    """
-    n, N = J_r.shape[1], J_r.shape[2]
-    value = np.empty(N)
-    row = np.empty((n, N))
-    status = np.empty(N, np.int8)
-    for s in prange(N):
-        RA0 = R[0, 0, s] * platform[0] + R[0, 1, s] * platform[1] + R[0, 2, s] * platform[2]
-        RA1 = R[1, 0, s] * platform[0] + R[1, 1, s] * platform[1] + R[1, 2, s] * platform[2]
-        RA2 = R[2, 0, s] * platform[0] + R[2, 1, s] * platform[1] + R[2, 2, s] * platform[2]
-        c0 = r[0, s] + RA0 - base[0]
-        c1 = r[1, s] + RA1 - base[1]
-        c2 = r[2, s] + RA2 - base[2]
-        h = rail[0] * c0 + rail[1] * c1 + rail[2] * c2
-        u0, u1, u2 = c0 - h * rail[0], c1 - h * rail[1], c2 - h * rail[2]
-        rho2 = length2 - (u0 * u0 + u1 * u1 + u2 * u2)
-        off_plane = abs(c0 * hinge[0] + c1 * hinge[1] + c2 * hinge[2])
-        finite = math.isfinite(rho2) and math.isfinite(off_plane)
-        closed = finite and rho2 >= 0 and off_plane <= tol
-        sl = h + mode * math.sqrt(rho2) if closed else np.nan
-        l0, l1, l2 = c0 - sl * rail[0], c1 - sl * rail[1], c2 - sl * rail[2]
-        power = l0 * rail[0] + l1 * rail[1] + l2 * rail[2]
-        singular = closed and not abs(power) > rank_rtol * length
-        x0 = l1 * RA2 - l2 * RA1  # l x R A
-        x1 = l2 * RA0 - l0 * RA2
-        x2 = l0 * RA1 - l1 * RA0
-        for j in range(n):
-            v = (l0 * J_r[0, j, s] - x0 * J_w[0, j, s]) + (l1 * J_r[1, j, s] - x1 * J_w[1, j, s])
-            v = v + (l2 * J_r[2, j, s] - x2 * J_w[2, j, s])
-            row[j, s] = np.nan if singular else v / power
-        value[s] = home0 + sl - slider0
-        status[s] = (2 if singular else 0) if closed else (5 if finite else 3)
-    return value, row, status
-
-
-@njit(inline="always", error_model="numpy")
-def _geo12(geo):
-    """A rail-link slider's geometry geo (4, 3) (base B, rail e, hinge t, platform A) as a row-major 12-tuple."""
-    return (geo[0, 0], geo[0, 1], geo[0, 2], geo[1, 0], geo[1, 1], geo[1, 2], geo[2, 0], geo[2, 1], geo[2, 2], geo[3, 0], geo[3, 1],
-            geo[3, 2])
-
-
-@njit(inline="always", error_model="numpy")
-def _closure(r0, r1, r2, R00, R01, R02, R10, R11, R12, R20, R21, R22, G, L2, tol):
-    """The closure of a rail-link leg (G of :func:`_geo12`, L2 its link length squared) at the pose r, R:
-    R A (3), c = r + R A - B (3), h = c . e, rho2 = L^2 - |c - h e|^2, whether they are finite and whether
-    the leg closes (rho2 >= 0 and |c . t| <= tol)."""
-    RA0 = R00 * G[9] + R01 * G[10] + R02 * G[11]
-    RA1 = R10 * G[9] + R11 * G[10] + R12 * G[11]
-    RA2 = R20 * G[9] + R21 * G[10] + R22 * G[11]
-    c0 = r0 + RA0 - G[0]
-    c1 = r1 + RA1 - G[1]
-    c2 = r2 + RA2 - G[2]
-    e0, e1, e2 = G[3], G[4], G[5]
-    h = e0 * c0 + e1 * c1 + e2 * c2
-    u0, u1, u2 = c0 - h * e0, c1 - h * e1, c2 - h * e2
-    rho2 = L2 - (u0 * u0 + u1 * u1 + u2 * u2)
-    off_plane = abs(c0 * G[6] + c1 * G[7] + c2 * G[8])
-    finite = math.isfinite(rho2) & math.isfinite(off_plane)
-    return RA0, RA1, RA2, c0, c1, c2, h, rho2, finite, finite & (rho2 >= 0) & (off_plane <= tol)
-
-
-@njit(inline="always", error_model="numpy")
-def _slider(RA0, RA1, RA2, c0, c1, c2, h, rho2, closed, e0, e1, e2, length, mode, rank_rtol, Jr, Jw):
-    """The slider of a rail-link leg from its :func:`_closure` (rail e, link length, mode +-1) and its J_b row
-    at the motion's J_r, J_w (row-major 9-tuples): s = h + mode sqrt(rho2) (NaN where the leg does not
-    close), link l = c - s e, row = l^T (J_r - [R A x] J_w) / (l . e) (NaN where singular: |l . e| <=
-    rank_rtol L). Returns (s [m], row (3), singular)."""
-    sl = h + mode * math.sqrt(rho2) if closed else np.nan
-    l0, l1, l2 = c0 - sl * e0, c1 - sl * e1, c2 - sl * e2
-    power = l0 * e0 + l1 * e1 + l2 * e2
-    singular = closed & (not abs(power) > rank_rtol * length)
-    x0 = l1 * RA2 - l2 * RA1  # l x R A
-    x1 = l2 * RA0 - l0 * RA2
-    x2 = l0 * RA1 - l1 * RA0
-    v0 = (l0 * Jr[0] - x0 * Jw[0]) + (l1 * Jr[3] - x1 * Jw[3])
-    v0 = v0 + (l2 * Jr[6] - x2 * Jw[6])
-    v1 = (l0 * Jr[1] - x0 * Jw[1]) + (l1 * Jr[4] - x1 * Jw[4])
-    v1 = v1 + (l2 * Jr[7] - x2 * Jw[7])
-    v2 = (l0 * Jr[2] - x0 * Jw[2]) + (l1 * Jr[5] - x1 * Jw[5])
-    v2 = v2 + (l2 * Jr[8] - x2 * Jw[8])
-    return (sl, np.nan if singular else v0 / power, np.nan if singular else v1 / power, np.nan if singular else v2 / power,
-            singular)
-
-
-@njit(inline="always", error_model="numpy")
-def _rail_link_closure(o, geo, sc, tol):
-    """:func:`_closure` at the pose of a motion out o (36,) (:func:`motion_prs3_pose`)."""
-    return _closure(o[6], o[7], o[8], o[9], o[10], o[11], o[12], o[13], o[14], o[15], o[16], o[17], _geo12(geo), sc[1], tol)
-
-
-@njit(cache=True, error_model="numpy")
-def rail_link_actuation_pose(o, geo, sc, tol, rank_rtol, row):
-    """:func:`rail_link_actuation` at one pose whose motion is o (36,) (:func:`motion_prs3_pose`'s out:
-    r at 6..8, R at 9..17, J_r at 18..26, J_w at 27..35, row-major), the same operations. geo (4, 3): base B,
-    rail e, hinge t, platform A; sc (6,): length, length**2, mode, home0, slider0. Writes row (3,);
-    returns (value [m], status)."""
-    RA0, RA1, RA2, c0, c1, c2, h, rho2, finite, closed = _rail_link_closure(o, geo, sc, tol)
-    sl, row[0], row[1], row[2], singular = _slider(
-        RA0, RA1, RA2, c0, c1, c2, h, rho2, closed, geo[1, 0], geo[1, 1], geo[1, 2], sc[0], sc[2], rank_rtol,
-        (o[18], o[19], o[20], o[21], o[22], o[23], o[24], o[25], o[26]), (o[27], o[28], o[29], o[30], o[31], o[32], o[33], o[34], o[35]))
-    status = (2 if singular else 0) if closed else (5 if finite else 3)
-    return sc[3] + sl - sc[4], status
-
-
 #: Lanes of the lockstep FK (:func:`_prs3_lockstep`): the solves one pass of each stage runs over.
 PRS3_LANES = 64
 #: Rows of its structure-of-arrays scratch (PRS3_ROWS x PRS3_LANES, flattened): per lane the outer Newton's
@@ -635,7 +522,7 @@ def _prs3_lockstep(W, lo, hi, P, target, size, absolute, factor, status, iterati
     straight-line loop (:func:`_prs3_pass`, the settle / rest decision, the update of y); one
     straight-line loop of the settled lanes' outputs (:func:`_prs3_settled`, their pass recomputed from the
     stored y, cos and sin: the same doubles); per chain leg a loop of its closure or slider and row
-    (:func:`_closure`, :func:`_slider`), per distance leg one of Eqs. 7-9, 14; the decision (halving an
+    (:func:`closure`, :func:`slider`), per distance leg one of Eqs. 7-9, 14; the decision (halving an
     iterate off the closure, as forward._newton_T) and the step (J_b^-1 by the adjugate). Branches are
     selects and the masks replace the scalar loops' breaks, so LLVM turns the loops into SIMD over the
     lanes; every lane runs exactly the operations of the per-pose Newton in its order (IEEE, no
@@ -740,7 +627,7 @@ def _prs3_lockstep(W, lo, hi, P, target, size, absolute, factor, status, iterati
             W[(_O + 29) * L + s] = o[29] if reach else np.nan
             W[_OFF * L + s] = 0.0 if reach else 1.0
         for c in range(chain_geo.shape[0]):  # every chain leg: its closure counts (fast_state_T's leg_status)
-            G = _geo12(chain_geo[c])
+            G = geometry12(chain_geo[c])
             link, L2, mode, home0, slider0 = chain_sc[c, 0], chain_sc[c, 1], chain_sc[c, 2], chain_sc[c, 3], chain_sc[c, 4]
             i_c = -1  # the solved leg it is (the legs are distinct), or -1: its closure alone
             for i in range(k):
@@ -749,14 +636,14 @@ def _prs3_lockstep(W, lo, hi, P, target, size, absolute, factor, status, iterati
             if i_c < 0:
                 for s in range(L):
                     o = _lane_o(W, s)
-                    closed = _closure(o[0], o[1], o[2], o[3], o[4], o[5], o[6], o[7], o[8], o[9], o[10], o[11], G, L2, act_tol[0])[9]
+                    closed = closure(o[0], o[1], o[2], o[3], o[4], o[5], o[6], o[7], o[8], o[9], o[10], o[11], G, L2, act_tol[0])[9]
                     W[_OFF * L + s] = W[_OFF * L + s] if closed else 1.0
                 continue
             for s in range(L):
                 o = _lane_o(W, s)
-                RA0, RA1, RA2, c0, c1, c2, h, rho2, finite, closed = _closure(o[0], o[1], o[2], o[3], o[4], o[5], o[6], o[7], o[8], o[9],
+                RA0, RA1, RA2, c0, c1, c2, h, rho2, finite, closed = closure(o[0], o[1], o[2], o[3], o[4], o[5], o[6], o[7], o[8], o[9],
                                                                               o[10], o[11], G, L2, act_tol[0])
-                sl, r0, r1, r2, singular = _slider(RA0, RA1, RA2, c0, c1, c2, h, rho2, closed, G[3], G[4], G[5], link, mode, rank_rtol,
+                sl, r0, r1, r2, singular = slider(RA0, RA1, RA2, c0, c1, c2, h, rho2, closed, G[3], G[4], G[5], link, mode, rank_rtol,
                                                    (o[12], o[13], o[14], o[15], o[16], o[17], o[18], o[19], o[20]),
                                                    (o[21], o[22], o[23], o[24], o[25], o[26], o[27], o[28], o[29]))
                 W[_OFF * L + s] = W[_OFF * L + s] if closed else 1.0
@@ -892,7 +779,7 @@ def newton_prs3(P, target, size, absolute, factor, tol, max_iter, max_halvings, 
     (4, 3, 3) the constraining legs' base, hinge, platform, rail rows; ref (3,) the dependent coordinates'
     reference; tb (3,) t_l . B_l; length (3,) their links; steps the motion's Newton steps; rtol the
     singularity threshold; chain_geo (C, 4, 3), chain_sc (C, 6) every chain leg's slider geometry
-    (:func:`rail_link_actuation_pose`); act_tol (4,): the sliders' hinge-plane tol, the motion's tol,
+    (:func:`redkin.kernels.rail_link.rail_link_actuation_pose`); act_tol (4,): the sliders' hinge-plane tol, the motion's tol,
     step_tol, y_max; rank_rtol; use (3,) the legs solved for (distinct: chain index, or -1 - distance index);
     dist_A, dist_B (D, 3) the distance legs. Returns status (N,) int8, iterations (N,) int32, residual (N,)
     [m], fallback (N,) bool (to be solved by the NumPy path: the motion's Newton did not settle).
