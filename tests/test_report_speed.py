@@ -12,6 +12,7 @@ import pytest
 
 pytest.importorskip("mujoco")
 
+import redkin.kernels.fk  # noqa: E402,F401  numba's import reads NUMBA_CACHE_DIR once: here, before a test sets it
 from redkin.io import load_model  # noqa: E402
 from redkin.physics.engine import PhysicsModel, rest_screen, resting  # noqa: E402
 from redkin.report.background import Background, BackgroundMap, seed_cache, worker_cache_dir  # noqa: E402
@@ -201,12 +202,13 @@ def test_reproduce_physics_step_in_a_worker_gives_the_in_process_results(tmp_pat
 
     compiled = fk.newton_distance._cache._cache_path  # this process's numba cache of this install's kernels
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "numba"))  # read per run: worker_cache_dir
-    # worker 0 starts from a copy of it (what this process compiled loads instead of compiling again),
-    # worker 1 from nothing: the first run takes one worker and seeds, as on a user's first run
-    shutil.copytree(compiled, background.install_cache(0),
-                    ignore=lambda _, names: [n for n in names if not n.endswith((".nbi", ".nbc"))])
     runs = {}
-    for run, parallel in (("first", True), ("second", True), ("serial", False)):
+    for run, parallel in (("serial", False), ("first", True), ("second", True)):
+        if run == "first":  # worker 0 starts from a copy of this process's cache, the physics kernels in
+            # it since the serial run (they load instead of compiling again), worker 1 from nothing: the
+            # first run takes one worker and seeds, as on a user's first run
+            shutil.copytree(compiled, background.install_cache(0),
+                            ignore=lambda _, names: [n for n in names if not n.endswith((".nbi", ".nbc"))])
         agree = background.caches_agree(1)
         study, results, code = paper.run_study(tmp_path / run, quick=True, progress=False,
                                                steps={"physics"}, parallel=parallel)
