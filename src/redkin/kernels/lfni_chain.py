@@ -370,7 +370,8 @@ def chain_lfni_signs_T(pT, motion, mo_k, mo_geo, mo_f, mo_s, kind, A, B, ra_fma,
     mot = (motion, mo_k, mo_geo, mo_f, mo_s)
     geo = (kind, A, B, ra_fma, rl_geo, rl_sc, rl_tol, rank_rtol, rr_v, rr_f, theta1, pa_v, pa_f)
     lim = (lo, hi, base_cos, platform_cos, tool)
-    tab = (w2, unweighted, pairs, columns, legs, rtol, False)
+    full = N < 0  # False, typed bool (not Literal[bool]): one compile of _chain_blocks serves both kernels
+    tab = (w2, unweighted, pairs, columns, legs, rtol, full)
     blocks = (N + BLOCK - 1) // BLOCK
     per = max(1, min(16, blocks // 8))
     for t in prange((blocks + per - 1) // per):

@@ -249,7 +249,7 @@ def planar_indices_T(pT, kx, ky, z0, F, theta1, kind, geo, rr_v, sc, lo, hi, too
     E = np.empty((N if full else 1, s))
     E_dir = np.empty((N if full else 1, s, 3))
     lfni, argmin, code = np.empty(N), np.empty(N, np.int64), np.empty(N, np.int8)
-    for blk in prange((N + BLOCK - 1) // BLOCK):
-        _planar_block(blk, N, pT, kx, ky, z0, F, theta1, kind, geo, rr_v, sc, lo, hi, tool, theta, legs, rtol, full,
-                      E, E_dir, lfni, argmin, code)
+    for blk in prange((N + BLOCK - 1) // BLOCK):  # blk as int64: numba types prange's index uint64 in one pass
+        _planar_block(np.int64(blk), N, pT, kx, ky, z0, F, theta1, kind, geo, rr_v, sc, lo, hi, tool, theta, legs,
+                      rtol, full, E, E_dir, lfni, argmin, code)
     return E, E_dir, lfni, argmin, code
