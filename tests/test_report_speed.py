@@ -12,7 +12,7 @@ import pytest
 
 pytest.importorskip("mujoco")
 
-import redkin.kernels.fk  # noqa: E402,F401  numba's import reads NUMBA_CACHE_DIR once: here, before a test sets it
+from redkin.kernels import fk  # noqa: E402  numba with it, before a test sets NUMBA_CACHE_DIR: numba reads it once
 from redkin.io import load_model  # noqa: E402
 from redkin.physics.engine import PhysicsModel, rest_screen, resting  # noqa: E402
 from redkin.report.background import Background, BackgroundMap, seed_cache, worker_cache_dir  # noqa: E402
@@ -197,7 +197,6 @@ def test_reproduce_physics_step_in_a_worker_gives_the_in_process_results(tmp_pat
     0's starts as a copy of this process's, so that the kernels it needs compile at most once a suite."""
     import shutil
 
-    from redkin.kernels import fk
     from redkin.report import background, paper
 
     compiled = fk.newton_distance._cache._cache_path  # this process's numba cache of this install's kernels
