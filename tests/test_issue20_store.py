@@ -723,3 +723,42 @@ def test_a_signal_while_a_big_store_is_created_leaves_no_temporary(tmp_path):
 
     for offset, rc, err, left in _signalled_sweeps(tmp_path, 300_000, (0.9, 1.1, 1.3, 1.5), signal.SIGINT):
         assert rc == 130 and not left, (offset, err[-3000:], left)
+
+
+def test_a_signal_during_a_store_write_lands_after_it_and_leaves_no_temporary(tmp_path, monkeypatch):
+    """The test above as it failed once in CI (SIGINT 1.3 s in left `.s.zarr.*.redkin-tmp`), made
+    deterministic: a zarr call's chunk writes run on zarr's IO thread while the call waits for them. Here
+    ``write_x`` stands for such a call: a thread writes a chunk 1 s later, SIGINT arrives meanwhile, the
+    call waits for the thread. The interrupt must land after the call (an interrupt inside it ends the
+    call early, the temporary is removed, and the late write makes it again)."""
+    import signal
+    import threading
+
+    from redkin.interrupts import on_signal, reset_signals
+
+    real = st.write_x
+
+    def write_x(group, lo, X):
+        tmp = next(tmp_path.glob(".s.zarr.*.redkin-tmp"))
+
+        def late():
+            time.sleep(1.0)
+            (tmp / "x" / "c").mkdir(parents=True, exist_ok=True)
+            (tmp / "x" / "c" / "late").write_bytes(b"chunk")
+
+        writer = threading.Thread(target=late)
+        writer.start()
+        os.kill(os.getpid(), signal.SIGINT)
+        writer.join()
+        real(group, lo, X)
+
+    monkeypatch.setattr(st, "write_x", write_x)
+    previous = signal.signal(signal.SIGINT, on_signal)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            st.create_store(tmp_path / "s.zarr", {"a": 1}, np.zeros((4, 2)), 2, ["gfni"], 3)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        reset_signals()
+    time.sleep(1.2)  # a write still in flight would have landed by now
+    assert sorted(q.name for q in tmp_path.iterdir()) == []

@@ -3,8 +3,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
+import threading
 
 
 class Terminated(KeyboardInterrupt):
@@ -59,3 +61,30 @@ def defer_while_loading() -> None:
         for sig in (signal.SIGINT, signal.SIGTERM):
             if signal.getsignal(sig) is not on_signal:
                 signal.signal(sig, record_only)
+
+
+@contextlib.contextmanager
+def signals_deferred():
+    """SIGINT / SIGTERM that arrive inside the block are handled when it ends (its handler, :func:`on_signal`
+    or Python's default KeyboardInterrupt, then runs): for work that must not be cut in two, such as a zarr
+    call whose writes run on zarr's IO thread (an interrupt in the caller would leave them writing).
+
+    A Python-level handler, not a signal mask: a process-directed signal blocked in the main thread is
+    delivered to another thread (numba's, zarr's), whose handler flag makes the main thread raise anyway.
+    Outside the main thread (no handler can be set there) the block runs as it is."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+    swapped = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        handler = signal.getsignal(sig)
+        if handler is on_signal or handler is signal.default_int_handler:
+            swapped[sig] = signal.signal(sig, lambda signum, frame: caught.append(int(signum)))
+    try:
+        yield
+    finally:
+        for sig, handler in swapped.items():
+            signal.signal(sig, handler)
+        if caught:
+            swapped[caught[0]](caught[0], None)

@@ -32,11 +32,10 @@ import re
 import shutil
 import signal
 import tempfile
-import threading
 from pathlib import Path
 
 from .errors import InputError
-from .interrupts import Terminated, on_signal, received_signal, reset_signals  # noqa: F401 (re-exported)
+from .interrupts import Terminated, on_signal, received_signal, reset_signals, signals_deferred  # noqa: F401 (re-exported)
 
 #: The file that marks a directory as written by redkin (so a later run may replace it).
 MARKER = ".redkin-output"
@@ -206,20 +205,6 @@ def check_directory(path, option: str, overwrite: bool = False, kind: str = "out
 
 
 @contextlib.contextmanager
-def _signals_held():
-    """SIGINT / SIGTERM held back (delivered on exit) while a few renames run."""
-    if threading.current_thread() is not threading.main_thread() or not hasattr(signal, "pthread_sigmask"):
-        yield  # pragma: no cover
-        return
-    held = {signal.SIGINT, signal.SIGTERM}
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, held)
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
-
-
-@contextlib.contextmanager
 def atomic_file(path, option: str = "--out", suffixes=None, overwrite: bool = True):
     """Yield a temporary path beside ``path`` (same extension); renamed onto ``path`` on success,
     removed on any failure or interrupt."""
@@ -262,7 +247,7 @@ def atomic_directory(path, option: str = "--out", overwrite: bool = False, kind:
         os.chmod(tmp, 0o777 & ~_umask())
         check_directory(p, option, overwrite, kind)  # nothing foreign appeared meanwhile
         raise_if_interrupted()  # a signal whose exception was swallowed: the old result stays
-        with _signals_held():
+        with signals_deferred():  # the swap's renames are never cut in two
             if p.exists() or p.is_symlink():
                 old = Path(tempfile.mkdtemp(prefix=f".{safe_component(p.name)}.", suffix=".redkin-old", dir=parent))
                 os.rmdir(old)

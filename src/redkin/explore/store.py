@@ -38,6 +38,7 @@ import numpy as np
 
 from .. import __version__
 from ..errors import InputError
+from ..interrupts import signals_deferred
 from ..outputs import MARKER, OVERWRITE_OPTION, check_directory, safe_component, show
 from .objectives import OK, PENDING
 
@@ -290,18 +291,25 @@ def create_store(path, settings: dict, X: np.ndarray, batch: int, names, n: int,
     parent = p.resolve().parent if p.exists() else (p.parent if str(p.parent) else Path("."))
     old_lock = acquire_lock(p) if overwrite and is_store(p) else None  # never replace a store in use
     tmp, swapped = None, False
-    try:  # the temporary is removed however creation ends (also by Ctrl-C or SIGTERM mid-write)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{safe_component(p.name)}.", suffix=".redkin-tmp", dir=parent))
+    # The temporary is removed however creation ends (also by Ctrl-C or SIGTERM mid-write). A signal is
+    # handled between zarr calls only (signals_deferred): a call's chunk writes run on zarr's IO thread,
+    # and an interrupt inside the call would leave them writing into the temporary after its removal.
+    try:
+        with signals_deferred():  # the temporary's name is kept before a signal can end creation
+            tmp = Path(tempfile.mkdtemp(prefix=f".{safe_component(p.name)}.", suffix=".redkin-tmp", dir=parent))
         try:
-            group = zarr.open_group(str(tmp), mode="w")
             D, k = X.shape
-            _layout(group, D, k, n, batch, names)
+            with signals_deferred():
+                group = zarr.open_group(str(tmp), mode="w")
+                _layout(group, D, k, n, batch, names)
             for lo in range(0, D, X_BLOCK * batch):  # a bounded number of chunk writes in flight
-                write_x(group, lo, X[lo:lo + X_BLOCK * batch])
-            group.attrs.update({"format": FORMAT, "settings": settings, "fingerprint": fingerprint(settings),
-                                "batch": int(batch), "value_names": list(names), "runs": 0,
-                                "redkin": __version__, EVERY_CHUNK: True,
-                                "field_fingerprints": field_fingerprints(settings)})
+                with signals_deferred():
+                    write_x(group, lo, X[lo:lo + X_BLOCK * batch])
+            with signals_deferred():
+                group.attrs.update({"format": FORMAT, "settings": settings, "fingerprint": fingerprint(settings),
+                                    "batch": int(batch), "value_names": list(names), "runs": 0,
+                                    "redkin": __version__, EVERY_CHUNK: True,
+                                    "field_fingerprints": field_fingerprints(settings)})
             (tmp / MARKER).write_text(f"written by redkin {KIND}; a zarr store of design evaluations\n")
             _write_lock(tmp / LOCK)
         except OSError as exc:  # a full disk, a quota, ...: nothing of the new store is kept
