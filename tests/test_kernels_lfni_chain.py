@@ -68,6 +68,47 @@ def test_plan_covers_the_closed_form_models():
         assert fused.chain_plan(redkin.load_model(name)) is None, name
 
 
+def test_fused_chain_of_a_tricept_whose_s_is_not_the_first_coordinate(rng, monkeypatch):
+    """tricept-4UPS with p = (alpha, beta, s) (its file with the independent coordinates, box and home
+    reordered): the fused kernel places s, alpha and beta by mo_k, so every J_r column lands where the
+    reference's does, bit for bit (the shipped order has s first, where an index slip cannot show)."""
+    from importlib import resources
+
+    from redkin.io import model_from_toml
+
+    text = (resources.files("redkin.models") / "tricept-4UPS.toml").read_text()
+    for old, new in (('independent = ["s", "alpha", "beta"]', 'independent = ["alpha", "beta", "s"]'),
+                     ("lower = [0.5, -0.3, -0.3]", "lower = [-0.3, -0.3, 0.5]"),
+                     ("upper = [0.9, 0.3, 0.3]", "upper = [0.3, 0.3, 0.9]"),
+                     ("home = [0.7, 0.0, 0.0]", "home = [0.0, 0.0, 0.7]")):
+        assert text.count(old) == 1, old
+        text = text.replace(old, new)
+    model = model_from_toml(text)
+    shipped = redkin.load_model("tricept-4UPS")
+    assert list(fused.chain_plan(model)["motion"][1]) == [2, 0, 1]
+    P = hard_poses(shipped, rng)[:, [1, 2, 0]]
+    calls = spy(monkeypatch)
+    ref, got = both(model, P)
+    assert calls, "the fused kernel did not run"
+    for field in FIELDS:
+        assert equal(getattr(ref, field), getattr(got, field)), field
+    a, b = ref.lfni, both(shipped, P[:, [2, 0, 1]])[0].lfni  # the same machine: the same LFNI (to rounding)
+    assert np.array_equal(np.isfinite(a), np.isfinite(b)) and np.allclose(a[np.isfinite(a)], b[np.isfinite(b)], rtol=1e-12)
+
+
+def test_planar_rr_inputs_keep_a_leg_stretched_straight():
+    """|cos| of the elbow's triangle exactly 1 (d = l1 + l2: the leg stretched straight) is a closed leg,
+    as the reference's NaN test |cos_in| > 1 has it; a pin 1 ulp farther is not."""
+    from redkin.kernels.lfni_chain import planar_rr_inputs_T
+
+    rr_v = np.zeros((1, 6, 3))  # base B = 0, platform point A = 0
+    rr_l = np.array([[1.0, 1.0, 2.0]])  # l1 = l2 = 1 m
+    pT = np.array([[2.0, np.nextafter(2.0, 3.0)], [0.0, 0.0], [0.0, 0.0]])
+    cy, cx, cos_in = np.empty((1, 2)), np.empty((1, 2)), np.empty((1, 2))
+    planar_rr_inputs_T(pT, 0, 2, rr_v, rr_l, cy, cx, cos_in)
+    assert cos_in[0, 0] == 1.0 and np.isnan(cos_in[0, 1])
+
+
 @pytest.mark.parametrize("name", CHAIN_MODELS)
 def test_fused_chain_bit_for_bit(name, rng, monkeypatch):
     model = redkin.load_model(name)

@@ -61,3 +61,21 @@ def test_inconsistent_lengths_are_not_called_converged(A):
     back = inverse_kinematics(A, res.pose)[0]
     assert not res.converged and not res.reachable and res.reachability is None
     assert res.residual == pytest.approx(np.max(np.abs(back - q)), rel=1e-12) and res.residual > 1e-4
+
+
+def test_the_unreachable_reason_names_the_legs_that_do_not_close():
+    """4-RRR at x = 0.9 m (in process; the CLI's words are tested in test_cli.py): a leg closes iff its
+    platform pin is within l1 + l2 of its base pin (the triangle inequality from the legs' geometry);
+    the reason names exactly the legs that cannot, counted from 1, with their names."""
+    from redkin import load_model
+
+    model = load_model("4-RRR")
+    pose = np.array([0.9, 0.0, 0.0])
+    far = [i for i, leg in enumerate(model.legs)
+           if np.linalg.norm(pose[:2] + leg.chain.closed_form.platform_point[:2] - leg.chain.closed_form.base_point[:2])
+           > leg.chain.closed_form.l1 + leg.chain.closed_form.l2]
+    assert 1 < len(far) < model.m
+    said = ("legs " + ", ".join(str(i + 1) for i in far) + " do not close ("
+            + ", ".join(model.legs[i].name for i in far) + ": out of reach or singular)")
+    reach = pose_reachability(model, pose)
+    assert not reach.reachable and said in reach.reason
