@@ -489,18 +489,29 @@ def _cli(args, **kw):
                             stderr=subprocess.PIPE, text=True, **kw)
 
 
-def test_a_sweep_over_max_memory_is_refused_before_any_design_is_drawn(tmp_path):
-    import resource
-
-    t0 = time.perf_counter()
-    p = _cli(["sweep", "B", "--out", str(tmp_path / "big.zarr"), "--designs", "100000000", "--max-memory", "500M"])
+def _wait_with_peak_rss(p, timeout: float) -> tuple[str, int]:
+    """(stderr, peak RSS [B]) of the CLI process p once it has ended, within ``timeout`` s (then killed).
+    os.wait4 gives that child's own rusage: RUSAGE_CHILDREN is the largest of every child this test process
+    ever waited for (a docs build or a physics worker earlier in the same pytest worker)."""
+    deadline = time.monotonic() + timeout
     try:
-        _, err = p.communicate(timeout=60)
+        while time.monotonic() < deadline:
+            pid, status, usage = os.wait4(p.pid, os.WNOHANG)
+            if pid:
+                p.returncode = os.waitstatus_to_exitcode(status)
+                return p.stderr.read(), usage.ru_maxrss * 1024  # Linux: KiB
+            time.sleep(0.05)
+        raise AssertionError(f"the CLI did not end within {timeout} s")
     finally:
-        if p.poll() is None:  # today's main: it draws 10^8 designs (9.5 GB) instead
+        if p.returncode is None:  # today's main: it draws 10^8 designs (9.5 GB) instead
             p.kill()
             p.wait()
-    rss = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss * 1024  # [B] (Linux: KiB)
+
+
+def test_a_sweep_over_max_memory_is_refused_before_any_design_is_drawn(tmp_path):
+    t0 = time.perf_counter()
+    p = _cli(["sweep", "B", "--out", str(tmp_path / "big.zarr"), "--designs", "100000000", "--max-memory", "500M"])
+    err, rss = _wait_with_peak_rss(p, 60)
     assert p.returncode == 2 and len(err.strip().splitlines()) == 1, err
     assert "a sweep of 100000000 designs (the designs and their stored values on this machine) needs about" in err
     assert "500.0 MiB allowed" in err
