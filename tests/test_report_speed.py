@@ -200,7 +200,11 @@ def test_reproduce_physics_step_in_a_worker_gives_the_in_process_results(tmp_pat
     from redkin.report import background, paper
 
     compiled = fk.newton_distance._cache._cache_path  # this process's numba cache of this install's kernels
-    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "numba"))  # read per run: worker_cache_dir
+    # the workers' caches under tmp_path, without NUMBA_CACHE_DIR in this process's environment: numba's
+    # compiler reloads its config at every compile, and kernels loaded after one would cache in tmp_path
+    root = tmp_path / "numba"
+    monkeypatch.setattr(background, "worker_cache_dir",
+                        lambda slot=0: str(root / ("redkin-study-worker" + (f"-{slot}" if slot else ""))))
     runs = {}
     for run, parallel in (("serial", False), ("first", True), ("second", True)):
         if run == "first":  # worker 0 starts from a copy of this process's cache, the physics kernels in
