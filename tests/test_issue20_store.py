@@ -695,9 +695,11 @@ def test_an_atlas_above_plot_points_draws_a_sample_and_keeps_the_whole_front(gol
 # ---------------------------------------------------------------- fresh-eyes cases 10, 11: signals while starting
 
 
-def _signalled_sweeps(tmp_path, designs, offsets, sig):
+def _signalled_sweeps(tmp_path, designs, offsets, sig, after_creation_starts: bool = False):
     """Start `redkin sweep` once per offset and send ``sig`` (to the process, as `kill` does) that many
-    seconds in: [(offset, return code, stderr, what is left beside the store)]."""
+    seconds in, or with ``after_creation_starts`` that many seconds after the store's temporary appears
+    (whatever the machine's speed, the signal then lands while the store is written, not in the cluster's
+    start that follows; at most 60 s of waiting): [(offset, return code, stderr, what is left beside the store)]."""
     runs = []
     for i, offset in enumerate(offsets):
         d = tmp_path / f"run{i}"
@@ -705,6 +707,10 @@ def _signalled_sweeps(tmp_path, designs, offsets, sig):
         p = _cli(["sweep", "B", "--out", str(d / "s.zarr"), "--designs", str(designs), "--workers", "1",
                   "--max-memory", "2G"])
         try:
+            t0 = time.monotonic()
+            while after_creation_starts and p.poll() is None and time.monotonic() - t0 < 60 \
+                    and not any(d.glob(".s.zarr.*.redkin-tmp")):
+                time.sleep(0.005)
             time.sleep(offset)
             p.send_signal(sig)
             _, err = p.communicate(timeout=30)
@@ -732,7 +738,8 @@ def test_a_signal_while_the_local_cluster_starts_is_one_line(tmp_path):
 def test_a_signal_while_a_big_store_is_created_leaves_no_temporary(tmp_path):
     import signal
 
-    for offset, rc, err, left in _signalled_sweeps(tmp_path, 300_000, (0.9, 1.1, 1.3, 1.5), signal.SIGINT):
+    for offset, rc, err, left in _signalled_sweeps(tmp_path, 300_000, (0.0, 0.05, 0.1, 0.2), signal.SIGINT,
+                                                   after_creation_starts=True):
         assert rc == 130 and not left, (offset, err[-3000:], left)
 
 
