@@ -484,14 +484,6 @@ STREAM_CHUNK = 1 << 16
 KEEP_WINDOWS_MAX = 1 << 22
 
 
-def _compiled_values(model: Manipulator, poses: int) -> bool:
-    """Whether the value-only LFNI of ``poses`` poses runs compiled: it repeats the reference bit for bit
-    (tested; n >= 4 by the reference's Gauss-Jordan), so a small grid may take the reference while numba
-    is not loaded (a first ``redkin gfni`` of a chain model compiled ~10 s for 1331 poses the reference
-    evaluates in 0.1 s)."""
-    return compiled_for(poses)
-
-
 def lfni_values_T(model: Manipulator, pT: np.ndarray, subsets=None, signs=None) -> np.ndarray:
     """LFNI (N,) at pT (n, N), value only: min_S E(S) (Eq. 26), +inf where the pose is unreachable
     (stroke, passive-joint limit, closure, every counterpart singular), as ``evaluate_workspace``'s map.
@@ -506,7 +498,10 @@ def lfni_values_T(model: Manipulator, pT: np.ndarray, subsets=None, signs=None) 
     same kinematic state where one is computed.
     """
     subsets = counterpart_subsets(model.m, model.n) if subsets is None else subsets
-    if not _compiled_values(model, pT.shape[1]):
+    # the value-only LFNI repeats the reference bit for bit (n >= 4 by the reference's Gauss-Jordan): a small
+    # grid may take the reference while numba is not loaded (a first gfni of a chain model compiled ~10 s
+    # for 1331 poses the reference evaluates in 0.1 s)
+    if not compiled_for(pT.shape[1]):
         out = evaluate_poses_T(model, pT, subsets, signs=signs)
         return pose_evaluation_from_T(subsets, *out, (pT.shape[1],)).lfni
     from .indices import lfni_value_T
@@ -630,7 +625,7 @@ def lfni_grid_T(model: Manipulator, axes, subsets=None, signs=None) -> np.ndarra
     meshgrid): the z-beta-gamma kernel takes the axes themselves (trig of the axes only, no pose
     array); any other model its meshgrid's poses. signs : as :func:`lfni_values_T`."""
     subsets = counterpart_subsets(model.m, model.n) if subsets is None else subsets
-    if fused.fused_frames(model) and _compiled_values(model, math.prod(len(a) for a in axes)):
+    if fused.fused_frames(model) and compiled_for(math.prod(len(a) for a in axes)):  # as lfni_values_T
         A, B = _distance_consts(model)[:2]
         if signs is not None:
             signs[:] = grid_signs_T(model, axes, subsets)
