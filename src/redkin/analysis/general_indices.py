@@ -13,6 +13,7 @@ import numpy as np
 
 from ..core.linalg import SINGULAR_RTOL
 from ..kernels.backend import PARALLEL_MIN_POSES, hot_path, readonly, share_among_threads, threads
+from ..kernels.crossing import swap_pivot_rows
 from ..kernels.tables import kernel_tables
 from .kinematics import closure_failed_T, kinematic_state_T, reachability_T, reason_code_T
 
@@ -64,12 +65,7 @@ def _gauss_jordan_errors(J_b, J_t, theta, idx, rtol):
         for col in range(n):
             live = slice(col + 1, 2 * n)  # the columns the step changes
             piv = col + np.argmax(np.abs(W[col:, col]), axis=0)  # the first largest, as the kernels' strict >
-            for i in range(col + 1, n):  # swap rows col and piv (each matrix one row at most)
-                swap = piv == i
-                if swap.any():
-                    top = W[col].copy()
-                    np.copyto(W[col], W[i], where=swap)
-                    np.copyto(W[i], top, where=swap)
+            swap_pivot_rows(W, col, piv)
             pv = W[col, col].copy()
             singular |= ~(np.abs(pv) > 0.0)
             det = np.where(piv != col, -det, det) * pv

@@ -72,12 +72,7 @@ def _elimination_signs(M: np.ndarray, rtol: float) -> np.ndarray:
             for i in range(k + 1, n):  # the first largest |W[i, k]|, a strict > (NaN never wins)
                 better = np.abs(W[i, k]) > best
                 piv, best = np.where(better, i, piv), np.where(better, np.abs(W[i, k]), best)
-            for i in range(k + 1, n):  # swap rows k and piv where piv != k
-                swap = piv == i
-                if swap.any():  # each matrix swaps with one row at most
-                    top = W[k].copy()
-                    np.copyto(W[k], W[i], where=swap)
-                    np.copyto(W[i], top, where=swap)
+            swap_pivot_rows(W, k, piv)
             det = np.where(piv != k, -det, det) * W[k, k]
             update = np.empty_like(W[k, k:])
             for i in range(k + 1, n):
@@ -85,6 +80,17 @@ def _elimination_signs(M: np.ndarray, rtol: float) -> np.ndarray:
                 np.subtract(W[i, k:], np.multiply(f, W[k, k:], out=update), out=W[i, k:])
     sign = np.where(det > 0.0, 1, -1).astype(np.int8)
     return np.where(np.abs(det) > rtol * scale, sign, np.int8(0))
+
+
+def swap_pivot_rows(W: np.ndarray, k: int, piv: np.ndarray) -> None:
+    """Partial pivoting's row swap on a stack of matrices, in place: rows k and piv of each matrix W (n, c, ...)
+    (matrix rows first), where piv (...) >= k names the pivot row; each matrix swaps one row at most."""
+    for i in range(k + 1, W.shape[0]):
+        swap = piv == i
+        if swap.any():
+            top = W[k].copy()
+            np.copyto(W[k], W[i], where=swap)
+            np.copyto(W[i], top, where=swap)
 
 
 def sign_cuts(sign: np.ndarray, ndim: int | None = None) -> tuple[np.ndarray, ...]:
