@@ -27,7 +27,7 @@ from ..errors import InputError, NoUsableDataError, require_memory
 from .forward import FK_STATUS, compiled_fk_plan, DIVERGE_FACTOR, divergence_size, forward_kinematics, least_squares_pose
 from .indices import counterpart_subsets, tcp_error_gains
 from .joint_errors import JointErrorModel, StreamedErrors
-from .kinematics import inverse_kinematics, kinematic_state, tcp_position
+from .kinematics import inverse_kinematics, kinematic_state, kinematic_state_T, tcp_position
 from ..model import Manipulator
 from ..validate import count, seed_value
 from .workspace import CLOSURE, JOINT_LIMIT, SINGULAR, STROKE, evaluate_poses
@@ -276,6 +276,17 @@ def rotation_error(model: Manipulator, p, p_r) -> np.ndarray:
     return rotation_vector(R_r @ np.swapaxes(R, -1, -2))
 
 
+def _solved_pose_outputs(model, p_r, legs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(q (K, k) [m or rad] the legs' IK, TCP (K, 3) [m], R (K, 3, 3)) at solved poses p_r (K, n): what
+    ``inverse_kinematics``, ``tcp_position`` and ``parameterisation.rotation`` give. A derived motion is
+    solved once, by the state the FK itself iterates on (``kinematic_state_T``: its fast path), not once per
+    output with every leg's joints (two thirds of a chain model's Monte Carlo time)."""
+    if model.is_explicit_distance:  # closed-form frames: the reference formulas themselves
+        return inverse_kinematics(model, p_r)[0][:, legs], tcp_position(model, p_r), model.parameterisation.rotation(p_r)
+    st = kinematic_state_T(model, np.ascontiguousarray(p_r.T))
+    return st["q"][legs].T, st["tcp"].T, np.moveaxis(st["R"], -1, 0)
+
+
 #: Solves per chunk of the exact-FK Monte Carlo on the NumPy path: a working set that stays in cache (issue
 #: 12 measured a cliff past ~16 k solves at once). The compiled kernel keeps its own working set per block of
 #: 256 solves, so :func:`perturbed_tcp_solves` takes COMPILED_CHUNK per call there unless told otherwise.
@@ -315,8 +326,8 @@ def perturbed_tcp_solves(model, poses, legs, dq, chunk: int | None = None, progr
     errors, fused); a test holds the two paths equal. legs : k distinct 0-based legs (the columns of dq).
     """
     legs = list(validate.legs_subset(legs, model.m, "legs"))
-    nominal = kinematic_state(model, poses)
-    tcp, q = nominal.tcp, nominal.q[:, legs]
+    nominal = kinematic_state_T(model, np.ascontiguousarray(validate.poses(poses, model.parameterisation).reshape(-1, model.n).T))
+    tcp, q, R_nominal = nominal["tcp"].T, nominal["q"][legs].T, np.moveaxis(nominal["R"], -1, 0)
     N, D = dq.shape[:2]
     plan = compiled_fk_plan(model, legs)
     e = nan_array((N, D, 3)) if plan is None else np.empty((N, D, 3))  # the kernel writes every entry
@@ -360,14 +371,13 @@ def perturbed_tcp_solves(model, poses, legs, dq, chunk: int | None = None, progr
         ok = _accepted(sol)
         code[sl] = _fk_codes(np.asarray(sol.status), ok)
         if ok.any():  # a failed solve may hold NaN: only accepted poses go further
-            p_r = sol.p[ok]
-            back = inverse_kinematics(model, p_r)[0][:, legs]  # independent check of every solve
-            worst = max(worst, float(np.max(np.abs(back - q_r[ok]))))
+            back, tcp_r, R_r = _solved_pose_outputs(model, sol.p[ok], legs)
+            worst = max(worst, float(np.max(np.abs(back - q_r[ok]))))  # independent check of every solve
             block = np.full(q_r.shape[:2] + (3,), np.nan)
-            block[ok] = np.broadcast_to(tcp[sl, None, :], block.shape)[ok] - tcp_position(model, p_r)
+            block[ok] = np.broadcast_to(tcp[sl, None, :], block.shape)[ok] - tcp_r
             e[sl] = block
-            block = np.full(q_r.shape[:2] + (3,), np.nan)
-            block[ok] = rotation_error(model, start[ok], p_r)
+            block = np.full(q_r.shape[:2] + (3,), np.nan)  # rotation_error(model, start, p_r), R(start) the nominal's
+            block[ok] = rotation_vector(R_r @ np.swapaxes(np.broadcast_to(R_nominal[sl, None], block.shape + (3,))[ok], -1, -2))
             rot[sl] = block
         if progress is not None:
             progress(min(lo + per, N))
