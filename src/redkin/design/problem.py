@@ -17,7 +17,6 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import differential_evolution, minimize
 
 from .. import validate
 from ..errors import InputError, NoUsableDataError, require_memory
@@ -313,6 +312,7 @@ def optimize_design(
     popsize : the global method's population per design variable (scipy's popsize).
     problem : a :class:`DesignProblem` (lambda) or a :class:`ModelDesignProblem` (a model's [design]).
     """
+    from scipy.optimize import differential_evolution, minimize  # here, not at import: scipy.optimize takes ~0.9 s (sweep, pareto never need it)
     problem = DesignProblem() if problem is None else problem
     if not isinstance(problem, (DesignProblem, ModelDesignProblem)):
         raise InputError(f"problem: expected a DesignProblem, got {type(problem).__name__}")
