@@ -26,6 +26,7 @@ def main() -> None:
     from redkin.analysis.crossing import design_grid_signs_T, design_straddles
     from redkin.analysis.workspace import distance_lfni_grid_T
     from redkin.design import design_problem
+    from redkin.design import evaluators
     from redkin.explore import batched
     from redkin.explore.objectives import evaluate_batch
     from redkin.io import load_model
@@ -35,16 +36,16 @@ def main() -> None:
     rng = np.random.default_rng(0)
     X = problem.lower + rng.random((args.designs, problem.lambda0.size)) * (problem.upper - problem.lower)
     names = ("gfni", "reach")
-    checked = batched.BatchEvaluator.maps_and_straddles
+    checked = evaluators.BatchEvaluator.maps_and_straddles
 
     def run(check: bool) -> float:
-        batched.BatchEvaluator.maps_and_straddles = checked if check else (lambda self, X: (self.maps(X), None))
+        evaluators.BatchEvaluator.maps_and_straddles = checked if check else (lambda self, X: (self.maps(X), None))
         try:
             t0 = time.perf_counter()
             evaluate_batch("bench", model, X, names, names)
             return time.perf_counter() - t0
         finally:
-            batched.BatchEvaluator.maps_and_straddles = checked
+            evaluators.BatchEvaluator.maps_and_straddles = checked
 
     run(True), run(False)  # compile and warm
     times = {False: [], True: []}
@@ -56,7 +57,7 @@ def main() -> None:
     print(f"  without the crossing check: {args.designs / best[False]:10.1f} designs/s")
     print(f"  with the crossing check:    {args.designs / best[True]:10.1f} designs/s "
           f"(+{100 * (best[True] / best[False] - 1):.1f} % time)")
-    fast = batched.BatchEvaluator.of(problem, names)
+    fast = evaluators.BatchEvaluator.of(problem, names)
     A, B = fast.points(X)
     parts = {}
     for _ in range(args.repeats):

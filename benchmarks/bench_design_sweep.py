@@ -53,7 +53,7 @@ for x in X:
     build += b - a; evaluate += c - b
 plan_ms = kernel_ms = None
 try:  # the array-edit path of a chain design (issue 23), where this tree has it and it serves the model
-    from redkin.explore.batched import ChainBatchEvaluator
+    from redkin.design.evaluators import ChainBatchEvaluator
     from redkin.design.chain_form import lfni_signs_T
     ev = ChainBatchEvaluator.of(problem) if not model.is_explicit_distance else None
 except ImportError:

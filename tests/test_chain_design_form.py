@@ -179,7 +179,7 @@ def test_a_design_with_a_pose_the_kernel_leaves_to_the_reference_takes_the_build
     """A pose whose 3-PRS Newton does not settle (the kernel's ``rest``: its outputs placeholders) makes the
     array path give the design back to the build (found among poses far out of the box)."""
     from redkin.design.chain_form import lfni_signs_T
-    from redkin.explore.batched import ChainBatchEvaluator
+    from redkin.design.evaluators import ChainBatchEvaluator
 
     model = load_model("3-PRS-UPS")
     problem = design_problem(model)

@@ -137,7 +137,7 @@ def test_missing_design_chunks_after_the_first_are_written_again_from_the_design
     assert (again["status"][2:] == PENDING).all()
 
 
-# ---------------------------------------------------------------- explore/batched.py: designs on a bound
+# ---------------------------------------------------------------- design/evaluators.py: designs on a bound
 
 
 def test_designs_on_their_bounds_go_the_batched_way_with_the_per_design_values(B, monkeypatch):

@@ -24,7 +24,7 @@ from redkin.analysis.indices import counterpart_subsets
 from redkin.analysis.kinematics import kinematic_state_T
 from redkin.design import design_problem
 from redkin.design.problem import LAMBDA0, DesignProblem
-from redkin.explore import batched
+from redkin.design import evaluators
 from redkin.explore.objectives import design_values, evaluate_batch
 from redkin.io import load_model
 
@@ -89,7 +89,7 @@ def test_design_objectives_and_the_batched_sweep_leave_the_straddling_window_out
     assert values["gfni"] == ref.value
     np.testing.assert_array_equal(lower, ref.lower)
     np.testing.assert_array_equal(upper, ref.upper)
-    assert batched.BatchEvaluator.of(problem, NAMES) is not None  # the batched path is the one under test
+    assert evaluators.BatchEvaluator.of(problem, NAMES) is not None  # the batched path is the one under test
     X = np.stack([x0, x0])
     for fast in (True, False):
         out = evaluate_batch("t-cross-wide", wide, X, NAMES, NAMES, batched=fast)
@@ -138,7 +138,7 @@ def test_design_objective_at_the_default_design_is_gfni_bit_for_bit(name):
     got = problem.gfni(problem.lambda0)
     _same(got, ref)
     np.testing.assert_array_equal(got.ties, ref.ties)
-    if batched.BatchEvaluator.of(problem, NAMES) is not None:
+    if evaluators.BatchEvaluator.of(problem, NAMES) is not None:
         out = evaluate_batch(f"t-cross-{name}", model, problem.lambda0[None], NAMES, NAMES)
         assert out["values"][0, 0] == ref.value
         np.testing.assert_array_equal(out["lower"][0], ref.lower)

@@ -96,7 +96,8 @@ def test_compiled_mean_is_numpys_pairwise_sum_bit_for_bit(n):
 def test_batched_values_of_the_sweep_equal_the_per_design_reference(B):
     """batch_map_values (compiled) against map_values (workspace.worst_best, NumPy statistics) design by
     design, values, windows, status and reasons, with constraints that make some designs infeasible."""
-    from redkin.explore.batched import BatchEvaluator, batch_map_values, map_values
+    from redkin.design.evaluators import BatchEvaluator
+    from redkin.explore.batched import batch_map_values, map_values
     from redkin.explore.objectives import value_names
 
     model = B.replace(design={**B.design, "constraints": {"min_reachable": 0.2, "max_lfni": 40.0}})

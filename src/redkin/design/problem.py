@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -540,14 +541,41 @@ class ModelDesignProblem:
 
     def gfni_values(self, X) -> np.ndarray:
         """GFNI (D,) of designs X (D, k); +inf for a refused geometry, a violated constraint, or no
-        reachable window free of a singularity crossing."""
+        reachable window free of a singularity crossing. Designs that the batched evaluator serves
+        (:mod:`redkin.design.evaluators`: the LFNI maps from the design's arrays, no model built) take it,
+        the others are built one by one (:meth:`_evaluate`); the same values bit for bit (tested)."""
         X = np.atleast_2d(np.asarray(X, float))
         out = np.full(X.shape[0], np.inf)
-        for i, x in enumerate(X):
-            lfni, _, straddle = self._evaluate(x)
+        rest = np.ones(X.shape[0], bool)
+        if self._batch_evaluator is not None:
+            rest, L, straddle = self._batch_evaluator.batch(X)
+            for d, i in enumerate(np.flatnonzero(rest)):
+                out[i] = self._map_gfni(L[d], None if straddle is None else straddle[d])
+            rest = ~rest
+        for i in np.flatnonzero(rest):
+            lfni, _, straddle = self._evaluate(X[i])
             if lfni is not None:
                 out[i] = worst_best(lfni, self.grid, self.window_samples, straddle).value
         return out
+
+    @cached_property
+    def _batch_evaluator(self):
+        """The batched evaluator of this problem's designs, or None: the per-design path (a constraint on the
+        actuator travel needs the joint values, which the LFNI maps do not carry)."""
+        from .evaluators import BatchEvaluator
+
+        return None if "max_travel" in self.constraints else BatchEvaluator.of(self, ("gfni",))
+
+    def _map_gfni(self, L, straddle) -> float:
+        """GFNI of one design from its LFNI map L (G,) (+inf where unreachable) as :meth:`_evaluate` and
+        :meth:`gfni_values` take it from the built design: the reachable fraction (the poses of finite LFNI)
+        and the largest finite LFNI against the constraints, then worst-best (Eq. 29)."""
+        finite = np.isfinite(L)
+        if "min_reachable" in self.constraints and not float(np.mean(finite)) >= self.constraints["min_reachable"]:
+            return np.inf
+        if "max_lfni" in self.constraints and not (float(L[finite].max()) if finite.any() else np.inf) <= self.constraints["max_lfni"]:
+            return np.inf
+        return worst_best(L.reshape(self.grid.shape), self.grid, self.window_samples, straddle).value
 
     def gfni(self, x):
         """GFNIResult (value, window, ties) of one design (+inf, no window, when infeasible), the

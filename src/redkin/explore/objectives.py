@@ -137,7 +137,7 @@ _EVALUATORS: dict = {}
 def _evaluator(key: str, problem, names):
     """The batched evaluator of ``problem`` for these value names, or None (built once per process)."""
     if (key, names) not in _EVALUATORS:
-        from .batched import BatchEvaluator
+        from ..design.evaluators import BatchEvaluator
 
         _EVALUATORS.clear()
         _EVALUATORS[key, names] = BatchEvaluator.of(problem, names)

@@ -260,7 +260,7 @@ def _default_batch(batch, problem, names, D: int, threads: int) -> int:
     worker threads, 1 in this process."""
     if batch is not None:
         return batch
-    from .batched import BatchEvaluator
+    from ..design.evaluators import BatchEvaluator
 
     cap = DEFAULT_MAX_BATCH if BatchEvaluator.of(problem, names) is None else DEFAULT_MAX_BATCH_BATCHED
     return max(1, min(cap, math.ceil(D / (4 * threads))))

@@ -1,0 +1,68 @@
+"""The optimiser's design values from the batched evaluator (issue 23: design evaluation without a rebuild).
+
+``ModelDesignProblem.gfni_values`` takes the LFNI maps of the designs the batched evaluator serves
+(:mod:`redkin.design.evaluators`: distance legs by their joint centres, chain models by their kernel arrays),
+then the [design.constraints] on the map and worst-best; the reference is the per-design path it replaced:
+each design built, ``evaluate_workspace``, the constraint report and ``worst_best`` (``_evaluate``). The
+values must agree bit for bit, +inf included, with constraints that refuse some of the designs.
+"""
+
+import numpy as np
+import pytest
+
+from redkin.analysis.workspace import worst_best
+from redkin.design import design_problem
+from redkin.design.evaluators import BatchEvaluator, ChainBatchEvaluator
+from redkin.io import load_model
+
+SERVED = {"B": BatchEvaluator, "3-PRS-UPS": ChainBatchEvaluator, "4-RRR": ChainBatchEvaluator}
+
+
+def _reference(problem, X):
+    out = []
+    for x in X:
+        lfni, _, straddle = problem._evaluate(x)
+        out.append(np.inf if lfni is None else worst_best(lfni, problem.grid, problem.window_samples, straddle).value)
+    return np.array(out)
+
+
+def _designs(problem, count=24, seed=4):
+    rng = np.random.default_rng(seed)
+    span = problem.upper - problem.lower
+    return np.clip(problem.lower - 0.3 * span + 1.6 * span * rng.random((count, span.size)), problem.lower, problem.upper)
+
+
+def _with_constraints(model, constraints):
+    return model.replace(design={**model.design, "constraints": constraints})
+
+
+@pytest.mark.parametrize("name", sorted(SERVED))
+def test_batched_gfni_values_are_the_built_designs(name):
+    base = load_model(name)
+    X = _designs(design_problem(base))
+    reach = []  # each design's reachable fraction and largest LFNI, to set constraints that split the designs
+    for x in X:
+        lfni, report, _ = design_problem(_with_constraints(base, {}))._evaluate(x)
+        finite = lfni[np.isfinite(lfni)]
+        reach.append((report["reachable"], finite.max() if finite.size else np.inf))
+    reach = np.array(reach)
+    variants = [base.design.get("constraints", {}), {"min_reachable": float(np.median(reach[:, 0]))},
+                {"max_lfni": float(np.median(reach[:, 1]))}]
+    refused_by_a_constraint = 0
+    for constraints in variants:
+        problem = design_problem(_with_constraints(base, constraints))
+        assert type(problem._batch_evaluator) is SERVED[name]
+        got, want = problem.gfni_values(X), _reference(problem, X)
+        np.testing.assert_array_equal(got, want, err_msg=str(constraints))
+        assert np.isfinite(want).any()
+        if constraints and constraints != variants[0]:
+            refused_by_a_constraint += int(np.isinf(want).sum())
+    assert refused_by_a_constraint >= len(X) // 2  # the constraints bite: both branches of the map's checks ran
+
+
+def test_a_travel_constraint_keeps_the_per_design_path():
+    """max_travel needs the actuators' values over the reachable poses, which an LFNI map does not carry."""
+    problem = design_problem(_with_constraints(load_model("B"), {"max_travel": 0.2}))
+    assert problem._batch_evaluator is None
+    X = _designs(problem, 4)
+    np.testing.assert_array_equal(problem.gfni_values(X), _reference(problem, X))
