@@ -268,14 +268,6 @@ def rotation_vector(R: np.ndarray) -> np.ndarray:
     return v * factor[..., None]
 
 
-def rotation_error(model: Manipulator, p, p_r) -> np.ndarray:
-    """Orientation error (..., 3) [rad] of the platform at p_r against p (..., n): the rotation vector of
-    R(p_r) R(p)^T in the base frame (to first order J_w (p_r - p), the quantity E_R bounds)."""
-    par = model.parameterisation
-    R, R_r = par.rotation(p), par.rotation(p_r)
-    return rotation_vector(R_r @ np.swapaxes(R, -1, -2))
-
-
 def _solved_pose_outputs(model, p_r, legs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(q (K, k) [m or rad] the legs' IK, TCP (K, 3) [m], R (K, 3, 3)) at solved poses p_r (K, n): what
     ``inverse_kinematics``, ``tcp_position`` and ``parameterisation.rotation`` give. A derived motion is
@@ -376,8 +368,11 @@ def perturbed_tcp_solves(model, poses, legs, dq, chunk: int | None = None, progr
             block = np.full(q_r.shape[:2] + (3,), np.nan)
             block[ok] = np.broadcast_to(tcp[sl, None, :], block.shape)[ok] - tcp_r
             e[sl] = block
-            block = np.full(q_r.shape[:2] + (3,), np.nan)  # rotation_error(model, start, p_r), R(start) the nominal's
-            block[ok] = rotation_vector(R_r @ np.swapaxes(np.broadcast_to(R_nominal[sl, None], block.shape + (3,))[ok], -1, -2))
+            # the orientation error: the rotation vector of R(p_r) R(p)^T in the base frame (to first order
+            # J_w (p_r - p), the quantity E_R bounds), R(p) the nominal's
+            R_p = np.broadcast_to(R_nominal[sl, None], q_r.shape[:2] + (3, 3))[ok]
+            block = np.full(q_r.shape[:2] + (3,), np.nan)
+            block[ok] = rotation_vector(R_r @ np.swapaxes(R_p, -1, -2))
             rot[sl] = block
         if progress is not None:
             progress(min(lo + per, N))
@@ -457,7 +452,7 @@ def simulate_workspace(
     mode : "hybrid" (``force_legs`` in force control) or "all-position" (every actuator in position
         control with its error, the pose the least-squares fit of all m lengths,
         forward.least_squares_pose; ``force_legs`` ignored). The rotation error of every draw
-        (:func:`rotation_error`) is kept beside the TCP error (``rotation_rms``).
+        (the rotation vector of R(p_r) R(p)^T) is kept beside the TCP error (``rotation_rms``).
     chunk : solves per batch (default :data:`AUTO`: :data:`CHUNK` on the NumPy path,
         :data:`COMPILED_CHUNK` on the compiled one); the statistics do not depend on it.
     progress : optional callable(poses_done), once per chunk of solves (the excluded poses count

@@ -548,10 +548,10 @@ class ModelDesignProblem:
         out = np.full(X.shape[0], np.inf)
         rest = np.ones(X.shape[0], bool)
         if self._batch_evaluator is not None:
-            rest, L, straddle = self._batch_evaluator.batch(X)
-            for d, i in enumerate(np.flatnonzero(rest)):
+            served, L, straddle = self._batch_evaluator.batch(X)
+            for d, i in enumerate(np.flatnonzero(served)):
                 out[i] = self._map_gfni(L[d], None if straddle is None else straddle[d])
-            rest = ~rest
+            rest = ~served
         for i in np.flatnonzero(rest):
             lfni, _, straddle = self._evaluate(X[i])
             if lfni is not None:
