@@ -232,9 +232,10 @@ def fast_model(model: Manipulator) -> bool:
     return all(id(leg.chain) in constraining and leg.limits is None for leg in model.passive_legs)
 
 
-def fast_state_T(model: Manipulator, pT: np.ndarray, block: int = 4096) -> dict:
+def fast_state_T(model: Manipulator, pT: np.ndarray, block: int = 8192) -> dict:
     """:func:`general_state_T` of a :func:`fast_model` without joint values, pose-last, in blocks of ``block``
-    poses (a cache-sized working set): the motion by :meth:`~redkin.model.pose.DerivedPose.motion_T` (Newton
+    poses (a cache-sized working set; 8192: the Monte Carlo's NumPy chunk in one piece, and at 2^16 poses as fast
+    as 4096, measured on tricept-4UPS, 3-PRS-UPS, 4-RRR): the motion by :meth:`~redkin.model.pose.DerivedPose.motion_T` (Newton
     on the hinge-plane constraints) or the explicit pattern's frames, each chain leg's actuator value and J_b row by its closed form
     (:func:`redkin.chains.motion.actuation_T`), distance legs by Eqs. (7)-(14). ``joints`` is a tuple
     of None. A test holds it equal to the general path (poses, J_b, J_t, reach codes) on the grids.
