@@ -53,3 +53,14 @@ def test_unperturbed_lengths_give_zero_tcp_and_rotation_error(name):
     out = perturbed_tcp_solves(m, p, list(range(m.n)), np.zeros((len(p), 3, m.n)))
     assert (out.code == 0).all()
     assert (out.e == 0).all() and (out.rotation == 0).all() and out.fk_residual_max == 0.0
+
+
+def test_the_table_of_one_model_has_no_note_about_a_second():
+    """A fresh-eyes trial: `simulate workspace` of one model ended its table with the note that reads a
+    reduction of the second model against the first."""
+    from redkin.render.tables import workspace_table
+
+    stats = {s: {a: 1e-6 for a in ("x", "y", "z", "length")} for s in ("min", "mean", "max")}
+    one, two = workspace_table({"A": {"per_pose_rms": stats}}), workspace_table({"A": {"per_pose_rms": stats}, "B": {"per_pose_rms": stats}})
+    assert "second model" not in one.note and not any("reduction" in str(r[1]) for r in one.rows)
+    assert "second model" in two.note and any("reduction" in str(r[1]) for r in two.rows)

@@ -136,14 +136,14 @@ def _optimize_model(args, out) -> int:
         "seed": args.seed if res.method == "global" else None, "message": res.message,
         "history": res.history, "model_file": str(out / "optimum.toml"),
     }
-    _write(args, out, optimum, f"GFNI-optimal design of {model.name} found by redkin optimize --method {args.method} "
-                               f"(seed {args.seed})\nGFNI = {res.gfni:.6f}", payload, res)
+    seed = f" (seed {args.seed})" if res.method == "global" else ""  # the local method draws nothing
+    _write(args, out, optimum, f"GFNI-optimal design of {model.name} found by redkin optimize --method {args.method}"
+                               f"{seed}\nGFNI = {res.gfni:.6f}", payload, res)
     values = lambda x: ", ".join(f"{n} = {v:.4g}" for n, v in zip(problem.names, x))  # noqa: E731
     limits = ", ".join(f"{k} >= {v:g}" if k.startswith("min") else f"{k} <= {v:g}" for k, v in problem.constraints.items())
     text = "\n".join([
         f"model      {model.name}: {len(problem.names)} design variables ({', '.join(problem.names)})",
-        f"method     {res.method}" + (f" (seed {args.seed})" if res.method == "global" else "")
-        + f", {res.evaluations} GFNI evaluations in {res.seconds:.2f} s",
+        f"method     {res.method}{seed}, {res.evaluations} GFNI evaluations in {res.seconds:.2f} s",
         f"start      {values(res.start)}  GFNI {fmt(res.start_gfni, 5)}",
         f"optimum    {values(res.lam)}  GFNI {fmt(res.gfni, 5)}",
         "window     " + window_text(optimum, res.lower, res.upper),

@@ -148,7 +148,7 @@ def workspace_table(summaries: dict, kind: str = "per_pose_rms") -> Table:
             a, b = (summaries[n][kind][stat] for n in names)
             rows.append([stat, f"reduction {names[1]} vs {names[0]} [%]"] + [reduction(a[k], b[k]) for k in AXES])
     return Table(f"TCP error in the workspace (Table 3 form): {label}; lower is better", headers, rows,
-                 note="A reduction > 0 %: the second model's error is smaller (better).")
+                 note="A reduction > 0 %: the second model's error is smaller (better)." if len(names) == 2 else "")
 
 
 TRAJECTORY_COLUMNS = [("rms_x", "E(rms e_x) [um]"), ("rms_y", "E(rms e_y) [um]"), ("rms_z", "E(rms e_z) [um]"),
