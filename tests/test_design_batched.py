@@ -66,3 +66,21 @@ def test_a_travel_constraint_keeps_the_per_design_path():
     assert problem._batch_evaluator is None
     X = _designs(problem, 4)
     np.testing.assert_array_equal(problem.gfni_values(X), _reference(problem, X))
+
+
+def test_designs_the_evaluator_declines_are_built_one_by_one(monkeypatch):
+    """A design whose arrays the chain form cannot vouch for (its plan None: near a degenerate geometry) goes the
+    built path, in the same call as the served ones: here every other design is declined."""
+    problem = design_problem(load_model("3-PRS-UPS"))
+    X = _designs(problem, 6)
+    form = problem._batch_evaluator.form
+    plan, calls = form.plan, []
+
+    def every_other(x):
+        calls.append(x)
+        return None if len(calls) % 2 else plan(x)
+
+    monkeypatch.setattr(form, "plan", every_other)
+    got = problem.gfni_values(X)
+    assert len(calls) == len(X) and np.isfinite(got).all()
+    np.testing.assert_array_equal(got, _reference(problem, X))
