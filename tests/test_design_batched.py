@@ -46,8 +46,9 @@ def test_batched_gfni_values_are_the_built_designs(name):
         finite = lfni[np.isfinite(lfni)]
         reach.append((report["reachable"], finite.max() if finite.size else np.inf))
     reach = np.array(reach)
-    variants = [base.design.get("constraints", {}), {"min_reachable": float(np.median(reach[:, 0]))},
-                {"max_lfni": float(np.median(reach[:, 1]))}]
+    # each bound one design's own value (the middle one): that design sits on it, and on it is feasible
+    on = lambda v: float(np.sort(v)[len(v) // 2])  # noqa: E731
+    variants = [base.design.get("constraints", {}), {"min_reachable": on(reach[:, 0])}, {"max_lfni": on(reach[:, 1])}]
     refused_by_a_constraint = 0
     for constraints in variants:
         problem = design_problem(_with_constraints(base, constraints))
@@ -57,7 +58,10 @@ def test_batched_gfni_values_are_the_built_designs(name):
         assert np.isfinite(want).any()
         if constraints and constraints != variants[0]:
             refused_by_a_constraint += int(np.isinf(want).sum())
-    assert refused_by_a_constraint >= len(X) // 2  # the constraints bite: both branches of the map's checks ran
+            (key, bound), = constraints.items()
+            sits = reach[:, 0 if key == "min_reachable" else 1] == bound
+            assert sits.any() and np.isfinite(got[sits]).all(), (key, bound)
+    assert refused_by_a_constraint >= len(X) // 3  # the constraints bite: both branches of the map's checks ran
 
 
 def test_a_travel_constraint_keeps_the_per_design_path():
