@@ -446,12 +446,14 @@ AXIS_NAMES = ("x", "y", "z")
 
 def characteristic_length(model) -> tuple[float, str]:
     """(L [m], where it comes from): the platform radius max_i |A_i| (platform joint points in the
-    platform frame), else half the diagonal of the workspace box's translational span, else
-    :data:`DEFAULT_LENGTH`. Used to homogenise rotation and translation (combined index, J_b columns)."""
+    platform frame) of the distance legs, else half the diagonal of the workspace box's translational span,
+    else :data:`DEFAULT_LENGTH`. Used to homogenise rotation and translation (combined index, J_b columns).
+    The source says when chain legs are left out of the radius (their A_i are not distance-leg points)."""
     A = np.asarray(getattr(model, "platform_points", np.empty((0, 3))), float).reshape(-1, 3)
+    chains = not np.isfinite(A).all()
     A = A[np.isfinite(A).all(axis=1)]
     if A.size and np.max(np.linalg.norm(A, axis=1)) > 0:
-        return float(np.max(np.linalg.norm(A, axis=1))), "platform radius max |A_i|"
+        return float(np.max(np.linalg.norm(A, axis=1))), "platform radius max |A_i|" + (" of the distance legs" if chains else "")
     par, ws = model.parameterisation, getattr(model, "workspace", None)
     metres = [k for k, u in enumerate(par.units) if u == "m"]
     if ws is not None and metres:
