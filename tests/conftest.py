@@ -60,6 +60,18 @@ if os.environ.get("PYTEST_XDIST_WORKER") and os.name == "posix":
     _compile_once_across_workers()
 
 
+@pytest.fixture(autouse=True)
+def _backend_of_the_environment_after_each_test():
+    """Every test ends with the backend of the environment (set_backend(None)): a test that selected one and
+    put back "numba" instead made a later test's REDKIN_BACKEND=numpy void in the same process (the
+    trajectory test of failed solves then saw the fused kernel and no FK call: a mutation baseline's
+    file order found it; a worker of the suite could run the two files in that order too)."""
+    yield
+    from redkin.kernels.backend import set_backend
+
+    set_backend(None)
+
+
 @pytest.fixture(scope="session")
 def A():
     return load_model("A")

@@ -78,7 +78,7 @@ def test_the_fused_signs_are_the_reference_jacobians_signs(name):
         reference = jacobian_signs_T(kinematic_state_T(built, pT)["J_b"], subsets)
         wmap = evaluate_workspace(built, problem.grid)
     finally:
-        set_backend("numba")
+        set_backend(None)
     G = problem.grid.size
     assert not rest[:G].any()
     keep = ~rest  # a pose the kernel leaves to the reference has placeholders (the array path then builds)
