@@ -7,6 +7,8 @@ each design built, ``evaluate_workspace``, the constraint report and ``worst_bes
 values must agree bit for bit, +inf included, with constraints that refuse some of the designs.
 """
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -88,3 +90,33 @@ def test_designs_the_evaluator_declines_are_built_one_by_one(monkeypatch):
     got = problem.gfni_values(X)
     assert len(calls) == len(X) and np.isfinite(got).all()
     np.testing.assert_array_equal(got, _reference(problem, X))
+
+
+# ---------------------------------------------------------------- gaps of the blind sample seed 1798158333
+
+
+def test_the_lambda_problem_refuses_a_limit_below_one_design_and_takes_one_above():
+    """DesignProblem checks the memory of one design on its grid before any allocation: a limit between what
+    one and two designs need is enough, one below one design's is refused (problem.py: design_bytes(1, G) ->
+    (2, G) survived; two designs need only ~5 % more, the kernel's scratch and overhead being shared)."""
+    from redkin.design import DesignProblem, design_bytes
+    from redkin.errors import ResourceLimitError
+
+    G = DesignProblem().grid.size
+    one, two = design_bytes(1, G), design_bytes(2, G)
+    assert two > one
+    DesignProblem(max_memory=int(0.5 * (one + two)))
+    with pytest.raises(ResourceLimitError):
+        DesignProblem(max_memory=int(0.99 * one))
+
+
+def test_a_design_with_no_reachable_pose_has_no_travel_to_violate():
+    """A design whose grid holds no reachable pose travels 0 (problem.py: the 0.0 of an empty q survived as 1.0):
+    its infeasibility is the unreachable grid, not the max_travel constraint."""
+    B = load_model("B")
+    ws = B.workspace
+    far = dataclasses.replace(ws, lower=tuple(np.asarray(ws.lower) + [5.0, 0, 0]), upper=tuple(np.asarray(ws.upper) + [5.0, 0, 0]))
+    problem = design_problem(_with_constraints(B, {"max_travel": 0.5}).replace(workspace=far, windows={}))
+    _, report = problem.evaluate(problem.lambda0)
+    assert report["reachable"] == 0.0 and report["travel"] == 0.0 and report["feasible"]
+    assert problem.infeasibility(problem.lambda0).startswith("every window of the grid holds an unreachable sample")
