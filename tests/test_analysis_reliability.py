@@ -287,10 +287,10 @@ def test_design_gfni_never_nan(monkeypatch):
 
 @pytest.mark.parametrize("step", [1e-9, 1e-15, 1e-300])
 def test_astronomical_grid_fails_fast_with_the_estimate(A, step):
-    t0 = time.process_time()  # CPU time: a loaded machine or another test worker stretches the wall clock
+    t0 = time.thread_time()  # this thread's CPU: not the wall clock of a loaded machine, nor threads left running
     with pytest.raises(ResourceLimitError, match="samples") as info:
         gfni(A, PoseGrid(A.workspace.lower, A.workspace.upper, [step] * 3))
-    assert time.process_time() - t0 < 1.0
+    assert time.thread_time() - t0 < 1.0
     assert "\n" not in str(info.value)
 
 
@@ -312,7 +312,7 @@ def test_memory_limit_refuses_and_override_allows(A):
 
 
 def test_monte_carlo_and_trajectory_refused_before_drawing(A, B):
-    t0 = time.process_time()  # CPU time: a loaded machine or another test worker stretches the wall clock
+    t0 = time.thread_time()  # this thread's CPU: not the wall clock of a loaded machine, nor threads left running
     with pytest.raises(ResourceLimitError, match=r"10000000 poses x 1000000 draws"):
         simulate_workspace(A, WINDOW_A, n_poses=10**7, n_draws=10**6)
     t, p = paper_trajectory(WINDOW_A, samples=1001)
@@ -320,7 +320,7 @@ def test_monte_carlo_and_trajectory_refused_before_drawing(A, B):
         simulate_trajectory(B, p, t, runs=10**7)
     with pytest.raises(ResourceLimitError, match="design grid"):
         DesignProblem(grid=PoseGrid([0.3, -0.2, -0.2], [1.0, 0.2, 0.2], [1e-4] * 3))
-    assert time.process_time() - t0 < 2.0
+    assert time.thread_time() - t0 < 2.0
 
 
 def test_memory_estimates_bound_the_measured_peak(A, B):

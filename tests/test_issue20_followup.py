@@ -54,12 +54,12 @@ def test_nine_part_keys_and_headers_are_still_refused(tmp_path, line, shown):
 
 def test_the_key_scan_stays_linear_on_unclosed_strings():
     for text in ['"""\\"' * 200_000, "'" * 900_000, '"' * 900_000, "a." * 400_000, 'x = [' + '"a",' * 250_000 + ']']:
-        t0 = time.process_time()  # CPU time: a loaded machine or another test worker stretches the wall clock
+        t0 = time.thread_time()  # this thread's CPU: not the wall clock of a loaded machine, nor threads left running
         try:
             io.check_text_bounds(text, "x.toml")
         except ModelFileError:
             pass
-        assert time.process_time() - t0 < 1.0
+        assert time.thread_time() - t0 < 1.0
 
 
 # --- 2. legs given as a set (iterates sorted, not in the order of the lengths) ---------------------

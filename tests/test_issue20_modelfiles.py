@@ -52,10 +52,10 @@ def load_model_text(text):
 def test_400_legs_are_refused_up_front_with_the_limit(tmp_path):
     path = tmp_path / "many.toml"
     path.write_text(legs_model(400))
-    t0 = time.process_time()  # CPU time: a loaded machine or another test worker stretches the wall clock
+    t0 = time.thread_time()  # this thread's CPU: not the wall clock of a loaded machine, nor threads left running
     with pytest.raises(ModelFileError, match=rf"many.toml: legs: 400 legs: at most {io.MAX_LEGS} in a model file"):
         load_model(path)
-    assert time.process_time() - t0 < 1.0
+    assert time.thread_time() - t0 < 1.0
 
 
 def test_a_10_MB_file_of_24k_legs_is_refused_in_well_under_a_second(tmp_path):
@@ -64,10 +64,10 @@ def test_a_10_MB_file_of_24k_legs_is_refused_in_well_under_a_second(tmp_path):
     text = legs_model(0) + ("[[legs]]" + block) * 6100  # 24 400 legs
     path.write_text(text)
     assert path.stat().st_size > 10_000_000
-    t0 = time.process_time()  # CPU time: a loaded machine or another test worker stretches the wall clock
+    t0 = time.thread_time()  # this thread's CPU: not the wall clock of a loaded machine, nor threads left running
     with pytest.raises(ModelFileError, match=rf"huge.toml: {path.stat().st_size} bytes: a model file is at most 1048576"):
         load_model(path)
-    assert time.process_time() - t0 < 0.3
+    assert time.thread_time() - t0 < 0.3
 
 
 def hexa_legs_model(count: int) -> str:
@@ -80,11 +80,11 @@ def hexa_legs_model(count: int) -> str:
 
 def test_too_many_counterparts_are_refused_up_front():
     """64 legs of a 6-DOF machine: C(64, 6) = 74 974 368 counterparts (an LFNI at one pose ran for minutes)."""
-    t0 = time.process_time()  # CPU time: a loaded machine or another test worker stretches the wall clock
+    t0 = time.thread_time()  # this thread's CPU: not the wall clock of a loaded machine, nor threads left running
     with pytest.raises(ModelFileError, match=r"^h.toml: legs: 64 actuated legs for n = 6 pose coordinates give 74974368 "
                                              rf"counterparts \(n-leg subsets, Eq. 26\): at most {io.MAX_COUNTERPARTS} in a model file$"):
         model_from_toml(hexa_legs_model(64), "h.toml")
-    assert time.process_time() - t0 < 1.0
+    assert time.thread_time() - t0 < 1.0
     assert model_from_toml(hexa_legs_model(20), "h.toml").m == 20  # C(20, 6) = 38 760
 
 
@@ -92,21 +92,21 @@ def test_a_long_dotted_key_is_refused_before_parsing(tmp_path):
     """80 KB: one key of 40 000 parts (tomllib: ~40 s, the square of the parts)."""
     path = tmp_path / "dots.toml"
     path.write_text('name = "x"\n' + "a" + ".a" * 40_000 + " = 1\n")
-    t0 = time.process_time()  # CPU time: a loaded machine or another test worker stretches the wall clock
+    t0 = time.thread_time()  # this thread's CPU: not the wall clock of a loaded machine, nor threads left running
     with pytest.raises(ModelFileError, match=rf"dots.toml: line 2: a dotted key of more than {io.MAX_KEY_PARTS} parts"):
         load_model(path)
-    assert time.process_time() - t0 < 0.3
+    assert time.thread_time() - t0 < 0.3
 
 
 def test_many_table_headers_and_keys_are_refused_fast():
     headers = 'name = "x"\n' + "".join(f"[t{i}.a.a.a.a.a.a.a]\n" for i in range(40_000))
     keys = 'name = "x"\n' + "".join(f"k{i} = 1\n" for i in range(io.MAX_KEYS + 1))
-    t0 = time.process_time()  # CPU time: a loaded machine or another test worker stretches the wall clock
+    t0 = time.thread_time()  # this thread's CPU: not the wall clock of a loaded machine, nor threads left running
     with pytest.raises(ModelFileError, match=rf"h.toml: 40000 table headers: at most {io.MAX_KEYS}"):
         model_from_toml(headers, "h.toml")
     with pytest.raises(ModelFileError, match=rf"k.toml: more than {io.MAX_KEYS} keys: at most {io.MAX_KEYS}"):
         model_from_toml(keys, "k.toml")
-    assert time.process_time() - t0 < 1.5
+    assert time.thread_time() - t0 < 1.5
 
 
 def test_nesting_and_joints_per_leg_are_bounded():
