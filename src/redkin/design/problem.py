@@ -502,16 +502,11 @@ class ModelDesignProblem:
         lfni = np.where(np.isnan(wmap.lfni), np.inf, wmap.lfni)
         report = {"reachable": wmap.reachable_fraction}
         ok = True
-        if "min_reachable" in self.constraints:
-            ok &= report["reachable"] >= self.constraints["min_reachable"]
         if "max_travel" in self.constraints:
             q = wmap.q[wmap.reachable]
             report["travel"] = float((q.max(axis=0) - q.min(axis=0)).max()) if q.size else 0.0
             ok &= report["travel"] <= self.constraints["max_travel"]
-        if "max_lfni" in self.constraints:
-            finite = lfni[np.isfinite(lfni)]
-            report["max_lfni"] = float(finite.max()) if finite.size else float("inf")
-            ok &= report["max_lfni"] <= self.constraints["max_lfni"]
+        ok &= self._map_constraints(report, lfni)
         report["feasible"] = bool(ok)
         straddle = wmap.crossing.straddling(self.window_samples)
         return (lfni if ok else np.full_like(lfni, np.inf)), report, straddle
@@ -566,14 +561,24 @@ class ModelDesignProblem:
 
         return None if "max_travel" in self.constraints else BatchEvaluator.of(self, ("gfni",))
 
+    def _map_constraints(self, report: dict, lfni) -> bool:
+        """Whether the constraints an LFNI map decides hold: ``min_reachable`` on ``report["reachable"]``,
+        ``max_lfni`` on the largest finite LFNI of lfni (any shape, +inf where unreachable), written into
+        report (``max_travel`` needs the actuator values: :meth:`_evaluate`'s)."""
+        ok = True
+        if "min_reachable" in self.constraints:
+            ok &= report["reachable"] >= self.constraints["min_reachable"]
+        if "max_lfni" in self.constraints:
+            finite = lfni[np.isfinite(lfni)]
+            report["max_lfni"] = float(finite.max()) if finite.size else float("inf")
+            ok &= report["max_lfni"] <= self.constraints["max_lfni"]
+        return ok
+
     def _map_gfni(self, L, straddle) -> float:
-        """GFNI of one design from its LFNI map L (G,) (+inf where unreachable) as :meth:`_evaluate` and
-        :meth:`gfni_values` take it from the built design: the reachable fraction (the poses of finite LFNI)
-        and the largest finite LFNI against the constraints, then worst-best (Eq. 29)."""
-        finite = np.isfinite(L)
-        if "min_reachable" in self.constraints and not float(np.mean(finite)) >= self.constraints["min_reachable"]:
-            return np.inf
-        if "max_lfni" in self.constraints and not (float(L[finite].max()) if finite.any() else np.inf) <= self.constraints["max_lfni"]:
+        """GFNI of one design from its LFNI map L (G,) (+inf where unreachable) as :meth:`gfni_values` takes it
+        from the built design: the reachable fraction (the poses of finite LFNI) and the map's constraints
+        (:meth:`_map_constraints`, :meth:`_evaluate`'s), then worst-best (Eq. 29)."""
+        if not self._map_constraints({"reachable": float(np.mean(np.isfinite(L)))}, L):
             return np.inf
         return worst_best(L.reshape(self.grid.shape), self.grid, self.window_samples, straddle).value
 
