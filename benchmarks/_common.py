@@ -2,9 +2,21 @@
 
 from __future__ import annotations
 
+import json
+import os
+import subprocess
+import sys
 import time
 
 import numpy as np
+
+
+def run_in_tree(code: str, src: str, *args) -> dict:
+    """The JSON on the last stdout line of ``python -c code args`` run on the source tree ``src`` (its
+    PYTHONPATH): one side of a tree-against-tree benchmark (``--baseline OTHER/src``)."""
+    env = dict(os.environ, PYTHONPATH=src)
+    out = subprocess.run([sys.executable, "-c", code, *map(str, args)], env=env, capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 def wall_times(fn, repeat: int = 5) -> np.ndarray:

@@ -19,11 +19,9 @@ Both trees' stores must hold the same values and statuses bit for bit (checked, 
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import subprocess
-import sys
 from pathlib import Path
+
+from _common import run_in_tree
 
 HERE = Path(__file__).resolve().parent
 
@@ -72,12 +70,6 @@ print(json.dumps({"cpu": cpu, "wall": wall, "designs": D, "grid": problem.grid.s
 """
 
 
-def child(src: str, name: str, D: int) -> dict:
-    env = dict(os.environ, PYTHONPATH=src)
-    out = subprocess.run([sys.executable, "-c", CHILD, name, str(D)], env=env, capture_output=True, text=True, check=True)
-    return json.loads(out.stdout.strip().splitlines()[-1])
-
-
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--baseline", required=True, help="the src directory of the tree to compare against")
@@ -92,7 +84,7 @@ def main():
         D = int(counts.get(name, 256))
         for _ in range(args.repeat):
             for label, src in trees.items():
-                r = child(src, name, D)
+                r = run_in_tree(CHILD, src, name, D)
                 key = (name, label)
                 if key not in best or r["cpu"] < best[key]["cpu"]:
                     best[key] = r

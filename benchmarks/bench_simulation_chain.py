@@ -15,11 +15,9 @@ per wall-s of both trees, new / old, and the largest difference of the TCP error
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import subprocess
-import sys
 from pathlib import Path
+
+from _common import run_in_tree
 
 HERE = Path(__file__).resolve().parent
 
@@ -47,12 +45,6 @@ print(json.dumps({"solves": dq.shape[0] * D, "cpu": cpu, "wall": wall, "e": r.e.
 """
 
 
-def child(src: str, name: str, N: int, D: int) -> dict:
-    env = dict(os.environ, PYTHONPATH=src)
-    out = subprocess.run([sys.executable, "-c", CHILD, name, str(N), str(D)], env=env, capture_output=True, text=True, check=True)
-    return json.loads(out.stdout.strip().splitlines()[-1])
-
-
 def main():
     import numpy as np
 
@@ -68,7 +60,7 @@ def main():
         best = {}
         for _ in range(args.repeat):
             for label, src in trees.items():
-                r = child(src, name, args.poses, args.draws)
+                r = run_in_tree(CHILD, src, name, args.poses, args.draws)
                 if label not in best or r["cpu"] < best[label]["cpu"]:
                     best[label] = r
         old, new = best["old"], best["new"]
