@@ -247,3 +247,80 @@ def test_planar_angles_in_chunks_on_threads(rng, monkeypatch):
     ref, got = both(model, P)
     for field in FIELDS:
         assert equal(getattr(ref, field), getattr(got, field)), field
+
+
+def columns_of_poses(model, rng, columns=60, per=9):
+    """Poses in columns of one (alpha, beta) each, z fastest (as the design evaluator sweeps a 3-PRS grid),
+    pairs of columns sharing alpha, among them z beyond the links' reach, columns tilted until the Newton does not settle, and a NaN z
+    inside a column (the next pose must solve afresh)."""
+    ws = model.workspace
+    lo, hi = np.asarray(ws.lower), np.asarray(ws.upper)
+    ab = rng.uniform(lo[1:] - 0.3 * (hi[1:] - lo[1:]), hi[1:] + 0.3 * (hi[1:] - lo[1:]), size=(columns, 2))
+    ab[:4] = rng.uniform([-1.5, -1.5], [1.5, 1.5], size=(4, 2))  # far tilts: links off their rails
+    far = np.random.default_rng(0).uniform([0.0, -1.5, -1.5], [1.2, 1.5, 1.5], size=(100000, 3))
+    rest = fused.chain_local_indices(model, far.T, indices.counterpart_subsets(model.m, model.n), fused.chain_plan(model))[-1]
+    ab[4:6] = far[rest[:2], 1:]  # tilts whose Newton does not settle (~2 in 10^4), at any z
+    ab[9::2, 0] = ab[8::2, 0]  # pairs of columns of one alpha (as a grid's): beta alone tells them apart
+    z = np.linspace(lo[0] - 0.5 * (hi[0] - lo[0]), hi[0] + 0.5 * (hi[0] - lo[0]), per)
+    P = np.column_stack((np.tile(z, columns), np.repeat(ab, per, axis=0)))
+    P[5 * per + 3, 0] = P[7 * per + 3, 0] = np.nan
+    return P
+
+
+@pytest.mark.parametrize("name", ["3-PRS-UPS", "3-PRS"])
+def test_a_column_of_poses_reuses_its_newton_and_equals_the_reference(name, rng, monkeypatch):
+    """kernels.motion.motion_prs3_column: poses of one (alpha, beta) after each other share one motion Newton
+    (vertical rails: z does not enter it); every output is still the NumPy reference's, bit for bit, at
+    reachable, unreachable and resting poses alike."""
+    model = redkin.load_model(name)
+    assert (fused.chain_plan(model)["motion"][2][1][:, 2] == 0.0).all()  # the hinge normals: no z component
+    P = columns_of_poses(model, rng)
+    finite = np.isfinite(P).all(axis=1)
+    calls = spy(monkeypatch)
+    ref, got = both(model, P[finite])
+    assert calls
+    for field in FIELDS:
+        assert equal(getattr(ref, field), getattr(got, field)), field
+    codes = np.unique(ref.reason_code)
+    assert 0 in codes and len(codes) >= 2
+    subsets = indices.counterpart_subsets(model.m, model.n)
+    *out, rest_at = fused.chain_local_indices(model, P.T, subsets, fused.chain_plan(model))
+    rest = np.zeros(len(P), bool)
+    rest[rest_at] = True
+    assert rest[4 * 9:6 * 9].all() and rest[7 * 9 + 3] and rest.sum() == 2 * 9 + 1  # two resting columns, a NaN z
+    alone = [fused.chain_local_indices(model, P[k:k + 1].T, subsets, fused.chain_plan(model)) for k in range(len(P))]
+    assert [k for k, a in enumerate(alone) if a[-1].size] == rest_at.tolist()
+    for f, field in enumerate(FIELDS):  # one pose per call: no reuse
+        assert equal(out[f][~rest], np.concatenate([a[f] for a in alone])[~rest]), field
+
+
+def test_a_hinge_with_a_z_component_solves_every_pose(rng):
+    """Where a hinge normal has a z component z enters the motion's Newton: a column of poses then solves each
+    pose afresh and equals the poses evaluated one by one (a reused Newton would give each column its first z's
+    dependent coordinates). The rails, hinges and base points are tilted together (0.1 rad about x), so the
+    legs stay consistent and most poses reach."""
+    from redkin.design.chain_form import lfni_signs_T
+
+    model = redkin.load_model("3-PRS-UPS")
+    subsets = indices.counterpart_subsets(model.m, model.n)
+    plan = fused.chain_plan(model)
+    base, hinge, _, rail = plan["motion"][2]
+    c, s = np.cos(0.1), np.sin(0.1)
+    Q = np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+    for a in (base, hinge, rail):
+        a[...] = a @ Q.T
+    plan["motion"][4][2][...] = np.einsum("lk,lk->l", hinge, base)
+    actuated = plan["rl_geo"][:, :3]  # the rail-link actuators' base point, rail and hinge
+    actuated[...] = actuated @ Q.T
+    assert (np.abs(hinge[:, 2]) > 0.01).sum() >= 2
+    P = columns_of_poses(model, rng, columns=20, per=6)
+    P = P[np.isfinite(P).all(axis=1)]
+    swept = lfni_signs_T(plan, model.theta, P.T, subsets)
+    alone = [lfni_signs_T(plan, model.theta, P[k:k + 1].T, subsets) for k in range(len(P))]
+    ok = ~swept[2]
+    assert np.isfinite(swept[0][ok]).sum() > len(P) // 2
+    for f in range(4):
+        one = np.concatenate([a[f] for a in alone], axis=-1)
+        assert equal(swept[f][..., ok], one[..., ok]), f
+    upright = lfni_signs_T(fused.chain_plan(model), model.theta, P.T, subsets)[0]
+    assert not equal(upright[ok], swept[0][ok])  # the tilt matters

@@ -7,8 +7,9 @@ at every step:
 
 * the motion (``motion`` code): 0 a tricept's central U-P leg (``pose.central_up_motion_T``: R = Rx(alpha)
   Ry(beta), r = s R e_z), 1 the explicit x-y-phi pattern (``pose.XYPhi.frames_T``), 2 the 3-PRS hinge-plane
-  Newton (:func:`redkin.kernels.motion.motion_prs3_pose`, p = (z, alpha, beta)), 3 the explicit x-y-z
-  pattern (``pose.XYZ.frames_T``: r = p, R = I);
+  Newton (:func:`redkin.kernels.motion.motion_prs3_column`, p = (z, alpha, beta): one Newton per run of
+  poses of one (alpha, beta) where z does not enter it), 3 the explicit x-y-z pattern
+  (``pose.XYZ.frames_T``: r = p, R = I);
 * each actuated leg (``kind``): 0 a distance leg (Eqs. 7-9, 14), 1 a rail-link (PRS) slider
   (:func:`redkin.kernels.rail_link.rail_link_actuation_pose`), 2 a planar RR leg driven at its base revolute
   (``closed_forms.PlanarRRIK.actuation_T``), 3 an arm with a parallelogram forearm driven at its shoulder
@@ -45,7 +46,7 @@ from numba.extending import intrinsic
 
 from .arm_parallelogram import arm_parallelogram_block
 from .lfni import close_block
-from .motion import motion_prs3_pose
+from .motion import PRS3_MEMO, motion_prs3_column
 from .rail_link import rail_link_actuation_pose
 
 INF = np.inf
@@ -68,14 +69,16 @@ def _fma(typingctx, a, b, c):
 
 
 @njit(inline="always", error_model="numpy")
-def _frames(motion, pT, p, mo_k, mo_geo, mo_f, mo_s, o):
+def _frames(motion, pT, p, mo_k, mo_geo, mo_f, mo_s, o, memo):
     """The motion at pose p into o (36,): r at 6..8, R at 9..17, J_r at 18..26, J_w at 27..35 (row-major
     (3, 3), NaN where the motion does not close). Returns (rest, status): rest where the 3-PRS Newton does
-    not settle (o not set), status the motion's (0 closed)."""
+    not settle (o not set), status the motion's (0 closed). memo: the scratch of
+    :func:`~redkin.kernels.motion.motion_prs3_column` (a pose after one of the same alpha, beta reuses its Newton
+    where z does not enter it)."""
     if motion == PRS3:
-        rest, st, _, _ = motion_prs3_pose(pT[0, p], pT[1, p], pT[2, p], mo_s[0], mo_geo[0], mo_geo[1], mo_geo[2],
-                                           mo_geo[3], mo_s[1], mo_s[2], mo_f[0], np.int64(mo_f[1]), mo_f[2], mo_f[3],
-                                           mo_f[4], o)
+        rest, st, _, _ = motion_prs3_column(pT[0, p], pT[1, p], pT[2, p], mo_s[0], mo_geo[0], mo_geo[1], mo_geo[2],
+                                             mo_geo[3], mo_s[1], mo_s[2], mo_f[0], np.int64(mo_f[1]), mo_f[2], mo_f[3],
+                                             mo_f[4], o, memo)
         if rest:
             return True, 1
         if st != 0:  # DerivedPose.motion_T: NaN frames where the motion does not close
@@ -198,6 +201,7 @@ def _chain_blocks(b0, b1, N, pT, mot, geo, lim, tab, E, E_dir, lfni, argmin, cod
     norms, Xp, Yp = np.empty((m, BLOCK)), np.empty((P, 3, BLOCK)), np.empty((P, 3, BLOCK))
     bits, arg, best, allinf = np.empty(BLOCK, np.int64), np.empty(BLOCK, np.int64), np.empty(BLOCK), np.empty(BLOCK, np.bool_)
     Eb, Ed, near = np.empty((s, BLOCK)), np.empty((s, 3, BLOCK)), np.empty(BLOCK, np.bool_)
+    memo = np.zeros(PRS3_MEMO)
     motion, mo_k, mo_geo, mo_f, mo_s = mot
     kind, A, B, ra_fma, rl_geo, rl_sc, rl_tol, rank_rtol, rr_v, rr_f, theta1, pa_v, pa_f = geo
     lo, hi, base_cos, platform_cos, tool = lim
@@ -205,8 +209,9 @@ def _chain_blocks(b0, b1, N, pT, mot, geo, lim, tab, E, E_dir, lfni, argmin, cod
     for blk in range(b0, b1):
         p0 = blk * BLOCK
         nb = min(N, p0 + BLOCK) - p0
+        memo[0] = 0.0  # each block solves on its own (the same doubles either way)
         for j in range(nb):  # the motion, pose by pose (trig, the 3-PRS Newton)
-            left, mst = _frames(motion, pT, p0 + j, mo_k, mo_geo, mo_f, mo_s, o)
+            left, mst = _frames(motion, pT, p0 + j, mo_k, mo_geo, mo_f, mo_s, o, memo)
             rest[p0 + j] = left
             bits[j] = 8 if mst != 0 else 0
             for c in range(6, 36):

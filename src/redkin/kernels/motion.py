@@ -365,15 +365,11 @@ def _prs3_settled(z, y0, y1, R, I, Wl, c10, c11, c12, c20, c21, c22, B, H, A, E,
                    w00, w01, w02, w10, w11, w12, w20, w21, w22)
 
 
-@njit(cache=True, error_model="numpy")
-def motion_prs3_pose(z, al, be, ref, base, hinge, platform, rail, length, tb, tol, steps, step_tol, y_max, rtol, out):
-    """The hinge-plane Newton of :func:`_motion_block` for one pose p = (z, alpha, beta) of the 3-PRS family
-    (three rail-link legs, y = (x, y, gamma)), in scalars. Returns (rest, status, iterations, residual):
-    rest True where Newton does not settle (left to the damped Gauss-Newton; out not set); else out (36,)
-    holds x (6), r (3) [m], R (9, row-major), J_r (9), J_w (9) (row-major (3, 3); NaN where unreachable)."""
-    B, H, A, E, Lk, TB = _prs3_geometry(base, hinge, platform, rail, length, tb)
+@njit(inline="always", error_model="numpy")
+def _prs3_newton(z, c00, c01, c02, c10, c11, c12, c20, c21, c22, ref, H, A, TB, tol, steps, step_tol, y_max, rtol):
+    """The hinge-plane Newton of :func:`motion_prs3_pose` from the reference ref (3,): (settled, iterations, residual,
+    y0, y1, y2, and the settled pass's R, G_y^{-1}, W of :func:`_prs3_pass`)."""
     y0, y1, y2 = ref[0], ref[1], ref[2]
-    c00, c01, c02, c10, c11, c12, c20, c21, c22 = _rx_ry(math.cos(al), math.sin(al), math.cos(be), math.sin(be))
     for it in range(steps + 1):
         R, res, singular, I, s0, s1, s2, size, Wl = _prs3_pass(z, y0, y1, y2, math.cos(y2), math.sin(y2), c00, c01, c02, c10, c11, c12,
                                                                 c20, c21, c22, H, A, TB, rtol)
@@ -382,15 +378,76 @@ def motion_prs3_pose(z, al, be, ref, base, hinge, platform, rail, length, tb, to
         if not ok:
             break
         if res <= tol and size <= step_tol:
-            reach, o = _prs3_settled(z, y0, y1, R, I, Wl, c10, c11, c12, c20, c21, c22, B, H, A, E, Lk)
-            out[0], out[1], out[2], out[3], out[4], out[5] = y0, y1, z, al, be, y2
-            for c in range(30):
-                out[6 + c] = o[c]
-            return False, CONVERGED if reach else UNREACHABLE, it, res
+            return True, it, res, y0, y1, y2, R, I, Wl
         if it == steps:
             break
         y0, y1, y2 = y0 + s0, y1 + s1, y2 + s2
-    return True, MAX_ITERATIONS, 0, np.inf
+    return False, 0, np.inf, y0, y1, y2, R, I, Wl
+
+
+@njit(inline="always", error_model="numpy")
+def _prs3_out(z, al, be, y0, y1, y2, R, I, Wl, c10, c11, c12, c20, c21, c22, B, H, A, E, Lk, out):
+    """A settled pose's out (36,) (:func:`motion_prs3_pose`); returns whether every link reaches its rail."""
+    reach, o = _prs3_settled(z, y0, y1, R, I, Wl, c10, c11, c12, c20, c21, c22, B, H, A, E, Lk)
+    out[0], out[1], out[2], out[3], out[4], out[5] = y0, y1, z, al, be, y2
+    for c in range(30):
+        out[6 + c] = o[c]
+    return reach
+
+
+@njit(cache=True, error_model="numpy")
+def motion_prs3_pose(z, al, be, ref, base, hinge, platform, rail, length, tb, tol, steps, step_tol, y_max, rtol, out):
+    """The hinge-plane Newton of :func:`_motion_block` for one pose p = (z, alpha, beta) of the 3-PRS family
+    (three rail-link legs, y = (x, y, gamma)), in scalars. Returns (rest, status, iterations, residual):
+    rest True where Newton does not settle (left to the damped Gauss-Newton; out not set); else out (36,)
+    holds x (6), r (3) [m], R (9, row-major), J_r (9), J_w (9) (row-major (3, 3); NaN where unreachable)."""
+    B, H, A, E, Lk, TB = _prs3_geometry(base, hinge, platform, rail, length, tb)
+    c00, c01, c02, c10, c11, c12, c20, c21, c22 = _rx_ry(math.cos(al), math.sin(al), math.cos(be), math.sin(be))
+    settled, it, res, y0, y1, y2, R, I, Wl = _prs3_newton(z, c00, c01, c02, c10, c11, c12, c20, c21, c22, ref, H, A, TB, tol, steps,
+                                                          step_tol, y_max, rtol)
+    if not settled:
+        return True, MAX_ITERATIONS, 0, np.inf
+    reach = _prs3_out(z, al, be, y0, y1, y2, R, I, Wl, c10, c11, c12, c20, c21, c22, B, H, A, E, Lk, out)
+    return False, CONVERGED if reach else UNREACHABLE, it, res
+
+
+#: Entries of the scratch of :func:`motion_prs3_column`: valid, alpha, beta, settled, iterations, residual, y (3),
+#: R (9), G_y^{-1} (9), W (9), Rx(alpha) Ry(beta) columns 1, 2 (6).
+PRS3_MEMO = 42
+
+
+@njit(cache=True, error_model="numpy")
+def motion_prs3_column(z, al, be, ref, base, hinge, platform, rail, length, tb, tol, steps, step_tol, y_max, rtol, out, memo):
+    """:func:`motion_prs3_pose`, the same returns and out, reusing the Newton of the previous call where it solved the
+    same (alpha, beta) (memo (PRS3_MEMO,) scratch; memo[0] = 0.0 forgets it) and z does not enter that Newton: every
+    hinge normal t_l has t_l,z = 0 (vertical rails, as 3-PRS-UPS's), so z enters g_l only as t_l,z (R A_l + r)_z =
+    +-0 for finite z, and the iterates, the settled pass's R, G_y^{-1} and W (none of which reads r) are the
+    same doubles at every finite z (a zero's sign aside, which no output keeps). What depends on z, the links'
+    reach and the outputs r and J, is computed at this pose's z. A grid swept with z fastest (a column of poses
+    per (alpha, beta)) then solves one Newton per column (issue 23: a chain design evaluated from its arrays)."""
+    B, H, A, E, Lk, TB = _prs3_geometry(base, hinge, platform, rail, length, tb)
+    free = (H[2] == 0.0) & (H[5] == 0.0) & (H[8] == 0.0) & math.isfinite(z)
+    if free & (memo[0] == 1.0) & (memo[1] == al) & (memo[2] == be):
+        c10, c11, c12, c20, c21, c22 = memo[36], memo[37], memo[38], memo[39], memo[40], memo[41]
+        if memo[3] == 0.0:
+            return True, MAX_ITERATIONS, 0, np.inf
+        R = (memo[9], memo[10], memo[11], memo[12], memo[13], memo[14], memo[15], memo[16], memo[17])
+        I = (memo[18], memo[19], memo[20], memo[21], memo[22], memo[23], memo[24], memo[25], memo[26])
+        Wl = (memo[27], memo[28], memo[29], memo[30], memo[31], memo[32], memo[33], memo[34], memo[35])
+        reach = _prs3_out(z, al, be, memo[6], memo[7], memo[8], R, I, Wl, c10, c11, c12, c20, c21, c22, B, H, A, E, Lk, out)
+        return False, CONVERGED if reach else UNREACHABLE, np.int64(memo[4]), memo[5]
+    c00, c01, c02, c10, c11, c12, c20, c21, c22 = _rx_ry(math.cos(al), math.sin(al), math.cos(be), math.sin(be))
+    settled, it, res, y0, y1, y2, R, I, Wl = _prs3_newton(z, c00, c01, c02, c10, c11, c12, c20, c21, c22, ref, H, A, TB, tol, steps,
+                                                          step_tol, y_max, rtol)
+    memo[0], memo[1], memo[2] = (1.0 if free else 0.0), al, be
+    memo[3], memo[4], memo[5], memo[6], memo[7], memo[8] = (1.0 if settled else 0.0), float(it), res, y0, y1, y2
+    for c in range(9):
+        memo[9 + c], memo[18 + c], memo[27 + c] = R[c], I[c], Wl[c]
+    memo[36], memo[37], memo[38], memo[39], memo[40], memo[41] = c10, c11, c12, c20, c21, c22
+    if not settled:
+        return True, MAX_ITERATIONS, 0, np.inf
+    reach = _prs3_out(z, al, be, y0, y1, y2, R, I, Wl, c10, c11, c12, c20, c21, c22, B, H, A, E, Lk, out)
+    return False, CONVERGED if reach else UNREACHABLE, it, res
 
 
 @njit(cache=True, error_model="numpy")
