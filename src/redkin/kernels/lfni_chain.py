@@ -46,7 +46,7 @@ from numba.extending import intrinsic
 
 from .arm_parallelogram import arm_parallelogram_block
 from .lfni import close_block
-from .motion import PRS3_MEMO, motion_prs3_column
+from .motion_prs3 import PRS3_MEMO, motion_prs3_column
 from .rail_link import rail_link_actuation_pose
 
 INF = np.inf
