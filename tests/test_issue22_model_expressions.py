@@ -27,6 +27,17 @@ sys.path.insert(0, str(ROOT / "tools"))
 from make_model_files import same_file  # noqa: E402
 
 
+def test_importing_the_model_file_tool_leaves_sys_path_alone():
+    """tools/make_model_files.py puts its checkout's src first only when run as a script: imported, a path it
+    added outlived the import in every process the suite spawned (their redkin then another copy)."""
+    import importlib.util
+
+    before = list(sys.path)
+    spec = importlib.util.spec_from_file_location("make_model_files_imported_again", ROOT / "tools" / "make_model_files.py")
+    spec.loader.exec_module(importlib.util.module_from_spec(spec))
+    assert sys.path == before
+
+
 def doc_examples() -> dict[str, str]:
     """name -> text of the TOML examples in docs/model-files.md's "Writing a model by hand"."""
     text = (ROOT / "docs" / "model-files.md").read_text()

@@ -231,3 +231,6 @@ def test_reproduce_physics_step_in_a_worker_gives_the_in_process_results(tmp_pat
     for run in ("first", "second"):
         assert strip(runs[run][1]) == strip(runs["serial"][1])
         assert [drop(t.rows) for t in runs[run][0].tables] == [drop(t.rows) for t in runs["serial"][0].tables]
+    for slot in (0, 1):  # the workers imported this process's redkin: their caches hold its install's part alone (a
+        # relative "src" left on sys.path by a tool the suite imports sent them to the checkout's copy, compiled cold)
+        assert os.listdir(background.worker_cache_dir(slot)) == [os.path.basename(background.install_cache(slot))]

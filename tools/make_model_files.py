@@ -11,10 +11,14 @@ under any NumPy; a change of the 12th digit or above, or of any word, is stale.
 
 import re
 import sys
+from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, "src")
+if __name__ == "__main__":  # a script of a checkout: its own src first. Imported (the tests), sys.path stays as it
+    # is: a relative "src" there outlived the import and sent every process the suite spawned (study workers) to
+    # the checkout's src instead of the installed redkin, with its own numba cache, compiled cold every time
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
 from redkin.io import load_model, model_to_toml  # noqa: E402
 from redkin.model import JointAxis, Leg, Manipulator, WorkspaceSettings  # noqa: E402
