@@ -112,7 +112,6 @@ class ChainBatchEvaluator:
 
     def __init__(self, problem, form):
         from ..analysis.indices import counterpart_subsets
-
         from ..kernels.lfni_chain import PRS3
 
         model = problem.base
@@ -120,7 +119,7 @@ class ChainBatchEvaluator:
         self.subsets = counterpart_subsets(model.m, model.n)
         grid = problem.grid
         # a 3-PRS motion's p = (z, alpha, beta): the grid swept with z fastest, a column of poses per (alpha, beta),
-        # whose Newton the kernel solves once where z does not enter it (kernels.motion.motion_prs3_column)
+        # whose Newton the kernel solves once where z does not enter it (kernels.motion_prs3.motion_prs3_column)
         self.order = (np.moveaxis(np.arange(grid.size).reshape(grid.shape), 0, -1).ravel()
                       if form.base_plan["motion"][0] == PRS3 else np.arange(grid.size))
         self.pT = np.ascontiguousarray(grid.points().reshape(-1, grid.n).T[:, self.order])

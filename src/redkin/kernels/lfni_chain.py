@@ -7,7 +7,7 @@ at every step:
 
 * the motion (``motion`` code): 0 a tricept's central U-P leg (``pose.central_up_motion_T``: R = Rx(alpha)
   Ry(beta), r = s R e_z), 1 the explicit x-y-phi pattern (``pose.XYPhi.frames_T``), 2 the 3-PRS hinge-plane
-  Newton (:func:`redkin.kernels.motion.motion_prs3_column`, p = (z, alpha, beta): one Newton per run of
+  Newton (:func:`redkin.kernels.motion_prs3.motion_prs3_column`, p = (z, alpha, beta): one Newton per run of
   poses of one (alpha, beta) where z does not enter it), 3 the explicit x-y-z pattern
   (``pose.XYZ.frames_T``: r = p, R = I);
 * each actuated leg (``kind``): 0 a distance leg (Eqs. 7-9, 14), 1 a rail-link (PRS) slider
@@ -73,7 +73,7 @@ def _frames(motion, pT, p, mo_k, mo_geo, mo_f, mo_s, o, memo):
     """The motion at pose p into o (36,): r at 6..8, R at 9..17, J_r at 18..26, J_w at 27..35 (row-major
     (3, 3), NaN where the motion does not close). Returns (rest, status): rest where the 3-PRS Newton does
     not settle (o not set), status the motion's (0 closed). memo: the scratch of
-    :func:`~redkin.kernels.motion.motion_prs3_column` (a pose after one of the same alpha, beta reuses its Newton
+    :func:`~redkin.kernels.motion_prs3.motion_prs3_column` (a pose after one of the same alpha, beta reuses its Newton
     where z does not enter it)."""
     if motion == PRS3:
         rest, st, _, _ = motion_prs3_column(pT[0, p], pT[1, p], pT[2, p], mo_s[0], mo_geo[0], mo_geo[1], mo_geo[2],

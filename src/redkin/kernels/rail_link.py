@@ -5,7 +5,7 @@ length L to the platform point A. At a platform pose r, R with c = r + R A - B, 
 leg closes where L^2 - |u|^2 >= 0 and the centre lies in the hinge plane (|c . t| <= tol); the slider is
 s = h + mode sqrt(L^2 - |u|^2), the link l = c - s e, and the leg's J_b row l^T (J_r - [R A x] J_w) / (l . e)
 (Eqs. 14-16 for a slider). :func:`rail_link_actuation` is the pose-last array form, :func:`rail_link_actuation_pose`
-the form at one pose of :func:`redkin.kernels.motion.motion_prs3_pose`'s output, and :func:`closure`,
+the form at one pose of :func:`redkin.kernels.motion_prs3.motion_prs3_pose`'s output, and :func:`closure`,
 :func:`slider` the inlined stages the FK kernel (:func:`redkin.kernels.motion.newton_prs3`) runs in lockstep;
 all in the NumPy reference's order of operations (bit for bit, tested).
 """
