@@ -120,9 +120,10 @@ class ChainBatchEvaluator:
         grid = problem.grid
         # a 3-PRS motion's p = (z, alpha, beta): the grid swept with z fastest, a column of poses per (alpha, beta),
         # whose Newton the kernel solves once where z does not enter it (kernels.motion_prs3.motion_prs3_column)
-        self.order = (np.moveaxis(np.arange(grid.size).reshape(grid.shape), 0, -1).ravel()
-                      if form.base_plan["motion"][0] == PRS3 else np.arange(grid.size))
-        self.pT = np.ascontiguousarray(grid.points().reshape(-1, grid.n).T[:, self.order])
+        order = (np.moveaxis(np.arange(grid.size).reshape(grid.shape), 0, -1).ravel()
+                 if form.base_plan["motion"][0] == PRS3 else np.arange(grid.size))
+        self.pT = np.ascontiguousarray(grid.points().reshape(-1, grid.n).T[:, order])
+        self.unsweep = np.argsort(order)  # the swept poses back in the grid's order
 
     @classmethod
     def of(cls, problem):
@@ -142,12 +143,8 @@ class ChainBatchEvaluator:
         plan = self.form.plan(x)
         if plan is None:
             return None
-        swept, _, rest, swept_signs = lfni_signs_T(plan, self.model.theta, self.pT, self.subsets)
-        if rest.any():
-            return None
-        lfni, signs = np.empty_like(swept), np.empty_like(swept_signs)
-        lfni[self.order], signs[:, self.order] = swept, swept_signs  # back in the grid's order
-        return lfni, signs
+        lfni, _, rest, signs = lfni_signs_T(plan, self.model.theta, self.pT, self.subsets)
+        return None if rest.any() else (lfni[self.unsweep], signs[:, self.unsweep])
 
     def batch(self, X) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """As :meth:`BatchEvaluator.batch`: (ok (D,), LFNI (K, G), straddle (K, *window positions))."""
