@@ -450,10 +450,10 @@ def characteristic_length(model) -> tuple[float, str]:
     else :data:`DEFAULT_LENGTH`. Used to homogenise rotation and translation (combined index, J_b columns).
     The source says when chain legs are left out of the radius (their A_i are not distance-leg points)."""
     A = np.asarray(getattr(model, "platform_points", np.empty((0, 3))), float).reshape(-1, 3)
-    chains = not np.isfinite(A).all()
-    A = A[np.isfinite(A).all(axis=1)]
-    if A.size and np.max(np.linalg.norm(A, axis=1)) > 0:
-        return float(np.max(np.linalg.norm(A, axis=1))), "platform radius max |A_i|" + (" of the distance legs" if chains else "")
+    finite = np.isfinite(A).all(axis=1)  # a chain leg's A_i is NaN: not a distance-leg point
+    radius = float(np.max(np.linalg.norm(A[finite], axis=1))) if finite.any() else 0.0
+    if radius > 0:
+        return radius, "platform radius max |A_i|" + ("" if finite.all() else " of the distance legs")
     par, ws = model.parameterisation, getattr(model, "workspace", None)
     metres = [k for k, u in enumerate(par.units) if u == "m"]
     if ws is not None and metres:
