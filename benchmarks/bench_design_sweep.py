@@ -11,7 +11,8 @@ Each row: designs/s by CPU time and by wall time, and for a chain model the spli
 into its build (``problem.build``: the variables applied and the model checked) and its evaluation
 (``analysis.workspace.gfni``) over 24 designs (the per-design path), and where the tree evaluates the
 model's designs from array edits (``redkin.design.chain_form``) the CPU of a design's arrays (plan, with
-the guard) and of its kernel pass (LFNI and determinant signs) over the same designs.
+the guard) and of its kernel pass (LFNI and determinant signs) over the same designs (the 24 at once where
+the tree plans and passes a batch of designs in one call).
 The last lines: new / old per model, and the time per design of each chain model against B's.
 Both trees' stores must hold the same values and statuses bit for bit (checked, printed).
 """
@@ -56,10 +57,16 @@ try:  # the array-edit path of a chain design (issue 23), where this tree has it
     ev = ChainBatchEvaluator.of(problem) if not model.is_explicit_distance else None
 except ImportError:
     ev = None
-if ev is not None:
-    a = time.process_time(); plans = [ev.form.plan(x) for x in X]; b = time.process_time()
-    for p in plans:
-        lfni_signs_T(p, model.theta, ev.pT, ev.subsets)
+if ev is not None:  # a tree that plans and passes a batch of designs at once does so here (plans, lfni_signs_designs_T)
+    a = time.process_time()
+    plans = ev.form.plans(X) if hasattr(ev.form, "plans") else [ev.form.plan(x) for x in X]
+    b = time.process_time()
+    try:
+        from redkin.design.chain_form import lfni_signs_designs_T
+        lfni_signs_designs_T(plans, model.theta, ev.pT, ev.subsets)
+    except ImportError:
+        for p in plans:
+            lfni_signs_T(p, model.theta, ev.pT, ev.subsets)
     c = time.process_time()
     plan_ms, kernel_ms = 1e3 * (b - a) / len(X), 1e3 * (c - b) / len(X)
 print(json.dumps({"cpu": cpu, "wall": wall, "designs": D, "grid": problem.grid.size,

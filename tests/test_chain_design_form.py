@@ -192,3 +192,40 @@ def test_a_design_with_a_pose_the_kernel_leaves_to_the_reference_takes_the_build
     assert ev.design(problem.lambda0) is not None
     ev.pT = np.ascontiguousarray(np.vstack([grid, far[rest][:1]]).T)
     assert ev.design(problem.lambda0) is None
+
+
+@pytest.mark.parametrize("name", CHAIN_DESIGN_MODELS)
+def test_a_batch_of_designs_is_each_design_alone(name):
+    """plans(X) is plan(x) of each design, the guards over designs at once (designs of a widened table, some
+    refused), and the kernel pass of a batch of plans (a design per task, two threads) gives each design's
+    outputs of a pass of that plan alone, bit for bit, at the grid and at poses where legs do not close."""
+    from redkin.analysis.indices import counterpart_subsets
+    from redkin.design.chain_form import ChainDesignForm, lfni_signs_T, lfni_signs_designs_T
+    from redkin.kernels import set_threads
+
+    model = _widened(load_model(name))
+    problem = design_problem(model)
+    form = ChainDesignForm.of(problem.build)
+    rng = np.random.default_rng(5)
+    X = problem.lambda0 * np.vstack([rng.uniform(0.6, 1.4, (14, problem.lambda0.size)), rng.uniform(-3, 5, (8, problem.lambda0.size)),
+                                    rng.uniform(1e-3, 0.3, (4, problem.lambda0.size)), np.full((2, problem.lambda0.size), 1e-7)])
+    plans = form.plans(X)
+    alone = [form.plan(x) for x in X]
+    assert [p is None for p in plans] == [p is None for p in alone] and 0 < sum(p is None for p in plans) < len(X) - 4
+    for p, q in zip(plans, alone):
+        assert p is None or all(bit_equal(p[k], q[k]) if not isinstance(p[k], tuple) else
+                                all(bit_equal(a, b) for a, b in zip(p[k], q[k])) for k in p)
+    kept = [p for p in plans if p is not None]
+    grid = problem.grid.points().reshape(-1, 3)
+    far = grid.mean(axis=0) + 3.0 * (grid.max(axis=0) - grid.min(axis=0)) * rng.uniform(-1, 1, (3000, 3))
+    pT = np.ascontiguousarray(np.vstack([grid, far]).T)  # D N >= PARALLEL_MIN_POSES: two threads
+    subsets = counterpart_subsets(model.m, model.n)
+    set_threads(2)
+    try:
+        batch = lfni_signs_designs_T(kept, model.theta, pT, subsets)
+    finally:
+        set_threads(None)
+    for d, plan in enumerate(kept):
+        for got, want in zip(batch, lfni_signs_T(plan, model.theta, pT, subsets)):
+            assert bit_equal(got[d], want)
+    assert len({batch[0][d].tobytes() for d in range(len(kept))}) == len(kept)  # the designs differ

@@ -80,13 +80,13 @@ def test_designs_the_evaluator_declines_are_built_one_by_one(monkeypatch):
     problem = design_problem(load_model("3-PRS-UPS"))
     X = _designs(problem, 6)
     form = problem._batch_evaluator.form
-    plan, calls = form.plan, []
+    plans, calls = form.plans, []
 
-    def every_other(x):
-        calls.append(x)
-        return None if len(calls) % 2 else plan(x)
+    def every_other(X):
+        calls.extend(X)
+        return [None if d % 2 else plan for d, plan in enumerate(plans(X))]
 
-    monkeypatch.setattr(form, "plan", every_other)
+    monkeypatch.setattr(form, "plans", every_other)
     got = problem.gfni_values(X)
     assert len(calls) == len(X) and np.isfinite(got).all()
     np.testing.assert_array_equal(got, _reference(problem, X))

@@ -499,6 +499,12 @@ def _parallel(a, b, tol=1e-9) -> bool:
     return bool(np.linalg.norm(cross(a, b)) <= tol * max(np.linalg.norm(a) * np.linalg.norm(b), 1e-300))
 
 
+def _along_z(axis, rtol: float, atol: float) -> bool:
+    """np.allclose(axis, (0, 0, 1), rtol, atol) of a 3-vector, in scalars (|a - b| <= atol + rtol |b|, NaN never):
+    the recognisers run on every build and on every chain design (design.chain_form)."""
+    return all(abs(float(a) - b) <= atol + rtol * abs(b) for a, b in zip(axis, (0.0, 0.0, 1.0)))
+
+
 def _recognise_distance(chain, joints, A_of):
     if len(joints) != 3 or joints[0].letter not in "RU" or joints[1].letter != "P" or joints[2].letter not in "RUS":
         return None
@@ -525,7 +531,7 @@ def _recognise_rail_link(chain, joints, A_of):
 
 
 def _recognise_planar_rr(chain, joints, A_of):
-    if [j.letter for j in joints] != ["R", "R", "R"] or not all(np.allclose(j.axis, (0, 0, 1), atol=1e-12) for j in joints):
+    if [j.letter for j in joints] != ["R", "R", "R"] or not all(_along_z(j.axis, 1e-5, 1e-12) for j in joints):
         return None
     B, E0, a0 = (j.point for j in joints)
     l1, l2 = float(np.hypot(*(E0 - B)[:2])), float(np.hypot(*(a0 - E0)[:2]))
@@ -601,7 +607,7 @@ class PlanarArmIK:
 
 def _recognise_planar_arm(chain, joints, A_of):
     """A :class:`PlanarArmIK` for a chain of two revolutes about base Z (an arm ending in the platform), else None."""
-    if [j.letter for j in joints] != ["R", "R"] or not all(np.allclose(j.axis, (0, 0, 1), rtol=0, atol=PLANAR_TOL) for j in joints):
+    if [j.letter for j in joints] != ["R", "R"] or not all(_along_z(j.axis, 0.0, PLANAR_TOL) for j in joints):
         return None
     B, E0 = joints[0].point, joints[1].point
     l1 = float(np.hypot(*(E0 - B)[:2]))

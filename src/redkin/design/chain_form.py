@@ -22,13 +22,18 @@ gives the status and the reason, so a refused design is refused with the build's
   configuration, where every chain closes by construction (joints given there, the last one at the
   platform point); it then asks, with a margin of ``GUARD`` (1e-6) against the checks' 1e-9..1e-12
   thresholds, that the closure is far from degenerate there: every counterpart's det J_be(S) at least
-  GUARD x Hadamard's bound (:func:`lfni_signs_T` with rtol = GUARD), each rail-link
+  GUARD x Hadamard's bound (:func:`lfni_signs_designs_T` with rtol = GUARD), each rail-link
   leg's link off the normal of its rail (|l . e| >= GUARD L: the leg's twists of rank 5) and the three
   hinge-plane constraints of a 3-PRS motion of full rank (smallest singular value of their 3 x 6
   Jacobian and of its dependent block >= GUARD x the largest), each planar RR leg's joints off one line
   (|sin| of the elbow angle >= GUARD: rank 3). Where these hold, the closures have unique, regular
   solutions at the reference and the platform's DOF is n; a design near a degenerate geometry gets None
   (the build decides).
+
+A batch of designs (:meth:`ChainDesignForm.plans`) is planned design by design (the recognisers are the
+build's, run on each design's joints) and guarded together: the constraints' singular values in one
+batched SVD, the reference's determinants in one kernel call over the designs
+(:func:`lfni_signs_designs_T`, which also evaluates the batch on the grid).
 """
 
 from __future__ import annotations
@@ -108,11 +113,32 @@ class ChainDesignForm:
 
     def plan(self, x):
         """The kernel's arrays (a dict as ``chain_plan``) of design x (k,), or None: build it (module docstring)."""
+        return self.plans(np.asarray(x, float)[None])[0]
+
+    def plans(self, X) -> list:
+        """:meth:`plan` of each design of X (D, k): a list of D dicts or None, the rank and nominal-pose guards
+        over the designs at once."""
+        out = [self._edited(x) for x in X]
+        live = [d for d, plan in enumerate(out) if plan is not None]
+        if live and any(r is not None for r in self.stack_rows.values()):
+            for d, ok in zip(live, self._constraints_of_full_rank([out[d] for d in live])):
+                out[d] = out[d] if ok else None
+            live = [d for d in live if out[d] is not None]
+        if live:
+            for d, ok in zip(live, self._regular_at_reference([out[d] for d in live])):
+                out[d] = out[d] if ok else None
+        return out
+
+    def _edited(self, x):
+        """The arrays of design x (k,) before the guards over designs (:meth:`plans`), or None where a leg's fields
+        fail the build's checks."""
         from ..kernels.lfni_chain import RAIL_LINK
 
         m = self.variables.base
         edited = self.variables.edited(x)
-        out = {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in self.base_plan.items()}
+        out = dict(self.base_plan)  # the arrays no design edits are shared (kernel inputs: read, never written)
+        for k in ("rl_geo", "rl_sc", "rr_v", "rr_f", "rr_l", "mode"):
+            out[k] = out[k].copy()
         geo, sc = out["motion"][2].copy(), out["motion"][4].copy()
         cfs = {}
         for i, kind in self.legs.items():
@@ -152,60 +178,71 @@ class ChainDesignForm:
             if not abs(c[0] * e[1] - c[1] * e[0]) >= GUARD * np.hypot(*c) * np.hypot(*e):
                 return None
         if any(r is not None for r in self.stack_rows.values()):
-            sc = self._stack_scalars(geo, sc, cfs)
-            if sc is None:
-                return None
-            out["motion"] = (*out["motion"][:2], np.ascontiguousarray(geo), out["motion"][3], np.ascontiguousarray(sc))
-        return out if self._regular_at_reference(out) else None
+            out["motion"] = (*out["motion"][:2], np.ascontiguousarray(geo), out["motion"][3],
+                             np.ascontiguousarray(self._stack_scalars(geo, sc, cfs)))
+        return out
 
     def _stack_scalars(self, geo, sc, cfs):
-        """The 3-PRS motion's (reference, length, t . B) rows (chain_plan's mo_s) with the edited legs, or None
-        where its hinge-plane constraints lose rank at the reference (module docstring)."""
+        """The 3-PRS motion's (reference, length, t . B) rows (chain_plan's mo_s) with the edited legs."""
         par = self.variables.base.parameterisation
         length = np.array([c.closed_form.length for c in par.motion.chains], float)
         for i, row in self.stack_rows.items():
             if row is not None:
                 length[row] = cfs[i].length
-        base, hinge, platform, rail = geo
-        out = np.stack((sc[0], length, np.sum(hinge * base, axis=1)))
-        stack = _cf.RailLinkStack(base, hinge, platform, rail, length)
-        dG = _constraint_rows(stack, *self.frames6)
-        dep = list(par.motion.index_dependent)
-        for M in (dG, dG[:, dep]):
-            s = np.linalg.svd(M, compute_uv=False)
-            if not s[-1] >= GUARD * s[0]:
-                return None
-        return out
+        base, hinge = geo[0], geo[1]
+        return np.stack((sc[0], length, np.sum(hinge * base, axis=1)))
 
-    def _regular_at_reference(self, plan) -> bool:
-        """Every counterpart's |det J_be(S)| at the reference > GUARD x Hadamard's bound, the motion and the legs
-        closed there (module docstring)."""
-        m = self.variables.base
-        _, code, rest, sg = lfni_signs_T(plan, m.theta, self.p0[:, None], self.subsets, GUARD)
-        return not rest[0] and not code[0] & 8 and bool((sg != 0).all())
+    def _constraints_of_full_rank(self, plans) -> np.ndarray:
+        """(D,) bool: the 3-PRS motion's hinge-plane constraints t_l . (r + R A_l - B_l) of each design keep their
+        rank at the reference: the smallest singular value of their (3, 6) Jacobian and of its dependent block
+        at least GUARD x the largest (module docstring)."""
+        r, R, J_r6, J_w6 = self.frames6
+        geo = np.stack([p["motion"][2] for p in plans])  # (D, 4, L, 3): base, hinge, platform, rail rows
+        t, RA = geo[:, 1], np.einsum("ij,dlj->dli", R, geo[:, 2])
+        dG = np.einsum("dli,ij->dlj", t, J_r6) + np.einsum("dli,ij->dlj", np.cross(RA, t), J_w6)  # (D, L, 6)
+        ok = np.ones(len(plans), bool)
+        for M in (dG, dG[:, :, list(self.variables.base.parameterisation.motion.index_dependent)]):
+            s = np.linalg.svd(M, compute_uv=False)
+            ok &= s[:, -1] >= GUARD * s[:, 0]
+        return ok
+
+    def _regular_at_reference(self, plans) -> np.ndarray:
+        """(D,) bool: every counterpart's |det J_be(S)| at the reference > GUARD x Hadamard's bound, the motion and
+        the legs closed there, for each plan (module docstring)."""
+        _, code, rest, sg = lfni_signs_designs_T(plans, self.variables.base.theta, self.p0[:, None], self.subsets, GUARD)
+        return ~rest[:, 0] & (code[:, 0] & 8 == 0) & (sg[:, :, 0] != 0).all(axis=1)
 
 
 def lfni_signs_T(plan, theta, pT, subsets, rtol: float = SINGULAR_RTOL) -> tuple:
     """LFNI (N,) (+inf where unreachable), reason bits (N,) int8, rest (N,) bool (poses the kernel leaves to the
     reference: their other outputs are placeholders) and the signs (s, N) int8 of det J_be(S) (0: |det| <= rtol x
     Hadamard's bound) at poses pT (3, N) of the model whose kernel arrays are ``plan`` (``analysis.fused.chain_plan``),
-    theta (m,) its weights: :func:`redkin.kernels.lfni_chain.chain_lfni_signs_T`, the planar legs' base angles as
-    ``fused.chain_local_indices`` gives them."""
+    theta (m,) its weights: :func:`lfni_signs_designs_T` of the one plan."""
+    return tuple(a[0] for a in lfni_signs_designs_T([plan], theta, pT, subsets, rtol))
+
+
+def lfni_signs_designs_T(plans, theta, pT, subsets, rtol: float = SINGULAR_RTOL) -> tuple:
+    """:func:`lfni_signs_T` of D plans of one model (designs of one :class:`ChainDesignForm`: they differ only in
+    the motion's geometry and the legs' rows rl_geo, rl_sc, rr_v, rr_f; the rest is the first's) at the same poses pT (3, N), in one kernel call
+    (:func:`redkin.kernels.lfni_chain.chain_lfni_signs_designs_T`; the planar legs' base angles as
+    ``fused.chain_local_indices`` gives them): LFNI, reason bits, rest (D, N) and signs (D, s, N)."""
     from ..analysis.fused import ACTUATION_TOL, planar_angles
     from ..chains.solve import RANK_RTOL
-    from ..kernels.backend import apply_threads, hot_path, readonly
-    from ..kernels.lfni_chain import chain_lfni_signs_T
+    from ..kernels.backend import hot_path, readonly
+    from ..kernels.lfni_chain import chain_lfni_signs_designs_T
     from ..kernels.tables import kernel_tables
 
     pT = np.ascontiguousarray(pT, float)
-    N = pT.shape[1]
-    with hot_path(N):
-        apply_threads(N)
-        theta1 = planar_angles(plan, pT) if plan["planar"] else np.zeros((len(theta), 1))
-        return chain_lfni_signs_T(*readonly(
-            pT, *plan["motion"], plan["kind"], plan["A"], plan["B"], plan["ra_fma"], plan["rl_geo"], plan["rl_sc"],
-            ACTUATION_TOL, RANK_RTOL, plan["rr_v"], plan["rr_f"], theta1, plan["pa_v"], plan["pa_f"], plan["lo"], plan["hi"],
-            plan["base_cos"], plan["platform_cos"], plan["tool"], *kernel_tables(theta, subsets), rtol))
+    first, D = plans[0], len(plans)
+    rows = lambda f: np.stack([f(p) for p in plans])  # noqa: E731
+    with hot_path(D * pT.shape[1]):
+        theta1 = rows(lambda p: planar_angles(p, pT)) if first["planar"] else np.zeros((D, len(theta), 1))
+        motion, mo_k, _, mo_f, _ = first["motion"]
+        return chain_lfni_signs_designs_T(*readonly(
+            pT, motion, mo_k, rows(lambda p: p["motion"][2]), mo_f, rows(lambda p: p["motion"][4]), first["kind"], first["A"],
+            first["B"], first["ra_fma"], rows(lambda p: p["rl_geo"]), rows(lambda p: p["rl_sc"]), ACTUATION_TOL, RANK_RTOL,
+            rows(lambda p: p["rr_v"]), rows(lambda p: p["rr_f"]), theta1, first["pa_v"], first["pa_f"], first["lo"], first["hi"],
+            first["base_cos"], first["platform_cos"], first["tool"], *kernel_tables(theta, subsets), rtol))
 
 
 def _recognised(joints, home_R, home_r):
@@ -225,10 +262,3 @@ class _Frame:
 
     def __init__(self, home_R):
         self.home_R = home_R
-
-
-def _constraint_rows(stack, r, R, J_r6, J_w6) -> np.ndarray:
-    """(L, 6) Jacobian of the hinge-plane constraints t_l . (r + R A_l - B_l) at one pose of the description
-    (RailLinkStack.pose_constraints_T of that pose)."""
-    T = lambda v: np.asarray(v, float)[..., None]  # noqa: E731  one pose, pose-last
-    return stack.pose_constraints_T(T(r), T(R), T(J_r6), T(J_w6))[1][..., 0]

@@ -27,6 +27,9 @@ import numpy as np
 #: The values the batched path yields from an LFNI map alone.
 MAP_VALUES = frozenset({"gfni", "reach", "mean_lfni", "max_lfni"})
 
+#: Chain designs per kernel call (:meth:`ChainBatchEvaluator.batch`): their maps and signs, 11 bytes a pose each.
+DESIGNS = 256
+
 
 class BatchEvaluator:
     """The batched evaluation of one design problem (built once per worker process): a distance-leg model's
@@ -138,13 +141,27 @@ class ChainBatchEvaluator:
     def design(self, x) -> tuple[np.ndarray, np.ndarray] | None:
         """(LFNI (G,) +inf where unreachable, signs (s, G) int8 of det J_be(S)) of design x (k,) on the grid,
         or None (no plan, or poses left to the reference)."""
-        from .chain_form import lfni_signs_T
+        ok, L, signs = self._served(np.asarray(x, float)[None])
+        return (L[0], signs[0]) if ok[0] else None
 
-        plan = self.form.plan(x)
-        if plan is None:
-            return None
-        lfni, _, rest, signs = lfni_signs_T(plan, self.model.theta, self.pT, self.subsets)
-        return None if rest.any() else (lfni[self.unsweep], signs[:, self.unsweep])
+    def _served(self, X) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(ok (D,) bool: the designs of X (D, k) with a plan and no pose left to the reference, LFNI (K, G) and
+        signs (K, s, G) of those K designs in the grid's order), the plans' kernel passes DESIGNS at a time."""
+        from .chain_form import lfni_signs_designs_T
+
+        plans = self.form.plans(X)
+        ok = np.array([p is not None for p in plans], bool)
+        L, signs = [], []
+        served = np.flatnonzero(ok)
+        for lo in range(0, served.size, DESIGNS):
+            part = served[lo:lo + DESIGNS]
+            lfni, _, rest, sg = lfni_signs_designs_T([plans[d] for d in part], self.model.theta, self.pT, self.subsets)
+            left = rest.any(axis=1)
+            ok[part[left]] = False
+            L.append(lfni[~left][:, self.unsweep])
+            signs.append(sg[~left][:, :, self.unsweep])
+        G, s = self.pT.shape[1], len(self.subsets)
+        return ok, np.concatenate(L) if L else np.empty((0, G)), np.concatenate(signs) if signs else np.empty((0, s, G), np.int8)
 
     def batch(self, X) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """As :meth:`BatchEvaluator.batch`: (ok (D,), LFNI (K, G), straddle (K, *window positions))."""
@@ -152,11 +169,8 @@ class ChainBatchEvaluator:
 
         grid = self.problem.grid
         inside = ((X >= self.problem.lower) & (X <= self.problem.upper)).all(axis=1)
-        done = [self.design(x) if inside[d] else None for d, x in enumerate(X)]
-        ok = np.array([r is not None for r in done], bool)
-        kept = [r for r in done if r is not None]
-        if not kept:
+        ok = np.zeros(len(X), bool)
+        ok[inside], L, signs = self._served(X[inside])
+        if not ok.any():
             return ok, np.empty((0, grid.size)), None
-        L = np.stack([r[0] for r in kept])
-        signs = np.stack([r[1] for r in kept])
         return ok, L, straddling_of_signs(signs, grid.shape, self.problem.window_samples, lead=1)

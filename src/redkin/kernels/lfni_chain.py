@@ -32,7 +32,7 @@ a planar RR leg's arctan2 and arccos, whose NumPy (SIMD) values differ from libm
 (its outputs unset) for the caller's reference path, as the compiled motion does.
 
 Layout: p (n, N) pose-last in, outputs pose-first as ``LocalIndices`` holds them; ``prange`` over
-blocks of poses; ``fastmath`` off; ``cache=True``. Importing this module compiles nothing.
+blocks of poses (:func:`chain_lfni_signs_designs_T`: over the designs of a batch, a design per task); ``fastmath`` off; ``cache=True``. Importing this module compiles nothing.
 """
 
 from __future__ import annotations
@@ -46,8 +46,8 @@ from numba.extending import intrinsic
 
 from .arm_parallelogram import arm_parallelogram_block
 from .lfni import close_block
-from .motion_prs3 import PRS3_MEMO, motion_prs3_column
-from .rail_link import rail_link_actuation_pose
+from .motion_prs3 import PRS3_MEMO, prs3_column, prs3_geometry
+from .rail_link import geometry12, slider_at
 
 INF = np.inf
 BLOCK = 128
@@ -69,16 +69,15 @@ def _fma(typingctx, a, b, c):
 
 
 @njit(inline="always", error_model="numpy")
-def _frames(motion, pT, p, mo_k, mo_geo, mo_f, mo_s, o, memo):
+def _frames(motion, pT, p, mo_k, prs3, ref3, mo_f, o, memo):
     """The motion at pose p into o (36,): r at 6..8, R at 9..17, J_r at 18..26, J_w at 27..35 (row-major
     (3, 3), NaN where the motion does not close). Returns (rest, status): rest where the 3-PRS Newton does
     not settle (o not set), status the motion's (0 closed). memo: the scratch of
     :func:`~redkin.kernels.motion_prs3.motion_prs3_column` (a pose after one of the same alpha, beta reuses its Newton
     where z does not enter it)."""
     if motion == PRS3:
-        rest, st, _, _ = motion_prs3_column(pT[0, p], pT[1, p], pT[2, p], mo_s[0], mo_geo[0], mo_geo[1], mo_geo[2],
-                                             mo_geo[3], mo_s[1], mo_s[2], mo_f[0], np.int64(mo_f[1]), mo_f[2], mo_f[3],
-                                             mo_f[4], o, memo)
+        rest, st, _, _ = prs3_column(pT[0, p], pT[1, p], pT[2, p], ref3, prs3, mo_f[0], np.int64(mo_f[1]), mo_f[2], mo_f[3],
+                                     mo_f[4], o, memo)
         if rest:
             return True, 1
         if st != 0:  # DerivedPose.motion_T: NaN frames where the motion does not close
@@ -195,7 +194,7 @@ def _chain_blocks(b0, b1, N, pT, mot, geo, lim, tab, E, E_dir, lfni, argmin, cod
     (3,), O (36, BLOCK) the frames (rows as o), Jb (m, 3, BLOCK), Jt (9, BLOCK), norms (m, BLOCK), Xp, Yp
     (P, 3, BLOCK), bits, arg (BLOCK,) int64, best (BLOCK,), allinf, near (BLOCK,) bool, Eb (s, BLOCK), Ed (s, 3, BLOCK).
     sg (s, N) int8, unless of size 0: the signs of det J_be(S) (+1, -1, 0 singular by the same test), which are
-    ``crossing_compiled.counterpart_signs_T``'s of J_b (its det and bound are these operations: chain_lfni_signs_T)."""
+    ``crossing_compiled.counterpart_signs_T``'s of J_b (its det and bound are these operations: chain_lfni_signs_designs_T)."""
     m, P, s = geo[0].shape[0], tab[2].shape[0], tab[4].shape[0]
     o, row, O, Jb, Jt = np.empty(36), np.empty(3), np.empty((36, BLOCK)), np.empty((m, 3, BLOCK)), np.empty((9, BLOCK))
     norms, Xp, Yp = np.empty((m, BLOCK)), np.empty((P, 3, BLOCK)), np.empty((P, 3, BLOCK))
@@ -203,6 +202,9 @@ def _chain_blocks(b0, b1, N, pT, mot, geo, lim, tab, E, E_dir, lfni, argmin, cod
     Eb, Ed, near = np.empty((s, BLOCK)), np.empty((s, 3, BLOCK)), np.empty(BLOCK, np.bool_)
     memo = np.zeros(PRS3_MEMO)
     motion, mo_k, mo_geo, mo_f, mo_s = mot
+    # the 3-PRS legs' geometry as values, unpacked once (a view per pose costs its reference counting)
+    prs3 = prs3_geometry(mo_geo[0], mo_geo[1], mo_geo[2], mo_geo[3], mo_s[1], mo_s[2])
+    ref3 = (mo_s[0, 0], mo_s[0, 1], mo_s[0, 2])
     kind, A, B, ra_fma, rl_geo, rl_sc, rl_tol, rank_rtol, rr_v, rr_f, theta1, pa_v, pa_f = geo
     lo, hi, base_cos, platform_cos, tool = lim
     w2, unweighted, pairs, columns, legs, rtol, full = tab
@@ -211,7 +213,7 @@ def _chain_blocks(b0, b1, N, pT, mot, geo, lim, tab, E, E_dir, lfni, argmin, cod
         nb = min(N, p0 + BLOCK) - p0
         memo[0] = 0.0  # each block solves on its own (the same doubles either way)
         for j in range(nb):  # the motion, pose by pose (trig, the 3-PRS Newton)
-            left, mst = _frames(motion, pT, p0 + j, mo_k, mo_geo, mo_f, mo_s, o, memo)
+            left, mst = _frames(motion, pT, p0 + j, mo_k, prs3, ref3, mo_f, o, memo)
             rest[p0 + j] = left
             bits[j] = 8 if mst != 0 else 0
             for c in range(6, 36):
@@ -244,13 +246,17 @@ def _chain_blocks(b0, b1, N, pT, mot, geo, lim, tab, E, E_dir, lfni, argmin, cod
                 for j in range(nb):
                     rest[p0 + j] |= near[j]  # the stroke test at a range's end: the reference's
             else:  # a chain leg's closed form, pose by pose
+                G, sc = geometry12(rl_geo[i]), (rl_sc[i, 0], rl_sc[i, 1], rl_sc[i, 2], rl_sc[i, 3], rl_sc[i, 4])
                 for j in range(nb):
-                    for c in range(6, 36):
-                        o[c] = O[c, j]
-                    if kind[i] == RAIL_LINK:
-                        value, st = rail_link_actuation_pose(o, rl_geo[i], rl_sc[i], rl_tol, rank_rtol, row)
+                    if kind[i] == RAIL_LINK:  # the frames read in place (rail_link_actuation_pose's operations)
+                        value, st, row[0], row[1], row[2] = slider_at(
+                            O[6, j], O[7, j], O[8, j], (O[9, j], O[10, j], O[11, j], O[12, j], O[13, j], O[14, j], O[15, j], O[16, j], O[17, j]),
+                            (O[18, j], O[19, j], O[20, j], O[21, j], O[22, j], O[23, j], O[24, j], O[25, j], O[26, j]),
+                            (O[27, j], O[28, j], O[29, j], O[30, j], O[31, j], O[32, j], O[33, j], O[34, j], O[35, j]), G, sc, rl_tol, rank_rtol)
                         closed = st == 0 or st == 2
                     else:
+                        for c in range(6, 36):
+                            o[c] = O[c, j]
                         value, closed = _planar_rr_row(o, i, rr_v, rr_f, theta1, p0 + j, row)
                     if not closed:
                         bits[j] |= 8
@@ -357,30 +363,32 @@ def chain_indices_T(pT, motion, mo_k, mo_geo, mo_f, mo_s, kind, A, B, ra_fma, rl
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def chain_lfni_signs_T(pT, motion, mo_k, mo_geo, mo_f, mo_s, kind, A, B, ra_fma, rl_geo, rl_sc, rl_tol, rank_rtol,
-                       rr_v, rr_f, theta1, pa_v, pa_f, lo, hi, base_cos, platform_cos, tool, w2, unweighted, pairs, columns,
-                       legs, rtol):
-    """LFNI (N,), reason bits (N,) int8, rest (N,) bool and the signs (s, N) int8 of det J_be(S) (+1, -1, 0 where
-    |det| <= rtol x Hadamard's bound or NaN) at poses pT (3, N), in one pass (issue 23: a chain model's design
-    evaluated from its arrays, its GFNI windows checked for singularity crossings). The arguments as
-    :func:`chain_indices_T` takes them (without ``full``: value only); rtol is both the LFNI's singularity
-    tolerance and the signs'. The det (row l0 . (row l1 x row l2)) and its bound (the row norms' product) are
-    the operations of ``crossing_compiled.counterpart_signs_T`` (``small3.adjugate3``, ``row_norm_product``) on
-    the same J_b: with rtol = SINGULAR_RTOL the signs of ``crossing.jacobian_signs_T`` of the reference's J_b,
-    bit for bit (tests/test_chain_design_form.py). A pose's outputs where ``rest`` are placeholders."""
-    N, s = pT.shape[1], legs.shape[0]
+def chain_lfni_signs_designs_T(pT, motion, mo_k, mo_geo, mo_f, mo_s, kind, A, B, ra_fma, rl_geo, rl_sc, rl_tol, rank_rtol,
+                               rr_v, rr_f, theta1, pa_v, pa_f, lo, hi, base_cos, platform_cos, tool, w2, unweighted, pairs,
+                               columns, legs, rtol):
+    """LFNI (D, N), reason bits (D, N) int8, rest (D, N) bool and the signs (D, s, N) int8 of det J_be(S) (+1, -1, 0
+    where |det| <= rtol x Hadamard's bound or NaN) of D designs of one model at the same poses pT (3, N), in one
+    pass (issue 23: chain designs evaluated from their arrays, their GFNI windows checked for singularity
+    crossings). The arguments as :func:`chain_indices_T` takes them (without ``full``: value only), those a
+    design edits with a leading design axis: mo_geo (D, 4, 3, 3), mo_s (D, 3, 3), rl_geo (D, m, 4, 3), rl_sc
+    (D, m, 6), rr_v (D, m, 6, 3), rr_f (D, m, 5), theta1 (D, m, N); rtol is both the LFNI's singularity tolerance
+    and the signs'. The det (row l0 . (row l1 x row l2)) and its bound (the row norms' product) are the
+    operations of ``crossing_compiled.counterpart_signs_T`` (``small3.adjugate3``, ``row_norm_product``) on the
+    same J_b: with rtol = SINGULAR_RTOL the signs of ``crossing.jacobian_signs_T`` of the reference's J_b, bit for
+    bit (tests/test_chain_design_form.py). A design per task (:func:`_chain_blocks` over all its blocks); a
+    pose's outputs where ``rest`` are placeholders."""
+    D, N, s = mo_geo.shape[0], pT.shape[1], legs.shape[0]
     E, E_dir = np.empty((1, s)), np.empty((1, s, 3))
-    lfni, argmin, code = np.empty(N), np.empty(N, np.int64), np.empty(N, np.int8)
-    rest, sg = np.empty(N, np.bool_), np.empty((s, N), np.int8)
-    mot = (motion, mo_k, mo_geo, mo_f, mo_s)
-    geo = (kind, A, B, ra_fma, rl_geo, rl_sc, rl_tol, rank_rtol, rr_v, rr_f, theta1, pa_v, pa_f)
+    lfni, argmin, code = np.empty((D, N)), np.empty((D, N), np.int64), np.empty((D, N), np.int8)
+    rest, sg = np.empty((D, N), np.bool_), np.empty((D, s, N), np.int8)
     lim = (lo, hi, base_cos, platform_cos, tool)
     full = N < 0  # False, typed bool (not Literal[bool]): one compile of _chain_blocks serves both kernels
     tab = (w2, unweighted, pairs, columns, legs, rtol, full)
     blocks = (N + BLOCK - 1) // BLOCK
-    per = max(1, min(16, blocks // 8))
-    for t in prange((blocks + per - 1) // per):
-        _chain_blocks(t * per, min(blocks, (t + 1) * per), N, pT, mot, geo, lim, tab, E, E_dir, lfni, argmin, code, rest, sg)
+    for d in prange(D):
+        mot = (motion, mo_k, mo_geo[d], mo_f, mo_s[d])
+        geo = (kind, A, B, ra_fma, rl_geo[d], rl_sc[d], rl_tol, rank_rtol, rr_v[d], rr_f[d], theta1[d], pa_v, pa_f)
+        _chain_blocks(0, blocks, N, pT, mot, geo, lim, tab, E, E_dir, lfni[d], argmin[d], code[d], rest[d], sg[d])
     return lfni, code, rest, sg
 
 

@@ -152,12 +152,10 @@ def _reaches(P0, P1, P2, e0, e1, e2, B0, B1, B2, length, r0, r1, r2, R):
 
 
 @njit(inline="always", error_model="numpy")
-def prs3_settled(z, y0, y1, R, I, Wl, c10, c11, c12, c20, c21, c22, B, H, A, E, Lk):
-    """The outputs of a settled 3-PRS pass (:func:`prs3_pass`'s R, G_y^{-1} and W; B, H, A, E, Lk of
-    :func:`prs3_geometry`): dx/dp = -G_y^{-1} G_p in rows x, y, gamma (G_p = dG[:, (2, 3, 4)]), the identity
-    in rows z, alpha, beta; whether every link reaches its rail (RailLinkStack.reaches_T); and the motion's
-    out[6:36] (r, R, J_r, J_w row-major; J_r, J_w NaN where a link does not reach) as a 30-tuple."""
-    R00, R01, R02, R10, R11, R12, R20, R21, R22 = R
+def prs3_jacobians(I, Wl, H, c10, c11, c12, c20, c21, c22):
+    """J_r and J_w (row-major 9-tuples, one 18-tuple) of a settled 3-PRS pass (:func:`prs3_pass`'s G_y^{-1} and
+    W; H of :func:`prs3_geometry`): dx/dp = -G_y^{-1} G_p in rows x, y, gamma (G_p = dG[:, (2, 3, 4)]), the
+    identity in rows z, alpha, beta, times J_r6, J_w6. None of it reads r (z)."""
     i00, i01, i02, i10, i11, i12, i20, i21, i22 = I
     W00, W01, W02, W10, W11, W12, W20, W21, W22 = Wl
     a02, a03, a04 = _leg_columns_p(H[0], H[1], H[2], W00, W01, W02, c10, c11, c12)
@@ -166,17 +164,33 @@ def prs3_settled(z, y0, y1, R, I, Wl, c10, c11, c12, c20, c21, c22, B, H, A, E, 
     X00, X10, X50 = -(i00 * a02 + i01 * a12 + i02 * a22), -(i10 * a02 + i11 * a12 + i12 * a22), -(i20 * a02 + i21 * a12 + i22 * a22)
     X01, X11, X51 = -(i00 * a03 + i01 * a13 + i02 * a23), -(i10 * a03 + i11 * a13 + i12 * a23), -(i20 * a03 + i21 * a13 + i22 * a23)
     X02, X12, X52 = -(i00 * a04 + i01 * a14 + i02 * a24), -(i10 * a04 + i11 * a14 + i12 * a24), -(i20 * a04 + i21 * a14 + i22 * a24)
-    reach = (_reaches(A[0], A[1], A[2], E[0], E[1], E[2], B[0], B[1], B[2], Lk[0], y0, y1, z, R)  # RailLinkStack.reaches_T
-             & _reaches(A[3], A[4], A[5], E[3], E[4], E[5], B[3], B[4], B[5], Lk[1], y0, y1, z, R)
-             & _reaches(A[6], A[7], A[8], E[6], E[7], E[8], B[6], B[7], B[8], Lk[2], y0, y1, z, R))
     r00, r10, r20, w00, w10, w20 = _jac_column(X00, X10, X50, 1.0, 0.0, 0.0, c10, c11, c12, c20, c21, c22)
     r01, r11, r21, w01, w11, w21 = _jac_column(X01, X11, X51, 0.0, 1.0, 0.0, c10, c11, c12, c20, c21, c22)
     r02, r12, r22, w02, w12, w22 = _jac_column(X02, X12, X52, 0.0, 0.0, 1.0, c10, c11, c12, c20, c21, c22)
+    return (r00, r01, r02, r10, r11, r12, r20, r21, r22, w00, w01, w02, w10, w11, w12, w20, w21, w22)
+
+
+@njit(inline="always", error_model="numpy")
+def prs3_reach(z, y0, y1, R, B, A, E, Lk):
+    """Whether every link reaches its rail at r = (y0, y1, z), R (RailLinkStack.reaches_T; B, A, E, Lk of
+    :func:`prs3_geometry`)."""
+    return (_reaches(A[0], A[1], A[2], E[0], E[1], E[2], B[0], B[1], B[2], Lk[0], y0, y1, z, R)
+            & _reaches(A[3], A[4], A[5], E[3], E[4], E[5], B[3], B[4], B[5], Lk[1], y0, y1, z, R)
+            & _reaches(A[6], A[7], A[8], E[6], E[7], E[8], B[6], B[7], B[8], Lk[2], y0, y1, z, R))
+
+
+@njit(inline="always", error_model="numpy")
+def prs3_settled(z, y0, y1, R, I, Wl, c10, c11, c12, c20, c21, c22, B, H, A, E, Lk):
+    """The outputs of a settled 3-PRS pass (:func:`prs3_pass`'s R, G_y^{-1} and W; B, H, A, E, Lk of
+    :func:`prs3_geometry`): whether every link reaches its rail (:func:`prs3_reach`) and the motion's
+    out[6:36] (r, R, J_r, J_w row-major, :func:`prs3_jacobians`; J_r, J_w NaN where a link does not reach) as a
+    30-tuple."""
+    reach = prs3_reach(z, y0, y1, R, B, A, E, Lk)
+    J = prs3_jacobians(I, Wl, H, c10, c11, c12, c20, c21, c22)
+    nan = np.nan
     if not reach:
-        r00 = r01 = r02 = r10 = r11 = r12 = r20 = r21 = r22 = np.nan
-        w00 = w01 = w02 = w10 = w11 = w12 = w20 = w21 = w22 = np.nan
-    return reach, (y0, y1, z, R00, R01, R02, R10, R11, R12, R20, R21, R22, r00, r01, r02, r10, r11, r12, r20, r21, r22,
-                   w00, w01, w02, w10, w11, w12, w20, w21, w22)
+        J = (nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, nan)
+    return reach, (y0, y1, z) + R + J
 
 
 @njit(inline="always", error_model="numpy")
@@ -226,8 +240,8 @@ def motion_prs3_pose(z, al, be, ref, base, hinge, platform, rail, length, tb, to
 
 
 #: Entries of the scratch of :func:`motion_prs3_column`: valid, alpha, beta, settled, iterations, residual, y (3),
-#: R (9), G_y^{-1} (9), W (9), Rx(alpha) Ry(beta) columns 1, 2 (6).
-PRS3_MEMO = 42
+#: R (9), J_r and J_w (18).
+PRS3_MEMO = 36
 
 
 @njit(cache=True, error_model="numpy")
@@ -239,26 +253,37 @@ def motion_prs3_column(z, al, be, ref, base, hinge, platform, rail, length, tb, 
     same doubles at every finite z (a zero's sign aside, which no output keeps). What depends on z, the links'
     reach and the outputs r and J, is computed at this pose's z. A grid swept with z fastest (a column of poses
     per (alpha, beta)) then solves one Newton per column (issue 23: a chain design evaluated from its arrays)."""
-    B, H, A, E, Lk, TB = prs3_geometry(base, hinge, platform, rail, length, tb)
+    return prs3_column(z, al, be, ref, prs3_geometry(base, hinge, platform, rail, length, tb), tol, steps, step_tol, y_max, rtol,
+                       out, memo)
+
+
+@njit(inline="always", error_model="numpy")
+def prs3_column(z, al, be, ref, geometry, tol, steps, step_tol, y_max, rtol, out, memo):
+    """:func:`motion_prs3_column` with the legs' geometry as :func:`prs3_geometry` gives it (a caller that solves
+    many poses unpacks it once) and ref a 3-tuple or (3,) array."""
+    B, H, A, E, Lk, TB = geometry
     free = (H[2] == 0.0) & (H[5] == 0.0) & (H[8] == 0.0) & math.isfinite(z)
     if free & (memo[0] == 1.0) & (memo[1] == al) & (memo[2] == be):
-        c10, c11, c12, c20, c21, c22 = memo[36], memo[37], memo[38], memo[39], memo[40], memo[41]
         if memo[3] == 0.0:
             return True, MAX_ITERATIONS, 0, np.inf
+        y0, y1, y2, it, res = memo[6], memo[7], memo[8], np.int64(memo[4]), memo[5]
         R = (memo[9], memo[10], memo[11], memo[12], memo[13], memo[14], memo[15], memo[16], memo[17])
-        I = (memo[18], memo[19], memo[20], memo[21], memo[22], memo[23], memo[24], memo[25], memo[26])
-        Wl = (memo[27], memo[28], memo[29], memo[30], memo[31], memo[32], memo[33], memo[34], memo[35])
-        reach = _prs3_out(z, al, be, memo[6], memo[7], memo[8], R, I, Wl, c10, c11, c12, c20, c21, c22, B, H, A, E, Lk, out)
-        return False, CONVERGED if reach else UNREACHABLE, np.int64(memo[4]), memo[5]
-    c00, c01, c02, c10, c11, c12, c20, c21, c22 = rx_ry(math.cos(al), math.sin(al), math.cos(be), math.sin(be))
-    settled, it, res, y0, y1, y2, R, I, Wl = _prs3_newton(z, c00, c01, c02, c10, c11, c12, c20, c21, c22, ref, H, A, TB, tol, steps,
-                                                          step_tol, y_max, rtol)
-    memo[0], memo[1], memo[2] = (1.0 if free else 0.0), al, be
-    memo[3], memo[4], memo[5], memo[6], memo[7], memo[8] = (1.0 if settled else 0.0), float(it), res, y0, y1, y2
-    for c in range(9):
-        memo[9 + c], memo[18 + c], memo[27 + c] = R[c], I[c], Wl[c]
-    memo[36], memo[37], memo[38], memo[39], memo[40], memo[41] = c10, c11, c12, c20, c21, c22
-    if not settled:
-        return True, MAX_ITERATIONS, 0, np.inf
-    reach = _prs3_out(z, al, be, y0, y1, y2, R, I, Wl, c10, c11, c12, c20, c21, c22, B, H, A, E, Lk, out)
+    else:
+        c00, c01, c02, c10, c11, c12, c20, c21, c22 = rx_ry(math.cos(al), math.sin(al), math.cos(be), math.sin(be))
+        settled, it, res, y0, y1, y2, R, I, Wl = _prs3_newton(z, c00, c01, c02, c10, c11, c12, c20, c21, c22, ref, H, A, TB, tol, steps,
+                                                              step_tol, y_max, rtol)
+        memo[0], memo[1], memo[2] = (1.0 if free else 0.0), al, be
+        memo[3], memo[4], memo[5], memo[6], memo[7], memo[8] = (1.0 if settled else 0.0), float(it), res, y0, y1, y2
+        if not settled:
+            return True, MAX_ITERATIONS, 0, np.inf
+        J = prs3_jacobians(I, Wl, H, c10, c11, c12, c20, c21, c22)
+        for c in range(9):
+            memo[9 + c] = R[c]
+        for c in range(18):
+            memo[18 + c] = J[c]
+    reach = prs3_reach(z, y0, y1, R, B, A, E, Lk)  # prs3_settled's outputs, the Jacobians from the scratch
+    out[0], out[1], out[2], out[3], out[4], out[5] = y0, y1, z, al, be, y2
+    out[6], out[7], out[8] = y0, y1, z
+    for c in range(9, 36):
+        out[c] = memo[c] if reach or c < 18 else np.nan
     return False, CONVERGED if reach else UNREACHABLE, it, res

@@ -113,20 +113,25 @@ def slider(RA0, RA1, RA2, c0, c1, c2, h, rho2, closed, e0, e1, e2, length, mode,
 
 
 @njit(inline="always", error_model="numpy")
-def _rail_link_closure(o, geo, sc, tol):
-    """:func:`closure` at the pose of a motion out o (36,) (:func:`motion_prs3_pose`)."""
-    return closure(o[6], o[7], o[8], o[9], o[10], o[11], o[12], o[13], o[14], o[15], o[16], o[17], geometry12(geo), sc[1], tol)
+def slider_at(r0, r1, r2, R, Jr, Jw, G, sc, tol, rank_rtol):
+    """A rail-link leg's slider value [m], J_b row (3) and status at the pose r, R (R, J_r, J_w row-major
+    9-tuples; G of :func:`geometry12`, sc the leg's length, length**2, mode, home0, slider0): :func:`closure`
+    then :func:`slider`. Returns (value, status, row0, row1, row2)."""
+    RA0, RA1, RA2, c0, c1, c2, h, rho2, finite, closed = closure(r0, r1, r2, R[0], R[1], R[2], R[3], R[4], R[5], R[6], R[7], R[8],
+                                                                 G, sc[1], tol)
+    sl, v0, v1, v2, singular = slider(RA0, RA1, RA2, c0, c1, c2, h, rho2, closed, G[3], G[4], G[5], sc[0], sc[2], rank_rtol, Jr, Jw)
+    status = (2 if singular else 0) if closed else (5 if finite else 3)
+    return sc[3] + sl - sc[4], status, v0, v1, v2
 
 
 @njit(cache=True, error_model="numpy")
 def rail_link_actuation_pose(o, geo, sc, tol, rank_rtol, row):
     """:func:`rail_link_actuation` at one pose whose motion is o (36,) (:func:`motion_prs3_pose`'s out:
-    r at 6..8, R at 9..17, J_r at 18..26, J_w at 27..35, row-major), the same operations. geo (4, 3): base B,
-    rail e, hinge t, platform A; sc (6,): length, length**2, mode, home0, slider0. Writes row (3,);
-    returns (value [m], status)."""
-    RA0, RA1, RA2, c0, c1, c2, h, rho2, finite, closed = _rail_link_closure(o, geo, sc, tol)
-    sl, row[0], row[1], row[2], singular = slider(
-        RA0, RA1, RA2, c0, c1, c2, h, rho2, closed, geo[1, 0], geo[1, 1], geo[1, 2], sc[0], sc[2], rank_rtol,
-        (o[18], o[19], o[20], o[21], o[22], o[23], o[24], o[25], o[26]), (o[27], o[28], o[29], o[30], o[31], o[32], o[33], o[34], o[35]))
-    status = (2 if singular else 0) if closed else (5 if finite else 3)
-    return sc[3] + sl - sc[4], status
+    r at 6..8, R at 9..17, J_r at 18..26, J_w at 27..35, row-major), the same operations (:func:`slider_at`).
+    geo (4, 3): base B, rail e, hinge t, platform A; sc (6,): length, length**2, mode, home0, slider0. Writes
+    row (3,); returns (value [m], status)."""
+    value, status, row[0], row[1], row[2] = slider_at(
+        o[6], o[7], o[8], (o[9], o[10], o[11], o[12], o[13], o[14], o[15], o[16], o[17]),
+        (o[18], o[19], o[20], o[21], o[22], o[23], o[24], o[25], o[26]), (o[27], o[28], o[29], o[30], o[31], o[32], o[33], o[34], o[35]),
+        geometry12(geo), (sc[0], sc[1], sc[2], sc[3], sc[4]), tol, rank_rtol)
+    return value, status
