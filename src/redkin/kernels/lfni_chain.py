@@ -245,19 +245,26 @@ def _chain_blocks(b0, b1, N, pT, mot, geo, lim, tab, E, E_dir, lfni, argmin, cod
                 arm_parallelogram_block(O, nb, pa_v[i], pa_f[i], lo[i], hi[i], Jb[i], bits, near)
                 for j in range(nb):
                     rest[p0 + j] |= near[j]  # the stroke test at a range's end: the reference's
-            else:  # a chain leg's closed form, pose by pose
+            elif kind[i] == RAIL_LINK:  # a straight-line loop over the block (rail_link_actuation_pose's operations)
                 G, sc = geometry12(rl_geo[i]), (rl_sc[i, 0], rl_sc[i, 1], rl_sc[i, 2], rl_sc[i, 3], rl_sc[i, 4])
+                lo_i, hi_i = lo[i], hi[i]
                 for j in range(nb):
-                    if kind[i] == RAIL_LINK:  # the frames read in place (rail_link_actuation_pose's operations)
-                        value, st, row[0], row[1], row[2] = slider_at(
-                            O[6, j], O[7, j], O[8, j], (O[9, j], O[10, j], O[11, j], O[12, j], O[13, j], O[14, j], O[15, j], O[16, j], O[17, j]),
-                            (O[18, j], O[19, j], O[20, j], O[21, j], O[22, j], O[23, j], O[24, j], O[25, j], O[26, j]),
-                            (O[27, j], O[28, j], O[29, j], O[30, j], O[31, j], O[32, j], O[33, j], O[34, j], O[35, j]), G, sc, rl_tol, rank_rtol)
-                        closed = st == 0 or st == 2
-                    else:
-                        for c in range(6, 36):
-                            o[c] = O[c, j]
-                        value, closed = _planar_rr_row(o, i, rr_v, rr_f, theta1, p0 + j, row)
+                    value, st, v0, v1, v2 = slider_at(
+                        O[6, j], O[7, j], O[8, j], (O[9, j], O[10, j], O[11, j], O[12, j], O[13, j], O[14, j], O[15, j], O[16, j], O[17, j]),
+                        (O[18, j], O[19, j], O[20, j], O[21, j], O[22, j], O[23, j], O[24, j], O[25, j], O[26, j]),
+                        (O[27, j], O[28, j], O[29, j], O[30, j], O[31, j], O[32, j], O[33, j], O[34, j], O[35, j]), G, sc, rl_tol, rank_rtol)
+                    closed = (st == 0) | (st == 2)
+                    value = value if closed else np.nan
+                    stroke = math.isfinite(value) & ~((value >= lo_i) & (value <= hi_i))
+                    bits[j] |= (0 if closed else 8) | (1 if stroke else 0)
+                    Jb[i, 0, j] = v0 if closed else np.nan
+                    Jb[i, 1, j] = v1 if closed else np.nan
+                    Jb[i, 2, j] = v2 if closed else np.nan
+            else:  # a planar RR leg, pose by pose
+                for j in range(nb):
+                    for c in range(6, 36):
+                        o[c] = O[c, j]
+                    value, closed = _planar_rr_row(o, i, rr_v, rr_f, theta1, p0 + j, row)
                     if not closed:
                         bits[j] |= 8
                         value = np.nan
