@@ -107,6 +107,29 @@ def test_the_worker_keeps_its_own_numba_cache(monkeypatch, tmp_path):
     assert os.environ["NUMBA_CACHE_DIR"] == str(tmp_path)
 
 
+def _redkin_file():
+    import redkin
+
+    return redkin.__file__
+
+
+def test_the_worker_imports_the_callers_redkin_whatever_its_sys_path(monkeypatch, tmp_path):
+    """Another package named redkin put first on sys.path after redkin's import (as a script that inserts a
+    relative "src" does): spawn hands the caller's sys.path to the worker, which would import that copy (here
+    one that cannot be imported); the worker imports the caller's redkin, and the caller's sys.path stays."""
+    import sys
+
+    import redkin
+
+    (tmp_path / "redkin").mkdir()
+    (tmp_path / "redkin" / "__init__.py").write_text("raise ImportError('another copy of redkin')\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    path = list(sys.path)
+    with Background(_redkin_file) as job:
+        assert job.result() == redkin.__file__
+    assert sys.path == path
+
+
 def _pids(items):
     import os
 

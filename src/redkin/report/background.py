@@ -5,7 +5,8 @@ each model in a worker of its own).
 
 The worker is a fresh interpreter (``spawn``: nothing inherited from the threads of the compiled
 kernels), runs on the caller's kernel backend and thread count, ignores Ctrl-C (the caller ends
-it) and sends back (value or exception, wall time, CPU time). It keeps its own numba cache
+it) and sends back (value or exception, wall time, CPU time). It imports the caller's redkin
+(:func:`worker_path`) and keeps its own numba cache
 (:func:`worker_cache_dir`): numba's cache index is not safe for two processes compiling different
 signatures of one kernel at once (both may name the same data file), and on a first run both
 compile. The caller still decides what the
@@ -17,6 +18,7 @@ numbers are the same as computed in process: the same functions on the same inpu
 from __future__ import annotations
 
 import os
+import sys
 import time
 
 #: ``REDKIN_STUDY_WORKERS=0`` runs every step in the calling process (the serial baseline of
@@ -116,6 +118,23 @@ def seed_cache(slot: int) -> bool:
     return caches_agree(slot)
 
 
+def worker_path() -> list[str] | None:
+    """The sys.path a spawned worker should start with, or None for the caller's as it is. spawn hands the
+    caller's sys.path to the worker, which imports redkin by it before anything of redkin runs there;
+    where another copy of redkin would be found first (a directory put ahead of this one after redkin's
+    import, as a script that inserts a relative ``src`` does), the worker would run that copy (and compile
+    its kernels into a cache part of their own): then the directory of the caller's redkin goes first."""
+    import importlib.machinery
+
+    import redkin
+
+    mine = os.path.abspath(redkin.__file__)
+    spec = importlib.machinery.PathFinder.find_spec("redkin", sys.path)
+    if spec is not None and spec.origin is not None and os.path.abspath(spec.origin) == mine:
+        return None
+    return [os.path.dirname(os.path.dirname(mine)), *sys.path]
+
+
 def _work(conn, fn, args, backend: str, threads: int) -> None:  # pragma: no cover (runs in the worker)
     import signal
 
@@ -157,11 +176,13 @@ class Background:
         os.makedirs(cache, exist_ok=True)
         if not os.access(cache, os.W_OK):
             raise PermissionError(f"the worker's numba cache {cache} is not writable")
-        previous = os.environ.get("NUMBA_CACHE_DIR")
+        previous, path = os.environ.get("NUMBA_CACHE_DIR"), list(sys.path)
         os.environ["NUMBA_CACHE_DIR"] = cache  # read by the worker's numba at its import
+        sys.path[:] = worker_path() or path  # read by spawn at start: the worker imports this redkin
         try:
             self._proc.start()
         finally:
+            sys.path[:] = path
             if previous is None:
                 del os.environ["NUMBA_CACHE_DIR"]
             else:
