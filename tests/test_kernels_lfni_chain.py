@@ -269,7 +269,7 @@ def columns_of_poses(model, rng, columns=60, per=9):
 
 @pytest.mark.parametrize("name", ["3-PRS-UPS", "3-PRS"])
 def test_a_column_of_poses_reuses_its_newton_and_equals_the_reference(name, rng, monkeypatch):
-    """kernels.motion_prs3.motion_prs3_column: poses of one (alpha, beta) after each other share one motion Newton
+    """kernels.motion_prs3.prs3_column: poses of one (alpha, beta) after each other share one motion Newton
     (vertical rails: z does not enter it); every output is still the NumPy reference's, bit for bit, at
     reachable, unreachable and resting poses alike."""
     model = redkin.load_model(name)

@@ -222,10 +222,11 @@ def lfni_signs_T(plan, theta, pT, subsets, rtol: float = SINGULAR_RTOL) -> tuple
 
 
 def lfni_signs_designs_T(plans, theta, pT, subsets, rtol: float = SINGULAR_RTOL) -> tuple:
-    """:func:`lfni_signs_T` of D plans of one model (designs of one :class:`ChainDesignForm`: they differ only in
-    the motion's geometry and the legs' rows rl_geo, rl_sc, rr_v, rr_f; the rest is the first's) at the same poses pT (3, N), in one kernel call
+    """:func:`lfni_signs_T` of D plans of one model at the same poses pT (3, N), in one kernel call
     (:func:`redkin.kernels.lfni_chain.chain_lfni_signs_designs_T`; the planar legs' base angles as
-    ``fused.chain_local_indices`` gives them): LFNI, reason bits, rest (D, N) and signs (D, s, N)."""
+    ``fused.chain_local_indices`` gives them): LFNI, reason bits, rest (D, N) and signs (D, s, N). The plans are
+    designs of one :class:`ChainDesignForm`: they differ only in the motion's geometry and the legs' rows
+    rl_geo, rl_sc, rr_v, rr_f (stacked over the designs); every other array is the first's."""
     from ..analysis.fused import ACTUATION_TOL, planar_angles
     from ..chains.solve import RANK_RTOL
     from ..kernels.backend import hot_path, readonly

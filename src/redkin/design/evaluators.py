@@ -27,7 +27,7 @@ import numpy as np
 #: The values the batched path yields from an LFNI map alone.
 MAP_VALUES = frozenset({"gfni", "reach", "mean_lfni", "max_lfni"})
 
-#: Chain designs per kernel call (:meth:`ChainBatchEvaluator.batch`): their maps and signs, 11 bytes a pose each.
+#: Chain designs per kernel call (:meth:`ChainBatchEvaluator.batch`): its outputs take 10 + s bytes a pose and design.
 DESIGNS = 256
 
 
@@ -122,7 +122,7 @@ class ChainBatchEvaluator:
         self.subsets = counterpart_subsets(model.m, model.n)
         grid = problem.grid
         # a 3-PRS motion's p = (z, alpha, beta): the grid swept with z fastest, a column of poses per (alpha, beta),
-        # whose Newton the kernel solves once where z does not enter it (kernels.motion_prs3.motion_prs3_column)
+        # whose Newton the kernel solves once where z does not enter it (kernels.motion_prs3.prs3_column)
         order = (np.moveaxis(np.arange(grid.size).reshape(grid.shape), 0, -1).ravel()
                  if form.base_plan["motion"][0] == PRS3 else np.arange(grid.size))
         self.pT = np.ascontiguousarray(grid.points().reshape(-1, grid.n).T[:, order])

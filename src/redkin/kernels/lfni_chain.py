@@ -7,7 +7,7 @@ at every step:
 
 * the motion (``motion`` code): 0 a tricept's central U-P leg (``pose.central_up_motion_T``: R = Rx(alpha)
   Ry(beta), r = s R e_z), 1 the explicit x-y-phi pattern (``pose.XYPhi.frames_T``), 2 the 3-PRS hinge-plane
-  Newton (:func:`redkin.kernels.motion_prs3.motion_prs3_column`, p = (z, alpha, beta): one Newton per run of
+  Newton (:func:`redkin.kernels.motion_prs3.prs3_column`, p = (z, alpha, beta): one Newton per run of
   poses of one (alpha, beta) where z does not enter it), 3 the explicit x-y-z pattern
   (``pose.XYZ.frames_T``: r = p, R = I);
 * each actuated leg (``kind``): 0 a distance leg (Eqs. 7-9, 14), 1 a rail-link (PRS) slider
@@ -32,7 +32,8 @@ a planar RR leg's arctan2 and arccos, whose NumPy (SIMD) values differ from libm
 (its outputs unset) for the caller's reference path, as the compiled motion does.
 
 Layout: p (n, N) pose-last in, outputs pose-first as ``LocalIndices`` holds them; ``prange`` over
-blocks of poses (:func:`chain_lfni_signs_designs_T`: over the designs of a batch, a design per task); ``fastmath`` off; ``cache=True``. Importing this module compiles nothing.
+blocks of poses (:func:`chain_lfni_signs_designs_T`: over the designs of a batch, a design per task);
+``fastmath`` off; ``cache=True``. Importing this module compiles nothing.
 """
 
 from __future__ import annotations
@@ -72,8 +73,9 @@ def _fma(typingctx, a, b, c):
 def _frames(motion, pT, p, mo_k, prs3, ref3, mo_f, o, memo):
     """The motion at pose p into o (36,): r at 6..8, R at 9..17, J_r at 18..26, J_w at 27..35 (row-major
     (3, 3), NaN where the motion does not close). Returns (rest, status): rest where the 3-PRS Newton does
-    not settle (o not set), status the motion's (0 closed). memo: the scratch of
-    :func:`~redkin.kernels.motion_prs3.motion_prs3_column` (a pose after one of the same alpha, beta reuses its Newton
+    not settle (o not set), status the motion's (0 closed). prs3, ref3: the 3-PRS legs' geometry
+    (``motion_prs3.prs3_geometry``) and the dependent coordinates' reference; memo: the scratch of
+    :func:`~redkin.kernels.motion_prs3.prs3_column` (a pose after one of the same alpha, beta reuses its Newton
     where z does not enter it)."""
     if motion == PRS3:
         rest, st, _, _ = prs3_column(pT[0, p], pT[1, p], pT[2, p], ref3, prs3, mo_f[0], np.int64(mo_f[1]), mo_f[2], mo_f[3],
@@ -249,10 +251,10 @@ def _chain_blocks(b0, b1, N, pT, mot, geo, lim, tab, E, E_dir, lfni, argmin, cod
                 G, sc = geometry12(rl_geo[i]), (rl_sc[i, 0], rl_sc[i, 1], rl_sc[i, 2], rl_sc[i, 3], rl_sc[i, 4])
                 lo_i, hi_i = lo[i], hi[i]
                 for j in range(nb):
-                    value, st, v0, v1, v2 = slider_at(
-                        O[6, j], O[7, j], O[8, j], (O[9, j], O[10, j], O[11, j], O[12, j], O[13, j], O[14, j], O[15, j], O[16, j], O[17, j]),
-                        (O[18, j], O[19, j], O[20, j], O[21, j], O[22, j], O[23, j], O[24, j], O[25, j], O[26, j]),
-                        (O[27, j], O[28, j], O[29, j], O[30, j], O[31, j], O[32, j], O[33, j], O[34, j], O[35, j]), G, sc, rl_tol, rank_rtol)
+                    R = (O[9, j], O[10, j], O[11, j], O[12, j], O[13, j], O[14, j], O[15, j], O[16, j], O[17, j])
+                    Jr = (O[18, j], O[19, j], O[20, j], O[21, j], O[22, j], O[23, j], O[24, j], O[25, j], O[26, j])
+                    Jw = (O[27, j], O[28, j], O[29, j], O[30, j], O[31, j], O[32, j], O[33, j], O[34, j], O[35, j])
+                    value, st, v0, v1, v2 = slider_at(O[6, j], O[7, j], O[8, j], R, Jr, Jw, G, sc, rl_tol, rank_rtol)
                     closed = (st == 0) | (st == 2)
                     value = value if closed else np.nan
                     stroke = math.isfinite(value) & ~((value >= lo_i) & (value <= hi_i))

@@ -4,7 +4,7 @@ The platform's dependent coordinates y = (x, y, gamma) at p = (z, alpha, beta) s
 constraints g_l = t_l . (r + R A_l - B_l) = 0 (:mod:`redkin.kernels.motion`'s general Newton, here with every
 matrix held in registers as 9-tuples): :func:`prs3_pass` one Newton pass (R, g, G_y^{-1} by the adjugate, the
 step), :func:`prs3_settled` the outputs of a settled pass (dx/dp = -G_y^{-1} G_p, J_r, J_w, whether every link
-reaches its rail). :func:`motion_prs3_pose` solves one pose; :func:`motion_prs3_column` solves a run of poses
+reaches its rail). :func:`motion_prs3_pose` solves one pose; :func:`prs3_column` solves a run of poses
 of one (alpha, beta) once where z does not enter the Newton (the chain LFNI kernel's motion,
 :mod:`redkin.kernels.lfni_chain`). The per-pose block (``motion._motion_prs3_block``) and the lockstep FK
 (``motion.newton_prs3``) run the same passes. The operations and their order are the NumPy reference's
@@ -239,28 +239,22 @@ def motion_prs3_pose(z, al, be, ref, base, hinge, platform, rail, length, tb, to
     return False, CONVERGED if reach else UNREACHABLE, it, res
 
 
-#: Entries of the scratch of :func:`motion_prs3_column`: valid, alpha, beta, settled, iterations, residual, y (3),
-#: R (9), J_r and J_w (18).
+#: Entries of the scratch of :func:`prs3_column`: valid, alpha, beta, settled, iterations, residual, y (3), then
+#: R (9), J_r and J_w (18) at their places in the motion's out (9..35).
 PRS3_MEMO = 36
-
-
-@njit(cache=True, error_model="numpy")
-def motion_prs3_column(z, al, be, ref, base, hinge, platform, rail, length, tb, tol, steps, step_tol, y_max, rtol, out, memo):
-    """:func:`motion_prs3_pose`, the same returns and out, reusing the Newton of the previous call where it solved the
-    same (alpha, beta) (memo (PRS3_MEMO,) scratch; memo[0] = 0.0 forgets it) and z does not enter that Newton: every
-    hinge normal t_l has t_l,z = 0 (vertical rails, as 3-PRS-UPS's), so z enters g_l only as t_l,z (R A_l + r)_z =
-    +-0 for finite z, and the iterates, the settled pass's R, G_y^{-1} and W (none of which reads r) are the
-    same doubles at every finite z (a zero's sign aside, which no output keeps). What depends on z, the links'
-    reach and the outputs r and J, is computed at this pose's z. A grid swept with z fastest (a column of poses
-    per (alpha, beta)) then solves one Newton per column (issue 23: a chain design evaluated from its arrays)."""
-    return prs3_column(z, al, be, ref, prs3_geometry(base, hinge, platform, rail, length, tb), tol, steps, step_tol, y_max, rtol,
-                       out, memo)
 
 
 @njit(inline="always", error_model="numpy")
 def prs3_column(z, al, be, ref, geometry, tol, steps, step_tol, y_max, rtol, out, memo):
-    """:func:`motion_prs3_column` with the legs' geometry as :func:`prs3_geometry` gives it (a caller that solves
-    many poses unpacks it once) and ref a 3-tuple or (3,) array."""
+    """:func:`motion_prs3_pose`, the same returns and out, the legs' geometry as :func:`prs3_geometry` gives it (a
+    caller that solves many poses unpacks it once), reusing the Newton of the previous call where it solved the
+    same (alpha, beta) (memo (PRS3_MEMO,) scratch; memo[0] = 0.0 forgets it) and z does not enter that Newton: every
+    hinge normal t_l has t_l,z = 0 (vertical rails, as 3-PRS-UPS's), so z enters g_l only as t_l,z (R A_l + r)_z =
+    +-0 for finite z, and the iterates, the settled pass's R, G_y^{-1} and W (none of which reads r) are the
+    same doubles at every finite z (a zero's sign aside, which no output keeps). The Jacobians J_r, J_w read no
+    r either: they are kept from the Newton's pass; the links' reach and r are computed at this pose's z. A grid
+    swept with z fastest (a column of poses per (alpha, beta)) then solves one Newton per column (issue 23: a
+    chain design evaluated from its arrays)."""
     B, H, A, E, Lk, TB = geometry
     free = (H[2] == 0.0) & (H[5] == 0.0) & (H[8] == 0.0) & math.isfinite(z)
     if free & (memo[0] == 1.0) & (memo[1] == al) & (memo[2] == be):

@@ -130,8 +130,9 @@ def rail_link_actuation_pose(o, geo, sc, tol, rank_rtol, row):
     r at 6..8, R at 9..17, J_r at 18..26, J_w at 27..35, row-major), the same operations (:func:`slider_at`).
     geo (4, 3): base B, rail e, hinge t, platform A; sc (6,): length, length**2, mode, home0, slider0. Writes
     row (3,); returns (value [m], status)."""
-    value, status, row[0], row[1], row[2] = slider_at(
-        o[6], o[7], o[8], (o[9], o[10], o[11], o[12], o[13], o[14], o[15], o[16], o[17]),
-        (o[18], o[19], o[20], o[21], o[22], o[23], o[24], o[25], o[26]), (o[27], o[28], o[29], o[30], o[31], o[32], o[33], o[34], o[35]),
-        geometry12(geo), (sc[0], sc[1], sc[2], sc[3], sc[4]), tol, rank_rtol)
+    R = (o[9], o[10], o[11], o[12], o[13], o[14], o[15], o[16], o[17])
+    Jr = (o[18], o[19], o[20], o[21], o[22], o[23], o[24], o[25], o[26])
+    Jw = (o[27], o[28], o[29], o[30], o[31], o[32], o[33], o[34], o[35])
+    value, status, row[0], row[1], row[2] = slider_at(o[6], o[7], o[8], R, Jr, Jw, geometry12(geo), (sc[0], sc[1], sc[2], sc[3], sc[4]),
+                                                      tol, rank_rtol)
     return value, status
