@@ -156,8 +156,9 @@ TARGETS = {
                        ("test_kernels_fk.py", "test_kinematics.py", "test_simulation.py")),
     "kernels.motion": ("src/redkin/kernels/motion.py", ("redkin.kernels.motion",),
                        ("test_kernels_fk.py", "test_chains_speed.py", "test_chains_motion.py")),
-    "kernels.motion_prs3": ("src/redkin/kernels/motion_prs3.py", ("redkin.kernels.motion_prs3",),
-                            ("test_kernels_lfni_chain.py", "test_kernels_fk.py", "test_chains_motion.py")),
+    "kernels.motion_prs3": ("src/redkin/kernels/motion_prs3.py", ("redkin.kernels.motion_prs3",),  # gaps4: tilted hinges (t_z != 0)
+                            ("test_kernels_lfni_chain.py", "test_kernels_fk.py", "test_chains_motion.py",
+                             "test_issue20_mutation_gaps4.py")),
     "kernels.rail_link": ("src/redkin/kernels/rail_link.py", ("redkin.kernels.rail_link",),
                           ("test_kernels_fk.py", "test_chains_speed.py", "test_chains_motion.py")),
     "kernels.lfni_chain": ("src/redkin/kernels/lfni_chain.py", ("redkin.kernels.lfni_chain",),

@@ -180,6 +180,25 @@ def test_3prs_family_with_tilted_rails_and_a_shifted_base_equals_the_numpy_path(
     check_motion(mo, P)
 
 
+def test_3prs_family_with_hinges_out_of_the_base_plane_equals_the_numpy_path():
+    """The tilted machine turned 0.15 rad about x as a whole (base points, rails, hinges and the platform's home
+    frame): the hinge normals now have z components, so z enters the hinge-plane constraints and the z column
+    of G_p (dx/dz) is t_z, not 0. The scalar 3-PRS kernel against the NumPy path bit for bit and its J_r, J_w
+    against central differences (a sign flipped on t_z's term of dG/dx survived with level hinges)."""
+    c, s = np.cos(0.15), np.sin(0.15)
+    Q = np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+    legs, home_r = tilted_legs((90.0, 200.0, 335.0))
+    turned = []
+    for leg in legs:
+        cf = leg.closed_form
+        turned.append(rail_link_leg(leg.name, Q @ cf.base_point, Q @ cf.rail, Q @ cf.hinge, cf.length, cf.platform_point,
+                                    Q, Q @ home_r, mode=cf.mode))
+    assert sum(abs(leg.closed_form.hinge[2]) > 0.05 for leg in turned) == 2  # leg 1's hinge is along x
+    mo = DerivedMotion(XYZRxRyRz(), ("z", "alpha", "beta"), tuple(turned), tuple(Q @ home_r) + (0.15, 0.0, 0.0))
+    P = np.random.default_rng(8).uniform([0.2, -0.5, -0.7], [0.8, 0.8, 0.7], (N_POSES, 3))
+    check_motion(mo, P)
+
+
 # ---------------------------------------------------------------- kernels/rail_link.py: rail_link_actuation
 
 
