@@ -61,6 +61,7 @@ if ev is not None:  # a tree that plans and passes a batch of designs at once do
     a = time.process_time()
     plans = ev.form.plans(X) if hasattr(ev.form, "plans") else [ev.form.plan(x) for x in X]
     b = time.process_time()
+    plans = [p for p in plans if p is not None]  # a design the form hands to the build
     try:
         from redkin.design.chain_form import lfni_signs_designs_T
         lfni_signs_designs_T(plans, model.theta, ev.pT, ev.subsets)
