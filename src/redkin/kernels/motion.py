@@ -35,7 +35,7 @@ from numba import njit, prange
 
 from .motion_prs3 import (CONVERGED, MAX_ITERATIONS, UNREACHABLE, motion_prs3_pose, nanmax3, prs3_geometry, prs3_pass,
                           prs3_settled, rx_ry)
-from .rail_link import closure, geometry12, slider
+from .rail_link import closure, geometry12, slider_at
 from .small3 import adjugate3, row_norm_product
 
 BLOCK = 256
@@ -458,13 +458,13 @@ def _prs3_lockstep(W, lo, hi, P, target, size, absolute, factor, status, iterati
                 continue
             for s in range(L):
                 o = _lane_o(W, s)
-                RA0, RA1, RA2, c0, c1, c2, h, rho2, finite, closed = closure(o[0], o[1], o[2], o[3], o[4], o[5], o[6], o[7], o[8], o[9],
-                                                                              o[10], o[11], G, L2, act_tol[0])
-                sl, r0, r1, r2, singular = slider(RA0, RA1, RA2, c0, c1, c2, h, rho2, closed, G[3], G[4], G[5], link, mode, rank_rtol,
-                                                   (o[12], o[13], o[14], o[15], o[16], o[17], o[18], o[19], o[20]),
-                                                   (o[21], o[22], o[23], o[24], o[25], o[26], o[27], o[28], o[29]))
+                value, st, r0, r1, r2 = slider_at(o[0], o[1], o[2], (o[3], o[4], o[5], o[6], o[7], o[8], o[9], o[10], o[11]),
+                                                  (o[12], o[13], o[14], o[15], o[16], o[17], o[18], o[19], o[20]),
+                                                  (o[21], o[22], o[23], o[24], o[25], o[26], o[27], o[28], o[29]), G,
+                                                  (link, L2, mode, home0, slider0), act_tol[0], rank_rtol)
+                closed = (st == 0) | (st == 2)
                 W[_OFF * L + s] = W[_OFF * L + s] if closed else 1.0
-                W[(_Q0 + i_c) * L + s] = home0 + sl - slider0 if closed else np.nan
+                W[(_Q0 + i_c) * L + s] = value if closed else np.nan
                 W[(_J + 3 * i_c) * L + s] = r0 if closed else np.nan
                 W[(_J + 3 * i_c + 1) * L + s] = r1 if closed else np.nan
                 W[(_J + 3 * i_c + 2) * L + s] = r2 if closed else np.nan

@@ -6,8 +6,9 @@ leg closes where L^2 - |u|^2 >= 0 and the centre lies in the hinge plane (|c . t
 s = h + mode sqrt(L^2 - |u|^2), the link l = c - s e, and the leg's J_b row l^T (J_r - [R A x] J_w) / (l . e)
 (Eqs. 14-16 for a slider). :func:`rail_link_actuation` is the pose-last array form, :func:`rail_link_actuation_pose`
 the form at one pose of :func:`redkin.kernels.motion_prs3.motion_prs3_pose`'s output, and :func:`closure`,
-:func:`slider` the inlined stages the FK kernel (:func:`redkin.kernels.motion.newton_prs3`) runs in lockstep;
-all in the NumPy reference's order of operations (bit for bit, tested).
+:func:`slider` its inlined stages, which :func:`slider_at` composes for the chain LFNI kernel and the FK kernel's
+lockstep (:func:`redkin.kernels.motion.newton_prs3`); all in the NumPy reference's order of operations (bit for
+bit, tested).
 """
 
 from __future__ import annotations
